@@ -1,0 +1,53 @@
+"""phong_plugin: the lecture's Phong model as Mitsuba 3 plugins, written on Dr.Jit.
+
+Plugins (registered by :func:`register` for the active variant):
+
+- BSDF ``phong`` (:mod:`phong_plugin.bsdf`): energy-normalised modified Phong
+  (MODEL.md 3) with importance sampling; it also carries the classic
+  coefficients (ka, kd, ks, n, e, lobe) that ``phong_local`` reads through
+  ``eval_attribute_1`` / ``eval_attribute_3``.
+- Emitters ``phong_point``, ``phong_spot``, ``phong_directional``
+  (:mod:`phong_plugin.emitters`): physical emitters for Mitsuba's own
+  integrators that also carry the classic light parameters (MODEL.md 2).
+- Integrator ``phong_local`` (:mod:`phong_plugin.integrator`): the classic
+  local-illumination model of MODEL.md 2, deterministic over all lights.
+
+Importing this package does not touch Mitsuba's variant; call
+``mi.set_variant(...)`` then ``phong_plugin.register()`` (again after every
+``set_variant``).
+
+    >>> import mitsuba as mi, phong_plugin
+    >>> mi.set_variant("scalar_rgb"); phong_plugin.register()
+    >>> bsdf = mi.load_dict({"type": "phong", "diffuse_reflectance": 0.5})
+"""
+from __future__ import annotations
+
+__all__ = ["register", "PLUGINS"]
+
+PLUGINS = {
+    "bsdf": ("phong",),
+    "emitter": ("phong_point", "phong_spot", "phong_directional"),
+    "integrator": ("phong_local",),
+}
+
+_registered_for: set[str] = set()
+
+
+def register() -> None:
+    """Register every plugin for the active Mitsuba variant (idempotent).
+
+    Safe to call again after ``mi.set_variant``: the plugin classes are
+    defined per variant (they subclass that variant's ``mi.BSDF`` etc.).
+    """
+    import mitsuba as mi
+
+    variant = mi.variant()
+    if variant is None:
+        raise RuntimeError("phong_plugin.register(): set a Mitsuba variant first (mi.set_variant)")
+    if variant in _registered_for:
+        return
+    from . import bsdf, emitters, integrator
+
+    for mod in (bsdf, emitters, integrator):
+        mod.register()
+    _registered_for.add(variant)

@@ -1,0 +1,137 @@
+"""Command-line interface: argument parsing and exit codes only.
+
+Each subcommand calls one library function; exit codes: 0 success, 1 a
+validation outside tolerance, 2 bad input or an unusable option (one line on
+stderr, never a traceback).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from typing import Callable, Optional, Sequence
+
+from .errors import SceneError
+
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse's own errors: exit 2, one line
+        self.print_usage(sys.stderr)
+        print(f"scenecompiler: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _not_built(name: str) -> Callable[[argparse.Namespace], int]:
+    def run(args: argparse.Namespace) -> int:
+        print(f"scenecompiler {name}: not implemented yet", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return run
+
+
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from .doctor import doctor
+    return doctor(args.variant, sys.stdout)
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
+
+
+def _command(name: str) -> Callable[[argparse.Namespace], int]:
+    """The implementation of ``name`` if its module exists yet, else a 'not implemented' stub."""
+    import importlib
+    try:
+        mod = importlib.import_module(f".commands.{name}", __package__)
+    except ModuleNotFoundError as e:
+        if e.name and e.name.endswith(f"commands.{name}"):
+            return _not_built(name)
+        raise
+    return mod.run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="scenecompiler",
+                description="Compile USD scenes with lights and Phong materials into Mitsuba 3 scenes, render "
+                            "them, and validate them against the analytic local-illumination model.")
+    p.add_argument("--variant", default=None,
+                   help="Mitsuba variant: auto (default: cuda_ad_rgb, else llvm_ad_rgb, else scalar_rgb) or a name")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    def common(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--variant", default=argparse.SUPPRESS, help="Mitsuba variant (overrides the global option)")
+
+    def scene_opts(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--mode", choices=("classic", "physical"), default=None,
+                        help="lighting model (default: the scene's phong:mode, else classic)")
+        sp.add_argument("--spp", type=int, default=None, help="samples per pixel")
+        sp.add_argument("--width", type=int, default=None)
+        sp.add_argument("--height", type=int, default=None)
+        sp.add_argument("--camera", default=None, help="USD camera prim path")
+        sp.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default)")
+
+    sp = sub.add_parser("render", help="render a USD scene to EXR (linear) or PNG (sRGB)")
+    sp.add_argument("scene")
+    sp.add_argument("-o", "--output", required=True)
+    sp.add_argument("--integrator", default=None, help="phong_local (classic default), direct, path, prb, ...")
+    scene_opts(sp); common(sp)
+
+    sp = sub.add_parser("validate", help="render and compare with the float64 reference; write a report")
+    sp.add_argument("scenes", nargs="+")
+    sp.add_argument("--report", default=None, help="report directory (report.html, report.json)")
+    sp.add_argument("--tol", type=float, default=None, help="per-channel absolute tolerance")
+    sp.add_argument("--global", dest="global_", action="store_true",
+                    help="add a path-traced physical render: what global illumination adds")
+    sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
+    sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
+    sp.add_argument("--resume", action="store_true", help="skip scenes whose result is already in the report")
+    scene_opts(sp); common(sp)
+
+    sp = sub.add_parser("compile", help="write a Mitsuba XML scene (meshes as PLY beside it)")
+    sp.add_argument("scene")
+    sp.add_argument("-o", "--output", required=True)
+    sp.add_argument("--explain", action="store_true", help="list features used and USD features ignored")
+    scene_opts(sp); common(sp)
+
+    sp = sub.add_parser("bench", help="speed against error: spp sweeps, integrators and variants")
+    sp.add_argument("scenes", nargs="+")
+    sp.add_argument("--report", default=None)
+    sp.add_argument("--quick", action="store_true", help="a small sweep for tests (well under a minute)")
+    common(sp)
+
+    sp = sub.add_parser("sweep", help="validate over the cartesian product of parameter values")
+    sp.add_argument("scene")
+    sp.add_argument("--param", action="append", default=[], metavar="PRIM.ATTR=V1,V2,...")
+    sp.add_argument("--report", default=None)
+    sp.add_argument("--mode", choices=("classic", "physical"), default=None)
+    sp.add_argument("--workers", type=int, default=None)
+    sp.add_argument("--scheduler", default=None)
+    sp.add_argument("--resume", action="store_true")
+    common(sp)
+
+    sp = sub.add_parser("doctor", help="versions, libLLVM found, and which variants work here")
+    common(sp)
+    return p
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    warnings.simplefilter("default")
+    warnings.formatwarning = lambda msg, cat, *a, **k: f"scenecompiler: warning: {msg}\n"
+    run = _cmd_doctor if args.command == "doctor" else _command(args.command)
+    try:
+        return int(run(args) or 0)
+    except SceneError as e:
+        print(f"scenecompiler: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("scenecompiler: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Mitsuba backend: variant selection, scene-model -> Mitsuba scene dict / XML, rendering."""

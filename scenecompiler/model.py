@@ -1,0 +1,346 @@
+"""The scene model: plain, typed, immutable data shared by every stage.
+
+USD stage --read--> **scene model** --build--> Mitsuba scene --render--> image
+                        \\--reference (float64)--> image --compare--> metrics
+
+Everything here is in world space and metres (``metersPerUnit`` already
+applied), right-handed, with the stage's own up axis recorded in
+:attr:`Scene.up_axis`.  Colours are linear RGB triples of floats.  Meshes are
+numpy arrays (float64 positions/normals, int64 indices) made read-only so the
+dataclasses are immutable in fact, not only in name.
+
+Classes
+-------
+- :class:`Material`  -- MODEL.md section 2/3 coefficients ka, kd, ks, n, e, lobe.
+- :class:`Sphere`, :class:`Disk`, :class:`Rectangle`, :class:`TriangleMesh`
+  -- the shapes (each with a material and the USD prim path it came from).
+- :class:`Light` -- point, spot or directional light (MODEL.md sections 2, 4).
+- :class:`Camera` -- a pinhole or orthographic camera and the film size.
+- :class:`LightModel` -- ambient A, local viewer, two-sided, shadows, clamp, mode.
+- :class:`Scene` -- all of the above plus the features used and what was ignored.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal, Optional, Union
+
+import numpy as np
+
+RGB = tuple[float, float, float]
+Vec3 = tuple[float, float, float]
+
+BLACK: RGB = (0.0, 0.0, 0.0)
+
+AttenuationMode = Literal["none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square"]
+ATTENUATION_MODES: tuple[str, ...] = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
+Lobe = Literal["phong", "blinn"]
+Mode = Literal["classic", "physical"]
+
+
+def frozen_array(a, dtype) -> np.ndarray:
+    """Copy ``a`` into a C-contiguous read-only numpy array of ``dtype``."""
+    out = np.array(a, dtype=dtype, copy=True, order="C")
+    out.setflags(write=False)
+    return out
+
+
+def rgb(value) -> RGB:
+    """Normalise a scalar or 3-sequence to an RGB tuple of floats."""
+    if np.isscalar(value):
+        v = float(value)
+        return (v, v, v)
+    r, g, b = (float(x) for x in value)
+    return (r, g, b)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Phong material (MODEL.md sections 2 and 3).
+
+    ka: ambient reflectance, kd: diffuse reflectance, ks: specular
+    reflectance, exponent: n >= 0, emission: e, lobe: 'phong' uses
+    max(0, R.E)^n, 'blinn' uses max(0, N.H)^n.  ``name`` is the USD prim path
+    of the material (or a synthetic name such as ``displayColor:/World/Ball``).
+    """
+
+    name: str = "default"
+    ka: RGB = (0.5, 0.5, 0.5)
+    kd: RGB = (0.5, 0.5, 0.5)
+    ks: RGB = BLACK
+    exponent: float = 32.0
+    emission: RGB = BLACK
+    lobe: Lobe = "phong"
+
+    @property
+    def has_specular(self) -> bool:
+        return any(c != 0.0 for c in self.ks)
+
+    @property
+    def has_ambient(self) -> bool:
+        return any(c != 0.0 for c in self.ka)
+
+    @property
+    def has_emission(self) -> bool:
+        return any(c != 0.0 for c in self.emission)
+
+
+DEFAULT_MATERIAL = Material()
+
+
+@dataclass(frozen=True)
+class Sphere:
+    """A sphere of ``radius`` around ``center`` (metres, world space)."""
+
+    prim_path: str
+    center: Vec3
+    radius: float
+    material: Material = DEFAULT_MATERIAL
+
+
+@dataclass(frozen=True)
+class Disk:
+    """A one-sided-geometry disk: centre, unit normal, radius (world space)."""
+
+    prim_path: str
+    center: Vec3
+    normal: Vec3
+    radius: float
+    material: Material = DEFAULT_MATERIAL
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """A parallelogram ``center + s*u + t*v`` for s, t in [-1, 1].
+
+    ``u`` and ``v`` are the half-edge vectors (world space, metres); the
+    geometric normal is normalize(u x v).
+    """
+
+    prim_path: str
+    center: Vec3
+    u: Vec3
+    v: Vec3
+    material: Material = DEFAULT_MATERIAL
+
+    @property
+    def normal(self) -> Vec3:
+        n = np.cross(self.u, self.v)
+        n = n / np.linalg.norm(n)
+        return (float(n[0]), float(n[1]), float(n[2]))
+
+
+@dataclass(frozen=True)
+class TriangleMesh:
+    """A triangle mesh in world space.
+
+    positions: (V, 3) float64; indices: (F, 3) int64, counter-clockwise
+    (right-handed) winding seen from the front; normals: (V, 3) float64 unit
+    shading normals per vertex, or None for flat (geometric) normals.
+    faceVarying data has already been split into separate vertices.
+    """
+
+    prim_path: str
+    positions: np.ndarray
+    indices: np.ndarray
+    normals: Optional[np.ndarray] = None
+    material: Material = DEFAULT_MATERIAL
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "positions", frozen_array(self.positions, np.float64).reshape(-1, 3))
+        object.__setattr__(self, "indices", frozen_array(self.indices, np.int64).reshape(-1, 3))
+        if self.normals is not None:
+            object.__setattr__(self, "normals", frozen_array(self.normals, np.float64).reshape(-1, 3))
+
+    @property
+    def triangle_count(self) -> int:
+        return int(self.indices.shape[0])
+
+
+Shape = Union[Sphere, Disk, Rectangle, TriangleMesh]
+
+
+@dataclass(frozen=True)
+class AreaSource:
+    """The USD area light a classic point light stands in for (MODEL.md 4).
+
+    kind: 'sphere', 'rect', 'disk' or 'cylinder'; the sizes are in metres
+    (radius for sphere/disk/cylinder, width/height for rect, length for
+    cylinder); ``radiance`` is the UsdLux emitted radiance (already divided by
+    the area when inputs:normalize is on); ``to_world`` the light's 4x4
+    transform (row-major, column-vector convention, metres).
+    """
+
+    kind: Literal["sphere", "rect", "disk", "cylinder"]
+    radiance: RGB
+    to_world: tuple[tuple[float, ...], ...]
+    radius: float = 0.0
+    width: float = 0.0
+    height: float = 0.0
+    length: float = 0.0
+
+
+@dataclass(frozen=True)
+class Light:
+    """A light of MODEL.md sections 2 and 4.
+
+    kind: 'point', 'spot' or 'directional'.
+    position: world position (point and spot); direction: unit vector the
+    light shines along (spot axis A_s, or the travel direction of a
+    directional light; L = -direction for a directional light).
+    color: C = color * intensity * 2^exposure (* blackbody colour).
+    ambient: Ca (OpenGL light_ambient, default black).  diffuse / specular:
+    Cd / Cs, None meaning "use ``color``".
+    attenuation, radius (r > 0), gl_attenuation (kc, kl, kq): MODEL.md 2.
+    cutoff_angle: spot cone half-angle theta in degrees (180: no cone);
+    spot_exponent: alpha; softness: UsdLux shaping:cone:softness in [0, 1].
+    area: the USD area light this point light approximates, if any.
+    """
+
+    prim_path: str
+    kind: Literal["point", "spot", "directional"]
+    color: RGB = (1.0, 1.0, 1.0)
+    position: Vec3 = (0.0, 0.0, 0.0)
+    direction: Vec3 = (0.0, 0.0, -1.0)
+    ambient: RGB = BLACK
+    diffuse: Optional[RGB] = None
+    specular: Optional[RGB] = None
+    attenuation: AttenuationMode = "none"
+    radius: float = 1.0
+    gl_attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    cutoff_angle: float = 180.0
+    spot_exponent: float = 0.0
+    softness: float = 0.0
+    area: Optional[AreaSource] = None
+
+    @property
+    def diffuse_color(self) -> RGB:
+        return self.color if self.diffuse is None else self.diffuse
+
+    @property
+    def specular_color(self) -> RGB:
+        return self.color if self.specular is None else self.specular
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Camera in world space (MODEL.md 4; UsdGeom.Camera).
+
+    position: eye; forward: unit viewing direction; up: unit up vector
+    (orthogonal to forward).  projection 'perspective' uses ``fov_x`` (full
+    horizontal field of view, degrees); 'orthographic' uses ``ortho_width`` /
+    ``ortho_height`` (metres).  width, height: film resolution in pixels.
+    """
+
+    position: Vec3 = (0.0, 0.0, 5.0)
+    forward: Vec3 = (0.0, 0.0, -1.0)
+    up: Vec3 = (0.0, 1.0, 0.0)
+    projection: Literal["perspective", "orthographic"] = "perspective"
+    fov_x: float = 40.0
+    ortho_width: float = 2.0
+    ortho_height: float = 2.0
+    near: float = 0.01
+    far: float = 10000.0
+    width: int = 256
+    height: int = 256
+    prim_path: Optional[str] = None
+
+    @property
+    def aspect(self) -> float:
+        return self.width / self.height
+
+
+@dataclass(frozen=True)
+class LightModel:
+    """Global lighting options (MODEL.md 2 and 4).
+
+    ambient: A, the scene ambient intensity (from DomeLights), RGB.
+    background: the value of pixels whose ray hits nothing.
+    """
+
+    ambient: RGB = BLACK
+    local_viewer: bool = True
+    two_sided: bool = False
+    shadows: bool = False
+    clamp: bool = True
+    mode: Mode = "classic"
+    background: RGB = BLACK
+
+
+@dataclass(frozen=True)
+class Ignored:
+    """A USD feature that the compiler did not model, with where and why."""
+
+    prim_path: str
+    feature: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled scene: everything later stages read (never USD).
+
+    features: the model features the scene uses, e.g. {'ambient',
+    'diffuse', 'specular', 'blinn', 'point', 'spot', 'directional',
+    'attenuation:gl', 'two_sided', 'shadows', 'infinite_viewer', 'emission',
+    'clamp'}; see :func:`scene_features`.
+    """
+
+    camera: Camera
+    shapes: tuple[Shape, ...] = ()
+    lights: tuple[Light, ...] = ()
+    light_model: LightModel = field(default_factory=LightModel)
+    source: str = ""
+    up_axis: Literal["Y", "Z"] = "Y"
+    meters_per_unit: float = 1.0
+    time_code: Optional[float] = None
+    ignored: tuple[Ignored, ...] = ()
+    approximations: tuple[Ignored, ...] = ()
+
+    @property
+    def features(self) -> frozenset[str]:
+        return scene_features(self)
+
+    @property
+    def materials(self) -> tuple[Material, ...]:
+        seen: dict[Material, None] = {}
+        for s in self.shapes:
+            seen.setdefault(s.material, None)
+        return tuple(seen)
+
+
+def scene_features(scene: Scene) -> frozenset[str]:
+    """The set of model features ``scene`` uses (drives "model only what is needed")."""
+    f: set[str] = set()
+    lm = scene.light_model
+    mats = scene.materials
+    if any(m.has_ambient for m in mats) and (any(c != 0 for c in lm.ambient)
+                                             or any(any(c != 0 for c in l.ambient) for l in scene.lights)):
+        f.add("ambient")
+    if any(any(c != 0 for c in m.kd) for m in mats) and scene.lights:
+        f.add("diffuse")
+    if any(m.has_specular for m in mats) and scene.lights:
+        f.add("specular")
+        if any(m.lobe == "blinn" and m.has_specular for m in mats):
+            f.add("blinn")
+    if any(m.has_emission for m in mats):
+        f.add("emission")
+    for l in scene.lights:
+        f.add(l.kind)
+        if l.attenuation != "none" and l.kind != "directional":
+            f.add("attenuation:" + l.attenuation)
+        if l.diffuse is not None or l.specular is not None:
+            f.add("light_colors")
+        if l.area is not None:
+            f.add("area_light")
+    if lm.two_sided:
+        f.add("two_sided")
+    if lm.shadows:
+        f.add("shadows")
+    if not lm.local_viewer:
+        f.add("infinite_viewer")
+    if lm.clamp:
+        f.add("clamp")
+    f.add("mode:" + lm.mode)
+    kinds = {type(s).__name__.lower() for s in scene.shapes}
+    f.update("shape:" + k for k in kinds)
+    return frozenset(f)
