@@ -1,0 +1,77 @@
+"""The Python API behind every CLI command (the CLI only parses arguments).
+
+- :func:`load` -- read a USD file into the scene model.
+- :func:`render_file` -- USD -> image file (EXR linear / PNG sRGB).
+- :func:`compile_file` -- USD -> Mitsuba XML (+ PLY meshes) and the compile summary.
+- :func:`validate_paths` -- USD files -> validation results (+ report directory).
+"""
+from __future__ import annotations
+
+import os
+from typing import Optional, Sequence
+
+from .errors import SceneError
+from .model import Scene
+
+
+def load(path: str, *, mode: Optional[str] = None, width: Optional[int] = None, height: Optional[int] = None,
+         camera: Optional[str] = None, time: Optional[float] = None) -> Scene:
+    from .usd import read_stage
+    return read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode)
+
+
+def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
+                width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
+                time: Optional[float] = None, variant: str = "auto", integrator: Optional[str] = None,
+                progress: bool = False):
+    """Render ``path`` to ``output``; classic mode uses ``phong_local``, physical mode ``path`` by default."""
+    from .mitsuba.build import BuildOptions
+    from .mitsuba.render import render_scene, write_image
+    from .mitsuba.variants import set_variant
+    out_dir = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(out_dir):
+        raise SceneError("output directory does not exist", file=output)
+    scene = load(path, mode=mode, width=width, height=height, camera=camera, time=time)
+    set_variant(variant)
+    m = scene.light_model.mode
+    if spp is not None and spp < 1:
+        raise SceneError(f"--spp must be >= 1, got {spp}")
+    spp = spp or (1 if m == "classic" else 64)
+    if integrator == "phong_local" and m == "physical":
+        m = "classic"
+    opts = BuildOptions(mode=m, integrator=integrator, spp=spp)
+    if progress:
+        import sys
+        print(f"rendering {scene.camera.width}x{scene.camera.height} at {spp} spp ...", file=sys.stderr, flush=True)
+    res = render_scene(scene, opts)
+    write_image(output, res.image)
+    return res
+
+
+def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
+                 width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
+                 time: Optional[float] = None, variant: str = "auto"):
+    """Write the Mitsuba XML for ``path``; returns (files written, ``--explain`` lines)."""
+    from .mitsuba.build import BuildOptions, compile_summary
+    from .mitsuba.variants import set_variant
+    from .mitsuba.xml import write_xml
+    scene = load(path, mode=mode, width=width, height=height, camera=camera, time=time)
+    set_variant(variant)
+    m = scene.light_model.mode
+    written = write_xml(scene, output, BuildOptions(mode=m, spp=spp or 1))
+    return written, compile_summary(scene, m)
+
+
+def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: Optional[str] = None,
+                   spp: Optional[int] = None, tol: Optional[float] = None, width: Optional[int] = None,
+                   height: Optional[int] = None, camera: Optional[str] = None, time: Optional[float] = None,
+                   variant: str = "auto", global_: bool = False, workers: Optional[int] = None,
+                   scheduler: Optional[str] = None, resume: bool = False):
+    from .validate import ValidateOptions, validate_files
+    if tol is not None and not (tol >= 0):
+        raise SceneError(f"--tol must be >= 0, got {tol}")
+    if spp is not None and spp < 1:
+        raise SceneError(f"--spp must be >= 1, got {spp}")
+    opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
+                           camera=camera, time=time, global_=global_)
+    return validate_files(list(paths), opts, report=report)

@@ -1,0 +1,342 @@
+"""Scene model -> Mitsuba scene dict (``mi.load_dict``), choosing only what the scene needs.
+
+Functions
+---------
+- :func:`build_scene_dict` -- the whole scene for a mode (classic: ``phong_local``;
+  physical: Mitsuba's ``direct``/``path``/``prb`` with the physical ``phong`` BSDF).
+- :func:`sensor_dict` -- UsdGeom.Camera -> Mitsuba ``perspective``/``orthographic``.
+- :func:`material_dict`, :func:`light_dict`, :func:`shape_dict` -- one model object each.
+- :func:`compile_summary` -- features used, USD features ignored or approximated.
+
+Conventions: Mitsuba sensors look along +Z of ``to_world``; ``look_at``
+builds it from the model camera's position/forward/up.  The film uses a box
+filter and, for square sample counts, a stratified sampler without jitter, so
+a 1 spp render samples pixel centres exactly as the float64 reference does
+(MODEL.md 2: "a pixel's value is I at the first surface hit by the ray
+through the pixel").
+
+Needs an active Mitsuba variant (``scenecompiler.mitsuba.variants.set_variant``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+from ..model import (Camera, Disk, Ignored, Light, Material, Rectangle, Scene, Sphere, TriangleMesh)
+
+CLASSIC_INTEGRATOR = "phong_local"
+PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
+
+
+def _rgb(c) -> dict:
+    return {"type": "rgb", "value": [float(x) for x in c]}
+
+
+def _is_zero(c) -> bool:
+    return all(float(x) == 0.0 for x in c)
+
+
+def look_at(position, forward, up):
+    import mitsuba as mi
+    p = np.asarray(position, dtype=np.float64)
+    f = np.asarray(forward, dtype=np.float64)
+    return mi.ScalarTransform4f().look_at(origin=p.tolist(), target=(p + f).tolist(), up=list(map(float, up)))
+
+
+def sampler_dict(spp: int, seed: int = 0) -> dict:
+    """Stratified without jitter for square ``spp`` (deterministic stratum centres), else independent."""
+    root = int(round(math.sqrt(spp)))
+    if root * root == spp:
+        return {"type": "stratified", "sample_count": spp, "jitter": False, "seed": seed}
+    return {"type": "independent", "sample_count": spp, "seed": seed}
+
+
+def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optional[dict] = None) -> dict:
+    """Mitsuba sensor for ``camera`` (fov_axis 'x'; orthographic extent by a to_world scale)."""
+    import mitsuba as mi
+    film = {"type": "hdrfilm", "width": int(camera.width), "height": int(camera.height),
+            "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"}
+    if extra_film:
+        film.update(extra_film)
+    to_world = look_at(camera.position, camera.forward, camera.up)
+    d: dict[str, Any] = {"film": film, "sampler": sampler_dict(spp, seed),
+                         "near_clip": float(camera.near), "far_clip": float(camera.far)}
+    if camera.projection == "orthographic":
+        # Mitsuba's orthographic sensor spans x in [-1, 1], y in [-1/aspect, 1/aspect] before to_world.
+        sx = camera.ortho_width / 2.0
+        sy = camera.ortho_height * camera.aspect / 2.0
+        d.update(type="orthographic", to_world=to_world @ mi.ScalarTransform4f().scale([sx, sy, 1.0]))
+    else:
+        d.update(type="perspective", fov=float(camera.fov_x), fov_axis="x", to_world=to_world)
+    return d
+
+
+def material_dict(m: Material, *, two_sided: bool = False) -> dict:
+    """A ``phong`` BSDF; zero coefficients are left out (the plugin's default is 0)."""
+    d: dict[str, Any] = {"type": "phong", "diffuse_reflectance": _rgb(m.kd)}
+    if tuple(m.ka) != tuple(m.kd):
+        d["ambient_reflectance"] = _rgb(m.ka)
+    if m.has_specular:
+        d["specular_reflectance"] = _rgb(m.ks)
+        d["exponent"] = float(m.exponent)
+        d["lobe"] = m.lobe
+    if m.has_emission:
+        d["emission"] = _rgb(m.emission)
+    if two_sided:
+        d["two_sided"] = True
+    return d
+
+
+def _frame(normal) -> np.ndarray:
+    """3x3 rotation whose third column is ``normal`` (Frisvad/Duff et al. orthonormal basis)."""
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    sign = math.copysign(1.0, n[2])
+    a = -1.0 / (sign + n[2])
+    b = n[0] * n[1] * a
+    s = np.array([1.0 + sign * n[0] * n[0] * a, sign * b, -sign * n[0]])
+    t = np.array([b, sign + n[1] * n[1] * a, -n[1]])
+    return np.stack([s, t, n], axis=1)
+
+
+def _matrix(m: np.ndarray):
+    import mitsuba as mi
+    return mi.ScalarTransform4f(np.asarray(m, dtype=np.float64).tolist())
+
+
+def disk_to_world(d: Disk) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = _frame(d.normal) * d.radius
+    m[:3, 3] = d.center
+    return m
+
+
+def rectangle_to_world(r: Rectangle) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2] = r.u, r.v, r.normal
+    m[:3, 3] = r.center
+    return m
+
+
+def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None):
+    """An ``mi.Mesh`` filled straight from the model's numpy arrays (no file round trip)."""
+    import drjit as dr
+    import mitsuba as mi
+    props = mi.Properties()
+    if bsdf is not None:
+        props["bsdf"] = bsdf
+    if emitter is not None:
+        props["emitter"] = emitter
+    has_n = mesh.normals is not None
+    m = mi.Mesh(mesh.prim_path or "mesh", mesh.positions.shape[0], mesh.indices.shape[0], props,
+                has_vertex_normals=has_n)
+    params = mi.traverse(m)
+    params["vertex_positions"] = mi.Float(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
+    params["faces"] = mi.UInt32(np.ascontiguousarray(mesh.indices, dtype=np.uint32).ravel())
+    if has_n:
+        params["vertex_normals"] = mi.Float(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
+    params.update()
+    return m
+
+
+def shape_dict(shape, bsdf_ref: dict, emitter: Optional[dict] = None) -> Any:
+    """A Mitsuba shape dict for a sphere, disk or rectangle."""
+    if isinstance(shape, TriangleMesh):
+        raise TypeError("triangle meshes are built with mesh_object(), not as a dict")
+    if isinstance(shape, Sphere):
+        d = {"type": "sphere", "center": list(map(float, shape.center)), "radius": float(shape.radius)}
+    elif isinstance(shape, Disk):
+        d = {"type": "disk", "to_world": _matrix(disk_to_world(shape))}
+    elif isinstance(shape, Rectangle):
+        d = {"type": "rectangle", "to_world": _matrix(rectangle_to_world(shape))}
+    else:  # pragma: no cover - the model has no other shapes
+        raise TypeError(f"unknown shape {type(shape).__name__}")
+    d["bsdf"] = bsdf_ref
+    if emitter is not None:
+        d["emitter"] = emitter
+    return d
+
+
+def light_dict(light: Light, mode: str = "classic") -> dict:
+    """A ``phong_point`` / ``phong_spot`` / ``phong_directional`` emitter (MODEL.md 2 and 4).
+
+    In physical mode the attenuation modes are dropped (MODEL.md 3: the
+    physical falloff is inverse-square) and the OpenGL colours are not used.
+    """
+    d: dict[str, Any] = {"type": f"phong_{light.kind}", "intensity": _rgb(light.color)}
+    if light.kind == "directional":
+        d["direction"] = list(map(float, light.direction))
+    else:
+        d["position"] = list(map(float, light.position))
+    if light.kind == "spot":
+        d["direction"] = list(map(float, light.direction))
+        d["cutoff_angle"] = float(light.cutoff_angle)
+        d["exponent"] = float(light.spot_exponent)
+        if light.softness:
+            d["softness"] = float(light.softness)
+    if mode == "classic":
+        if not _is_zero(light.ambient):
+            d["ambient"] = _rgb(light.ambient)
+        if light.diffuse is not None:
+            d["diffuse"] = _rgb(light.diffuse)
+        if light.specular is not None:
+            d["specular"] = _rgb(light.specular)
+        if light.kind != "directional" and light.attenuation != "none":
+            import mitsuba as mi
+            d["attenuation"] = light.attenuation
+            d["radius"] = float(light.radius)
+            if light.attenuation == "gl":
+                d["gl_attenuation"] = mi.ScalarVector3f(*map(float, light.gl_attenuation))
+    return d
+
+
+def area_light_shape(light: Light) -> Optional[dict]:
+    """Physical mode: the Mitsuba area emitter for a USD area light (MODEL.md 4, 'other lights')."""
+    import mitsuba as mi
+    a = light.area
+    if a is None:
+        return None
+    m = np.asarray(a.to_world, dtype=np.float64)
+    emitter = {"type": "area", "radiance": _rgb(a.radiance)}
+    black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
+    if a.kind == "sphere":
+        return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
+                "emitter": emitter, "bsdf": black}
+    if a.kind == "rect":
+        # UsdLux RectLight: width along X, height along Y, emits along -Z: flip Z so Mitsuba's +Z normal faces it.
+        s = np.diag([a.width / 2.0, a.height / 2.0, -1.0, 1.0])
+        return {"type": "rectangle", "to_world": _matrix(m @ s), "emitter": emitter, "bsdf": black}
+    if a.kind == "disk":
+        s = np.diag([a.radius, a.radius, -1.0, 1.0])
+        return {"type": "disk", "to_world": _matrix(m @ s), "emitter": emitter, "bsdf": black}
+    if a.kind == "cylinder":
+        # UsdLux CylinderLight: axis X of its transform, centred, `length` long.
+        p0 = m @ np.array([-a.length / 2.0, 0.0, 0.0, 1.0])
+        p1 = m @ np.array([a.length / 2.0, 0.0, 0.0, 1.0])
+        return {"type": "cylinder", "p0": p0[:3].tolist(), "p1": p1[:3].tolist(), "radius": float(a.radius),
+                "emitter": emitter, "bsdf": black}
+    return None
+
+
+@dataclass(frozen=True)
+class BuildOptions:
+    """How to build: ``mode`` classic|physical, ``integrator`` (None: phong_local / path), ``spp``, ``seed``,
+    ``aovs`` (hit position and shading normal channels, classic only), ``max_depth`` for path tracers."""
+
+    mode: str = "classic"
+    integrator: Optional[str] = None
+    spp: int = 1
+    seed: int = 0
+    aovs: bool = False
+    max_depth: int = -1
+
+
+def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
+    lm = scene.light_model
+    name = opts.integrator or (CLASSIC_INTEGRATOR if opts.mode == "classic" else "path")
+    if name == CLASSIC_INTEGRATOR:
+        d: dict[str, Any] = {"type": CLASSIC_INTEGRATOR}
+        if not _is_zero(lm.ambient):
+            d["ambient"] = _rgb(lm.ambient)
+        if not _is_zero(lm.background):
+            d["background"] = _rgb(lm.background)
+        d.update(shadows=bool(lm.shadows), two_sided=bool(lm.two_sided), local_viewer=bool(lm.local_viewer),
+                 clamp=bool(lm.clamp))
+        if opts.aovs:
+            d["aovs"] = True
+        return d
+    d = {"type": name}
+    if name in ("path", "prb", "prb_basic", "volpath", "prb_projective") and opts.max_depth != -1:
+        d["max_depth"] = int(opts.max_depth)
+    if name == "direct":
+        d["hide_emitters"] = False
+    return d
+
+
+def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
+    """The Mitsuba scene dict for ``scene`` (MODEL.md 2 for classic, 3 for physical mode).
+
+    Classic: ``phong_local`` with the light model's options; every light a
+    ``phong_*`` emitter with its classic parameters; area lights become point
+    lights (MODEL.md 4).  Physical: the same BSDFs (their physical eval),
+    point/spot/directional emitters with inverse-square falloff, area lights as
+    Mitsuba ``area`` emitters, DomeLight ambient as a ``constant`` environment,
+    material emission as an ``area`` emitter on the shape.
+    """
+    mode = opts.mode
+    d: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
+                         "sensor": sensor_dict(scene.camera, opts.spp, opts.seed)}
+    two_sided = scene.light_model.two_sided
+    mat_ids: dict[Material, str] = {}
+    for i, m in enumerate(scene.materials):
+        key = f"mat{i}"
+        mat_ids[m] = key
+        d[key] = material_dict(m, two_sided=two_sided)
+    meshes = []
+    for i, s in enumerate(scene.shapes):
+        ref = {"type": "ref", "id": mat_ids[s.material]}
+        emitter = None
+        if mode == "physical" and s.material.has_emission:
+            emitter = {"type": "area", "radiance": _rgb(s.material.emission)}
+        if isinstance(s, TriangleMesh):
+            meshes.append((f"shape{i}", s, mat_ids[s.material], emitter))
+            continue
+        d[f"shape{i}"] = shape_dict(s, ref, emitter)
+    for i, l in enumerate(scene.lights):
+        if mode == "physical" and l.area is not None:
+            shp = area_light_shape(l)
+            if shp is not None:
+                d[f"light{i}"] = shp
+                continue
+        d[f"light{i}"] = light_dict(l, mode)
+    if mode == "physical" and not _is_zero(scene.light_model.ambient):
+        d["ambient_env"] = {"type": "constant", "radiance": _rgb(scene.light_model.ambient)}
+    if meshes:
+        d["__meshes__"] = meshes
+    return d
+
+
+def load_scene(scene: Scene, opts: BuildOptions = BuildOptions()):
+    """Build and load the Mitsuba scene (``mi.Scene``). Triangle meshes are created from numpy directly."""
+    import mitsuba as mi
+    d = build_scene_dict(scene, opts)
+    meshes = d.pop("__meshes__", [])
+    if meshes:
+        # Meshes need their BSDF objects at construction: load the BSDFs first, then share them.
+        bsdfs = {}
+        for key, _, mat_key, _ in meshes:
+            if mat_key not in bsdfs:
+                bsdfs[mat_key] = mi.load_dict(d[mat_key])
+        for k, v in bsdfs.items():
+            d[k] = v
+        for key, mesh, mat_key, emitter in meshes:
+            em = mi.load_dict(emitter) if emitter is not None else None
+            d[key] = mesh_object(mesh, bsdfs[mat_key], em)
+    return mi.load_dict(d)
+
+
+def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
+    """Lines for ``--explain``: features used, approximations and ignored USD features with prim paths."""
+    mode = mode or scene.light_model.mode
+    lines = [f"scene    {scene.source or '(in memory)'}", f"mode     {mode}",
+             f"features {', '.join(sorted(scene.features)) or '(none)'}",
+             f"shapes   {len(scene.shapes)} ({sum(isinstance(s, TriangleMesh) for s in scene.shapes)} meshes, "
+             f"{sum(s.triangle_count for s in scene.shapes if isinstance(s, TriangleMesh))} triangles)",
+             f"lights   {len(scene.lights)}", f"materials {len(scene.materials)}"]
+    for a in scene.approximations:
+        lines.append(f"approximated {a.prim_path}: {a.feature}: {a.reason}")
+    for ig in scene.ignored:
+        lines.append(f"ignored  {ig.prim_path}: {ig.feature}: {ig.reason}")
+    if mode == "physical":
+        for l in scene.lights:
+            if l.attenuation not in ("none", "inverse_square") and l.kind != "directional":
+                lines.append(f"ignored  {l.prim_path}: phong:attenuation={l.attenuation}: classic-only "
+                             "(physical mode uses inverse-square falloff)")
+            if any(not _is_zero(c) for c in (l.ambient,)) or l.diffuse is not None or l.specular is not None:
+                lines.append(f"ignored  {l.prim_path}: phong:ambientColor/diffuseColor/specularColor: classic-only")
+        if not _is_zero(scene.light_model.ambient):
+            lines.append("approximated DomeLight ambient: a constant environment emitter (MODEL.md 3)")
+    return lines

@@ -1,0 +1,98 @@
+"""Render a scene model with Mitsuba and return numpy images.
+
+- :func:`render_scene` -- build, load and render; returns a :class:`RenderResult`
+  with the RGB image (float32, linear), any AOV channels, and the compile and
+  render times measured apart (render time waits for the kernels with
+  ``dr.sync_thread()``).
+- :func:`write_image` -- EXR (linear) or PNG (sRGB-encoded, 8 bit), written
+  atomically (a temporary file renamed into place: never a half-written file).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import Scene
+from .build import BuildOptions, load_scene
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    image: np.ndarray                      # (H, W, 3) float32, linear
+    aovs: dict = field(default_factory=dict)  # name -> (H, W, k) float32
+    variant: str = ""
+    integrator: str = ""
+    spp: int = 1
+    compile_seconds: float = 0.0
+    render_seconds: float = 0.0
+
+
+def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: bool = False) -> RenderResult:
+    """Render ``scene``; with ``warmup`` the first (tracing + JIT compiling) render is not timed."""
+    import drjit as dr
+    import mitsuba as mi
+    t0 = time.perf_counter()
+    mscene = load_scene(scene, opts)
+    t1 = time.perf_counter()
+    if warmup:
+        mi.render(mscene, spp=opts.spp, seed=opts.seed)
+        dr.sync_thread()
+    t2 = time.perf_counter()
+    img = mi.render(mscene, spp=opts.spp, seed=opts.seed)
+    arr = np.array(img, dtype=np.float32)
+    dr.sync_thread()
+    t3 = time.perf_counter()
+    if arr.ndim == 2:
+        arr = arr[..., None]
+    rgb = arr[..., :3] if arr.shape[-1] >= 3 else np.repeat(arr[..., :1], 3, axis=-1)
+    aovs = {}
+    integ = mscene.integrator()
+    names = list(integ.aov_names()) if hasattr(integ, "aov_names") else []
+    if names and arr.shape[-1] >= 3 + len(names):
+        extra = arr[..., arr.shape[-1] - len(names):]
+        groups: dict[str, list[int]] = {}
+        for i, n in enumerate(names):
+            groups.setdefault(n.split(".")[0], []).append(i)
+        aovs = {g: extra[..., idx] for g, idx in groups.items()}
+    return RenderResult(image=np.ascontiguousarray(rgb), aovs=aovs, variant=mi.variant(),
+                        integrator=integ.class_name() if hasattr(integ, "class_name") else str(type(integ).__name__),
+                        spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB transfer function on values clipped to [0, 1]."""
+    x = np.clip(np.nan_to_num(linear, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Write ``image`` (H, W, 3 linear) as EXR (float32, linear) or PNG (sRGB, 8 bit) atomically."""
+    import mitsuba as mi
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".exr", ".png"):
+        raise SceneError("output must end in .exr or .png", file=path)
+    out_dir = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(out_dir):
+        raise SceneError("output directory does not exist", file=path)
+    fd, tmp = tempfile.mkstemp(suffix=ext, dir=out_dir, prefix=".tmp-")
+    os.close(fd)
+    try:
+        if ext == ".exr":
+            bmp = mi.Bitmap(np.ascontiguousarray(image, dtype=np.float32), mi.Bitmap.PixelFormat.RGB)
+            bmp.write(tmp)
+        else:
+            enc = np.round(srgb_encode(np.asarray(image, dtype=np.float64)) * 255.0).astype(np.uint8)
+            bmp = mi.Bitmap(np.ascontiguousarray(enc), mi.Bitmap.PixelFormat.RGB)
+            bmp.write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

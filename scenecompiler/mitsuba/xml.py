@@ -1,0 +1,173 @@
+"""Scene model -> Mitsuba 3 XML file (meshes written beside it as binary PLY).
+
+- :func:`write_xml` -- the file Mitsuba loads (``mi.load_file``) once
+  ``phong_plugin.register()`` ran; it renders the same image as the dict path
+  because it is written *from* that dict (:func:`build.build_scene_dict`).
+- :func:`write_ply` -- a binary little-endian PLY with optional vertex normals.
+
+Writes go to temporary names renamed into place, so an error never leaves a
+half-written scene behind.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import Scene, TriangleMesh
+from .build import BuildOptions, build_scene_dict
+
+_SHAPES = {"sphere", "disk", "rectangle", "cylinder", "cube", "ply", "obj", "serialized", "mesh"}
+_EMITTERS_PREFIX = ("phong_point", "phong_spot", "phong_directional")
+_EMITTERS = {"area", "constant", "point", "spot", "directional", "envmap", "projector"} | set(_EMITTERS_PREFIX)
+_POINTS = {"position", "center", "p0", "p1", "origin", "target"}
+_KEY_TAGS = {"integrator", "sensor", "film", "sampler", "rfilter", "bsdf", "emitter", "texture"}
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _tag_for(key: str, value: dict) -> str:
+    if key in _KEY_TAGS:
+        return key
+    t = value.get("type", "")
+    if t in _SHAPES:
+        return "shape"
+    if t in _EMITTERS:
+        return "emitter"
+    if t in ("bitmap", "checkerboard", "mesh_attribute"):
+        return "texture"
+    return "bsdf"
+
+
+def _value_xml(name: str, v: Any, indent: str) -> list[str]:
+    import mitsuba as mi
+    q = quoteattr(name)
+    if isinstance(v, bool):
+        return [f'{indent}<boolean name={q} value="{"true" if v else "false"}"/>']
+    if isinstance(v, int):
+        return [f'{indent}<integer name={q} value="{v}"/>']
+    if isinstance(v, float):
+        return [f'{indent}<float name={q} value="{_num(v)}"/>']
+    if isinstance(v, str):
+        return [f'{indent}<string name={q} value={quoteattr(v)}/>']
+    if isinstance(v, mi.ScalarTransform4f):
+        m = np.array(v.matrix, dtype=np.float64).reshape(4, 4)
+        vals = " ".join(_num(x) for x in m.ravel())
+        return [f'{indent}<transform name={q}>', f'{indent}    <matrix value="{vals}"/>', f'{indent}</transform>']
+    if isinstance(v, (mi.ScalarVector3f, mi.ScalarPoint3f)) or (isinstance(v, (list, tuple)) and len(v) == 3):
+        x, y, z = (float(c) for c in v)
+        tag = "point" if name in _POINTS else "vector"
+        return [f'{indent}<{tag} name={q} x="{_num(x)}" y="{_num(y)}" z="{_num(z)}"/>']
+    if isinstance(v, dict) and v.get("type") == "rgb":
+        vals = ", ".join(_num(c) for c in v["value"])
+        return [f'{indent}<rgb name={q} value="{vals}"/>']
+    if isinstance(v, dict) and v.get("type") == "ref":
+        return [f'{indent}<ref name={q} id={quoteattr(v["id"])}/>']
+    if isinstance(v, dict):
+        return _plugin_xml(name, v, indent, named=True)
+    raise SceneError(f"cannot write parameter {name!r} of type {type(v).__name__} to Mitsuba XML")
+
+
+def _plugin_xml(key: str, d: dict, indent: str, named: bool = False, plugin_id: str | None = None) -> list[str]:
+    tag = _tag_for(key, d)
+    attrs = f' type={quoteattr(d["type"])}'
+    if plugin_id:
+        attrs += f" id={quoteattr(plugin_id)}"
+    elif named and tag == "texture":
+        attrs += f" name={quoteattr(key)}"
+    lines = [f"{indent}<{tag}{attrs}>"]
+    for k, v in d.items():
+        if k == "type":
+            continue
+        lines += _value_xml(k, v, indent + "    ")
+    lines.append(f"{indent}</{tag}>")
+    return lines
+
+
+def write_ply(path: str, mesh: TriangleMesh) -> None:
+    """Binary little-endian PLY: float32 x y z (nx ny nz), faces as uchar count + int32 indices."""
+    n_v, n_f = mesh.positions.shape[0], mesh.indices.shape[0]
+    has_n = mesh.normals is not None
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")] + ([("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")] if has_n else [])
+    verts = np.empty(n_v, dtype=fields)
+    verts["x"], verts["y"], verts["z"] = mesh.positions.T.astype(np.float32)
+    if has_n:
+        verts["nx"], verts["ny"], verts["nz"] = mesh.normals.T.astype(np.float32)
+    faces = np.empty(n_f, dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    faces["n"] = 3
+    faces["i"] = mesh.indices.astype(np.int32)
+    header = ["ply", "format binary_little_endian 1.0", f"comment {mesh.prim_path}", f"element vertex {n_v}",
+              "property float x", "property float y", "property float z"]
+    if has_n:
+        header += ["property float nx", "property float ny", "property float nz"]
+    header += [f"element face {n_f}", "property list uchar int vertex_indices", "end_header"]
+    with open(path, "wb") as f:
+        f.write(("\n".join(header) + "\n").encode("ascii"))
+        f.write(verts.tobytes())
+        f.write(faces.tobytes())
+
+
+def scene_xml(scene: Scene, opts: BuildOptions, mesh_files: dict[str, str]) -> str:
+    """The XML text; ``mesh_files`` maps the dict key of each mesh to its PLY path relative to the XML."""
+    d = build_scene_dict(scene, opts)
+    meshes = d.pop("__meshes__", [])
+    lines = ['<?xml version="1.0" encoding="utf-8"?>',
+             f"<!-- written by scenecompiler from {scene.source or 'a scene model'}; needs phong_plugin.register() -->",
+             '<scene version="3.0.0">']
+    for key, value in d.items():
+        if key == "type":
+            continue
+        if isinstance(value, dict) and _tag_for(key, value) == "bsdf" and key.startswith("mat"):
+            lines += _plugin_xml(key, value, "    ", plugin_id=key)
+        else:
+            lines += _plugin_xml(key, value, "    ")
+    for key, mesh, mat_key, emitter in meshes:
+        lines.append(f'    <shape type="ply" id={quoteattr(key)}>')
+        lines.append(f'        <string name="filename" value={quoteattr(mesh_files[key])}/>')
+        if mesh.normals is None:
+            lines.append('        <boolean name="face_normals" value="true"/>')
+        lines.append(f'        <ref id={quoteattr(mat_key)}/>')
+        if emitter is not None:
+            lines += _plugin_xml("emitter", emitter, "        ")
+        lines.append("    </shape>")
+    lines.append("</scene>")
+    return "\n".join(lines) + "\n"
+
+
+def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildOptions()) -> list[str]:
+    """Write ``path`` and its meshes (``<stem>_meshes/shapeN.ply``); returns the files written."""
+    path = os.fspath(path)
+    out_dir = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(out_dir):
+        raise SceneError("output directory does not exist", file=path)
+    stem = os.path.splitext(os.path.basename(path))[0]
+    mesh_dir_rel = f"{stem}_meshes"
+    d_meshes = [(f"shape{i}", s) for i, s in enumerate(scene.shapes) if isinstance(s, TriangleMesh)]
+    mesh_files = {key: f"{mesh_dir_rel}/{key}.ply" for key, _ in d_meshes}
+    text = scene_xml(scene, opts, mesh_files)
+    written = []
+    if d_meshes:
+        os.makedirs(os.path.join(out_dir, mesh_dir_rel), exist_ok=True)
+        for key, mesh in d_meshes:
+            target = os.path.join(out_dir, mesh_files[key])
+            fd, tmp = tempfile.mkstemp(suffix=".ply", dir=os.path.dirname(target), prefix=".tmp-")
+            os.close(fd)
+            try:
+                write_ply(tmp, mesh)
+                os.replace(tmp, target)
+            except BaseException:
+                os.path.exists(tmp) and os.unlink(tmp)
+                raise
+            written.append(target)
+    fd, tmp = tempfile.mkstemp(suffix=".xml", dir=out_dir, prefix=".tmp-")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+    written.append(path)
+    return written

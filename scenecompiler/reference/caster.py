@@ -1,0 +1,277 @@
+"""A fully analytic float64 ray caster for the scene model's shapes.
+
+No acceleration structure: every ray is tested against every shape
+(vectorised numpy); triangle meshes use the Moller-Trumbore test over all
+rays x all triangles in memory-bounded chunks.  That is exact and simple, and
+slow for big meshes, so :func:`intersect` refuses (``SceneError``) a call
+whose rays x triangles exceed ``max_tests`` (default
+:data:`DEFAULT_MAX_TESTS`).
+
+Per shape (all intersected from both sides, as Mitsuba does):
+- Sphere(c, r): the smallest root t of |o + t d - c| = r in (t_min, t_max];
+  geometric = shading normal = (p - c) / r (outward).
+- Disk(c, n, r): the plane (p - c).n = 0 with |p - c| <= r; normal n.
+- Rectangle(c, u, v): c + s u + t v, |s|, |t| <= 1 (the parallelogram's 2x2
+  system is solved, u and v need not be orthogonal); normal normalize(u x v).
+- TriangleMesh: Moller-Trumbore, barycentrics inclusive of the edges;
+  geometric normal normalize((p1 - p0) x (p2 - p0)); shading normal the
+  barycentric interpolation of the vertex normals, normalised (the geometric
+  normal when ``normals`` is None or the interpolation vanishes).
+
+A hit counts for t in (t_min, t_max]; misses have t = inf, NaN position and
+normals, shape_index = material_index = -1.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import Disk, Material, Rectangle, Scene, Shape, Sphere, TriangleMesh
+
+#: The most ray-triangle tests one :func:`intersect` call may do (about a
+#: minute of numpy on one core).
+DEFAULT_MAX_TESTS: int = 200_000_000
+
+# Elements of one (rays, triangles) work array per chunk: bounds memory to a
+# few hundred MB for the ~10 float64 temporaries Moller-Trumbore needs.
+_CHUNK_ELEMENTS = 1_000_000
+
+
+@dataclass(frozen=True)
+class Hits:
+    """The first hit of each ray (arrays over K rays).
+
+    t (K,), position (K, 3), geometric_normal (K, 3), shading_normal (K, 3),
+    shape_index (K,) int64 into the shape sequence, material_index (K,) int64
+    into ``scene.materials`` (-1 where the caller gave no scene).
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    geometric_normal: np.ndarray
+    shading_normal: np.ndarray
+    shape_index: np.ndarray
+    material_index: np.ndarray
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.shape_index >= 0
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / n
+
+
+def _sphere(s: Sphere, o, d, t_min, t_max):
+    c = np.asarray(s.center, np.float64)
+    r = float(s.radius)
+    if not r > 0:
+        raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
+    oc = o - c
+    dd = np.einsum("ij,ij->i", d, d)
+    b = np.einsum("ij,ij->i", oc, d) / dd
+    # Distance^2 from the centre to the ray's line, computed from the foot of
+    # the perpendicular: far more accurate than b^2 - c for distant spheres.
+    foot = oc - b[:, None] * d
+    disc = (r * r - np.einsum("ij,ij->i", foot, foot)) / dd
+    ok = disc >= 0
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    t0, t1 = -b - sq, -b + sq
+    t = np.where((t0 > t_min) & (t0 <= t_max), t0, np.where((t1 > t_min) & (t1 <= t_max), t1, np.inf))
+    t = np.where(ok, t, np.inf)
+    p = o + t[:, None] * d
+    n = (p - c) / r
+    return t, p, n, n
+
+
+def _plane(center, normal, o, d, t_min, t_max):
+    denom = d @ normal
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = ((center - o) @ normal) / denom
+    t = np.where((denom != 0) & (t > t_min) & (t <= t_max), t, np.inf)
+    finite = np.isfinite(t)
+    p = o + np.where(finite, t, 0.0)[:, None] * d
+    return t, p, finite
+
+
+def _disk(s: Disk, o, d, t_min, t_max):
+    n = np.asarray(s.normal, np.float64)
+    nn = np.linalg.norm(n)
+    if not (nn > 0 and s.radius > 0):
+        raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
+    n = n / nn
+    c = np.asarray(s.center, np.float64)
+    t, p, finite = _plane(c, n, o, d, t_min, t_max)
+    q = p - c
+    inside = np.einsum("ij,ij->i", q, q) <= s.radius * s.radius
+    t = np.where(finite & inside, t, np.inf)
+    nrm = np.broadcast_to(n, p.shape)
+    return t, p, nrm, nrm
+
+
+def _rectangle(s: Rectangle, o, d, t_min, t_max):
+    u = np.asarray(s.u, np.float64)
+    v = np.asarray(s.v, np.float64)
+    n = np.cross(u, v)
+    nn = np.linalg.norm(n)
+    if not nn > 0:
+        raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
+    n = n / nn
+    c = np.asarray(s.center, np.float64)
+    t, p, finite = _plane(c, n, o, d, t_min, t_max)
+    q = p - c
+    g = np.array([[u @ u, u @ v], [u @ v, v @ v]])
+    rhs = np.stack([q @ u, q @ v], axis=-1)
+    st = np.linalg.solve(g, rhs.T).T
+    inside = (np.abs(st[:, 0]) <= 1.0) & (np.abs(st[:, 1]) <= 1.0)
+    t = np.where(finite & inside, t, np.inf)
+    nrm = np.broadcast_to(n, p.shape)
+    return t, p, nrm, nrm
+
+
+def _mesh(s: TriangleMesh, o, d, t_min, t_max):
+    pos, idx = s.positions, s.indices
+    k = o.shape[0]
+    f = idx.shape[0]
+    best_t = np.full(k, np.inf)
+    best_f = np.full(k, -1, np.int64)
+    best_u = np.zeros(k)
+    best_v = np.zeros(k)
+    if f == 0 or k == 0:
+        return best_t, np.full((k, 3), np.nan), np.full((k, 3), np.nan), np.full((k, 3), np.nan)
+    if idx.min() < 0 or idx.max() >= pos.shape[0]:
+        raise SceneError(f"mesh face indices reach outside its {pos.shape[0]} points", prim=s.prim_path)
+    v0, v1, v2 = pos[idx[:, 0]], pos[idx[:, 1]], pos[idx[:, 2]]
+    e1, e2 = v1 - v0, v2 - v0
+    step = max(1, _CHUNK_ELEMENTS // f)
+    for a in range(0, k, step):
+        b = min(k, a + step)
+        oc, dc = o[a:b, None, :], d[a:b, None, :]
+        pvec = np.cross(dc, e2[None])                        # (R, F, 3)
+        det = np.einsum("rfi,fi->rf", pvec, e1)
+        good = det != 0
+        inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)
+        tvec = oc - v0[None]
+        uu = np.einsum("rfi,rfi->rf", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1[None])
+        vv = np.einsum("rfi,rfi->rf", np.broadcast_to(dc, qvec.shape), qvec) * inv
+        tt = np.einsum("rfi,fi->rf", qvec, e2) * inv
+        ok = good & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (tt > t_min[a:b, None]) & (tt <= t_max[a:b, None])
+        tt = np.where(ok, tt, np.inf)
+        j = np.argmin(tt, axis=1)
+        rows = np.arange(b - a)
+        tj = tt[rows, j]
+        hit = np.isfinite(tj)
+        best_t[a:b] = tj
+        best_f[a:b] = np.where(hit, j, -1)
+        best_u[a:b] = uu[rows, j]
+        best_v[a:b] = vv[rows, j]
+    hit = best_f >= 0
+    fi = np.where(hit, best_f, 0)
+    p = o + np.where(hit, best_t, 0.0)[:, None] * d
+    ng = _normalize(np.cross(e1[fi], e2[fi]))
+    if s.normals is not None:
+        nv = s.normals
+        w0 = 1.0 - best_u - best_v
+        ns = (w0[:, None] * nv[idx[fi, 0]] + best_u[:, None] * nv[idx[fi, 1]] + best_v[:, None] * nv[idx[fi, 2]])
+        ln = np.linalg.norm(ns, axis=-1, keepdims=True)
+        ns = np.where(ln > 0, ns / np.where(ln > 0, ln, 1.0), ng)
+    else:
+        ns = ng
+    return best_t, p, ng, ns
+
+
+def triangle_budget_check(shapes: Sequence[Shape], ray_count: int, max_tests: int = DEFAULT_MAX_TESTS) -> None:
+    """Raise SceneError if ``ray_count`` rays x all triangles exceeds ``max_tests``."""
+    tris = sum(s.triangle_count for s in shapes if isinstance(s, TriangleMesh))
+    if tris and ray_count * tris > max_tests:
+        big = max((s for s in shapes if isinstance(s, TriangleMesh)), key=lambda s: s.triangle_count)
+        raise SceneError(
+            f"reference caster: {ray_count} rays x {tris} triangles = {ray_count * tris:.3g} ray-triangle tests "
+            f"exceed its budget of {max_tests:.3g} (no BVH); use a smaller image, fewer spp or a coarser mesh",
+            prim=big.prim_path)
+
+
+def intersect(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarray, *,
+              t_min=0.0, t_max=np.inf, materials: Optional[Sequence[Material]] = None,
+              max_tests: int = DEFAULT_MAX_TESTS) -> Hits:
+    """First hits of rays ``origins`` + t ``directions`` (K, 3) with ``shapes``.
+
+    t_min / t_max: scalars or (K,) arrays; a hit needs t_min < t <= t_max.
+    materials: the table ``material_index`` refers to (default: none, -1).
+    """
+    o = np.ascontiguousarray(np.asarray(origins, np.float64).reshape(-1, 3))
+    d = np.ascontiguousarray(np.asarray(directions, np.float64).reshape(-1, 3))
+    k = o.shape[0]
+    tmin = np.broadcast_to(np.asarray(t_min, np.float64), (k,))
+    tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
+    triangle_budget_check(shapes, k, max_tests)
+    best_t = np.full(k, np.inf)
+    best_p = np.full((k, 3), np.nan)
+    best_ng = np.full((k, 3), np.nan)
+    best_ns = np.full((k, 3), np.nan)
+    best_s = np.full(k, -1, np.int64)
+    for i, s in enumerate(shapes):
+        if isinstance(s, Sphere):
+            t, p, ng, ns = _sphere(s, o, d, tmin, tmax)
+        elif isinstance(s, Disk):
+            t, p, ng, ns = _disk(s, o, d, tmin, tmax)
+        elif isinstance(s, Rectangle):
+            t, p, ng, ns = _rectangle(s, o, d, tmin, tmax)
+        elif isinstance(s, TriangleMesh):
+            t, p, ng, ns = _mesh(s, o, d, tmin, tmax)
+        else:
+            raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
+                             prim=getattr(s, "prim_path", None))
+        closer = t < best_t
+        best_t = np.where(closer, t, best_t)
+        best_p = np.where(closer[:, None], p, best_p)
+        best_ng = np.where(closer[:, None], ng, best_ng)
+        best_ns = np.where(closer[:, None], ns, best_ns)
+        best_s = np.where(closer, i, best_s)
+    mat = np.full(k, -1, np.int64)
+    if materials is not None and len(shapes):
+        table = list(materials)
+        shape_mat = np.array([table.index(s.material) for s in shapes], np.int64)
+        mat = np.where(best_s >= 0, shape_mat[np.maximum(best_s, 0)], -1)
+    return Hits(best_t, best_p, best_ng, best_ns, best_s, mat)
+
+
+def cast(scene: Scene, origins: np.ndarray, directions: np.ndarray, *, t_min=0.0, t_max=np.inf,
+         max_tests: int = DEFAULT_MAX_TESTS) -> Hits:
+    """:func:`intersect` against ``scene.shapes``, material_index into ``scene.materials``."""
+    return intersect(scene.shapes, origins, directions, t_min=t_min, t_max=t_max,
+                     materials=scene.materials, max_tests=max_tests)
+
+
+def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarray, *, t_min=0.0,
+             t_max=np.inf, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """(K,) bool: whether anything lies on each segment t in (t_min, t_max]."""
+    return intersect(shapes, origins, directions, t_min=t_min, t_max=t_max, max_tests=max_tests).hit
+
+
+def scene_scale(scene: Scene) -> float:
+    """A length for relative epsilons: max(1, the scene's extent in metres)."""
+    pts = [np.asarray(scene.camera.position, np.float64)]
+    for s in scene.shapes:
+        if isinstance(s, Sphere):
+            pts += [np.asarray(s.center) - s.radius, np.asarray(s.center) + s.radius]
+        elif isinstance(s, Disk):
+            pts += [np.asarray(s.center) - s.radius, np.asarray(s.center) + s.radius]
+        elif isinstance(s, Rectangle):
+            c, u, v = (np.asarray(x, np.float64) for x in (s.center, s.u, s.v))
+            pts += [c + u + v, c - u - v, c + u - v, c - u + v]
+        elif isinstance(s, TriangleMesh) and len(s.positions):
+            pts += [s.positions.min(axis=0), s.positions.max(axis=0)]
+    for l in scene.lights:
+        if l.kind != "directional":
+            pts.append(np.asarray(l.position, np.float64))
+    a = np.array(pts, np.float64)
+    a = a[np.all(np.isfinite(a), axis=1)]
+    ext = float(np.max(a.max(axis=0) - a.min(axis=0))) if len(a) else 0.0
+    return max(1.0, ext)

@@ -1,0 +1,95 @@
+"""Figures for reports (matplotlib, Agg backend, PNG bytes).
+
+- :func:`image_png` -- a linear RGB image as sRGB PNG bytes.
+- :func:`error_map_png` -- per-pixel signed error (mean over channels) with a diverging colour bar.
+- :func:`loglog_png` -- error against time curves, log-log.
+"""
+from __future__ import annotations
+
+import io
+from typing import Mapping, Sequence
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def image_png(linear: np.ndarray) -> bytes:
+    """sRGB-encoded 8-bit PNG of a linear (H, W, 3) image (clipped to [0, 1])."""
+    from ..mitsuba.render import srgb_encode
+    plt = _plt()
+    enc = srgb_encode(np.asarray(linear, dtype=np.float64))
+    buf = io.BytesIO()
+    plt.imsave(buf, enc, format="png")
+    return buf.getvalue()
+
+
+def error_map_png(render: np.ndarray, reference: np.ndarray, title: str = "render - reference") -> bytes:
+    """Signed error heat map (channel mean of render - reference), symmetric colour scale, colour bar."""
+    plt = _plt()
+    err = np.nan_to_num(np.asarray(render, np.float64) - np.asarray(reference, np.float64), nan=0.0,
+                        posinf=1e30, neginf=-1e30).mean(axis=-1)
+    lim = float(np.max(np.abs(err))) or 1e-12
+    h, w = err.shape
+    fig, ax = plt.subplots(figsize=(4.2, 4.2 * h / w + 0.3), dpi=100)
+    im = ax.imshow(err, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest")
+    ax.set_title(title, fontsize=9)
+    ax.set_xticks([]); ax.set_yticks([])
+    cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
+    cb.ax.tick_params(labelsize=7)
+    cb.formatter.set_powerlimits((-2, 2))
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def loglog_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
+               title: str = "") -> bytes:
+    """One line per series name: (x values, y values) on log-log axes."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=100)
+    for name, (x, y) in series.items():
+        x = np.asarray(x, float); y = np.asarray(y, float)
+        ok = (x > 0) & (y > 0) & np.isfinite(x) & np.isfinite(y)
+        if ok.any():
+            ax.loglog(x[ok], y[ok], marker="o", ms=3, label=name)
+    ax.set_xlabel(xlabel); ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def lines_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
+              title: str = "", logx: bool = False, logy: bool = False) -> bytes:
+    """Metric against a parameter, with optional log axes."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=100)
+    for name, (x, y) in series.items():
+        ax.plot(x, y, marker="o", ms=3, label=name)
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel); ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()

@@ -1,0 +1,264 @@
+"""Opening a USD stage and the reading context shared by the other modules.
+
+What this module decides (MODEL.md 4; ARCHITECTURE.md "usd/: reading only"):
+
+- **Opening.**  Any layer USD can open (usda, usdc, usdz; references,
+  payloads and variants are composed by USD itself, payloads loaded).  A
+  missing file, a parse error or any other ``Tf.ErrorException`` becomes one
+  :class:`~scenecompiler.errors.SceneError` naming the file (and, for parse
+  errors, the prim and attribute USD complained about).
+- **Time code.**  ``time`` given: that time code.  Otherwise the stage's
+  ``startTimeCode`` when the stage authors a time-code range, else
+  ``Usd.TimeCode.EarliestTime()``.  EarliestTime resolves to an attribute's
+  *default* value when it has no time samples and to its first sample when it
+  has some, which is what "the default time code unless the stage has time
+  samples" should mean (plain ``Usd.TimeCode.Default()`` would silently drop
+  animated-only values, e.g. an xformOp authored only as time samples reads as
+  identity).  :attr:`Scene.time_code` records the float time, or ``None`` for
+  EarliestTime.
+- **Units.**  ``metersPerUnit`` scales every length.  When the stage does not
+  author it we take **1.0** (metres), not USD's schema fallback 0.01: the
+  project's hand-written scenes are in metres, and a silent factor 100 would
+  change inverse-square light falloff by 10^4.  Authored values are used as
+  given: world matrices are
+  pre-multiplied by ``diag(mpu, mpu, mpu, 1)``, so positions, radii, sizes and
+  the light/camera placement come out in metres.
+- **Up axis.**  Recorded (``Y`` or ``Z``); coordinates are *not* rotated: the
+  model keeps the stage's own frame (MODEL.md, model.py docstring).
+
+Matrices handed to the other modules are numpy float64 4x4 in the
+column-vector convention (``p_world = M @ [x, y, z, 1]``), i.e. the transpose
+of USD's row-vector ``Gf.Matrix4d``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom
+
+from ..errors import SceneError
+from ..model import Ignored
+
+
+def open_stage(path: str | os.PathLike) -> tuple[Usd.Stage, str]:
+    """Open ``path`` with every payload loaded; return the stage and the file name used in errors."""
+    fname = os.fspath(path)
+    if not os.path.exists(fname):
+        raise SceneError("file not found", file=fname)
+    if os.path.isdir(fname):
+        raise SceneError("is a directory, not a USD file", file=fname)
+    try:
+        stage = Usd.Stage.Open(fname, Usd.Stage.LoadAll)
+    except Tf.ErrorException as e:
+        raise _parse_error(fname, str(e)) from None
+    if stage is None:  # pragma: no cover - USD raises instead in practice
+        raise SceneError("USD could not open the file", file=fname)
+    return stage, fname
+
+
+_TF_MSG = re.compile(r"\bat line \d+ in file [^:]+ : '(.*)'\s*$")
+_IN_PATH = re.compile(r"in <(/[^>]*)>")
+
+
+def _parse_error(fname: str, text: str) -> SceneError:
+    """Condense a ``Tf.ErrorException`` text into one SceneError line."""
+    msgs = []
+    for line in text.splitlines():
+        m = _TF_MSG.search(line.strip())
+        if m:
+            msgs.append(m.group(1))
+    if not msgs:
+        msgs = [" ".join(text.split()) or "USD could not open the file"]
+    # The first message is the most specific (the parser's own), the last is "Failed to open layer".
+    msg = msgs[0]
+    prim = attribute = None
+    m = _IN_PATH.search(msg)
+    if m:
+        try:
+            sp = Sdf.Path(m.group(1))
+            if sp.IsPropertyPath():
+                prim, attribute = str(sp.GetPrimPath()), sp.name
+            else:
+                prim = str(sp)
+        except Exception:  # an unparsable path in the message: keep the message only
+            pass
+        msg = _IN_PATH.sub("", msg)
+    msg = msg.replace(fname, "").strip(" :")
+    if "parse error" in " ".join(msgs) and "syntax" not in msg:
+        msg = "syntax error: " + msg
+    if len(msg) > 240:
+        msg = msg[:237] + "..."
+    return SceneError(msg or "USD could not open the file", file=fname, prim=prim, attribute=attribute)
+
+
+def resolve_time(stage: Usd.Stage, time: Optional[float], fname: str) -> tuple[Usd.TimeCode, Optional[float]]:
+    """The time code to read at and its float value for :attr:`Scene.time_code` (see module docstring)."""
+    if time is not None:
+        t = float(time)
+        if not math.isfinite(t):
+            raise SceneError(f"time code must be finite, got {time!r}", file=fname)
+        return Usd.TimeCode(t), t
+    if stage.HasAuthoredTimeCodeRange():
+        t = float(stage.GetStartTimeCode())
+        return Usd.TimeCode(t), t
+    return Usd.TimeCode.EarliestTime(), None
+
+
+def up_axis(stage: Usd.Stage) -> str:
+    axis = str(UsdGeom.GetStageUpAxis(stage))
+    return "Z" if axis == "Z" else "Y"
+
+
+def meters_per_unit(stage: Usd.Stage, fname: str) -> float:
+    if not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
+        return 1.0  # see the module docstring: unauthored means metres here
+    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+    if not math.isfinite(mpu) or mpu <= 0.0:
+        raise SceneError(f"metersPerUnit must be a positive finite number, got {mpu!r}", file=fname,
+                         prim="/", attribute="metersPerUnit")
+    return mpu
+
+
+def gf_to_np(m: Gf.Matrix4d) -> np.ndarray:
+    """USD row-vector matrix -> numpy column-vector 4x4 (the transpose)."""
+    return np.array(m, dtype=np.float64).reshape(4, 4).T
+
+
+@dataclass
+class ReadContext:
+    """State shared while walking one stage (one per :func:`read_stage` call)."""
+
+    stage: Usd.Stage
+    file: str
+    time: Usd.TimeCode
+    mpu: float
+    up: str
+    xf_cache: UsdGeom.XformCache = field(init=False)
+    ignored: list[Ignored] = field(default_factory=list)
+    approximations: list[Ignored] = field(default_factory=list)
+    cache: dict[Any, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.xf_cache = UsdGeom.XformCache(self.time)
+        self._unit = np.diag([self.mpu, self.mpu, self.mpu, 1.0])
+
+    # -- errors and notes -------------------------------------------------
+    def error(self, message: str, prim: Any = None, attribute: Optional[str] = None) -> SceneError:
+        return SceneError(message, file=self.file, prim=_path_str(prim), attribute=attribute)
+
+    def ignore(self, prim: Any, feature: str, reason: str, *, warn: bool = True) -> None:
+        """Record an unsupported feature in Scene.ignored (and warn with the prim path)."""
+        p = _path_str(prim) or "/"
+        self.ignored.append(Ignored(p, feature, reason))
+        if warn:
+            warnings.warn(f"{self.file}: {p}: {feature}: {reason}", stacklevel=3)
+
+    def approximate(self, prim: Any, feature: str, reason: str) -> None:
+        self.approximations.append(Ignored(_path_str(prim) or "/", feature, reason))
+
+    # -- transforms -------------------------------------------------------
+    def world(self, prim: Usd.Prim) -> np.ndarray:
+        """The prim's local-to-world matrix in metres (column-vector convention)."""
+        m = gf_to_np(self.xf_cache.GetLocalToWorldTransform(prim))
+        self.check_matrix(m, prim)
+        return self._unit @ m
+
+    def relative(self, prim: Usd.Prim, ancestor: Usd.Prim) -> np.ndarray:
+        """prim-to-ancestor matrix (scene units; the ancestor's own xform excluded)."""
+        m, _ = self.xf_cache.ComputeRelativeTransform(prim, ancestor)
+        m = gf_to_np(m)
+        self.check_matrix(m, prim)
+        return m
+
+    @property
+    def unit(self) -> np.ndarray:
+        return self._unit
+
+    def check_matrix(self, m: np.ndarray, prim: Usd.Prim) -> None:
+        if not np.all(np.isfinite(m)):
+            raise self.error("transform contains NaN or Inf", prim, _xform_attr(prim))
+
+    # -- attributes -------------------------------------------------------
+    def get(self, prim: Usd.Prim, attr: Any, *, legacy: Optional[str] = None, time: Optional[Usd.TimeCode] = None):
+        """Value of ``attr`` (a Usd.Attribute or a name) at the context time, NaN/Inf checked.
+
+        ``legacy``: an older un-prefixed name (UsdLux before 21 wrote ``intensity``
+        instead of ``inputs:intensity``), used when the new attribute is not authored.
+        Returns None when neither is present and the schema gives no fallback.
+        """
+        if isinstance(attr, str):
+            attr = prim.GetAttribute(attr)
+        t = self.time if time is None else time
+        use = attr
+        if legacy is not None and (not attr or not attr.HasAuthoredValue()):
+            old = prim.GetAttribute(legacy)
+            if old and old.HasAuthoredValue():
+                use = old
+        if not use:
+            return None
+        try:
+            value = use.Get(t)
+        except Tf.ErrorException as e:  # pragma: no cover - malformed value types
+            raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
+        self.check_finite(value, prim, use.GetName())
+        return value
+
+    def authored(self, prim: Usd.Prim, attr: Any, *, legacy: Optional[str] = None) -> bool:
+        if isinstance(attr, str):
+            attr = prim.GetAttribute(attr)
+        if attr and attr.HasAuthoredValue():
+            return True
+        if legacy is not None:
+            old = prim.GetAttribute(legacy)
+            return bool(old) and old.HasAuthoredValue()
+        return False
+
+    def check_finite(self, value: Any, prim: Any, attribute: Optional[str]) -> None:
+        if value is None or isinstance(value, (str, bool, Sdf.AssetPath)) or isinstance(value, type(Tf.Type)):
+            return
+        if isinstance(value, (int, float)):
+            if not math.isfinite(value):
+                raise self.error(f"value must be finite, got {value}", prim, attribute)
+            return
+        try:
+            a = np.asarray(value)
+        except Exception:
+            return
+        if a.dtype.kind in "fc" and a.size and not np.all(np.isfinite(a)):
+            raise self.error("value contains NaN or Inf", prim, attribute)
+
+
+def _path_str(prim: Any) -> Optional[str]:
+    if prim is None:
+        return None
+    if isinstance(prim, str):
+        return prim
+    if isinstance(prim, Sdf.Path):
+        return str(prim)
+    try:
+        return str(prim.GetPath())
+    except Exception:
+        return str(prim)
+
+
+def _xform_attr(prim: Usd.Prim) -> str:
+    """Name the first xformOp holding NaN/Inf (walking up), for the error line."""
+    p = prim
+    while p and not p.IsPseudoRoot():
+        xf = UsdGeom.Xformable(p)
+        if xf:
+            for op in xf.GetOrderedXformOps():
+                try:
+                    v = np.asarray(op.Get(Usd.TimeCode.EarliestTime()), dtype=np.float64)
+                except Exception:
+                    continue
+                if v.size and not np.all(np.isfinite(v)):
+                    return op.GetName() if p == prim else f"{p.GetPath()}.{op.GetName()}"
+        p = p.GetParent()
+    return "xformOpOrder"

@@ -1,0 +1,220 @@
+"""The cross-check harness: render a USD scene, evaluate the float64 reference, compare, report.
+
+USD --read--> Scene --build/render--> image --+
+                 \\--reference (float64)------+--compare--> Metrics --> report
+
+Functions
+---------
+- :func:`validate_scene` -- one scene -> :class:`ValidationResult`.
+- :func:`validate_files` -- several scenes (serial here; see :mod:`scenecompiler.batch`
+  for Dask), then ``report.html`` / ``report.json``.
+
+Two references (issue 5):
+
+- **aov**: Mitsuba's built-in ``aov`` integrator reports, for the very same
+  camera samples, the hit position, shading normal and shape of each pixel;
+  the float64 model is evaluated there.  This isolates *shading* error.
+  Only at 1 spp (an average of positions means nothing).
+- **analytic**: the float64 ray caster finds the surface point itself, so it
+  checks everything end to end (camera, geometry, shading).  Pixels on a
+  silhouette may hit different surfaces in float32 and float64; the pass rule
+  allows a small fraction of such pixels.
+
+Pass rule (documented in the README): no NaN/Inf, the primary comparison's
+max abs error <= ``tol``, and the analytic comparison (when run) has at most
+``silhouette_fraction`` of its pixels over ``tol``.
+"""
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from .errors import SceneError
+from .model import Scene
+
+DEFAULT_TOL = {"classic": 1e-4, "physical": 2e-3}
+DEFAULT_SPP = {"classic": 1, "physical": 16}
+SILHOUETTE_FRACTION = 0.01
+
+
+@dataclass(frozen=True)
+class ValidateOptions:
+    mode: Optional[str] = None
+    spp: Optional[int] = None
+    tol: Optional[float] = None
+    variant: str = "auto"
+    width: Optional[int] = None
+    height: Optional[int] = None
+    camera: Optional[str] = None
+    time: Optional[float] = None
+    global_: bool = False
+    analytic: bool = True
+    seed: int = 0
+    silhouette_fraction: float = SILHOUETTE_FRACTION
+
+
+@dataclass
+class ValidationResult:
+    name: str
+    scene_path: str
+    mode: str
+    variant: str
+    integrator: str
+    spp: int
+    tol: float
+    passed: bool
+    criterion: str
+    primary: str
+    metrics: dict[str, dict]
+    render: np.ndarray
+    reference: np.ndarray
+    reference_kind: str
+    timings: dict[str, float]
+    features: list[str]
+    notes: list[str]
+    global_render: Optional[np.ndarray] = None
+    global_direct: Optional[np.ndarray] = None
+    global_metrics: Optional[dict] = None
+    images: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "scene": self.scene_path, "mode": self.mode, "variant": self.variant,
+                "integrator": self.integrator, "spp": self.spp, "tol": self.tol, "passed": self.passed,
+                "criterion": self.criterion, "primary": self.primary, "metrics": self.metrics,
+                "reference_kind": self.reference_kind, "timings": self.timings, "features": self.features,
+                "notes": self.notes, "global_metrics": self.global_metrics, "images": self.images,
+                "width": int(self.render.shape[1]), "height": int(self.render.shape[0])}
+
+
+def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, float]:
+    """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp)."""
+    import mitsuba as mi
+    from .mitsuba.build import BuildOptions, build_scene_dict, load_scene
+    from .reference import shade_points
+    t0 = time.perf_counter()
+    opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
+    ms = load_scene(scene, opts)
+    aov = mi.load_dict({"type": "aov", "aovs": "pp:position,nn:sh_normal,si:shape_index"})
+    img = np.array(mi.render(ms, integrator=aov, spp=1, seed=mscene_opts.seed), dtype=np.float64)
+    shapes = list(ms.shapes())
+    ids = np.array(ms.shapes_dr(), dtype=np.int64) if hasattr(ms, "shapes_dr") else np.arange(1, len(shapes) + 1)
+    id_to_model = {}
+    for k, sh in enumerate(shapes):
+        sid = sh.id()
+        if sid.startswith("shape") and sid[5:].isdigit():
+            id_to_model[int(ids[k])] = int(sid[5:])
+        elif hasattr(sh, "_model_index"):
+            id_to_model[int(ids[k])] = sh._model_index
+    h, w = img.shape[:2]
+    pos = img[..., 0:3].reshape(-1, 3)
+    nrm = img[..., 3:6].reshape(-1, 3)
+    sidx = np.rint(img[..., 6].reshape(-1)).astype(np.int64)
+    shape_index = np.array([id_to_model.get(int(s), -1) for s in sidx], dtype=np.int64)
+    out = shade_points(scene, pos, nrm, shape_index, mode=mode)
+    return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0
+
+
+def validate_scene(path: str, options: ValidateOptions = ValidateOptions()) -> ValidationResult:
+    """Render ``path``, compare with the float64 reference(s), return the numbers and images."""
+    from .compare import compare
+    from .mitsuba.build import BuildOptions
+    from .mitsuba.render import render_scene
+    from .mitsuba.variants import set_variant
+    from .reference import reference_image
+    from .usd import read_stage
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    scene = read_stage(path, time=options.time, camera=options.camera, width=options.width,
+                       height=options.height, mode=options.mode)
+    timings["read_usd"] = time.perf_counter() - t0
+    mode = scene.light_model.mode
+    spp = options.spp or DEFAULT_SPP[mode]
+    tol = options.tol if options.tol is not None else DEFAULT_TOL[mode]
+    variant = set_variant(options.variant)
+    integrator = "phong_local" if mode == "classic" else "direct"
+    bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
+    res = render_scene(scene, bopts, warmup=True)
+    timings["compile"] = res.compile_seconds
+    timings["render"] = res.render_seconds
+    notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
+
+    metrics: dict[str, dict] = {}
+    refs: dict[str, np.ndarray] = {}
+    if mode == "classic" and spp == 1:
+        ref_aov, dt = _aov_reference(scene, bopts, mode)
+        timings["reference_aov"] = dt
+        refs["aov"] = ref_aov
+    if options.analytic:
+        t1 = time.perf_counter()
+        try:
+            refs["analytic"] = np.asarray(reference_image(scene, spp=spp, mode=mode), dtype=np.float64)
+            timings["reference_analytic"] = time.perf_counter() - t1
+        except SceneError as e:
+            notes.append(f"analytic reference skipped: {e}")
+    if not refs:
+        raise SceneError("no reference could be computed (the analytic caster refused and the AOV path needs "
+                         "classic mode at 1 spp)", file=path)
+    for k, ref in refs.items():
+        metrics[k] = compare(res.image, ref, tol=tol).to_dict()
+    primary = "aov" if "aov" in refs else "analytic"
+    m = metrics[primary]
+    ok = _finite_ok(m) and m["max_abs"] <= tol
+    crit = f"{primary}: max abs <= tol and no NaN/Inf"
+    if primary != "analytic" and "analytic" in metrics:
+        a = metrics["analytic"]
+        ok = ok and _finite_ok(a) and a["fraction_over_tol"] <= options.silhouette_fraction
+        crit += f"; analytic: at most {options.silhouette_fraction:.0%} of pixels over tol (silhouettes)"
+
+    g_render = g_direct = g_metrics = None
+    if options.global_:
+        from .compare import compare as _cmp
+        t2 = time.perf_counter()
+        g_spp = max(spp, 64)
+        gp = render_scene(scene, BuildOptions(mode="physical", integrator="path", spp=g_spp, seed=options.seed))
+        gd = render_scene(scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp, seed=options.seed))
+        g_render, g_direct = gp.image, gd.image
+        diff = g_render.astype(np.float64) - g_direct.astype(np.float64)
+        g_metrics = {"spp": g_spp, "mean_added": float(np.mean(diff)), "max_added": float(np.max(diff)),
+                     "fraction_of_light_from_gi": float(np.sum(diff) / max(np.sum(g_render), 1e-30)),
+                     **{f"vs_direct_{k}": v for k, v in _cmp(g_render, g_direct, tol=tol).to_dict().items()
+                        if k in ("rmse", "max_abs", "mean_abs", "psnr")}}
+        timings["global"] = time.perf_counter() - t2
+    name = os.path.splitext(os.path.basename(path))[0]
+    return ValidationResult(name=name, scene_path=os.fspath(path), mode=mode, variant=variant,
+                            integrator=res.integrator, spp=spp, tol=tol, passed=bool(ok), criterion=crit,
+                            primary=primary, metrics=metrics, render=res.image, reference=refs[primary],
+                            reference_kind=primary, timings=timings, features=sorted(scene.features), notes=notes,
+                            global_render=g_render, global_direct=g_direct, global_metrics=g_metrics)
+
+
+def _finite_ok(m: dict) -> bool:
+    return m.get("nan_pixels", 0) == 0 and m.get("inf_pixels", 0) == 0
+
+
+def write_images(result: ValidationResult, directory: str) -> None:
+    """EXR render/reference/error beside the report (linear, for people who want the numbers)."""
+    from .mitsuba.render import write_image
+    os.makedirs(directory, exist_ok=True)
+    for kind, img in (("render", result.render), ("reference", result.reference),
+                      ("error", np.abs(result.render.astype(np.float64) - result.reference))):
+        p = os.path.join(directory, f"{result.name}_{kind}.exr")
+        write_image(p, np.asarray(img, dtype=np.float32))
+        result.images[kind] = os.path.basename(p)
+
+
+def validate_files(paths: Sequence[str], options: ValidateOptions = ValidateOptions(),
+                   report: Optional[str] = None) -> list[ValidationResult]:
+    """Validate each scene (in order) and write the report when ``report`` is a directory."""
+    results = [validate_scene(p, options) for p in paths]
+    if report:
+        from .report.html import write_report
+        for r in results:
+            write_images(r, report)
+        write_report(results, report)
+    return results
