@@ -45,10 +45,13 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
-__all__ = ["register", "spot_factor", "ATTENUATION_MODES", "PLUGIN_NAMES"]
+__all__ = ["register", "attach_scene", "spot_factor", "ATTENUATION_MODES", "PLUGIN_NAMES"]
 
 ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
 PLUGIN_NAMES = ("phong_point", "phong_spot", "phong_directional")
+
+#: Bounding-sphere radius a phong_directional assumes before it knows the scene (scene units).
+FALLBACK_RADIUS = 1.0e5
 
 _classes_for: dict[str, dict[str, type]] = {}
 
@@ -77,6 +80,15 @@ def spot_factor(cos_a, cos_cutoff: float, cutoff_rad: float, exponent: float, so
     return dr.select(cos_a >= cos_cutoff, f, 0.0)
 
 
+def _zeros(T):
+    """A zero-initialised record (dr.zeros in JIT variants; scalar records are built zeroed)."""
+    return dr.zeros(T) if dr.is_jit_v(mi.Float) else T()
+
+
+def _self_ptr(obj):
+    return mi.EmitterPtr(obj) if dr.is_jit_v(mi.Float) else obj
+
+
 def _fail(plugin: str, msg: str) -> None:
     raise ValueError(f"{plugin}: {msg}")
 
@@ -92,7 +104,7 @@ def _rgb(plugin: str, props: mi.Properties, name: str, default) -> tuple[float, 
         if isinstance(v, mi.Texture):
             if v.is_spatially_varying():
                 _fail(plugin, f"'{name}' must be a constant colour, not a spatially varying texture")
-            c = v.eval(dr.zeros(mi.SurfaceInteraction3f))
+            c = v.eval(_zeros(mi.SurfaceInteraction3f))
             vals = [float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i]) for i in range(len(c))]
             return (vals[0],) * 3 if len(vals) == 1 else tuple(vals[:3])
         if hasattr(v, "__len__") and len(v) == 3:
@@ -325,14 +337,14 @@ def _make_classes() -> dict[str, type]:
             return self.m_C
 
         def sample_direction(self, it, sample, active=True):
-            ds = dr.zeros(mi.DirectionSample3f)
+            ds = _zeros(mi.DirectionSample3f)
             ds.p = mi.Point3f(self.m_p)
             ds.n = mi.Normal3f(0.0)
             ds.uv = mi.Point2f(0.0)
             ds.pdf = mi.Float(1.0)
             ds.time = it.time
             ds.delta = mi.Bool(True)
-            ds.emitter = mi.EmitterPtr(self)
+            ds.emitter = _self_ptr(self)
             d = ds.p - it.p
             ds.dist = dr.norm(d)
             inv_dist = dr.rcp(ds.dist)
@@ -346,7 +358,7 @@ def _make_classes() -> dict[str, type]:
             return dr.select(active, w, 0.0)
 
         def sample_position(self, time, sample, active=True):
-            ps = dr.zeros(mi.PositionSample3f)
+            ps = _zeros(mi.PositionSample3f)
             ps.p = mi.Point3f(self.m_p)
             ps.n = mi.Normal3f(0.0) if self.direction is None else mi.Normal3f(self.m_axis)
             ps.uv = mi.Point2f(0.5)
@@ -361,7 +373,7 @@ def _make_classes() -> dict[str, type]:
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             local = mi.warp.square_to_uniform_sphere(sample3)
-            wav, spec = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), local, time, wav)
             return ray, spec * (4.0 * dr.pi)
 
@@ -421,7 +433,7 @@ def _make_classes() -> dict[str, type]:
             local = mi.warp.square_to_uniform_cone(sample3, self.cos_cutoff)
             pdf = mi.warp.square_to_uniform_cone_pdf(local, self.cos_cutoff)
             d = self.m_frame.to_world(local)
-            wav, spec = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), d, time, wav)
             prof = spot_factor(dr.dot(d, self.m_axis), self.cos_cutoff, self.cutoff_rad, self.exponent,
                                self.softness)
@@ -467,10 +479,19 @@ def _make_classes() -> dict[str, type]:
             super().__init__(props)
             self.m_flags = mi.EmitterFlags.Infinite | mi.EmitterFlags.DeltaDirection
             self.m_needs_sample_3 = False
+            # Mitsuba 3.9's Python trampoline does not forward Emitter::set_scene,
+            # so the scene bounds are unknown unless attach_scene() (or
+            # set_scene()) is called.  Until then a sphere of radius
+            # FALLBACK_RADIUS stands in: shadow rays from sample_direction stay
+            # correct for any scene inside it, and sample_ray stays unbiased
+            # (only noisier for light tracing).
             self.bsphere_center = (0.0, 0.0, 0.0)
-            self.bsphere_radius = 1.0
+            self.bsphere_radius = FALLBACK_RADIUS
+            self.bounds_known = False
 
         def set_scene(self, scene) -> None:
+            """Take the scene's bounding sphere (as Mitsuba's directional.cpp)."""
+            self.bounds_known = True
             bb = scene.bbox()
             eps = float(dr.epsilon(mi.Float)) * 1500.0  # Mitsuba's RayEpsilon
             if bb.valid():
@@ -487,14 +508,14 @@ def _make_classes() -> dict[str, type]:
             center = mi.Point3f(*self.bsphere_center)
             radius = dr.maximum(self.bsphere_radius, dr.norm(it.p - center))
             dist = 2.0 * radius
-            ds = dr.zeros(mi.DirectionSample3f)
+            ds = _zeros(mi.DirectionSample3f)
             ds.p = it.p - d * dist
             ds.n = mi.Normal3f(d)
             ds.uv = mi.Point2f(0.0)
             ds.time = it.time
             ds.pdf = mi.Float(1.0)
             ds.delta = mi.Bool(True)
-            ds.emitter = mi.EmitterPtr(self)
+            ds.emitter = _self_ptr(self)
             ds.d = -d
             ds.dist = dist
             return ds, dr.select(active, self.m_C, 0.0)
@@ -504,7 +525,7 @@ def _make_classes() -> dict[str, type]:
 
         def sample_position(self, time, sample, active=True):
             # No position to sample (as Mitsuba's directional): NaN weight, never used.
-            ps = dr.zeros(mi.PositionSample3f)
+            ps = _zeros(mi.PositionSample3f)
             return ps, dr.full(mi.Float, float("nan")) if dr.is_jit_v(mi.Float) else float("nan")
 
         def pdf_position(self, ps, active=True):
@@ -516,7 +537,7 @@ def _make_classes() -> dict[str, type]:
             perp = self.m_frame.to_world(mi.Vector3f(offset.x, offset.y, 0.0))
             r = self.bsphere_radius
             origin = mi.Point3f(*self.bsphere_center) + (perp - d) * r
-            wav, spec = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
             return mi.Ray3f(origin, d, time, wav), spec * (dr.pi * r * r)
 
         def bbox(self) -> mi.ScalarBoundingBox3f:
@@ -524,6 +545,19 @@ def _make_classes() -> dict[str, type]:
 
     return {"phong_point": PhongPointEmitter, "phong_spot": PhongSpotEmitter,
             "phong_directional": PhongDirectionalEmitter}
+
+
+def attach_scene(scene) -> None:
+    """Hand ``scene``'s bounds to its phong_directional emitters.
+
+    Mitsuba calls ``Emitter::set_scene`` only on C++ emitters (the Python
+    trampoline does not forward it), so call this after loading a scene that
+    is rendered with light tracing (``ptracer``); ``direct``, ``path`` and
+    ``phong_local`` are correct without it.
+    """
+    for e in scene.emitters():
+        if getattr(e, "kind", None) == "directional" and hasattr(e, "bsphere_radius"):
+            e.set_scene(scene)
 
 
 def classes() -> dict[str, type]:

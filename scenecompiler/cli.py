@@ -131,6 +131,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         print("scenecompiler: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug, not bad input: still one line unless asked for the traceback
+        import os
+        if os.environ.get("SCENECOMPILER_DEBUG"):
+            raise
+        msg = " ".join(str(e).split())
+        print(f"scenecompiler: internal error: {type(e).__name__}: {msg} (SCENECOMPILER_DEBUG=1 shows the traceback)",
+              file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":  # pragma: no cover

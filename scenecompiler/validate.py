@@ -119,8 +119,13 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, fl
     return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0
 
 
-def validate_scene(path: str, options: ValidateOptions = ValidateOptions()) -> ValidationResult:
-    """Render ``path``, compare with the float64 reference(s), return the numbers and images."""
+def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
+                   overrides: Sequence[tuple[str, str, Any]] = ()) -> ValidationResult:
+    """Render ``path``, compare with the float64 reference(s), return the numbers and images.
+
+    ``overrides``: (prim path, attribute name, value) triples applied in the
+    stage's session layer (the user's file is never rewritten), for sweeps.
+    """
     from .compare import compare
     from .mitsuba.build import BuildOptions
     from .mitsuba.render import render_scene
@@ -131,7 +136,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions()) -> V
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     scene = read_stage(path, time=options.time, camera=options.camera, width=options.width,
-                       height=options.height, mode=options.mode)
+                       height=options.height, mode=options.mode, overrides=tuple(overrides))
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
     spp = options.spp or DEFAULT_SPP[mode]

@@ -1,0 +1,527 @@
+"""The ``phong`` BSDF: energy-normalised modified Phong (MODEL.md section 3).
+
+One class per Mitsuba variant is built by :func:`_build_class` (it subclasses
+that variant's ``mi.BSDF`` and uses that variant's types), and
+:func:`register` registers it as ``phong`` for the active variant. Call
+``register()`` again after every ``mi.set_variant`` (``phong_plugin.register()``
+does this for all plugins).
+"""
+from __future__ import annotations
+
+import importlib
+import math
+import warnings
+
+__all__ = ["register", "get_class", "PhongEnergyWarning", "CLASSIC_ATTRIBUTES_3", "CLASSIC_ATTRIBUTES_1"]
+
+#: Names served by ``eval_attribute_3`` (mi.Color3f) for the classic integrator.
+CLASSIC_ATTRIBUTES_3 = ("ambient_reflectance", "diffuse_reflectance", "specular_reflectance", "emission")
+#: Names served by ``eval_attribute_1`` (mi.Float): ``lobe`` is 0.0 for phong, 1.0 for blinn.
+CLASSIC_ATTRIBUTES_1 = ("exponent", "lobe")
+
+_LOBES = {"phong": 0.0, "blinn": 1.0}
+_CLASSES: dict[str, type] = {}
+
+
+class PhongEnergyWarning(RuntimeWarning):
+    """kd + ks > 1 in some channel: the physical BSDF scales that channel down."""
+
+
+_DOC = r"""
+    .. _bsdf-phong:
+
+    Modified Phong BSDF (:monosp:`phong`)
+    -------------------------------------
+
+    .. pluginparameters::
+
+     * - diffuse_reflectance
+       - |spectrum| or |texture|
+       - Diffuse reflectance kd (bitmap and other textures accepted).
+         (Default: 0.5)
+
+     * - specular_reflectance
+       - |spectrum| or |texture|
+       - Specular reflectance ks. (Default: 0.0)
+
+     * - exponent
+       - |float| or |texture|
+       - Specular exponent n >= 0 (any size: 1e9 is fine). (Default: 32.0)
+
+     * - lobe
+       - |string|
+       - ``phong`` (lobe around the mirror direction R(wi)) or ``blinn``
+         (lobe of the half vector around the normal). (Default: ``phong``)
+
+     * - two_sided
+       - |bool|
+       - Shade the back side like the front side (both directions are
+         mirrored to the upper hemisphere). Otherwise eval, pdf and sample
+         are zero below the horizon. (Default: |false|)
+
+     * - ambient_reflectance
+       - |spectrum| or |texture|
+       - Classic-mode ambient coefficient ka; not used by eval/sample.
+         (Default: the diffuse_reflectance object itself)
+
+     * - emission
+       - |spectrum| or |texture|
+       - Classic-mode emission e; not used by eval/sample (a BSDF does not
+         emit: give the shape an ``area`` emitter in physical mode).
+         (Default: 0.0)
+
+    Physical model (MODEL.md section 3; Lafortune & Willems 1994), in the
+    local shading frame, wi and wo pointing away from the surface:
+
+    .. math::
+
+        f(w_i, w_o) \cos\theta_o = \Big[\frac{k_d}{\pi}
+            + k_s\,C(n)\,\max(0, c)^n\Big]\cos\theta_o,
+        \qquad \cos\theta_i > 0,\ \cos\theta_o > 0 \text{ (else 0)}
+
+    * phong: c = R(wi).wo with R(wi) = (-wi.x, -wi.y, wi.z),
+      C(n) = (n+2)/(2 pi). At normal incidence the specular albedo is
+      exactly ks; at other angles it is smaller (part of the lobe lies
+      below the horizon and cos(theta_o) < cos(alpha)).
+    * blinn: c = N.H, H = normalize(wi + wo), with the *exact*
+      normal-incidence normalisation (Giesen 2009)
+      C(n) = (n+2)(n+4) / (8 pi (2^(-n/2) + n)), so that the specular
+      albedo at normal incidence is exactly ks (the popular (n+8)/(8 pi)
+      is its large-n approximation).
+    * x^0 = 1 and 0^0 = 1 as in MODEL.md 2: for n = 0 the phong lobe is the
+      constant 1 over the upper hemisphere, i.e. a second Lambertian ks/pi.
+
+    What ``eval`` returns is f * cos(theta_o) as every Mitsuba BSDF does.
+
+    Energy policy: per channel, where kd + ks > 1 both kd and ks of that
+    channel are scaled by 1/(kd + ks) (evaluated at each point, so it also
+    holds for textures; a :class:`PhongEnergyWarning` is issued at load time
+    when constant values, or texture maxima, exceed 1). With kd + ks <= 1 the
+    BSDF's albedo is <= 1 for every incident direction (tested by a white
+    furnace). The classic attributes below return the *unscaled* values.
+
+    Sampling (``sample``, ``pdf``): a mixture of cosine-weighted hemisphere
+    sampling (diffuse) and exact inversion of the cos^n lobe
+    (cos(alpha) = u^(1/(n+1)), pdf (n+1)/(2 pi) cos^n(alpha)) around R(wi)
+    for phong, or of the half vector around N for blinn (pdf divided by
+    4 wo.H); directions that land below the horizon are rejected (weight 0,
+    the pdf is the density of the accepted ones). The specular lobe is
+    chosen with probability lum(ks) / (lum(kd) + lum(ks)), luminance of the
+    reflectances evaluated at the shading point (textures included).
+    Everything is stable for huge n (1e4..1e9): x^n is exp(n log x) with
+    log x taken from 1 - x computed without cancellation.
+
+    Components: 0 = GlossyReflection (the lobe), 1 = DiffuseReflection;
+    both FrontSide, plus BackSide when two_sided. A BSDFContext that
+    disables one restricts eval, pdf and sample to the other, as Mitsuba's
+    built-ins do. Differentiable parameters (``mi.traverse``):
+    ``diffuse_reflectance.value``, ``specular_reflectance.value``,
+    ``exponent.value`` (names of the child textures' own parameters, e.g.
+    ``diffuse_reflectance.data`` for a bitmap), and ``ambient_reflectance.*``
+    only when it is a separate object, ``emission.*``.
+
+    Classic interface (read by the ``phong_local`` integrator):
+    ``eval_attribute_3(name, si)`` for ambient_reflectance,
+    diffuse_reflectance, specular_reflectance and emission (mi.Color3f);
+    ``eval_attribute_1(name, si)`` for exponent and lobe (0.0 phong,
+    1.0 blinn); ``has_attribute(name)``; Python attributes ``has_ambient``,
+    ``has_specular``, ``has_emission`` (False only for a constant 0) and
+    ``lobe`` (str). In spectral variants eval_attribute_3 returns the RGB
+    value given for constant colours and ``texture.eval_3`` otherwise.
+
+    Not modelled: transmission, Fresnel, anisotropy, polarisation (the
+    plugin is not meant for ``*_polarized`` variants).
+
+    .. tabs::
+
+        .. code-tab:: python
+
+            'type': 'phong',
+            'diffuse_reflectance': {'type': 'rgb', 'value': [0.2, 0.4, 0.7]},
+            'specular_reflectance': 0.3,
+            'exponent': 80.0,
+            'lobe': 'phong'
+
+        .. code-tab:: xml
+
+            <bsdf type="phong">
+                <rgb name="diffuse_reflectance" value="0.2, 0.4, 0.7"/>
+                <float name="specular_reflectance" value="0.3"/>
+                <float name="exponent" value="80"/>
+            </bsdf>
+"""
+
+
+def _build_class(variant: str) -> type:
+    """The ``phong`` BSDF class for ``variant`` (one class per variant)."""
+    import drjit as dr
+    import mitsuba
+
+    mi = importlib.import_module(f"mitsuba.{variant}")
+    Flags = mitsuba.BSDFFlags
+    ParamFlags = mitsuba.ParamFlags
+    Type = mitsuba.Properties.Type
+    is_rgb, is_spectral = bool(mi.is_rgb), bool(mi.is_spectral)
+    INV_PI = 1.0 / math.pi
+    INV_2PI = 0.5 / math.pi
+    INV_8PI = 0.125 / math.pi
+
+    def scalar(x) -> float:
+        # Texture.mean()/max() give a width-1 array in JIT variants, a float in scalar ones.
+        try:
+            return float(x)
+        except TypeError:
+            return float(x[0])
+
+    is_scalar = variant.startswith("scalar")
+
+    def full(T, v, si):
+        # A value of type T broadcast to the width of si (ragged-safe: uses si.wi).
+        return T(v) if is_scalar else dr.full(T, v, dr.width(si.wi))
+
+    def luminance(v, si):
+        if is_rgb:
+            return mi.luminance(v)
+        if is_spectral:
+            return mi.luminance(v, si.wavelengths)
+        return v[0]
+
+    def log1p_neg(d):
+        # log(1 - d) for d in [0, 0.5] without cancellation (Goldberg's trick):
+        # for a lobe of n = 1e9 the relevant d = 1 - cos(alpha) ~ 1e-9, where
+        # float32 1 - d rounds to 1 and log(1 - d) would be 0, not -d.
+        w = 1.0 - d
+        return dr.select(w == 1.0, -d, dr.log(w) * (-d) / (w - 1.0))
+
+    def expm1(t):
+        # exp(t) - 1 for t <= 0 without cancellation: sampling n = 1e9 gives
+        # t = log(u)/(n+1) ~ -1e-9, where exp(t) rounds to 1.
+        series = t * (1.0 + t * (0.5 + t * (1.0 / 6.0 + t * (1.0 / 24.0 + t * (1.0 / 120.0)))))
+        return dr.select(t > -0.1, series, dr.exp(t) - 1.0)
+
+    def pow_lobe(c, d, n):
+        """max(0, c)^n, where d = 1 - c is computed without cancellation."""
+        # exp(n log c) instead of pow: n up to 1e9 and c within 1e-9 of 1.
+        # d >= 0 by construction (a squared norm), so log c <= 0 and the
+        # result never exceeds 1 even where the float32 dot product c
+        # rounds above 1.
+        lg = dr.select(d < 0.5, log1p_neg(dr.minimum(d, 0.5)), dr.log(dr.maximum(c, 1e-30)))
+        v = dr.exp(n * lg)
+        # c <= 0: the lobe is 0 for n > 0; 0^0 = 1 (MODEL.md 2). n * log(0)
+        # would be 0 * -inf = NaN, hence the selects instead of arithmetic.
+        v = dr.select(c > 0.0, v, 0.0)
+        return dr.select(n == 0.0, 1.0, v)
+
+    def lobe_frame_direction(u, n):
+        """Direction around +Z with density (n+1)/(2 pi) cos^n(alpha), exact inversion."""
+        # cos(alpha) = u.x^(1/(n+1)); d = 1 - cos(alpha) = -expm1(log(u.x)/(n+1)).
+        # u.x = 0 gives log = -inf, t = -inf, d = 1 (alpha = 90 degrees): finite.
+        t = dr.log(u.x) / (n + 1.0)
+        d = dr.clip(-expm1(t), 0.0, 1.0)
+        sin_a = dr.safe_sqrt(d * (2.0 - d))
+        s, c = dr.sincos(dr.two_pi * u.y)
+        return mi.Vector3f(sin_a * c, sin_a * s, 1.0 - d)
+
+    class PhongBSDF(mi.BSDF):
+        __doc__ = _DOC
+
+        def __init__(self, props: "mi.Properties") -> None:
+            mi.BSDF.__init__(self, props)
+            self._rgb_const: dict[str, tuple[float, float, float]] = {}
+
+            def reflectance(name: str, default: float, unbounded: bool = False):
+                if props.has_property(name) and props.type(name) in (Type.Float, Type.Color):
+                    v = props.get(name)
+                    self._rgb_const[name] = (float(v),) * 3 if props.type(name) == Type.Float \
+                        else tuple(float(x) for x in v)
+                elif not props.has_property(name):
+                    self._rgb_const[name] = (float(default),) * 3
+                if unbounded:
+                    return props.get_unbounded_texture(name, default)
+                return props.get_texture(name, default)
+
+            self.m_diffuse = reflectance("diffuse_reflectance", 0.5)
+            self.m_specular = reflectance("specular_reflectance", 0.0)
+            self.m_exponent = props.get_unbounded_texture("exponent", 32.0)
+            self.m_emission = reflectance("emission", 0.0, unbounded=True)
+            if props.has_property("ambient_reflectance"):
+                self.m_ambient = reflectance("ambient_reflectance", 0.5)
+            else:
+                # Same object, so optimising kd also moves ka (CONTEXT.md).
+                self.m_ambient = self.m_diffuse
+                if "diffuse_reflectance" in self._rgb_const:
+                    self._rgb_const["ambient_reflectance"] = self._rgb_const["diffuse_reflectance"]
+            lobe = str(props.get("lobe", "phong")).lower()
+            if lobe not in _LOBES:
+                raise ValueError(f"phong: lobe must be 'phong' or 'blinn', got {lobe!r}")
+            self.lobe: str = lobe
+            self.two_sided: bool = bool(props.get("two_sided", False))
+            if not self.m_exponent.is_spatially_varying() and scalar(self.m_exponent.mean()) < 0.0:
+                raise ValueError(f"phong: exponent must be >= 0, got {scalar(self.m_exponent.mean())}")
+
+            sides = Flags.FrontSide | (Flags.BackSide if self.two_sided else Flags(0))
+            varying = any(t.is_spatially_varying() for t in (self.m_diffuse, self.m_specular, self.m_exponent))
+            extra = Flags.SpatiallyVarying if varying else Flags(0)
+            glossy = Flags.GlossyReflection | sides | extra
+            diffuse = Flags.DiffuseReflection | sides | extra
+            self.m_components = [glossy, diffuse]
+            self.m_flags = glossy | diffuse
+            self._update()
+
+        # ---------------------------------------------------------- helpers
+        @staticmethod
+        def _is_zero(tex) -> bool:
+            """True only for a constant 0 that is not being differentiated."""
+            if tex.is_spatially_varying() or scalar(tex.max()) != 0.0:
+                return False
+            params = mitsuba.traverse(tex)
+            return not any(dr.grad_enabled(params[k]) for k in params.keys())
+
+        def _update(self) -> None:
+            self.has_specular: bool = not self._is_zero(self.m_specular)
+            self.has_ambient: bool = not self._is_zero(self.m_ambient)
+            self.has_emission: bool = not self._is_zero(self.m_emission)
+            self.has_diffuse: bool = not self._is_zero(self.m_diffuse)
+            kd_max, ks_max = scalar(self.m_diffuse.max()), scalar(self.m_specular.max())
+            if kd_max + ks_max > 1.0 + 1e-6:
+                warnings.warn(
+                    f"phong: diffuse_reflectance + specular_reflectance may exceed 1 "
+                    f"(max {kd_max:g} + {ks_max:g}); the physical BSDF scales kd and ks by "
+                    f"1/(kd+ks) per channel where the sum exceeds 1",
+                    PhongEnergyWarning, stacklevel=3)
+
+        def _coefficients(self, si, active):
+            """Physical (energy-scaled) kd, ks and n at si."""
+            kd = self.m_diffuse.eval(si, active)
+            if not self.has_specular:
+                # Only kd: clamp each channel at 1 (the policy with ks = 0).
+                return dr.minimum(kd, 1.0), None, None
+            ks = self.m_specular.eval(si, active)
+            n = dr.maximum(self.m_exponent.eval_1(si, active), 0.0)
+            s = dr.rcp(dr.maximum(kd + ks, 1.0))
+            return kd * s, ks * s, n
+
+        def _enabled(self, ctx):
+            spec = ctx.is_enabled(Flags.GlossyReflection, 0) and self.has_specular
+            diff = ctx.is_enabled(Flags.DiffuseReflection, 1)
+            return spec, diff
+
+        def _flip(self, si, wo):
+            """(wi, wo, cos_i, cos_o, flipped): two-sided mirrors both to the upper side."""
+            wi = si.wi
+            cos_i, cos_o = wi.z, wo.z
+            if not self.two_sided:
+                return wi, wo, cos_i, cos_o, None
+            flip = cos_i < 0.0
+            sgn = dr.select(flip, -1.0, 1.0)
+            wi = mi.Vector3f(wi.x, wi.y, wi.z * sgn)
+            wo = mi.Vector3f(wo.x, wo.y, wo.z * sgn)
+            return wi, wo, cos_i * sgn, cos_o * sgn, flip
+
+        def _lobe(self, wi, wo, n):
+            """(lobe value max(0,c)^n, lobe sampling pdf) for wi, wo above the horizon."""
+            if self.lobe == "phong":
+                r = mi.Vector3f(-wi.x, -wi.y, wi.z)
+                c = dr.dot(r, wo)
+                # 1 - R.wo = |R - wo|^2 / 2 for unit vectors, free of cancellation.
+                d = dr.squared_norm(r - wo) * 0.5
+                v = pow_lobe(c, d, n)
+                pdf = (n + 1.0) * INV_2PI * v
+                # n = 0 is sampled as a Lambertian (the lobe is 1 on the whole hemisphere).
+                pdf = dr.select(n == 0.0, wo.z * INV_PI, pdf)
+                return v, pdf
+            s = wi + wo
+            ls = dr.norm(s)
+            # 1 - H.z = (s.x^2 + s.y^2) / (|s| (|s| + s.z)), free of cancellation.
+            d = (s.x * s.x + s.y * s.y) / (ls * (ls + s.z))
+            v = pow_lobe(s.z / ls, d, n)
+            # pdf(h) = (n+1)/(2 pi) (N.H)^n and dwo/dh = 4 (wo.H) = 2 |s|.
+            pdf = (n + 1.0) * INV_2PI * v / (2.0 * ls)
+            return v, pdf
+
+        def _norm(self, n):
+            if self.lobe == "phong":
+                return (n + 2.0) * INV_2PI
+            return (n + 2.0) * INV_8PI * (n + 4.0) / (n + dr.exp2(-0.5 * n))
+
+        def _eval_pdf(self, ctx, si, wo, active):
+            spec_on, diff_on = self._enabled(ctx)
+            wi, wo, cos_i, cos_o, _ = self._flip(si, wo)
+            active = active & (cos_i > 0.0) & (cos_o > 0.0)
+            kd, ks, n = self._coefficients(si, active)
+            value = dr.zeros(mi.Spectrum, dr.width(cos_o))
+            pdf = mi.Float(0.0)
+            p_spec = self._p_spec(kd, ks, si, spec_on, diff_on)
+            if diff_on:
+                value = kd * INV_PI
+                pdf = (1.0 - p_spec) * cos_o * INV_PI if spec_on else cos_o * INV_PI
+            if spec_on:
+                v, lpdf = self._lobe(wi, wo, n)
+                value = value + ks * (self._norm(n) * v)
+                pdf = pdf + p_spec * lpdf if diff_on else lpdf
+            value = dr.select(active, value * cos_o, 0.0)
+            pdf = dr.select(active, pdf, 0.0)
+            return value, pdf
+
+        def _p_spec(self, kd, ks, si, spec_on, diff_on):
+            if not spec_on:
+                return mi.Float(0.0)
+            if not diff_on:
+                return mi.Float(1.0)
+            ls, ld = luminance(ks, si), luminance(kd, si)
+            tot = ls + ld
+            return dr.select(tot > 0.0, ls / tot, 0.0)
+
+        # ------------------------------------------------------ BSDF interface
+        def eval(self, ctx, si, wo, active=True):
+            return self._eval_pdf(ctx, si, wo, active)[0]
+
+        def pdf(self, ctx, si, wo, active=True):
+            return self._eval_pdf(ctx, si, wo, active)[1]
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            return self._eval_pdf(ctx, si, wo, active)
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            spec_on, diff_on = self._enabled(ctx)
+            bs = dr.zeros(mi.BSDFSample3f)
+            wi, _, cos_i, _, flip = self._flip(si, si.wi)
+            active = active & (cos_i > 0.0)
+            if not (spec_on or diff_on):
+                return bs, dr.zeros(mi.Spectrum)
+            kd, ks, n = self._coefficients(si, active)
+            p_spec = self._p_spec(kd, ks, si, spec_on, diff_on)
+            wo = mi.warp.square_to_cosine_hemisphere(sample2)
+            choose_spec = mi.Bool(False)
+            if spec_on:
+                local = lobe_frame_direction(sample2, n)
+                if self.lobe == "phong":
+                    r = mi.Vector3f(-wi.x, -wi.y, wi.z)
+                    wo_s = mi.Frame3f(r).to_world(local)
+                    wo_s = dr.select(n == 0.0, wo, wo_s)
+                else:
+                    h = local
+                    wi_h = dr.dot(wi, h)
+                    wo_s = 2.0 * wi_h * h - wi
+                    # A half vector facing away from wi (possible near grazing
+                    # incidence) reflects to a wo whose own half vector is -h:
+                    # reject it, the pdf only counts h with wi.h > 0.
+                    spec_ok = wi_h > 0.0
+                choose_spec = sample1 < p_spec
+                wo = dr.select(choose_spec, wo_s, wo)
+                if self.lobe == "blinn":
+                    active = active & (~choose_spec | spec_ok)
+            # eval/pdf of the whole (enabled) mixture at the sampled direction,
+            # in the flipped frame, so that weight = eval / pdf exactly.
+            value = dr.zeros(mi.Spectrum, dr.width(wo))
+            pdf = mi.Float(0.0)
+            cos_o = wo.z
+            ok = active & (cos_o > 0.0)
+            if diff_on:
+                value = kd * INV_PI
+                pdf = (1.0 - p_spec) * cos_o * INV_PI if spec_on else cos_o * INV_PI
+            if spec_on:
+                v, lpdf = self._lobe(wi, wo, n)
+                value = value + ks * (self._norm(n) * v)
+                pdf = pdf + p_spec * lpdf if diff_on else lpdf
+            ok = ok & (pdf > 0.0)
+            weight = dr.select(ok, value * (cos_o / pdf), 0.0)
+            if flip is not None:
+                wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
+            bs.wo = wo
+            bs.pdf = dr.select(ok, pdf, 0.0)
+            bs.eta = 1.0
+            bs.sampled_component = dr.select(choose_spec, mi.UInt32(0), mi.UInt32(1))
+            bs.sampled_type = dr.select(choose_spec, mi.UInt32(int(Flags.GlossyReflection)),
+                                        mi.UInt32(int(Flags.DiffuseReflection)))
+            return bs, weight
+
+        def eval_pdf_sample(self, ctx, si, wo, sample1, sample2, active=True):
+            value, pdf = self._eval_pdf(ctx, si, wo, active)
+            bs, weight = self.sample(ctx, si, sample1, sample2, active)
+            return value, pdf, bs, weight
+
+        def eval_diffuse_reflectance(self, si, active=True):
+            return self._coefficients(si, active)[0]
+
+        # ------------------------------------------------ classic attributes
+        def has_attribute(self, name, active=True):
+            return mi.Bool(name in CLASSIC_ATTRIBUTES_3 or name in CLASSIC_ATTRIBUTES_1)
+
+        def _texture(self, name):
+            tex = {"ambient_reflectance": self.m_ambient, "diffuse_reflectance": self.m_diffuse,
+                   "specular_reflectance": self.m_specular, "emission": self.m_emission,
+                   "exponent": self.m_exponent}.get(name)
+            if tex is None:
+                raise ValueError(f"phong: no attribute {name!r}; known: "
+                                 f"{', '.join(CLASSIC_ATTRIBUTES_3 + CLASSIC_ATTRIBUTES_1)}")
+            return tex
+
+        def eval_attribute(self, name, si, active=True):
+            if name == "lobe":
+                return full(mi.UnpolarizedSpectrum, _LOBES[self.lobe], si)
+            return self._texture(name).eval(si, active)
+
+        def eval_attribute_1(self, name, si, active=True):
+            if name == "lobe":
+                return full(mi.Float, _LOBES[self.lobe], si)
+            tex = self._texture(name)
+            if name == "exponent":
+                return tex.eval_1(si, active)
+            return dr.mean(self.eval_attribute_3(name, si, active))
+
+        def eval_attribute_3(self, name, si, active=True):
+            tex = self._texture(name)
+            if is_spectral and name in self._rgb_const and tex.is_spatially_varying() is False \
+                    and not self._is_grad(tex):
+                # eval_3 of an srgb spectrum returns its spectral-model coefficients, not RGB.
+                return full(mi.Color3f, self._rgb_const[name], si)
+            return tex.eval_3(si, active)
+
+        @staticmethod
+        def _is_grad(tex) -> bool:
+            params = mitsuba.traverse(tex)
+            return any(dr.grad_enabled(params[k]) for k in params.keys())
+
+        # ------------------------------------------------------- parameters
+        def traverse(self, callback):
+            flags = ParamFlags.Differentiable
+            callback.put("diffuse_reflectance", self.m_diffuse, flags)
+            callback.put("specular_reflectance", self.m_specular, flags)
+            callback.put("exponent", self.m_exponent, flags)
+            if self.m_ambient is not self.m_diffuse:
+                callback.put("ambient_reflectance", self.m_ambient, flags)
+            callback.put("emission", self.m_emission, flags)
+
+        def parameters_changed(self, keys=[]):
+            self._update()
+
+        def to_string(self):
+            return (f"PhongBSDF[lobe={self.lobe!r}, two_sided={self.two_sided},\n"
+                    f"  diffuse_reflectance={self.m_diffuse},\n"
+                    f"  specular_reflectance={self.m_specular},\n"
+                    f"  exponent={self.m_exponent}]")
+
+    PhongBSDF.__name__ = PhongBSDF.__qualname__ = "PhongBSDF"
+    return PhongBSDF
+
+
+def get_class(variant: str | None = None) -> type:
+    """The ``phong`` BSDF class of ``variant`` (default: the active variant)."""
+    import mitsuba
+
+    variant = variant or mitsuba.variant()
+    if variant is None:
+        raise RuntimeError("phong_plugin.bsdf: set a Mitsuba variant first (mi.set_variant)")
+    cls = _CLASSES.get(variant)
+    if cls is None:
+        cls = _CLASSES[variant] = _build_class(variant)
+    return cls
+
+
+def register() -> None:
+    """Register the BSDF ``phong`` for the active Mitsuba variant."""
+    import mitsuba
+
+    cls = get_class()
+    mitsuba.register_bsdf("phong", lambda props: cls(props))

@@ -1,0 +1,19 @@
+"""The float64 reference implementation of MODEL.md (independent of phong_plugin).
+
+Pure numpy, written from MODEL.md: it never imports phong_plugin or Mitsuba.
+
+- :mod:`.camera`  -- per-pixel primary rays, exactly as Mitsuba's sensors make them.
+- :mod:`.caster`  -- an analytic, BVH-free float64 ray caster for the model's shapes.
+- :mod:`.shading` -- the classic (MODEL.md 2) and physical direct-light (MODEL.md 3)
+  models at given points; documents the d = 0 rule and the spot softness rule.
+- :mod:`.image`   -- :func:`reference_image` and :func:`shade_points`.
+"""
+from __future__ import annotations
+
+from .camera import Rays, camera_rays, stratum_offsets
+from .caster import DEFAULT_MAX_TESTS, Hits, cast, intersect, occluded
+from .image import reference_image, shade_points
+from .shading import attenuation, shade, spot_factor
+
+__all__ = ["reference_image", "shade_points", "shade", "attenuation", "spot_factor", "camera_rays",
+           "stratum_offsets", "Rays", "cast", "intersect", "occluded", "Hits", "DEFAULT_MAX_TESTS"]

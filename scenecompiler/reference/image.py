@@ -1,0 +1,102 @@
+"""The two entry points: a whole reference image, or colours at given hit points.
+
+- :func:`reference_image`: trace the camera's rays (``camera.py``) through the
+  analytic caster (``caster.py``), shade the hits (``shading.py``), give the
+  background to misses, and average the spp stratum-centre samples of each
+  pixel (per-sample values are clamped first, as a film averages what the
+  integrator returns).
+- :func:`shade_points`: the same shading at points and normals someone else
+  found (the hit positions / shading normals a Mitsuba AOV render reports),
+  so a render can be checked against the model without re-tracing.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import Scene
+from .camera import camera_rays
+from .caster import DEFAULT_MAX_TESTS, cast
+from .shading import shade
+
+
+def _mode(scene: Scene, mode: Optional[str]) -> str:
+    mode = scene.light_model.mode if mode is None else mode
+    if mode not in ("classic", "physical"):
+        raise SceneError(f"unknown mode {mode!r} (classic or physical)")
+    return mode
+
+
+def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
+                    shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """The float64 model image of ``scene``: (H, W, 3), row 0 at the top.
+
+    spp: samples per pixel, a perfect square N^2 (the stratum centres of
+    Mitsuba's stratified sampler without jitter; 1 = pixel centres).
+    mode: 'classic' (MODEL.md 2) or 'physical' (MODEL.md 3, direct light
+    only); default ``scene.light_model.mode``.  Raises SceneError when the
+    meshes are too big for the BVH-free caster (``max_tests``).
+    """
+    mode = _mode(scene, mode)
+    cam = scene.camera
+    rays = camera_rays(cam, spp)
+    o = rays.origins.reshape(-1, 3)
+    d = rays.directions.reshape(-1, 3)
+    hits = cast(scene, o, d, t_min=0.0, t_max=rays.t_max.reshape(-1), max_tests=max_tests)
+    out = np.empty((o.shape[0], 3))
+    out[:] = np.asarray(scene.light_model.background, np.float64)
+    h = hits.hit
+    if h.any():
+        out[h] = shade(scene, hits.position[h], hits.shading_normal[h], hits.material_index[h], mode=mode,
+                       shadow_epsilon=shadow_epsilon, max_tests=max_tests)
+    return out.reshape(cam.height, cam.width, spp, 3).mean(axis=2)
+
+
+def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray, *,
+                 shape_ids: Optional[np.ndarray] = None, material_ids: Optional[np.ndarray] = None,
+                 mode: Optional[str] = None, shadow_epsilon: Optional[float] = None,
+                 max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """Model colours at given surface points, e.g. Mitsuba's AOV hit points.
+
+    positions, normals: (..., 3) world-space hit points and shading normals
+    (any leading shape, e.g. (H, W, 3) AOV planes).  Give exactly one of
+    shape_ids: (...) int, index into ``scene.shapes`` (its material is used), or
+    material_ids: (...) int, index into ``scene.materials``;
+    a negative id marks a miss: it gets ``light_model.background`` (its
+    position/normal are ignored and may be NaN).  mode as in
+    :func:`reference_image`.  Returns (..., 3) float64.
+    """
+    mode = _mode(scene, mode)
+    P = np.asarray(positions, np.float64)
+    N = np.asarray(normals, np.float64)
+    lead = P.shape[:-1]
+    if P.shape[-1:] != (3,) or N.shape != P.shape:
+        raise SceneError(f"positions {P.shape} and normals {N.shape} must both be (..., 3) of the same shape")
+    if (shape_ids is None) == (material_ids is None):
+        raise SceneError("shade_points needs exactly one of shape_ids or material_ids")
+    mats = scene.materials
+    if shape_ids is not None:
+        ids = np.asarray(shape_ids, np.int64)
+        if ids.shape != lead:
+            raise SceneError(f"shape_ids shape {ids.shape} does not match positions {lead}")
+        if ids.size and ids.max() >= len(scene.shapes):
+            raise SceneError(f"shape id {int(ids.max())} out of range (scene has {len(scene.shapes)} shapes)")
+        table = np.array([mats.index(s.material) for s in scene.shapes], np.int64)
+        mat = np.where(ids >= 0, table[np.maximum(ids, 0)] if len(table) else -1, -1)
+    else:
+        mat = np.asarray(material_ids, np.int64)
+        if mat.shape != lead:
+            raise SceneError(f"material_ids shape {mat.shape} does not match positions {lead}")
+        if mat.size and mat.max() >= len(mats):
+            raise SceneError(f"material id {int(mat.max())} out of range (scene has {len(mats)} materials)")
+    P = P.reshape(-1, 3)
+    N = N.reshape(-1, 3)
+    mat = mat.reshape(-1)
+    out = np.empty((P.shape[0], 3))
+    out[:] = np.asarray(scene.light_model.background, np.float64)
+    h = mat >= 0
+    if h.any():
+        out[h] = shade(scene, P[h], N[h], mat[h], mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests)
+    return out.reshape(lead + (3,))

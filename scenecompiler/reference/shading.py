@@ -1,0 +1,299 @@
+"""The lighting model of MODEL.md, evaluated in float64 at given surface points.
+
+Inputs are arrays: points P (K, 3), unit shading normals N (K, 3) and a
+material index per point into a material table (default ``scene.materials``).
+Everything else (lights, light model, camera for E) comes from the Scene.
+
+Classic mode (MODEL.md 2)::
+
+    I = e + ka*A + sum_i att_i * spot_i * [ka*Ca_i + Cd_i*kd*(L_i.N) + Cs_i*ks*S_i]
+
+- S_i = max(0, R_i.E)^n (phong) or max(0, N.H_i)^n (blinn), with 0^0 = 1;
+  when L_i = -E exactly, H is undefined and N.H is taken as 0.
+- One-sided rule: where L_i.N <= 0 (or, with shadows on, where the light is
+  blocked) the light adds only att_i*spot_i*ka*Ca_i.
+- Two-sided (light_model.two_sided): N := -N where N.E < 0, before anything.
+- E: local viewer E = normalize(camera.position - p) (either projection);
+  infinite viewer E = -camera.forward (MODEL.md 1).
+- Lights: point/spot L = normalize(position - p), d = |position - p|;
+  directional L = -normalize(direction), att = 1.  The diffuse term uses
+  ``light.diffuse_color`` (Cd, default C), the specular ``light.specular_color``.
+- Attenuation att(d, r) per light.attenuation: none 1; linear max(0, 1-d/r);
+  quadratic max(0, 1-d^2/r^2); smooth max(0, 1-d^2/r^2)^2; gaussian
+  exp(-d^2/r^2); gl 1/(kc + kl d + kq d^2); inverse_square 1/d^2.
+- Clamp (light_model.clamp): each channel of I clipped to [0, 1] at the end.
+
+**The d = 0 rule** (a point light exactly at the shaded point): L is
+undefined there, so L := N (the light lights the point head-on: L.N = 1,
+R = N) and att is evaluated at d = 0.  inverse_square, and gl with kc = 0,
+are then +inf: the affected channels of I are +inf before clamping and 1
+after; a term whose coefficient is 0 contributes 0, never NaN (0 * inf := 0
+here, and wherever att = inf meets spot = 0).  The spot factor uses the same
+L (so -L.A_s = -N.A_s).  Shadow rays are not cast at d = 0 (nothing can lie
+between).
+
+**Spot factor** (MODEL.md 2 with the UsdLux ShapingAPI softness rule): with
+A_s = normalize(light.direction), c = -L.A_s, theta_c = cutoff_angle and
+s = clamp(softness, 0, 1)::
+
+    theta_c >= 180 deg:   spot = 1 (OpenGL's cutoff 180: no cone, no exponent)
+    c < cos(theta_c):     spot = 0
+    otherwise:            spot = max(0, c)^alpha * (1 - smoothstep(theta_off; theta_c*(1 - s), theta_c))
+
+where theta_off = acos(c), smoothstep(x; a, b) = 3t^2 - 2t^3 with
+t = clamp((x - a)/(b - a), 0, 1), and the softness factor is 1 when s = 0.
+This is the UsdLux rule (OpenUSD schema doc for ``inputs:shaping:cone:softness``:
+theta_smoothStart = lerp(softness, theta_cutoff, 0), emission multiplied by
+1 - smoothStep(theta_offAxis, theta_smoothStart, theta_cutoff)), in angle
+space, not cosine space, with softness clamped to [0, 1].
+
+Shadows (classic: when light_model.shadows; physical: always, as Mitsuba's
+direct integrator traces visibility): a float64 shadow ray from
+p + eps*N toward the light (eps = ``shadow_epsilon``, default 1e-5 x the
+scene scale, enough to step off float32 hit points from Mitsuba), with
+t in (eps, d - eps] for point/spot lights and (eps, inf) for directional.
+
+Physical mode (MODEL.md 3), direct lighting only, no clamp, no ambient::
+
+    L_o = e + sum_i f(wi, wo) (wi.N) Li_i,
+    f = kd/pi + ks (n+2)/(2 pi) max(0, R(wi).wo)^n,   R(wi) = 2 (wi.N) N - wi
+
+- wi = L_i; wo = the true direction back along the camera ray
+  (perspective: toward camera.position; orthographic: -forward); the
+  local_viewer flag and the lobe are classic-only (the BSDF is modified
+  Phong in physical mode).
+- Li = C_i / d^2 * spot_i for point/spot lights (C_i = light.color, the
+  radiant intensity; attenuation modes and Cd/Cs/Ca are classic-only and
+  ignored), C_i for directional lights (irradiance); the same d = 0 rule.
+- f = 0 unless wi.N > 0 and wo.N > 0; two-sided (light_model.two_sided)
+  first flips N where wo.N < 0.
+- e is added as emitted radiance where wo.N > 0 (or everywhere when
+  two-sided), as a one-sided Mitsuba area emitter would show it.
+- Area sources (``light.area``) are not integrated: the light is treated as
+  the point light the model holds; DomeLight radiance (ambient A) is
+  dropped (no environment integration).
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional, Sequence
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import ATTENUATION_MODES, Light, Material, Scene
+from .camera import eye_vectors, view_vectors
+from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+
+_SHADOW_EPS_REL = 1e-5
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _unit(v, what: str, light: Light) -> np.ndarray:
+    v = np.asarray(v, np.float64)
+    n = float(np.linalg.norm(v))
+    if not (np.isfinite(n) and n > 0):
+        raise SceneError(f"{what} {tuple(v)} has no direction", prim=light.prim_path)
+    return v / n
+
+
+def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
+    """att(d, r) of MODEL.md 2 for ``light`` at distances ``d`` (K,); see the module docstring for d = 0."""
+    d = np.asarray(d, np.float64)
+    mode = light.attenuation
+    if light.kind == "directional" or mode == "none":
+        return np.ones_like(d)
+    if mode not in ATTENUATION_MODES:
+        raise SceneError(f"unknown attenuation mode {mode!r}", prim=light.prim_path, attribute="phong:attenuation")
+    r = float(light.radius)
+    if mode in ("linear", "quadratic", "smooth", "gaussian") and not r > 0:
+        raise SceneError(f"attenuation radius {r} must be > 0", prim=light.prim_path,
+                         attribute="phong:attenuationRadius")
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        if mode == "linear":
+            return np.maximum(0.0, 1.0 - d / r)
+        if mode == "quadratic":
+            return np.maximum(0.0, 1.0 - d * d / (r * r))
+        if mode == "smooth":
+            return np.maximum(0.0, 1.0 - d * d / (r * r)) ** 2
+        if mode == "gaussian":
+            return np.exp(-d * d / (r * r))
+        if mode == "gl":
+            kc, kl, kq = (float(x) for x in light.gl_attenuation)
+            den = kc + kl * d + kq * d * d
+            return np.where(den == 0, np.inf, 1.0 / np.where(den == 0, 1.0, den))
+        # inverse_square
+        return np.where(d == 0, np.inf, 1.0 / np.where(d == 0, 1.0, d * d))
+
+
+def _smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
+    t = np.clip((x - a) / (b - a), 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
+    """spot_i of MODEL.md 2 with UsdLux softness (module docstring) for unit L (K, 3)."""
+    k = L.shape[0]
+    if light.kind != "spot" or light.cutoff_angle >= 180.0:
+        return np.ones(k)
+    axis = _unit(light.direction, "spot direction", light)
+    c = -(L @ axis)
+    theta_c = math.radians(float(light.cutoff_angle))
+    inside = c >= math.cos(theta_c)
+    alpha = float(light.spot_exponent)
+    base = np.power(np.maximum(0.0, c), alpha)  # numpy: 0.0 ** 0.0 == 1
+    s = min(1.0, max(0.0, float(light.softness)))
+    if s > 0.0:
+        theta = np.arccos(np.clip(c, -1.0, 1.0))
+        base = base * (1.0 - _smoothstep(theta, theta_c * (1.0 - s), theta_c))
+    return np.where(inside, base, 0.0)
+
+
+def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
+    """(L (K,3), d (K,) or None): unit vectors toward the light and distances (d = 0 rule: L := N)."""
+    if light.kind == "directional":
+        L = np.broadcast_to(-_unit(light.direction, "directional light direction", light), P.shape).copy()
+        return L, None
+    if light.kind not in ("point", "spot"):
+        raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
+    v = np.asarray(light.position, np.float64) - P
+    d = np.linalg.norm(v, axis=-1)
+    zero = d == 0
+    L = np.where(zero[:, None], N, v / np.where(zero, 1.0, d)[:, None])
+    return L, d
+
+
+def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> np.ndarray:
+    """(K,) bool: the light is unblocked (only tested where ``active``)."""
+    vis = np.ones(P.shape[0], bool)
+    if d is not None:
+        active = active & (d > 0)
+    idx = np.nonzero(active)[0]
+    if idx.size == 0 or not scene.shapes:
+        return vis
+    o = P[idx] + eps * N[idx]
+    tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
+    blocked = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
+    vis[idx] = ~blocked
+    return vis
+
+
+def _safe_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a * b with 0 * inf := 0 (the d = 0 rule)."""
+    with np.errstate(invalid="ignore"):
+        return np.where((a == 0) | (b == 0), 0.0, a * b)
+
+
+class _MaterialArrays:
+    """Per-point material coefficients gathered from a table by index."""
+
+    def __init__(self, materials: Sequence[Material], index: np.ndarray) -> None:
+        if len(materials) == 0:
+            raise SceneError("no materials to shade with")
+        index = np.asarray(index, np.int64)
+        if index.size and (index.min() < 0 or index.max() >= len(materials)):
+            raise SceneError(f"material index out of range 0..{len(materials) - 1}")
+        tab = lambda f: np.array([f(m) for m in materials], np.float64)  # noqa: E731
+        self.ka = tab(lambda m: m.ka)[index]
+        self.kd = tab(lambda m: m.kd)[index]
+        self.ks = tab(lambda m: m.ks)[index]
+        self.e = tab(lambda m: m.emission)[index]
+        self.n = tab(lambda m: m.exponent)[index]
+        self.blinn = np.array([m.lobe == "blinn" for m in materials], bool)[index]
+        if np.any(self.n < 0) or not np.all(np.isfinite(self.n)):
+            raise SceneError("specular exponent must be finite and >= 0")
+
+
+def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: np.ndarray, *,
+          mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
+          shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """Colour at every point: (K, 3) float64 (module docstring; MODEL.md 2 and 3).
+
+    points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
+    ``materials`` (default ``scene.materials``).  mode: 'classic' or
+    'physical' (default ``scene.light_model.mode``).
+    """
+    P = np.asarray(points, np.float64).reshape(-1, 3)
+    N = np.asarray(normals, np.float64).reshape(-1, 3)
+    if N.shape != P.shape:
+        raise SceneError(f"{P.shape[0]} points but {N.shape[0]} normals")
+    ln = np.linalg.norm(N, axis=-1, keepdims=True)
+    if np.any(~(ln > 0)):
+        raise SceneError("a shading normal is zero or not finite")
+    N = N / ln
+    mats = scene.materials if materials is None else tuple(materials)
+    m = _MaterialArrays(mats, np.asarray(material_ids).reshape(-1))
+    if m.ka.shape[0] != P.shape[0]:
+        raise SceneError(f"{P.shape[0]} points but {m.ka.shape[0]} material ids")
+    mode = scene.light_model.mode if mode is None else mode
+    eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
+    if mode == "classic":
+        return _classic(scene, P, N, m, eps, max_tests)
+    if mode == "physical":
+        return _physical(scene, P, N, m, eps, max_tests)
+    raise SceneError(f"unknown mode {mode!r} (classic or physical)")
+
+
+def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
+    lm = scene.light_model
+    E = eye_vectors(scene.camera, P, local=lm.local_viewer)
+    if lm.two_sided:
+        N = np.where((_dot(N, E) < 0)[:, None], -N, N)
+    I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
+    for light in scene.lights:
+        L, d = _light_geometry(light, P, N)
+        att = np.ones(P.shape[0]) if d is None else attenuation(light, d)
+        factor = _safe_mul(att, spot_factor(light, L))[:, None]
+        ndotl = _dot(L, N)
+        lit = ndotl > 0
+        if lm.shadows:
+            lit &= _visible(scene, light, P, N, L, d, lit & (factor[:, 0] != 0), eps, max_tests)
+        if m.blinn.any():
+            H = L + E
+            hn = np.linalg.norm(H, axis=-1, keepdims=True)
+            ndoth = np.where(hn[:, 0] > 0, _dot(N, H / np.where(hn > 0, hn, 1.0)), 0.0)
+        else:
+            ndoth = np.zeros(P.shape[0])
+        R = 2.0 * ndotl[:, None] * N - L
+        base = np.where(m.blinn, ndoth, _dot(R, E))
+        S = np.power(np.maximum(0.0, base), m.n)  # 0 ** 0 == 1
+        Cd = np.asarray(light.diffuse_color, np.float64)
+        Cs = np.asarray(light.specular_color, np.float64)
+        Ca = np.asarray(light.ambient, np.float64)
+        bracket = m.ka * Ca + np.where(lit[:, None],
+                                       Cd * m.kd * ndotl[:, None] + Cs * m.ks * S[:, None], 0.0)
+        I = I + _safe_mul(factor, bracket)
+    if lm.clamp:
+        I = np.clip(I, 0.0, 1.0)
+    return I
+
+
+def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
+    lm = scene.light_model
+    wo = view_vectors(scene.camera, P)
+    front = _dot(N, wo) > 0
+    if lm.two_sided:
+        N = np.where(front[:, None], N, -N)
+        front = np.ones_like(front)
+    Lo = np.where(front[:, None], m.e, 0.0) if not lm.two_sided else m.e.copy()
+    for light in scene.lights:
+        wi, d = _light_geometry(light, P, N)
+        C = np.asarray(light.color, np.float64)
+        if d is None:
+            falloff = np.ones(P.shape[0])
+        else:
+            with np.errstate(divide="ignore"):
+                falloff = np.where(d == 0, np.inf, 1.0 / np.where(d == 0, 1.0, d * d))
+        factor = _safe_mul(falloff, spot_factor(light, wi))
+        cos_i = _dot(wi, N)
+        active = front & (cos_i > 0) & (factor != 0)
+        active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests)
+        R = 2.0 * cos_i[:, None] * N - wi
+        lobe = np.power(np.maximum(0.0, _dot(R, wo)), m.n)
+        f = m.kd / math.pi + m.ks * ((m.n + 2.0) / (2.0 * math.pi) * lobe)[:, None]
+        term = f * (cos_i[:, None] * C)
+        Lo = Lo + np.where(active[:, None], _safe_mul(factor[:, None], term), 0.0)
+    return Lo

@@ -1,0 +1,571 @@
+"""UsdGeom gprims -> model shapes (world space, metres; MODEL.md 4).
+
+Supported prims and what they become:
+
+| USD | model |
+|---|---|
+| Mesh | TriangleMesh (n-gons triangulated, holes dropped) |
+| Sphere | Sphere when the world transform is a similarity, else a tessellated TriangleMesh |
+| Cube | TriangleMesh, flat normals (``normals=None``) |
+| Plane | Rectangle (width/length/axis) |
+| Cylinder, Cylinder_1, Cone, Capsule, Capsule_1 | tessellated TriangleMesh with smooth side normals, flat caps |
+
+Decisions (documented here because MODEL.md is silent):
+
+- **Triangulation.**  Triangles are copied; quads use the diagonal 0-2 unless
+  that produces a folded triangle pair (a concave quad with its reflex vertex
+  at 1 or 3), then the diagonal 1-3 -- all vectorised.  Polygons with 5+
+  vertices are tested for convexity in one vectorised pass (every corner's
+  turn against the polygon's Newell normal); convex ones are fanned, concave
+  ones are ear-clipped one by one in Python (rare in practice).
+- **Winding.**  USD's ``orientation = "leftHanded"`` flips the winding, and
+  so does a world transform with negative determinant (a mirror), as Hydra
+  does, so the model's counter-clockwise front stays the authored front.
+- **Normals.**  ``primvars:normals`` (indexed primvars flattened) wins over
+  ``normals``; constant, uniform, vertex/varying and faceVarying interpolation
+  are honoured; uniform and faceVarying split the mesh into one vertex per
+  face corner.  Normals are transformed by the inverse transpose of the world
+  matrix and normalised; a zero-length normal is replaced by the geometric
+  normal (the face normal for split corners, the area-weighted vertex normal
+  otherwise).
+- **No authored normals.**  ``subdivisionScheme`` ``none`` or ``bilinear``:
+  flat shading (``normals=None``).  ``catmullClark`` (USD's fallback) or
+  ``loop``: smooth area-weighted vertex normals, because that is what USD
+  viewers show for an unrefined subdivision surface; we do not subdivide.
+- Degenerate (zero-area) triangles are kept: they are never hit and add
+  nothing to smooth normals.
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..model import Material, Rectangle, Sphere, TriangleMesh
+from .stage import ReadContext
+
+#: tessellation of analytic prims that cannot stay analytic (segments around, rings along)
+SEGMENTS = 64
+RINGS = 32
+
+GEOMETRY_TYPES = ("Mesh", "Sphere", "Cube", "Plane", "Cylinder", "Cylinder_1", "Cone", "Capsule", "Capsule_1")
+
+
+# ---------------------------------------------------------------------------------------------
+# triangulation
+# ---------------------------------------------------------------------------------------------
+
+def triangulate(counts: np.ndarray, fvi: np.ndarray, points: np.ndarray,
+                keep: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate polygons given as USD faceVertexCounts / faceVertexIndices.
+
+    Returns ``(tri, face)``: ``tri`` (T, 3) int64 indices into the *corner*
+    array (positions of the face-vertex list, so ``fvi[tri]`` are point
+    indices), counter-clockwise when the polygon is; ``face`` (T,) the face
+    each triangle came from.  ``keep``: optional bool mask of faces to use
+    (holes and faces with fewer than 3 vertices removed by the caller).
+    """
+    counts = np.asarray(counts, dtype=np.int64)
+    nf = counts.shape[0]
+    if nf == 0:
+        return np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
+    offsets = np.cumsum(counts) - counts
+    if keep is None:
+        keep = counts >= 3
+    # Fast path: all triangles (the common case for exported meshes).
+    if keep.all() and (counts == 3).all():
+        return np.arange(3 * nf, dtype=np.int64).reshape(nf, 3), np.arange(nf, dtype=np.int64)
+
+    tris: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+
+    sel3 = np.flatnonzero(keep & (counts == 3))
+    if sel3.size:
+        tris.append(offsets[sel3, None] + np.arange(3))
+        faces.append(sel3)
+
+    sel4 = np.flatnonzero(keep & (counts == 4))
+    if sel4.size:
+        o = offsets[sel4]
+        c = o[:, None] + np.arange(4)
+        p = points[fvi[c]]  # (Q, 4, 3)
+        # Fan from corner 0 is right unless the two triangles fold over each other
+        # (reflex vertex at 1 or 3): then split along 1-3 instead.
+        d02 = p[:, 2] - p[:, 0]
+        n1 = np.cross(p[:, 1] - p[:, 0], d02)
+        n2 = np.cross(d02, p[:, 3] - p[:, 0])
+        alt = np.einsum("ij,ij->i", n1, n2) < 0.0
+        a = np.where(alt, 1, 0)
+        # triangles (a, a+1, a+2) and (a, a+2, a+3) mod 4
+        t1 = np.stack([a, a + 1, (a + 2) % 4], axis=1)
+        t2 = np.stack([a, (a + 2) % 4, (a + 3) % 4], axis=1)
+        tq = np.empty((sel4.size, 2, 3), np.int64)
+        tq[:, 0] = t1 + o[:, None]
+        tq[:, 1] = t2 + o[:, None]
+        tris.append(tq.reshape(-1, 3))
+        faces.append(np.repeat(sel4, 2))
+
+    seln = np.flatnonzero(keep & (counts > 4))
+    if seln.size:
+        convex = _convex_mask(counts[seln], offsets[seln], fvi, points)
+        cv = seln[convex]
+        if cv.size:
+            nt = counts[cv] - 2
+            f = np.repeat(cv, nt)
+            start = np.repeat(np.cumsum(nt) - nt, nt)
+            j = np.arange(f.size) - start + 1
+            o = offsets[f]
+            tris.append(np.stack([o, o + j, o + j + 1], axis=1))
+            faces.append(f)
+        for fi in seln[~convex]:
+            o, k = int(offsets[fi]), int(counts[fi])
+            t = ear_clip(points[fvi[o:o + k]]) + o
+            tris.append(t)
+            faces.append(np.full(t.shape[0], fi, np.int64))
+
+    tri = np.concatenate(tris).astype(np.int64, copy=False)
+    face = np.concatenate(faces).astype(np.int64, copy=False)
+    if len(tris) > 1:  # keep triangles in face order (stable, helps GeomSubsets and debugging)
+        order = np.argsort(face, kind="stable")
+        tri, face = tri[order], face[order]
+    return tri, face
+
+
+def _convex_mask(counts: np.ndarray, offsets: np.ndarray, fvi: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """True for each polygon whose corners all turn the same way as its Newell normal."""
+    nt = counts
+    f = np.repeat(np.arange(counts.size), nt)
+    start = np.repeat(np.cumsum(nt) - nt, nt)
+    local = np.arange(f.size) - start
+    o = offsets[f]
+    k = counts[f]
+    cur = points[fvi[o + local]]
+    nxt = points[fvi[o + (local + 1) % k]]
+    prv = points[fvi[o + (local - 1) % k]]
+    starts = np.cumsum(nt) - nt
+    newell = np.add.reduceat(np.cross(cur, nxt), starts, axis=0)  # (P, 3)
+    turn = np.einsum("ij,ij->i", np.cross(cur - prv, nxt - cur), newell[f])
+    scale = np.linalg.norm(newell, axis=1)[f] * np.linalg.norm(nxt - cur, axis=1) * np.linalg.norm(cur - prv, axis=1)
+    reflex = turn < -1e-12 * np.maximum(scale, 1e-300)
+    return ~np.logical_or.reduceat(reflex, starts)
+
+
+def ear_clip(poly: np.ndarray) -> np.ndarray:
+    """Ear-clipping triangulation of one simple polygon (k, 3) -> (k-2, 3) local indices.
+
+    The polygon is projected onto the plane of its Newell normal; an ear is a
+    convex corner whose triangle contains no other remaining vertex.  A
+    degenerate polygon with no ear left falls back to clipping the next corner
+    (keeps the triangle count at k-2; such triangles have ~zero area).
+    """
+    k = poly.shape[0]
+    nrm = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)
+    ln = np.linalg.norm(nrm)
+    if ln == 0.0:
+        return np.stack([np.zeros(k - 2, np.int64), np.arange(1, k - 1), np.arange(2, k)], axis=1)
+    nrm = nrm / ln
+    # orthonormal basis (u, v) of the plane with u x v = nrm, so CCW stays CCW in 2D
+    a = np.array([1.0, 0.0, 0.0]) if abs(nrm[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(a, nrm)
+    u /= np.linalg.norm(u)
+    v = np.cross(nrm, u)
+    xy = np.stack([poly @ u, poly @ v], axis=1)
+    eps = 1e-14 * float(np.ptp(xy, axis=0).max() ** 2 + 1e-300)
+
+    def cross2(o, p, q) -> float:
+        return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+
+    idx = list(range(k))
+    out: list[tuple[int, int, int]] = []
+    guard = 0
+    i = 0
+    while len(idx) > 3 and guard < 4 * k * k:
+        guard += 1
+        m = len(idx)
+        ip, ic, inx = idx[(i - 1) % m], idx[i % m], idx[(i + 1) % m]
+        A, B, C = xy[ip], xy[ic], xy[inx]
+        ear = cross2(A, B, C) > eps
+        if ear:
+            for j in idx:
+                if j in (ip, ic, inx):
+                    continue
+                P = xy[j]
+                if cross2(A, B, P) >= -eps and cross2(B, C, P) >= -eps and cross2(C, A, P) >= -eps:
+                    # a vertex on the triangle (coincident or on an edge) blocks only if not a duplicate of its corners
+                    if not (np.allclose(P, A) or np.allclose(P, B) or np.allclose(P, C)):
+                        ear = False
+                        break
+        if ear or guard > 2 * k * k:  # after many failures: degenerate polygon, clip anyway
+            out.append((ip, ic, inx))
+            idx.pop(i % m)
+            i = max(i - 1, 0)
+        else:
+            i += 1
+    out.append(tuple(idx))
+    return np.array(out, dtype=np.int64)
+
+
+# ---------------------------------------------------------------------------------------------
+# shared helpers
+# ---------------------------------------------------------------------------------------------
+
+def vertex_normals(positions: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals (unnormalised triangle cross products summed per vertex)."""
+    p0, p1, p2 = positions[tri[:, 0]], positions[tri[:, 1]], positions[tri[:, 2]]
+    fn = np.cross(p1 - p0, p2 - p0)
+    n = positions.shape[0]
+    out = np.empty((n, 3), np.float64)
+    flat = tri.ravel()
+    for c in range(3):  # bincount is ~10x faster than np.add.at
+        out[:, c] = np.bincount(flat, weights=np.repeat(fn[:, c], 3), minlength=n)
+    return _normalize(out)
+
+
+def _normalize(n: np.ndarray) -> np.ndarray:
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ln > 0, n / np.where(ln > 0, ln, 1.0), 0.0)
+
+
+def is_similarity(m3: np.ndarray, tol: float = 1e-6) -> Optional[float]:
+    """The uniform scale s if ``m3`` = s * orthogonal (rotation or mirror), else None."""
+    g = m3.T @ m3
+    s2 = float(np.trace(g)) / 3.0
+    if s2 <= 0.0:
+        return None
+    if np.max(np.abs(g - s2 * np.eye(3))) > tol * s2:
+        return None
+    return math.sqrt(s2)
+
+
+def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.ndarray, tri: np.ndarray,
+              normals: Optional[np.ndarray], material: Material, *, flip: bool = False,
+              smooth: bool = False, path: Optional[str] = None, corner_face: Optional[np.ndarray] = None,
+              face_normals_from: Optional[np.ndarray] = None) -> TriangleMesh:
+    """Transform an object-space triangle mesh to world space and wrap it as a TriangleMesh.
+
+    ``M``: 4x4 world matrix (metres).  ``normals``: object-space per-vertex
+    normals or None; ``smooth``: compute area-weighted vertex normals when
+    ``normals`` is None.  ``flip``: the mesh is leftHanded.
+    """
+    m3 = M[:3, :3]
+    det = float(np.linalg.det(m3))
+    P = positions @ m3.T + M[:3, 3]
+    if flip != (det < 0.0):
+        tri = tri[:, [0, 2, 1]]
+    N = None
+    if normals is not None:
+        try:
+            inv_t = np.linalg.inv(m3)  # rows: n @ inv(M3) == (M3^-T n)^T
+        except np.linalg.LinAlgError:
+            raise ctx.error("singular transform (zero scale)", prim, "xformOpOrder") from None
+        N = normals @ inv_t
+        ln = np.linalg.norm(N, axis=1)
+        bad = ~(ln > 1e-30)
+        N = N / np.where(bad, 1.0, ln)[:, None]
+        if bad.any():
+            geo = _geometric_normals(P, tri, corner_face)
+            N[bad] = geo[bad]
+    elif smooth:
+        N = vertex_normals(P, tri)
+    return TriangleMesh(prim_path=path or str(prim.GetPath()), positions=P, indices=tri, normals=N,
+                        material=material)
+
+
+def _geometric_normals(P: np.ndarray, tri: np.ndarray, corner_face: Optional[np.ndarray]) -> np.ndarray:
+    """Per-vertex replacement normals: the vertex's face normal (split corners) or area-weighted normal."""
+    if corner_face is None:
+        return vertex_normals(P, tri)
+    # split layout: vertex i belongs to exactly one face; its triangles' summed cross product is that face's normal
+    return vertex_normals(P, tri)
+
+
+# ---------------------------------------------------------------------------------------------
+# Mesh
+# ---------------------------------------------------------------------------------------------
+
+def _array(value, dtype) -> np.ndarray:
+    if value is None:
+        return np.zeros(0, dtype)
+    return np.asarray(value).astype(dtype, copy=False)
+
+
+class MeshData:
+    """Object-space triangulation of one UsdGeom.Mesh (cached per prototype for instancing)."""
+
+    __slots__ = ("positions", "tri", "face", "normals", "smooth", "flip", "corner_face")
+
+    def __init__(self, positions, tri, face, normals, smooth, flip, corner_face):
+        self.positions, self.tri, self.face = positions, tri, face
+        self.normals, self.smooth, self.flip, self.corner_face = normals, smooth, flip, corner_face
+
+
+def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
+    """Read and triangulate a UsdGeom.Mesh in its own space (validated, see module docstring)."""
+    mesh = UsdGeom.Mesh(prim)
+    pts = ctx.get(prim, mesh.GetPointsAttr())
+    points = _array(pts, np.float64).reshape(-1, 3)
+    counts = _array(ctx.get(prim, mesh.GetFaceVertexCountsAttr()), np.int64)
+    fvi = _array(ctx.get(prim, mesh.GetFaceVertexIndicesAttr()), np.int64)
+    if not np.all(np.isfinite(points)):  # ctx.get checked already; kept for float32 arrays from other paths
+        raise ctx.error("points contain NaN or Inf", prim, "points")
+    if counts.size and counts.min() < 0:
+        raise ctx.error("negative face vertex count", prim, "faceVertexCounts")
+    if int(counts.sum()) != fvi.size:
+        raise ctx.error(f"faceVertexCounts sum to {int(counts.sum())} but there are {fvi.size} faceVertexIndices",
+                        prim, "faceVertexCounts")
+    if fvi.size and (fvi.min() < 0 or fvi.max() >= points.shape[0]):
+        raise ctx.error(f"faceVertexIndices out of range [0, {points.shape[0]})", prim, "faceVertexIndices")
+
+    keep = counts >= 3
+    if not keep.all():
+        ctx.ignore(prim, "faces with < 3 vertices", f"{int((~keep).sum())} degenerate faces dropped", warn=False)
+    holes = _array(ctx.get(prim, mesh.GetHoleIndicesAttr()), np.int64)
+    if holes.size:
+        holes = holes[(holes >= 0) & (holes < counts.size)]
+        keep = keep.copy()
+        keep[holes] = False
+    tri, face = triangulate(counts, fvi, points, keep)
+
+    flip = ctx.get(prim, mesh.GetOrientationAttr()) == UsdGeom.Tokens.leftHanded
+
+    # authored normals: primvars:normals wins over normals (UsdGeom.PointBased docs)
+    nvals = None
+    interp = None
+    nattr = "normals"
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals")
+    if pv and pv.HasAuthoredValue():
+        nvals = pv.ComputeFlattened(ctx.time)
+        interp = pv.GetInterpolation()
+        nattr = "primvars:normals"
+    elif mesh.GetNormalsAttr().HasAuthoredValue():
+        nvals = mesh.GetNormalsAttr().Get(ctx.time)
+        interp = mesh.GetNormalsInterpolation()
+    if nvals is not None:
+        normals = _array(nvals, np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(normals)):
+            raise ctx.error("normals contain NaN or Inf", prim, nattr)
+        if normals.shape[0] == 0:
+            normals = None
+    else:
+        normals = None
+
+    corner_face = None
+    if normals is not None:
+        nc = fvi.size
+        if interp == UsdGeom.Tokens.constant:
+            _need(ctx, prim, nattr, normals, 1, interp)
+            normals = np.repeat(normals[:1], points.shape[0], axis=0)
+            tri_pts, pos = fvi[tri], points
+        elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+            _need(ctx, prim, nattr, normals, points.shape[0], interp)
+            tri_pts, pos = fvi[tri], points
+        elif interp == UsdGeom.Tokens.uniform:
+            _need(ctx, prim, nattr, normals, counts.size, interp)
+            corner_face = np.repeat(np.arange(counts.size), counts)
+            normals = normals[corner_face]
+            tri_pts, pos = tri, points[fvi]
+        elif interp == UsdGeom.Tokens.faceVarying:
+            _need(ctx, prim, nattr, normals, nc, interp)
+            corner_face = np.repeat(np.arange(counts.size), counts)
+            tri_pts, pos = tri, points[fvi]
+        else:
+            raise ctx.error(f"unknown normals interpolation {interp!r}", prim, nattr)
+        smooth = False
+    else:
+        tri_pts, pos = fvi[tri], points
+        scheme = ctx.get(prim, mesh.GetSubdivisionSchemeAttr())
+        smooth = scheme in (UsdGeom.Tokens.catmullClark, UsdGeom.Tokens.loop)
+    return MeshData(pos, tri_pts, face, normals, smooth, flip, corner_face)
+
+
+def _need(ctx, prim, attr, normals, n, interp) -> None:
+    if normals.shape[0] != n:
+        raise ctx.error(f"{interp} normals need {n} values, got {normals.shape[0]}", prim, attr)
+
+
+def mesh_data_cached(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
+    key = ("mesh", _proto_path(prim))
+    data = ctx.cache.get(key)
+    if data is None:
+        data = ctx.cache[key] = read_mesh_data(ctx, prim)
+    return data
+
+
+def _proto_path(prim: Usd.Prim) -> str:
+    return str(prim.GetPrimInPrototype().GetPath() if prim.IsInstanceProxy() else prim.GetPath())
+
+
+def read_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Material,
+              subset_materials: Optional[list[tuple[str, np.ndarray, Material]]] = None) -> list[TriangleMesh]:
+    """UsdGeom.Mesh -> TriangleMesh (one per bound GeomSubset, plus the rest)."""
+    d = mesh_data_cached(ctx, prim)
+    if not subset_materials:
+        return [emit_mesh(ctx, prim, M, d.positions, d.tri, d.normals, material, flip=d.flip, smooth=d.smooth,
+                          corner_face=d.corner_face)]
+    out = []
+    used = np.zeros(d.tri.shape[0], bool)
+    nfaces = int(d.face.max()) + 1 if d.face.size else 0
+    for path, faces, mat in subset_materials:
+        fmask = np.zeros(max(nfaces, 1), bool)
+        faces = faces[(faces >= 0) & (faces < nfaces)]
+        fmask[faces] = True
+        sel = fmask[d.face] & ~used if nfaces else np.zeros(0, bool)
+        used |= sel
+        if sel.any():
+            out.append(emit_mesh(ctx, prim, M, d.positions, d.tri[sel], d.normals, mat, flip=d.flip,
+                                 smooth=d.smooth, path=path, corner_face=d.corner_face))
+    if (~used).any():
+        out.append(emit_mesh(ctx, prim, M, d.positions, d.tri[~used], d.normals, material, flip=d.flip,
+                             smooth=d.smooth, corner_face=d.corner_face))
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# analytic prims
+# ---------------------------------------------------------------------------------------------
+
+def _positive(ctx: ReadContext, prim: Usd.Prim, attr, name: str, *, allow_zero: bool = True) -> float:
+    v = float(ctx.get(prim, attr))
+    if v < 0.0 or (not allow_zero and v == 0.0):
+        raise ctx.error(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {v:g}", prim, attr.GetName())
+    return v
+
+
+def _axis_matrix(axis: str) -> np.ndarray:
+    """Rotation taking the canonical +Z-axis primitive to the USD ``axis`` (a cyclic permutation)."""
+    if axis == "X":
+        return np.array([[0, 0, 1], [1, 0, 0], [0, 1, 0]], np.float64)  # (x,y,z) -> (z,x,y)
+    if axis == "Y":
+        return np.array([[0, 1, 0], [0, 0, 1], [1, 0, 0]], np.float64)  # (x,y,z) -> (y,z,x)
+    return np.eye(3)
+
+
+def lathe(profile: np.ndarray, segments: int = SEGMENTS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Surface of revolution about +Z of a profile of rows (r, z, nr, nz), outward normals, CCW outside."""
+    K = profile.shape[0]
+    phi = np.linspace(0.0, 2.0 * math.pi, segments + 1)
+    c, s = np.cos(phi), np.sin(phi)
+    r, z, nr, nz = (profile[:, i][:, None] for i in range(4))
+    P = np.stack([r * c, r * s, np.broadcast_to(z, (K, segments + 1))], axis=-1).reshape(-1, 3)
+    N = np.stack([nr * c, nr * s, np.broadcast_to(nz, (K, segments + 1))], axis=-1).reshape(-1, 3)
+    k, j = np.meshgrid(np.arange(K - 1), np.arange(segments), indexing="ij")
+    a = (k * (segments + 1) + j).ravel()
+    b, cc, d = a + 1, a + segments + 2, a + segments + 1
+    tri = np.concatenate([np.stack([a, b, cc], 1), np.stack([a, cc, d], 1)])
+    return P, tri.astype(np.int64), N
+
+
+def disk_cap(radius: float, z: float, up: bool, segments: int = SEGMENTS):
+    phi = np.linspace(0.0, 2.0 * math.pi, segments + 1)[:-1]
+    P = np.concatenate([[[0.0, 0.0, z]], np.stack([radius * np.cos(phi), radius * np.sin(phi), np.full(segments, z)], 1)])
+    j = np.arange(segments)
+    a, b = 1 + j, 1 + (j + 1) % segments
+    tri = np.stack([np.zeros(segments, np.int64), a, b], 1) if up else np.stack([np.zeros(segments, np.int64), b, a], 1)
+    N = np.tile([0.0, 0.0, 1.0 if up else -1.0], (segments + 1, 1))
+    return P, tri.astype(np.int64), N
+
+
+def _merge(parts):
+    Ps, Ts, Ns, off = [], [], [], 0
+    for P, T, N in parts:
+        Ps.append(P); Ts.append(T + off); Ns.append(N); off += P.shape[0]
+    return np.concatenate(Ps), np.concatenate(Ts), np.concatenate(Ns)
+
+
+def sphere_mesh(radius: float, rings: int = RINGS, segments: int = SEGMENTS):
+    th = np.linspace(-math.pi / 2, math.pi / 2, rings + 1)
+    prof = np.stack([radius * np.cos(th), radius * np.sin(th), np.cos(th), np.sin(th)], 1)
+    return lathe(prof, segments)
+
+
+def frustum_mesh(r_bottom: float, r_top: float, height: float, segments: int = SEGMENTS):
+    """Cylinder/cone/frustum along +Z from -h/2 (r_bottom) to +h/2 (r_top), smooth side, flat caps."""
+    h2 = height / 2.0
+    n = np.array([height, r_bottom - r_top])
+    n = n / (np.linalg.norm(n) or 1.0)
+    prof = np.array([[r_bottom, -h2, n[0], n[1]], [r_top, h2, n[0], n[1]]])
+    parts = [lathe(prof, segments)]
+    if r_bottom > 0:
+        parts.append(disk_cap(r_bottom, -h2, False, segments))
+    if r_top > 0:
+        parts.append(disk_cap(r_top, h2, True, segments))
+    return _merge(parts)
+
+
+def capsule_mesh(r_bottom: float, r_top: float, height: float, rings: int = RINGS // 2, segments: int = SEGMENTS):
+    """Capsule along +Z: a spine of ``height`` between two hemispheres."""
+    h2 = height / 2.0
+    tb = np.linspace(-math.pi / 2, 0.0, rings + 1)
+    tt = np.linspace(0.0, math.pi / 2, rings + 1)
+    bot = np.stack([r_bottom * np.cos(tb), -h2 + r_bottom * np.sin(tb), np.cos(tb), np.sin(tb)], 1)
+    top = np.stack([r_top * np.cos(tt), h2 + r_top * np.sin(tt), np.cos(tt), np.sin(tt)], 1)
+    return lathe(np.concatenate([bot, top]), segments)
+
+
+_CUBE_P = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64)
+# quads (outward CCW) over the vertex numbering i = 4*(x>0) + 2*(y>0) + (z>0)
+_CUBE_Q = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]])
+_CUBE_T = np.concatenate([_CUBE_Q[:, [0, 1, 2]], _CUBE_Q[:, [0, 2, 3]]])
+
+
+def read_gprim(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Material, type_name: str):
+    """Sphere, Cube, Plane, Cylinder(_1), Cone, Capsule(_1) -> model shapes (see the module table)."""
+    if type_name == "Sphere":
+        g = UsdGeom.Sphere(prim)
+        r = _positive(ctx, prim, g.GetRadiusAttr(), "radius")
+        s = is_similarity(M[:3, :3])
+        if s is not None:
+            c = M[:3, 3]
+            return [Sphere(str(prim.GetPath()), (float(c[0]), float(c[1]), float(c[2])), r * s, material)]
+        P, T, N = sphere_mesh(r)
+        return [emit_mesh(ctx, prim, M, P, T, N, material)]
+    if type_name == "Cube":
+        size = _positive(ctx, prim, UsdGeom.Cube(prim).GetSizeAttr(), "size")
+        return [emit_mesh(ctx, prim, M, _CUBE_P * (size / 2.0), _CUBE_T, None, material)]
+    if type_name == "Plane":
+        g = UsdGeom.Plane(prim)
+        w = _positive(ctx, prim, g.GetWidthAttr(), "width")
+        l = _positive(ctx, prim, g.GetLengthAttr(), "length")
+        axis = ctx.get(prim, g.GetAxisAttr())
+        ex, ey, ez = np.eye(3)
+        # UsdGeom.Plane: width along x (z for axis X), length along y (z for axis Y); normal = +axis.
+        if axis == "X":
+            u, v = ey * (l / 2), ez * (w / 2)
+        elif axis == "Y":
+            u, v = ez * (l / 2), ex * (w / 2)
+        else:
+            u, v = ex * (w / 2), ey * (l / 2)
+        m3 = M[:3, :3]
+        U, V = m3 @ u, m3 @ v
+        if np.linalg.det(m3) < 0:  # a mirror flips u x v; swap to keep the front face
+            U, V = V, U
+        c = M[:3, 3]
+        return [Rectangle(str(prim.GetPath()), tuple(map(float, c)), tuple(map(float, U)), tuple(map(float, V)),
+                          material)]
+    if type_name in ("Cylinder", "Cone", "Cylinder_1"):
+        g = {"Cylinder": UsdGeom.Cylinder, "Cone": UsdGeom.Cone, "Cylinder_1": UsdGeom.Cylinder_1}[type_name](prim)
+        h = _positive(ctx, prim, g.GetHeightAttr(), "height")
+        if type_name == "Cylinder_1":
+            rb = _positive(ctx, prim, g.GetRadiusBottomAttr(), "radiusBottom")
+            rt = _positive(ctx, prim, g.GetRadiusTopAttr(), "radiusTop")
+        else:
+            rb = _positive(ctx, prim, g.GetRadiusAttr(), "radius")
+            rt = rb if type_name == "Cylinder" else 0.0
+        P, T, N = frustum_mesh(rb, rt, h)
+        R = _axis_matrix(ctx.get(prim, g.GetAxisAttr()))
+        return [emit_mesh(ctx, prim, M, P @ R.T, T, N @ R.T, material)]
+    if type_name in ("Capsule", "Capsule_1"):
+        g = UsdGeom.Capsule(prim) if type_name == "Capsule" else UsdGeom.Capsule_1(prim)
+        h = _positive(ctx, prim, g.GetHeightAttr(), "height")
+        if type_name == "Capsule_1":
+            rb = _positive(ctx, prim, g.GetRadiusBottomAttr(), "radiusBottom")
+            rt = _positive(ctx, prim, g.GetRadiusTopAttr(), "radiusTop")
+        else:
+            rb = rt = _positive(ctx, prim, g.GetRadiusAttr(), "radius")
+        P, T, N = capsule_mesh(rb, rt, h)
+        R = _axis_matrix(ctx.get(prim, g.GetAxisAttr()))
+        return [emit_mesh(ctx, prim, M, P @ R.T, T, N @ R.T, material)]
+    raise AssertionError(type_name)  # pragma: no cover

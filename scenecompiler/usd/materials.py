@@ -1,0 +1,224 @@
+"""UsdShade materials -> model.Material (MODEL.md 4, "Materials").
+
+Binding: ``UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()`` (direct
+and collection bindings, inherited from ancestors, binding strength) with the
+all-purpose binding.  The material's universal surface output
+(``Material.ComputeSurfaceSource()``) picks the shader:
+
+``PhongSurface`` (``info:id = "PhongSurface"``), used as given:
+    ka = ambientColor (default: kd), kd = diffuseColor (0.5), ks =
+    specularColor (0), n = shininess (32, must be >= 0), e = emissiveColor (0),
+    lobe = lobe ("phong" | "blinn").
+
+``UsdPreviewSurface`` (UsdPreviewSurface spec defaults: diffuseColor 0.18,
+specularColor 0, useSpecularWorkflow 0, metallic 0, roughness 0.5, ior 1.5):
+    specular workflow (useSpecularWorkflow = 1): kd = diffuseColor, ks = specularColor;
+    metalness workflow: F0 = ((ior - 1) / (ior + 1))^2, ks = lerp(F0, diffuseColor, metallic),
+    kd = diffuseColor * (1 - metallic);
+    n = 2 / roughness^4 - 2 with roughness clamped to [1e-3, 1] and n to [0, 1e6];
+    e = emissiveColor; ka = kd; lobe = "blinn", because 2/alpha^2 - 2 (alpha =
+    roughness^2) is the Blinn-Phong exponent matching a microfacet lobe of
+    that roughness (Walter et al. 2007), so the half-vector lobe is the
+    faithful one.  opacity, clearcoat, normal maps, displacement: ignored
+    with a note when authored.
+
+An input connected to another shader (a texture, a primvar reader) is noted
+in :attr:`Scene.ignored` and replaced by the input's own authored value, else
+the default above.  Connections to the material's interface inputs are
+followed (``GetValueProducingAttributes``).
+
+No bound material, or a surface shader we do not know: the prim's
+``primvars:displayColor`` as kd (and ka) -- a constant primvar directly,
+other interpolations averaged with a note -- else the PhongSurface defaults.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Optional
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, UsdShade
+
+from ..model import DEFAULT_MATERIAL, Material, rgb
+from .stage import ReadContext
+
+PREVIEW_DEFAULTS = {
+    "diffuseColor": (0.18, 0.18, 0.18), "specularColor": (0.0, 0.0, 0.0), "emissiveColor": (0.0, 0.0, 0.0),
+    "useSpecularWorkflow": 0, "metallic": 0.0, "roughness": 0.5, "ior": 1.5,
+}
+PHONG_DEFAULTS = {
+    "diffuseColor": (0.5, 0.5, 0.5), "specularColor": (0.0, 0.0, 0.0), "emissiveColor": (0.0, 0.0, 0.0),
+    "shininess": 32.0, "lobe": "phong",
+}
+MAX_EXPONENT = 1e6
+MIN_ROUGHNESS = 1e-3
+
+
+def material_for(ctx: ReadContext, prim: Usd.Prim) -> Material:
+    """The Material a gprim renders with (bound material, else displayColor, else defaults)."""
+    mat_prim = bound_material(prim)
+    if mat_prim is not None:
+        m = material_from_prim(ctx, mat_prim)
+        if m is not None:
+            return m
+    return display_color_material(ctx, prim)
+
+
+def bound_material(prim: Usd.Prim) -> Optional[Usd.Prim]:
+    mat, _rel = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    if mat and mat.GetPrim().IsValid():
+        return mat.GetPrim()
+    return None
+
+
+def subset_materials(ctx: ReadContext, prim: Usd.Prim) -> list[tuple[str, np.ndarray, Material]]:
+    """GeomSubsets of the materialBind family with a bound material: (subset path, face indices, material)."""
+    api = UsdShade.MaterialBindingAPI(prim)
+    out = []
+    for sub in api.GetMaterialBindSubsets():
+        mat_prim = bound_material(sub.GetPrim())
+        if mat_prim is None:
+            continue
+        m = material_from_prim(ctx, mat_prim)
+        if m is None:
+            continue
+        faces = np.asarray(ctx.get(sub.GetPrim(), sub.GetIndicesAttr()) or [], dtype=np.int64)
+        out.append((str(sub.GetPath()), faces, m))
+    return out
+
+
+def material_from_prim(ctx: ReadContext, mat_prim: Usd.Prim) -> Optional[Material]:
+    """Material from a UsdShade.Material prim (cached by path); None when its shader is unknown."""
+    key = ("material", str(mat_prim.GetPath()))
+    if key in ctx.cache:
+        return ctx.cache[key]
+    material = UsdShade.Material(mat_prim)
+    shader, _name, _type = material.ComputeSurfaceSource()
+    result: Optional[Material] = None
+    if not shader:
+        ctx.ignore(mat_prim, "material", "no surface shader connected to outputs:surface; displayColor used")
+    else:
+        sid = shader.GetShaderId() or ""
+        if sid == "PhongSurface":
+            result = _phong(ctx, shader, str(mat_prim.GetPath()))
+        elif sid == "UsdPreviewSurface":
+            result = _preview(ctx, shader, str(mat_prim.GetPath()))
+        else:
+            ctx.ignore(shader.GetPrim(), "shader", f"unsupported surface shader {sid!r}; displayColor used")
+    ctx.cache[key] = result
+    return result
+
+
+def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any) -> Any:
+    """Resolved value of ``inputs:name``: interface connections followed, textures noted and skipped."""
+    inp = shader.GetInput(name)
+    if not inp:
+        return default
+    sprim = shader.GetPrim()
+    attr_name = "inputs:" + name
+    if inp.HasConnectedSource():
+        for attr in inp.GetValueProducingAttributes():
+            if UsdShade.Input.IsInput(attr):
+                v = attr.Get(ctx.time)
+                if v is not None:
+                    ctx.check_finite(v, attr.GetPrim(), attr.GetName())
+                    return v
+            else:  # an output of another shader: a texture or primvar reader
+                ctx.ignore(sprim, f"{attr_name} connection",
+                           f"connected to {attr.GetPath()} (textures and shader networks are not modelled); "
+                           f"the input's own value or the default is used")
+                break
+    v = inp.GetAttr().Get(ctx.time) if inp.GetAttr().HasAuthoredValue() else None
+    if v is None:
+        return default
+    ctx.check_finite(v, sprim, attr_name)
+    return v
+
+
+def _color(ctx, shader, name, default) -> tuple[float, float, float]:
+    v = _input(ctx, shader, name, default)
+    try:
+        return rgb(v)
+    except (TypeError, ValueError):
+        raise ctx.error(f"expected a colour, got {v!r}", shader.GetPrim(), "inputs:" + name) from None
+
+
+def _float(ctx, shader, name, default) -> float:
+    v = _input(ctx, shader, name, default)
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise ctx.error(f"expected a number, got {v!r}", shader.GetPrim(), "inputs:" + name) from None
+
+
+def _phong(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
+    kd = _color(ctx, shader, "diffuseColor", PHONG_DEFAULTS["diffuseColor"])
+    ka = _color(ctx, shader, "ambientColor", kd)
+    ks = _color(ctx, shader, "specularColor", PHONG_DEFAULTS["specularColor"])
+    n = _float(ctx, shader, "shininess", PHONG_DEFAULTS["shininess"])
+    if n < 0.0:
+        raise ctx.error(f"shininess (the exponent n) must be >= 0, got {n:g}", shader.GetPrim(), "inputs:shininess")
+    e = _color(ctx, shader, "emissiveColor", PHONG_DEFAULTS["emissiveColor"])
+    lobe = str(_input(ctx, shader, "lobe", "phong"))
+    if lobe not in ("phong", "blinn"):
+        raise ctx.error(f"lobe must be 'phong' or 'blinn', got {lobe!r}", shader.GetPrim(), "inputs:lobe")
+    return Material(name=name, ka=ka, kd=kd, ks=ks, exponent=n, emission=e, lobe=lobe)  # type: ignore[arg-type]
+
+
+def preview_exponent(roughness: float) -> float:
+    """n = 2 / roughness^4 - 2, roughness clamped to [1e-3, 1], n clamped to [0, 1e6]."""
+    r = min(max(roughness, MIN_ROUGHNESS), 1.0)
+    return float(min(max(2.0 / r ** 4 - 2.0, 0.0), MAX_EXPONENT))
+
+
+def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
+    sprim = shader.GetPrim()
+    diffuse = np.array(_color(ctx, shader, "diffuseColor", PREVIEW_DEFAULTS["diffuseColor"]))
+    rough = _float(ctx, shader, "roughness", PREVIEW_DEFAULTS["roughness"])
+    if rough < 0.0:
+        raise ctx.error(f"roughness must be >= 0, got {rough:g}", sprim, "inputs:roughness")
+    spec_wf = int(_float(ctx, shader, "useSpecularWorkflow", PREVIEW_DEFAULTS["useSpecularWorkflow"]))
+    if spec_wf:
+        kd = diffuse
+        ks = np.array(_color(ctx, shader, "specularColor", PREVIEW_DEFAULTS["specularColor"]))
+    else:
+        ior = _float(ctx, shader, "ior", PREVIEW_DEFAULTS["ior"])
+        if ior <= 0.0:
+            raise ctx.error(f"ior must be > 0, got {ior:g}", sprim, "inputs:ior")
+        metallic = min(max(_float(ctx, shader, "metallic", PREVIEW_DEFAULTS["metallic"]), 0.0), 1.0)
+        f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
+        ks = (1.0 - metallic) * f0 + metallic * diffuse
+        kd = diffuse * (1.0 - metallic)
+    e = _color(ctx, shader, "emissiveColor", PREVIEW_DEFAULTS["emissiveColor"])
+    for extra, neutral in (("opacity", 1.0), ("clearcoat", 0.0), ("normal", None), ("displacement", 0.0),
+                           ("occlusion", 1.0), ("opacityThreshold", 0.0)):
+        inp = shader.GetInput(extra)
+        if inp and (inp.HasConnectedSource() or (inp.GetAttr().HasAuthoredValue()
+                                                  and neutral is not None and inp.Get(ctx.time) != neutral)):
+            ctx.ignore(sprim, f"UsdPreviewSurface inputs:{extra}", "not part of the Phong model", warn=False)
+    kd_t, ks_t = rgb(kd), rgb(ks)
+    return Material(name=name, ka=kd_t, kd=kd_t, ks=ks_t, exponent=preview_exponent(rough), emission=e, lobe="blinn")
+
+
+def display_color_material(ctx: ReadContext, prim: Usd.Prim) -> Material:
+    """kd = ka = primvars:displayColor (constant, or averaged with a note), else DEFAULT_MATERIAL."""
+    gp = UsdGeom.Gprim(prim)
+    if not gp:
+        return DEFAULT_MATERIAL
+    pv = gp.GetDisplayColorPrimvar()
+    if not pv or not pv.HasAuthoredValue():
+        return DEFAULT_MATERIAL
+    vals = pv.ComputeFlattened(ctx.time)
+    if vals is None or len(vals) == 0:
+        return DEFAULT_MATERIAL
+    a = np.asarray(vals, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(a)):
+        raise ctx.error("displayColor contains NaN or Inf", prim, "primvars:displayColor")
+    interp = pv.GetInterpolation()
+    if interp == UsdGeom.Tokens.constant or a.shape[0] == 1:
+        c = a[0]
+    else:
+        c = a.mean(axis=0)
+        ctx.ignore(prim, "primvars:displayColor", f"{interp} displayColor averaged to one colour", warn=False)
+    kd = rgb(c)
+    return Material(name=f"displayColor:{prim.GetPath()}", ka=kd, kd=kd)

@@ -1,0 +1,51 @@
+"""CLI exit codes: help, usage errors, unimplemented commands, bad input as one line."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from scenecompiler import cli
+
+
+def run(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "scenecompiler", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_help_lists_subcommands():
+    p = run("--help")
+    assert p.returncode == 0
+    for name in ("render", "validate", "compile", "bench", "doctor"):
+        assert name in p.stdout
+
+
+def test_no_command_exits_2():
+    assert run().returncode == 2
+
+
+def test_usage_error_is_one_line_exit_2():
+    p = run("render")
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert "required" in p.stderr
+
+
+def test_unimplemented_command_says_so(capsys):
+    stub = cli._not_built("frobnicate")
+    assert stub(None) == 2
+    assert "not implemented" in capsys.readouterr().err
+
+
+def test_missing_scene_file_exit_2(tmp_path):
+    p = run("render", str(tmp_path / "nope.usda"), "-o", str(tmp_path / "x.png"))
+    assert p.returncode == 2
+    assert "nope.usda" in p.stderr
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_bad_output_extension_exit_2(tmp_path):
+    p = run("render", "scenes_usd/default.usda", "-o", str(tmp_path / "x.jpg"))
+    assert p.returncode == 2 and "x.jpg" in p.stderr
