@@ -179,6 +179,13 @@ def _build_class(variant: str) -> type:
         # A value of type T broadcast to the width of si (ragged-safe: uses si.wi).
         return T(v) if is_scalar else dr.full(T, v, dr.width(si.wi))
 
+    def tex_max(tex) -> float:
+        # Texture.max() is not implemented by every texture (bitmap): 0 = unknown.
+        try:
+            return scalar(tex.max())
+        except RuntimeError:
+            return 0.0
+
     def luminance(v, si):
         if is_rgb:
             return mi.luminance(v)
@@ -228,13 +235,14 @@ def _build_class(variant: str) -> type:
         def __init__(self, props: "mi.Properties") -> None:
             mi.BSDF.__init__(self, props)
             self._rgb_const: dict[str, tuple[float, float, float]] = {}
+            self._params_changed = False
 
             def reflectance(name: str, default: float, unbounded: bool = False):
-                if props.has_property(name) and props.type(name) in (Type.Float, Type.Color):
+                if (name in props) and props.type(name) in (Type.Float, Type.Color):
                     v = props.get(name)
                     self._rgb_const[name] = (float(v),) * 3 if props.type(name) == Type.Float \
                         else tuple(float(x) for x in v)
-                elif not props.has_property(name):
+                elif not (name in props):
                     self._rgb_const[name] = (float(default),) * 3
                 if unbounded:
                     return props.get_unbounded_texture(name, default)
@@ -244,7 +252,7 @@ def _build_class(variant: str) -> type:
             self.m_specular = reflectance("specular_reflectance", 0.0)
             self.m_exponent = props.get_unbounded_texture("exponent", 32.0)
             self.m_emission = reflectance("emission", 0.0, unbounded=True)
-            if props.has_property("ambient_reflectance"):
+            if ("ambient_reflectance" in props):
                 self.m_ambient = reflectance("ambient_reflectance", 0.5)
             else:
                 # Same object, so optimising kd also moves ka (CONTEXT.md).
@@ -272,7 +280,7 @@ def _build_class(variant: str) -> type:
         @staticmethod
         def _is_zero(tex) -> bool:
             """True only for a constant 0 that is not being differentiated."""
-            if tex.is_spatially_varying() or scalar(tex.max()) != 0.0:
+            if tex.is_spatially_varying() or tex_max(tex) != 0.0:
                 return False
             params = mitsuba.traverse(tex)
             return not any(dr.grad_enabled(params[k]) for k in params.keys())
@@ -282,12 +290,20 @@ def _build_class(variant: str) -> type:
             self.has_ambient: bool = not self._is_zero(self.m_ambient)
             self.has_emission: bool = not self._is_zero(self.m_emission)
             self.has_diffuse: bool = not self._is_zero(self.m_diffuse)
-            kd_max, ks_max = scalar(self.m_diffuse.max()), scalar(self.m_specular.max())
-            if kd_max + ks_max > 1.0 + 1e-6:
+            kd_c = self._rgb_const.get("diffuse_reflectance")
+            ks_c = self._rgb_const.get("specular_reflectance")
+            if kd_c is not None and ks_c is not None and not self._params_changed:
+                worst = max(a + b for a, b in zip(kd_c, ks_c))
+                what = f"kd + ks = {worst:g} in some channel"
+            else:
+                # Textures (or values changed through traverse): sum of the maxima, a bound.
+                kd_max, ks_max = tex_max(self.m_diffuse), tex_max(self.m_specular)
+                worst = kd_max + ks_max
+                what = f"kd + ks may reach {kd_max:g} + {ks_max:g}"
+            if worst > 1.0 + 1e-6:
                 warnings.warn(
-                    f"phong: diffuse_reflectance + specular_reflectance may exceed 1 "
-                    f"(max {kd_max:g} + {ks_max:g}); the physical BSDF scales kd and ks by "
-                    f"1/(kd+ks) per channel where the sum exceeds 1",
+                    f"phong: {what} > 1; the physical BSDF scales kd and ks by 1/(kd + ks) in each "
+                    f"channel where the sum exceeds 1 (energy conservation, MODEL.md 3)",
                     PhongEnergyWarning, stacklevel=3)
 
         def _coefficients(self, si, active):
@@ -410,7 +426,7 @@ def _build_class(variant: str) -> type:
                 choose_spec = sample1 < p_spec
                 wo = dr.select(choose_spec, wo_s, wo)
                 if self.lobe == "blinn":
-                    active = active & (~choose_spec | spec_ok)
+                    active = active & dr.select(choose_spec, spec_ok, True)
             # eval/pdf of the whole (enabled) mixture at the sampled direction,
             # in the flipped frame, so that weight = eval / pdf exactly.
             value = dr.zeros(mi.Spectrum, dr.width(wo))
@@ -494,6 +510,8 @@ def _build_class(variant: str) -> type:
             callback.put("emission", self.m_emission, flags)
 
         def parameters_changed(self, keys=[]):
+            self._params_changed = True
+            self._rgb_const.clear()  # the constants given at load time may be stale now
             self._update()
 
         def to_string(self):

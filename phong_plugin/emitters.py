@@ -142,10 +142,31 @@ def _normalized(plugin: str, name: str, v) -> tuple[float, float, float]:
     return (v[0] / n, v[1] / n, v[2] / n)
 
 
+def _coordinate_system(n):
+    """Mitsuba's coordinate_system(n) (Duff et al. 2017), in float64."""
+    sign = 1.0 if n[2] >= 0.0 else -1.0
+    a = -1.0 / (sign + n[2])
+    b = n[0] * n[1] * a
+    return ((n[0] * n[0] * a * sign + 1.0, b * sign, -n[0] * sign), (b, sign + n[1] * n[1] * a, -n[1]))
+
+
+def _cross(u, v):
+    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+
+
+def _look_at_frame(axis):
+    """The (x, y) axes of Transform4f.look_at(0, axis, up) with up from coordinate_system(axis),
+    i.e. the frame Mitsuba's directional emitter builds from 'direction'."""
+    up, _ = _coordinate_system(axis)
+    left = _normalized("frame", "axis", _cross(up, axis))
+    return left, _cross(axis, left)
+
+
 def _placement(plugin: str, props: mi.Properties, need_position: bool, need_direction: bool):
-    """(position, direction) from 'position'/'direction' or 'to_world' (+Z axis, origin)."""
+    """(position, axis, (x, y) frame axes) from 'position'/'direction' or 'to_world' (+Z axis, origin)."""
     pos = (0.0, 0.0, 0.0)
     axis = (0.0, 0.0, 1.0)
+    frame = None
     has_tw = "to_world" in props
     if has_tw and (("position" in props and need_position) or ("direction" in props and need_direction)):
         _fail(plugin, "give either 'to_world' or 'position'/'direction', not both")
@@ -154,11 +175,16 @@ def _placement(plugin: str, props: mi.Properties, need_position: bool, need_dire
         mm = [[float(m[r][c]) for c in range(4)] for r in range(4)]
         pos = (mm[0][3], mm[1][3], mm[2][3])
         axis = _normalized(plugin, "to_world", (mm[0][2], mm[1][2], mm[2][2]))
+        frame = (_normalized(plugin, "to_world", (mm[0][0], mm[1][0], mm[2][0])),
+                 _normalized(plugin, "to_world", (mm[0][1], mm[1][1], mm[2][1])))
     if need_position and "position" in props:
         pos = _vec3(plugin, props, "position")
     if need_direction and "direction" in props:
         axis = _normalized(plugin, "direction", _vec3(plugin, props, "direction"))
-    return pos, axis
+        frame = None
+    if frame is None:
+        frame = _look_at_frame(axis)
+    return pos, axis, frame
 
 
 def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
@@ -175,7 +201,8 @@ def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
     self.ambient = _rgb(plugin, props, "ambient", (0.0, 0.0, 0.0))
     self.diffuse = _rgb(plugin, props, "diffuse", self.intensity)
     self.specular = _rgb(plugin, props, "specular", self.intensity)
-    pos, axis = _placement(plugin, props, kind != "directional", kind != "point")
+    pos, axis, frame = _placement(plugin, props, kind != "directional", kind != "point")
+    self.frame = frame  # x and y axes around the +Z axis 'direction' (sampling only)
     self.position = pos if kind != "directional" else None
     self.direction = axis if kind != "point" else None
 
@@ -209,7 +236,8 @@ def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
             _fail(plugin, f"'exponent' must be a finite number >= 0 (got {self.exponent})")
         self.softness = min(max(_float(plugin, props, "softness", 0.0), 0.0), 1.0)
     self.cutoff_rad = math.radians(self.cutoff_angle)
-    self.cos_cutoff = -1.0 if self.cutoff_angle >= 180.0 else math.cos(self.cutoff_rad)
+    # Rounded so that exact angles give exact cosines (cos 90 = 0, cos 60 = 0.5), not 6e-17 / 0.5000000000000001.
+    self.cos_cutoff = -1.0 if self.cutoff_angle >= 180.0 else round(math.cos(self.cutoff_rad), 15)
 
 
 def _describe(self) -> str:
@@ -247,7 +275,8 @@ def _make_classes() -> dict[str, type]:
                 self.m_p = mi.Point3f(*self.position)
             if self.direction is not None:
                 self.m_axis = mi.Vector3f(*self.direction)
-                self.m_frame = mi.Frame3f(self.m_axis)
+                self.m_frame = mi.Frame3f(mi.Vector3f(*self.frame[0]), mi.Vector3f(*self.frame[1]),
+                                          mi.Vector3f(*self.direction))
 
         # Spectral handling: RGB constants, no wavelengths to sample.
         def sample_wavelengths(self, si, sample, active=True):
@@ -430,7 +459,7 @@ def _make_classes() -> dict[str, type]:
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             # Uniform in the cone (as Mitsuba's spot); the weight carries the profile.
-            local = mi.warp.square_to_uniform_cone(sample3, self.cos_cutoff)
+            local = mi.warp.square_to_uniform_cone(sample2, self.cos_cutoff)
             pdf = mi.warp.square_to_uniform_cone_pdf(local, self.cos_cutoff)
             d = self.m_frame.to_world(local)
             wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)

@@ -414,7 +414,8 @@ def _make_class() -> type:
                 lit &= factor > 0.0
             if self.shadows:
                 ray = si.spawn_ray(L) if directional else si.spawn_ray_to(mi.Point3f(*light.position))
-                lit &= ~scene.ray_test(ray, lit)
+                occluded = scene.ray_test(ray, lit)
+                lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
 
             direct = kd * mi.Color3f(*light.diffuse) * NdotL
             if plan.specular and _nonzero(light.specular):

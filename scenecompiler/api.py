@@ -74,4 +74,14 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
         raise SceneError(f"--spp must be >= 1, got {spp}")
     opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
                            camera=camera, time=time, global_=global_)
-    return validate_files(list(paths), opts, report=report)
+    paths = list(paths)
+    if workers is not None and workers < 1:
+        raise SceneError(f"--workers must be >= 1, got {workers}")
+    if len(paths) == 1 and scheduler is None and not resume:
+        # One scene in-process: ValidationResult objects with their arrays (the original report).
+        return validate_files(paths, opts, report=report)
+    # Several scenes (or --scheduler / --resume): independent jobs on Dask (scenecompiler.batch); workers
+    # default to the machine's cores, --workers 1 runs them serially here.  Returns batch.RecordView objects
+    # (the attributes of a ValidationResult the CLI prints, without the image arrays).
+    from .batch import validate_batch
+    return validate_batch(paths, opts, report=report, workers=workers, scheduler=scheduler, resume=resume)

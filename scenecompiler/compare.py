@@ -100,7 +100,11 @@ class Metrics:
                 and math.isfinite(self.overall.max_abs) and self.overall.max_abs <= tol)
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-ready dict: non-finite floats become None (PSNR None means +inf: identical images)."""
+        """A JSON-ready dict: the fields, the overall stats repeated at the top level, and ``passed``.
+
+        Non-finite floats become None (PSNR None means +inf: identical images;
+        max_abs None means no pixel was finite in both images).
+        """
         def clean(v):
             if isinstance(v, float):
                 return v if math.isfinite(v) else None
@@ -111,6 +115,7 @@ class Metrics:
             return v
 
         d = asdict(self)
+        d.update(d["overall"])   # max_abs, mean_abs, rmse, psnr, rel_mse also at the top level
         d["per_channel"] = {name: s for name, s in zip(self.channel_names, d["per_channel"])}
         d["passed"] = self.passed()
         return clean(d)

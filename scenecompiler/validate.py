@@ -135,8 +135,9 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
+    extra = {"overrides": tuple(overrides)} if overrides else {}
     scene = read_stage(path, time=options.time, camera=options.camera, width=options.width,
-                       height=options.height, mode=options.mode, overrides=tuple(overrides))
+                       height=options.height, mode=options.mode, **extra)
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
     spp = options.spp or DEFAULT_SPP[mode]

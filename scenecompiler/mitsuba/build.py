@@ -121,7 +121,7 @@ def rectangle_to_world(r: Rectangle) -> np.ndarray:
     return m
 
 
-def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None):
+def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None, shape_id: Optional[str] = None):
     """An ``mi.Mesh`` filled straight from the model's numpy arrays (no file round trip)."""
     import drjit as dr
     import mitsuba as mi
@@ -131,7 +131,7 @@ def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None):
     if emitter is not None:
         props["emitter"] = emitter
     has_n = mesh.normals is not None
-    m = mi.Mesh(mesh.prim_path or "mesh", mesh.positions.shape[0], mesh.indices.shape[0], props,
+    m = mi.Mesh(shape_id or mesh.prim_path or "mesh", mesh.positions.shape[0], mesh.indices.shape[0], props,
                 has_vertex_normals=has_n)
     params = mi.traverse(m)
     params["vertex_positions"] = mi.Float(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
@@ -304,17 +304,17 @@ def load_scene(scene: Scene, opts: BuildOptions = BuildOptions()):
     import mitsuba as mi
     d = build_scene_dict(scene, opts)
     meshes = d.pop("__meshes__", [])
-    if meshes:
-        # Meshes need their BSDF objects at construction: load the BSDFs first, then share them.
-        bsdfs = {}
-        for key, _, mat_key, _ in meshes:
-            if mat_key not in bsdfs:
-                bsdfs[mat_key] = mi.load_dict(d[mat_key])
-        for k, v in bsdfs.items():
-            d[k] = v
-        for key, mesh, mat_key, emitter in meshes:
-            em = mi.load_dict(emitter) if emitter is not None else None
-            d[key] = mesh_object(mesh, bsdfs[mat_key], em)
+    # Instantiate every BSDF once and hand the objects to the shapes: meshes built from numpy need the
+    # object at construction, and a top-level object cannot be the target of a {'type': 'ref'}.
+    bsdfs = {k: mi.load_dict(v) for k, v in list(d.items()) if k.startswith("mat") and isinstance(v, dict)}
+    for k in bsdfs:
+        del d[k]
+    for k, v in d.items():
+        if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
+            v["bsdf"] = bsdfs[v["bsdf"]["id"]]
+    for key, mesh, mat_key, emitter in meshes:
+        em = mi.load_dict(emitter) if emitter is not None else None
+        d[key] = mesh_object(mesh, bsdfs[mat_key], em, shape_id=key)
     return mi.load_dict(d)
 
 

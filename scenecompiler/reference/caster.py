@@ -84,7 +84,7 @@ def _sphere(s: Sphere, o, d, t_min, t_max):
     t0, t1 = -b - sq, -b + sq
     t = np.where((t0 > t_min) & (t0 <= t_max), t0, np.where((t1 > t_min) & (t1 <= t_max), t1, np.inf))
     t = np.where(ok, t, np.inf)
-    p = o + t[:, None] * d
+    p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
     n = (p - c) / r
     return t, p, n, n
 

@@ -54,16 +54,17 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     return out.reshape(cam.height, cam.width, spp, 3).mean(axis=2)
 
 
-def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray, *,
-                 shape_ids: Optional[np.ndarray] = None, material_ids: Optional[np.ndarray] = None,
+def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
+                 shape_ids: Optional[np.ndarray] = None, *, material_ids: Optional[np.ndarray] = None,
                  mode: Optional[str] = None, shadow_epsilon: Optional[float] = None,
                  max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
     """Model colours at given surface points, e.g. Mitsuba's AOV hit points.
 
     positions, normals: (..., 3) world-space hit points and shading normals
     (any leading shape, e.g. (H, W, 3) AOV planes).  Give exactly one of
-    shape_ids: (...) int, index into ``scene.shapes`` (its material is used), or
-    material_ids: (...) int, index into ``scene.materials``;
+    shape_ids (positional or keyword): (...) int, index into ``scene.shapes``
+    (its material is used), or material_ids: (...) int, index into
+    ``scene.materials``;
     a negative id marks a miss: it gets ``light_model.background`` (its
     position/normal are ignored and may be NaN).  mode as in
     :func:`reference_image`.  Returns (..., 3) float64.

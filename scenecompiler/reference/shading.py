@@ -278,7 +278,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     if lm.two_sided:
         N = np.where(front[:, None], N, -N)
         front = np.ones_like(front)
-    Lo = np.where(front[:, None], m.e, 0.0) if not lm.two_sided else m.e.copy()
+    Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
     for light in scene.lights:
         wi, d = _light_geometry(light, P, N)
         C = np.asarray(light.color, np.float64)

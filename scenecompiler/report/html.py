@@ -147,3 +147,170 @@ def _json_default(o: Any):
     if isinstance(o, (set, frozenset)):
         return sorted(o)
     raise TypeError(type(o).__name__)
+
+
+# ---------------------------------------------------------------------------- records-based reports
+# Batch runs (scenecompiler.batch) get small JSON records back from their workers, not arrays: the
+# workers write the images (EXR + PNG) under DIR/images/ and the pages below are built from the records.
+
+def _file_img(directory: str, rel: str | None, alt: str, width: int | None = None, inline: bool = True) -> str:
+    """An image written by a worker: inlined (self-contained page) or linked (relative path)."""
+    if not rel:
+        return ""
+    path = os.path.join(directory, rel)
+    if inline:
+        try:
+            with open(path, "rb") as f:
+                return _img(f.read(), alt, width)
+        except OSError:
+            return f"<em>missing image {html.escape(rel)}</em>"
+    w = f' width="{width}"' if width else ""
+    return f'<img alt="{html.escape(alt)}"{w} loading="lazy" style="image-rendering:pixelated" src="{html.escape(rel)}">'
+
+
+def record_section(rec: dict, anchor: str, directory: str, inline: bool = True) -> str:
+    """:func:`scene_section` for a batch record (images read from the files the worker wrote)."""
+    name = html.escape(str(rec.get("name")))
+    if rec.get("error"):
+        return (f'<section id="{anchor}"><h2>{name} <span class="fail">ERROR</span></h2>'
+                f"<p><code>{html.escape(str(rec.get('scene')))}</code></p><p>{html.escape(rec['error'])}</p></section>")
+    status = '<span class="pass">PASS</span>' if rec.get("passed") else '<span class="fail">FAIL</span>'
+    imgs = rec.get("images") or {}
+    disp = max(256, min(512, int(rec.get("width") or 128) * 2))
+    parts = [f'<section id="{anchor}"><h2>{name} {status}</h2>',
+             f"<p><code>{html.escape(str(rec.get('scene')))}</code> &mdash; mode <b>{html.escape(str(rec.get('mode')))}</b>, "
+             f"tolerance {_fmt(rec.get('tol'))} (max abs error per channel), {html.escape(str(rec.get('criterion', '')))}</p>"]
+    if rec.get("overrides"):
+        parts.append("<p>overrides (session layer): " + ", ".join(
+            f"<code>{html.escape(str(p))}.{html.escape(str(a))} = {_fmt(v)}</code>" for p, a, v in rec["overrides"]) + "</p>")
+    parts.append('<div class="imgs">')
+    for kind, cap in (("render_png", f"render ({rec.get('variant')}, {rec.get('integrator')}, {rec.get('spp')} spp)"),
+                      ("reference_png", f"float64 reference ({rec.get('reference_kind')})"),
+                      ("error_png", "signed error, render \u2212 reference (channel mean)"),
+                      ("global_png", "path-traced physical render (global illumination)"),
+                      ("global_error_png", "what global illumination adds (path \u2212 direct)")):
+        if imgs.get(kind):
+            parts.append(f"<figure>{_file_img(directory, imgs[kind], cap, disp, inline)}"
+                         f"<figcaption>{html.escape(cap)}</figcaption></figure>")
+    parts.append("</div>")
+    exr = [f'<a href="{html.escape(imgs[k])}">{k}</a>' for k in ("render", "reference", "error") if imgs.get(k)]
+    if exr:
+        parts.append("<p>linear EXR: " + " &middot; ".join(exr) + "</p>")
+    parts.append("<h3>Metrics</h3>" + _metrics_table(rec.get("metrics") or {}))
+    if rec.get("global_metrics"):
+        parts.append("<h3>Local against global</h3>" + _metrics_table({"global vs direct": rec["global_metrics"]}))
+    timings = dict(rec.get("timings") or {})
+    if rec.get("job_seconds") is not None:
+        timings["job (worker total)"] = rec["job_seconds"]
+    parts.append("<h3>Timings (seconds)</h3><table>" + "".join(
+        f"<tr><td>{html.escape(k)}</td><td>{_fmt(v)}</td></tr>" for k, v in timings.items()) + "</table>")
+    if rec.get("worker"):
+        parts.append(f"<p>worker <code>{html.escape(str(rec['worker']))}</code>, job key <code>{html.escape(str(rec.get('key')))}</code></p>")
+    if rec.get("features"):
+        parts.append("<h3>Features used</h3><p>" + ", ".join(f"<code>{html.escape(f)}</code>" for f in rec["features"]) + "</p>")
+    if rec.get("notes"):
+        parts.append("<h3>Ignored / approximated</h3><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in rec["notes"]) + "</ul>")
+    parts.append("</section>")
+    return "\n".join(parts)
+
+
+def _primary_metrics(rec: dict) -> dict:
+    return (rec.get("metrics") or {}).get(rec.get("primary") or "", {}) or {}
+
+
+def _failures_html(failures: dict[str, str] | None) -> str:
+    if not failures:
+        return ""
+    return ("<h2>Jobs that did not finish</h2><p>They have no record; rerun with <code>--resume</code> to run only "
+            "them.</p><ul>" + "".join(f"<li><code>{html.escape(k)}</code>: {html.escape(v)}</li>"
+                                     for k, v in failures.items()) + "</ul>")
+
+
+def render_records_html(records: Sequence[dict], directory: str, *, failures: dict[str, str] | None = None,
+                        inline: bool = True) -> str:
+    """The validation page for batch records: a summary table, then one section per scene."""
+    title = str(records[0].get("name")) if len(records) == 1 else f"{len(records)} scenes"
+    n_pass = sum(bool(r.get("passed")) for r in records)
+    out = [f"<!doctype html><html><head><meta charset='utf-8'><title>scenecompiler validation: {html.escape(title)}</title>",
+           f"<style>{_CSS}</style></head><body>",
+           f"<h1>Validation: {html.escape(title)}</h1><p>{n_pass} of {len(records) + len(failures or {})} within tolerance.</p>"]
+    rows = []
+    for i, r in enumerate(records):
+        m = _primary_metrics(r)
+        res = "ERROR" if r.get("error") else ("PASS" if r.get("passed") else "FAIL")
+        rows.append(f'<tr><td><a href="#s{i}">{html.escape(str(r.get("name")))}</a></td><td>{html.escape(str(r.get("mode", "")))}</td>'
+                    f'<td class="{"pass" if r.get("passed") else "fail"}">{res}</td>'
+                    f'<td>{_fmt(m.get("max_abs"))}</td><td>{_fmt(m.get("rmse"))}</td><td>{_fmt(m.get("psnr"))}</td>'
+                    f'<td>{_fmt((r.get("timings") or {}).get("render"))}</td><td>{_fmt(r.get("job_seconds"))}</td></tr>')
+    out.append("<table><tr><th>scene</th><th>mode</th><th>result</th><th>max abs</th><th>RMSE</th><th>PSNR</th>"
+               "<th>render s</th><th>job s</th></tr>" + "".join(rows) + "</table>")
+    out.append(_failures_html(failures))
+    for i, r in enumerate(records):
+        out.append(record_section(r, f"s{i}", directory, inline))
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def write_records_report(records: Sequence[dict], directory: str | os.PathLike, *,
+                         failures: dict[str, str] | None = None) -> tuple[str, str]:
+    """``report.html`` (images inlined) and ``report.json`` (``{"passed", "scenes": records}``) from batch records."""
+    directory = os.fspath(directory)
+    os.makedirs(directory, exist_ok=True)
+    html_path = os.path.join(directory, "report.html")
+    json_path = os.path.join(directory, "report.json")
+    payload = {"passed": bool(records) and not failures and all(r.get("passed") for r in records),
+               "scenes": list(records), "failures": dict(failures or {})}
+    _atomic_write(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
+    _atomic_write(html_path, render_records_html(records, directory, failures=failures))
+    return html_path, json_path
+
+
+def render_sweep_html(scene: str, params: Sequence[dict], points: Sequence[dict], plots_png: Sequence[tuple[str, bytes]],
+                      directory: str, *, failures: dict[str, str] | None = None) -> str:
+    """The sweep page: swept parameters, metric plots, and a table of every point.
+
+    ``params``: dicts with ``label``, ``type``, ``values``; ``points``: dicts with ``index``,
+    ``values`` (label -> value), ``record``; ``plots_png``: (caption, PNG bytes).
+    Per-point images are linked (relative paths under ``images/``), not inlined, so
+    large sweeps stay a small page.
+    """
+    n_pass = sum(bool(p["record"].get("passed")) for p in points)
+    total = len(points) + len(failures or {})
+    out = [f"<!doctype html><html><head><meta charset='utf-8'><title>scenecompiler sweep: {html.escape(os.path.basename(scene))}</title>",
+           f"<style>{_CSS}</style></head><body>",
+           f"<h1>Sweep: {html.escape(os.path.basename(scene))}</h1>",
+           f"<p><code>{html.escape(scene)}</code> &mdash; {total} points (cartesian product), {n_pass} within tolerance. "
+           "Each point overrides the scene in the stage's session layer; the file itself is not changed.</p>",
+           "<table><tr><th>parameter</th><th>USD type</th><th>values</th></tr>" + "".join(
+               f"<tr><td><code>{html.escape(p['label'])}</code></td><td>{html.escape(p['type'])}</td>"
+               f"<td>{', '.join(_fmt(v) for v in p['values'])}</td></tr>" for p in params) + "</table>",
+           _failures_html(failures)]
+    if plots_png:
+        out.append('<h2>Metrics against parameters</h2><div class="imgs">')
+        for cap, png in plots_png:
+            out.append(f"<figure>{_img(png, cap)}<figcaption>{html.escape(cap)}</figcaption></figure>")
+        out.append("</div>")
+    metric_names: list[str] = []
+    for p in points:
+        for k, v in _flatten(_primary_metrics(p["record"])):
+            if k not in metric_names and isinstance(v, (int, float)) and not isinstance(v, bool):
+                metric_names.append(k)
+    head = ("<tr><th>#</th>" + "".join(f"<th>{html.escape(p['label'])}</th>" for p in params) + "<th>result</th>"
+            + "".join(f"<th>{html.escape(m)}</th>" for m in metric_names) + "<th>job s</th><th>images</th></tr>")
+    rows = []
+    for p in points:
+        r = p["record"]
+        flat = dict(_flatten(_primary_metrics(r)))
+        res = "ERROR" if r.get("error") else ("PASS" if r.get("passed") else "FAIL")
+        imgs = r.get("images") or {}
+        links = " ".join(f'<a href="{html.escape(imgs[k])}">{k.replace("_png", "")}</a>'
+                         for k in ("render_png", "reference_png", "error_png") if imgs.get(k))
+        cells = "".join(f"<td>{_fmt(p['values'].get(q['label']))}</td>" for q in params)
+        mcells = ("".join(f"<td>{_fmt(flat.get(m, ''))}</td>" for m in metric_names) if not r.get("error")
+                  else f'<td colspan="{len(metric_names) or 1}">{html.escape(r["error"])}</td>')
+        rows.append(f'<tr><td>{p["index"]}</td>{cells}<td class="{"pass" if r.get("passed") else "fail"}">{res}</td>'
+                    f'{mcells}<td>{_fmt(r.get("job_seconds"))}</td><td>{links}</td></tr>')
+    out.append(f"<h2>Points</h2><p>metrics of the primary comparison ({html.escape(str(points[0]['record'].get('primary')) if points else '')})</p>"
+               f"<table>{head}{''.join(rows)}</table>")
+    out.append("</body></html>")
+    return "\n".join(out)

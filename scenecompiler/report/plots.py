@@ -3,6 +3,7 @@
 - :func:`image_png` -- a linear RGB image as sRGB PNG bytes.
 - :func:`error_map_png` -- per-pixel signed error (mean over channels) with a diverging colour bar.
 - :func:`loglog_png` -- error against time curves, log-log.
+- :func:`lines_png`, :func:`param_plot_png` -- a metric against a parameter (sweeps).
 """
 from __future__ import annotations
 
@@ -88,6 +89,47 @@ def lines_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xla
         ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def param_plot_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
+                   title: str = "", logx: bool = False, logy: bool = False,
+                   xticklabels: Sequence[str] | None = None) -> bytes:
+    """A metric against a swept parameter: one line per series; non-finite y values are left out.
+
+    ``xticklabels``: for a categorical parameter (bool, token, colour) the x values are
+    0..k-1 and these label them.  Log axes leave out values <= 0.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.2, 3.6), dpi=100)
+    n = 0
+    for name, (x, y) in series.items():
+        x = np.asarray(x, float); y = np.asarray(y, float)
+        ok = np.isfinite(x) & np.isfinite(y)
+        if logx:
+            ok &= x > 0
+        if logy:
+            ok &= y > 0
+        if ok.any():
+            ax.plot(x[ok], y[ok], marker="o", ms=3, label=name)
+            n += 1
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    if xticklabels is not None:
+        ax.set_xticks(range(len(xticklabels)))
+        ax.set_xticklabels(xticklabels, fontsize=7, rotation=30 if max(map(len, xticklabels), default=0) > 6 else 0)
+    ax.set_xlabel(xlabel, fontsize=8); ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    if 1 < n <= 12:
+        ax.legend(fontsize=6)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

@@ -40,7 +40,7 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
 from ..model import DEFAULT_MATERIAL, Material, rgb
-from .stage import ReadContext
+from .stage import ReadContext, widen
 
 PREVIEW_DEFAULTS = {
     "diffuseColor": (0.18, 0.18, 0.18), "specularColor": (0.0, 0.0, 0.0), "emissiveColor": (0.0, 0.0, 0.0),
@@ -122,7 +122,7 @@ def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any) -
                 v = attr.Get(ctx.time)
                 if v is not None:
                     ctx.check_finite(v, attr.GetPrim(), attr.GetName())
-                    return v
+                    return widen(v, attr)
             else:  # an output of another shader: a texture or primvar reader
                 ctx.ignore(sprim, f"{attr_name} connection",
                            f"connected to {attr.GetPath()} (textures and shader networks are not modelled); "
@@ -132,7 +132,7 @@ def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any) -
     if v is None:
         return default
     ctx.check_finite(v, sprim, attr_name)
-    return v
+    return widen(v, inp.GetAttr())
 
 
 def _color(ctx, shader, name, default) -> tuple[float, float, float]:
@@ -216,7 +216,7 @@ def display_color_material(ctx: ReadContext, prim: Usd.Prim) -> Material:
         raise ctx.error("displayColor contains NaN or Inf", prim, "primvars:displayColor")
     interp = pv.GetInterpolation()
     if interp == UsdGeom.Tokens.constant or a.shape[0] == 1:
-        c = a[0]
+        c = [float(str(np.float32(x))) for x in a[0]]  # the authored decimal, not its float32 widening
     else:
         c = a.mean(axis=0)
         ctx.ignore(prim, "primvars:displayColor", f"{interp} displayColor averaged to one colour", warn=False)

@@ -59,20 +59,30 @@ def open_stage(path: str | os.PathLike) -> tuple[Usd.Stage, str]:
         raise _parse_error(fname, str(e)) from None
     if stage is None:  # pragma: no cover - USD raises instead in practice
         raise SceneError("USD could not open the file", file=fname)
+    errors = stage.GetCompositionErrors()
+    if errors:
+        # A reference, payload or sublayer that cannot be opened (or a broken arc) means the stage is not
+        # what its author wrote: refuse it rather than render the rest silently.
+        e = errors[0]
+        msg = " ".join(str(e).split())
+        site = getattr(getattr(e, "rootSite", None), "path", None)
+        more = f" (and {len(errors) - 1} more composition errors)" if len(errors) > 1 else ""
+        raise SceneError(f"composition error: {msg[:300]}{more}", file=fname,
+                         prim=str(site) if site is not None and not site.isEmpty else None)
     return stage, fname
 
 
-_TF_MSG = re.compile(r"\bat line \d+ in file [^:]+ : '(.*)'\s*$")
+_TF_MSG = re.compile(r"\bat line \d+ in file [^:]+ : '(.*)'\s*$", re.S)
 _IN_PATH = re.compile(r"in <(/[^>]*)>")
 
 
 def _parse_error(fname: str, text: str) -> SceneError:
     """Condense a ``Tf.ErrorException`` text into one SceneError line."""
     msgs = []
-    for line in text.splitlines():
-        m = _TF_MSG.search(line.strip())
+    for chunk in re.split(r"\n\s*Error in ", text):
+        m = _TF_MSG.search(chunk.strip())
         if m:
-            msgs.append(m.group(1))
+            msgs.append(" ".join(m.group(1).split()))
     if not msgs:
         msgs = [" ".join(text.split()) or "USD could not open the file"]
     # The first message is the most specific (the parser's own), the last is "Failed to open layer".
@@ -89,6 +99,8 @@ def _parse_error(fname: str, text: str) -> SceneError:
         except Exception:  # an unparsable path in the message: keep the message only
             pass
         msg = _IN_PATH.sub("", msg)
+    # "<file>:<line>:<col>: message" -> "line L, column C: message"
+    msg = re.sub(r"^\S*?:(\d+):(\d+):\s*", r"line \1, column \2: ", msg)
     msg = msg.replace(fname, "").strip(" :")
     if "parse error" in " ".join(msgs) and "syntax" not in msg:
         msg = "syntax error: " + msg
@@ -207,7 +219,7 @@ class ReadContext:
         except Tf.ErrorException as e:  # pragma: no cover - malformed value types
             raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
         self.check_finite(value, prim, use.GetName())
-        return value
+        return widen(value, use)
 
     def authored(self, prim: Usd.Prim, attr: Any, *, legacy: Optional[str] = None) -> bool:
         if isinstance(attr, str):
@@ -232,6 +244,27 @@ class ReadContext:
             return
         if a.dtype.kind in "fc" and a.size and not np.all(np.isfinite(a)):
             raise self.error("value contains NaN or Inf", prim, attribute)
+
+
+_FLOAT_T = Sdf.ValueTypeNames.Float.type
+_VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
+
+
+def _shortest(x: float) -> float:
+    """The float64 nearest to the shortest decimal that round-trips the float32 ``x`` (0.2f -> 0.2)."""
+    return float(str(np.float32(x)))
+
+
+def widen(value: Any, attr: Optional[Usd.Attribute] = None) -> Any:
+    """Scalar float32 values (colours, intensities) as the decimal the author typed, not 0.2000000029.
+
+    Arrays (points, normals) are left alone: they go through numpy as they are.
+    """
+    if isinstance(value, _VEC_F):
+        return tuple(_shortest(v) for v in value)
+    if isinstance(value, float) and attr is not None and attr.GetTypeName().type == _FLOAT_T:
+        return _shortest(value)
+    return value
 
 
 def _path_str(prim: Any) -> Optional[str]:

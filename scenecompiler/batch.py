@@ -1,0 +1,474 @@
+"""Validation at scale: independent jobs on Dask (issue 10).
+
+A *job* is self-contained and JSON-able, so any Dask worker can run it::
+
+    {"key": "3f9c...", "name": "default", "scene": "/abs/path/default.usda",
+     "overrides": [["/World/Key", "inputs:intensity", 2.0]],   # session-layer overrides
+     "options": {"mode": None, "spp": None, ...},             # ValidateOptions as a plain dict
+     "report_dir": "/abs/report" or None,                     # where the worker writes images
+     "runtime": {"drjit_threads": 1}}                         # not part of the key
+
+and returns a small JSON-able *record* (metrics, timings, passed, the image
+files it wrote, the job key).  :func:`validate_job` is the default job
+function; :func:`run_jobs` takes any picklable function of the same shape, so
+the scheduling can be tested without rendering.
+
+Where jobs run (:func:`run_jobs`):
+
+- ``workers == 1`` and no scheduler: serially in this process (no cluster),
+  so results can be compared with the parallel runs.
+- otherwise, with ``scheduler``: ``Client(scheduler)`` on an existing cluster.
+- otherwise: an embedded ``distributed.LocalCluster(processes=True,
+  n_workers=workers or os.cpu_count(), threads_per_worker=1)``: one process
+  per worker because Mitsuba/Dr.Jit state (variant, registered plugins, JIT
+  kernels) is per process.  Each job sets its variant itself
+  (:func:`scenecompiler.mitsuba.variants.set_variant`, which also registers
+  phong_plugin), so a fresh or restarted worker needs no set-up.  Dr.Jit's
+  own thread pool is limited to ``cores // workers`` threads per worker so
+  that the workers do not oversubscribe the cores.
+
+Dask does the scheduling, the retries (``client.submit(..., retries=N)``; a
+worker process that dies is restarted by its nanny and its task rescheduled)
+and the progress (``as_completed`` with a tqdm bar on stderr).
+
+Results are written incrementally: one JSON line per finished job, flushed
+and fsynced, in ``DIR/results.jsonl``, so an interrupted run keeps what
+finished.  With ``resume=True`` the jobs whose key already has a record (one
+without ``error``) are skipped; records of jobs that raised a SceneError are
+rerun.  Job keys are deterministic: a SHA-256 of the absolute scene path, the
+overrides and the options (:func:`job_key`), so the same job has the same
+key in every run, on every machine.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
+
+from .errors import SceneError
+
+RESULTS_FILE = "results.jsonl"
+IMAGES_DIR = "images"
+DEFAULT_RETRIES = 2
+
+JobFn = Callable[[dict], dict]
+
+
+class BatchError(Exception):
+    """Some jobs raised (after their retries) or their worker kept dying; the others' records are kept."""
+
+
+# ---------------------------------------------------------------------------- jobs and keys
+
+def options_dict(options: Any = None) -> dict[str, Any]:
+    """``ValidateOptions`` (or a mapping, or None) as a plain JSON-able dict with every field."""
+    from .validate import ValidateOptions
+    if options is None:
+        options = ValidateOptions()
+    if dataclasses.is_dataclass(options):
+        d = dataclasses.asdict(options)
+    else:
+        d = dataclasses.asdict(ValidateOptions())
+        unknown = set(options) - set(d)
+        if unknown:
+            raise ValueError(f"unknown validate options: {', '.join(sorted(unknown))}")
+        d.update(options)
+    return _plain(d)
+
+
+def _plain(obj: Any) -> Any:
+    """JSON round trip: tuples become lists, numpy scalars numbers (what a record or key sees)."""
+    return json.loads(json.dumps(obj, default=_json_default, allow_nan=True))
+
+
+def _json_default(o: Any):
+    try:
+        import numpy as np
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    if isinstance(o, (set, frozenset)):
+        return sorted(o)
+    raise TypeError(f"not JSON-able: {type(o).__name__}")
+
+
+def job_key(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), options: Any = None) -> str:
+    """Deterministic key of a job: SHA-256 (first 20 hex digits) of its canonical JSON.
+
+    The canonical form is ``[absolute normalised scene path, overrides as lists, options dict]``
+    with sorted keys, so it does not depend on the run, the process or dict order.
+    """
+    canon = json.dumps([os.path.abspath(os.fspath(scene)), _plain([list(o) for o in overrides]),
+                        options_dict(options)], sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(canon.encode("utf-8")).hexdigest()[:20]
+
+
+def make_job(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), options: Any = None, *,
+             name: Optional[str] = None, report_dir: Optional[str | os.PathLike] = None) -> dict[str, Any]:
+    """A self-contained job dict (see the module docstring)."""
+    path = os.path.abspath(os.fspath(scene))
+    ov = _plain([list(o) for o in overrides])
+    opts = options_dict(options)
+    return {"key": job_key(path, ov, opts), "name": name or os.path.splitext(os.path.basename(path))[0],
+            "scene": path, "overrides": ov, "options": opts,
+            "report_dir": os.path.abspath(os.fspath(report_dir)) if report_dir else None, "runtime": {}}
+
+
+# ---------------------------------------------------------------------------- the results file
+
+def read_results(path: str | os.PathLike) -> dict[str, dict]:
+    """Records in a results.jsonl by key (the last one wins); a torn last line is ignored."""
+    out: dict[str, dict] = {}
+    try:
+        with open(path, encoding="utf-8") as f:
+            for line in f:
+                line = line.strip()
+                if not line:
+                    continue
+                try:
+                    rec = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # an interrupted write: that job simply counts as not done
+                if isinstance(rec, dict) and rec.get("key"):
+                    out[rec["key"]] = rec
+    except FileNotFoundError:
+        pass
+    return out
+
+
+class ResultsLog:
+    """Append-only results.jsonl: one line per record, flushed and fsynced at once."""
+
+    def __init__(self, path: str, keep: Iterable[dict] = ()) -> None:
+        self.path = path
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        # Start from exactly the records kept (a fresh run keeps none), written atomically.
+        tmp = path + ".tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            for rec in keep:
+                f.write(_dumps(rec) + "\n")
+        os.replace(tmp, path)
+        self._f = open(path, "a", encoding="utf-8")
+
+    def write(self, rec: dict) -> None:
+        self._f.write(_dumps(rec) + "\n")
+        self._f.flush()
+        os.fsync(self._f.fileno())
+
+    def close(self) -> None:
+        self._f.close()
+
+
+def _dumps(rec: dict) -> str:
+    return json.dumps(rec, default=_json_default, allow_nan=True, separators=(",", ":"))
+
+
+# ---------------------------------------------------------------------------- running
+
+@dataclass
+class BatchResult:
+    """What :func:`run_jobs` did.
+
+    ``records``: one per distinct job key, in the order of the jobs given (resumed ones
+    included); ``failures``: key -> one-line reason for jobs with no record;
+    ``ran`` / ``resumed``: how many jobs ran now / were taken from results.jsonl.
+    """
+
+    records: list[dict]
+    failures: dict[str, str] = field(default_factory=dict)
+    ran: int = 0
+    resumed: int = 0
+    where: str = "serial"
+    seconds: float = 0.0
+    results_path: Optional[str] = None
+
+    @property
+    def by_key(self) -> dict[str, dict]:
+        return {r["key"]: r for r in self.records}
+
+
+def _complete(rec: Any, job: dict) -> dict:
+    if not isinstance(rec, dict):
+        raise TypeError(f"a job function must return a dict, got {type(rec).__name__}")
+    rec = dict(rec)
+    rec["key"] = job["key"]  # the runner's key is the truth, whatever the function says
+    rec.setdefault("name", job["name"])
+    rec.setdefault("scene", job["scene"])
+    rec.setdefault("overrides", job["overrides"])
+    rec.setdefault("options", job["options"])
+    return _plain(rec)
+
+
+def _reason(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}"
+
+
+def local_workers(workers: Optional[int]) -> int:
+    return int(workers) if workers else max(1, os.cpu_count() or 1)
+
+
+def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: Optional[int] = None,
+             scheduler: Optional[str] = None, results_dir: Optional[str | os.PathLike] = None,
+             resume: bool = False, retries: int = DEFAULT_RETRIES, progress: Optional[bool] = None) -> BatchResult:
+    """Run ``job_fn(job)`` for every job (see the module docstring for where and how).
+
+    ``results_dir``: where results.jsonl goes (required for ``resume``).
+    ``progress``: None shows a tqdm bar only when stderr is a terminal.
+    Jobs with the same key run once.  Exceptions inside jobs do not stop the
+    run: they are retried by Dask and, when still failing, reported in
+    :attr:`BatchResult.failures` (the caller decides what that means).
+    """
+    job_fn = job_fn or validate_job
+    if workers is not None and int(workers) < 1:
+        raise SceneError(f"--workers must be >= 1, got {workers}")
+    if retries < 0:
+        raise SceneError(f"retries must be >= 0, got {retries}")
+    if resume and not results_dir:
+        raise SceneError("--resume needs --report DIR (the results.jsonl of the run to resume)")
+    t_start = time.perf_counter()
+    order: list[str] = []
+    unique: dict[str, dict] = {}
+    for job in jobs:
+        if job["key"] not in unique:
+            unique[job["key"]] = job
+            order.append(job["key"])
+
+    results_path = os.path.join(os.fspath(results_dir), RESULTS_FILE) if results_dir else None
+    done: dict[str, dict] = {}
+    if resume and results_path:
+        done = {k: r for k, r in read_results(results_path).items() if k in unique and not r.get("error")}
+    log = ResultsLog(results_path, keep=[done[k] for k in order if k in done]) if results_path else None
+    todo = [unique[k] for k in order if k not in done]
+    records: dict[str, dict] = dict(done)
+    failures: dict[str, str] = {}
+
+    def finish(job: dict, rec: Any) -> None:
+        rec = _complete(rec, job)
+        records[job["key"]] = rec
+        if log:
+            log.write(rec)
+
+    from tqdm import tqdm
+    bar = tqdm(total=len(todo), unit="job", file=sys.stderr, disable=(None if progress is None else not progress),
+               desc="validate", dynamic_ncols=True)
+    where = "serial"
+    try:
+        if todo and (scheduler or local_workers(workers) > 1):
+            where = _run_dask(todo, job_fn, workers, scheduler, retries, finish, failures, bar)
+        else:
+            for job in todo:
+                last: Optional[BaseException] = None
+                for _attempt in range(retries + 1):
+                    try:
+                        rec = job_fn(job)
+                    except Exception as e:  # the same policy as Dask's retries, in-process
+                        last = e
+                        continue
+                    finish(job, rec)
+                    last = None
+                    break
+                if last is not None:
+                    failures[job["key"]] = _reason(last)
+                bar.update(1)
+    finally:
+        bar.close()
+        if log:
+            log.close()
+    return BatchResult(records=[records[k] for k in order if k in records], failures=failures,
+                       ran=len(todo), resumed=len(done), where=where,
+                       seconds=time.perf_counter() - t_start, results_path=results_path)
+
+
+def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler: Optional[str], retries: int,
+              finish: Callable[[dict, Any], None], failures: dict[str, str], bar) -> str:
+    import logging
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as e:
+            raise SceneError(f"cannot connect to the Dask scheduler at {scheduler}: {_reason(e)}") from None
+        where = f"scheduler {scheduler}"
+        threads = None
+    else:
+        n = local_workers(workers)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
+        client = Client(cluster)
+        where = f"LocalCluster of {n} processes"
+        # One Dr.Jit thread pool per worker process: share the cores instead of oversubscribing them.
+        threads = max(1, (os.cpu_count() or 1) // n)
+    try:
+        futures = {}
+        for job in todo:
+            j = dict(job)
+            if threads is not None:
+                j["runtime"] = {**j.get("runtime", {}), "drjit_threads": threads}
+            # Deterministic task key; the report directory is part of it because the task writes there.
+            tkey = "scenecompiler-job-" + job["key"] + "-" + hashlib.sha256(
+                str(job.get("report_dir")).encode()).hexdigest()[:8]
+            futures[client.submit(job_fn, j, key=tkey, retries=retries, pure=False)] = job
+        for fut in as_completed(futures):
+            job = futures[fut]
+            if fut.status == "finished":
+                try:
+                    finish(job, fut.result())
+                except Exception as e:  # the record itself was unusable
+                    failures[job["key"]] = _reason(e)
+            else:
+                exc = fut.exception()
+                failures[job["key"]] = _reason(exc) if exc is not None else f"task {fut.status}"
+            fut.release()
+            bar.update(1)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return where
+
+
+# ---------------------------------------------------------------------------- the validate job
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "scene"
+
+
+def write_result_images(result: Any, directory: str, prefix: str) -> dict[str, str]:
+    """EXR (linear) and PNG (sRGB, error map) files of a ValidationResult under ``directory/images``.
+
+    Returns kind -> path relative to ``directory`` (what the records-based report reads).
+    """
+    import numpy as np
+    from .mitsuba.render import write_image
+    from .report import plots
+    img_dir = os.path.join(directory, IMAGES_DIR)
+    os.makedirs(img_dir, exist_ok=True)
+    out: dict[str, str] = {}
+
+    def put(kind: str, name: str, data: Optional[bytes] = None, array: Optional[np.ndarray] = None) -> None:
+        path = os.path.join(img_dir, f"{prefix}_{name}")
+        if array is not None:
+            write_image(path, np.asarray(array, dtype=np.float32))
+        else:
+            with open(path, "wb") as f:
+                f.write(data)
+        out[kind] = f"{IMAGES_DIR}/{prefix}_{name}"
+
+    err = np.abs(result.render.astype(np.float64) - result.reference)
+    put("render", "render.exr", array=result.render)
+    put("reference", "reference.exr", array=result.reference)
+    put("error", "error.exr", array=err)
+    put("render_png", "render.png", plots.image_png(result.render))
+    put("reference_png", "reference.png", plots.image_png(result.reference))
+    put("error_png", "error.png", plots.error_map_png(result.render, result.reference))
+    if result.global_render is not None:
+        put("global_png", "global.png", plots.image_png(result.global_render))
+        put("global_error_png", "global_error.png",
+            plots.error_map_png(result.global_render, result.global_direct, "global - direct"))
+    return out
+
+
+def validate_job(job: dict) -> dict:
+    """The default job: :func:`scenecompiler.validate.validate_scene` with the job's overrides and options.
+
+    Sets the worker's Mitsuba variant first (phong_plugin registered), writes
+    the images into ``job['report_dir']`` when given, and returns
+    ``ValidationResult.to_dict()`` plus ``key``, ``overrides``, ``options``,
+    ``job_seconds`` and ``worker`` (host:pid).  A SceneError (bad input) is
+    not retried: it comes back as a record with ``error`` and ``passed: False``.
+    """
+    import socket
+    from .mitsuba.variants import set_variant
+    from .validate import ValidateOptions, validate_scene
+    t0 = time.perf_counter()
+    opts = dict(job["options"])
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    base = {"key": job["key"], "name": job["name"], "scene": job["scene"], "overrides": job["overrides"],
+            "options": job["options"], "worker": worker}
+    try:
+        set_variant(opts.get("variant") or "auto")
+        threads = (job.get("runtime") or {}).get("drjit_threads")
+        if threads:
+            import drjit as dr  # after set_variant: it points Dr.Jit at libLLVM before the first import
+            if dr.thread_count() != int(threads):
+                dr.set_thread_count(int(threads))
+        vo = ValidateOptions(**opts)
+        result = validate_scene(job["scene"], vo, overrides=[tuple(o) for o in job["overrides"]])
+    except SceneError as e:
+        return {**base, "passed": False, "error": str(e), "error_type": type(e).__name__,
+                "job_seconds": time.perf_counter() - t0}
+    result.name = job["name"]
+    if job.get("report_dir"):
+        result.images = write_result_images(result, job["report_dir"], f"{_safe(job['name'])}-{job['key'][:8]}")
+    rec = result.to_dict()
+    rec.update(base)
+    rec["job_seconds"] = time.perf_counter() - t0
+    return _plain(rec)
+
+
+# ---------------------------------------------------------------------------- validate several scenes
+
+class RecordView:
+    """A record seen through the attributes of a ValidationResult (what the CLI prints), without arrays."""
+
+    def __init__(self, record: dict) -> None:
+        self.record = record
+
+    def __getattr__(self, name: str) -> Any:
+        rec = self.__dict__["record"]
+        if name == "scene_path":
+            return rec.get("scene")
+        if name in rec:
+            return rec[name]
+        raise AttributeError(name)
+
+    def to_dict(self) -> dict:
+        return dict(self.record)
+
+    def __repr__(self) -> str:
+        return f"RecordView({self.record.get('name')!r}, passed={self.record.get('passed')})"
+
+
+def raise_for_errors(res: BatchResult, what: str = "jobs") -> None:
+    """SceneError when a record says its input was bad (exit 2); BatchError when jobs failed to run."""
+    bad = [r for r in res.records if r.get("error")]
+    if bad:
+        more = f" (and {len(bad) - 1} more {what} with bad input)" if len(bad) > 1 else ""
+        raise SceneError(bad[0]["error"] + more)
+    if res.failures:
+        items = "; ".join(f"{k}: {v}" for k, v in list(res.failures.items())[:3])
+        where = f"; the finished ones are in {res.results_path}, rerun with --resume to run only the rest" \
+            if res.results_path else ""
+        raise BatchError(f"{len(res.failures)} of {res.ran + res.resumed} {what} failed ({items}){where}")
+
+
+def validate_batch(paths: Sequence[str], options: Any = None, *, report: Optional[str] = None,
+                   workers: Optional[int] = None, scheduler: Optional[str] = None, resume: bool = False,
+                   retries: int = DEFAULT_RETRIES, progress: Optional[bool] = None,
+                   job_fn: Optional[JobFn] = None) -> list[RecordView]:
+    """Validate several scenes through :func:`run_jobs`; write the records-based report into ``report``.
+
+    Returns one :class:`RecordView` per distinct scene, in the order given.
+    """
+    for p in paths:
+        if not os.path.exists(p):
+            raise SceneError("file not found", file=os.fspath(p))
+    jobs = [make_job(p, (), options, report_dir=report) for p in paths]
+    res = run_jobs(jobs, job_fn, workers=workers, scheduler=scheduler, results_dir=report, resume=resume,
+                   retries=retries, progress=progress)
+    if report:
+        from .report.html import write_records_report
+        write_records_report(res.records, report, failures=res.failures)
+    raise_for_errors(res, "scenes")
+    return [RecordView(r) for r in res.records]

@@ -1,0 +1,96 @@
+"""Reading a USD stage into the scene model (MODEL.md 4; ARCHITECTURE.md ``usd/``).
+
+Public entry point: :func:`read_stage`.  One module per USD concept:
+
+- :mod:`.stage`     opening, errors, time code, up axis, metersPerUnit, the read context
+- :mod:`.traverse`  visibility, purpose, instance proxies, PointInstancer, dispatch
+- :mod:`.geometry`  Mesh and the analytic gprims
+- :mod:`.lights`    UsdLux lights, blackbody colour, the ambient term
+- :mod:`.materials` material binding, PhongSurface, UsdPreviewSurface, displayColor
+- :mod:`.camera`    UsdGeom.Camera and the default camera
+- :mod:`.settings`  UsdRender.Settings and the Phong light model
+"""
+from __future__ import annotations
+
+import os
+from typing import Optional
+
+import numpy as np
+from pxr import Sdf, UsdGeom
+
+from ..errors import SceneError
+from ..model import LightModel, Scene
+from . import camera as _camera
+from .settings import MODES, read_settings
+from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis
+from .traverse import walk_stage
+
+__all__ = ["read_stage"]
+
+
+def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
+               width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None) -> Scene:
+    """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (world space, metres).
+
+    time: USD time code (default: the stage's startTimeCode if it authors a
+    range, else each attribute's default value or first time sample; see
+    :mod:`.stage`).  camera: a camera prim path overriding the render
+    settings' camera.  width, height: film size in pixels overriding the
+    render settings (one of them alone keeps the aspect).  mode: 'classic'
+    or 'physical', overriding phong:mode.  Bad input raises
+    :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
+    """
+    stage, fname = open_stage(path)
+    if mode is not None and mode not in MODES:
+        raise SceneError(f"mode must be 'classic' or 'physical', got {mode!r}", file=fname)
+    for name, v in (("width", width), ("height", height)):
+        if v is not None and (int(v) != v or v <= 0):
+            raise SceneError(f"{name} must be a positive integer, got {v!r}", file=fname)
+    tc, tval = resolve_time(stage, time, fname)
+    ctx = ReadContext(stage=stage, file=fname, time=tc, mpu=meters_per_unit(stage, fname), up=up_axis(stage))
+    got = walk_stage(ctx)
+    rs = read_settings(ctx, got.render_settings)
+
+    cam_prim = None
+    if camera is not None:
+        if not Sdf.Path.IsValidPathString(camera) or not Sdf.Path(camera).IsAbsolutePath():
+            raise SceneError(f"camera must be an absolute prim path, got {camera!r}", file=fname)
+        cam_prim = stage.GetPrimAtPath(camera)
+        if not cam_prim or not cam_prim.IsValid():
+            raise SceneError("camera prim not found", file=fname, prim=camera)
+        if not cam_prim.IsA(UsdGeom.Camera):
+            raise SceneError(f"not a camera (type {cam_prim.GetTypeName() or 'none'!r})", file=fname, prim=camera)
+    elif rs.camera_path is not None:
+        cam_prim = stage.GetPrimAtPath(rs.camera_path)
+    elif got.cameras:
+        cam_prim = got.cameras[0]
+
+    if rs.resolution is not None:
+        aspect = rs.resolution[0] / rs.resolution[1]
+    elif cam_prim is not None:
+        aspect = _camera.aperture_aspect(ctx, cam_prim)
+    else:
+        aspect = 1.0
+    if width is not None and height is not None:
+        w, h = int(width), int(height)
+    elif width is not None:
+        w, h = int(width), max(1, round(int(width) / aspect))
+    elif height is not None:
+        w, h = max(1, round(int(height) * aspect)), int(height)
+    elif rs.resolution is not None:
+        w, h = rs.resolution
+    else:
+        w, h = _camera.DEFAULT_WIDTH, max(1, round(_camera.DEFAULT_WIDTH / aspect))
+
+    if cam_prim is not None:
+        cam = _camera.read_camera(ctx, cam_prim, w, h)
+    else:
+        cam = _camera.default_camera(got.shapes, ctx.up, w, h)
+
+    ambient = np.sum(got.ambient, axis=0) if got.ambient else np.zeros(3)
+    lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),
+                    local_viewer=rs.local_viewer, two_sided=rs.two_sided, shadows=rs.shadows, clamp=rs.clamp,
+                    mode=mode or rs.mode, background=rs.background)  # type: ignore[arg-type]
+    return Scene(camera=cam, shapes=tuple(got.shapes), lights=tuple(got.lights), light_model=lm, source=fname,
+                 up_axis=ctx.up, meters_per_unit=ctx.mpu, time_code=tval, ignored=tuple(ctx.ignored),
+                 approximations=tuple(ctx.approximations))  # type: ignore[arg-type]

@@ -1,0 +1,303 @@
+"""UsdLux lights -> model.Light and the ambient term A (MODEL.md 2 and 4).
+
+A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
+
+| USD | model |
+|---|---|
+| SphereLight, treatAsPoint = true or inputs:radius = 0 | point light at the origin of its transform |
+| ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness; axis = the light's world -Z |
+| DistantLight | directional, direction = the light's world -Z (travel direction) |
+| DomeLight / DomeLight_1 without texture | adds C to the ambient A (summed over dome lights) |
+| DomeLight with inputs:texture:file | ignored (listed with the reason) |
+| SphereLight radius > 0, RectLight, DiskLight, CylinderLight | a point (or spot) light at the light's centre with ``area`` = an :class:`AreaSource`; listed in Scene.approximations |
+
+Colour (MODEL.md 4):  C = inputs:color * inputs:intensity * 2^inputs:exposure,
+times the blackbody colour of inputs:colorTemperature when
+inputs:enableColorTemperature is on (see :func:`blackbody_rgb`).  Attributes
+are read through the UsdLux API (``inputs:`` names); files written before
+UsdLux 21 that use the un-prefixed names (``intensity``, ``color``...) are read
+too.  ``inputs:diffuse`` / ``inputs:specular`` (UsdLux multipliers, default 1)
+give Cd = C * diffuse and Cs = C * specular when they are not 1 and no
+phong:diffuseColor / phong:specularColor is authored.
+
+Phong attributes: ``token phong:attenuation`` (none, linear, quadratic,
+smooth, gaussian, gl, inverse_square), ``float phong:attenuationRadius`` r
+(scene units, > 0; 1 when not authored), ``float3 phong:glAttenuation`` (kc,
+kl, kq; each >= 0, not all 0), ``color3f phong:ambientColor`` (Ca),
+``phong:diffuseColor`` (Cd), ``phong:specularColor`` (Cs), used as given.
+Units: r is converted to metres (r * metersPerUnit) and (kc, kl, kq) to
+(kc, kl / mpu, kq / mpu^2), so the attenuation of a point at a given
+scene-unit distance is unchanged by the conversion.
+
+Area sources: sizes in metres (the local size times the world scale along
+the relevant axes, times metersPerUnit); ``to_world`` is the light's world
+frame with the scale removed (rotation + translation, metres; the light
+emits along its -Z, UsdLux convention; CylinderLight's axis is X);
+``radiance`` = C, divided by the world-space area (m^2) when inputs:normalize
+is on (sphere 4 pi r^2, rect w h, disk pi r^2, cylinder 2 pi r l: UsdLux's
+cylinder caps do not emit).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import Optional
+
+import numpy as np
+from pxr import Usd, UsdLux
+
+from ..model import ATTENUATION_MODES, AreaSource, Light, rgb
+from .stage import ReadContext
+
+NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
+
+#: UsdLux light types we model, and the ones we list as ignored
+LIGHT_TYPES = ("SphereLight", "DistantLight", "DomeLight", "DomeLight_1", "RectLight", "DiskLight", "CylinderLight")
+
+
+@functools.lru_cache(maxsize=256)
+def _blackbody_xyz(kelvin: float) -> tuple[float, float, float]:
+    import colour  # colour-science; imported lazily (slow import)
+
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    sd = colour.sd_blackbody(kelvin, cmfs.shape)
+    xyz = np.asarray(colour.sd_to_XYZ(sd, cmfs, method="Integration"), dtype=np.float64)
+    xyz = xyz / xyz[1]  # luminance 1: only the chromaticity matters, brightness comes from intensity
+    return tuple(float(v) for v in xyz)  # type: ignore[return-value]
+
+
+_XYZ_TO_SRGB = np.array([[3.2404542, -1.5371385, -0.4985314],
+                         [-0.9692660, 1.8760108, 0.0415560],
+                         [0.0556434, -0.2040259, 1.0572252]])  # IEC 61966-2-1 linear sRGB (D65)
+
+
+@functools.lru_cache(maxsize=256)
+def blackbody_rgb(kelvin: float) -> tuple[float, float, float]:
+    """Linear-sRGB colour of a blackbody at ``kelvin``, normalised so 6500 K is (1, 1, 1).
+
+    Method: Planck's law sampled 360-830 nm (1 nm) integrated against the CIE
+    1931 2-degree colour-matching functions (colour-science ``sd_blackbody``,
+    ``sd_to_XYZ``), scaled to luminance Y = 1, converted to linear sRGB, then
+    divided per channel by the same RGB of 6500 K, so a 6500 K light is
+    exactly white and the result is a tint.  Negative channels (out of the
+    sRGB gamut, below ~1200 K) are clamped to 0.
+    """
+    rgb_t = _XYZ_TO_SRGB @ np.array(_blackbody_xyz(float(kelvin)))
+    rgb_w = _XYZ_TO_SRGB @ np.array(_blackbody_xyz(6500.0))
+    out = np.maximum(rgb_t / rgb_w, 0.0)
+    return (float(out[0]), float(out[1]), float(out[2]))
+
+
+def _vec(M: np.ndarray, v) -> np.ndarray:
+    d = M[:3, :3] @ np.asarray(v, dtype=np.float64)
+    n = np.linalg.norm(d)
+    return d / n if n > 0 else d
+
+
+def _t(v) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
+    """C = color * intensity * 2^exposure (* blackbody), MODEL.md 4."""
+    api = UsdLux.LightAPI(prim)
+    color = np.array(rgb(ctx.get(prim, api.GetColorAttr(), legacy="color")), dtype=np.float64)
+    intensity = float(ctx.get(prim, api.GetIntensityAttr(), legacy="intensity"))
+    exposure = float(ctx.get(prim, api.GetExposureAttr(), legacy="exposure"))
+    c = color * intensity * 2.0 ** exposure
+    if ctx.get(prim, api.GetEnableColorTemperatureAttr(), legacy="enableColorTemperature"):
+        attr = api.GetColorTemperatureAttr()
+        t = float(ctx.get(prim, attr, legacy="colorTemperature"))
+        if t <= 0.0:
+            raise ctx.error(f"colorTemperature must be > 0 K, got {t:g}", prim, attr.GetName())
+        c = c * np.array(blackbody_rgb(t))
+    if not np.all(np.isfinite(c)):
+        raise ctx.error("light colour * intensity * 2^exposure overflows", prim, "inputs:intensity")
+    return c
+
+
+def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
+    a = prim.GetAttribute(name)
+    if not a or not a.HasAuthoredValue():
+        return None
+    v = ctx.get(prim, a)
+    try:
+        return rgb(v)
+    except (TypeError, ValueError):
+        raise ctx.error(f"expected a colour, got {v!r}", prim, name) from None
+
+
+def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: bool) -> dict:
+    kw: dict = {}
+    a = prim.GetAttribute("phong:attenuation")
+    mode = "none"
+    if a and a.HasAuthoredValue():
+        mode = str(ctx.get(prim, a))
+        if mode not in ATTENUATION_MODES:
+            raise ctx.error(f"unknown attenuation {mode!r} (expected one of {', '.join(ATTENUATION_MODES)})",
+                            prim, "phong:attenuation")
+    if directional and mode != "none":
+        ctx.ignore(prim, "phong:attenuation", "directional lights have no attenuation (att = 1)", warn=False)
+        mode = "none"
+    kw["attenuation"] = mode
+    ra = prim.GetAttribute("phong:attenuationRadius")
+    r = 1.0
+    if ra and ra.HasAuthoredValue():
+        r = float(ctx.get(prim, ra))
+        if r <= 0.0 and mode in NEEDS_RADIUS:
+            raise ctx.error(f"attenuationRadius must be > 0 for attenuation {mode!r}, got {r:g}",
+                            prim, "phong:attenuationRadius")
+        if r <= 0.0:
+            r = 1.0  # unused by this mode
+    kw["radius"] = r * ctx.mpu
+    ga = prim.GetAttribute("phong:glAttenuation")
+    if ga and ga.HasAuthoredValue():
+        k = np.array(ctx.get(prim, ga), dtype=np.float64).reshape(-1)
+        if k.size != 3:
+            raise ctx.error("glAttenuation needs 3 values (kc, kl, kq)", prim, "phong:glAttenuation")
+        if mode == "gl" and (np.any(k < 0) or not np.any(k > 0)):
+            raise ctx.error(f"glAttenuation (kc, kl, kq) must be >= 0 and not all 0, got {tuple(k)}",
+                            prim, "phong:glAttenuation")
+        kw["gl_attenuation"] = (float(k[0]), float(k[1]) / ctx.mpu, float(k[2]) / ctx.mpu ** 2)
+    amb = _opt_color(ctx, prim, "phong:ambientColor")
+    if amb is not None:
+        kw["ambient"] = amb
+    dif = _opt_color(ctx, prim, "phong:diffuseColor")
+    spe = _opt_color(ctx, prim, "phong:specularColor")
+    api = UsdLux.LightAPI(prim)
+    if dif is None and ctx.authored(prim, api.GetDiffuseAttr(), legacy="diffuse"):
+        m = float(ctx.get(prim, api.GetDiffuseAttr(), legacy="diffuse"))
+        if m != 1.0:
+            dif = _t(C * m)
+    if spe is None and ctx.authored(prim, api.GetSpecularAttr(), legacy="specular"):
+        m = float(ctx.get(prim, api.GetSpecularAttr(), legacy="specular"))
+        if m != 1.0:
+            spe = _t(C * m)
+    kw["diffuse"], kw["specular"] = dif, spe
+    return kw
+
+
+def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
+    sh = UsdLux.ShapingAPI(prim)
+    ang_attr = sh.GetShapingConeAngleAttr()
+    if not (prim.HasAPI(UsdLux.ShapingAPI) or ctx.authored(prim, ang_attr, legacy="shaping:cone:angle")):
+        return None
+    angle = float(ctx.get(prim, ang_attr))
+    if angle < 0.0:
+        raise ctx.error(f"cone angle must be >= 0 degrees, got {angle:g}", prim, ang_attr.GetName())
+    if angle > 180.0:
+        angle = 180.0
+    focus = float(ctx.get(prim, sh.GetShapingFocusAttr()))
+    if focus < 0.0:
+        raise ctx.error(f"focus (the spot exponent) must be >= 0, got {focus:g}", prim, "inputs:shaping:focus")
+    soft_attr = sh.GetShapingConeSoftnessAttr()
+    soft = float(ctx.get(prim, soft_attr))
+    if soft < 0.0:
+        raise ctx.error(f"cone softness must be in [0, 1], got {soft:g}", prim, soft_attr.GetName())
+    if soft > 1.0:
+        ctx.ignore(prim, soft_attr.GetName(), f"softness {soft:g} clamped to 1", warn=False)
+        soft = 1.0
+    ies = sh.GetShapingIesFileAttr()
+    if ies and ies.HasAuthoredValue() and str(ies.Get(ctx.time).path if ies.Get(ctx.time) else ""):
+        ctx.ignore(prim, "inputs:shaping:ies:file", "IES profiles are not modelled")
+    tint = sh.GetShapingFocusTintAttr()
+    if tint and tint.HasAuthoredValue():
+        ctx.ignore(prim, "inputs:shaping:focusTint", "not part of the Phong spot model", warn=False)
+    return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
+
+
+def _frame(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split M into (rigid 4x4 with orthonormal axes, per-axis scale)."""
+    m3 = M[:3, :3]
+    scale = np.linalg.norm(m3, axis=0)
+    # nearest rotation (polar decomposition via SVD), keeps a mirror out of the frame
+    u, _s, vt = np.linalg.svd(m3)
+    r = u @ vt
+    if np.linalg.det(r) < 0:
+        u[:, -1] *= -1
+        r = u @ vt
+    out = np.eye(4)
+    out[:3, :3] = r
+    out[:3, 3] = M[:3, 3]
+    return out, scale
+
+
+def _size(ctx: ReadContext, prim: Usd.Prim, attr, legacy: str, name: str) -> float:
+    v = float(ctx.get(prim, attr, legacy=legacy))
+    if v < 0.0:
+        raise ctx.error(f"{name} must be >= 0, got {v:g}", prim, attr.GetName())
+    return v
+
+
+def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) -> tuple[Optional[Light], Optional[np.ndarray]]:
+    """One UsdLux light -> (Light or None, ambient contribution or None)."""
+    path = str(prim.GetPath())
+    if type_name in ("DomeLight", "DomeLight_1"):
+        dome = UsdLux.DomeLight(prim) if type_name == "DomeLight" else UsdLux.DomeLight_1(prim)
+        tex = ctx.get(prim, dome.GetTextureFileAttr(), legacy="texture:file")
+        if tex is not None and getattr(tex, "path", str(tex)):
+            ctx.ignore(prim, type_name, f"textured dome light ({tex.path}) is not modelled; ignored")
+            return None, None
+        return None, light_color(ctx, prim)
+
+    C = light_color(ctx, prim)
+    if type_name == "DistantLight":
+        kw = _phong_attrs(ctx, prim, C, directional=True)
+        return Light(path, "directional", color=_t(C), direction=_t(_vec(M, (0.0, 0.0, -1.0))), **kw), None
+
+    kw = _phong_attrs(ctx, prim, C, directional=False)
+    position = _t(M[:3, 3])
+    shaping = _shaping(ctx, prim)
+    area: Optional[AreaSource] = None
+    if type_name == "SphereLight":
+        sl = UsdLux.SphereLight(prim)
+        radius = _size(ctx, prim, sl.GetRadiusAttr(), "radius", "radius")
+        if not ctx.get(prim, sl.GetTreatAsPointAttr()) and radius > 0.0:
+            frame, s = _frame(M)
+            r = radius * float(np.cbrt(abs(np.prod(s))))
+            area = _area(ctx, prim, "sphere", C, frame, 4.0 * math.pi * r * r, radius=r)
+    elif type_name == "RectLight":
+        rl = UsdLux.RectLight(prim)
+        w = _size(ctx, prim, rl.GetWidthAttr(), "width", "width")
+        h = _size(ctx, prim, rl.GetHeightAttr(), "height", "height")
+        frame, s = _frame(M)
+        w, h = w * s[0], h * s[1]
+        tex = rl.GetTextureFileAttr()
+        if tex and tex.HasAuthoredValue() and tex.Get(ctx.time) and tex.Get(ctx.time).path:
+            ctx.ignore(prim, "inputs:texture:file", "textured rect light: the texture is ignored")
+        area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h)
+    elif type_name == "DiskLight":
+        dl = UsdLux.DiskLight(prim)
+        r = _size(ctx, prim, dl.GetRadiusAttr(), "radius", "radius")
+        frame, s = _frame(M)
+        r = r * float(math.sqrt(abs(s[0] * s[1])))
+        area = _area(ctx, prim, "disk", C, frame, math.pi * r * r, radius=r)
+    elif type_name == "CylinderLight":
+        cl = UsdLux.CylinderLight(prim)
+        r = _size(ctx, prim, cl.GetRadiusAttr(), "radius", "radius")
+        length = _size(ctx, prim, cl.GetLengthAttr(), "length", "length")
+        frame, s = _frame(M)
+        r, length = r * float(math.sqrt(abs(s[1] * s[2]))), length * s[0]
+        area = _area(ctx, prim, "cylinder", C, frame, 2.0 * math.pi * r * length, radius=r, length=length)
+    else:  # pragma: no cover - the walker dispatches only LIGHT_TYPES here
+        raise AssertionError(type_name)
+    if area is not None:
+        ctx.approximate(prim, type_name,
+                        f"{area.kind} area light: classic mode uses a point light at its centre; physical mode the "
+                        f"matching area emitter")
+    if shaping is not None:
+        return Light(path, "spot", color=_t(C), position=position, direction=_t(_vec(M, (0.0, 0.0, -1.0))),
+                     area=area, **shaping, **kw), None
+    return Light(path, "point", color=_t(C), position=position, area=area, **kw), None
+
+
+def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,
+          **sizes: float) -> AreaSource:
+    api = UsdLux.LightAPI(prim)
+    L = C
+    if ctx.get(prim, api.GetNormalizeAttr(), legacy="normalize"):
+        if area_m2 <= 0.0:
+            raise ctx.error("normalize is on but the light has zero area", prim, "inputs:normalize")
+        L = C / area_m2
+    to_world = tuple(tuple(float(x) for x in row) for row in frame)
+    return AreaSource(kind=kind, radiance=_t(L), to_world=to_world, **sizes)  # type: ignore[arg-type]

@@ -1,0 +1,131 @@
+"""UsdRender.Settings and the Phong light model (MODEL.md 4, "Light model").
+
+Render settings prim: the stage's ``renderSettingsPrimPath`` metadata when
+authored (``UsdRender.Settings.GetStageRenderSettings``), else the first
+RenderSettings prim in traversal order.  From it:
+
+- ``resolution`` (int2) when authored (USD's 2048x1080 fallback is *not*
+  used: an unauthored resolution falls through to our default),
+- the ``camera`` relationship (first target; a target that is not a camera
+  prim is a SceneError naming the relationship).
+
+Light model, each key looked up in this order (the first authored wins):
+the render settings prim, the stage's default prim (or its only root prim),
+then the root layer's ``customLayerData`` (keys ``"phong:localViewer"`` ...
+or a nested dictionary ``{"phong": {"localViewer": ...}}``):
+
+| attribute | type | default |
+|---|---|---|
+| phong:localViewer | bool | true |
+| phong:twoSided | bool | false |
+| phong:shadows | bool | false |
+| phong:clamp | bool | true |
+| phong:mode | token classic / physical | classic |
+| phong:background | color3f (extra: pixels whose ray hits nothing) | (0, 0, 0) |
+
+Arguments of :func:`scenecompiler.usd.read_stage` win over all of these.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
+
+from pxr import Sdf, Usd, UsdGeom, UsdRender
+
+from ..model import rgb
+from .stage import ReadContext
+
+BOOL_KEYS = {"localViewer": True, "twoSided": False, "shadows": False, "clamp": True}
+MODES = ("classic", "physical")
+
+
+@dataclass
+class RenderSettings:
+    prim: Optional[Usd.Prim]
+    resolution: Optional[tuple[int, int]]
+    camera_path: Optional[str]
+    local_viewer: bool
+    two_sided: bool
+    shadows: bool
+    clamp: bool
+    mode: str
+    background: tuple[float, float, float]
+
+
+def find_settings_prim(stage: Usd.Stage, found: list[Usd.Prim]) -> Optional[Usd.Prim]:
+    s = UsdRender.Settings.GetStageRenderSettings(stage)
+    if s and s.GetPrim().IsValid():
+        return s.GetPrim()
+    return found[0] if found else None
+
+
+def _root_prim(stage: Usd.Stage) -> Optional[Usd.Prim]:
+    p = stage.GetDefaultPrim()
+    if p and p.IsValid():
+        return p
+    roots = list(stage.GetPseudoRoot().GetChildren())
+    return roots[0] if len(roots) == 1 else None
+
+
+def read_settings(ctx: ReadContext, found: list[Usd.Prim]) -> RenderSettings:
+    sprim = find_settings_prim(ctx.stage, found)
+    resolution = None
+    camera_path = None
+    if sprim is not None:
+        rs = UsdRender.Settings(sprim)
+        ra = rs.GetResolutionAttr()
+        if ra.HasAuthoredValue():
+            res = ctx.get(sprim, ra)
+            w, h = int(res[0]), int(res[1])
+            if w <= 0 or h <= 0:
+                raise ctx.error(f"resolution must be positive, got ({w}, {h})", sprim, "resolution")
+            resolution = (w, h)
+        targets = rs.GetCameraRel().GetForwardedTargets()
+        if targets:
+            camera_path = str(targets[0])
+            cp = ctx.stage.GetPrimAtPath(targets[0])
+            if not cp or not cp.IsA(UsdGeom.Camera):
+                raise ctx.error(f"camera {camera_path} {'is not a camera' if cp else 'does not exist'}",
+                                sprim, "camera")
+        par = rs.GetPixelAspectRatioAttr()
+        if par.HasAuthoredValue() and float(ctx.get(sprim, par)) != 1.0:
+            ctx.ignore(sprim, "pixelAspectRatio", "non-square pixels are not modelled", warn=False)
+
+    sources = [p for p in (sprim, _root_prim(ctx.stage)) if p is not None]
+    layer_data = dict(ctx.stage.GetRootLayer().customLayerData or {})
+
+    def lookup(key: str) -> tuple[Any, Optional[Usd.Prim], str]:
+        name = "phong:" + key
+        for p in sources:
+            a = p.GetAttribute(name)
+            if a and a.HasAuthoredValue():
+                return ctx.get(p, a), p, name
+        if name in layer_data:
+            return layer_data[name], None, name
+        nested = layer_data.get("phong")
+        if isinstance(nested, dict) and key in nested:
+            return nested[key], None, name
+        return None, None, name
+
+    values: dict[str, Any] = {}
+    for key, default in BOOL_KEYS.items():
+        v, p, name = lookup(key)
+        if v is None:
+            values[key] = default
+        elif isinstance(v, bool) or (isinstance(v, int) and v in (0, 1)):
+            values[key] = bool(v)
+        else:
+            raise ctx.error(f"expected a bool, got {v!r}", p if p is not None else "/", name)
+    v, p, name = lookup("mode")
+    mode = "classic" if v is None else str(v)
+    if mode not in MODES:
+        raise ctx.error(f"mode must be 'classic' or 'physical', got {mode!r}", p if p is not None else "/", name)
+    v, p, name = lookup("background")
+    try:
+        background = (0.0, 0.0, 0.0) if v is None else rgb(v)
+    except (TypeError, ValueError):
+        raise ctx.error(f"expected a colour, got {v!r}", p if p is not None else "/", name) from None
+    ctx.check_finite(background, p if p is not None else "/", name)
+    return RenderSettings(prim=sprim, resolution=resolution, camera_path=camera_path,
+                          local_viewer=values["localViewer"], two_sided=values["twoSided"],
+                          shadows=values["shadows"], clamp=values["clamp"], mode=mode, background=background)

@@ -1,0 +1,88 @@
+"""Scene model -> Mitsuba: dict and XML paths agree, meshes, cameras, only the needed terms."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from scenecompiler.model import Camera, Disk, Light, LightModel, Material, Rectangle, Scene, Sphere, TriangleMesh
+from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict, load_scene, material_dict, light_dict
+from scenecompiler.mitsuba.render import render_scene
+from scenecompiler.mitsuba.xml import write_xml
+
+RED = Material(name="red", ka=(0.8, 0.1, 0.1), kd=(0.8, 0.1, 0.1), ks=(0.4, 0.4, 0.4), exponent=30)
+GREY = Material(name="grey", ka=(0.5,) * 3, kd=(0.5,) * 3)
+
+
+def scene(**kw) -> Scene:
+    floor = TriangleMesh("/Floor", positions=[(-3, 0, 3), (3, 0, 3), (3, 0, -3), (-3, 0, -3)],
+                         indices=[(0, 1, 2), (0, 2, 3)], normals=[(0, 1, 0)] * 4, material=GREY)
+    base = dict(camera=Camera(position=(0, 2, 6), forward=(0, -0.316228, -0.948683), up=(0, 0.948683, -0.316228),
+                              fov_x=50, width=40, height=30),
+                shapes=(Sphere("/Ball", (0, 1, 0), 1.0, RED), floor,
+                        Disk("/Disk", (2, 0.5, 0), (0, 0, 1), 0.4, GREY),
+                        Rectangle("/Card", (-2, 0.5, 0), (0.4, 0, 0), (0, 0.4, 0), GREY)),
+                lights=(Light("/Key", "point", position=(3, 5, 4)),
+                        Light("/Spot", "spot", position=(0, 4, 0), direction=(0, -1, 0), cutoff_angle=30,
+                              spot_exponent=2, color=(0.5, 0.5, 0.2)),
+                        Light("/Sun", "directional", direction=(0, -1, -1), color=(0.2, 0.2, 0.3))),
+                light_model=LightModel(ambient=(0.1, 0.1, 0.1)))
+    base.update(kw)
+    return Scene(**base)
+
+
+def test_zero_terms_are_left_out():
+    d = material_dict(GREY)
+    assert "specular_reflectance" not in d and "exponent" not in d and "emission" not in d
+    assert "ambient_reflectance" not in d  # ka == kd: the plugin's default
+    l = light_dict(Light("/L", "point"))
+    assert "attenuation" not in l and "ambient" not in l
+
+
+def test_xml_and_dict_render_identically(variant, tmp_path):
+    s = scene()
+    a = render_scene(s, BuildOptions()).image
+    import mitsuba as mi
+    files = write_xml(s, tmp_path / "scene.xml")
+    assert (tmp_path / "scene_meshes" / "shape1.ply").exists()
+    ms = mi.load_file(str(tmp_path / "scene.xml"))
+    b = np.array(mi.render(ms, spp=1), dtype=np.float32)[..., :3]
+    assert a.max() > 0.1
+    np.testing.assert_array_equal(a, b)
+
+
+def test_physical_xml_and_dict_render_identically(variant, tmp_path):
+    s = scene(light_model=LightModel(mode="physical"))
+    a = render_scene(s, BuildOptions(mode="physical", integrator="direct", spp=4)).image
+    import mitsuba as mi
+    write_xml(s, tmp_path / "p.xml", BuildOptions(mode="physical", integrator="direct", spp=4))
+    b = np.array(mi.render(mi.load_file(str(tmp_path / "p.xml")), spp=4), dtype=np.float32)[..., :3]
+    assert a.max() > 0.01
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-6)
+
+
+def test_orthographic_extent(variant):
+    """An orthographic camera of width 4 sees x in [-2, 2]: pixel centres at -2 + (i + 0.5) * 4 / W."""
+    import mitsuba as mi
+    cam = Camera(position=(0, 0, 5), forward=(0, 0, -1), up=(0, 1, 0), projection="orthographic",
+                 ortho_width=4.0, ortho_height=2.0, width=8, height=4)
+    s = Scene(camera=cam, shapes=(Rectangle("/R", (0, 0, 0), (10, 0, 0), (0, 10, 0), GREY),))
+    ms = load_scene(s, BuildOptions())
+    img = np.array(mi.render(ms, integrator=mi.load_dict({"type": "aov", "aovs": "p:position"}), spp=1))
+    xs = -2 + (np.arange(8) + 0.5) * 0.5
+    ys = 1 - (np.arange(4) + 0.5) * 0.5
+    np.testing.assert_allclose(img[0, :, 0], xs, atol=1e-5)
+    np.testing.assert_allclose(img[:, 0, 1], ys, atol=1e-5)
+
+
+def test_perspective_fov_x(variant):
+    """fov_x = 90 degrees: the right edge of the film is at x = z-distance."""
+    import mitsuba as mi
+    cam = Camera(position=(0, 0, 1), forward=(0, 0, -1), up=(0, 1, 0), fov_x=90.0, width=2, height=2)
+    s = Scene(camera=cam, shapes=(Rectangle("/R", (0, 0, 0), (10, 0, 0), (0, 10, 0), GREY),))
+    ms = load_scene(s, BuildOptions())
+    img = np.array(mi.render(ms, integrator=mi.load_dict({"type": "aov", "aovs": "p:position"}), spp=1))
+    # pixel centres at NDC +-0.5 -> x = +-0.5 * tan(45 deg) * 1
+    np.testing.assert_allclose(img[0, :, 0], [-0.5, 0.5], atol=1e-5)
+    np.testing.assert_allclose(img[:, 0, 1], [0.5, -0.5], atol=1e-5)

@@ -1,0 +1,181 @@
+"""scenecompiler.batch: deterministic keys, incremental results, resume, retries on Dask, and equal numbers
+serial / local parallel / distributed.
+
+The scheduling tests use small job functions defined here (Dask pickles them by reference; the worker
+processes inherit sys.path, so this module imports there).  The end-to-end tests render tiny scenes
+(32x24) with the real validate job.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from scenecompiler import batch
+from scenecompiler.errors import SceneError
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT = os.path.join(ROOT, "scenes_usd", "default.usda")
+
+
+# ---------------------------------------------------------------------------- job functions (run on workers)
+
+def _value(job: dict) -> float:
+    return float(job["overrides"][0][2])
+
+
+def square_job(job: dict) -> dict:
+    """A deterministic stand-in for a render: numbers that depend only on the job."""
+    v = _value(job)
+    x = np.linspace(0.0, 1.0, 97) * v
+    return {"passed": v < 5, "metrics": {"m": {"sum_sq": float(np.sum(x * x)), "max_abs": float(np.max(np.abs(x)))}},
+            "primary": "m", "pid": os.getpid()}
+
+
+def die_once_job(job: dict) -> dict:
+    """Kills its own worker process on the first attempt of the job with value 1 (marker file)."""
+    marker = os.path.join(job["report_dir"], "died.pid")
+    if _value(job) == 1.0 and not os.path.exists(marker):
+        with open(marker, "w") as f:
+            f.write(str(os.getpid()))
+        time.sleep(0.2)
+        os._exit(17)  # no exception, no cleanup: the process is gone, as with an OOM kill
+    time.sleep(0.3)  # keep the other jobs in flight while the worker dies
+    return square_job(job)
+
+
+def counting_job(job: dict) -> dict:
+    """Appends to a per-job counter file; fails deliberately for odd values while FAIL exists."""
+    d = job["report_dir"]
+    with open(os.path.join(d, f"count-{job['key']}"), "a") as f:
+        f.write("x")
+    if os.path.exists(os.path.join(d, "FAIL")) and int(_value(job)) % 2 == 1:
+        raise RuntimeError("deliberate failure")
+    return square_job(job)
+
+
+def _jobs(values, report_dir=None, scene=DEFAULT):
+    return [batch.make_job(scene, [("/World/Key", "inputs:intensity", float(v))], {"width": 32, "height": 24},
+                           name=f"j{i}", report_dir=report_dir) for i, v in enumerate(values)]
+
+
+def _lines(path):
+    with open(path) as f:
+        return [json.loads(l) for l in f if l.strip()]
+
+
+# ---------------------------------------------------------------------------- keys and the results file
+
+def test_job_key_is_deterministic_and_sensitive(tmp_path, monkeypatch):
+    k = batch.job_key(DEFAULT, [("/World/Key", "inputs:intensity", 2.0)], {"width": 32})
+    # The same job computed in another process, from another directory, with a relative path.
+    code = ("import sys; from scenecompiler import batch; "
+            "print(batch.job_key(sys.argv[1], [['/World/Key', 'inputs:intensity', 2.0]], {'width': 32}))")
+    rel = os.path.relpath(DEFAULT, ROOT)
+    out = subprocess.run([sys.executable, "-c", code, rel], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == k
+    assert batch.job_key(DEFAULT, [("/World/Key", "inputs:intensity", 2.5)], {"width": 32}) != k
+    assert batch.job_key(DEFAULT, [("/World/Key", "inputs:intensity", 2.0)], {"width": 48}) != k
+    assert batch.job_key(DEFAULT, [("/World/Key", "inputs:exposure", 2.0)], {"width": 32}) != k
+    assert batch.job_key(str(tmp_path / "other.usda"), [("/World/Key", "inputs:intensity", 2.0)], {"width": 32}) != k
+    with pytest.raises(ValueError, match="unknown validate options"):
+        batch.options_dict({"widht": 3})
+
+
+def test_read_results_ignores_a_torn_last_line(tmp_path):
+    p = tmp_path / "results.jsonl"
+    p.write_text(json.dumps({"key": "a", "passed": True}) + "\n" + json.dumps({"key": "b", "passed": False})
+                 + "\n" + '{"key": "c", "pass')
+    recs = batch.read_results(p)
+    assert sorted(recs) == ["a", "b"]
+
+
+def test_serial_run_writes_one_line_per_job_in_job_order(tmp_path):
+    jobs = _jobs([3, 1, 2, 3], tmp_path)  # the duplicate runs once
+    res = batch.run_jobs(jobs, square_job, workers=1, results_dir=tmp_path)
+    assert res.where == "serial" and not res.failures and res.ran == 3
+    assert [r["name"] for r in res.records] == ["j0", "j1", "j2"]
+    assert all(r["pid"] == os.getpid() for r in res.records)  # in-process, no cluster
+    lines = _lines(tmp_path / "results.jsonl")
+    assert sorted(l["key"] for l in lines) == sorted({j["key"] for j in jobs})
+    x = np.linspace(0, 1, 97) * 3.0
+    assert lines[0]["metrics"]["m"]["sum_sq"] == float(np.sum(x * x))
+
+
+def test_bad_arguments_are_scene_errors(tmp_path):
+    with pytest.raises(SceneError, match="--workers"):
+        batch.run_jobs(_jobs([1]), square_job, workers=0)
+    with pytest.raises(SceneError, match="--resume needs --report"):
+        batch.run_jobs(_jobs([1]), square_job, resume=True)
+
+
+# ---------------------------------------------------------------------------- resume
+
+def test_resume_runs_only_the_missing_jobs(tmp_path):
+    (tmp_path / "FAIL").write_text("")
+    jobs = _jobs(range(6), tmp_path)
+    first = batch.run_jobs(jobs, counting_job, workers=1, results_dir=tmp_path, retries=0)
+    assert len(first.records) == 3 and len(first.failures) == 3  # odd values failed, the run went on
+    assert len(_lines(tmp_path / "results.jsonl")) == 3
+    with pytest.raises(batch.BatchError, match="--resume"):
+        batch.raise_for_errors(first)
+    os.remove(tmp_path / "FAIL")
+    second = batch.run_jobs(jobs, counting_job, workers=1, results_dir=tmp_path, resume=True, retries=0)
+    assert second.ran == 3 and second.resumed == 3 and not second.failures
+    counts = {j["key"]: len((tmp_path / f"count-{j['key']}").read_text()) for j in jobs}
+    # even values ran once (first run only), odd values twice (failed, then resumed)
+    assert [counts[j["key"]] for j in jobs] == [1, 2, 1, 2, 1, 2]
+    lines = _lines(tmp_path / "results.jsonl")
+    assert sorted(l["key"] for l in lines) == sorted(j["key"] for j in jobs)  # each once
+    assert [r["name"] for r in second.records] == [f"j{i}" for i in range(6)]
+
+
+def test_resume_skips_prewritten_records_and_reruns_error_records(tmp_path):
+    jobs = _jobs(range(4), tmp_path)
+    pre = [{"key": jobs[0]["key"], "passed": True, "metrics": {}, "note": "from before"},
+           {"key": jobs[1]["key"], "passed": False, "error": "a.usda: bad input"}]
+    (tmp_path / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in pre) + '{"key": "torn')
+    res = batch.run_jobs(jobs, counting_job, workers=1, results_dir=tmp_path, resume=True)
+    assert res.resumed == 1 and res.ran == 3
+    assert res.records[0]["note"] == "from before"
+    assert not (tmp_path / f"count-{jobs[0]['key']}").exists()
+    assert (tmp_path / f"count-{jobs[1]['key']}").exists()
+    assert sorted(l["key"] for l in _lines(tmp_path / "results.jsonl")) == sorted(j["key"] for j in jobs)
+
+
+# ---------------------------------------------------------------------------- Dask
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import LocalCluster
+    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    yield c
+    c.close()
+
+
+def test_local_and_distributed_equal_serial_for_stand_in_jobs(tmp_path, cluster):
+    jobs = _jobs([0.5, 1, 2, 3, 4, 6])
+    serial = batch.run_jobs(jobs, square_job, workers=1)
+    local = batch.run_jobs(jobs, square_job, workers=2)
+    dist = batch.run_jobs(jobs, square_job, scheduler=cluster.scheduler_address)
+    assert local.where.startswith("LocalCluster of 2") and dist.where.startswith("scheduler")
+    strip = lambda res: [{k: v for k, v in r.items() if k != "pid"} for r in res.records]
+    assert strip(serial) == strip(local) == strip(dist)
+    assert {r["pid"] for r in local.records} & {os.getpid()} == set()  # really elsewhere
+
+
+def test_a_killed_worker_costs_a_retry_not_the_run(tmp_path, cluster):
+    jobs = _jobs([0, 1, 2, 3, 4, 5], tmp_path)
+    res = batch.run_jobs(jobs, die_once_job, scheduler=cluster.scheduler_address, results_dir=tmp_path, retries=1)
+    died = int((tmp_path / "died.pid").read_text())
+    assert not res.failures, res.failures
+    lines = _lines(tmp_path / "results.jsonl")
+    assert sorted(l["key"] for l in lines) == sorted(j["key"] for j in jobs)  # every job, once
+    victim = next(l for l in lines if l["name"] == "j1")
+    assert victim["pid"] != died  # it finished in another (restarted) process
+    assert victim["metrics"] == square_job(jobs[1])["metrics"]
