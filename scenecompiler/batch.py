@@ -303,7 +303,9 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
         threads = None
     else:
         n = local_workers(workers)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        # dashboard_address=":0": a free port; the scheduler serves HTTP anyway, and 8787 may be taken by
+        # another cluster on the machine (a warning, and a conflict, otherwise).
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=logging.ERROR)
         client = Client(cluster)
         where = f"LocalCluster of {n} processes"

@@ -153,7 +153,7 @@ def test_resume_skips_prewritten_records_and_reruns_error_records(tmp_path):
 @pytest.fixture(scope="module")
 def cluster():
     from distributed import LocalCluster
-    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
     yield c
     c.close()
 

@@ -91,6 +91,7 @@ def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
             enc = np.round(srgb_encode(np.asarray(image, dtype=np.float64)) * 255.0).astype(np.uint8)
             bmp = mi.Bitmap(np.ascontiguousarray(enc), mi.Bitmap.PixelFormat.RGB)
             bmp.write(tmp)
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

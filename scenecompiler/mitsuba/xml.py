@@ -160,6 +160,7 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
             os.close(fd)
             try:
                 write_ply(tmp, mesh)
+                os.chmod(tmp, 0o644)
                 os.replace(tmp, target)
             except BaseException:
                 os.path.exists(tmp) and os.unlink(tmp)
@@ -168,6 +169,7 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
     fd, tmp = tempfile.mkstemp(suffix=".xml", dir=out_dir, prefix=".tmp-")
     with os.fdopen(fd, "w") as f:
         f.write(text)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
     written.append(path)
     return written

@@ -236,7 +236,7 @@ class ReadContext:
             return
         if isinstance(value, (int, float)):
             if not math.isfinite(value):
-                raise self.error(f"value must be finite, got {value}", prim, attribute)
+                raise self.error(f"value must be finite (no NaN or Inf), got {value}", prim, attribute)
             return
         try:
             a = np.asarray(value)

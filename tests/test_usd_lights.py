@@ -1,0 +1,244 @@
+"""scenecompiler.usd lights: UsdLux -> model.Light / ambient A (MODEL.md 4), hand-computed expectations."""
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from scenecompiler.errors import SceneError
+from scenecompiler.usd import read_stage
+from scenecompiler.usd.lights import blackbody_rgb
+
+
+def compact(body: str) -> str:
+    while True:
+        new = re.sub(r"([^\s{])[ \t]*\}[ \t]*$", r"\1\n}", body, flags=re.M)
+        if new == body:
+            return body
+        body = new
+
+
+def write(tmp_path, body: str, *, mpu: float = 1.0, name: str = "s.usda"):
+    p = tmp_path / name
+    p.write_text(f'#usda 1.0\n(\nupAxis = "Y"\nmetersPerUnit = {mpu}\n)\n{compact(body)}\n')
+    return p
+
+
+def lights(tmp_path, body, **kw):
+    sc = read_stage(write(tmp_path, body), **kw)
+    return {l.prim_path: l for l in sc.lights}, sc
+
+
+def test_point_light_from_treat_as_point_and_radius_zero(tmp_path):
+    L, sc = lights(tmp_path, """
+def SphereLight "P" { bool treatAsPoint = true
+    color3f inputs:color = (1, 0.5, 0.25)
+    float inputs:intensity = 8
+    double3 xformOp:translate = (1, 2, 3)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }
+def SphereLight "R0" { float inputs:radius = 0 }
+""")
+    p = L["/P"]
+    assert p.kind == "point" and p.area is None
+    assert p.color == (8.0, 4.0, 2.0)
+    assert p.position == (1.0, 2.0, 3.0)
+    assert p.attenuation == "none" and p.diffuse is None and p.specular is None and p.ambient == (0, 0, 0)
+    r0 = L["/R0"]
+    assert r0.kind == "point" and r0.area is None and r0.color == (1.0, 1.0, 1.0)
+    assert sc.approximations == ()
+
+
+def test_exposure_one_doubles_color(tmp_path):
+    L, _ = lights(tmp_path, """
+def SphereLight "A" { float inputs:radius = 0
+    float inputs:intensity = 3 }
+def SphereLight "B" { float inputs:radius = 0
+    float inputs:intensity = 3
+    float inputs:exposure = 1 }
+def SphereLight "C" { float inputs:radius = 0
+    float inputs:intensity = 3
+    float inputs:exposure = -2 }
+""")
+    assert L["/A"].color == (3.0, 3.0, 3.0)
+    assert L["/B"].color == (6.0, 6.0, 6.0)
+    assert L["/C"].color == (0.75, 0.75, 0.75)
+
+
+def test_spot_from_shaping_api(tmp_path):
+    L, _ = lights(tmp_path, """
+def SphereLight "S" (prepend apiSchemas = ["ShapingAPI"]) {
+    bool treatAsPoint = true
+    float inputs:shaping:cone:angle = 30
+    float inputs:shaping:focus = 5
+    float inputs:shaping:cone:softness = 0.25
+    double3 xformOp:translate = (0, 4, 0)
+    float xformOp:rotateX = -90
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"] }
+""")
+    s = L["/S"]
+    assert s.kind == "spot"
+    assert s.cutoff_angle == 30.0 and s.spot_exponent == 5.0 and s.softness == 0.25
+    # -Z rotated by -90 degrees about X: (0, 0, -1) -> (0, -1, 0), straight down
+    np.testing.assert_allclose(s.direction, (0, -1, 0), atol=1e-12)
+    assert s.position == (0.0, 4.0, 0.0)
+
+
+def test_distant_light_direction(tmp_path):
+    L, _ = lights(tmp_path, """
+def DistantLight "D" { float inputs:intensity = 2
+    float xformOp:rotateY = 90
+    uniform token[] xformOpOrder = ["xformOp:rotateY"] }
+""")
+    d = L["/D"]
+    assert d.kind == "directional" and d.color == (2.0, 2.0, 2.0)
+    # R_y(90) (0,0,-1) = (-sin 90, 0, -cos 90) = (-1, 0, 0)
+    np.testing.assert_allclose(d.direction, (-1, 0, 0), atol=1e-12)
+
+
+def test_dome_lights_sum_into_ambient_and_textured_dome_is_ignored(tmp_path):
+    with pytest.warns(UserWarning, match="/Tex"):
+        L, sc = lights(tmp_path, """
+def DomeLight "A" { float inputs:intensity = 0.5
+    color3f inputs:color = (1, 0.5, 0) }
+def DomeLight "B" { float inputs:intensity = 0.25
+    float inputs:exposure = 1 }
+def DomeLight "Tex" { asset inputs:texture:file = @sky.exr@ }
+""")
+    assert L == {}
+    np.testing.assert_allclose(sc.light_model.ambient, (0.5 + 0.5, 0.25 + 0.5, 0.0 + 0.5))
+    assert any(i.prim_path == "/Tex" for i in sc.ignored)
+
+
+def test_color_temperature(tmp_path):
+    L, _ = lights(tmp_path, """
+def SphereLight "W" { float inputs:radius = 0
+    bool inputs:enableColorTemperature = true
+    float inputs:colorTemperature = 6500 }
+def SphereLight "Warm" { float inputs:radius = 0
+    float inputs:intensity = 2
+    bool inputs:enableColorTemperature = true
+    float inputs:colorTemperature = 3000 }
+def SphereLight "Off" { float inputs:radius = 0
+    bool inputs:enableColorTemperature = false
+    float inputs:colorTemperature = 3000 }
+""")
+    np.testing.assert_allclose(L["/W"].color, (1, 1, 1), atol=1e-12)
+    r, g, b = L["/Warm"].color
+    assert r > g > b > 0
+    assert L["/Off"].color == (1.0, 1.0, 1.0)
+    # independent check of the chromaticity: Planck's law against CIE 1931 (colour-science), then sRGB
+    import colour
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    def rgb_of(T):
+        xyz = colour.sd_to_XYZ(colour.sd_blackbody(T, cmfs.shape), cmfs, method="Integration")
+        return colour.XYZ_to_RGB(xyz / xyz[1], "sRGB", apply_cctf_encoding=False, chromatic_adaptation_transform=None)
+    expected = 2 * rgb_of(3000) / rgb_of(6500)
+    np.testing.assert_allclose((r, g, b), expected, rtol=1e-3)
+    # cooler than 6500 K is blue-ish
+    r9, g9, b9 = blackbody_rgb(9000.0)
+    assert b9 > g9 > r9
+
+
+def test_phong_light_attributes(tmp_path):
+    L, _ = lights(tmp_path, """
+def SphereLight "A" { float inputs:radius = 0
+    token phong:attenuation = "smooth"
+    float phong:attenuationRadius = 7
+    color3f phong:ambientColor = (0.1, 0.2, 0.3)
+    color3f phong:diffuseColor = (1, 0, 0)
+    color3f phong:specularColor = (0, 0, 1)
+    float inputs:intensity = 100 }
+def SphereLight "G" { float inputs:radius = 0
+    token phong:attenuation = "gl"
+    float3 phong:glAttenuation = (1, 0.5, 0.25) }
+""")
+    a = L["/A"]
+    assert a.attenuation == "smooth" and a.radius == 7.0
+    assert a.ambient == (0.1, 0.2, 0.3) and a.diffuse == (1.0, 0.0, 0.0) and a.specular == (0.0, 0.0, 1.0)
+    assert a.color == (100.0, 100.0, 100.0)  # intensity is not applied to the phong:* colours
+    g = L["/G"]
+    assert g.attenuation == "gl" and g.gl_attenuation == (1.0, 0.5, 0.25)
+
+
+def test_area_lights_are_point_approximations_with_area_source(tmp_path):
+    L, sc = lights(tmp_path, """
+def RectLight "Rect" { float inputs:width = 2
+    float inputs:height = 0.5
+    float inputs:intensity = 4
+    bool inputs:normalize = true
+    double3 xformOp:translate = (0, 3, 0)
+    float3 xformOp:scale = (2, 2, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:scale"] }
+def SphereLight "Ball" { float inputs:radius = 0.5
+    float inputs:intensity = 2 }
+def DiskLight "Disk" { float inputs:radius = 1
+    bool inputs:normalize = true }
+def CylinderLight "Cyl" { float inputs:radius = 0.5
+    float inputs:length = 2
+    bool inputs:normalize = true }
+""")
+    rect = L["/Rect"]
+    assert rect.kind == "point" and rect.position == (0.0, 3.0, 0.0) and rect.color == (4.0, 4.0, 4.0)
+    a = rect.area
+    assert a.kind == "rect" and math.isclose(a.width, 4.0) and math.isclose(a.height, 1.0)
+    np.testing.assert_allclose(a.radiance, [4.0 / (4.0 * 1.0)] * 3)  # normalize: divided by the world area
+    np.testing.assert_allclose(np.array(a.to_world), [[1, 0, 0, 0], [0, 1, 0, 3], [0, 0, 1, 0], [0, 0, 0, 1]],
+                               atol=1e-12)
+    ball = L["/Ball"].area
+    assert ball.kind == "sphere" and ball.radius == 0.5 and ball.radiance == (2.0, 2.0, 2.0)  # normalize off
+    np.testing.assert_allclose(L["/Disk"].area.radiance, [1 / math.pi] * 3)
+    np.testing.assert_allclose(L["/Cyl"].area.radiance, [1 / (2 * math.pi * 0.5 * 2)] * 3)
+    assert {i.prim_path for i in sc.approximations} == {"/Rect", "/Ball", "/Disk", "/Cyl"}
+    assert "area_light" in sc.features
+
+
+def test_legacy_unprefixed_light_attributes(tmp_path):
+    L, _ = lights(tmp_path, """
+def SphereLight "Old" { float radius = 0
+    float intensity = 5
+    color3f color = (0, 1, 0)
+    float exposure = 1 }
+""")
+    assert L["/Old"].color == (0.0, 10.0, 0.0) and L["/Old"].area is None
+
+
+def test_usdlux_diffuse_specular_multipliers(tmp_path):
+    L, _ = lights(tmp_path, """
+def SphereLight "M" { float inputs:radius = 0
+    float inputs:intensity = 2
+    float inputs:diffuse = 0.5
+    float inputs:specular = 0 }
+""")
+    assert L["/M"].diffuse == (1.0, 1.0, 1.0) and L["/M"].specular == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("attrs,attribute,fragment", [
+    ("float inputs:intensity = nan", "inputs:intensity", "NaN"),
+    ("float inputs:exposure = inf", "inputs:exposure", "finite"),
+    ("color3f inputs:color = (1, nan, 0)", "inputs:color", "NaN"),
+    ("float inputs:radius = -1", "inputs:radius", ">= 0"),
+    ('token phong:attenuation = "cubic"', "phong:attenuation", "cubic"),
+    ('token phong:attenuation = "linear"\n    float phong:attenuationRadius = 0', "phong:attenuationRadius", "> 0"),
+    ('token phong:attenuation = "gl"\n    float3 phong:glAttenuation = (0, 0, 0)', "phong:glAttenuation", "not all 0"),
+    ("bool inputs:enableColorTemperature = true\n    float inputs:colorTemperature = -5",
+     "inputs:colorTemperature", "> 0"),
+])
+def test_invalid_light_values(tmp_path, attrs, attribute, fragment):
+    p = write(tmp_path, f'def Xform "W" {{\n def SphereLight "L" {{\n    {attrs}\n}}\n}}')
+    with pytest.raises(SceneError) as ei:
+        read_stage(p)
+    e = ei.value
+    assert e.file == str(p) and e.prim == "/W/L" and e.attribute == attribute
+    assert fragment in e.message
+    assert "\n" not in str(e)
+
+
+def test_invalid_spot_values(tmp_path):
+    p = write(tmp_path, """
+def SphereLight "S" (prepend apiSchemas = ["ShapingAPI"]) { float inputs:radius = 0
+    float inputs:shaping:cone:angle = -10 }""")
+    with pytest.raises(SceneError) as ei:
+        read_stage(p)
+    assert ei.value.prim == "/S" and ei.value.attribute == "inputs:shaping:cone:angle"

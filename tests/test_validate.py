@@ -1,0 +1,86 @@
+"""The cross-check harness end to end: validate passes on a good scene, fails on a wrong parameter,
+its HTML and JSON agree, and the two reference paths agree."""
+from __future__ import annotations
+
+import json
+import os
+import re
+
+import numpy as np
+import pytest
+
+from scenecompiler import cli
+from scenecompiler.reference import reference_image, shade_points
+from scenecompiler.reference.camera import camera_rays
+from scenecompiler.reference.caster import cast
+from scenecompiler.validate import ValidateOptions, validate_scene
+
+SCENES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes_usd")
+
+DEFAULT = os.path.join(SCENES, "default.usda")
+SMALL = ValidateOptions(width=64, height=48)
+
+
+def test_default_scene_passes(variant, tmp_path):
+    rc = cli.main(["validate", DEFAULT, "--width", "64", "--height", "48", "--report", str(tmp_path)])
+    assert rc == 0
+    data = json.loads((tmp_path / "report.json").read_text())
+    assert data["passed"] is True
+    s = data["scenes"][0]
+    assert s["metrics"]["aov"]["max_abs"] <= s["tol"]
+    assert s["metrics"]["analytic"]["fraction_over_tol"] <= 0.01
+    html = (tmp_path / "report.html").read_text()
+    # The HTML shows the same numbers as the JSON (formatted to 6 significant digits).
+    for key in ("max_abs", "rmse"):
+        v = s["metrics"]["aov"][key]
+        assert f"{v:.6g}" in html
+    assert html.count("data:image/png;base64,") >= 3  # render, reference, error map: self-contained
+    assert "src=\"http" not in html
+
+
+def test_wrong_exponent_fails_with_worst_pixel(variant, tmp_path, monkeypatch, capsys):
+    """An exponent off by one in the compiled scene (not in the model) must be caught."""
+    from scenecompiler.mitsuba import build
+    real = build.material_dict
+
+    def off_by_one(m, **kw):
+        d = real(m, **kw)
+        if "exponent" in d:
+            d["exponent"] = d["exponent"] + 1.0
+        return d
+    monkeypatch.setattr(build, "material_dict", off_by_one)
+    rc = cli.main(["validate", DEFAULT, "--width", "64", "--height", "48", "--report", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert "FAIL" in out and "worst pixel" in out
+    s = json.loads((tmp_path / "report.json").read_text())["scenes"][0]
+    m = s["metrics"]["aov"]
+    assert m["max_abs"] > s["tol"]
+    x, y = m["worst_pixel"]
+    assert 0 <= x < 64 and 0 <= y < 48
+
+
+def test_two_reference_paths_agree_in_float64(variant):
+    """Analytic caster positions fed to the AOV-path shading give the analytic image to 1e-9."""
+    from scenecompiler.usd import read_stage
+    scene = read_stage(DEFAULT, width=48, height=36)
+    rays = camera_rays(scene.camera, 1)
+    hits = cast(scene, rays.origins.reshape(-1, 3), rays.directions.reshape(-1, 3))
+    ids = np.where(hits.hit, hits.shape_index, -1)
+    pos = np.where(hits.hit[:, None], hits.position, 0.0)
+    nrm = np.where(hits.hit[:, None], hits.shading_normal, 0.0)
+    via_points = shade_points(scene, pos, nrm, ids).reshape(36, 48, 3)
+    direct = reference_image(scene)
+    assert hits.hit.sum() > 100
+    np.testing.assert_allclose(via_points, direct, rtol=0, atol=1e-9)
+
+
+def test_every_result_field_is_json(variant):
+    r = validate_scene(DEFAULT, SMALL)
+    json.dumps(r.to_dict())
+    assert r.passed and r.mode == "classic" and r.spp == 1
+
+
+def test_bad_tolerance_is_exit_2(capsys):
+    assert cli.main(["validate", DEFAULT, "--tol", "-1"]) == 2
+    assert "--tol" in capsys.readouterr().err
