@@ -127,7 +127,9 @@ _DOC = r"""
     1.0 blinn); ``has_attribute(name)``; Python attributes ``has_ambient``,
     ``has_specular``, ``has_emission`` (False only for a constant 0) and
     ``lobe`` (str). In spectral variants eval_attribute_3 returns the RGB
-    value given for constant colours and ``texture.eval_3`` otherwise.
+    value given for constant colours (as loaded; after a ``traverse`` update
+    and for textures it is ``texture.eval_3``); in mono variants it is the
+    luminance in all three channels, as Mitsuba's mono mode stores colours.
 
     Not modelled: transmission, Fresnel, anisotropy, polarisation (the
     plugin is not meant for ``*_polarized`` variants).
@@ -236,13 +238,14 @@ def _build_class(variant: str) -> type:
             mi.BSDF.__init__(self, props)
             self._rgb_const: dict[str, tuple[float, float, float]] = {}
             self._params_changed = False
+            self._warned = False
 
             def reflectance(name: str, default: float, unbounded: bool = False):
-                if (name in props) and props.type(name) in (Type.Float, Type.Color):
+                if name in props and props.type(name) in (Type.Float, Type.Color):
                     v = props.get(name)
                     self._rgb_const[name] = (float(v),) * 3 if props.type(name) == Type.Float \
                         else tuple(float(x) for x in v)
-                elif not (name in props):
+                elif name not in props:
                     self._rgb_const[name] = (float(default),) * 3
                 if unbounded:
                     return props.get_unbounded_texture(name, default)
@@ -252,7 +255,7 @@ def _build_class(variant: str) -> type:
             self.m_specular = reflectance("specular_reflectance", 0.0)
             self.m_exponent = props.get_unbounded_texture("exponent", 32.0)
             self.m_emission = reflectance("emission", 0.0, unbounded=True)
-            if ("ambient_reflectance" in props):
+            if "ambient_reflectance" in props:
                 self.m_ambient = reflectance("ambient_reflectance", 0.5)
             else:
                 # Same object, so optimising kd also moves ka (CONTEXT.md).
@@ -300,7 +303,8 @@ def _build_class(variant: str) -> type:
                 kd_max, ks_max = tex_max(self.m_diffuse), tex_max(self.m_specular)
                 worst = kd_max + ks_max
                 what = f"kd + ks may reach {kd_max:g} + {ks_max:g}"
-            if worst > 1.0 + 1e-6:
+            if worst > 1.0 + 1e-6 and not self._warned:
+                self._warned = True  # once per object, not at every optimiser step
                 warnings.warn(
                     f"phong: {what} > 1; the physical BSDF scales kd and ks by 1/(kd + ks) in each "
                     f"channel where the sum exceeds 1 (energy conservation, MODEL.md 3)",
@@ -318,8 +322,9 @@ def _build_class(variant: str) -> type:
             return kd * s, ks * s, n
 
         def _enabled(self, ctx):
+            # A lobe whose coefficient is a constant 0 is left out of the traced code.
             spec = ctx.is_enabled(Flags.GlossyReflection, 0) and self.has_specular
-            diff = ctx.is_enabled(Flags.DiffuseReflection, 1)
+            diff = ctx.is_enabled(Flags.DiffuseReflection, 1) and (self.has_diffuse or not spec)
             return spec, diff
 
         def _flip(self, si, wo):
@@ -365,19 +370,24 @@ def _build_class(variant: str) -> type:
             wi, wo, cos_i, cos_o, _ = self._flip(si, wo)
             active = active & (cos_i > 0.0) & (cos_o > 0.0)
             kd, ks, n = self._coefficients(si, active)
-            value = dr.zeros(mi.Spectrum, dr.width(cos_o))
-            pdf = mi.Float(0.0)
             p_spec = self._p_spec(kd, ks, si, spec_on, diff_on)
-            if diff_on:
-                value = kd * INV_PI
-                pdf = (1.0 - p_spec) * cos_o * INV_PI if spec_on else cos_o * INV_PI
-            if spec_on:
-                v, lpdf = self._lobe(wi, wo, n)
-                value = value + ks * (self._norm(n) * v)
-                pdf = pdf + p_spec * lpdf if diff_on else lpdf
-            value = dr.select(active, value * cos_o, 0.0)
+            f, pdf = self._mixture(wi, wo, kd, ks, n, p_spec, spec_on, diff_on)
+            value = dr.select(active, f * cos_o, 0.0)
             pdf = dr.select(active, pdf, 0.0)
             return value, pdf
+
+        def _mixture(self, wi, wo, kd, ks, n, p_spec, spec_on, diff_on):
+            """(f, pdf) of the enabled lobes for wi, wo in the upper hemisphere (f without cos)."""
+            f = dr.zeros(mi.Spectrum, dr.width(wo))
+            pdf = mi.Float(0.0)
+            if diff_on:
+                f = kd * INV_PI
+                pdf = (1.0 - p_spec) * wo.z * INV_PI if spec_on else wo.z * INV_PI
+            if spec_on:
+                v, lpdf = self._lobe(wi, wo, n)
+                f = f + ks * (self._norm(n) * v)
+                pdf = pdf + p_spec * lpdf if diff_on else lpdf
+            return f, pdf
 
         def _p_spec(self, kd, ks, si, spec_on, diff_on):
             if not spec_on:
@@ -429,19 +439,10 @@ def _build_class(variant: str) -> type:
                     active = active & dr.select(choose_spec, spec_ok, True)
             # eval/pdf of the whole (enabled) mixture at the sampled direction,
             # in the flipped frame, so that weight = eval / pdf exactly.
-            value = dr.zeros(mi.Spectrum, dr.width(wo))
-            pdf = mi.Float(0.0)
             cos_o = wo.z
-            ok = active & (cos_o > 0.0)
-            if diff_on:
-                value = kd * INV_PI
-                pdf = (1.0 - p_spec) * cos_o * INV_PI if spec_on else cos_o * INV_PI
-            if spec_on:
-                v, lpdf = self._lobe(wi, wo, n)
-                value = value + ks * (self._norm(n) * v)
-                pdf = pdf + p_spec * lpdf if diff_on else lpdf
-            ok = ok & (pdf > 0.0)
-            weight = dr.select(ok, value * (cos_o / pdf), 0.0)
+            f, pdf = self._mixture(wi, wo, kd, ks, n, p_spec, spec_on, diff_on)
+            ok = active & (cos_o > 0.0) & (pdf > 0.0)
+            weight = dr.select(ok, f * (cos_o / pdf), 0.0)
             if flip is not None:
                 wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
             bs.wo = wo
@@ -488,16 +489,10 @@ def _build_class(variant: str) -> type:
 
         def eval_attribute_3(self, name, si, active=True):
             tex = self._texture(name)
-            if is_spectral and name in self._rgb_const and tex.is_spatially_varying() is False \
-                    and not self._is_grad(tex):
+            if is_spectral and name in self._rgb_const and not tex.is_spatially_varying():
                 # eval_3 of an srgb spectrum returns its spectral-model coefficients, not RGB.
                 return full(mi.Color3f, self._rgb_const[name], si)
             return tex.eval_3(si, active)
-
-        @staticmethod
-        def _is_grad(tex) -> bool:
-            params = mitsuba.traverse(tex)
-            return any(dr.grad_enabled(params[k]) for k in params.keys())
 
         # ------------------------------------------------------- parameters
         def traverse(self, callback):

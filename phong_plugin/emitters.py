@@ -31,8 +31,8 @@ clamped to [0, 1]).  ``cutoff_angle >= 180`` means no cone at all: spot = 1
 (exponent and softness ignored, as OpenGL's cutoff 180).  ``max(0, c)`` keeps
 the power defined for cones wider than 90 degrees; 0^0 = 1.
 
-Only RGB and monochrome variants are supported (the colours are RGB
-constants, not spectra).
+Only RGB variants (scalar_rgb, llvm_ad_rgb, cuda_ad_rgb, ...) are supported:
+the colours are RGB constants, not spectra.
 
 Call :func:`register` after every ``mi.set_variant``; the classes are built
 per variant because they subclass that variant's ``mi.Emitter``.
@@ -199,6 +199,9 @@ def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
     else:
         self.intensity = _rgb(plugin, props, "intensity", (1.0, 1.0, 1.0))
     self.ambient = _rgb(plugin, props, "ambient", (0.0, 0.0, 0.0))
+    # Cd and Cs default to C and keep following it when C is changed through mi.traverse.
+    self.diffuse_follows_intensity = "diffuse" not in props
+    self.specular_follows_intensity = "specular" not in props
     self.diffuse = _rgb(plugin, props, "diffuse", self.intensity)
     self.specular = _rgb(plugin, props, "specular", self.intensity)
     pos, axis, frame = _placement(plugin, props, kind != "directional", kind != "point")
@@ -252,11 +255,11 @@ def _describe(self) -> str:
 # --------------------------------------------------------------------------
 
 def _make_classes() -> dict[str, type]:
-    if mi.is_spectral or mi.is_polarized:
-        raise RuntimeError(f"phong_plugin emitters support RGB/mono variants only, not {mi.variant()}")
+    if not mi.is_rgb or mi.is_polarized:
+        raise RuntimeError(f"phong_plugin emitters support RGB variants only, not {mi.variant()}")
 
     def color(c) -> mi.Spectrum:
-        return mi.Spectrum(mi.Color3f(*c)) if not mi.is_monochromatic else mi.Spectrum(sum(c) / 3.0)
+        return mi.Spectrum(mi.Color3f(*c))
 
     class _PhongEmitterBase(mi.Emitter):
         """Shared code: spectrum, wavelengths, positional pdfs, traversal."""
@@ -300,6 +303,10 @@ def _make_classes() -> dict[str, type]:
                 c = self.m_C
                 self.intensity = tuple(float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i])
                                        for i in range(3))
+                if self.diffuse_follows_intensity:
+                    self.diffuse = self.intensity
+                if self.specular_follows_intensity:
+                    self.specular = self.intensity
 
         def to_string(self) -> str:
             return _describe(self)
@@ -600,7 +607,16 @@ def classes() -> dict[str, type]:
 
 
 def register() -> None:
-    """Register ``phong_point``, ``phong_spot``, ``phong_directional`` for the active variant."""
+    """Register ``phong_point``, ``phong_spot``, ``phong_directional`` for the active variant.
+
+    In a variant that is not RGB (spectral, polarised, mono) nothing is
+    registered and a warning says so, so that the rest of phong_plugin still
+    registers.
+    """
+    if not mi.is_rgb or mi.is_polarized:
+        import warnings
+        warnings.warn(f"phong_plugin emitters need an RGB variant; not registered for {mi.variant()}")
+        return
     for name, cls in classes().items():
         mi.register_emitter(name, _factory(cls))
 

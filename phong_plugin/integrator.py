@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Optional
 
 import drjit as dr
 import mitsuba as mi
@@ -447,13 +447,17 @@ def integrator_class() -> type:
     if variant is None:
         raise RuntimeError("phong_plugin.integrator: set a Mitsuba variant first (mi.set_variant)")
     if variant not in _classes_for:
-        if mi.is_spectral or mi.is_polarized:
-            raise RuntimeError(f"phong_local supports RGB/mono variants only, not {variant}")
+        if not mi.is_rgb or mi.is_polarized:
+            raise RuntimeError(f"phong_local supports RGB variants only, not {variant}")
         _classes_for[variant] = _make_class()
     return _classes_for[variant]
 
 
 def register() -> None:
-    """Register ``phong_local`` for the active variant."""
+    """Register ``phong_local`` for the active variant (RGB variants only; else a warning)."""
+    if not mi.is_rgb or mi.is_polarized:
+        import warnings
+        warnings.warn(f"phong_local needs an RGB variant; not registered for {mi.variant()}")
+        return
     cls = integrator_class()
     mi.register_integrator("phong_local", lambda props: cls(props))

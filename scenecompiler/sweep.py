@@ -76,7 +76,7 @@ def split_target(target: str) -> tuple[str, str]:
     """``/World/Key.inputs:intensity`` -> (``/World/Key``, ``inputs:intensity``): the last '.' after the last '/'."""
     slash = target.rfind("/")
     dot = target.rfind(".")
-    if slash < 0 or dot <= slash or dot == len(target) - 1:
+    if not target.startswith("/") or dot <= slash or dot == len(target) - 1:
         raise SceneError(f"--param {target!r}: write PRIM.ATTR=V1,V2,... with an absolute prim path, "
                          "e.g. /World/Key.inputs:intensity=1,2,4")
     return target[:dot], target[dot + 1:]

@@ -575,25 +575,29 @@ def test_ad_gradients_match_finite_differences(rgb):
 
     Point light + max_depth 2: the image is direct lighting by emitter sampling only (a
     point light cannot be hit by BSDF samples), so with fixed pixel samples it is a smooth,
-    deterministic function of kd and n. Central differences then differ from the AD
-    gradient only by O(h^2) (exactly 0 for kd, which enters linearly) and float32 rounding
-    of the image mean (~1e-7 relative, divided by 2h): 1e-3 relative is ample and would
-    still catch a missing factor (e.g. the d/dn of the (n+2)/(2 pi) normalisation is ~5%).
+    deterministic function of kd and n. mi.render's gradient pass uses the samples of
+    ``seed_grad``, so the finite differences render with seed = seed_grad: then they
+    differ from the AD gradient only by O(h^2) (exactly 0 for kd, which enters linearly)
+    and float32 rounding of the image mean (~1e-7 relative, divided by 2h): 1e-3 relative
+    (kd) and 5e-3 (n, h = 0.5 at n = 20: the h^2 term is ~1e-4) are ample and still catch
+    a missing factor (e.g. the d/dn of the (n+2)/(2 pi) normalisation alone is ~5%).
+    kd + ks + h stays below 1, away from the energy policy's kink.
     """
     b = {"type": "phong", "diffuse_reflectance": {"type": "rgb", "value": [0.5, 0.4, 0.3]},
-         "specular_reflectance": 0.5, "exponent": 20.0}
+         "specular_reflectance": 0.3, "exponent": 20.0}
     scene = _scene(b, {"type": "prb", "max_depth": 2}, res=16, spp=4, env=0.0,
                    sampler="independent")
     params = mi.traverse(scene)
     k_kd, k_n = "mat.diffuse_reflectance.value", "mat.exponent.value"
+    SEED_GRAD = 5
 
     def mean_image():
-        return float(np.array(mi.render(scene, params, seed=0, spp=4), dtype=np.float64).mean())
+        return float(np.array(mi.render(scene, params, seed=SEED_GRAD, spp=4), dtype=np.float64).mean())
 
     dr.enable_grad(params[k_kd])
     dr.enable_grad(params[k_n])
     params.update()
-    img = mi.render(scene, params, seed=0, spp=4)
+    img = mi.render(scene, params, seed=SEED_GRAD + 1, seed_grad=SEED_GRAD, spp=4)
     dr.backward(dr.mean(img, axis=None))
     g_kd = np.array(dr.grad(params[k_kd]), dtype=np.float64).reshape(-1)
     g_n = float(np.array(dr.grad(params[k_n])).reshape(-1)[0])
@@ -621,7 +625,7 @@ def test_ad_gradients_match_finite_differences(rgb):
     fd_n = (vals[0] - vals[1]) / (2 * hn)
     assert np.all(np.abs(fd_kd) > 1e-3) and abs(fd_n) > 1e-5
     np.testing.assert_allclose(g_kd, fd_kd, rtol=1e-3)
-    np.testing.assert_allclose(g_n, fd_n, rtol=1e-2)
+    np.testing.assert_allclose(g_n, fd_n, rtol=5e-3)
 
 
 # ----------------------------------------------------------------------------- variants
@@ -655,6 +659,16 @@ def test_mono_and_spectral_ks_zero_equals_diffuse(variant_switch, variant):
                                         "specular_reflectance": 0.3,
                                         "exponent": 50.0}, res=12, spp=4), seed=3))
     assert np.all(np.isfinite(glossy)) and glossy.mean() > ref.mean()
+    # the classic coefficients: spectral gives the RGB values given (not spectral-model
+    # coefficients); mono, like all of Mitsuba's mono mode, their luminance (Rec. 709 weights)
+    c = phong(diffuse_reflectance={"type": "rgb", "value": [0.2, 0.4, 0.6]}, specular_reflectance=0.25)
+    si = make_si([0, 0, 1], 2)
+    want = np.array([0.2, 0.4, 0.6])
+    if variant == "llvm_ad_mono":
+        want = np.full(3, want @ np.array([0.212671, 0.715160, 0.072169]))
+    np.testing.assert_allclose(np3(c.eval_attribute_3("diffuse_reflectance", si))[0], want, rtol=1e-5)
+    np.testing.assert_allclose(np3(c.eval_attribute_3("ambient_reflectance", si))[0], want, rtol=1e-5)
+    np.testing.assert_allclose(np3(c.eval_attribute_3("specular_reflectance", si))[0], [0.25] * 3, rtol=1e-6)
     # the sampled albedo at normal incidence is kd + ks (mono: one channel; spectral: 4 wavelengths)
     b = phong(diffuse_reflectance=0.3, specular_reflectance=0.5, exponent=40.0)
     _, _, w = sample_many(b, [0, 0, 1], 100_000)

@@ -429,7 +429,7 @@ def test_exponent_zero_and_both_lobes(variant):
 
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_clamp_on_and_off(variant):
-    mat = {"kd": [0.9, 0.9, 0.9], "ks": 0.5, "n": 3}
+    mat = {"kd": [0.6, 0.6, 0.6], "ks": 0.4, "n": 3}
     lights = [{"type": "phong_point", "position": [0.0, 0.0, 0.8], "intensity": [3.0, 1.0, 0.2]}]
     rgb_c, P, N, eye = plane_case(variant, mat, lights)
     rgb_u, _, _, _ = plane_case(variant, mat, lights, clamp=False)
@@ -499,7 +499,7 @@ def test_sphere_and_plane_image_matches_float64(variant, res):
     use(variant)
     T = mi.ScalarTransform4f
     eye = np.array([0.3, 1.6, 3.0])
-    m_ball = {"kd": [0.6, 0.2, 0.2], "ka": [0.3, 0.1, 0.1], "ks": [0.5, 0.5, 0.5], "n": 25}
+    m_ball = {"kd": [0.6, 0.2, 0.2], "ka": [0.3, 0.1, 0.1], "ks": [0.4, 0.4, 0.4], "n": 25}
     m_floor = {"kd": [0.3, 0.5, 0.3], "ks": [0.2, 0.2, 0.2], "n": 6, "lobe": "blinn"}
     lights = [
         {"type": "phong_point", "position": [1.2, 2.0, 1.0], "intensity": [0.7, 0.7, 0.6], "ambient": [0.05, 0.05, 0.05],

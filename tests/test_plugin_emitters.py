@@ -224,7 +224,11 @@ def test_direct_calls_of_every_method():
     assert abs(np.array(wr)[0].mean() - power) < 1e-3 * power
     assert "PhongSpotEmitter" in p.to_string()
     params = mi.traverse(p)
-    assert "intensity" in params.keys()
+    params["intensity"] = mi.Color3f(1.0, 2.0, 3.0)
+    params.update()
+    assert p.intensity == (1.0, 2.0, 3.0) and p.diffuse == p.intensity  # Cd follows C by default
+    ds, w = p.sample_direction(it, mi.Point2f(0.5, 0.5), True)
+    assert np.allclose(np.array(w)[:, 0], np.array([1.0, 2.0, 3.0]) * exp[0] / 4.0, rtol=1e-6)  # exp had C = 4
 
 
 @pytest.mark.parametrize("variant", VARIANTS)

@@ -315,7 +315,10 @@ def load_scene(scene: Scene, opts: BuildOptions = BuildOptions()):
     for key, mesh, mat_key, emitter in meshes:
         em = mi.load_dict(emitter) if emitter is not None else None
         d[key] = mesh_object(mesh, bsdfs[mat_key], em, shape_id=key)
-    return mi.load_dict(d)
+    mscene = mi.load_dict(d)
+    from phong_plugin.emitters import attach_scene
+    attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
+    return mscene
 
 
 def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:

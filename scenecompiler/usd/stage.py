@@ -76,8 +76,18 @@ _TF_MSG = re.compile(r"\bat line \d+ in file [^:]+ : '(.*)'\s*$", re.S)
 _IN_PATH = re.compile(r"in <(/[^>]*)>")
 
 
+_LOC = re.compile(r"(?:^|\s)(\S+?):(\d+):(\d+):\s*")
+_PEGTL_NOISE = re.compile(r"parse error matching \S+")
+
+
 def _parse_error(fname: str, text: str) -> SceneError:
-    """Condense a ``Tf.ErrorException`` text into one SceneError line."""
+    """Condense a ``Tf.ErrorException`` text into one SceneError line.
+
+    USD reports a parse error as several messages (the specific one, then a
+    generic "parse error matching <grammar rule>", then "Failed to open
+    layer"); we keep the first, add the line/column found in any of them, and
+    move the ``in </Prim.attr>`` path into the error's prim and attribute.
+    """
     msgs = []
     for chunk in re.split(r"\n\s*Error in ", text):
         m = _TF_MSG.search(chunk.strip())
@@ -85,25 +95,34 @@ def _parse_error(fname: str, text: str) -> SceneError:
             msgs.append(" ".join(m.group(1).split()))
     if not msgs:
         msgs = [" ".join(text.split()) or "USD could not open the file"]
-    # The first message is the most specific (the parser's own), the last is "Failed to open layer".
-    msg = msgs[0]
+    joined = " ".join(msgs)
+    syntax = "TextFileFormatParser" in text or "parse error" in joined
+    loc = None
+    for mm in msgs:
+        lm = _LOC.search(mm)
+        if lm:
+            loc = f"line {lm.group(2)}, column {lm.group(3)}"
+            break
     prim = attribute = None
-    m = _IN_PATH.search(msg)
-    if m:
-        try:
-            sp = Sdf.Path(m.group(1))
-            if sp.IsPropertyPath():
-                prim, attribute = str(sp.GetPrimPath()), sp.name
-            else:
-                prim = str(sp)
-        except Exception:  # an unparsable path in the message: keep the message only
-            pass
-        msg = _IN_PATH.sub("", msg)
-    # "<file>:<line>:<col>: message" -> "line L, column C: message"
-    msg = re.sub(r"^\S*?:(\d+):(\d+):\s*", r"line \1, column \2: ", msg)
-    msg = msg.replace(fname, "").strip(" :")
-    if "parse error" in " ".join(msgs) and "syntax" not in msg:
-        msg = "syntax error: " + msg
+    for mm in msgs:
+        pm = _IN_PATH.search(mm)
+        if pm:
+            try:
+                sp = Sdf.Path(pm.group(1))
+                if sp.IsPropertyPath():
+                    prim, attribute = str(sp.GetPrimPath()), sp.name
+                else:
+                    prim = str(sp)
+            except Exception:  # an unparsable path in the message: keep the message only
+                pass
+            break
+    msg = _IN_PATH.sub("", msgs[0])
+    msg = _LOC.sub(" ", msg)
+    msg = _PEGTL_NOISE.sub("parse error", msg)
+    msg = msg.replace(fname, "").replace("@@", "").replace("<> ", "the file ").strip(" :")
+    msg = re.sub(r"\s+at ''$", "", msg)
+    if syntax:
+        msg = "syntax error" + (f" at {loc}" if loc else "") + (f": {msg}" if msg else "")
     if len(msg) > 240:
         msg = msg[:237] + "..."
     return SceneError(msg or "USD could not open the file", file=fname, prim=prim, attribute=attribute)
