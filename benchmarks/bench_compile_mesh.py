@@ -1,6 +1,6 @@
 """Benchmark: reading a 2-million-triangle UsdGeom.Mesh into the scene model vs Mitsuba's own scene build.
 
-What is timed (best of ``--repeat`` runs after one warm-up each):
+What is timed (best of ``--repeat`` interleaved runs after one warm-up each):
 
 - **ours**: ``scenecompiler.usd.read_stage(file)`` on a usdc file holding one
   1000 x 1000 quad grid (1,002,001 points, 1,000,000 quads = 2,000,000
@@ -53,22 +53,17 @@ def write_usdc(path: str, pts: np.ndarray, quads: np.ndarray, smooth: bool) -> N
     stage.GetRootLayer().Save()
 
 
-def time_ours(path: str, repeat: int) -> tuple[float, int]:
+def ours_runner(path: str):
     from scenecompiler.usd import read_stage
 
-    read_stage(path)  # warm-up (imports, plugin loading)
-    best = float("inf")
-    tris = 0
-    for _ in range(repeat):
-        t0 = time.perf_counter()
+    def run() -> int:
         sc = read_stage(path)
-        best = min(best, time.perf_counter() - t0)
-        tris = sc.shapes[0].triangle_count
-        del sc
-    return best, tris
+        return sc.shapes[0].triangle_count
+
+    return run
 
 
-def time_mitsuba(pts: np.ndarray, quads: np.ndarray, repeat: int) -> float:
+def mitsuba_runner(pts: np.ndarray, quads: np.ndarray):
     import drjit as dr
     import mitsuba as mi
 
@@ -85,22 +80,29 @@ def time_mitsuba(pts: np.ndarray, quads: np.ndarray, repeat: int) -> float:
         params.update()
         scene = mi.load_dict({"type": "scene", "grid": m})
         dr.sync_thread()
-        return scene
+        return len(scene.shapes())
 
-    build()
-    best = float("inf")
+    return build
+
+
+def best_of(runners: dict, repeat: int) -> dict:
+    """Best wall time of each runner, interleaved (ours, mitsuba, ours, ...) so that load from other
+    processes on a shared machine hits both alike; one untimed warm-up each first."""
+    for f in runners.values():
+        f()
+    best = {k: float("inf") for k in runners}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        s = build()
-        best = min(best, time.perf_counter() - t0)
-        del s
+        for k, f in runners.items():
+            t0 = time.perf_counter()
+            f()
+            best[k] = min(best[k], time.perf_counter() - t0)
     return best
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000, help="grid cells per side (2 n^2 triangles)")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--smooth", action="store_true", help="no normals + catmullClark: smooth normals computed")
     args = ap.parse_args(argv)
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -112,8 +114,10 @@ def main(argv=None) -> int:
         write_usdc(path, pts, quads, args.smooth)
         print(f"wrote {path}: {pts.shape[0]:,} points, {quads.shape[0]:,} quads "
               f"({os.path.getsize(path) / 1e6:.1f} MB) in {time.perf_counter() - t0:.2f} s")
-        ours, tris = time_ours(path, args.repeat)
-    mits = time_mitsuba(pts, quads, args.repeat)
+        ours_run = ours_runner(path)
+        tris = ours_run()
+        best = best_of({"ours": ours_run, "mitsuba": mitsuba_runner(pts, quads)}, args.repeat)
+    ours, mits = best["ours"], best["mitsuba"]
     ratio = ours / mits
     print(f"triangles:                     {tris:,}")
     print(f"ours   (read_stage -> model):  {ours * 1e3:8.1f} ms")

@@ -95,8 +95,10 @@ _DOC = r"""
 
     Energy policy: per channel, where kd + ks > 1 both kd and ks of that
     channel are scaled by 1/(kd + ks) (evaluated at each point, so it also
-    holds for textures; a :class:`PhongEnergyWarning` is issued at load time
-    when constant values, or texture maxima, exceed 1). With kd + ks <= 1 the
+    holds for textures). A :class:`PhongEnergyWarning` is issued once per
+    object when eval/sample/pdf are first used with constant values (or
+    texture maxima) whose sum exceeds 1; not at load time, because classic
+    renders use kd and ks as given, where kd + ks > 1 is common. With kd + ks <= 1 the
     BSDF's albedo is <= 1 for every incident direction (tested by a white
     furnace). The classic attributes below return the *unscaled* values.
 
@@ -303,15 +305,22 @@ def _build_class(variant: str) -> type:
                 kd_max, ks_max = tex_max(self.m_diffuse), tex_max(self.m_specular)
                 worst = kd_max + ks_max
                 what = f"kd + ks may reach {kd_max:g} + {ks_max:g}"
-            if worst > 1.0 + 1e-6 and not self._warned:
-                self._warned = True  # once per object, not at every optimiser step
+            self._energy_excess = what if worst > 1.0 + 1e-6 else None
+
+        def _warn_energy(self) -> None:
+            # Warn when the physical model is first used (traced), not at load time:
+            # classic renders (phong_local) use kd, ks as given, where kd + ks > 1 is
+            # common and harmless. Once per object, not at every optimiser step.
+            if self._energy_excess is not None and not self._warned:
+                self._warned = True
                 warnings.warn(
-                    f"phong: {what} > 1; the physical BSDF scales kd and ks by 1/(kd + ks) in each "
-                    f"channel where the sum exceeds 1 (energy conservation, MODEL.md 3)",
+                    f"phong: {self._energy_excess} > 1; the physical BSDF scales kd and ks by "
+                    f"1/(kd + ks) in each channel where the sum exceeds 1 (energy conservation, MODEL.md 3)",
                     PhongEnergyWarning, stacklevel=3)
 
         def _coefficients(self, si, active):
             """Physical (energy-scaled) kd, ks and n at si."""
+            self._warn_energy()
             kd = self.m_diffuse.eval(si, active)
             if not self.has_specular:
                 # Only kd: clamp each channel at 1 (the policy with ks = 0).

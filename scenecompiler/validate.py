@@ -140,8 +140,9 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                        height=options.height, mode=options.mode, **extra)
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
-    spp = options.spp or DEFAULT_SPP[mode]
-    tol = options.tol if options.tol is not None else DEFAULT_TOL[mode]
+    spp = options.spp or default_spp(scene)
+    # A deterministic render (1 spp: no sampling noise) is held to the classic tolerance.
+    tol = options.tol if options.tol is not None else (DEFAULT_TOL["classic"] if spp == 1 else DEFAULT_TOL[mode])
     variant = set_variant(options.variant)
     integrator = "phong_local" if mode == "classic" else "direct"
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
@@ -152,7 +153,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     metrics: dict[str, dict] = {}
     refs: dict[str, np.ndarray] = {}
-    if mode == "classic" and spp == 1:
+    if spp == 1:
         ref_aov, dt = _aov_reference(scene, bopts, mode)
         timings["reference_aov"] = dt
         refs["aov"] = ref_aov
@@ -170,8 +171,13 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
     primary = "aov" if "aov" in refs else "analytic"
     m = metrics[primary]
-    ok = _finite_ok(m) and m["max_abs"] <= tol
-    crit = f"{primary}: max abs <= tol and no NaN/Inf"
+    if primary == "aov":
+        ok = _finite_ok(m) and m["max_abs"] is not None and m["max_abs"] <= tol
+        crit = "aov: max abs <= tol and no NaN/Inf"
+    else:
+        ok = _finite_ok(m) and m["fraction_over_tol"] <= options.silhouette_fraction
+        crit = (f"analytic: no NaN/Inf and at most {options.silhouette_fraction:.0%} of pixels over tol "
+                "(sub-pixel samples on silhouettes may hit different surfaces in float32 and float64)")
     if primary != "analytic" and "analytic" in metrics:
         a = metrics["analytic"]
         ok = ok and _finite_ok(a) and a["fraction_over_tol"] <= options.silhouette_fraction
@@ -197,6 +203,17 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                             primary=primary, metrics=metrics, render=res.image, reference=refs[primary],
                             reference_kind=primary, timings=timings, features=sorted(scene.features), notes=notes,
                             global_render=g_render, global_direct=g_direct, global_metrics=g_metrics)
+
+
+def default_spp(scene: Scene) -> int:
+    """1 spp (pixel centres) when the render is deterministic: classic mode, or physical mode with one
+    delta light and nothing else emitting (Mitsuba's ``direct`` then has no light-selection noise);
+    else 16 (stratum centres, matched by the reference)."""
+    if scene.light_model.mode == "classic":
+        return 1
+    emitting = any(m.has_emission for m in scene.materials) or any(l.area is not None for l in scene.lights)
+    ambient = any(c != 0 for c in scene.light_model.ambient)
+    return 1 if len(scene.lights) <= 1 and not emitting and not ambient else DEFAULT_SPP["physical"]
 
 
 def _finite_ok(m: dict) -> bool:

@@ -196,7 +196,7 @@ for i, (mode, x) in enumerate((("linear", -4.5), ("quadratic", -1.5), ("smooth",
     _att.append(point_light(f"Light_{mode}", (x, 1.0, 0), intensity=1.0,
                             extra=f'\n        token phong:attenuation = "{mode}"\n        float phong:attenuationRadius = 1.8'))
 SCENES["06_attenuation_four"] = header("The four attenuation functions side by side (left to right: linear, quadratic, smooth, gaussian), r = 1.8, each light 1 above its tile.") + world(
-    *_att, camera(pos=(0, 7.5, 6.5), rotate=(-48, 0, 0)), looks(phong("Grey", kd=(0.9, 0.9, 0.9)))) + settings(res=(320, 180))
+    *_att, camera(pos=(0, 9.5, 8.5), rotate=(-48, 0, 0), focal=28), looks(phong("Grey", kd=(0.9, 0.9, 0.9)))) + settings(res=(320, 180))
 
 SCENES["07_attenuation_gl"] = header("OpenGL attenuation 1/(kc + kl*d + kq*d^2) with kc = 1, kl = 0.2, kq = 0.05.") + world(
     sphere("Ball", material="Red"), floor(size=6),
@@ -362,7 +362,7 @@ SCENES["13_display_color"] = header("Objects with only displayColor: it becomes 
 SCENES["14_physical"] = header(
     "Physical mode (MODEL.md 3): energy-normalised Phong BSDF, a point light of radiant intensity 20 W/sr with inverse-square falloff. "
     "`scenecompiler validate --global` adds a path-traced render: what global illumination adds (light bounced off the floor and walls).") + world(
-    sphere("Ball", material="Red"), floor(size=3),
+    sphere("Ball", material="Red"), floor(size=3), floor("FloorFront", size=3, center=(0, 6)),
     '''    def Mesh "Walls" (
         prepend apiSchemas = ["MaterialBindingAPI"]
     )

@@ -301,9 +301,15 @@ def test_chi2_two_sided_back_face_and_texture(rgb):
 
 # ----------------------------------------------------------------------------- narrow lobes
 @pytest.mark.parametrize("lobe", ["phong", "blinn"])
-@pytest.mark.parametrize("n", [1e3, 1e4, 1e5])
+@pytest.mark.parametrize("n", [1e3, 1e4, 1e5, 1e7, 1e9])
 def test_narrow_lobe_in_its_own_frame(rgb, n, lobe):
-    """Sampled cos(alpha) around the lobe axis follows P(cos <= c) = c^(n+1) (KS test)."""
+    """Sampled cos(alpha) around the lobe axis follows P(cos <= c) = c^(n+1) (KS test).
+
+    For n = 1e9 the lobe is ~5e-5 rad wide: 1 - cos(alpha) ~ 1e-9 is below float32
+    resolution near 1, so this also checks the cancellation-free forms. The pdf
+    tolerance grows with sqrt(n): float32 directions carry ~1e-7 rad of rounding, which
+    changes n (1 - cos alpha) by ~ sqrt(2 n t) 1e-7 at u = exp(-t).
+    """
     count = 50_000
     wi = np.array(dir_at(35.0, 20.0))
     b = phong(diffuse_reflectance=0.0, specular_reflectance=1.0, exponent=n, lobe=lobe)
@@ -332,8 +338,9 @@ def test_narrow_lobe_in_its_own_frame(rgb, n, lobe):
     pdf_lobe = (n + 1) / (2 * np.pi) * np.exp(n * np.log1p(-d))
     if lobe == "blinn":
         pdf_lobe /= 4 * np.sum(wo * v, axis=1)
-    np.testing.assert_allclose(np.array(bs.pdf), pdf_lobe, rtol=2e-3)
-    np.testing.assert_allclose(np.array(b.pdf(mi.BSDFContext(), si, bs.wo)), pdf_lobe, rtol=2e-3)
+    rtol = 2e-3 + 5e-7 * math.sqrt(n)
+    np.testing.assert_allclose(np.array(bs.pdf), pdf_lobe, rtol=rtol)
+    np.testing.assert_allclose(np.array(b.pdf(mi.BSDFContext(), si, bs.wo)), pdf_lobe, rtol=rtol)
 
 
 @pytest.mark.parametrize("lobe", ["phong", "blinn"])
@@ -459,13 +466,15 @@ def test_energy_policy_scales_per_channel(rgb):
     """kd + ks > 1 in a channel: that channel's kd and ks are scaled by 1/(kd + ks), with a warning."""
     kd = np.array([0.8, 0.3, 0.1])
     ks = np.array([0.6, 0.6, 0.6])
-    with pytest.warns(phong_bsdf.PhongEnergyWarning):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning at load time (classic mode uses kd, ks as given)
         b = phong(diffuse_reflectance={"type": "rgb", "value": kd.tolist()},
                   specular_reflectance={"type": "rgb", "value": ks.tolist()}, exponent=20.0)
     s = 1.0 / np.maximum(kd + ks, 1.0)
     rng = np.random.default_rng(4)
     wi, wo = rand_dirs(rng, 2000), rand_dirs(rng, 2000)
-    e = np3(b.eval(mi.BSDFContext(), make_si(wi), vec(wo)))
+    with pytest.warns(phong_bsdf.PhongEnergyWarning):  # the physical model warns when used
+        e = np3(b.eval(mi.BSDFContext(), make_si(wi), vec(wo)))
     np.testing.assert_allclose(e, ref_eval(wi, wo, kd * s, ks * s, 20.0), rtol=2e-4, atol=1e-7)
     # the classic coefficients stay as given
     np.testing.assert_allclose(np3(b.eval_attribute_3("diffuse_reflectance", make_si([0, 0, 1], 1)))[0], kd, rtol=1e-6)
@@ -477,7 +486,8 @@ def test_energy_policy_scales_per_channel(rgb):
     np.testing.assert_allclose(w.mean(axis=0), (kd + ks) * s, atol=5 * w.std(axis=0).max() / math.sqrt(count) + 1e-4)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        phong(diffuse_reflectance=0.5, specular_reflectance=0.5)  # sum = 1: no warning
+        ok = phong(diffuse_reflectance=0.5, specular_reflectance=0.5)  # sum = 1: no warning
+        ok.eval(mi.BSDFContext(), make_si(wi), vec(wo))
 
 
 # ----------------------------------------------------------------------------- components
@@ -623,6 +633,7 @@ def test_ad_gradients_match_finite_differences(rgb):
         params.update()
         vals.append(mean_image())
     fd_n = (vals[0] - vals[1]) / (2 * hn)
+    print(f"AD d/dkd {g_kd} FD {np.array(fd_kd)}; AD d/dn {g_n:.6e} FD {fd_n:.6e}")
     assert np.all(np.abs(fd_kd) > 1e-3) and abs(fd_n) > 1e-5
     np.testing.assert_allclose(g_kd, fd_kd, rtol=1e-3)
     np.testing.assert_allclose(g_n, fd_n, rtol=5e-3)

@@ -57,27 +57,46 @@ GEOMETRY_TYPES = ("Mesh", "Sphere", "Cube", "Plane", "Cylinder", "Cylinder_1", "
 # triangulation
 # ---------------------------------------------------------------------------------------------
 
+_QUAD_SPLIT = np.array([0, 1, 2, 0, 2, 3])
+_QUAD_SPLIT_ALT = np.array([1, 2, 3, 1, 3, 0])
+
+
 def triangulate(counts: np.ndarray, fvi: np.ndarray, points: np.ndarray,
-                keep: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
+                keep: Optional[np.ndarray] = None, *, point_indices: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Triangulate polygons given as USD faceVertexCounts / faceVertexIndices.
 
     Returns ``(tri, face)``: ``tri`` (T, 3) int64 indices into the *corner*
-    array (positions of the face-vertex list, so ``fvi[tri]`` are point
-    indices), counter-clockwise when the polygon is; ``face`` (T,) the face
-    each triangle came from.  ``keep``: optional bool mask of faces to use
-    (holes and faces with fewer than 3 vertices removed by the caller).
+    array (positions in the face-vertex list, so ``fvi[tri]`` are point
+    indices), or directly point indices when ``point_indices``;
+    counter-clockwise when the polygon is; ``face`` (T,) the face each
+    triangle came from, triangles in face order.  ``keep``: optional bool mask
+    of faces to use (holes and faces with fewer than 3 vertices removed by the
+    caller).  Meshes made only of triangles or only of quads take
+    allocation-light fast paths (no per-corner index arithmetic).
     """
-    counts = np.asarray(counts, dtype=np.int64)
+    counts = np.asarray(counts)
     nf = counts.shape[0]
     if nf == 0:
         return np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
-    offsets = np.cumsum(counts) - counts
+    all_kept = keep is None or bool(keep.all())
     if keep is None:
         keep = counts >= 3
-    # Fast path: all triangles (the common case for exported meshes).
-    if keep.all() and (counts == 3).all():
-        return np.arange(3 * nf, dtype=np.int64).reshape(nf, 3), np.arange(nf, dtype=np.int64)
+        all_kept = bool(keep.all())
+    if all_kept and fvi.size == 3 * nf and (counts == 3).all():
+        src = fvi if point_indices else np.arange(3 * nf)
+        return src.reshape(nf, 3).astype(np.int64), np.arange(nf, dtype=np.int64)
+    if all_kept and fvi.size == 4 * nf and (counts == 4).all():
+        q = fvi.reshape(nf, 4)
+        alt = quad_folds(points, q)
+        src = q if point_indices else np.arange(4 * nf).reshape(nf, 4)
+        tri = np.take(src, _QUAD_SPLIT, axis=1).astype(np.int64, copy=False).reshape(nf, 2, 3)
+        bad = np.flatnonzero(alt)
+        if bad.size:  # reflex vertex at 1 or 3: split along 1-3 instead
+            tri[bad] = np.take(src[bad], _QUAD_SPLIT_ALT, axis=1).reshape(-1, 2, 3)
+        return tri.reshape(-1, 3), np.repeat(np.arange(nf, dtype=np.int64), 2)
 
+    counts = counts.astype(np.int64, copy=False)
+    offsets = np.cumsum(counts) - counts
     tris: list[np.ndarray] = []
     faces: list[np.ndarray] = []
 
@@ -90,20 +109,11 @@ def triangulate(counts: np.ndarray, fvi: np.ndarray, points: np.ndarray,
     if sel4.size:
         o = offsets[sel4]
         c = o[:, None] + np.arange(4)
-        p = points[fvi[c]]  # (Q, 4, 3)
-        # Fan from corner 0 is right unless the two triangles fold over each other
-        # (reflex vertex at 1 or 3): then split along 1-3 instead.
-        d02 = p[:, 2] - p[:, 0]
-        n1 = np.cross(p[:, 1] - p[:, 0], d02)
-        n2 = np.cross(d02, p[:, 3] - p[:, 0])
-        alt = np.einsum("ij,ij->i", n1, n2) < 0.0
+        alt = quad_folds(points, fvi[c])
         a = np.where(alt, 1, 0)
-        # triangles (a, a+1, a+2) and (a, a+2, a+3) mod 4
-        t1 = np.stack([a, a + 1, (a + 2) % 4], axis=1)
-        t2 = np.stack([a, (a + 2) % 4, (a + 3) % 4], axis=1)
         tq = np.empty((sel4.size, 2, 3), np.int64)
-        tq[:, 0] = t1 + o[:, None]
-        tq[:, 1] = t2 + o[:, None]
+        tq[:, 0] = np.stack([a, a + 1, (a + 2) % 4], axis=1) + o[:, None]
+        tq[:, 1] = np.stack([a, (a + 2) % 4, (a + 3) % 4], axis=1) + o[:, None]
         tris.append(tq.reshape(-1, 3))
         faces.append(np.repeat(sel4, 2))
 
@@ -121,16 +131,62 @@ def triangulate(counts: np.ndarray, fvi: np.ndarray, points: np.ndarray,
             faces.append(f)
         for fi in seln[~convex]:
             o, k = int(offsets[fi]), int(counts[fi])
-            t = ear_clip(points[fvi[o:o + k]]) + o
+            t = ear_clip(np.asarray(points[fvi[o:o + k]], dtype=np.float64)) + o
             tris.append(t)
             faces.append(np.full(t.shape[0], fi, np.int64))
 
+    if not tris:
+        return np.zeros((0, 3), np.int64), np.zeros(0, np.int64)
     tri = np.concatenate(tris).astype(np.int64, copy=False)
     face = np.concatenate(faces).astype(np.int64, copy=False)
     if len(tris) > 1:  # keep triangles in face order (stable, helps GeomSubsets and debugging)
         order = np.argsort(face, kind="stable")
         tri, face = tri[order], face[order]
+    if point_indices:
+        tri = np.asarray(fvi, dtype=np.int64)[tri]
     return tri, face
+
+
+def quad_folds(points: np.ndarray, q: np.ndarray, chunk: int = 32768) -> np.ndarray:
+    """True for quads (rows of 4 point indices) that the diagonal 0-2 would fold.
+
+    The split (0,1,2) + (0,2,3) is right iff both triangles face the same
+    way: n1 . n2 > 0 with n1 = e1 x d, n2 = d x e3 (d = p2 - p0, e1 = p1 - p0,
+    e3 = p3 - p0).  By the Binet-Cauchy identity n1 . n2 = (e1.d)(d.e3) -
+    (e1.e3)(d.d): four dot products, computed on structure-of-arrays
+    components in cache-sized chunks with preallocated buffers (the fastest
+    numpy form we found: ~3x fewer memory passes than whole-array temporaries).
+    It runs in the points' own precision (float32 from USD): only
+    near-degenerate quads, where either diagonal is fine, can flip.
+    """
+    n = q.shape[0]
+    out = np.empty(n, bool)
+    if n == 0:
+        return out
+    X, Y, Z = (np.ascontiguousarray(points[:, k]) for k in range(3))
+    qT = np.ascontiguousarray(q.T)
+    c0 = min(chunk, n)
+    buf = np.empty((15, c0), X.dtype)
+    for s0 in range(0, n, c0):
+        c = min(c0, n - s0)
+        i0, i1, i2, i3 = qT[0, s0:s0 + c], qT[1, s0:s0 + c], qT[2, s0:s0 + c], qT[3, s0:s0 + c]
+        ax, ay, az, dx, dy, dz, ex, ey, ez, fx, fy, fz, t, u, w = (b[:c] for b in buf)
+        np.take(X, i0, out=ax); np.take(Y, i0, out=ay); np.take(Z, i0, out=az)
+        np.take(X, i2, out=dx); np.take(Y, i2, out=dy); np.take(Z, i2, out=dz)
+        np.take(X, i1, out=ex); np.take(Y, i1, out=ey); np.take(Z, i1, out=ez)
+        np.take(X, i3, out=fx); np.take(Y, i3, out=fy); np.take(Z, i3, out=fz)
+        dx -= ax; ex -= ax; fx -= ax
+        dy -= ay; ey -= ay; fy -= ay
+        dz -= az; ez -= az; fz -= az
+        # ax, ay: e1.d and d.e3;  az, t: e1.e3 and d.d;  u, w: scratch
+        np.multiply(ex, dx, out=ax); np.multiply(ey, dy, out=u); ax += u; np.multiply(ez, dz, out=u); ax += u
+        np.multiply(dx, fx, out=ay); np.multiply(dy, fy, out=u); ay += u; np.multiply(dz, fz, out=u); ay += u
+        np.multiply(ex, fx, out=az); np.multiply(ey, fy, out=u); az += u; np.multiply(ez, fz, out=u); az += u
+        np.multiply(dx, dx, out=t); np.multiply(dy, dy, out=u); t += u; np.multiply(dz, dz, out=u); t += u
+        ax *= ay
+        az *= t
+        np.less(ax, az, out=out[s0:s0 + c])
+    return out
 
 
 def _convex_mask(counts: np.ndarray, offsets: np.ndarray, fvi: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -240,6 +296,9 @@ def is_similarity(m3: np.ndarray, tol: float = 1e-6) -> Optional[float]:
     return math.sqrt(s2)
 
 
+_IDENTITY = np.eye(4)
+
+
 def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.ndarray, tri: np.ndarray,
               normals: Optional[np.ndarray], material: Material, *, flip: bool = False,
               smooth: bool = False, path: Optional[str] = None, corner_face: Optional[np.ndarray] = None,
@@ -252,7 +311,10 @@ def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.nda
     """
     m3 = M[:3, :3]
     det = float(np.linalg.det(m3))
-    P = positions @ m3.T + M[:3, 3]
+    if np.array_equal(M, _IDENTITY):
+        P = positions  # common for a single exported mesh; saves a pass over V points
+    else:
+        P = positions @ m3.T + M[:3, 3]
     if flip != (det < 0.0):
         tri = tri[:, [0, 2, 1]]
     N = None
@@ -305,12 +367,11 @@ class MeshData:
 def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
     """Read and triangulate a UsdGeom.Mesh in its own space (validated, see module docstring)."""
     mesh = UsdGeom.Mesh(prim)
-    pts = ctx.get(prim, mesh.GetPointsAttr())
-    points = _array(pts, np.float64).reshape(-1, 3)
-    counts = _array(ctx.get(prim, mesh.GetFaceVertexCountsAttr()), np.int64)
-    fvi = _array(ctx.get(prim, mesh.GetFaceVertexIndicesAttr()), np.int64)
-    if not np.all(np.isfinite(points)):  # ctx.get checked already; kept for float32 arrays from other paths
-        raise ctx.error("points contain NaN or Inf", prim, "points")
+    # ctx.get checks NaN / Inf; arrays stay in USD's own dtype (float32, int32) until they must widen
+    points32 = np.asarray(ctx.get(prim, mesh.GetPointsAttr()) or np.zeros((0, 3), np.float32)).reshape(-1, 3)
+    counts = np.asarray(ctx.get(prim, mesh.GetFaceVertexCountsAttr()) or np.zeros(0, np.int32))
+    fvi = np.asarray(ctx.get(prim, mesh.GetFaceVertexIndicesAttr()) or np.zeros(0, np.int32))
+    points = points32
     if counts.size and counts.min() < 0:
         raise ctx.error("negative face vertex count", prim, "faceVertexCounts")
     if int(counts.sum()) != fvi.size:
@@ -327,8 +388,6 @@ def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
         holes = holes[(holes >= 0) & (holes < counts.size)]
         keep = keep.copy()
         keep[holes] = False
-    tri, face = triangulate(counts, fvi, points, keep)
-
     flip = ctx.get(prim, mesh.GetOrientationAttr()) == UsdGeom.Tokens.leftHanded
 
     # authored normals: primvars:normals wins over normals (UsdGeom.PointBased docs)
@@ -353,15 +412,18 @@ def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
         normals = None
 
     corner_face = None
+    split = normals is not None and interp in (UsdGeom.Tokens.uniform, UsdGeom.Tokens.faceVarying)
+    tri, face = triangulate(counts, fvi, points, keep, point_indices=not split)
+    points = points32.astype(np.float64)
     if normals is not None:
         nc = fvi.size
         if interp == UsdGeom.Tokens.constant:
             _need(ctx, prim, nattr, normals, 1, interp)
             normals = np.repeat(normals[:1], points.shape[0], axis=0)
-            tri_pts, pos = fvi[tri], points
+            tri_pts, pos = tri, points
         elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
             _need(ctx, prim, nattr, normals, points.shape[0], interp)
-            tri_pts, pos = fvi[tri], points
+            tri_pts, pos = tri, points
         elif interp == UsdGeom.Tokens.uniform:
             _need(ctx, prim, nattr, normals, counts.size, interp)
             corner_face = np.repeat(np.arange(counts.size), counts)
@@ -375,7 +437,7 @@ def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
             raise ctx.error(f"unknown normals interpolation {interp!r}", prim, nattr)
         smooth = False
     else:
-        tri_pts, pos = fvi[tri], points
+        tri_pts, pos = tri, points
         scheme = ctx.get(prim, mesh.GetSubdivisionSchemeAttr())
         smooth = scheme in (UsdGeom.Tokens.catmullClark, UsdGeom.Tokens.loop)
     return MeshData(pos, tri_pts, face, normals, smooth, flip, corner_face)

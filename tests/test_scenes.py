@@ -1,0 +1,69 @@
+"""Every example scene in scenes_usd/ (the lecture's figures and the default) passes validate."""
+from __future__ import annotations
+
+import glob
+import os
+
+import numpy as np
+import pytest
+
+from scenecompiler.validate import ValidateOptions, validate_scene
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
+    os.path.join(ROOT, "scenes_usd", "default.usda")]
+
+
+def test_the_lecture_series_is_complete():
+    names = {os.path.basename(p) for p in SCENES}
+    for required in ("01_ambient_only", "02_diffuse_point", "03_diffuse_directional", "04_specular_n5",
+                     "04_specular_n50", "04_specular_n500", "05_multiple_lights", "06_attenuation_four",
+                     "07_attenuation_gl", "08_spot", "09_open_surface_one_sided", "09_open_surface_two_sided",
+                     "10_viewer_local", "10_viewer_infinite", "11_opengl_example", "12_preview_surface",
+                     "13_display_color", "14_physical"):
+        assert required + ".usda" in names
+
+
+@pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))
+def test_scene_validates(variant, path):
+    r = validate_scene(path, ValidateOptions())
+    m = r.metrics[r.primary]
+    assert r.passed, (r.criterion, m["max_abs"], m["worst_pixel"])
+    assert m["nan_pixels"] == 0 and m["inf_pixels"] == 0
+    # Not a black image: every scene shows something lit.
+    assert float(np.max(r.render)) > 0.05
+
+
+def _scene(name):
+    from scenecompiler.usd import read_stage
+    return read_stage(os.path.join(ROOT, "scenes_usd", "lecture", name + ".usda"))
+
+
+def test_specular_series_differs_only_in_n():
+    a, b, c = (_scene(f"04_specular_n{n}") for n in (5, 50, 500))
+    assert [s.shapes[0].material.exponent for s in (a, b, c)] == [5, 50, 500]
+
+
+def test_opengl_example_matches_the_lecture():
+    s = _scene("11_opengl_example")
+    (light,) = s.lights
+    assert light.position == pytest.approx((0, -10, 0))
+    assert light.ambient == pytest.approx((0.1,) * 3)
+    assert light.diffuse_color == pytest.approx((0.9,) * 3)
+    assert light.specular_color == pytest.approx((1,) * 3)
+    m = s.shapes[0].material
+    assert m.ka == pytest.approx((1, 0, 0)) and m.kd == pytest.approx((1, 0, 0)) and m.ks == pytest.approx((1, 1, 1))
+    assert m.exponent == 50 and m.lobe == "blinn"
+    assert s.light_model.local_viewer and not s.light_model.two_sided
+
+
+def test_one_and_two_sided_differ_on_back_faces(variant):
+    one = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "09_open_surface_one_sided.usda"))
+    two = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "09_open_surface_two_sided.usda"))
+    assert np.abs(one.render - two.render).max() > 0.1
+
+
+def test_local_and_infinite_viewer_differ(variant):
+    loc = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "10_viewer_local.usda"))
+    inf = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "10_viewer_infinite.usda"))
+    assert np.abs(loc.render - inf.render).max() > 0.05
