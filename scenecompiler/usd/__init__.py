@@ -13,7 +13,7 @@ Public entry point: :func:`read_stage`.  One module per USD concept:
 from __future__ import annotations
 
 import os
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 from pxr import Sdf, UsdGeom
@@ -29,7 +29,8 @@ __all__ = ["read_stage"]
 
 
 def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
-               width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None) -> Scene:
+               width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
+               overrides: Sequence[tuple[str, str, object]] = ()) -> Scene:
     """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (world space, metres).
 
     time: USD time code (default: the stage's startTimeCode if it authors a
@@ -37,10 +38,15 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     :mod:`.stage`).  camera: a camera prim path overriding the render
     settings' camera.  width, height: film size in pixels overriding the
     render settings (one of them alone keeps the aspect).  mode: 'classic'
-    or 'physical', overriding phong:mode.  Bad input raises
+    or 'physical', overriding phong:mode.  overrides: (prim path, attribute,
+    value) triples authored in the stage's session layer before reading
+    (:mod:`.overrides`; the file itself is never written).  Bad input raises
     :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
     """
     stage, fname = open_stage(path)
+    if overrides:
+        from .overrides import apply_overrides
+        apply_overrides(stage, overrides)
     if mode is not None and mode not in MODES:
         raise SceneError(f"mode must be 'classic' or 'physical', got {mode!r}", file=fname)
     for name, v in (("width", width), ("height", height)):

@@ -268,15 +268,36 @@ def ear_clip(poly: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 def vertex_normals(positions: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals (unnormalised triangle cross products summed per vertex)."""
-    p0, p1, p2 = positions[tri[:, 0]], positions[tri[:, 1]], positions[tri[:, 2]]
-    fn = np.cross(p1 - p0, p2 - p0)
+    """Area-weighted unit vertex normals: sum of the unnormalised cross products of the triangles at a vertex.
+
+    Structure-of-arrays arithmetic and ``np.bincount`` per component and
+    corner (several times faster than ``np.add.at`` or (N, 3) temporaries).
+    Vertices on no (or only degenerate) triangles get the zero vector.
+    """
     n = positions.shape[0]
-    out = np.empty((n, 3), np.float64)
-    flat = tri.ravel()
-    for c in range(3):  # bincount is ~10x faster than np.add.at
-        out[:, c] = np.bincount(flat, weights=np.repeat(fn[:, c], 3), minlength=n)
-    return _normalize(out)
+    out = np.zeros((n, 3), np.float64)
+    if tri.shape[0] == 0:
+        return out
+    X, Y, Z = (np.ascontiguousarray(positions[:, k], dtype=np.float64) for k in range(3))
+    i0, i1, i2 = (np.ascontiguousarray(tri[:, k]) for k in range(3))
+    ax, ay, az = np.take(X, i0), np.take(Y, i0), np.take(Z, i0)
+    bx = np.take(X, i1); bx -= ax
+    by = np.take(Y, i1); by -= ay
+    bz = np.take(Z, i1); bz -= az
+    cx = np.take(X, i2); cx -= ax
+    cy = np.take(Y, i2); cy -= ay
+    cz = np.take(Z, i2); cz -= az
+    nx = by * cz; nx -= bz * cy
+    ny = bz * cx; ny -= bx * cz
+    nz = bx * cy; nz -= by * cx
+    for k, comp in enumerate((nx, ny, nz)):
+        acc = np.bincount(i0, comp, n)
+        acc += np.bincount(i1, comp, n)
+        acc += np.bincount(i2, comp, n)
+        out[:, k] = acc
+    ln = np.sqrt(np.einsum("ij,ij->i", out, out))[:, None]
+    np.divide(out, ln, out=out, where=ln > 0)
+    return out
 
 
 def _normalize(n: np.ndarray) -> np.ndarray:
