@@ -69,13 +69,17 @@ def spot_factor(cos_a, cos_cutoff: float, cutoff_rad: float, exponent: float, so
     """
     if cutoff_rad >= math.pi:
         return dr.full(type(cos_a), 1.0) if dr.is_array_v(cos_a) else 1.0
-    c = dr.maximum(cos_a, 0.0)
+    # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
+    # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
+    c = dr.clip(cos_a, 0.0, 1.0)
     f = 1.0 if exponent == 0.0 else dr.power(c, exponent)
     s = min(max(softness, 0.0), 1.0)
-    if s > 0.0:
+    start = cutoff_rad * (1.0 - s)
+    # hard case: cutoff 0 with softness > 0 (theta_0 == theta_c): (phi - a) / (b - a) = 0/0; the
+    # addendum's hard rule applies whenever theta_0 == theta_c.
+    if s > 0.0 and cutoff_rad - start > 0.0:
         phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
-        start = cutoff_rad * (1.0 - s)
-        t = dr.clip((phi - start) / (cutoff_rad - start), 0.0, 1.0)
+        t = dr.clip((phi - start) * (1.0 / (cutoff_rad - start)), 0.0, 1.0)
         f = f * (1.0 - t * t * (3.0 - 2.0 * t))
     return dr.select(cos_a >= cos_cutoff, f, 0.0)
 
@@ -232,8 +236,10 @@ def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
     self.softness = 0.0
     if kind == "spot":
         self.cutoff_angle = _float(plugin, props, "cutoff_angle", 180.0)
-        if not (0.0 < self.cutoff_angle <= 180.0):
-            _fail(plugin, f"'cutoff_angle' must be in (0, 180] degrees (got {self.cutoff_angle})")
+        # hard case: cutoff 0 is valid UsdLux (shaping:cone:angle >= 0): only the axis itself is lit.
+        if not (0.0 <= self.cutoff_angle <= 180.0):
+            _fail(plugin, f"'cutoff_angle' must be in (0, 180] degrees, or 0 for the axis alone "
+                  f"(got {self.cutoff_angle})")
         self.exponent = _float(plugin, props, "exponent", 0.0)
         if not (self.exponent >= 0.0 and math.isfinite(self.exponent)):
             _fail(plugin, f"'exponent' must be a finite number >= 0 (got {self.exponent})")
@@ -435,7 +441,7 @@ def _make_classes() -> dict[str, type]:
              as Mitsuba's ``spot``). (Default: (0, 0, 1))
          * - cutoff_angle
            - |float|
-           - theta: cone half-angle in degrees, in (0, 180]; 180 = no cone. (Default: 180)
+           - theta: cone half-angle in degrees, in [0, 180]; 180 = no cone; 0 = the axis only. (Default: 180)
          * - exponent
            - |float|
            - alpha >= 0: spot = (-L.A_s)^alpha inside the cone. (Default: 0)

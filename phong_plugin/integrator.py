@@ -133,31 +133,44 @@ def _pow0(x, n):
     return dr.select(n == 0.0, 1.0, dr.power(x, n))
 
 
+#: float32's largest finite value: the ceiling of every guarded quantity (CONTEXT.md addendum).
+FLOAT32_MAX = 3.4028234663852886e38
+#: Below this distance (metres) the light counts as being at the shading point (CONTEXT.md addendum).
+D_ZERO = 1e-12
+
+
 def _attenuation(light, d):
     """att(d, r) of MODEL.md 2, or None for 'none' (no code traced).
 
-    d = 0 (the point coincides with the light): the finite modes give their
-    value at 0; the infinite ones (inverse_square; gl when kc = 0) give 0.
+    ``d`` is the distance with the d = 0 rule already applied (d < 1e-12 m
+    set to 0).  The infinite modes use d_eff = max(d, 1e-12) (CONTEXT.md
+    addendum): inverse_square always, gl only where its denominator is 0.
     """
     mode = light.attenuation
     if mode == "none" or light.kind == "directional":
         return None
-    r = float(light.radius)
+    # hard case: r tiny (1e-30) makes 1/r^2 overflow float32 and 0 * inf = NaN at d = 0; use
+    # (d * (1/r))^2 with 1/r capped at float32 max: finite or +inf, never NaN, 0 at d = 0.
+    inv_r = min(1.0 / float(light.radius), FLOAT32_MAX)
     if mode == "linear":
-        return dr.maximum(0.0, 1.0 - d * (1.0 / r))
-    q = 1.0 - dr.square(d) * (1.0 / (r * r))
+        return dr.maximum(0.0, 1.0 - d * inv_r)
+    q = 1.0 - dr.square(d * inv_r)
     if mode == "quadratic":
         return dr.maximum(0.0, q)
     if mode == "smooth":
         return dr.square(dr.maximum(0.0, q))
     if mode == "gaussian":
-        return dr.exp(-dr.square(d) * (1.0 / (r * r)))
+        return dr.exp(-dr.square(d * inv_r))
     if mode == "gl":
         kc, kl, kq = (float(x) for x in light.gl_attenuation)
         den = kc + kl * d + kq * dr.square(d)
-        return dr.select(den > 0.0, dr.rcp(den), 0.0)
+        # hard case: gl with kc = 0 at d = 0 (den = 0): use d_eff = 1e-12 (CONTEXT.md addendum);
+        # the cap keeps a den that underflows float32 (kq tiny) from giving +inf.
+        den_eff = kc + kl * D_ZERO + kq * D_ZERO * D_ZERO
+        return dr.minimum(dr.rcp(dr.select(den > 0.0, den, den_eff)), FLOAT32_MAX)
     if mode == "inverse_square":
-        return dr.select(d > 0.0, dr.rcp(dr.square(d)), 0.0)
+        # hard case: light at the shading point: d_eff = max(d, 1e-12) -> att <= 1e24, finite.
+        return dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
     raise ValueError(f"phong_local: unknown attenuation mode {mode!r}")
 
 
@@ -209,9 +222,10 @@ def _make_class() -> type:
           (Blinn, H_i = normalize(L_i + E)), with 0^0 = 1 and x^0 = 1 (MODEL.md 2).
         - One-sided: where L_i.N <= 0 (or the light is shadowed) only
           att_i*spot_i*ka*Ca_i remains.
-        - att_i: MODEL.md 2 attenuation modes; at d = 0 the finite modes take
-          their value at 0 and inverse_square / gl with kc = 0 give 0; L_i is
-          then undefined and taken as 0, so only the ambient part remains.
+        - att_i: MODEL.md 2 attenuation modes.  Light at the shading point
+          (CONTEXT.md addendum): d < 1e-12 m counts as d = 0, L_i := N (lit
+          head-on), inverse_square uses d_eff = max(d, 1e-12), gl too where
+          its denominator is 0; the finite modes take their value at 0.
         - spot_i: 0 if -L_i.A_s < cos(theta), else max(0, -L_i.A_s)^alpha times
           the UsdLux softness factor; 1 for cutoff 180 and for non-spots (see
           :mod:`phong_plugin.emitters`).
@@ -376,8 +390,11 @@ def _make_class() -> type:
                 I += self._light_term(scene, plan, light, si, p, N, E, ka, kd, ks, n_exp,
                                       is_blinn if plan.both_lobes else None, valid)
 
-            if self.clamp:
-                I = dr.clip(I, 0.0, 1.0)
+            # hard case: no Inf/NaN out (CONTEXT.md addendum).  NaN -> 0 first (clip would pass it
+            # through or pick a bound depending on the backend), then [0, 1] with clamp, else
+            # [0, float32 max] (overflow such as intensity 1e30 * 1/d^2 becomes float32 max).
+            I = dr.select(dr.isnan(I), 0.0, I)
+            I = dr.clip(I, 0.0, 1.0) if self.clamp else dr.clip(I, 0.0, FLOAT32_MAX)
             I = dr.select(valid, I, background)
 
             aovs = []
@@ -396,8 +413,11 @@ def _make_class() -> type:
             else:
                 to_light = mi.Point3f(*light.position) - p
                 d = dr.norm(to_light)
-                # d = 0: L is undefined; taken as 0 so that only the ambient part remains.
-                L = dr.select(d > 0.0, to_light * dr.rcp(d), 0.0)
+                # hard case: light at the shading point (CONTEXT.md addendum): d < 1e-12 m counts as
+                # d = 0 and L := N (lit head-on: L.N = 1, R = N); the attenuation then uses d_eff.
+                at_light = d < D_ZERO
+                L = dr.select(at_light, N, to_light * dr.rcp(dr.select(at_light, 1.0, d)))
+                d = dr.select(at_light, 0.0, d)
 
             factor = None  # att * spot; None = exactly 1, no code
             att = _attenuation(light, d) if d is not None else None
@@ -422,13 +442,16 @@ def _make_class() -> type:
                 S = None
                 if plan.phong_lobe:
                     R = 2.0 * NdotL * N - L
-                    S_phong = _pow0(dr.maximum(0.0, dr.dot(R, E)), n_exp)
+                    # hard case: R.E rounds above 1 in float32 (e.g. 1 + 2^-23 when R = E) and
+                    # (1 + 2^-23)^n overflows for n = 1e9; R.E <= 1 exactly for unit vectors.
+                    S_phong = _pow0(dr.clip(dr.dot(R, E), 0.0, 1.0), n_exp)
                     S = S_phong
                 if plan.blinn_lobe:
                     H = L + E
                     h = dr.norm(H)
                     H = dr.select(h > 0.0, H * dr.rcp(h), 0.0)
-                    S_blinn = _pow0(dr.maximum(0.0, dr.dot(N, H)), n_exp)
+                    # hard case: N.H rounds above 1 in float32 (H = N): clip to 1 as for R.E.
+                    S_blinn = _pow0(dr.clip(dr.dot(N, H), 0.0, 1.0), n_exp)
                     S = S_blinn if S is None else dr.select(is_blinn, S_blinn, S_phong)
                 direct += ks * mi.Color3f(*light.specular) * S
             term = dr.select(lit, direct, 0.0)

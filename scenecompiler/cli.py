@@ -121,6 +121,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     warnings.simplefilter("default")
+    # colour-science announces optional SciPy features at import; nothing we use needs them.
+    warnings.filterwarnings("ignore", message=r'.*"SciPy" related API features')
     warnings.formatwarning = lambda msg, cat, *a, **k: f"scenecompiler: warning: {msg}\n"
     run = _cmd_doctor if args.command == "doctor" else _command(args.command)
     try:

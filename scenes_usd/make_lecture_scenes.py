@@ -291,7 +291,7 @@ SCENES["11_opengl_example"] = header(
 ''', dome(0.2), camera(pos=(0, -4, 7), rotate=(30, 0, 0)),
     looks(phong("RedGL", ka=(1, 0, 0), kd=(1, 0, 0), ks=(1, 1, 1), n=50, lobe="blinn"))) + settings()
 
-SCENES["12_preview_surface"] = header("A Phong material made from a UsdPreviewSurface (specular workflow): kd = diffuseColor, ks = specularColor, n = 2/roughness^4 - 2.") + world(
+SCENES["12_preview_surface"] = header("A Phong material made from a UsdPreviewSurface (specular workflow): kd = diffuseColor, ks = specularColor, n = 2/roughness^4 - 2, Phong lobe.") + world(
     '''    def Sphere "Ball" (
         prepend apiSchemas = ["MaterialBindingAPI"]
     )

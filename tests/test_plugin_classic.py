@@ -76,7 +76,9 @@ def bsdf_dict(m: dict) -> dict:
 
 
 def np_att(mode, d, r, gl):
-    """MODEL.md 2 attenuation; d = 0 rule: finite modes at 0, infinite ones -> 0."""
+    """MODEL.md 2 attenuation; d = 0 rule (CONTEXT.md addendum): d < 1e-12 counts as 0, the finite modes
+    at 0, inverse_square with d_eff = max(d, 1e-12), gl with d_eff where its denominator is 0."""
+    d = np.where(d < 1e-12, 0.0, d)
     if mode == "none":
         return np.ones_like(d)
     if mode == "linear":
@@ -89,10 +91,10 @@ def np_att(mode, d, r, gl):
         return np.exp(-d ** 2 / r ** 2)
     if mode == "gl":
         den = gl[0] + gl[1] * d + gl[2] * d ** 2
-        with np.errstate(divide="ignore"):
-            return np.where(den > 0, 1.0 / np.where(den > 0, den, 1.0), 0.0)
+        den_eff = gl[0] + gl[1] * 1e-12 + gl[2] * 1e-24
+        return 1.0 / np.where(den > 0, den, den_eff)
     if mode == "inverse_square":
-        return np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0) ** 2, 0.0)
+        return 1.0 / np.maximum(d, 1e-12) ** 2
     raise AssertionError(mode)
 
 
@@ -141,7 +143,7 @@ def np_model(P, N, mats, lights, A=(0, 0, 0), eye=None, E_inf=None, two_sided=Fa
         else:
             v = l["pos"] - P
             d = np.linalg.norm(v, axis=-1)
-            L = normalize(v)
+            L = np.where((d < 1e-12)[:, None], N, normalize(v))   # d = 0 rule: L := N
             att = np_att(l["att"], d, l["r"], l["gl"])
         spot = np_spot(np.sum(-L * l["dir"], -1), l["theta"], l["alpha"], l["soft"]) \
             if l["kind"] == "spot" else np.ones(M)
@@ -312,25 +314,29 @@ def test_attenuation_modes_grid(variant, mode):
 
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("mode,at_r,at_0", [
-    # expected att(d = r) and att(d = 0) for r = 0.5, gl = (2, 1, 4)
+    # expected att(d = r) and att(d = 0) for r = 0.5, gl = (2, 1, 4); inverse_square at d = 0 uses
+    # d_eff = 1e-12 (CONTEXT.md addendum), and gl (0, 1, 0) at d = 0 (zero denominator) d_eff too
     ("none", 1.0, 1.0), ("linear", 0.0, 1.0), ("quadratic", 0.0, 1.0), ("smooth", 0.0, 1.0),
-    ("gaussian", math.exp(-1.0), 1.0), ("gl", 1.0 / (2 + 0.5 + 1.0), 0.5), ("inverse_square", 4.0, 0.0),
+    ("gaussian", math.exp(-1.0), 1.0), ("gl", 1.0 / (2 + 0.5 + 1.0), 0.5), ("inverse_square", 4.0, 1e24),
+    ("gl_kc0", 2.0, 1e12),
 ])
 def test_attenuation_at_r_and_at_zero(variant, mode, at_r, at_0):
     use(variant)
     mat = {"kd": [0.8, 0.8, 0.8], "ka": [0.5, 0.5, 0.5]}
+    gl = [0.0, 1.0, 0.0] if mode == "gl_kc0" else [2.0, 1.0, 4.0]
     base = {"type": "phong_point", "intensity": [0.2, 0.2, 0.2], "ambient": [0.1, 0.2, 0.3],
-            "attenuation": mode, "radius": 0.5, "gl_attenuation": [2.0, 1.0, 4.0]}
+            "attenuation": mode.replace("_kc0", ""), "radius": 0.5, "gl_attenuation": gl}
     # 1x1 orthographic image: the only hit is the origin (checked by the AOV).
     for pos, att in (([0.0, 0.0, 0.5], at_r), ([0.0, 0.0, 0.0], at_0)):
         rgb, P, N = render({"sensor": ortho_sensor(1), "plane": plane(mat),
                             "l": dict(base, position=pos)}, clamp=False)
         assert np.all(P == 0.0)
-        if pos[2] > 0:   # d = r, L = N: diffuse + light ambient
-            exp = att * (0.5 * np.array([0.1, 0.2, 0.3]) + 0.8 * 0.2)
-        else:            # d = 0: L undefined, only the ambient part with att(0)
-            exp = att * 0.5 * np.array([0.1, 0.2, 0.3])
+        # d = r: L = N; d = 0: L := N (the addendum's rule): diffuse + light ambient either way
+        exp = att * (0.5 * np.array([0.1, 0.2, 0.3]) + 0.8 * 0.2)
         check(rgb, exp[None, :], tol=2e-6 * max(1.0, att))
+        if pos[2] == 0:  # clamped: the same value clipped to [0, 1], never NaN
+            rgb_c, _, _ = render({"sensor": ortho_sensor(1), "plane": plane(mat), "l": dict(base, position=pos)})
+            check(rgb_c, np.clip(exp, 0.0, 1.0)[None, :])
 
 
 # ---------------------------------------------------------------------------

@@ -187,18 +187,24 @@ def test_attenuation_beyond_the_radius_and_at_zero_distance():
     np.testing.assert_allclose(attenuation(smooth, np.array([0.5, 2.0])), [0.75 ** 2, 0.0])  # clamped before squaring
     inv = Light("/L", "point", attenuation="inverse_square")
     gl0 = Light("/L", "point", attenuation="gl", gl_attenuation=(0.0, 1.0, 0.0))
-    assert attenuation(inv, np.array([0.0]))[0] == np.inf
-    assert attenuation(gl0, np.array([0.0]))[0] == np.inf
+    # d = 0 rule (CONTEXT.md addendum): d_eff = max(d, 1e-12); d < 1e-12 counts as 0
+    np.testing.assert_allclose(attenuation(inv, np.array([0.0, 1e-13, 1e-12, 2.0])), [1e24, 1e24, 1e24, 0.25],
+                               rtol=1e-12)
+    np.testing.assert_allclose(attenuation(gl0, np.array([0.0, 1e-13, 0.5])), [1e12, 1e12, 2.0], rtol=1e-12)
 
 
 def test_light_exactly_at_the_shaded_point_follows_the_d0_rule():
-    # pixel (2, 1) hits p = (0.5, 0.5, 0), where the light sits: L := N, att(0) = inf
+    # pixel (2, 1) hits p = (0.5, 0.5, 0), where the light sits: L := N, att = 1/d_eff^2 = 1e24
     m = Material(ka=(0.0, 0.0, 0.0), kd=(0.5, 0.0, 0.5), ks=(0.0, 0.0, 0.0))
     light = Light("/L", "point", position=(0.5, 0.5, 0.0), attenuation="inverse_square")
     clamped = reference_image(scene([light], m))
     np.testing.assert_array_equal(pixel(clamped, 2, 1), [1.0, 0.0, 1.0])
     raw = reference_image(scene([light], m, clamp=False))
-    np.testing.assert_array_equal(pixel(raw, 2, 1), [np.inf, 0.0, np.inf])   # never NaN
+    np.testing.assert_allclose(pixel(raw, 2, 1), [0.5e24, 0.0, 0.5e24], rtol=1e-12)   # finite, never NaN
+    # intensity 1e30 overflows float32 there: the unclamped value stops at float32 max, not inf
+    bright = Light("/L", "point", position=(0.5, 0.5, 0.0), attenuation="inverse_square", color=(1e30,) * 3)
+    np.testing.assert_array_equal(pixel(reference_image(scene([bright], m, clamp=False)), 2, 1),
+                                  [3.4028234663852886e38, 0.0, 3.4028234663852886e38])
     # with attenuation 'none' the d = 0 point is lit head-on: kd * C * 1
     light_none = Light("/L", "point", position=(0.5, 0.5, 0.0))
     np.testing.assert_allclose(pixel(reference_image(scene([light_none], m)), 2, 1), [0.5, 0.0, 0.5])

@@ -115,6 +115,21 @@ def Mesh "L" {{
     assert np.all(areas > 0) and math.isclose(areas.sum(), 3.0, rel_tol=1e-12)
 
 
+def test_concave_quad_among_other_faces(tmp_path):
+    # a triangle and the dart quad with its reflex vertex at index 3 (diagonal 0-2 would fold): mixed-face path
+    p = write(tmp_path, """
+def Mesh "M" {
+    point3f[] points = [(10,0,0),(11,0,0),(10,1,0), (0,0,0),(4,2,0),(0,4,0),(1,2,0)]
+    int[] faceVertexCounts = [3, 4]
+    int[] faceVertexIndices = [0,1,2, 3,4,5,6]
+    uniform token subdivisionScheme = "none"
+}""")
+    m = read_stage(p).shapes[0]
+    areas = tri_areas(m.positions[:, :2], m.indices)
+    assert m.triangle_count == 3 and np.all(areas > 0)
+    assert math.isclose(areas.sum(), 0.5 + shoelace(ARROW), rel_tol=1e-12)
+
+
 def test_mixed_faces_and_holes(tmp_path):
     # a triangle, a convex pentagon, a quad; the quad is a hole
     p = write(tmp_path, """
@@ -375,6 +390,24 @@ def Capsule "Cap" { double radius = 0.5
     np.testing.assert_allclose(cap.positions.min(0), [-0.5, -0.5, -1.0], atol=1e-9)
     np.testing.assert_allclose(cap.positions.max(0), [0.5, 0.5, 1.0], atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(cap.normals, axis=1), 1.0, atol=1e-12)
+
+
+def test_cylinder_1_and_capsule_1_radii(tmp_path):
+    p = write(tmp_path, """
+def Cylinder_1 "F" { double radiusBottom = 1
+    double radiusTop = 0.5
+    double height = 2 }
+def Capsule_1 "C" { double radiusBottom = 0.5
+    double radiusTop = 0.5
+    double height = 2
+    uniform token axis = "Y" }""")
+    s = shapes_by_path(read_stage(p))
+    f = s["/F"]
+    r = np.hypot(f.positions[:, 0], f.positions[:, 1])
+    assert math.isclose(r[f.positions[:, 2] < -0.999].max(), 1.0) and math.isclose(r[f.positions[:, 2] > 0.999].max(), 0.5)
+    c = s["/C"]
+    np.testing.assert_allclose(c.positions.min(0), [-0.5, -1.5, -0.5], atol=1e-9)
+    np.testing.assert_allclose(c.positions.max(0), [0.5, 1.5, 0.5], atol=1e-9)
 
 
 # --------------------------------------------------------------------------------------------- instancing

@@ -61,7 +61,7 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
             groups.setdefault(n.split(".")[0], []).append(i)
         aovs = {g: extra[..., idx] for g, idx in groups.items()}
     return RenderResult(image=np.ascontiguousarray(rgb), aovs=aovs, variant=mi.variant(),
-                        integrator=integ.class_name() if hasattr(integ, "class_name") else str(type(integ).__name__),
+                        integrator=opts.integrator or ("phong_local" if opts.mode == "classic" else "path"),
                         spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
 
 

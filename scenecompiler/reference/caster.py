@@ -67,7 +67,8 @@ def _normalize(v: np.ndarray) -> np.ndarray:
         return v / n
 
 
-def _sphere(s: Sphere, o, d, t_min, t_max):
+def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
+    """The sphere's hit distances t (K,), inf for a miss (shared by :func:`_sphere` and :func:`occluded`)."""
     c = np.asarray(s.center, np.float64)
     r = float(s.radius)
     if not r > 0:
@@ -83,9 +84,14 @@ def _sphere(s: Sphere, o, d, t_min, t_max):
     sq = np.sqrt(np.where(ok, disc, 0.0))
     t0, t1 = -b - sq, -b + sq
     t = np.where((t0 > t_min) & (t0 <= t_max), t0, np.where((t1 > t_min) & (t1 <= t_max), t1, np.inf))
-    t = np.where(ok, t, np.inf)
+    return np.where(ok, t, np.inf)
+
+
+def _sphere(s: Sphere, o, d, t_min, t_max):
+    t = _sphere_t(s, o, d, t_min, t_max)
+    c = np.asarray(s.center, np.float64)
     p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
-    n = (p - c) / r
+    n = (p - c) / float(s.radius)
     return t, p, n, n
 
 
@@ -251,8 +257,42 @@ def cast(scene: Scene, origins: np.ndarray, directions: np.ndarray, *, t_min=0.0
 
 def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarray, *, t_min=0.0,
              t_max=np.inf, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
-    """(K,) bool: whether anything lies on each segment t in (t_min, t_max]."""
-    return intersect(shapes, origins, directions, t_min=t_min, t_max=t_max, max_tests=max_tests).hit
+    """(K,) bool: whether anything lies on each segment t in (t_min, t_max].
+
+    The same per-shape tests as :func:`intersect` (so the same answer), but
+    any hit will do: no closest-hit bookkeeping, no hit points or normals
+    (sphere), and rays already blocked are not tested against later shapes.
+    """
+    o = np.ascontiguousarray(np.asarray(origins, np.float64).reshape(-1, 3))
+    d = np.ascontiguousarray(np.asarray(directions, np.float64).reshape(-1, 3))
+    k = o.shape[0]
+    tmin = np.broadcast_to(np.asarray(t_min, np.float64), (k,))
+    tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
+    triangle_budget_check(shapes, k, max_tests)
+    blocked = np.zeros(k, bool)
+    todo = np.arange(k)
+    for s in shapes:
+        if todo.size == 0:
+            break
+        if todo.size == k:
+            oo, dd, lo, hi = o, d, tmin, tmax
+        else:
+            oo, dd, lo, hi = o[todo], d[todo], tmin[todo], tmax[todo]
+        if isinstance(s, Sphere):
+            t = _sphere_t(s, oo, dd, lo, hi)
+        elif isinstance(s, Disk):
+            t = _disk(s, oo, dd, lo, hi)[0]
+        elif isinstance(s, Rectangle):
+            t = _rectangle(s, oo, dd, lo, hi)[0]
+        elif isinstance(s, TriangleMesh):
+            t = _mesh(s, oo, dd, lo, hi)[0]
+        else:
+            raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
+                             prim=getattr(s, "prim_path", None))
+        hit = np.isfinite(t)
+        blocked[todo[hit]] = True
+        todo = todo[~hit]
+    return blocked
 
 
 def scene_scale(scene: Scene) -> float:

@@ -17,9 +17,25 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import Scene
-from .camera import camera_rays
-from .caster import DEFAULT_MAX_TESTS, cast
+from .camera import rays_from_film, stratum_offsets
+from .caster import DEFAULT_MAX_TESTS, cast, triangle_budget_check
 from .shading import shade
+
+#: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
+#: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
+_CHUNK_SAMPLES = 1 << 15
+
+
+def _threads() -> int:
+    """Worker threads for :func:`reference_image`: ``SCENECOMPILER_REFERENCE_THREADS``, else the cores (<= 8)."""
+    import os
+    v = os.environ.get("SCENECOMPILER_REFERENCE_THREADS")
+    if v:
+        try:
+            return max(1, int(v))
+        except ValueError:
+            pass
+    return max(1, min(8, os.cpu_count() or 1))
 
 
 def _mode(scene: Scene, mode: Optional[str]) -> str:
@@ -41,17 +57,47 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     """
     mode = _mode(scene, mode)
     cam = scene.camera
-    rays = camera_rays(cam, spp)
-    o = rays.origins.reshape(-1, 3)
-    d = rays.directions.reshape(-1, 3)
-    hits = cast(scene, o, d, t_min=0.0, t_max=rays.t_max.reshape(-1), max_tests=max_tests)
-    out = np.empty((o.shape[0], 3))
-    out[:] = np.asarray(scene.light_model.background, np.float64)
-    h = hits.hit
-    if h.any():
-        out[h] = shade(scene, hits.position[h], hits.shading_normal[h], hits.material_index[h], mode=mode,
-                       shadow_epsilon=shadow_epsilon, max_tests=max_tests)
-    return out.reshape(cam.height, cam.width, spp, 3).mean(axis=2)
+    w, h = int(cam.width), int(cam.height)
+    if w < 1 or h < 1:
+        raise SceneError(f"camera resolution {w}x{h} is empty", prim=cam.prim_path)
+    off = stratum_offsets(spp)
+    # The budget is checked once for the whole image (the chunks below would each pass it).
+    triangle_budget_check(scene.shapes, w * h * spp, max_tests)
+    rows = max(1, _CHUNK_SAMPLES // (w * spp))
+    bg = np.asarray(scene.light_model.background, np.float64)
+    out = np.empty((h, w, 3))
+
+    def rows_block(y0: int) -> None:
+        # Per-pixel work only, so chunking changes no value: film coordinates as film_samples()
+        # computes them, for rows y0 .. y1 - 1.
+        y1 = min(h, y0 + rows)
+        ys, xs = np.meshgrid(np.arange(y0, y1, dtype=np.float64), np.arange(w, dtype=np.float64), indexing="ij")
+        film = np.stack([(xs[..., None] + off[None, None, :, 0]) / w,
+                         (ys[..., None] + off[None, None, :, 1]) / h], axis=-1)
+        rays = rays_from_film(cam, film)
+        o = rays.origins.reshape(-1, 3)
+        d = rays.directions.reshape(-1, 3)
+        hits = cast(scene, o, d, t_min=0.0, t_max=rays.t_max.reshape(-1), max_tests=max_tests)
+        val = np.empty((o.shape[0], 3))
+        val[:] = bg
+        hit = hits.hit
+        if hit.any():
+            val[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit], hits.material_index[hit],
+                             mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests)
+        out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
+
+    starts = list(range(0, h, rows))
+    workers = min(len(starts), _threads())
+    if workers <= 1:
+        for y0 in starts:
+            rows_block(y0)
+    else:
+        # numpy releases the GIL inside its array loops, so row blocks overlap on several cores.
+        from concurrent.futures import ThreadPoolExecutor
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for f in [pool.submit(rows_block, y0) for y0 in starts]:
+                f.result()
+    return out
 
 
 def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,

@@ -23,14 +23,17 @@ Classic mode (MODEL.md 2)::
   exp(-d^2/r^2); gl 1/(kc + kl d + kq d^2); inverse_square 1/d^2.
 - Clamp (light_model.clamp): each channel of I clipped to [0, 1] at the end.
 
-**The d = 0 rule** (a point light exactly at the shaded point): L is
-undefined there, so L := N (the light lights the point head-on: L.N = 1,
-R = N) and att is evaluated at d = 0.  inverse_square, and gl with kc = 0,
-are then +inf: the affected channels of I are +inf before clamping and 1
-after; a term whose coefficient is 0 contributes 0, never NaN (0 * inf := 0
-here, and wherever att = inf meets spot = 0).  The spot factor uses the same
-L (so -L.A_s = -N.A_s).  Shadow rays are not cast at d = 0 (nothing can lie
-between).
+**The d = 0 rule** (CONTEXT.md addendum; a point light exactly at the
+shaded point): d < 1e-12 m (:data:`D_ZERO`) counts as d = 0; L is undefined
+there, so L := N (the light lights the point head-on: L.N = 1, R = N).
+Attenuation uses d_eff = max(d, 1e-12) in inverse_square (1/d_eff^2 <= 1e24)
+and in gl where kc + kl d + kq d^2 = 0 (kc = 0 at d = 0); the other modes use
+d = 0 (they are finite there).  The spot factor uses the same L (so
+-L.A_s = -N.A_s).  Shadow rays are not cast at d = 0 (nothing can lie
+between).  **No Inf/NaN out**: the final I per channel is clipped to [0, 1]
+when clamping, else to [0, 3.4028235e38] (float32 max, what the float32
+render can hold) with NaN -> 0 -- a guard, as 0 * inf := 0 is in
+:func:`_safe_mul`.
 
 **Spot factor** (MODEL.md 2 with the UsdLux ShapingAPI softness rule): with
 A_s = normalize(light.direction), c = -L.A_s, theta_c = cutoff_angle and
@@ -86,6 +89,10 @@ from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 
 _SHADOW_EPS_REL = 1e-5
+#: below this distance (metres) a light is at the shading point (CONTEXT.md addendum)
+D_ZERO = 1e-12
+#: float32's largest finite value: the ceiling of an unclamped I (CONTEXT.md addendum)
+FLOAT32_MAX = 3.4028234663852886e38
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -103,6 +110,8 @@ def _unit(v, what: str, light: Light) -> np.ndarray:
 def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
     """att(d, r) of MODEL.md 2 for ``light`` at distances ``d`` (K,); see the module docstring for d = 0."""
     d = np.asarray(d, np.float64)
+    # hard case: light at the shading point: d < 1e-12 m counts as 0 (CONTEXT.md addendum)
+    d = np.where(d < D_ZERO, 0.0, d)
     mode = light.attenuation
     if light.kind == "directional" or mode == "none":
         return np.ones_like(d)
@@ -124,9 +133,12 @@ def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
         if mode == "gl":
             kc, kl, kq = (float(x) for x in light.gl_attenuation)
             den = kc + kl * d + kq * d * d
-            return np.where(den == 0, np.inf, 1.0 / np.where(den == 0, 1.0, den))
-        # inverse_square
-        return np.where(d == 0, np.inf, 1.0 / np.where(d == 0, 1.0, d * d))
+            # hard case: gl with kc = 0 at d = 0: a zero denominator uses d_eff = 1e-12
+            den_eff = kc + kl * D_ZERO + kq * D_ZERO * D_ZERO
+            return 1.0 / np.where(den == 0, den_eff, den)
+        # inverse_square; hard case: d = 0 uses d_eff = max(d, 1e-12)
+        de = np.maximum(d, D_ZERO)
+        return 1.0 / (de * de)
 
 
 def _smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
@@ -144,9 +156,10 @@ def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
     theta_c = math.radians(float(light.cutoff_angle))
     inside = c >= math.cos(theta_c)
     alpha = float(light.spot_exponent)
-    base = np.power(np.maximum(0.0, c), alpha)  # numpy: 0.0 ** 0.0 == 1
+    base = np.power(np.clip(c, 0.0, 1.0), alpha)  # numpy: 0.0 ** 0.0 == 1; a cosine is <= 1
     s = min(1.0, max(0.0, float(light.softness)))
-    if s > 0.0:
+    # hard case: cutoff 0 with softness > 0 gives theta_0 == theta_c: the hard rule (addendum), not 0/0
+    if s > 0.0 and theta_c * s > 0.0:
         theta = np.arccos(np.clip(c, -1.0, 1.0))
         base = base * (1.0 - _smoothstep(theta, theta_c * (1.0 - s), theta_c))
     return np.where(inside, base, 0.0)
@@ -161,9 +174,9 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
         raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
     v = np.asarray(light.position, np.float64) - P
     d = np.linalg.norm(v, axis=-1)
-    zero = d == 0
+    zero = d < D_ZERO  # hard case: the light at the shading point (CONTEXT.md addendum): L := N
     L = np.where(zero[:, None], N, v / np.where(zero, 1.0, d)[:, None])
-    return L, d
+    return L, np.where(zero, 0.0, d)
 
 
 def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> np.ndarray:
@@ -249,6 +262,8 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         factor = _safe_mul(att, spot_factor(light, L))[:, None]
         ndotl = _dot(L, N)
         lit = ndotl > 0
+        # R.E and N.H are cosines of unit vectors: <= 1 (a float64 rounding above 1 would only
+        # matter for a huge n, but is clipped here as in the float32 plugin)
         if lm.shadows:
             lit &= _visible(scene, light, P, N, L, d, lit & (factor[:, 0] != 0), eps, max_tests)
         if m.blinn.any():
@@ -259,16 +274,16 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
             ndoth = np.zeros(P.shape[0])
         R = 2.0 * ndotl[:, None] * N - L
         base = np.where(m.blinn, ndoth, _dot(R, E))
-        S = np.power(np.maximum(0.0, base), m.n)  # 0 ** 0 == 1
+        S = np.power(np.clip(base, 0.0, 1.0), m.n)  # 0 ** 0 == 1
         Cd = np.asarray(light.diffuse_color, np.float64)
         Cs = np.asarray(light.specular_color, np.float64)
         Ca = np.asarray(light.ambient, np.float64)
         bracket = m.ka * Ca + np.where(lit[:, None],
                                        Cd * m.kd * ndotl[:, None] + Cs * m.ks * S[:, None], 0.0)
         I = I + _safe_mul(factor, bracket)
-    if lm.clamp:
-        I = np.clip(I, 0.0, 1.0)
-    return I
+    # hard case: no Inf/NaN out (CONTEXT.md addendum): [0, 1] when clamping, else [0, float32 max], NaN -> 0
+    I = np.where(np.isnan(I), 0.0, I)
+    return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
@@ -285,8 +300,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         if d is None:
             falloff = np.ones(P.shape[0])
         else:
-            with np.errstate(divide="ignore"):
-                falloff = np.where(d == 0, np.inf, 1.0 / np.where(d == 0, 1.0, d * d))
+            de = np.maximum(d, D_ZERO)  # the d = 0 rule's d_eff, as in classic inverse_square
+            falloff = 1.0 / (de * de)
         factor = _safe_mul(falloff, spot_factor(light, wi))
         cos_i = _dot(wi, N)
         active = front & (cos_i > 0) & (factor != 0)

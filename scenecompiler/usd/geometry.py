@@ -322,8 +322,7 @@ _IDENTITY = np.eye(4)
 
 def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.ndarray, tri: np.ndarray,
               normals: Optional[np.ndarray], material: Material, *, flip: bool = False,
-              smooth: bool = False, path: Optional[str] = None, corner_face: Optional[np.ndarray] = None,
-              face_normals_from: Optional[np.ndarray] = None) -> TriangleMesh:
+              smooth: bool = False, path: Optional[str] = None) -> TriangleMesh:
     """Transform an object-space triangle mesh to world space and wrap it as a TriangleMesh.
 
     ``M``: 4x4 world matrix (metres).  ``normals``: object-space per-vertex
@@ -349,20 +348,12 @@ def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.nda
         bad = ~(ln > 1e-30)
         N = N / np.where(bad, 1.0, ln)[:, None]
         if bad.any():
-            geo = _geometric_normals(P, tri, corner_face)
-            N[bad] = geo[bad]
+            # split corners belong to one face each, so the area-weighted normal there is the face normal
+            N[bad] = vertex_normals(P, tri)[bad]
     elif smooth:
         N = vertex_normals(P, tri)
     return TriangleMesh(prim_path=path or str(prim.GetPath()), positions=P, indices=tri, normals=N,
                         material=material)
-
-
-def _geometric_normals(P: np.ndarray, tri: np.ndarray, corner_face: Optional[np.ndarray]) -> np.ndarray:
-    """Per-vertex replacement normals: the vertex's face normal (split corners) or area-weighted normal."""
-    if corner_face is None:
-        return vertex_normals(P, tri)
-    # split layout: vertex i belongs to exactly one face; its triangles' summed cross product is that face's normal
-    return vertex_normals(P, tri)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -485,9 +476,11 @@ def read_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Materia
               subset_materials: Optional[list[tuple[str, np.ndarray, Material]]] = None) -> list[TriangleMesh]:
     """UsdGeom.Mesh -> TriangleMesh (one per bound GeomSubset, plus the rest)."""
     d = mesh_data_cached(ctx, prim)
+    if d.tri.shape[0] == 0:
+        ctx.ignore(prim, "Mesh", "no faces with 3 or more vertices; nothing to draw", warn=False)
+        return []
     if not subset_materials:
-        return [emit_mesh(ctx, prim, M, d.positions, d.tri, d.normals, material, flip=d.flip, smooth=d.smooth,
-                          corner_face=d.corner_face)]
+        return [emit_mesh(ctx, prim, M, d.positions, d.tri, d.normals, material, flip=d.flip, smooth=d.smooth)]
     out = []
     used = np.zeros(d.tri.shape[0], bool)
     nfaces = int(d.face.max()) + 1 if d.face.size else 0
@@ -499,10 +492,10 @@ def read_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Materia
         used |= sel
         if sel.any():
             out.append(emit_mesh(ctx, prim, M, d.positions, d.tri[sel], d.normals, mat, flip=d.flip,
-                                 smooth=d.smooth, path=path, corner_face=d.corner_face))
+                                 smooth=d.smooth, path=path))
     if (~used).any():
         out.append(emit_mesh(ctx, prim, M, d.positions, d.tri[~used], d.normals, material, flip=d.flip,
-                             smooth=d.smooth, corner_face=d.corner_face))
+                             smooth=d.smooth))
     return out
 
 

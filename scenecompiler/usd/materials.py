@@ -16,10 +16,11 @@ specularColor 0, useSpecularWorkflow 0, metallic 0, roughness 0.5, ior 1.5):
     metalness workflow: F0 = ((ior - 1) / (ior + 1))^2, ks = lerp(F0, diffuseColor, metallic),
     kd = diffuseColor * (1 - metallic);
     n = 2 / roughness^4 - 2 with roughness clamped to [1e-3, 1] and n to [0, 1e6];
-    e = emissiveColor; ka = kd; lobe = "blinn", because 2/alpha^2 - 2 (alpha =
-    roughness^2) is the Blinn-Phong exponent matching a microfacet lobe of
-    that roughness (Walter et al. 2007), so the half-vector lobe is the
-    faithful one.  opacity, clearcoat, normal maps, displacement: ignored
+    e = emissiveColor; ka = kd; lobe = "phong": MODEL.md 4 maps a
+    UsdPreviewSurface "to Phong", and a Phong material's default lobe is the
+    R.E one.  (2/alpha^2 - 2, alpha = roughness^2, is the Blinn-Phong
+    exponent matching a microfacet lobe (Walter et al. 2007); we keep the
+    contract's formula and lobe so every implementation of MODEL.md agrees.)  opacity, clearcoat, normal maps, displacement: ignored
     with a note when authored.
 
 An input connected to another shader (a texture, a primvar reader) is noted
@@ -197,7 +198,7 @@ def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
                                                   and neutral is not None and inp.Get(ctx.time) != neutral)):
             ctx.ignore(sprim, f"UsdPreviewSurface inputs:{extra}", "not part of the Phong model", warn=False)
     kd_t, ks_t = rgb(kd), rgb(ks)
-    return Material(name=name, ka=kd_t, kd=kd_t, ks=ks_t, exponent=preview_exponent(rough), emission=e, lobe="blinn")
+    return Material(name=name, ka=kd_t, kd=kd_t, ks=ks_t, exponent=preview_exponent(rough), emission=e, lobe="phong")
 
 
 def display_color_material(ctx: ReadContext, prim: Usd.Prim) -> Material:

@@ -177,6 +177,7 @@ class ReadContext:
 
     def __post_init__(self) -> None:
         self.xf_cache = UsdGeom.XformCache(self.time)
+        self._seen: set[Ignored] = set()
         self._unit = np.diag([self.mpu, self.mpu, self.mpu, 1.0])
 
     # -- errors and notes -------------------------------------------------
@@ -186,12 +187,19 @@ class ReadContext:
     def ignore(self, prim: Any, feature: str, reason: str, *, warn: bool = True) -> None:
         """Record an unsupported feature in Scene.ignored (and warn with the prim path)."""
         p = _path_str(prim) or "/"
-        self.ignored.append(Ignored(p, feature, reason))
+        entry = Ignored(p, feature, reason)
+        if entry in self._seen:  # a prototype's note is made once, not once per instance
+            return
+        self._seen.add(entry)
+        self.ignored.append(entry)
         if warn:
             warnings.warn(f"{self.file}: {p}: {feature}: {reason}", stacklevel=3)
 
     def approximate(self, prim: Any, feature: str, reason: str) -> None:
-        self.approximations.append(Ignored(_path_str(prim) or "/", feature, reason))
+        entry = Ignored(_path_str(prim) or "/", feature, reason)
+        if entry not in self._seen:
+            self._seen.add(entry)
+            self.approximations.append(entry)
 
     # -- transforms -------------------------------------------------------
     def world(self, prim: Usd.Prim) -> np.ndarray:
