@@ -30,6 +30,8 @@ STAMP=.venv/.installed-$(sha1sum pyproject.toml | cut -c1-12)
 if [ ! -f "$STAMP" ]; then
   "$VPY" -m pip install -q --upgrade pip >/dev/null
   "$VPY" -m pip install -q -e ".[test]"
+  # FLIP is optional: the metrics work without it (reported as null).
+  "$VPY" -m pip install -q -e ".[test,metrics]" || echo "setup: flip-evaluator not installed; FLIP will be omitted" >&2
   rm -f .venv/.installed-*; touch "$STAMP"
 fi
 
