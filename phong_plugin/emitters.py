@@ -535,7 +535,9 @@ def _make_classes() -> dict[str, type]:
             """Take the scene's bounding sphere (as Mitsuba's directional.cpp)."""
             self.bounds_known = True
             bb = scene.bbox()
-            eps = float(dr.epsilon(mi.Float)) * 1500.0  # Mitsuba's RayEpsilon
+            # Mitsuba's RayEpsilon (dr.epsilon(Float32) * 1500); a constant because dr.epsilon refuses the
+            # plain Python float that mi.Float is in scalar variants (attach_scene crashed in scalar_rgb).
+            eps = 2.0 ** -24 * 1500.0
             if bb.valid():
                 bs = bb.bounding_sphere()
                 c = bs.center

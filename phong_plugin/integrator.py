@@ -149,7 +149,7 @@ def _attenuation(light, d):
     mode = light.attenuation
     if mode == "none" or light.kind == "directional":
         return None
-    # hard case: r tiny (1e-30) makes 1/r^2 overflow float32 and 0 * inf = NaN at d = 0; use
+    # hard case: r tiny (1e-40, a float32 denormal) makes 1/r overflow float32 and 0 * inf = NaN at d = 0; use
     # (d * (1/r))^2 with 1/r capped at float32 max: finite or +inf, never NaN, 0 at d = 0.
     inv_r = min(1.0 / float(light.radius), FLOAT32_MAX)
     if mode == "linear":

@@ -6,7 +6,7 @@ A *job* is self-contained and JSON-able, so any Dask worker can run it::
      "overrides": [["/World/Key", "inputs:intensity", 2.0]],   # session-layer overrides
      "options": {"mode": None, "spp": None, ...},             # ValidateOptions as a plain dict
      "report_dir": "/abs/report" or None,                     # where the worker writes images
-     "runtime": {"drjit_threads": 1}}                         # not part of the key
+     "images": "full"}                                        # or "quick" (sweeps): not part of the key
 
 and returns a small JSON-able *record* (metrics, timings, passed, the image
 files it wrote, the job key).  :func:`validate_job` is the default job
@@ -24,8 +24,9 @@ Where jobs run (:func:`run_jobs`):
   kernels) is per process.  Each job sets its variant itself
   (:func:`scenecompiler.mitsuba.variants.set_variant`, which also registers
   phong_plugin), so a fresh or restarted worker needs no set-up.  Dr.Jit's
-  own thread pool is limited to ``cores // workers`` threads per worker so
-  that the workers do not oversubscribe the cores.
+  own thread pool is left at its default (all cores) in every worker:
+  ``dr.set_thread_count(1)`` makes Mitsuba's EXR writer (``Bitmap.write``,
+  OpenEXR's thread pool) deadlock in Mitsuba 3.9.1, seen here.
 
 Dask does the scheduling, the retries (``client.submit(..., retries=N)``; a
 worker process that dies is restarted by its nanny and its task rescheduled)
@@ -113,14 +114,23 @@ def job_key(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), o
 
 
 def make_job(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), options: Any = None, *,
-             name: Optional[str] = None, report_dir: Optional[str | os.PathLike] = None) -> dict[str, Any]:
-    """A self-contained job dict (see the module docstring)."""
+             name: Optional[str] = None, report_dir: Optional[str | os.PathLike] = None,
+             images: str = "full") -> dict[str, Any]:
+    """A self-contained job dict (see the module docstring).
+
+    ``images``: "full" writes the error map as a figure with a colour bar (the
+    per-scene report sections); "quick" as a bare colour-mapped PNG, about 50x
+    cheaper, for sweeps of many points.  It does not change any number, so it
+    is not part of the key.
+    """
+    if images not in ("full", "quick"):
+        raise ValueError(f"images must be 'full' or 'quick', got {images!r}")
     path = os.path.abspath(os.fspath(scene))
     ov = _plain([list(o) for o in overrides])
     opts = options_dict(options)
     return {"key": job_key(path, ov, opts), "name": name or os.path.splitext(os.path.basename(path))[0],
             "scene": path, "overrides": ov, "options": opts,
-            "report_dir": os.path.abspath(os.fspath(report_dir)) if report_dir else None, "runtime": {}}
+            "report_dir": os.path.abspath(os.fspath(report_dir)) if report_dir else None, "images": images}
 
 
 # ---------------------------------------------------------------------------- the results file
@@ -300,7 +310,6 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
         except (OSError, TimeoutError) as e:
             raise SceneError(f"cannot connect to the Dask scheduler at {scheduler}: {_reason(e)}") from None
         where = f"scheduler {scheduler}"
-        threads = None
     else:
         n = local_workers(workers)
         # dashboard_address=":0": a free port; the scheduler serves HTTP anyway, and 8787 may be taken by
@@ -309,18 +318,13 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
                                silence_logs=logging.ERROR)
         client = Client(cluster)
         where = f"LocalCluster of {n} processes"
-        # One Dr.Jit thread pool per worker process: share the cores instead of oversubscribing them.
-        threads = max(1, (os.cpu_count() or 1) // n)
     try:
         futures = {}
         for job in todo:
-            j = dict(job)
-            if threads is not None:
-                j["runtime"] = {**j.get("runtime", {}), "drjit_threads": threads}
             # Deterministic task key; the report directory is part of it because the task writes there.
             tkey = "scenecompiler-job-" + job["key"] + "-" + hashlib.sha256(
                 str(job.get("report_dir")).encode()).hexdigest()[:8]
-            futures[client.submit(job_fn, j, key=tkey, retries=retries, pure=False)] = job
+            futures[client.submit(job_fn, job, key=tkey, retries=retries, pure=False)] = job
         for fut in as_completed(futures):
             job = futures[fut]
             if fut.status == "finished":
@@ -346,10 +350,11 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "scene"
 
 
-def write_result_images(result: Any, directory: str, prefix: str) -> dict[str, str]:
+def write_result_images(result: Any, directory: str, prefix: str, style: str = "full") -> dict[str, Any]:
     """EXR (linear) and PNG (sRGB, error map) files of a ValidationResult under ``directory/images``.
 
-    Returns kind -> path relative to ``directory`` (what the records-based report reads).
+    Returns kind -> path relative to ``directory`` (what the records-based report reads);
+    with ``style="quick"`` also ``error_png_lim``, the error map's colour scale.
     """
     import numpy as np
     from .mitsuba.render import write_image
@@ -373,7 +378,12 @@ def write_result_images(result: Any, directory: str, prefix: str) -> dict[str, s
     put("error", "error.exr", array=err)
     put("render_png", "render.png", plots.image_png(result.render))
     put("reference_png", "reference.png", plots.image_png(result.reference))
-    put("error_png", "error.png", plots.error_map_png(result.render, result.reference))
+    if style == "quick":
+        png, lim = plots.error_png_plain(result.render, result.reference)
+        put("error_png", "error.png", png)
+        out["error_png_lim"] = lim
+    else:
+        put("error_png", "error.png", plots.error_map_png(result.render, result.reference))
     if result.global_render is not None:
         put("global_png", "global.png", plots.image_png(result.global_render))
         put("global_error_png", "global_error.png",
@@ -387,7 +397,7 @@ def validate_job(job: dict) -> dict:
     Sets the worker's Mitsuba variant first (phong_plugin registered), writes
     the images into ``job['report_dir']`` when given, and returns
     ``ValidationResult.to_dict()`` plus ``key``, ``overrides``, ``options``,
-    ``job_seconds`` and ``worker`` (host:pid).  A SceneError (bad input) is
+    ``job_seconds``, ``finished_at`` (epoch seconds) and ``worker`` (host:pid).  A SceneError (bad input) is
     not retried: it comes back as a record with ``error`` and ``passed: False``.
     """
     import socket
@@ -399,12 +409,7 @@ def validate_job(job: dict) -> dict:
     base = {"key": job["key"], "name": job["name"], "scene": job["scene"], "overrides": job["overrides"],
             "options": job["options"], "worker": worker}
     try:
-        set_variant(opts.get("variant") or "auto")
-        threads = (job.get("runtime") or {}).get("drjit_threads")
-        if threads:
-            import drjit as dr  # after set_variant: it points Dr.Jit at libLLVM before the first import
-            if dr.thread_count() != int(threads):
-                dr.set_thread_count(int(threads))
+        set_variant(opts.get("variant") or "auto")  # per process: Mitsuba's variant is process state
         vo = ValidateOptions(**opts)
         result = validate_scene(job["scene"], vo, overrides=[tuple(o) for o in job["overrides"]])
     except SceneError as e:
@@ -412,10 +417,12 @@ def validate_job(job: dict) -> dict:
                 "job_seconds": time.perf_counter() - t0}
     result.name = job["name"]
     if job.get("report_dir"):
-        result.images = write_result_images(result, job["report_dir"], f"{_safe(job['name'])}-{job['key'][:8]}")
+        result.images = write_result_images(result, job["report_dir"], f"{_safe(job['name'])}-{job['key'][:8]}",
+                                            job.get("images", "full"))
     rec = result.to_dict()
     rec.update(base)
     rec["job_seconds"] = time.perf_counter() - t0
+    rec["finished_at"] = time.time()  # wall clock (s since the epoch): throughput without warm-up
     return _plain(rec)
 
 

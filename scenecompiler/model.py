@@ -336,10 +336,13 @@ def scene_features(scene: Scene) -> frozenset[str]:
         f.add("two_sided")
     if lm.shadows:
         f.add("shadows")
-    if not lm.local_viewer:
-        f.add("infinite_viewer")
-    if lm.clamp:
-        f.add("clamp")
+    if lm.mode == "classic":  # the viewer model and clamping are classic-only (MODEL.md 2)
+        if not lm.local_viewer:
+            f.add("infinite_viewer")
+        if lm.clamp:
+            f.add("clamp")
+    else:
+        f.discard("ambient")  # no physical meaning (MODEL.md 3)
     f.add("mode:" + lm.mode)
     kinds = {type(s).__name__.lower() for s in scene.shapes}
     f.update("shape:" + k for k in kinds)

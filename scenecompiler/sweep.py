@@ -165,7 +165,8 @@ def run_sweep(scene: str, specs: Sequence[str], *, report: Optional[str] = None,
                            camera=camera, time=time)
     stem = os.path.splitext(os.path.basename(scene))[0]
     pts = sweep_points(params)
-    jobs = [batch.make_job(scene, ov, opts, name=f"{stem}-p{i:04d}", report_dir=report) for i, ov in enumerate(pts)]
+    jobs = [batch.make_job(scene, ov, opts, name=f"{stem}-p{i:04d}", report_dir=report, images="quick")
+            for i, ov in enumerate(pts)]
     res = batch.run_jobs(jobs, job_fn, workers=workers, scheduler=scheduler, results_dir=report, resume=resume,
                          retries=batch.DEFAULT_RETRIES if retries is None else retries, progress=progress)
     by_key = res.by_key
@@ -195,6 +196,17 @@ def _metric_keys(records: Sequence[dict]) -> list[str]:
                 found.append(k)
     order = {m: i for i, m in enumerate(PLOT_METRICS)}
     return sorted(found, key=lambda k: (order.get(k, len(order)), k))
+
+
+def _table_keys(points: Sequence[dict]) -> list[str]:
+    """The sweep table's metric columns: the plotted metrics plus mean abs error and the fraction over tol."""
+    recs = [p["record"] for p in points if p["record"] and not p["record"].get("error")]
+    keys = _metric_keys(recs)
+    present = set()
+    for r in recs:
+        present |= set((r.get("metrics") or {}).get(r.get("primary") or "", {}) or {})
+    extra = [k for k in ("mean_abs", "fraction_over_tol", "nan_pixels") if k in present]
+    return keys[:1] + [k for k in extra if k == "mean_abs"] + keys[1:] + [k for k in extra if k != "mean_abs"]
 
 
 def spans_decades(values: Sequence[float], decades: float = 2.0) -> bool:
@@ -273,5 +285,5 @@ def write_sweep_report(result: SweepResult, directory: str) -> tuple[str, str]:
     html_path = os.path.join(directory, "report.html")
     _atomic_write(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
     _atomic_write(html_path, render_sweep_html(result.scene, params, done, sweep_plots(result), directory,
-                                               failures=result.failures))
+                                               failures=result.failures, metric_names=_table_keys(done)))
     return html_path, json_path

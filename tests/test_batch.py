@@ -179,3 +179,65 @@ def test_a_killed_worker_costs_a_retry_not_the_run(tmp_path, cluster):
     victim = next(l for l in lines if l["name"] == "j1")
     assert victim["pid"] != died  # it finished in another (restarted) process
     assert victim["metrics"] == square_job(jobs[1])["metrics"]
+
+
+# ---------------------------------------------------------------------------- end to end (real renders, 32x24)
+
+@pytest.fixture(scope="module")
+def tiny_scenes(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scenes")
+    text = open(DEFAULT).read()
+    assert "resolution = (320, 240)" in text and "inputs:shininess = 50" in text
+    a, b = d / "a.usda", d / "b.usda"
+    a.write_text(text.replace("resolution = (320, 240)", "resolution = (32, 24)"))
+    b.write_text(text.replace("resolution = (320, 240)", "resolution = (32, 24)")
+                 .replace("inputs:shininess = 50", "inputs:shininess = 5"))
+    return [str(a), str(b)]
+
+
+def test_validate_numbers_identical_serial_local_distributed(tmp_path, tiny_scenes, cluster):
+    from scenecompiler.api import validate_paths
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    runs = {}
+    for label, kw in (("serial", {"workers": 1}), ("local", {"workers": 2}),
+                      ("distributed", {"scheduler": cluster.scheduler_address})):
+        rep = tmp_path / label
+        out = validate_paths(tiny_scenes, report=str(rep), **kw)
+        assert [r.scene_path for r in out] == tiny_scenes
+        runs[label] = out
+        data = json.loads((rep / "report.json").read_text())
+        assert [s["name"] for s in data["scenes"]] == ["a", "b"] and data["passed"] is True
+        page = (rep / "report.html").read_text()
+        assert page.count("<section") == 2 and page.count("data:image/png") == 6  # images inlined from files
+        for r in out:
+            for kind in ("render", "reference", "error", "render_png", "error_png"):
+                assert (rep / r.images[kind]).is_file()
+    workers = {r.record["worker"] for r in runs["local"]}
+    assert all(str(os.getpid()) not in w for w in workers)
+    for i in range(2):
+        s, l, d = (runs[k][i] for k in ("serial", "local", "distributed"))
+        assert s.metrics == l.metrics == d.metrics  # exactly, every metric of every comparison
+        assert s.passed == l.passed == d.passed
+    # ... and the in-process path without Dask gives the same numbers again.
+    direct = validate_scene(tiny_scenes[1], ValidateOptions())
+    assert batch._plain(direct.metrics) == runs["serial"][1].metrics
+    # the two scenes differ (shininess 50 vs 5), so equality above is not vacuous
+    assert runs["serial"][0].metrics["aov"]["rmse"] != runs["serial"][1].metrics["aov"]["rmse"]
+
+
+def test_cli_validate_several_scenes(tmp_path, tiny_scenes):
+    p = subprocess.run([sys.executable, "-m", "scenecompiler", "validate", *tiny_scenes, "--workers", "1",
+                        "--report", str(tmp_path / "r")], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.count("PASS ") == 2 and "report.html" in p.stdout
+    keys = [l["key"] for l in _lines(tmp_path / "r" / "results.jsonl")]
+    # --resume: nothing left to run, the same records
+    p2 = subprocess.run([sys.executable, "-m", "scenecompiler", "validate", *tiny_scenes, "--workers", "1",
+                         "--resume", "--report", str(tmp_path / "r")], capture_output=True, text=True, timeout=300,
+                        cwd=ROOT)
+    assert p2.returncode == 0, p2.stderr
+    assert [l["key"] for l in _lines(tmp_path / "r" / "results.jsonl")] == keys
+    p3 = subprocess.run([sys.executable, "-m", "scenecompiler", "validate", tiny_scenes[0],
+                         str(tmp_path / "missing.usda"), "--workers", "1"], capture_output=True, text=True,
+                        timeout=300, cwd=ROOT)
+    assert p3.returncode == 2 and "missing.usda" in p3.stderr and "Traceback" not in p3.stderr

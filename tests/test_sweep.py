@@ -187,3 +187,71 @@ def test_cli_bad_param_exits_2_with_one_line(tmp_path):
     assert "default.usda" in err and "/World/Key" in err and "inputs:nope" in err
     p = cli("sweep", DEFAULT, "--param", "/World/Key.inputs:intensity=one", "--workers", "1")
     assert p.returncode == 2 and "inputs:intensity" in p.stderr
+
+
+# ---------------------------------------------------------------------------- end to end (real renders, 32x24)
+
+def test_a_sweep_point_equals_the_file_edited_by_hand(tmp_path, tiny):
+    """The session-layer override must give exactly what authoring the value in the file gives."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    from scenecompiler.batch import _plain
+    import numpy as np
+    before = open(tiny).read()
+    res = sweep.run_sweep(tiny, ["/World/Key.inputs:intensity=0.5,2",
+                                 "/World/Looks/RedPlastic/Phong.inputs:shininess=8"],
+                          report=str(tmp_path / "rep"), workers=1)
+    assert res.passed and len(res.points) == 2
+    assert open(tiny).read() == before  # the user's file is never rewritten
+    edited = tmp_path / "edited.usda"
+    assert "float inputs:intensity = 1" in before
+    edited.write_text(before.replace("float inputs:intensity = 1", "float inputs:intensity = 2")
+                      .replace("float inputs:shininess = 50", "float inputs:shininess = 8"))
+    direct = validate_scene(str(edited), ValidateOptions())
+    point = res.points[1]["record"]
+    assert point["metrics"] == _plain(direct.metrics)
+    import mitsuba as mi
+    img = np.array(mi.Bitmap(str(tmp_path / "rep" / point["images"]["render"])), dtype=np.float32)
+    assert np.array_equal(img, direct.render.astype(np.float32))
+    # the two points differ: the override reached the render
+    assert res.points[0]["record"]["metrics"]["aov"]["rmse"] != point["metrics"]["aov"]["rmse"]
+
+
+def test_cli_sweep_parallel_report_and_exit_0(tmp_path, tiny):
+    rep = tmp_path / "rep"
+    p = cli("sweep", tiny, "--param", "/World/Key.inputs:intensity=0.01,1,5", "--param",
+            "/World/Key.inputs:color=(1,1,1),(1,0.5,0.25)", "--workers", "2", "--report", str(rep))
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.count("PASS #") == 6 and "6 of 6 points" in p.stdout
+    data = json.loads((rep / "report.json").read_text())
+    assert data["passed"] and [q["type"] for q in data["params"]] == ["float", "color3f"]
+    assert len({q["key"] for q in data["points"]}) == 6
+    workers = {q["record"]["worker"] for q in data["points"]}
+    assert len(workers) >= 1 and all(w.split(":")[1] != str(os.getpid()) for w in workers)
+    html = (rep / "report.html").read_text()
+    assert "max_abs against /World/Key.inputs:intensity (log x)" in html
+    assert "delta_e2000_mean against /World/Key.inputs:color" in html  # CIEDE2000 mean plotted when present
+    lines = (rep / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 6
+
+
+def test_cli_sweep_exit_1_when_a_point_fails(monkeypatch, tmp_path):
+    from scenecompiler import cli as cli_mod
+    monkeypatch.setattr(batch, "validate_job", fake_job)  # serial: the runner's default job, in-process
+    code = cli_mod.main(["sweep", DEFAULT, "--param", "/World/Key.inputs:intensity=1,1000", "--param",
+                         "/World/Looks/RedPlastic/Phong.inputs:shininess=50", "--workers", "1",
+                         "--report", str(tmp_path / "r")])
+    assert code == 1
+    code = cli_mod.main(["sweep", DEFAULT, "--param", "/World/Key.inputs:intensity=1,2", "--workers", "1"])
+    assert code == 0
+
+
+def test_cli_sweep_exit_2_when_a_point_is_bad_input(tmp_path, tiny, capsys):
+    """A value the reader rejects (negative radius) is bad input: report written, one line, exit 2."""
+    from scenecompiler import cli as cli_mod
+    code = cli_mod.main(["sweep", tiny, "--param", "/World/Ball.radius=1,-1", "--workers", "1",
+                         "--report", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 2 and "/World/Ball" in err and "radius" in err
+    data = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert [p["passed"] for p in data["points"]] == [True, False]
+    assert "radius" in data["points"][1]["record"]["error"]

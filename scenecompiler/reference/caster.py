@@ -75,16 +75,22 @@ def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
         raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
     oc = o - c
     dd = np.einsum("ij,ij->i", d, d)
-    b = np.einsum("ij,ij->i", oc, d) / dd
+    b = np.einsum("ij,ij->i", oc, d)
+    b /= dd
     # Distance^2 from the centre to the ray's line, computed from the foot of
     # the perpendicular: far more accurate than b^2 - c for distant spheres.
-    foot = oc - b[:, None] * d
-    disc = (r * r - np.einsum("ij,ij->i", foot, foot)) / dd
+    foot = np.multiply(b[:, None], d)
+    np.subtract(oc, foot, out=foot)
+    disc = np.einsum("ij,ij->i", foot, foot)
+    np.subtract(r * r, disc, out=disc)
+    disc /= dd
     ok = disc >= 0
     sq = np.sqrt(np.where(ok, disc, 0.0))
-    t0, t1 = -b - sq, -b + sq
-    t = np.where((t0 > t_min) & (t0 <= t_max), t0, np.where((t1 > t_min) & (t1 <= t_max), t1, np.inf))
-    return np.where(ok, t, np.inf)
+    t0 = np.negative(b)
+    t1 = t0 + sq
+    t0 -= sq
+    t = np.where((t1 > t_min) & (t1 <= t_max) & ok, t1, np.inf)
+    return np.where((t0 > t_min) & (t0 <= t_max) & ok, t0, t)
 
 
 def _sphere(s: Sphere, o, d, t_min, t_max):
@@ -131,10 +137,14 @@ def _rectangle(s: Rectangle, o, d, t_min, t_max):
     c = np.asarray(s.center, np.float64)
     t, p, finite = _plane(c, n, o, d, t_min, t_max)
     q = p - c
-    g = np.array([[u @ u, u @ v], [u @ v, v @ v]])
-    rhs = np.stack([q @ u, q @ v], axis=-1)
-    st = np.linalg.solve(g, rhs.T).T
-    inside = (np.abs(st[:, 0]) <= 1.0) & (np.abs(st[:, 1]) <= 1.0)
+    # The 2x2 Gram system [[uu, uv], [uv, vv]] (s, t) = (q.u, q.v), solved by Cramer's rule (one
+    # determinant for all rays; the Gram matrix is positive definite since u x v != 0).
+    uu, uv, vv = float(u @ u), float(u @ v), float(v @ v)
+    det = uu * vv - uv * uv
+    qu, qv = q @ u, q @ v
+    st_s = (vv * qu - uv * qv) / det
+    st_t = (uu * qv - uv * qu) / det
+    inside = (np.abs(st_s) <= 1.0) & (np.abs(st_t) <= 1.0)
     t = np.where(finite & inside, t, np.inf)
     nrm = np.broadcast_to(n, p.shape)
     return t, p, nrm, nrm

@@ -23,7 +23,7 @@ from .shading import shade
 
 #: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
 #: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
-_CHUNK_SAMPLES = 1 << 15
+_CHUNK_SAMPLES = 1 << 16
 
 
 def _threads() -> int:

@@ -154,7 +154,9 @@ def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
     axis = _unit(light.direction, "spot direction", light)
     c = -(L @ axis)
     theta_c = math.radians(float(light.cutoff_angle))
-    inside = c >= math.cos(theta_c)
+    # hard case: the view exactly at the cutoff cosine is lit (addendum); cos(radians(90)) = 6e-17 in
+    # float64 would put c = 0 outside, so exact angles get exact cosines (cos 90 = 0, cos 60 = 0.5)
+    inside = c >= round(math.cos(theta_c), 15)
     alpha = float(light.spot_exponent)
     base = np.power(np.clip(c, 0.0, 1.0), alpha)  # numpy: 0.0 ** 0.0 == 1; a cosine is <= 1
     s = min(1.0, max(0.0, float(light.softness)))

@@ -267,11 +267,14 @@ def write_records_report(records: Sequence[dict], directory: str | os.PathLike, 
 
 
 def render_sweep_html(scene: str, params: Sequence[dict], points: Sequence[dict], plots_png: Sequence[tuple[str, bytes]],
-                      directory: str, *, failures: dict[str, str] | None = None) -> str:
+                      directory: str, *, failures: dict[str, str] | None = None,
+                      metric_names: Sequence[str] | None = None) -> str:
     """The sweep page: swept parameters, metric plots, and a table of every point.
 
     ``params``: dicts with ``label``, ``type``, ``values``; ``points``: dicts with ``index``,
-    ``values`` (label -> value), ``record``; ``plots_png``: (caption, PNG bytes).
+    ``values`` (label -> value), ``record``; ``plots_png``: (caption, PNG bytes);
+    ``metric_names``: the table's metric columns (flattened names of the primary
+    comparison; default: every number it has).
     Per-point images are linked (relative paths under ``images/``), not inlined, so
     large sweeps stay a small page.
     """
@@ -291,8 +294,8 @@ def render_sweep_html(scene: str, params: Sequence[dict], points: Sequence[dict]
         for cap, png in plots_png:
             out.append(f"<figure>{_img(png, cap)}<figcaption>{html.escape(cap)}</figcaption></figure>")
         out.append("</div>")
-    metric_names: list[str] = []
-    for p in points:
+    metric_names = list(metric_names) if metric_names is not None else []
+    for p in points if not metric_names else ():
         for k, v in _flatten(_primary_metrics(p["record"])):
             if k not in metric_names and isinstance(v, (int, float)) and not isinstance(v, bool):
                 metric_names.append(k)
@@ -306,6 +309,8 @@ def render_sweep_html(scene: str, params: Sequence[dict], points: Sequence[dict]
         imgs = r.get("images") or {}
         links = " ".join(f'<a href="{html.escape(imgs[k])}">{k.replace("_png", "")}</a>'
                          for k in ("render_png", "reference_png", "error_png") if imgs.get(k))
+        if imgs.get("error_png_lim") is not None:  # the bare error map's colour scale (blue -lim .. red +lim)
+            links += f" (&plusmn;{_fmt(imgs['error_png_lim'])})"
         cells = "".join(f"<td>{_fmt(p['values'].get(q['label']))}</td>" for q in params)
         mcells = ("".join(f"<td>{_fmt(flat.get(m, ''))}</td>" for m in metric_names) if not r.get("error")
                   else f'<td colspan="{len(metric_names) or 1}">{html.escape(r["error"])}</td>')

@@ -135,3 +135,18 @@ def param_plot_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]]
     fig.savefig(buf, format="png")
     plt.close(fig)
     return buf.getvalue()
+
+
+def error_png_plain(render: np.ndarray, reference: np.ndarray) -> tuple[bytes, float]:
+    """The signed error map of :func:`error_map_png` as a bare colour-mapped PNG (no axes, no colour bar).
+
+    One pixel per pixel, RdBu_r on [-lim, lim]; returns (PNG bytes, lim) so a page
+    can state the scale.  About 50x cheaper than the figure: for sweeps of many points.
+    """
+    plt = _plt()
+    err = np.nan_to_num(np.asarray(render, np.float64) - np.asarray(reference, np.float64), nan=0.0,
+                        posinf=1e30, neginf=-1e30).mean(axis=-1)
+    lim = float(np.max(np.abs(err))) or 1e-12
+    buf = io.BytesIO()
+    plt.imsave(buf, err, cmap="RdBu_r", vmin=-lim, vmax=lim, format="png")
+    return buf.getvalue(), lim
