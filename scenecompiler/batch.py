@@ -19,7 +19,8 @@ Where jobs run (:func:`run_jobs`):
   so results can be compared with the parallel runs.
 - otherwise, with ``scheduler``: ``Client(scheduler)`` on an existing cluster.
 - otherwise: an embedded ``distributed.LocalCluster(processes=True,
-  n_workers=workers or os.cpu_count(), threads_per_worker=1)``: one process
+  n_workers=workers or os.cpu_count(), threads_per_worker=1)`` (never more
+  workers than jobs; a single job left runs in-process): one process
   per worker because Mitsuba/Dr.Jit state (variant, registered plugins, JIT
   kernels) is per process.  Each job sets its variant itself
   (:func:`scenecompiler.mitsuba.variants.set_variant`, which also registers
@@ -272,8 +273,9 @@ def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: O
                desc="validate", dynamic_ncols=True)
     where = "serial"
     try:
-        if todo and (scheduler or local_workers(workers) > 1):
-            where = _run_dask(todo, job_fn, workers, scheduler, retries, finish, failures, bar)
+        n_local = min(local_workers(workers), len(todo))  # no idle worker processes for a few jobs
+        if todo and (scheduler or n_local > 1):
+            where = _run_dask(todo, job_fn, n_local, scheduler, retries, finish, failures, bar)
         else:
             for job in todo:
                 last: Optional[BaseException] = None
@@ -283,8 +285,11 @@ def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: O
                     except Exception as e:  # the same policy as Dask's retries, in-process
                         last = e
                         continue
-                    finish(job, rec)
                     last = None
+                    try:
+                        finish(job, rec)
+                    except Exception as e:  # the record itself was unusable: not worth a retry
+                        last = e
                     break
                 if last is not None:
                     failures[job["key"]] = _reason(last)
@@ -311,7 +316,7 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
             raise SceneError(f"cannot connect to the Dask scheduler at {scheduler}: {_reason(e)}") from None
         where = f"scheduler {scheduler}"
     else:
-        n = local_workers(workers)
+        n = int(workers)
         # dashboard_address=":0": a free port; the scheduler serves HTTP anyway, and 8787 may be taken by
         # another cluster on the machine (a warning, and a conflict, otherwise).
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",

@@ -120,7 +120,7 @@ PATH_MAX_DEPTH = 2
 MAX_WAVEFRONT = 1 << 22
 EQUIVALENCE_TOL = 1e-9
 
-FULL = dict(width=128, spp=(1, 4, 16, 64, 256, 1024), scalar_width=32, scalar_spp=(1, 4, 16),
+FULL = dict(width=64, spp=(1, 4, 16, 64, 256, 1024), scalar_width=32, scalar_spp=(1, 4, 16),
             reference_cost_width=1024, repeats=3)
 QUICK = dict(width=32, spp=(1, 4, 16, 64), scalar_width=8, scalar_spp=(1, 4), reference_cost_width=128,
              repeats=1)
@@ -826,8 +826,14 @@ def _plots(res: dict) -> list[tuple[str, bytes]]:
         for cfg in res["configs"]:
             rs = sorted((r for r in res["rows"] if (r["scene"], r["variant"], r["width"], r["sampler"], r["config"])
                          == (scene, variant, width, sampler, cfg)), key=lambda r: r["spp"])
+            label = cfg
+            if not rs and cfg == "phong_local":
+                # phong_local runs with the stratified sampler only; its cost does not depend on the sampler
+                rs = sorted((r for r in res["rows"] if (r["scene"], r["variant"], r["width"], r["sampler"], r["config"])
+                             == (scene, variant, width, "stratified", cfg)), key=lambda r: r["spp"])
+                label = "phong_local (stratified)"
             if rs:
-                series[cfg] = ([r["render_s"] for r in rs], [max(r["rmse"], 1e-12) for r in rs])
+                series[label] = ([r["render_s"] for r in rs], [max(r["rmse"], 1e-12) for r in rs])
         if series:
             title = f"{scene}: {variant}, {width}px, {sampler} sampler (points: spp sweep)"
             figs.append((title, loglog_png(series, "render time (s)", "RMSE against the reference", title)))

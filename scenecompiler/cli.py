@@ -97,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("scenes", nargs="+")
     sp.add_argument("--report", default=None)
     sp.add_argument("--quick", action="store_true", help="a small sweep for tests (well under a minute)")
-    sp.add_argument("--width", type=int, default=None, help="image width of the JIT variants (default 128; quick 32)")
+    sp.add_argument("--width", type=int, default=None, help="image width of the JIT variants (default 64; quick 32)")
     sp.add_argument("--spp", default=None, help="spp sweep, comma-separated squares (default 1,4,16,64,256,1024)")
     sp.add_argument("--scalar-width", type=int, default=None, help="scalar_rgb image width (default 32; quick 8)")
     sp.add_argument("--scalar-spp", default=None, help="scalar_rgb spp sweep (default 1,4,16; quick 1,4)")

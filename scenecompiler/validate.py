@@ -102,7 +102,10 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, fl
     aov = mi.load_dict({"type": "aov", "aovs": "pp:position,nn:sh_normal,si:shape_index"})
     img = np.array(mi.render(ms, integrator=aov, spp=1, seed=mscene_opts.seed), dtype=np.float64)
     shapes = list(ms.shapes())
-    ids = np.array(ms.shapes_dr(), dtype=np.int64) if hasattr(ms, "shapes_dr") else np.arange(1, len(shapes) + 1)
+    try:  # registry ids, as the aov integrator's shape_index reports them
+        ids = np.array(ms.shapes_dr(), dtype=np.int64)
+    except (AttributeError, TypeError):  # scalar variants have no shapes_dr(): ids follow the shape order
+        ids = np.arange(1, len(shapes) + 1)
     id_to_model = {}
     for k, sh in enumerate(shapes):
         sid = sh.id()
@@ -169,11 +172,12 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                          "classic mode at 1 spp)", file=path)
     for k, ref in refs.items():
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
+        metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
     primary = "aov" if "aov" in refs else "analytic"
     m = metrics[primary]
     if primary == "aov":
-        ok = _finite_ok(m) and m["max_abs"] is not None and m["max_abs"] <= tol
-        crit = "aov: max abs <= tol and no NaN/Inf"
+        ok = _finite_ok(m) and m["max_scaled_error"] <= tol
+        crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
     else:
         ok = _finite_ok(m) and m["fraction_over_tol"] <= options.silhouette_fraction
         crit = (f"analytic: no NaN/Inf and at most {options.silhouette_fraction:.0%} of pixels over tol "
@@ -203,6 +207,19 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                             primary=primary, metrics=metrics, render=res.image, reference=refs[primary],
                             reference_kind=primary, timings=timings, features=sorted(scene.features), notes=notes,
                             global_render=g_render, global_direct=g_direct, global_metrics=g_metrics)
+
+
+def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
+    """max |render - reference| / max(1, |reference|): absolute for values up to 1 (every clamped
+    image), relative above 1, so one tolerance serves unclamped HDR values (1e24 at a light at the
+    shading point) too.  Non-finite pixels give inf."""
+    r = np.asarray(render, np.float64)
+    ref = np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
+    if not np.all(np.isfinite(e)):
+        return float("inf")
+    return float(e.max()) if e.size else 0.0
 
 
 def default_spp(scene: Scene) -> int:

@@ -49,6 +49,12 @@ def die_once_job(job: dict) -> dict:
     return square_job(job)
 
 
+def always_die_job(job: dict) -> dict:
+    if _value(job) == 1.0:
+        os._exit(17)
+    return square_job(job)
+
+
 def counting_job(job: dict) -> dict:
     """Appends to a per-job counter file; fails deliberately for odd values while FAIL exists."""
     d = job["report_dir"]
@@ -241,3 +247,13 @@ def test_cli_validate_several_scenes(tmp_path, tiny_scenes):
                          str(tmp_path / "missing.usda"), "--workers", "1"], capture_output=True, text=True,
                         timeout=300, cwd=ROOT)
     assert p3.returncode == 2 and "missing.usda" in p3.stderr and "Traceback" not in p3.stderr
+
+
+def test_a_job_that_always_kills_its_worker_fails_alone(tmp_path, cluster):
+    """After distributed's allowed-failures the job is a KilledWorker failure; the others finish."""
+    jobs = _jobs([0, 1, 2], tmp_path)
+    res = batch.run_jobs(jobs, always_die_job, scheduler=cluster.scheduler_address, results_dir=tmp_path)
+    assert list(res.failures) == [jobs[1]["key"]] and "KilledWorker" in res.failures[jobs[1]["key"]]
+    assert sorted(l["name"] for l in _lines(tmp_path / "results.jsonl")) == ["j0", "j2"]
+    with pytest.raises(batch.BatchError, match="1 of 3 jobs failed"):
+        batch.raise_for_errors(res)

@@ -134,10 +134,12 @@ def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None, shape_id: Op
     m = mi.Mesh(shape_id or mesh.prim_path or "mesh", mesh.positions.shape[0], mesh.indices.shape[0], props,
                 has_vertex_normals=has_n)
     params = mi.traverse(m)
-    params["vertex_positions"] = mi.Float(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
-    params["faces"] = mi.UInt32(np.ascontiguousarray(mesh.indices, dtype=np.uint32).ravel())
+    # The buffers' own types: mi.Float is a Python float in scalar variants, a JIT array elsewhere.
+    ftype, itype = type(params["vertex_positions"]), type(params["faces"])
+    params["vertex_positions"] = ftype(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
+    params["faces"] = itype(np.ascontiguousarray(mesh.indices, dtype=np.uint32).ravel())
     if has_n:
-        params["vertex_normals"] = mi.Float(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
+        params["vertex_normals"] = ftype(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
     params.update()
     return m
 

@@ -101,32 +101,34 @@ def _sphere(s: Sphere, o, d, t_min, t_max):
     return t, p, n, n
 
 
-def _plane(center, normal, o, d, t_min, t_max):
+def _plane_t(center, normal, o, d, t_min, t_max):
+    """Hit distances with the plane (K,) (inf: none in range) and the indices of the finite ones."""
     denom = d @ normal
     with np.errstate(invalid="ignore", divide="ignore"):
         t = ((center - o) @ normal) / denom
     t = np.where((denom != 0) & (t > t_min) & (t <= t_max), t, np.inf)
-    finite = np.isfinite(t)
-    p = o + np.where(finite, t, 0.0)[:, None] * d
-    return t, p, finite
+    return t, np.nonzero(np.isfinite(t))[0]
 
 
-def _disk(s: Disk, o, d, t_min, t_max):
+def _disk_t(s: Disk, o, d, t_min, t_max):
+    """(t, unit normal): the disk's hit distances (inf for a miss)."""
     n = np.asarray(s.normal, np.float64)
     nn = np.linalg.norm(n)
     if not (nn > 0 and s.radius > 0):
         raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
     n = n / nn
     c = np.asarray(s.center, np.float64)
-    t, p, finite = _plane(c, n, o, d, t_min, t_max)
-    q = p - c
+    t, idx = _plane_t(c, n, o, d, t_min, t_max)
+    # The inside test only where the plane is hit in range (for shadow rays: rarely).
+    ti = t[idx]
+    q = (o[idx] + ti[:, None] * d[idx]) - c
     inside = np.einsum("ij,ij->i", q, q) <= s.radius * s.radius
-    t = np.where(finite & inside, t, np.inf)
-    nrm = np.broadcast_to(n, p.shape)
-    return t, p, nrm, nrm
+    t[idx] = np.where(inside, ti, np.inf)
+    return t, n
 
 
-def _rectangle(s: Rectangle, o, d, t_min, t_max):
+def _rect_t(s: Rectangle, o, d, t_min, t_max):
+    """(t, unit normal): the rectangle's hit distances (inf for a miss)."""
     u = np.asarray(s.u, np.float64)
     v = np.asarray(s.v, np.float64)
     n = np.cross(u, v)
@@ -135,8 +137,9 @@ def _rectangle(s: Rectangle, o, d, t_min, t_max):
         raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
     n = n / nn
     c = np.asarray(s.center, np.float64)
-    t, p, finite = _plane(c, n, o, d, t_min, t_max)
-    q = p - c
+    t, idx = _plane_t(c, n, o, d, t_min, t_max)
+    ti = t[idx]
+    q = (o[idx] + ti[:, None] * d[idx]) - c
     # The 2x2 Gram system [[uu, uv], [uv, vv]] (s, t) = (q.u, q.v), solved by Cramer's rule (one
     # determinant for all rays; the Gram matrix is positive definite since u x v != 0).
     uu, uv, vv = float(u @ u), float(u @ v), float(v @ v)
@@ -145,9 +148,22 @@ def _rectangle(s: Rectangle, o, d, t_min, t_max):
     st_s = (vv * qu - uv * qv) / det
     st_t = (uu * qv - uv * qu) / det
     inside = (np.abs(st_s) <= 1.0) & (np.abs(st_t) <= 1.0)
-    t = np.where(finite & inside, t, np.inf)
+    t[idx] = np.where(inside, ti, np.inf)
+    return t, n
+
+
+def _flat_hits(t, n, o, d):
+    p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
     nrm = np.broadcast_to(n, p.shape)
     return t, p, nrm, nrm
+
+
+def _disk(s: Disk, o, d, t_min, t_max):
+    return _flat_hits(*_disk_t(s, o, d, t_min, t_max), o, d)
+
+
+def _rectangle(s: Rectangle, o, d, t_min, t_max):
+    return _flat_hits(*_rect_t(s, o, d, t_min, t_max), o, d)
 
 
 def _mesh(s: TriangleMesh, o, d, t_min, t_max):
@@ -291,9 +307,9 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         if isinstance(s, Sphere):
             t = _sphere_t(s, oo, dd, lo, hi)
         elif isinstance(s, Disk):
-            t = _disk(s, oo, dd, lo, hi)[0]
+            t = _disk_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, Rectangle):
-            t = _rectangle(s, oo, dd, lo, hi)[0]
+            t = _rect_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, TriangleMesh):
             t = _mesh(s, oo, dd, lo, hi)[0]
         else:

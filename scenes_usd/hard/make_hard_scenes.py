@@ -41,7 +41,7 @@ class Tol:
     rtol: float = 2.0 ** -16
     atol: float = 2.0 ** -22
     sens: bool = False
-    why: str = "float32 rounding: 2^-16 relative, 2^-22 absolute"
+    why: str = "float32 rounding only"
 
     def text(self) -> str:
         s = f"rel {self.rtol:.2g} + abs {self.atol:.2g}"
@@ -50,8 +50,8 @@ class Tol:
         return f"{s}: {self.why}"
 
 
-EXACT = Tol(why="edge values exact in float32: relative 2^-16 (accumulated rounding), abs 2^-22")
-SENS = Tol(sens=True, why="float32 rounding plus the model's own spread under 16-ulp input errors")
+EXACT = Tol(why="the edge values are exact in float32: only rounding allowed")
+SENS = Tol(sens=True, why="rounding plus the model's own spread")
 
 
 @dataclass(frozen=True)
