@@ -202,7 +202,8 @@ def _build_class(variant: str) -> type:
         # for a lobe of n = 1e9 the relevant d = 1 - cos(alpha) ~ 1e-9, where
         # float32 1 - d rounds to 1 and log(1 - d) would be 0, not -d.
         w = 1.0 - d
-        return dr.select(w == 1.0, -d, dr.log(w) * (-d) / (w - 1.0))
+        # hard case: scalar variants evaluate both select branches (Python floats): no 0/0 at w = 1.
+        return dr.select(w == 1.0, -d, dr.log(w) * (-d) / dr.select(w == 1.0, 1.0, w - 1.0))
 
     def expm1(t):
         # exp(t) - 1 for t <= 0 without cancellation: sampling n = 1e9 gives
@@ -361,12 +362,21 @@ def _build_class(variant: str) -> type:
                 pdf = dr.select(n == 0.0, wo.z * INV_PI, pdf)
                 return v, pdf
             s = wi + wo
-            ls = dr.norm(s)
-            # 1 - H.z = (s.x^2 + s.y^2) / (|s| (|s| + s.z)), free of cancellation.
-            d = (s.x * s.x + s.y * s.y) / (ls * (ls + s.z))
-            v = pow_lobe(s.z / ls, d, n)
+            # hard case: grazing wi, wo (z ~ 1e-30) make |s|^2 underflow in float32 (inf/NaN eval and
+            # pdf); scale s by its largest component first, and keep every denominator non-zero
+            # (scalar variants evaluate both branches of a select).
+            m = dr.maximum(dr.maximum(dr.abs(s.x), dr.abs(s.y)), dr.abs(s.z))
+            m = dr.select(m > 0.0, m, 1.0)
+            t = s * dr.rcp(m)
+            lt = dr.norm(t)
+            lt_safe = dr.select(lt > 0.0, lt, 1.0)
+            # 1 - H.z = (t.x^2 + t.y^2) / (|t| (|t| + t.z)), free of cancellation (scale-free).
+            den = lt_safe * (lt_safe + t.z)
+            d = (t.x * t.x + t.y * t.y) / dr.select(den > 0.0, den, 1.0)
+            v = pow_lobe(t.z / lt_safe, d, n)
             # pdf(h) = (n+1)/(2 pi) (N.H)^n and dwo/dh = 4 (wo.H) = 2 |s|.
-            pdf = (n + 1.0) * INV_2PI * v / (2.0 * ls)
+            ls = m * lt_safe
+            pdf = (n + 1.0) * INV_2PI * v / (2.0 * dr.select(ls > 0.0, ls, 1.0))
             return v, pdf
 
         def _norm(self, n):
@@ -405,7 +415,7 @@ def _build_class(variant: str) -> type:
                 return mi.Float(1.0)
             ls, ld = luminance(ks, si), luminance(kd, si)
             tot = ls + ld
-            return dr.select(tot > 0.0, ls / tot, 0.0)
+            return dr.select(tot > 0.0, ls / dr.select(tot > 0.0, tot, 1.0), 0.0)
 
         # ------------------------------------------------------ BSDF interface
         def eval(self, ctx, si, wo, active=True):
@@ -451,7 +461,8 @@ def _build_class(variant: str) -> type:
             cos_o = wo.z
             f, pdf = self._mixture(wi, wo, kd, ks, n, p_spec, spec_on, diff_on)
             ok = active & (cos_o > 0.0) & (pdf > 0.0)
-            weight = dr.select(ok, f * (cos_o / pdf), 0.0)
+            # hard case: scalar variants evaluate both branches: never divide by a zero pdf.
+            weight = dr.select(ok, f * (cos_o / dr.select(pdf > 0.0, pdf, 1.0)), 0.0)
             if flip is not None:
                 wo = mi.Vector3f(wo.x, wo.y, dr.select(flip, -wo.z, wo.z))
             bs.wo = wo

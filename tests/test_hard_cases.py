@@ -182,23 +182,14 @@ def _dirs(cosines):
     return np.array(out)
 
 
-# Known failures of phong_plugin/bsdf.py (owned by another helper; reported with reproducers, not
-# edited here).  strict: when bsdf.py is fixed these XPASS and fail, so the marks must be removed.
-BSDF_SCALAR = pytest.mark.xfail(strict=True, raises=ZeroDivisionError, reason=(
-    "bsdf.py in scalar_rgb divides Python floats: ZeroDivisionError, e.g. phong n=0 sample with wi = (0,0,1), "
-    "u = (0.5, 0.5); eval/pdf with wi = (0,0,1), wo = (0,0,1) (bsdf.py:366 and :454)"))
-BSDF_BLINN = pytest.mark.xfail(strict=True, raises=AssertionError, reason=(
-    "bsdf.py blinn in llvm_ad_rgb: wi = (1,0,1e-30), wo = (-1,0,1e-30) (grazing mirror pair, H = N): "
-    "eval = inf for n > 0 and pdf = inf for every n"))
-
-
 def _bsdf_params():
     out = []
     for v in VARIANTS:
         for lobe in ("phong", "blinn"):
             for two in (False, True):
-                marks = [BSDF_SCALAR] if v == "scalar_rgb" else [BSDF_BLINN] if lobe == "blinn" else []
-                out.append(pytest.param(v, lobe, two, marks=marks, id=f"{v}-{lobe}-{'two' if two else 'one'}"))
+                # These cases found two bugs in bsdf.py (scalar ZeroDivisionError on eager selects;
+                # Blinn |wi + wo|^2 underflow at grazing incidence), both guarded there now.
+                out.append(pytest.param(v, lobe, two, id=f"{v}-{lobe}-{'two' if two else 'one'}"))
     return out
 
 
