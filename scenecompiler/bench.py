@@ -82,7 +82,16 @@ for with ``dr.sync_thread()``.  Big sweeps render in passes of at most
 :data:`MAX_WAVEFRONT` camera samples (Mitsuba's ``samples_per_pass``).  Efficiency =
 1 / (MSE * render seconds).  Time to RMSE 1e-3: log-log interpolation
 between the sweep points around 1e-3, or, when the sweep ends above it, the
-last point extrapolated with RMSE ~ 1/sqrt(time) (Monte Carlo).
+last point extrapolated with RMSE ~ 1/sqrt(time) (Monte Carlo).  Small
+images are dominated by the per-render launch cost, so the headlines also
+give a big-image estimate: the spp each integrator needs for RMSE 1e-3 (from
+the sweep, in spp: per-pixel noise does not depend on the image size) times
+its per-spp cost measured on the reference-cost image (1 megapixel by
+default), against ``phong_local``'s measured 1 spp render there.
+
+Reference cost: a ``reference_cost_width``-square 1 spp float64 reference
+(classic equivalent, and physical) against the 1 spp renders of the same
+image; best of several runs for both (the machine may be shared).
 
 Public API: :class:`BenchOptions`, :func:`run_bench`, :func:`write_report`,
 :func:`format_table`, :func:`classic_equivalent`, :func:`builtin_scene_dict`,
@@ -490,22 +499,40 @@ def _clean(v):
     return v
 
 
+#: spp of the big-image renders that give the per-sample cost for the 1-megapixel time-to-1e-3 estimate.
+BIG_SPP = 4
+
+
 def _reference_cost(scene: Scene, width: int, variant: str, seed: int, repeats: int) -> dict:
-    """A ``width``-square float64 reference (classic equivalent and physical) against the 1 spp renders."""
+    """A ``width``-square float64 reference (classic equivalent and physical) against the 1 spp renders.
+
+    Every time is the best of ``max(2, repeats)`` runs (renders after a warm-up): on a machine shared
+    with other work the minimum is the least disturbed figure, for the reference as for the renders.
+    Also renders ``direct`` and ``direct_builtin`` at :data:`BIG_SPP` spp with both samplers, for the
+    per-sample cost at this size (``{config}_{sampler}_per_spp_s``).
+    """
     from .mitsuba.variants import set_variant
     from .reference import reference_image
+    n = max(2, repeats)
     sq = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=width))
-    out: dict[str, Any] = {"width": width, "height": width, "lights": len(scene.lights), "variant": variant}
+    out: dict[str, Any] = {"width": width, "height": width, "lights": len(scene.lights), "variant": variant,
+                           "timing": f"best of {n}"}
     set_variant(variant)
     for config in ("phong_local", "direct_builtin", "direct"):
-        m = measure(config_dict(config, sq, 1, "stratified", seed), 1, seed, repeats)
-        out[f"{config}_render_s"] = m["render_s"]
-    t = time.perf_counter()
-    reference_image(classic_equivalent(sq), spp=1, mode="classic")
-    out["reference_classic_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    reference_image(physical_scene(sq), spp=1, mode="physical")
-    out["reference_physical_s"] = time.perf_counter() - t
+        m = measure(config_dict(config, sq, 1, "stratified", seed), 1, seed, n)
+        out[f"{config}_render_s"] = min(m["render_runs_s"])
+    for config in ("direct_builtin", "direct"):
+        for sampler in SAMPLERS:
+            m = measure(config_dict(config, sq, BIG_SPP, sampler, seed), BIG_SPP, seed, n)
+            out[f"{config}_{sampler}_per_spp_s"] = min(m["render_runs_s"]) / BIG_SPP
+    for mode, src in (("classic", classic_equivalent(sq)), ("physical", physical_scene(sq))):
+        ts = []
+        for _ in range(n):
+            t = time.perf_counter()
+            reference_image(src, spp=1, mode=mode)
+            ts.append(time.perf_counter() - t)
+        out[f"reference_{mode}_s"] = min(ts)
+        out[f"reference_{mode}_runs_s"] = ts
     out["ratio_classic_vs_phong_local"] = out["reference_classic_s"] / out["phong_local_render_s"]
     out["ratio_physical_vs_direct"] = out["reference_physical_s"] / out["direct_render_s"]
     out["ratio_physical_vs_direct_builtin"] = out["reference_physical_s"] / out["direct_builtin_render_s"]
@@ -740,9 +767,24 @@ def _headlines(res: dict) -> dict:
                                              r["time_ratio"] for r in sc if r["spp"] == top}
         if name in res["reference_cost"]:
             rc = res["reference_cost"][name]
+            # Time to RMSE 1e-3 for a big image: the spp each configuration needs (from this sweep: the
+            # per-pixel noise does not depend on the image size) times its measured per-spp cost there.
+            big = {}
+            for sampler in res["samplers"]:
+                for cfg in ("direct_builtin", "direct"):
+                    pts = [(r["spp"], r["rmse"]) for r in rows if r["scene"] == name and r["variant"] == v
+                           and r["width"] == width and r["sampler"] == sampler and r["config"] == cfg]
+                    need, how = time_to_rmse(pts)
+                    per = rc.get(f"{cfg}_{sampler}_per_spp_s")
+                    if need and per:
+                        big[f"{cfg}_{sampler}"] = {"spp_needed": need, "spp_how": how, "seconds": need * per}
+            pl = rc["phong_local_render_s"]
+            e[f"time_to_1e-3_at_{rc['width']}x{rc['height']}_estimate"] = {
+                "phong_local_s": pl, **{k: dict(d, phong_local_ratio=pl / d["seconds"]) for k, d in big.items()}}
             e["reference_cost"] = {k: rc[k] for k in ("width", "ratio_classic_vs_phong_local", "ratio_physical_vs_direct",
                                                       "ratio_physical_vs_direct_builtin", "reference_classic_s",
-                                                      "phong_local_render_s")}
+                                                      "reference_physical_s", "phong_local_render_s",
+                                                      "direct_render_s", "direct_builtin_render_s", "timing")}
         h[name] = e
     return h
 

@@ -95,7 +95,8 @@ def Scope "Render" {
     sc2 = read_stage(p, camera="/Cam", width=32, mode="classic")
     assert sc2.camera.prim_path == "/Cam" and (sc2.camera.width, sc2.camera.height) == (32, 24)
     assert sc2.light_model.mode == "classic"
-    assert {"two_sided", "shadows", "infinite_viewer"} <= sc.features and "clamp" not in sc.features
+    # physical mode: the viewer model and clamping are classic-only, so not features of this scene
+    assert {"two_sided", "shadows"} <= sc.features and not {"clamp", "infinite_viewer"} & sc.features
 
 
 def test_light_model_from_root_prim_and_custom_layer_data(tmp_path):
