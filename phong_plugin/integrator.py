@@ -12,6 +12,7 @@ from typing import Optional
 import drjit as dr
 import mitsuba as mi
 
+from .emitters import _rgb as _emitter_rgb
 from .emitters import spot_factor
 
 __all__ = ["register", "Plan", "make_plan", "AOV_NAMES"]
@@ -97,24 +98,8 @@ def _floats3(v) -> tuple[float, float, float]:
 
 
 def _rgb_prop(props, name: str, default) -> tuple[float, float, float]:
-    if name not in props:
-        return default
-    v = props[name]
-    try:
-        if isinstance(v, (int, float)):
-            return (float(v),) * 3
-        if isinstance(v, mi.Texture):
-            if v.is_spatially_varying():
-                raise ValueError
-            si = dr.zeros(mi.SurfaceInteraction3f) if dr.is_jit_v(mi.Float) else mi.SurfaceInteraction3f()
-            c = v.eval(si)
-            vals = [float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i]) for i in range(len(c))]
-            return (vals[0],) * 3 if len(vals) == 1 else tuple(vals[:3])
-        if len(v) == 3:
-            return (float(v[0]), float(v[1]), float(v[2]))
-    except (TypeError, ValueError):
-        pass
-    raise ValueError(f"phong_local: '{name}' must be a float or a constant RGB colour (got {type(v).__name__})")
+    """A constant RGB option (float, 3-vector, rgb colour or constant texture), parsed as the emitters do."""
+    return _emitter_rgb("phong_local", props, name, default)
 
 
 def _bool_prop(props, name: str, default: bool) -> bool:

@@ -94,30 +94,18 @@ class ValidationResult:
 def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, float]:
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp)."""
     import mitsuba as mi
-    from .mitsuba.build import BuildOptions, build_scene_dict, load_scene
+    from .mitsuba.build import BuildOptions, load_scene
+    from .mitsuba.render import model_shape_index
     from .reference import shade_points
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
     ms = load_scene(scene, opts)
     aov = mi.load_dict({"type": "aov", "aovs": "pp:position,nn:sh_normal,si:shape_index"})
     img = np.array(mi.render(ms, integrator=aov, spp=1, seed=mscene_opts.seed), dtype=np.float64)
-    shapes = list(ms.shapes())
-    try:  # registry ids, as the aov integrator's shape_index reports them
-        ids = np.array(ms.shapes_dr(), dtype=np.int64)
-    except (AttributeError, TypeError):  # scalar variants have no shapes_dr(): ids follow the shape order
-        ids = np.arange(1, len(shapes) + 1)
-    id_to_model = {}
-    for k, sh in enumerate(shapes):
-        sid = sh.id()
-        if sid.startswith("shape") and sid[5:].isdigit():
-            id_to_model[int(ids[k])] = int(sid[5:])
-        elif hasattr(sh, "_model_index"):
-            id_to_model[int(ids[k])] = sh._model_index
     h, w = img.shape[:2]
     pos = img[..., 0:3].reshape(-1, 3)
     nrm = img[..., 3:6].reshape(-1, 3)
-    sidx = np.rint(img[..., 6].reshape(-1)).astype(np.int64)
-    shape_index = np.array([id_to_model.get(int(s), -1) for s in sidx], dtype=np.int64)
+    shape_index = model_shape_index(ms, img[..., 6]).reshape(-1)
     out = shade_points(scene, pos, nrm, shape_index, mode=mode)
     return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0
 

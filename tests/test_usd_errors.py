@@ -1,26 +1,13 @@
 """scenecompiler.usd bad input: each case gives one SceneError line naming file, prim and attribute."""
 from __future__ import annotations
 
-import re
 
 import pytest
 
 from scenecompiler.errors import SceneError
 from scenecompiler.usd import read_stage
 
-
-def compact(body: str) -> str:
-    while True:
-        new = re.sub(r"([^\s{])[ \t]*\}[ \t]*$", r"\1\n}", body, flags=re.M)
-        if new == body:
-            return body
-        body = new
-
-
-def write(tmp_path, body: str, name: str = "s.usda"):
-    p = tmp_path / name
-    p.write_text(f'#usda 1.0\n(\nupAxis = "Y"\nmetersPerUnit = 1\n)\n{compact(body)}\n')
-    return p
+from usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
 
 
 def error_of(path, **kw) -> SceneError:

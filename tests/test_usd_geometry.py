@@ -5,7 +5,6 @@ Expectations are computed by hand (closed form) in each test, never read back fr
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 import pytest
@@ -15,22 +14,7 @@ from scenecompiler.model import Rectangle, Sphere, TriangleMesh
 from scenecompiler.usd import read_stage
 from scenecompiler.usd.geometry import ear_clip, triangulate
 
-
-def write(tmp_path, body: str, *, up: str = "Y", mpu: float | None = 1.0, extra: str = "", name: str = "s.usda"):
-    meta = f'upAxis = "{up}"\n' + (f"metersPerUnit = {mpu}\n" if mpu is not None else "") + extra
-    p = tmp_path / name
-    # usda needs a newline between the last property and "}": let the scenes below write "{ a = 1 }" compactly
-    body = compact(body)
-    p.write_text(f"#usda 1.0\n(\n{meta})\n{body}\n")
-    return p
-
-
-def compact(body: str) -> str:
-    while True:
-        new = re.sub(r"([^\s{])[ \t]*\}[ \t]*$", r"\1\n}", body, flags=re.M)
-        if new == body:
-            return body
-        body = new
+from usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
 
 
 def shapes_by_path(scene):

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 import pytest
@@ -11,19 +10,7 @@ from scenecompiler.errors import SceneError
 from scenecompiler.model import DEFAULT_MATERIAL, Material
 from scenecompiler.usd import read_stage
 
-
-def compact(body: str) -> str:
-    while True:
-        new = re.sub(r"([^\s{])[ \t]*\}[ \t]*$", r"\1\n}", body, flags=re.M)
-        if new == body:
-            return body
-        body = new
-
-
-def write(tmp_path, body: str, name: str = "s.usda"):
-    p = tmp_path / name
-    p.write_text(f'#usda 1.0\n(\nupAxis = "Y"\nmetersPerUnit = 1\n)\n{compact(body)}\n')
-    return p
+from usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
 
 
 def material(name: str, shader_id: str, inputs: str) -> str:

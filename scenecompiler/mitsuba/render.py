@@ -65,6 +65,33 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
                         spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
 
 
+def model_shape_index(mscene, shape_index_image: np.ndarray) -> np.ndarray:
+    """Map the ``aov`` integrator's ``shape_index`` channel to indices into ``Scene.shapes`` (-1: miss).
+
+    Each shape is built with the id ``shape<N>`` (N its index in the model); the aov integrator
+    reports registry ids, which ``Scene.shapes_dr()`` lists in ``Scene.shapes()`` order.
+    """
+    shapes = list(mscene.shapes())
+    try:
+        ids = np.array(mscene.shapes_dr(), dtype=np.int64)
+    except (AttributeError, TypeError):  # scalar variants have no shapes_dr(): ids follow the shape order
+        ids = np.arange(1, len(shapes) + 1)
+    lut = {}
+    for k, sh in enumerate(shapes):
+        sid = sh.id()
+        if sid.startswith("shape") and sid[5:].isdigit():
+            lut[int(ids[k])] = int(sid[5:])
+    raw = np.rint(np.asarray(shape_index_image, dtype=np.float64)).astype(np.int64)
+    keys = np.array(sorted(lut), dtype=np.int64)
+    vals = np.array([lut[k] for k in keys], dtype=np.int64)
+    out = np.full(raw.shape, -1, dtype=np.int64)
+    if keys.size:
+        pos = np.clip(np.searchsorted(keys, raw), 0, keys.size - 1)
+        hit = keys[pos] == raw
+        out[hit] = vals[pos[hit]]
+    return out
+
+
 def srgb_encode(linear: np.ndarray) -> np.ndarray:
     """IEC 61966-2-1 sRGB transfer function on values clipped to [0, 1]."""
     x = np.clip(np.nan_to_num(linear, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)

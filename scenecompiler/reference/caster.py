@@ -261,11 +261,13 @@ def intersect(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarr
             raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
                              prim=getattr(s, "prim_path", None))
         closer = t < best_t
-        best_t = np.where(closer, t, best_t)
-        best_p = np.where(closer[:, None], p, best_p)
-        best_ng = np.where(closer[:, None], ng, best_ng)
-        best_ns = np.where(closer[:, None], ns, best_ns)
-        best_s = np.where(closer, i, best_s)
+        c3 = closer[:, None]
+        # In place (no new (K, 3) arrays per shape); the same values as np.where(closer, new, best).
+        np.copyto(best_t, t, where=closer)
+        np.copyto(best_p, p, where=c3)
+        np.copyto(best_ng, ng, where=c3)
+        np.copyto(best_ns, ns, where=c3)
+        best_s[closer] = i
     mat = np.full(k, -1, np.int64)
     if materials is not None and len(shapes):
         table = list(materials)

@@ -53,24 +53,14 @@ def error_map_png(render: np.ndarray, reference: np.ndarray, title: str = "rende
 
 def loglog_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
                title: str = "") -> bytes:
-    """One line per series name: (x values, y values) on log-log axes."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4.2), dpi=100)
+    """One line per series name: (x values, y values) on log-log axes (non-positive values dropped)."""
+    clean = {}
     for name, (x, y) in series.items():
         x = np.asarray(x, float); y = np.asarray(y, float)
         ok = (x > 0) & (y > 0) & np.isfinite(x) & np.isfinite(y)
         if ok.any():
-            ax.loglog(x[ok], y[ok], marker="o", ms=3, label=name)
-    ax.set_xlabel(xlabel); ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title, fontsize=10)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+            clean[name] = (x[ok], y[ok])
+    return lines_png(clean, xlabel, ylabel, title, logx=True, logy=True)
 
 
 def lines_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
@@ -88,7 +78,8 @@ def lines_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xla
     if title:
         ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    if series:
+        ax.legend(fontsize=7)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

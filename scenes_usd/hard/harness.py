@@ -158,63 +158,15 @@ def _use(variant: str) -> None:
 def _shape_index(ms, scene_model) -> np.ndarray:
     """Model shape index per pixel from Mitsuba's aov integrator (the mapping validate.py uses)."""
     import mitsuba as mi
+    from scenecompiler.mitsuba.render import model_shape_index
     aov = mi.load_dict({"type": "aov", "aovs": "si:shape_index"})
     img = np.array(mi.render(ms, integrator=aov, spp=1), dtype=np.float64)
-    shapes = list(ms.shapes())
-    try:
-        ids = np.array(ms.shapes_dr(), dtype=np.int64)
-    except (AttributeError, TypeError):
-        # scalar variants: Scene.shapes_dr() cannot convert its return value (TypeError); the aov
-        # integrator reports 1-based scene order there
-        ids = np.arange(1, len(shapes) + 1)
-    id_to_model = {}
-    for k, sh in enumerate(shapes):
-        sid = sh.id()
-        if sid.startswith("shape") and sid[5:].isdigit():
-            id_to_model[int(ids[k])] = int(sid[5:])
-    s = np.rint(img[..., 0]).astype(np.int64)
-    return np.vectorize(lambda v: id_to_model.get(int(v), -1), otypes=[np.int64])(s)
-
-
-def _mesh_object_any_variant(mesh, bsdf, emitter=None, shape_id=None):
-    """``scenecompiler.mitsuba.build.mesh_object`` with the buffers typed as the mesh expects.
-
-    Workaround (reported to the lead): build.mesh_object wraps the buffers in ``mi.Float`` /
-    ``mi.UInt32``, which are Python scalars in scalar_rgb, so every TriangleMesh fails to load there
-    (TypeError: only 0-dimensional arrays can be converted to Python scalars).  The mesh's own
-    parameter types (``drjit.scalar.ArrayXf`` / ``ArrayXu`` in scalar_rgb) work in every variant.
-    """
-    import mitsuba as mi
-    props = mi.Properties()
-    if bsdf is not None:
-        props["bsdf"] = bsdf
-    if emitter is not None:
-        props["emitter"] = emitter
-    has_n = mesh.normals is not None
-    m = mi.Mesh(shape_id or mesh.prim_path or "mesh", mesh.positions.shape[0], mesh.indices.shape[0], props,
-                has_vertex_normals=has_n)
-    params = mi.traverse(m)
-    F, U = type(params["vertex_positions"]), type(params["faces"])
-    params["vertex_positions"] = F(np.ascontiguousarray(mesh.positions, dtype=np.float32).ravel())
-    params["faces"] = U(np.ascontiguousarray(mesh.indices, dtype=np.uint32).ravel())
-    if has_n:
-        params["vertex_normals"] = F(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
-    params.update()
-    return m
+    return model_shape_index(ms, img[..., 0])
 
 
 def load(scene, opts):
-    """build.load_scene, with :func:`_mesh_object_any_variant` in scalar variants (see there)."""
-    import mitsuba as mi
     from scenecompiler.mitsuba import build
-    if dr_is_jit():
-        return build.load_scene(scene, opts)
-    orig = build.mesh_object
-    build.mesh_object = _mesh_object_any_variant
-    try:
-        return build.load_scene(scene, opts)
-    finally:
-        build.mesh_object = orig
+    return build.load_scene(scene, opts)
 
 
 def dr_is_jit() -> bool:
