@@ -16,8 +16,14 @@ from .model import Scene
 
 def load(path: str, *, mode: Optional[str] = None, width: Optional[int] = None, height: Optional[int] = None,
          camera: Optional[str] = None, time: Optional[float] = None) -> Scene:
+    import warnings
     from .usd import read_stage
-    return read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode)
+    scene = read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode)
+    if not scene.lights and not any(scene.light_model.ambient) and not any(m.has_emission for m in scene.materials):
+        # MODEL.md lights only what the USD file lights: say so rather than leave a user with a black image.
+        warnings.warn(f"{path}: the scene has no lights, no DomeLight and no emission: the image will be "
+                      "the background only", RuntimeWarning, stacklevel=2)
+    return scene
 
 
 def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
