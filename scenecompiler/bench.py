@@ -710,8 +710,9 @@ def _ratios(rows: list[dict]) -> list[dict]:
         tb = tt.get((scene, variant, width, sampler, base), {}).get("seconds")
         out.append({"kind": "builtin", "scene": scene, "variant": variant, "width": width, "sampler": sampler,
                     "spp": spp, "config": config, "baseline": base, "time_ratio": r["render_s"] / b["render_s"],
-                    "efficiency_ratio": (r["efficiency"] / b["efficiency"]
-                                         if math.isfinite(r["efficiency"]) and b["efficiency"] > 0 else math.inf),
+                    # None where the baseline is exact (inf efficiency: e.g. one light, no noise to compare)
+                    "efficiency_ratio": (None if not math.isfinite(b["efficiency"]) else
+                                         r["efficiency"] / b["efficiency"] if b["efficiency"] > 0 else math.inf),
                     "time_to_target_ratio": (ta / tb) if ta and tb else None})
     # scalar against each JIT variant, same configuration, size, sampler and spp
     for (scene, variant, width, sampler, spp, config), r in idx.items():
@@ -877,6 +878,8 @@ def _plots(res: dict) -> list[tuple[str, bytes]]:
             if rs:
                 series[label] = ([r["render_s"] for r in rs], [max(r["rmse"], 1e-12) for r in rs])
         if series:
+            ts = [t for x, _ in series.values() for t in x if t > 0]
+            series[f"RMSE {RMSE_TARGET:g}"] = ([min(ts), max(ts)], [RMSE_TARGET, RMSE_TARGET])
             title = f"{scene}: {variant}, {width}px, {sampler} sampler (points: spp sweep)"
             figs.append((title, loglog_png(series, "render time (s)", "RMSE against the reference", title)))
     return figs

@@ -15,7 +15,6 @@ scalar_rgb sweep when scalar works, reference cost at 128x128) is shared by the 
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
