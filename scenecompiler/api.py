@@ -45,7 +45,9 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
     spp = spp or (1 if m == "classic" else 64)
     if integrator == "phong_local" and m == "physical":
         m = "classic"
-    opts = BuildOptions(mode=m, integrator=integrator, spp=spp)
+    # Physical renders are Monte Carlo estimates: a jittered sampler (an unjittered one would put the
+    # integrator's light choice on fixed strata: biased with several lights). Classic: pixel centres.
+    opts = BuildOptions(mode=m, integrator=integrator, spp=spp, jitter=(m == "physical"))
     if progress:
         import sys
         print(f"rendering {scene.camera.width}x{scene.camera.height} at {spp} spp ...", file=sys.stderr, flush=True)

@@ -268,28 +268,9 @@ def builtin_scene_dict(scene: Scene, integrator: dict, sensor: dict) -> dict:
 
 
 def _load(d: dict):
-    """``mi.load_dict`` for a dict of :func:`~scenecompiler.mitsuba.build.build_scene_dict`'s shape.
-
-    The same steps as :func:`scenecompiler.mitsuba.build.load_scene` (BSDF objects handed to the
-    shapes, meshes from numpy), for a dict the bench has edited.
-    """
-    import mitsuba as mi
-    from .mitsuba.build import mesh_object
-    d = dict(d)
-    meshes = d.pop("__meshes__", [])
-    bsdfs = {k: mi.load_dict(v) for k, v in list(d.items()) if k.startswith("mat") and isinstance(v, dict)}
-    for k in bsdfs:
-        del d[k]
-    for k, v in list(d.items()):
-        if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
-            d[k] = dict(v, bsdf=bsdfs[v["bsdf"]["id"]])
-    for key, mesh, mat_key, emitter in meshes:
-        em = mi.load_dict(emitter) if emitter is not None else None
-        d[key] = mesh_object(mesh, bsdfs[mat_key], em, shape_id=key)
-    ms = mi.load_dict(d)
-    from phong_plugin.emitters import attach_scene
-    attach_scene(ms)
-    return ms
+    """Load an edited scene dict (see :func:`scenecompiler.mitsuba.build.load_scene_dict`)."""
+    from .mitsuba.build import load_scene_dict
+    return load_scene_dict(d)
 
 
 def _sampler(kind: str, spp: int, seed: int) -> dict:

@@ -40,6 +40,7 @@ from .model import Scene
 DEFAULT_TOL = {"classic": 1e-4, "physical": 2e-3}
 DEFAULT_SPP = {"classic": 1, "physical": 16}
 SILHOUETTE_FRACTION = 0.01
+SHADOW_FRACTION = 0.001
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,7 @@ class ValidateOptions:
     analytic: bool = True
     seed: int = 0
     silhouette_fraction: float = SILHOUETTE_FRACTION
+    shadow_fraction: float = SHADOW_FRACTION
 
 
 @dataclass
@@ -131,16 +133,24 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                        height=options.height, mode=options.mode, **extra)
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
+    full_scene = scene
+    notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
+    if mode == "physical":
+        scene, excluded = physical_validation_scene(scene)
+        notes += excluded
     spp = options.spp or default_spp(scene)
-    # A deterministic render (1 spp: no sampling noise) is held to the classic tolerance.
-    tol = options.tol if options.tol is not None else (DEFAULT_TOL["classic"] if spp == 1 else DEFAULT_TOL[mode])
+    # A deterministic render (no sampling noise) is held to the classic tolerance.
+    deterministic = mode == "physical" or spp == 1
+    tol = options.tol if options.tol is not None else (DEFAULT_TOL["classic"] if deterministic else DEFAULT_TOL[mode])
     variant = set_variant(options.variant)
     integrator = "phong_local" if mode == "classic" else "direct"
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
-    res = render_scene(scene, bopts, warmup=True)
+    if mode == "physical":
+        res = render_per_light(scene, bopts)
+    else:
+        res = render_scene(scene, bopts, warmup=True)
     timings["compile"] = res.compile_seconds
     timings["render"] = res.render_seconds
-    notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
 
     metrics: dict[str, dict] = {}
     refs: dict[str, np.ndarray] = {}
@@ -164,8 +174,14 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     primary = "aov" if "aov" in refs else "analytic"
     m = metrics[primary]
     if primary == "aov":
-        ok = _finite_ok(m) and m["max_scaled_error"] <= tol
-        crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
+        if scene.light_model.shadows:
+            # A point on a shadow terminator can be visible in float32 and occluded in float64.
+            ok = _finite_ok(m) and m["fraction_over_tol"] <= options.shadow_fraction
+            crit = (f"aov (shadows on): no NaN/Inf and at most {options.shadow_fraction:.1%} of pixels over tol "
+                    "(points on shadow boundaries may flip visibility between float32 and float64)")
+        else:
+            ok = _finite_ok(m) and m["max_scaled_error"] <= tol
+            crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
     else:
         ok = _finite_ok(m) and m["fraction_over_tol"] <= options.silhouette_fraction
         crit = (f"analytic: no NaN/Inf and at most {options.silhouette_fraction:.0%} of pixels over tol "
@@ -180,8 +196,11 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         from .compare import compare as _cmp
         t2 = time.perf_counter()
         g_spp = max(spp, 64)
-        gp = render_scene(scene, BuildOptions(mode="physical", integrator="path", spp=g_spp, seed=options.seed))
-        gd = render_scene(scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp, seed=options.seed))
+        # The whole scene (area lights and environment included), as Monte Carlo estimates.
+        gp = render_scene(full_scene, BuildOptions(mode="physical", integrator="path", spp=g_spp,
+                                                   seed=options.seed, jitter=True))
+        gd = render_scene(full_scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp,
+                                                   seed=options.seed, jitter=True))
         g_render, g_direct = gp.image, gd.image
         diff = g_render.astype(np.float64) - g_direct.astype(np.float64)
         g_metrics = {"spp": g_spp, "mean_added": float(np.mean(diff)), "max_added": float(np.max(diff)),
@@ -211,14 +230,57 @@ def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
 
 
 def default_spp(scene: Scene) -> int:
-    """1 spp (pixel centres) when the render is deterministic: classic mode, or physical mode with one
-    delta light and nothing else emitting (Mitsuba's ``direct`` then has no light-selection noise);
-    else 16 (stratum centres, matched by the reference)."""
-    if scene.light_model.mode == "classic":
-        return 1
-    emitting = any(m.has_emission for m in scene.materials) or any(l.area is not None for l in scene.lights)
-    ambient = any(c != 0 for c in scene.light_model.ambient)
-    return 1 if len(scene.lights) <= 1 and not emitting and not ambient else DEFAULT_SPP["physical"]
+    """1 spp: pixel centres.  Classic renders are deterministic; physical ones are made so by
+    :func:`render_per_light`.  Larger square counts give stratum centres, matched by the reference."""
+    return 1
+
+
+def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
+    """The part of a physical scene the float64 reference models: delta lights (point, spot,
+    directional) and emission.  USD area lights and the DomeLight environment are left out of the
+    validation render and reference (they need integrals over area and solid angle that the
+    direct-lighting reference does not do) and named in the notes."""
+    from dataclasses import replace
+    from .model import BLACK
+    notes = []
+    kept = tuple(l for l in scene.lights if l.area is None)
+    for l in scene.lights:
+        if l.area is not None:
+            notes.append(f"{l.prim_path}: area light ({l.area.kind}) not validated in physical mode: the "
+                         "reference computes direct lighting from delta lights only")
+    lm = scene.light_model
+    if any(c != 0 for c in lm.ambient):
+        notes.append("DomeLight environment not validated in physical mode (not in the direct-lighting reference)")
+        lm = replace(lm, ambient=BLACK)
+    return replace(scene, lights=kept, light_model=lm), notes
+
+
+def render_per_light(scene: Scene, opts) -> "RenderResult":
+    """Physical mode, deterministically: the sum of one render per delta light (Mitsuba's ``direct``).
+
+    With one delta light and the stratified sampler at pixel (or stratum) centres, ``direct`` has no
+    sampling noise at all (emitter sampling of a delta light is exact; BSDF samples cannot hit it).
+    With several lights its random light selection is noise, and with an unjittered stratified
+    sampler even a bias (the light choice falls on fixed strata), so each light gets its own render
+    and the images are summed; emission is counted in the first one only.
+    """
+    from dataclasses import replace
+    from .mitsuba.render import RenderResult, render_scene
+    from .model import BLACK
+    lights = scene.lights or (None,)
+    total = None
+    compile_s = render_s = 0.0
+    for i, light in enumerate(lights):
+        shapes = scene.shapes if i == 0 else tuple(
+            replace(s, material=replace(s.material, emission=BLACK)) for s in scene.shapes)
+        one = replace(scene, shapes=shapes, lights=(light,) if light is not None else ())
+        r = render_scene(one, opts, warmup=(i == 0))
+        total = r.image.astype(np.float64) if total is None else total + r.image
+        compile_s += r.compile_seconds
+        render_s += r.render_seconds
+    return RenderResult(image=total.astype(np.float32), variant=r.variant, integrator=f"{r.integrator} (sum over "
+                        f"{len(scene.lights)} light{'s' if len(scene.lights) != 1 else ''})", spp=r.spp,
+                        compile_seconds=compile_s, render_seconds=render_s)
 
 
 def _finite_ok(m: dict) -> bool:

@@ -11,7 +11,7 @@ from scenecompiler.validate import ValidateOptions, validate_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
-    os.path.join(ROOT, "scenes_usd", "default.usda")]
+    os.path.join(ROOT, "scenes_usd", "default.usda")] + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda")))
 
 
 def test_the_lecture_series_is_complete():
@@ -67,3 +67,14 @@ def test_local_and_infinite_viewer_differ(variant):
     loc = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "10_viewer_local.usda"))
     inf = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "10_viewer_infinite.usda"))
     assert np.abs(loc.render - inf.render).max() > 0.05
+
+
+def test_physical_multi_light_validation_is_deterministic(variant):
+    """8 lights, physical mode: the per-light sum has no light-selection noise, so the render matches
+    the float64 direct-lighting reference to float precision away from shadow terminators."""
+    r = validate_scene(os.path.join(ROOT, "scenes_usd", "bench", "eight_lights.usda"), ValidateOptions())
+    m = r.metrics["aov"]
+    assert r.mode == "physical" and "sum over 8 lights" in r.integrator
+    assert m["rmse"] < 1e-3 and m["fraction_over_tol"] < 1e-3
+    err = np.abs(r.render - r.reference).max(axis=-1)
+    assert np.median(err) < 1e-6

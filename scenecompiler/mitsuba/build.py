@@ -46,15 +46,18 @@ def look_at(position, forward, up):
     return mi.ScalarTransform4f().look_at(origin=p.tolist(), target=(p + f).tolist(), up=list(map(float, up)))
 
 
-def sampler_dict(spp: int, seed: int = 0) -> dict:
-    """Stratified without jitter for square ``spp`` (deterministic stratum centres), else independent."""
+def sampler_dict(spp: int, seed: int = 0, jitter: bool = False) -> dict:
+    """Stratified without jitter for square ``spp`` (deterministic stratum centres, as the reference
+    samples), else independent.  ``jitter``: a jittered stratified sampler, for Monte Carlo estimates
+    (an unjittered one puts every random choice, e.g. the light an integrator picks, on fixed strata)."""
     root = int(round(math.sqrt(spp)))
     if root * root == spp:
-        return {"type": "stratified", "sample_count": spp, "jitter": False, "seed": seed}
+        return {"type": "stratified", "sample_count": spp, "jitter": bool(jitter), "seed": seed}
     return {"type": "independent", "sample_count": spp, "seed": seed}
 
 
-def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optional[dict] = None) -> dict:
+def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optional[dict] = None,
+                jitter: bool = False) -> dict:
     """Mitsuba sensor for ``camera`` (fov_axis 'x'; orthographic extent by a to_world scale)."""
     import mitsuba as mi
     film = {"type": "hdrfilm", "width": int(camera.width), "height": int(camera.height),
@@ -62,7 +65,7 @@ def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optiona
     if extra_film:
         film.update(extra_film)
     to_world = look_at(camera.position, camera.forward, camera.up)
-    d: dict[str, Any] = {"film": film, "sampler": sampler_dict(spp, seed),
+    d: dict[str, Any] = {"film": film, "sampler": sampler_dict(spp, seed, jitter),
                          "near_clip": float(camera.near), "far_clip": float(camera.far)}
     if camera.projection == "orthographic":
         # Mitsuba's orthographic sensor spans x in [-1, 1], y in [-1/aspect, 1/aspect] before to_world.
@@ -226,7 +229,8 @@ def area_light_shape(light: Light) -> Optional[dict]:
 @dataclass(frozen=True)
 class BuildOptions:
     """How to build: ``mode`` classic|physical, ``integrator`` (None: phong_local / path), ``spp``, ``seed``,
-    ``aovs`` (hit position and shading normal channels, classic only), ``max_depth`` for path tracers."""
+    ``aovs`` (hit position and shading normal channels, classic only), ``max_depth`` for path tracers,
+    ``jitter`` (a jittered stratified sampler for Monte Carlo renders)."""
 
     mode: str = "classic"
     integrator: Optional[str] = None
@@ -234,6 +238,7 @@ class BuildOptions:
     seed: int = 0
     aovs: bool = False
     max_depth: int = -1
+    jitter: bool = False
 
 
 def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
@@ -270,7 +275,7 @@ def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
     """
     mode = opts.mode
     d: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
-                         "sensor": sensor_dict(scene.camera, opts.spp, opts.seed)}
+                         "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter)}
     two_sided = scene.light_model.two_sided
     mat_ids: dict[Material, str] = {}
     for i, m in enumerate(scene.materials):
@@ -303,17 +308,24 @@ def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
 
 def load_scene(scene: Scene, opts: BuildOptions = BuildOptions()):
     """Build and load the Mitsuba scene (``mi.Scene``). Triangle meshes are created from numpy directly."""
+    return load_scene_dict(build_scene_dict(scene, opts))
+
+
+def load_scene_dict(d: dict):
+    """``mi.load_dict`` for a dict of :func:`build_scene_dict`'s shape (possibly edited by the caller).
+
+    Every BSDF is instantiated once and handed to its shapes: meshes built from numpy need the
+    object at construction, and a top-level object cannot be the target of a ``{'type': 'ref'}``.
+    """
     import mitsuba as mi
-    d = build_scene_dict(scene, opts)
+    d = dict(d)
     meshes = d.pop("__meshes__", [])
-    # Instantiate every BSDF once and hand the objects to the shapes: meshes built from numpy need the
-    # object at construction, and a top-level object cannot be the target of a {'type': 'ref'}.
     bsdfs = {k: mi.load_dict(v) for k, v in list(d.items()) if k.startswith("mat") and isinstance(v, dict)}
     for k in bsdfs:
         del d[k]
-    for k, v in d.items():
+    for k, v in list(d.items()):
         if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
-            v["bsdf"] = bsdfs[v["bsdf"]["id"]]
+            d[k] = dict(v, bsdf=bsdfs[v["bsdf"]["id"]])
     for key, mesh, mat_key, emitter in meshes:
         em = mi.load_dict(emitter) if emitter is not None else None
         d[key] = mesh_object(mesh, bsdfs[mat_key], em, shape_id=key)
