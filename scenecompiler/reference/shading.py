@@ -63,8 +63,9 @@ Physical mode (MODEL.md 3), direct lighting only, no clamp, no ambient::
 
 - wi = L_i; wo = the true direction back along the camera ray
   (perspective: toward camera.position; orthographic: -forward); the
-  local_viewer flag and the lobe are classic-only (the BSDF is modified
-  Phong in physical mode).
+  local_viewer flag is classic-only.  A material with lobe = blinn uses
+  ks (n+2)(n+4)/(8 pi (2^(-n/2) + n)) max(0, N.H)^n, H = normalize(wi + wo),
+  the exactly normalised Blinn lobe the physical ``phong`` BSDF documents.
 - Li = C_i / d^2 * spot_i for point/spot lights (C_i = light.color, the
   radiant intensity; attenuation modes and Cd/Cs/Ca are classic-only and
   ignored), C_i for directional lights (irradiance); the same d = 0 rule.
@@ -252,40 +253,66 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
 
+def _scale(factor: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """factor[:, None] * x, with 0 * inf := 0 only where it can occur (the d = 0 rule)."""
+    if np.all(np.isfinite(factor)):
+        return factor[:, None] * x
+    return _safe_mul(factor[:, None], x)
+
+
+def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """max(0, min(base, 1))^n with 0^0 = 1 (numpy's 0.0 ** 0.0 == 1)."""
+    return np.power(np.clip(base, 0.0, 1.0), n)
+
+
 def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
     if lm.two_sided:
         N = np.where((_dot(N, E) < 0)[:, None], -N, N)
     I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
+    # Terms no material uses are skipped (the result is the same, the cost is not).
+    specular = bool(np.any(m.ks != 0))
+    blinn_any, phong_any = bool(m.blinn.any()), bool((~m.blinn).any())
+    ambient_any = bool(np.any(m.ka != 0))
     for light in scene.lights:
         L, d = _light_geometry(light, P, N)
-        att = np.ones(P.shape[0]) if d is None else attenuation(light, d)
-        factor = _safe_mul(att, spot_factor(light, L))[:, None]
+        factor = np.ones(P.shape[0]) if d is None else attenuation(light, d)
+        if light.kind == "spot":
+            factor = _safe_mul(factor, spot_factor(light, L))
         ndotl = _dot(L, N)
         lit = ndotl > 0
-        # R.E and N.H are cosines of unit vectors: <= 1 (a float64 rounding above 1 would only
-        # matter for a huge n, but is clipped here as in the float32 plugin)
         if lm.shadows:
-            lit &= _visible(scene, light, P, N, L, d, lit & (factor[:, 0] != 0), eps, max_tests)
-        if m.blinn.any():
-            H = L + E
-            hn = np.linalg.norm(H, axis=-1, keepdims=True)
-            ndoth = np.where(hn[:, 0] > 0, _dot(N, H / np.where(hn > 0, hn, 1.0)), 0.0)
-        else:
-            ndoth = np.zeros(P.shape[0])
-        R = 2.0 * ndotl[:, None] * N - L
-        base = np.where(m.blinn, ndoth, _dot(R, E))
-        S = np.power(np.clip(base, 0.0, 1.0), m.n)  # 0 ** 0 == 1
+            lit &= _visible(scene, light, P, N, L, d, lit & (factor != 0), eps, max_tests)
+        litf = lit.astype(np.float64)
         Cd = np.asarray(light.diffuse_color, np.float64)
-        Cs = np.asarray(light.specular_color, np.float64)
+        bracket = (Cd * m.kd) * (ndotl * litf)[:, None]
+        if specular:
+            base = np.zeros(P.shape[0])
+            if phong_any:
+                # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
+                re = 2.0 * ndotl * _dot(N, E) - _dot(L, E)
+                base = re if not blinn_any else np.where(m.blinn, 0.0, re)
+            if blinn_any:
+                H = L + E
+                hn = np.sqrt(_dot(H, H))
+                nh = np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0)
+                base = np.where(m.blinn, nh, base)
+            S = _powered(base, m.n) * litf
+            bracket += (np.asarray(light.specular_color, np.float64) * m.ks) * S[:, None]
         Ca = np.asarray(light.ambient, np.float64)
-        bracket = m.ka * Ca + np.where(lit[:, None],
-                                       Cd * m.kd * ndotl[:, None] + Cs * m.ks * S[:, None], 0.0)
-        I = I + _safe_mul(factor, bracket)
+        if ambient_any and np.any(Ca != 0):
+            bracket += m.ka * Ca
+        I += _scale(factor, bracket)
     # hard case: no Inf/NaN out (CONTEXT.md addendum): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
     return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
+
+
+def blinn_normalisation(n: np.ndarray) -> np.ndarray:
+    """(n+2)(n+4) / (8 pi (2^(-n/2) + n)): the exact normalisation of a cosine-weighted Blinn lobe
+    (its albedo at normal incidence is 1; Giesen), as the physical ``phong`` BSDF documents it."""
+    return (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (np.exp2(-0.5 * n) + n))
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
@@ -296,21 +323,31 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         N = np.where(front[:, None], N, -N)
         front = np.ones_like(front)
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
+    specular = bool(np.any(m.ks != 0))
+    blinn_any = bool(m.blinn.any())
+    norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
     for light in scene.lights:
         wi, d = _light_geometry(light, P, N)
         C = np.asarray(light.color, np.float64)
         if d is None:
-            falloff = np.ones(P.shape[0])
+            factor = np.ones(P.shape[0])
         else:
             de = np.maximum(d, D_ZERO)  # the d = 0 rule's d_eff, as in classic inverse_square
-            falloff = 1.0 / (de * de)
-        factor = _safe_mul(falloff, spot_factor(light, wi))
+            factor = 1.0 / (de * de)
+        if light.kind == "spot":
+            factor = _safe_mul(factor, spot_factor(light, wi))
         cos_i = _dot(wi, N)
         active = front & (cos_i > 0) & (factor != 0)
         active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests)
-        R = 2.0 * cos_i[:, None] * N - wi
-        lobe = np.power(np.maximum(0.0, _dot(R, wo)), m.n)
-        f = m.kd / math.pi + m.ks * ((m.n + 2.0) / (2.0 * math.pi) * lobe)[:, None]
-        term = f * (cos_i[:, None] * C)
-        Lo = Lo + np.where(active[:, None], _safe_mul(factor[:, None], term), 0.0)
+        f = np.broadcast_to(m.kd / math.pi, P.shape)
+        if specular:
+            # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
+            base = 2.0 * cos_i * _dot(N, wo) - _dot(wi, wo)
+            if blinn_any:
+                H = wi + wo
+                hn = np.sqrt(_dot(H, H))
+                base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
+            f = f + m.ks * (norm * _powered(base, m.n))[:, None]
+        term = f * (cos_i * active)[:, None] * C
+        Lo += _scale(factor, term)
     return Lo
