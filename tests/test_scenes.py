@@ -78,3 +78,15 @@ def test_physical_multi_light_validation_is_deterministic(variant):
     assert m["rmse"] < 1e-3 and m["fraction_over_tol"] < 1e-3
     err = np.abs(r.render - r.reference).max(axis=-1)
     assert np.median(err) < 1e-6
+
+
+def test_physical_blinn_lobe_matches_the_reference(variant, tmp_path):
+    """lobe = blinn in physical mode: the BSDF's exactly normalised Blinn lobe against the reference's."""
+    src = open(os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda")).read()
+    assert "float inputs:shininess = 40" in src
+    p = tmp_path / "blinn.usda"
+    p.write_text(src.replace("float inputs:shininess = 40", 'float inputs:shininess = 40\n                token inputs:lobe = "blinn"'))
+    r = validate_scene(str(p), ValidateOptions())
+    assert r.passed and r.metrics["aov"]["max_abs"] < 1e-5
+    phong = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda"), ValidateOptions())
+    assert np.abs(phong.render - r.render).max() > 1e-3  # the lobe really changed
