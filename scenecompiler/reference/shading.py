@@ -176,8 +176,10 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     if light.kind not in ("point", "spot"):
         raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
     v = np.asarray(light.position, np.float64) - P
-    d = np.linalg.norm(v, axis=-1)
+    d = np.sqrt(np.einsum("ij,ij->i", v, v))
     zero = d < D_ZERO  # hard case: the light at the shading point (CONTEXT.md addendum): L := N
+    if not zero.any():
+        return v / d[:, None], d
     L = np.where(zero[:, None], N, v / np.where(zero, 1.0, d)[:, None])
     return L, np.where(zero, 0.0, d)
 
@@ -187,9 +189,16 @@ def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> 
     vis = np.ones(P.shape[0], bool)
     if d is not None:
         active = active & (d > 0)
-    idx = np.nonzero(active)[0]
-    if idx.size == 0 or not scene.shapes:
+    count = int(np.count_nonzero(active))
+    if count == 0 or not scene.shapes:
         return vis
+    if count > 0.6 * active.size:
+        # Most points need a shadow ray: trace them all (no gathers), keep the answers where active.
+        o = P + eps * N
+        tmax = np.inf if d is None else np.maximum(d - eps, eps)
+        blocked = occluded(scene.shapes, o, L, t_min=eps, t_max=tmax, max_tests=max_tests)
+        return ~(blocked & active)
+    idx = np.nonzero(active)[0]
     o = P[idx] + eps * N[idx]
     tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
     blocked = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
