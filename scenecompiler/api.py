@@ -48,12 +48,49 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
     # Physical renders are Monte Carlo estimates: a jittered sampler (an unjittered one would put the
     # integrator's light choice on fixed strata: biased with several lights). Classic: pixel centres.
     opts = BuildOptions(mode=m, integrator=integrator, spp=spp, jitter=(m == "physical"))
-    if progress:
-        import sys
-        print(f"rendering {scene.camera.width}x{scene.camera.height} at {spp} spp ...", file=sys.stderr, flush=True)
-    res = render_scene(scene, opts)
+    passes = _passes(spp) if m == "physical" else 1
+    if passes == 1:
+        if progress:
+            import sys
+            print(f"rendering {scene.camera.width}x{scene.camera.height} at {spp} spp ...", file=sys.stderr, flush=True)
+        res = render_scene(scene, opts)
+    else:
+        res = _render_in_passes(scene, opts, passes, progress)
     write_image(output, res.image)
     return res
+
+
+PASS_SPP = 16
+
+
+def _passes(spp: int) -> int:
+    """Long Monte Carlo renders go in passes of 16 spp (a progress bar can then move); 1 otherwise."""
+    return spp // PASS_SPP if spp >= 4 * PASS_SPP and spp % PASS_SPP == 0 else 1
+
+
+def _render_in_passes(scene: Scene, opts, passes: int, progress: bool):
+    """The mean of ``passes`` independent renders of 16 spp each (seeds seed, seed+1, ...): the same
+    estimator as one render of passes*16 spp, with a progress bar."""
+    from dataclasses import replace
+    from tqdm import tqdm
+    from .mitsuba.build import load_scene
+    from .mitsuba.render import RenderResult
+    import drjit as dr
+    import mitsuba as mi
+    import numpy as np
+    import time as _time
+    t0 = _time.perf_counter()
+    ms = load_scene(scene, replace(opts, spp=PASS_SPP))
+    t1 = _time.perf_counter()
+    acc = None
+    for i in tqdm(range(passes), desc=f"rendering {opts.spp} spp", unit="pass", disable=not progress):
+        img = np.array(mi.render(ms, spp=PASS_SPP, seed=opts.seed + i), dtype=np.float64)[..., :3]
+        acc = img if acc is None else acc + img
+    dr.sync_thread()
+    t2 = _time.perf_counter()
+    return RenderResult(image=(acc / passes).astype(np.float32), variant=mi.variant(),
+                        integrator=opts.integrator or "path", spp=opts.spp, compile_seconds=t1 - t0,
+                        render_seconds=t2 - t1)
 
 
 def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
