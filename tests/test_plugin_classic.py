@@ -652,3 +652,36 @@ def test_kernel_contains_only_used_terms():
         assert ops([pt, dict(pt, position=[1, 0, 1])]) > base                        # each light unrolled
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_bitmap_texture_in_phong_local(variant):
+    """A bitmap diffuse_reflectance (nearest filtering) under phong_local: I = kd(uv) * C * (L.N), checked
+    per pixel against the texel each hit's uv falls in (orthographic view of a unit rectangle)."""
+    use(variant)
+    rng = np.random.default_rng(5)
+    tex = rng.uniform(0.1, 0.9, size=(4, 4, 3)).astype(np.float32)
+    res = 16 if variant != "scalar_rgb" else 8
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "phong_local", "aovs": True},
+        "sensor": {"type": "orthographic",
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 5], target=[0, 0, 0], up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"},
+                            "pixel_format": "rgb"},
+                   "sampler": {"type": "stratified", "sample_count": 1, "jitter": False}},
+        "rect": {"type": "rectangle", "bsdf": {"type": "phong", "diffuse_reflectance": {
+            "type": "bitmap", "bitmap": mi.Bitmap(tex), "filter_type": "nearest", "raw": True}}},
+        "light": {"type": "phong_directional", "direction": [0, 0, -1], "intensity": {"type": "rgb", "value": [0.8, 0.8, 0.8]}},
+    })
+    img = np.array(mi.render(scene, spp=1), dtype=np.float64)
+    rgb, pos = img[..., :3], img[..., 3:6]
+    # Mitsuba's rectangle maps uv = ((x + 1) / 2, (y + 1) / 2); either row order of the bitmap is accepted
+    # (the test is about the texture reaching the model, not Mitsuba's image convention):
+    u, v = (pos[..., 0] + 1) / 2, (pos[..., 1] + 1) / 2
+    col = np.clip((u * 4).astype(int), 0, 3)
+    row = np.clip((v * 4).astype(int), 0, 3)
+    expected_a = tex[row, col] * 0.8              # v measured from the first row
+    expected_b = tex[3 - row, col] * 0.8          # v measured from the last row
+    err = min(np.abs(rgb - expected_a).max(), np.abs(rgb - expected_b).max())
+    assert rgb.max() > 0.05
+    assert err < 1e-5
