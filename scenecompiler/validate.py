@@ -138,6 +138,9 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     if mode == "physical":
         scene, excluded = physical_validation_scene(scene)
         notes += excluded
+        if not scene.lights and not any(m.has_emission for m in scene.materials):
+            warnings.warn(f"{path}: physical mode: no delta light and no emission left to validate (see the notes); "
+                          "the comparison is of two black images", RuntimeWarning, stacklevel=2)
     spp = options.spp or default_spp(scene)
     # A deterministic render (no sampling noise) is held to the classic tolerance.
     deterministic = mode == "physical" or spp == 1

@@ -11,11 +11,14 @@ def run(args: argparse.Namespace) -> int:
                              width=args.width, height=args.height, camera=args.camera, time=args.time,
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,
                              scheduler=args.scheduler, resume=args.resume)
+    def num(v, spec: str) -> str:
+        return "n/a" if v is None else format(v, spec)
+
     for r in results:
         m = r.metrics[r.primary]
-        wx, wy = m.get("worst_pixel", (None, None))[:2] if isinstance(m.get("worst_pixel"), (list, tuple)) else (None, None)
-        line = (f"{'PASS' if r.passed else 'FAIL'} {r.scene_path}: {r.mode}, {r.primary} max abs {m['max_abs']:.3g} "
-                f"(tol {r.tol:g}), RMSE {m['rmse']:.3g}, PSNR {m['psnr']:.1f} dB")
+        line = (f"{'PASS' if r.passed else 'FAIL'} {r.scene_path}: {r.mode}, {r.primary} max abs "
+                f"{num(m.get('max_abs'), '.3g')} (tol {r.tol:g}), RMSE {num(m.get('rmse'), '.3g')}, "
+                f"PSNR {num(m.get('psnr'), '.1f')} dB")
         if not r.passed:
             line += f"; worst pixel {m.get('worst_pixel')}"
         print(line)
