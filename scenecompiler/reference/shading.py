@@ -281,8 +281,14 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         N = np.where((_dot(N, E) < 0)[:, None], -N, N)
     I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
     # Terms no material uses are skipped (the result is the same, the cost is not).
-    specular = bool(np.any(m.ks != 0))
-    blinn_any, phong_any = bool(m.blinn.any()), bool((~m.blinn).any())
+    spec_pts = np.nonzero(np.any(m.ks != 0, axis=-1))[0]  # only these points have a specular term
+    specular = spec_pts.size > 0
+    if specular:
+        Nsp, Esp, blinn_sp, ks_sp = N[spec_pts], E[spec_pts], m.blinn[spec_pts], m.ks[spec_pts]
+        n_sp = m.n[spec_pts]
+        n_sp = float(n_sp[0]) if np.all(n_sp == n_sp[0]) else n_sp  # a scalar power is cheaper
+        ne_sp = _dot(Nsp, Esp)
+        blinn_any, phong_any = bool(blinn_sp.any()), bool((~blinn_sp).any())
     ambient_any = bool(np.any(m.ka != 0))
     for light in scene.lights:
         L, d = _light_geometry(light, P, N)
@@ -297,18 +303,19 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         Cd = np.asarray(light.diffuse_color, np.float64)
         bracket = (Cd * m.kd) * (ndotl * litf)[:, None]
         if specular:
-            base = np.zeros(P.shape[0])
+            Lsp = L[spec_pts]
+            base = np.zeros(spec_pts.size)
             if phong_any:
                 # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
-                re = 2.0 * ndotl * _dot(N, E) - _dot(L, E)
-                base = re if not blinn_any else np.where(m.blinn, 0.0, re)
+                re = 2.0 * ndotl[spec_pts] * ne_sp - _dot(Lsp, Esp)
+                base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
             if blinn_any:
-                H = L + E
+                H = Lsp + Esp
                 hn = np.sqrt(_dot(H, H))
-                nh = np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0)
-                base = np.where(m.blinn, nh, base)
-            S = _powered(base, m.n) * litf
-            bracket += (np.asarray(light.specular_color, np.float64) * m.ks) * S[:, None]
+                nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
+                base = np.where(blinn_sp, nh, base)
+            S = _powered(base, n_sp) * litf[spec_pts]
+            bracket[spec_pts] += (np.asarray(light.specular_color, np.float64) * ks_sp) * S[:, None]
         Ca = np.asarray(light.ambient, np.float64)
         if ambient_any and np.any(Ca != 0):
             bracket += m.ka * Ca
