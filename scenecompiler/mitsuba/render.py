@@ -40,6 +40,12 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
     t0 = time.perf_counter()
     mscene = load_scene(scene, opts)
     t1 = time.perf_counter()
+    integrator = opts.integrator or ("phong_local" if opts.mode == "classic" else "path")
+    if integrator == "phong_local" and len(mscene.shapes()) == 0:
+        # A stage with no drawable geometry (a material library, a camera layer, an empty mesh): every
+        # ray misses, so the image is the background.  Rendered directly because a JIT dispatch over
+        # the BSDFs of a scene that has none fails inside phong_local (no BSDF instance to call).
+        return _background_only(scene, mscene, opts, integrator, t1 - t0)
     if warmup:
         mi.render(mscene, spp=opts.spp, seed=opts.seed)
         dr.sync_thread()
@@ -61,8 +67,24 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
             groups.setdefault(n.split(".")[0], []).append(i)
         aovs = {g: extra[..., idx] for g, idx in groups.items()}
     return RenderResult(image=np.ascontiguousarray(rgb), aovs=aovs, variant=mi.variant(),
-                        integrator=opts.integrator or ("phong_local" if opts.mode == "classic" else "path"),
-                        spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
+                        integrator=integrator, spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
+
+
+def _background_only(scene: Scene, mscene, opts: BuildOptions, integrator: str, compile_seconds: float) -> RenderResult:
+    """The render of a scene without shapes: the light model's background everywhere, AOVs 0 (misses)."""
+    import mitsuba as mi
+    w, h = scene.camera.width, scene.camera.height
+    bg = np.asarray(scene.light_model.background, dtype=np.float32).reshape(1, 1, 3)
+    image = np.ascontiguousarray(np.broadcast_to(bg, (h, w, 3)))
+    integ = mscene.integrator()
+    names = list(integ.aov_names()) if hasattr(integ, "aov_names") else []
+    groups: dict[str, int] = {}
+    for n in names:
+        g = n.split(".")[0]
+        groups[g] = groups.get(g, 0) + 1
+    aovs = {g: np.zeros((h, w, k), np.float32) for g, k in groups.items()}
+    return RenderResult(image=image, aovs=aovs, variant=mi.variant(), integrator=integrator, spp=opts.spp,
+                        compile_seconds=compile_seconds, render_seconds=0.0)
 
 
 def model_shape_index(mscene, shape_index_image: np.ndarray) -> np.ndarray:

@@ -43,7 +43,8 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     (:mod:`.overrides`; the file itself is never written).  Bad input raises
     :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
     """
-    stage, fname = open_stage(path)
+    unreadable: list[tuple[str, str, str]] = []
+    stage, fname = open_stage(path, unreadable)
     if overrides:
         from .overrides import apply_overrides
         apply_overrides(stage, overrides)
@@ -54,6 +55,13 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
             raise SceneError(f"{name} must be a positive integer, got {v!r}", file=fname)
     tc, tval = resolve_time(stage, time, fname)
     ctx = ReadContext(stage=stage, file=fname, time=tc, mpu=meters_per_unit(stage, fname), up=up_axis(stage))
+    for i, (prim_path, asset, ext) in enumerate(unreadable):
+        # one warning for the first such arc, the others listed in Scene.ignored (--explain) only
+        ctx.ignore(prim_path, f"{ext} layer",
+                   f"@{os.path.basename(asset)}@ cannot be read by this USD build (no file-format plugin for "
+                   f".{ext}); what it defines (e.g. MaterialX materials) is missing and displayColor is used"
+                   + (f" ({len(unreadable)} such arcs, all listed by --explain)" if i == 0 and len(unreadable) > 1
+                      else ""), warn=i == 0)
     got = walk_stage(ctx)
     rs = read_settings(ctx, got.render_settings)
 

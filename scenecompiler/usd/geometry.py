@@ -41,7 +41,7 @@ import math
 from typing import Optional
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, Vt
 
 from ..model import Material, Rectangle, Sphere, TriangleMesh
 from .stage import ReadContext
@@ -376,14 +376,48 @@ class MeshData:
         self.normals, self.smooth, self.flip, self.corner_face = normals, smooth, flip, corner_face
 
 
-def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
-    """Read and triangulate a UsdGeom.Mesh in its own space (validated, see module docstring)."""
+_VEC3_ARRAYS = (Vt.Vec3fArray, Vt.Vec3dArray, Vt.Vec3hArray)
+_INT_ARRAYS = (Vt.IntArray,)
+
+
+def _typed(ctx: ReadContext, prim: Usd.Prim, name: str, value, allowed, expected: str, consequence: str) -> bool:
+    """False (with a note) when an authored value has a type the schema does not allow.
+
+    USD composes an opinion whatever type it declares (``int[] points``, a scalar ``point3f
+    points``) and hands the value back as authored; Hydra reads such a value as absent.  Roles do
+    not matter (point3f[], normal3f[], color3f[] and float3[] are all arrays of GfVec3f).
+    """
+    if value is None or isinstance(value, allowed):
+        return True
+    ctx.ignore(prim, name, f"authored as {type(value).__name__}, expected {expected}: {consequence}")
+    return False
+
+
+def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> Optional[MeshData]:
+    """Read and triangulate a UsdGeom.Mesh in its own space (validated, see module docstring).
+
+    None when the mesh's points or topology hold a value type the schema does not allow (noted;
+    the mesh is not drawn, as in Hydra).
+    """
     mesh = UsdGeom.Mesh(prim)
+    raw = {}
+    for attr, allowed, expected in ((mesh.GetPointsAttr(), _VEC3_ARRAYS, "point3f[]"),
+                                    (mesh.GetFaceVertexCountsAttr(), _INT_ARRAYS, "int[]"),
+                                    (mesh.GetFaceVertexIndicesAttr(), _INT_ARRAYS, "int[]")):
+        v = attr.Get(ctx.time)
+        if not _typed(ctx, prim, attr.GetName(), v, allowed, expected, "the mesh is not drawn"):
+            return None
+        ctx.check_finite(v, prim, attr.GetName())
+        raw[attr.GetName()] = v
     # ctx.get checks NaN / Inf; arrays stay in USD's own dtype (float32, int32) until they must widen
-    points32 = np.asarray(ctx.get(prim, mesh.GetPointsAttr()) or np.zeros((0, 3), np.float32)).reshape(-1, 3)
-    counts = np.asarray(ctx.get(prim, mesh.GetFaceVertexCountsAttr()) or np.zeros(0, np.int32))
-    fvi = np.asarray(ctx.get(prim, mesh.GetFaceVertexIndicesAttr()) or np.zeros(0, np.int32))
+    points32 = np.asarray(raw["points"] or np.zeros((0, 3), np.float32)).reshape(-1, 3)
+    counts = np.asarray(raw["faceVertexCounts"] or np.zeros(0, np.int32))
+    fvi = np.asarray(raw["faceVertexIndices"] or np.zeros(0, np.int32))
     points = points32
+    if points.shape[0] == 0:
+        if counts.size:  # topology without points (unauthored or empty): nothing to place, as Hydra draws it
+            ctx.ignore(prim, "Mesh", "faces but no points authored; nothing to draw")
+        return None
     if counts.size and counts.min() < 0:
         raise ctx.error("negative face vertex count", prim, "faceVertexCounts")
     if int(counts.sum()) != fvi.size:
@@ -407,11 +441,14 @@ def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
     interp = None
     nattr = "normals"
     pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar("normals")
-    if pv and pv.HasAuthoredValue():
+    if pv and pv.HasAuthoredValue() and _typed(ctx, prim, "primvars:normals", pv.Get(ctx.time), _VEC3_ARRAYS,
+                                               "normal3f[]", "ignored, normals computed"):
         nvals = pv.ComputeFlattened(ctx.time)
         interp = pv.GetInterpolation()
         nattr = "primvars:normals"
-    elif mesh.GetNormalsAttr().HasAuthoredValue():
+    elif mesh.GetNormalsAttr().HasAuthoredValue() and _typed(ctx, prim, "normals",
+                                                             mesh.GetNormalsAttr().Get(ctx.time), _VEC3_ARRAYS,
+                                                             "normal3f[]", "ignored, normals computed"):
         nvals = mesh.GetNormalsAttr().Get(ctx.time)
         interp = mesh.GetNormalsInterpolation()
     if nvals is not None:
@@ -460,12 +497,11 @@ def _need(ctx, prim, attr, normals, n, interp) -> None:
         raise ctx.error(f"{interp} normals need {n} values, got {normals.shape[0]}", prim, attr)
 
 
-def mesh_data_cached(ctx: ReadContext, prim: Usd.Prim) -> MeshData:
+def mesh_data_cached(ctx: ReadContext, prim: Usd.Prim) -> Optional[MeshData]:
     key = ("mesh", _proto_path(prim))
-    data = ctx.cache.get(key)
-    if data is None:
-        data = ctx.cache[key] = read_mesh_data(ctx, prim)
-    return data
+    if key not in ctx.cache:
+        ctx.cache[key] = read_mesh_data(ctx, prim)
+    return ctx.cache[key]
 
 
 def _proto_path(prim: Usd.Prim) -> str:
@@ -476,6 +512,8 @@ def read_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Materia
               subset_materials: Optional[list[tuple[str, np.ndarray, Material]]] = None) -> list[TriangleMesh]:
     """UsdGeom.Mesh -> TriangleMesh (one per bound GeomSubset, plus the rest)."""
     d = mesh_data_cached(ctx, prim)
+    if d is None:
+        return []
     if d.tri.shape[0] == 0:
         ctx.ignore(prim, "Mesh", "no faces with 3 or more vertices; nothing to draw", warn=False)
         return []

@@ -24,8 +24,14 @@ specularColor 0, useSpecularWorkflow 0, metallic 0, roughness 0.5, ior 1.5):
     with a note when authored.
 
 An input connected to another shader (a texture, a primvar reader) is noted
-in :attr:`Scene.ignored` and replaced by the input's own authored value, else
-the default above.  Connections to the material's interface inputs are
+in :attr:`Scene.ignored` and replaced by the UsdUVTexture's authored
+``inputs:fallback``, else the input's own authored value, else the default
+above (emissiveColor from a texture: 0, since a constant stand-in for an
+emission map would make the whole surface glow).  A diffuseColor read by a
+``UsdPrimvarReader_*`` of ``displayColor`` takes each prim's displayColor.
+``ND_UsdPreviewSurface_surfaceshader`` (MaterialX's node of the same
+shader, same inputs) reads as UsdPreviewSurface, listed as an approximation;
+other MaterialX / OpenPBR surfaces fall back to displayColor with a note.  Connections to the material's interface inputs are
 followed (``GetValueProducingAttributes``).
 
 No bound material, or a surface shader we do not know: the prim's
@@ -35,6 +41,7 @@ other interpolations averaged with a note -- else the PhongSurface defaults.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, Optional
 
 import numpy as np
@@ -61,6 +68,10 @@ def material_for(ctx: ReadContext, prim: Usd.Prim) -> Material:
     if mat_prim is not None:
         m = material_from_prim(ctx, mat_prim)
         if m is not None:
+            if ctx.cache.get(("kd_primvar", str(mat_prim.GetPath()))) == "displayColor":
+                dc = display_color_material(ctx, prim)
+                if dc is not DEFAULT_MATERIAL:  # the reader's primvar exists on this prim: it is kd (and ka)
+                    return replace(m, name=f"{m.name}|displayColor", ka=dc.kd, kd=dc.kd)
             return m
     return display_color_material(ctx, prim)
 
@@ -102,16 +113,66 @@ def material_from_prim(ctx: ReadContext, mat_prim: Usd.Prim) -> Optional[Materia
         sid = shader.GetShaderId() or ""
         if sid == "PhongSurface":
             result = _phong(ctx, shader, str(mat_prim.GetPath()))
-        elif sid == "UsdPreviewSurface":
+        elif sid in ("UsdPreviewSurface", "ND_UsdPreviewSurface_surfaceshader"):
             result = _preview(ctx, shader, str(mat_prim.GetPath()))
+            if sid != "UsdPreviewSurface":
+                ctx.approximate(shader.GetPrim(), "shader", f"{sid} read as UsdPreviewSurface (same inputs)")
+            if primvar_reader(shader, "diffuseColor") == "displayColor":
+                ctx.cache[("kd_primvar", str(mat_prim.GetPath()))] = "displayColor"
         else:
             ctx.ignore(shader.GetPrim(), "shader", f"unsupported surface shader {sid!r}; displayColor used")
     ctx.cache[key] = result
     return result
 
 
-def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any) -> Any:
-    """Resolved value of ``inputs:name``: interface connections followed, textures noted and skipped."""
+_CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3, "x": 0, "y": 1, "z": 2, "w": 3}
+
+
+def _texture_fallback(ctx: ReadContext, src: Usd.Attribute) -> Any:
+    """The authored ``inputs:fallback`` of the UsdUVTexture whose output ``src`` is, in that output's shape.
+
+    None when ``src`` is not a UsdUVTexture output or the texture authors no fallback (its schema
+    default (0, 0, 0, 1) would turn every textured surface black: we keep the input's own value).
+    """
+    tex = UsdShade.Shader(src.GetPrim())
+    if not tex or tex.GetShaderId() != "UsdUVTexture":
+        return None
+    fb = src.GetPrim().GetAttribute("inputs:fallback")
+    if not fb or not fb.HasAuthoredValue():
+        return None
+    v = fb.Get(ctx.time)
+    ctx.check_finite(v, src.GetPrim(), "inputs:fallback")
+    v = [float(str(np.float32(x))) for x in v]
+    out = src.GetBaseName() if hasattr(src, "GetBaseName") else src.GetName().split(":")[-1]
+    if out in _CHANNELS:
+        return v[_CHANNELS[out]]
+    return tuple((v + [1.0] * 4)[:3]) if out in ("rgb", "xyz") else None
+
+
+def primvar_reader(shader: UsdShade.Shader, name: str) -> Optional[str]:
+    """The primvar name when ``inputs:name`` is connected to a UsdPrimvarReader_* (else None)."""
+    inp = shader.GetInput(name)
+    if not inp or not inp.HasConnectedSource():
+        return None
+    for attr in inp.GetValueProducingAttributes():
+        if UsdShade.Input.IsInput(attr):
+            return None
+        src = UsdShade.Shader(attr.GetPrim())
+        if src and str(src.GetShaderId() or "").startswith("UsdPrimvarReader_"):
+            vn = src.GetInput("varname")
+            v = vn.Get() if vn else None
+            return str(v) if v else None
+    return None
+
+
+def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any, *,
+           connected_default: Any = None) -> Any:
+    """Resolved value of ``inputs:name``: interface connections followed, textures noted and skipped.
+
+    An input connected to a shader output (texture, primvar reader, node graph) uses, in order: the
+    UsdUVTexture's authored ``inputs:fallback``; ``connected_default`` when given; the input's own
+    authored value; ``default``.
+    """
     inp = shader.GetInput(name)
     if not inp:
         return default
@@ -125,9 +186,16 @@ def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any) -
                     ctx.check_finite(v, attr.GetPrim(), attr.GetName())
                     return widen(v, attr)
             else:  # an output of another shader: a texture or primvar reader
+                fb = _texture_fallback(ctx, attr)
+                used = ("the texture's inputs:fallback" if fb is not None else
+                        "the default" if connected_default is not None else "the input's own value or the default")
                 ctx.ignore(sprim, f"{attr_name} connection",
                            f"connected to {attr.GetPath()} (textures and shader networks are not modelled); "
-                           f"the input's own value or the default is used")
+                           f"{used} is used")
+                if fb is not None:
+                    return fb
+                if connected_default is not None:
+                    return connected_default
                 break
     v = inp.GetAttr().Get(ctx.time) if inp.GetAttr().HasAuthoredValue() else None
     if v is None:
@@ -136,16 +204,16 @@ def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any) -
     return widen(v, inp.GetAttr())
 
 
-def _color(ctx, shader, name, default) -> tuple[float, float, float]:
-    v = _input(ctx, shader, name, default)
+def _color(ctx, shader, name, default, **kw) -> tuple[float, float, float]:
+    v = _input(ctx, shader, name, default, **kw)
     try:
         return rgb(v)
     except (TypeError, ValueError):
         raise ctx.error(f"expected a colour, got {v!r}", shader.GetPrim(), "inputs:" + name) from None
 
 
-def _float(ctx, shader, name, default) -> float:
-    v = _input(ctx, shader, name, default)
+def _float(ctx, shader, name, default, **kw) -> float:
+    v = _input(ctx, shader, name, default, **kw)
     try:
         return float(v)
     except (TypeError, ValueError):
@@ -190,7 +258,10 @@ def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
         f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
         ks = (1.0 - metallic) * f0 + metallic * diffuse
         kd = diffuse * (1.0 - metallic)
-    e = _color(ctx, shader, "emissiveColor", PREVIEW_DEFAULTS["emissiveColor"])
+    # A texture-driven emission is mostly dark texels: a constant stand-in (the input's own value, often
+    # (1, 1, 1) as a multiplier) would make the whole surface glow, so a textured emission falls back to 0.
+    e = _color(ctx, shader, "emissiveColor", PREVIEW_DEFAULTS["emissiveColor"],
+               connected_default=PREVIEW_DEFAULTS["emissiveColor"])
     for extra, neutral in (("opacity", 1.0), ("clearcoat", 0.0), ("normal", None), ("displacement", 0.0),
                            ("occlusion", 1.0), ("opacityThreshold", 0.0)):
         inp = shader.GetInput(extra)

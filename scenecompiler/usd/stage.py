@@ -40,14 +40,20 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
-from pxr import Gf, Sdf, Tf, Usd, UsdGeom
+from pxr import Ar, Gf, Sdf, Tf, Usd, UsdGeom
 
 from ..errors import SceneError
 from ..model import Ignored
 
 
-def open_stage(path: str | os.PathLike) -> tuple[Usd.Stage, str]:
-    """Open ``path`` with every payload loaded; return the stage and the file name used in errors."""
+def open_stage(path: str | os.PathLike, notes: Optional[list] = None) -> tuple[Usd.Stage, str]:
+    """Open ``path`` with every payload loaded; return the stage and the file name used in errors.
+
+    A composition error is fatal except for an arc to a file that exists but whose format this USD
+    build has no plugin for (typically a MaterialX ``.mtlx`` reference with usd-core, which ships
+    without usdMtlx): the rest of the stage is what its author wrote, only that layer's prims are
+    missing.  Such arcs are appended to ``notes`` as (prim path, asset path, extension).
+    """
     fname = os.fspath(path)
     if not os.path.exists(fname):
         raise SceneError("file not found", file=fname)
@@ -59,7 +65,7 @@ def open_stage(path: str | os.PathLike) -> tuple[Usd.Stage, str]:
         raise _parse_error(fname, str(e)) from None
     if stage is None:  # pragma: no cover - USD raises instead in practice
         raise SceneError("USD could not open the file", file=fname)
-    errors = stage.GetCompositionErrors()
+    errors = [e for e in stage.GetCompositionErrors() if not _unreadable_format(e, notes)]
     if errors:
         # A reference, payload or sublayer that cannot be opened (or a broken arc) means the stage is not
         # what its author wrote: refuse it rather than render the rest silently.
@@ -70,6 +76,28 @@ def open_stage(path: str | os.PathLike) -> tuple[Usd.Stage, str]:
         raise SceneError(f"composition error: {msg[:300]}{more}", file=fname,
                          prim=str(site) if site is not None and not site.isEmpty else None)
     return stage, fname
+
+
+_ASSET = re.compile(r"Could not open asset @([^@]+)@")
+
+
+def _unreadable_format(err, notes: Optional[list]) -> bool:
+    """True for an arc to an existing file in a format no installed SdfFileFormat plugin reads."""
+    text = str(err)
+    if "Cannot determine file format" not in text:
+        return False
+    m = _ASSET.search(text)
+    if not m:
+        return False
+    asset = m.group(1)
+    resolved = str(Ar.GetResolver().Resolve(asset)) or asset
+    ext = os.path.splitext(asset)[1].lstrip(".").lower()
+    if not ext or Sdf.FileFormat.FindByExtension(ext) is not None or not os.path.exists(resolved):
+        return False
+    if notes is not None:
+        site = getattr(getattr(err, "rootSite", None), "path", None)
+        notes.append((str(site) if site is not None and not site.isEmpty else "/", asset, ext))
+    return True
 
 
 _TF_MSG = re.compile(r"\bat line \d+ in file [^:]+ : '(.*)'\s*$", re.S)
