@@ -15,21 +15,36 @@ from .model import Scene
 
 
 def load(path: str, *, mode: Optional[str] = None, width: Optional[int] = None, height: Optional[int] = None,
-         camera: Optional[str] = None, time: Optional[float] = None) -> Scene:
+         camera: Optional[str] = None, time: Optional[float] = None, headlight: bool = False) -> Scene:
+    """Read ``path``; ``headlight``: a scene without lights gets a directional light along the camera's
+    view (C = 1, as USD viewers add one), listed among the approximations."""
     import warnings
     from .usd import read_stage
     scene = read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode)
-    if not scene.lights and not any(scene.light_model.ambient) and not any(m.has_emission for m in scene.materials):
+    unlit = not scene.lights and not any(scene.light_model.ambient) and not any(m.has_emission for m in scene.materials)
+    if unlit and headlight:
+        scene = with_headlight(scene)
+    elif unlit:
         # MODEL.md lights only what the USD file lights: say so rather than leave a user with a black image.
         warnings.warn(f"{path}: the scene has no lights, no DomeLight and no emission: the image will be "
-                      "the background only", RuntimeWarning, stacklevel=2)
+                      "the background only (--headlight adds a light along the view)", RuntimeWarning, stacklevel=2)
     return scene
+
+
+def with_headlight(scene: Scene) -> Scene:
+    """``scene`` plus a directional light shining along the camera's viewing direction."""
+    from dataclasses import replace
+    from .model import Ignored, Light
+    light = Light(prim_path="(headlight)", kind="directional", color=(1.0, 1.0, 1.0),
+                  direction=tuple(float(x) for x in scene.camera.forward))
+    note = Ignored("(headlight)", "headlight", "the stage has no lights: a directional light along the view was added")
+    return replace(scene, lights=(light,), approximations=scene.approximations + (note,))
 
 
 def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
                 width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
                 time: Optional[float] = None, variant: str = "auto", integrator: Optional[str] = None,
-                progress: bool = False):
+                progress: bool = False, headlight: bool = False):
     """Render ``path`` to ``output``; classic mode uses ``phong_local``, physical mode ``path`` by default."""
     from .mitsuba.build import BuildOptions
     from .mitsuba.render import render_scene, write_image
@@ -37,7 +52,7 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
         raise SceneError("output directory does not exist", file=output)
-    scene = load(path, mode=mode, width=width, height=height, camera=camera, time=time)
+    scene = load(path, mode=mode, width=width, height=height, camera=camera, time=time, headlight=headlight)
     set_variant(variant)
     m = scene.light_model.mode
     if spp is not None and spp < 1:

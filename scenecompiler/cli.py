@@ -74,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("scene")
     sp.add_argument("-o", "--output", required=True)
     sp.add_argument("--integrator", default=None, help="phong_local (classic default), direct, path, prb, ...")
+    sp.add_argument("--headlight", action="store_true",
+                    help="a stage without lights gets a directional light along the view (as USD viewers do)")
     scene_opts(sp); common(sp)
 
     sp = sub.add_parser("validate", help="render and compare with the float64 reference; write a report")

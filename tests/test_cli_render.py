@@ -153,3 +153,20 @@ def test_long_physical_renders_go_in_passes_of_the_same_estimator(variant, tmp_p
     assert res.spp == 128
     # Same expectation: the image means agree to well within the Monte Carlo noise of 128 spp.
     assert abs(float(res.image.mean()) - float(one.mean())) < 0.02 * float(one.mean())
+
+
+def test_headlight_lights_an_unlit_stage(variant, tmp_path):
+    p = _write(tmp_path, "unlit.usda", '''#usda 1.0
+    def Sphere "S"
+    {
+        double radius = 1
+    }
+    ''')
+    with pytest.warns(RuntimeWarning, match="no lights"):
+        assert cli.main(["render", p, "-o", str(tmp_path / "a.exr"), "--width", "16", "--height", "16"]) == 0
+    assert read_exr(tmp_path / "a.exr").max() == 0.0
+    assert cli.main(["render", p, "-o", str(tmp_path / "b.exr"), "--width", "16", "--height", "16",
+                     "--headlight"]) == 0
+    img = read_exr(tmp_path / "b.exr")
+    # The default material (kd = 0.5) lit head-on at the sphere's centre: I = kd * (L.N) = 0.5.
+    assert img[8, 8] == pytest.approx([0.5, 0.5, 0.5], abs=2e-2)

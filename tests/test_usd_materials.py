@@ -165,7 +165,7 @@ def Xform "G" (prepend apiSchemas = ["MaterialBindingAPI"]) {
 
 
 def test_unknown_shader_falls_back_to_display_color(tmp_path):
-    looks = material("X", "ND_standard_surface_surfaceshader", "")
+    looks = material("X", "MyStudioSurface", "")
     prims = """
 def Sphere "A" (prepend apiSchemas = ["MaterialBindingAPI"]) {
     color3f[] primvars:displayColor = [(0.3, 0.2, 0.1)]
@@ -185,3 +185,31 @@ def test_invalid_phong_inputs(tmp_path, inputs, attribute):
     with pytest.raises(SceneError) as ei:
         read_stage(p)
     assert ei.value.prim == "/Looks/Bad/S" and ei.value.attribute == attribute and ei.value.file == str(p)
+
+
+def test_materialx_standard_surface_and_openpbr_map_by_the_metalness_rule(tmp_path):
+    looks = (material("SS", "ND_standard_surface_surfaceshader", """
+        float inputs:base = 0.5
+        color3f inputs:base_color = (1, 0.5, 0.25)
+        float inputs:metalness = 0.25
+        float inputs:specular_roughness = 0.5
+        float inputs:specular_IOR = 2
+        float inputs:emission = 2
+        color3f inputs:emission_color = (0.1, 0.2, 0.3)""")
+             + material("OP", "ND_open_pbr_surface_surfaceshader", ""))
+    prims = """
+def Sphere "A" (prepend apiSchemas = ["MaterialBindingAPI"]) { rel material:binding = </Looks/SS> }
+def Sphere "B" (prepend apiSchemas = ["MaterialBindingAPI"]) { rel material:binding = </Looks/OP> }"""
+    m, sc = read_materials(tmp_path, looks, prims)
+    albedo = np.array([0.5, 0.25, 0.125])
+    f0 = (1.0 / 3.0) ** 2
+    np.testing.assert_allclose(m["/A"].kd, albedo * 0.75)
+    np.testing.assert_allclose(m["/A"].ka, albedo * 0.75)
+    np.testing.assert_allclose(m["/A"].ks, 0.75 * f0 + 0.25 * albedo)
+    assert m["/A"].exponent == pytest.approx(2 / 0.5 ** 4 - 2)
+    np.testing.assert_allclose(m["/A"].emission, (0.2, 0.4, 0.6))
+    # OpenPBR defaults: base 0.8 grey, dielectric IOR 1.5 (F0 = 0.04), roughness 0.3, no emission
+    np.testing.assert_allclose(m["/B"].kd, (0.8, 0.8, 0.8))
+    np.testing.assert_allclose(m["/B"].ks, (0.04, 0.04, 0.04))
+    assert m["/B"].exponent == pytest.approx(2 / 0.3 ** 4 - 2)
+    assert any("mapped to Phong" in a.reason for a in sc.approximations)

@@ -119,6 +119,11 @@ def material_from_prim(ctx: ReadContext, mat_prim: Usd.Prim) -> Optional[Materia
                 ctx.approximate(shader.GetPrim(), "shader", f"{sid} read as UsdPreviewSurface (same inputs)")
             if primvar_reader(shader, "diffuseColor") == "displayColor":
                 ctx.cache[("kd_primvar", str(mat_prim.GetPath()))] = "displayColor"
+        elif sid in PBR_NODES:
+            result = _pbr_surface(ctx, shader, str(mat_prim.GetPath()), PBR_NODES[sid])
+            ctx.approximate(shader.GetPrim(), "shader", f"{sid} mapped to Phong by the UsdPreviewSurface metalness "
+                            "rule (base colour, metalness, specular IOR/colour/roughness, emission); other lobes "
+                            "ignored")
         else:
             ctx.ignore(shader.GetPrim(), "shader", f"unsupported surface shader {sid!r}; displayColor used")
     ctx.cache[key] = result
@@ -270,6 +275,50 @@ def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
             ctx.ignore(sprim, f"UsdPreviewSurface inputs:{extra}", "not part of the Phong model", warn=False)
     kd_t, ks_t = rgb(kd), rgb(ks)
     return Material(name=name, ka=kd_t, kd=kd_t, ks=ks_t, exponent=preview_exponent(rough), emission=e, lobe="phong")
+
+
+# MaterialX physically based surfaces, by input name and default (Autodesk Standard Surface 1.0.1 and
+# OpenPBR Surface 1.0 as MaterialX's ND_ nodes declare them).
+PBR_NODES: dict[str, dict[str, tuple[str, Any]]] = {
+    "ND_standard_surface_surfaceshader": {
+        "weight": ("base", 1.0), "color": ("base_color", (0.8, 0.8, 0.8)), "metalness": ("metalness", 0.0),
+        "spec_weight": ("specular", 1.0), "spec_color": ("specular_color", (1.0, 1.0, 1.0)),
+        "roughness": ("specular_roughness", 0.2), "ior": ("specular_IOR", 1.5),
+        "emission": ("emission", 0.0), "emission_color": ("emission_color", (1.0, 1.0, 1.0))},
+    "ND_open_pbr_surface_surfaceshader": {
+        "weight": ("base_weight", 1.0), "color": ("base_color", (0.8, 0.8, 0.8)),
+        "metalness": ("base_metalness", 0.0), "spec_weight": ("specular_weight", 1.0),
+        "spec_color": ("specular_color", (1.0, 1.0, 1.0)), "roughness": ("specular_roughness", 0.3),
+        "ior": ("specular_ior", 1.5), "emission": ("emission_luminance", 0.0),
+        "emission_color": ("emission_color", (1.0, 1.0, 1.0))},
+}
+
+
+def _pbr_surface(ctx: ReadContext, shader: UsdShade.Shader, name: str, names: dict) -> Material:
+    """Standard Surface / OpenPBR -> Phong, the UsdPreviewSurface metalness rule (MODEL.md 4):
+
+    albedo = weight * color; F0 = spec_weight * spec_color * ((ior - 1)/(ior + 1))^2;
+    ks = (1 - metalness) * F0 + metalness * albedo; kd = ka = albedo * (1 - metalness);
+    n = 2/roughness^4 - 2 (clamped as for UsdPreviewSurface); e = emission * emission_color.
+    """
+    sprim = shader.GetPrim()
+    f = lambda key: _float(ctx, shader, names[key][0], names[key][1])  # noqa: E731
+    c = lambda key: np.array(_color(ctx, shader, names[key][0], names[key][1]))  # noqa: E731
+    albedo = f("weight") * c("color")
+    metal = min(max(f("metalness"), 0.0), 1.0)
+    ior = f("ior")
+    if ior <= 0.0:
+        raise ctx.error(f"IOR must be > 0, got {ior:g}", sprim, "inputs:" + names["ior"][0])
+    rough = f("roughness")
+    if rough < 0.0:
+        raise ctx.error(f"roughness must be >= 0, got {rough:g}", sprim, "inputs:" + names["roughness"][0])
+    f0 = f("spec_weight") * c("spec_color") * ((ior - 1.0) / (ior + 1.0)) ** 2
+    ks = (1.0 - metal) * f0 + metal * albedo
+    kd = albedo * (1.0 - metal)
+    e = f("emission") * c("emission_color")
+    kd_t = rgb(kd)
+    return Material(name=name, ka=kd_t, kd=kd_t, ks=rgb(ks), exponent=preview_exponent(rough), emission=rgb(e),
+                    lobe="phong")
 
 
 def display_color_material(ctx: ReadContext, prim: Usd.Prim) -> Material:
