@@ -341,9 +341,13 @@ def _make_class() -> type:
             plan = make_plan(scene, self.ambient)
             self.last_plan = plan
             jit = dr.is_jit_v(mi.Float)
+            background = mi.Color3f(*self.background)
+            if len(scene.shapes()) == 0:
+                # Nothing to hit (and no BSDF to dispatch over): every ray gets the background.
+                zero = mi.Float(0.0)
+                return mi.Spectrum(background), mi.Bool(False), ([zero] * 6 if self.aovs else [])
             si = scene.ray_intersect(ray, active)
             valid = si.is_valid() & active
-            background = mi.Color3f(*self.background)
 
             if not jit and not valid:
                 aovs = [0.0] * 6 if self.aovs else []

@@ -685,3 +685,17 @@ def test_bitmap_texture_in_phong_local(variant):
     err = min(np.abs(rgb - expected_a).max(), np.abs(rgb - expected_b).max())
     assert rgb.max() > 0.05
     assert err < 1e-5
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_scene_without_shapes_gives_the_background(variant):
+    use(variant)
+    s = mi.load_dict({"type": "scene",
+                      "integrator": {"type": "phong_local", "aovs": True,
+                                     "background": {"type": "rgb", "value": [0.1, 0.2, 0.3]}},
+                      "sensor": {"type": "perspective", "film": {"type": "hdrfilm", "width": 4, "height": 3,
+                                                                 "pixel_format": "rgb", "rfilter": {"type": "box"}}},
+                      "key": {"type": "phong_point", "position": [0, 1, 0]}})
+    img = np.array(mi.render(s, spp=1), dtype=np.float64)
+    np.testing.assert_allclose(img[..., :3], np.broadcast_to([0.1, 0.2, 0.3], (3, 4, 3)), rtol=1e-6)
+    assert np.all(img[..., 3:] == 0)
