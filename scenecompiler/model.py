@@ -11,7 +11,8 @@ dataclasses are immutable in fact, not only in name.
 
 Classes
 -------
-- :class:`Material`  -- MODEL.md section 2/3 coefficients ka, kd, ks, n, e, lobe.
+- :class:`Texture`   -- a UsdUVTexture image read as a reflectance (file, wrap, scale/bias, colour space).
+- :class:`Material`  -- MODEL.md section 2/3 coefficients ka, kd, ks, n, e, lobe (kd/ka optionally textured).
 - :class:`Sphere`, :class:`Disk`, :class:`Rectangle`, :class:`TriangleMesh`
   -- the shapes (each with a material and the USD prim path it came from).
 - :class:`Light` -- point, spot or directional light (MODEL.md sections 2, 4).
@@ -53,6 +54,37 @@ def rgb(value) -> RGB:
     return (r, g, b)
 
 
+WrapMode = Literal["repeat", "clamp", "mirror", "black"]
+WRAP_MODES: tuple[str, ...] = ("repeat", "clamp", "mirror", "black")
+
+
+@dataclass(frozen=True)
+class Texture:
+    """An image texture (a UsdUVTexture read through a UsdPrimvarReader_float2), used as a reflectance.
+
+    file: absolute path of the image (resolved by USD's asset resolver).  wrap_s / wrap_t:
+    'repeat', 'clamp', 'mirror' or 'black' (outside [0, 1] the texel value is 0 before scale and
+    bias, as OpenGL's clamp-to-border).  scale, bias: UsdUVTexture inputs:scale / inputs:bias
+    (RGBA), value = texel * scale + bias per channel.  color_space: 'sRGB' (texels decoded with the
+    sRGB transfer function first; alpha never) or 'raw' -- USD's 'auto' is resolved by the reader.
+    channel: which output feeds the input: 'rgb', or one of 'r', 'g', 'b', 'a' (broadcast to RGB).
+    primvar: the texture-coordinate primvar the st input reads (``TriangleMesh.texcoords`` holds it).
+
+    Lookup (both the Mitsuba backend and the float64 reference): texture coordinates (s, t) with t
+    up (USD: (0, 0) is the image's lower-left corner); bilinear between texel centres,
+    x = s * W - 0.5, y = t * H - 0.5 counted from the bottom row (the README, "How USD says it").
+    """
+
+    file: str
+    wrap_s: WrapMode = "repeat"
+    wrap_t: WrapMode = "repeat"
+    scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    bias: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    color_space: Literal["sRGB", "raw"] = "sRGB"
+    channel: Literal["rgb", "r", "g", "b", "a"] = "rgb"
+    primvar: str = "st"
+
+
 @dataclass(frozen=True)
 class Material:
     """Phong material (MODEL.md sections 2 and 3).
@@ -61,6 +93,8 @@ class Material:
     reflectance, exponent: n >= 0, emission: e, lobe: 'phong' uses
     max(0, R.E)^n, 'blinn' uses max(0, N.H)^n.  ``name`` is the USD prim path
     of the material (or a synthetic name such as ``displayColor:/World/Ball``).
+    kd_texture / ka_texture: optional image textures replacing kd / ka at shapes that have
+    texture coordinates (``TriangleMesh.texcoords``); kd / ka then hold the constant fallback.
     """
 
     name: str = "default"
@@ -70,6 +104,12 @@ class Material:
     exponent: float = 32.0
     emission: RGB = BLACK
     lobe: Lobe = "phong"
+    kd_texture: Optional[Texture] = None
+    ka_texture: Optional[Texture] = None
+
+    @property
+    def textured(self) -> bool:
+        return self.kd_texture is not None or self.ka_texture is not None
 
     @property
     def has_specular(self) -> bool:
@@ -136,6 +176,7 @@ class TriangleMesh:
     positions: (V, 3) float64; indices: (F, 3) int64, counter-clockwise
     (right-handed) winding seen from the front; normals: (V, 3) float64 unit
     shading normals per vertex, or None for flat (geometric) normals.
+    texcoords: (V, 2) float64 texture coordinates (s, t) per vertex (USD convention, t up), or None.
     faceVarying data has already been split into separate vertices.
     """
 
@@ -144,12 +185,15 @@ class TriangleMesh:
     indices: np.ndarray
     normals: Optional[np.ndarray] = None
     material: Material = DEFAULT_MATERIAL
+    texcoords: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "positions", frozen_array(self.positions, np.float64).reshape(-1, 3))
         object.__setattr__(self, "indices", frozen_array(self.indices, np.int64).reshape(-1, 3))
         if self.normals is not None:
             object.__setattr__(self, "normals", frozen_array(self.normals, np.float64).reshape(-1, 3))
+        if self.texcoords is not None:
+            object.__setattr__(self, "texcoords", frozen_array(self.texcoords, np.float64).reshape(-1, 2))
 
     @property
     def triangle_count(self) -> int:
@@ -324,6 +368,8 @@ def scene_features(scene: Scene) -> frozenset[str]:
             f.add("blinn")
     if any(m.has_emission for m in mats):
         f.add("emission")
+    if any(m.textured for m in mats):
+        f.add("texture")
     for l in scene.lights:
         f.add(l.kind)
         if l.attenuation != "none" and l.kind != "directional":

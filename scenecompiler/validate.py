@@ -102,13 +102,17 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, fl
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
     ms = load_scene(scene, opts)
-    aov = mi.load_dict({"type": "aov", "aovs": "pp:position,nn:sh_normal,si:shape_index"})
+    textured = any(m.textured for m in scene.materials)
+    # the texture coordinates at the same hits, for textured materials (Mitsuba's interpolated mesh uvs)
+    aovs = "pp:position,nn:sh_normal,si:shape_index" + (",uv:uv" if textured else "")
+    aov = mi.load_dict({"type": "aov", "aovs": aovs})
     img = np.array(mi.render(ms, integrator=aov, spp=1, seed=mscene_opts.seed), dtype=np.float64)
     h, w = img.shape[:2]
     pos = img[..., 0:3].reshape(-1, 3)
     nrm = img[..., 3:6].reshape(-1, 3)
     shape_index = model_shape_index(ms, img[..., 6]).reshape(-1)
-    out = shade_points(scene, pos, nrm, shape_index, mode=mode)
+    uvs = img[..., 7:9].reshape(-1, 2) if textured else None
+    out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs)
     return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0
 
 

@@ -25,7 +25,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..model import (Camera, Disk, Ignored, Light, Material, Rectangle, Scene, Sphere, TriangleMesh)
+from ..model import (Camera, Disk, Ignored, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
 
 CLASSIC_INTEGRATOR = "phong_local"
 PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
@@ -77,10 +77,78 @@ def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optiona
     return d
 
 
-def material_dict(m: Material, *, two_sided: bool = False) -> dict:
-    """A ``phong`` BSDF; zero coefficients are left out (the plugin's default is 0)."""
+_MI_WRAP = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror", "black": "clamp"}
+_CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3}
+
+
+def texture_texels(tex: Texture) -> np.ndarray:
+    """(H', W', 3) float32 linear texels of ``tex`` as Mitsuba's bitmap gets them (``raw=True``).
+
+    Decoded by Mitsuba's own image reader and sRGB conversion (``mi.Bitmap``; the float64 reference
+    uses Pillow and its own transfer function: two independent decoders), then: the channel read,
+    value = texel * scale + bias (baked in: the bitmap has no bias; bilinear weights sum to 1, so
+    baking before filtering equals applying after), rows flipped (USD's t = 0 is the image's bottom
+    row, Mitsuba's v = 0 the bitmap's first row), and for a 'black' axis one border texel of value
+    ``bias`` on both sides (clamp then reaches 0 * scale + bias outside, as OpenGL's clamp-to-border;
+    :func:`texture_dict` shifts the uvs onto the inner texels).
+    """
+    import mitsuba as mi
+    bmp = mi.Bitmap(tex.file)
+    bmp.set_srgb_gamma(tex.color_space == "sRGB")
+    # RGBA keeps alpha linear (Mitsuba never gamma-decodes alpha) and broadcasts greyscale to RGB
+    a = np.array(bmp.convert(mi.Bitmap.PixelFormat.RGBA, mi.Struct.Type.Float32, srgb_gamma=False),
+                 dtype=np.float32).reshape(bmp.height(), bmp.width(), 4)
+    a = a * np.asarray(tex.scale, np.float32) + np.asarray(tex.bias, np.float32)
+    bias = np.asarray(tex.bias, np.float32)
+    if tex.channel == "rgb":
+        a, bias = a[..., :3], bias[:3]
+    else:
+        c = _CHANNEL[tex.channel]
+        a, bias = np.repeat(a[..., c:c + 1], 3, axis=2), np.repeat(bias[c:c + 1], 3)
+    a = a[::-1]
+    pad = ((1 if tex.wrap_t == "black" else 0,) * 2, (1 if tex.wrap_s == "black" else 0,) * 2, (0, 0))
+    if any(p[0] for p in pad):
+        out = np.empty((a.shape[0] + 2 * pad[0][0], a.shape[1] + 2 * pad[1][0], 3), np.float32)
+        out[:] = bias
+        out[pad[0][0]:out.shape[0] - pad[0][0], pad[1][0]:out.shape[1] - pad[1][0]] = a
+        a = out
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def texture_dict(tex: Texture, cache: Optional[dict] = None) -> dict:
+    """A Mitsuba ``bitmap`` texture for ``tex``: linear float32 data (:func:`texture_texels`),
+    ``raw``, bilinear, the wrap mode ('black' = clamp on a border texel, ``to_uv`` mapping [0, 1]
+    onto the inner texels: u' = (u W + 1) / (W + 2)).  ``cache``: texels per Texture, shared."""
+    import mitsuba as mi
+    if cache is not None and tex in cache:
+        data = cache[tex]
+    else:
+        data = texture_texels(tex)
+        if cache is not None:
+            cache[tex] = data
+    h, w = data.shape[:2]
+    d: dict[str, Any] = {"type": "bitmap", "bitmap": mi.Bitmap(data), "raw": True, "filter_type": "bilinear",
+                         "wrap_mode": _MI_WRAP[tex.wrap_s]}
+    ps, pt = tex.wrap_s == "black", tex.wrap_t == "black"
+    if ps or pt:
+        iw, ih = w - 2 * ps, h - 2 * pt
+        sx, sy = iw / w, ih / h
+        m = [[sx, 0.0, ps / w], [0.0, sy, pt / h], [0.0, 0.0, 1.0]]
+        d["to_uv"] = mi.ScalarTransform3f(m)
+    return d
+
+
+def material_dict(m: Material, *, two_sided: bool = False, textures: Optional[dict] = None) -> dict:
+    """A ``phong`` BSDF; zero coefficients are left out (the plugin's default is 0).  A textured kd /
+    ka becomes a ``bitmap`` texture (:func:`texture_dict`); ka following the same texture is left to
+    the plugin's default (ambient_reflectance = diffuse_reflectance)."""
     d: dict[str, Any] = {"type": "phong", "diffuse_reflectance": _rgb(m.kd)}
-    if tuple(m.ka) != tuple(m.kd):
+    if m.kd_texture is not None:
+        d["diffuse_reflectance"] = texture_dict(m.kd_texture, textures)
+    if m.ka_texture is not None:
+        if m.ka_texture != m.kd_texture:
+            d["ambient_reflectance"] = texture_dict(m.ka_texture, textures)
+    elif m.kd_texture is not None or tuple(m.ka) != tuple(m.kd):
         d["ambient_reflectance"] = _rgb(m.ka)
     if m.has_specular:
         d["specular_reflectance"] = _rgb(m.ks)
@@ -134,8 +202,9 @@ def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None, shape_id: Op
     if emitter is not None:
         props["emitter"] = emitter
     has_n = mesh.normals is not None
+    has_uv = mesh.texcoords is not None
     m = mi.Mesh(shape_id or mesh.prim_path or "mesh", mesh.positions.shape[0], mesh.indices.shape[0], props,
-                has_vertex_normals=has_n)
+                has_vertex_normals=has_n, has_vertex_texcoords=has_uv)
     params = mi.traverse(m)
     # The buffers' own types: mi.Float is a Python float in scalar variants, a JIT array elsewhere.
     ftype, itype = type(params["vertex_positions"]), type(params["faces"])
@@ -143,6 +212,8 @@ def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None, shape_id: Op
     params["faces"] = itype(np.ascontiguousarray(mesh.indices, dtype=np.uint32).ravel())
     if has_n:
         params["vertex_normals"] = ftype(np.ascontiguousarray(mesh.normals, dtype=np.float32).ravel())
+    if has_uv:
+        params["vertex_texcoords"] = ftype(np.ascontiguousarray(mesh.texcoords, dtype=np.float32).ravel())
     params.update()
     return m
 
@@ -278,10 +349,11 @@ def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
                          "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter)}
     two_sided = scene.light_model.two_sided
     mat_ids: dict[Material, str] = {}
+    textures: dict = {}
     for i, m in enumerate(scene.materials):
         key = f"mat{i}"
         mat_ids[m] = key
-        d[key] = material_dict(m, two_sided=two_sided)
+        d[key] = material_dict(m, two_sided=two_sided, textures=textures)
     meshes = []
     for i, s in enumerate(scene.shapes):
         ref = {"type": "ref", "id": mat_ids[s.material]}

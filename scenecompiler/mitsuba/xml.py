@@ -1,9 +1,12 @@
-"""Scene model -> Mitsuba 3 XML file (meshes written beside it as binary PLY).
+"""Scene model -> Mitsuba 3 XML file (meshes written beside it as binary PLY, textures as EXR).
 
 - :func:`write_xml` -- the file Mitsuba loads (``mi.load_file``) once
   ``phong_plugin.register()`` ran; it renders the same image as the dict path
   because it is written *from* that dict (:func:`build.build_scene_dict`).
-- :func:`write_ply` -- a binary little-endian PLY with optional vertex normals.
+- :func:`write_ply` -- a binary little-endian PLY with optional vertex normals and
+  texture coordinates (``u``, ``v``: Mitsuba's PLY reader does not flip them by default).
+- Bitmap textures: the dict's float32 linear texels are written as float32 EXR files
+  (``<stem>_textures/texN.exr``), loaded with ``raw = true``: the same numbers as the dict path.
 
 Writes go to temporary names renamed into place, so an error never leaves a
 half-written scene behind.
@@ -67,6 +70,13 @@ def _value_xml(name: str, v: Any, indent: str) -> list[str]:
     if isinstance(v, dict) and v.get("type") == "rgb":
         vals = ", ".join(_num(c) for c in v["value"])
         return [f'{indent}<rgb name={q} value="{vals}"/>']
+    if isinstance(v, mi.ScalarTransform3f):
+        # a 2D affine map (a bitmap's to_uv): scale, then translate (XML transforms compose in order)
+        m = np.array(v.matrix, dtype=np.float64).reshape(3, 3)
+        if m[0, 1] != 0 or m[1, 0] != 0:
+            raise SceneError(f"cannot write the non-axis-aligned 2D transform {name!r} to Mitsuba XML")
+        return [f'{indent}<transform name={q}>', f'{indent}    <scale x="{_num(m[0, 0])}" y="{_num(m[1, 1])}"/>',
+                f'{indent}    <translate x="{_num(m[0, 2])}" y="{_num(m[1, 2])}"/>', f'{indent}</transform>']
     if isinstance(v, dict) and v.get("type") == "ref":
         return [f'{indent}<ref name={q} id={quoteattr(v["id"])}/>']
     if isinstance(v, dict):
@@ -91,14 +101,18 @@ def _plugin_xml(key: str, d: dict, indent: str, named: bool = False, plugin_id: 
 
 
 def write_ply(path: str, mesh: TriangleMesh) -> None:
-    """Binary little-endian PLY: float32 x y z (nx ny nz), faces as uchar count + int32 indices."""
+    """Binary little-endian PLY: float32 x y z (nx ny nz) (u v), faces as uchar count + int32 indices."""
     n_v, n_f = mesh.positions.shape[0], mesh.indices.shape[0]
     has_n = mesh.normals is not None
+    has_uv = mesh.texcoords is not None
     fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")] + ([("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")] if has_n else [])
+    fields += [("u", "<f4"), ("v", "<f4")] if has_uv else []
     verts = np.empty(n_v, dtype=fields)
     verts["x"], verts["y"], verts["z"] = mesh.positions.T.astype(np.float32)
     if has_n:
         verts["nx"], verts["ny"], verts["nz"] = mesh.normals.T.astype(np.float32)
+    if has_uv:
+        verts["u"], verts["v"] = mesh.texcoords.T.astype(np.float32)
     faces = np.empty(n_f, dtype=[("n", "u1"), ("i", "<i4", (3,))])
     faces["n"] = 3
     faces["i"] = mesh.indices.astype(np.int32)
@@ -106,6 +120,8 @@ def write_ply(path: str, mesh: TriangleMesh) -> None:
               "property float x", "property float y", "property float z"]
     if has_n:
         header += ["property float nx", "property float ny", "property float nz"]
+    if has_uv:
+        header += ["property float u", "property float v"]
     header += [f"element face {n_f}", "property list uchar int vertex_indices", "end_header"]
     with open(path, "wb") as f:
         f.write(("\n".join(header) + "\n").encode("ascii"))
@@ -113,10 +129,39 @@ def write_ply(path: str, mesh: TriangleMesh) -> None:
         f.write(faces.tobytes())
 
 
-def scene_xml(scene: Scene, opts: BuildOptions, mesh_files: dict[str, str]) -> str:
-    """The XML text; ``mesh_files`` maps the dict key of each mesh to its PLY path relative to the XML."""
+def _externalise_bitmaps(d: Any, texture_dir: str, bitmaps: list) -> None:
+    """Replace each bitmap texture's ``mi.Bitmap`` by a ``filename`` (in place); collect (path, bitmap)."""
+    import mitsuba as mi
+    if isinstance(d, dict):
+        if d.get("type") == "bitmap" and isinstance(d.get("bitmap"), mi.Bitmap):
+            for rel, b in bitmaps:  # one file per distinct texture object
+                if b is d["bitmap"]:
+                    break
+            else:
+                rel = f"{texture_dir}/tex{len(bitmaps)}.exr"
+                bitmaps.append((rel, d["bitmap"]))
+            items = list(d.items())
+            d.clear()
+            for k, v in items:
+                if k == "bitmap":
+                    d["filename"] = rel
+                else:
+                    d[k] = v
+            return
+        for v in d.values():
+            _externalise_bitmaps(v, texture_dir, bitmaps)
+
+
+def scene_xml(scene: Scene, opts: BuildOptions, mesh_files: dict[str, str], texture_dir: str = "textures",
+              bitmaps: list | None = None) -> str:
+    """The XML text; ``mesh_files`` maps the dict key of each mesh to its PLY path relative to the XML.
+
+    Bitmap textures refer to ``<texture_dir>/texN.exr``; ``bitmaps`` (when given) receives the
+    (relative path, ``mi.Bitmap``) pairs the caller must write.
+    """
     d = build_scene_dict(scene, opts)
     meshes = d.pop("__meshes__", [])
+    _externalise_bitmaps(d, texture_dir, bitmaps if bitmaps is not None else [])
     lines = ['<?xml version="1.0" encoding="utf-8"?>',
              f"<!-- written by scenecompiler from {scene.source or 'a scene model'}; needs phong_plugin.register() -->",
              '<scene version="3.0.0">']
@@ -141,7 +186,8 @@ def scene_xml(scene: Scene, opts: BuildOptions, mesh_files: dict[str, str]) -> s
 
 
 def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildOptions()) -> list[str]:
-    """Write ``path`` and its meshes (``<stem>_meshes/shapeN.ply``); returns the files written."""
+    """Write ``path``, its meshes (``<stem>_meshes/shapeN.ply``) and textures (``<stem>_textures/texN.exr``);
+    returns the files written."""
     path = os.fspath(path)
     out_dir = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(out_dir):
@@ -150,8 +196,23 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
     mesh_dir_rel = f"{stem}_meshes"
     d_meshes = [(f"shape{i}", s) for i, s in enumerate(scene.shapes) if isinstance(s, TriangleMesh)]
     mesh_files = {key: f"{mesh_dir_rel}/{key}.ply" for key, _ in d_meshes}
-    text = scene_xml(scene, opts, mesh_files)
+    bitmaps: list = []
+    text = scene_xml(scene, opts, mesh_files, texture_dir=f"{stem}_textures", bitmaps=bitmaps)
     written = []
+    if bitmaps:
+        os.makedirs(os.path.join(out_dir, f"{stem}_textures"), exist_ok=True)
+        for rel, bmp in bitmaps:
+            target = os.path.join(out_dir, rel)
+            fd, tmp = tempfile.mkstemp(suffix=".exr", dir=os.path.dirname(target), prefix=".tmp-")
+            os.close(fd)
+            try:
+                bmp.write(tmp)
+                os.chmod(tmp, 0o644)
+                os.replace(tmp, target)
+            except BaseException:
+                os.path.exists(tmp) and os.unlink(tmp)
+                raise
+            written.append(target)
     if d_meshes:
         os.makedirs(os.path.join(out_dir, mesh_dir_rel), exist_ok=True)
         for key, mesh in d_meshes:

@@ -16,7 +16,8 @@ Per shape (all intersected from both sides, as Mitsuba does):
 - TriangleMesh: Moller-Trumbore, barycentrics inclusive of the edges;
   geometric normal normalize((p1 - p0) x (p2 - p0)); shading normal the
   barycentric interpolation of the vertex normals, normalised (the geometric
-  normal when ``normals`` is None or the interpolation vanishes).
+  normal when ``normals`` is None or the interpolation vanishes); texture
+  coordinates the barycentric interpolation of ``texcoords`` (when present).
 
 A hit counts for t in (t_min, t_max]; misses have t = inf, NaN position and
 normals, shape_index = material_index = -1.
@@ -46,7 +47,9 @@ class Hits:
 
     t (K,), position (K, 3), geometric_normal (K, 3), shading_normal (K, 3),
     shape_index (K,) int64 into the shape sequence, material_index (K,) int64
-    into ``scene.materials`` (-1 where the caller gave no scene).
+    into ``scene.materials`` (-1 where the caller gave no scene); uv (K, 2) the
+    texture coordinates at mesh hits with texcoords (NaN elsewhere), or None
+    when no shape has texcoords.
     """
 
     t: np.ndarray
@@ -55,6 +58,7 @@ class Hits:
     shading_normal: np.ndarray
     shape_index: np.ndarray
     material_index: np.ndarray
+    uv: Optional[np.ndarray] = None
 
     @property
     def hit(self) -> np.ndarray:
@@ -175,7 +179,8 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
     best_u = np.zeros(k)
     best_v = np.zeros(k)
     if f == 0 or k == 0:
-        return best_t, np.full((k, 3), np.nan), np.full((k, 3), np.nan), np.full((k, 3), np.nan)
+        uv0 = None if s.texcoords is None else np.full((k, 2), np.nan)
+        return best_t, np.full((k, 3), np.nan), np.full((k, 3), np.nan), np.full((k, 3), np.nan), uv0
     if idx.min() < 0 or idx.max() >= pos.shape[0]:
         raise SceneError(f"mesh face indices reach outside its {pos.shape[0]} points", prim=s.prim_path)
     v0, v1, v2 = pos[idx[:, 0]], pos[idx[:, 1]], pos[idx[:, 2]]
@@ -215,7 +220,13 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
         ns = np.where(ln > 0, ns / np.where(ln > 0, ln, 1.0), ng)
     else:
         ns = ng
-    return best_t, p, ng, ns
+    uv = None
+    if s.texcoords is not None:
+        tc = s.texcoords
+        w0 = 1.0 - best_u - best_v
+        uv = w0[:, None] * tc[idx[fi, 0]] + best_u[:, None] * tc[idx[fi, 1]] + best_v[:, None] * tc[idx[fi, 2]]
+        uv[~hit] = np.nan
+    return best_t, p, ng, ns, uv
 
 
 def triangle_budget_check(shapes: Sequence[Shape], ray_count: int, max_tests: int = DEFAULT_MAX_TESTS) -> None:
@@ -248,7 +259,10 @@ def intersect(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarr
     best_ng = np.full((k, 3), np.nan)
     best_ns = np.full((k, 3), np.nan)
     best_s = np.full(k, -1, np.int64)
+    any_uv = any(isinstance(s, TriangleMesh) and s.texcoords is not None for s in shapes)
+    best_uv = np.full((k, 2), np.nan) if any_uv else None
     for i, s in enumerate(shapes):
+        uv = None
         if isinstance(s, Sphere):
             t, p, ng, ns = _sphere(s, o, d, tmin, tmax)
         elif isinstance(s, Disk):
@@ -256,11 +270,13 @@ def intersect(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarr
         elif isinstance(s, Rectangle):
             t, p, ng, ns = _rectangle(s, o, d, tmin, tmax)
         elif isinstance(s, TriangleMesh):
-            t, p, ng, ns = _mesh(s, o, d, tmin, tmax)
+            t, p, ng, ns, uv = _mesh(s, o, d, tmin, tmax)
         else:
             raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
                              prim=getattr(s, "prim_path", None))
         closer = t < best_t
+        if best_uv is not None:
+            np.copyto(best_uv, np.nan if uv is None else uv, where=closer[:, None])
         c3 = closer[:, None]
         # In place (no new (K, 3) arrays per shape); the same values as np.where(closer, new, best).
         np.copyto(best_t, t, where=closer)
@@ -273,7 +289,7 @@ def intersect(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarr
         table = list(materials)
         shape_mat = np.array([table.index(s.material) for s in shapes], np.int64)
         mat = np.where(best_s >= 0, shape_mat[np.maximum(best_s, 0)], -1)
-    return Hits(best_t, best_p, best_ng, best_ns, best_s, mat)
+    return Hits(best_t, best_p, best_ng, best_ns, best_s, mat, best_uv)
 
 
 def cast(scene: Scene, origins: np.ndarray, directions: np.ndarray, *, t_min=0.0, t_max=np.inf,

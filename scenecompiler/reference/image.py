@@ -83,7 +83,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
         hit = hits.hit
         if hit.any():
             val[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit], hits.material_index[hit],
-                             mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests)
+                             mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests,
+                             uvs=None if hits.uv is None else hits.uv[hit])
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 
     starts = list(range(0, h, rows))
@@ -103,7 +104,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
 def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
                  shape_ids: Optional[np.ndarray] = None, *, material_ids: Optional[np.ndarray] = None,
                  mode: Optional[str] = None, shadow_epsilon: Optional[float] = None,
-                 max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+                 max_tests: int = DEFAULT_MAX_TESTS, uvs: Optional[np.ndarray] = None) -> np.ndarray:
     """Model colours at given surface points, e.g. Mitsuba's AOV hit points.
 
     positions, normals: (..., 3) world-space hit points and shading normals
@@ -113,7 +114,9 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     ``scene.materials``;
     a negative id marks a miss: it gets ``light_model.background`` (its
     position/normal are ignored and may be NaN).  mode as in
-    :func:`reference_image`.  Returns (..., 3) float64.
+    :func:`reference_image`.  uvs: (..., 2) texture coordinates (e.g. the
+    ``aov`` integrator's ``uv`` channels), needed at hits on textured
+    materials.  Returns (..., 3) float64.
     """
     mode = _mode(scene, mode)
     P = np.asarray(positions, np.float64)
@@ -141,9 +144,16 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     P = P.reshape(-1, 3)
     N = N.reshape(-1, 3)
     mat = mat.reshape(-1)
+    UV = None
+    if uvs is not None:
+        UV = np.asarray(uvs, np.float64)
+        if UV.shape != lead + (2,):
+            raise SceneError(f"uvs {UV.shape} must be (..., 2) matching positions {lead}")
+        UV = UV.reshape(-1, 2)
     out = np.empty((P.shape[0], 3))
     out[:] = np.asarray(scene.light_model.background, np.float64)
     h = mat >= 0
     if h.any():
-        out[h] = shade(scene, P[h], N[h], mat[h], mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests)
+        out[h] = shade(scene, P[h], N[h], mat[h], mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests,
+                       uvs=None if UV is None else UV[h])
     return out.reshape(lead + (3,))

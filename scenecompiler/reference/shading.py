@@ -22,6 +22,8 @@ Classic mode (MODEL.md 2)::
   quadratic max(0, 1-d^2/r^2); smooth max(0, 1-d^2/r^2)^2; gaussian
   exp(-d^2/r^2); gl 1/(kc + kl d + kq d^2); inverse_square 1/d^2.
 - Clamp (light_model.clamp): each channel of I clipped to [0, 1] at the end.
+- Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
+  bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
 **The d = 0 rule** (CONTEXT.md addendum; a point light exactly at the
 shaded point): d < 1e-12 m (:data:`D_ZERO`) counts as d = 0; L is undefined
@@ -88,6 +90,7 @@ from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+from .texture import lookup
 
 _SHADOW_EPS_REL = 1e-5
 #: below this distance (metres) a light is at the shading point (CONTEXT.md addendum)
@@ -230,16 +233,35 @@ class _MaterialArrays:
         self.blinn = np.array([m.lobe == "blinn" for m in materials], bool)[index]
         if np.any(self.n < 0) or not np.all(np.isfinite(self.n)):
             raise SceneError("specular exponent must be finite and >= 0")
+        self._materials, self._index = materials, index
+
+    def apply_textures(self, uvs: Optional[np.ndarray]) -> None:
+        """kd / ka from the textures at ``uvs`` (K, 2) where a point's material is textured."""
+        for k, mat in enumerate(self._materials):
+            if not mat.textured:
+                continue
+            sel = np.nonzero(self._index == k)[0]
+            if sel.size == 0:
+                continue
+            if uvs is None:
+                raise SceneError(f"material {mat.name} is textured: shading needs texture coordinates (uvs)")
+            uv = uvs[sel]
+            if mat.kd_texture is not None:
+                self.kd[sel] = lookup(mat.kd_texture, uv)
+            if mat.ka_texture is not None:
+                self.ka[sel] = self.kd[sel] if mat.ka_texture == mat.kd_texture else lookup(mat.ka_texture, uv)
 
 
 def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: np.ndarray, *,
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
-          shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+          shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
+          uvs: Optional[np.ndarray] = None) -> np.ndarray:
     """Colour at every point: (K, 3) float64 (module docstring; MODEL.md 2 and 3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
     ``materials`` (default ``scene.materials``).  mode: 'classic' or
-    'physical' (default ``scene.light_model.mode``).
+    'physical' (default ``scene.light_model.mode``).  uvs: (K, 2) texture
+    coordinates, needed where a point's material is textured.
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -253,6 +275,11 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     m = _MaterialArrays(mats, np.asarray(material_ids).reshape(-1))
     if m.ka.shape[0] != P.shape[0]:
         raise SceneError(f"{P.shape[0]} points but {m.ka.shape[0]} material ids")
+    if uvs is not None:
+        uvs = np.asarray(uvs, np.float64).reshape(-1, 2)
+        if uvs.shape[0] != P.shape[0]:
+            raise SceneError(f"{P.shape[0]} points but {uvs.shape[0]} uvs")
+    m.apply_textures(uvs)
     mode = scene.light_model.mode if mode is None else mode
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     if mode == "classic":

@@ -322,12 +322,16 @@ _IDENTITY = np.eye(4)
 
 def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.ndarray, tri: np.ndarray,
               normals: Optional[np.ndarray], material: Material, *, flip: bool = False,
-              smooth: bool = False, path: Optional[str] = None) -> TriangleMesh:
+              smooth: bool = False, path: Optional[str] = None, texcoords: Optional[np.ndarray] = None,
+              weld=None) -> TriangleMesh:
     """Transform an object-space triangle mesh to world space and wrap it as a TriangleMesh.
 
     ``M``: 4x4 world matrix (metres).  ``normals``: object-space per-vertex
     normals or None; ``smooth``: compute area-weighted vertex normals when
-    ``normals`` is None.  ``flip``: the mesh is leftHanded.
+    ``normals`` is None.  ``flip``: the mesh is leftHanded.  ``texcoords``:
+    (V, 2) per vertex, copied as they are.  ``weld``: (points, vertex -> point)
+    of a mesh split only for its texcoords: smooth normals are those of the
+    welded mesh (a split must not facet it).
     """
     m3 = M[:3, :3]
     det = float(np.linalg.det(m3))
@@ -350,10 +354,17 @@ def emit_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, positions: np.nda
         if bad.any():
             # split corners belong to one face each, so the area-weighted normal there is the face normal
             N[bad] = vertex_normals(P, tri)[bad]
+    elif smooth and weld is not None:
+        wp, vmap = weld
+        wP = wp @ m3.T + M[:3, 3]
+        N = vertex_normals(wP, vmap[tri])[vmap]
     elif smooth:
         N = vertex_normals(P, tri)
+    tc = None
+    if texcoords is not None and material.textured:
+        tc = texcoords
     return TriangleMesh(prim_path=path or str(prim.GetPath()), positions=P, indices=tri, normals=N,
-                        material=material)
+                        material=material, texcoords=tc)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -369,11 +380,14 @@ def _array(value, dtype) -> np.ndarray:
 class MeshData:
     """Object-space triangulation of one UsdGeom.Mesh (cached per prototype for instancing)."""
 
-    __slots__ = ("positions", "tri", "face", "normals", "smooth", "flip", "corner_face")
+    __slots__ = ("positions", "tri", "face", "normals", "smooth", "flip", "corner_face", "texcoords", "weld")
 
-    def __init__(self, positions, tri, face, normals, smooth, flip, corner_face):
+    def __init__(self, positions, tri, face, normals, smooth, flip, corner_face, texcoords=None, weld=None):
         self.positions, self.tri, self.face = positions, tri, face
         self.normals, self.smooth, self.flip, self.corner_face = normals, smooth, flip, corner_face
+        #: texcoords: (V, 2) per model vertex or None; weld: (points, vertex -> point)
+        #: when the mesh was split only for its texcoords and smooth normals come from the welded mesh
+        self.texcoords, self.weld = texcoords, weld
 
 
 _VEC3_ARRAYS = (Vt.Vec3fArray, Vt.Vec3dArray, Vt.Vec3hArray)
@@ -393,8 +407,10 @@ def _typed(ctx: ReadContext, prim: Usd.Prim, name: str, value, allowed, expected
     return False
 
 
-def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> Optional[MeshData]:
+def read_mesh_data(ctx: ReadContext, prim: Usd.Prim, st: Optional[str] = None) -> Optional[MeshData]:
     """Read and triangulate a UsdGeom.Mesh in its own space (validated, see module docstring).
+
+    ``st``: the name of a texture-coordinate primvar to read (``primvars:<st>``), split like normals.
 
     None when the mesh's points or topology hold a value type the schema does not allow (noted;
     the mesh is not drawn, as in Hydra).
@@ -460,48 +476,93 @@ def read_mesh_data(ctx: ReadContext, prim: Usd.Prim) -> Optional[MeshData]:
     else:
         normals = None
 
+    texcoords, tinterp = (None, None) if st is None else _read_texcoords(ctx, prim, st)
     corner_face = None
-    split = normals is not None and interp in (UsdGeom.Tokens.uniform, UsdGeom.Tokens.faceVarying)
+    split = ((normals is not None and interp in (UsdGeom.Tokens.uniform, UsdGeom.Tokens.faceVarying))
+             or tinterp in (UsdGeom.Tokens.uniform, UsdGeom.Tokens.faceVarying))
     tri, face = triangulate(counts, fvi, points, keep, point_indices=not split)
     points = points32.astype(np.float64)
+    if split:
+        corner_face = np.repeat(np.arange(counts.size), counts)
+    weld = None
     if normals is not None:
-        nc = fvi.size
-        if interp == UsdGeom.Tokens.constant:
-            _need(ctx, prim, nattr, normals, 1, interp)
-            normals = np.repeat(normals[:1], points.shape[0], axis=0)
-            tri_pts, pos = tri, points
-        elif interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-            _need(ctx, prim, nattr, normals, points.shape[0], interp)
-            tri_pts, pos = tri, points
-        elif interp == UsdGeom.Tokens.uniform:
-            _need(ctx, prim, nattr, normals, counts.size, interp)
-            corner_face = np.repeat(np.arange(counts.size), counts)
-            normals = normals[corner_face]
-            tri_pts, pos = tri, points[fvi]
-        elif interp == UsdGeom.Tokens.faceVarying:
-            _need(ctx, prim, nattr, normals, nc, interp)
-            corner_face = np.repeat(np.arange(counts.size), counts)
-            tri_pts, pos = tri, points[fvi]
-        else:
-            raise ctx.error(f"unknown normals interpolation {interp!r}", prim, nattr)
+        normals = _per_vertex(ctx, prim, nattr, normals, interp, points.shape[0], counts.size, fvi, corner_face,
+                              "normals")
         smooth = False
     else:
-        tri_pts, pos = tri, points
         scheme = ctx.get(prim, mesh.GetSubdivisionSchemeAttr())
         smooth = scheme in (UsdGeom.Tokens.catmullClark, UsdGeom.Tokens.loop)
-    return MeshData(pos, tri_pts, face, normals, smooth, flip, corner_face)
+        if smooth and split:  # smooth normals of the welded mesh, gathered to the split corners
+            weld = (points, np.asarray(fvi, np.int64))
+    if texcoords is not None:
+        texcoords = _per_vertex(ctx, prim, f"primvars:{st}", texcoords, tinterp, points.shape[0], counts.size, fvi,
+                                corner_face, "texture coordinates")
+    pos = points[fvi] if split else points
+    return MeshData(pos, tri, face, normals, smooth, flip, corner_face, texcoords, weld)
 
 
-def _need(ctx, prim, attr, normals, n, interp) -> None:
+def _per_vertex(ctx, prim, attr, values, interp, n_points, n_faces, fvi, corner_face, what) -> np.ndarray:
+    """A primvar (normals, texcoords) as one row per model vertex: per point, or per corner when split."""
+    split = corner_face is not None
+    if interp == UsdGeom.Tokens.constant:
+        _need(ctx, prim, attr, values, 1, interp, what)
+        return np.repeat(values[:1], fvi.size if split else n_points, axis=0)
+    if interp in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        _need(ctx, prim, attr, values, n_points, interp, what)
+        return values[fvi] if split else values
+    if interp == UsdGeom.Tokens.uniform:
+        _need(ctx, prim, attr, values, n_faces, interp, what)
+        return values[corner_face]
+    if interp == UsdGeom.Tokens.faceVarying:
+        _need(ctx, prim, attr, values, fvi.size, interp, what)
+        return values
+    raise ctx.error(f"unknown {what} interpolation {interp!r}", prim, attr)
+
+
+_VEC2_ARRAYS = (Vt.Vec2fArray, Vt.Vec2dArray, Vt.Vec2hArray)
+
+
+def _read_texcoords(ctx: ReadContext, prim: Usd.Prim, name: str):
+    """(values (n, 2) float64, interpolation) of ``primvars:<name>`` (indexed primvars flattened), or (None, None)."""
+    pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
+    if not pv or not pv.HasAuthoredValue():
+        return None, None
+    if not _typed(ctx, prim, f"primvars:{name}", pv.Get(ctx.time), _VEC2_ARRAYS, "texCoord2f[]",
+                  "ignored, the texture's fallback is used"):
+        return None, None
+    vals = pv.ComputeFlattened(ctx.time)
+    tc = _array(vals, np.float64).reshape(-1, 2)
+    if not np.all(np.isfinite(tc)):
+        raise ctx.error("texture coordinates contain NaN or Inf", prim, f"primvars:{name}")
+    if tc.shape[0] == 0:
+        return None, None
+    return tc, pv.GetInterpolation()
+
+
+def _need(ctx, prim, attr, normals, n, interp, what: str = "normals") -> None:
     if normals.shape[0] != n:
-        raise ctx.error(f"{interp} normals need {n} values, got {normals.shape[0]}", prim, attr)
+        raise ctx.error(f"{interp} {what} need {n} values, got {normals.shape[0]}", prim, attr)
 
 
-def mesh_data_cached(ctx: ReadContext, prim: Usd.Prim) -> Optional[MeshData]:
-    key = ("mesh", _proto_path(prim))
+def mesh_data_cached(ctx: ReadContext, prim: Usd.Prim, st: Optional[str] = None) -> Optional[MeshData]:
+    key = ("mesh", _proto_path(prim)) if st is None else ("mesh", _proto_path(prim), st)
     if key not in ctx.cache:
-        ctx.cache[key] = read_mesh_data(ctx, prim)
+        ctx.cache[key] = read_mesh_data(ctx, prim, st)
     return ctx.cache[key]
+
+
+def _texture_primvar(materials: list[Material]) -> Optional[str]:
+    names = {t.primvar for m in materials for t in (m.kd_texture, m.ka_texture) if t is not None}
+    return sorted(names)[0] if names else None
+
+
+def untextured(ctx: ReadContext, prim: Usd.Prim, material: Material, why: str) -> Material:
+    """``material`` without its textures (their constant fallbacks stay), with a note."""
+    if not material.textured:
+        return material
+    from dataclasses import replace
+    ctx.ignore(prim, "texture", f"{why}; the material's constant fallback is used")
+    return replace(material, kd_texture=None, ka_texture=None)
 
 
 def _proto_path(prim: Usd.Prim) -> str:
@@ -510,15 +571,36 @@ def _proto_path(prim: Usd.Prim) -> str:
 
 def read_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Material,
               subset_materials: Optional[list[tuple[str, np.ndarray, Material]]] = None) -> list[TriangleMesh]:
-    """UsdGeom.Mesh -> TriangleMesh (one per bound GeomSubset, plus the rest)."""
-    d = mesh_data_cached(ctx, prim)
+    """UsdGeom.Mesh -> TriangleMesh (one per bound GeomSubset, plus the rest).
+
+    A textured material reads the primvar its texture names (one texture-coordinate set per mesh);
+    without it the mesh keeps the material's constant fallback (noted).
+    """
+    mats = [material] + [m for _p, _f, m in (subset_materials or [])]
+    st = _texture_primvar(mats)
+    d = mesh_data_cached(ctx, prim, st)
     if d is None:
         return []
+    if st is not None:
+        def fix(m: Material) -> Material:
+            if not m.textured:
+                return m
+            if d.texcoords is None:
+                return untextured(ctx, prim, m, f"no texture coordinates primvars:{st}")
+            names = {t.primvar for t in (m.kd_texture, m.ka_texture) if t is not None}
+            if names != {st}:
+                return untextured(ctx, prim, m, f"textures read primvars {sorted(names)}; only one set per mesh "
+                                  f"({st}) is modelled")
+            return m
+        material = fix(material)
+        if subset_materials:
+            subset_materials = [(p, f, fix(m)) for p, f, m in subset_materials]
     if d.tri.shape[0] == 0:
         ctx.ignore(prim, "Mesh", "no faces with 3 or more vertices; nothing to draw", warn=False)
         return []
+    kw = dict(texcoords=d.texcoords, weld=d.weld)
     if not subset_materials:
-        return [emit_mesh(ctx, prim, M, d.positions, d.tri, d.normals, material, flip=d.flip, smooth=d.smooth)]
+        return [emit_mesh(ctx, prim, M, d.positions, d.tri, d.normals, material, flip=d.flip, smooth=d.smooth, **kw)]
     out = []
     used = np.zeros(d.tri.shape[0], bool)
     nfaces = int(d.face.max()) + 1 if d.face.size else 0
@@ -530,10 +612,10 @@ def read_mesh(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Materia
         used |= sel
         if sel.any():
             out.append(emit_mesh(ctx, prim, M, d.positions, d.tri[sel], d.normals, mat, flip=d.flip,
-                                 smooth=d.smooth, path=path))
+                                 smooth=d.smooth, path=path, **kw))
     if (~used).any():
         out.append(emit_mesh(ctx, prim, M, d.positions, d.tri[~used], d.normals, material, flip=d.flip,
-                             smooth=d.smooth))
+                             smooth=d.smooth, **kw))
     return out
 
 
@@ -626,7 +708,11 @@ _CUBE_T = np.concatenate([_CUBE_Q[:, [0, 1, 2]], _CUBE_Q[:, [0, 2, 3]]])
 
 
 def read_gprim(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, material: Material, type_name: str):
-    """Sphere, Cube, Plane, Cylinder(_1), Cone, Capsule(_1) -> model shapes (see the module table)."""
+    """Sphere, Cube, Plane, Cylinder(_1), Cone, Capsule(_1) -> model shapes (see the module table).
+
+    Textures are modelled on meshes only: these prims keep the material's constant fallback (noted).
+    """
+    material = untextured(ctx, prim, material, f"textures are modelled on Mesh prims only, not on {type_name}")
     if type_name == "Sphere":
         g = UsdGeom.Sphere(prim)
         r = _positive(ctx, prim, g.GetRadiusAttr(), "radius")

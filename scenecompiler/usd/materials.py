@@ -23,7 +23,11 @@ specularColor 0, useSpecularWorkflow 0, metallic 0, roughness 0.5, ior 1.5):
     contract's formula and lobe so every implementation of MODEL.md agrees.)  opacity, clearcoat, normal maps, displacement: ignored
     with a note when authored.
 
-An input connected to another shader (a texture, a primvar reader) is noted
+A ``UsdUVTexture`` feeding ``diffuseColor`` (and PhongSurface ``ambientColor``;
+ka follows kd's texture when ambientColor is not authored) becomes
+``Material.kd_texture`` / ``ka_texture`` (:mod:`.textures`); kd / ka keep the
+constant below, used where the texture cannot be (no texcoords, not a mesh).
+Any other input connected to another shader (a texture, a primvar reader) is noted
 in :attr:`Scene.ignored` and replaced by the UsdUVTexture's authored
 ``inputs:fallback``, else the input's own authored value, else the default
 above (emissiveColor from a texture: 0, since a constant stand-in for an
@@ -47,8 +51,9 @@ from typing import Any, Optional
 import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdShade
 
-from ..model import DEFAULT_MATERIAL, Material, rgb
+from ..model import DEFAULT_MATERIAL, Material, Texture, rgb
 from .stage import ReadContext, widen
+from .textures import texture_input
 
 PREVIEW_DEFAULTS = {
     "diffuseColor": (0.18, 0.18, 0.18), "specularColor": (0.0, 0.0, 0.0), "emissiveColor": (0.0, 0.0, 0.0),
@@ -171,12 +176,13 @@ def primvar_reader(shader: UsdShade.Shader, name: str) -> Optional[str]:
 
 
 def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any, *,
-           connected_default: Any = None) -> Any:
+           connected_default: Any = None, textured: bool = False) -> Any:
     """Resolved value of ``inputs:name``: interface connections followed, textures noted and skipped.
 
     An input connected to a shader output (texture, primvar reader, node graph) uses, in order: the
     UsdUVTexture's authored ``inputs:fallback``; ``connected_default`` when given; the input's own
-    authored value; ``default``.
+    authored value; ``default``.  ``textured``: the connection is modelled (a :class:`Texture`), so it
+    is not noted; the value returned is the constant used where the texture cannot be.
     """
     inp = shader.GetInput(name)
     if not inp:
@@ -194,9 +200,10 @@ def _input(ctx: ReadContext, shader: UsdShade.Shader, name: str, default: Any, *
                 fb = _texture_fallback(ctx, attr)
                 used = ("the texture's inputs:fallback" if fb is not None else
                         "the default" if connected_default is not None else "the input's own value or the default")
-                ctx.ignore(sprim, f"{attr_name} connection",
-                           f"connected to {attr.GetPath()} (textures and shader networks are not modelled); "
-                           f"{used} is used")
+                if not textured:
+                    ctx.ignore(sprim, f"{attr_name} connection",
+                               f"connected to {attr.GetPath()} (this shader network is not modelled); "
+                               f"{used} is used")
                 if fb is not None:
                     return fb
                 if connected_default is not None:
@@ -226,8 +233,12 @@ def _float(ctx, shader, name, default, **kw) -> float:
 
 
 def _phong(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
-    kd = _color(ctx, shader, "diffuseColor", PHONG_DEFAULTS["diffuseColor"])
-    ka = _color(ctx, shader, "ambientColor", kd)
+    kd_tex = texture_input(ctx, shader, "diffuseColor")
+    kd = _color(ctx, shader, "diffuseColor", PHONG_DEFAULTS["diffuseColor"], textured=kd_tex is not None)
+    ka_inp = shader.GetInput("ambientColor")
+    ka_authored = bool(ka_inp) and (ka_inp.HasConnectedSource() or ka_inp.GetAttr().HasAuthoredValue())
+    ka_tex = texture_input(ctx, shader, "ambientColor") if ka_authored else kd_tex  # ka defaults to kd
+    ka = _color(ctx, shader, "ambientColor", kd, textured=ka_tex is not None)
     ks = _color(ctx, shader, "specularColor", PHONG_DEFAULTS["specularColor"])
     n = _float(ctx, shader, "shininess", PHONG_DEFAULTS["shininess"])
     if n < 0.0:
@@ -236,7 +247,8 @@ def _phong(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
     lobe = str(_input(ctx, shader, "lobe", "phong"))
     if lobe not in ("phong", "blinn"):
         raise ctx.error(f"lobe must be 'phong' or 'blinn', got {lobe!r}", shader.GetPrim(), "inputs:lobe")
-    return Material(name=name, ka=ka, kd=kd, ks=ks, exponent=n, emission=e, lobe=lobe)  # type: ignore[arg-type]
+    return Material(name=name, ka=ka, kd=kd, ks=ks, exponent=n, emission=e, lobe=lobe,  # type: ignore[arg-type]
+                    kd_texture=kd_tex, ka_texture=ka_tex)
 
 
 def preview_exponent(roughness: float) -> float:
@@ -247,7 +259,9 @@ def preview_exponent(roughness: float) -> float:
 
 def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
     sprim = shader.GetPrim()
-    diffuse = np.array(_color(ctx, shader, "diffuseColor", PREVIEW_DEFAULTS["diffuseColor"]))
+    kd_tex = texture_input(ctx, shader, "diffuseColor")
+    diffuse = np.array(_color(ctx, shader, "diffuseColor", PREVIEW_DEFAULTS["diffuseColor"],
+                              textured=kd_tex is not None))
     rough = _float(ctx, shader, "roughness", PREVIEW_DEFAULTS["roughness"])
     if rough < 0.0:
         raise ctx.error(f"roughness must be >= 0, got {rough:g}", sprim, "inputs:roughness")
@@ -263,6 +277,14 @@ def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
         f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
         ks = (1.0 - metallic) * f0 + metallic * diffuse
         kd = diffuse * (1.0 - metallic)
+        if kd_tex is not None and metallic > 0.0:
+            # kd = texture * (1 - metallic) is folded into the texture's scale and bias (exact); the
+            # metal's ks = lerp(F0, texture, metallic) would need a second texture: constant instead.
+            k = 1.0 - metallic
+            kd_tex = replace(kd_tex, scale=tuple(c * k for c in kd_tex.scale[:3]) + kd_tex.scale[3:],
+                             bias=tuple(c * k for c in kd_tex.bias[:3]) + kd_tex.bias[3:])
+            ctx.approximate(sprim, "UsdPreviewSurface inputs:metallic with a diffuseColor texture",
+                            "kd = texture * (1 - metallic); ks uses the constant diffuseColor fallback, not the texture")
     # A texture-driven emission is mostly dark texels: a constant stand-in (the input's own value, often
     # (1, 1, 1) as a multiplier) would make the whole surface glow, so a textured emission falls back to 0.
     e = _color(ctx, shader, "emissiveColor", PREVIEW_DEFAULTS["emissiveColor"],
@@ -274,7 +296,8 @@ def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
                                                   and neutral is not None and inp.Get(ctx.time) != neutral)):
             ctx.ignore(sprim, f"UsdPreviewSurface inputs:{extra}", "not part of the Phong model", warn=False)
     kd_t, ks_t = rgb(kd), rgb(ks)
-    return Material(name=name, ka=kd_t, kd=kd_t, ks=ks_t, exponent=preview_exponent(rough), emission=e, lobe="phong")
+    return Material(name=name, ka=kd_t, kd=kd_t, ks=ks_t, exponent=preview_exponent(rough), emission=e, lobe="phong",
+                    kd_texture=kd_tex, ka_texture=kd_tex)
 
 
 # MaterialX physically based surfaces, by input name and default (Autodesk Standard Surface 1.0.1 and
