@@ -100,6 +100,22 @@ def _plugin_xml(key: str, d: dict, indent: str, named: bool = False, plugin_id: 
     return lines
 
 
+def _write_atomically(target: str, write) -> None:
+    """``write(tmp)`` to a temporary file beside ``target``, then rename it into place (mode 0644):
+    an error never leaves a half-written file under the final name."""
+    suffix = os.path.splitext(target)[1]
+    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(target), prefix=".tmp-")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def write_ply(path: str, mesh: TriangleMesh) -> None:
     """Binary little-endian PLY: float32 x y z (nx ny nz) (u v), faces as uchar count + int32 indices."""
     n_v, n_f = mesh.positions.shape[0], mesh.indices.shape[0]
@@ -203,34 +219,18 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
         os.makedirs(os.path.join(out_dir, f"{stem}_textures"), exist_ok=True)
         for rel, bmp in bitmaps:
             target = os.path.join(out_dir, rel)
-            fd, tmp = tempfile.mkstemp(suffix=".exr", dir=os.path.dirname(target), prefix=".tmp-")
-            os.close(fd)
-            try:
-                bmp.write(tmp)
-                os.chmod(tmp, 0o644)
-                os.replace(tmp, target)
-            except BaseException:
-                os.path.exists(tmp) and os.unlink(tmp)
-                raise
+            _write_atomically(target, bmp.write)
             written.append(target)
     if d_meshes:
         os.makedirs(os.path.join(out_dir, mesh_dir_rel), exist_ok=True)
         for key, mesh in d_meshes:
             target = os.path.join(out_dir, mesh_files[key])
-            fd, tmp = tempfile.mkstemp(suffix=".ply", dir=os.path.dirname(target), prefix=".tmp-")
-            os.close(fd)
-            try:
-                write_ply(tmp, mesh)
-                os.chmod(tmp, 0o644)
-                os.replace(tmp, target)
-            except BaseException:
-                os.path.exists(tmp) and os.unlink(tmp)
-                raise
+            _write_atomically(target, lambda tmp, mesh=mesh: write_ply(tmp, mesh))
             written.append(target)
-    fd, tmp = tempfile.mkstemp(suffix=".xml", dir=out_dir, prefix=".tmp-")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+
+    def write_text(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            f.write(text)
+    _write_atomically(path, write_text)
     written.append(path)
     return written
