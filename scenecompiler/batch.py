@@ -306,6 +306,7 @@ def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: O
 def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler: Optional[str], retries: int,
               finish: Callable[[dict, Any], None], failures: dict[str, str], bar) -> str:
     import logging
+    import dask
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -319,8 +320,11 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
         n = int(workers)
         # dashboard_address=":0": a free port; the scheduler serves HTTP anyway, and 8787 may be taken by
         # another cluster on the machine (a warning, and a conflict, otherwise).
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+        # worker-saturation 1.0: a worker holds only the job it runs, so a job that kills its worker
+        # does not take a queued neighbour with it (a task queued on a dying worker counts as suspect).
+        with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                   silence_logs=logging.ERROR)
         client = Client(cluster)
         where = f"LocalCluster of {n} processes"
     try:

@@ -158,8 +158,11 @@ def test_resume_skips_prewritten_records_and_reruns_error_records(tmp_path):
 
 @pytest.fixture(scope="module")
 def cluster():
+    import dask
     from distributed import LocalCluster
-    c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
+    # As batch.py does for its own clusters: no job queued behind the one a worker runs.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+        c = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
     yield c
     c.close()
 
