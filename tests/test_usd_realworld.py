@@ -181,3 +181,24 @@ def test_materialx_preview_surface_node_reads_as_usd_preview_surface(tmp_path):
     b = read_quiet(write(tmp_path, _looks("UsdPreviewSurface", inputs)
                          + f'\ndef Sphere "A" {BOUND} }}', name="b.usda")).shapes[0].material
     assert a == b and a.kd == (0.3, 0.6, 0.9) and a is not DEFAULT_MATERIAL
+
+
+def test_shaping_inputs_without_shaping_api_make_a_spot(tmp_path):
+    """Hand-written files often author inputs:shaping:* without applying ShapingAPI (no schema
+    fallbacks then): the spot is read, unauthored inputs take UsdLux's fallbacks (focus 0, softness 0)."""
+    from scenecompiler.usd import read_stage
+    p = write(tmp_path, '''
+def SphereLight "Spot" {
+    bool treatAsPoint = true
+    float inputs:shaping:cone:angle = 30
+}
+def SphereLight "Focused" {
+    bool treatAsPoint = true
+    float inputs:shaping:focus = 2
+}''')
+    lights = {l.prim_path: l for l in read_stage(p).lights}
+    assert lights["/Spot"].kind == "spot" and lights["/Spot"].cutoff_angle == 30.0
+    assert lights["/Spot"].spot_exponent == 0.0 and lights["/Spot"].softness == 0.0
+    # focus alone, no cone angle: UsdLux's cone fallback (90 degrees) with the focus exponent
+    assert (lights["/Focused"].kind, lights["/Focused"].cutoff_angle, lights["/Focused"].spot_exponent) == (
+        "spot", 90.0, 2.0)

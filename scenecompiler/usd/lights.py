@@ -180,18 +180,27 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
 def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     sh = UsdLux.ShapingAPI(prim)
     ang_attr = sh.GetShapingConeAngleAttr()
-    if not (prim.HasAPI(UsdLux.ShapingAPI) or ctx.authored(prim, ang_attr, legacy="shaping:cone:angle")):
+    shaped = prim.HasAPI(UsdLux.ShapingAPI) or any(
+        ctx.authored(prim, a, legacy=old) for a, old in (
+            (ang_attr, "shaping:cone:angle"), (sh.GetShapingFocusAttr(), "shaping:focus"),
+            (sh.GetShapingConeSoftnessAttr(), "shaping:cone:softness")))
+    if not shaped:
         return None
-    angle = float(ctx.get(prim, ang_attr))
+    def value(attr, legacy: str, fallback: float) -> float:
+        # Shaping inputs authored without ShapingAPI applied have no schema fallback: use UsdLux's.
+        v = ctx.get(prim, attr, legacy=legacy)
+        return fallback if v is None else float(v)
+
+    angle = value(ang_attr, "shaping:cone:angle", 90.0)
     if angle < 0.0:
         raise ctx.error(f"cone angle must be >= 0 degrees, got {angle:g}", prim, ang_attr.GetName())
     if angle > 180.0:
         angle = 180.0
-    focus = float(ctx.get(prim, sh.GetShapingFocusAttr()))
+    focus = value(sh.GetShapingFocusAttr(), "shaping:focus", 0.0)
     if focus < 0.0:
         raise ctx.error(f"focus (the spot exponent) must be >= 0, got {focus:g}", prim, "inputs:shaping:focus")
     soft_attr = sh.GetShapingConeSoftnessAttr()
-    soft = float(ctx.get(prim, soft_attr))
+    soft = value(soft_attr, "shaping:cone:softness", 0.0)
     if soft < 0.0:
         raise ctx.error(f"cone softness must be in [0, 1], got {soft:g}", prim, soft_attr.GetName())
     if soft > 1.0:
