@@ -30,12 +30,16 @@ import os
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Optional, Sequence
+from typing import TYPE_CHECKING, Any, Optional, Sequence
 
 import numpy as np
 
 from .errors import SceneError
 from .model import Scene
+
+if TYPE_CHECKING:  # imported lazily at run time: Mitsuba needs a variant first
+    from .mitsuba.build import BuildOptions
+    from .mitsuba.render import RenderResult
 
 DEFAULT_TOL = {"classic": 1e-4, "physical": 2e-3}
 DEFAULT_SPP = {"classic": 1, "physical": 16}
@@ -262,7 +266,7 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
     return replace(scene, lights=kept, light_model=lm), notes
 
 
-def render_per_light(scene: Scene, opts) -> "RenderResult":
+def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
     """Physical mode, deterministically: the sum of one render per delta light (Mitsuba's ``direct``).
 
     With one delta light and the stratified sampler at pixel (or stratum) centres, ``direct`` has no

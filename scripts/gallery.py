@@ -43,7 +43,6 @@ def main(argv=None) -> int:
             extra = (f"<br>path traced: <img src=\"{name}_global.png\" width=\"160\"><br>global illumination adds "
                      f"{100 * r.global_metrics['fraction_of_light_from_gi']:.0f}% of the light")
         m = r.metrics[r.primary]
-        doc = read_stage(p).source
         rows.append(f"| <img src=\"{name}.png\" width=\"160\">{extra} | `{os.path.relpath(p, ROOT)}` | {r.mode} | "
                     f"{r.primary} | {m['max_abs']:.2e} | {m['rmse']:.2e} | {m['psnr']:.1f} | "
                     f"{r.tol:g} | {'PASS' if r.passed else 'FAIL'} |")

@@ -1,13 +1,11 @@
 """Scene model -> Mitsuba: dict and XML paths agree, meshes, cameras, only the needed terms."""
 from __future__ import annotations
 
-import os
 
 import numpy as np
-import pytest
 
 from scenecompiler.model import Camera, Disk, Light, LightModel, Material, Rectangle, Scene, Sphere, TriangleMesh
-from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict, load_scene, material_dict, light_dict
+from scenecompiler.mitsuba.build import BuildOptions, load_scene, material_dict, light_dict
 from scenecompiler.mitsuba.render import render_scene
 from scenecompiler.mitsuba.xml import write_xml
 
@@ -44,7 +42,7 @@ def test_xml_and_dict_render_identically(variant, tmp_path):
     s = scene()
     a = render_scene(s, BuildOptions()).image
     import mitsuba as mi
-    files = write_xml(s, tmp_path / "scene.xml")
+    write_xml(s, tmp_path / "scene.xml")
     assert (tmp_path / "scene_meshes" / "shape1.ply").exists()
     ms = mi.load_file(str(tmp_path / "scene.xml"))
     b = np.array(mi.render(ms, spp=1), dtype=np.float32)[..., :3]

@@ -9,7 +9,7 @@ import pytest
 from scenecompiler.errors import SceneError
 from scenecompiler.usd import read_stage
 
-from usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
+from usd_text import write  # noqa: E402  (tests/usd_text.py)
 
 
 CAMS = """

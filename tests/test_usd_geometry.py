@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdUtils, Vt
+from pxr import Sdf, Usd, UsdUtils
 
 from scenecompiler.model import Rectangle, Sphere, TriangleMesh
 from scenecompiler.usd import read_stage

@@ -10,7 +10,7 @@ from scenecompiler.errors import SceneError
 from scenecompiler.usd import read_stage
 from scenecompiler.usd.lights import blackbody_rgb
 
-from usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
+from usd_text import write  # noqa: E402  (tests/usd_text.py)
 
 
 def lights(tmp_path, body, **kw):

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import json
 import os
-import re
 
 import numpy as np
-import pytest
 
 from scenecompiler import cli
 from scenecompiler.reference import reference_image, shade_points

@@ -7,7 +7,6 @@ Exit 0 when every point is within tolerance, 1 otherwise, 2 on bad input
 from __future__ import annotations
 
 import argparse
-import sys
 
 
 def _fmt(v) -> str:

@@ -20,12 +20,12 @@ Needs an active Mitsuba variant (``scenecompiler.mitsuba.variants.set_variant``)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
 
-from ..model import (Camera, Disk, Ignored, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
+from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
 
 CLASSIC_INTEGRATOR = "phong_local"
 PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
@@ -194,7 +194,6 @@ def rectangle_to_world(r: Rectangle) -> np.ndarray:
 
 def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None, shape_id: Optional[str] = None):
     """An ``mi.Mesh`` filled straight from the model's numpy arrays (no file round trip)."""
-    import drjit as dr
     import mitsuba as mi
     props = mi.Properties()
     if bsdf is not None:
@@ -271,7 +270,6 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
 
 def area_light_shape(light: Light) -> Optional[dict]:
     """Physical mode: the Mitsuba area emitter for a USD area light (MODEL.md 4, 'other lights')."""
-    import mitsuba as mi
     a = light.area
     if a is None:
         return None

@@ -13,7 +13,6 @@ import os
 import tempfile
 import time
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 

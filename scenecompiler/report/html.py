@@ -11,7 +11,7 @@ import html
 import json
 import os
 import tempfile
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 from . import plots
 

@@ -44,14 +44,13 @@ other interpolations averaged with a note -- else the PhongSurface defaults.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from typing import Any, Optional
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdShade
+from pxr import Usd, UsdGeom, UsdShade
 
-from ..model import DEFAULT_MATERIAL, Material, Texture, rgb
+from ..model import DEFAULT_MATERIAL, Material, rgb
 from .stage import ReadContext, widen
 from .textures import texture_input
 

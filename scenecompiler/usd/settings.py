@@ -30,7 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Optional
 
-from pxr import Sdf, Usd, UsdGeom, UsdRender
+from pxr import Usd, UsdGeom, UsdRender
 
 from ..model import rgb
 from .stage import ReadContext

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdLux, UsdRender, UsdShade
+from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..model import Light
 from . import geometry, lights, materials
