@@ -126,14 +126,14 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
                    spp: Optional[int] = None, tol: Optional[float] = None, width: Optional[int] = None,
                    height: Optional[int] = None, camera: Optional[str] = None, time: Optional[float] = None,
                    variant: str = "auto", global_: bool = False, workers: Optional[int] = None,
-                   scheduler: Optional[str] = None, resume: bool = False):
+                   scheduler: Optional[str] = None, resume: bool = False, headlight: bool = False):
     from .validate import ValidateOptions, validate_files
     if tol is not None and not (tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {tol}")
     if spp is not None and spp < 1:
         raise SceneError(f"--spp must be >= 1, got {spp}")
     opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
-                           camera=camera, time=time, global_=global_)
+                           camera=camera, time=time, global_=global_, headlight=headlight)
     paths = list(paths)
     if workers is not None and workers < 1:
         raise SceneError(f"--workers must be >= 1, got {workers}")

@@ -87,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
     sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     sp.add_argument("--resume", action="store_true", help="skip scenes whose result is already in the report")
+    sp.add_argument("--headlight", action="store_true",
+                    help="a stage without lights gets a directional light along the view (as USD viewers do)")
     scene_opts(sp); common(sp)
 
     sp = sub.add_parser("compile", help="write a Mitsuba XML scene (meshes as PLY beside it)")

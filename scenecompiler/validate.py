@@ -61,6 +61,7 @@ class ValidateOptions:
     analytic: bool = True
     seed: int = 0
     silhouette_fraction: float = SILHOUETTE_FRACTION
+    headlight: bool = False
     shadow_fraction: float = SHADOW_FRACTION
 
 
@@ -139,6 +140,9 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     extra = {"overrides": tuple(overrides)} if overrides else {}
     scene = read_stage(path, time=options.time, camera=options.camera, width=options.width,
                        height=options.height, mode=options.mode, **extra)
+    if options.headlight and not scene.lights:
+        from .api import with_headlight
+        scene = with_headlight(scene)
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
     full_scene = scene

@@ -170,3 +170,18 @@ def test_headlight_lights_an_unlit_stage(variant, tmp_path):
     img = read_exr(tmp_path / "b.exr")
     # The default material (kd = 0.5) lit head-on at the sphere's centre: I = kd * (L.N) = 0.5.
     assert img[8, 8] == pytest.approx([0.5, 0.5, 0.5], abs=2e-2)
+
+
+def test_validate_headlight_validates_the_lit_scene(variant, tmp_path, capsys):
+    p = _write(tmp_path, "unlit2.usda", '''#usda 1.0
+    def Sphere "S"
+    {
+        double radius = 1
+    }
+    ''')
+    assert cli.main(["validate", p, "--headlight", "--width", "16", "--height", "16",
+                     "--report", str(tmp_path / "r")]) == 0
+    import json
+    s = json.loads((tmp_path / "r" / "report.json").read_text())["scenes"][0]
+    assert "directional" in s["features"]
+    assert any("headlight" in n for n in s["notes"])

@@ -9,7 +9,7 @@ def run(args: argparse.Namespace) -> int:
     results = validate_paths(args.scenes, report=args.report, mode=args.mode, spp=args.spp, tol=args.tol,
                              width=args.width, height=args.height, camera=args.camera, time=args.time,
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,
-                             scheduler=args.scheduler, resume=args.resume)
+                             scheduler=args.scheduler, resume=args.resume, headlight=args.headlight)
     def num(v, spec: str) -> str:
         return "n/a" if v is None else format(v, spec)
 

@@ -251,6 +251,10 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) 
 
     C = light_color(ctx, prim)
     if type_name == "DistantLight":
+        ang = UsdLux.DistantLight(prim).GetAngleAttr()
+        if ang and ang.HasAuthoredValue() and float(ang.Get(ctx.time) or 0.0) > 0.0:
+            ctx.ignore(prim, "inputs:angle", "a DistantLight's angular size is not modelled: an ideal "
+                       "directional light is used", warn=False)
         kw = _phong_attrs(ctx, prim, C, directional=True)
         return Light(path, "directional", color=_t(C), direction=_t(_vec(M, (0.0, 0.0, -1.0))), **kw), None
 
