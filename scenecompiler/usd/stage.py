@@ -147,7 +147,9 @@ def _parse_error(fname: str, text: str) -> SceneError:
     msg = _IN_PATH.sub("", msgs[0])
     msg = _LOC.sub(" ", msg)
     msg = _PEGTL_NOISE.sub("parse error", msg)
-    msg = msg.replace(fname, "").replace("@@", "").replace("<> ", "the file ").strip(" :")
+    for name in (os.path.realpath(fname), os.path.abspath(fname), fname):
+        msg = msg.replace(name, "")
+    msg = msg.replace("@@", "").replace("<> ", "the file ").strip(" :")
     msg = re.sub(r"\s+at ''$", "", msg)
     if syntax:
         msg = "syntax error" + (f" at {loc}" if loc else "") + (f": {msg}" if msg else "")
