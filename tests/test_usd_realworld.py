@@ -202,3 +202,27 @@ def SphereLight "Focused" {
     # focus alone, no cone angle: UsdLux's cone fallback (90 degrees) with the focus exponent
     assert (lights["/Focused"].kind, lights["/Focused"].cutoff_angle, lights["/Focused"].spot_exponent) == (
         "spot", 90.0, 2.0)
+
+
+def test_render_product_resolution_and_camera_override_the_settings(tmp_path):
+    from scenecompiler.usd import read_stage
+    p = write(tmp_path, '''
+def Sphere "S" { double radius = 1 }
+def Camera "A" { double3 xformOp:translate = (0, 0, 8)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }
+def Camera "B" { double3 xformOp:translate = (0, 0, 9)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }
+def Scope "Render" {
+    def RenderSettings "S" {
+        rel products = </Render/P>
+        rel camera = </A>
+        uniform int2 resolution = (64, 64)
+    }
+    def RenderProduct "P" {
+        rel camera = </B>
+        uniform int2 resolution = (200, 100)
+    }
+}''')
+    cam = read_stage(p).camera
+    assert (cam.width, cam.height, cam.prim_path) == (200, 100, "/B")
+    assert cam.position == pytest.approx((0, 0, 9))

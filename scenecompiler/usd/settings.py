@@ -6,6 +6,8 @@ RenderSettings prim in traversal order.  From it:
 
 - ``resolution`` (int2) when authored (USD's 2048x1080 fallback is *not*
   used: an unauthored resolution falls through to our default),
+- the first RenderProduct of ``products``: its authored resolution and
+  camera override the settings' own (UsdRender's rule),
 - the ``camera`` relationship (first target; a target that is not a camera
   prim is a SceneError naming the relationship).
 
@@ -87,6 +89,30 @@ def read_settings(ctx: ReadContext, found: list[Usd.Prim]) -> RenderSettings:
             if not cp or not cp.IsA(UsdGeom.Camera):
                 raise ctx.error(f"camera {camera_path} {'is not a camera' if cp else 'does not exist'}",
                                 sprim, "camera")
+        # UsdRender: a RenderProduct's own authored resolution / camera override the settings' (the first
+        # product is the image we make).
+        products = rs.GetProductsRel().GetForwardedTargets() if rs.GetProductsRel() else []
+        if products:
+            pprim = ctx.stage.GetPrimAtPath(products[0])
+            if pprim and pprim.IsA(UsdRender.Product):
+                prod = UsdRender.Product(pprim)
+                pra = prod.GetResolutionAttr()
+                if pra.HasAuthoredValue():
+                    res = ctx.get(pprim, pra)
+                    w, h = int(res[0]), int(res[1])
+                    if w <= 0 or h <= 0:
+                        raise ctx.error(f"resolution must be positive, got ({w}, {h})", pprim, "resolution")
+                    resolution = (w, h)
+                ptargets = prod.GetCameraRel().GetForwardedTargets()
+                if ptargets:
+                    cp = ctx.stage.GetPrimAtPath(ptargets[0])
+                    if not cp or not cp.IsA(UsdGeom.Camera):
+                        raise ctx.error(f"camera {ptargets[0]} {'is not a camera' if cp else 'does not exist'}",
+                                        pprim, "camera")
+                    camera_path = str(ptargets[0])
+                if len(products) > 1:
+                    ctx.ignore(sprim, "products", f"{len(products)} render products: the first, "
+                               f"{products[0]}, is rendered", warn=False)
         par = rs.GetPixelAspectRatioAttr()
         if par.HasAuthoredValue() and float(ctx.get(sprim, par)) != 1.0:
             ctx.ignore(sprim, "pixelAspectRatio", "non-square pixels are not modelled", warn=False)
