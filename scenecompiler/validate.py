@@ -264,6 +264,9 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
             notes.append(f"{l.prim_path}: area light ({l.area.kind}) not validated in physical mode: the "
                          "reference computes direct lighting from delta lights only")
     lm = scene.light_model
+    if any(m.has_emission for m in scene.materials):
+        notes.append("emission is validated as seen directly; the light emissive surfaces cast on others is "
+                     "not in the direct-lighting reference")
     if any(c != 0 for c in lm.ambient):
         notes.append("DomeLight environment not validated in physical mode (not in the direct-lighting reference)")
         lm = replace(lm, ambient=BLACK)
@@ -271,30 +274,37 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
 
 
 def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
-    """Physical mode, deterministically: the sum of one render per delta light (Mitsuba's ``direct``).
+    """Physical mode, deterministically: the sum of one render per delta light (Mitsuba's ``direct``),
+    plus one pass for the emission seen directly.
 
     With one delta light and the stratified sampler at pixel (or stratum) centres, ``direct`` has no
     sampling noise at all (emitter sampling of a delta light is exact; BSDF samples cannot hit it).
-    With several lights its random light selection is noise, and with an unjittered stratified
-    sampler even a bias (the light choice falls on fixed strata), so each light gets its own render
-    and the images are summed; emission is counted in the first one only.
+    With several emitters its random emitter choice is noise, and with an unjittered stratified
+    sampler even a bias (the choice falls on fixed strata), so each delta light gets its own render
+    with every material's emission off, and emission gets a pass of its own (``path`` with
+    ``max_depth = 1``: only the emitters camera rays hit).  The light that
+    emissive surfaces cast on others is real transport the direct-lighting reference does not model;
+    it is left out here (named in the notes by :func:`physical_validation_scene`).
     """
     from dataclasses import replace
     from .mitsuba.render import RenderResult, render_scene
     from .model import BLACK
-    lights = scene.lights or (None,)
+    dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) for s in scene.shapes)
+    passes = [(replace(scene, shapes=dark, lights=(light,)), opts) for light in scene.lights]
+    if any(m.has_emission for m in scene.materials):
+        passes.append((replace(scene, lights=()), replace(opts, integrator="path", max_depth=1)))
+    if not passes:
+        passes = [(replace(scene, lights=()), opts)]
     total = None
     compile_s = render_s = 0.0
-    for i, light in enumerate(lights):
-        shapes = scene.shapes if i == 0 else tuple(
-            replace(s, material=replace(s.material, emission=BLACK)) for s in scene.shapes)
-        one = replace(scene, shapes=shapes, lights=(light,) if light is not None else ())
-        r = render_scene(one, opts, warmup=(i == 0))
+    for i, (one, o) in enumerate(passes):
+        r = render_scene(one, o, warmup=(i == 0))
         total = r.image.astype(np.float64) if total is None else total + r.image
         compile_s += r.compile_seconds
         render_s += r.render_seconds
+    n = len(scene.lights)
     return RenderResult(image=total.astype(np.float32), variant=r.variant, integrator=f"{r.integrator} (sum over "
-                        f"{len(scene.lights)} light{'s' if len(scene.lights) != 1 else ''})", spp=r.spp,
+                        f"{n} light{'s' if n != 1 else ''}{' + emission' if len(passes) > n else ''})", spp=r.spp,
                         compile_seconds=compile_s, render_seconds=render_s)
 
 

@@ -11,7 +11,7 @@ from scenecompiler.validate import ValidateOptions, validate_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
-    os.path.join(ROOT, "scenes_usd", "default.usda")] + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda")))
+    os.path.join(ROOT, "scenes_usd", "default.usda"), os.path.join(ROOT, "scenes_usd", "physical_mix.usda")] + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda")))
 
 
 def test_the_lecture_series_is_complete():

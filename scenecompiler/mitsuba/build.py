@@ -308,6 +308,9 @@ class BuildOptions:
     aovs: bool = False
     max_depth: int = -1
     jitter: bool = False
+    # Mitsuba ``direct``: light and BSDF samples per pixel sample (None: Mitsuba's default).
+    emitter_samples: Optional[int] = None
+    bsdf_samples: Optional[int] = None
 
 
 def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
@@ -329,6 +332,10 @@ def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
         d["max_depth"] = int(opts.max_depth)
     if name == "direct":
         d["hide_emitters"] = False
+        if opts.emitter_samples is not None:
+            d["emitter_samples"] = int(opts.emitter_samples)
+        if opts.bsdf_samples is not None:
+            d["bsdf_samples"] = int(opts.bsdf_samples)
     return d
 
 
