@@ -20,9 +20,12 @@ Two references (issue 5):
   silhouette may hit different surfaces in float32 and float64; the pass rule
   allows a small fraction of such pixels.
 
-Pass rule (documented in the README): no NaN/Inf, the primary comparison's
-max abs error <= ``tol``, and the analytic comparison (when run) has at most
-``silhouette_fraction`` of its pixels over ``tol``.
+Pass rule (documented in the README): no NaN/Inf; aov: max |r - ref| /
+max(1, |ref|) <= ``tol`` (:func:`scaled_error`), or with shadows on at most
+``shadow_fraction`` of the pixels over ``tol``; analytic: at most
+``silhouette_fraction`` of its pixels over ``tol``.  Physical scenes are
+rendered deterministically by :func:`render_per_light` on the part of the
+scene the reference models (:func:`physical_validation_scene`).
 """
 from __future__ import annotations
 
