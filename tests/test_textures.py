@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from scenecompiler.errors import SceneError
 from scenecompiler.model import Texture
 from scenecompiler.reference.texture import lookup, srgb_to_linear
 from scenecompiler.usd import read_stage
@@ -265,12 +264,15 @@ def test_sphere_keeps_fallback_with_note(tmp_path):
     assert any(i.prim_path == "/Ball" and i.feature == "texture" for i in sc.ignored)
 
 
-def test_missing_texture_file_is_one_line_error(tmp_path):
-    with pytest.raises(SceneError) as e:
-        read_stage(write(tmp_path, scene_text(file="nothere.png")))
-    msg = str(e.value)
-    assert "\n" not in msg
-    assert "/Looks/M/Tex" in msg and "inputs:file" in msg and "nothere.png" in msg
+def test_missing_texture_file_warns_and_uses_the_fallback(tmp_path):
+    """A missing texture does not stop the render: one warning naming the shader prim, attribute and
+    file, the fallback colour, and the note in the scene's ignored list (--explain)."""
+    with pytest.warns(UserWarning, match="nothere.png") as rec:
+        sc = read_stage(write(tmp_path, scene_text(file="nothere.png")))
+    msg = next(str(w.message) for w in rec if "nothere.png" in str(w.message))
+    assert "\n" not in msg and "/Looks/M/Tex" in msg and "inputs:file" in msg
+    assert all(s.material.kd_texture is None for s in sc.shapes)
+    assert any(i.prim_path == "/Looks/M/Tex" and "nothere.png" in i.reason for i in sc.ignored)
 
 
 def test_a_backend_without_the_row_flip_is_caught(variant, tmp_path, monkeypatch):

@@ -157,18 +157,24 @@ def _read_texture(ctx: ReadContext, tex: UsdShade.Shader, out: str, sprim, where
     if fv is None or not getattr(fv, "path", ""):
         ctx.ignore(sprim, where, "the UsdUVTexture has no inputs:file; the fallback is used")
         return None
+    # A missing texture does not stop a render (as in any renderer): warned about, listed by --explain,
+    # and the input's fallback is used.
     resolved = str(fv.resolvedPath or "")
     if not resolved:
-        raise ctx.error(f"texture file @{fv.path}@ not found (the asset resolver cannot resolve it)", tprim,
-                        "inputs:file")
+        ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found (the asset resolver cannot "
+                   "resolve it); the fallback is used")
+        return None
     if "[" in resolved and resolved.endswith("]"):  # inside a usdz package
         path = _extract_packaged(resolved)
         if path is None:
-            raise ctx.error(f"texture @{fv.path}@ cannot be read from its package {resolved}", tprim, "inputs:file")
+            ctx.ignore(tprim, "inputs:file", f"texture @{fv.path}@ cannot be read from its package {resolved}; "
+                       "the fallback is used")
+            return None
     else:
         path = os.path.abspath(resolved)
     if not os.path.isfile(path):
-        raise ctx.error(f"texture file @{fv.path}@ not found ({path})", tprim, "inputs:file")
+        ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found ({path}); the fallback is used")
+        return None
     mode, why = image_info(path)
     if mode is None:
         ctx.ignore(tprim, "inputs:file", f"{os.path.basename(path)}: {why}; the fallback is used")
