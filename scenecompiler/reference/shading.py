@@ -317,6 +317,12 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         ne_sp = _dot(Nsp, Esp)
         blinn_any, phong_any = bool(blinn_sp.any()), bool((~blinn_sp).any())
     ambient_any = bool(np.any(m.ka != 0))
+    # The light sums are accumulated per term and multiplied by the material once at the end:
+    # I += kd * sum_i w_d,i Cd_i + ks * sum_i w_s,i Cs_i + ka * sum_i att_i spot_i Ca_i
+    # (w_d = att*spot*(L.N) where lit, w_s = att*spot*S where lit; the same sum, fewer passes).
+    D = np.zeros(P.shape)
+    A = np.zeros(P.shape) if ambient_any else None
+    Ssum = np.zeros((spec_pts.size, 3)) if specular else None
     for light in scene.lights:
         L, d = _light_geometry(light, P, N)
         factor = np.ones(P.shape[0]) if d is None else attenuation(light, d)
@@ -326,9 +332,9 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         lit = ndotl > 0
         if lm.shadows:
             lit &= _visible(scene, light, P, N, L, d, lit & (factor != 0), eps, max_tests)
-        litf = lit.astype(np.float64)
-        Cd = np.asarray(light.diffuse_color, np.float64)
-        bracket = (Cd * m.kd) * (ndotl * litf)[:, None]
+        # factor is finite (the d = 0 rule), but 0 * inf := 0 is kept for safety
+        wlit = _safe_mul(factor, np.where(lit, 1.0, 0.0)) if not np.all(np.isfinite(factor)) else factor * lit
+        D += np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
         if specular:
             Lsp = L[spec_pts]
             base = np.zeros(spec_pts.size)
@@ -341,12 +347,17 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
                 hn = np.sqrt(_dot(H, H))
                 nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
                 base = np.where(blinn_sp, nh, base)
-            S = _powered(base, n_sp) * litf[spec_pts]
-            bracket[spec_pts] += (np.asarray(light.specular_color, np.float64) * ks_sp) * S[:, None]
+            Ssum += np.multiply.outer(_powered(base, n_sp) * wlit[spec_pts],
+                                      np.asarray(light.specular_color, np.float64))
         Ca = np.asarray(light.ambient, np.float64)
         if ambient_any and np.any(Ca != 0):
-            bracket += m.ka * Ca
-        I += _scale(factor, bracket)
+            A += np.multiply.outer(factor, Ca)
+    with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
+        I += m.kd * D
+        if A is not None:
+            I += m.ka * A
+        if specular:
+            I[spec_pts] += ks_sp * Ssum
     # hard case: no Inf/NaN out (CONTEXT.md addendum): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
     return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
