@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence
 
 from .errors import SceneError
+from .fsutil import write_text_atomically
 
 RESULTS_FILE = "results.jsonl"
 IMAGES_DIR = "images"
@@ -162,11 +163,7 @@ class ResultsLog:
         self.path = path
         os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
         # Start from exactly the records kept (a fresh run keeps none), written atomically.
-        tmp = path + ".tmp"
-        with open(tmp, "w", encoding="utf-8") as f:
-            for rec in keep:
-                f.write(_dumps(rec) + "\n")
-        os.replace(tmp, path)
+        write_text_atomically(path, "".join(_dumps(rec) + "\n" for rec in keep))
         self._f = open(path, "a", encoding="utf-8")
 
     def write(self, rec: dict) -> None:

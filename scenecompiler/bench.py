@@ -116,6 +116,7 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 
 from .errors import SceneError
+from .fsutil import write_text_atomically
 from .model import BLACK, Light, LightModel, Material, Scene
 
 CONFIGS: tuple[str, ...] = ("phong_local", "direct", "path", "direct_builtin", "path_builtin")
@@ -873,10 +874,7 @@ def write_report(res: dict, directory: str) -> tuple[str, str]:
     previews = res.get("_previews", {})
     data = _clean({k: v for k, v in res.items() if not k.startswith("_")})
     jpath = os.path.join(directory, "bench.json")
-    tmp = jpath + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(data, f, indent=1)
-    os.replace(tmp, jpath)
+    write_text_atomically(jpath, json.dumps(data, indent=1))
 
     esc = html.escape
     parts = ["<!doctype html><html><head><meta charset='utf-8'><title>scenecompiler bench</title><style>",
@@ -934,8 +932,5 @@ def write_report(res: dict, directory: str) -> tuple[str, str]:
             parts.append("</div>")
     parts.append("</body></html>")
     hpath = os.path.join(directory, "report.html")
-    tmp = hpath + ".tmp"
-    with open(tmp, "w") as f:
-        f.write("\n".join(parts))
-    os.replace(tmp, hpath)
+    write_text_atomically(hpath, "\n".join(parts))
     return jpath, hpath

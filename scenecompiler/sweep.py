@@ -271,7 +271,8 @@ def sweep_plots(result: SweepResult) -> list[tuple[str, bytes]]:
 def write_sweep_report(result: SweepResult, directory: str) -> tuple[str, str]:
     """``report.html`` and ``report.json`` of a sweep (results.jsonl is written by the batch runner)."""
     import json
-    from .report.html import _atomic_write, _json_default, render_sweep_html
+    from .fsutil import write_text_atomically
+    from .report.html import _json_default, render_sweep_html
     os.makedirs(directory, exist_ok=True)
     params = [{"label": p.label, "prim": p.prim, "attribute": p.attribute, "type": p.type_name,
                "values": list(p.values)} for p in result.params]
@@ -283,7 +284,7 @@ def write_sweep_report(result: SweepResult, directory: str) -> tuple[str, str]:
                "failures": result.failures}
     json_path = os.path.join(directory, "report.json")
     html_path = os.path.join(directory, "report.html")
-    _atomic_write(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
-    _atomic_write(html_path, render_sweep_html(result.scene, params, done, sweep_plots(result), directory,
+    write_text_atomically(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
+    write_text_atomically(html_path, render_sweep_html(result.scene, params, done, sweep_plots(result), directory,
                                                failures=result.failures, metric_names=_table_keys(done)))
     return html_path, json_path

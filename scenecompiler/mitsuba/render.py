@@ -10,13 +10,13 @@
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import SceneError
+from ..fsutil import write_atomically
 from ..model import Scene
 from .build import BuildOptions, load_scene
 
@@ -129,19 +129,8 @@ def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
     out_dir = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(out_dir):
         raise SceneError("output directory does not exist", file=path)
-    fd, tmp = tempfile.mkstemp(suffix=ext, dir=out_dir, prefix=".tmp-")
-    os.close(fd)
-    try:
-        if ext == ".exr":
-            bmp = mi.Bitmap(np.ascontiguousarray(image, dtype=np.float32), mi.Bitmap.PixelFormat.RGB)
-            bmp.write(tmp)
-        else:
-            enc = np.round(srgb_encode(np.asarray(image, dtype=np.float64)) * 255.0).astype(np.uint8)
-            bmp = mi.Bitmap(np.ascontiguousarray(enc), mi.Bitmap.PixelFormat.RGB)
-            bmp.write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    if ext == ".exr":
+        data = np.ascontiguousarray(image, dtype=np.float32)
+    else:
+        data = np.ascontiguousarray(np.round(srgb_encode(np.asarray(image, dtype=np.float64)) * 255.0).astype(np.uint8))
+    write_atomically(path, mi.Bitmap(data, mi.Bitmap.PixelFormat.RGB).write)

@@ -14,13 +14,13 @@ half-written scene behind.
 from __future__ import annotations
 
 import os
-import tempfile
 from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from ..errors import SceneError
+from ..fsutil import write_atomically, write_text_atomically
 from ..model import Scene, TriangleMesh
 from .build import BuildOptions, build_scene_dict
 
@@ -98,22 +98,6 @@ def _plugin_xml(key: str, d: dict, indent: str, named: bool = False, plugin_id: 
         lines += _value_xml(k, v, indent + "    ")
     lines.append(f"{indent}</{tag}>")
     return lines
-
-
-def _write_atomically(target: str, write) -> None:
-    """``write(tmp)`` to a temporary file beside ``target``, then rename it into place (mode 0644):
-    an error never leaves a half-written file under the final name."""
-    suffix = os.path.splitext(target)[1]
-    fd, tmp = tempfile.mkstemp(suffix=suffix, dir=os.path.dirname(target), prefix=".tmp-")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def write_ply(path: str, mesh: TriangleMesh) -> None:
@@ -219,18 +203,15 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
         os.makedirs(os.path.join(out_dir, f"{stem}_textures"), exist_ok=True)
         for rel, bmp in bitmaps:
             target = os.path.join(out_dir, rel)
-            _write_atomically(target, bmp.write)
+            write_atomically(target, bmp.write)
             written.append(target)
     if d_meshes:
         os.makedirs(os.path.join(out_dir, mesh_dir_rel), exist_ok=True)
         for key, mesh in d_meshes:
             target = os.path.join(out_dir, mesh_files[key])
-            _write_atomically(target, lambda tmp, mesh=mesh: write_ply(tmp, mesh))
+            write_atomically(target, lambda tmp, mesh=mesh: write_ply(tmp, mesh))
             written.append(target)
 
-    def write_text(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            f.write(text)
-    _write_atomically(path, write_text)
+    write_text_atomically(path, text)
     written.append(path)
     return written

@@ -10,9 +10,9 @@ import base64
 import html
 import json
 import os
-import tempfile
 from typing import Any, Sequence
 
+from ..fsutil import write_text_atomically
 from . import plots
 
 
@@ -96,15 +96,6 @@ def scene_section(r, anchor: str) -> str:
     return "\n".join(parts)
 
 
-def _atomic_write(path: str, data: str) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(data)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
-
-
 def render_html(results: Sequence) -> str:
     title = results[0].name if len(results) == 1 else f"{len(results)} scenes"
     n_pass = sum(r.passed for r in results)
@@ -134,8 +125,8 @@ def write_report(results: Sequence, directory: str | os.PathLike) -> tuple[str, 
     html_path = os.path.join(directory, "report.html")
     json_path = os.path.join(directory, "report.json")
     payload = {"passed": all(r.passed for r in results), "scenes": [r.to_dict() for r in results]}
-    _atomic_write(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
-    _atomic_write(html_path, render_html(results))
+    write_text_atomically(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
+    write_text_atomically(html_path, render_html(results))
     return html_path, json_path
 
 
@@ -261,8 +252,8 @@ def write_records_report(records: Sequence[dict], directory: str | os.PathLike, 
     json_path = os.path.join(directory, "report.json")
     payload = {"passed": bool(records) and not failures and all(r.get("passed") for r in records),
                "scenes": list(records), "failures": dict(failures or {})}
-    _atomic_write(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
-    _atomic_write(html_path, render_records_html(records, directory, failures=failures))
+    write_text_atomically(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
+    write_text_atomically(html_path, render_records_html(records, directory, failures=failures))
     return html_path, json_path
 
 

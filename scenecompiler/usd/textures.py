@@ -31,6 +31,7 @@ from typing import Any, Optional
 import numpy as np
 from pxr import Ar, UsdShade
 
+from ..fsutil import write_bytes_atomically
 from ..model import Texture
 from .stage import ReadContext
 
@@ -93,10 +94,7 @@ def _extract_packaged(resolved: str) -> Optional[str]:
     digest = hashlib.sha1(resolved.encode() + data).hexdigest()[:16]
     target = os.path.join(_cache_dir(), f"{digest}-{os.path.basename(inner)}")
     if not os.path.exists(target):
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(target), prefix=".tmp-")
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, target)
+        write_bytes_atomically(target, data)
     return target
 
 
