@@ -20,6 +20,16 @@ def _plt():
     return plt
 
 
+def _fig_png(fig) -> bytes:
+    """PNG bytes of a finished figure (tight layout), which is then closed."""
+    plt = _plt()
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return buf.getvalue()
+
+
 def image_png(linear: np.ndarray) -> bytes:
     """sRGB-encoded 8-bit PNG of a linear (H, W, 3) image (clipped to [0, 1])."""
     from ..mitsuba.render import srgb_encode
@@ -44,11 +54,7 @@ def error_map_png(render: np.ndarray, reference: np.ndarray, title: str = "rende
     cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
     cb.ax.tick_params(labelsize=7)
     cb.formatter.set_powerlimits((-2, 2))
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+    return _fig_png(fig)
 
 
 def loglog_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
@@ -80,11 +86,7 @@ def lines_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xla
     ax.grid(True, which="both", alpha=0.3)
     if series:
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+    return _fig_png(fig)
 
 
 def param_plot_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], xlabel: str, ylabel: str,
@@ -121,11 +123,7 @@ def param_plot_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]]
     ax.grid(True, which="both", alpha=0.3)
     if 1 < n <= 12:
         ax.legend(fontsize=6)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return buf.getvalue()
+    return _fig_png(fig)
 
 
 def error_png_plain(render: np.ndarray, reference: np.ndarray) -> tuple[bytes, float]:

@@ -175,20 +175,25 @@ def dr_is_jit() -> bool:
     return dr.is_jit_v(mi.Float)
 
 
-def run_case(path: str, variant: str, case: Optional[hs.Case] = None) -> CaseResult:
+def _render_with_aovs(path: str, variant: str):
+    """(scene model, Mitsuba scene, float64 image with phong_local's RGB + position + normal AOVs)."""
     import mitsuba as mi
     from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.reference import shade_points
     from scenecompiler.usd import read_stage
+    scene = read_stage(path)
+    _use(variant)
+    ms = load(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, aovs=True))
+    return scene, ms, np.array(mi.render(ms, spp=1), dtype=np.float64)
+
+
+def run_case(path: str, variant: str, case: Optional[hs.Case] = None) -> CaseResult:
+    from scenecompiler.reference import shade_points
 
     name = os.path.splitext(os.path.basename(path))[0]
     case = case or case_by_name(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scene = read_stage(path)
-        _use(variant)
-        ms = load(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, aovs=True))
-        img = np.array(mi.render(ms, spp=1), dtype=np.float64)
+        scene, ms, img = _render_with_aovs(path, variant)
         sid = _shape_index(ms, scene)
     rgb, P, N = img[..., 0:3], img[..., 3:6], img[..., 6:9]
     # a hit has a shape and a non-zero shading normal (phong_local's AOVs are 0 on misses)
@@ -241,14 +246,9 @@ def probe_cosines(path: str, variant: str) -> dict[str, float]:
     """
     import drjit as dr
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.usd import read_stage
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scene = read_stage(path)
-        _use(variant)
-        ms = load(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, aovs=True))
-        img = np.array(mi.render(ms, spp=1), dtype=np.float64)
+        _scene, ms, img = _render_with_aovs(path, variant)
     hits = np.argwhere(np.linalg.norm(img[..., 6:9], axis=-1) > 0)
     y, x = hits[0]
     p = mi.Point3f(*[float(v) for v in img[y, x, 3:6]])
