@@ -17,7 +17,7 @@ Optional (``--rmse``): how long ``direct`` needs to reach RMSE 1e-3.  The
 noise-free reference is exact: ``phong_local`` with ``diffuse`` reflectance
 kd/pi, ``inverse_square`` attenuation, shadows on and no clamp computes
 sum_i kd/pi * C_i * (N.L_i) / d_i^2 * V_i, which is what ``direct`` estimates
-(MODEL.md 3).  The RMSE of ``direct`` at a few spp is measured against it
+(docs/model.md §3).  The RMSE of ``direct`` at a few spp is measured against it
 and extrapolated with RMSE ~ 1/sqrt(spp).
 
     python benchmarks/bench_phong_local.py --variant llvm_ad_rgb --res 512

@@ -5,7 +5,7 @@ RES x RES image (default 1024: one megapixel), 1 sample per pixel (pixel centres
 
 - reference: :func:`scenecompiler.reference.reference_image` of the classic equivalent
   (:func:`scenecompiler.bench.classic_equivalent`: the noise-free image phong_local renders) and of
-  the physical scene (MODEL.md 3 direct lighting), with 1 thread and with the default thread count
+  the physical scene (docs/model.md §3 direct lighting), with 1 thread and with the default thread count
   (``SCENECOMPILER_REFERENCE_THREADS``, else the CPU count, at most 8).
 - render: ``phong_local`` (classic equivalent) and Mitsuba's ``direct`` with built-in BSDFs, both at
   1 spp, median of ``--repeats`` after a warm-up, each followed by ``dr.sync_thread()``.

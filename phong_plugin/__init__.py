@@ -3,14 +3,14 @@
 Plugins (registered by :func:`register` for the active variant):
 
 - BSDF ``phong`` (:mod:`phong_plugin.bsdf`): energy-normalised modified Phong
-  (MODEL.md 3) with importance sampling; it also carries the classic
+  (docs/model.md §3) with importance sampling; it also carries the classic
   coefficients (ka, kd, ks, n, e, lobe) that ``phong_local`` reads through
   ``eval_attribute_1`` / ``eval_attribute_3``.
 - Emitters ``phong_point``, ``phong_spot``, ``phong_directional``
   (:mod:`phong_plugin.emitters`): physical emitters for Mitsuba's own
-  integrators that also carry the classic light parameters (MODEL.md 2).
+  integrators that also carry the classic light parameters (docs/model.md §2).
 - Integrator ``phong_local`` (:mod:`phong_plugin.integrator`): the classic
-  local-illumination model of MODEL.md 2, deterministic over all lights.
+  local-illumination model of docs/model.md §2, deterministic over all lights.
 
 Importing this package does not touch Mitsuba's variant; call
 ``mi.set_variant(...)`` then ``phong_plugin.register()`` (again after every

@@ -1,4 +1,4 @@
-"""The ``phong`` BSDF: energy-normalised modified Phong (MODEL.md section 3).
+"""The ``phong`` BSDF: energy-normalised modified Phong (docs/model.md §3).
 
 One class per Mitsuba variant is built by :func:`_build_class` (it subclasses
 that variant's ``mi.BSDF`` and uses that variant's types), and
@@ -70,7 +70,7 @@ _DOC = r"""
          emit: give the shape an ``area`` emitter in physical mode).
          (Default: 0.0)
 
-    Physical model (MODEL.md section 3; Lafortune & Willems 1994), in the
+    Physical model (docs/model.md §3; Lafortune & Willems 1994), in the
     local shading frame, wi and wo pointing away from the surface:
 
     .. math::
@@ -88,7 +88,7 @@ _DOC = r"""
       C(n) = (n+2)(n+4) / (8 pi (2^(-n/2) + n)), so that the specular
       albedo at normal incidence is exactly ks (the popular (n+8)/(8 pi)
       is its large-n approximation).
-    * x^0 = 1 and 0^0 = 1 as in MODEL.md 2: for n = 0 the phong lobe is the
+    * x^0 = 1 and 0^0 = 1 as in docs/model.md §2: for n = 0 the phong lobe is the
       constant 1 over the upper hemisphere, i.e. a second Lambertian ks/pi.
 
     What ``eval`` returns is f * cos(theta_o) as every Mitsuba BSDF does.
@@ -219,7 +219,7 @@ def _build_class(variant: str) -> type:
         # rounds above 1.
         lg = dr.select(d < 0.5, log1p_neg(dr.minimum(d, 0.5)), dr.log(dr.maximum(c, 1e-30)))
         v = dr.exp(n * lg)
-        # c <= 0: the lobe is 0 for n > 0; 0^0 = 1 (MODEL.md 2). n * log(0)
+        # c <= 0: the lobe is 0 for n > 0; 0^0 = 1 (docs/model.md §2). n * log(0)
         # would be 0 * -inf = NaN, hence the selects instead of arithmetic.
         v = dr.select(c > 0.0, v, 0.0)
         return dr.select(n == 0.0, 1.0, v)
@@ -261,7 +261,7 @@ def _build_class(variant: str) -> type:
             if "ambient_reflectance" in props:
                 self.m_ambient = reflectance("ambient_reflectance", 0.5)
             else:
-                # Same object, so optimising kd also moves ka (CONTEXT.md).
+                # Same object, so optimising kd also moves ka (docs/model.md §8).
                 self.m_ambient = self.m_diffuse
                 if "diffuse_reflectance" in self._rgb_const:
                     self._rgb_const["ambient_reflectance"] = self._rgb_const["diffuse_reflectance"]
@@ -316,7 +316,7 @@ def _build_class(variant: str) -> type:
                 self._warned = True
                 warnings.warn(
                     f"phong: {self._energy_excess} > 1; the physical BSDF scales kd and ks by "
-                    f"1/(kd + ks) in each channel where the sum exceeds 1 (energy conservation, MODEL.md 3)",
+                    f"1/(kd + ks) in each channel where the sum exceeds 1 (energy conservation, docs/model.md §3)",
                     PhongEnergyWarning, stacklevel=3)
 
         def _coefficients(self, si, active):

@@ -1,6 +1,6 @@
 """Point, spot and directional emitters for Mitsuba 3, written in Python on Dr.Jit.
 
-Each emitter has two faces (MODEL.md sections 2 and 3):
+Each emitter has two faces (docs/model.md §2, §3):
 
 - *Physical* (what Mitsuba's own integrators such as ``direct`` and ``path``
   call through the emitter trampoline): a point light of radiant intensity C
@@ -12,9 +12,9 @@ Each emitter has two faces (MODEL.md sections 2 and 3):
   attenuation mode and its radius / OpenGL coefficients, the cone) is kept as
   a plain Python attribute, which the ``phong_local`` integrator
   (:mod:`phong_plugin.integrator`) reads at trace time.  The attenuation modes
-  are classic-only: the physical face always uses 1/d^2 (MODEL.md 3).
+  are classic-only: the physical face always uses 1/d^2 (docs/model.md §3).
 
-Spot factor (MODEL.md 2 and 4), with c = -L.A_s the cosine between the spot
+Spot factor (docs/model.md §2, §4), with c = -L.A_s the cosine between the spot
 axis and the direction from the light to the lit point, theta the cone
 half-angle and alpha the exponent::
 
@@ -61,7 +61,7 @@ _classes_for: dict[str, dict[str, type]] = {}
 # --------------------------------------------------------------------------
 
 def spot_factor(cos_a, cos_cutoff: float, cutoff_rad: float, exponent: float, softness: float):
-    """The spot factor of MODEL.md 2 with the UsdLux softness rule (see module doc).
+    """The spot factor of docs/model.md §2 with the UsdLux softness rule (see module doc).
 
     ``cos_a`` = -L.A_s (a Dr.Jit Float or a Python float); the other arguments
     are Python floats, so the cone code is specialised at trace time.
@@ -192,7 +192,7 @@ def _placement(plugin: str, props: mi.Properties, need_position: bool, need_dire
 
 
 def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
-    """Parse the parameters of CONTEXT.md's plugin interface into plain attributes."""
+    """Parse the parameters of docs/model.md §8 into plain attributes."""
     self.kind = kind
     self.plugin_name = plugin
     if kind == "directional":
@@ -343,7 +343,7 @@ def _make_classes() -> dict[str, type]:
            - Cs: colour of the specular term, classic only. (Default: = intensity)
          * - attenuation
            - |string|
-           - none, linear, quadratic, smooth, gaussian, gl, inverse_square (MODEL.md 2),
+           - none, linear, quadratic, smooth, gaussian, gl, inverse_square (docs/model.md §2),
              classic only. (Default: none)
          * - radius
            - |float|
@@ -353,7 +353,7 @@ def _make_classes() -> dict[str, type]:
            - (kc, kl, kq) for the gl mode: 1/(kc + kl d + kq d^2). (Default: (1, 0, 0))
 
         Physically (Mitsuba's ``direct``/``path``): the same as Mitsuba's
-        ``point``: radiance arriving at distance d is C / d^2 (MODEL.md 3).  It
+        ``point``: radiance arriving at distance d is C / d^2 (docs/model.md §3).  It
         does not implement the classic attenuation modes physically, nor
         spectral variants or textured intensity.
 
@@ -450,7 +450,7 @@ def _make_classes() -> dict[str, type]:
            - UsdLux shaping:cone:softness in [0, 1] (clamped). (Default: 0)
 
         Physically: radiant intensity C * spot(-L.A_s) with the 1/d^2 falloff
-        (MODEL.md 2, 3; spot factor in the module docstring).  Unlike Mitsuba's
+        (docs/model.md §2, 3; spot factor in the module docstring).  Unlike Mitsuba's
         ``spot`` there is no linear ``beam_width`` ramp and no projected
         texture.
 
@@ -501,9 +501,9 @@ def _make_classes() -> dict[str, type]:
            - |rgb|
            - Ca, Cd, Cs as for ``phong_point``.
 
-        Physically the same as Mitsuba's ``directional`` (MODEL.md 3); it needs
+        Physically the same as Mitsuba's ``directional`` (docs/model.md §3); it needs
         the scene's bounding sphere, which Mitsuba hands over in ``set_scene``.
-        No attenuation (att = 1, MODEL.md 2).
+        No attenuation (att = 1, docs/model.md §2).
 
         .. tabs::
 

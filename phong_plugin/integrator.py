@@ -1,4 +1,4 @@
-"""The classic local-illumination integrator ``phong_local`` (MODEL.md section 2).
+"""The classic local-illumination integrator ``phong_local`` (docs/model.md §2).
 
 Call :func:`register` after every ``mi.set_variant``; the class is built per
 variant because it subclasses that variant's ``mi.SamplingIntegrator``.
@@ -29,7 +29,7 @@ def _nonzero(c) -> bool:
 
 
 def _is_phong_bsdf(b) -> bool:
-    """A BSDF that carries the classic coefficients (CONTEXT.md plugin interface)."""
+    """A BSDF that carries the classic coefficients (docs/model.md §8)."""
     return (b is not None and hasattr(b, "has_specular") and hasattr(b, "lobe")
             and callable(getattr(b, "eval_attribute_3", None)))
 
@@ -114,22 +114,21 @@ def _bool_prop(props, name: str, default: bool) -> bool:
 
 
 def _pow0(x, n):
-    """x^n for x >= 0 with 0^0 = 1 and x^0 = 1 (MODEL.md 2)."""
+    """x^n for x >= 0 with 0^0 = 1 and x^0 = 1 (docs/model.md §2)."""
     return dr.select(n == 0.0, 1.0, dr.power(x, n))
 
 
-#: float32's largest finite value: the ceiling of every guarded quantity (CONTEXT.md addendum).
+#: float32's largest finite value: the ceiling of every guarded quantity (docs/model.md §7).
 FLOAT32_MAX = 3.4028234663852886e38
-#: Below this distance (metres) the light counts as being at the shading point (CONTEXT.md addendum).
+#: Below this distance (metres) the light counts as being at the shading point (docs/model.md §7).
 D_ZERO = 1e-12
 
 
 def _attenuation(light, d):
-    """att(d, r) of MODEL.md 2, or None for 'none' (no code traced).
+    """att(d, r) of docs/model.md §2, or None for 'none' (no code traced).
 
     ``d`` is the distance with the d = 0 rule already applied (d < 1e-12 m
-    set to 0).  The infinite modes use d_eff = max(d, 1e-12) (CONTEXT.md
-    addendum): inverse_square always, gl only where its denominator is 0.
+    set to 0).  The infinite modes use d_eff = max(d, 1e-12) (docs/model.md §7): inverse_square always, gl only where its denominator is 0.
     """
     mode = light.attenuation
     if mode == "none" or light.kind == "directional":
@@ -149,7 +148,7 @@ def _attenuation(light, d):
     if mode == "gl":
         kc, kl, kq = (float(x) for x in light.gl_attenuation)
         den = kc + kl * d + kq * dr.square(d)
-        # hard case: gl with kc = 0 at d = 0 (den = 0): use d_eff = 1e-12 (CONTEXT.md addendum);
+        # hard case: gl with kc = 0 at d = 0 (den = 0): use d_eff = 1e-12 (docs/model.md §7);
         # the cap keeps a den that underflows float32 (kq tiny) from giving +inf.
         den_eff = kc + kl * D_ZERO + kq * D_ZERO * D_ZERO
         return dr.minimum(dr.rcp(dr.select(den > 0.0, den, den_eff)), FLOAT32_MAX)
@@ -198,17 +197,17 @@ def _make_class() -> type:
            - Add the channels pos.X, pos.Y, pos.Z (hit position) and nrm.X, nrm.Y, nrm.Z (the raw
              shading normal si.sh_frame.n, before any two-sided flip), 0 on misses. (Default: |false|)
 
-        Renders the lecture's local-illumination model (MODEL.md 2) at the first
+        Renders the lecture's local-illumination model (docs/model.md §2) at the first
         surface hit of each camera ray, deterministically over every light::
 
             I = e + ka*A + sum_i att_i * spot_i * [ ka*Ca_i + Cd_i*kd*(L_i.N) + Cs_i*ks*S_i ]
 
         - S_i = max(0, R_i.E)^n (Phong, R_i = 2(L_i.N)N - L_i) or max(0, N.H_i)^n
-          (Blinn, H_i = normalize(L_i + E)), with 0^0 = 1 and x^0 = 1 (MODEL.md 2).
+          (Blinn, H_i = normalize(L_i + E)), with 0^0 = 1 and x^0 = 1 (docs/model.md §2).
         - One-sided: where L_i.N <= 0 (or the light is shadowed) only
           att_i*spot_i*ka*Ca_i remains.
-        - att_i: MODEL.md 2 attenuation modes.  Light at the shading point
-          (CONTEXT.md addendum): d < 1e-12 m counts as d = 0, L_i := N (lit
+        - att_i: docs/model.md §2 attenuation modes.  Light at the shading point
+          (docs/model.md §7): d < 1e-12 m counts as d = 0, L_i := N (lit
           head-on), inverse_square uses d_eff = max(d, 1e-12), gl too where
           its denominator is 0; the finite modes take their value at 0.
         - spot_i: 0 if -L_i.A_s < cos(theta), else max(0, -L_i.A_s)^alpha times
@@ -379,7 +378,7 @@ def _make_class() -> type:
                 I += self._light_term(scene, plan, light, si, p, N, E, ka, kd, ks, n_exp,
                                       is_blinn if plan.both_lobes else None, valid)
 
-            # hard case: no Inf/NaN out (CONTEXT.md addendum).  NaN -> 0 first (clip would pass it
+            # hard case: no Inf/NaN out (docs/model.md §7).  NaN -> 0 first (clip would pass it
             # through or pick a bound depending on the backend), then [0, 1] with clamp, else
             # [0, float32 max] (overflow such as intensity 1e30 * 1/d^2 becomes float32 max).
             I = dr.select(dr.isnan(I), 0.0, I)
@@ -402,7 +401,7 @@ def _make_class() -> type:
             else:
                 to_light = mi.Point3f(*light.position) - p
                 d = dr.norm(to_light)
-                # hard case: light at the shading point (CONTEXT.md addendum): d < 1e-12 m counts as
+                # hard case: light at the shading point (docs/model.md §7): d < 1e-12 m counts as
                 # d = 0 and L := N (lit head-on: L.N = 1, R = N); the attenuation then uses d_eff.
                 at_light = d < D_ZERO
                 L = dr.select(at_light, N, to_light * dr.rcp(dr.select(at_light, 1.0, d)))

@@ -25,7 +25,7 @@ def load(path: str, *, mode: Optional[str] = None, width: Optional[int] = None, 
     if unlit and headlight:
         scene = with_headlight(scene)
     elif unlit:
-        # MODEL.md lights only what the USD file lights: say so rather than leave a user with a black image.
+        # docs/model.md lights only what the USD file lights: say so rather than leave a user with a black image.
         warnings.warn(f"{path}: the scene has no lights, no DomeLight and no emission: the image will be "
                       "the background only (--headlight adds a light along the view)", RuntimeWarning, stacklevel=2)
     return scene

@@ -1,4 +1,4 @@
-"""Validation at scale: independent jobs on Dask (issue 10).
+"""Validation at scale: independent jobs on Dask.
 
 A *job* is self-contained and JSON-able, so any Dask worker can run it::
 

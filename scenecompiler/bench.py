@@ -7,7 +7,7 @@ sweep of samples per pixel with
 ``phong_local``     our classic integrator on the *classic equivalent* of the scene (below):
                     a deterministic sum over the lights, no sampling noise
 ``direct``          Mitsuba's ``direct`` with our ``phong`` BSDF and ``phong_*`` emitters
-                    (physical mode, MODEL.md 3)
+                    (physical mode, docs/model.md §3)
 ``path``            Mitsuba's ``path``, ``max_depth = 2`` (direct lighting only, so it estimates
                     the same image as ``direct`` and the float64 reference: see "choices")
 ``direct_builtin``  ``direct`` with Mitsuba's own ``diffuse`` (ks = 0) / ``roughplastic`` (ks > 0)
@@ -36,12 +36,12 @@ with two samplers:
 
 References (``reference_kind`` in bench.json):
 
-- ``float64``: the float64 model, MODEL.md 3 direct lighting, at the
+- ``float64``: the float64 model, docs/model.md §3 direct lighting, at the
   stratum centres (stratified sampler; our BSDF, and the built-in scene
   when it has the model's BRDF and emitters: ``diffuse`` and point or
   directional lights only).
 - ``float64_classic``: the float64 classic model of the classic equivalent
-  (``phong_local`` when the equivalent differs from MODEL.md 3, see below).
+  (``phong_local`` when the equivalent differs from docs/model.md §3, see below).
 - ``per_light``: the sum over lights of one-light ``direct`` renders of the
   same scene (ours, or the built-in one) with the same sampler, seed and
   spp.  A point, spot or directional light on its own has no sampling
@@ -56,8 +56,8 @@ References (``reference_kind`` in bench.json):
 Classic equivalent (:func:`classic_equivalent`): kd := kd/pi,
 ks := ks (n + 2) / (2 pi), lobe phong, attenuation inverse_square (point,
 spot), no ambient (A = 0, Ca = 0, Cd = Cs = C), shadows on, clamp off, the
-local viewer for perspective cameras (E = wo).  Then MODEL.md 2's diffuse
-term is MODEL.md 3's kd/pi (N.L) C/d^2, term by term; the classic
+local viewer for perspective cameras (E = wo).  Then docs/model.md §2's diffuse
+term is docs/model.md §3's kd/pi (N.L) C/d^2, term by term; the classic
 *specular* term C ks S has no (N.L) factor while the physical f (N.L) has,
 so with ks > 0 the two images differ on highlights
 (``equivalence_max_abs`` in bench.json, the 1 spp float64 difference).
@@ -65,7 +65,7 @@ so with ks > 0 the two images differ on highlights
 reference: each configuration against the exact image it computes, all
 at the same camera samples, so "time to RMSE 1e-3" compares like with like.
 
-Other choices: the physical scene drops the DomeLight ambient (MODEL.md 3's
+Other choices: the physical scene drops the DomeLight ambient (docs/model.md §3's
 reference has no environment integration); ``path`` uses ``max_depth = 2``
 so that path = direct lighting and the same references apply (full global
 illumination would need a converged path-traced reference per spp point);
@@ -185,7 +185,7 @@ def physical_scene(scene: Scene) -> Scene:
 
 
 def classic_equivalent(scene: Scene) -> Scene:
-    """The classic scene whose MODEL.md 2 image is MODEL.md 3's direct lighting (module docstring).
+    """The classic scene whose docs/model.md §2 image is docs/model.md §3's direct lighting (module docstring).
 
     kd' = kd/pi, ks' = ks (n+2)/(2 pi), lobe 'phong', emission kept; lights
     with inverse_square attenuation (directional: none), no Ca/Cd/Cs; no

@@ -1,7 +1,7 @@
 """The project's error type: one line naming file, prim path and attribute.
 
 Every stage raises :class:`SceneError` for bad input; the CLI prints
-``str(err)`` on one line and exits 2 (DEVELOPERS.md: never a traceback).
+``str(err)`` on one line and exits 2 (never a traceback).
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Writing output files atomically: a temporary file beside the target, renamed into place.
 
 An error (or an interrupt) never leaves a half-written file under the final name
-(DEVELOPERS.md: "never a half-written output file").
+(never a half-written output file).
 
 - :func:`write_atomically` -- ``write(tmp_path)`` then rename (mode 0644).
 - :func:`write_text_atomically`, :func:`write_bytes_atomically` -- the common cases.

@@ -12,10 +12,10 @@ dataclasses are immutable in fact, not only in name.
 Classes
 -------
 - :class:`Texture`   -- a UsdUVTexture image read as a reflectance (file, wrap, scale/bias, colour space).
-- :class:`Material`  -- MODEL.md section 2/3 coefficients ka, kd, ks, n, e, lobe (kd/ka optionally textured).
+- :class:`Material`  -- docs/model.md §2/3 coefficients ka, kd, ks, n, e, lobe (kd/ka optionally textured).
 - :class:`Sphere`, :class:`Disk`, :class:`Rectangle`, :class:`TriangleMesh`
   -- the shapes (each with a material and the USD prim path it came from).
-- :class:`Light` -- point, spot or directional light (MODEL.md sections 2, 4).
+- :class:`Light` -- point, spot or directional light (docs/model.md §2, §4).
 - :class:`Camera` -- a pinhole or orthographic camera and the film size.
 - :class:`LightModel` -- ambient A, local viewer, two-sided, shadows, clamp, mode.
 - :class:`Scene` -- all of the above plus the features used and what was ignored.
@@ -87,7 +87,7 @@ class Texture:
 
 @dataclass(frozen=True)
 class Material:
-    """Phong material (MODEL.md sections 2 and 3).
+    """Phong material (docs/model.md §2, §3).
 
     ka: ambient reflectance, kd: diffuse reflectance, ks: specular
     reflectance, exponent: n >= 0, emission: e, lobe: 'phong' uses
@@ -205,7 +205,7 @@ Shape = Union[Sphere, Disk, Rectangle, TriangleMesh]
 
 @dataclass(frozen=True)
 class AreaSource:
-    """The USD area light a classic point light stands in for (MODEL.md 4).
+    """The USD area light a classic point light stands in for (docs/model.md §4).
 
     kind: 'sphere', 'rect', 'disk' or 'cylinder'; the sizes are in metres
     (radius for sphere/disk/cylinder, width/height for rect, length for
@@ -225,7 +225,7 @@ class AreaSource:
 
 @dataclass(frozen=True)
 class Light:
-    """A light of MODEL.md sections 2 and 4.
+    """A light of docs/model.md §2, §4.
 
     kind: 'point', 'spot' or 'directional'.
     position: world position (point and spot); direction: unit vector the
@@ -234,7 +234,7 @@ class Light:
     color: C = color * intensity * 2^exposure (* blackbody colour).
     ambient: Ca (OpenGL light_ambient, default black).  diffuse / specular:
     Cd / Cs, None meaning "use ``color``".
-    attenuation, radius (r > 0), gl_attenuation (kc, kl, kq): MODEL.md 2.
+    attenuation, radius (r > 0), gl_attenuation (kc, kl, kq): docs/model.md §2.
     cutoff_angle: spot cone half-angle theta in degrees (180: no cone);
     spot_exponent: alpha; softness: UsdLux shaping:cone:softness in [0, 1].
     area: the USD area light this point light approximates, if any.
@@ -267,7 +267,7 @@ class Light:
 
 @dataclass(frozen=True)
 class Camera:
-    """Camera in world space (MODEL.md 4; UsdGeom.Camera).
+    """Camera in world space (docs/model.md §4; UsdGeom.Camera).
 
     position: eye; forward: unit viewing direction; up: unit up vector
     (orthogonal to forward).  projection 'perspective' uses ``fov_x`` (full
@@ -295,7 +295,7 @@ class Camera:
 
 @dataclass(frozen=True)
 class LightModel:
-    """Global lighting options (MODEL.md 2 and 4).
+    """Global lighting options (docs/model.md §2, §4).
 
     ambient: A, the scene ambient intensity (from DomeLights), RGB.
     background: the value of pixels whose ray hits nothing.
@@ -382,13 +382,13 @@ def scene_features(scene: Scene) -> frozenset[str]:
         f.add("two_sided")
     if lm.shadows:
         f.add("shadows")
-    if lm.mode == "classic":  # the viewer model and clamping are classic-only (MODEL.md 2)
+    if lm.mode == "classic":  # the viewer model and clamping are classic-only (docs/model.md §2)
         if not lm.local_viewer:
             f.add("infinite_viewer")
         if lm.clamp:
             f.add("clamp")
     else:
-        f.discard("ambient")  # no physical meaning (MODEL.md 3)
+        f.discard("ambient")  # no physical meaning (docs/model.md §3)
     f.add("mode:" + lm.mode)
     kinds = {type(s).__name__.lower() for s in scene.shapes}
     f.update("shape:" + k for k in kinds)

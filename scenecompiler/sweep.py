@@ -1,4 +1,4 @@
-"""Parameter sweeps: validate a scene over the cartesian product of attribute values (issue 10).
+"""Parameter sweeps: validate a scene over the cartesian product of attribute values.
 
 ``scenecompiler sweep SCENE --param PRIM.ATTR=V1,V2,... [--param ...]``
 

@@ -9,7 +9,7 @@ Functions
 - :func:`validate_files` -- several scenes (serial here; see :mod:`scenecompiler.batch`
   for Dask), then ``report.html`` / ``report.json``.
 
-Two references (issue 5):
+Two references:
 
 - **aov**: Mitsuba's built-in ``aov`` integrator reports, for the very same
   camera samples, the hit position, shading normal and shape of each pixel;

@@ -3,7 +3,7 @@
 Run ``python scenes_usd/make_lecture_scenes.py`` to regenerate; the .usda
 files are committed and meant to be read and edited by hand: each is a few
 prims (a sphere or two, a floor, lights, PhongSurface materials, a camera,
-and the light model on /Render/Settings, MODEL.md section 4).
+and the light model on /Render/Settings, docs/model.md §4).
 """
 from __future__ import annotations
 
@@ -333,7 +333,7 @@ SCENES["12_preview_surface"] = header("A Phong material made from a UsdPreviewSu
     }
 ''') + settings()
 
-SCENES["13_display_color"] = header("Objects with only displayColor: it becomes kd (and ka, MODEL.md 4); everything else takes the PhongSurface defaults.") + world(
+SCENES["13_display_color"] = header("Objects with only displayColor: it becomes kd (and ka, docs/model.md §4); everything else takes the PhongSurface defaults.") + world(
     '''    def Sphere "Ball"
     {
         double radius = 1
@@ -360,7 +360,7 @@ SCENES["13_display_color"] = header("Objects with only displayColor: it becomes 
 ''', point_light("Key", KEY), dome(0.15), camera()) + settings()
 
 SCENES["14_physical"] = header(
-    "Physical mode (MODEL.md 3): energy-normalised Phong BSDF, a point light of radiant intensity 20 W/sr with inverse-square falloff. "
+    "Physical mode (docs/model.md §3): energy-normalised Phong BSDF, a point light of radiant intensity 20 W/sr with inverse-square falloff. "
     "`scenecompiler validate --global` adds a path-traced render: what global illumination adds (light bounced off the floor and walls).") + world(
     sphere("Ball", material="Red"), floor(size=3), floor("FloorFront", size=3, center=(0, 6)),
     '''    def Mesh "Walls" (

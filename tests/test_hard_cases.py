@@ -1,4 +1,4 @@
-"""The hard-case suite (issue 7): float32 rendering at the edges of the model.
+"""The hard-case suite: float32 rendering at the edges of the model.
 
 Every case in ``scenes_usd/hard/`` (built by ``scenes_usd/hard/make_hard_scenes.py``, which also
 holds each case's property, tolerance and guard) is read through the USD reader, rendered with
@@ -9,7 +9,7 @@ pixel with the independent float64 reference evaluated at the render's own hit p
 - no NaN or Inf in the render or in the reference;
 - |render - reference| <= the case's per-pixel tolerance (atol + rtol*|ref| + the model's own spread
   under float32-sized input errors, see make_hard_scenes.py);
-- the case's closed-form values (``Case.extra``, computed by hand from MODEL.md and the addendum)
+- the case's closed-form values (``Case.extra``, computed by hand from docs/model.md and the addendum)
   for both the render and the reference.
 
 Also here: the float32 cosines really round above 1 where a case says so (so the clip guard is

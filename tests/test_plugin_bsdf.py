@@ -1,7 +1,7 @@
 """Tests of the ``phong`` BSDF (phong_plugin/bsdf.py) against independent expectations.
 
 Expectations come from: Mitsuba's chi-square test (mitsuba.chi2), closed forms of
-the modified Phong lobe integrals written here in float64 numpy (MODEL.md 3),
+the modified Phong lobe integrals written here in float64 numpy (docs/model.md §3),
 Mitsuba's built-in ``diffuse`` BSDF, and finite differences of renders.
 Everything runs in llvm_ad_rgb unless a test says otherwise; images are tiny.
 """
@@ -90,7 +90,7 @@ def rand_dirs(rng, n, upper=True):
 
 
 def ref_eval(wi, wo, kd, ks, n, lobe="phong"):
-    """f * cos(theta_o) of MODEL.md 3 in float64 (independent of the plugin)."""
+    """f * cos(theta_o) of docs/model.md §3 in float64 (independent of the plugin)."""
     wi, wo = np.atleast_2d(wi), np.atleast_2d(wo)
     up = (wi[:, 2] > 0) & (wo[:, 2] > 0)
     if lobe == "phong":
@@ -170,7 +170,7 @@ def test_xml_and_classic_interface(rgb):
     assert b.component_count() == 2
     assert b.flags(0) & F.GlossyReflection and b.flags(1) & F.DiffuseReflection
 
-    d = phong()  # defaults of CONTEXT.md
+    d = phong()  # defaults of docs/model.md §8
     assert d.lobe == "phong" and not d.has_specular and not d.has_emission and d.has_ambient
     assert not (d.flags() & F.BackSide)
     assert np.allclose(np.array(d.eval_attribute_1("exponent", si)), 32.0)
@@ -390,7 +390,7 @@ def test_eval_equals_pdf_times_weight(rgb, lobe, n):
     np.testing.assert_allclose(p[:, None] * w[valid], e, rtol=1e-4, atol=1e-7)
     np.testing.assert_allclose(np.array(b.pdf(mi.BSDFContext(), si, bs.wo))[valid], p, rtol=1e-6)
     np.testing.assert_allclose(np3(b.eval(mi.BSDFContext(), si, bs.wo))[valid], e, rtol=1e-6)
-    # eval against the float64 formula of MODEL.md 3
+    # eval against the float64 formula of docs/model.md §3
     np.testing.assert_allclose(e, ref_eval(wi[valid], np3(bs.wo)[valid], [0.3, 0.2, 0.1], [0.5] * 3, n, lobe)
                                if n < 1e5 else e, rtol=2e-4, atol=1e-6)
     # eval_pdf_sample = eval_pdf + sample

@@ -1,6 +1,6 @@
-"""phong_local against independent float64 closed forms of MODEL.md section 2.
+"""phong_local against independent float64 closed forms of docs/model.md §2.
 
-Every expected value here is computed with numpy from MODEL.md (``np_model``
+Every expected value here is computed with numpy from docs/model.md (``np_model``
 below), never with phong_plugin code.  Hit points come from orthographic
 cameras (so the hit positions and normals are known analytically and are
 checked against the AOVs before use) or, for the perspective image test, from
@@ -30,7 +30,7 @@ def use(variant: str) -> None:
 
 
 # ---------------------------------------------------------------------------
-# The independent float64 model (MODEL.md 1-2), written from the text
+# The independent float64 model (docs/model.md §1-2), written from the text
 # ---------------------------------------------------------------------------
 
 def _c3(v, default=None):
@@ -76,7 +76,7 @@ def bsdf_dict(m: dict) -> dict:
 
 
 def np_att(mode, d, r, gl):
-    """MODEL.md 2 attenuation; d = 0 rule (CONTEXT.md addendum): d < 1e-12 counts as 0, the finite modes
+    """docs/model.md §2 attenuation; d = 0 rule (docs/model.md §7): d < 1e-12 counts as 0, the finite modes
     at 0, inverse_square with d_eff = max(d, 1e-12), gl with d_eff where its denominator is 0."""
     d = np.where(d < 1e-12, 0.0, d)
     if mode == "none":
@@ -119,7 +119,7 @@ def normalize(v):
 
 def np_model(P, N, mats, lights, A=(0, 0, 0), eye=None, E_inf=None, two_sided=False, clamp=True,
              occluded=None):
-    """I of MODEL.md 2 at points P (M,3) with raw normals N (M,3).
+    """I of docs/model.md §2 at points P (M,3) with raw normals N (M,3).
 
     mats: a material dict or a list of them (one per point); lights: test light
     dicts; occluded(P, L, d) -> bool mask (M,) when shadows are on.
@@ -315,7 +315,7 @@ def test_attenuation_modes_grid(variant, mode):
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("mode,at_r,at_0", [
     # expected att(d = r) and att(d = 0) for r = 0.5, gl = (2, 1, 4); inverse_square at d = 0 uses
-    # d_eff = 1e-12 (CONTEXT.md addendum), and gl (0, 1, 0) at d = 0 (zero denominator) d_eff too
+    # d_eff = 1e-12 (docs/model.md §7), and gl (0, 1, 0) at d = 0 (zero denominator) d_eff too
     ("none", 1.0, 1.0), ("linear", 0.0, 1.0), ("quadratic", 0.0, 1.0), ("smooth", 0.0, 1.0),
     ("gaussian", math.exp(-1.0), 1.0), ("gl", 1.0 / (2 + 0.5 + 1.0), 0.5), ("inverse_square", 4.0, 1e24),
     ("gl_kc0", 2.0, 1e12),

@@ -187,7 +187,7 @@ def test_attenuation_beyond_the_radius_and_at_zero_distance():
     np.testing.assert_allclose(attenuation(smooth, np.array([0.5, 2.0])), [0.75 ** 2, 0.0])  # clamped before squaring
     inv = Light("/L", "point", attenuation="inverse_square")
     gl0 = Light("/L", "point", attenuation="gl", gl_attenuation=(0.0, 1.0, 0.0))
-    # d = 0 rule (CONTEXT.md addendum): d_eff = max(d, 1e-12); d < 1e-12 counts as 0
+    # d = 0 rule (docs/model.md §7): d_eff = max(d, 1e-12); d < 1e-12 counts as 0
     np.testing.assert_allclose(attenuation(inv, np.array([0.0, 1e-13, 1e-12, 2.0])), [1e24, 1e24, 1e24, 0.25],
                                rtol=1e-12)
     np.testing.assert_allclose(attenuation(gl0, np.array([0.0, 1e-13, 0.5])), [1e12, 1e12, 2.0], rtol=1e-12)

@@ -1,4 +1,4 @@
-"""scenecompiler.usd camera and render settings / light model (MODEL.md 4)."""
+"""scenecompiler.usd camera and render settings / light model (docs/model.md §4)."""
 from __future__ import annotations
 
 import math

@@ -1,4 +1,4 @@
-"""scenecompiler.usd lights: UsdLux -> model.Light / ambient A (MODEL.md 4), hand-computed expectations."""
+"""scenecompiler.usd lights: UsdLux -> model.Light / ambient A (docs/model.md §4), hand-computed expectations."""
 from __future__ import annotations
 
 import math

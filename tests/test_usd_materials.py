@@ -1,4 +1,4 @@
-"""scenecompiler.usd materials: PhongSurface, UsdPreviewSurface, displayColor, bindings (MODEL.md 4)."""
+"""scenecompiler.usd materials: PhongSurface, UsdPreviewSurface, displayColor, bindings (docs/model.md §4)."""
 from __future__ import annotations
 
 import math

@@ -12,7 +12,7 @@ Conventions: Mitsuba sensors look along +Z of ``to_world``; ``look_at``
 builds it from the model camera's position/forward/up.  The film uses a box
 filter and, for square sample counts, a stratified sampler without jitter, so
 a 1 spp render samples pixel centres exactly as the float64 reference does
-(MODEL.md 2: "a pixel's value is I at the first surface hit by the ray
+(docs/model.md §2: "a pixel's value is I at the first surface hit by the ray
 through the pixel").
 
 Needs an active Mitsuba variant (``scenecompiler.mitsuba.variants.set_variant``).
@@ -236,9 +236,9 @@ def shape_dict(shape, bsdf_ref: dict, emitter: Optional[dict] = None) -> Any:
 
 
 def light_dict(light: Light, mode: str = "classic") -> dict:
-    """A ``phong_point`` / ``phong_spot`` / ``phong_directional`` emitter (MODEL.md 2 and 4).
+    """A ``phong_point`` / ``phong_spot`` / ``phong_directional`` emitter (docs/model.md §2, §4).
 
-    In physical mode the attenuation modes are dropped (MODEL.md 3: the
+    In physical mode the attenuation modes are dropped (docs/model.md §3: the
     physical falloff is inverse-square) and the OpenGL colours are not used.
     """
     d: dict[str, Any] = {"type": f"phong_{light.kind}", "intensity": _rgb(light.color)}
@@ -269,7 +269,7 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
 
 
 def area_light_shape(light: Light) -> Optional[dict]:
-    """Physical mode: the Mitsuba area emitter for a USD area light (MODEL.md 4, 'other lights')."""
+    """Physical mode: the Mitsuba area emitter for a USD area light (docs/model.md §4, 'other lights')."""
     a = light.area
     if a is None:
         return None
@@ -340,11 +340,11 @@ def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
 
 
 def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
-    """The Mitsuba scene dict for ``scene`` (MODEL.md 2 for classic, 3 for physical mode).
+    """The Mitsuba scene dict for ``scene`` (docs/model.md §2 for classic, 3 for physical mode).
 
     Classic: ``phong_local`` with the light model's options; every light a
     ``phong_*`` emitter with its classic parameters; area lights become point
-    lights (MODEL.md 4).  Physical: the same BSDFs (their physical eval),
+    lights (docs/model.md §4).  Physical: the same BSDFs (their physical eval),
     point/spot/directional emitters with inverse-square falloff, area lights as
     Mitsuba ``area`` emitters, DomeLight ambient as a ``constant`` environment,
     material emission as an ``area`` emitter on the shape.
@@ -432,5 +432,5 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
             if any(not _is_zero(c) for c in (l.ambient,)) or l.diffuse is not None or l.specular is not None:
                 lines.append(f"ignored  {l.prim_path}: phong:ambientColor/diffuseColor/specularColor: classic-only")
         if not _is_zero(scene.light_model.ambient):
-            lines.append("approximated DomeLight ambient: a constant environment emitter (MODEL.md 3)")
+            lines.append("approximated DomeLight ambient: a constant environment emitter (docs/model.md §3)")
     return lines

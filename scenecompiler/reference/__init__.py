@@ -1,10 +1,10 @@
-"""The float64 reference implementation of MODEL.md (independent of phong_plugin).
+"""The float64 reference implementation of docs/model.md (independent of phong_plugin).
 
-Pure numpy, written from MODEL.md: it never imports phong_plugin or Mitsuba.
+Pure numpy, written from docs/model.md: it never imports phong_plugin or Mitsuba.
 
 - :mod:`.camera`  -- per-pixel primary rays, exactly as Mitsuba's sensors make them.
 - :mod:`.caster`  -- an analytic, BVH-free float64 ray caster for the model's shapes.
-- :mod:`.shading` -- the classic (MODEL.md 2) and physical direct-light (MODEL.md 3)
+- :mod:`.shading` -- the classic (docs/model.md §2) and physical direct-light (docs/model.md §3)
   models at given points; documents the d = 0 rule and the spot softness rule.
 - :mod:`.image`   -- :func:`reference_image` and :func:`shade_points`.
 """

@@ -134,7 +134,7 @@ def camera_rays(camera: Camera, spp: int = 1) -> Rays:
 
 
 def eye_vectors(camera: Camera, points: np.ndarray, *, local: bool) -> np.ndarray:
-    """Unit vectors E from ``points`` (K, 3) toward the eye (MODEL.md 1).
+    """Unit vectors E from ``points`` (K, 3) toward the eye (docs/model.md §1).
 
     local=True: E = normalize(camera.position - p) (for either projection,
     the OpenGL local viewer); local=False: E = -forward everywhere.  A point

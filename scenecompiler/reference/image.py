@@ -51,7 +51,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
 
     spp: samples per pixel, a perfect square N^2 (the stratum centres of
     Mitsuba's stratified sampler without jitter; 1 = pixel centres).
-    mode: 'classic' (MODEL.md 2) or 'physical' (MODEL.md 3, direct light
+    mode: 'classic' (docs/model.md §2) or 'physical' (docs/model.md §3, direct light
     only); default ``scene.light_model.mode``.  Raises SceneError when the
     meshes are too big for the BVH-free caster (``max_tests``).
     """

@@ -1,10 +1,10 @@
-"""The lighting model of MODEL.md, evaluated in float64 at given surface points.
+"""The lighting model of docs/model.md, evaluated in float64 at given surface points.
 
 Inputs are arrays: points P (K, 3), unit shading normals N (K, 3) and a
 material index per point into a material table (default ``scene.materials``).
 Everything else (lights, light model, camera for E) comes from the Scene.
 
-Classic mode (MODEL.md 2)::
+Classic mode (docs/model.md §2)::
 
     I = e + ka*A + sum_i att_i * spot_i * [ka*Ca_i + Cd_i*kd*(L_i.N) + Cs_i*ks*S_i]
 
@@ -14,7 +14,7 @@ Classic mode (MODEL.md 2)::
   blocked) the light adds only att_i*spot_i*ka*Ca_i.
 - Two-sided (light_model.two_sided): N := -N where N.E < 0, before anything.
 - E: local viewer E = normalize(camera.position - p) (either projection);
-  infinite viewer E = -camera.forward (MODEL.md 1).
+  infinite viewer E = -camera.forward (docs/model.md §1).
 - Lights: point/spot L = normalize(position - p), d = |position - p|;
   directional L = -normalize(direction), att = 1.  The diffuse term uses
   ``light.diffuse_color`` (Cd, default C), the specular ``light.specular_color``.
@@ -25,7 +25,7 @@ Classic mode (MODEL.md 2)::
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
-**The d = 0 rule** (CONTEXT.md addendum; a point light exactly at the
+**The d = 0 rule** (docs/model.md §7; a point light exactly at the
 shaded point): d < 1e-12 m (:data:`D_ZERO`) counts as d = 0; L is undefined
 there, so L := N (the light lights the point head-on: L.N = 1, R = N).
 Attenuation uses d_eff = max(d, 1e-12) in inverse_square (1/d_eff^2 <= 1e24)
@@ -37,7 +37,7 @@ when clamping, else to [0, 3.4028235e38] (float32 max, what the float32
 render can hold) with NaN -> 0 -- a guard, as 0 * inf := 0 is in
 :func:`_safe_mul`.
 
-**Spot factor** (MODEL.md 2 with the UsdLux ShapingAPI softness rule): with
+**Spot factor** (docs/model.md §2 with the UsdLux ShapingAPI softness rule): with
 A_s = normalize(light.direction), c = -L.A_s, theta_c = cutoff_angle and
 s = clamp(softness, 0, 1)::
 
@@ -58,7 +58,7 @@ p + eps*N toward the light (eps = ``shadow_epsilon``, default 1e-5 x the
 scene scale, enough to step off float32 hit points from Mitsuba), with
 t in (eps, d - eps] for point/spot lights and (eps, inf) for directional.
 
-Physical mode (MODEL.md 3), direct lighting only, no clamp, no ambient::
+Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
 
     L_o = e + sum_i f(wi, wo) (wi.N) Li_i,
     f = kd/pi + ks (n+2)/(2 pi) max(0, R(wi).wo)^n,   R(wi) = 2 (wi.N) N - wi
@@ -93,9 +93,9 @@ from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .texture import lookup
 
 _SHADOW_EPS_REL = 1e-5
-#: below this distance (metres) a light is at the shading point (CONTEXT.md addendum)
+#: below this distance (metres) a light is at the shading point (docs/model.md §7)
 D_ZERO = 1e-12
-#: float32's largest finite value: the ceiling of an unclamped I (CONTEXT.md addendum)
+#: float32's largest finite value: the ceiling of an unclamped I (docs/model.md §7)
 FLOAT32_MAX = 3.4028234663852886e38
 
 
@@ -112,9 +112,9 @@ def _unit(v, what: str, light: Light) -> np.ndarray:
 
 
 def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
-    """att(d, r) of MODEL.md 2 for ``light`` at distances ``d`` (K,); see the module docstring for d = 0."""
+    """att(d, r) of docs/model.md §2 for ``light`` at distances ``d`` (K,); see the module docstring for d = 0."""
     d = np.asarray(d, np.float64)
-    # hard case: light at the shading point: d < 1e-12 m counts as 0 (CONTEXT.md addendum)
+    # hard case: light at the shading point: d < 1e-12 m counts as 0 (docs/model.md §7)
     d = np.where(d < D_ZERO, 0.0, d)
     mode = light.attenuation
     if light.kind == "directional" or mode == "none":
@@ -151,7 +151,7 @@ def _smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
 
 
 def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
-    """spot_i of MODEL.md 2 with UsdLux softness (module docstring) for unit L (K, 3)."""
+    """spot_i of docs/model.md §2 with UsdLux softness (module docstring) for unit L (K, 3)."""
     k = L.shape[0]
     if light.kind != "spot" or light.cutoff_angle >= 180.0:
         return np.ones(k)
@@ -180,7 +180,7 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
         raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
     v = np.asarray(light.position, np.float64) - P
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    zero = d < D_ZERO  # hard case: the light at the shading point (CONTEXT.md addendum): L := N
+    zero = d < D_ZERO  # hard case: the light at the shading point (docs/model.md §7): L := N
     if not zero.any():
         return v / d[:, None], d
     L = np.where(zero[:, None], N, v / np.where(zero, 1.0, d)[:, None])
@@ -256,7 +256,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
           uvs: Optional[np.ndarray] = None) -> np.ndarray:
-    """Colour at every point: (K, 3) float64 (module docstring; MODEL.md 2 and 3).
+    """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
     ``materials`` (default ``scene.materials``).  mode: 'classic' or
@@ -358,7 +358,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
             I += m.ka * A
         if specular:
             I[spec_pts] += ks_sp * Ssum
-    # hard case: no Inf/NaN out (CONTEXT.md addendum): [0, 1] when clamping, else [0, float32 max], NaN -> 0
+    # hard case: no Inf/NaN out (docs/model.md §7): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
     return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
 

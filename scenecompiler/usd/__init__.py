@@ -1,4 +1,4 @@
-"""Reading a USD stage into the scene model (MODEL.md 4; ARCHITECTURE.md ``usd/``).
+"""Reading a USD stage into the scene model (docs/model.md §4; docs/architecture.md ``usd/``).
 
 Public entry point: :func:`read_stage`.  One module per USD concept:
 

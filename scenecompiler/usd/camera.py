@@ -1,4 +1,4 @@
-"""UsdGeom.Camera -> model.Camera, and a default camera when the stage has none (MODEL.md 4).
+"""UsdGeom.Camera -> model.Camera, and a default camera when the stage has none (docs/model.md §4).
 
 A USD camera looks along its local -Z with +Y up.  Lens and filmback values
 are in tenths of a scene unit (``GfCamera::APERTURE_UNIT`` /

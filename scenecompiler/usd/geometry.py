@@ -1,4 +1,4 @@
-"""UsdGeom gprims -> model shapes (world space, metres; MODEL.md 4).
+"""UsdGeom gprims -> model shapes (world space, metres; docs/model.md §4).
 
 Supported prims and what they become:
 
@@ -10,7 +10,7 @@ Supported prims and what they become:
 | Plane | Rectangle (width/length/axis) |
 | Cylinder, Cylinder_1, Cone, Capsule, Capsule_1 | tessellated TriangleMesh with smooth side normals, flat caps |
 
-Decisions (documented here because MODEL.md is silent):
+Decisions (documented here because docs/model.md is silent):
 
 - **Triangulation.**  Triangles are copied; quads use the diagonal 0-2 unless
   that produces a folded triangle pair (a concave quad with its reflex vertex

@@ -1,4 +1,4 @@
-"""UsdLux lights -> model.Light and the ambient term A (MODEL.md 2 and 4).
+"""UsdLux lights -> model.Light and the ambient term A (docs/model.md §2, §4).
 
 A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 
@@ -11,7 +11,7 @@ A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 | DomeLight with inputs:texture:file | ignored (listed with the reason) |
 | SphereLight radius > 0, RectLight, DiskLight, CylinderLight | a point (or spot) light at the light's centre with ``area`` = an :class:`AreaSource`; listed in Scene.approximations |
 
-Colour (MODEL.md 4):  C = inputs:color * inputs:intensity * 2^inputs:exposure,
+Colour (docs/model.md §4):  C = inputs:color * inputs:intensity * 2^inputs:exposure,
 times the blackbody colour of inputs:colorTemperature when
 inputs:enableColorTemperature is on (see :func:`blackbody_rgb`).  Attributes
 are read through the UsdLux API (``inputs:`` names); files written before
@@ -99,7 +99,7 @@ def _t(v) -> tuple[float, float, float]:
 
 
 def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
-    """C = color * intensity * 2^exposure (* blackbody), MODEL.md 4."""
+    """C = color * intensity * 2^exposure (* blackbody), docs/model.md §4."""
     api = UsdLux.LightAPI(prim)
     color = np.array(rgb(ctx.get(prim, api.GetColorAttr(), legacy="color")), dtype=np.float64)
     intensity = float(ctx.get(prim, api.GetIntensityAttr(), legacy="intensity"))

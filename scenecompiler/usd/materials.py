@@ -1,4 +1,4 @@
-"""UsdShade materials -> model.Material (MODEL.md 4, "Materials").
+"""UsdShade materials -> model.Material (docs/model.md §4, "Materials").
 
 Binding: ``UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()`` (direct
 and collection bindings, inherited from ancestors, binding strength) with the
@@ -16,11 +16,11 @@ specularColor 0, useSpecularWorkflow 0, metallic 0, roughness 0.5, ior 1.5):
     metalness workflow: F0 = ((ior - 1) / (ior + 1))^2, ks = lerp(F0, diffuseColor, metallic),
     kd = diffuseColor * (1 - metallic);
     n = 2 / roughness^4 - 2 with roughness clamped to [1e-3, 1] and n to [0, 1e6];
-    e = emissiveColor; ka = kd; lobe = "phong": MODEL.md 4 maps a
+    e = emissiveColor; ka = kd; lobe = "phong": docs/model.md §4 maps a
     UsdPreviewSurface "to Phong", and a Phong material's default lobe is the
     R.E one.  (2/alpha^2 - 2, alpha = roughness^2, is the Blinn-Phong
     exponent matching a microfacet lobe (Walter et al. 2007); we keep the
-    contract's formula and lobe so every implementation of MODEL.md agrees.)  opacity, clearcoat, normal maps, displacement: ignored
+    contract's formula and lobe so every implementation of docs/model.md agrees.)  opacity, clearcoat, normal maps, displacement: ignored
     with a note when authored.
 
 A ``UsdUVTexture`` feeding ``diffuseColor`` (and PhongSurface ``ambientColor``;
@@ -317,7 +317,7 @@ PBR_NODES: dict[str, dict[str, tuple[str, Any]]] = {
 
 
 def _pbr_surface(ctx: ReadContext, shader: UsdShade.Shader, name: str, names: dict) -> Material:
-    """Standard Surface / OpenPBR -> Phong, the UsdPreviewSurface metalness rule (MODEL.md 4):
+    """Standard Surface / OpenPBR -> Phong, the UsdPreviewSurface metalness rule (docs/model.md §4):
 
     albedo = weight * color; F0 = spec_weight * spec_color * ((ior - 1)/(ior + 1))^2;
     ks = (1 - metalness) * F0 + metalness * albedo; kd = ka = albedo * (1 - metalness);

@@ -1,4 +1,4 @@
-"""UsdRender.Settings and the Phong light model (MODEL.md 4, "Light model").
+"""UsdRender.Settings and the Phong light model (docs/model.md §4, "Light model").
 
 Render settings prim: the stage's ``renderSettingsPrimPath`` metadata when
 authored (``UsdRender.Settings.GetStageRenderSettings``), else the first

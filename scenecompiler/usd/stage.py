@@ -1,6 +1,6 @@
 """Opening a USD stage and the reading context shared by the other modules.
 
-What this module decides (MODEL.md 4; ARCHITECTURE.md "usd/: reading only"):
+What this module decides (docs/model.md §4; docs/architecture.md "usd/: reading only"):
 
 - **Opening.**  Any layer USD can open (usda, usdc, usdz; references,
   payloads and variants are composed by USD itself, payloads loaded).  A
@@ -24,7 +24,7 @@ What this module decides (MODEL.md 4; ARCHITECTURE.md "usd/: reading only"):
   pre-multiplied by ``diag(mpu, mpu, mpu, 1)``, so positions, radii, sizes and
   the light/camera placement come out in metres.
 - **Up axis.**  Recorded (``Y`` or ``Z``); coordinates are *not* rotated: the
-  model keeps the stage's own frame (MODEL.md, model.py docstring).
+  model keeps the stage's own frame (docs/model.md, model.py docstring).
 
 Matrices handed to the other modules are numpy float64 4x4 in the
 column-vector convention (``p_world = M @ [x, y, z, 1]``), i.e. the transpose

@@ -44,7 +44,7 @@ def cosine_spread(scene, P, N, sid) -> np.ndarray:
     -L.A_s to alpha) moves by +-EPS_COS -- the float32 rounding of the cosine itself, which an
     input perturbation cannot model near x = 1 (d(1 - theta^2/2) / d theta -> 0 there).
 
-    Written from MODEL.md 2 for the tolerance only; the value compared is the reference's.
+    Written from docs/model.md §2 for the tolerance only; the value compared is the reference's.
     """
     from scenecompiler.reference import attenuation, spot_factor
     from scenecompiler.reference.camera import eye_vectors

@@ -1,4 +1,4 @@
-"""The hard-case suite (issue 7): small USD scenes at the numerical edges of the model.
+"""The hard-case suite: small USD scenes at the numerical edges of the model.
 
 Run ``python scenes_usd/hard/make_hard_scenes.py`` to (re)write ``scenes_usd/hard/*.usda``;
 ``tests/test_hard_cases.py`` checks that the committed files are what this script writes, renders
