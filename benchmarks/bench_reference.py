@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import dataclasses
-    from scenecompiler.api import load
+    from scenecompiler.load import load_scene as load
     from scenecompiler.bench import classic_equivalent, config_dict, measure, physical_scene
     from scenecompiler.mitsuba.variants import set_variant
     from scenecompiler.reference import image as ref_image

@@ -5,7 +5,7 @@
 Columns: case, property, tolerance (what is allowed per pixel and why), the worst |render - reference|
 over all pixels and channels in each variant with, in parentheses, the worst ratio error / allowed
 (a case passes when the ratio is <= 1 and nothing is NaN/Inf), and the plugin guard the case needs.
-The comparison is at Mitsuba's own hit points (AOV path, scenes_usd/hard/harness.py), so it
+The comparison is at Mitsuba's own hit points (AOV path, scenecompiler/hardcases/harness.py), so it
 measures shading only.
 """
 from __future__ import annotations
@@ -17,10 +17,9 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "scenes_usd", "hard"))
 
-import harness  # noqa: E402
-import make_hard_scenes as hs  # noqa: E402
+from scenecompiler.hardcases import cases as hs  # noqa: E402
+from scenecompiler.hardcases import harness  # noqa: E402
 
 VARIANTS = ("llvm_ad_rgb", "scalar_rgb")
 

@@ -1,9 +1,9 @@
 """The Python API behind every CLI command (the CLI only parses arguments).
 
-- :func:`load` -- read a USD file into the scene model.
+- :func:`load_scene` -- read a USD file into the scene model (:mod:`scenecompiler.load`).
 - :func:`render_file` -- USD -> image file (EXR linear / PNG sRGB).
 - :func:`compile_file` -- USD -> Mitsuba XML (+ PLY meshes) and the compile summary.
-- :func:`validate_paths` -- USD files -> validation results (+ report directory).
+- :func:`validate_paths` -- USD files -> validation records (+ report directory).
 """
 from __future__ import annotations
 
@@ -11,34 +11,9 @@ import os
 from typing import Optional, Sequence
 
 from .errors import SceneError
+from .load import load_scene
 from .model import Scene
-
-
-def load(path: str, *, mode: Optional[str] = None, width: Optional[int] = None, height: Optional[int] = None,
-         camera: Optional[str] = None, time: Optional[float] = None, headlight: bool = False) -> Scene:
-    """Read ``path``; ``headlight``: a scene without lights gets a directional light along the camera's
-    view (C = 1, as USD viewers add one), listed among the approximations."""
-    import warnings
-    from .usd import read_stage
-    scene = read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode)
-    unlit = not scene.lights and not any(scene.light_model.ambient) and not any(m.has_emission for m in scene.materials)
-    if unlit and headlight:
-        scene = with_headlight(scene)
-    elif unlit:
-        # docs/model.md lights only what the USD file lights: say so rather than leave a user with a black image.
-        warnings.warn(f"{path}: the scene has no lights, no DomeLight and no emission: the image will be "
-                      "the background only (--headlight adds a light along the view)", RuntimeWarning, stacklevel=2)
-    return scene
-
-
-def with_headlight(scene: Scene) -> Scene:
-    """``scene`` plus a directional light shining along the camera's viewing direction."""
-    from dataclasses import replace
-    from .model import Ignored, Light
-    light = Light(prim_path="(headlight)", kind="directional", color=(1.0, 1.0, 1.0),
-                  direction=tuple(float(x) for x in scene.camera.forward))
-    note = Ignored("(headlight)", "headlight", "the stage has no lights: a directional light along the view was added")
-    return replace(scene, lights=(light,), approximations=scene.approximations + (note,))
+from .record import ValidationRecord
 
 
 def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
@@ -52,7 +27,7 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
         raise SceneError("output directory does not exist", file=output)
-    scene = load(path, mode=mode, width=width, height=height, camera=camera, time=time, headlight=headlight)
+    scene = load_scene(path, mode=mode, width=width, height=height, camera=camera, time=time, headlight=headlight)
     set_variant(variant)
     m = scene.light_model.mode
     if spp is not None and spp < 1:
@@ -115,7 +90,7 @@ def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opt
     from .mitsuba.build import BuildOptions, compile_summary
     from .mitsuba.variants import set_variant
     from .mitsuba.xml import write_xml
-    scene = load(path, mode=mode, width=width, height=height, camera=camera, time=time)
+    scene = load_scene(path, mode=mode, width=width, height=height, camera=camera, time=time)
     set_variant(variant)
     m = scene.light_model.mode
     written = write_xml(scene, output, BuildOptions(mode=m, spp=spp or 1))
@@ -126,22 +101,17 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
                    spp: Optional[int] = None, tol: Optional[float] = None, width: Optional[int] = None,
                    height: Optional[int] = None, camera: Optional[str] = None, time: Optional[float] = None,
                    variant: str = "auto", global_: bool = False, workers: Optional[int] = None,
-                   scheduler: Optional[str] = None, resume: bool = False, headlight: bool = False):
-    from .validate import ValidateOptions, validate_files
+                   scheduler: Optional[str] = None, resume: bool = False,
+                   headlight: bool = False) -> list[ValidationRecord]:
+    """Validate the USD files ``paths`` (:func:`scenecompiler.pipeline.validate_paths`): one record each."""
+    from .pipeline import validate_paths as run
+    from .validate import ValidateOptions
     if tol is not None and not (tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {tol}")
     if spp is not None and spp < 1:
         raise SceneError(f"--spp must be >= 1, got {spp}")
-    opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
-                           camera=camera, time=time, global_=global_, headlight=headlight)
-    paths = list(paths)
     if workers is not None and workers < 1:
         raise SceneError(f"--workers must be >= 1, got {workers}")
-    if len(paths) == 1 and scheduler is None and not resume:
-        # One scene in-process: ValidationResult objects with their arrays (the original report).
-        return validate_files(paths, opts, report=report)
-    # Several scenes (or --scheduler / --resume): independent jobs on Dask (scenecompiler.batch); workers
-    # default to the machine's cores, --workers 1 runs them serially here.  Returns batch.RecordView objects
-    # (the attributes of a ValidationResult the CLI prints, without the image arrays).
-    from .batch import validate_batch
-    return validate_batch(paths, opts, report=report, workers=workers, scheduler=scheduler, resume=resume)
+    opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
+                           camera=camera, time=time, global_=global_, headlight=headlight)
+    return run(list(paths), opts, report=report, workers=workers, scheduler=scheduler, resume=resume)

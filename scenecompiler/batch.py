@@ -8,10 +8,10 @@ A *job* is self-contained and JSON-able, so any Dask worker can run it::
      "report_dir": "/abs/report" or None,                     # where the worker writes images
      "images": "full"}                                        # or "quick" (sweeps): not part of the key
 
-and returns a small JSON-able *record* (metrics, timings, passed, the image
-files it wrote, the job key).  :func:`validate_job` is the default job
-function; :func:`run_jobs` takes any picklable function of the same shape, so
-the scheduling can be tested without rendering.
+and returns a small JSON-able *record* (a dict: for validations the
+:class:`scenecompiler.record.ValidationRecord` of :func:`scenecompiler.pipeline.validate_job`).
+:func:`run_jobs` takes any picklable function of that shape, so the scheduling
+can be tested without rendering; this module knows nothing of validation.
 
 Where jobs run (:func:`run_jobs`):
 
@@ -35,9 +35,16 @@ and the progress (``as_completed`` with a tqdm bar on stderr).
 
 Results are written incrementally: one JSON line per finished job, flushed
 and fsynced, in ``DIR/results.jsonl``, so an interrupted run keeps what
-finished.  With ``resume=True`` the jobs whose key already has a record (one
-without ``error``) are skipped; records of jobs that raised a SceneError are
-rerun.  Job keys are deterministic: a SHA-256 of the absolute scene path, the
+finished.  Without ``resume`` a run starts a new results.jsonl.  With
+``resume=True`` every record already in the file is kept (also those of jobs
+that are not part of this run: resuming with fewer scenes loses nothing), and
+the jobs whose key already has a record without ``error`` are not run again;
+records of jobs that raised a SceneError are rerun.  :attr:`BatchResult.records`
+holds this run's jobs only.
+
+Ctrl-C: the worker processes of an embedded LocalCluster are started with
+SIGINT ignored, so only this process sees the interrupt; it closes the cluster
+quietly and raises :class:`Interrupted` (what finished is in results.jsonl).  Job keys are deterministic: a SHA-256 of the absolute scene path, the
 overrides and the options (:func:`job_key`), so the same job has the same
 key in every run, on every machine.
 """
@@ -47,6 +54,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -54,53 +62,27 @@ from typing import Any, Callable, Iterable, Optional, Sequence
 
 from .errors import SceneError
 from .fsutil import write_text_atomically
+from .jsonio import dumps, plain
 
 RESULTS_FILE = "results.jsonl"
-IMAGES_DIR = "images"
 DEFAULT_RETRIES = 2
 
 JobFn = Callable[[dict], dict]
 
 
-class BatchError(Exception):
-    """Some jobs raised (after their retries) or their worker kept dying; the others' records are kept."""
+class Interrupted(SceneError):
+    """Ctrl-C during a batch: the records finished so far are in results.jsonl."""
 
 
 # ---------------------------------------------------------------------------- jobs and keys
 
 def options_dict(options: Any = None) -> dict[str, Any]:
-    """``ValidateOptions`` (or a mapping, or None) as a plain JSON-able dict with every field."""
-    from .validate import ValidateOptions
+    """Job options (a dataclass such as ``ValidateOptions``, a mapping, or None) as a plain JSON-able dict."""
     if options is None:
-        options = ValidateOptions()
+        return {}
     if dataclasses.is_dataclass(options):
-        d = dataclasses.asdict(options)
-    else:
-        d = dataclasses.asdict(ValidateOptions())
-        unknown = set(options) - set(d)
-        if unknown:
-            raise ValueError(f"unknown validate options: {', '.join(sorted(unknown))}")
-        d.update(options)
-    return _plain(d)
-
-
-def _plain(obj: Any) -> Any:
-    """JSON round trip: tuples become lists, numpy scalars numbers (what a record or key sees)."""
-    return json.loads(json.dumps(obj, default=_json_default, allow_nan=True))
-
-
-def _json_default(o: Any):
-    try:
-        import numpy as np
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    if isinstance(o, (set, frozenset)):
-        return sorted(o)
-    raise TypeError(f"not JSON-able: {type(o).__name__}")
+        return plain(dataclasses.asdict(options))
+    return plain(dict(options))
 
 
 def job_key(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), options: Any = None) -> str:
@@ -109,7 +91,7 @@ def job_key(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), o
     The canonical form is ``[absolute normalised scene path, overrides as lists, options dict]``
     with sorted keys, so it does not depend on the run, the process or dict order.
     """
-    canon = json.dumps([os.path.abspath(os.fspath(scene)), _plain([list(o) for o in overrides]),
+    canon = json.dumps([os.path.abspath(os.fspath(scene)), plain([list(o) for o in overrides]),
                         options_dict(options)], sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(canon.encode("utf-8")).hexdigest()[:20]
 
@@ -127,7 +109,7 @@ def make_job(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), 
     if images not in ("full", "quick"):
         raise ValueError(f"images must be 'full' or 'quick', got {images!r}")
     path = os.path.abspath(os.fspath(scene))
-    ov = _plain([list(o) for o in overrides])
+    ov = plain([list(o) for o in overrides])
     opts = options_dict(options)
     return {"key": job_key(path, ov, opts), "name": name or os.path.splitext(os.path.basename(path))[0],
             "scene": path, "overrides": ov, "options": opts,
@@ -176,7 +158,7 @@ class ResultsLog:
 
 
 def _dumps(rec: dict) -> str:
-    return json.dumps(rec, default=_json_default, allow_nan=True, separators=(",", ":"))
+    return dumps(rec, separators=(",", ":"))
 
 
 # ---------------------------------------------------------------------------- running
@@ -212,7 +194,7 @@ def _complete(rec: Any, job: dict) -> dict:
     rec.setdefault("scene", job["scene"])
     rec.setdefault("overrides", job["overrides"])
     rec.setdefault("options", job["options"])
-    return _plain(rec)
+    return plain(rec)
 
 
 def _reason(exc: BaseException) -> str:
@@ -223,7 +205,7 @@ def local_workers(workers: Optional[int]) -> int:
     return int(workers) if workers else max(1, os.cpu_count() or 1)
 
 
-def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: Optional[int] = None,
+def run_jobs(jobs: Sequence[dict], job_fn: JobFn, *, workers: Optional[int] = None,
              scheduler: Optional[str] = None, results_dir: Optional[str | os.PathLike] = None,
              resume: bool = False, retries: int = DEFAULT_RETRIES, progress: Optional[bool] = None) -> BatchResult:
     """Run ``job_fn(job)`` for every job (see the module docstring for where and how).
@@ -233,8 +215,8 @@ def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: O
     Jobs with the same key run once.  Exceptions inside jobs do not stop the
     run: they are retried by Dask and, when still failing, reported in
     :attr:`BatchResult.failures` (the caller decides what that means).
+    Ctrl-C raises :class:`Interrupted` after the cluster is closed.
     """
-    job_fn = job_fn or validate_job
     if workers is not None and int(workers) < 1:
         raise SceneError(f"--workers must be >= 1, got {workers}")
     if retries < 0:
@@ -251,9 +233,13 @@ def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: O
 
     results_path = os.path.join(os.fspath(results_dir), RESULTS_FILE) if results_dir else None
     done: dict[str, dict] = {}
+    earlier: dict[str, dict] = {}
     if resume and results_path:
-        done = {k: r for k, r in read_results(results_path).items() if k in unique and not r.get("error")}
-    log = ResultsLog(results_path, keep=[done[k] for k in order if k in done]) if results_path else None
+        earlier = read_results(results_path)
+        done = {k: r for k, r in earlier.items() if k in unique and not r.get("error")}
+    # Resuming keeps every earlier record, this run's jobs or not (a rerun job's new record is appended).
+    log = ResultsLog(results_path, keep=[r for k, r in earlier.items() if k not in unique or k in done]) \
+        if results_path else None
     todo = [unique[k] for k in order if k not in done]
     records: dict[str, dict] = dict(done)
     failures: dict[str, str] = {}
@@ -290,6 +276,9 @@ def run_jobs(jobs: Sequence[dict], job_fn: Optional[JobFn] = None, *, workers: O
                 if last is not None:
                     failures[job["key"]] = _reason(last)
                 bar.update(1)
+    except KeyboardInterrupt:
+        saved = f"; the {len(records)} finished are in {results_path}" if results_path else ""
+        raise Interrupted(f"interrupted after {len(records) - len(done)} of {len(todo)} jobs{saved}") from None
     finally:
         bar.close()
         if log:
@@ -318,9 +307,15 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
         # another cluster on the machine (a warning, and a conflict, otherwise).
         # worker-saturation 1.0: a worker holds only the job it runs, so a job that kills its worker
         # does not take a queued neighbour with it (a task queued on a dying worker counts as suspect).
-        with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                   silence_logs=logging.ERROR)
+        # SIGINT ignored while the worker processes start: they inherit it (Python keeps an ignored
+        # SIGINT ignored), so Ctrl-C reaches only this process, not every worker with a traceback.
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}):
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                       silence_logs=logging.ERROR)
+        finally:
+            signal.signal(signal.SIGINT, previous)
         client = Client(cluster)
         where = f"LocalCluster of {n} processes"
     try:
@@ -343,146 +338,19 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
             fut.release()
             bar.update(1)
     finally:
-        client.close()
+        _quietly(client.close)
         if cluster is not None:
-            cluster.close()
+            _quietly(cluster.close)
     return where
 
 
-# ---------------------------------------------------------------------------- the validate job
-
-def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "scene"
-
-
-def write_result_images(result: Any, directory: str, prefix: str, style: str = "full") -> dict[str, Any]:
-    """EXR (linear) and PNG (sRGB, error map) files of a ValidationResult under ``directory/images``.
-
-    Returns kind -> path relative to ``directory`` (what the records-based report reads);
-    with ``style="quick"`` also ``error_png_lim``, the error map's colour scale.
-    """
-    import numpy as np
-    from .mitsuba.render import write_image
-    from .report import plots
-    img_dir = os.path.join(directory, IMAGES_DIR)
-    os.makedirs(img_dir, exist_ok=True)
-    out: dict[str, str] = {}
-
-    def put(kind: str, name: str, data: Optional[bytes] = None, array: Optional[np.ndarray] = None) -> None:
-        path = os.path.join(img_dir, f"{prefix}_{name}")
-        if array is not None:
-            write_image(path, np.asarray(array, dtype=np.float32))
-        else:
-            with open(path, "wb") as f:
-                f.write(data)
-        out[kind] = f"{IMAGES_DIR}/{prefix}_{name}"
-
-    err = np.abs(result.render.astype(np.float64) - result.reference)
-    put("render", "render.exr", array=result.render)
-    put("reference", "reference.exr", array=result.reference)
-    put("error", "error.exr", array=err)
-    put("render_png", "render.png", plots.image_png(result.render))
-    put("reference_png", "reference.png", plots.image_png(result.reference))
-    if style == "quick":
-        png, lim = plots.error_png_plain(result.render, result.reference)
-        put("error_png", "error.png", png)
-        out["error_png_lim"] = lim
-    else:
-        put("error_png", "error.png", plots.error_map_png(result.render, result.reference))
-    if result.global_render is not None:
-        put("global_png", "global.png", plots.image_png(result.global_render))
-        put("global_error_png", "global_error.png",
-            plots.error_map_png(result.global_render, result.global_direct, "global - direct"))
-    return out
-
-
-def validate_job(job: dict) -> dict:
-    """The default job: :func:`scenecompiler.validate.validate_scene` with the job's overrides and options.
-
-    Sets the worker's Mitsuba variant first (phong_plugin registered), writes
-    the images into ``job['report_dir']`` when given, and returns
-    ``ValidationResult.to_dict()`` plus ``key``, ``overrides``, ``options``,
-    ``job_seconds``, ``finished_at`` (epoch seconds) and ``worker`` (host:pid).  A SceneError (bad input) is
-    not retried: it comes back as a record with ``error`` and ``passed: False``.
-    """
-    import socket
-    from .mitsuba.variants import set_variant
-    from .validate import ValidateOptions, validate_scene
-    t0 = time.perf_counter()
-    opts = dict(job["options"])
-    worker = f"{socket.gethostname()}:{os.getpid()}"
-    base = {"key": job["key"], "name": job["name"], "scene": job["scene"], "overrides": job["overrides"],
-            "options": job["options"], "worker": worker}
+def _quietly(close: Callable[[], Any]) -> None:
+    """Close a Dask client or cluster without its shutdown chatter (an interrupted run prints one line)."""
+    import logging
+    logging.disable(logging.CRITICAL)
     try:
-        set_variant(opts.get("variant") or "auto")  # per process: Mitsuba's variant is process state
-        vo = ValidateOptions(**opts)
-        result = validate_scene(job["scene"], vo, overrides=[tuple(o) for o in job["overrides"]])
-    except SceneError as e:
-        return {**base, "passed": False, "error": str(e), "error_type": type(e).__name__,
-                "job_seconds": time.perf_counter() - t0}
-    result.name = job["name"]
-    if job.get("report_dir"):
-        result.images = write_result_images(result, job["report_dir"], f"{_safe(job['name'])}-{job['key'][:8]}",
-                                            job.get("images", "full"))
-    rec = result.to_dict()
-    rec.update(base)
-    rec["job_seconds"] = time.perf_counter() - t0
-    rec["finished_at"] = time.time()  # wall clock (s since the epoch): throughput without warm-up
-    return _plain(rec)
-
-
-# ---------------------------------------------------------------------------- validate several scenes
-
-class RecordView:
-    """A record seen through the attributes of a ValidationResult (what the CLI prints), without arrays."""
-
-    def __init__(self, record: dict) -> None:
-        self.record = record
-
-    def __getattr__(self, name: str) -> Any:
-        rec = self.__dict__["record"]
-        if name == "scene_path":
-            return rec.get("scene")
-        if name in rec:
-            return rec[name]
-        raise AttributeError(name)
-
-    def to_dict(self) -> dict:
-        return dict(self.record)
-
-    def __repr__(self) -> str:
-        return f"RecordView({self.record.get('name')!r}, passed={self.record.get('passed')})"
-
-
-def raise_for_errors(res: BatchResult, what: str = "jobs") -> None:
-    """SceneError when a record says its input was bad (exit 2); BatchError when jobs failed to run."""
-    bad = [r for r in res.records if r.get("error")]
-    if bad:
-        more = f" (and {len(bad) - 1} more {what} with bad input)" if len(bad) > 1 else ""
-        raise SceneError(bad[0]["error"] + more)
-    if res.failures:
-        items = "; ".join(f"{k}: {v}" for k, v in list(res.failures.items())[:3])
-        where = f"; the finished ones are in {res.results_path}, rerun with --resume to run only the rest" \
-            if res.results_path else ""
-        raise BatchError(f"{len(res.failures)} of {res.ran + res.resumed} {what} failed ({items}){where}")
-
-
-def validate_batch(paths: Sequence[str], options: Any = None, *, report: Optional[str] = None,
-                   workers: Optional[int] = None, scheduler: Optional[str] = None, resume: bool = False,
-                   retries: int = DEFAULT_RETRIES, progress: Optional[bool] = None,
-                   job_fn: Optional[JobFn] = None) -> list[RecordView]:
-    """Validate several scenes through :func:`run_jobs`; write the records-based report into ``report``.
-
-    Returns one :class:`RecordView` per distinct scene, in the order given.
-    """
-    for p in paths:
-        if not os.path.exists(p):
-            raise SceneError("file not found", file=os.fspath(p))
-    jobs = [make_job(p, (), options, report_dir=report) for p in paths]
-    res = run_jobs(jobs, job_fn, workers=workers, scheduler=scheduler, results_dir=report, resume=resume,
-                   retries=retries, progress=progress)
-    if report:
-        from .report.html import write_records_report
-        write_records_report(res.records, report, failures=res.failures)
-    raise_for_errors(res, "scenes")
-    return [RecordView(r) for r in res.records]
+        close()
+    except Exception:  # a cluster torn down by Ctrl-C may fail to close cleanly: nothing to report
+        pass
+    finally:
+        logging.disable(logging.NOTSET)

@@ -23,31 +23,16 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def _not_built(name: str) -> Callable[[argparse.Namespace], int]:
-    def run(args: argparse.Namespace) -> int:
-        print(f"scenecompiler {name}: not implemented yet", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    return run
-
-
 def _cmd_doctor(args: argparse.Namespace) -> int:
     from .doctor import doctor
     return doctor(args.variant, sys.stdout)
 
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
-
-
 def _command(name: str) -> Callable[[argparse.Namespace], int]:
-    """The implementation of ``name`` if its module exists yet, else a 'not implemented' stub."""
+    """The ``run`` function of ``scenecompiler.commands.<name>``; imported on demand, so that
+    ``--help`` and argument errors do not pay for importing Mitsuba, USD and Dask."""
     import importlib
-    try:
-        mod = importlib.import_module(f".commands.{name}", __package__)
-    except ModuleNotFoundError as e:
-        if e.name and e.name.endswith(f"commands.{name}"):
-            return _not_built(name)
-        raise
-    return mod.run
+    return importlib.import_module(f".commands.{name}", __package__).run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -87,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
     sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     sp.add_argument("--resume", action="store_true", help="skip scenes whose result is already in the report")
+    sp.add_argument("--allow-incomplete", action="store_true",
+                    help="exit 0 when the only shortfall is INCOMPLETE (something lights the image that the "
+                         "reference does not model; still reported)")
     sp.add_argument("--headlight", action="store_true",
                     help="a stage without lights gets a directional light along the view (as USD viewers do)")
     scene_opts(sp); common(sp)
@@ -124,6 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--workers", type=int, default=None)
     sp.add_argument("--scheduler", default=None)
     sp.add_argument("--resume", action="store_true")
+    sp.add_argument("--allow-incomplete", action="store_true", help="exit 0 when points are only INCOMPLETE")
     common(sp)
 
     sp = sub.add_parser("doctor", help="versions, libLLVM found, and which variants work here")

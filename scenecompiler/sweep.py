@@ -30,10 +30,20 @@ from __future__ import annotations
 import itertools
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Optional, Sequence
 
+from . import batch
 from .errors import SceneError
+from .fsutil import write_text_atomically
+from .jsonio import dumps, plain
+from .pipeline import run_validations
+from .record import ERROR, ValidationRecord, exit_status
+from .report import plots
+from .report.html import flatten, render_sweep_html
+from .usd.overrides import find_attribute, parse_value, value_kind
+from .usd.stage import open_stage
+from .validate import ValidateOptions
 
 PLOT_METRICS = ("max_abs", "rmse", "psnr")
 
@@ -58,18 +68,28 @@ class SweepParam:
 
 @dataclass
 class SweepResult:
+    """A sweep: its parameters and points, each ``{"index", "overrides", "values": {label: value}, "key",
+    "record"}`` with a :class:`~scenecompiler.record.ValidationRecord` (an ERROR record for a point that
+    could not run); ``ran`` / ``resumed``: points run now / taken from results.jsonl."""
+
     scene: str
     params: list[SweepParam]
-    points: list[dict]            # {"index", "overrides", "values": {label: value}, "key", "record" (or None)}
-    failures: dict[str, str] = field(default_factory=dict)
+    points: list[dict]
     ran: int = 0
     resumed: int = 0
     seconds: float = 0.0
     report: Optional[str] = None
 
     @property
+    def records(self) -> list[ValidationRecord]:
+        return [p["record"] for p in self.points]
+
+    @property
     def passed(self) -> bool:
-        return not self.failures and all(p["record"] is not None and p["record"].get("passed") for p in self.points)
+        return all(r.passed for r in self.records)
+
+    def exit_status(self, *, allow_incomplete: bool = False) -> int:
+        return exit_status(self.records, allow_incomplete=allow_incomplete)
 
 
 def split_target(target: str) -> tuple[str, str]:
@@ -105,8 +125,6 @@ def split_values(text: str) -> list[str]:
 
 def parse_params(scene: str, specs: Sequence[str]) -> list[SweepParam]:
     """Parse every ``PRIM.ATTR=V1,V2,...`` against the stage of ``scene`` (types and existence checked)."""
-    from .usd.overrides import find_attribute, parse_value, value_kind
-    from .usd.stage import open_stage
     if not specs:
         raise SceneError("give at least one --param PRIM.ATTR=V1,V2,...", file=scene)
     stage, fname = open_stage(scene)
@@ -154,8 +172,6 @@ def run_sweep(scene: str, specs: Sequence[str], *, report: Optional[str] = None,
               resume: bool = False, retries: Optional[int] = None, progress: Optional[bool] = None,
               job_fn=None) -> SweepResult:
     """Validate ``scene`` at every point of the sweep; write the report into ``report`` when given."""
-    from . import batch
-    from .validate import ValidateOptions
     if tol is not None and not (tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {tol}")
     if spp is not None and spp < 1:
@@ -167,28 +183,27 @@ def run_sweep(scene: str, specs: Sequence[str], *, report: Optional[str] = None,
     pts = sweep_points(params)
     jobs = [batch.make_job(scene, ov, opts, name=f"{stem}-p{i:04d}", report_dir=report, images="quick")
             for i, ov in enumerate(pts)]
-    res = batch.run_jobs(jobs, job_fn, workers=workers, scheduler=scheduler, results_dir=report, resume=resume,
-                         retries=batch.DEFAULT_RETRIES if retries is None else retries, progress=progress)
-    by_key = res.by_key
-    points = [{"index": i, "overrides": [list(o) for o in batch._plain([list(x) for x in ov])],
+    records, res = run_validations(jobs, workers=workers, scheduler=scheduler, results_dir=report, resume=resume,
+                                   retries=batch.DEFAULT_RETRIES if retries is None else retries, progress=progress,
+                                   job_fn=job_fn)
+    by_key = {r.key: r for r in records}
+    points = [{"index": i, "overrides": plain([list(x) for x in ov]),
                "values": {p.label: v for p, (_, _, v) in zip(params, ov)}, "key": j["key"],
-               "record": by_key.get(j["key"])} for i, (ov, j) in enumerate(zip(pts, jobs))]
-    out = SweepResult(scene=os.path.abspath(scene), params=params, points=points, failures=res.failures,
-                      ran=res.ran, resumed=res.resumed, seconds=res.seconds, report=report)
+               "record": by_key[j["key"]]} for i, (ov, j) in enumerate(zip(pts, jobs))]
+    out = SweepResult(scene=os.path.abspath(scene), params=params, points=points, ran=res.ran, resumed=res.resumed,
+                      seconds=res.seconds, report=report)
     if report:
         write_sweep_report(out, report)
-    batch.raise_for_errors(res, "points")
     return out
 
 
 # ---------------------------------------------------------------------------- report
 
-def _metric_keys(records: Sequence[dict]) -> list[str]:
+def _metric_keys(records: Sequence[ValidationRecord]) -> list[str]:
     """Plotted metrics of the primary comparison: max_abs, rmse, psnr, and a CIEDE2000 mean when present."""
-    from .report.html import _flatten
     found: list[str] = []
     for r in records:
-        flat = dict(_flatten((r.get("metrics") or {}).get(r.get("primary") or "", {}) or {}))
+        flat = dict(flatten(dict(r.primary_metrics)))
         for k, v in flat.items():
             low = k.lower()
             want = k in PLOT_METRICS or (("ciede" in low or "delta_e" in low or "de2000" in low) and "mean" in low)
@@ -200,11 +215,11 @@ def _metric_keys(records: Sequence[dict]) -> list[str]:
 
 def _table_keys(points: Sequence[dict]) -> list[str]:
     """The sweep table's metric columns: the plotted metrics plus mean abs error and the fraction over tol."""
-    recs = [p["record"] for p in points if p["record"] and not p["record"].get("error")]
+    recs = [p["record"] for p in points if p["record"].status != ERROR]
     keys = _metric_keys(recs)
     present = set()
     for r in recs:
-        present |= set((r.get("metrics") or {}).get(r.get("primary") or "", {}) or {})
+        present |= set(r.primary_metrics)
     extra = [k for k in ("mean_abs", "fraction_over_tol", "nan_pixels") if k in present]
     return keys[:1] + [k for k in extra if k == "mean_abs"] + keys[1:] + [k for k in extra if k != "mean_abs"]
 
@@ -217,7 +232,7 @@ def spans_decades(values: Sequence[float], decades: float = 2.0) -> bool:
     return max(vals) / min(vals) > 10.0 ** decades
 
 
-def _label_value(v: Any) -> str:
+def label_value(v: Any) -> str:
     if isinstance(v, list):
         return "(" + ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v) + ")"
     if isinstance(v, float):
@@ -227,13 +242,11 @@ def _label_value(v: Any) -> str:
 
 def sweep_plots(result: SweepResult) -> list[tuple[str, bytes]]:
     """One PNG per (metric, swept parameter): caption and bytes."""
-    from .report import plots
-    done = [p for p in result.points if p["record"] is not None and not p["record"].get("error")]
+    done = [p for p in result.points if p["record"].status != ERROR]
     if not done:
         return []
     metrics = _metric_keys([p["record"] for p in done])
-    from .report.html import _flatten
-    flat = {p["index"]: dict(_flatten(p["record"]["metrics"][p["record"]["primary"]])) for p in done}
+    flat = {p["index"]: dict(flatten(dict(p["record"].primary_metrics))) for p in done}
     out = []
     for k, par in enumerate(result.params):
         others = [q for q in result.params if q is not par]
@@ -242,18 +255,18 @@ def sweep_plots(result: SweepResult) -> list[tuple[str, bytes]]:
             ticks = None
             logx = spans_decades(par.values)
         else:
-            xs_of = {_label_value(v): float(i) for i, v in enumerate(par.values)}
-            ticks = [_label_value(v) for v in par.values]
+            xs_of = {label_value(v): float(i) for i, v in enumerate(par.values)}
+            ticks = [label_value(v) for v in par.values]
             logx = False
         for m in metrics:
             series: dict[str, tuple[list[float], list[float]]] = {}
             for p in done:
                 v = p["values"][par.label]
-                x = xs_of[v] if par.numeric else xs_of[_label_value(v)]
+                x = xs_of[v] if par.numeric else xs_of[label_value(v)]
                 y = flat[p["index"]].get(m)
                 if not isinstance(y, (int, float)):
                     continue
-                name = ", ".join(f"{q.attribute}={_label_value(p['values'][q.label])}" for q in others) or m
+                name = ", ".join(f"{q.attribute}={label_value(p['values'][q.label])}" for q in others) or m
                 xs, ys = series.setdefault(name, ([], []))
                 xs.append(x); ys.append(float(y))
             if not series:
@@ -270,21 +283,17 @@ def sweep_plots(result: SweepResult) -> list[tuple[str, bytes]]:
 
 def write_sweep_report(result: SweepResult, directory: str) -> tuple[str, str]:
     """``report.html`` and ``report.json`` of a sweep (results.jsonl is written by the batch runner)."""
-    import json
-    from .fsutil import write_text_atomically
-    from .report.html import _json_default, render_sweep_html
     os.makedirs(directory, exist_ok=True)
     params = [{"label": p.label, "prim": p.prim, "attribute": p.attribute, "type": p.type_name,
                "values": list(p.values)} for p in result.params]
-    done = [p for p in result.points if p["record"] is not None]
+    done = result.points
     payload = {"passed": result.passed, "scene": result.scene, "params": params,
                "points": [{"index": p["index"], "values": p["values"], "key": p["key"],
-                           "passed": bool(p["record"] and p["record"].get("passed")),
-                           "record": p["record"]} for p in result.points],
-               "failures": result.failures}
+                           "status": p["record"].status, "passed": p["record"].passed,
+                           "record": p["record"].to_dict()} for p in result.points]}
     json_path = os.path.join(directory, "report.json")
     html_path = os.path.join(directory, "report.html")
-    write_text_atomically(json_path, json.dumps(payload, indent=1, allow_nan=True, default=_json_default))
+    write_text_atomically(json_path, dumps(payload, indent=1))
     write_text_atomically(html_path, render_sweep_html(result.scene, params, done, sweep_plots(result), directory,
-                                               failures=result.failures, metric_names=_table_keys(done)))
+                                                       metric_names=_table_keys(done)))
     return html_path, json_path

@@ -1,13 +1,14 @@
-"""The cross-check harness: render a USD scene, evaluate the float64 reference, compare, report.
+"""The cross-check of one scene: render it, evaluate the float64 reference, compare, judge.
 
-USD --read--> Scene --build/render--> image --+
-                 \\--reference (float64)------+--compare--> Metrics --> report
+USD --load--> Scene --build/render--> image --+
+                 \\--reference (float64)------+--compare--> metrics --judge--> ValidationRecord
 
-Functions
----------
-- :func:`validate_scene` -- one scene -> :class:`ValidationResult`.
-- :func:`validate_files` -- several scenes (serial here; see :mod:`scenecompiler.batch`
-  for Dask), then ``report.html`` / ``report.json``.
+- :class:`ValidateOptions` -- what to validate and how (JSON-able: it travels in batch jobs).
+- :func:`validate_scene` -- one scene -> :class:`ValidationResult` (the record and the images).
+- :func:`physical_validation_scene`, :func:`render_per_light` -- the deterministic physical render.
+
+Validating many scenes, writing images and reports: :mod:`scenecompiler.pipeline` (one pipeline for
+one scene or many, in-process or on Dask).
 
 Two references:
 
@@ -16,42 +17,52 @@ Two references:
   the float64 model is evaluated there.  This isolates *shading* error.
   Only at 1 spp (an average of positions means nothing).
 - **analytic**: the float64 ray caster finds the surface point itself, so it
-  checks everything end to end (camera, geometry, shading).  Pixels on a
-  silhouette may hit different surfaces in float32 and float64; the pass rule
-  allows a small fraction of such pixels.
+  checks everything end to end (camera, geometry, shading).
 
-Pass rule (documented in the README): no NaN/Inf; aov: max |r - ref| /
-max(1, |ref|) <= ``tol`` (:func:`scaled_error`), or with shadows on at most
-``shadow_fraction`` of the pixels over ``tol``; analytic: at most
-``silhouette_fraction`` of its pixels over ``tol``.  Physical scenes are
-rendered deterministically by :func:`render_per_light` on the part of the
-scene the reference models (:func:`physical_validation_scene`).
+The pass rule is :func:`scenecompiler.passrule.judge`; what the reference leaves out
+(:func:`scenecompiler.reference.coverage.left_out`) makes a validation INCOMPLETE
+(:mod:`scenecompiler.record`, docs/model.md §5).  Physical scenes are rendered deterministically by
+:func:`render_per_light` on the part of the scene the reference models
+(:func:`physical_validation_scene`).
 """
 from __future__ import annotations
 
 import os
 import time
-import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Optional, Sequence
 
 import numpy as np
 
+from .compare import compare
 from .errors import SceneError
-from .model import Scene
+from .load import load_scene
+from .model import BLACK, Scene
+from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error
+from .record import ValidationRecord, status_of
+from .reference import reference_image, shade_points
+from .reference.coverage import left_out
 
-if TYPE_CHECKING:  # imported lazily at run time: Mitsuba needs a variant first
+if TYPE_CHECKING:  # Mitsuba needs a variant before its modules can be imported (see mitsuba/variants.py)
     from .mitsuba.build import BuildOptions
     from .mitsuba.render import RenderResult
 
-DEFAULT_TOL = {"classic": 1e-4, "physical": 2e-3}
-DEFAULT_SPP = {"classic": 1, "physical": 16}
-SILHOUETTE_FRACTION = 0.01
-SHADOW_FRACTION = 0.001
+__all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
 
 
 @dataclass(frozen=True)
 class ValidateOptions:
+    """Options of a validation (every field JSON-able; ``None`` = the scene's own value).
+
+    mode, spp, width, height, camera, time: as for ``render``; tol: the tolerance
+    (default :data:`scenecompiler.passrule.DEFAULT_TOL`); variant: Mitsuba variant;
+    global_: also render with path tracing (what global illumination adds); analytic: also
+    compare with the float64 ray caster; seed: sampler seed; silhouette_fraction and
+    shadow_fraction: the pass rule's allowances (:func:`scenecompiler.passrule.judge`;
+    ``shadow_fraction`` is the visibility allowance); headlight: the headlight rule of
+    :mod:`scenecompiler.load`.
+    """
+
     mode: Optional[str] = None
     spp: Optional[int] = None
     tol: Optional[float] = None
@@ -65,51 +76,43 @@ class ValidateOptions:
     seed: int = 0
     silhouette_fraction: float = SILHOUETTE_FRACTION
     headlight: bool = False
-    shadow_fraction: float = SHADOW_FRACTION
+    shadow_fraction: float = VISIBILITY_FRACTION
 
 
-@dataclass
+@dataclass(frozen=True)
 class ValidationResult:
-    name: str
-    scene_path: str
-    mode: str
-    variant: str
-    integrator: str
-    spp: int
-    tol: float
-    passed: bool
-    criterion: str
-    primary: str
-    metrics: dict[str, dict]
+    """A validation in memory: its :class:`~scenecompiler.record.ValidationRecord` and its images.
+
+    render, reference: linear float images (H, W, 3); global_render / global_direct: the
+    ``--global`` path-traced and direct renders, else None.  The record's fields are readable on
+    the result too (``result.passed``, ``result.metrics``, ...).
+    """
+
+    record: ValidationRecord
     render: np.ndarray
     reference: np.ndarray
-    reference_kind: str
-    timings: dict[str, float]
-    features: list[str]
-    notes: list[str]
     global_render: Optional[np.ndarray] = None
     global_direct: Optional[np.ndarray] = None
-    global_metrics: Optional[dict] = None
-    images: dict[str, str] = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "scene": self.scene_path, "mode": self.mode, "variant": self.variant,
-                "integrator": self.integrator, "spp": self.spp, "tol": self.tol, "passed": self.passed,
-                "criterion": self.criterion, "primary": self.primary, "metrics": self.metrics,
-                "reference_kind": self.reference_kind, "timings": self.timings, "features": self.features,
-                "notes": self.notes, "global_metrics": self.global_metrics, "images": self.images,
-                "width": int(self.render.shape[1]), "height": int(self.render.shape[0])}
+
+def _record_field(name: str) -> property:
+    return property(lambda self: getattr(self.record, name), doc=f"``record.{name}``")
+
+
+for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "integrator", "spp", "tol", "criterion",
+              "primary", "metrics", "reference_kind", "timings", "features", "notes", "left_out", "global_metrics"):
+    setattr(ValidationResult, _name, _record_field(_name))
 
 
 def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, float]:
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp)."""
     import mitsuba as mi
-    from .mitsuba.build import BuildOptions, load_scene
+    from .mitsuba.build import BuildOptions, build_scene, load_built
     from .mitsuba.render import model_shape_index
-    from .reference import shade_points
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
-    ms = load_scene(scene, opts)
+    built = build_scene(scene, opts)
+    ms = load_built(built)
     textured = any(m.textured for m in scene.materials)
     # the texture coordinates at the same hits, for textured materials (Mitsuba's interpolated mesh uvs)
     aovs = "pp:position,nn:sh_normal,si:shape_index" + (",uv:uv" if textured else "")
@@ -118,48 +121,38 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, fl
     h, w = img.shape[:2]
     pos = img[..., 0:3].reshape(-1, 3)
     nrm = img[..., 3:6].reshape(-1, 3)
-    shape_index = model_shape_index(ms, img[..., 6]).reshape(-1)
+    shape_index = model_shape_index(ms, img[..., 6], built.shape_index).reshape(-1)
     uvs = img[..., 7:9].reshape(-1, 2) if textured else None
     out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs)
     return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0
 
 
 def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
-                   overrides: Sequence[tuple[str, str, Any]] = ()) -> ValidationResult:
-    """Render ``path``, compare with the float64 reference(s), return the numbers and images.
+                   overrides: Sequence[tuple[str, str, Any]] = (), *, name: Optional[str] = None) -> ValidationResult:
+    """Render ``path``, compare with the float64 reference(s), judge, return the record and images.
 
-    ``overrides``: (prim path, attribute name, value) triples applied in the
-    stage's session layer (the user's file is never rewritten), for sweeps.
+    ``overrides``: (prim path, attribute name, value) triples applied in the stage's session
+    layer (the user's file is never rewritten), for sweeps.  ``name``: the record's label
+    (default: the file name without extension).  Bad input raises SceneError.
     """
-    from .compare import compare
     from .mitsuba.build import BuildOptions
     from .mitsuba.render import render_scene
     from .mitsuba.variants import set_variant
-    from .reference import reference_image
-    from .usd import read_stage
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    extra = {"overrides": tuple(overrides)} if overrides else {}
-    scene = read_stage(path, time=options.time, camera=options.camera, width=options.width,
-                       height=options.height, mode=options.mode, **extra)
-    if options.headlight and not scene.lights:
-        from .api import with_headlight
-        scene = with_headlight(scene)
+    scene = load_scene(path, time=options.time, camera=options.camera, width=options.width,
+                       height=options.height, mode=options.mode, overrides=overrides, headlight=options.headlight)
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
     full_scene = scene
     notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
+    missing = left_out(scene, mode)
     if mode == "physical":
-        scene, excluded = physical_validation_scene(scene)
-        notes += excluded
-        if not scene.lights and not any(m.has_emission for m in scene.materials):
-            warnings.warn(f"{path}: physical mode: no delta light and no emission left to validate (see the notes); "
-                          "the comparison is of two black images", RuntimeWarning, stacklevel=2)
-    spp = options.spp or default_spp(scene)
-    # A deterministic render (no sampling noise) is held to the classic tolerance.
-    deterministic = mode == "physical" or spp == 1
-    tol = options.tol if options.tol is not None else (DEFAULT_TOL["classic"] if deterministic else DEFAULT_TOL[mode])
+        scene = physical_validation_scene(scene)
+    spp = options.spp or 1
+    # Every validation render is deterministic (classic, or physical delta lights at pixel centres).
+    tol = options.tol if options.tol is not None else DEFAULT_TOL
     variant = set_variant(options.variant)
     integrator = "phong_local" if mode == "classic" else "direct"
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
@@ -170,7 +163,6 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     timings["compile"] = res.compile_seconds
     timings["render"] = res.render_seconds
 
-    metrics: dict[str, dict] = {}
     refs: dict[str, np.ndarray] = {}
     if spp == 1:
         ref_aov, dt = _aov_reference(scene, bopts, mode)
@@ -186,94 +178,65 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     if not refs:
         raise SceneError("no reference could be computed (the analytic caster refused and the AOV path needs "
                          "classic mode at 1 spp)", file=path)
+    metrics: dict[str, dict] = {}
     for k, ref in refs.items():
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
         metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
     primary = "aov" if "aov" in refs else "analytic"
-    m = metrics[primary]
-    if primary == "aov":
-        if scene.light_model.shadows:
-            # A point on a shadow terminator can be visible in float32 and occluded in float64.
-            ok = _finite_ok(m) and m["fraction_over_tol"] <= options.shadow_fraction
-            crit = (f"aov (shadows on): no NaN/Inf and at most {options.shadow_fraction:.1%} of pixels over tol "
-                    "(points on shadow boundaries may flip visibility between float32 and float64)")
-        else:
-            ok = _finite_ok(m) and m["max_scaled_error"] <= tol
-            crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
-    else:
-        ok = _finite_ok(m) and m["fraction_over_tol"] <= options.silhouette_fraction
-        crit = (f"analytic: no NaN/Inf and at most {options.silhouette_fraction:.0%} of pixels over tol "
-                "(sub-pixel samples on silhouettes may hit different surfaces in float32 and float64)")
-    if primary != "analytic" and "analytic" in metrics:
-        a = metrics["analytic"]
-        ok = ok and _finite_ok(a) and a["fraction_over_tol"] <= options.silhouette_fraction
-        crit += f"; analytic: at most {options.silhouette_fraction:.0%} of pixels over tol (silhouettes)"
+    agrees, crit = judge(metrics, primary, tol=tol, visibility=scene.light_model.shadows or mode == "physical",
+                         visibility_fraction=options.shadow_fraction,
+                         silhouette_fraction=options.silhouette_fraction)
 
     g_render = g_direct = g_metrics = None
     if options.global_:
-        from .compare import compare as _cmp
         t2 = time.perf_counter()
-        g_spp = max(spp, 64)
-        # The whole scene (area lights and environment included), as Monte Carlo estimates.
-        gp = render_scene(full_scene, BuildOptions(mode="physical", integrator="path", spp=g_spp,
-                                                   seed=options.seed, jitter=True))
-        gd = render_scene(full_scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp,
-                                                   seed=options.seed, jitter=True))
-        g_render, g_direct = gp.image, gd.image
-        diff = g_render.astype(np.float64) - g_direct.astype(np.float64)
-        g_metrics = {"spp": g_spp, "mean_added": float(np.mean(diff)), "max_added": float(np.max(diff)),
-                     "fraction_of_light_from_gi": float(np.sum(diff) / max(np.sum(g_render), 1e-30)),
-                     **{f"vs_direct_{k}": v for k, v in _cmp(g_render, g_direct, tol=tol).to_dict().items()
-                        if k in ("rmse", "max_abs", "mean_abs", "psnr")}}
+        g_render, g_direct, g_metrics = _global(full_scene, spp, options.seed, tol)
         timings["global"] = time.perf_counter() - t2
-    name = os.path.splitext(os.path.basename(path))[0]
-    return ValidationResult(name=name, scene_path=os.fspath(path), mode=mode, variant=variant,
-                            integrator=res.integrator, spp=spp, tol=tol, passed=bool(ok), criterion=crit,
-                            primary=primary, metrics=metrics, render=res.image, reference=refs[primary],
-                            reference_kind=primary, timings=timings, features=sorted(scene.features), notes=notes,
-                            global_render=g_render, global_direct=g_direct, global_metrics=g_metrics)
+    record = ValidationRecord(
+        name=name or os.path.splitext(os.path.basename(path))[0], scene=os.path.abspath(os.fspath(path)),
+        status=status_of(agrees, missing), mode=mode, variant=variant, integrator=res.integrator, spp=spp,
+        tol=tol, width=int(res.image.shape[1]), height=int(res.image.shape[0]), criterion=crit, primary=primary,
+        metrics=metrics, reference_kind=primary, timings=timings, features=tuple(sorted(scene.features)),
+        notes=tuple(notes), left_out=tuple(missing), global_metrics=g_metrics,
+        overrides=tuple(tuple(o) for o in overrides))
+    return ValidationResult(record=record.replace(**_plain_numbers(record)), render=res.image,
+                            reference=refs[primary], global_render=g_render, global_direct=g_direct)
 
 
-def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
-    """max |render - reference| / max(1, |reference|): absolute for values up to 1 (every clamped
-    image), relative above 1, so one tolerance serves unclamped HDR values (1e24 at a light at the
-    shading point) too.  Non-finite pixels give inf."""
-    r = np.asarray(render, np.float64)
-    ref = np.asarray(reference, np.float64)
-    with np.errstate(invalid="ignore", over="ignore"):
-        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
-    if not np.all(np.isfinite(e)):
-        return float("inf")
-    return float(e.max()) if e.size else 0.0
+def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:
+    """The record's nested values as JSON gives them back, so that a record made here equals one read
+    back from results.jsonl or returned by a Dask worker."""
+    d = record.to_dict()
+    return {"metrics": d["metrics"], "timings": d["timings"], "global_metrics": d["global_metrics"],
+            "overrides": tuple(tuple(o) for o in d["overrides"])}
 
 
-def default_spp(scene: Scene) -> int:
-    """1 spp: pixel centres.  Classic renders are deterministic; physical ones are made so by
-    :func:`render_per_light`.  Larger square counts give stratum centres, matched by the reference."""
-    return 1
+def _global(scene: Scene, spp: int, seed: int, tol: float) -> tuple[np.ndarray, np.ndarray, dict]:
+    """``--global``: path-traced and direct physical renders of the whole scene (area lights and the
+    environment included), as Monte Carlo estimates, and what global illumination adds."""
+    from .mitsuba.build import BuildOptions
+    from .mitsuba.render import render_scene
+    g_spp = max(spp, 64)
+    gp = render_scene(scene, BuildOptions(mode="physical", integrator="path", spp=g_spp, seed=seed, jitter=True))
+    gd = render_scene(scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp, seed=seed, jitter=True))
+    diff = gp.image.astype(np.float64) - gd.image.astype(np.float64)
+    g_metrics = {"spp": g_spp, "mean_added": float(np.mean(diff)), "max_added": float(np.max(diff)),
+                 "fraction_of_light_from_gi": float(np.sum(diff) / max(np.sum(gp.image), 1e-30)),
+                 **{f"vs_direct_{k}": v for k, v in compare(gp.image, gd.image, tol=tol).to_dict().items()
+                    if k in ("rmse", "max_abs", "mean_abs", "psnr")}}
+    return gp.image, gd.image, g_metrics
 
 
-def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
+def physical_validation_scene(scene: Scene) -> Scene:
     """The part of a physical scene the float64 reference models: delta lights (point, spot,
-    directional) and emission.  USD area lights and the DomeLight environment are left out of the
-    validation render and reference (they need integrals over area and solid angle that the
-    direct-lighting reference does not do) and named in the notes."""
-    from dataclasses import replace
-    from .model import BLACK
-    notes = []
+    directional) and emission seen directly.  USD area lights and the DomeLight environment are
+    left out of the validation render and reference; :func:`scenecompiler.reference.coverage.left_out`
+    names them, and the validation is then INCOMPLETE."""
     kept = tuple(l for l in scene.lights if l.area is None)
-    for l in scene.lights:
-        if l.area is not None:
-            notes.append(f"{l.prim_path}: area light ({l.area.kind}) not validated in physical mode: the "
-                         "reference computes direct lighting from delta lights only")
     lm = scene.light_model
-    if any(m.has_emission for m in scene.materials):
-        notes.append("emission is validated as seen directly; the light emissive surfaces cast on others is "
-                     "not in the direct-lighting reference")
     if any(c != 0 for c in lm.ambient):
-        notes.append("DomeLight environment not validated in physical mode (not in the direct-lighting reference)")
         lm = replace(lm, ambient=BLACK)
-    return replace(scene, lights=kept, light_model=lm), notes
+    return replace(scene, lights=kept, light_model=lm)
 
 
 def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
@@ -289,9 +252,7 @@ def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
     emissive surfaces cast on others is real transport the direct-lighting reference does not model;
     it is left out here (named in the notes by :func:`physical_validation_scene`).
     """
-    from dataclasses import replace
     from .mitsuba.render import RenderResult, render_scene
-    from .model import BLACK
     dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) for s in scene.shapes)
     passes = [(replace(scene, shapes=dark, lights=(light,)), opts) for light in scene.lights]
     if any(m.has_emission for m in scene.materials):
@@ -309,30 +270,3 @@ def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
     return RenderResult(image=total.astype(np.float32), variant=r.variant, integrator=f"{r.integrator} (sum over "
                         f"{n} light{'s' if n != 1 else ''}{' + emission' if len(passes) > n else ''})", spp=r.spp,
                         compile_seconds=compile_s, render_seconds=render_s)
-
-
-def _finite_ok(m: dict) -> bool:
-    return m.get("nan_pixels", 0) == 0 and m.get("inf_pixels", 0) == 0
-
-
-def write_images(result: ValidationResult, directory: str) -> None:
-    """EXR render/reference/error beside the report (linear, for people who want the numbers)."""
-    from .mitsuba.render import write_image
-    os.makedirs(directory, exist_ok=True)
-    for kind, img in (("render", result.render), ("reference", result.reference),
-                      ("error", np.abs(result.render.astype(np.float64) - result.reference))):
-        p = os.path.join(directory, f"{result.name}_{kind}.exr")
-        write_image(p, np.asarray(img, dtype=np.float32))
-        result.images[kind] = os.path.basename(p)
-
-
-def validate_files(paths: Sequence[str], options: ValidateOptions = ValidateOptions(),
-                   report: Optional[str] = None) -> list[ValidationResult]:
-    """Validate each scene (in order) and write the report when ``report`` is a directory."""
-    results = [validate_scene(p, options) for p in paths]
-    if report:
-        from .report.html import write_report
-        for r in results:
-            write_images(r, report)
-        write_report(results, report)
-    return results

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from scenecompiler import batch
+from scenecompiler.pipeline import records_of, validate_options
 from scenecompiler.errors import SceneError
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -90,7 +91,7 @@ def test_job_key_is_deterministic_and_sensitive(tmp_path, monkeypatch):
     assert batch.job_key(DEFAULT, [("/World/Key", "inputs:exposure", 2.0)], {"width": 32}) != k
     assert batch.job_key(str(tmp_path / "other.usda"), [("/World/Key", "inputs:intensity", 2.0)], {"width": 32}) != k
     with pytest.raises(ValueError, match="unknown validate options"):
-        batch.options_dict({"widht": 3})
+        validate_options({"widht": 3})
 
 
 def test_read_results_ignores_a_torn_last_line(tmp_path):
@@ -128,8 +129,6 @@ def test_resume_runs_only_the_missing_jobs(tmp_path):
     first = batch.run_jobs(jobs, counting_job, workers=1, results_dir=tmp_path, retries=0)
     assert len(first.records) == 3 and len(first.failures) == 3  # odd values failed, the run went on
     assert len(_lines(tmp_path / "results.jsonl")) == 3
-    with pytest.raises(batch.BatchError, match="--resume"):
-        batch.raise_for_errors(first)
     os.remove(tmp_path / "FAIL")
     second = batch.run_jobs(jobs, counting_job, workers=1, results_dir=tmp_path, resume=True, retries=0)
     assert second.ran == 3 and second.resumed == 3 and not second.failures
@@ -221,7 +220,7 @@ def test_validate_numbers_identical_serial_local_distributed(tmp_path, tiny_scen
         for r in out:
             for kind in ("render", "reference", "error", "render_png", "error_png"):
                 assert (rep / r.images[kind]).is_file()
-    workers = {r.record["worker"] for r in runs["local"]}
+    workers = {r.worker for r in runs["local"]}
     assert all(str(os.getpid()) not in w for w in workers)
     for i in range(2):
         s, l, d = (runs[k][i] for k in ("serial", "local", "distributed"))
@@ -229,7 +228,7 @@ def test_validate_numbers_identical_serial_local_distributed(tmp_path, tiny_scen
         assert s.passed == l.passed == d.passed
     # ... and the in-process path without Dask gives the same numbers again.
     direct = validate_scene(tiny_scenes[1], ValidateOptions())
-    assert batch._plain(direct.metrics) == runs["serial"][1].metrics
+    assert direct.metrics == runs["serial"][1].metrics
     # the two scenes differ (shininess 50 vs 5), so equality above is not vacuous
     assert runs["serial"][0].metrics["aov"]["rmse"] != runs["serial"][1].metrics["aov"]["rmse"]
 
@@ -258,5 +257,6 @@ def test_a_job_that_always_kills_its_worker_fails_alone(tmp_path, cluster):
     res = batch.run_jobs(jobs, always_die_job, scheduler=cluster.scheduler_address, results_dir=tmp_path)
     assert list(res.failures) == [jobs[1]["key"]] and "KilledWorker" in res.failures[jobs[1]["key"]]
     assert sorted(l["name"] for l in _lines(tmp_path / "results.jsonl")) == ["j0", "j2"]
-    with pytest.raises(batch.BatchError, match="1 of 3 jobs failed"):
-        batch.raise_for_errors(res)
+    # ... and as a validation, that job is an ERROR record between the others (nothing is lost).
+    recs = records_of(jobs, res)
+    assert [r.status for r in recs] == ["PASS", "ERROR", "PASS"] and "KilledWorker" in recs[1].error

@@ -1,11 +1,8 @@
-"""CLI exit codes: help, usage errors, unimplemented commands, bad input as one line."""
+"""CLI exit codes: help, usage errors, bad input as one line."""
 from __future__ import annotations
 
 import subprocess
 import sys
-
-
-from scenecompiler import cli
 
 
 def run(*args, timeout=600):
@@ -29,12 +26,6 @@ def test_usage_error_is_one_line_exit_2():
     assert p.returncode == 2
     assert "Traceback" not in p.stderr
     assert "required" in p.stderr
-
-
-def test_unimplemented_command_says_so(capsys):
-    stub = cli._not_built("frobnicate")
-    assert stub(None) == 2
-    assert "not implemented" in capsys.readouterr().err
 
 
 def test_missing_scene_file_exit_2(tmp_path):

@@ -1,14 +1,14 @@
 """The hard-case suite: float32 rendering at the edges of the model.
 
-Every case in ``scenes_usd/hard/`` (built by ``scenes_usd/hard/make_hard_scenes.py``, which also
+Every case in ``scenes_usd/hard/`` (built by ``scenecompiler/hardcases/cases.py``, which also
 holds each case's property, tolerance and guard) is read through the USD reader, rendered with
 ``phong_local`` in llvm_ad_rgb and in scalar_rgb (tiny images: 1x1 to 9x9), and compared pixel by
 pixel with the independent float64 reference evaluated at the render's own hit points and normals
-(``scenes_usd/hard/harness.py``).  Asserted for each case and variant:
+(``scenecompiler/hardcases/harness.py``).  Asserted for each case and variant:
 
 - no NaN or Inf in the render or in the reference;
 - |render - reference| <= the case's per-pixel tolerance (atol + rtol*|ref| + the model's own spread
-  under float32-sized input errors, see make_hard_scenes.py);
+  under float32-sized input errors, see scenecompiler/hardcases/cases.py);
 - the case's closed-form values (``Case.extra``, computed by hand from docs/model.md and the addendum)
   for both the render and the reference.
 
@@ -31,15 +31,13 @@ import pytest
 mi = pytest.importorskip("mitsuba")
 dr = pytest.importorskip("drjit")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-HARD = os.path.join(ROOT, "scenes_usd", "hard")
-sys.path.insert(0, HARD)
-
-import harness  # noqa: E402
-import make_hard_scenes as hs  # noqa: E402
-
 from scenecompiler.errors import SceneError  # noqa: E402
+from scenecompiler.hardcases import cases as hs  # noqa: E402
+from scenecompiler.hardcases import harness  # noqa: E402
 from scenecompiler.usd import read_stage  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+HARD = hs.SCENES_DIR
 
 NAMES = [c.name for c in hs.CASES]
 VARIANTS = [v for v in ("llvm_ad_rgb", "scalar_rgb") if v in mi.variants()]

@@ -1,4 +1,5 @@
-"""Every example scene in scenes_usd/ (the lecture's figures and the default) passes validate."""
+"""Every example scene in scenes_usd/ (the lecture's figures and the default) passes validate
+(or is INCOMPLETE, naming exactly what the reference leaves out)."""
 from __future__ import annotations
 
 import glob
@@ -24,11 +25,18 @@ def test_the_lecture_series_is_complete():
         assert required + ".usda" in names
 
 
+#: Shipped scenes whose light is not all in the reference: what INCOMPLETE must name (docs/model.md §5).
+LEFT_OUT = {"physical_mix.usda": ["light cast by emissive surfaces"]}
+
+
 @pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))
 def test_scene_validates(variant, path):
     r = validate_scene(path, ValidateOptions())
     m = r.metrics[r.primary]
-    assert r.passed, (r.criterion, m["max_abs"], m["worst_pixel"])
+    expected = LEFT_OUT.get(os.path.basename(path), [])
+    assert r.status == ("INCOMPLETE" if expected else "PASS"), (r.criterion, m["max_abs"], m["worst_pixel"],
+                                                                 r.left_out)
+    assert len(r.left_out) == len(expected) and all(e in x for e, x in zip(expected, r.left_out)), r.left_out
     assert m["nan_pixels"] == 0 and m["inf_pixels"] == 0
     # Not a black image: every scene shows something lit.
     assert float(np.max(r.render)) > 0.05

@@ -13,7 +13,7 @@ import sys
 import pytest
 from pxr import Gf, Usd
 
-from scenecompiler import batch, sweep
+from scenecompiler import pipeline, sweep
 from scenecompiler.errors import SceneError
 from scenecompiler.usd.overrides import apply_overrides, parse_value
 
@@ -194,7 +194,6 @@ def test_cli_bad_param_exits_2_with_one_line(tmp_path):
 def test_a_sweep_point_equals_the_file_edited_by_hand(tmp_path, tiny):
     """The session-layer override must give exactly what authoring the value in the file gives."""
     from scenecompiler.validate import ValidateOptions, validate_scene
-    from scenecompiler.batch import _plain
     import numpy as np
     before = open(tiny).read()
     res = sweep.run_sweep(tiny, ["/World/Key.inputs:intensity=0.5,2",
@@ -208,12 +207,12 @@ def test_a_sweep_point_equals_the_file_edited_by_hand(tmp_path, tiny):
                       .replace("float inputs:shininess = 50", "float inputs:shininess = 8"))
     direct = validate_scene(str(edited), ValidateOptions())
     point = res.points[1]["record"]
-    assert point["metrics"] == _plain(direct.metrics)
+    assert point.metrics == direct.metrics
     import mitsuba as mi
-    img = np.array(mi.Bitmap(str(tmp_path / "rep" / point["images"]["render"])), dtype=np.float32)
+    img = np.array(mi.Bitmap(str(tmp_path / "rep" / point.images["render"])), dtype=np.float32)
     assert np.array_equal(img, direct.render.astype(np.float32))
     # the two points differ: the override reached the render
-    assert res.points[0]["record"]["metrics"]["aov"]["rmse"] != point["metrics"]["aov"]["rmse"]
+    assert res.points[0]["record"].metrics["aov"]["rmse"] != point.metrics["aov"]["rmse"]
 
 
 def test_cli_sweep_parallel_report_and_exit_0(tmp_path, tiny):
@@ -221,7 +220,7 @@ def test_cli_sweep_parallel_report_and_exit_0(tmp_path, tiny):
     p = cli("sweep", tiny, "--param", "/World/Key.inputs:intensity=0.01,1,5", "--param",
             "/World/Key.inputs:color=(1,1,1),(1,0.5,0.25)", "--workers", "2", "--report", str(rep))
     assert p.returncode == 0, p.stderr
-    assert p.stdout.count("PASS #") == 6 and "6 of 6 points" in p.stdout
+    assert p.stdout.count("PASS #") == 6 and "6 of 6 PASS" in p.stdout
     data = json.loads((rep / "report.json").read_text())
     assert data["passed"] and [q["type"] for q in data["params"]] == ["float", "color3f"]
     assert len({q["key"] for q in data["points"]}) == 6
@@ -236,7 +235,7 @@ def test_cli_sweep_parallel_report_and_exit_0(tmp_path, tiny):
 
 def test_cli_sweep_exit_1_when_a_point_fails(monkeypatch, tmp_path):
     from scenecompiler import cli as cli_mod
-    monkeypatch.setattr(batch, "validate_job", fake_job)  # serial: the runner's default job, in-process
+    monkeypatch.setattr(pipeline, "validate_job", fake_job)  # serial: the pipeline's default job, in-process
     code = cli_mod.main(["sweep", DEFAULT, "--param", "/World/Key.inputs:intensity=1,1000", "--param",
                          "/World/Looks/RedPlastic/Phong.inputs:shininess=50", "--workers", "1",
                          "--report", str(tmp_path / "r")])

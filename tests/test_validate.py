@@ -75,7 +75,7 @@ def test_two_reference_paths_agree_in_float64(variant):
 
 def test_every_result_field_is_json(variant):
     r = validate_scene(DEFAULT, SMALL)
-    json.dumps(r.to_dict())
+    json.dumps(r.record.to_dict())
     assert r.passed and r.mode == "classic" and r.spp == 1
 
 

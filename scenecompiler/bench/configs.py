@@ -145,25 +145,25 @@ def builtin_light(light: Light) -> dict:
             "intensity": _rgb(light.color), "cutoff_angle": cutoff, "beam_width": max(1e-3, min(theta0, cutoff - 1e-3))}
 
 
-def builtin_scene_dict(scene: Scene, integrator: dict, sensor: dict) -> dict:
-    """The built-in-only Mitsuba dict of ``scene`` (physical): same shapes and camera, Mitsuba's own BSDFs/emitters."""
-    from ..mitsuba.build import BuildOptions, build_scene_dict
-    d = build_scene_dict(physical_scene(scene), BuildOptions(mode="physical", integrator="direct"))
-    d["integrator"], d["sensor"] = integrator, sensor
+def builtin_scene_dict(scene: Scene, integrator: dict, sensor: dict):
+    """The built-in-only Mitsuba build of ``scene`` (physical): same shapes and camera, Mitsuba's own
+    BSDFs and emitters swapped in by the build's ids (a :class:`scenecompiler.mitsuba.build.BuiltScene`)."""
+    from ..mitsuba.build import BuildOptions, build_scene
+    b = build_scene(physical_scene(scene), BuildOptions(mode="physical", integrator="direct"))
+    b.plugins["integrator"], b.plugins["sensor"] = integrator, sensor
     two = scene.light_model.two_sided
-    for i, m in enumerate(scene.materials):
-        d[f"mat{i}"] = builtin_bsdf(m, two)
-    for i, l in enumerate(scene.lights):
-        key = f"light{i}"
-        if isinstance(d.get(key), dict) and str(d[key].get("type", "")).startswith("phong_"):
-            d[key] = builtin_light(l)
-    return d
+    for bid, m in zip(b.bsdf_ids, scene.materials):
+        b.bsdfs[bid] = builtin_bsdf(m, two)
+    for lid, l in zip(b.light_ids, scene.lights):
+        if str(b.plugins[lid].get("type", "")).startswith("phong_"):
+            b.plugins[lid] = builtin_light(l)
+    return b
 
 
-def load_mitsuba(d: dict):
-    """Load an edited scene dict (see :func:`scenecompiler.mitsuba.build.load_scene_dict`)."""
-    from ..mitsuba.build import load_scene_dict
-    return load_scene_dict(d)
+def load_mitsuba(built):
+    """Load a (possibly edited) build (:func:`scenecompiler.mitsuba.build.load_built`)."""
+    from ..mitsuba.build import load_built
+    return load_built(built)
 
 
 def _sampler(kind: str, spp: int, seed: int) -> dict:
@@ -187,16 +187,17 @@ def _spp_per_pass(scene: Scene, spp: int) -> int:
     return per
 
 
-def config_dict(config: str, scene: Scene, spp: int, sampler: str, seed: int) -> dict:
-    """The Mitsuba dict of one bench configuration (module docstring)."""
-    from ..mitsuba.build import BuildOptions, build_scene_dict, sensor_dict
+def config_dict(config: str, scene: Scene, spp: int, sampler: str, seed: int):
+    """The Mitsuba build (:class:`scenecompiler.mitsuba.build.BuiltScene`) of one bench configuration
+    (module docstring of :mod:`scenecompiler.bench`)."""
+    from ..mitsuba.build import BuildOptions, build_scene, sensor_dict
     sensor = sensor_dict(scene.camera, spp, seed)
     sensor["sampler"] = _sampler(sampler, spp, seed)
     spp_pass = _spp_per_pass(scene, spp)
     if config == "phong_local":
-        d = build_scene_dict(classic_equivalent(scene), BuildOptions(mode="classic", spp=spp, seed=seed))
+        d = build_scene(classic_equivalent(scene), BuildOptions(mode="classic", spp=spp, seed=seed))
     elif config in ("direct", "path"):
-        d = build_scene_dict(physical_scene(scene), BuildOptions(
+        d = build_scene(physical_scene(scene), BuildOptions(
             mode="physical", integrator=config, spp=spp, seed=seed,
             max_depth=PATH_MAX_DEPTH if config == "path" else -1))
     elif config in ("direct_builtin", "path_builtin"):
@@ -204,9 +205,9 @@ def config_dict(config: str, scene: Scene, spp: int, sampler: str, seed: int) ->
         d = builtin_scene_dict(scene, integ, sensor)
     else:
         raise SceneError(f"unknown bench configuration {config!r} (one of {', '.join(CONFIGS)})")
-    d["sensor"] = sensor
+    d.plugins["sensor"] = sensor
     if spp_pass < spp:
-        d["integrator"] = dict(d["integrator"], samples_per_pass=spp_pass)
+        d.plugins["integrator"] = dict(d.plugins["integrator"], samples_per_pass=spp_pass)
     return d
 
 

@@ -23,7 +23,7 @@ def _render(ms, spp: int, seed: int):
     return img
 
 
-def measure(d: dict, spp: int, seed: int, repeats: int) -> dict:
+def measure(d, spp: int, seed: int, repeats: int) -> dict:
     """Load (timed: ``compile``), warm up (``first_render``), then the median of ``repeats`` timed renders."""
     t0 = time.perf_counter()
     ms = load_mitsuba(d)
@@ -42,7 +42,7 @@ def measure(d: dict, spp: int, seed: int, repeats: int) -> dict:
             "render_runs_s": times}
 
 
-def _render_once(d: dict, spp: int, seed: int) -> np.ndarray:
+def _render_once(d, spp: int, seed: int) -> np.ndarray:
     ms = load_mitsuba(d)
     return np.array(_render(ms, spp, seed), dtype=np.float64)[..., :3]
 
@@ -106,7 +106,7 @@ class Refs:
             for i in range(len(sc.lights)):
                 one = dataclasses.replace(sc, lights=(sc.lights[i],))
                 d = config_dict("direct" if family == "ours" else "direct_builtin", one, spp, sampler, self.seed)
-                d["integrator"] = dict(d["integrator"], bsdf_samples=0, emitter_samples=1)
+                d.plugins["integrator"] = dict(d.plugins["integrator"], bsdf_samples=0, emitter_samples=1)
                 total += _render_once(d, spp, self.seed)
             self.cache[key] = (total, "per_light", time.perf_counter() - t)
         return self.cache[key]

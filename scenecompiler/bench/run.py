@@ -12,13 +12,13 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import SceneError
+from ..load import load_scene
 from .configs import CONFIGS, PATH_MAX_DEPTH, RMSE_TARGET, SAMPLERS, BenchOptions, config_dict, resized
 from .measure import Refs, measure, plan, reference_cost, working_variants
 from .summary import headlines, ratios, times_to_target
 
 def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict:
     """Run the bench on the USD files ``paths``; returns the bench.json dict (images not included)."""
-    from ..api import load
     from ..compare import compare
     from ..mitsuba.variants import set_variant
     t_start = time.perf_counter()
@@ -40,7 +40,7 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
                 raise SceneError(f"spp = {spp} is not a perfect square (the stratified sampler and the reference's "
                                  "stratum centres need N x N: 1, 4, 16, 64, ...)")
     repeats = int(opts.resolved("repeats"))
-    scenes = [(p, load(p)) for p in paths]
+    scenes = [(p, load_scene(p)) for p in paths]
     for p, sc in scenes:
         if not sc.lights:
             raise SceneError("the bench needs a scene with at least one light", file=p)

@@ -2,8 +2,10 @@
 
 Functions
 ---------
-- :func:`build_scene_dict` -- the whole scene for a mode (classic: ``phong_local``;
-  physical: Mitsuba's ``direct``/``path``/``prb`` with the physical ``phong`` BSDF).
+- :func:`build_scene` -- the whole scene for a mode (classic: ``phong_local``;
+  physical: Mitsuba's ``direct``/``path``/``prb`` with the physical ``phong`` BSDF), as a
+  :class:`BuiltScene`: the plugin dicts and the id of every model shape, light and material.
+- :func:`load_built`, :func:`load_scene` -- the ``mi.Scene`` of a BuiltScene / of a model scene.
 - :func:`sensor_dict` -- UsdGeom.Camera -> Mitsuba ``perspective``/``orthographic``.
 - :func:`material_dict`, :func:`light_dict`, :func:`shape_dict` -- one model object each.
 - :func:`compile_summary` -- features used, USD features ignored or approximated.
@@ -20,7 +22,7 @@ Needs an active Mitsuba variant (``scenecompiler.mitsuba.variants.set_variant``)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
@@ -28,7 +30,6 @@ import numpy as np
 from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
 
 CLASSIC_INTEGRATOR = "phong_local"
-PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
 
 
 def _rgb(c) -> dict:
@@ -339,8 +340,43 @@ def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
     return d
 
 
-def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
-    """The Mitsuba scene dict for ``scene`` (docs/model.md §2 for classic, 3 for physical mode).
+@dataclass(frozen=True)
+class MeshShape:
+    """A triangle mesh of the built scene: created from numpy when the scene is loaded (or written as PLY)."""
+
+    id: str
+    mesh: TriangleMesh
+    bsdf_id: str
+    emitter: Optional[dict] = None
+
+
+@dataclass(frozen=True)
+class BuiltScene:
+    """The Mitsuba scene of a model scene, as :func:`build_scene` makes it.
+
+    plugins: the top-level plugin dicts by Mitsuba id (``type``, integrator, sensor, analytic
+    shapes, lights, environment); analytic shapes refer to their BSDF as ``{"type": "ref", "id":
+    ...}``.  bsdfs: BSDF id -> BSDF dict, one per model material.  meshes: the triangle meshes.
+    shape_ids / light_ids / bsdf_ids: the Mitsuba id of each entry of ``Scene.shapes``,
+    ``Scene.lights`` and ``Scene.materials``, in order.  The dicts may be edited before loading
+    (bench swaps in Mitsuba's built-in BSDFs and emitters by these ids).
+    """
+
+    plugins: dict[str, Any]
+    bsdfs: dict[str, dict] = field(default_factory=dict)
+    meshes: tuple[MeshShape, ...] = ()
+    shape_ids: tuple[str, ...] = ()
+    light_ids: tuple[str, ...] = ()
+    bsdf_ids: tuple[str, ...] = ()
+
+    @property
+    def shape_index(self) -> dict[str, int]:
+        """Mitsuba shape id -> index into ``Scene.shapes``."""
+        return {sid: i for i, sid in enumerate(self.shape_ids)}
+
+
+def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene:
+    """The Mitsuba scene for ``scene`` (docs/model.md §2 for classic, §3 for physical mode).
 
     Classic: ``phong_local`` with the light model's options; every light a
     ``phong_*`` emitter with its classic parameters; area lights become point
@@ -350,64 +386,56 @@ def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
     material emission as an ``area`` emitter on the shape.
     """
     mode = opts.mode
-    d: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
-                         "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter)}
+    plugins: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
+                               "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter)}
     two_sided = scene.light_model.two_sided
-    mat_ids: dict[Material, str] = {}
     textures: dict = {}
-    for i, m in enumerate(scene.materials):
-        key = f"mat{i}"
-        mat_ids[m] = key
-        d[key] = material_dict(m, two_sided=two_sided, textures=textures)
+    bsdf_ids = tuple(f"mat{i}" for i in range(len(scene.materials)))
+    id_of = dict(zip(scene.materials, bsdf_ids))
+    bsdfs = {id_of[m]: material_dict(m, two_sided=two_sided, textures=textures) for m in scene.materials}
     meshes = []
-    for i, s in enumerate(scene.shapes):
-        ref = {"type": "ref", "id": mat_ids[s.material]}
+    shape_ids = tuple(f"shape{i}" for i in range(len(scene.shapes)))
+    for sid, s in zip(shape_ids, scene.shapes):
         emitter = None
         if mode == "physical" and s.material.has_emission:
             emitter = {"type": "area", "radiance": _rgb(s.material.emission)}
         if isinstance(s, TriangleMesh):
-            meshes.append((f"shape{i}", s, mat_ids[s.material], emitter))
-            continue
-        d[f"shape{i}"] = shape_dict(s, ref, emitter)
-    for i, l in enumerate(scene.lights):
-        if mode == "physical" and l.area is not None:
-            shp = area_light_shape(l)
-            if shp is not None:
-                d[f"light{i}"] = shp
-                continue
-        d[f"light{i}"] = light_dict(l, mode)
+            meshes.append(MeshShape(sid, s, id_of[s.material], emitter))
+        else:
+            plugins[sid] = shape_dict(s, {"type": "ref", "id": id_of[s.material]}, emitter)
+    light_ids = tuple(f"light{i}" for i in range(len(scene.lights)))
+    for lid, l in zip(light_ids, scene.lights):
+        shp = area_light_shape(l) if mode == "physical" and l.area is not None else None
+        plugins[lid] = shp if shp is not None else light_dict(l, mode)
     if mode == "physical" and not _is_zero(scene.light_model.ambient):
-        d["ambient_env"] = {"type": "constant", "radiance": _rgb(scene.light_model.ambient)}
-    if meshes:
-        d["__meshes__"] = meshes
-    return d
+        plugins["ambient_env"] = {"type": "constant", "radiance": _rgb(scene.light_model.ambient)}
+    return BuiltScene(plugins=plugins, bsdfs=bsdfs, meshes=tuple(meshes), shape_ids=shape_ids, light_ids=light_ids,
+                      bsdf_ids=bsdf_ids)
 
 
 def load_scene(scene: Scene, opts: BuildOptions = BuildOptions()):
-    """Build and load the Mitsuba scene (``mi.Scene``). Triangle meshes are created from numpy directly."""
-    return load_scene_dict(build_scene_dict(scene, opts))
+    """Build and load the Mitsuba scene (``mi.Scene``) of a model scene."""
+    return load_built(build_scene(scene, opts))
 
 
-def load_scene_dict(d: dict):
-    """``mi.load_dict`` for a dict of :func:`build_scene_dict`'s shape (possibly edited by the caller).
+def load_built(built: BuiltScene):
+    """``mi.load_dict`` of a :class:`BuiltScene` (possibly edited by the caller).
 
     Every BSDF is instantiated once and handed to its shapes: meshes built from numpy need the
     object at construction, and a top-level object cannot be the target of a ``{'type': 'ref'}``.
     """
     import mitsuba as mi
-    d = dict(d)
-    meshes = d.pop("__meshes__", [])
-    bsdfs = {k: mi.load_dict(v) for k, v in list(d.items()) if k.startswith("mat") and isinstance(v, dict)}
-    for k in bsdfs:
-        del d[k]
-    for k, v in list(d.items()):
-        if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
-            d[k] = dict(v, bsdf=bsdfs[v["bsdf"]["id"]])
-    for key, mesh, mat_key, emitter in meshes:
-        em = mi.load_dict(emitter) if emitter is not None else None
-        d[key] = mesh_object(mesh, bsdfs[mat_key], em, shape_id=key)
-    mscene = mi.load_dict(d)
     from phong_plugin.emitters import attach_scene
+    bsdfs = {k: mi.load_dict(v) for k, v in built.bsdfs.items()}
+    d = {}
+    for k, v in built.plugins.items():
+        if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
+            v = dict(v, bsdf=bsdfs[v["bsdf"]["id"]])
+        d[k] = v
+    for m in built.meshes:
+        em = mi.load_dict(m.emitter) if m.emitter is not None else None
+        d[m.id] = mesh_object(m.mesh, bsdfs[m.bsdf_id], em, shape_id=m.id)
+    mscene = mi.load_dict(d)
     attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
     return mscene
 

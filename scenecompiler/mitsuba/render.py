@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, field
+from typing import Mapping
 
 import numpy as np
 
@@ -86,22 +87,18 @@ def _background_only(scene: Scene, mscene, opts: BuildOptions, integrator: str, 
                         compile_seconds=compile_seconds, render_seconds=0.0)
 
 
-def model_shape_index(mscene, shape_index_image: np.ndarray) -> np.ndarray:
+def model_shape_index(mscene, shape_index_image: np.ndarray, shape_index: Mapping[str, int]) -> np.ndarray:
     """Map the ``aov`` integrator's ``shape_index`` channel to indices into ``Scene.shapes`` (-1: miss).
 
-    Each shape is built with the id ``shape<N>`` (N its index in the model); the aov integrator
-    reports registry ids, which ``Scene.shapes_dr()`` lists in ``Scene.shapes()`` order.
+    ``shape_index``: Mitsuba shape id -> model index (:attr:`scenecompiler.mitsuba.build.BuiltScene.shape_index`);
+    the aov integrator reports registry ids, which ``Scene.shapes_dr()`` lists in ``Scene.shapes()`` order.
     """
     shapes = list(mscene.shapes())
     try:
         ids = np.array(mscene.shapes_dr(), dtype=np.int64)
     except (AttributeError, TypeError):  # scalar variants have no shapes_dr(): ids follow the shape order
         ids = np.arange(1, len(shapes) + 1)
-    lut = {}
-    for k, sh in enumerate(shapes):
-        sid = sh.id()
-        if sid.startswith("shape") and sid[5:].isdigit():
-            lut[int(ids[k])] = int(sid[5:])
+    lut = {int(ids[k]): shape_index[sh.id()] for k, sh in enumerate(shapes) if sh.id() in shape_index}
     raw = np.rint(np.asarray(shape_index_image, dtype=np.float64)).astype(np.int64)
     keys = np.array(sorted(lut), dtype=np.int64)
     vals = np.array([lut[k] for k in keys], dtype=np.int64)

@@ -2,7 +2,7 @@
 
 - :func:`write_xml` -- the file Mitsuba loads (``mi.load_file``) once
   ``phong_plugin.register()`` ran; it renders the same image as the dict path
-  because it is written *from* that dict (:func:`build.build_scene_dict`).
+  because it is written *from* that build (:func:`build.build_scene`).
 - :func:`write_ply` -- a binary little-endian PLY with optional vertex normals and
   texture coordinates (``u``, ``v``: Mitsuba's PLY reader does not flip them by default).
 - Bitmap textures: the dict's float32 linear texels are written as float32 EXR files
@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import SceneError
 from ..fsutil import write_atomically, write_text_atomically
 from ..model import Scene, TriangleMesh
-from .build import BuildOptions, build_scene_dict
+from .build import BuildOptions, BuiltScene, build_scene
 
 _SHAPES = {"sphere", "disk", "rectangle", "cylinder", "cube", "ply", "obj", "serialized", "mesh"}
 _EMITTERS_PREFIX = ("phong_point", "phong_spot", "phong_directional")
@@ -152,34 +152,37 @@ def _externalise_bitmaps(d: Any, texture_dir: str, bitmaps: list) -> None:
             _externalise_bitmaps(v, texture_dir, bitmaps)
 
 
-def scene_xml(scene: Scene, opts: BuildOptions, mesh_files: dict[str, str], texture_dir: str = "textures",
-              bitmaps: list | None = None) -> str:
-    """The XML text; ``mesh_files`` maps the dict key of each mesh to its PLY path relative to the XML.
+def scene_xml(built: BuiltScene, mesh_files: dict[str, str], texture_dir: str = "textures",
+              bitmaps: list | None = None, source: str = "") -> str:
+    """The XML text of a built scene; ``mesh_files`` maps each mesh's id to its PLY path relative to the XML.
 
     Bitmap textures refer to ``<texture_dir>/texN.exr``; ``bitmaps`` (when given) receives the
     (relative path, ``mi.Bitmap``) pairs the caller must write.
     """
-    d = build_scene_dict(scene, opts)
-    meshes = d.pop("__meshes__", [])
-    _externalise_bitmaps(d, texture_dir, bitmaps if bitmaps is not None else [])
+    plugins = dict(built.plugins)
+    bsdfs = dict(built.bsdfs)
+    bitmaps = bitmaps if bitmaps is not None else []
+    _externalise_bitmaps(bsdfs, texture_dir, bitmaps)
+    _externalise_bitmaps(plugins, texture_dir, bitmaps)
     lines = ['<?xml version="1.0" encoding="utf-8"?>',
-             f"<!-- written by scenecompiler from {scene.source or 'a scene model'}; needs phong_plugin.register() -->",
+             f"<!-- written by scenecompiler from {source or 'a scene model'}; needs phong_plugin.register() -->",
              '<scene version="3.0.0">']
-    for key, value in d.items():
-        if key == "type":
-            continue
-        if isinstance(value, dict) and _tag_for(key, value) == "bsdf" and key.startswith("mat"):
-            lines += _plugin_xml(key, value, "    ", plugin_id=key)
-        else:
+    for key in ("integrator", "sensor"):
+        if key in plugins:
+            lines += _plugin_xml(key, plugins.pop(key), "    ")
+    for key, value in bsdfs.items():  # declared before the shapes that refer to them
+        lines += _plugin_xml(key, value, "    ", plugin_id=key)
+    for key, value in plugins.items():
+        if key != "type":
             lines += _plugin_xml(key, value, "    ")
-    for key, mesh, mat_key, emitter in meshes:
-        lines.append(f'    <shape type="ply" id={quoteattr(key)}>')
-        lines.append(f'        <string name="filename" value={quoteattr(mesh_files[key])}/>')
-        if mesh.normals is None:
+    for m in built.meshes:
+        lines.append(f'    <shape type="ply" id={quoteattr(m.id)}>')
+        lines.append(f'        <string name="filename" value={quoteattr(mesh_files[m.id])}/>')
+        if m.mesh.normals is None:
             lines.append('        <boolean name="face_normals" value="true"/>')
-        lines.append(f'        <ref id={quoteattr(mat_key)}/>')
-        if emitter is not None:
-            lines += _plugin_xml("emitter", emitter, "        ")
+        lines.append(f'        <ref id={quoteattr(m.bsdf_id)}/>')
+        if m.emitter is not None:
+            lines += _plugin_xml("emitter", m.emitter, "        ")
         lines.append("    </shape>")
     lines.append("</scene>")
     return "\n".join(lines) + "\n"
@@ -194,10 +197,11 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
         raise SceneError("output directory does not exist", file=path)
     stem = os.path.splitext(os.path.basename(path))[0]
     mesh_dir_rel = f"{stem}_meshes"
-    d_meshes = [(f"shape{i}", s) for i, s in enumerate(scene.shapes) if isinstance(s, TriangleMesh)]
+    built = build_scene(scene, opts)
+    d_meshes = [(m.id, m.mesh) for m in built.meshes]
     mesh_files = {key: f"{mesh_dir_rel}/{key}.ply" for key, _ in d_meshes}
     bitmaps: list = []
-    text = scene_xml(scene, opts, mesh_files, texture_dir=f"{stem}_textures", bitmaps=bitmaps)
+    text = scene_xml(built, mesh_files, texture_dir=f"{stem}_textures", bitmaps=bitmaps, source=scene.source)
     written = []
     if bitmaps:
         os.makedirs(os.path.join(out_dir, f"{stem}_textures"), exist_ok=True)

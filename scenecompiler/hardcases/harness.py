@@ -1,6 +1,9 @@
 """Render one hard case and compare it with the float64 reference at Mitsuba's own hit points.
 
-Used by ``tests/test_hard_cases.py`` and ``benchmarks/hard_cases_table.py``.
+Used by ``tests/test_hard_cases.py`` and ``benchmarks/hard_cases_table.py``.  Unlike validation's aov
+reference (:mod:`scenecompiler.validate`, which takes hit points from Mitsuba's ``aov`` integrator), the
+hit points and normals here are ``phong_local``'s own AOVs of the very rays it shaded, and the tolerance
+is per pixel (``cases.Tol``): the question is float32 exactness at the model's edges, not agreement.
 
 :func:`run_case` (USD file, variant) -> :class:`CaseResult`:
 
@@ -10,25 +13,25 @@ Used by ``tests/test_hard_cases.py`` and ``benchmarks/hard_cases_table.py``.
    integrator gives the shape index of each pixel (misses: -1);
 3. ``scenecompiler.reference.shade_points`` (float64) at those hit points and normals, so geometry
    differences (float32 hit points) cannot hide shading errors;
-4. the per-pixel tolerance of the case (``make_hard_scenes.Tol``): atol + rtol*|ref| + spread,
+4. the per-pixel tolerance of the case (``cases.Tol``): atol + rtol*|ref| + spread,
    spread = the largest change of the reference when its normals move by +-2^-20 per component and
    its points by +-2^-20 of their distance to the eye per axis (only for ``sens`` cases).
 """
 from __future__ import annotations
 
 import os
-import sys
 import warnings
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-if HERE not in sys.path:
-    sys.path.insert(0, HERE)
+from ..reference import attenuation, shade_points, spot_factor
+from ..reference.camera import eye_vectors
+from ..usd import read_stage
+from . import cases as hs
 
-import make_hard_scenes as hs  # noqa: E402
+HERE = hs.SCENES_DIR
 
 DELTA = 2.0 ** -20   # 16 float32 ulps of a unit quantity
 EPS_COS = 2.0 ** -21  # the absolute error budget of a float32 cosine near 1 (R.E, N.H, -L.A_s): 16 ulps of 0.5..1
@@ -46,8 +49,6 @@ def cosine_spread(scene, P, N, sid) -> np.ndarray:
 
     Written from docs/model.md §2 for the tolerance only; the value compared is the reference's.
     """
-    from scenecompiler.reference import attenuation, spot_factor
-    from scenecompiler.reference.camera import eye_vectors
     lead = P.shape[:-1]
     P = P.reshape(-1, 3)
     N = N.reshape(-1, 3)
@@ -155,18 +156,13 @@ def _use(variant: str) -> None:
     phong_plugin.register()
 
 
-def _shape_index(ms, scene_model) -> np.ndarray:
+def _shape_index(ms, shape_index) -> np.ndarray:
     """Model shape index per pixel from Mitsuba's aov integrator (the mapping validate.py uses)."""
     import mitsuba as mi
-    from scenecompiler.mitsuba.render import model_shape_index
+    from ..mitsuba.render import model_shape_index
     aov = mi.load_dict({"type": "aov", "aovs": "si:shape_index"})
     img = np.array(mi.render(ms, integrator=aov, spp=1), dtype=np.float64)
-    return model_shape_index(ms, img[..., 0])
-
-
-def load(scene, opts):
-    from scenecompiler.mitsuba import build
-    return build.load_scene(scene, opts)
+    return model_shape_index(ms, img[..., 0], shape_index)
 
 
 def dr_is_jit() -> bool:
@@ -176,25 +172,24 @@ def dr_is_jit() -> bool:
 
 
 def _render_with_aovs(path: str, variant: str):
-    """(scene model, Mitsuba scene, float64 image with phong_local's RGB + position + normal AOVs)."""
+    """(scene model, Mitsuba scene, float64 image with phong_local's RGB + position + normal AOVs,
+    Mitsuba shape id -> model shape index)."""
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.usd import read_stage
+    from ..mitsuba.build import BuildOptions, build_scene, load_built
     scene = read_stage(path)
     _use(variant)
-    ms = load(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, aovs=True))
-    return scene, ms, np.array(mi.render(ms, spp=1), dtype=np.float64)
+    built = build_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, aovs=True))
+    ms = load_built(built)
+    return scene, ms, np.array(mi.render(ms, spp=1), dtype=np.float64), built.shape_index
 
 
 def run_case(path: str, variant: str, case: Optional[hs.Case] = None) -> CaseResult:
-    from scenecompiler.reference import shade_points
-
     name = os.path.splitext(os.path.basename(path))[0]
     case = case or case_by_name(name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scene, ms, img = _render_with_aovs(path, variant)
-        sid = _shape_index(ms, scene)
+        scene, ms, img, shape_index = _render_with_aovs(path, variant)
+        sid = _shape_index(ms, shape_index)
     rgb, P, N = img[..., 0:3], img[..., 3:6], img[..., 6:9]
     # a hit has a shape and a non-zero shading normal (phong_local's AOVs are 0 on misses)
     sid = np.where(np.linalg.norm(N, axis=-1) > 0, sid, -1)
@@ -248,7 +243,7 @@ def probe_cosines(path: str, variant: str) -> dict[str, float]:
     import mitsuba as mi
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        _scene, ms, img = _render_with_aovs(path, variant)
+        _scene, ms, img, _ids = _render_with_aovs(path, variant)
     hits = np.argwhere(np.linalg.norm(img[..., 6:9], axis=-1) > 0)
     y, x = hits[0]
     p = mi.Point3f(*[float(v) for v in img[y, x, 3:6]])

@@ -1,0 +1,599 @@
+"""The hard-case suite: small USD scenes at the numerical edges of the model.
+
+Run ``python scenes_usd/hard/make_hard_scenes.py`` (or ``python -m scenecompiler.hardcases.cases``) to
+(re)write ``scenes_usd/hard/*.usda``;
+``tests/test_hard_cases.py`` checks that the committed files are what this script writes, renders
+every case with ``phong_local`` and compares it, pixel by pixel at Mitsuba's own hit points (the AOV
+path), with the float64 reference (``scenecompiler.reference.shade_points``).
+
+Each case states the property it checks (the USD layer's ``doc``, also in ``customLayerData``
+``hard:property``), its tolerance and why (``hard:tolerance``), and the plugin guard it exercises
+(``hard:guard``).  :data:`CASES` is the single source of all three.
+
+Tolerance per pixel (``Tol``)::
+
+    |render - reference| <= atol + rtol * |reference| + spread
+
+- rtol (relative): float32 rounding through the model's few dozen operations; default 2^-16
+  (~1.5e-5 = 256 ulps of the value; measured worst is below 2^-19).
+- atol (absolute): a floor for values near 0, default 2^-22 (2.4e-7).
+- spread (``sens=True``, the condition of the model at that pixel): the largest change of the
+  float64 reference when its inputs move by float32-sized errors -- each normal component by
+  +-2^-20 and the point by +-2^-20 of its distance to the eye along each axis (16 float32 ulps of a
+  unit vector; a float32 R.E, N.H, L.N or -L.A_s carries a few ulps).  This is what makes
+  x^n with n = 1e4 tolerate ~n * 2^-20 * ks (n amplifies the relative error of x by n) and n = 1e9
+  tolerate ks (n * 2^-24 = 60 >> 1: float32 cannot resolve the lobe at all; only finiteness and
+  the range [0, ks*Cs] are checked there).  Cases whose edge values are exact in float32 (L.N = +-1e-7,
+  d = 0, the cutoff cosine 0, R.E = 1) use sens=False: those must agree to rtol.
+"""
+from __future__ import annotations
+
+import math
+import os
+import textwrap
+from dataclasses import dataclass, field
+from typing import Optional
+
+#: Where the cases live in the repository (the suite's test data).
+SCENES_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                          "scenes_usd", "hard")
+
+
+@dataclass(frozen=True)
+class Tol:
+    rtol: float = 2.0 ** -16
+    atol: float = 2.0 ** -22
+    sens: bool = False
+    why: str = "float32 rounding only"
+
+    def text(self) -> str:
+        s = f"rel {self.rtol:.2g} + abs {self.atol:.2g}"
+        if self.sens:
+            s += " + spread(16 ulp)"
+        return f"{s}: {self.why}"
+
+
+EXACT = Tol(why="the edge values are exact in float32: only rounding allowed")
+SENS = Tol(sens=True, why="rounding plus the model's own spread")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    prop: str                       # the property checked, one sentence
+    body: str                       # USD prims under /World (lights, shapes, looks)
+    tol: Tol = EXACT
+    guard: str = "-"                # the plugin guard exercised ('-': none needed)
+    res: int = 5
+    half: float = 1.5               # orthographic half-width (scene units)
+    camera: Optional[str] = None    # a whole Camera prim instead of the default orthographic one
+    mpu: float = 1.0
+    clamp: bool = True
+    local: bool = True
+    two_sided: bool = False
+    extra: dict = field(default_factory=dict)   # closed-form checks read by the test: {"centre": (r, g, b)}
+
+
+# ---------------------------------------------------------------------------------------------
+# USD snippets
+# ---------------------------------------------------------------------------------------------
+
+def _f(x: float) -> str:
+    if isinstance(x, bool):
+        return "1" if x else "0"
+    x = float(x)
+    if x.is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return repr(x)
+
+
+def _v(t) -> str:
+    return "(" + ", ".join(_f(x) for x in t) + ")"
+
+
+def _norm(v):
+    n = math.sqrt(sum(x * x for x in v))
+    return tuple(x / n for x in v)
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def frame(minus_z, pos=(0.0, 0.0, 0.0)) -> str:
+    """``xformOp:transform`` whose local -Z axis is ``minus_z`` (a light's shine / a camera's view)."""
+    z = _norm(tuple(-x for x in minus_z))
+    helper = (0.0, 1.0, 0.0) if abs(z[1]) < 0.9 else (1.0, 0.0, 0.0)
+    x = _norm(_cross(helper, z))
+    y = _cross(z, x)
+    rows = (x + (0.0,), y + (0.0,), z + (0.0,), tuple(pos) + (1.0,))
+    return (f"matrix4d xformOp:transform = ({', '.join(_v(r) for r in rows)})\n"
+            f'uniform token[] xformOpOrder = ["xformOp:transform"]')
+
+
+def _indent(s: str, n: int = 8) -> str:
+    return textwrap.indent(textwrap.dedent(s).strip("\n"), " " * n)
+
+
+def material(name="M", kd=(0.5, 0.5, 0.5), ka=None, ks=(0.0, 0.0, 0.0), n=32.0, lobe="phong") -> str:
+    ka_line = f"\n            color3f inputs:ambientColor = {_v(ka)}" if ka is not None else ""
+    return f'''
+        def Material "{name}"
+        {{
+            token outputs:surface.connect = </World/Looks/{name}/Phong.outputs:surface>
+            def Shader "Phong"
+            {{
+                uniform token info:id = "PhongSurface"
+                color3f inputs:diffuseColor = {_v(kd)}{ka_line}
+                color3f inputs:specularColor = {_v(ks)}
+                float inputs:shininess = {_f(n)}
+                token inputs:lobe = "{lobe}"
+                token outputs:surface
+            }}
+        }}'''
+
+
+def looks(*mats: str) -> str:
+    return "    def Scope \"Looks\"\n    {" + "".join(mats) + "\n    }\n"
+
+
+def plane(name="Floor", mat="M", size=10.0) -> str:
+    """UsdGeom.Plane z = 0, normal +Z (a Mitsuba rectangle: exact hit points on the pixel grid)."""
+    return f'''    def Plane "{name}" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {{
+        double width = {_f(size)}
+        double length = {_f(size)}
+        uniform token axis = "Z"
+        rel material:binding = </World/Looks/{mat}>
+    }}
+'''
+
+
+def mesh(name, points, counts, indices, normals=None, interp="constant", mat="M", scheme="none",
+         extra="") -> str:
+    nl = ""
+    if normals is not None:
+        nl = f'\n        normal3f[] normals = [{", ".join(_v(n) for n in normals)}] (interpolation = "{interp}")'
+    return f'''    def Mesh "{name}" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {{
+        int[] faceVertexCounts = {list(counts)}
+        int[] faceVertexIndices = {list(indices)}
+        point3f[] points = [{", ".join(_v(p) for p in points)}]{nl}
+        uniform token subdivisionScheme = "{scheme}"{extra}
+        rel material:binding = </World/Looks/{mat}>
+    }}
+'''
+
+
+QUAD = [(-5, -5, 0), (5, -5, 0), (5, 5, 0), (-5, 5, 0)]
+
+
+def quad(name="Floor", normals=None, interp="constant", mat="M", pts=QUAD, ccw=True) -> str:
+    idx = [0, 1, 2, 3] if ccw else [0, 3, 2, 1]
+    return mesh(name, pts, [4], idx, normals, interp, mat)
+
+
+def _phong_attrs(att=None, r=None, gl=None, ambient=None) -> str:
+    s = ""
+    if att is not None:
+        s += f'\n        token phong:attenuation = "{att}"'
+    if r is not None:
+        s += f"\n        float phong:attenuationRadius = {_f(r)}"
+    if gl is not None:
+        s += f"\n        float3 phong:glAttenuation = {_v(gl)}"
+    if ambient is not None:
+        s += f"\n        color3f phong:ambientColor = {_v(ambient)}"
+    return s
+
+
+def point(pos, name="Light", intensity=1.0, color=(1, 1, 1), **kw) -> str:
+    return f'''    def SphereLight "{name}"
+    {{
+        bool treatAsPoint = true
+        color3f inputs:color = {_v(color)}
+        float inputs:intensity = {_f(intensity)}
+        double3 xformOp:translate = {_v(pos)}
+        uniform token[] xformOpOrder = ["xformOp:translate"]{_phong_attrs(**kw)}
+    }}
+'''
+
+
+def spot(pos, axis, angle, focus=0.0, softness=0.0, name="Spot", intensity=1.0, color=(1, 1, 1), **kw) -> str:
+    return f'''    def SphereLight "{name}" (
+        prepend apiSchemas = ["ShapingAPI"]
+    )
+    {{
+        bool treatAsPoint = true
+        color3f inputs:color = {_v(color)}
+        float inputs:intensity = {_f(intensity)}
+        float inputs:shaping:cone:angle = {_f(angle)}
+        float inputs:shaping:focus = {_f(focus)}
+        float inputs:shaping:cone:softness = {_f(softness)}
+{_indent(frame(axis, pos))}{_phong_attrs(**kw)}
+    }}
+'''
+
+
+def distant(travel, name="Sun", intensity=1.0, color=(1, 1, 1)) -> str:
+    return f'''    def DistantLight "{name}"
+    {{
+        color3f inputs:color = {_v(color)}
+        float inputs:intensity = {_f(intensity)}
+{_indent(frame(travel))}
+    }}
+'''
+
+
+def dome(intensity=0.1, color=(1, 1, 1)) -> str:
+    return f'''    def DomeLight "Ambient"
+    {{
+        color3f inputs:color = {_v(color)}
+        float inputs:intensity = {_f(intensity)}
+    }}
+'''
+
+
+def ortho_camera(half=1.5, height=2.0, view=None, pos=None, clip=(0.001, 1000)) -> str:
+    xf = ('double3 xformOp:translate = (0, 0, ' + _f(height) + ')\n'
+          'uniform token[] xformOpOrder = ["xformOp:translate"]') if view is None else frame(view, pos)
+    return f'''    def Camera "Cam"
+    {{
+        token projection = "orthographic"
+        float horizontalAperture = {_f(20.0 * half)}
+        float verticalAperture = {_f(20.0 * half)}
+        float2 clippingRange = {_v(clip)}
+{_indent(xf)}
+    }}
+'''
+
+
+def persp_camera(pos=(0, 0, 2), view=(0, 0, -1), fov_aperture=36.0, focal=18.0, clip=(0.001, 1000)) -> str:
+    return f'''    def Camera "Cam"
+    {{
+        float focalLength = {_f(focal)}
+        float horizontalAperture = {_f(fov_aperture)}
+        float verticalAperture = {_f(fov_aperture)}
+        float2 clippingRange = {_v(clip)}
+{_indent(frame(view, pos))}
+    }}
+'''
+
+
+def usda(case: Case) -> str:
+    cam = case.camera if case.camera is not None else ortho_camera(case.half)
+    data = {"hard:property": case.prop, "hard:tolerance": case.tol.text(), "hard:guard": case.guard}
+    cld = "\n".join(f'        string "{k}" = "{v}"' for k, v in data.items())
+    doc = f"{case.name}: {case.prop}\nTolerance: {case.tol.text()}\nGuard: {case.guard}"
+    return f'''#usda 1.0
+(
+    doc = """{doc}"""
+    customLayerData = {{
+{cld}
+    }}
+    defaultPrim = "World"
+    metersPerUnit = {_f(case.mpu) if case.mpu >= 1e-3 else repr(case.mpu)}
+    upAxis = "Z"
+)
+
+def Xform "World"
+{{
+{case.body.rstrip()}
+{cam.rstrip()}
+}}
+
+def Scope "Render"
+{{
+    def RenderSettings "Settings"
+    {{
+        rel camera = </World/Cam>
+        uniform int2 resolution = ({case.res}, {case.res})
+        bool phong:localViewer = {_f(case.local)}
+        bool phong:twoSided = {_f(case.two_sided)}
+        bool phong:shadows = 0
+        bool phong:clamp = {_f(case.clamp)}
+        token phong:mode = "classic"
+    }}
+}}
+'''
+
+
+# ---------------------------------------------------------------------------------------------
+# The cases
+# ---------------------------------------------------------------------------------------------
+
+SPEC = dict(kd=(0.3, 0.3, 0.3), ks=(0.6, 0.5, 0.4))
+AMB = (0.2, 0.2, 0.2)
+CASES: list[Case] = []
+
+
+def case(*a, **k) -> None:
+    CASES.append(Case(*a, **k))
+
+
+E7 = 1e-7
+# -- grazing light: a directional light whose L.N is exactly 0, +-1e-7, 1 ---------------------
+for tag, lz, what in (("0", 0.0, "L.N = 0 exactly: unlit (one-sided rule L.N <= 0): only ka*A"),
+                      ("p1e-7", E7, "L.N = +1e-7: lit (diffuse ~1e-7, Phong lobe of the grazing mirror)"),
+                      ("m1e-7", -E7, "L.N = -1e-7: unlit, only ka*A (the sign survives float32)")):
+    case(f"light_grazing_LN_{tag}", what,
+         distant((-1.0, 0.0, -lz)) + plane() + dome(0.1) + looks(material(ka=AMB, n=10, **SPEC)),
+         guard="-")
+case("light_LN_1", "L = N = E exactly (light, view and normal along +Z): R.E = 1, S = 1, I = ka*A + kd + ks",
+     distant((0, 0, -1)) + plane() + dome(0.1) + looks(material(ka=AMB, n=50, **SPEC)), local=False, clamp=False,
+     extra={"all": (0.02 + 0.9, 0.02 + 0.8, 0.02 + 0.7)})
+
+# -- grazing view: shading normals (authored) with N.E = 0, +-1e-7, 1 under an infinite viewer ------
+for tag, nz, two, what in (
+        ("0", 0.0, True, "N.E = 0 exactly (N = +X, E = +Z): no two-sided flip at 0; L along N: L.N = 1, R.E = 0"),
+        ("p1e-7", E7, True, "N.E = +1e-7: no flip; R.E ~ 2e-7 so S = (2e-7)^2 ~ 0"),
+        ("m1e-7_two_sided", -E7, True, "N.E = -1e-7 two-sided: N flipped, the light (along +X) is now behind: "
+                                       "only ka*A"),
+        ("m1e-7_one_sided", -E7, False, "N.E = -1e-7 one-sided: no flip, lit head-on (L.N = 1)")):
+    case(f"view_grazing_NE_{tag}", what,
+         distant((-1.0, 0.0, 0.0)) + quad(normals=[(1.0, 0.0, nz)]) + dome(0.1)
+         + looks(material(ka=AMB, n=2, **SPEC)), local=False, two_sided=two)
+case("view_NE_1", "N.E = 1 exactly at every pixel (infinite viewer, N = E = +Z), light grazing at L.N = 1e-7",
+     distant((-1.0, 0.0, -E7)) + quad(normals=[(0, 0, 1)]) + looks(material(n=3, **SPEC)), local=False)
+
+# -- exponents: the highlight R = E exactly at the centre pixel, the grid scaled to the lobe width ----
+for n in (0.0, 1e-3, 0.5, 1.0, 500.0, 1e4, 1e6, 1e9):
+    half = min(1.5, 3.0 / math.sqrt(max(n, 1.0)))
+    if n >= 1e4:
+        why = (f"n = {n:g}: x^n amplifies the relative error of x by n; spread ~ n * 2^-20 * ks"
+               + (" = ks: float32 cannot resolve this lobe, only range and finiteness are checked" if n >= 1e6 else ""))
+        tol = Tol(sens=True, why=why)
+    elif n == 0:
+        tol = Tol(sens=True, why="n = 0: S = 1 wherever lit (x^0 = 1, 0^0 = 1): only L.N matters")
+    elif n < 1:
+        tol = Tol(sens=True, why=f"n = {n:g}: x^n is n-Hoelder at x = 0 (slope unbounded): the spread covers it")
+    else:
+        tol = SENS
+    case(f"exponent_{n:g}".replace("+0", "").replace("+", ""), f"Phong S = max(0, R.E)^n for n = {n:g} (0^0 = 1; S = 1 at the centre where R = E)",
+         point((0, 0, 1)) + plane() + looks(material(n=n, **SPEC)), tol=tol, half=half, res=7, clamp=False,
+         guard="R.E clipped to [0, 1] before the power" if n >= 1e6 else "-",
+         extra={"centre": (0.9, 0.8, 0.7)})
+
+# R.E and N.H rounding above 1: everything along normalize(1, 1, 1) in float32
+D111 = _norm((1.0, 1.0, 1.0))
+TILT = [(-3, 0, 3), (3, -3, 0), (0, 3, -3)]  # a big triangle through the origin (its normal is authored)
+#: directions v(k) = normalize(1, 0.3 + 0.037 k, 1 + 0.011 k) for which the float32 R.E (k = 15) and
+#: N.H (k = 28) of L = N = E = v round above 1 in llvm_ad_rgb and scalar_rgb alike (found by search;
+#: the test re-checks it with harness.probe_cosines)
+GLANCE = {"phong": _norm((1.0, 0.3 + 0.037 * 15, 1.0 + 0.011 * 15)), "blinn": _norm((1.0, 0.3 + 0.037 * 28,
+                                                                                    1.0 + 0.011 * 28))}
+for lobe in ("phong", "blinn"):
+    D111 = GLANCE[lobe]
+    what = "R.E" if lobe == "phong" else "N.H"
+    case(f"{what.replace('.', '')}_rounds_above_1_n1e9_{lobe}",
+         f"{what} = 1 mathematically but rounds above 1 in float32 (L = N = E, a tilted direction); "
+         f"n = 1e9, clamp off: S = 1, never inf",
+         distant(tuple(-x for x in D111)) + mesh("Tilted", TILT, [3], [0, 1, 2], [D111])
+         + looks(material(n=1e9, lobe=lobe, **SPEC)),
+         camera=ortho_camera(0.2, view=tuple(-x for x in D111), pos=tuple(2 * x for x in D111)), res=1,
+         local=False, clamp=False, guard=f"{what} clipped to [0, 1] before the power",
+         extra={"all": (0.9, 0.8, 0.7)})
+
+D111 = _norm((1.0, 1.0, 1.0))
+# -- the light at the shading point (d = 0), on the surface, d = r ----------------------------------
+MAT_D = looks(material(kd=(0.5, 0.25, 0.0), ka=(0.5, 0.5, 0.5)))
+CA = (0.1, 0.2, 0.3)
+case("d0_inverse_square_clamp", "light at the centre hit (d = 0): L := N, att = 1/1e-24 -> I clipped to 1 where "
+     "kd > 0; elsewhere the light lies on the surface (L.N = 0): only att*ka*Ca",
+     point((0, 0, 0), att="inverse_square", ambient=CA)
+     + plane() + MAT_D, guard="d < 1e-12: L := N, d_eff = 1e-12", extra={"centre": (1.0, 1.0, 1.0)})
+case("d0_inverse_square_noclamp", "d = 0, clamp off: I = 1e24 * (ka*Ca + kd*C), finite",
+     point((0, 0, 0), att="inverse_square", ambient=CA) + plane() + MAT_D, clamp=False,
+     guard="d < 1e-12: L := N, d_eff = 1e-12",
+     extra={"centre": tuple(1e24 * (0.5 * c + k) for c, k in zip(CA, (0.5, 0.25, 0.0)))})
+case("d0_gl_kc0", "d = 0 with gl (kc, kl, kq) = (0, 1, 0): the zero denominator uses d_eff: att = 1e12",
+     point((0, 0, 0), att="gl", gl=(0, 1, 0), ambient=CA) + plane() + MAT_D, clamp=False,
+     guard="gl denominator 0 -> d_eff = 1e-12",
+     extra={"centre": tuple(1e12 * (0.5 * c + k) for c, k in zip(CA, (0.5, 0.25, 0.0)))})
+case("d0_none", "d = 0 without attenuation: lit head-on (L := N): I = ka*Ca + kd*C at the centre; "
+     "L.N = 0 exactly elsewhere",
+     point((0, 0, 0), ambient=CA) + plane() + MAT_D, guard="d < 1e-12: L := N",
+     extra={"centre": (0.55, 0.35, 0.15)})
+case("d0_spot_down", "d = 0 for a spot aimed down (-Z): -L.A_s = -N.A_s = 1 with L := N: inside the cone",
+     spot((0, 0, 0), (0, 0, -1), 30, focus=5, att="inverse_square", ambient=CA) + plane() + MAT_D,
+     guard="d < 1e-12: L := N, d_eff", extra={"centre": (1.0, 1.0, 1.0)})
+case("d0_spot_up", "d = 0 for a spot aimed up (+Z): -N.A_s = -1: outside the cone, I = ka*A only",
+     spot((0, 0, 0), (0, 0, 1), 30, att="inverse_square", ambient=CA) + plane() + dome(0.1) + MAT_D,
+     guard="d < 1e-12: L := N", extra={"centre": (0.05, 0.05, 0.05)})
+case("light_on_surface", "light in the plane away from every hit: L.N = 0 exactly: only att*ka*Ca (linear, r = 3)",
+     point((0.3, 0.3, 0), att="linear", r=3.0, ambient=CA) + plane() + MAT_D)
+case("light_tiny_height", "light 1e-10 above the centre hit (d >= 1e-12, a real distance): L = N, att = 1e20",
+     point((0, 0, 1e-10), att="inverse_square") + plane() + MAT_D, clamp=False,
+     extra={"centre": (0.5e20, 0.25e20, 0.0)})
+for mode in ("linear", "quadratic", "smooth"):
+    case(f"d_eq_r_{mode}", f"{mode}: d = r exactly at the centre (light 0.5 above, r = 0.5): att = 0; beyond: 0",
+         point((0, 0, 0.5), att=mode, r=0.5, ambient=CA) + plane() + MAT_D, extra={"centre": (0.0, 0.0, 0.0)})
+case("d_just_past_r", "linear, r = 0.5 - 2^-24: the centre (d = 0.5) is just past r: att = 0",
+     point((0, 0, 0.5), att="linear", r=0.5 - 2.0 ** -24) + plane() + MAT_D, extra={"centre": (0.0, 0.0, 0.0)})
+case("d_just_inside_r", "linear, r = 0.5 + 2^-22: the centre (d = 0.5) is just inside r: att = 1 - d/r ~ 2^-23, "
+     "tiny and positive",
+     point((0, 0, 0.5), att="linear", r=0.5 + 2.0 ** -22) + plane() + MAT_D,
+     tol=Tol(rtol=2.0 ** -16, atol=2.0 ** -22, why="att = 1 - d/r cancels: absolute error ~ 2^-24"))
+case("r_tiny_quadratic_d0", "r = 1e-40 (a float32 denormal), light at the centre hit: att(0) = 1 (1/r = 1e40 "
+     "overflows float32; 0 * inf must not be NaN); elsewhere att = 0",
+     point((0, 0, 0), att="quadratic", r=1e-40) + plane() + MAT_D, guard="(d * min(1/r, FLT_MAX))^2",
+     extra={"centre": (0.5, 0.25, 0.0)})
+case("r_tiny_gaussian", "r = 1e-40, light 1 above: gaussian att = exp(-1e80) = 0, no NaN",
+     point((0, 0, 1), att="gaussian", r=1e-40) + plane() + MAT_D, guard="(d * min(1/r, FLT_MAX))^2",
+     extra={"centre": (0.0, 0.0, 0.0)})
+case("r_huge_smooth", "r = 1e30: smooth att = (1 - d^2/r^2)^2 = 1 (1/r^2 underflows to 0 in float32: harmless)",
+     point((0, 0, 1), att="smooth", r=1e30) + plane() + MAT_D, extra={"centre": (0.5, 0.25, 0.0)})
+case("gl_kc0_inverse_square", "gl (0, 0, 1) = 1/d^2 at d = 1: att = 1 at the centre, no division problem",
+     point((0, 0, 1), att="gl", gl=(0, 0, 1)) + plane() + MAT_D, clamp=False, extra={"centre": (0.5, 0.25, 0.0)})
+
+# -- spot lights ----------------------------------------------------------------------------------
+MAT_S = looks(material(kd=(0.8, 0.8, 0.8), ka=(0.5, 0.5, 0.5)))
+case("spot_at_cutoff_cosine", "cutoff 90 along +X from (0, 0, 1): the centre column has -L.A_s = cos 90 = 0 "
+     "exactly: lit (the cutoff cosine itself is inside); x < 0: dark",
+     spot((0, 0, 1), (1, 0, 0), 90) + plane() + MAT_S, extra={"centre": (0.8, 0.8, 0.8)})
+case("spot_cutoff_0", "cutoff 0: only the axis is lit: the centre hit (-L.A_s = 1 exactly) gets kd*C",
+     spot((0, 0, 1), (0, 0, -1), 0) + plane() + MAT_S, guard="cutoff 0 accepted", extra={"centre": (0.8, 0.8, 0.8)})
+case("spot_cutoff_0_soft", "cutoff 0 with softness 0.5: theta_0 = theta_c = 0: the hard rule, not 0/0 = NaN",
+     spot((0, 0, 1), (0, 0, -1), 0, softness=0.5) + plane() + MAT_S, guard="theta_0 == theta_c -> hard edge",
+     extra={"centre": (0.8, 0.8, 0.8)})
+case("spot_cutoff_180", "cutoff 180 with exponent 4 (aimed along +X): no cone; both implementations give "
+     "spot = 1 (OpenGL), see the report on the addendum",
+     spot((0, 0, 1), (1, 0, 0), 180, focus=4) + plane() + MAT_S, extra={"centre": (0.8, 0.8, 0.8)})
+case("spot_exponent_0", "exponent 0: spot = 1 inside the 40-degree cone, 0 outside",
+     spot((0, 0, 1), (0, 0, -1), 40, focus=0) + plane() + MAT_S, tol=SENS)
+case("spot_exponent_1e6", "exponent 1e6: (-L.A_s)^1e6 = 1 on the axis, 0 elsewhere; spread ~ 1e6 * 2^-20",
+     spot((0, 0, 1), (0, 0, -1), 60, focus=1e6) + plane() + MAT_S, half=0.004, res=7,
+     tol=Tol(sens=True, why="alpha = 1e6 amplifies the error of -L.A_s: spread ~ alpha * 2^-20"),
+     guard="-L.A_s clipped to [0, 1]", extra={"centre": (0.8, 0.8, 0.8)})
+#: a spot at v aimed at the origin, v = normalize(1, 0.2 + 0.0173 k, 0.5 + 0.0131 k) with k = 5: its float32
+#: -L.A_s at the origin rounds above 1 in llvm_ad_rgb and scalar_rgb (found by search, re-checked by the test)
+SPOTDIR = _norm((1.0, 0.2 + 0.0173 * 5, 0.5 + 0.0131 * 5))
+case("spot_cos_rounds_above_1_e1e9", "spot seen on its own axis: -L.A_s = 1 but rounds above 1 in float32; "
+     "exponent 1e9, clamp off: spot = 1, I = kd*C*L.N, never inf",
+     spot(SPOTDIR, tuple(-x for x in SPOTDIR), 30, focus=1e9) + plane() + MAT_S,
+     clamp=False, res=1, half=0.01, guard="-L.A_s clipped to [0, 1]",
+     extra={"centre": tuple([0.8 * SPOTDIR[2]] * 3)})
+case("spot_softness_0", "softness 0: the hard 45-degree edge", spot((0, 0, 1), (0, 0, -1), 45, focus=2) + plane()
+     + MAT_S, res=9, tol=SENS)
+case("spot_softness_1", "softness 1: smoothstep over the whole cone (theta_0 = 0)",
+     spot((0, 0, 1), (0, 0, -1), 45, focus=2, softness=1.0) + plane() + MAT_S, res=9, tol=SENS)
+
+# -- normals, degenerate triangles, back faces, inside a closed object -------------------------------
+MAT_N = looks(material(kd=(0.6, 0.5, 0.4), ka=(0.5, 0.5, 0.5), ks=(0.3, 0.3, 0.3), n=8))
+LIT = point((0.4, 0.2, 1.0)) + dome(0.1)
+case("normals_zero_length", "authored vertex normals of length 0 at two corners: the reader substitutes the "
+     "geometric normal; no NaN", LIT + quad(normals=[(0, 0, 1), (0, 0, 0), (0, 0, 1), (0, 0, 0)], interp="vertex")
+     + MAT_N, tol=SENS)
+case("normals_non_unit", "authored normals of length 5 and 1e-20: normalised by the reader (5 -> 1, tiny ones too)",
+     LIT + quad(normals=[(0, 0, 5), (0, 0, 1e-20), (0, 0, 5), (0, 0, 1e-20)], interp="vertex") + MAT_N, tol=SENS)
+case("normals_flipped_one_sided", "authored normals -Z on a face seen from +Z, one-sided: L.N < 0: only ka*A",
+     LIT + quad(normals=[(0, 0, -1)]) + MAT_N)
+case("normals_flipped_two_sided", "authored normals -Z, two-sided: N.E < 0 flips N back: lit as a front face",
+     LIT + quad(normals=[(0, 0, -1)]) + MAT_N, two_sided=True, tol=SENS)
+DEGEN_PTS = QUAD + [(0.3, 0.3, 0), (0.3, 0.3, 0), (0.3, 0.3, 0), (-1, -1, 0), (0, 0, 0), (1, 1, 0), (2, 2, 0)]
+case("degenerate_triangles", "zero-area triangles (a repeated vertex, collinear vertices, a vertex used only by "
+     "them) in a smooth mesh: never hit, no NaN normals, the rest shades normally",
+     LIT + mesh("Floor", DEGEN_PTS, [4, 3, 3, 3], [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 4, 10, 5], scheme="catmullClark")
+     + MAT_N, tol=SENS)
+case("back_face_one_sided", "a clockwise quad (geometric normal -Z) seen from +Z, one-sided: only ka*A",
+     LIT + quad(ccw=False) + MAT_N)
+case("back_face_two_sided", "the clockwise quad, two-sided: flipped to face the viewer: lit",
+     LIT + quad(ccw=False) + MAT_N, two_sided=True, tol=SENS)
+SPHERE_IN = '''    def Sphere "Room" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        double radius = 3
+        rel material:binding = </World/Looks/M>
+    }
+'''
+for two in (False, True):
+    case(f"camera_inside_sphere_{'two' if two else 'one'}_sided",
+         "camera and light inside a closed sphere (normals point away): " +
+         ("two-sided: flipped, lit" if two else "one-sided: L.N < 0 everywhere: only ka*A"),
+         point((0.5, 0.5, 0.5)) + dome(0.1) + SPHERE_IN + MAT_N, camera=persp_camera((0, 0, 0), (0.2, 0.1, -1)),
+         res=7, two_sided=two, tol=SENS)
+
+# -- scales, intensities, clamping --------------------------------------------------------------
+MAT_C = looks(material(kd=(0.5, 0.4, 0.3), ks=(0.3, 0.3, 0.3), n=20))
+for mpu in (1e-6, 1e6):
+    # intensity * 1/d^2 in metres: C = mpu^2 keeps I of order 1
+    case(f"scale_mpu_{mpu:g}".replace("-0", "-").replace("+0", ""), f"metersPerUnit = {mpu:g}: lengths {mpu:g} m, inverse_square with C = mpu^2: "
+         f"the same image as at 1 m", point((0.4, 0.2, 1.0), att="inverse_square", intensity=mpu * mpu) + plane()
+         + MAT_C, mpu=mpu, res=7, tol=SENS)
+    s = _f(mpu)
+    body = (point((0.4 * mpu, 0.2 * mpu, mpu), att="inverse_square", intensity=mpu * mpu)
+            + f'''    def Xform "Scaled"
+    {{
+        double3 xformOp:scale = ({s}, {s}, {s})
+        uniform token[] xformOpOrder = ["xformOp:scale"]
+{plane()}    }}
+''' + MAT_C)
+    case(f"scale_geometry_{mpu:g}".replace("-0", "-").replace("+0", ""), f"geometry scaled by {mpu:g} (xformOp:scale), camera and light placed at that "
+         f"scale: the same image", body.replace("</World/Looks/M>", "</World/Looks/M>"),
+         camera=ortho_camera(1.5 * mpu, height=2.0 * mpu, clip=(0.001 * mpu, 1000 * mpu)), res=7, tol=SENS)
+case("intensity_1e-30", "intensity 1e-30, clamp off: I ~ 1e-30 (float32 normal range), relative accuracy kept",
+     point((0.4, 0.2, 1.0), intensity=1e-30) + plane() + MAT_C, clamp=False, res=7,
+     tol=Tol(sens=True, atol=0.0, why="relative only (values ~1e-30): 2^-16 plus the spread"))
+case("intensity_1e30_clamp", "intensity 1e30, clamp on: every lit channel is exactly 1",
+     point((0.4, 0.2, 1.0), intensity=1e30) + plane() + MAT_C, res=7)
+case("intensity_1e30_noclamp", "intensity 1e30, clamp off: I ~ 1e30, finite, relative accuracy kept",
+     point((0.4, 0.2, 1.0), intensity=1e30) + plane() + MAT_C, clamp=False, res=7, tol=SENS)
+case("intensity_1e30_d0_overflow", "intensity 1e30 at d = 0 with inverse_square, clamp off: 1e30*1e24 overflows "
+     "float32: I = float32 max, not inf",
+     point((0, 0, 0), att="inverse_square", intensity=1e30) + plane() + MAT_C, clamp=False,
+     guard="I clipped to [0, float32 max], NaN -> 0", extra={"centre": (3.4028234663852886e38,) * 2 + (3.4028234663852886e38,)})
+MAT_BIG = looks(material(kd=(0.9, 0.8, 0.7), ka=(0.9, 0.9, 0.9), ks=(0.9, 0.9, 0.9), n=5))
+for clamp in (True, False):
+    case(f"coefficients_over_1_{'clamp' if clamp else 'noclamp'}",
+         "ka + kd + ks > 1 (0.9 each) with A = 0.5: " + ("clipped to 1" if clamp else "unclamped: up to ~2.6"),
+         point((0, 0, 1)) + dome(0.5) + plane() + MAT_BIG, clamp=clamp, res=7, local=False,
+         extra={"centre": (1.0, 1.0, 1.0)} if clamp else {"centre": (0.45 + 0.9 + 0.9, 0.45 + 0.8 + 0.9,
+                                                                       0.45 + 0.7 + 0.9)})
+
+
+# ---------------------------------------------------------------------------------------------
+# NaN / Inf in USD attributes: the reader must refuse them (SceneError naming prim and attribute)
+# ---------------------------------------------------------------------------------------------
+
+#: (name, prim path, attribute, text to find in the base scene, replacement)
+BAD_VALUES: list[tuple[str, str, str, str, str]] = [
+    ("intensity_nan", "/World/Light", "inputs:intensity", "float inputs:intensity = 1", "float inputs:intensity = nan"),
+    ("intensity_inf", "/World/Light", "inputs:intensity", "float inputs:intensity = 1", "float inputs:intensity = inf"),
+    ("color_nan", "/World/Light", "inputs:color", "color3f inputs:color = (1, 1, 1)",
+     "color3f inputs:color = (1, nan, 1)"),
+    ("exposure_inf", "/World/Light", "inputs:exposure", "float inputs:intensity = 1",
+     "float inputs:intensity = 1\n        float inputs:exposure = inf"),
+    ("translate_nan", "/World/Light", "xformOp:translate", "double3 xformOp:translate = (0.4, 0.2, 1)",
+     "double3 xformOp:translate = (0.4, nan, 1)"),
+    ("points_inf", "/World/Floor", "points", "point3f[] points = [(-5, -5, 0)",
+     "point3f[] points = [(-5, -inf, 0)"),
+    ("normals_nan", "/World/Floor", "normals", "normal3f[] normals = [(0, 0, 1)]",
+     "normal3f[] normals = [(0, nan, 1)]"),
+    ("shininess_inf", "/World/Looks/M/Phong", "inputs:shininess", "float inputs:shininess = 8",
+     "float inputs:shininess = inf"),
+    ("diffuse_nan", "/World/Looks/M/Phong", "inputs:diffuseColor", "color3f inputs:diffuseColor = (0.6, 0.5, 0.4)",
+     "color3f inputs:diffuseColor = (nan, 0.5, 0.4)"),
+    ("radius_nan", "/World/Light", "phong:attenuationRadius", "float inputs:intensity = 1",
+     'float inputs:intensity = 1\n        token phong:attenuation = "linear"\n'
+     "        float phong:attenuationRadius = nan"),
+    ("gl_inf", "/World/Light", "phong:glAttenuation", "float inputs:intensity = 1",
+     'float inputs:intensity = 1\n        token phong:attenuation = "gl"\n'
+     "        float3 phong:glAttenuation = (1, inf, 0)"),
+    ("ambient_color_nan", "/World/Light", "phong:ambientColor", "float inputs:intensity = 1",
+     "float inputs:intensity = 1\n        color3f phong:ambientColor = (nan, 0, 0)"),
+    ("dome_intensity_inf", "/World/Ambient", "inputs:intensity", "float inputs:intensity = 0.1",
+     "float inputs:intensity = inf"),
+    ("camera_focal_nan", "/World/Cam", "focalLength", "float focalLength = 18", "float focalLength = nan"),
+    ("camera_clip_inf", "/World/Cam", "clippingRange", "float2 clippingRange = (0.001, 1000)",
+     "float2 clippingRange = (0.001, inf)"),
+]
+
+
+def bad_base() -> str:
+    """A valid scene the BAD_VALUES edits break (one edit each)."""
+    c = Case("bad_base", "valid base for the NaN/Inf cases", LIT + quad(normals=[(0, 0, 1)]) + MAT_N,
+             camera=persp_camera())
+    return usda(c)
+
+
+def write_all(directory: str = SCENES_DIR) -> list[str]:
+    """Write every case as ``<name>.usda`` in ``directory``; return the paths."""
+    os.makedirs(directory, exist_ok=True)
+    paths = []
+    names = [c.name for c in CASES]
+    assert len(set(names)) == len(names), "duplicate case names"
+    for c in CASES:
+        p = os.path.join(directory, c.name + ".usda")
+        with open(p, "w") as f:
+            f.write(usda(c))
+        paths.append(p)
+    return paths
+
+
+if __name__ == "__main__":
+    out = write_all()
+    print(f"wrote {len(out)} scenes to {SCENES_DIR}")

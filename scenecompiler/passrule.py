@@ -1,0 +1,82 @@
+"""The pass rule for deterministic renders (docs/model.md §5), in one place.
+
+- :func:`scaled_error` -- max |render - reference| / max(1, |reference|).
+- :func:`judge` -- does the render agree with the reference(s)? (agrees, the rule in words)
+
+Rule, per comparison (``metrics`` from :func:`scenecompiler.compare.compare`, each with
+``max_scaled_error`` added):
+
+- no NaN or Inf anywhere;
+- **aov** (the reference evaluated at Mitsuba's own hit points): every pixel within ``tol``
+  in the scaled error; where visibility is traced (classic with shadows on, and physical mode,
+  which always traces shadows), at most ``visibility_fraction`` (0.1%) of the pixels over
+  ``tol`` instead: a point on a shadow terminator or a cone edge can be lit in float32 and
+  not in float64 (docs/model.md §5);
+- **analytic** (the float64 ray caster finds the surfaces itself): at most
+  ``silhouette_fraction`` (1%) of the pixels over ``tol`` (samples on silhouettes may hit
+  different surfaces in float32 and float64). It is the primary comparison when the aov one
+  does not apply (N^2 spp) and an extra check otherwise.
+
+What was compared is a separate question (INCOMPLETE, :mod:`scenecompiler.record`).
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+__all__ = ["judge", "scaled_error", "finite", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
+
+#: Default tolerance of a deterministic render (classic, or physical delta lights at pixel centres).
+DEFAULT_TOL = 1e-4
+SILHOUETTE_FRACTION = 0.01
+VISIBILITY_FRACTION = 0.001
+
+
+def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
+    """max |render - reference| / max(1, |reference|): absolute for values up to 1 (every clamped
+    image), relative above 1, so one tolerance serves unclamped HDR values (1e24 at a light at the
+    shading point) too.  Non-finite pixels give inf.
+
+    >>> scaled_error(np.array([0.5, 10.0]), np.array([0.5001, 10.01]))  # doctest: +ELLIPSIS
+    0.00099...
+    """
+    r = np.asarray(render, np.float64)
+    ref = np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
+    if not np.all(np.isfinite(e)):
+        return float("inf")
+    return float(e.max()) if e.size else 0.0
+
+
+def finite(m: Mapping[str, Any]) -> bool:
+    """No NaN and no Inf pixel in the render."""
+    return m.get("nan_pixels", 0) == 0 and m.get("inf_pixels", 0) == 0
+
+
+def judge(metrics: Mapping[str, Mapping[str, Any]], primary: str, *, tol: float, visibility: bool,
+          visibility_fraction: float = VISIBILITY_FRACTION,
+          silhouette_fraction: float = SILHOUETTE_FRACTION) -> tuple[bool, str]:
+    """Whether the render agrees with its reference(s), and the rule applied, in words.
+
+    ``visibility``: shadow rays were traced (classic shadows, or physical mode).
+    """
+    m = metrics[primary]
+    if primary == "aov":
+        if visibility:
+            ok = finite(m) and m["fraction_over_tol"] <= visibility_fraction
+            crit = (f"aov (visibility traced): no NaN/Inf and at most {visibility_fraction:.1%} of pixels over tol "
+                    "(points on shadow boundaries and cone edges may flip visibility between float32 and float64)")
+        else:
+            ok = finite(m) and m["max_scaled_error"] <= tol
+            crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
+    else:
+        ok = finite(m) and m["fraction_over_tol"] <= silhouette_fraction
+        crit = (f"analytic: no NaN/Inf and at most {silhouette_fraction:.0%} of pixels over tol "
+                "(sub-pixel samples on silhouettes may hit different surfaces in float32 and float64)")
+    if primary != "analytic" and "analytic" in metrics:
+        a = metrics["analytic"]
+        ok = ok and finite(a) and a["fraction_over_tol"] <= silhouette_fraction
+        crit += f"; analytic: at most {silhouette_fraction:.0%} of pixels over tol (silhouettes)"
+    return bool(ok), crit
