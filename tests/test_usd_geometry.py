@@ -12,7 +12,7 @@ from pxr import Sdf, Usd, UsdUtils
 
 from scenecompiler.model import Rectangle, Sphere, TriangleMesh
 from scenecompiler.usd import read_stage
-from scenecompiler.usd.geometry import ear_clip, triangulate
+from scenecompiler.usd.topology import ear_clip, triangulate
 
 from usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
 

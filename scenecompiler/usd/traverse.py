@@ -29,7 +29,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..model import Light
-from . import geometry, lights, materials
+from . import geometry, gprims, lights, materials
 from .stage import ReadContext, gf_to_np
 
 XfFn = Callable[[Usd.Prim], np.ndarray]
@@ -123,7 +123,7 @@ def _gprim(ctx: ReadContext, prim: Usd.Prim, tn: str, xf: Optional[XfFn], out: C
         subsets = materials.subset_materials(ctx, prim) if _has_subsets(prim) else None
         out.shapes.extend(geometry.read_mesh(ctx, prim, M, mat, subsets))
     else:
-        out.shapes.extend(geometry.read_gprim(ctx, prim, M, mat, tn))
+        out.shapes.extend(gprims.read_gprim(ctx, prim, M, mat, tn))
 
 
 def _has_subsets(prim: Usd.Prim) -> bool:
