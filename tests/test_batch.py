@@ -260,3 +260,24 @@ def test_a_job_that_always_kills_its_worker_fails_alone(tmp_path, cluster):
     # ... and as a validation, that job is an ERROR record between the others (nothing is lost).
     recs = records_of(jobs, res)
     assert [r.status for r in recs] == ["PASS", "ERROR", "PASS"] and "KilledWorker" in recs[1].error
+
+
+def test_a_scene_validated_alone_and_among_others_gets_the_same_record_and_section(tmp_path, tiny_scenes):
+    """One pipeline: the in-process single-scene run and a multi-scene batch give one record and one
+    report section (only where and how long the job ran may differ)."""
+    from scenecompiler.pipeline import validate_paths
+    from scenecompiler.report.html import record_section
+    alone = validate_paths(tiny_scenes[:1], report=str(tmp_path / "alone"))
+    among = validate_paths(tiny_scenes[::-1], report=str(tmp_path / "among"), workers=1)
+
+    def steady(r):
+        return r.replace(timings={}, job_seconds=None, finished_at=None, worker=None)
+
+    a, b = steady(alone[0]), steady(among[1])
+    assert a.status == "PASS" and a.scene == b.scene and a.name == "a"
+    assert a == b
+    sa = record_section(a, "s0", str(tmp_path / "alone"))
+    sb = record_section(b, "s0", str(tmp_path / "among"))
+    assert sa == sb and sa.count("data:image/png") == 3
+    for kind in ("render", "reference", "error"):
+        assert (tmp_path / "alone" / a.images[kind]).read_bytes() == (tmp_path / "among" / b.images[kind]).read_bytes()
