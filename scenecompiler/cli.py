@@ -11,6 +11,7 @@ import sys
 import warnings
 from typing import Callable, Optional, Sequence
 
+from .batch import Interrupted
 from .errors import SceneError
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
@@ -133,6 +134,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     run = _cmd_doctor if args.command == "doctor" else _command(args.command)
     try:
         return int(run(args) or 0)
+    except Interrupted as e:  # Ctrl-C during a batch: one line, what finished is kept
+        print(f"scenecompiler: {e}", file=sys.stderr)
+        return 130
     except SceneError as e:
         print(f"scenecompiler: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -281,3 +281,40 @@ def test_a_scene_validated_alone_and_among_others_gets_the_same_record_and_secti
     assert sa == sb and sa.count("data:image/png") == 3
     for kind in ("render", "reference", "error"):
         assert (tmp_path / "alone" / a.images[kind]).read_bytes() == (tmp_path / "among" / b.images[kind]).read_bytes()
+
+
+INTERRUPT_SCRIPT = r"""
+import sys, time
+from scenecompiler import batch
+
+def slow(job):
+    time.sleep(60)
+    return {"passed": True}
+
+if __name__ == "__main__":  # the workers are spawned: they import this file
+    jobs = [batch.make_job(f"/nonexistent/s{i}.usda", (), {"i": i}) for i in range(4)]
+    try:
+        batch.run_jobs(jobs, slow, workers=2, results_dir=sys.argv[1])
+    except batch.Interrupted as e:
+        print(f"scenecompiler: {e}", file=sys.stderr)
+        sys.exit(130)
+"""
+
+
+def test_ctrl_c_stops_a_local_cluster_run_with_one_line(tmp_path):
+    """Ctrl-C reaches the whole process group (as a terminal sends it): the workers ignore it, the
+    runner closes the cluster and says one line; no worker tracebacks."""
+    import signal
+    script = tmp_path / "interrupt.py"
+    script.write_text(INTERRUPT_SCRIPT)
+    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not (tmp_path / "results.jsonl").exists():
+        time.sleep(0.2)
+    time.sleep(4.0)  # the cluster is up and the jobs are sleeping on the workers
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert "Traceback" not in err and len(lines) == 1 and "interrupted after 0 of 4 jobs" in lines[0], err
