@@ -163,16 +163,6 @@ def plan(opts: BenchOptions, variants: list[str]) -> list[dict]:
     return groups
 
 
-def clean(v):
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    if isinstance(v, dict):
-        return {k: clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [clean(x) for x in v]
-    return v
-
-
 #: spp of the big-image renders that give the per-sample cost for the 1-megapixel time-to-1e-3 estimate.
 BIG_SPP = 4
 

@@ -7,8 +7,8 @@ Every page is built from :class:`scenecompiler.record.ValidationRecord` objects 
 - :func:`render_html`, :func:`write_report` -- the validation page (a summary table, then a section
   per scene) and ``report.json`` with the same numbers.
 - :func:`render_sweep_html` -- the sweep page (parameters, plots, a table of every point).
-- :func:`flatten`, :func:`fmt`, :func:`status_html`, :data:`CSS` -- the parts the bench and sweep
-  pages reuse.
+- :func:`page`, :func:`table_html`, :func:`text_html`, :func:`img_tag`, :func:`flatten`, :func:`fmt`,
+  :func:`status_html`, :data:`CSS` -- the parts the bench and sweep pages reuse.
 
 Both files are written to temporary names and renamed.
 """
@@ -17,6 +17,7 @@ from __future__ import annotations
 import base64
 import html
 import os
+import re
 from typing import Any, Sequence
 
 from ..fsutil import write_text_atomically
@@ -24,7 +25,7 @@ from ..jsonio import dumps
 from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
 
 __all__ = ["record_section", "render_html", "write_report", "render_sweep_html", "flatten", "fmt", "status_html",
-           "img_tag", "CSS"]
+           "img_tag", "table_html", "text_html", "page", "CSS"]
 
 def img_tag(png: bytes, alt: str, width: int | None = None) -> str:
     w = f' width="{width}"' if width else ""
@@ -75,6 +76,38 @@ table{border-collapse:collapse;margin:.5em 0;font-size:13px}td,th{border:1px sol
 th{background:#f3f3f3}.pass{color:#080;font-weight:bold}.fail{color:#b00;font-weight:bold}.incomplete{color:#a60;font-weight:bold}
 .imgs{display:flex;gap:1em;flex-wrap:wrap;align-items:flex-start}.imgs figure{margin:0}figcaption{font-size:12px;color:#555}
 code{background:#f5f5f5;padding:0 3px}section{border-top:2px solid #ddd;margin-top:1.5em}"""
+
+def page(title: str, body: Sequence[str]) -> str:
+    """A self-contained HTML page with the report style."""
+    return "\n".join([f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>",
+                      f"<style>{CSS}</style></head><body>", *body, "</body></html>"])
+
+
+def table_html(columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A table: a header row of ``columns`` and one row per entry of ``rows`` (values through :func:`fmt`)."""
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in columns)
+    body = "".join("<tr>" + "".join(f"<td>{fmt(v)}</td>" for v in r) + "</tr>" for r in rows)
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def text_html(text: str) -> str:
+    """Plain docstring text as HTML: blank-line paragraphs, ``- `` items as lists, ````code```` as code,
+    indented blocks (``::``) and ``===`` tables as preformatted text."""
+    out = []
+    for block in text.strip().split("\n\n"):
+        lines = block.split("\n")
+        esc = html.escape(block)
+        if all(l.startswith("  ") or not l.strip() for l in lines) or lines[0].lstrip().startswith("==="):
+            out.append(f"<pre>{esc}</pre>")
+            continue
+        inline = lambda t: re.sub(r"``([^`]+)``", r"<code>\1</code>", re.sub(r":[a-z]+:`~?([^`]+)`", r"<code>\1</code>", t))  # noqa: E731
+        if lines[0].startswith("- "):
+            items = re.split(r"\n(?=- )", html.escape(block))
+            out.append("<ul>" + "".join(f"<li>{inline(i[2:])}</li>" for i in items) + "</ul>")
+        else:
+            out.append(f"<p>{inline(esc)}</p>")
+    return "\n".join(out)
+
 
 _STATUS_CLASS = {PASS: "pass", FAIL: "fail", INCOMPLETE: "incomplete", ERROR: "fail"}
 
