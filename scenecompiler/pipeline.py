@@ -22,6 +22,7 @@ from typing import Any, Optional, Sequence
 
 from .batch import DEFAULT_RETRIES, BatchResult, JobFn, make_job, options_dict, run_jobs
 from .errors import SceneError
+from .mitsuba.variants import set_variant
 from .record import ValidationRecord
 from .report.html import write_report
 from .report.images import safe_name, write_images
@@ -52,7 +53,6 @@ def validate_job(job: dict) -> dict:
     options, worker (host:pid), ``job_seconds`` and ``finished_at`` (epoch seconds).  A SceneError
     (bad input) is not retried: it comes back as an ERROR record.
     """
-    from .mitsuba.variants import set_variant
     t0 = time.perf_counter()
     base = {"key": job["key"], "options": job["options"], "worker": f"{socket.gethostname()}:{os.getpid()}",
             "overrides": tuple(tuple(o) for o in job["overrides"])}

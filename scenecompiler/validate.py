@@ -30,22 +30,21 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
 from .compare import compare
 from .errors import SceneError
 from .load import load_scene
+from .mitsuba.build import BuildOptions, build_scene, load_built
+from .mitsuba.render import RenderResult, model_shape_index, render_scene
+from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import left_out
-
-if TYPE_CHECKING:  # Mitsuba needs a variant before its modules can be imported (see mitsuba/variants.py)
-    from .mitsuba.build import BuildOptions
-    from .mitsuba.render import RenderResult
 
 __all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
 
@@ -107,8 +106,6 @@ for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "inte
 def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, float]:
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp)."""
     import mitsuba as mi
-    from .mitsuba.build import BuildOptions, build_scene, load_built
-    from .mitsuba.render import model_shape_index
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
     built = build_scene(scene, opts)
@@ -135,10 +132,6 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     layer (the user's file is never rewritten), for sweeps.  ``name``: the record's label
     (default: the file name without extension).  Bad input raises SceneError.
     """
-    from .mitsuba.build import BuildOptions
-    from .mitsuba.render import render_scene
-    from .mitsuba.variants import set_variant
-
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     scene = load_scene(path, time=options.time, camera=options.camera, width=options.width,
@@ -214,8 +207,6 @@ def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:
 def _global(scene: Scene, spp: int, seed: int, tol: float) -> tuple[np.ndarray, np.ndarray, dict]:
     """``--global``: path-traced and direct physical renders of the whole scene (area lights and the
     environment included), as Monte Carlo estimates, and what global illumination adds."""
-    from .mitsuba.build import BuildOptions
-    from .mitsuba.render import render_scene
     g_spp = max(spp, 64)
     gp = render_scene(scene, BuildOptions(mode="physical", integrator="path", spp=g_spp, seed=seed, jitter=True))
     gd = render_scene(scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp, seed=seed, jitter=True))
@@ -239,7 +230,7 @@ def physical_validation_scene(scene: Scene) -> Scene:
     return replace(scene, lights=kept, light_model=lm)
 
 
-def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
+def render_per_light(scene: Scene, opts: BuildOptions) -> RenderResult:
     """Physical mode, deterministically: the sum of one render per delta light (Mitsuba's ``direct``),
     plus one pass for the emission seen directly.
 
@@ -252,7 +243,6 @@ def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
     emissive surfaces cast on others is real transport the direct-lighting reference does not model;
     it is left out here (named in the notes by :func:`physical_validation_scene`).
     """
-    from .mitsuba.render import RenderResult, render_scene
     dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) for s in scene.shapes)
     passes = [(replace(scene, shapes=dark, lights=(light,)), opts) for light in scene.lights]
     if any(m.has_emission for m in scene.materials):

@@ -9,6 +9,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..errors import SceneError
+from ..mitsuba.build import BuildOptions, build_scene, load_built, sensor_dict
 from ..model import BLACK, Light, LightModel, Material, Scene
 
 CONFIGS: tuple[str, ...] = ("phong_local", "direct", "path", "direct_builtin", "path_builtin")
@@ -148,7 +149,6 @@ def builtin_light(light: Light) -> dict:
 def builtin_scene_dict(scene: Scene, integrator: dict, sensor: dict):
     """The built-in-only Mitsuba build of ``scene`` (physical): same shapes and camera, Mitsuba's own
     BSDFs and emitters swapped in by the build's ids (a :class:`scenecompiler.mitsuba.build.BuiltScene`)."""
-    from ..mitsuba.build import BuildOptions, build_scene
     b = build_scene(physical_scene(scene), BuildOptions(mode="physical", integrator="direct"))
     b.plugins["integrator"], b.plugins["sensor"] = integrator, sensor
     two = scene.light_model.two_sided
@@ -162,7 +162,6 @@ def builtin_scene_dict(scene: Scene, integrator: dict, sensor: dict):
 
 def load_mitsuba(built):
     """Load a (possibly edited) build (:func:`scenecompiler.mitsuba.build.load_built`)."""
-    from ..mitsuba.build import load_built
     return load_built(built)
 
 
@@ -190,7 +189,6 @@ def _spp_per_pass(scene: Scene, spp: int) -> int:
 def config_dict(config: str, scene: Scene, spp: int, sampler: str, seed: int):
     """The Mitsuba build (:class:`scenecompiler.mitsuba.build.BuiltScene`) of one bench configuration
     (module docstring of :mod:`scenecompiler.bench`)."""
-    from ..mitsuba.build import BuildOptions, build_scene, sensor_dict
     sensor = sensor_dict(scene.camera, spp, seed)
     sensor["sampler"] = _sampler(sampler, spp, seed)
     spp_pass = _spp_per_pass(scene, spp)

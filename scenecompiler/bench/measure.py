@@ -9,8 +9,11 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import SceneError, VariantError
+from ..mitsuba.variants import select_variant, set_variant
 from ..model import Scene
+from ..reference import reference_image
+from ..reference.image import _threads
 from .configs import (EQUIVALENCE_TOL, RMSE_TARGET, SAMPLERS, VARIANT_ORDER, BenchOptions, builtin_exact,
                       classic_equivalent, config_dict, load_mitsuba, physical_scene)
 
@@ -77,7 +80,6 @@ class Refs:
         self.equivalence: dict[int, float] = {}
 
     def float64(self, sc: Scene, spp: int, mode: str = "physical") -> tuple[np.ndarray, str, float]:
-        from ..reference import reference_image
         key = ("float64", sc.camera.width, spp, mode)
         if key not in self.cache:
             self.tick(f"float64 reference {sc.camera.width}px {spp} spp")
@@ -127,8 +129,6 @@ class Refs:
 
 def working_variants(requested: Optional[Sequence[str]] = None) -> tuple[list[str], dict[str, str]]:
     """The variants to bench (JIT ones first) and, for the others, why not."""
-    from ..errors import VariantError
-    from ..mitsuba.variants import select_variant
     names = list(requested) if requested else list(VARIANT_ORDER)
     ok, why = [], {}
     for v in names:
@@ -175,8 +175,6 @@ def reference_cost(scene: Scene, width: int, variant: str, seed: int, repeats: i
     Also renders ``direct`` and ``direct_builtin`` at :data:`BIG_SPP` spp with both samplers, for the
     per-sample cost at this size (``{config}_{sampler}_per_spp_s``).
     """
-    from ..mitsuba.variants import set_variant
-    from ..reference import reference_image
     n = max(2, repeats)
     sq = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=width))
     out: dict[str, Any] = {"width": width, "height": width, "lights": len(scene.lights), "variant": variant,
@@ -200,6 +198,5 @@ def reference_cost(scene: Scene, width: int, variant: str, seed: int, repeats: i
     out["ratio_classic_vs_phong_local"] = out["reference_classic_s"] / out["phong_local_render_s"]
     out["ratio_physical_vs_direct"] = out["reference_physical_s"] / out["direct_render_s"]
     out["ratio_physical_vs_direct_builtin"] = out["reference_physical_s"] / out["direct_builtin_render_s"]
-    from ..reference.image import _threads
     out["reference_threads"] = _threads()
     return out

@@ -9,6 +9,7 @@ from ..jsonio import dumps, plain
 from ..report.html import fmt, flatten, img_tag, page, table_html, text_html
 from ..report.plots import image_png, loglog_png
 from .configs import RMSE_TARGET
+from .method import METHOD
 from .summary import TABLE_COLUMNS, table_rows
 
 
@@ -46,7 +47,6 @@ def write_report(res: dict, directory: str) -> tuple[str, str]:
 
     The page is built from the report parts of :mod:`scenecompiler.report.html` (style, tables, images).
     """
-    from .. import bench
     os.makedirs(directory, exist_ok=True)
     previews = res.get("_previews", {})
     data = plain({k: v for k, v in res.items() if not k.startswith("_")}, finite=True)
@@ -61,7 +61,7 @@ def write_report(res: dict, directory: str) -> tuple[str, str]:
              f"<p>{esc(data['created'])}; machine: {esc(machine)}; variants: {esc(', '.join(data['variants']))}"
              f"{skipped}; repeats {data['repeats']}; total {data['total_s']:.1f} s.</p>",
              "<h2>Headlines</h2>" + table_html(("scene", "headline", "value"), _headline_rows(data["headlines"])),
-             "<h2>Method</h2>" + text_html(bench.__doc__.split("Modules, one job each")[0])]
+             "<h2>Method</h2>" + text_html(METHOD)]
     for s in data["scenes"]:
         pl = s["per_light_vs_float64_max_abs"]
         per_light = ", ".join(f"{k} {fmt(v)}" for k, v in pl.items()) if isinstance(pl, dict) else fmt(pl)

@@ -11,16 +11,16 @@ from typing import Sequence
 
 import numpy as np
 
+from ..compare import compare
 from ..errors import SceneError
 from ..load import load_scene
+from ..mitsuba.variants import set_variant
 from .configs import CONFIGS, PATH_MAX_DEPTH, RMSE_TARGET, SAMPLERS, BenchOptions, config_dict, resized
 from .measure import Refs, measure, plan, reference_cost, working_variants
 from .summary import headlines, ratios, times_to_target
 
 def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict:
     """Run the bench on the USD files ``paths``; returns the bench.json dict (images not included)."""
-    from ..compare import compare
-    from ..mitsuba.variants import set_variant
     t_start = time.perf_counter()
     variants, skipped = working_variants(opts.variants)
     if not variants:

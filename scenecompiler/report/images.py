@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..fsutil import write_bytes_atomically
+from ..mitsuba.render import write_image
 from . import plots
 
 __all__ = ["write_images", "IMAGES_DIR", "safe_name"]
@@ -33,7 +34,6 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     colour bar, "quick" as a bare colour-mapped PNG (about 50x cheaper, for sweeps; then the map's
     colour scale is returned as ``error_png_lim``).  Returns kind -> path relative to ``directory``.
     """
-    from ..mitsuba.render import write_image  # Mitsuba writes the EXRs (a variant is set by then)
     directory = os.fspath(directory)
     img_dir = os.path.join(directory, IMAGES_DIR)
     os.makedirs(img_dir, exist_ok=True)

@@ -12,8 +12,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..mitsuba.render import srgb_encode
+
 
 def _plt():
+    # matplotlib is imported on first use: it costs ~0.5 s, and the Agg backend must be chosen first
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -32,7 +35,6 @@ def _fig_png(fig) -> bytes:
 
 def image_png(linear: np.ndarray) -> bytes:
     """sRGB-encoded 8-bit PNG of a linear (H, W, 3) image (clipped to [0, 1])."""
-    from ..mitsuba.render import srgb_encode
     plt = _plt()
     enc = srgb_encode(np.asarray(linear, dtype=np.float64))
     buf = io.BytesIO()
