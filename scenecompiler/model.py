@@ -22,6 +22,7 @@ Classes
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal, Optional, Union
 
@@ -267,12 +268,29 @@ class Light:
 
 @dataclass(frozen=True)
 class Camera:
-    """Camera in world space (docs/model.md §4; UsdGeom.Camera).
+    """Camera in world space and the film it exposes (docs/model.md §4.4, §6 "Camera"; UsdGeom.Camera).
 
     position: eye; forward: unit viewing direction; up: unit up vector
-    (orthogonal to forward).  projection 'perspective' uses ``fov_x`` (full
-    horizontal field of view, degrees); 'orthographic' uses ``ortho_width`` /
-    ``ortho_height`` (metres).  width, height: film resolution in pixels.
+    (orthogonal to forward); right = forward x up.  width, height: the
+    image in pixels (the data window's pixels when ``film_size`` is set).
+
+    The screen window (xmin, ymin, xmax, ymax), x along right and y along
+    up, is what the whole film covers: for 'perspective' on the image plane
+    at distance 1 (tangents of the view angles), for 'orthographic' in
+    metres on the camera's plane.  ``window`` None means the centred
+    horizontal fit of ``fov_x`` (full horizontal angle, degrees) or of
+    ``ortho_width`` x ``ortho_height`` (metres): (-t, -t H/W, t, t H/W) with
+    t = tan(fov_x / 2), or (-ow/2, -oh/2, ow/2, oh/2).  The USD reader
+    always sets ``window`` (the conformed aperture window) and also fills
+    fov_x / ortho_width / ortho_height with its size, for display.
+
+    film_size: the whole film (W, H) in pixels that the window maps to
+    (None: (width, height)); crop_offset: (column, row from the top) of the
+    image's first pixel in that film.  A film pixel (i, j) covers
+    x in xmin + [i, i + 1] (xmax - xmin) / W, y in ymax - [j, j + 1] (ymax - ymin) / H.
+
+    aperture_radius, focus_distance: a thin lens in metres (0: pinhole);
+    conform_policy, pixel_aspect: how the window was chosen (informational).
     """
 
     position: Vec3 = (0.0, 0.0, 5.0)
@@ -287,10 +305,34 @@ class Camera:
     width: int = 256
     height: int = 256
     prim_path: Optional[str] = None
+    window: Optional[tuple[float, float, float, float]] = None
+    film_size: Optional[tuple[int, int]] = None
+    crop_offset: tuple[int, int] = (0, 0)
+    aperture_radius: float = 0.0
+    focus_distance: float = 0.0
+    conform_policy: str = ""
+    pixel_aspect: float = 1.0
 
     @property
     def aspect(self) -> float:
+        """width / height of the image in pixels."""
         return self.width / self.height
+
+    @property
+    def film(self) -> tuple[int, int]:
+        """(W, H) of the whole film the screen window covers."""
+        return self.film_size if self.film_size is not None else (int(self.width), int(self.height))
+
+    @property
+    def screen_window(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) the whole film covers (see the class docstring)."""
+        if self.window is not None:
+            return self.window
+        w, h = self.film
+        if self.projection == "orthographic":
+            return (-self.ortho_width / 2.0, -self.ortho_height / 2.0, self.ortho_width / 2.0, self.ortho_height / 2.0)
+        t = math.tan(math.radians(self.fov_x) / 2.0)
+        return (-t, -t * h / w, t, t * h / w)
 
 
 @dataclass(frozen=True)

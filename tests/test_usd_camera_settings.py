@@ -51,8 +51,9 @@ def test_orthographic_camera_and_arguments(tmp_path):
     c = sc.camera
     assert c.projection == "orthographic" and c.prim_path == "/Ortho"
     assert (c.width, c.height) == (100, 25)
-    # 40 tenths of a unit = 4 m wide; horizontal aperture fit: height from the 4:1 film
-    assert math.isclose(c.ortho_width, 4.0) and math.isclose(c.ortho_height, 1.0)
+    # 40 x 20 tenths of a unit = a 4 m x 2 m aperture on a 4:1 film: UsdRender's fallback policy
+    # expandAperture keeps the height (2 m) and widens the window to 8 m (the old horizontal fit gave 4 x 1)
+    assert math.isclose(c.ortho_width, 8.0) and math.isclose(c.ortho_height, 2.0)
     # one dimension given: the other follows the aperture aspect (40/20)
     c2 = read_stage(write(tmp_path, CAMS), camera="/Ortho", width=64).camera
     assert (c2.width, c2.height) == (64, 32)

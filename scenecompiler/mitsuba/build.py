@@ -57,23 +57,56 @@ def sampler_dict(spp: int, seed: int = 0, jitter: bool = False) -> dict:
 
 
 def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optional[dict] = None,
-                jitter: bool = False) -> dict:
-    """Mitsuba sensor for ``camera`` (fov_axis 'x'; orthographic extent by a to_world scale)."""
+                jitter: bool = False, thin_lens: bool = False) -> dict:
+    """Mitsuba sensor for ``camera``'s screen window (xmin, ymin, xmax, ymax) on its film (W, H).
+
+    Perspective: fov = 2 atan((xmax - xmin) / 2) on the x axis and Mitsuba's principal point offset
+    for the window's centre, in fractions of the film: principal_point_offset_x = centre_x / (xmax - xmin)
+    (positive: the view moves right) and principal_point_offset_y = -centre_y / (ymax - ymin) (Mitsuba's
+    positive y offset moves the view down); square pixels required (the USD reader guarantees them).
+    ``thin_lens`` and a camera with ``aperture_radius`` > 0: Mitsuba's ``thinlens`` (aperture_radius,
+    focus_distance; it has no principal point offset, so the window must be centred).  Orthographic:
+    the window's size by a to_world scale (Mitsuba's orthographic sensor spans x in [-1, 1],
+    y in [-1/aspect, 1/aspect] before to_world), any pixel aspect, a centred window.  A data window is
+    the film's crop (crop_offset_x/y, crop_width/height): the same pixels as the uncropped render.
+    """
     import mitsuba as mi
-    film = {"type": "hdrfilm", "width": int(camera.width), "height": int(camera.height),
+    fw, fh = camera.film
+    film = {"type": "hdrfilm", "width": int(fw), "height": int(fh),
             "rfilter": {"type": "box"}, "pixel_format": "rgb", "component_format": "float32"}
+    if (fw, fh) != (camera.width, camera.height) or tuple(camera.crop_offset) != (0, 0):
+        film.update(crop_offset_x=int(camera.crop_offset[0]), crop_offset_y=int(camera.crop_offset[1]),
+                    crop_width=int(camera.width), crop_height=int(camera.height))
     if extra_film:
         film.update(extra_film)
     to_world = look_at(camera.position, camera.forward, camera.up)
     d: dict[str, Any] = {"film": film, "sampler": sampler_dict(spp, seed, jitter),
                          "near_clip": float(camera.near), "far_clip": float(camera.far)}
+    x0, y0, x1, y1 = (float(v) for v in camera.screen_window)
+    wx, wy = x1 - x0, y1 - y0
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
     if camera.projection == "orthographic":
-        # Mitsuba's orthographic sensor spans x in [-1, 1], y in [-1/aspect, 1/aspect] before to_world.
-        sx = camera.ortho_width / 2.0
-        sy = camera.ortho_height * camera.aspect / 2.0
+        if abs(cx) > 1e-12 * wx or abs(cy) > 1e-12 * wy:
+            raise ValueError(f"orthographic window {camera.screen_window} is not centred (the USD reader moves "
+                             "the camera instead)")
+        sx = wx / 2.0
+        sy = wy * (fw / fh) / 2.0
         d.update(type="orthographic", to_world=to_world @ mi.ScalarTransform4f().scale([sx, sy, 1.0]))
-    else:
-        d.update(type="perspective", fov=float(camera.fov_x), fov_axis="x", to_world=to_world)
+        return d
+    if abs(wy * fw / (wx * fh) - 1.0) > 1e-9:
+        raise ValueError(f"perspective window {camera.screen_window} on a {fw}x{fh} film needs non-square pixels")
+    d.update(type="perspective", fov=math.degrees(2.0 * math.atan(wx / 2.0)), fov_axis="x", to_world=to_world)
+    ppx, ppy = cx / wx, -cy / wy
+    if thin_lens and camera.aperture_radius > 0:
+        if ppx or ppy:
+            raise ValueError("Mitsuba's thinlens sensor has no principal point offset")
+        d.update(type="thinlens", aperture_radius=float(camera.aperture_radius),
+                 focus_distance=float(camera.focus_distance))
+        return d
+    if ppx:
+        d["principal_point_offset_x"] = ppx
+    if ppy:
+        d["principal_point_offset_y"] = ppy
     return d
 
 
@@ -351,7 +384,8 @@ def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
     """
     mode = opts.mode
     d: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
-                         "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter)}
+                         "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter,
+                                               thin_lens=mode == "physical")}
     two_sided = scene.light_model.two_sided
     mat_ids: dict[Material, str] = {}
     textures: dict = {}
@@ -420,6 +454,7 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
              f"shapes   {len(scene.shapes)} ({sum(isinstance(s, TriangleMesh) for s in scene.shapes)} meshes, "
              f"{sum(s.triangle_count for s in scene.shapes if isinstance(s, TriangleMesh))} triangles)",
              f"lights   {len(scene.lights)}", f"materials {len(scene.materials)}"]
+    lines += camera_summary(scene.camera, mode)
     for a in scene.approximations:
         lines.append(f"approximated {a.prim_path}: {a.feature}: {a.reason}")
     for ig in scene.ignored:
@@ -433,4 +468,30 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
                 lines.append(f"ignored  {l.prim_path}: phong:ambientColor/diffuseColor/specularColor: classic-only")
         if not _is_zero(scene.light_model.ambient):
             lines.append("approximated DomeLight ambient: a constant environment emitter (docs/model.md §3)")
+    return lines
+
+
+def camera_summary(camera: Camera, mode: str) -> list[str]:
+    """``--explain`` lines for the camera: the chosen screen window, the film and data window, the lens."""
+    x0, y0, x1, y1 = camera.screen_window
+    fw, fh = camera.film
+    who = camera.prim_path or "automatic camera (the stage has none)"
+    how = f"{camera.conform_policy}, " if camera.conform_policy else ""
+    if camera.projection == "perspective":
+        fov = [math.degrees(math.atan(b) - math.atan(a)) for a, b in ((x0, x1), (y0, y1))]
+        win = (f"window x [{x0:.6g}, {x1:.6g}] y [{y0:.6g}, {y1:.6g}] on the image plane at distance 1 "
+               f"({fov[0]:.4g} x {fov[1]:.4g} degrees)")
+    else:
+        win = f"window x [{x0:.6g}, {x1:.6g}] y [{y0:.6g}, {y1:.6g}] m ({x1 - x0:.6g} x {y1 - y0:.6g} m)"
+    lines = [f"camera   {who}: {camera.projection}, {how}pixel aspect {camera.pixel_aspect:.6g}, {win}, "
+             f"film {fw}x{fh}"]
+    if (fw, fh) != (camera.width, camera.height):
+        cx, cy = camera.crop_offset
+        lines.append(f"camera   data window: columns {cx}..{cx + camera.width - 1}, rows {cy}..{cy + camera.height - 1} "
+                     f"(from the top) of the {fw}x{fh} film: a {camera.width}x{camera.height} image")
+    if camera.aperture_radius > 0 and mode == "physical":
+        lines.append(f"camera   thin lens: aperture radius {camera.aperture_radius:.6g} m, focus distance "
+                     f"{camera.focus_distance:.6g} m (validation renders the pinhole at the lens centre)")
+    else:
+        lines.append("camera   pinhole")
     return lines

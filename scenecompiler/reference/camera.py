@@ -2,7 +2,7 @@
 
 The rays are the ones Mitsuba 3's ``perspective`` / ``orthographic`` sensors
 generate for a camera built with ``to_world = look_at(position, position +
-forward, up)`` (and, for the orthographic sensor, a scale, see below),
+forward, up)`` (and, for the orthographic sensor, a scale),
 ``fov_axis = 'x'``, a ``box`` reconstruction filter and the ``stratified``
 sampler with ``jitter = False``; ``tests/test_reference.py`` checks them
 against Mitsuba's ``aov`` integrator (hit positions).
@@ -19,20 +19,28 @@ Film conventions (Mitsuba's):
 Camera frame: ``right = normalize(forward x up)``, ``up' = right x forward``
 (Mitsuba's look_at uses left = up x forward; its film x runs along -left).
 
-Perspective (``fov_x`` = full horizontal angle, aspect a = W / H):
-    d = normalize((2 s_x - 1) tan(fov_x / 2) right
-                  + (1 - 2 s_y) tan(fov_x / 2) / a up' + forward)
+Screen window (docs/model.md §6 "Camera"): the model camera's
+``screen_window`` (xmin, ymin, xmax, ymax) is what the whole film of
+``film`` = (W, H) pixels covers, x along right, y along up'; the image is the
+width x height block of that film starting at ``crop_offset`` = (cx, cy)
+(USD's data window).  An image film coordinate s maps to the window point
+    X = xmin + (cx + s_x width) / W (xmax - xmin)
+    Y = ymax - (cy + s_y height) / H (ymax - ymin)
+(row 0 at the top, so Y falls as s_y grows).  Nothing here assumes a
+centred window, square pixels or an uncropped film: lens shift, non-square
+pixels and crops are the same two lines.
+
+Perspective (the window on the image plane at distance 1):
+    d = normalize(X right + Y up' + forward)
     The ray starts on the near plane, o = eye + d * near / (d . forward), and
     ends on the far plane, t_max = (far - near) / (d . forward), as in
     Mitsuba.
 
-Orthographic:
-    o = eye + (2 s_x - 1) ortho_width / 2 right + (1 - 2 s_y) ortho_height / 2 up'
-        + near forward,  d = forward,  t_max = far - near.
-    Mitsuba's orthographic sensor maps the film to [-1, 1] x [-1/a, 1/a] in
-    camera space, so the matching sensor is
-    ``to_world = look_at(...) @ scale([ortho_width / 2, ortho_height * a / 2, 1])``
-    (a uniform ortho_width / 2 when ortho_width / ortho_height = a).
+Orthographic (the window in metres on the camera's plane):
+    o = eye + X right + Y up' + near forward,  d = forward,  t_max = far - near.
+
+A thin lens (``aperture_radius`` > 0) is not traced here: the deterministic
+validation renders it as the pinhole at the lens centre (docs/model.md §6).
 """
 from __future__ import annotations
 
@@ -98,29 +106,38 @@ def film_samples(camera: Camera, spp: int = 1) -> np.ndarray:
     return np.stack([sx, sy], axis=-1)
 
 
-def rays_from_film(camera: Camera, samples: np.ndarray) -> Rays:
-    """Rays for film coordinates ``samples`` (..., 2) in [0, 1]^2 (module docstring)."""
-    right, up, fwd = camera_frame(camera)
+def window_points(camera: Camera, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X, Y) screen-window coordinates, each (..., 1), of image film coordinates ``samples`` (..., 2)."""
+    x0, y0, x1, y1 = (float(v) for v in camera.screen_window)
+    if not (x1 > x0 and y1 > y0) or not all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+        raise SceneError(f"camera screen window {(x0, y0, x1, y1)} is empty", prim=camera.prim_path)
+    fw, fh = (int(v) for v in camera.film)
+    cx, cy = (int(v) for v in camera.crop_offset)
     s = np.asarray(samples, np.float64)
-    px = 2.0 * s[..., 0:1] - 1.0          # -1 left edge .. +1 right edge
-    py = 1.0 - 2.0 * s[..., 1:2]          # +1 top edge .. -1 bottom edge
+    fx = (cx + s[..., 0:1] * int(camera.width)) / fw     # 0 left edge .. 1 right edge of the whole film
+    fy = (cy + s[..., 1:2] * int(camera.height)) / fh    # 0 top edge .. 1 bottom edge
+    return x0 + fx * (x1 - x0), y1 - fy * (y1 - y0)
+
+
+def rays_from_film(camera: Camera, samples: np.ndarray) -> Rays:
+    """Rays for image film coordinates ``samples`` (..., 2) in [0, 1]^2 (module docstring)."""
+    right, up, fwd = camera_frame(camera)
+    X, Y = window_points(camera, samples)
     eye = np.asarray(camera.position, np.float64)
     near, far = float(camera.near), float(camera.far)
     if camera.projection == "perspective":
-        if not (0.0 < camera.fov_x < 180.0):
+        if camera.window is None and not (0.0 < camera.fov_x < 180.0):
             raise SceneError(f"perspective fov_x = {camera.fov_x} degrees is outside (0, 180)", prim=camera.prim_path)
-        tx = math.tan(math.radians(camera.fov_x) / 2.0)
-        ty = tx / camera.aspect
-        d = px * tx * right + py * ty * up + fwd
+        d = X * right + Y * up + fwd
         d = d / np.linalg.norm(d, axis=-1, keepdims=True)
         cos = d @ fwd
         o = eye + d * (near / cos)[..., None]
         tmax = (far - near) / cos
     elif camera.projection == "orthographic":
-        if not (camera.ortho_width > 0 and camera.ortho_height > 0):
+        if camera.window is None and not (camera.ortho_width > 0 and camera.ortho_height > 0):
             raise SceneError(f"orthographic size {camera.ortho_width} x {camera.ortho_height} is not positive",
                              prim=camera.prim_path)
-        o = eye + px * (camera.ortho_width / 2.0) * right + py * (camera.ortho_height / 2.0) * up + near * fwd
+        o = eye + X * right + Y * up + near * fwd
         d = np.broadcast_to(fwd, o.shape).copy()
         tmax = np.full(o.shape[:-1], far - near)
     else:

@@ -97,9 +97,9 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
         w, h = _camera.DEFAULT_WIDTH, max(1, round(_camera.DEFAULT_WIDTH / aspect))
 
     if cam_prim is not None:
-        cam = _camera.read_camera(ctx, cam_prim, w, h)
+        cam = _camera.read_camera(ctx, cam_prim, w, h, rs.framing, mode or rs.mode)
     else:
-        cam = _camera.default_camera(got.shapes, ctx.up, w, h)
+        cam = _camera.automatic_camera(ctx, got.shapes, w, h, rs.framing)
 
     ambient = np.sum(got.ambient, axis=0) if got.ambient else np.zeros(3)
     lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),

@@ -9,7 +9,15 @@ RenderSettings prim in traversal order.  From it:
 - the first RenderProduct of ``products``: its authored resolution and
   camera override the settings' own (UsdRender's rule),
 - the ``camera`` relationship (first target; a target that is not a camera
-  prim is a SceneError naming the relationship).
+  prim is a SceneError naming the relationship),
+- the framing (docs/model.md §6 "Camera"): ``aspectRatioConformPolicy``
+  (fallback expandAperture), ``pixelAspectRatio`` (1), ``dataWindowNDC``
+  ((0, 0, 1, 1)) and ``disableDepthOfField`` (false), each from the first
+  RenderProduct when it authors it, else from the settings prim, else the
+  schema fallback (a RenderProduct is a RenderSettingsBase: its own values
+  are the ones in force for its image).  A policy outside the schema's
+  allowedTokens, a pixelAspectRatio <= 0 and a data window with
+  xmin >= xmax or ymin >= ymax are SceneErrors naming the attribute.
 
 Light model, each key looked up in this order (the first authored wins):
 the render settings prim, the stage's default prim (or its only root prim),
@@ -39,6 +47,20 @@ from .stage import ReadContext
 
 BOOL_KEYS = {"localViewer": True, "twoSided": False, "shadows": False, "clamp": True}
 MODES = ("classic", "physical")
+CONFORM_POLICIES = ("expandAperture", "cropAperture", "adjustApertureWidth", "adjustApertureHeight",
+                    "adjustPixelAspectRatio")
+
+
+@dataclass(frozen=True)
+class Framing:
+    """The UsdRender values that frame the camera (docs/model.md §6 "Camera"), with the prim each
+    came from (None: the schema fallback)."""
+
+    conform_policy: str = "expandAperture"
+    pixel_aspect: float = 1.0
+    data_window: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)
+    disable_dof: bool = False
+    source: Optional[str] = None
 
 
 @dataclass
@@ -52,6 +74,7 @@ class RenderSettings:
     clamp: bool
     mode: str
     background: tuple[float, float, float]
+    framing: Framing = Framing()
 
 
 def find_settings_prim(stage: Usd.Stage, found: list[Usd.Prim]) -> Optional[Usd.Prim]:
@@ -73,6 +96,7 @@ def read_settings(ctx: ReadContext, found: list[Usd.Prim]) -> RenderSettings:
     sprim = find_settings_prim(ctx.stage, found)
     resolution = None
     camera_path = None
+    framing = Framing()
     if sprim is not None:
         rs = UsdRender.Settings(sprim)
         ra = rs.GetResolutionAttr()
@@ -113,9 +137,7 @@ def read_settings(ctx: ReadContext, found: list[Usd.Prim]) -> RenderSettings:
                 if len(products) > 1:
                     ctx.ignore(sprim, "products", f"{len(products)} render products: the first, "
                                f"{products[0]}, is rendered", warn=False)
-        par = rs.GetPixelAspectRatioAttr()
-        if par.HasAuthoredValue() and float(ctx.get(sprim, par)) != 1.0:
-            ctx.ignore(sprim, "pixelAspectRatio", "non-square pixels are not modelled", warn=False)
+        framing = read_framing(ctx, sprim, pprim if products else None)
 
     sources = [p for p in (sprim, _root_prim(ctx.stage)) if p is not None]
     layer_data = dict(ctx.stage.GetRootLayer().customLayerData or {})
@@ -154,4 +176,39 @@ def read_settings(ctx: ReadContext, found: list[Usd.Prim]) -> RenderSettings:
     ctx.check_finite(background, p if p is not None else "/", name)
     return RenderSettings(prim=sprim, resolution=resolution, camera_path=camera_path,
                           local_viewer=values["localViewer"], two_sided=values["twoSided"],
-                          shadows=values["shadows"], clamp=values["clamp"], mode=mode, background=background)
+                          shadows=values["shadows"], clamp=values["clamp"], mode=mode, background=background,
+                          framing=framing)
+
+
+def read_framing(ctx: ReadContext, sprim: Usd.Prim, pprim: Optional[Usd.Prim]) -> Framing:
+    """aspectRatioConformPolicy, pixelAspectRatio, dataWindowNDC and disableDepthOfField in force:
+    the RenderProduct's authored value, else the settings prim's, else the schema fallback."""
+    prims = [p for p in (pprim, sprim) if p is not None and p.IsValid() and p.IsA(UsdRender.SettingsBase)]
+
+    def value(name: str) -> tuple[Any, Optional[Usd.Prim]]:
+        for p in prims:
+            a = p.GetAttribute(name)
+            if a and a.HasAuthoredValue():
+                return ctx.get(p, a), p
+        a = sprim.GetAttribute(name)
+        return (ctx.get(sprim, a) if a else None), None
+
+    policy, p_pol = value("aspectRatioConformPolicy")
+    policy = "expandAperture" if policy is None else str(policy)
+    if policy not in CONFORM_POLICIES:
+        raise ctx.error(f"aspectRatioConformPolicy must be one of {', '.join(CONFORM_POLICIES)}, got {policy!r}",
+                        p_pol if p_pol is not None else sprim, "aspectRatioConformPolicy")
+    par, p_par = value("pixelAspectRatio")
+    par = 1.0 if par is None else float(par)
+    if not par > 0:
+        raise ctx.error(f"pixelAspectRatio must be > 0, got {par:g}", p_par if p_par is not None else sprim,
+                        "pixelAspectRatio")
+    dw, p_dw = value("dataWindowNDC")
+    dw = (0.0, 0.0, 1.0, 1.0) if dw is None else tuple(float(v) for v in dw)
+    if not (dw[0] < dw[2] and dw[1] < dw[3]):
+        raise ctx.error(f"dataWindowNDC (xmin, ymin, xmax, ymax) must have xmin < xmax and ymin < ymax, got {dw}",
+                        p_dw if p_dw is not None else sprim, "dataWindowNDC")
+    dof, _ = value("disableDepthOfField")
+    used = [p for p in (p_pol, p_par, p_dw) if p is not None]
+    return Framing(conform_policy=policy, pixel_aspect=par, data_window=dw,  # type: ignore[arg-type]
+                   disable_dof=bool(dof), source=str(used[0].GetPath()) if used else None)
