@@ -273,7 +273,14 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
     if any(c != 0 for c in lm.ambient):
         notes.append("DomeLight environment not validated in physical mode (not in the direct-lighting reference)")
         lm = replace(lm, ambient=BLACK)
-    return replace(scene, lights=kept, light_model=lm), notes
+    cam = scene.camera
+    if cam.aperture_radius > 0:
+        # docs/model.md §6 "Camera": the thin lens is a render feature; validation frames the same image
+        # through the pinhole at the lens centre (in focus everywhere)
+        notes.append(f"{cam.prim_path}: depth of field (thin lens, aperture radius {cam.aperture_radius:.4g} m, "
+                     f"focus {cam.focus_distance:.4g} m) not validated: validated as the pinhole at the lens centre")
+        cam = replace(cam, aperture_radius=0.0, focus_distance=0.0)
+    return replace(scene, lights=kept, light_model=lm, camera=cam), notes
 
 
 def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
