@@ -277,3 +277,18 @@ def test_mitsuba_sees_the_reference_framing(tmp_path, variant, proj, settings, h
     assert (seen != hit).sum() <= 3  # silhouette pixels may decide differently in float32
     both = seen & hit
     assert np.abs(got[both] - want[both]).max() < 1e-4
+
+
+@pytest.mark.parametrize("mode", ["classic", "physical"])
+def test_framed_scene_validates(tmp_path, variant, mode):
+    """Lens shift + cropAperture + a data window: the render and the float64 reference frame the same
+    pixels, so validation passes (and the image is the data window's size)."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    settings = ('    uniform token aspectRatioConformPolicy = "cropAperture"\n'
+                "    uniform float4 dataWindowNDC = (0.1, 0.05, 0.8, 0.9)\n"
+                f'    token phong:mode = "{mode}"')
+    p = scene_file(tmp_path, "perspective", (48, 30), settings, hoff=3.0, voff=2.0, tilt=-8.0)
+    res = validate_scene(str(p), ValidateOptions())
+    i0, j0, cw, ch = data_window_pixels((0.1, 0.05, 0.8, 0.9), 48, 30)
+    assert res.render.shape[:2] == (ch, cw) == res.reference.shape[:2]
+    assert res.passed, res.metrics

@@ -5,7 +5,7 @@ The render check: an emissive half-plane's edge seen through the thin lens is a 
 plane and, off it, the step blurred by the circle of confusion of radius R |1/d - 1/s_f| (tangent
 units; R the aperture radius, s_f the focus distance, d the plane's depth), predicted here from
 that formula alone (the fraction of lens disk x pixel box that sees the emitter) and compared with
-the mean of a jittered 256 spp render.
+the mean of a jittered 256 spp render (it tells a radius 20% off: max error 0.06 against 0.01).
 """
 from __future__ import annotations
 
