@@ -281,8 +281,10 @@ class Camera:
     horizontal fit of ``fov_x`` (full horizontal angle, degrees) or of
     ``ortho_width`` x ``ortho_height`` (metres): (-t, -t H/W, t, t H/W) with
     t = tan(fov_x / 2), or (-ow/2, -oh/2, ow/2, oh/2).  The USD reader
-    always sets ``window`` (the conformed aperture window) and also fills
-    fov_x / ortho_width / ortho_height with its size, for display.
+    writes the conformed aperture window there when it is centred and
+    uncropped (so a copy with another width/height keeps the old meaning),
+    else in ``window`` (a lens shift or a data window), with fov_x /
+    ortho_width / ortho_height filled from its size for display.
 
     film_size: the whole film (W, H) in pixels that the window maps to
     (None: (width, height)); crop_offset: (column, row from the top) of the

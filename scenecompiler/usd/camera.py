@@ -199,6 +199,10 @@ def read_camera(ctx: ReadContext, prim: Usd.Prim, width: int, height: int, frami
         window = (-hap / 2 * scale, -vap / 2 * scale, hap / 2 * scale, vap / 2 * scale)
     fields = frame(ctx, prim, window, width, height, framing, "orthographic" if ortho else "perspective")
     x0, y0, x1, y1 = fields["window"]
+    if fields["film_size"] is None and x0 == -x1 and y0 == -y1:
+        # centred and uncropped: the model's implicit window (fov_x or the orthographic size) says the same,
+        # and a copy of the camera with another film size (dataclasses.replace) keeps today's meaning
+        fields["window"] = None
     common = dict(position=_t(eye), forward=_t(fwd), up=_t(up), near=near, far=far,
                   prim_path=str(prim.GetPath()), conform_policy=framing.conform_policy, **fields)
     if ortho:

@@ -60,7 +60,7 @@ class Framing:
     pixel_aspect: float = 1.0
     data_window: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)
     disable_dof: bool = False
-    source: Optional[str] = None
+    source: Optional[str] = None  # the prim authoring dataWindowNDC, else the policy, else pixelAspectRatio
 
 
 @dataclass
@@ -209,6 +209,6 @@ def read_framing(ctx: ReadContext, sprim: Usd.Prim, pprim: Optional[Usd.Prim]) -
         raise ctx.error(f"dataWindowNDC (xmin, ymin, xmax, ymax) must have xmin < xmax and ymin < ymax, got {dw}",
                         p_dw if p_dw is not None else sprim, "dataWindowNDC")
     dof, _ = value("disableDepthOfField")
-    used = [p for p in (p_pol, p_par, p_dw) if p is not None]
+    used = [p for p in (p_dw, p_pol, p_par) if p is not None]  # the data window's prim first: its errors name it
     return Framing(conform_policy=policy, pixel_aspect=par, data_window=dw,  # type: ignore[arg-type]
                    disable_dof=bool(dof), source=str(used[0].GetPath()) if used else None)
