@@ -292,3 +292,36 @@ def test_framed_scene_validates(tmp_path, variant, mode):
     i0, j0, cw, ch = data_window_pixels((0.1, 0.05, 0.8, 0.9), 48, 30)
     assert res.render.shape[:2] == (ch, cw) == res.reference.shape[:2]
     assert res.passed, res.metrics
+
+
+def test_cli_states_the_automatic_camera_and_the_window(tmp_path):
+    """The command line: a warning line for the automatic camera, --explain lists it and the window;
+    a bad policy is one error line and exit 2, no output file."""
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "scenecompiler", *args], capture_output=True, text=True,
+                              cwd=tmp_path, env=env, timeout=300)
+    p = write(tmp_path, 'def Sphere "S" {}', name="nocam.usda")
+    r = cli("compile", str(p), "-o", str(tmp_path / "nocam.xml"), "--explain")
+    assert r.returncode == 0, r.stderr
+    assert sum("automatic camera" in l for l in r.stderr.splitlines()) == 1  # one line (also: no lights)
+    assert "camera   automatic camera (the stage has none): perspective" in r.stdout
+    assert "approximated /: camera: no UsdGeom.Camera" in r.stdout
+    p2 = scene_file(tmp_path, "perspective", (40, 30), '    uniform token aspectRatioConformPolicy = "fill"')
+    r = cli("compile", str(p2), "-o", str(tmp_path / "bad.xml"), "--explain")
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
+    assert "/R" in r.stderr and "aspectRatioConformPolicy" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "bad.xml").exists()
+
+
+def test_report_notes_name_the_automatic_camera(tmp_path, variant):
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    p = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "Sun" {}')
+    with pytest.warns(UserWarning, match="automatic camera"):
+        res = validate_scene(str(p), ValidateOptions(width=24, height=16))
+    assert res.passed and any("automatic perspective camera" in n for n in res.notes)
