@@ -325,3 +325,17 @@ def test_report_notes_name_the_automatic_camera(tmp_path, variant):
     with pytest.warns(UserWarning, match="automatic camera"):
         res = validate_scene(str(p), ValidateOptions(width=24, height=16))
     assert res.passed and any("automatic perspective camera" in n for n in res.notes)
+
+
+def test_default_film_covers_the_aperture_with_non_square_pixels(tmp_path):
+    """No resolution anywhere: 256 columns and the height that makes W * pixelAspectRatio / H the
+    aperture's 3:2 (to the nearest row: 341, so expandAperture widens by 512/341 / 1.5 - 1 = 0.1%)."""
+    p = write(tmp_path, 'def Camera "C" { token projection = "orthographic"\n float horizontalAperture = 36\n'
+                        ' float verticalAperture = 24 }\n'
+                        'def RenderSettings "R" { rel camera = </C>\n uniform float pixelAspectRatio = 2 }\n'
+                        'def Sphere "S" {}')
+    c = read_stage(p).camera
+    assert (c.width, c.height) == (256, 341)
+    half_w = 1.2 * (256 * 2 / 341)
+    np.testing.assert_allclose(c.screen_window, (-half_w, -1.2, half_w, 1.2), rtol=1e-12)
+    assert math.isclose(c.pixel_aspect, 2.0, rel_tol=1e-12)

@@ -82,7 +82,8 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     if rs.resolution is not None:
         aspect = rs.resolution[0] / rs.resolution[1]
     elif cam_prim is not None:
-        aspect = _camera.aperture_aspect(ctx, cam_prim)
+        # the default film covers the aperture exactly: W * pixelAspectRatio / H = the aperture's aspect
+        aspect = _camera.aperture_aspect(ctx, cam_prim) / rs.framing.pixel_aspect
     else:
         aspect = 1.0
     if width is not None and height is not None:
