@@ -383,6 +383,8 @@ class Scene:
     time_code: Optional[float] = None
     ignored: tuple[Ignored, ...] = ()
     approximations: tuple[Ignored, ...] = ()
+    # what the compiler chose where the file says nothing, e.g. the automatic camera (--explain, report notes)
+    notes: tuple[str, ...] = ()
 
     @property
     def features(self) -> frozenset[str]:

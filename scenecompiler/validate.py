@@ -149,7 +149,8 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
     full_scene = scene
-    notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
+    notes = list(scene.notes)  # e.g. the automatic camera
+    notes += [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
     if mode == "physical":
         scene, excluded = physical_validation_scene(scene)
         notes += excluded

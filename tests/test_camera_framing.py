@@ -228,11 +228,11 @@ def test_automatic_camera_is_announced(tmp_path):
     with pytest.warns(UserWarning, match="automatic camera"):
         sc = read_stage(p)
     assert sc.camera.prim_path is None
-    assert any(a.feature == "camera" and "automatic" in a.reason for a in sc.approximations)
+    assert any("automatic perspective camera" in n for n in sc.notes) and not sc.approximations
     from scenecompiler.mitsuba.build import compile_summary
     lines = compile_summary(sc)
     assert any(l.startswith("camera   automatic camera") for l in lines)
-    assert any("approximated /: camera: no UsdGeom.Camera" in l for l in lines)
+    assert any(l.startswith("note     no UsdGeom.Camera: automatic perspective camera") for l in lines)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -311,7 +311,7 @@ def test_cli_states_the_automatic_camera_and_the_window(tmp_path):
     assert r.returncode == 0, r.stderr
     assert sum("automatic camera" in l for l in r.stderr.splitlines()) == 1  # one line (also: no lights)
     assert "camera   automatic camera (the stage has none): perspective" in r.stdout
-    assert "approximated /: camera: no UsdGeom.Camera" in r.stdout
+    assert "note     no UsdGeom.Camera: automatic perspective camera" in r.stdout
     p2 = scene_file(tmp_path, "perspective", (40, 30), '    uniform token aspectRatioConformPolicy = "fill"')
     r = cli("compile", str(p2), "-o", str(tmp_path / "bad.xml"), "--explain")
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0

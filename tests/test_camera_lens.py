@@ -127,3 +127,14 @@ def test_thin_lens_blurs_by_the_circle_of_confusion(variant, depth):
         assert ((got > 0.02) & (got < 0.98)).sum() == 0            # sharp: a step at the centre
     else:
         assert ((got > 0.02) & (got < 0.98)).sum() >= 2 * coc - 2   # blurred over the circle's diameter
+
+
+def test_thin_lens_with_a_data_window_is_the_block_of_the_full_render(variant):
+    """The data window is Mitsuba's film crop, which the thin lens honours: the cropped columns carry the
+    same blurred profile as the uncropped image."""
+    import dataclasses
+    sc = edge_scene(8.0, 0.25, 4.0)
+    cam = dataclasses.replace(sc.camera, film_size=(W, H), crop_offset=(20, 2), width=24, height=4)
+    got = render_profile(dataclasses.replace(sc, camera=cam))
+    want = expected_profile(0.25 * abs(1 / 8 - 1 / 4) / (2 * T / W))[20:44]
+    assert got.shape == (24,) and np.abs(got - want).max() < 0.05

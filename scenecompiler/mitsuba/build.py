@@ -455,6 +455,7 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
              f"{sum(s.triangle_count for s in scene.shapes if isinstance(s, TriangleMesh))} triangles)",
              f"lights   {len(scene.lights)}", f"materials {len(scene.materials)}"]
     lines += camera_summary(scene.camera, mode)
+    lines += [f"note     {n}" for n in scene.notes]
     for a in scene.approximations:
         lines.append(f"approximated {a.prim_path}: {a.feature}: {a.reason}")
     for ig in scene.ignored:
@@ -487,8 +488,9 @@ def camera_summary(camera: Camera, mode: str) -> list[str]:
              f"film {fw}x{fh}"]
     if (fw, fh) != (camera.width, camera.height):
         cx, cy = camera.crop_offset
-        lines.append(f"camera   data window: columns {cx}..{cx + camera.width - 1}, rows {cy}..{cy + camera.height - 1} "
-                     f"(from the top) of the {fw}x{fh} film: a {camera.width}x{camera.height} image")
+        lines.append(f"camera   data window: columns {cx}..{cx + camera.width - 1}, rows "
+                     f"{cy}..{cy + camera.height - 1} (from the top) of the {fw}x{fh} film: "
+                     f"a {camera.width}x{camera.height} image")
     if camera.aperture_radius > 0 and mode == "physical":
         lines.append(f"camera   thin lens: aperture radius {camera.aperture_radius:.6g} m, focus distance "
                      f"{camera.focus_distance:.6g} m (validation renders the pinhole at the lens centre)")

@@ -97,10 +97,12 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     else:
         w, h = _camera.DEFAULT_WIDTH, max(1, round(_camera.DEFAULT_WIDTH / aspect))
 
+    notes: tuple[str, ...] = ()
     if cam_prim is not None:
         cam = _camera.read_camera(ctx, cam_prim, w, h, rs.framing, mode or rs.mode)
     else:
-        cam = _camera.automatic_camera(ctx, got.shapes, w, h, rs.framing)
+        cam, note = _camera.automatic_camera(ctx, got.shapes, w, h, rs.framing)
+        notes = (note,)
 
     ambient = np.sum(got.ambient, axis=0) if got.ambient else np.zeros(3)
     lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),
@@ -108,4 +110,4 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
                     mode=mode or rs.mode, background=rs.background)  # type: ignore[arg-type]
     return Scene(camera=cam, shapes=tuple(got.shapes), lights=tuple(got.lights), light_model=lm, source=fname,
                  up_axis=ctx.up, meters_per_unit=ctx.mpu, time_code=tval, ignored=tuple(ctx.ignored),
-                 approximations=tuple(ctx.approximations))  # type: ignore[arg-type]
+                 approximations=tuple(ctx.approximations), notes=notes)  # type: ignore[arg-type]

@@ -293,21 +293,21 @@ def default_camera(shapes: Sequence, up_axis: str, width: int, height: int) -> C
 
 
 def automatic_camera(ctx: ReadContext, shapes: Sequence, width: int, height: int,
-                     framing: Framing = Framing()) -> Camera:
-    """:func:`default_camera` for a stage without a camera, announced by a warning and a note (listed by
-    ``--explain`` and in the report); the data window applies to it as to any camera."""
+                     framing: Framing = Framing()) -> tuple[Camera, str]:
+    """:func:`default_camera` for a stage without a camera and the note that states it (Scene.notes:
+    ``--explain`` and the report), announced by a warning; the data window applies to it as to any camera."""
     cam = default_camera(shapes, ctx.up, width, height)
     e, f = cam.position, cam.forward
-    ctx.approximate("/", "camera", f"no UsdGeom.Camera: automatic perspective camera, fov_x {cam.fov_x:g} degrees, "
-                    f"eye ({e[0]:.4g}, {e[1]:.4g}, {e[2]:.4g}) looking along ({f[0]:.3g}, {f[1]:.3g}, {f[2]:.3g}), "
-                    "framing the bounding sphere of all shapes")
+    note = (f"no UsdGeom.Camera: automatic perspective camera, fov_x {cam.fov_x:g} degrees, "
+            f"eye ({e[0]:.4g}, {e[1]:.4g}, {e[2]:.4g}) looking along ({f[0]:.3g}, {f[1]:.3g}, {f[2]:.3g}), "
+            "framing the bounding sphere of all shapes")
     warnings.warn(f"{ctx.file}: no UsdGeom.Camera: rendering through an automatic camera (fov_x {cam.fov_x:g} "
                   "degrees, a 3/4 view of the whole scene; --explain shows it)", stacklevel=3)
     if framing.data_window != Framing().data_window or framing.pixel_aspect != 1.0:
         f2 = Framing(conform_policy="adjustApertureHeight", pixel_aspect=framing.pixel_aspect,
                      data_window=framing.data_window, source=framing.source)
         cam = dataclasses.replace(cam, **frame(ctx, "/", cam.screen_window, width, height, f2, "perspective"))
-    return cam
+    return cam, note
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
