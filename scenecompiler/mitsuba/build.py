@@ -4,7 +4,7 @@ Functions
 ---------
 - :func:`build_scene_dict` -- the whole scene for a mode (classic: ``phong_local``;
   physical: Mitsuba's ``direct``/``path``/``prb`` with the physical ``phong`` BSDF).
-- :func:`sensor_dict` -- UsdGeom.Camera -> Mitsuba ``perspective``/``orthographic``.
+- :func:`sensor_dict` -- the model camera -> Mitsuba ``perspective``/``thinlens``/``orthographic``.
 - :func:`material_dict`, :func:`light_dict`, :func:`shape_dict` -- one model object each.
 - :func:`compile_summary` -- features used, USD features ignored or approximated.
 
@@ -58,7 +58,8 @@ def sampler_dict(spp: int, seed: int = 0, jitter: bool = False) -> dict:
 
 def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optional[dict] = None,
                 jitter: bool = False, thin_lens: bool = False) -> dict:
-    """Mitsuba sensor for ``camera``'s screen window (xmin, ymin, xmax, ymax) on its film (W, H).
+    """Mitsuba sensor for ``camera``'s screen window (xmin, ymin, xmax, ymax) on its film (W, H)
+    (docs/model.md §6 "Camera").
 
     Perspective: fov = 2 atan((xmax - xmin) / 2) on the x axis and Mitsuba's principal point offset
     for the window's centre, in fractions of the film: principal_point_offset_x = centre_x / (xmax - xmin)
@@ -473,7 +474,8 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
 
 
 def camera_summary(camera: Camera, mode: str) -> list[str]:
-    """``--explain`` lines for the camera: the chosen screen window, the film and data window, the lens."""
+    """``--explain`` lines for the camera (docs/model.md §6 "Camera"): the chosen screen window (and, for a
+    perspective camera, the angles it spans: atan(xmax) - atan(xmin)), the film and data window, the lens."""
     x0, y0, x1, y1 = camera.screen_window
     fw, fh = camera.film
     who = camera.prim_path or "automatic camera (the stage has none)"
