@@ -139,10 +139,12 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     timings["read_usd"] = time.perf_counter() - t0
     mode = scene.light_model.mode
     full_scene = scene
-    notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
+    notes = list(scene.notes)  # e.g. the automatic camera
+    notes += [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
     missing = left_out(scene, mode)
     if mode == "physical":
-        scene = physical_validation_scene(scene)
+        scene, more = physical_validation_scene(scene)
+        notes += more
     spp = options.spp or 1
     # Every validation render is deterministic (classic, or physical delta lights at pixel centres).
     tol = options.tol if options.tol is not None else DEFAULT_TOL
@@ -218,16 +220,26 @@ def _global(scene: Scene, spp: int, seed: int, tol: float) -> tuple[np.ndarray, 
     return gp.image, gd.image, g_metrics
 
 
-def physical_validation_scene(scene: Scene) -> Scene:
-    """The part of a physical scene the float64 reference models: delta lights (point, spot,
-    directional) and emission seen directly.  USD area lights and the DomeLight environment are
-    left out of the validation render and reference; :func:`scenecompiler.reference.coverage.left_out`
-    names them, and the validation is then INCOMPLETE."""
+def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
+    """The part of a physical scene the float64 reference models, and notes on what changed.
+
+    Delta lights (point, spot, directional) and emission seen directly.  USD area lights and the
+    DomeLight environment are left out of the validation render and reference
+    (:func:`scenecompiler.reference.coverage.left_out` names them, and the validation is then
+    INCOMPLETE); a thin lens is validated as the pinhole at its centre (a note)."""
+    notes: list[str] = []
     kept = tuple(l for l in scene.lights if l.area is None)
     lm = scene.light_model
     if any(c != 0 for c in lm.ambient):
         lm = replace(lm, ambient=BLACK)
-    return replace(scene, lights=kept, light_model=lm)
+    cam = scene.camera
+    if cam.aperture_radius > 0:
+        # docs/model.md §6 "Camera": the thin lens is a render feature; validation frames the same image
+        # through the pinhole at the lens centre (in focus everywhere)
+        notes.append(f"{cam.prim_path}: depth of field (thin lens, aperture radius {cam.aperture_radius:.4g} m, "
+                     f"focus {cam.focus_distance:.4g} m) not validated: validated as the pinhole at the lens centre")
+        cam = replace(cam, aperture_radius=0.0, focus_distance=0.0)
+    return replace(scene, lights=kept, light_model=lm, camera=cam), notes
 
 
 def render_per_light(scene: Scene, opts: BuildOptions) -> RenderResult:

@@ -82,7 +82,8 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     if rs.resolution is not None:
         aspect = rs.resolution[0] / rs.resolution[1]
     elif cam_prim is not None:
-        aspect = _camera.aperture_aspect(ctx, cam_prim)
+        # the default film covers the aperture exactly: W * pixelAspectRatio / H = the aperture's aspect
+        aspect = _camera.aperture_aspect(ctx, cam_prim) / rs.framing.pixel_aspect
     else:
         aspect = 1.0
     if width is not None and height is not None:
@@ -96,10 +97,12 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     else:
         w, h = _camera.DEFAULT_WIDTH, max(1, round(_camera.DEFAULT_WIDTH / aspect))
 
+    notes: tuple[str, ...] = ()
     if cam_prim is not None:
-        cam = _camera.read_camera(ctx, cam_prim, w, h)
+        cam = _camera.read_camera(ctx, cam_prim, w, h, rs.framing, mode or rs.mode)
     else:
-        cam = _camera.default_camera(got.shapes, ctx.up, w, h)
+        cam, note = _camera.automatic_camera(ctx, got.shapes, w, h, rs.framing)
+        notes = (note,)
 
     ambient = np.sum(got.ambient, axis=0) if got.ambient else np.zeros(3)
     lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),
@@ -107,4 +110,4 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
                     mode=mode or rs.mode, background=rs.background)  # type: ignore[arg-type]
     return Scene(camera=cam, shapes=tuple(got.shapes), lights=tuple(got.lights), light_model=lm, source=fname,
                  up_axis=ctx.up, meters_per_unit=ctx.mpu, time_code=tval, ignored=tuple(ctx.ignored),
-                 approximations=tuple(ctx.approximations))  # type: ignore[arg-type]
+                 approximations=tuple(ctx.approximations), notes=notes)  # type: ignore[arg-type]
