@@ -1,0 +1,112 @@
+"""Monte Carlo renders in K independent passes: per-pixel mean and standard error (docs/model.md §5).
+
+:func:`render_passes` loads a Mitsuba scene once (a dict of
+``scenecompiler.mitsuba.build.build_scene_dict``, or an ``mi.Scene``) and renders it K times with
+seeds ``seed * K + k`` (k = 0 .. K-1: two base seeds never share a pass), ``spp`` samples per pixel
+each, with Mitsuba's ``independent`` sampler.  Not the jittered ``stratified`` one: its per-dimension
+permutations are correlated across dimensions, which biases estimators that combine several random
+dimensions (measured on tests/test_statistics.py's scene, a point light and a sphere area light
+under ``path``: +0.03% of the image mean at 16 spp, 7 standard errors of a 16-pass render; the
+independent sampler shows none).  From the K pass images x_k (float64):
+
+    mean    = (1/K) sum_k x_k
+    stderr  = sqrt( sum_k (x_k - mean)^2 / (K - 1) / K )    (standard error of the mean)
+
+accumulated with Welford's update (no K images kept), and the K per-pass image means (what
+``scenecompiler.statistics.statistical_check`` needs for the standard error of the image mean).
+The first pass traces and JIT-compiles the kernel; the others reuse it (the seed is not baked
+into the kernel), so ``render_seconds`` times passes 2..K only, each ended by ``dr.sync_thread()``.
+
+Needs an active Mitsuba variant with phong_plugin registered (``variants.set_variant``).
+"""
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS
+from .build import load_scene_dict
+
+
+@dataclass(frozen=True)
+class PassStats:
+    """K independent passes of one scene: ``mean``, ``stderr`` (H, W, 3) float64, ``pass_image_means``
+    (K, 3); ``spp`` = passes * spp_per_pass samples per pixel in all; ``seeds`` used, in order."""
+
+    mean: np.ndarray
+    stderr: np.ndarray
+    pass_image_means: np.ndarray
+    passes: int
+    spp_per_pass: int
+    seeds: tuple[int, ...]
+    variant: str = ""
+    warmup_seconds: float = 0.0
+    render_seconds: float = 0.0
+
+    @property
+    def spp(self) -> int:
+        return self.passes * self.spp_per_pass
+
+
+def pass_seeds(seed: int, passes: int) -> tuple[int, ...]:
+    """The seeds of the K passes of base ``seed``: seed*K .. seed*K + K-1 (disjoint across base seeds)."""
+    return tuple(int(seed) * int(passes) + k for k in range(int(passes)))
+
+
+def monte_carlo_scene_dict(scene_dict: dict, spp: int, seed: int = 0) -> dict:
+    """A copy of ``scene_dict`` whose sensor has an ``independent`` sampler of ``spp`` samples (unbiased
+    Monte Carlo estimates; see the module docstring for why not the jittered stratified sampler)."""
+    d = dict(scene_dict)
+    sensor = copy.copy(d["sensor"])
+    sensor["sampler"] = {"type": "independent", "sample_count": int(spp), "seed": int(seed)}
+    d["sensor"] = sensor
+    return d
+
+
+def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
+                  seed: int = 0) -> PassStats:
+    """Render ``scene`` in ``passes`` independent passes of ``spp`` samples per pixel.
+
+    scene: a dict of ``build_scene_dict`` (its sampler is replaced by an independent one,
+    :func:`monte_carlo_scene_dict`), or a loaded ``mi.Scene`` (rendered with its own sampler, which
+    should then be ``independent``).  Returns :class:`PassStats` (mean, standard error, per-pass image means).
+    """
+    import drjit as dr
+    import mitsuba as mi
+    if passes < 2:
+        raise ValueError("render_passes needs at least 2 passes (the standard error comes from them)")
+    if spp < 1:
+        raise ValueError("spp must be >= 1")
+    mscene = load_scene_dict(monte_carlo_scene_dict(scene, spp, seed)) if isinstance(scene, dict) else scene
+    seeds = pass_seeds(seed, passes)
+    mean = m2 = None
+    image_means = np.empty((passes, 3))
+    warm = 0.0
+    t_start = time.perf_counter()
+    for k, sd in enumerate(seeds):
+        img = mi.render(mscene, spp=spp, seed=sd)
+        x = np.array(img, dtype=np.float64)
+        dr.sync_thread()
+        if x.ndim == 2:
+            x = x[..., None]
+        x = x[..., :3] if x.shape[-1] >= 3 else np.repeat(x[..., :1], 3, axis=-1)
+        if k == 0:
+            warm = time.perf_counter() - t_start
+            t_start = time.perf_counter()
+            mean = x.copy()
+            m2 = np.zeros_like(x)
+        else:
+            # Welford: mean_k = mean_{k-1} + (x - mean_{k-1}) / k;  M2 += (x - mean_{k-1}) (x - mean_k)
+            delta = x - mean
+            mean += delta / (k + 1)
+            m2 += delta * (x - mean)
+        image_means[k] = x.reshape(-1, 3).mean(axis=0)
+    render_s = time.perf_counter() - t_start
+    stderr = np.sqrt(np.maximum(m2, 0.0) / (passes - 1) / passes)
+    return PassStats(mean=mean, stderr=stderr, pass_image_means=image_means, passes=int(passes),
+                     spp_per_pass=int(spp), seeds=seeds, variant=mi.variant(), warmup_seconds=warm,
+                     render_seconds=render_s)
