@@ -20,8 +20,13 @@ a known error, so using nu = K - 1 for sigma is conservative).  A pixel *exceeds
 tiny, and is the whole test where sigma = 0: background, fully deterministic light).  Under the
 null hypothesis (an unbiased render) a pixel with sigma > 0 exceeds with probability at most
 pixel_alpha, independently of the other pixels (each pixel has its own samples), so the count X_c
-of exceeding stochastic pixels of channel c is at most Binomial(n_c, pixel_alpha).  The rule
-allows k_c = the smallest k with P(Binomial(n_c, pixel_alpha) > k) <= alpha_test, plus
+of exceeding stochastic pixels of channel c is at most Binomial(n_c, pixel_alpha) -- if the pass
+values were exactly normal.  They are not quite (a pass averages 16 samples of a skewed
+estimator), and the t tails come out a little heavier: measured 1.04% for the nominal 1% on the
+test scene (benchmarks/stat_false_failures.py, 200 seeds) and ~1.16% with penumbrae, a glossy ball
+and interreflections.  With a million pixels a binomial bound at exactly pixel_alpha would turn
+that into certain failure, so the rule uses p_a = pixel_alpha * (1 + share_slack) (default slack
+0.5: p_a = 1.5%) and allows k_c = the smallest k with P(Binomial(n_c, p_a) > k) <= alpha_test, plus
 floor(deterministic_share * n_det) deterministic pixels (the float32/float64 visibility allowance
 of docs/model.md §5).  A channel fails when its exceeding pixels (stochastic and deterministic)
 number more than that.
@@ -80,6 +85,8 @@ DEFAULT_SPP_PER_PASS = 16
 DEFAULT_FALSE_ALARM = 1e-3
 #: Two-sided per-pixel tail probability: the share of pixels expected beyond t_crit under noise alone.
 DEFAULT_PIXEL_ALPHA = 0.01
+#: Relative allowance over pixel_alpha for the pass values' departure from normality (rule (a)).
+DEFAULT_SHARE_SLACK = 0.5
 #: Deterministic tolerance tau = atol * max(1, |r|), as for deterministic renders (docs/model.md §5).
 DEFAULT_ATOL = 1e-4
 #: Share of deterministic pixels allowed over tau (float32/float64 visibility, docs/model.md §5).
@@ -232,7 +239,8 @@ class StatResult:
 
     Per-channel tuples are in channel order.  ``exceed_share`` = exceeding stochastic pixels /
     stochastic pixels; ``expected_share`` = pixel_alpha, the share noise alone gives;
-    ``allowed_share`` = the binomial bound k_c / n_c used.  ``bias`` = M - R (absolute),
+    ``allowed_share`` = the binomial bound k_c / n_c used (at pixel_alpha * (1 + share_slack)).
+    ``bias`` = M - R (absolute),
     ``bias_rel`` = bias / mean(reference over all channels), ``bias_stderr`` = sqrt(se_M^2 + se_R^2),
     ``bias_z`` = bias / bias_stderr (0 where both are 0).  ``min_detectable_bias``: the smallest
     image-mean bias (relative to the image mean) this render detects with 99% probability;
@@ -245,6 +253,7 @@ class StatResult:
     passes: int
     dof: int
     pixel_alpha: float
+    share_slack: float
     false_alarm: float
     alpha_test: float
     pixel_t_crit: float
@@ -298,7 +307,7 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
                       pass_image_means=None, pixel_alpha: float = DEFAULT_PIXEL_ALPHA,
                       false_alarm: float = DEFAULT_FALSE_ALARM, atol: float = DEFAULT_ATOL,
                       deterministic_share: float = DEFAULT_DETERMINISTIC_SHARE,
-                      bias_rtol: float = DEFAULT_BIAS_RTOL) -> StatResult:
+                      bias_rtol: float = DEFAULT_BIAS_RTOL, share_slack: float = DEFAULT_SHARE_SLACK) -> StatResult:
     """Is ``mean`` (K-pass Monte Carlo render) explained by its noise around ``reference``? (docs/model.md §5)
 
     mean, stderr: (H, W, C) per-pixel mean of the K pass values and its standard error
@@ -337,7 +346,8 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
     n_det = (~stoch).reshape(-1, nch).sum(axis=0)
     x_st = (exceeds & stoch).reshape(-1, nch).sum(axis=0)
     x_det = (exceeds & ~stoch).reshape(-1, nch).sum(axis=0)
-    allowed = [binomial_upper_bound(int(n_st[c]), pixel_alpha, alpha_test)
+    p_allowed = min(1.0, pixel_alpha * (1.0 + share_slack))
+    allowed = [binomial_upper_bound(int(n_st[c]), p_allowed, alpha_test)
                + int(math.floor(deterministic_share * int(n_det[c]))) for c in range(nch)]
     nonfinite = int((~finite).sum())
     if nonfinite:
@@ -386,8 +396,8 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
         allowed_share = tuple(float(allowed[c] / n_st[c]) if n_st[c] else 0.0 for c in range(nch))
     return StatResult(
         status="fail" if reasons else "pass", reasons=tuple(reasons), passes=int(passes), dof=int(dof),
-        pixel_alpha=float(pixel_alpha), false_alarm=float(false_alarm), alpha_test=float(alpha_test),
-        pixel_t_crit=float(t_pix), bias_t_crit=float(t_bias),
+        pixel_alpha=float(pixel_alpha), share_slack=float(share_slack), false_alarm=float(false_alarm),
+        alpha_test=float(alpha_test), pixel_t_crit=float(t_pix), bias_t_crit=float(t_bias),
         stochastic_pixels=tuple(int(v) for v in n_st), deterministic_pixels=tuple(int(v) for v in n_det),
         exceed_count=tuple(int(v) for v in x_st), deterministic_mismatches=tuple(int(v) for v in x_det),
         allowed_count=tuple(int(v) for v in allowed), exceed_share=share, expected_share=float(pixel_alpha),

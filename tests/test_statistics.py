@@ -49,7 +49,8 @@ def area_floor_scene(res: int = 96, kd=FLOOR_KD, equivalent: bool = False) -> Sc
     cam = Camera(position=(0.0, 5.0, 0.0), forward=(0.0, -1.0, 0.0), up=(0.0, 0.0, -1.0), projection="orthographic",
                  ortho_width=4.0, ortho_height=4.0, width=res, height=res)
     kd = tuple(float(x) for x in kd)
-    floor = Rectangle("/Floor", (0.0, 0.0, 0.0), (1.5, 0.0, 0.0), (0.0, 0.0, -1.5), Material(name="floor", ka=kd, kd=kd))
+    floor = Rectangle("/Floor", (0.0, 0.0, 0.0), (1.5, 0.0, 0.0), (0.0, 0.0, -1.5),
+                      Material(name="floor", ka=kd, kd=kd))
     return Scene(camera=cam, shapes=(floor,), lights=(key, lamp), light_model=LightModel(mode="physical"))
 
 
@@ -156,11 +157,11 @@ def test_local_defect_fails_by_the_pixel_share():
     t, sigma = truth_image()
     m, s, pm = synthetic(rng, t, sigma)
     m = m.copy()
-    m[20:26, 10:20] *= 1.2                      # 60 pixels 20% too bright: 2% of the image
+    m[20:28, 10:22] *= 1.2                      # 96 pixels 20% too bright: 3% of the image
     r = statistical_check(m, s, t, passes=DEFAULT_PASSES, pass_image_means=pm)
     assert not r.passed
     assert any("pixels beyond" in x for x in r.reasons)
-    assert 20 <= r.worst["y"] < 26 and 10 <= r.worst["x"] < 20 and r.worst["excess"] > 1
+    assert 20 <= r.worst["y"] < 28 and 10 <= r.worst["x"] < 22 and r.worst["excess"] > 1
 
 
 def test_deterministic_pixels_use_the_tolerance():

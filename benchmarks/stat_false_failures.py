@@ -1,0 +1,107 @@
+"""False-failure rate and power of the statistical pass rule (docs/model.md §5) over many seeds.
+
+Scene: tests/test_statistics.py's floor under a point light and a sphere area light (Mitsuba
+``path``, independent sampler), RES x RES, against its exact float64 reference (the sphere light
+replaced by the point light of intensity pi r^2 Le, which lights the floor identically).  For each
+of SEEDS base seeds it renders the default K passes (``render_passes``) of the unbiased scene and of
+the same scene with kd * 1.01 (render only), runs ``statistical_check`` on both and prints:
+
+- the false-failure rate (unbiased renders that fail; the rule's nominal rate is 1e-3, the
+  requirement at most 1%) with its 95% upper bound (Clopper-Pearson: 1 - (alpha/2)^(1/n) at 0 fails);
+- the detection rate of the 1% bias (docs/model.md §5: it must fail at the default sample count);
+- the pooled share of pixels with |t| > t_crit (nominal ``pixel_alpha`` = 1%), the mean and spread
+  of the image-mean z (t_15: mean 0, sd 1.07), the per-sample coefficient of variation, the minimum
+  detectable bias, and the time of one K-pass render after the warm-up.
+
+``--sampler stratified`` renders with Mitsuba's jittered stratified sampler instead (square spp only),
+to show the bias that made ``render_passes`` use the independent one.
+
+    python benchmarks/stat_false_failures.py [--seeds 200] [--res 96] [--passes 16] [--spp 16]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tests"))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=200)
+    ap.add_argument("--res", type=int, default=96)
+    ap.add_argument("--passes", type=int, default=None, help="K (default: statistics.DEFAULT_PASSES)")
+    ap.add_argument("--spp", type=int, default=None, help="spp per pass (default: statistics.DEFAULT_SPP_PER_PASS)")
+    ap.add_argument("--sampler", choices=("independent", "stratified"), default="independent")
+    ap.add_argument("--variant", default="llvm_ad_rgb")
+    args = ap.parse_args(argv)
+
+    import numpy as np
+    import drjit as dr
+    from scenecompiler import statistics as st
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict, load_scene_dict
+    from scenecompiler.mitsuba.passes import monte_carlo_scene_dict, render_passes
+    from scenecompiler.mitsuba.variants import set_variant
+    from test_statistics import FLOOR_KD, area_floor_scene, exact_reference
+
+    passes = args.passes or st.DEFAULT_PASSES
+    spp = args.spp or st.DEFAULT_SPP_PER_PASS
+    variant = set_variant(args.variant)
+
+    def load(kd):
+        d = monte_carlo_scene_dict(build_scene_dict(area_floor_scene(args.res, kd),
+                                                    BuildOptions(mode="physical", integrator="path")), spp)
+        if args.sampler == "stratified":
+            d["sensor"]["sampler"] = {"type": "stratified", "sample_count": spp, "jitter": True}
+        return load_scene_dict(d)
+
+    t0 = time.perf_counter()
+    ref, err = exact_reference(args.res)
+    t_ref = time.perf_counter() - t0
+    scenes = {"unbiased": load(FLOOR_KD), "kd*1.01": load(tuple(1.01 * k for k in FLOOR_KD))}
+    for ms in scenes.values():  # warm-up: trace and compile once per scene
+        render_passes(ms, passes=2, spp=spp, seed=10 ** 6)
+    dr.sync_thread()
+    fails = {k: 0 for k in scenes}
+    shares, zs, mdbs, cvs, times = [], [], [], [], []
+    examples = []
+    for seed in range(args.seeds):
+        for name, ms in scenes.items():
+            t = time.perf_counter()
+            p = render_passes(ms, passes=passes, spp=spp, seed=seed)
+            times.append(time.perf_counter() - t)
+            r = st.statistical_check(p.mean, p.stderr, ref, err, passes=passes, pass_image_means=p.pass_image_means)
+            fails[name] += not r.passed
+            if name == "unbiased":
+                shares.append(np.mean(r.exceed_share))
+                zs.append(np.mean(r.bias_z))
+                mdbs.append(r.min_detectable_bias)
+                cvs.append(math.sqrt(np.mean((p.stderr * math.sqrt(p.spp)) ** 2)) / float(np.mean(ref)))
+                if not r.passed and len(examples) < 3:
+                    examples.append((seed, r.reasons))
+    n = args.seeds
+    upper = 1.0 - 0.025 ** (1.0 / n) if fails["unbiased"] == 0 else float("nan")
+    print(f"scene: floor + point light + sphere area light, {args.res}x{args.res}, path, {args.sampler} sampler, "
+          f"{variant}; K = {passes} passes x {spp} spp = {passes * spp} spp; {n} seeds")
+    print(f"machine: {os.cpu_count()} CPU threads; reference (64 + 16 strata) {t_ref:.2f} s; "
+          f"one K-pass render {np.median(times):.3f} s (median, after warm-up)")
+    print(f"false failures (unbiased): {fails['unbiased']}/{n} = {fails['unbiased'] / n:.2%}"
+          + (f" (95% upper bound {upper:.2%})" if fails["unbiased"] == 0 else "")
+          + f"; rule's nominal rate {st.DEFAULT_FALSE_ALARM:.1%}, requirement <= 1%")
+    print(f"1% bias (kd*1.01 in the render) detected: {fails['kd*1.01']}/{n} = {fails['kd*1.01'] / n:.1%}")
+    print(f"pixel share |t| > t_crit: {np.mean(shares):.4%} (nominal {st.DEFAULT_PIXEL_ALPHA:.0%}); "
+          f"image-mean z: mean {np.mean(zs):+.3f}, sd {np.std(zs, ddof=1):.3f} (t_{passes - 1}: 0, "
+          f"{math.sqrt((passes - 1) / (passes - 3)):.3f})")
+    print(f"per-sample cv {np.mean(cvs):.3f}; min detectable bias (99% power) {np.mean(mdbs):.3%} of the image mean")
+    for seed, reasons in examples:
+        print(f"  seed {seed}: {reasons[0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
