@@ -13,10 +13,15 @@ the same scene with kd * 1.01 (render only), runs ``statistical_check`` on both 
   of the image-mean z (t_15: mean 0, sd 1.07), the per-sample coefficient of variation, the minimum
   detectable bias, and the time of one K-pass render after the warm-up.
 
-``--sampler stratified`` renders with Mitsuba's jittered stratified sampler instead (square spp only),
-to show the bias that made ``render_passes`` use the independent one.
+``--ball`` adds a glossy ball on the floor (penumbrae, silhouettes, interreflections: no exact
+reference), compared with a 16 x 2048 spp render of the same scene (its per-pixel standard error
+as the reference error, its image-mean standard error as ``reference_mean_error``): how well the t
+statistic holds on a harsher estimator.
 
-    python benchmarks/stat_false_failures.py [--seeds 200] [--res 96] [--passes 16] [--spp 16]
+``--sampler stratified`` (or multijitter, orthogonal, ldsampler) renders with another Mitsuba
+sampler, to show the bias that made ``render_passes`` use the independent one.
+
+    python benchmarks/stat_false_failures.py [--seeds 200] [--res 96] [--passes 16] [--spp 16] [--ball]
 """
 from __future__ import annotations
 
@@ -37,12 +42,18 @@ def main(argv=None) -> int:
     ap.add_argument("--res", type=int, default=96)
     ap.add_argument("--passes", type=int, default=None, help="K (default: statistics.DEFAULT_PASSES)")
     ap.add_argument("--spp", type=int, default=None, help="spp per pass (default: statistics.DEFAULT_SPP_PER_PASS)")
-    ap.add_argument("--sampler", choices=("independent", "stratified"), default="independent")
+    ap.add_argument("--sampler", choices=("independent", "stratified", "multijitter", "orthogonal", "ldsampler"),
+                    default="independent", help="a Mitsuba sampler other than render_passes' independent one "
+                    "(stratified and multijitter jittered)")
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--ball", action="store_true", help="add a glossy ball; reference: a 16 x 2048 spp render")
     args = ap.parse_args(argv)
+
+    import dataclasses
 
     import numpy as np
     import drjit as dr
+    from scenecompiler.model import Material, Sphere
     from scenecompiler import statistics as st
     from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict, load_scene_dict
     from scenecompiler.mitsuba.passes import monte_carlo_scene_dict, render_passes
@@ -53,17 +64,30 @@ def main(argv=None) -> int:
     spp = args.spp or st.DEFAULT_SPP_PER_PASS
     variant = set_variant(args.variant)
 
+    def with_ball(scene):
+        ball = Sphere("/Ball", (0.9, 0.35, 0.2), 0.35, Material(name="ball", ka=(0.7,) * 3, kd=(0.7,) * 3,
+                                                              ks=(0.2,) * 3, exponent=30.0))
+        return dataclasses.replace(scene, shapes=scene.shapes + (ball,)) if args.ball else scene
+
     def load(kd):
-        d = monte_carlo_scene_dict(build_scene_dict(area_floor_scene(args.res, kd),
+        d = monte_carlo_scene_dict(build_scene_dict(with_ball(area_floor_scene(args.res, kd)),
                                                     BuildOptions(mode="physical", integrator="path")), spp)
-        if args.sampler == "stratified":
-            d["sensor"]["sampler"] = {"type": "stratified", "sample_count": spp, "jitter": True}
+        if args.sampler != "independent":
+            d["sensor"]["sampler"] = {"type": args.sampler, "sample_count": spp}
+            if args.sampler in ("stratified", "multijitter"):
+                d["sensor"]["sampler"]["jitter"] = True
         return load_scene_dict(d)
 
     t0 = time.perf_counter()
-    ref, err = exact_reference(args.res)
-    t_ref = time.perf_counter() - t0
     scenes = {"unbiased": load(FLOOR_KD), "kd*1.01": load(tuple(1.01 * k for k in FLOOR_KD))}
+    if args.ball:
+        rp = render_passes(scenes["unbiased"], passes=16, spp=2048, seed=10 ** 7)
+        ref, err = rp.mean, rp.stderr
+        ref_mean_err = rp.pass_image_means.std(axis=0, ddof=1) / math.sqrt(rp.passes)
+    else:
+        ref, err = exact_reference(args.res)
+        ref_mean_err = None
+    t_ref = time.perf_counter() - t0
     for ms in scenes.values():  # warm-up: trace and compile once per scene
         render_passes(ms, passes=2, spp=spp, seed=10 ** 6)
     dr.sync_thread()
@@ -75,7 +99,8 @@ def main(argv=None) -> int:
             t = time.perf_counter()
             p = render_passes(ms, passes=passes, spp=spp, seed=seed)
             times.append(time.perf_counter() - t)
-            r = st.statistical_check(p.mean, p.stderr, ref, err, passes=passes, pass_image_means=p.pass_image_means)
+            r = st.statistical_check(p.mean, p.stderr, ref, err, passes=passes, pass_image_means=p.pass_image_means,
+                                     reference_mean_error=ref_mean_err)
             fails[name] += not r.passed
             if name == "unbiased":
                 shares.append(np.mean(r.exceed_share))
@@ -86,9 +111,11 @@ def main(argv=None) -> int:
                     examples.append((seed, r.reasons))
     n = args.seeds
     upper = 1.0 - 0.025 ** (1.0 / n) if fails["unbiased"] == 0 else float("nan")
-    print(f"scene: floor + point light + sphere area light, {args.res}x{args.res}, path, {args.sampler} sampler, "
+    print(f"scene: floor{' + glossy ball' if args.ball else ''} + point light + sphere area light, "
+          f"{args.res}x{args.res}, path, {args.sampler} sampler, "
           f"{variant}; K = {passes} passes x {spp} spp = {passes * spp} spp; {n} seeds")
-    print(f"machine: {os.cpu_count()} CPU threads; reference (64 + 16 strata) {t_ref:.2f} s; "
+    ref_kind = "16 x 2048 spp render" if args.ball else "64 + 16 strata"
+    print(f"machine: {os.cpu_count()} CPU threads; reference ({ref_kind}) {t_ref:.2f} s; "
           f"one K-pass render {np.median(times):.3f} s (median, after warm-up)")
     print(f"false failures (unbiased): {fails['unbiased']}/{n} = {fails['unbiased'] / n:.2%}"
           + (f" (95% upper bound {upper:.2%})" if fails["unbiased"] == 0 else "")

@@ -33,8 +33,10 @@ number more than that.
 
 Rule (b), image mean: per channel, M = mean(m), R = mean(r); the standard error of M is computed
 from the K per-pass image means, se_M = sd(pass means, unbiased) / sqrt(K), which includes any
-correlation between pixels; the reference's error of R is taken as mean(e) (quadrature errors of
-neighbouring pixels share their sign: treated as fully correlated, the conservative choice).
+correlation between pixels; the reference's error of R is ``reference_mean_error`` when the caller
+knows it (e.g. a reference that is itself a K-pass render: its own se_M), else mean(e) (quadrature
+errors of neighbouring pixels share their sign: treated as fully correlated, the conservative
+choice; for independent pixel errors it overstates se_R by sqrt(N) and costs power).
 z_bias = (M - R) / sqrt(se_M^2 + se_R^2) is t_nu; the channel fails when
 |z_bias| > t_nu quantile at 1 - alpha_test / 2 and |M - R| > bias_rtol * mean(|R|) (default 1e-4:
 a floor for float32 rounding, 100x below the 1% promise).
@@ -53,7 +55,7 @@ se_M / mean = cv / sqrt(N * spp).  The shipped scenes are 160 x 120 to 320 x 240
 76800); at K x spp = 16 x 16 = 256 samples per pixel, N * spp >= 4.9e6, so 1% is detected with 99%
 probability up to cv = 2.75 at 160 x 120 (5.5 at 320 x 240).  The test scene (a floor under a point
 light and a sphere area light, ``path``: the random choice between the two emitters dominates) has
-cv = 1.28 (benchmarks/stat_false_failures.py): at 160 x 120 it detects a bias of 0.47%.  Every
+cv = 1.27 (benchmarks/stat_false_failures.py): at 160 x 120 it detects a bias of 0.46%.  Every
 result carries its own ``min_detectable_bias`` and ``powered`` (the 1% promise holds for that
 render), so a noisier or smaller render shows that it is underpowered rather than passing
 silently; raise K or spp then (se_M falls as 1 / sqrt(K * spp)).
@@ -61,8 +63,8 @@ silently; raise K or spp then (se_M falls as 1 / sqrt(K * spp)).
 Why K = 16 passes and not fewer, bigger ones: t_crit and delta_min grow fast for few degrees of
 freedom (K = 8: t_crit 7.27, delta_min 12.3; K = 16: 4.97, 8.08; K = 32: 4.28, 6.90; normal: 3.76,
 6.09), and each pass must average enough samples for its pixel values to be close to normal (the
-t statistic assumes it: at 16 spp per pass the measured share of |t| > t_crit is 1.02% for the
-nominal 1%); a pass costs one kernel launch (milliseconds), so K = 16 of 16 spp is the balance.
+t statistic assumes it: at 16 spp per pass the measured share of |t| > t_crit is 1.016% for the
+nominal 1%, 400 seeds); a pass costs one kernel launch (milliseconds), so K = 16 of 16 spp is the balance.
 
 The Student-t and binomial functions are implemented here (scipy is not a dependency):
 :func:`t_cdf` by the regularised incomplete beta function (continued fraction),
@@ -73,7 +75,6 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 from dataclasses import asdict, dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -304,7 +305,7 @@ def _as_image(a, name: str) -> np.ndarray:
 
 
 def statistical_check(mean, stderr, reference, reference_error=None, *, passes: int,
-                      pass_image_means=None, pixel_alpha: float = DEFAULT_PIXEL_ALPHA,
+                      pass_image_means=None, reference_mean_error=None, pixel_alpha: float = DEFAULT_PIXEL_ALPHA,
                       false_alarm: float = DEFAULT_FALSE_ALARM, atol: float = DEFAULT_ATOL,
                       deterministic_share: float = DEFAULT_DETERMINISTIC_SHARE,
                       bias_rtol: float = DEFAULT_BIAS_RTOL, share_slack: float = DEFAULT_SHARE_SLACK) -> StatResult:
@@ -314,7 +315,9 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
     sqrt(var_unbiased / K); reference, reference_error: (H, W, C) (error None: an exact reference).
     passes: K (nu = K - 1 degrees of freedom).  pass_image_means: (K, C) image mean of each pass
     (None: se_M = sqrt(sum stderr^2) / N, exact when pixels are independent, as Mitsuba's samplers
-    make them).  Rules (a) and (b) and their thresholds are in the module docstring.
+    make them).  reference_mean_error: (C,) standard error of the reference's image mean (None:
+    mean(reference_error), errors fully correlated).  Rules (a) and (b) and their thresholds are
+    in the module docstring.
     """
     m = _as_image(mean, "mean")
     s = _as_image(stderr, "stderr")
@@ -366,7 +369,12 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
         se_m = pm.std(axis=0, ddof=1) / math.sqrt(passes)
     else:
         se_m = np.sqrt((s * s).reshape(-1, nch).sum(axis=0)) / (h * w)
-    se_r = e.reshape(-1, nch).mean(axis=0)
+    if reference_mean_error is not None:
+        se_r = np.broadcast_to(np.asarray(reference_mean_error, np.float64), (nch,))
+        if np.any(se_r < 0):
+            raise ValueError("reference_mean_error must be >= 0")
+    else:
+        se_r = e.reshape(-1, nch).mean(axis=0)
     se_b = np.sqrt(se_m ** 2 + se_r ** 2)
     bias = mm - rm
     overall = float(np.mean(np.abs(rm)))

@@ -186,6 +186,13 @@ def test_reference_error_widens_sigma():
     # ... declared as its own error of 10 render standard errors (per pixel and, fully correlated, in the mean)
     assert statistical_check(m, s, off, 10 * s + 1e-3 * (sigma > 0), passes=DEFAULT_PASSES,
                              pass_image_means=pm).passed
+    # a reference error independent per pixel (reference_mean_error = its rms / sqrt(N)) keeps the power
+    e = 0.5 * s
+    se_r = np.sqrt((e ** 2).reshape(-1, 3).sum(0)) / (t.shape[0] * t.shape[1])
+    mb, sb, pmb = synthetic(rng, t, sigma, bias=1.01)
+    conservative = statistical_check(mb, sb, t, e, passes=DEFAULT_PASSES, pass_image_means=pmb)
+    known = statistical_check(mb, sb, t, e, passes=DEFAULT_PASSES, pass_image_means=pmb, reference_mean_error=se_r)
+    assert not known.passed and known.min_detectable_bias < conservative.min_detectable_bias
 
 
 def test_nan_fails_and_bad_shapes_raise():

@@ -3,11 +3,19 @@
 :func:`render_passes` loads a Mitsuba scene once (a dict of
 ``scenecompiler.mitsuba.build.build_scene_dict``, or an ``mi.Scene``) and renders it K times with
 seeds ``seed * K + k`` (k = 0 .. K-1: two base seeds never share a pass), ``spp`` samples per pixel
-each, with Mitsuba's ``independent`` sampler.  Not the jittered ``stratified`` one: its per-dimension
-permutations are correlated across dimensions, which biases estimators that combine several random
-dimensions (measured on tests/test_statistics.py's scene, a point light and a sphere area light
-under ``path``: +0.03% of the image mean at 16 spp, 7 standard errors of a 16-pass render; the
-independent sampler shows none).  From the K pass images x_k (float64):
+each, with Mitsuba's ``independent`` sampler, the one sampler whose passes behave as the
+statistics assume (benchmarks/stat_false_failures.py, tests/test_statistics.py's scene: a point
+light and a sphere area light under ``path``, 96 x 96, 16 x 16 spp, Mitsuba 3.9.1):
+
+- independent: no bias; share of |t| > t_crit 1.006% for the nominal 1%, image-mean z sd 1.02 (t_15:
+  1.07) over 200 seeds;
+- jittered stratified: 40x less noise, but biased by +0.02% of the image mean when the integrator
+  also picks one of two emitters at random (each light alone shows no bias): every one of 30 seeds
+  fails at z ~ 8 to 10;
+- multijitter, ldsampler: image-mean z sd ~0.3 and pixel shares 0.4% / 0.7% (the passes' spread
+  does not match the seed-to-seed spread); orthogonal: pixel share 1.7% (12 seeds each).
+
+From the K pass images x_k (float64):
 
     mean    = (1/K) sum_k x_k
     stderr  = sqrt( sum_k (x_k - mean)^2 / (K - 1) / K )    (standard error of the mean)
