@@ -22,9 +22,11 @@ null hypothesis (an unbiased render) a pixel with sigma > 0 exceeds with probabi
 pixel_alpha, independently of the other pixels (each pixel has its own samples), so the count X_c
 of exceeding stochastic pixels of channel c is at most Binomial(n_c, pixel_alpha) -- if the pass
 values were exactly normal.  They are not quite (a pass averages 16 samples of a skewed
-estimator), and the t tails come out a little heavier: measured 1.04% for the nominal 1% on the
-test scene (benchmarks/stat_false_failures.py, 200 seeds) and ~1.16% with penumbrae, a glossy ball
-and interreflections.  With a million pixels a binomial bound at exactly pixel_alpha would turn
+estimator), and the t tails come out a little heavier: measured 1.016% for the nominal 1% on the
+test scene (benchmarks/stat_false_failures.py, 400 seeds), 1.161% with a glossy ball added
+(penumbrae, silhouettes, interreflections; ``--ball``, 40 seeds), and 3.4% on silhouette pixels
+whose reference error is estimated as |ref(256 strata) - ref(64 strata)| (0.97% inside; a
+perspective view of the floor's edges).  With a million pixels a binomial bound at exactly pixel_alpha would turn
 that into certain failure, so the rule uses p_a = pixel_alpha * (1 + share_slack) (default slack
 0.5: p_a = 1.5%) and allows k_c = the smallest k with P(Binomial(n_c, p_a) > k) <= alpha_test, plus
 floor(deterministic_share * n_det) deterministic pixels (the float32/float64 visibility allowance
