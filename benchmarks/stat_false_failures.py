@@ -18,10 +18,14 @@ reference), compared with a 16 x 2048 spp render of the same scene (its per-pixe
 as the reference error, its image-mean standard error as ``reference_mean_error``): how well the t
 statistic holds on a harsher estimator.
 
+``--shipped`` instead prints, for the shipped physical scenes rendered with ``path`` at the default
+count, the smallest image-mean bias the rule detects with 99% probability (no reference needed:
+it follows from the passes' own spread) and the render time: is the default count enough there?
+
 ``--sampler stratified`` (or multijitter, orthogonal, ldsampler) renders with another Mitsuba
 sampler, to show the bias that made ``render_passes`` use the independent one.
 
-    python benchmarks/stat_false_failures.py [--seeds 200] [--res 96] [--passes 16] [--spp 16] [--ball]
+    python benchmarks/stat_false_failures.py [--seeds 200] [--res 96] [--passes 16] [--spp 16] [--ball] [--shipped]
 """
 from __future__ import annotations
 
@@ -47,7 +51,10 @@ def main(argv=None) -> int:
                     "(stratified and multijitter jittered)")
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--ball", action="store_true", help="add a glossy ball; reference: a 16 x 2048 spp render")
+    ap.add_argument("--shipped", action="store_true", help="power of the default count on the shipped scenes")
     args = ap.parse_args(argv)
+    if args.shipped:
+        return shipped(args)
 
     import dataclasses
 
@@ -127,6 +134,40 @@ def main(argv=None) -> int:
     print(f"per-sample cv {np.mean(cvs):.3f}; min detectable bias (99% power) {np.mean(mdbs):.3%} of the image mean")
     for seed, reasons in examples:
         print(f"  seed {seed}: {reasons[0]}")
+    return 0
+
+
+SHIPPED = ("default.usda", "physical_mix.usda", "lecture/14_physical.usda", "bench/eight_lights.usda")
+
+
+def shipped(args) -> int:
+    """min_detectable_bias of each shipped scene (physical mode, ``path``, default K x spp)."""
+    import warnings
+
+    import drjit as dr
+    from scenecompiler import statistics as st
+    from scenecompiler.api import load
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict
+    from scenecompiler.mitsuba.passes import render_passes
+    from scenecompiler.mitsuba.variants import set_variant
+
+    variant = set_variant(args.variant)
+    passes = args.passes or st.DEFAULT_PASSES
+    spp = args.spp or st.DEFAULT_SPP_PER_PASS
+    print(f"{variant}, {os.cpu_count()} CPU threads; physical mode, path, K = {passes} x {spp} spp")
+    for name in SHIPPED:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            s = load(os.path.join(ROOT, "scenes_usd", name), mode="physical")
+        d = build_scene_dict(s, BuildOptions(mode="physical", integrator="path"))
+        t = time.perf_counter()
+        p = render_passes(d, passes=passes, spp=spp, seed=0)
+        dr.sync_thread()
+        dt = time.perf_counter() - t
+        se = p.pass_image_means.std(axis=0, ddof=1) / math.sqrt(passes)
+        mdb = st.min_detectable_bias(float(se.max() / p.mean.mean()), passes)
+        print(f"  {name}: {s.camera.width}x{s.camera.height}, {len(s.lights)} light(s): min detectable bias "
+              f"{mdb:.3%} of the image mean; {dt:.1f} s (compile {p.warmup_seconds:.1f} s)")
     return 0
 
 

@@ -57,7 +57,9 @@ se_M / mean = cv / sqrt(N * spp).  The shipped scenes are 160 x 120 to 320 x 240
 76800); at K x spp = 16 x 16 = 256 samples per pixel, N * spp >= 4.9e6, so 1% is detected with 99%
 probability up to cv = 2.75 at 160 x 120 (5.5 at 320 x 240).  The test scene (a floor under a point
 light and a sphere area light, ``path``: the random choice between the two emitters dominates) has
-cv = 1.27 (benchmarks/stat_false_failures.py): at 160 x 120 it detects a bias of 0.46%.  Every
+cv = 1.27 (benchmarks/stat_false_failures.py): at 160 x 120 it detects a bias of 0.46%.  The
+shipped scenes in physical mode under ``path`` at the default count detect 0.05% (default.usda) to
+0.69% (bench/eight_lights.usda, 8 lights) (``stat_false_failures.py --shipped``).  Every
 result carries its own ``min_detectable_bias`` and ``powered`` (the 1% promise holds for that
 render), so a noisier or smaller render shows that it is underpowered rather than passing
 silently; raise K or spp then (se_M falls as 1 / sqrt(K * spp)).
