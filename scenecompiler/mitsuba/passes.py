@@ -108,7 +108,8 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
             mean = x.copy()
             m2 = np.zeros_like(x)
         else:
-            # Welford: mean_k = mean_{k-1} + (x - mean_{k-1}) / k;  M2 += (x - mean_{k-1}) (x - mean_k)
+            # Welford, n = k + 1 passes so far: mean_n = mean_{n-1} + (x - mean_{n-1}) / n;
+            # M2 += (x - mean_{n-1}) (x - mean_n)
             delta = x - mean
             mean += delta / (k + 1)
             m2 += delta * (x - mean)
