@@ -62,8 +62,8 @@ def main(argv=None) -> int:
     import drjit as dr
     from scenecompiler.model import Material, Sphere
     from scenecompiler import statistics as st
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict, load_scene_dict
-    from scenecompiler.mitsuba.passes import monte_carlo_scene_dict, render_passes
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene, load_built
+    from scenecompiler.mitsuba.passes import monte_carlo_build, render_passes
     from scenecompiler.mitsuba.variants import set_variant
     from test_statistics import FLOOR_KD, area_floor_scene, exact_reference
 
@@ -77,13 +77,13 @@ def main(argv=None) -> int:
         return dataclasses.replace(scene, shapes=scene.shapes + (ball,)) if args.ball else scene
 
     def load(kd):
-        d = monte_carlo_scene_dict(build_scene_dict(with_ball(area_floor_scene(args.res, kd)),
-                                                    BuildOptions(mode="physical", integrator="path")), spp)
+        d = monte_carlo_build(build_scene(with_ball(area_floor_scene(args.res, kd)),
+                                          BuildOptions(mode="physical", integrator="path")), spp)
         if args.sampler != "independent":
-            d["sensor"]["sampler"] = {"type": args.sampler, "sample_count": spp}
+            d.plugins["sensor"]["sampler"] = {"type": args.sampler, "sample_count": spp}
             if args.sampler in ("stratified", "multijitter"):
-                d["sensor"]["sampler"]["jitter"] = True
-        return load_scene_dict(d)
+                d.plugins["sensor"]["sampler"]["jitter"] = True
+        return load_built(d)
 
     t0 = time.perf_counter()
     scenes = {"unbiased": load(FLOOR_KD), "kd*1.01": load(tuple(1.01 * k for k in FLOOR_KD))}
@@ -146,8 +146,8 @@ def shipped(args) -> int:
 
     import drjit as dr
     from scenecompiler import statistics as st
-    from scenecompiler.api import load
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene_dict
+    from scenecompiler.load import load_scene as load
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
     from scenecompiler.mitsuba.passes import render_passes
     from scenecompiler.mitsuba.variants import set_variant
 
@@ -159,7 +159,7 @@ def shipped(args) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             s = load(os.path.join(ROOT, "scenes_usd", name), mode="physical")
-        d = build_scene_dict(s, BuildOptions(mode="physical", integrator="path"))
+        d = build_scene(s, BuildOptions(mode="physical", integrator="path"))
         t = time.perf_counter()
         p = render_passes(d, passes=passes, spp=spp, seed=0)
         dr.sync_thread()

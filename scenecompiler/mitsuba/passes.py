@@ -1,7 +1,7 @@
 """Monte Carlo renders in K independent passes: per-pixel mean and standard error (docs/model.md §5).
 
 :func:`render_passes` loads a Mitsuba scene once (a dict of
-``scenecompiler.mitsuba.build.build_scene_dict``, or an ``mi.Scene``) and renders it K times with
+``scenecompiler.mitsuba.build.build_scene``, or an ``mi.Scene``) and renders it K times with
 seeds ``seed * K + k`` (k = 0 .. K-1: two base seeds never share a pass), ``spp`` samples per pixel
 each, with Mitsuba's ``independent`` sampler, the one sampler whose passes behave as the
 statistics assume (benchmarks/stat_false_failures.py, tests/test_statistics.py's scene: a point
@@ -31,13 +31,13 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from ..statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS
-from .build import load_scene_dict
+from .build import BuiltScene, load_built
 
 
 @dataclass(frozen=True)
@@ -65,22 +65,20 @@ def pass_seeds(seed: int, passes: int) -> tuple[int, ...]:
     return tuple(int(seed) * int(passes) + k for k in range(int(passes)))
 
 
-def monte_carlo_scene_dict(scene_dict: dict, spp: int, seed: int = 0) -> dict:
-    """A copy of ``scene_dict`` whose sensor has an ``independent`` sampler of ``spp`` samples (unbiased
+def monte_carlo_build(built: BuiltScene, spp: int, seed: int = 0) -> BuiltScene:
+    """A copy of ``built`` whose sensor has an ``independent`` sampler of ``spp`` samples (unbiased
     Monte Carlo estimates; see the module docstring for why not the jittered stratified sampler)."""
-    d = dict(scene_dict)
-    sensor = copy.copy(d["sensor"])
+    sensor = copy.copy(built.plugins["sensor"])
     sensor["sampler"] = {"type": "independent", "sample_count": int(spp), "seed": int(seed)}
-    d["sensor"] = sensor
-    return d
+    return replace(built, plugins=dict(built.plugins, sensor=sensor))
 
 
 def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
                   seed: int = 0) -> PassStats:
     """Render ``scene`` in ``passes`` independent passes of ``spp`` samples per pixel.
 
-    scene: a dict of ``build_scene_dict`` (its sampler is replaced by an independent one,
-    :func:`monte_carlo_scene_dict`), or a loaded ``mi.Scene`` (rendered with its own sampler, which
+    scene: a :class:`~scenecompiler.mitsuba.build.BuiltScene` (its sampler is replaced by an independent
+    one, :func:`monte_carlo_build`), or a loaded ``mi.Scene`` (rendered with its own sampler, which
     should then be ``independent``).  Returns :class:`PassStats` (mean, standard error, per-pass image means).
     """
     import drjit as dr
@@ -89,7 +87,7 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
         raise ValueError("render_passes needs at least 2 passes (the standard error comes from them)")
     if spp < 1:
         raise ValueError("spp must be >= 1")
-    mscene = load_scene_dict(monte_carlo_scene_dict(scene, spp, seed)) if isinstance(scene, dict) else scene
+    mscene = load_built(monte_carlo_build(scene, spp, seed)) if isinstance(scene, BuiltScene) else scene
     seeds = pass_seeds(seed, passes)
     mean = m2 = None
     image_means = np.empty((passes, 3))
