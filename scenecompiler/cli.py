@@ -55,6 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--height", type=int, default=None)
         sp.add_argument("--camera", default=None, help="USD camera prim path")
         sp.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default)")
+        frames_opt(sp)
+
+    def frames_opt(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--frames", default=None, metavar="FRAMESPEC",
+                        help="frames as usdrecord takes them: 1:35, 1:35x2, 1,5,9, or all (the stage's range); "
+                             "output paths with a #### placeholder (out.####.exr)")
 
     sp = sub.add_parser("render", help="render a USD scene to EXR (linear) or PNG (sRGB)")
     sp.add_argument("scene")
@@ -62,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--integrator", default=None, help="phong_local (classic default), direct, path, prb, ...")
     sp.add_argument("--headlight", action="store_true",
                     help="a stage without lights gets a directional light along the view (as USD viewers do)")
+    sp.add_argument("--workers", type=int, default=None, help="with --frames: Dask workers, a job per frame")
+    sp.add_argument("--scheduler", default=None, help="with --frames: address of an existing Dask scheduler")
     scene_opts(sp); common(sp)
 
     sp = sub.add_parser("validate", help="render and compare with the float64 reference; write a report")
@@ -99,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="phong_local,direct,path,direct_builtin,path_builtin (default all)")
     sp.add_argument("--repeats", type=int, default=None, help="timed renders per point, median (default 3; quick 1)")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    frames_opt(sp)
     common(sp)
 
     sp = sub.add_parser("sweep", help="validate over the cartesian product of parameter values")

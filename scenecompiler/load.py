@@ -2,6 +2,8 @@
 
 - :func:`load_scene` -- read ``path`` (time, camera, film size, mode, session-layer overrides) and
   apply the headlight rule. ``render``, ``validate``, ``compile``, ``bench`` and ``sweep`` all call it.
+- :func:`open_scene`, :func:`load_frame` -- the same for animation: the stage opened once, then read
+  (with the same rule) at each frame's time code.
 - :func:`is_unlit` -- no light, no DomeLight environment and no emission.
 - :func:`with_headlight` -- the scene plus a directional light along the camera's view.
 
@@ -19,9 +21,9 @@ from dataclasses import replace
 from typing import Any, Optional, Sequence
 
 from .model import Ignored, Light, Scene
-from .usd import read_stage
+from .usd import OpenedStage, open_scene_stage, read_opened, read_stage
 
-__all__ = ["load_scene", "is_unlit", "with_headlight", "HEADLIGHT"]
+__all__ = ["load_scene", "open_scene", "load_frame", "is_unlit", "with_headlight", "HEADLIGHT"]
 
 HEADLIGHT = "(headlight)"
 
@@ -50,6 +52,24 @@ def load_scene(path: str | os.PathLike, *, mode: Optional[str] = None, width: Op
     """
     scene = read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode,
                        overrides=tuple(overrides))
+    return _headlight_rule(scene, os.fspath(path), headlight)
+
+
+def open_scene(path: str | os.PathLike, overrides: Sequence[tuple[str, str, Any]] = ()) -> OpenedStage:
+    """Open ``path`` once (session-layer ``overrides`` applied) for :func:`load_frame`."""
+    return open_scene_stage(path, tuple(overrides))
+
+
+def load_frame(opened: OpenedStage, time: Optional[float], *, mode: Optional[str] = None,
+               width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
+               headlight: bool = False) -> Scene:
+    """The scene of an opened stage at ``time``, with the headlight rule: what :func:`load_scene` gives
+    for that time, without opening the file again."""
+    scene = read_opened(opened, time=time, camera=camera, width=width, height=height, mode=mode)
+    return _headlight_rule(scene, opened.file, headlight)
+
+
+def _headlight_rule(scene: Scene, path: str, headlight: bool) -> Scene:
     if not is_unlit(scene):
         if headlight:
             note = Ignored(HEADLIGHT, "headlight", "not added: the stage has its own lights")
@@ -57,6 +77,6 @@ def load_scene(path: str | os.PathLike, *, mode: Optional[str] = None, width: Op
         return scene
     if headlight:
         return with_headlight(scene)
-    warnings.warn(f"{os.fspath(path)}: the scene has no lights, no DomeLight and no emission: the image will be "
-                  "the background only (--headlight adds a light along the view)", RuntimeWarning, stacklevel=2)
+    warnings.warn(f"{path}: the scene has no lights, no DomeLight and no emission: the image will be "
+                  "the background only (--headlight adds a light along the view)", RuntimeWarning, stacklevel=3)
     return scene

@@ -18,14 +18,14 @@ import dataclasses
 import os
 import socket
 import time
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 from .batch import DEFAULT_RETRIES, BatchResult, JobFn, make_job, options_dict, run_jobs
 from .errors import SceneError
 from .record import ValidationRecord
 from .report.html import write_report
 from .report.images import safe_name, write_images
-from .validate import ValidateOptions, validate_scene
+from .validate import ValidateOptions, ValidationResult, validate_scene
 
 __all__ = ["validate_job", "run_validations", "records_of", "validate_paths", "validate_options"]
 
@@ -44,8 +44,11 @@ def validate_options(options: Any = None) -> ValidateOptions:
     return ValidateOptions(**options)
 
 
-def validate_job(job: dict) -> dict:
+def validate_job(job: dict, validate: Optional[Callable[[dict, ValidateOptions], ValidationResult]] = None) -> dict:
     """Validate one job (a dict of :func:`scenecompiler.batch.make_job`): its record as a dict.
+
+    ``validate(job, options)``: how the scene is validated (default :func:`validate_scene` of the file;
+    frames in one process pass a validator holding the opened stage, :mod:`scenecompiler.animation`).
 
     Sets the process's Mitsuba variant first (phong_plugin registered: a fresh Dask worker needs no
     set-up), writes the images into ``job['report_dir']`` when given, and adds the job's key,
@@ -59,7 +62,11 @@ def validate_job(job: dict) -> dict:
     try:
         opts = validate_options(job["options"])
         set_variant(opts.variant or "auto")  # per process: Mitsuba's variant is process state
-        result = validate_scene(job["scene"], opts, overrides=[tuple(o) for o in job["overrides"]], name=job["name"])
+        if validate is not None:
+            result = validate(job, opts)
+        else:
+            result = validate_scene(job["scene"], opts, overrides=[tuple(o) for o in job["overrides"]],
+                                    name=job["name"])
     except SceneError as e:
         rec = ValidationRecord.for_error(job["name"], job["scene"], str(e), "SceneError", **base,
                                          job_seconds=time.perf_counter() - t0)

@@ -104,15 +104,21 @@ for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "inte
     setattr(ValidationResult, _name, _record_field(_name))
 
 
-def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, float]:
-    """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp)."""
+def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None) -> tuple[np.ndarray, float]:
+    """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp).
+
+    ``live``: a :class:`scenecompiler.mitsuba.live.LiveScene` holding this scene's classic build
+    (frames): its loaded scene is rendered with the ``aov`` integrator instead of loading another."""
     import mitsuba as mi
     from .mitsuba.build import BuildOptions, build_scene, load_built
     from .mitsuba.render import model_shape_index
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
-    built = build_scene(scene, opts)
-    ms = load_built(built)
+    if live is not None and live.opts == opts:
+        built, ms = live.built, live.mscene
+    else:
+        built = build_scene(scene, opts)
+        ms = load_built(built)
     textured = any(m.textured for m in scene.materials)
     # the texture coordinates at the same hits, for textured materials (Mitsuba's interpolated mesh uvs)
     aovs = "pp:position,nn:sh_normal,si:shape_index" + (",uv:uv" if textured else "")
@@ -128,12 +134,16 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str) -> tuple[np.ndarray, fl
 
 
 def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
-                   overrides: Sequence[tuple[str, str, Any]] = (), *, name: Optional[str] = None) -> ValidationResult:
+                   overrides: Sequence[tuple[str, str, Any]] = (), *, name: Optional[str] = None,
+                   scene: Optional[Scene] = None, live=None, read_seconds: Optional[float] = None) -> ValidationResult:
     """Render ``path``, compare with the float64 reference(s), judge, return the record and images.
 
     ``overrides``: (prim path, attribute name, value) triples applied in the stage's session
     layer (the user's file is never rewritten), for sweeps.  ``name``: the record's label
-    (default: the file name without extension).  Bad input raises SceneError.
+    (default: the file name without extension).  Frames (:mod:`scenecompiler.animation`): ``scene``
+    the model already read from the opened stage (``read_seconds`` it took), ``live`` a
+    :class:`scenecompiler.mitsuba.live.LiveScene` updated in place for a classic render.  Bad input
+    raises SceneError.
     """
     from .mitsuba.build import BuildOptions
     from .mitsuba.render import render_scene
@@ -141,9 +151,10 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    scene = load_scene(path, time=options.time, camera=options.camera, width=options.width,
-                       height=options.height, mode=options.mode, overrides=overrides, headlight=options.headlight)
-    timings["read_usd"] = time.perf_counter() - t0
+    if scene is None:
+        scene = load_scene(path, time=options.time, camera=options.camera, width=options.width,
+                           height=options.height, mode=options.mode, overrides=overrides, headlight=options.headlight)
+    timings["read_usd"] = time.perf_counter() - t0 if read_seconds is None else read_seconds
     mode = scene.light_model.mode
     full_scene = scene
     notes = [f"{i.prim_path}: {i.feature}: {i.reason}" for i in scene.ignored + scene.approximations]
@@ -157,7 +168,10 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     integrator = "phong_local" if mode == "classic" else "direct"
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
     if mode == "physical":
-        res = render_per_light(scene, bopts)
+        res = render_per_light(scene, bopts)  # per-light scenes: rebuilt at every frame
+        live = None
+    elif live is not None:
+        res = _render_live(scene, bopts, live)
     else:
         res = render_scene(scene, bopts, warmup=True)
     timings["compile"] = res.compile_seconds
@@ -165,7 +179,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     refs: dict[str, np.ndarray] = {}
     if spp == 1:
-        ref_aov, dt = _aov_reference(scene, bopts, mode)
+        ref_aov, dt = _aov_reference(scene, bopts, mode, live)
         timings["reference_aov"] = dt
         refs["aov"] = ref_aov
     if options.analytic:
@@ -201,6 +215,29 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         overrides=tuple(tuple(o) for o in overrides))
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=res.image,
                             reference=refs[primary], global_render=g_render, global_direct=g_direct)
+
+
+def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":
+    """Render ``scene`` with the LiveScene ``live`` (updated in place, or rebuilt); ``compile`` is the
+    update or build time, ``render`` the render (the first frame after a build is rendered twice, as
+    ``render_scene(warmup=True)`` does, so that ``render`` never includes the JIT compilation)."""
+    import drjit as dr
+    import mitsuba as mi
+    from .mitsuba.render import RenderResult, render_scene
+    if opts.integrator == "phong_local" and not scene.shapes:
+        return render_scene(scene, opts, warmup=True)  # the background-only path of render_scene
+    t0 = time.perf_counter()
+    action = live.set(scene, opts)
+    t1 = time.perf_counter()
+    if action == "built":
+        live.render()
+        dr.sync_thread()
+    t2 = time.perf_counter()
+    arr = np.array(live.render(), dtype=np.float32)
+    dr.sync_thread()
+    t3 = time.perf_counter()
+    return RenderResult(image=np.ascontiguousarray(arr[..., :3]), variant=mi.variant(), integrator=opts.integrator,
+                        spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
 
 
 def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:

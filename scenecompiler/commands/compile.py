@@ -5,12 +5,22 @@ import argparse
 import os
 
 from ..errors import SceneError
+from .render import frames_given
 
 
 def run(args: argparse.Namespace) -> int:
     from ..api import compile_file
     if os.path.splitext(args.output)[1].lower() != ".xml":
         raise SceneError("output must end in .xml", file=args.output)
+    if frames_given(args):
+        from ..animation import compile_frames
+        res = compile_frames(args.scene, args.output, args.frames, mode=args.mode, spp=args.spp, width=args.width,
+                             height=args.height, camera=args.camera, variant=args.variant or "auto")
+        for f, _, _, lines in res:
+            if args.explain and lines:  # the first frame's summary, then each frame's where it changes
+                print(f"-- frame {f:g}\n" + "\n".join(lines))
+        print(f"wrote {len(res)} frame(s) {res[0][1]} .. {res[-1][1]} (meshes as PLY beside each)")
+        return 0
     written, summary = compile_file(args.scene, args.output, mode=args.mode, spp=args.spp, width=args.width,
                                     height=args.height, camera=args.camera, time=args.time,
                                     variant=args.variant or "auto")

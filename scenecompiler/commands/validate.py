@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..errors import SceneError
 from ..record import ERROR, INCOMPLETE, ValidationRecord, exit_status
+from .render import frames_given
 
 
 def _num(v, spec: str) -> str:
@@ -33,6 +35,8 @@ def record_line(r: ValidationRecord, label: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..api import validate_paths
+    if frames_given(args):
+        return _validate_frames(args)
     records = validate_paths(args.scenes, report=args.report, mode=args.mode, spp=args.spp, tol=args.tol,
                              width=args.width, height=args.height, camera=args.camera, time=args.time,
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,
@@ -42,6 +46,30 @@ def run(args: argparse.Namespace) -> int:
             print(f"scenecompiler: error: {r.error}", file=sys.stderr)
         else:
             print(record_line(r, r.scene_path))
+    if args.report:
+        print(f"report: {args.report}/report.html")
+    return exit_status(records, allow_incomplete=args.allow_incomplete)
+
+
+def _validate_frames(args: argparse.Namespace) -> int:
+    """One line per frame, then the status over all frames (the worst frame's, as exit_status)."""
+    from ..animation import validate_frames
+    from ..report.html import report_status, summary_line
+    from ..validate import ValidateOptions
+    for name, v in (("--tol", args.tol), ("--spp", args.spp), ("--workers", args.workers)):
+        if v is not None and (v < 0 if name == "--tol" else v < 1):
+            raise SceneError(f"{name} must be {'>= 0' if name == '--tol' else '>= 1'}, got {v}")
+    opts = ValidateOptions(mode=args.mode, spp=args.spp, tol=args.tol, variant=args.variant or "auto",
+                           width=args.width, height=args.height, camera=args.camera, global_=args.global_,
+                           headlight=args.headlight)
+    records = validate_frames(args.scenes, args.frames, opts, report=args.report, workers=args.workers,
+                              scheduler=args.scheduler, resume=args.resume)
+    for r in records:
+        if r.status == ERROR:
+            print(f"scenecompiler: error: {r.name}: {r.error}", file=sys.stderr)
+        else:
+            print(record_line(r, r.name))
+    print(f"over {len(records)} frames: {report_status(records)} ({summary_line(records)})")
     if args.report:
         print(f"report: {args.report}/report.html")
     return exit_status(records, allow_incomplete=args.allow_incomplete)

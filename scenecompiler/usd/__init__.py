@@ -13,10 +13,11 @@ Public entry point: :func:`read_stage`.  One module per USD concept:
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
-from pxr import Sdf, UsdGeom
+from pxr import Sdf, Usd, UsdGeom
 
 from ..errors import SceneError
 from ..model import LightModel, Scene
@@ -25,7 +26,36 @@ from .settings import MODES, read_settings
 from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis
 from .traverse import walk_stage
 
-__all__ = ["read_stage"]
+__all__ = ["read_stage", "OpenedStage", "open_scene_stage", "read_opened"]
+
+
+@dataclass
+class OpenedStage:
+    """A stage opened once (overrides applied) for reading at several times (animation frames).
+
+    stage: the composed ``Usd.Stage``; file: its name in errors; unreadable: the arcs to layers no
+    installed plugin reads (see :func:`.stage.open_stage`)."""
+
+    stage: Usd.Stage
+    file: str
+    unreadable: list = field(default_factory=list)
+
+    @property
+    def time_range(self) -> Optional[tuple[float, float]]:
+        """(startTimeCode, endTimeCode) when the stage authors a time-code range, else None."""
+        if not self.stage.HasAuthoredTimeCodeRange():
+            return None
+        return float(self.stage.GetStartTimeCode()), float(self.stage.GetEndTimeCode())
+
+
+def open_scene_stage(path: str | os.PathLike, overrides: Sequence[tuple[str, str, object]] = ()) -> OpenedStage:
+    """Open ``path`` once (payloads loaded) and author ``overrides`` in its session layer."""
+    unreadable: list[tuple[str, str, str]] = []
+    stage, fname = open_stage(path, unreadable)
+    if overrides:
+        from .overrides import apply_overrides
+        apply_overrides(stage, overrides)
+    return OpenedStage(stage=stage, file=fname, unreadable=unreadable)
 
 
 def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
@@ -43,11 +73,15 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     (:mod:`.overrides`; the file itself is never written).  Bad input raises
     :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
     """
-    unreadable: list[tuple[str, str, str]] = []
-    stage, fname = open_stage(path, unreadable)
-    if overrides:
-        from .overrides import apply_overrides
-        apply_overrides(stage, overrides)
+    return read_opened(open_scene_stage(path, overrides), time=time, camera=camera, width=width, height=height,
+                       mode=mode)
+
+
+def read_opened(opened: OpenedStage, *, time: Optional[float] = None, camera: Optional[str] = None,
+                width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None) -> Scene:
+    """Read an already opened stage at ``time`` into a Scene (the arguments are :func:`read_stage`'s):
+    every command over frames opens the stage once and reads each frame here."""
+    stage, fname, unreadable = opened.stage, opened.file, opened.unreadable
     if mode is not None and mode not in MODES:
         raise SceneError(f"mode must be 'classic' or 'physical', got {mode!r}", file=fname)
     for name, v in (("width", width), ("height", height)):
