@@ -3,7 +3,8 @@ frame, a table of the frames worst first, then each frame's section (worst first
 
 - :func:`frame_of` -- a record's frame (its job's ``time`` option).
 - :func:`worst_first` -- records ordered ERROR, FAIL, INCOMPLETE, PASS, then by the primary
-  comparison's max_abs / tol (docs/model.md §5: the pass rule's measure), largest first.
+  comparison's max_scaled_error / tol (the pass rule's measure, docs/model.md §5; max_abs where a
+  record has no scaled error), largest first.
 - :func:`render_frames_html`, :func:`write_frames_report` -- ``report.html`` and ``report.json``
   (``{"status", "passed", "frames": [{"frame", "name", "status", ...}], "scenes": [records]}``).
 
@@ -23,10 +24,10 @@ from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
 from . import plots
 from .html import CSS, fmt, img_tag, record_section, report_status, status_html, summary_line
 
-__all__ = ["frame_of", "worst_first", "render_frames_html", "write_frames_report", "FRAME_METRICS"]
+__all__ = ["frame_of", "worst_first", "badness", "render_frames_html", "write_frames_report", "FRAME_METRICS"]
 
 #: The metrics plotted against the frame (those of the primary comparison that exist).
-FRAME_METRICS = ("max_abs", "rmse", "psnr", "mean_abs", "fraction_over_tol")
+FRAME_METRICS = ("max_scaled_error", "max_abs", "rmse", "psnr", "mean_abs", "fraction_over_tol")
 _RANK = {ERROR: 0, FAIL: 1, INCOMPLETE: 2, PASS: 3}
 
 
@@ -35,9 +36,10 @@ def frame_of(rec: ValidationRecord) -> Optional[float]:
     return float(t) if isinstance(t, (int, float)) else None
 
 
-def _badness(rec: ValidationRecord) -> float:
+def badness(rec: ValidationRecord) -> float:
+    """The primary comparison's max_scaled_error / tol (inf without numbers)."""
     m = rec.primary_metrics
-    v = m.get("max_abs")
+    v = m.get("max_scaled_error", m.get("max_abs"))
     if not isinstance(v, (int, float)) or isinstance(v, bool):
         return math.inf
     return float(v) / rec.tol if rec.tol else float(v)
@@ -45,7 +47,7 @@ def _badness(rec: ValidationRecord) -> float:
 
 def worst_first(records: Sequence[ValidationRecord]) -> list[ValidationRecord]:
     """The records from the worst status and the largest max_abs/tol to the best (module docstring)."""
-    return sorted(records, key=lambda r: (_RANK.get(r.status, 0), -_badness(r)))
+    return sorted(records, key=lambda r: (_RANK.get(r.status, 0), -badness(r)))
 
 
 def _num(v: Any) -> Optional[float]:
@@ -95,14 +97,15 @@ def render_frames_html(records: Sequence[ValidationRecord], directory: str) -> s
     rows = []
     for i, r in enumerate(ordered):
         m = r.primary_metrics
-        cells = (f'<td>{fmt(m.get("max_abs"))}</td><td>{fmt(r.tol)}</td><td>{fmt(m.get("rmse"))}</td>'
+        cells = (f'<td>{fmt(badness(r))}</td><td>{fmt(m.get("max_abs"))}</td><td>{fmt(r.tol)}</td><td>{fmt(m.get("rmse"))}</td>'
                  f'<td>{fmt(m.get("psnr"))}</td><td>{fmt(r.timings.get("compile"))}</td>'
                  f'<td>{fmt(r.timings.get("render"))}</td>') if r.status != ERROR else \
-            f'<td colspan="6">{html.escape(str(r.error))}</td>'
+            f'<td colspan="7">{html.escape(str(r.error))}</td>'
         rows.append(f'<tr><td><a href="#f{i}">{html.escape(r.name)}</a></td><td>{fmt(frame_of(r))}</td>'
                     f"<td>{status_html(r.status)}</td>{cells}</tr>")
-    out.append("<h2>Frames, worst first</h2><p>ordered by status, then by max abs error / tolerance of the "
-               "primary comparison</p><table><tr><th>record</th><th>frame</th><th>result</th><th>max abs</th>"
+    out.append("<h2>Frames, worst first</h2><p>ordered by status, then by max scaled error / tolerance of the "
+               "primary comparison (the pass rule's measure)</p><table><tr><th>record</th><th>frame</th>"
+               "<th>result</th><th>max scaled / tol</th><th>max abs</th>"
                "<th>tol</th><th>RMSE</th><th>PSNR</th><th>compile s</th><th>render s</th></tr>"
                + "".join(rows) + "</table>")
     for i, r in enumerate(ordered):
@@ -116,7 +119,8 @@ def write_frames_report(records: Sequence[ValidationRecord], directory: str | os
     directory = os.fspath(directory)
     os.makedirs(directory, exist_ok=True)
     status = report_status(records)
-    frames = [{"frame": frame_of(r), "name": r.name, "status": r.status,
+    frames = [{"frame": frame_of(r), "name": r.name, "status": r.status, "badness": badness(r),
+               "max_scaled_error": r.primary_metrics.get("max_scaled_error"),
                "max_abs": r.primary_metrics.get("max_abs"), "tol": r.tol} for r in worst_first(records)]
     payload = {"status": status, "passed": bool(records) and status == PASS, "frames": frames,
                "scenes": [r.to_dict() for r in records]}
