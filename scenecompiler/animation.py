@@ -36,7 +36,7 @@ from .model import Scene
 from .record import ValidationRecord
 from .usd import OpenedStage
 
-__all__ = ["open_frames", "FrameRender", "render_frames", "render_frame_job", "compile_frames",
+__all__ = ["open_frames", "FrameRender", "render_options", "render_frames", "render_frame_job", "compile_frames",
            "validate_frames", "frame_name"]
 
 
@@ -66,7 +66,7 @@ class FrameRender:
     seconds: float = 0.0
 
 
-def _render_options(scene: Scene, spp: Optional[int], integrator: Optional[str]):
+def render_options(scene: Scene, spp: Optional[int], integrator: Optional[str]):
     """render's choices (scenecompiler.api.render_file): classic phong_local at 1 spp, physical path at 64."""
     from .mitsuba.build import BuildOptions
     m = scene.light_model.mode
@@ -124,7 +124,7 @@ def render_frames(path: str, output: str, frames: str, *, mode: Optional[str] = 
                      disable=(None if progress is None else not progress), dynamic_ncols=True):
         t0 = _time.perf_counter()
         scene = load_frame(opened, f, **kw)
-        opts = _render_options(scene, spp, integrator)
+        opts = render_options(scene, spp, integrator)
         action = live.set(scene, opts)
         img = np.array(live.render(), dtype=np.float32)
         write_image(p, np.ascontiguousarray(img[..., :3]))

@@ -32,7 +32,34 @@ def _names(text: Optional[str]) -> Optional[tuple[str, ...]]:
     return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
+def _bench_frames(args: argparse.Namespace) -> int:
+    """``bench SCENE... --frames SPEC``: frames per second, in place against rebuilt (scenecompiler.bench.frames)."""
+    from ..bench.frames import bench_frames, format_frames_table
+    from ..fsutil import write_text_atomically
+    from ..jsonio import dumps
+    import dataclasses
+    import os
+    repeats = getattr(args, "repeats", None)
+    if repeats is not None and repeats < 1:
+        raise SceneError(f"--repeats must be >= 1, got {repeats}")
+    spp = _ints(getattr(args, "spp", None), "--spp")
+    out = []
+    for scene in args.scenes:
+        b = bench_frames(scene, args.frames, width=args.width, spp=spp[0] if spp else None,
+                         variant=getattr(args, "variant", None) or "auto", repeats=repeats or (1 if args.quick else 3))
+        print(format_frames_table(b))
+        out.append(dict(dataclasses.asdict(b), ratio=b.ratio))
+    if args.report:
+        os.makedirs(args.report, exist_ok=True)
+        path = os.path.join(args.report, "bench_frames.json")
+        write_text_atomically(path, dumps(out, indent=1))
+        print(f"report: {path}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "frames", None) is not None:
+        return _bench_frames(args)
     from ..bench import CONFIGS, SAMPLERS, BenchOptions, format_table, run_bench, write_report
     width = getattr(args, "width", None)
     sw = getattr(args, "scalar_width", None)
