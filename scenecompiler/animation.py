@@ -15,7 +15,7 @@
   Mitsuba's ``aov`` integrator), or a Dask job per frame; then the frames report
   (:mod:`scenecompiler.report.frames`).
 
-Everything the model reads is read again at each frame (docs/model.md §4: transforms of lights,
+Everything the model reads is read again at each frame (docs/model.md §6 "Frames": transforms of lights,
 camera and geometry, light and material attributes, camera parameters, mesh points), because each
 frame is a full :func:`scenecompiler.usd.read_opened` at that time code.
 """

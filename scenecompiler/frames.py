@@ -1,4 +1,4 @@
-"""Frame specs and per-frame output paths, in usdrecord's form (``UsdAppUtils.framesArgs``).
+"""Frame specs and per-frame output paths, in usdrecord's form (``UsdAppUtils.framesArgs``; docs/model.md §6, "Frames").
 
 - :func:`parse_frame_spec` -- ``"1:35"``, ``"1:35x2"``, ``"105:101"``, ``"101:104x0.5"``,
   ``"1,5,9"`` (FrameSpecs joined by commas), ``"all"`` (the stage's authored range) ->

@@ -319,3 +319,15 @@ def test_render_frames_on_dask(variant, tmp_path, capsys):
     assert "2 job" in capsys.readouterr().out
     for t in (1, 35):
         assert read_exr(tmp_path / f"d.{t:04d}.exr")[16, 16] == pytest.approx([centre_value(t)] * 3, rel=2e-6)
+
+
+def test_bench_frames_in_place_against_rebuilt(variant, tmp_path, capsys):
+    """bench --frames: both ways in one run; in place must give the rebuilt images exactly."""
+    p = write(tmp_path, scene_text(intensity="{1: 3}", light_xf="{1: (0.5, 2, 0.3)}", cam_xf="{1: (0, 4, 0)}",
+                                   kd="{1: (0.5, 0.5, 0.5), 35: (0.1, 0.2, 0.3)}"), extra=RANGE)
+    assert cli.main(["bench", str(p), "--frames", "1:3", "--width", "16", "--quick",
+                     "--report", str(tmp_path / "b")]) == 0
+    assert "live / rebuild" in capsys.readouterr().out
+    data = json.loads((tmp_path / "b" / "bench_frames.json").read_text())[0]
+    assert data["frames"] == [1.0, 2.0, 3.0] and data["builds"] == 1 and data["updates"] == 2
+    assert data["max_abs_diff"] == 0.0 and data["fps"]["live"] > 0 and data["fps"]["rebuild"] > 0
