@@ -28,13 +28,25 @@ import time as _time
 from dataclasses import dataclass, replace
 from typing import Any, Optional, Sequence
 
+import numpy as np
+from tqdm import tqdm
+
 from . import batch
+from .api import render_model
 from .errors import SceneError
 from .frames import FrameSpec, check_frames, frame_label, frame_paths, parse_frame_spec
-from .load import load_frame, open_scene
+from .load import load_frame, load_scene, open_scene
+from .mitsuba.build import BuildOptions, compile_summary
+from .mitsuba.live import LiveScene
+from .mitsuba.render import write_image
+from .mitsuba.variants import set_variant
+from .mitsuba.xml import write_xml
 from .model import Scene
+from .pipeline import run_validations, validate_job, validate_options
 from .record import ValidationRecord
+from .report.frames import write_frames_report
 from .usd import OpenedStage
+from .validate import ValidationResult, validate_scene
 
 __all__ = ["open_frames", "FrameRender", "render_options", "render_frames", "render_frame_job", "compile_frames",
            "validate_frames", "frame_name"]
@@ -66,9 +78,8 @@ class FrameRender:
     seconds: float = 0.0
 
 
-def render_options(scene: Scene, spp: Optional[int], integrator: Optional[str]):
+def render_options(scene: Scene, spp: Optional[int], integrator: Optional[str]) -> BuildOptions:
     """render's choices (scenecompiler.api.render_file): classic phong_local at 1 spp, physical path at 64."""
-    from .mitsuba.build import BuildOptions
     m = scene.light_model.mode
     if integrator == "phong_local" and m == "physical":
         m = "classic"
@@ -87,7 +98,6 @@ def render_frames(path: str, output: str, frames: str, *, mode: Optional[str] = 
                   workers: Optional[int] = None, scheduler: Optional[str] = None,
                   progress: Optional[bool] = None) -> list[FrameRender]:
     """Render ``path`` at every frame of ``frames`` into ``output`` (a ``#`` pattern); one result per frame."""
-    from .mitsuba.variants import set_variant
     _check_spp(spp)
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
@@ -113,10 +123,6 @@ def render_frames(path: str, output: str, frames: str, *, mode: Optional[str] = 
             out.append(FrameRender(job["time"], job["output"], "job", tuple(rec["features"]), rec["seconds"]))
         return out
 
-    from tqdm import tqdm
-    from .mitsuba.live import LiveScene
-    from .mitsuba.render import write_image
-    import numpy as np
     set_variant(variant)
     live = LiveScene()
     out = []
@@ -133,40 +139,34 @@ def render_frames(path: str, output: str, frames: str, *, mode: Optional[str] = 
 
 
 def render_frame_job(job: dict) -> dict:
-    """One frame of a Dask render: ``scenecompiler.api.render_file`` at ``job['time']`` into
+    """One frame of a Dask render: the scene at ``job['time']`` rendered as ``render`` does into
     ``job['output']``; bad input comes back as ``error`` (not retried)."""
-    from .api import render_file
     o = dict(job["options"])
     t0 = _time.perf_counter()
     try:
-        scene_opts = {k: o.get(k) for k in ("mode", "spp", "width", "height", "camera", "integrator")}
-        res = render_file(job["scene"], job["output"], time=job["time"], variant=o.get("variant") or "auto",
-                          headlight=bool(o.get("headlight")), **scene_opts)
+        scene = load_scene(job["scene"], time=job["time"], mode=o.get("mode"), width=o.get("width"),
+                           height=o.get("height"), camera=o.get("camera"), headlight=bool(o.get("headlight")))
+        res = render_model(scene, job["output"], spp=o.get("spp"), variant=o.get("variant") or "auto",
+                           integrator=o.get("integrator"))
     except SceneError as e:
         return {"frame": job["time"], "error": str(e), "error_type": "SceneError"}
-    from .load import load_scene
-    features = sorted(load_scene(job["scene"], time=job["time"], mode=o.get("mode"), width=o.get("width"),
-                                 height=o.get("height"), camera=o.get("camera"),
-                                 headlight=bool(o.get("headlight"))).features)
-    return {"frame": job["time"], "path": job["output"], "features": features, "variant": res.variant,
+    return {"frame": job["time"], "path": job["output"], "features": sorted(scene.features), "variant": res.variant,
             "seconds": _time.perf_counter() - t0}
 
 
 def compile_frames(path: str, output: str, frames: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
                    width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
-                   variant: str = "auto") -> list[tuple[float, str, list[str], list[str]]]:
+                   variant: str = "auto", progress: Optional[bool] = None) -> list[tuple[float, str, list[str], list[str]]]:
     """Write one Mitsuba XML per frame (``scene.####.xml``); returns (frame, XML path, files written,
     ``--explain`` lines) per frame, the lines only for a frame whose summary differs from the previous
     frame's."""
-    from .mitsuba.build import BuildOptions, compile_summary
-    from .mitsuba.variants import set_variant
-    from .mitsuba.xml import write_xml
     opened, fs = open_frames(path, frames)
     paths = frame_paths(output, fs)
     set_variant(variant)
     out = []
     last: Optional[list[str]] = None
-    for f, p in zip(fs.frames, paths):
+    for f, p in tqdm(list(zip(fs.frames, paths)), desc="compile", unit="frame", file=sys.stderr,
+                     disable=(None if progress is None else not progress), dynamic_ncols=True):
         scene = load_frame(opened, f, mode=mode, width=width, height=height, camera=camera)
         m = scene.light_model.mode
         written = write_xml(scene, p, BuildOptions(mode=m, spp=spp or 1))
@@ -180,12 +180,10 @@ class _FrameValidator:
     """``validate_job``'s validation of one frame from the opened stage, with one LiveScene for all frames."""
 
     def __init__(self, opened: OpenedStage) -> None:
-        from .mitsuba.live import LiveScene
         self.opened = opened
         self.live = LiveScene()
 
-    def __call__(self, job: dict, opts) -> Any:
-        from .validate import validate_scene
+    def __call__(self, job: dict, opts) -> ValidationResult:
         t0 = _time.perf_counter()
         scene = load_frame(self.opened, job["time"], mode=opts.mode, width=opts.width, height=opts.height,
                            camera=opts.camera, headlight=opts.headlight)
@@ -198,9 +196,12 @@ def validate_frames(paths: Sequence[str], frames: str, options: Any = None, *, r
                     progress: Optional[bool] = None) -> list[ValidationRecord]:
     """Validate every frame of every scene: one record per frame (``scene@0001``), in frame order; the
     frames report in ``report`` (worst frame first, the status over all frames)."""
-    from .pipeline import run_validations, validate_job, validate_options
-    from .report.frames import write_frames_report
     opts = validate_options(options)
+    if opts.tol is not None and not (opts.tol >= 0):
+        raise SceneError(f"--tol must be >= 0, got {opts.tol}")
+    _check_spp(opts.spp)
+    if workers is not None and workers < 1:
+        raise SceneError(f"--workers must be >= 1, got {workers}")
     jobs = []
     validators: dict[str, _FrameValidator] = {}
     for path in paths:

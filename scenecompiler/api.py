@@ -21,13 +21,19 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
                 time: Optional[float] = None, variant: str = "auto", integrator: Optional[str] = None,
                 progress: bool = False, headlight: bool = False):
     """Render ``path`` to ``output``; classic mode uses ``phong_local``, physical mode ``path`` by default."""
-    from .mitsuba.build import BuildOptions
-    from .mitsuba.render import render_scene, write_image
-    from .mitsuba.variants import set_variant
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
         raise SceneError("output directory does not exist", file=output)
     scene = load_scene(path, mode=mode, width=width, height=height, camera=camera, time=time, headlight=headlight)
+    return render_model(scene, output, spp=spp, variant=variant, integrator=integrator, progress=progress)
+
+
+def render_model(scene: Scene, output: str, *, spp: Optional[int] = None, variant: str = "auto",
+                 integrator: Optional[str] = None, progress: bool = False):
+    """Render a loaded scene model to ``output`` as :func:`render_file` does (one frame of a Dask render)."""
+    from .mitsuba.build import BuildOptions
+    from .mitsuba.render import render_scene, write_image
+    from .mitsuba.variants import set_variant
     set_variant(variant)
     m = scene.light_model.mode
     if spp is not None and spp < 1:

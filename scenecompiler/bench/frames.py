@@ -21,6 +21,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Optional
 
+import numpy as np
+
+from ..animation import open_frames, render_options
+from ..load import load_frame, load_scene
+from ..mitsuba.build import load_scene as load_mitsuba
+from ..mitsuba.live import LiveScene
+from ..mitsuba.variants import set_variant
+
 __all__ = ["FramesBench", "bench_frames", "format_frames_table"]
 
 
@@ -50,15 +58,9 @@ class FramesBench:
 def bench_frames(path: str, frames: str, *, width: Optional[int] = None, height: Optional[int] = None,
                  spp: Optional[int] = None, variant: str = "auto", repeats: int = 3) -> FramesBench:
     """Measure ``live`` against ``rebuild`` over the frames of ``path`` (module docstring)."""
-    import drjit as dr
-    import numpy as np
-    from ..animation import render_options, open_frames
-    from ..load import load_frame, load_scene
-    from ..mitsuba.build import load_scene as load_mitsuba
-    from ..mitsuba.live import LiveScene
-    from ..mitsuba.variants import set_variant
-    import mitsuba as mi
     v = set_variant(variant)
+    import drjit as dr  # after the variant is set (scenecompiler/mitsuba/variants.py)
+    import mitsuba as mi
     opened, fs = open_frames(path, frames)
 
     def live_pass(keep: bool):

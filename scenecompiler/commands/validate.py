@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import SceneError
 from ..record import ERROR, INCOMPLETE, ValidationRecord, exit_status
 from .render import frames_given
 
@@ -56,9 +55,6 @@ def _validate_frames(args: argparse.Namespace) -> int:
     from ..animation import validate_frames
     from ..report.html import report_status, summary_line
     from ..validate import ValidateOptions
-    for name, v in (("--tol", args.tol), ("--spp", args.spp), ("--workers", args.workers)):
-        if v is not None and (v < 0 if name == "--tol" else v < 1):
-            raise SceneError(f"{name} must be {'>= 0' if name == '--tol' else '>= 1'}, got {v}")
     opts = ValidateOptions(mode=args.mode, spp=args.spp, tol=args.tol, variant=args.variant or "auto",
                            width=args.width, height=args.height, camera=args.camera, global_=args.global_,
                            headlight=args.headlight)

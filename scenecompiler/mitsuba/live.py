@@ -109,22 +109,15 @@ def update_plan(old: BuiltScene, new: BuiltScene, params) -> Optional[list[tuple
         return None
     changes: list[tuple[str, Any]] = []
 
-    def diff(owner_keys: list[str], a: dict, b: dict, owner: str, special=None) -> bool:
+    def diff(prefixes: list[str], a: dict, b: dict) -> bool:
+        """Append the updates from dict ``a`` to ``b`` (traverse keys under ``prefixes``); False: rebuild."""
         la, lb = _leaves(a), _leaves(b)
         if set(la) != set(lb):
             return False
         for leaf, v in lb.items():
             if _same(la[leaf], v):
                 continue
-            if special is not None:
-                got = special(leaf, v)
-                if got is not None:
-                    changes.append(got)
-                    continue
-            for prefix in owner_keys:
-                key = next((k for k in _keys_for(prefix, leaf) if k in params), None)
-                if key is not None:
-                    break
+            key = next((k for prefix in prefixes for k in _keys_for(prefix, leaf) if k in params), None)
             if key is None:
                 return False
             try:
@@ -134,20 +127,20 @@ def update_plan(old: BuiltScene, new: BuiltScene, params) -> Optional[list[tuple
         return True
 
     for pid, d in new.plugins.items():
+        o = old.plugins[pid]
         if not isinstance(d, dict):
-            if d != old.plugins[pid]:
+            if d != o:
                 return None
             continue
-        o = old.plugins[pid]
-        special = None
-        if d.get("type") == "sphere" and f"{pid}.to_world" in params:
-            moved = not (_same(o.get("center"), d.get("center")) and _same(o.get("radius"), d.get("radius")))
-            if moved:
+        if d.get("type") == "sphere" and isinstance(o, dict) and f"{pid}.to_world" in params:
+            # Mitsuba's sphere exposes its centre and radius as one to_world transform
+            placed = ("center", "radius")
+            if not all(_same(o.get(k), d.get(k)) for k in placed):
                 changes.append((f"{pid}.to_world", _sphere_to_world(d["center"], d["radius"])))
-            special = lambda leaf, v: ("", None) if leaf in (("center",), ("radius",)) else None  # noqa: E731
-        if not diff([pid], o, d, pid, special):
+            o = {k: v for k, v in o.items() if k not in placed}
+            d = {k: v for k, v in d.items() if k not in placed}
+        if not diff([pid], o, d):
             return None
-    changes = [c for c in changes if c[0]]
     users: dict[str, list[str]] = {}
     for m in new.meshes:
         users.setdefault(m.bsdf_id, []).append(m.id)
@@ -156,7 +149,7 @@ def update_plan(old: BuiltScene, new: BuiltScene, params) -> Optional[list[tuple
             users.setdefault(d["bsdf"]["id"], []).append(pid)
     for bid, d in new.bsdfs.items():
         # a BSDF shared by several shapes is listed once by mi.traverse, under one of them
-        if not diff([f"{sid}.bsdf" for sid in users.get(bid, [])], old.bsdfs[bid], d, bid):
+        if not diff([f"{sid}.bsdf" for sid in users.get(bid, [])], old.bsdfs[bid], d):
             return None
     if len(old.meshes) != len(new.meshes):
         return None
