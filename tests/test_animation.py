@@ -116,9 +116,11 @@ def test_render_frames_pixel_follows_intensity_and_position(variant, tmp_path, c
     assert "wrote 3 frame(s)" in capsys.readouterr().out
 
 
-def test_in_place_updates_render_as_a_fresh_build(variant, tmp_path):
+@pytest.mark.parametrize("opts", [{}, {"mode": "physical", "integrator": "direct", "spp": 4}], ids=["classic", "physical"])
+def test_in_place_updates_render_as_a_fresh_build(variant, tmp_path, opts):
     """Values mi.traverse reaches (light intensity, material, mesh points, sphere, fov, camera) are updated
-    in the loaded scene, and each frame equals a render of a scene built from scratch at that time."""
+    in the loaded scene, and each frame equals a render of a scene built from scratch at that time
+    (physical: the same sampler seed, so the same Monte Carlo samples)."""
     from scenecompiler.load import load_frame, load_scene, open_scene
     from scenecompiler.mitsuba.build import BuildOptions
     from scenecompiler.mitsuba.live import BUILT, UPDATED, LiveScene
@@ -130,13 +132,13 @@ def test_in_place_updates_render_as_a_fresh_build(variant, tmp_path):
                                           "35: [(-4, 0.5, 4), (4, 0, 4), (4, 0.5, -4), (-4, 0, -4)]}",
                                    ball="{1: (-2, 0.6, -1), 35: (1, 0.6, 1)}"), extra=RANGE)
     opened = open_scene(p)
-    live = LiveScene(BuildOptions())
+    live = LiveScene(BuildOptions(**opts))
     actions = []
     for t in (1.0, 12.0, 35.0):
         scene = load_frame(opened, t, width=24, height=24)
         actions.append(live.set(scene))
         got = np.array(live.render(), dtype=np.float64)[..., :3]
-        fresh = render_scene(load_scene(p, time=t, width=24, height=24), BuildOptions()).image
+        fresh = render_scene(load_scene(p, time=t, width=24, height=24), BuildOptions(**opts)).image
         assert np.allclose(got, fresh, rtol=1e-6, atol=1e-7), t
     assert actions == [BUILT, UPDATED, UPDATED]
     assert {"light0.intensity", "sensor.to_world", "sensor.x_fov", "shape0.vertex_positions",
