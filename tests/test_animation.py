@@ -333,3 +333,13 @@ def test_bench_frames_in_place_against_rebuilt(variant, tmp_path, capsys):
     data = json.loads((tmp_path / "b" / "bench_frames.json").read_text())[0]
     assert data["frames"] == [1.0, 2.0, 3.0] and data["builds"] == 1 and data["updates"] == 2
     assert data["max_abs_diff"] == 0.0 and data["fps"]["live"] > 0 and data["fps"]["rebuild"] > 0
+
+
+@pytest.mark.parametrize("command", ["validate", "compile", "bench"])
+def test_out_of_range_is_exit_2_for_every_command(variant, tmp_path, capsys, command):
+    p = write(tmp_path, scene_text(), extra=RANGE)
+    extra = {"validate": [], "compile": ["-o", str(tmp_path / "s.####.xml")], "bench": ["--quick"]}[command]
+    assert cli.main([command, str(p), "--frames", "34:37", "--width", "8"] + extra) == 2
+    err = capsys.readouterr().err.strip()
+    assert "frame 36 is outside the stage's time-code range 1:35" in err and "\n" not in err
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".xml")]
