@@ -167,9 +167,10 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     variant = set_variant(options.variant)
     integrator = "phong_local" if mode == "classic" else "direct"
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
+    if mode == "physical" or not scene.shapes:
+        live = None  # per-light scenes, or render_scene's background-only path: built at every frame
     if mode == "physical":
-        res = render_per_light(scene, bopts)  # per-light scenes: rebuilt at every frame
-        live = None
+        res = render_per_light(scene, bopts)
     elif live is not None:
         res = _render_live(scene, bopts, live)
     else:
@@ -219,13 +220,12 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":
     """Render ``scene`` with the LiveScene ``live`` (updated in place, or rebuilt); ``compile`` is the
-    update or build time, ``render`` the render (the first frame after a build is rendered twice, as
-    ``render_scene(warmup=True)`` does, so that ``render`` never includes the JIT compilation)."""
+    update or build time, ``render`` the render.  After a build an untimed render comes first, as
+    ``render_scene(warmup=True)`` does; after an in-place update of values ``phong_local`` reads as
+    Python numbers (light parameters, the eye), the timed render includes tracing the new kernel."""
     import drjit as dr
     import mitsuba as mi
-    from .mitsuba.render import RenderResult, render_scene
-    if opts.integrator == "phong_local" and not scene.shapes:
-        return render_scene(scene, opts, warmup=True)  # the background-only path of render_scene
+    from .mitsuba.render import RenderResult
     t0 = time.perf_counter()
     action = live.set(scene, opts)
     t1 = time.perf_counter()

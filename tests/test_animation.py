@@ -343,3 +343,22 @@ def test_out_of_range_is_exit_2_for_every_command(variant, tmp_path, capsys, com
     err = capsys.readouterr().err.strip()
     assert "frame 36 is outside the stage's time-code range 1:35" in err and "\n" not in err
     assert not [f for f in os.listdir(tmp_path) if f.endswith(".xml")]
+
+
+def test_geometry_that_vanishes_and_returns(variant, tmp_path):
+    """Animated visibility: frame 2 has no shapes (the background-only path), frame 3 has them again
+    (a rebuild): every frame validates and renders what the stage shows at that time."""
+    from scenecompiler.animation import render_frames, validate_frames
+    from scenecompiler.validate import ValidateOptions
+    text = scene_text(intensity="{1: 2}", light_xf="{1: (0, 2, 0)}", cam_xf="{1: (0, 4, 0)}")
+    text = text.replace('def Xform "W" {', 'def Xform "W" {\n  def Xform "Geo" {\n'
+                        '  token visibility.timeSamples = {1: "inherited", 2: "invisible", 3: "inherited"}', 1)
+    text = text.replace('  def SphereLight "Key"', '  }\n  def SphereLight "Key"', 1)
+    p = write(tmp_path, text, extra=RANGE)
+    recs = validate_frames([str(p)], "1:3", ValidateOptions(width=17, height=17), progress=False)
+    assert [r.status for r in recs] == [PASS, PASS, PASS]
+    res = render_frames(str(p), str(tmp_path / "g.####.exr"), "1:3", width=17, height=17, progress=False)
+    imgs = [read_exr(r.path) for r in res]
+    assert imgs[0][8, 8] == pytest.approx([0.5 * 2.0] * 3, rel=2e-6)   # kd * C * L.N, light straight above
+    assert np.all(imgs[1] == 0.0)                                       # nothing to see: the background
+    assert np.array_equal(imgs[2], imgs[0])
