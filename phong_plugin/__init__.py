@@ -9,6 +9,8 @@ Plugins (registered by :func:`register` for the active variant):
 - Emitters ``phong_point``, ``phong_spot``, ``phong_directional``
   (:mod:`phong_plugin.emitters`): physical emitters for Mitsuba's own
   integrators that also carry the classic light parameters (docs/model.md §2).
+- Emitter ``phong_distant`` (:mod:`phong_plugin.distant`): a distant light of finite angular
+  size (UsdLux DistantLight with angle > 0), a cone of directions of constant radiance.
 - Integrator ``phong_local`` (:mod:`phong_plugin.integrator`): the classic
   local-illumination model of docs/model.md §2, deterministic over all lights.
 
@@ -26,7 +28,7 @@ __all__ = ["register", "PLUGINS"]
 
 PLUGINS = {
     "bsdf": ("phong",),
-    "emitter": ("phong_point", "phong_spot", "phong_directional"),
+    "emitter": ("phong_point", "phong_spot", "phong_directional", "phong_distant"),
     "integrator": ("phong_local",),
 }
 
@@ -46,8 +48,8 @@ def register() -> None:
         raise RuntimeError("phong_plugin.register(): set a Mitsuba variant first (mi.set_variant)")
     if variant in _registered_for:
         return
-    from . import bsdf, emitters, integrator
+    from . import bsdf, distant, emitters, integrator
 
-    for mod in (bsdf, emitters, integrator):
+    for mod in (bsdf, emitters, distant, integrator):
         mod.register()
     _registered_for.add(variant)

@@ -22,6 +22,7 @@ Classes
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal, Optional, Union
 
@@ -238,6 +239,12 @@ class Light:
     cutoff_angle: spot cone half-angle theta in degrees (180: no cone);
     spot_exponent: alpha; softness: UsdLux shaping:cone:softness in [0, 1].
     area: the USD area light this point light approximates, if any.
+    angle: a directional light's angular diameter in degrees (UsdLux DistantLight inputs:angle,
+    clamped to [0, 360]; theta_max = angle / 2); ``color`` is then its illuminance E
+    (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
+    uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
+    ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
+    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint``.
     """
 
     prim_path: str
@@ -255,6 +262,9 @@ class Light:
     spot_exponent: float = 0.0
     softness: float = 0.0
     area: Optional[AreaSource] = None
+    angle: float = 0.0
+    ies_file: Optional[str] = None
+    focus_tint: Optional[RGB] = None
 
     @property
     def diffuse_color(self) -> RGB:
@@ -263,6 +273,16 @@ class Light:
     @property
     def specular_color(self) -> RGB:
         return self.color if self.specular is None else self.specular
+
+
+def distant_size_factor(theta_max: float) -> float:
+    """UsdLux's DistantLight sizeFactor (docs/model.md §4.2) for half-angle ``theta_max`` (radians):
+    1 at 0; pi sin^2(theta_max) up to 90 degrees; pi (2 - sin^2(theta_max)) above (the integral of
+    |cos| over the cone), so E = L * sizeFactor."""
+    if theta_max <= 0.0:
+        return 1.0
+    s2 = math.sin(theta_max) ** 2
+    return math.pi * s2 if theta_max <= math.pi / 2 else math.pi * (2.0 - s2)
 
 
 @dataclass(frozen=True)

@@ -76,6 +76,7 @@ def distant_light(name: str, rotate=(-45, 30, 0), color=(1, 1, 1), intensity=1.0
     {{
         color3f inputs:color = {_v(color)}
         float inputs:intensity = {intensity}
+        float inputs:angle = 0  # an ideal directional light: illuminance E = intensity (docs/model.md §4.2)
         float3 xformOp:rotateXYZ = {_v(rotate)}
         uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]
     }}

@@ -75,6 +75,7 @@ def SphereLight "S" (prepend apiSchemas = ["ShapingAPI"]) {
 def test_distant_light_direction(tmp_path):
     L, _ = lights(tmp_path, """
 def DistantLight "D" { float inputs:intensity = 2
+    float inputs:angle = 0
     float xformOp:rotateY = 90
     uniform token[] xformOpOrder = ["xformOp:rotateY"] }
 """)
@@ -229,3 +230,55 @@ def SphereLight "S" (prepend apiSchemas = ["ShapingAPI"]) { float inputs:radius 
     with pytest.raises(SceneError) as ei:
         read_stage(p)
     assert ei.value.prim == "/S" and ei.value.attribute == "inputs:shaping:cone:angle"
+
+
+def test_distant_light_angle_and_normalize_usdlux(tmp_path):
+    """docs/model.md §4.2: E = L * sizeFactor (normalize off), E = intensity (normalize on), angle 0: E = L."""
+    L, _ = lights(tmp_path, """
+def DistantLight "Off" { float inputs:intensity = 300
+    float inputs:angle = 5 }
+def DistantLight "On" { float inputs:intensity = 3
+    float inputs:angle = 5
+    bool inputs:normalize = 1 }
+def DistantLight "Zero" { float inputs:intensity = 2
+    float inputs:angle = 0 }
+def DistantLight "Default" { float inputs:intensity = 1 }
+def DistantLight "Wide" { float inputs:intensity = 1
+    float inputs:angle = 240 }
+""")
+    # hand-computed: pi * sin^2(2.5 deg) = 0.0059774; 240 deg: theta_max 120, pi (2 - sin^2 120) = 1.25 pi
+    assert L["/Off"].color[0] == pytest.approx(300 * math.pi * math.sin(math.radians(2.5)) ** 2, rel=1e-12)
+    assert L["/Off"].color[0] == pytest.approx(1.79321, rel=1e-5)  # 300 / 1.7932 = 167: the old rule's excess
+    assert L["/Off"].angle == 5.0
+    assert L["/On"].color == (3.0, 3.0, 3.0)
+    assert L["/Zero"].color == (2.0, 2.0, 2.0) and L["/Zero"].angle == 0.0
+    assert L["/Default"].angle == pytest.approx(0.53)  # the UsdLux fallback
+    assert L["/Default"].color[0] == pytest.approx(math.pi * math.sin(math.radians(0.265)) ** 2, rel=1e-6)
+    assert L["/Wide"].color[0] == pytest.approx(1.25 * math.pi, rel=1e-12)
+
+
+def test_light_attributes_read_at_time(tmp_path):
+    """Time-sampled intensity, angle, normalize and shaping are read at --time (docs/model.md §6, Time)."""
+    body = """
+def DistantLight "Sun" {
+    float inputs:intensity.timeSamples = { 1: 2, 10: 20 }
+    float inputs:angle.timeSamples = { 1: 0, 10: 10 }
+    bool inputs:normalize.timeSamples = { 1: 0, 10: 1 }
+}
+def RectLight "Panel" (prepend apiSchemas = ["ShapingAPI"]) {
+    float inputs:intensity = 1
+    float inputs:shaping:cone:angle.timeSamples = { 1: 170, 10: 10 }
+    float inputs:shaping:focus.timeSamples = { 1: 0, 10: 5 }
+    bool inputs:normalize.timeSamples = { 1: 0, 10: 1 }
+    float inputs:width = 2
+}
+"""
+    L1, sc1 = lights(tmp_path, body, time=1.0)
+    L10, sc10 = lights(tmp_path, body, time=10.0)
+    assert sc1.time_code == 1.0 and sc10.time_code == 10.0
+    assert L1["/Sun"].color == (2.0, 2.0, 2.0) and L1["/Sun"].angle == 0.0
+    assert L10["/Sun"].color == (20.0, 20.0, 20.0) and L10["/Sun"].angle == 10.0  # normalize on: E = 20
+    assert L1["/Panel"].cutoff_angle == 170.0 and L10["/Panel"].cutoff_angle == 10.0
+    assert L1["/Panel"].spot_exponent == 0.0 and L10["/Panel"].spot_exponent == 5.0
+    assert L1["/Panel"].area.radiance == (1.0, 1.0, 1.0)
+    assert L10["/Panel"].area.radiance == (0.5, 0.5, 0.5)  # normalized by its area 2 x 1

@@ -25,7 +25,8 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
+from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh,
+                     distant_size_factor)
 
 CLASSIC_INTEGRATOR = "phong_local"
 PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
@@ -239,8 +240,15 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
     """A ``phong_point`` / ``phong_spot`` / ``phong_directional`` emitter (docs/model.md §2, §4).
 
     In physical mode the attenuation modes are dropped (docs/model.md §3: the
-    physical falloff is inverse-square) and the OpenGL colours are not used.
+    physical falloff is inverse-square) and the OpenGL colours are not used; a directional light
+    with angle > 0 is a ``phong_distant`` cone of radiance L = E / sizeFactor(angle / 2)
+    (docs/model.md §4.2; ``light.color`` is the illuminance E).
     """
+    if mode == "physical" and light.kind == "directional" and light.angle > 0.0:
+        half = min(light.angle / 2.0, 180.0)
+        L = np.asarray(light.color, np.float64) / distant_size_factor(math.radians(half))
+        return {"type": "phong_distant", "direction": list(map(float, light.direction)), "radiance": _rgb(L),
+                "half_angle": float(half)}
     d: dict[str, Any] = {"type": f"phong_{light.kind}", "intensity": _rgb(light.color)}
     if light.kind == "directional":
         d["direction"] = list(map(float, light.direction))
@@ -407,8 +415,10 @@ def load_scene_dict(d: dict):
         em = mi.load_dict(emitter) if emitter is not None else None
         d[key] = mesh_object(mesh, bsdfs[mat_key], em, shape_id=key)
     mscene = mi.load_dict(d)
+    from phong_plugin.distant import attach_scene as attach_distant
     from phong_plugin.emitters import attach_scene
     attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
+    attach_distant(mscene)
     return mscene
 
 

@@ -71,6 +71,8 @@ Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
 - Li = C_i / d^2 * spot_i for point/spot lights (C_i = light.color, the
   radiant intensity; attenuation modes and Cd/Cs/Ca are classic-only and
   ignored), C_i for directional lights (irradiance); the same d = 0 rule.
+- Energy rule (docs/model.md §3): where kd + ks > 1 in a channel, kd and ks are both scaled by
+  1/(kd + ks) in that channel (:func:`energy_scaled`) before f is formed.
 - f = 0 unless wi.N > 0 and wo.N > 0; two-sided (light_model.two_sided)
   first flips N where wo.N < 0.
 - e is added as emitted radiance where wo.N > 0 (or everywhere when
@@ -369,6 +371,15 @@ def blinn_normalisation(n: np.ndarray) -> np.ndarray:
     return (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (np.exp2(-0.5 * n) + n))
 
 
+def energy_scaled(kd: np.ndarray, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The physical BSDF's energy rule (docs/model.md §3): per channel, where kd + ks > 1 both are
+    scaled by 1 / (kd + ks), so kd' + ks' = 1 there; channels with kd + ks <= 1 are unchanged."""
+    kd = np.asarray(kd, np.float64)
+    ks = np.asarray(ks, np.float64)
+    s = 1.0 / np.maximum(kd + ks, 1.0)
+    return kd * s, ks * s
+
+
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
     lm = scene.light_model
     wo = view_vectors(scene.camera, P)
@@ -377,7 +388,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         N = np.where(front[:, None], N, -N)
         front = np.ones_like(front)
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
-    specular = bool(np.any(m.ks != 0))
+    kd, ks = energy_scaled(m.kd, m.ks)
+    specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
     norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
     for light in scene.lights:
@@ -393,7 +405,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         cos_i = _dot(wi, N)
         active = front & (cos_i > 0) & (factor != 0)
         active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests)
-        f = np.broadcast_to(m.kd / math.pi, P.shape)
+        f = np.broadcast_to(kd / math.pi, P.shape)
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
             base = 2.0 * cos_i * _dot(N, wo) - _dot(wi, wo)
@@ -401,7 +413,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
                 H = wi + wo
                 hn = np.sqrt(_dot(H, H))
                 base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
-            f = f + m.ks * (norm * _powered(base, m.n))[:, None]
+            f = f + ks * (norm * _powered(base, m.n))[:, None]
         term = f * (cos_i * active)[:, None] * C
         Lo += _scale(factor, term)
     return Lo

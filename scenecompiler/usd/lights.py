@@ -6,7 +6,7 @@ A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 |---|---|
 | SphereLight, treatAsPoint = true or inputs:radius = 0 | point light at the origin of its transform |
 | ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness; axis = the light's world -Z |
-| DistantLight | directional, direction = the light's world -Z (travel direction) |
+| DistantLight | directional, direction = the light's world -Z (travel direction); ``color`` = the illuminance E of docs/model.md §4.2 (normalize on: C; off: C * sizeFactor(angle / 2)), ``angle`` kept (> 0: a cone source in physical mode) |
 | DomeLight / DomeLight_1 without texture | adds C to the ambient A (summed over dome lights) |
 | DomeLight with inputs:texture:file | ignored (listed with the reason) |
 | SphereLight radius > 0, RectLight, DiskLight, CylinderLight | a point (or spot) light at the light's centre with ``area`` = an :class:`AreaSource`; listed in Scene.approximations |
@@ -46,7 +46,7 @@ from typing import Optional
 import numpy as np
 from pxr import Usd, UsdLux
 
-from ..model import ATTENUATION_MODES, AreaSource, Light, rgb
+from ..model import ATTENUATION_MODES, AreaSource, Light, distant_size_factor, rgb
 from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
@@ -177,6 +177,42 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
     return kw
 
 
+def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tuple[float, np.ndarray]:
+    """(angle in degrees, illuminance E) of a DistantLight (docs/model.md §4.2).
+
+    theta_max = clamp(angle / 2, 0, 180 degrees).  normalize off: ``C`` (colour * intensity *
+    2^exposure) is the radiance L of the source disc and E = L * sizeFactor(theta_max); normalize
+    on: E = C.  sizeFactor = 1 at theta_max = 0 (so angle 0 gives E = C either way).
+    """
+    attr = UsdLux.DistantLight(prim).GetAngleAttr()
+    angle = ctx.get(prim, attr, legacy="angle")
+    angle = 0.53 if angle is None else float(angle)
+    if angle < 0.0:
+        raise ctx.error(f"angle must be >= 0 degrees, got {angle:g}", prim, attr.GetName())
+    angle = min(angle, 360.0)
+    api = UsdLux.LightAPI(prim)
+    if ctx.get(prim, api.GetNormalizeAttr(), legacy="normalize"):
+        return angle, C
+    return angle, C * distant_size_factor(math.radians(angle / 2.0))
+
+
+def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
+    """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
+    what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
+    sh = UsdLux.ShapingAPI(prim)
+    ies = sh.GetShapingIesFileAttr()
+    path = None
+    if ies and ies.HasAuthoredValue():
+        v = ies.Get(ctx.time)
+        path = (getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else ""
+        path = path or None
+    tint = None
+    ta = sh.GetShapingFocusTintAttr()
+    if ta and ta.HasAuthoredValue():
+        tint = _t(rgb(ctx.get(prim, ta)))
+    return path, tint
+
+
 def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     sh = UsdLux.ShapingAPI(prim)
     ang_attr = sh.GetShapingConeAngleAttr()
@@ -250,13 +286,15 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) 
         return None, light_color(ctx, prim)
 
     C = light_color(ctx, prim)
+    ies, tint = _ies_and_tint(ctx, prim)
     if type_name == "DistantLight":
-        ang = UsdLux.DistantLight(prim).GetAngleAttr()
-        if ang and ang.HasAuthoredValue() and float(ang.Get(ctx.time) or 0.0) > 0.0:
-            ctx.ignore(prim, "inputs:angle", "a DistantLight's angular size is not modelled: an ideal "
-                       "directional light is used", warn=False)
-        kw = _phong_attrs(ctx, prim, C, directional=True)
-        return Light(path, "directional", color=_t(C), direction=_t(_vec(M, (0.0, 0.0, -1.0))), **kw), None
+        angle, E = distant_illuminance(ctx, prim, C)
+        kw = _phong_attrs(ctx, prim, E, directional=True)
+        if _shaping(ctx, prim) is not None:
+            ctx.ignore(prim, "ShapingAPI", "shaping on a DistantLight has no meaning for a source at infinity "
+                       "(ignored)", warn=False)
+        return Light(path, "directional", color=_t(E), direction=_t(_vec(M, (0.0, 0.0, -1.0))), angle=angle,
+                     ies_file=ies, focus_tint=tint, **kw), None
 
     kw = _phong_attrs(ctx, prim, C, directional=False)
     position = _t(M[:3, 3])
@@ -300,8 +338,9 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) 
                         f"matching area emitter")
     if shaping is not None:
         return Light(path, "spot", color=_t(C), position=position, direction=_t(_vec(M, (0.0, 0.0, -1.0))),
-                     area=area, **shaping, **kw), None
-    return Light(path, "point", color=_t(C), position=position, area=area, **kw), None
+                     area=area, ies_file=ies, focus_tint=tint, **shaping, **kw), None
+    return Light(path, "point", color=_t(C), position=position, area=area, ies_file=ies, focus_tint=tint,
+                 **kw), None
 
 
 def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,

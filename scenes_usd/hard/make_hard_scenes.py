@@ -220,6 +220,7 @@ def distant(travel, name="Sun", intensity=1.0, color=(1, 1, 1)) -> str:
     {{
         color3f inputs:color = {_v(color)}
         float inputs:intensity = {_f(intensity)}
+        float inputs:angle = 0
 {_indent(frame(travel))}
     }}
 '''
