@@ -254,26 +254,19 @@ def default_spp(scene: Scene) -> int:
 
 
 def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
-    """The part of a physical scene the float64 reference models: delta lights (point, spot,
-    directional) and emission.  USD area lights and the DomeLight environment are left out of the
-    validation render and reference (they need integrals over area and solid angle that the
-    direct-lighting reference does not do) and named in the notes."""
+    """The part of a physical scene the deterministic per-light render can be compared on: delta
+    lights (point, spot, ideal directional) and emission as seen.  What the reference does not model
+    (``reference.coverage.left_out``) and the extended sources it models but whose render is a Monte
+    Carlo estimate (``reference.coverage.extended_sources``: area lights, DistantLights with angle,
+    the DomeLight) are left out of this render and reference, and named in the notes."""
     from dataclasses import replace
     from .model import BLACK
-    notes = []
-    kept = tuple(l for l in scene.lights if l.area is None)
-    for l in scene.lights:
-        if l.area is not None:
-            notes.append(f"{l.prim_path}: area light ({l.area.kind}) not validated in physical mode: the "
-                         "reference computes direct lighting from delta lights only")
-    lm = scene.light_model
-    if any(m.has_emission for m in scene.materials):
-        notes.append("emission is validated as seen directly; the light emissive surfaces cast on others is "
-                     "not in the direct-lighting reference")
-    if any(c != 0 for c in lm.ambient):
-        notes.append("DomeLight environment not validated in physical mode (not in the direct-lighting reference)")
-        lm = replace(lm, ambient=BLACK)
-    return replace(scene, lights=kept, light_model=lm), notes
+    from .reference.coverage import extended_sources, left_out
+    notes = [f"not in the reference: {item}" for item in left_out(scene, "physical")]
+    notes += [f"{item}: in the reference, but its render is a Monte Carlo estimate: not in the deterministic "
+              "comparison" for item in extended_sources(scene, "physical")]
+    kept = tuple(l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0))
+    return replace(scene, lights=kept, light_model=replace(scene.light_model, ambient=BLACK)), notes
 
 
 def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":

@@ -332,8 +332,12 @@ def test_physical_direct_lighting_point_directional_and_back_face():
     # p = (0.5, 0.5, 0): wi = (1, 0, 2)/sqrt5, d^2 = 5, wo = -forward = (0, 0, 1); R(wi).wo = 2/sqrt5
     cos = 2 / math.sqrt(5)
     f = kd / math.pi + ks * (n + 2) / (2 * math.pi) * (2 / math.sqrt(5)) ** n
-    lo = f * cos * 2.0 / 5.0          # attenuation 'linear' and ambient are classic-only: ignored
-    np.testing.assert_allclose(pixel(img, 2, 1), [lo + 0.01, lo, lo], rtol=1e-12)
+    lo = f * cos * 2.0 / 5.0          # attenuation 'linear' and the ambient term are classic-only: ignored
+    # The DomeLight (A = 1) is a constant environment of radiance 1 in physical mode (docs/model.md §3; the
+    # reference once dropped it): on the unoccluded plane seen head-on (R(wo) = N) it adds kd * 1 and
+    # ks * (n+2)/(2 pi) * integral cos^n cos dw = ks * 1 exactly.
+    dome = kd + ks
+    np.testing.assert_allclose(pixel(img, 2, 1), [lo + 0.01 + dome, lo + dome, lo + dome], rtol=1e-12)
     sun = Light("/Sun", "directional", color=(3.0, 3.0, 3.0), direction=(-1.0, 0.0, -2.0))
     img_d = reference_image(scene([sun], m), mode="physical")
     np.testing.assert_allclose(pixel(img_d, 0, 0), [f * cos * 3.0 + 0.01, f * cos * 3.0, f * cos * 3.0],

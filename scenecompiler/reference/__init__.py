@@ -7,6 +7,10 @@ Pure numpy, written from docs/model.md: it never imports phong_plugin or Mitsuba
 - :mod:`.shading` -- the classic (docs/model.md §2) and physical direct-light (docs/model.md §3)
   models at given points; documents the d = 0 rule and the spot softness rule.
 - :mod:`.image`   -- :func:`reference_image` and :func:`shade_points`.
+- :mod:`.area`, :mod:`.irradiance`, :mod:`.quadrature` -- extended sources in physical mode (area
+  lights, DistantLights with angle, the DomeLight): closed forms, quadrature with shadow rays and a
+  per-pixel error estimate.
+- :mod:`.coverage` -- what the reference models and what it leaves out (docs/model.md §5).
 """
 from __future__ import annotations
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import Scene
+from . import area
 from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, triangle_budget_check
 from .shading import shade
@@ -46,7 +47,8 @@ def _mode(scene: Scene, mode: Optional[str]) -> str:
 
 
 def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
-                    shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+                    shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
+                    with_error: bool = False, order: Optional[int] = None):
     """The float64 model image of ``scene``: (H, W, 3), row 0 at the top.
 
     spp: samples per pixel, a perfect square N^2 (the stratum centres of
@@ -54,6 +56,11 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     mode: 'classic' (docs/model.md §2) or 'physical' (docs/model.md §3, direct light
     only); default ``scene.light_model.mode``.  Raises SceneError when the
     meshes are too big for the BVH-free caster (``max_tests``).
+    Physical mode: camera rays that reach an area light's surface first see its emitting side
+    (L) or its black back; rays that hit nothing see the DomeLight radiance (``.area``).
+    with_error: return (image, error) where error (H, W, 3) is the per-pixel quadrature error
+    estimate of the extended sources (|I_2n - I_n|, 0 where the model is exact); order: their
+    quadrature order n (default ``area.DEFAULT_ORDER``).
     """
     mode = _mode(scene, mode)
     cam = scene.camera
@@ -66,6 +73,10 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     rows = max(1, _CHUNK_SAMPLES // (w * spp))
     bg = np.asarray(scene.light_model.background, np.float64)
     out = np.empty((h, w, 3))
+    err_img = np.zeros((h, w, 3))
+    srcs = area.sources(scene) if mode == "physical" else []
+    if mode == "physical" and any(c != 0 for c in scene.light_model.ambient):
+        bg = bg + np.asarray(scene.light_model.ambient, np.float64)  # the dome, seen by rays that escape
 
     def rows_block(y0: int) -> None:
         # Per-pixel work only, so chunking changes no value: film coordinates as film_samples()
@@ -80,12 +91,20 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
         hits = cast(scene, o, d, t_min=0.0, t_max=rays.t_max.reshape(-1), max_tests=max_tests)
         val = np.empty((o.shape[0], 3))
         val[:] = bg
+        err = np.zeros((o.shape[0], 3))
         hit = hits.hit
+        if srcs:
+            t_src, seen = area.camera_hits(srcs, o, d, rays.t_max.reshape(-1))
+            on_src = t_src < hits.t
+            val[on_src] = seen[on_src]
+            hit = hit & ~on_src
         if hit.any():
-            val[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit], hits.material_index[hit],
-                             mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests,
-                             uvs=None if hits.uv is None else hits.uv[hit])
+            val[hit], err[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit],
+                                       hits.material_index[hit], mode=mode, shadow_epsilon=shadow_epsilon,
+                                       max_tests=max_tests, uvs=None if hits.uv is None else hits.uv[hit],
+                                       with_error=True, order=order)
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
+        err_img[y0:y1] = err.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 
     starts = list(range(0, h, rows))
     workers = min(len(starts), _threads())
@@ -98,7 +117,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
         with ThreadPoolExecutor(max_workers=workers) as pool:
             for f in [pool.submit(rows_block, y0) for y0 in starts]:
                 f.result()
-    return out
+    return (out, err_img) if with_error else out
 
 
 def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,

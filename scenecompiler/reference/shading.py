@@ -77,9 +77,9 @@ Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
   first flips N where wo.N < 0.
 - e is added as emitted radiance where wo.N > 0 (or everywhere when
   two-sided), as a one-sided Mitsuba area emitter would show it.
-- Area sources (``light.area``) are not integrated: the light is treated as
-  the point light the model holds; DomeLight radiance (ambient A) is
-  dropped (no environment integration).
+- Extended sources (area lights, DistantLights with angle > 0, the DomeLight radiance A) are
+  integrated by :mod:`.area` (closed forms and quadrature with shadow rays, with an error
+  estimate); their own surfaces block the delta lights' shadow rays, as in the render.
 """
 from __future__ import annotations
 
@@ -90,6 +90,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
+from . import area
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .texture import lookup
@@ -189,8 +190,9 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     return L, np.where(zero, 0.0, d)
 
 
-def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> np.ndarray:
-    """(K,) bool: the light is unblocked (only tested where ``active``)."""
+def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests, extra=None) -> np.ndarray:
+    """(K,) bool: the light is unblocked (only tested where ``active``).  ``extra``: an optional
+    occluded(o, d, tmin, tmax) for blockers that are not scene shapes (area lights' own surfaces)."""
     vis = np.ones(P.shape[0], bool)
     if d is not None:
         active = active & (d > 0)
@@ -202,11 +204,15 @@ def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> 
         o = P + eps * N
         tmax = np.inf if d is None else np.maximum(d - eps, eps)
         blocked = occluded(scene.shapes, o, L, t_min=eps, t_max=tmax, max_tests=max_tests)
+        if extra is not None:
+            blocked |= extra(o, L, eps, tmax)
         return ~(blocked & active)
     idx = np.nonzero(active)[0]
     o = P[idx] + eps * N[idx]
     tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
     blocked = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
+    if extra is not None:
+        blocked |= extra(o, L[idx], eps, tmax)
     vis[idx] = ~blocked
     return vis
 
@@ -257,13 +263,15 @@ class _MaterialArrays:
 def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: np.ndarray, *,
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
-          uvs: Optional[np.ndarray] = None) -> np.ndarray:
+          uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
     ``materials`` (default ``scene.materials``).  mode: 'classic' or
     'physical' (default ``scene.light_model.mode``).  uvs: (K, 2) texture
-    coordinates, needed where a point's material is textured.
+    coordinates, needed where a point's material is textured.  with_error: return
+    (colour, error estimate) where the error is the quadrature estimate of the extended
+    sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order.
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -285,9 +293,11 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     mode = scene.light_model.mode if mode is None else mode
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     if mode == "classic":
-        return _classic(scene, P, N, m, eps, max_tests)
+        out = _classic(scene, P, N, m, eps, max_tests)
+        return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
-        return _physical(scene, P, N, m, eps, max_tests)
+        out, err = _physical(scene, P, N, m, eps, max_tests, order)
+        return (out, err) if with_error else out
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
 
@@ -380,8 +390,11 @@ def energy_scaled(kd: np.ndarray, ks: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return kd * s, ks * s
 
 
-def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
+def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
+              order: Optional[int] = None) -> tuple[np.ndarray, np.ndarray]:
     lm = scene.light_model
+    srcs = area.sources(scene)
+    extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
     wo = view_vectors(scene.camera, P)
     front = _dot(N, wo) > 0
     if lm.two_sided:
@@ -393,6 +406,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     blinn_any = bool(m.blinn.any())
     norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
     for light in scene.lights:
+        if light.area is not None or (light.kind == "directional" and light.angle > 0.0):
+            continue  # an extended source: integrated by .area below
         wi, d = _light_geometry(light, P, N)
         C = np.asarray(light.color, np.float64)
         if d is None:
@@ -404,7 +419,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             factor = _safe_mul(factor, spot_factor(light, wi))
         cos_i = _dot(wi, N)
         active = front & (cos_i > 0) & (factor != 0)
-        active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests)
+        active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests, extra)
         f = np.broadcast_to(kd / math.pi, P.shape)
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
@@ -416,4 +431,10 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             f = f + ks * (norm * _powered(base, m.n))[:, None]
         term = f * (cos_i * active)[:, None] * C
         Lo += _scale(factor, term)
-    return Lo
+    err = np.zeros_like(Lo)
+    if srcs:
+        sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
+        add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
+                               srcs=srcs)
+        Lo = Lo + add
+    return Lo, err

@@ -1,0 +1,383 @@
+"""Direct light from extended sources in the physical reference (float64, numpy only).
+
+docs/model.md §3, §4.2: every UsdLux light is light transport.  The sources here are the ones
+that are not delta lights:
+
+| source | from the model | emits |
+|---|---|---|
+| rect, disk | ``Light.area`` kind rect / disk | radiance L along the light's -Z only |
+| sphere | ``Light.area`` kind sphere | L from its whole outer surface |
+| cylinder | ``Light.area`` kind cylinder (axis X) | L from its side, no end caps |
+| cone | a directional ``Light`` with angle > 0 | L = E / sizeFactor(theta_max) from every direction within theta_max of the source |
+| dome | ``light_model.ambient`` in physical mode | a constant environment of radiance L = A |
+
+Outgoing radiance at a point p (normal N, view direction wo) from one source, with the
+energy-scaled kd, ks of docs/model.md §3 (the caller scales them)::
+
+    L_o = L * [ kd/pi * D + ks * c_n * S ]
+    D = integral max(0, N.w) V(p, w) dw,   S = integral lobe(w) max(0, N.w) V(p, w) dw
+
+c_n = (n+2)/(2 pi) (Phong, lobe = max(0, R(w).wo)^n) or the Blinn normalisation of
+:func:`..shading.blinn_normalisation` (lobe = max(0, N.H)^n); V is the visibility of the source
+along w, traced as float64 shadow rays against the scene's shapes and the other sources' own
+surfaces (Mitsuba renders an area light as an opaque black shape that emits).  Surface sources
+are integrated over their area (dw = cos_l dA / d^2), the sphere over its visible cap and the cone
+over its directions, the dome over the hemisphere of N, each with the rules of :mod:`.quadrature`.
+
+Closed forms where they are exact (:mod:`.irradiance`): for the rect (Lambert's formula with
+horizon clipping), the sphere and the cone (every horizon case) and the dome (pi), D is computed as
+the closed form plus the quadrature of (V - 1) max(0, N.w): exact wherever nothing occludes the
+source, quadrature only in the penumbra.  Each integral is evaluated at orders n and 2n; the
+2n value is returned and |I_2n - I_n| (times the material factors) is the per-pixel error
+estimate.
+
+A surface source seen directly (by a camera ray) shows L on its emitting side and 0 on the other
+(its black BSDF): :func:`camera_hits`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import Disk, Material, Rectangle, Scene, Sphere, TriangleMesh
+from . import irradiance, quadrature
+from .caster import DEFAULT_MAX_TESTS, intersect, occluded
+
+#: Default quadrature order n (the estimate compares n with 2n per dimension).
+DEFAULT_ORDER = 8
+#: (points x nodes) per block: bounds the (block, nodes, 3) float64 temporaries to a few MB.
+_BLOCK_ELEMENTS = 1 << 17
+_BLACK = Material(name="__area_light__", ka=(0.0, 0.0, 0.0), kd=(0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class Source:
+    """One extended source in world space (module docstring)."""
+
+    prim_path: str
+    kind: str
+    radiance: tuple[float, float, float]
+    frame: Optional[np.ndarray] = None      # 4x4 rigid (rect, disk, sphere, cylinder)
+    width: float = 0.0
+    height: float = 0.0
+    radius: float = 0.0
+    length: float = 0.0
+    toward: Optional[np.ndarray] = None     # unit direction toward the source (cone)
+    half_angle: float = 0.0                 # radians (cone)
+
+    @property
+    def center(self) -> np.ndarray:
+        return np.asarray(self.frame[:3, 3], np.float64)
+
+    def axis(self, i: int) -> np.ndarray:
+        return np.asarray(self.frame[:3, i], np.float64)
+
+
+def size_factor(theta_max: float) -> float:
+    """UsdLux DistantLight sizeFactor (docs/model.md §4.2): pi sin^2 up to 90 degrees,
+    pi (2 - sin^2) above, 1 at 0."""
+    if theta_max <= 0.0:
+        return 1.0
+    s2 = math.sin(theta_max) ** 2
+    return math.pi * s2 if theta_max <= math.pi / 2 else math.pi * (2.0 - s2)
+
+
+def sources(scene: Scene) -> list[Source]:
+    """The extended sources of ``scene`` in physical mode (module docstring's table)."""
+    out: list[Source] = []
+    for light in scene.lights:
+        a = light.area
+        if a is not None:
+            out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
+                              frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
+                              radius=a.radius, length=a.length))
+        elif light.kind == "directional" and light.angle > 0.0:
+            theta = math.radians(min(light.angle / 2.0, 180.0))
+            d = np.asarray(light.direction, np.float64)
+            nd = float(np.linalg.norm(d))
+            if not nd > 0:
+                raise SceneError("directional light direction has no length", prim=light.prim_path)
+            L = np.asarray(light.color, np.float64) / size_factor(theta)
+            out.append(Source(light.prim_path, "cone", tuple(float(x) for x in L), toward=-d / nd, half_angle=theta))
+    A = scene.light_model.ambient
+    if any(c != 0 for c in A):
+        out.append(Source("DomeLight", "dome", tuple(float(x) for x in A)))
+    return out
+
+
+def has_sources(scene: Scene) -> bool:
+    return bool(sources(scene))
+
+
+# -- the sources' own surfaces: occluders and what camera rays see ------------------------------
+
+def proxy_shape(s: Source):
+    """The model shape of a surface source (rect, disk, sphere), or None (cylinder, cone, dome)."""
+    if s.kind == "rect":
+        return Rectangle(s.prim_path, tuple(s.center), tuple(s.axis(0) * s.width / 2.0),
+                         tuple(s.axis(1) * s.height / 2.0), _BLACK)
+    if s.kind == "disk":
+        return Disk(s.prim_path, tuple(s.center), tuple(s.axis(2)), s.radius, _BLACK)
+    if s.kind == "sphere":
+        return Sphere(s.prim_path, tuple(s.center), s.radius, _BLACK)
+    return None
+
+
+def _cylinder_t(s: Source, o: np.ndarray, d: np.ndarray, tmin, tmax) -> tuple[np.ndarray, np.ndarray]:
+    """First hit t (K,) of rays with a cylinder source's side (inf for a miss) and its outward normal."""
+    c, a = s.center, s.axis(0)
+    oc = o - c
+    oa, da = oc @ a, d @ a
+    op, dp = oc - oa[:, None] * a, d - da[:, None] * a
+    A = np.einsum("ij,ij->i", dp, dp)
+    B = 2.0 * np.einsum("ij,ij->i", op, dp)
+    C = np.einsum("ij,ij->i", op, op) - s.radius ** 2
+    disc = B * B - 4.0 * A * C
+    ok = (disc >= 0) & (A > 0)
+    sq = np.sqrt(np.where(ok, disc, 0.0))
+    Ae = np.where(A > 0, A, 1.0)
+    best = np.full(o.shape[0], np.inf)
+    for t in ((-B - sq) / (2.0 * Ae), (-B + sq) / (2.0 * Ae)):
+        x = oa + t * da
+        good = ok & (t > tmin) & (t <= tmax) & (np.abs(x) <= s.length / 2.0) & (t < best)
+        best = np.where(good, t, best)
+    hitp = oc + np.where(np.isfinite(best), best, 0.0)[:, None] * d
+    nrm = hitp - (hitp @ a)[:, None] * a
+    nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=-1, keepdims=True), 1e-300)
+    return best, nrm
+
+
+def blocker(srcs: Sequence[Source], exclude: Optional[str] = None) -> Optional[Callable]:
+    """occluded(o, d, tmin, tmax) -> (K,) bool for the sources' own surfaces (but ``exclude``), or None."""
+    shapes = [p for s in srcs if s.prim_path != exclude for p in [proxy_shape(s)] if p is not None]
+    cyl = [s for s in srcs if s.kind == "cylinder" and s.prim_path != exclude]
+    if not shapes and not cyl:
+        return None
+
+    def blocked(o, d, tmin, tmax) -> np.ndarray:
+        o = np.asarray(o, np.float64).reshape(-1, 3)
+        d = np.asarray(d, np.float64).reshape(-1, 3)
+        k = o.shape[0]
+        lo = np.broadcast_to(np.asarray(tmin, np.float64), (k,))
+        hi = np.broadcast_to(np.asarray(tmax, np.float64), (k,))
+        out = occluded(shapes, o, d, t_min=lo, t_max=hi) if shapes else np.zeros(k, bool)
+        for s in cyl:
+            out |= np.isfinite(_cylinder_t(s, o, d, lo, hi)[0])
+        return out
+    return blocked
+
+
+def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Camera rays against the surface sources: (t (K,), radiance seen (K, 3)); t = inf for a miss.
+
+    The emitting side shows L (rect, disk: the side the light's -Z points to; sphere and cylinder:
+    outside), the other side 0 (a black, opaque shape, as Mitsuba renders it)."""
+    o = np.asarray(o, np.float64).reshape(-1, 3)
+    d = np.asarray(d, np.float64).reshape(-1, 3)
+    k = o.shape[0]
+    best_t = np.full(k, np.inf)
+    val = np.zeros((k, 3))
+    tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
+    for s in srcs:
+        L = np.asarray(s.radiance, np.float64)
+        if s.kind == "cylinder":
+            t, nrm = _cylinder_t(s, o, d, 0.0, tmax)
+            front = np.einsum("ij,ij->i", d, nrm) < 0
+        else:
+            shp = proxy_shape(s)
+            if shp is None:
+                continue
+            h = intersect([shp], o, d, t_min=0.0, t_max=tmax)
+            t = h.t
+            if s.kind == "sphere":
+                front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
+            else:  # emits along the light's -Z: seen from the side -Z points to, the ray runs along +Z
+                front = d @ s.axis(2) > 0
+        closer = t < best_t
+        best_t = np.where(closer, t, best_t)
+        val = np.where(closer[:, None], np.where(front[:, None], L, 0.0), val)
+    return best_t, val
+
+
+# -- quadrature nodes per source ------------------------------------------------------------------
+
+def _basis(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal x, y for unit z (K, 3) (Duff et al. 2017)."""
+    sign = np.where(z[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (sign + z[:, 2])
+    b = z[:, 0] * z[:, 1] * a
+    x = np.stack([1.0 + sign * z[:, 0] ** 2 * a, sign * b, -sign * z[:, 0]], axis=-1)
+    y = np.stack([b, sign + z[:, 1] ** 2 * a, -z[:, 1]], axis=-1)
+    return x, y
+
+
+def _to_frame(local: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Local directions (K, M, 3) or (M, 3) about per-point axes z (K, 3) -> world (K, M, 3)."""
+    x, y = _basis(z)
+    if local.ndim == 2:
+        local = local[None]
+    return (local[..., 0:1] * x[:, None] + local[..., 1:2] * y[:, None] + local[..., 2:3] * z[:, None])
+
+
+def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
+    """(w (K, M, 3) unit directions from P, dist (K, M) to the source, weight (K, M) in solid angle
+    including the emitting-side test)."""
+    k = P.shape[0]
+    if s.kind in ("rect", "disk", "cylinder"):
+        if s.kind == "rect":
+            pos, nrm, dA = quadrature.rect(s.width, s.height, order)
+        elif s.kind == "disk":
+            pos, nrm, dA = quadrature.disk(s.radius, order)
+        else:
+            pos, nrm, dA = quadrature.cylinder(s.radius, s.length, order)
+        R = s.frame[:3, :3]
+        Y = pos @ R.T + s.center
+        NY = nrm @ R.T
+        v = Y[None, :, :] - P[:, None, :]
+        dist = np.sqrt(np.einsum("kmi,kmi->km", v, v))
+        w = v / np.maximum(dist, 1e-300)[..., None]
+        cos_l = -np.einsum("kmi,mi->km", w, NY)
+        wgt = np.where(cos_l > 0, cos_l * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
+        return w, dist, wgt
+    if s.kind == "sphere":
+        dc = s.center[None, :] - P
+        dcen = np.sqrt(np.einsum("ki,ki->k", dc, dc))
+        outside = dcen > s.radius
+        de = np.where(outside, dcen, 1.0)
+        s2 = np.where(outside, (s.radius / de) ** 2, 0.0)
+        omc = s2 / (1.0 + np.sqrt(1.0 - s2))               # 1 - cos(alpha), no cancellation
+        z = dc / de[:, None]
+        local, dw = quadrature.cone(omc, order)
+        w = _to_frame(local, z)
+        b = np.einsum("kmi,ki->km", w, dc)
+        disc = np.maximum(b * b - (de * de - s.radius ** 2)[:, None], 0.0)
+        dist = b - np.sqrt(disc)
+        return w, dist, np.where(outside[:, None], dw, 0.0)
+    if s.kind == "cone":
+        omc = 2.0 * math.sin(s.half_angle / 2.0) ** 2
+        local, dw = quadrature.cone(np.full(k, omc), order)
+        w = _to_frame(local, np.broadcast_to(s.toward, (k, 3)).copy())
+        return w, np.full(w.shape[:2], np.inf), dw
+    if s.kind == "dome":
+        local, dw = quadrature.hemisphere(order)
+        w = _to_frame(local, N)
+        return w, np.full(w.shape[:2], np.inf), np.broadcast_to(dw[None, :], w.shape[:2])
+    raise SceneError(f"unknown source kind {s.kind!r}", prim=s.prim_path)
+
+
+def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
+    """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None."""
+    if s.kind == "rect":
+        c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
+        V = np.array([c - ex - ey, c + ex - ey, c + ex + ey, c - ex + ey])
+        lit = (P - c) @ (-s.axis(2)) > 0                    # the emitting side (the light's -Z)
+        return np.where(lit, irradiance.polygon(P, N, V), 0.0)
+    if s.kind == "sphere":
+        dc = s.center[None, :] - P
+        dcen = np.sqrt(np.einsum("ki,ki->k", dc, dc))
+        outside = dcen > s.radius
+        de = np.where(outside, dcen, 1.0)
+        alpha = np.arcsin(np.clip(np.where(outside, s.radius / de, 0.0), 0.0, 1.0))
+        cb = np.einsum("ki,ki->k", dc, N) / de
+        return np.where(outside, irradiance.cone(cb, alpha), 0.0)
+    if s.kind == "cone":
+        return irradiance.cone(N @ s.toward, np.full(P.shape[0], s.half_angle))
+    if s.kind == "dome":
+        return np.full(P.shape[0], math.pi)
+    return None
+
+
+# -- the integrals ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Shading:
+    """What :func:`direct` needs of the points: N already flipped for two-sided, ``front`` the
+    points that see light (wo.N > 0 or two-sided), kd / ks energy-scaled (docs/model.md §3),
+    ``norm`` the lobe normalisation c_n per point, ``blinn`` per point."""
+
+    P: np.ndarray
+    N: np.ndarray
+    wo: np.ndarray
+    front: np.ndarray
+    kd: np.ndarray
+    ks: np.ndarray
+    n: np.ndarray
+    blinn: np.ndarray
+    norm: np.ndarray
+
+
+def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, eps: float):
+    """(D (K,), S (K,)) of one source at order ``order`` (module docstring)."""
+    w, dist, wgt = _nodes(s, P, N, order)
+    cos_p = np.einsum("kmi,ki->km", w, N)
+    cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
+    need = cw > 0
+    V = np.ones(cw.shape)
+    if need.any():
+        idx = np.nonzero(need)
+        o = P[idx[0]] + eps * N[idx[0]]
+        d = w[idx]
+        dd = dist[idx]
+        tmax = np.where(np.isfinite(dd), np.maximum(dd - eps, eps), np.inf)
+        V[idx] = np.where(occ(o, d, eps, tmax), 0.0, 1.0)
+    closed = _closed_form(s, P, N)
+    if closed is None:
+        D = np.sum(cw * V, axis=1)
+    else:
+        D = closed + np.sum(cw * (V - 1.0), axis=1)
+    S = np.zeros(P.shape[0])
+    if spec.any():
+        wn = np.einsum("ki,ki->k", N, wo)[:, None]
+        base = 2.0 * cos_p * wn - np.einsum("kmi,ki->km", w, wo)
+        if blinn.any():
+            H = w + wo[:, None, :]
+            hn = np.sqrt(np.einsum("kmi,kmi->km", H, H))
+            nh = np.where(hn > 0, np.einsum("kmi,ki->km", H, N) / np.where(hn > 0, hn, 1.0), 0.0)
+            base = np.where(blinn[:, None], nh, base)
+        lobe = np.power(np.clip(base, 0.0, 1.0), n[:, None])
+        S = np.where(spec, np.sum(cw * V * lobe, axis=1), 0.0)
+    return D, S
+
+
+def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
+           max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """(L_o (K, 3), error estimate (K, 3)) from every extended source at the points of ``sh``."""
+    srcs = sources(scene) if srcs is None else list(srcs)
+    k = sh.P.shape[0]
+    Lo = np.zeros((k, 3))
+    err = np.zeros((k, 3))
+    if not srcs or k == 0:
+        return Lo, err
+    tris = sum(s.triangle_count for s in scene.shapes if isinstance(s, TriangleMesh))
+    spec_all = np.any(sh.ks != 0, axis=1)
+    for s in srcs:
+        extra = blocker(srcs, exclude=s.prim_path)
+
+        def occ(o, d, tmin, tmax, _extra=extra):
+            b = occluded(scene.shapes, o, d, t_min=tmin, t_max=tmax, max_tests=max_tests)
+            return b | _extra(o, d, tmin, tmax) if _extra is not None else b
+
+        m_max = _nodes(s, sh.P[:1], sh.N[:1], 2 * order)[0].shape[1]
+        block = max(1, _BLOCK_ELEMENTS // m_max)
+        if tris:
+            block = max(1, min(block, max_tests // max(1, tris * m_max)))
+        L = np.asarray(s.radiance, np.float64)
+        for b0 in range(0, k, block):
+            sl = slice(b0, min(k, b0 + block))
+            act = np.nonzero(sh.front[sl])[0] + b0
+            if act.size == 0:
+                continue
+            P, N, wo = sh.P[act], sh.N[act], sh.wo[act]
+            n, blinn, spec = sh.n[act], sh.blinn[act], spec_all[act]
+            D1, S1 = _integrals(s, P, N, wo, n, blinn, spec, order, occ, eps)
+            D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
+            kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
+            Lo[act] += (kd / math.pi * D2[:, None] + ks * c * S2[:, None]) * L
+            err[act] += (kd / math.pi * np.abs(D2 - D1)[:, None] + ks * c * np.abs(S2 - S1)[:, None]) * L
+    return Lo, err

@@ -1,0 +1,71 @@
+"""What the float64 reference models, and what it leaves out (docs/model.md §5).
+
+docs/model.md §5: a validation compares the render with the reference over everything that lights
+the image; whatever contributes light but is not in the reference makes the result INCOMPLETE and
+must be named.  This module is the one place that knows the reference's coverage:
+
+- :func:`left_out` -- one human-readable item per light, emissive surface, environment or light
+  feature that lights the image but that the reference does not model (empty: it models all).
+- :func:`extended_sources` -- the lights the reference integrates (area lights, DistantLights with
+  angle > 0, the DomeLight environment in physical mode): modelled, but a render of them is a
+  Monte Carlo estimate, to be compared statistically (docs/model.md §5).
+
+Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
+in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
+angle, a constant DomeLight, and the emitting surfaces of area lights and emissive materials as the
+camera sees them.  Not modelled: IES profiles (``shaping:ies:file``), ``shaping:focusTint``,
+ShapingAPI on area lights in physical mode, textured DomeLights and RectLights, and (physical mode)
+the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
+lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
+"""
+from __future__ import annotations
+
+from ..model import Light, Scene
+
+__all__ = ["left_out", "extended_sources"]
+
+_KIND_NAMES = {"sphere": "SphereLight", "rect": "RectLight", "disk": "DiskLight", "cylinder": "CylinderLight"}
+
+
+def _name(light: Light) -> str:
+    if light.area is not None:
+        return f"{_KIND_NAMES.get(light.area.kind, 'area light')} <{light.prim_path}>"
+    if light.kind == "directional":
+        return f"DistantLight <{light.prim_path}>"
+    return f"{'spot' if light.kind == 'spot' else 'point'} light <{light.prim_path}>"
+
+
+def left_out(scene: Scene, mode: str) -> list[str]:
+    """Items that light the image in ``mode`` ('classic' or 'physical') but are not in the reference."""
+    items: list[str] = []
+    physical = mode == "physical"
+    for light in scene.lights:
+        if light.ies_file:
+            items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
+        if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
+                and any(c != 1.0 for c in light.focus_tint):
+            items.append(f"{_name(light)} with shaping:focusTint {light.focus_tint}")
+        if physical and light.area is not None and light.kind == "spot":
+            items.append(f"{_name(light)} with ShapingAPI (cone {light.cutoff_angle:g} deg, focus "
+                         f"{light.spot_exponent:g}): shaping of area lights")
+    for ig in scene.ignored:
+        if ig.feature in ("DomeLight", "DomeLight_1"):
+            items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
+        elif ig.feature == "inputs:texture:file":
+            items.append(f"RectLight <{ig.prim_path}> with a texture (inputs:texture:file)")
+    if physical and len(scene.shapes) > 1:
+        lamps = [s.prim_path for s in scene.shapes if s.material.has_emission]
+        if lamps:
+            items.append("the light emissive surfaces cast on other surfaces (" + ", ".join(f"<{p}>" for p in lamps)
+                         + "): the reference has their emission as seen, not as a light")
+    return items
+
+
+def extended_sources(scene: Scene, mode: str) -> list[str]:
+    """The modelled lights whose render is a Monte Carlo estimate (physical mode only)."""
+    if mode != "physical":
+        return []
+    out = [_name(l) for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0)]
+    if any(c != 0 for c in scene.light_model.ambient):
+        out.append("DomeLight environment (constant)")
+    return out

@@ -1,0 +1,247 @@
+"""Extended sources in the physical float64 reference (docs/model.md §3, §4.2), against closed forms
+written here (never calling the code under test for the expectation), and the physical render
+(Mitsuba ``direct`` with our plugins) against both.
+
+Set-up: a grey diffuse floor z = 0 (kd 0.5) seen straight down by an orthographic camera over
+[-2, 2]^2 at 16 x 16 pixels, so every pixel centre p = (x, y, 0) with N = +Z is known exactly.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenecompiler.reference import reference_image, shade_points
+from scenecompiler.reference.coverage import extended_sources, left_out
+from scenecompiler.usd import read_stage
+
+from usd_text import write  # noqa: E402  (tests/usd_text.py)
+
+KD = 0.5
+RES = 16
+HEAD = '''
+def Camera "Cam" { token projection = "orthographic"
+    float horizontalAperture = 40
+    float verticalAperture = 40
+    double3 xformOp:translate = (0, 0, 10)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }
+def Mesh "Floor" { int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)]
+    color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }
+def RenderSettings "S" { token phong:mode = "physical"
+    int2 resolution = (16, 16) }
+'''
+
+
+def _xy():
+    c = -2.0 + (np.arange(RES) + 0.5) * 4.0 / RES
+    x, y = np.meshgrid(c, -c)            # row 0 at the top (+Y)
+    return x, y
+
+
+def _scene(tmp_path, light: str, name="s.usda"):
+    return read_stage(write(tmp_path, HEAD + light, up="Z", name=name))
+
+
+def _lambert_rect(x, y, corners):
+    """Lambert's formula, E/L = 1/2 |sum theta_k Gamma_k.z|, for a polygon wholly above every p."""
+    tot = np.zeros_like(x)
+    p = np.stack([x, y, np.zeros_like(x)], axis=-1)
+    for k in range(len(corners)):
+        a = np.asarray(corners[k], float) - p
+        b = np.asarray(corners[(k + 1) % len(corners)], float) - p
+        a /= np.linalg.norm(a, axis=-1, keepdims=True)
+        b /= np.linalg.norm(b, axis=-1, keepdims=True)
+        c = np.cross(a, b)
+        s = np.linalg.norm(c, axis=-1)
+        tot += np.arctan2(s, np.sum(a * b, axis=-1)) * c[..., 2] / s
+    return 0.5 * np.abs(tot)
+
+
+RECT = '''def RectLight "L" { float inputs:width = 2
+    float inputs:height = 1
+    float inputs:intensity = 3
+    {extra}
+    double3 xformOp:translate = (0, 0, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }'''
+
+
+def _rect_expected(L):
+    x, y = _xy()
+    img = KD / math.pi * L * _lambert_rect(x, y, [(-1, -0.5, 1), (1, -0.5, 1), (1, 0.5, 1), (-1, 0.5, 1)])
+    seen = (np.abs(x) < 1) & (np.abs(y) < 0.5)      # the camera sees the light's black back there
+    return np.where(seen, 0.0, img), seen
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_rect_light_lambert(tmp_path, normalize):
+    sc = _scene(tmp_path, RECT.replace("{extra}", "bool inputs:normalize = 1" if normalize else ""))
+    L = 3.0 / 2.0 if normalize else 3.0                  # normalize: divided by the area 2 x 1 m^2
+    exp, _ = _rect_expected(L)
+    ref, err = reference_image(sc, with_error=True)
+    np.testing.assert_allclose(ref[..., 0], exp, rtol=1e-9, atol=1e-12)  # exact: closed form, no occluder
+    assert abs(ref.mean() - exp.mean()) <= 2e-3 * exp.mean()
+    assert err.max() == 0.0                          # the closed form is exact where nothing occludes
+
+
+def test_rect_light_scaled_transform_normalize_uses_world_area(tmp_path):
+    light = '''def RectLight "L" { float inputs:width = 1
+    float inputs:height = 1
+    float inputs:intensity = 3
+    bool inputs:normalize = 1
+    double3 xformOp:translate = (0, 0, 1)
+    float3 xformOp:scale = (2, 1, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:scale"] }'''
+    ref = reference_image(_scene(tmp_path, light))
+    exp, _ = _rect_expected(3.0 / 2.0)               # world size 2 x 1: L = 3 / 2
+    np.testing.assert_allclose(ref[..., 0], exp, rtol=1e-9, atol=1e-12)
+
+
+def test_disk_light_form_factor(tmp_path):
+    light = '''def DiskLight "L" { float inputs:radius = 0.7
+    float inputs:intensity = 2
+    double3 xformOp:translate = (0, 0, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }'''
+    ref, err = reference_image(_scene(tmp_path, light), with_error=True)
+    x, y = _xy()
+    rho2, h2, a2 = x * x + y * y, 1.0, 0.49
+    # differential area parallel to a disk (radius a, height h, offset rho): F = 1/2 (1 - (h^2 + rho^2 - a^2) /
+    # sqrt((h^2 + rho^2 + a^2)^2 - 4 a^2 rho^2)); E = pi L F
+    F = 0.5 * (1.0 - (h2 + rho2 - a2) / np.sqrt((h2 + rho2 + a2) ** 2 - 4.0 * a2 * rho2))
+    exp = np.where(rho2 < a2, 0.0, KD * 2.0 * F)      # inside the disk's outline the camera sees its black back
+    np.testing.assert_allclose(ref[..., 0], exp, rtol=2e-3, atol=1e-6)
+    assert abs(ref.mean() - exp.mean()) <= 2e-3 * exp.mean()
+    assert np.all(err[..., 0] <= np.abs(ref[..., 0] - exp) + 1e-6)  # the estimate is not below the truth's scale
+
+
+def test_sphere_light_and_its_visible_surface(tmp_path):
+    light = '''def SphereLight "L" { float inputs:radius = 0.5
+    float inputs:intensity = 4
+    double3 xformOp:translate = (0, 0, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }'''
+    ref = reference_image(_scene(tmp_path, light))
+    x, y = _xy()
+    d2 = x * x + y * y + 4.0
+    # sphere wholly above every horizon here: E = pi L sin^2(alpha) cos(beta), sin^2 = r^2/d^2, cos = 2/d
+    exp = KD / math.pi * 4.0 * math.pi * (0.25 / d2) * (2.0 / np.sqrt(d2))
+    seen = x * x + y * y < 0.25                      # the camera sees the emitting sphere: L
+    exp = np.where(seen, 4.0, exp)
+    np.testing.assert_allclose(ref[..., 0], exp, rtol=1e-9)
+
+
+def test_sphere_light_across_the_horizon(tmp_path):
+    """A sphere light cut by the horizon (Snyder's partial case), against direct numeric integration."""
+    light = '''def SphereLight "L" { float inputs:radius = 0.5
+    float inputs:intensity = 1
+    double3 xformOp:translate = (1.8, 0, 0.2)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }'''
+    sc = _scene(tmp_path, light)
+    p = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    out = shade_points(sc, p, np.array([[0.0, 0.0, 1.0]] * 2), np.array([0, 0]), mode="physical")[:, 0]
+    # independent: midpoint rule over the sphere's surface, 2000 x 2000 cells, cos_l > 0 and cos_p > 0
+    m = 2000
+    th = (np.arange(m) + 0.5) * math.pi / m
+    ph = (np.arange(m) + 0.5) * 2 * math.pi / m
+    T, Ph = np.meshgrid(th, ph, indexing="ij")
+    nrm = np.stack([np.sin(T) * np.cos(Ph), np.sin(T) * np.sin(Ph), np.cos(T)], axis=-1)
+    Y = np.array([1.8, 0, 0.2]) + 0.5 * nrm
+    dA = 0.25 * np.sin(T) * (math.pi / m) * (2 * math.pi / m)
+    for k in range(2):
+        v = Y - p[k]
+        d = np.linalg.norm(v, axis=-1)
+        w = v / d[..., None]
+        cl = -np.sum(w * nrm, axis=-1)
+        cp = w[..., 2]
+        E = np.sum(np.where((cl > 0) & (cp > 0), cl * cp / d ** 2 * dA, 0.0))
+        assert out[k] == pytest.approx(KD / math.pi * E, rel=1e-4)
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_distant_light_cone(tmp_path, normalize):
+    """angle 20 deg tilted 30 deg from the normal (wholly above the horizon): E_surface = E cos(30)."""
+    light = f'''def DistantLight "L" {{ float inputs:angle = 20
+    float inputs:intensity = 2
+    bool inputs:normalize = {1 if normalize else 0}
+    float xformOp:rotateX = 30
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }}'''
+    sc = _scene(tmp_path, light)
+    ref = reference_image(sc)
+    E = 2.0 if normalize else 2.0 * math.pi * math.sin(math.radians(10.0)) ** 2
+    np.testing.assert_allclose(ref[..., 0], KD / math.pi * E * math.cos(math.radians(30.0)), rtol=1e-12)
+    assert sc.lights[0].angle == 20.0
+
+
+def test_constant_dome(tmp_path):
+    ref = reference_image(_scene(tmp_path, 'def DomeLight "L" { float inputs:intensity = 0.8 }'))
+    np.testing.assert_allclose(ref[..., 0], KD * 0.8, rtol=1e-12)   # kd/pi * L * pi on an unoccluded floor
+
+
+def test_rect_light_with_a_phong_lobe(tmp_path):
+    """ks 0.4, n 20 on the floor seen head-on: against a 1200 x 1200 midpoint sum over the light written here."""
+    light = RECT.replace("{extra}", "")
+    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
+                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                       ' color3f inputs:diffuseColor = (0.5, 0.5, 0.5)\n color3f inputs:specularColor = (0.4, 0.4, 0.4)\n'
+                       ' float inputs:shininess = 20\n token outputs:surface } }')
+    sc = read_stage(write(tmp_path, src + light, up="Z"))
+    pts = np.array([[0.3, 0.2, 0.0], [1.5, -0.8, 0.0], [-1.9, 1.9, 0.0]])
+    out, err = shade_points(sc, pts, np.array([[0, 0, 1.0]] * 3), np.zeros(3, int), mode="physical"), None
+    m = 1200
+    s = (np.arange(m) + 0.5) / m
+    X, Yy = np.meshgrid(-1 + 2 * s, -0.5 + s, indexing="ij")
+    dA = (2.0 / m) * (1.0 / m)
+    wo = np.array([0.0, 0.0, 1.0])                   # orthographic: -forward
+    for k, p in enumerate(pts):
+        v = np.stack([X - p[0], Yy - p[1], np.ones_like(X)], axis=-1)
+        d = np.linalg.norm(v, axis=-1)
+        w = v / d[..., None]
+        cp = w[..., 2]                               # N = +Z, and cos at the light (normal -Z) is the same
+        r_dot_wo = 2 * cp * 1.0 - w @ wo             # R(w).wo with N = wo = +Z
+        f = KD / math.pi + 0.4 * 22 / (2 * math.pi) * np.clip(r_dot_wo, 0, 1) ** 20
+        Lo = 3.0 * np.sum(f * cp * cp / d ** 2) * dA
+        assert out[k, 0] == pytest.approx(Lo, rel=1e-4)
+
+
+def test_occluder_casts_a_penumbra_and_the_error_estimate_bounds_it(tmp_path):
+    """A sphere between the rect light and the floor: shadow rays from the quadrature nodes.  The
+    estimate |I_2n - I_n| is of the right size against a much finer reference (order 32): not a bound
+    per pixel (Gauss-Legendre converges irregularly across a shadow edge) but over the image."""
+    light = RECT.replace("{extra}", "") + '\ndef Sphere "Ball" { double radius = 0.25\n' \
+        ' double3 xformOp:translate = (0.8, 0.8, 0.5)\n uniform token[] xformOpOrder = ["xformOp:translate"] }'
+    sc = _scene(tmp_path, light)
+    ref8, err8 = reference_image(sc, with_error=True, order=8)
+    fine = reference_image(sc, order=32)
+    exp, seen = _rect_expected(3.0)
+    shadowed = (ref8[..., 0] < exp - 1e-9) & ~seen
+    assert shadowed.sum() >= 3                       # the ball darkens some floor pixels
+    true = np.abs(fine - ref8)
+    assert true.max() <= err8.max() and true.mean() <= err8.mean()
+    assert true.max() < 1e-2 * ref8.max()                      # the penumbra itself is resolved
+    assert err8[..., 0][~shadowed & ~seen].max() <= 1e-12   # unshadowed: closed form, no error
+
+
+def test_coverage_names_what_is_left_out(tmp_path):
+    body = '''
+def SphereLight "Ies" (prepend apiSchemas = ["ShapingAPI"]) { bool treatAsPoint = 1
+    asset inputs:shaping:ies:file = @profile.ies@ }
+def RectLight "Shaped" (prepend apiSchemas = ["ShapingAPI"]) { float inputs:shaping:cone:angle = 30 }
+def DomeLight "Sky" { asset inputs:texture:file = @sky.exr@ }
+def DistantLight "Sun" { float inputs:angle = 1 }
+def RectLight "Plain" {}
+'''
+    with pytest.warns(UserWarning):
+        sc = read_stage(write(tmp_path, HEAD + body, up="Z"))
+    items = left_out(sc, "physical")
+    text = "\n".join(items)
+    assert "</Ies>" in text and "shaping:ies:file" in text
+    assert "</Shaped>" in text and "ShapingAPI" in text
+    assert "</Sky>" in text and "texture" in text
+    assert "</Sun>" not in text and "</Plain>" not in text   # modelled
+    assert len(items) == 3
+    assert "</Shaped>" not in "\n".join(left_out(sc, "classic"))  # classic: area lights are point lights
+    assert any("</Sun>" in s for s in extended_sources(sc, "physical"))
+    plain = _scene(tmp_path, RECT.replace("{extra}", ""), name="plain.usda")
+    assert left_out(plain, "physical") == [] and left_out(plain, "classic") == []

@@ -1,0 +1,97 @@
+"""The physical render of extended sources (Mitsuba ``direct`` with our BSDF; Mitsuba ``area`` and
+``constant`` emitters, our ``phong_distant``) against the closed forms of tests/test_reference_area.py
+and against the float64 reference: image means within 1% (docs/model.md §3, §4.2).
+
+Pixels whose footprint touches a light's outline are compared apart: there the render averages
+coverage over the pixel while both closed form and reference sample its centre.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenecompiler.mitsuba.build import BuildOptions
+from scenecompiler.mitsuba.render import render_scene
+from scenecompiler.reference import reference_image
+
+from test_reference_area import KD, RECT, _lambert_rect, _scene, _xy  # noqa: E402
+
+SPP = 1024
+HALF = 0.125  # half a pixel (4 m / 16 px / 2)
+
+
+def _render(sc):
+    return render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=SPP, seed=3, jitter=True)).image
+
+
+def _close(render, expected, mask):
+    r, e = render[..., 0][mask].astype(np.float64), expected[mask]
+    assert abs(r.mean() - e.mean()) <= 0.01 * e.mean(), (r.mean(), e.mean())
+
+
+def test_rect_disk_sphere_renders_match_closed_forms(variant, tmp_path):
+    x, y = _xy()
+    rect = _scene(tmp_path, RECT.replace("{extra}", ""), name="r.usda")
+    e_rect = KD / math.pi * 3.0 * _lambert_rect(x, y, [(-1, -0.5, 1), (1, -0.5, 1), (1, 0.5, 1), (-1, 0.5, 1)])
+    img = _render(rect)
+    _close(img, e_rect, (np.abs(x) > 1 + HALF) | (np.abs(y) > 0.5 + HALF))
+    inside = (np.abs(x) < 1 - HALF) & (np.abs(y) < 0.5 - HALF)
+    assert np.all(img[inside] == 0.0)                    # the light's black back, seen from above
+
+    disk = _scene(tmp_path, '''def DiskLight "L" { float inputs:radius = 0.7
+    float inputs:intensity = 2
+    double3 xformOp:translate = (0, 0, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }''', name="d.usda")
+    rho2 = x * x + y * y
+    F = 0.5 * (1.0 - (1.0 + rho2 - 0.49) / np.sqrt((1.0 + rho2 + 0.49) ** 2 - 4.0 * 0.49 * rho2))
+    _close(_render(disk), KD * 2.0 * F, np.sqrt(rho2) > 0.7 + 2 * HALF)
+
+    sphere = _scene(tmp_path, '''def SphereLight "L" { float inputs:radius = 0.5
+    float inputs:intensity = 4
+    double3 xformOp:translate = (0, 0, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }''', name="s.usda")
+    d2 = rho2 + 4.0
+    img = _render(sphere)
+    _close(img, KD * 4.0 * (0.25 / d2) * (2.0 / np.sqrt(d2)), np.sqrt(rho2) > 0.5 + 2 * HALF)
+    np.testing.assert_allclose(img[np.sqrt(rho2) < 0.5 - 2 * HALF], 4.0, rtol=1e-6)  # the emitting surface
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_distant_cone_render(variant, tmp_path, normalize):
+    sc = _scene(tmp_path, f'''def DistantLight "L" {{ float inputs:angle = 20
+    float inputs:intensity = 2
+    bool inputs:normalize = {1 if normalize else 0}
+    float xformOp:rotateX = 30
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }}''')
+    E = 2.0 if normalize else 2.0 * math.pi * math.sin(math.radians(10.0)) ** 2
+    _close(_render(sc), np.full((16, 16), KD / math.pi * E * math.cos(math.radians(30.0))), np.ones((16, 16), bool))
+
+
+def test_dome_render(variant, tmp_path):
+    sc = _scene(tmp_path, 'def DomeLight "L" { float inputs:intensity = 0.8 }')
+    _close(_render(sc), np.full((16, 16), KD * 0.8), np.ones((16, 16), bool))
+
+
+def test_cylinder_and_occluded_rect_render_match_the_reference(variant, tmp_path):
+    x, y = _xy()
+    cyl = _scene(tmp_path, '''def CylinderLight "L" { float inputs:radius = 0.2
+    float inputs:length = 2
+    float inputs:intensity = 1
+    double3 xformOp:translate = (0, 0, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }''', name="c.usda")
+    ref, err = reference_image(cyl, with_error=True)
+    assert err.max() < 1e-3 * ref.max()
+    _close(_render(cyl), ref[..., 0], (np.abs(x) > 1 + HALF) | (np.abs(y) > 0.2 + HALF))
+    occ = _scene(tmp_path, RECT.replace("{extra}", "") + '\ndef Sphere "Ball" { double radius = 0.25\n'
+                 ' double3 xformOp:translate = (0.8, 0.8, 0.5)\n uniform token[] xformOpOrder = ["xformOp:translate"] }',
+                 name="o.usda")
+    ref = reference_image(occ, order=16)
+    img = _render(occ)
+    mask = ((np.abs(x) > 1 + HALF) | (np.abs(y) > 0.5 + HALF)) & (np.hypot(x - 0.8, y - 0.8) > 0.25 + 2 * HALF)
+    _close(img, ref[..., 0], mask)
+    # the shadowed pixels alone, too
+    shadow = mask & (ref[..., 0] < 0.9 * reference_image(_scene(tmp_path, RECT.replace("{extra}", ""), name="n.usda"))[..., 0])
+    assert shadow.sum() >= 3
+    _close(img, ref[..., 0], shadow)
