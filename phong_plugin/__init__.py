@@ -11,6 +11,8 @@ Plugins (registered by :func:`register` for the active variant):
   integrators that also carry the classic light parameters (docs/model.md §2).
 - Emitter ``phong_distant`` (:mod:`phong_plugin.distant`): a distant light of finite angular
   size (UsdLux DistantLight with angle > 0), a cone of directions of constant radiance.
+- Emitter ``phong_area`` (:mod:`phong_plugin.area`): Mitsuba's ``area`` emitter times the UsdLux
+  ShapingAPI factor (cone, softness, focus about the light's -Z), for shaped area lights.
 - Integrator ``phong_local`` (:mod:`phong_plugin.integrator`): the classic
   local-illumination model of docs/model.md §2, deterministic over all lights.
 
@@ -28,7 +30,8 @@ __all__ = ["register", "PLUGINS"]
 
 PLUGINS = {
     "bsdf": ("phong",),
-    "emitter": ("phong_point", "phong_spot", "phong_directional", "phong_distant"),
+    "emitter": ("phong_point", "phong_spot", "phong_directional", "phong_distant",
+                "phong_area"),
     "integrator": ("phong_local",),
 }
 
@@ -48,8 +51,8 @@ def register() -> None:
         raise RuntimeError("phong_plugin.register(): set a Mitsuba variant first (mi.set_variant)")
     if variant in _registered_for:
         return
-    from . import bsdf, distant, emitters, integrator
+    from . import area, bsdf, distant, emitters, integrator
 
-    for mod in (bsdf, emitters, distant, integrator):
+    for mod in (bsdf, emitters, distant, area, integrator):
         mod.register()
     _registered_for.add(variant)

@@ -228,6 +228,9 @@ def test_coverage_names_what_is_left_out(tmp_path):
 def SphereLight "Ies" (prepend apiSchemas = ["ShapingAPI"]) { bool treatAsPoint = 1
     asset inputs:shaping:ies:file = @profile.ies@ }
 def RectLight "Shaped" (prepend apiSchemas = ["ShapingAPI"]) { float inputs:shaping:cone:angle = 30 }
+def SphereLight "Tinted" (prepend apiSchemas = ["ShapingAPI"]) { bool treatAsPoint = 1
+    float inputs:shaping:focus = 3
+    color3f inputs:shaping:focusTint = (1, 0, 0) }
 def DomeLight "Sky" { asset inputs:texture:file = @sky.exr@ }
 def DistantLight "Sun" { float inputs:angle = 1 }
 def RectLight "Plain" {}
@@ -237,11 +240,11 @@ def RectLight "Plain" {}
     items = left_out(sc, "physical")
     text = "\n".join(items)
     assert "</Ies>" in text and "shaping:ies:file" in text
-    assert "</Shaped>" in text and "ShapingAPI" in text
+    assert "</Tinted>" in text and "focusTint" in text
     assert "</Sky>" in text and "texture" in text
-    assert "</Sun>" not in text and "</Plain>" not in text   # modelled
+    assert "</Sun>" not in text and "</Plain>" not in text and "</Shaped>" not in text  # modelled
     assert len(items) == 3
-    assert "</Shaped>" not in "\n".join(left_out(sc, "classic"))  # classic: area lights are point lights
+    assert len(left_out(sc, "classic")) == 3
     assert any("</Sun>" in s for s in extended_sources(sc, "physical"))
     plain = _scene(tmp_path, RECT.replace("{extra}", ""), name="plain.usda")
     assert left_out(plain, "physical") == [] and left_out(plain, "classic") == []

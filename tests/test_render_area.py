@@ -95,3 +95,33 @@ def test_cylinder_and_occluded_rect_render_match_the_reference(variant, tmp_path
     shadow = mask & (ref[..., 0] < 0.9 * reference_image(_scene(tmp_path, RECT.replace("{extra}", ""), name="n.usda"))[..., 0])
     assert shadow.sum() >= 3
     _close(img, ref[..., 0], shadow)
+
+
+SHAPED = '''def RectLight "L" (prepend apiSchemas = ["ShapingAPI"]) { float inputs:width = 1
+    float inputs:height = 1
+    float inputs:intensity = 3
+    {extra}
+    double3 xformOp:translate = (-2.2, 0, 1.2)
+    float xformOp:rotateY = -45
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateY"] }'''
+
+
+def test_shaping_on_a_rect_light_render_and_reference(variant, tmp_path):
+    """ShapingAPI on an area light (cone, softness, focus about its -Z) changes the image, in the render
+    (phong_area) and in the reference alike: cone 170 vs 10 and focus 0 vs 5 differ; means within 1%."""
+    x, _ = _xy()
+    mask = x > -1.5                                   # away from the light's own outline
+    means = {}
+    for key, extra in {"c170": "float inputs:shaping:cone:angle = 170",
+                       "c10": "float inputs:shaping:cone:angle = 10",
+                       "soft": "float inputs:shaping:cone:angle = 30\n float inputs:shaping:focus = 2\n"
+                               " float inputs:shaping:cone:softness = 0.5",
+                       "f0": "float inputs:shaping:cone:angle = 170\n float inputs:shaping:focus = 0",
+                       "f5": "float inputs:shaping:cone:angle = 90\n float inputs:shaping:focus = 5"}.items():
+        sc = _scene(tmp_path, SHAPED.replace("{extra}", extra), name=key + ".usda")
+        ref = reference_image(sc, order=16)
+        img = _render(sc)
+        _close(img, ref[..., 0], mask)
+        means[key] = float(ref[..., 0][mask].mean())
+    assert means["c10"] < 0.2 * means["c170"] and means["soft"] < 0.5 * means["c170"]
+    assert means["f5"] < 0.8 * means["f0"]

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh,
                      distant_size_factor)
+from ..reference.coverage import left_out
 
 CLASSIC_INTEGRATOR = "phong_local"
 PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
@@ -283,6 +284,11 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
     emitter = {"type": "area", "radiance": _rgb(a.radiance)}
+    if light.kind == "spot" and light.cutoff_angle < 180.0:
+        # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
+        emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),
+                   "cutoff_angle": float(light.cutoff_angle), "exponent": float(light.spot_exponent),
+                   "softness": float(light.softness)}
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
@@ -434,6 +440,8 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
         lines.append(f"approximated {a.prim_path}: {a.feature}: {a.reason}")
     for ig in scene.ignored:
         lines.append(f"ignored  {ig.prim_path}: {ig.feature}: {ig.reason}")
+    for item in left_out(scene, mode):  # docs/model.md §5: named, never silently dropped
+        lines.append(f"not in the reference: {item}")
     if mode == "physical":
         for l in scene.lights:
             if l.attenuation not in ("none", "inverse_square") and l.kind != "directional":

@@ -6,6 +6,7 @@ that are not delta lights:
 | source | from the model | emits |
 |---|---|---|
 | rect, disk | ``Light.area`` kind rect / disk | radiance L along the light's -Z only |
+| (any of the above with ShapingAPI) | ``Light.kind`` spot | L times the spot factor of the emission direction about the light's -Z (cone, focus, softness) |
 | sphere | ``Light.area`` kind sphere | L from its whole outer surface |
 | cylinder | ``Light.area`` kind cylinder (axis X) | L from its side, no end caps |
 | cone | a directional ``Light`` with angle > 0 | L = E / sizeFactor(theta_max) from every direction within theta_max of the source |
@@ -43,8 +44,8 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import SceneError
-from ..model import Disk, Material, Rectangle, Scene, Sphere, TriangleMesh
-from . import irradiance, quadrature
+from ..model import Disk, Light, Material, Rectangle, Scene, Sphere, TriangleMesh
+from . import irradiance, quadrature, shading  # shading imports this module: its names are used at call time
 from .caster import DEFAULT_MAX_TESTS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -68,6 +69,11 @@ class Source:
     length: float = 0.0
     toward: Optional[np.ndarray] = None     # unit direction toward the source (cone)
     half_angle: float = 0.0                 # radians (cone)
+    shaping: Optional[Light] = None         # the spot Light whose cone/focus/softness shape the emission
+
+    @property
+    def shaped(self) -> bool:
+        return self.shaping is not None
 
     @property
     def center(self) -> np.ndarray:
@@ -92,9 +98,10 @@ def sources(scene: Scene) -> list[Source]:
     for light in scene.lights:
         a = light.area
         if a is not None:
+            shaped = light.kind == "spot" and light.cutoff_angle < 180.0
             out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
                               frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
-                              radius=a.radius, length=a.length))
+                              radius=a.radius, length=a.length, shaping=light if shaped else None))
         elif light.kind == "directional" and light.angle > 0.0:
             theta = math.radians(min(light.angle / 2.0, 180.0))
             d = np.asarray(light.direction, np.float64)
@@ -271,7 +278,9 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
 
 
 def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
-    """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None."""
+    """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources)."""
+    if s.shaped:
+        return None
     if s.kind == "rect":
         c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
         V = np.array([c - ex - ey, c + ex - ey, c + ex + ey, c - ex + ey])
@@ -314,6 +323,11 @@ class Shading:
 def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, eps: float):
     """(D (K,), S (K,)) of one source at order ``order`` (module docstring)."""
     w, dist, wgt = _nodes(s, P, N, order)
+    if s.shaped:
+        # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
+        # light's -Z, the same rule as a spot light's (shading.spot_factor with L = w)
+        km = w.shape[:2]
+        wgt = wgt * shading.spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
     cos_p = np.einsum("kmi,ki->km", w, N)
     cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
     need = cw > 0

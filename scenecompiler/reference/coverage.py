@@ -13,9 +13,9 @@ must be named.  This module is the one place that knows the reference's coverage
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
 angle, a constant DomeLight, and the emitting surfaces of area lights and emissive materials as the
-camera sees them.  Not modelled: IES profiles (``shaping:ies:file``), ``shaping:focusTint``,
-ShapingAPI on area lights in physical mode, textured DomeLights and RectLights, and (physical mode)
-the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
+camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
+(``shaping:ies:file``), ``shaping:focusTint``, textured DomeLights and RectLights, and (physical
+mode) the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
 lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
 """
 from __future__ import annotations
@@ -45,9 +45,6 @@ def left_out(scene: Scene, mode: str) -> list[str]:
         if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
                 and any(c != 1.0 for c in light.focus_tint):
             items.append(f"{_name(light)} with shaping:focusTint {light.focus_tint}")
-        if physical and light.area is not None and light.kind == "spot":
-            items.append(f"{_name(light)} with ShapingAPI (cone {light.cutoff_angle:g} deg, focus "
-                         f"{light.spot_exponent:g}): shaping of area lights")
     for ig in scene.ignored:
         if ig.feature in ("DomeLight", "DomeLight_1"):
             items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")

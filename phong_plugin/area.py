@@ -1,0 +1,159 @@
+"""``phong_area``: Mitsuba's ``area`` emitter with UsdLux ShapingAPI (docs/model.md §4.1, §4.2).
+
+An area light of constant radiance L on its shape's front side (the side its normal points to),
+times the shaping factor of the emission direction w (unit, from the light toward the lit point)
+about the light's axis A (its -Z: the direction it shines), the same rule as a spot light's
+(docs/model.md §2, the UsdLux softness rule), with c = w.A::
+
+    shaping(w) = 1                                   if theta_c >= 180 degrees (as a spot's cutoff 180)
+               = 0                                   if c < cos(theta_c)
+               = max(0, c)^focus * soft(acos(c))     otherwise
+    soft(phi)  = 1 - smoothstep(phi; theta_c (1 - s), theta_c)   (s = softness; 1 for s = 0)
+
+Method by method it follows Mitsuba's ``src/emitters/area.cpp`` (positions and directions are
+sampled by the shape itself: ``get_shape().sample_direction`` etc.), multiplying the radiance by
+the shaping factor wherever it is evaluated.  The sampling density is the shape's (it does not
+follow the shaping), so the estimator is unbiased, only noisier for narrow cones.
+
+Parameters: ``radiance`` (RGB), ``axis`` (A, the light's -Z; any length), ``cutoff_angle`` (theta_c,
+degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0).  Only
+RGB variants.  Must be the child of a shape.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import drjit as dr
+import mitsuba as mi
+
+__all__ = ["register", "PLUGIN_NAME", "shaping"]
+
+PLUGIN_NAME = "phong_area"
+_classes_for: dict[str, type] = {}
+
+
+def shaping(c, cos_cutoff: float, cutoff_rad: float, exponent: float, softness: float):
+    """The shaping factor of the module docstring for the cosine ``c`` (a Dr.Jit Float)."""
+    if cutoff_rad >= math.pi:
+        return 1.0  # cutoff 180: no cone at all, as for a spot light (docs/model.md §2)
+    inside = c >= cos_cutoff
+    val = dr.power(dr.clip(c, 0.0, 1.0), exponent) if exponent != 0.0 else mi.Float(1.0)
+    s = min(1.0, max(0.0, softness))
+    if s > 0.0 and cutoff_rad * s > 0.0:
+        lo = cutoff_rad * (1.0 - s)
+        t = dr.clip((dr.acos(dr.clip(c, -1.0, 1.0)) - lo) / (cutoff_rad - lo), 0.0, 1.0)
+        val = val * (1.0 - t * t * (3.0 - 2.0 * t))
+    return dr.select(inside, val, 0.0)
+
+
+def _make_class() -> type:
+    if not mi.is_rgb or mi.is_polarized:
+        raise RuntimeError(f"{PLUGIN_NAME} supports RGB variants only, not {mi.variant()}")
+
+    class PhongAreaEmitter(mi.Emitter):
+        """An ``area`` emitter times the UsdLux shaping factor (module docstring)."""
+
+        kind = "area_shaped"
+
+        def __init__(self, props: mi.Properties) -> None:
+            super().__init__(props)
+            r = props["radiance"] if "radiance" in props else 1.0
+            if isinstance(r, (int, float)):
+                r = (float(r),) * 3
+            elif isinstance(r, mi.Texture):
+                c = r.eval(dr.zeros(mi.SurfaceInteraction3f) if dr.is_jit_v(mi.Float) else mi.SurfaceInteraction3f())
+                r = tuple(float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i]) for i in range(3))
+            self.radiance = (float(r[0]), float(r[1]), float(r[2]))
+            a = props["axis"] if "axis" in props else (0.0, 0.0, -1.0)
+            n = math.sqrt(float(a[0]) ** 2 + float(a[1]) ** 2 + float(a[2]) ** 2)
+            if not (n > 0 and math.isfinite(n)):
+                raise ValueError(f"{PLUGIN_NAME}: 'axis' must be a non-zero finite vector")
+            self.axis = (float(a[0]) / n, float(a[1]) / n, float(a[2]) / n)
+            self.cutoff_angle = float(props["cutoff_angle"]) if "cutoff_angle" in props else 180.0
+            self.exponent = float(props["exponent"]) if "exponent" in props else 0.0
+            self.softness = float(props["softness"]) if "softness" in props else 0.0
+            if not (0.0 <= self.cutoff_angle) or self.exponent < 0.0:
+                raise ValueError(f"{PLUGIN_NAME}: cutoff_angle and exponent must be >= 0")
+            self.cutoff_rad = math.radians(min(self.cutoff_angle, 180.0))
+            # exact cosines for exact angles (cos 90 = 0), as the spot light does
+            self.cos_cutoff = round(math.cos(self.cutoff_rad), 15)
+            self.m_flags = mi.EmitterFlags.Surface
+            self.m_L = mi.Spectrum(mi.Color3f(*self.radiance))
+            self.m_axis = mi.Vector3f(*self.axis)
+
+        def _shaped(self, w_emit, active):
+            c = dr.dot(w_emit, self.m_axis)
+            return self.m_L * shaping(c, self.cos_cutoff, self.cutoff_rad, self.exponent, self.softness)
+
+        def eval(self, si, active=True):
+            front = mi.Frame3f.cos_theta(si.wi) > 0.0
+            return dr.select(active & front, self._shaped(si.to_world(si.wi), active), 0.0)
+
+        def sample_direction(self, it, sample, active=True):
+            ds = self.get_shape().sample_direction(it, sample, active)
+            active = active & (dr.dot(ds.d, ds.n) < 0.0) & (ds.pdf != 0.0)
+            ds.emitter = mi.EmitterPtr(self) if dr.is_jit_v(mi.Float) else self
+            w = self._shaped(-ds.d, active) / ds.pdf
+            return ds, dr.select(active, w, 0.0)
+
+        def pdf_direction(self, it, ds, active=True):
+            active = active & (dr.dot(ds.d, ds.n) < 0.0)
+            return dr.select(active, self.get_shape().pdf_direction(it, ds, active), 0.0)
+
+        def eval_direction(self, it, ds, active=True):
+            active = active & (dr.dot(ds.d, ds.n) < 0.0)
+            return dr.select(active, self._shaped(-ds.d, active), 0.0)
+
+        def sample_position(self, time, sample, active=True):
+            ps = self.get_shape().sample_position(time, sample, active)
+            return ps, dr.select(ps.pdf > 0.0, dr.rcp(ps.pdf), 0.0)
+
+        def pdf_position(self, ps, active=True):
+            return self.get_shape().pdf_position(ps, active)
+
+        def sample_ray(self, time, sample1, sample2, sample3, active=True):
+            # a position on the shape, a cosine-weighted direction about its normal (as area.cpp)
+            ps = self.get_shape().sample_position(time, sample2, active)
+            local = mi.warp.square_to_cosine_hemisphere(sample3)
+            d = mi.Frame3f(ps.n).to_world(local)
+            wav = dr.zeros(mi.Color0f)
+            w = self._shaped(d, active) * (dr.pi / ps.pdf)
+            return mi.Ray3f(ps.p, d, time, wav), dr.select(active & (ps.pdf > 0.0), w, 0.0)
+
+        def sample_wavelengths(self, si, sample, active=True):
+            return dr.zeros(mi.Color0f), self.m_L & active
+
+        def pdf_wavelengths(self, wavelengths, active=True):
+            return dr.select(active, mi.Spectrum(1.0), mi.Spectrum(0.0))
+
+        def bbox(self) -> mi.ScalarBoundingBox3f:
+            return self.get_shape().bbox()
+
+        def traverse(self, callback) -> None:
+            callback.put("radiance", self.m_L, mi.ParamFlags.NonDifferentiable)
+
+        def parameters_changed(self, keys) -> None:
+            pass
+
+        def to_string(self) -> str:
+            return (f"PhongAreaEmitter[radiance={self.radiance}, axis={self.axis}, cutoff_angle="
+                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}]")
+
+    return PhongAreaEmitter
+
+
+def register() -> None:
+    """Register ``phong_area`` for the active variant (RGB variants only; else a warning)."""
+    if not mi.is_rgb or mi.is_polarized:
+        import warnings
+        warnings.warn(f"{PLUGIN_NAME} needs an RGB variant; not registered for {mi.variant()}")
+        return
+    variant = mi.variant()
+    if variant not in _classes_for:
+        _classes_for[variant] = _make_class()
+    mi.register_emitter(PLUGIN_NAME, _factory(_classes_for[variant]))
+
+
+def _factory(cls: type) -> Callable[[Any], Any]:
+    return lambda props: cls(props)
