@@ -154,3 +154,18 @@ def test_bad_input_is_one_line(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "not a perfect square" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_area_reference_cost_at_equal_error(variant):
+    """bench.area: both sides converge (reference with quadrature order, render with spp) against the
+    order-32 reference, and the equal-error ratio is a finite, positive number."""
+    from scenecompiler.api import load
+    from scenecompiler.bench.area import area_cost, format_lines, has_extended_sources
+    scene = load(os.path.join(ROOT, "scenes_usd", "area_light.usda"))
+    assert has_extended_sources(scene)
+    res = area_cost(scene, width=12, repeats=1, orders=(2, 8), spps=(16, 256))
+    ref, ren = res["reference"], res["render"]
+    assert ref[1]["rmse"] < ref[0]["rmse"] and ren[1]["rmse"] < ren[0]["rmse"]
+    q = res["equal_error"]
+    assert q["order"] == 8 and q["ratio_reference_vs_render"] > 0 and math.isfinite(q["ratio_reference_vs_render"])
+    assert "ratio x" in format_lines("area_light", res)[-1]

@@ -101,6 +101,8 @@ Modules, one job each:
 - :mod:`.run` -- :func:`run_bench` over scenes, variants and configurations.
 - :mod:`.summary` -- ratios, headlines and the text table.
 - :mod:`.report` -- plots, ``report.html`` and ``bench.json``.
+- :mod:`.area` -- for scenes with extended sources (area lights, DistantLight cones, a dome): the
+  physical reference's cost against the render's at equal error (``area_reference``).
 
 Public API: :class:`BenchOptions`, :func:`run_bench`, :func:`write_report`,
 :func:`format_table`, :func:`classic_equivalent`, :func:`builtin_scene_dict`,

@@ -12,6 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import SceneError
+from .area import ORDERS as AREA_ORDERS, SPPS as AREA_SPPS, area_cost, has_extended_sources
 from .configs import CONFIGS, PATH_MAX_DEPTH, RMSE_TARGET, SAMPLERS, BenchOptions, config_dict, resized
 from .measure import Refs, measure, plan, reference_cost, working_variants
 from .summary import headlines, ratios, times_to_target
@@ -56,13 +57,14 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
     previews: dict[str, dict[str, np.ndarray]] = {}
     scene_info = []
     ref_cost = {}
+    area: dict = {}
     for path, scene0 in scenes:
         name = os.path.splitext(os.path.basename(path))[0]
         refs = Refs(scene0, opts.seed, lambda msg: bar.set_postfix_str(msg[:48], refresh=True))
         notes = []
         if any(l.area is not None for l in scene0.lights):
-            notes.append("area lights: the physical renders use Mitsuba area emitters, the references point "
-                         "lights: their error includes that approximation")
+            notes.append("area lights: the physical float64 reference integrates them (quadrature, "
+                         "scenecompiler.reference.area); the classic equivalent keeps point lights")
         if any(c != 0 for c in scene0.light_model.ambient):
             notes.append("DomeLight ambient dropped in the physical configurations (no environment in the reference)")
         for g in groups:
@@ -104,6 +106,12 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
         if rcw > 0:
             bar.set_description(f"{name} reference cost {rcw}x{rcw}")
             ref_cost[name] = reference_cost(scene0, rcw, jit[0], opts.seed, repeats)
+        if has_extended_sources(scene0):
+            bar.set_description(f"{name} area reference against render")
+            set_variant(jit[0])
+            area[name] = area_cost(scene0, width=min(64, int(opts.resolved("width"))), seed=opts.seed,
+                                   repeats=repeats, orders=(2, 4, 8) if opts.quick else AREA_ORDERS,
+                                   spps=(16, 64, 256) if opts.quick else AREA_SPPS)
         scene_info.append({"scene": name, "path": path, "lights": len(scene0.lights),
                            "shapes": len(scene0.shapes), "materials": len(scene0.materials),
                            "builtin_exact": refs.exact, "equivalence_max_abs": eq, "notes": notes,
@@ -120,7 +128,7 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
         "configs": list(opts.configs), "samplers": list(opts.samplers),
         "groups": [dict(g, spp=list(g["spp"]), samplers=list(g["samplers"])) for g in groups],
         "repeats": repeats, "seed": opts.seed, "rmse_target": RMSE_TARGET, "path_max_depth": PATH_MAX_DEPTH,
-        "scenes": scene_info, "rows": rows, "reference_cost": ref_cost,
+        "scenes": scene_info, "rows": rows, "reference_cost": ref_cost, "area_reference": area,
     }
     result["time_to_target"] = times_to_target(rows)
     result["ratios"] = ratios(rows)

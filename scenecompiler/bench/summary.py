@@ -5,6 +5,7 @@ import math
 from typing import Any
 
 
+from .area import format_lines
 from .configs import BASELINE, RMSE_TARGET
 from .measure import time_to_rmse
 
@@ -172,6 +173,9 @@ def format_table(res: dict) -> str:
         for r in sc:
             out.append(f"  {r['scene']} {r['width']}px {r['spp']:4d} spp {r['config']:15s} vs {r['baseline']:30s} "
                        f"x{fmt(r['time_ratio'])}")
+    for name, a in res.get("area_reference", {}).items():
+        out.append("")
+        out.extend(format_lines(name, a))
     for name, rc in res["reference_cost"].items():
         out.append("")
         out.append(f"reference cost ({name}, {rc['width']}x{rc['height']}, {rc['lights']} lights, "
