@@ -125,3 +125,38 @@ def test_shaping_on_a_rect_light_render_and_reference(variant, tmp_path):
         means[key] = float(ref[..., 0][mask].mean())
     assert means["c10"] < 0.2 * means["c170"] and means["soft"] < 0.5 * means["c170"]
     assert means["f5"] < 0.8 * means["f0"]
+
+
+def test_rect_light_phong_lobe_and_colour_render(variant, tmp_path):
+    """A Phong lobe (ks 0.4, n 20) under a coloured rect light with exposure 1 and a colour temperature:
+    render within 1% of the reference per channel (the reference's lobe is checked against a brute-force
+    sum in tests/test_reference_area.py)."""
+    from scenecompiler.usd import read_stage
+    from scenecompiler.usd.lights import blackbody_rgb
+    from test_reference_area import HEAD
+    from usd_text import write
+    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
+                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                       ' color3f inputs:diffuseColor = (0.5, 0.5, 0.5)\n color3f inputs:specularColor = (0.4, 0.4, 0.4)\n'
+                       ' float inputs:shininess = 20\n token outputs:surface } }')
+    light = '''def RectLight "L" { float inputs:width = 1
+    float inputs:height = 1
+    float inputs:intensity = 1.5
+    float inputs:exposure = 1
+    color3f inputs:color = (1, 0.5, 0.25)
+    bool inputs:enableColorTemperature = 1
+    float inputs:colorTemperature = 4000
+    double3 xformOp:translate = (-2.2, 0, 1.2)
+    float xformOp:rotateY = -45
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateY"] }'''
+    sc = read_stage(write(tmp_path, src + light, up="Z"))
+    expect_L = 1.5 * 2.0 * np.array([1, 0.5, 0.25]) * np.array(blackbody_rgb(4000.0))
+    np.testing.assert_allclose(sc.lights[0].area.radiance, expect_L, rtol=1e-12)
+    x, _ = _xy()
+    mask = x > -1.5
+    ref = reference_image(sc, order=16)
+    img = _render(sc).astype(np.float64)
+    for c in range(3):
+        r, e = img[..., c][mask], ref[..., c][mask]
+        assert abs(r.mean() - e.mean()) <= 0.01 * e.mean(), (c, r.mean(), e.mean())
