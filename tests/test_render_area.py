@@ -160,3 +160,21 @@ def test_rect_light_phong_lobe_and_colour_render(variant, tmp_path):
     for c in range(3):
         r, e = img[..., c][mask], ref[..., c][mask]
         assert abs(r.mean() - e.mean()) <= 0.01 * e.mean(), (c, r.mean(), e.mean())
+
+
+def test_xml_export_of_the_new_emitters(variant, tmp_path):
+    """phong_distant and phong_area are written as <emitter> in the Mitsuba XML and render the same
+    image as the dict path (same plugins, same sampler; means within 2%)."""
+    import mitsuba as mi
+    from scenecompiler.mitsuba.build import load_scene
+    from scenecompiler.mitsuba.xml import write_xml
+    sc = _scene(tmp_path, SHAPED.replace("{extra}", "float inputs:shaping:cone:angle = 40") +
+                '\ndef DistantLight "Sun" { float inputs:angle = 10\n float inputs:intensity = 2\n'
+                ' bool inputs:normalize = 1 }')
+    write_xml(sc, str(tmp_path / "s.xml"), BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True))
+    text = (tmp_path / "s.xml").read_text()
+    assert '<emitter type="phong_distant">' in text and '<emitter type="phong_area">' in text
+    a = np.array(mi.render(mi.load_file(str(tmp_path / "s.xml")), spp=256, seed=1), dtype=np.float64)
+    b = np.array(mi.render(load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True)),
+                           spp=256, seed=1), dtype=np.float64)
+    assert abs(a.mean() - b.mean()) <= 0.02 * b.mean()

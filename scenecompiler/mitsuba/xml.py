@@ -25,7 +25,7 @@ from ..model import Scene, TriangleMesh
 from .build import BuildOptions, build_scene_dict
 
 _SHAPES = {"sphere", "disk", "rectangle", "cylinder", "cube", "ply", "obj", "serialized", "mesh"}
-_EMITTERS_PREFIX = ("phong_point", "phong_spot", "phong_directional")
+_EMITTERS_PREFIX = ("phong_point", "phong_spot", "phong_directional", "phong_distant", "phong_area")
 _EMITTERS = {"area", "constant", "point", "spot", "directional", "envmap", "projector"} | set(_EMITTERS_PREFIX)
 _POINTS = {"position", "center", "p0", "p1", "origin", "target"}
 _KEY_TAGS = {"integrator", "sensor", "film", "sampler", "rfilter", "bsdf", "emitter", "texture"}
