@@ -248,3 +248,22 @@ def RectLight "Plain" {}
     assert any("</Sun>" in s for s in extended_sources(sc, "physical"))
     plain = _scene(tmp_path, RECT.replace("{extra}", ""), name="plain.usda")
     assert left_out(plain, "physical") == [] and left_out(plain, "classic") == []
+
+
+def test_occluded_bbox_cull_gives_the_exact_answer():
+    """The caster's bounding-box cull before Moller-Trumbore (shadow rays) changes no answer: occluded()
+    agrees with intersect() on random segments, rays grazing a flat mesh included."""
+    from scenecompiler.model import TriangleMesh
+    from scenecompiler.reference import intersect, occluded
+    rng = np.random.default_rng(7)
+    flat = TriangleMesh("/F", [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)], [(0, 1, 2), (0, 2, 3)])
+    tilted = TriangleMesh("/T", rng.normal(size=(9, 3)), [(0, 1, 2), (3, 4, 5), (6, 7, 8)])
+    o = rng.normal(size=(4000, 3)) * 1.5
+    o[:1000, 2] = rng.choice([1e-9, -1e-9, 0.0, 1e-5], 1000)       # on or just off the flat mesh
+    d = rng.normal(size=(4000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    tmax = np.where(rng.random(4000) < 0.3, np.inf, rng.random(4000) * 3)
+    for mesh in (flat, tilted):
+        exact = np.isfinite(intersect([mesh], o, d, t_min=1e-7, t_max=tmax).t)
+        np.testing.assert_array_equal(occluded([mesh], o, d, t_min=1e-7, t_max=tmax), exact)
+        assert 0 < exact.sum() < exact.size

@@ -329,7 +329,12 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         elif isinstance(s, Rectangle):
             t = _rect_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, TriangleMesh):
-            t = _mesh(s, oo, dd, lo, hi)[0]
+            t = np.full(oo.shape[0], np.inf)
+            near = _bbox_candidates(s, oo, dd, lo, hi)
+            if near.all():
+                t = _mesh(s, oo, dd, lo, hi)[0]
+            elif near.any():
+                t[near] = _mesh(s, oo[near], dd[near], lo[near], hi[near])[0]
         else:
             raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
                              prim=getattr(s, "prim_path", None))
@@ -337,6 +342,36 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         blocked[todo[hit]] = True
         todo = todo[~hit]
     return blocked
+
+
+def _bbox_candidates(s: TriangleMesh, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray
+                     ) -> np.ndarray:
+    """(K,) bool: rays whose segment (t_min, t_max] may meet the mesh's bounding box (slab test).
+
+    A cull before Moller-Trumbore (shadow rays from a floor never meet the floor's flat box): the box
+    is widened by 1e-9 of its extent plus 1e-300 and the t range by 1e-9 relative, so a ray that the
+    exact test would hit is never culled; the answer is the exact test's."""
+    if len(s.positions) == 0:
+        return np.zeros(o.shape[0], bool)
+    lo_b, hi_b = s.positions.min(axis=0), s.positions.max(axis=0)
+    pad = 1e-9 * float(np.max(hi_b - lo_b)) + 1e-300
+    lo_b, hi_b = lo_b - pad, hi_b + pad
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        t0 = (lo_b - o) * inv
+        t1 = (hi_b - o) * inv
+    tn = np.minimum(t0, t1)
+    tf = np.maximum(t0, t1)
+    # d_i = 0: inside the slab for every t (origin within it) or never
+    inside = (o >= lo_b) & (o <= hi_b)
+    tn = np.where(d == 0, np.where(inside, -np.inf, np.inf), tn)
+    tf = np.where(d == 0, np.where(inside, np.inf, -np.inf), tf)
+    enter = np.max(tn, axis=1)
+    leave = np.min(tf, axis=1)
+    lo_t = t_min - 1e-9 * np.maximum(1.0, np.abs(t_min))
+    with np.errstate(invalid="ignore"):
+        hi_t = np.where(np.isfinite(t_max), t_max + 1e-9 * np.maximum(1.0, np.abs(t_max)), np.inf)
+    return (enter <= leave) & (leave >= lo_t) & (enter <= hi_t)
 
 
 def scene_scale(scene: Scene) -> float:

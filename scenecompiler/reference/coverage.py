@@ -42,8 +42,9 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     for light in scene.lights:
         if light.ies_file:
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
+        # UsdLux's focusTint defaults to black, which is the model's focus falloff itself
         if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
-                and any(c != 1.0 for c in light.focus_tint):
+                and any(c != 0.0 for c in light.focus_tint):
             items.append(f"{_name(light)} with shaping:focusTint {light.focus_tint}")
     for ig in scene.ignored:
         if ig.feature in ("DomeLight", "DomeLight_1"):
