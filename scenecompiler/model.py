@@ -314,11 +314,31 @@ class Camera:
 
 
 @dataclass(frozen=True)
+class Environment:
+    """A DomeLight with a latlong texture (docs/model.md §4.2): radiance L(w) = scale * texel(w).
+
+    file: absolute image path; scale: C = colour * intensity * 2^exposure (* blackbody); to_world:
+    the dome's rotation (3x3, dome frame -> world, column-vector convention); color_space: 'sRGB'
+    for 8-bit images, 'raw' otherwise.  Latlong lookup of a world direction w (local v = R^T w): the
+    layout of Mitsuba's ``envmap`` (+Y up, the image's top row at +Y, its left edge toward -Z, x
+    growing toward +X; measured on Mitsuba 3.9): u = atan2(v.x, -v.z) / 2 pi (mod 1), column
+    x = u W - 0.5 (periodic), row y = acos(v.y) / pi (H - 1) from the top, bilinear.
+    """
+
+    prim_path: str
+    file: str
+    scale: RGB = (1.0, 1.0, 1.0)
+    to_world: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    color_space: Literal["sRGB", "raw"] = "sRGB"
+
+
+@dataclass(frozen=True)
 class LightModel:
     """Global lighting options (docs/model.md §2, §4).
 
     ambient: A, the scene ambient intensity (from DomeLights), RGB.
     background: the value of pixels whose ray hits nothing.
+    environment: a textured DomeLight (physical mode: an environment of radiance A + L(w)).
     """
 
     ambient: RGB = BLACK
@@ -328,6 +348,7 @@ class LightModel:
     clamp: bool = True
     mode: Mode = "classic"
     background: RGB = BLACK
+    environment: Optional[Environment] = None
 
 
 @dataclass(frozen=True)

@@ -266,7 +266,7 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
     notes += [f"{item}: in the reference, but its render is a Monte Carlo estimate: not in the deterministic "
               "comparison" for item in extended_sources(scene, "physical")]
     kept = tuple(l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0))
-    return replace(scene, lights=kept, light_model=replace(scene.light_model, ambient=BLACK)), notes
+    return replace(scene, lights=kept, light_model=replace(scene.light_model, ambient=BLACK, environment=None)), notes
 
 
 def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":

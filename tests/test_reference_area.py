@@ -267,3 +267,22 @@ def test_occluded_bbox_cull_gives_the_exact_answer():
         exact = np.isfinite(intersect([mesh], o, d, t_min=1e-7, t_max=tmax).t)
         np.testing.assert_array_equal(occluded([mesh], o, d, t_min=1e-7, t_max=tmax), exact)
         assert 0 < exact.sum() < exact.size
+
+
+def test_physical_validation_scene_leaves_extended_sources_out_and_names_them(tmp_path):
+    """The deterministic per-light validation compares delta lights only; the rest is named in its notes."""
+    from scenecompiler.validate import physical_validation_scene
+    body = RECT.replace("{extra}", "") + '''
+def DomeLight "Sky" { float inputs:intensity = 0.5 }
+def DistantLight "Sun" { float inputs:angle = 2 }
+def DistantLight "Ideal" { float inputs:angle = 0 }
+def SphereLight "Ies" (prepend apiSchemas = ["ShapingAPI"]) { bool treatAsPoint = 1
+    asset inputs:shaping:ies:file = @profile.ies@ }'''
+    with pytest.warns(UserWarning):
+        sc = _scene(tmp_path, body)
+    kept, notes = physical_validation_scene(sc)
+    assert sorted(l.prim_path for l in kept.lights) == ["/Ideal", "/Ies"]
+    assert kept.light_model.ambient == (0.0, 0.0, 0.0) and kept.light_model.environment is None
+    text = "\n".join(notes)
+    for name in ("</L>", "</Sun>", "DomeLight", "</Ies>"):
+        assert name in text

@@ -178,3 +178,70 @@ def test_xml_export_of_the_new_emitters(variant, tmp_path):
     b = np.array(mi.render(load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True)),
                            spp=256, seed=1), dtype=np.float64)
     assert abs(a.mean() - b.mean()) <= 0.02 * b.mean()
+
+
+def _sky(tmp_path, name, W=64, H=32, uniform=None):
+    from PIL import Image
+    x = (np.arange(W) + 0.5) / W
+    y = (np.arange(H) + 0.5) / H
+    X, Y = np.meshgrid(x, y)
+    img = np.stack([0.5 + 0.5 * np.cos(2 * np.pi * X), 1.0 - Y, 0.3 + 0.2 * np.sin(np.pi * Y)], -1)
+    if uniform is not None:
+        img[:] = uniform
+    Image.fromarray((img * 255).round().astype(np.uint8)).save(tmp_path / name)
+
+
+DOME = '''def DomeLight "Sky" {{ asset inputs:texture:file = @{file}@
+    float inputs:intensity = 2
+    float xformOp:rotateX = 90
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }}'''
+
+
+def test_textured_dome_latlong(variant, tmp_path):
+    """A latlong DomeLight (docs/model.md §4.2): the render's envmap and the reference's lookup agree
+    texel for texel where the camera sees the sky, and on the floor it lights (means within 1%); a
+    uniform image gives the closed form kd * 2 * srgb_to_linear(128/255)."""
+    from scenecompiler.reference.coverage import left_out
+    from scenecompiler.usd import read_stage
+    from test_reference_area import HEAD
+    from usd_text import write
+    _sky(tmp_path, "sky.png")
+    cam = '''def Camera "Cam" { float focalLength = 10
+    float horizontalAperture = 36
+    float verticalAperture = 36
+    float xformOp:rotateX = 60
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }
+def RenderSettings "S" { token phong:mode = "physical"
+    int2 resolution = (16, 16) }
+'''
+    view = read_stage(write(tmp_path, cam + DOME.format(file="sky.png"), up="Z", name="v.usda"))
+    r = render_scene(view, BuildOptions(mode="physical", integrator="direct", spp=1)).image
+    ref = reference_image(view)
+    assert ref.std() > 0.05                                   # the image varies: orientation matters
+    np.testing.assert_allclose(r, ref, atol=1e-5)
+    floor = read_stage(write(tmp_path, HEAD + DOME.format(file="sky.png"), up="Z", name="f.usda"))
+    assert left_out(floor, "physical") == [] and len(left_out(floor, "classic")) == 1
+    ref, err = reference_image(floor, with_error=True)
+    img = _render(floor).astype(np.float64)
+    for c in range(3):
+        assert abs(img[..., c].mean() - ref[..., c].mean()) <= 0.01 * ref[..., c].mean()
+    assert err.max() < 1e-2 * ref.max()
+    _sky(tmp_path, "grey.png", uniform=128 / 255)
+    grey = read_stage(write(tmp_path, HEAD + DOME.format(file="grey.png"), up="Z", name="g.usda"))
+    lin = ((128 / 255 + 0.055) / 1.055) ** 2.4
+    np.testing.assert_allclose(reference_image(grey), KD * 2.0 * lin, rtol=1e-9)
+
+
+def test_exr_dome_is_rendered_and_named_as_left_out(variant, tmp_path):
+    import mitsuba as mi
+    from scenecompiler.reference.coverage import left_out
+    from scenecompiler.usd import read_stage
+    from test_reference_area import HEAD
+    from usd_text import write
+    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.exr"))
+    sc = read_stage(write(tmp_path, HEAD + DOME.format(file="sky.exr"), up="Z"))
+    items = left_out(sc, "physical")
+    assert len(items) == 1 and "</Sky>" in items[0] and "EXR" in items[0]
+    img = _render(sc)
+    np.testing.assert_allclose(img.mean(), KD * 2.0 * 0.5, rtol=0.01)   # the render has it: kd * L
+    assert float(reference_image(sc).max()) == 0.0                     # the reference has not

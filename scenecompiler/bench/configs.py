@@ -72,7 +72,7 @@ def resized(scene: Scene, width: int) -> Scene:
 
 def physical_scene(scene: Scene) -> Scene:
     """The scene in physical mode without the DomeLight ambient (the reference has no environment)."""
-    lm = dataclasses.replace(scene.light_model, mode="physical", ambient=BLACK)
+    lm = dataclasses.replace(scene.light_model, mode="physical", ambient=BLACK, environment=None)
     return dataclasses.replace(scene, light_model=lm)
 
 

@@ -25,8 +25,8 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh,
-                     distant_size_factor)
+from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture,
+                     TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
 
 CLASSIC_INTEGRATOR = "phong_local"
@@ -309,6 +309,25 @@ def area_light_shape(light: Light) -> Optional[dict]:
     return None
 
 
+def environment_dict(env: Environment, ambient=(0.0, 0.0, 0.0)) -> dict:
+    """Physical mode: a textured DomeLight as Mitsuba's ``envmap`` (docs/model.md §4.2).
+
+    The texels are decoded by Mitsuba (``mi.Bitmap``; 8-bit files as sRGB), times ``env.scale``,
+    plus the constant DomeLights' radiance ``ambient`` (Mitsuba takes one environment emitter per
+    scene, so the two are baked into one map); ``to_world`` is the dome's rotation.  Mitsuba's
+    envmap reads the OpenEXR latlong layout (model.Environment states the lookup).
+    """
+    import mitsuba as mi
+    bmp = mi.Bitmap(env.file)
+    bmp.set_srgb_gamma(env.color_space == "sRGB")
+    a = np.array(bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False),
+                 dtype=np.float32).reshape(bmp.height(), bmp.width(), 3)
+    a = a * np.asarray(env.scale, np.float32) + np.asarray(ambient, np.float32)
+    m = np.eye(4)
+    m[:3, :3] = np.asarray(env.to_world, np.float64)
+    return {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(a)), "to_world": _matrix(m)}
+
+
 @dataclass(frozen=True)
 class BuildOptions:
     """How to build: ``mode`` classic|physical, ``integrator`` (None: phong_local / path), ``spp``, ``seed``,
@@ -390,7 +409,9 @@ def build_scene_dict(scene: Scene, opts: BuildOptions = BuildOptions()) -> dict:
                 d[f"light{i}"] = shp
                 continue
         d[f"light{i}"] = light_dict(l, mode)
-    if mode == "physical" and not _is_zero(scene.light_model.ambient):
+    if mode == "physical" and scene.light_model.environment is not None:
+        d["ambient_env"] = environment_dict(scene.light_model.environment, scene.light_model.ambient)
+    elif mode == "physical" and not _is_zero(scene.light_model.ambient):
         d["ambient_env"] = {"type": "constant", "radiance": _rgb(scene.light_model.ambient)}
     if meshes:
         d["__meshes__"] = meshes
@@ -449,6 +470,10 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
                              "(physical mode uses inverse-square falloff)")
             if any(not _is_zero(c) for c in (l.ambient,)) or l.diffuse is not None or l.specular is not None:
                 lines.append(f"ignored  {l.prim_path}: phong:ambientColor/diffuseColor/specularColor: classic-only")
-        if not _is_zero(scene.light_model.ambient):
+        env = scene.light_model.environment
+        if env is not None:
+            lines.append(f"environment {env.prim_path}: latlong map {env.file} (Mitsuba envmap"
+                         f"{', with the constant DomeLights added' if not _is_zero(scene.light_model.ambient) else ''})")
+        elif not _is_zero(scene.light_model.ambient):
             lines.append("approximated DomeLight ambient: a constant environment emitter (docs/model.md §3)")
     return lines

@@ -133,7 +133,7 @@ def _externalise_bitmaps(d: Any, texture_dir: str, bitmaps: list) -> None:
     """Replace each bitmap texture's ``mi.Bitmap`` by a ``filename`` (in place); collect (path, bitmap)."""
     import mitsuba as mi
     if isinstance(d, dict):
-        if d.get("type") == "bitmap" and isinstance(d.get("bitmap"), mi.Bitmap):
+        if d.get("type") in ("bitmap", "envmap") and isinstance(d.get("bitmap"), mi.Bitmap):
             for rel, b in bitmaps:  # one file per distinct texture object
                 if b is d["bitmap"]:
                     break

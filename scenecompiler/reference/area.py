@@ -10,7 +10,7 @@ that are not delta lights:
 | sphere | ``Light.area`` kind sphere | L from its whole outer surface |
 | cylinder | ``Light.area`` kind cylinder (axis X) | L from its side, no end caps |
 | cone | a directional ``Light`` with angle > 0 | L = E / sizeFactor(theta_max) from every direction within theta_max of the source |
-| dome | ``light_model.ambient`` in physical mode | a constant environment of radiance L = A |
+| dome | ``light_model.ambient`` (+ ``light_model.environment``) in physical mode | radiance A (+ the latlong texture's scale * texel(w), :func:`environment_lookup`) from every direction |
 
 Outgoing radiance at a point p (normal N, view direction wo) from one source, with the
 energy-scaled kd, ks of docs/model.md §3 (the caller scales them)::
@@ -44,8 +44,8 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import SceneError
-from ..model import Disk, Light, Material, Rectangle, Scene, Sphere, TriangleMesh
-from . import irradiance, quadrature, shading  # shading imports this module: its names are used at call time
+from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
+from . import irradiance, quadrature, shading, texture  # shading imports this module: its names are used at call time
 from .caster import DEFAULT_MAX_TESTS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -70,6 +70,7 @@ class Source:
     toward: Optional[np.ndarray] = None     # unit direction toward the source (cone)
     half_angle: float = 0.0                 # radians (cone)
     shaping: Optional[Light] = None         # the spot Light whose cone/focus/softness shape the emission
+    env: Optional[Environment] = None       # dome: a latlong texture, radiance A + scale * texel(w)
 
     @property
     def shaped(self) -> bool:
@@ -111,8 +112,63 @@ def sources(scene: Scene) -> list[Source]:
             L = np.asarray(light.color, np.float64) / size_factor(theta)
             out.append(Source(light.prim_path, "cone", tuple(float(x) for x in L), toward=-d / nd, half_angle=theta))
     A = scene.light_model.ambient
-    if any(c != 0 for c in A):
-        out.append(Source("DomeLight", "dome", tuple(float(x) for x in A)))
+    env = scene.light_model.environment
+    env = env if env is not None and environment_readable(env) else None
+    if env is not None or any(c != 0 for c in A):
+        out.append(Source(env.prim_path if env is not None else "DomeLight", "dome", tuple(float(x) for x in A),
+                          env=env))
+    return out
+
+
+# -- the textured dome ---------------------------------------------------------------------------
+
+def _env_texels(env: Environment) -> np.ndarray:
+    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome)."""
+    return texture.texels(Texture(file=env.file, color_space=env.color_space))[::-1]
+
+
+def environment_readable(env: Environment) -> bool:
+    """Whether the reference can decode the dome's image (Pillow: PNG, JPEG, TIFF...; not EXR/HDR)."""
+    try:
+        _env_texels(env)
+    except SceneError:
+        return False
+    return True
+
+
+def environment_lookup(env: Environment, dirs: np.ndarray) -> np.ndarray:
+    """scale * texel(w) for world directions ``dirs`` (..., 3): the latlong lookup of model.Environment
+    (u = atan2(v.x, -v.z) / 2 pi, column u W - 0.5 periodic; row acos(v.y) / pi (H - 1) from the top;
+    bilinear), v = R^T w."""
+    tex = _env_texels(env)
+    h, w = tex.shape[:2]
+    R = np.asarray(env.to_world, np.float64)
+    d = np.asarray(dirs, np.float64)
+    lead = d.shape[:-1]
+    v = d.reshape(-1, 3) @ R                                   # R^T w, row vectors
+    v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+    u = np.arctan2(v[:, 0], -v[:, 2]) / (2.0 * math.pi)
+    u = u - np.floor(u)
+    x = u * w - 0.5
+    y = np.arccos(np.clip(v[:, 1], -1.0, 1.0)) / math.pi * (h - 1)
+    x0 = np.floor(x)
+    fx = (x - x0)[:, None]
+    x0 = x0.astype(np.int64) % w
+    x1 = (x0 + 1) % w
+    y0 = np.clip(np.floor(y).astype(np.int64), 0, h - 1)
+    fy = np.clip(y - y0, 0.0, 1.0)[:, None]
+    y1 = np.minimum(y0 + 1, h - 1)
+    val = ((1 - fx) * (1 - fy) * tex[y0, x0] + fx * (1 - fy) * tex[y0, x1]
+           + (1 - fx) * fy * tex[y1, x0] + fx * fy * tex[y1, x1])
+    return (val * np.asarray(env.scale, np.float64)).reshape(lead + (3,))
+
+
+def escaped_radiance(scene: Scene, dirs: np.ndarray) -> np.ndarray:
+    """What a ray escaping the scene along ``dirs`` (K, 3) sees in physical mode: the dome (A + texture)."""
+    out = np.broadcast_to(np.asarray(scene.light_model.ambient, np.float64), np.shape(dirs)).copy()
+    env = scene.light_model.environment
+    if env is not None and environment_readable(env):
+        out += environment_lookup(env, dirs)
     return out
 
 
@@ -296,7 +352,7 @@ def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray
         return np.where(outside, irradiance.cone(cb, alpha), 0.0)
     if s.kind == "cone":
         return irradiance.cone(N @ s.toward, np.full(P.shape[0], s.half_angle))
-    if s.kind == "dome":
+    if s.kind == "dome" and s.env is None:
         return np.full(P.shape[0], math.pi)
     return None
 
@@ -321,7 +377,7 @@ class Shading:
 
 
 def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, eps: float):
-    """(D (K,), S (K,)) of one source at order ``order`` (module docstring)."""
+    """(L * D (K, 3), L * S (K, 3)) of one source at order ``order`` (module docstring)."""
     w, dist, wgt = _nodes(s, P, N, order)
     if s.shaped:
         # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
@@ -339,6 +395,15 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         dd = dist[idx]
         tmax = np.where(np.isfinite(dd), np.maximum(dd - eps, eps), np.inf)
         V[idx] = np.where(occ(o, d, eps, tmax), 0.0, 1.0)
+    L = np.asarray(s.radiance, np.float64)
+    if s.env is not None:
+        # per-node radiance A + scale * texel(w): the integrals carry it, channel by channel
+        rad = L + environment_lookup(s.env, w)                # (K, M, 3)
+        D = np.einsum("km,kmc->kc", cw * V, rad)
+        S = np.zeros((P.shape[0], 3))
+        if spec.any():
+            S = np.where(spec[:, None], np.einsum("km,kmc->kc", cw * V * _lobe(w, N, wo, cos_p, n, blinn), rad), 0.0)
+        return D, S
     closed = _closed_form(s, P, N)
     if closed is None:
         D = np.sum(cw * V, axis=1)
@@ -346,16 +411,20 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         D = closed + np.sum(cw * (V - 1.0), axis=1)
     S = np.zeros(P.shape[0])
     if spec.any():
-        wn = np.einsum("ki,ki->k", N, wo)[:, None]
-        base = 2.0 * cos_p * wn - np.einsum("kmi,ki->km", w, wo)
-        if blinn.any():
-            H = w + wo[:, None, :]
-            hn = np.sqrt(np.einsum("kmi,kmi->km", H, H))
-            nh = np.where(hn > 0, np.einsum("kmi,ki->km", H, N) / np.where(hn > 0, hn, 1.0), 0.0)
-            base = np.where(blinn[:, None], nh, base)
-        lobe = np.power(np.clip(base, 0.0, 1.0), n[:, None])
-        S = np.where(spec, np.sum(cw * V * lobe, axis=1), 0.0)
-    return D, S
+        S = np.where(spec, np.sum(cw * V * _lobe(w, N, wo, cos_p, n, blinn), axis=1), 0.0)
+    return D[:, None] * L, S[:, None] * L
+
+
+def _lobe(w, N, wo, cos_p, n, blinn) -> np.ndarray:
+    """(K, M) max(0, R(w).wo)^n (Phong) or max(0, N.H)^n (Blinn), clipped to [0, 1] before the power."""
+    wn = np.einsum("ki,ki->k", N, wo)[:, None]
+    base = 2.0 * cos_p * wn - np.einsum("kmi,ki->km", w, wo)
+    if blinn.any():
+        H = w + wo[:, None, :]
+        hn = np.sqrt(np.einsum("kmi,kmi->km", H, H))
+        nh = np.where(hn > 0, np.einsum("kmi,ki->km", H, N) / np.where(hn > 0, hn, 1.0), 0.0)
+        base = np.where(blinn[:, None], nh, base)
+    return np.power(np.clip(base, 0.0, 1.0), n[:, None])
 
 
 def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
@@ -381,7 +450,6 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
         block = max(1, _BLOCK_ELEMENTS // m_max)
         if tris:
             block = max(1, min(block, max_tests // max(1, tris * m_max)))
-        L = np.asarray(s.radiance, np.float64)
         for b0 in range(0, k, block):
             sl = slice(b0, min(k, b0 + block))
             act = np.nonzero(sh.front[sl])[0] + b0
@@ -392,6 +460,6 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
             D1, S1 = _integrals(s, P, N, wo, n, blinn, spec, order, occ, eps)
             D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
             kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
-            Lo[act] += (kd / math.pi * D2[:, None] + ks * c * S2[:, None]) * L
-            err[act] += (kd / math.pi * np.abs(D2 - D1)[:, None] + ks * c * np.abs(S2 - S1)[:, None]) * L
+            Lo[act] += kd / math.pi * D2 + ks * c * S2
+            err[act] += kd / math.pi * np.abs(D2 - D1) + ks * c * np.abs(S2 - S1)
     return Lo, err

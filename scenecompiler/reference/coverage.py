@@ -12,15 +12,17 @@ must be named.  This module is the one place that knows the reference's coverage
 
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
-angle, a constant DomeLight, and the emitting surfaces of area lights and emissive materials as the
+angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emitting surfaces of area lights and emissive materials as the
 camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
-(``shaping:ies:file``), ``shaping:focusTint``, textured DomeLights and RectLights, and (physical
-mode) the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
+(``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
+reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
+and (physical mode) the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
 lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
 """
 from __future__ import annotations
 
 from ..model import Light, Scene
+from .area import environment_readable
 
 __all__ = ["left_out", "extended_sources"]
 
@@ -46,6 +48,11 @@ def left_out(scene: Scene, mode: str) -> list[str]:
         if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
                 and any(c != 0.0 for c in light.focus_tint):
             items.append(f"{_name(light)} with shaping:focusTint {light.focus_tint}")
+    env = scene.light_model.environment
+    if env is not None and (not physical or not environment_readable(env)):
+        why = ("the classic model has no environment" if not physical else
+               f"the reference cannot decode {env.file.rsplit('.', 1)[-1].upper()} images (Pillow formats only)")
+        items.append(f"DomeLight <{env.prim_path}> with a latlong texture ({why})")
     for ig in scene.ignored:
         if ig.feature in ("DomeLight", "DomeLight_1"):
             items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
@@ -64,6 +71,9 @@ def extended_sources(scene: Scene, mode: str) -> list[str]:
     if mode != "physical":
         return []
     out = [_name(l) for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0)]
-    if any(c != 0 for c in scene.light_model.ambient):
+    env = scene.light_model.environment
+    if env is not None and environment_readable(env):
+        out.append(f"DomeLight <{env.prim_path}> (latlong texture)")
+    elif any(c != 0 for c in scene.light_model.ambient):
         out.append("DomeLight environment (constant)")
     return out

@@ -75,8 +75,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     out = np.empty((h, w, 3))
     err_img = np.zeros((h, w, 3))
     srcs = area.sources(scene) if mode == "physical" else []
-    if mode == "physical" and any(c != 0 for c in scene.light_model.ambient):
-        bg = bg + np.asarray(scene.light_model.ambient, np.float64)  # the dome, seen by rays that escape
+    dome = mode == "physical" and any(s.kind == "dome" for s in srcs)  # seen by camera rays that escape
 
     def rows_block(y0: int) -> None:
         # Per-pixel work only, so chunking changes no value: film coordinates as film_samples()
@@ -93,6 +92,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
         val[:] = bg
         err = np.zeros((o.shape[0], 3))
         hit = hits.hit
+        if dome and not hit.all():
+            val[~hit] += area.escaped_radiance(scene, d[~hit])
         if srcs:
             t_src, seen = area.camera_hits(srcs, o, d, rays.t_max.reshape(-1))
             on_src = t_src < hits.t

@@ -102,7 +102,11 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
         cam = _camera.default_camera(got.shapes, ctx.up, w, h)
 
     ambient = np.sum(got.ambient, axis=0) if got.ambient else np.zeros(3)
+    for extra in got.environments[1:]:  # Mitsuba renders one environment map
+        ctx.ignore(extra.prim_path, "DomeLight", f"a second textured dome light is not modelled (only "
+                   f"{got.environments[0].prim_path} is); ignored")
     lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),
+                    environment=got.environments[0] if got.environments else None,
                     local_viewer=rs.local_viewer, two_sided=rs.two_sided, shadows=rs.shadows, clamp=rs.clamp,
                     mode=mode or rs.mode, background=rs.background)  # type: ignore[arg-type]
     return Scene(camera=cam, shapes=tuple(got.shapes), lights=tuple(got.lights), light_model=lm, source=fname,

@@ -8,7 +8,7 @@ A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 | ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness; axis = the light's world -Z |
 | DistantLight | directional, direction = the light's world -Z (travel direction); ``color`` = the illuminance E of docs/model.md §4.2 (normalize on: C; off: C * sizeFactor(angle / 2)), ``angle`` kept (> 0: a cone source in physical mode) |
 | DomeLight / DomeLight_1 without texture | adds C to the ambient A (summed over dome lights) |
-| DomeLight with inputs:texture:file | ignored (listed with the reason) |
+| DomeLight with inputs:texture:file (latlong) | an :class:`Environment` (physical mode: the environment's radiance; classic: ignored) |
 | SphereLight radius > 0, RectLight, DiskLight, CylinderLight | a point (or spot) light at the light's centre with ``area`` = an :class:`AreaSource`; listed in Scene.approximations |
 
 Colour (docs/model.md §4):  C = inputs:color * inputs:intensity * 2^inputs:exposure,
@@ -41,12 +41,13 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from typing import Optional
 
 import numpy as np
 from pxr import Usd, UsdLux
 
-from ..model import ATTENUATION_MODES, AreaSource, Light, distant_size_factor, rgb
+from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
 from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
@@ -251,6 +252,25 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
 
 
+def _environment(ctx: ReadContext, prim: Usd.Prim, dome, tex, M: np.ndarray) -> Optional[Environment]:
+    """A textured DomeLight -> :class:`Environment` (latlong only), or None (ignored, with the reason)."""
+    fmt = dome.GetTextureFormatAttr()
+    f = str(ctx.get(prim, fmt) or "automatic") if fmt else "automatic"
+    if f not in ("automatic", "latlong"):
+        ctx.ignore(prim, "DomeLight", f"textured dome light: texture format {f!r} is not modelled (latlong only); "
+                   "ignored")
+        return None
+    resolved = str(getattr(tex, "resolvedPath", "") or "")
+    if not resolved or not os.path.isfile(resolved):
+        ctx.ignore(prim, "DomeLight", f"textured dome light: @{tex.path}@ not found; ignored")
+        return None
+    rot, _s = _frame(M)
+    eight_bit = os.path.splitext(resolved)[1].lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".gif")
+    return Environment(str(prim.GetPath()), os.path.abspath(resolved), _t(light_color(ctx, prim)),
+                       tuple(tuple(float(x) for x in row) for row in rot[:3, :3]),
+                       "sRGB" if eight_bit else "raw")
+
+
 def _frame(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Split M into (rigid 4x4 with orthonormal axes, per-axis scale)."""
     m3 = M[:3, :3]
@@ -274,15 +294,14 @@ def _size(ctx: ReadContext, prim: Usd.Prim, attr, legacy: str, name: str) -> flo
     return v
 
 
-def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) -> tuple[Optional[Light], Optional[np.ndarray]]:
-    """One UsdLux light -> (Light or None, ambient contribution or None)."""
+def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
+    """One UsdLux light -> (Light or None, ambient contribution (RGB array) or an Environment or None)."""
     path = str(prim.GetPath())
     if type_name in ("DomeLight", "DomeLight_1"):
         dome = UsdLux.DomeLight(prim) if type_name == "DomeLight" else UsdLux.DomeLight_1(prim)
         tex = ctx.get(prim, dome.GetTextureFileAttr(), legacy="texture:file")
         if tex is not None and getattr(tex, "path", str(tex)):
-            ctx.ignore(prim, type_name, f"textured dome light ({tex.path}) is not modelled; ignored")
-            return None, None
+            return None, _environment(ctx, prim, dome, tex, M)
         return None, light_color(ctx, prim)
 
     C = light_color(ctx, prim)

@@ -28,7 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
-from ..model import Light
+from ..model import Environment, Light
 from . import geometry, lights, materials
 from .stage import ReadContext, gf_to_np
 
@@ -42,6 +42,7 @@ class Collected:
     shapes: list = field(default_factory=list)
     lights: list[Light] = field(default_factory=list)
     ambient: list[np.ndarray] = field(default_factory=list)
+    environments: list[Environment] = field(default_factory=list)
     cameras: list[Usd.Prim] = field(default_factory=list)
     render_settings: list[Usd.Prim] = field(default_factory=list)
 
@@ -83,7 +84,9 @@ def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, ou
                 light, amb = lights.read_light(ctx, prim, _world(ctx, prim, xf), tn)
                 if light is not None:
                     out.lights.append(light)
-                if amb is not None:
+                if isinstance(amb, Environment):
+                    out.environments.append(amb)
+                elif amb is not None:
                     out.ambient.append(amb)
         elif tn == "Camera":
             if xf is None:
