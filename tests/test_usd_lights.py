@@ -282,3 +282,25 @@ def RectLight "Panel" (prepend apiSchemas = ["ShapingAPI"]) {
     assert L1["/Panel"].spot_exponent == 0.0 and L10["/Panel"].spot_exponent == 5.0
     assert L1["/Panel"].area.radiance == (1.0, 1.0, 1.0)
     assert L10["/Panel"].area.radiance == (0.5, 0.5, 0.5)  # normalized by its area 2 x 1
+
+
+def test_textured_dome_environment_and_pole_axis(tmp_path):
+    """A latlong DomeLight is an Environment (C = colour * intensity * 2^exposure, the light's rotation);
+    DomeLight_1 with poleAxis Z (or 'scene' on a Z-up stage) turns +Y onto +Z."""
+    from PIL import Image
+    Image.new("RGB", (8, 4), (255, 128, 0)).save(tmp_path / "sky.png")
+    _, sc = lights(tmp_path, """
+def DomeLight "Sky" { asset inputs:texture:file = @sky.png@
+    float inputs:intensity = 3
+    float inputs:exposure = 1 }
+""")
+    env = sc.light_model.environment
+    assert env.prim_path == "/Sky" and env.scale == (6.0, 6.0, 6.0) and env.color_space == "sRGB"
+    np.testing.assert_allclose(env.to_world, np.eye(3), atol=1e-12)
+    assert sc.light_model.ambient == (0.0, 0.0, 0.0)
+    z = read_stage(write(tmp_path, 'def DomeLight_1 "Sky" { asset inputs:texture:file = @sky.png@ }', up="Z",
+                         name="z.usda"))
+    np.testing.assert_allclose(np.asarray(z.light_model.environment.to_world) @ [0, 1, 0], [0, 0, 1], atol=1e-12)
+    y = read_stage(write(tmp_path, 'def DomeLight_1 "Sky" { asset inputs:texture:file = @sky.png@\n'
+                                   ' uniform token poleAxis = "Y" }', up="Z", name="y.usda"))
+    np.testing.assert_allclose(y.light_model.environment.to_world, np.eye(3), atol=1e-12)

@@ -265,6 +265,13 @@ def _environment(ctx: ReadContext, prim: Usd.Prim, dome, tex, M: np.ndarray) -> 
         ctx.ignore(prim, "DomeLight", f"textured dome light: @{tex.path}@ not found; ignored")
         return None
     rot, _s = _frame(M)
+    if isinstance(dome, UsdLux.DomeLight_1):
+        # DomeLight_1 poleAxis: 'scene' follows the stage's up axis; a +Z pole turns the dome's +Y
+        # pole onto +Z first (a +90 degree rotation about X), before the light's own transform
+        pole = str(ctx.get(prim, dome.GetPoleAxisAttr()) or "scene")
+        if pole == "Z" or (pole == "scene" and ctx.up == "Z"):
+            rot = rot @ np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0],
+                                  [0.0, 0.0, 0.0, 1.0]])
     eight_bit = os.path.splitext(resolved)[1].lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".gif")
     return Environment(str(prim.GetPath()), os.path.abspath(resolved), _t(light_color(ctx, prim)),
                        tuple(tuple(float(x) for x in row) for row in rot[:3, :3]),
