@@ -188,7 +188,7 @@ def test_rect_light_with_a_phong_lobe(tmp_path):
                        ' float inputs:shininess = 20\n token outputs:surface } }')
     sc = read_stage(write(tmp_path, src + light, up="Z"))
     pts = np.array([[0.3, 0.2, 0.0], [1.5, -0.8, 0.0], [-1.9, 1.9, 0.0]])
-    out, err = shade_points(sc, pts, np.array([[0, 0, 1.0]] * 3), np.zeros(3, int), mode="physical"), None
+    out = shade_points(sc, pts, np.array([[0, 0, 1.0]] * 3), np.zeros(3, int), mode="physical")
     m = 1200
     s = (np.arange(m) + 0.5) / m
     X, Yy = np.meshgrid(-1 + 2 * s, -0.5 + s, indexing="ij")
@@ -286,3 +286,27 @@ def SphereLight "Ies" (prepend apiSchemas = ["ShapingAPI"]) { bool treatAsPoint 
     text = "\n".join(notes)
     for name in ("</L>", "</Sun>", "DomeLight", "</Ies>"):
         assert name in text
+
+
+def test_rect_light_across_the_horizon_lambert_clipping(tmp_path):
+    """Lambert's formula with the polygon clipped at the horizon: tilted normals for which the rect light
+    straddles the horizon plane, against a 1500 x 1500 midpoint sum with max(0, N.w) written here."""
+    sc = _scene(tmp_path, RECT.replace("{extra}", ""))
+    pts = np.array([[0.2, 0.1, 0.0], [1.5, 0.3, 0.0], [-0.4, -0.9, 0.0]])
+    nrm = np.array([[0.9, 0.0, 0.44], [-0.2, 0.95, 0.24], [0.6, 0.6, -0.53]])
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    out = shade_points(sc, pts, nrm, np.zeros(3, int), mode="physical")
+    m = 1500
+    s = (np.arange(m) + 0.5) / m
+    X, Yy = np.meshgrid(-1 + 2 * s, -0.5 + s, indexing="ij")
+    dA = (2.0 / m) * (1.0 / m)
+    for k, (p, n) in enumerate(zip(pts, nrm)):
+        v = np.stack([X - p[0], Yy - p[1], np.ones_like(X)], axis=-1)
+        d = np.linalg.norm(v, axis=-1)
+        w = v / d[..., None]
+        cp = np.maximum(w @ n, 0.0)
+        E = np.sum(cp * w[..., 2] / d ** 2) * dA           # cos at the light (normal -Z) = w.z
+        assert 0.0 < E or k == 2
+        # the ortho camera's wo = +Z: points whose normal faces away from it see no light (one-sided)
+        expect = KD / math.pi * 3.0 * E if n[2] > 0 else 0.0
+        assert out[k, 0] == pytest.approx(expect, rel=2e-5, abs=1e-12)
