@@ -116,10 +116,13 @@ def _make_class() -> type:
             # a position on the shape, a cosine-weighted direction about its normal (as area.cpp)
             ps = self.get_shape().sample_position(time, sample2, active)
             local = mi.warp.square_to_cosine_hemisphere(sample3)
-            d = mi.Frame3f(ps.n).to_world(local)
-            wav = dr.zeros(mi.Color0f)
+            si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
+            d = si.to_world(local)
             w = self._shaped(d, active) * (dr.pi / ps.pdf)
-            return mi.Ray3f(ps.p, d, time, wav), dr.select(active & (ps.pdf > 0.0), w, 0.0)
+            # spawn_ray offsets the origin off the light's own surface (a plain Ray3f would hit it at t ~ 0)
+            ray = si.spawn_ray(d)
+            ray.time = time
+            return ray, dr.select(active & (ps.pdf > 0.0), w, 0.0)
 
         def sample_wavelengths(self, si, sample, active=True):
             return dr.zeros(mi.Color0f), self.m_L & active
