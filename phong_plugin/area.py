@@ -94,7 +94,8 @@ def _make_class() -> type:
             ds = self.get_shape().sample_direction(it, sample, active)
             active = active & (dr.dot(ds.d, ds.n) < 0.0) & (ds.pdf != 0.0)
             ds.emitter = mi.EmitterPtr(self) if dr.is_jit_v(mi.Float) else self
-            w = self._shaped(-ds.d, active) / ds.pdf
+            # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
+            w = self._shaped(-ds.d, active) / dr.select(ds.pdf > 0.0, ds.pdf, 1.0)
             return ds, dr.select(active, w, 0.0)
 
         def pdf_direction(self, it, ds, active=True):
@@ -107,7 +108,7 @@ def _make_class() -> type:
 
         def sample_position(self, time, sample, active=True):
             ps = self.get_shape().sample_position(time, sample, active)
-            return ps, dr.select(ps.pdf > 0.0, dr.rcp(ps.pdf), 0.0)
+            return ps, dr.select(ps.pdf > 0.0, dr.rcp(dr.select(ps.pdf > 0.0, ps.pdf, 1.0)), 0.0)
 
         def pdf_position(self, ps, active=True):
             return self.get_shape().pdf_position(ps, active)
@@ -118,7 +119,7 @@ def _make_class() -> type:
             local = mi.warp.square_to_cosine_hemisphere(sample3)
             si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
             d = si.to_world(local)
-            w = self._shaped(d, active) * (dr.pi / ps.pdf)
+            w = self._shaped(d, active) * (dr.pi / dr.select(ps.pdf > 0.0, ps.pdf, 1.0))
             # spawn_ray offsets the origin off the light's own surface (a plain Ray3f would hit it at t ~ 0)
             ray = si.spawn_ray(d)
             ray.time = time

@@ -9,6 +9,14 @@ import numpy as np
 import pytest
 
 
+@pytest.fixture(autouse=True)
+def _our_variant(variant):
+    """Other test modules switch variants (scalar_rgb): render these in the session's variant."""
+    from scenecompiler.mitsuba.variants import set_variant
+    set_variant(variant)
+
+
+
 def _scene(mi, emitter, integrator, light_shape=True):
     integ = {"type": integrator} if integrator == "direct" else {"type": integrator, "max_depth": 2}
     d = {"type": "scene", "integrator": integ,

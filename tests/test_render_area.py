@@ -22,6 +22,14 @@ SPP = 1024
 HALF = 0.125  # half a pixel (4 m / 16 px / 2)
 
 
+@pytest.fixture(autouse=True)
+def _our_variant(variant):
+    """Other test modules switch variants (scalar_rgb): render these in the session's variant."""
+    from scenecompiler.mitsuba.variants import set_variant
+    set_variant(variant)
+
+
+
 def _render(sc):
     return render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=SPP, seed=3, jitter=True)).image
 
