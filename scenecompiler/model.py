@@ -239,6 +239,12 @@ class Light:
     cutoff_angle: spot cone half-angle theta in degrees (180: no cone);
     spot_exponent: alpha; softness: UsdLux shaping:cone:softness in [0, 1].
     area: the USD area light this point light approximates, if any.
+    angle: a directional light's angular diameter in degrees (UsdLux DistantLight inputs:angle,
+    clamped to [0, 360]; theta_max = angle / 2); ``color`` is then its illuminance E
+    (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
+    uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
+    ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
+    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint``.
     """
 
     prim_path: str
@@ -256,6 +262,9 @@ class Light:
     spot_exponent: float = 0.0
     softness: float = 0.0
     area: Optional[AreaSource] = None
+    angle: float = 0.0
+    ies_file: Optional[str] = None
+    focus_tint: Optional[RGB] = None
 
     @property
     def diffuse_color(self) -> RGB:
@@ -264,6 +273,16 @@ class Light:
     @property
     def specular_color(self) -> RGB:
         return self.color if self.specular is None else self.specular
+
+
+def distant_size_factor(theta_max: float) -> float:
+    """UsdLux's DistantLight sizeFactor (docs/model.md §4.2) for half-angle ``theta_max`` (radians):
+    1 at 0; pi sin^2(theta_max) up to 90 degrees; pi (2 - sin^2(theta_max)) above (the integral of
+    |cos| over the cone), so E = L * sizeFactor."""
+    if theta_max <= 0.0:
+        return 1.0
+    s2 = math.sin(theta_max) ** 2
+    return math.pi * s2 if theta_max <= math.pi / 2 else math.pi * (2.0 - s2)
 
 
 @dataclass(frozen=True)
@@ -338,11 +357,31 @@ class Camera:
 
 
 @dataclass(frozen=True)
+class Environment:
+    """A DomeLight with a latlong texture (docs/model.md §4.2): radiance L(w) = scale * texel(w).
+
+    file: absolute image path; scale: C = colour * intensity * 2^exposure (* blackbody); to_world:
+    the dome's rotation (3x3, dome frame -> world, column-vector convention); color_space: 'sRGB'
+    for 8-bit images, 'raw' otherwise.  Latlong lookup of a world direction w (local v = R^T w): the
+    layout of Mitsuba's ``envmap`` (+Y up, the image's top row at +Y, its left edge toward -Z, x
+    growing toward +X; measured on Mitsuba 3.9): u = atan2(v.x, -v.z) / 2 pi (mod 1), column
+    x = u W - 0.5 (periodic), row y = acos(v.y) / pi (H - 1) from the top, bilinear.
+    """
+
+    prim_path: str
+    file: str
+    scale: RGB = (1.0, 1.0, 1.0)
+    to_world: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    color_space: Literal["sRGB", "raw"] = "sRGB"
+
+
+@dataclass(frozen=True)
 class LightModel:
     """Global lighting options (docs/model.md §2, §4).
 
     ambient: A, the scene ambient intensity (from DomeLights), RGB.
     background: the value of pixels whose ray hits nothing.
+    environment: a textured DomeLight (physical mode: an environment of radiance A + L(w)).
     """
 
     ambient: RGB = BLACK
@@ -352,6 +391,7 @@ class LightModel:
     clamp: bool = True
     mode: Mode = "classic"
     background: RGB = BLACK
+    environment: Optional[Environment] = None
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ from .model import BLACK, Scene
 from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
-from .reference.coverage import left_out
+from .reference.coverage import extended_sources, left_out
 
 __all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
 
@@ -258,17 +258,18 @@ def _global(scene: Scene, spp: int, seed: int, tol: float) -> tuple[np.ndarray, 
 
 
 def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
-    """The part of a physical scene the float64 reference models, and notes on what changed.
+    """The part of a physical scene the deterministic per-light render can be compared on, and notes.
 
-    Delta lights (point, spot, directional) and emission seen directly.  USD area lights and the
-    DomeLight environment are left out of the validation render and reference
-    (:func:`scenecompiler.reference.coverage.left_out` names them, and the validation is then
-    INCOMPLETE); a thin lens is validated as the pinhole at its centre (a note)."""
-    notes: list[str] = []
-    kept = tuple(l for l in scene.lights if l.area is None)
-    lm = scene.light_model
-    if any(c != 0 for c in lm.ambient):
-        lm = replace(lm, ambient=BLACK)
+    Delta lights (point, spot, ideal directional) and emission as seen.  The extended sources the
+    reference models but whose render is a Monte Carlo estimate
+    (:func:`scenecompiler.reference.coverage.extended_sources`: area lights, DistantLights with angle,
+    the DomeLight) are left out of this render and reference; what the reference does not model at
+    all is named by :func:`scenecompiler.reference.coverage.left_out` (the validation is then
+    INCOMPLETE).  A thin lens is validated as the pinhole at its centre (a note)."""
+    notes = [f"{item}: in the reference, but its render is a Monte Carlo estimate: not in the deterministic "
+             "comparison" for item in extended_sources(scene, "physical")]
+    kept = tuple(l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0))
+    lm = replace(scene.light_model, ambient=BLACK, environment=None)
     cam = scene.camera
     if cam.aperture_radius > 0:
         # docs/model.md §6 "Camera": the thin lens is a render feature; validation frames the same image

@@ -27,7 +27,9 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
+from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture,
+                     TriangleMesh, distant_size_factor)
+from ..reference.coverage import left_out
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -274,8 +276,15 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
     """A ``phong_point`` / ``phong_spot`` / ``phong_directional`` emitter (docs/model.md §2, §4).
 
     In physical mode the attenuation modes are dropped (docs/model.md §3: the
-    physical falloff is inverse-square) and the OpenGL colours are not used.
+    physical falloff is inverse-square) and the OpenGL colours are not used; a directional light
+    with angle > 0 is a ``phong_distant`` cone of radiance L = E / sizeFactor(angle / 2)
+    (docs/model.md §4.2; ``light.color`` is the illuminance E).
     """
+    if mode == "physical" and light.kind == "directional" and light.angle > 0.0:
+        half = min(light.angle / 2.0, 180.0)
+        L = np.asarray(light.color, np.float64) / distant_size_factor(math.radians(half))
+        return {"type": "phong_distant", "direction": list(map(float, light.direction)), "radiance": _rgb(L),
+                "half_angle": float(half)}
     d: dict[str, Any] = {"type": f"phong_{light.kind}", "intensity": _rgb(light.color)}
     if light.kind == "directional":
         d["direction"] = list(map(float, light.direction))
@@ -310,6 +319,11 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
     emitter = {"type": "area", "radiance": _rgb(a.radiance)}
+    if light.kind == "spot" and light.cutoff_angle < 180.0:
+        # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
+        emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),
+                   "cutoff_angle": float(light.cutoff_angle), "exponent": float(light.spot_exponent),
+                   "softness": float(light.softness)}
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
@@ -328,6 +342,25 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return {"type": "cylinder", "p0": p0[:3].tolist(), "p1": p1[:3].tolist(), "radius": float(a.radius),
                 "emitter": emitter, "bsdf": black}
     return None
+
+
+def environment_dict(env: Environment, ambient=(0.0, 0.0, 0.0)) -> dict:
+    """Physical mode: a textured DomeLight as Mitsuba's ``envmap`` (docs/model.md §4.2).
+
+    The texels are decoded by Mitsuba (``mi.Bitmap``; 8-bit files as sRGB), times ``env.scale``,
+    plus the constant DomeLights' radiance ``ambient`` (Mitsuba takes one environment emitter per
+    scene, so the two are baked into one map); ``to_world`` is the dome's rotation.  Mitsuba's
+    envmap reads the OpenEXR latlong layout (model.Environment states the lookup).
+    """
+    import mitsuba as mi
+    bmp = mi.Bitmap(env.file)
+    bmp.set_srgb_gamma(env.color_space == "sRGB")
+    a = np.array(bmp.convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False),
+                 dtype=np.float32).reshape(bmp.height(), bmp.width(), 3)
+    a = a * np.asarray(env.scale, np.float32) + np.asarray(ambient, np.float32)
+    m = np.eye(4)
+    m[:3, :3] = np.asarray(env.to_world, np.float64)
+    return {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(a)), "to_world": _matrix(m)}
 
 
 @dataclass(frozen=True)
@@ -442,7 +475,9 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     for lid, l in zip(light_ids, scene.lights):
         shp = area_light_shape(l) if mode == "physical" and l.area is not None else None
         plugins[lid] = shp if shp is not None else light_dict(l, mode)
-    if mode == "physical" and not _is_zero(scene.light_model.ambient):
+    if mode == "physical" and scene.light_model.environment is not None:
+        plugins["ambient_env"] = environment_dict(scene.light_model.environment, scene.light_model.ambient)
+    elif mode == "physical" and not _is_zero(scene.light_model.ambient):
         plugins["ambient_env"] = {"type": "constant", "radiance": _rgb(scene.light_model.ambient)}
     return BuiltScene(plugins=plugins, bsdfs=bsdfs, meshes=tuple(meshes), shape_ids=shape_ids, light_ids=light_ids,
                       bsdf_ids=bsdf_ids)
@@ -460,6 +495,7 @@ def load_built(built: BuiltScene):
     object at construction, and a top-level object cannot be the target of a ``{'type': 'ref'}``.
     """
     import mitsuba as mi
+    from phong_plugin.distant import attach_scene as attach_distant
     from phong_plugin.emitters import attach_scene
     bsdfs = {k: mi.load_dict(v) for k, v in built.bsdfs.items()}
     d = {}
@@ -472,6 +508,7 @@ def load_built(built: BuiltScene):
         d[m.id] = mesh_object(m.mesh, bsdfs[m.bsdf_id], em, shape_id=m.id)
     mscene = mi.load_dict(d)
     attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
+    attach_distant(mscene)
     return mscene
 
 
@@ -489,6 +526,8 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
         lines.append(f"approximated {a.prim_path}: {a.feature}: {a.reason}")
     for ig in scene.ignored:
         lines.append(f"ignored  {ig.prim_path}: {ig.feature}: {ig.reason}")
+    for item in left_out(scene, mode):  # docs/model.md §5: named, never silently dropped
+        lines.append(f"not in the reference: {item}")
     if mode == "physical":
         for l in scene.lights:
             if l.attenuation not in ("none", "inverse_square") and l.kind != "directional":
@@ -496,7 +535,11 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
                              "(physical mode uses inverse-square falloff)")
             if any(not _is_zero(c) for c in (l.ambient,)) or l.diffuse is not None or l.specular is not None:
                 lines.append(f"ignored  {l.prim_path}: phong:ambientColor/diffuseColor/specularColor: classic-only")
-        if not _is_zero(scene.light_model.ambient):
+        env = scene.light_model.environment
+        if env is not None:
+            lines.append(f"environment {env.prim_path}: latlong map {env.file} (Mitsuba envmap"
+                         f"{', with the constant DomeLights added' if not _is_zero(scene.light_model.ambient) else ''})")
+        elif not _is_zero(scene.light_model.ambient):
             lines.append("approximated DomeLight ambient: a constant environment emitter (docs/model.md §3)")
     return lines
 

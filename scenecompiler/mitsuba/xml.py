@@ -25,7 +25,7 @@ from ..model import Scene, TriangleMesh
 from .build import BuildOptions, BuiltScene, build_scene
 
 _SHAPES = {"sphere", "disk", "rectangle", "cylinder", "cube", "ply", "obj", "serialized", "mesh"}
-_EMITTERS_PREFIX = ("phong_point", "phong_spot", "phong_directional")
+_EMITTERS_PREFIX = ("phong_point", "phong_spot", "phong_directional", "phong_distant", "phong_area")
 _EMITTERS = {"area", "constant", "point", "spot", "directional", "envmap", "projector"} | set(_EMITTERS_PREFIX)
 _POINTS = {"position", "center", "p0", "p1", "origin", "target"}
 _KEY_TAGS = {"integrator", "sensor", "film", "sampler", "rfilter", "bsdf", "emitter", "texture"}
@@ -133,7 +133,7 @@ def _externalise_bitmaps(d: Any, texture_dir: str, bitmaps: list) -> None:
     """Replace each bitmap texture's ``mi.Bitmap`` by a ``filename`` (in place); collect (path, bitmap)."""
     import mitsuba as mi
     if isinstance(d, dict):
-        if d.get("type") == "bitmap" and isinstance(d.get("bitmap"), mi.Bitmap):
+        if d.get("type") in ("bitmap", "envmap") and isinstance(d.get("bitmap"), mi.Bitmap):
             for rel, b in bitmaps:  # one file per distinct texture object
                 if b is d["bitmap"]:
                     break

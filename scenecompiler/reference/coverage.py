@@ -1,45 +1,79 @@
-"""What the float64 reference does not model: the ``left_out`` list of a validation (docs/model.md §5).
+"""What the float64 reference models, and what it leaves out (docs/model.md §5).
 
-- :func:`left_out` -- one line per light, emissive surface, environment or light feature that lights
-  the image but that the reference cannot evaluate; empty when the reference covers everything.
+docs/model.md §5: a validation compares the render with the reference over everything that lights
+the image; whatever contributes light but is not in the reference makes the result INCOMPLETE and
+must be named.  This module is the one place that knows the reference's coverage:
 
-A validation with anything left out is INCOMPLETE, never PASS (:mod:`scenecompiler.record`).
-This module is the one place that knows what the reference covers: the validation renders only the
-covered part (:func:`scenecompiler.validate.physical_validation_scene`) and the status names the rest.
+- :func:`left_out` -- one human-readable item per light, emissive surface, environment or light
+  feature that lights the image but that the reference does not model (empty: it models all).
+- :func:`extended_sources` -- the lights the reference integrates (area lights, DistantLights with
+  angle > 0, the DomeLight environment in physical mode): modelled, but a render of them is a
+  Monte Carlo estimate, to be compared statistically (docs/model.md §5).
+
+Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
+in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
+angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emitting surfaces of area lights and emissive materials as the
+camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
+(``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
+reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
+and (physical mode) the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
+lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
 """
 from __future__ import annotations
 
-from ..model import Scene
+from ..model import Light, Scene
+from .area import environment_readable
 
-__all__ = ["left_out", "LIGHT_FEATURES_NOT_MODELLED"]
+__all__ = ["left_out", "extended_sources"]
 
-#: USD light attributes whose light the model does not represent in either mode: a light
-#: carrying one of them is not fully in the reference.
-LIGHT_FEATURES_NOT_MODELLED = {
-    "inputs:shaping:ies:file": "IES profile",
-    "inputs:texture:file": "light texture",
-    "DomeLight": "textured DomeLight",
-    "DomeLight_1": "textured DomeLight",
-    "inputs:angle": "DistantLight angular size",
-}
+_KIND_NAMES = {"sphere": "SphereLight", "rect": "RectLight", "disk": "DiskLight", "cylinder": "CylinderLight"}
+
+
+def _name(light: Light) -> str:
+    if light.area is not None:
+        return f"{_KIND_NAMES.get(light.area.kind, 'area light')} <{light.prim_path}>"
+    if light.kind == "directional":
+        return f"DistantLight <{light.prim_path}>"
+    return f"{'spot' if light.kind == 'spot' else 'point'} light <{light.prim_path}>"
 
 
 def left_out(scene: Scene, mode: str) -> list[str]:
-    """What lights ``scene`` in ``mode`` but is not in the float64 reference (one readable line each).
+    """Items that light the image in ``mode`` ('classic' or 'physical') but are not in the reference."""
+    items: list[str] = []
+    physical = mode == "physical"
+    for light in scene.lights:
+        if light.ies_file:
+            items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
+        # UsdLux's focusTint defaults to black, which is the model's focus falloff itself
+        if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
+                and any(c != 0.0 for c in light.focus_tint):
+            items.append(f"{_name(light)} with shaping:focusTint {light.focus_tint}")
+    env = scene.light_model.environment
+    if env is not None and (not physical or not environment_readable(env)):
+        why = ("the classic model has no environment" if not physical else
+               f"the reference cannot decode {env.file.rsplit('.', 1)[-1].upper()} images (Pillow formats only)")
+        items.append(f"DomeLight <{env.prim_path}> with a latlong texture ({why})")
+    for ig in scene.ignored:
+        if ig.feature in ("DomeLight", "DomeLight_1"):
+            items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
+        elif ig.feature == "inputs:texture:file":
+            items.append(f"RectLight <{ig.prim_path}> with a texture (inputs:texture:file)")
+    if physical and len(scene.shapes) > 1:
+        lamps = [s.prim_path for s in scene.shapes if s.material.has_emission]
+        if lamps:
+            items.append("the light emissive surfaces cast on other surfaces (" + ", ".join(f"<{p}>" for p in lamps)
+                         + "): the reference has their emission as seen, not as a light")
+    return items
 
-    Both modes: light features the model ignores (an IES profile, a light texture, a textured
-    DomeLight, a DistantLight's angle). Physical mode also: USD area lights and the DomeLight
-    environment (the direct-lighting reference sums delta lights only) and the light emissive
-    surfaces cast on other surfaces (emission is compared where the camera sees it).
-    """
-    out = [f"{i.prim_path}: {LIGHT_FEATURES_NOT_MODELLED[i.feature]} ({i.feature}): {i.reason}"
-           for i in scene.ignored if i.feature in LIGHT_FEATURES_NOT_MODELLED]
-    if mode == "physical":
-        out += [f"{l.prim_path}: {l.area.kind} area light (the reference sums delta lights only)"
-                for l in scene.lights if l.area is not None]
-        if any(c != 0 for c in scene.light_model.ambient):
-            out.append("DomeLight environment (not in the direct-lighting reference)")
-        if any(m.has_emission for m in scene.materials):
-            out.append("light cast by emissive surfaces on other surfaces (emission is compared where the "
-                       "camera sees it)")
+
+def extended_sources(scene: Scene, mode: str) -> list[str]:
+    """The modelled lights whose render is a Monte Carlo estimate (physical mode only)."""
+    if mode != "physical":
+        return []
+    out = [_name(l) for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0)]
+    env = scene.light_model.environment
+    if env is not None and environment_readable(env):
+        out.append(f"DomeLight <{env.prim_path}> (latlong texture)")
+    elif any(c != 0 for c in scene.light_model.ambient):
+        out.append("DomeLight environment (constant)")
     return out

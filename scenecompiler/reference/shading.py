@@ -71,13 +71,15 @@ Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
 - Li = C_i / d^2 * spot_i for point/spot lights (C_i = light.color, the
   radiant intensity; attenuation modes and Cd/Cs/Ca are classic-only and
   ignored), C_i for directional lights (irradiance); the same d = 0 rule.
+- Energy rule (docs/model.md §3): where kd + ks > 1 in a channel, kd and ks are both scaled by
+  1/(kd + ks) in that channel (:func:`energy_scaled`) before f is formed.
 - f = 0 unless wi.N > 0 and wo.N > 0; two-sided (light_model.two_sided)
   first flips N where wo.N < 0.
 - e is added as emitted radiance where wo.N > 0 (or everywhere when
   two-sided), as a one-sided Mitsuba area emitter would show it.
-- Area sources (``light.area``) are not integrated: the light is treated as
-  the point light the model holds; DomeLight radiance (ambient A) is
-  dropped (no environment integration).
+- Extended sources (area lights, DistantLights with angle > 0, the DomeLight radiance A) are
+  integrated by :mod:`.area` (closed forms and quadrature with shadow rays, with an error
+  estimate); their own surfaces block the delta lights' shadow rays, as in the render.
 """
 from __future__ import annotations
 
@@ -88,6 +90,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
+from . import area
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .texture import lookup
@@ -187,8 +190,9 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     return L, np.where(zero, 0.0, d)
 
 
-def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> np.ndarray:
-    """(K,) bool: the light is unblocked (only tested where ``active``)."""
+def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests, extra=None) -> np.ndarray:
+    """(K,) bool: the light is unblocked (only tested where ``active``).  ``extra``: an optional
+    occluded(o, d, tmin, tmax) for blockers that are not scene shapes (area lights' own surfaces)."""
     vis = np.ones(P.shape[0], bool)
     if d is not None:
         active = active & (d > 0)
@@ -200,11 +204,15 @@ def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> 
         o = P + eps * N
         tmax = np.inf if d is None else np.maximum(d - eps, eps)
         blocked = occluded(scene.shapes, o, L, t_min=eps, t_max=tmax, max_tests=max_tests)
+        if extra is not None:
+            blocked |= extra(o, L, eps, tmax)
         return ~(blocked & active)
     idx = np.nonzero(active)[0]
     o = P[idx] + eps * N[idx]
     tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
     blocked = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
+    if extra is not None:
+        blocked |= extra(o, L[idx], eps, tmax)
     vis[idx] = ~blocked
     return vis
 
@@ -255,13 +263,15 @@ class _MaterialArrays:
 def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: np.ndarray, *,
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
-          uvs: Optional[np.ndarray] = None) -> np.ndarray:
+          uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
     ``materials`` (default ``scene.materials``).  mode: 'classic' or
     'physical' (default ``scene.light_model.mode``).  uvs: (K, 2) texture
-    coordinates, needed where a point's material is textured.
+    coordinates, needed where a point's material is textured.  with_error: return
+    (colour, error estimate) where the error is the quadrature estimate of the extended
+    sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order.
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -283,9 +293,11 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     mode = scene.light_model.mode if mode is None else mode
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     if mode == "classic":
-        return _classic(scene, P, N, m, eps, max_tests)
+        out = _classic(scene, P, N, m, eps, max_tests)
+        return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
-        return _physical(scene, P, N, m, eps, max_tests)
+        out, err = _physical(scene, P, N, m, eps, max_tests, order)
+        return (out, err) if with_error else out
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
 
@@ -369,18 +381,33 @@ def blinn_normalisation(n: np.ndarray) -> np.ndarray:
     return (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (np.exp2(-0.5 * n) + n))
 
 
-def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
+def energy_scaled(kd: np.ndarray, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The physical BSDF's energy rule (docs/model.md §3): per channel, where kd + ks > 1 both are
+    scaled by 1 / (kd + ks), so kd' + ks' = 1 there; channels with kd + ks <= 1 are unchanged."""
+    kd = np.asarray(kd, np.float64)
+    ks = np.asarray(ks, np.float64)
+    s = 1.0 / np.maximum(kd + ks, 1.0)
+    return kd * s, ks * s
+
+
+def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
+              order: Optional[int] = None) -> tuple[np.ndarray, np.ndarray]:
     lm = scene.light_model
+    srcs = area.sources(scene)
+    extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
     wo = view_vectors(scene.camera, P)
     front = _dot(N, wo) > 0
     if lm.two_sided:
         N = np.where(front[:, None], N, -N)
         front = np.ones_like(front)
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
-    specular = bool(np.any(m.ks != 0))
+    kd, ks = energy_scaled(m.kd, m.ks)
+    specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
     norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
     for light in scene.lights:
+        if light.area is not None or (light.kind == "directional" and light.angle > 0.0):
+            continue  # an extended source: integrated by .area below
         wi, d = _light_geometry(light, P, N)
         C = np.asarray(light.color, np.float64)
         if d is None:
@@ -392,8 +419,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             factor = _safe_mul(factor, spot_factor(light, wi))
         cos_i = _dot(wi, N)
         active = front & (cos_i > 0) & (factor != 0)
-        active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests)
-        f = np.broadcast_to(m.kd / math.pi, P.shape)
+        active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests, extra)
+        f = np.broadcast_to(kd / math.pi, P.shape)
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
             base = 2.0 * cos_i * _dot(N, wo) - _dot(wi, wo)
@@ -401,7 +428,13 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
                 H = wi + wo
                 hn = np.sqrt(_dot(H, H))
                 base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
-            f = f + m.ks * (norm * _powered(base, m.n))[:, None]
+            f = f + ks * (norm * _powered(base, m.n))[:, None]
         term = f * (cos_i * active)[:, None] * C
         Lo += _scale(factor, term)
-    return Lo
+    err = np.zeros_like(Lo)
+    if srcs:
+        sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
+        add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
+                               srcs=srcs)
+        Lo = Lo + add
+    return Lo, err

@@ -6,9 +6,9 @@ A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 |---|---|
 | SphereLight, treatAsPoint = true or inputs:radius = 0 | point light at the origin of its transform |
 | ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness; axis = the light's world -Z |
-| DistantLight | directional, direction = the light's world -Z (travel direction) |
+| DistantLight | directional, direction = the light's world -Z (travel direction); ``color`` = the illuminance E of docs/model.md §4.2 (normalize on: C; off: C * sizeFactor(angle / 2)), ``angle`` kept (> 0: a cone source in physical mode) |
 | DomeLight / DomeLight_1 without texture | adds C to the ambient A (summed over dome lights) |
-| DomeLight with inputs:texture:file | ignored (listed with the reason) |
+| DomeLight with inputs:texture:file (latlong) | an :class:`Environment` (physical mode: the environment's radiance; classic: ignored) |
 | SphereLight radius > 0, RectLight, DiskLight, CylinderLight | a point (or spot) light at the light's centre with ``area`` = an :class:`AreaSource`; listed in Scene.approximations |
 
 Colour (docs/model.md §4):  C = inputs:color * inputs:intensity * 2^inputs:exposure,
@@ -41,12 +41,13 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from typing import Optional
 
 import numpy as np
 from pxr import Usd, UsdLux
 
-from ..model import ATTENUATION_MODES, AreaSource, Light, rgb
+from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
 from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
@@ -177,6 +178,42 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
     return kw
 
 
+def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tuple[float, np.ndarray]:
+    """(angle in degrees, illuminance E) of a DistantLight (docs/model.md §4.2).
+
+    theta_max = clamp(angle / 2, 0, 180 degrees).  normalize off: ``C`` (colour * intensity *
+    2^exposure) is the radiance L of the source disc and E = L * sizeFactor(theta_max); normalize
+    on: E = C.  sizeFactor = 1 at theta_max = 0 (so angle 0 gives E = C either way).
+    """
+    attr = UsdLux.DistantLight(prim).GetAngleAttr()
+    angle = ctx.get(prim, attr, legacy="angle")
+    angle = 0.53 if angle is None else float(angle)
+    if angle < 0.0:
+        raise ctx.error(f"angle must be >= 0 degrees, got {angle:g}", prim, attr.GetName())
+    angle = min(angle, 360.0)
+    api = UsdLux.LightAPI(prim)
+    if ctx.get(prim, api.GetNormalizeAttr(), legacy="normalize"):
+        return angle, C
+    return angle, C * distant_size_factor(math.radians(angle / 2.0))
+
+
+def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
+    """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
+    what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
+    sh = UsdLux.ShapingAPI(prim)
+    ies = sh.GetShapingIesFileAttr()
+    path = None
+    if ies and ies.HasAuthoredValue():
+        v = ies.Get(ctx.time)
+        path = (getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else ""
+        path = path or None
+    tint = None
+    ta = sh.GetShapingFocusTintAttr()
+    if ta and ta.HasAuthoredValue():
+        tint = _t(rgb(ctx.get(prim, ta)))
+    return path, tint
+
+
 def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     sh = UsdLux.ShapingAPI(prim)
     ang_attr = sh.GetShapingConeAngleAttr()
@@ -215,6 +252,32 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
 
 
+def _environment(ctx: ReadContext, prim: Usd.Prim, dome, tex, M: np.ndarray) -> Optional[Environment]:
+    """A textured DomeLight -> :class:`Environment` (latlong only), or None (ignored, with the reason)."""
+    fmt = dome.GetTextureFormatAttr()
+    f = str(ctx.get(prim, fmt) or "automatic") if fmt else "automatic"
+    if f not in ("automatic", "latlong"):
+        ctx.ignore(prim, "DomeLight", f"textured dome light: texture format {f!r} is not modelled (latlong only); "
+                   "ignored")
+        return None
+    resolved = str(getattr(tex, "resolvedPath", "") or "")
+    if not resolved or not os.path.isfile(resolved):
+        ctx.ignore(prim, "DomeLight", f"textured dome light: @{tex.path}@ not found; ignored")
+        return None
+    rot, _s = _frame(M)
+    if isinstance(dome, UsdLux.DomeLight_1):
+        # DomeLight_1 poleAxis: 'scene' follows the stage's up axis; a +Z pole turns the dome's +Y
+        # pole onto +Z first (a +90 degree rotation about X), before the light's own transform
+        pole = str(ctx.get(prim, dome.GetPoleAxisAttr()) or "scene")
+        if pole == "Z" or (pole == "scene" and ctx.up == "Z"):
+            rot = rot @ np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0],
+                                  [0.0, 0.0, 0.0, 1.0]])
+    eight_bit = os.path.splitext(resolved)[1].lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".gif")
+    return Environment(str(prim.GetPath()), os.path.abspath(resolved), _t(light_color(ctx, prim)),
+                       tuple(tuple(float(x) for x in row) for row in rot[:3, :3]),
+                       "sRGB" if eight_bit else "raw")
+
+
 def _frame(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Split M into (rigid 4x4 with orthonormal axes, per-axis scale)."""
     m3 = M[:3, :3]
@@ -238,25 +301,26 @@ def _size(ctx: ReadContext, prim: Usd.Prim, attr, legacy: str, name: str) -> flo
     return v
 
 
-def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) -> tuple[Optional[Light], Optional[np.ndarray]]:
-    """One UsdLux light -> (Light or None, ambient contribution or None)."""
+def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
+    """One UsdLux light -> (Light or None, ambient contribution (RGB array) or an Environment or None)."""
     path = str(prim.GetPath())
     if type_name in ("DomeLight", "DomeLight_1"):
         dome = UsdLux.DomeLight(prim) if type_name == "DomeLight" else UsdLux.DomeLight_1(prim)
         tex = ctx.get(prim, dome.GetTextureFileAttr(), legacy="texture:file")
         if tex is not None and getattr(tex, "path", str(tex)):
-            ctx.ignore(prim, type_name, f"textured dome light ({tex.path}) is not modelled; ignored")
-            return None, None
+            return None, _environment(ctx, prim, dome, tex, M)
         return None, light_color(ctx, prim)
 
     C = light_color(ctx, prim)
+    ies, tint = _ies_and_tint(ctx, prim)
     if type_name == "DistantLight":
-        ang = UsdLux.DistantLight(prim).GetAngleAttr()
-        if ang and ang.HasAuthoredValue() and float(ang.Get(ctx.time) or 0.0) > 0.0:
-            ctx.ignore(prim, "inputs:angle", "a DistantLight's angular size is not modelled: an ideal "
-                       "directional light is used", warn=False)
-        kw = _phong_attrs(ctx, prim, C, directional=True)
-        return Light(path, "directional", color=_t(C), direction=_t(_vec(M, (0.0, 0.0, -1.0))), **kw), None
+        angle, E = distant_illuminance(ctx, prim, C)
+        kw = _phong_attrs(ctx, prim, E, directional=True)
+        if _shaping(ctx, prim) is not None:
+            ctx.ignore(prim, "ShapingAPI", "shaping on a DistantLight has no meaning for a source at infinity "
+                       "(ignored)", warn=False)
+        return Light(path, "directional", color=_t(E), direction=_t(_vec(M, (0.0, 0.0, -1.0))), angle=angle,
+                     ies_file=ies, focus_tint=tint, **kw), None
 
     kw = _phong_attrs(ctx, prim, C, directional=False)
     position = _t(M[:3, 3])
@@ -300,8 +364,9 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str) 
                         f"matching area emitter")
     if shaping is not None:
         return Light(path, "spot", color=_t(C), position=position, direction=_t(_vec(M, (0.0, 0.0, -1.0))),
-                     area=area, **shaping, **kw), None
-    return Light(path, "point", color=_t(C), position=position, area=area, **kw), None
+                     area=area, ies_file=ies, focus_tint=tint, **shaping, **kw), None
+    return Light(path, "point", color=_t(C), position=position, area=area, ies_file=ies, focus_tint=tint,
+                 **kw), None
 
 
 def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,

@@ -1,0 +1,255 @@
+"""The physical render of extended sources (Mitsuba ``direct`` with our BSDF; Mitsuba ``area`` and
+``constant`` emitters, our ``phong_distant``) against the closed forms of tests/test_reference_area.py
+and against the float64 reference: image means within 1% (docs/model.md §3, §4.2).
+
+Pixels whose footprint touches a light's outline are compared apart: there the render averages
+coverage over the pixel while both closed form and reference sample its centre.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenecompiler.mitsuba.build import BuildOptions
+from scenecompiler.mitsuba.render import render_scene
+from scenecompiler.reference import reference_image
+
+from test_reference_area import KD, RECT, _lambert_rect, _scene, _xy  # noqa: E402
+
+SPP = 1024
+HALF = 0.125  # half a pixel (4 m / 16 px / 2)
+
+
+@pytest.fixture(autouse=True)
+def _our_variant(variant):
+    """Other test modules switch variants (scalar_rgb): render these in the session's variant."""
+    from scenecompiler.mitsuba.variants import set_variant
+    set_variant(variant)
+
+
+
+def _render(sc):
+    return render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=SPP, seed=3, jitter=True)).image
+
+
+def _close(render, expected, mask):
+    r, e = render[..., 0][mask].astype(np.float64), expected[mask]
+    assert abs(r.mean() - e.mean()) <= 0.01 * e.mean(), (r.mean(), e.mean())
+
+
+def test_rect_disk_sphere_renders_match_closed_forms(variant, tmp_path):
+    x, y = _xy()
+    rect = _scene(tmp_path, RECT.replace("{extra}", ""), name="r.usda")
+    e_rect = KD / math.pi * 3.0 * _lambert_rect(x, y, [(-1, -0.5, 1), (1, -0.5, 1), (1, 0.5, 1), (-1, 0.5, 1)])
+    img = _render(rect)
+    _close(img, e_rect, (np.abs(x) > 1 + HALF) | (np.abs(y) > 0.5 + HALF))
+    inside = (np.abs(x) < 1 - HALF) & (np.abs(y) < 0.5 - HALF)
+    assert np.all(img[inside] == 0.0)                    # the light's black back, seen from above
+
+    disk = _scene(tmp_path, '''def DiskLight "L" { float inputs:radius = 0.7
+    float inputs:intensity = 2
+    double3 xformOp:translate = (0, 0, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }''', name="d.usda")
+    rho2 = x * x + y * y
+    F = 0.5 * (1.0 - (1.0 + rho2 - 0.49) / np.sqrt((1.0 + rho2 + 0.49) ** 2 - 4.0 * 0.49 * rho2))
+    _close(_render(disk), KD * 2.0 * F, np.sqrt(rho2) > 0.7 + 2 * HALF)
+
+    sphere = _scene(tmp_path, '''def SphereLight "L" { float inputs:radius = 0.5
+    float inputs:intensity = 4
+    double3 xformOp:translate = (0, 0, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }''', name="s.usda")
+    d2 = rho2 + 4.0
+    img = _render(sphere)
+    _close(img, KD * 4.0 * (0.25 / d2) * (2.0 / np.sqrt(d2)), np.sqrt(rho2) > 0.5 + 2 * HALF)
+    np.testing.assert_allclose(img[np.sqrt(rho2) < 0.5 - 2 * HALF], 4.0, rtol=1e-6)  # the emitting surface
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_distant_cone_render(variant, tmp_path, normalize):
+    sc = _scene(tmp_path, f'''def DistantLight "L" {{ float inputs:angle = 20
+    float inputs:intensity = 2
+    bool inputs:normalize = {1 if normalize else 0}
+    float xformOp:rotateX = 30
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }}''')
+    E = 2.0 if normalize else 2.0 * math.pi * math.sin(math.radians(10.0)) ** 2
+    _close(_render(sc), np.full((16, 16), KD / math.pi * E * math.cos(math.radians(30.0))), np.ones((16, 16), bool))
+
+
+def test_dome_render(variant, tmp_path):
+    sc = _scene(tmp_path, 'def DomeLight "L" { float inputs:intensity = 0.8 }')
+    _close(_render(sc), np.full((16, 16), KD * 0.8), np.ones((16, 16), bool))
+
+
+def test_cylinder_and_occluded_rect_render_match_the_reference(variant, tmp_path):
+    x, y = _xy()
+    cyl = _scene(tmp_path, '''def CylinderLight "L" { float inputs:radius = 0.2
+    float inputs:length = 2
+    float inputs:intensity = 1
+    double3 xformOp:translate = (0, 0, 1)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }''', name="c.usda")
+    ref, err = reference_image(cyl, with_error=True)
+    assert err.max() < 1e-3 * ref.max()
+    _close(_render(cyl), ref[..., 0], (np.abs(x) > 1 + HALF) | (np.abs(y) > 0.2 + HALF))
+    occ = _scene(tmp_path, RECT.replace("{extra}", "") + '\ndef Sphere "Ball" { double radius = 0.25\n'
+                 ' double3 xformOp:translate = (0.8, 0.8, 0.5)\n uniform token[] xformOpOrder = ["xformOp:translate"] }',
+                 name="o.usda")
+    ref = reference_image(occ, order=16)
+    img = _render(occ)
+    mask = ((np.abs(x) > 1 + HALF) | (np.abs(y) > 0.5 + HALF)) & (np.hypot(x - 0.8, y - 0.8) > 0.25 + 2 * HALF)
+    _close(img, ref[..., 0], mask)
+    # the shadowed pixels alone, too
+    shadow = mask & (ref[..., 0] < 0.9 * reference_image(_scene(tmp_path, RECT.replace("{extra}", ""), name="n.usda"))[..., 0])
+    assert shadow.sum() >= 3
+    _close(img, ref[..., 0], shadow)
+
+
+SHAPED = '''def RectLight "L" (prepend apiSchemas = ["ShapingAPI"]) { float inputs:width = 1
+    float inputs:height = 1
+    float inputs:intensity = 3
+    {extra}
+    double3 xformOp:translate = (-2.2, 0, 1.2)
+    float xformOp:rotateY = -45
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateY"] }'''
+
+
+def test_shaping_on_a_rect_light_render_and_reference(variant, tmp_path):
+    """ShapingAPI on an area light (cone, softness, focus about its -Z) changes the image, in the render
+    (phong_area) and in the reference alike: cone 170 vs 10 and focus 0 vs 5 differ; means within 1%."""
+    x, _ = _xy()
+    mask = x > -1.5                                   # away from the light's own outline
+    means = {}
+    for key, extra in {"c170": "float inputs:shaping:cone:angle = 170",
+                       "c10": "float inputs:shaping:cone:angle = 10",
+                       "soft": "float inputs:shaping:cone:angle = 30\n float inputs:shaping:focus = 2\n"
+                               " float inputs:shaping:cone:softness = 0.5",
+                       "f0": "float inputs:shaping:cone:angle = 170\n float inputs:shaping:focus = 0",
+                       "f5": "float inputs:shaping:cone:angle = 90\n float inputs:shaping:focus = 5"}.items():
+        sc = _scene(tmp_path, SHAPED.replace("{extra}", extra), name=key + ".usda")
+        ref = reference_image(sc, order=16)
+        img = _render(sc)
+        _close(img, ref[..., 0], mask)
+        means[key] = float(ref[..., 0][mask].mean())
+    assert means["c10"] < 0.2 * means["c170"] and means["soft"] < 0.5 * means["c170"]
+    assert means["f5"] < 0.8 * means["f0"]
+
+
+def test_rect_light_phong_lobe_and_colour_render(variant, tmp_path):
+    """A Phong lobe (ks 0.4, n 20) under a coloured rect light with exposure 1 and a colour temperature:
+    render within 1% of the reference per channel (the reference's lobe is checked against a brute-force
+    sum in tests/test_reference_area.py)."""
+    from scenecompiler.usd import read_stage
+    from scenecompiler.usd.lights import blackbody_rgb
+    from test_reference_area import HEAD
+    from usd_text import write
+    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
+                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                       ' color3f inputs:diffuseColor = (0.5, 0.5, 0.5)\n color3f inputs:specularColor = (0.4, 0.4, 0.4)\n'
+                       ' float inputs:shininess = 20\n token outputs:surface } }')
+    light = '''def RectLight "L" { float inputs:width = 1
+    float inputs:height = 1
+    float inputs:intensity = 1.5
+    float inputs:exposure = 1
+    color3f inputs:color = (1, 0.5, 0.25)
+    bool inputs:enableColorTemperature = 1
+    float inputs:colorTemperature = 4000
+    double3 xformOp:translate = (-2.2, 0, 1.2)
+    float xformOp:rotateY = -45
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateY"] }'''
+    sc = read_stage(write(tmp_path, src + light, up="Z"))
+    expect_L = 1.5 * 2.0 * np.array([1, 0.5, 0.25]) * np.array(blackbody_rgb(4000.0))
+    np.testing.assert_allclose(sc.lights[0].area.radiance, expect_L, rtol=1e-12)
+    x, _ = _xy()
+    mask = x > -1.5
+    ref = reference_image(sc, order=16)
+    img = _render(sc).astype(np.float64)
+    for c in range(3):
+        r, e = img[..., c][mask], ref[..., c][mask]
+        assert abs(r.mean() - e.mean()) <= 0.01 * e.mean(), (c, r.mean(), e.mean())
+
+
+def test_xml_export_of_the_new_emitters(variant, tmp_path):
+    """phong_distant and phong_area are written as <emitter> in the Mitsuba XML and render the same
+    image as the dict path (same plugins, same sampler; means within 2%)."""
+    import mitsuba as mi
+    from scenecompiler.mitsuba.build import load_scene
+    from scenecompiler.mitsuba.xml import write_xml
+    sc = _scene(tmp_path, SHAPED.replace("{extra}", "float inputs:shaping:cone:angle = 40") +
+                '\ndef DistantLight "Sun" { float inputs:angle = 10\n float inputs:intensity = 2\n'
+                ' bool inputs:normalize = 1 }')
+    write_xml(sc, str(tmp_path / "s.xml"), BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True))
+    text = (tmp_path / "s.xml").read_text()
+    assert '<emitter type="phong_distant">' in text and '<emitter type="phong_area">' in text
+    a = np.array(mi.render(mi.load_file(str(tmp_path / "s.xml")), spp=256, seed=1), dtype=np.float64)
+    b = np.array(mi.render(load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True)),
+                           spp=256, seed=1), dtype=np.float64)
+    assert abs(a.mean() - b.mean()) <= 0.02 * b.mean()
+
+
+def _sky(tmp_path, name, W=64, H=32, uniform=None):
+    from PIL import Image
+    x = (np.arange(W) + 0.5) / W
+    y = (np.arange(H) + 0.5) / H
+    X, Y = np.meshgrid(x, y)
+    img = np.stack([0.5 + 0.5 * np.cos(2 * np.pi * X), 1.0 - Y, 0.3 + 0.2 * np.sin(np.pi * Y)], -1)
+    if uniform is not None:
+        img[:] = uniform
+    Image.fromarray((img * 255).round().astype(np.uint8)).save(tmp_path / name)
+
+
+DOME = '''def DomeLight "Sky" {{ asset inputs:texture:file = @{file}@
+    float inputs:intensity = 2
+    float xformOp:rotateX = 90
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }}'''
+
+
+def test_textured_dome_latlong(variant, tmp_path):
+    """A latlong DomeLight (docs/model.md §4.2): the render's envmap and the reference's lookup agree
+    texel for texel where the camera sees the sky, and on the floor it lights (means within 1%); a
+    uniform image gives the closed form kd * 2 * srgb_to_linear(128/255)."""
+    from scenecompiler.reference.coverage import left_out
+    from scenecompiler.usd import read_stage
+    from test_reference_area import HEAD
+    from usd_text import write
+    _sky(tmp_path, "sky.png")
+    cam = '''def Camera "Cam" { float focalLength = 10
+    float horizontalAperture = 36
+    float verticalAperture = 36
+    float xformOp:rotateX = 60
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }
+def RenderSettings "S" { token phong:mode = "physical"
+    int2 resolution = (16, 16) }
+'''
+    view = read_stage(write(tmp_path, cam + DOME.format(file="sky.png"), up="Z", name="v.usda"))
+    r = render_scene(view, BuildOptions(mode="physical", integrator="direct", spp=1)).image
+    ref = reference_image(view)
+    assert ref.std() > 0.05                                   # the image varies: orientation matters
+    np.testing.assert_allclose(r, ref, atol=1e-5)
+    floor = read_stage(write(tmp_path, HEAD + DOME.format(file="sky.png"), up="Z", name="f.usda"))
+    assert left_out(floor, "physical") == [] and len(left_out(floor, "classic")) == 1
+    ref, err = reference_image(floor, with_error=True)
+    img = _render(floor).astype(np.float64)
+    for c in range(3):
+        assert abs(img[..., c].mean() - ref[..., c].mean()) <= 0.01 * ref[..., c].mean()
+    assert err.max() < 1e-2 * ref.max()
+    _sky(tmp_path, "grey.png", uniform=128 / 255)
+    grey = read_stage(write(tmp_path, HEAD + DOME.format(file="grey.png"), up="Z", name="g.usda"))
+    lin = ((128 / 255 + 0.055) / 1.055) ** 2.4
+    np.testing.assert_allclose(reference_image(grey), KD * 2.0 * lin, rtol=1e-9)
+
+
+def test_exr_dome_is_rendered_and_named_as_left_out(variant, tmp_path):
+    import mitsuba as mi
+    from scenecompiler.reference.coverage import left_out
+    from scenecompiler.usd import read_stage
+    from test_reference_area import HEAD
+    from usd_text import write
+    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.exr"))
+    sc = read_stage(write(tmp_path, HEAD + DOME.format(file="sky.exr"), up="Z"))
+    items = left_out(sc, "physical")
+    assert len(items) == 1 and "</Sky>" in items[0] and "EXR" in items[0]
+    img = _render(sc)
+    np.testing.assert_allclose(img.mean(), KD * 2.0 * 0.5, rtol=0.01)   # the render has it: kd * L
+    assert float(reference_image(sc).max()) == 0.0                     # the reference has not
