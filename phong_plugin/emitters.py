@@ -39,15 +39,15 @@ per variant because they subclass that variant's ``mi.Emitter``.
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Callable
 
 import drjit as dr
 import mitsuba as mi
 
+from .light_params import ATTENUATION_MODES, describe, read_classic, spot_factor, zeros_record
+
 __all__ = ["register", "attach_scene", "spot_factor", "ATTENUATION_MODES", "PLUGIN_NAMES"]
 
-ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
 PLUGIN_NAMES = ("phong_point", "phong_spot", "phong_directional")
 
 #: Bounding-sphere radius a phong_directional assumes before it knows the scene (scene units).
@@ -56,204 +56,8 @@ FALLBACK_RADIUS = 1.0e5
 _classes_for: dict[str, dict[str, type]] = {}
 
 
-# --------------------------------------------------------------------------
-# Shared maths (used by the emitters and by phong_local)
-# --------------------------------------------------------------------------
-
-def spot_factor(cos_a, cos_cutoff: float, cutoff_rad: float, exponent: float, softness: float):
-    """The spot factor of docs/model.md §2 with the UsdLux softness rule (see module doc).
-
-    ``cos_a`` = -L.A_s (a Dr.Jit Float or a Python float); the other arguments
-    are Python floats, so the cone code is specialised at trace time.
-    ``cutoff_rad >= pi`` returns 1 (no cone).
-    """
-    if cutoff_rad >= math.pi:
-        return dr.full(type(cos_a), 1.0) if dr.is_array_v(cos_a) else 1.0
-    # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
-    # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
-    c = dr.clip(cos_a, 0.0, 1.0)
-    f = 1.0 if exponent == 0.0 else dr.power(c, exponent)
-    s = min(max(softness, 0.0), 1.0)
-    start = cutoff_rad * (1.0 - s)
-    # hard case: cutoff 0 with softness > 0 (theta_0 == theta_c): (phi - a) / (b - a) = 0/0; the
-    # addendum's hard rule applies whenever theta_0 == theta_c.
-    if s > 0.0 and cutoff_rad - start > 0.0:
-        phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
-        t = dr.clip((phi - start) * (1.0 / (cutoff_rad - start)), 0.0, 1.0)
-        f = f * (1.0 - t * t * (3.0 - 2.0 * t))
-    return dr.select(cos_a >= cos_cutoff, f, 0.0)
-
-
-def _zeros(T):
-    """A zero-initialised record (dr.zeros in JIT variants; scalar records are built zeroed)."""
-    return dr.zeros(T) if dr.is_jit_v(mi.Float) else T()
-
-
 def _self_ptr(obj):
     return mi.EmitterPtr(obj) if dr.is_jit_v(mi.Float) else obj
-
-
-def _fail(plugin: str, msg: str) -> None:
-    raise ValueError(f"{plugin}: {msg}")
-
-
-def _rgb(plugin: str, props: mi.Properties, name: str, default) -> tuple[float, float, float]:
-    """A constant RGB parameter: float, 3-vector, rgb colour or a constant texture."""
-    if name not in props:
-        return default
-    v = props[name]
-    try:
-        if isinstance(v, (int, float)):
-            return (float(v),) * 3
-        if isinstance(v, mi.Texture):
-            if v.is_spatially_varying():
-                _fail(plugin, f"'{name}' must be a constant colour, not a spatially varying texture")
-            c = v.eval(_zeros(mi.SurfaceInteraction3f))
-            vals = [float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i]) for i in range(len(c))]
-            return (vals[0],) * 3 if len(vals) == 1 else tuple(vals[:3])
-        if hasattr(v, "__len__") and len(v) == 3:
-            return (float(v[0]), float(v[1]), float(v[2]))
-        if hasattr(v, "__len__") and len(v) == 1:
-            return (float(v[0]),) * 3
-    except (TypeError, ValueError):
-        pass
-    _fail(plugin, f"'{name}' must be a float or an RGB colour (got {type(v).__name__})")
-
-
-def _float(plugin: str, props: mi.Properties, name: str, default: float) -> float:
-    if name not in props:
-        return default
-    v = props[name]
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        _fail(plugin, f"'{name}' must be a number (got {type(v).__name__})")
-
-
-def _vec3(plugin: str, props: mi.Properties, name: str) -> tuple[float, float, float]:
-    v = props[name]
-    try:
-        out = (float(v[0]), float(v[1]), float(v[2]))
-    except (TypeError, ValueError, IndexError):
-        _fail(plugin, f"'{name}' must be a 3-vector (got {v!r})")
-    return out
-
-
-def _normalized(plugin: str, name: str, v) -> tuple[float, float, float]:
-    n = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-    if not n > 0.0 or not math.isfinite(n):
-        _fail(plugin, f"'{name}' must be a non-zero finite vector (got {tuple(v)})")
-    return (v[0] / n, v[1] / n, v[2] / n)
-
-
-def _coordinate_system(n):
-    """Mitsuba's coordinate_system(n) (Duff et al. 2017), in float64."""
-    sign = 1.0 if n[2] >= 0.0 else -1.0
-    a = -1.0 / (sign + n[2])
-    b = n[0] * n[1] * a
-    return ((n[0] * n[0] * a * sign + 1.0, b * sign, -n[0] * sign), (b, sign + n[1] * n[1] * a, -n[1]))
-
-
-def _cross(u, v):
-    return (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
-
-
-def _look_at_frame(axis):
-    """The (x, y) axes of Transform4f.look_at(0, axis, up) with up from coordinate_system(axis),
-    i.e. the frame Mitsuba's directional emitter builds from 'direction'."""
-    up, _ = _coordinate_system(axis)
-    left = _normalized("frame", "axis", _cross(up, axis))
-    return left, _cross(axis, left)
-
-
-def _placement(plugin: str, props: mi.Properties, need_position: bool, need_direction: bool):
-    """(position, axis, (x, y) frame axes) from 'position'/'direction' or 'to_world' (+Z axis, origin)."""
-    pos = (0.0, 0.0, 0.0)
-    axis = (0.0, 0.0, 1.0)
-    frame = None
-    has_tw = "to_world" in props
-    if has_tw and (("position" in props and need_position) or ("direction" in props and need_direction)):
-        _fail(plugin, "give either 'to_world' or 'position'/'direction', not both")
-    if has_tw:
-        m = props["to_world"].matrix
-        mm = [[float(m[r][c]) for c in range(4)] for r in range(4)]
-        pos = (mm[0][3], mm[1][3], mm[2][3])
-        axis = _normalized(plugin, "to_world", (mm[0][2], mm[1][2], mm[2][2]))
-        frame = (_normalized(plugin, "to_world", (mm[0][0], mm[1][0], mm[2][0])),
-                 _normalized(plugin, "to_world", (mm[0][1], mm[1][1], mm[2][1])))
-    if need_position and "position" in props:
-        pos = _vec3(plugin, props, "position")
-    if need_direction and "direction" in props:
-        axis = _normalized(plugin, "direction", _vec3(plugin, props, "direction"))
-        frame = None
-    if frame is None:
-        frame = _look_at_frame(axis)
-    return pos, axis, frame
-
-
-def _read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
-    """Parse the parameters of docs/model.md §8 into plain attributes."""
-    self.kind = kind
-    self.plugin_name = plugin
-    if kind == "directional":
-        if "intensity" in props and "irradiance" in props:
-            _fail(plugin, "give either 'intensity' or its alias 'irradiance', not both")
-        name = "irradiance" if "irradiance" in props else "intensity"
-        self.intensity = _rgb(plugin, props, name, (1.0, 1.0, 1.0))
-    else:
-        self.intensity = _rgb(plugin, props, "intensity", (1.0, 1.0, 1.0))
-    self.ambient = _rgb(plugin, props, "ambient", (0.0, 0.0, 0.0))
-    # Cd and Cs default to C and keep following it when C is changed through mi.traverse.
-    self.diffuse_follows_intensity = "diffuse" not in props
-    self.specular_follows_intensity = "specular" not in props
-    self.diffuse = _rgb(plugin, props, "diffuse", self.intensity)
-    self.specular = _rgb(plugin, props, "specular", self.intensity)
-    pos, axis, frame = _placement(plugin, props, kind != "directional", kind != "point")
-    self.frame = frame  # x and y axes around the +Z axis 'direction' (sampling only)
-    self.position = pos if kind != "directional" else None
-    self.direction = axis if kind != "point" else None
-
-    self.attenuation = "none"
-    self.radius = 1.0
-    self.gl_attenuation = (1.0, 0.0, 0.0)
-    if kind != "directional":
-        att = props["attenuation"] if "attenuation" in props else "none"
-        if att not in ATTENUATION_MODES:
-            _fail(plugin, f"unknown attenuation {att!r}; expected one of {', '.join(ATTENUATION_MODES)}")
-        self.attenuation = str(att)
-        self.radius = _float(plugin, props, "radius", 1.0)
-        if not (self.radius > 0.0 and math.isfinite(self.radius)):
-            _fail(plugin, f"'radius' must be > 0 (got {self.radius})")
-        if "gl_attenuation" in props:
-            self.gl_attenuation = _vec3(plugin, props, "gl_attenuation")
-            if min(self.gl_attenuation) < 0.0 or max(self.gl_attenuation) <= 0.0:
-                _fail(plugin, f"'gl_attenuation' (kc, kl, kq) must be >= 0 and not all 0 (got {self.gl_attenuation})")
-    elif "attenuation" in props:
-        _fail(plugin, "a directional light has no attenuation")
-
-    self.cutoff_angle = 180.0
-    self.exponent = 0.0
-    self.softness = 0.0
-    if kind == "spot":
-        self.cutoff_angle = _float(plugin, props, "cutoff_angle", 180.0)
-        # hard case: cutoff 0 is valid UsdLux (shaping:cone:angle >= 0): only the axis itself is lit.
-        if not (0.0 <= self.cutoff_angle <= 180.0):
-            _fail(plugin, f"'cutoff_angle' must be in (0, 180] degrees, or 0 for the axis alone "
-                  f"(got {self.cutoff_angle})")
-        self.exponent = _float(plugin, props, "exponent", 0.0)
-        if not (self.exponent >= 0.0 and math.isfinite(self.exponent)):
-            _fail(plugin, f"'exponent' must be a finite number >= 0 (got {self.exponent})")
-        self.softness = min(max(_float(plugin, props, "softness", 0.0), 0.0), 1.0)
-    self.cutoff_rad = math.radians(self.cutoff_angle)
-    # Rounded so that exact angles give exact cosines (cos 90 = 0, cos 60 = 0.5), not 6e-17 / 0.5000000000000001.
-    self.cos_cutoff = -1.0 if self.cutoff_angle >= 180.0 else round(math.cos(self.cutoff_rad), 15)
-
-
-def _describe(self) -> str:
-    keys = ("position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
-            "radius", "gl_attenuation", "cutoff_angle", "exponent", "softness")
-    fields = ", ".join(f"{k}={getattr(self, k)!r}" for k in keys if getattr(self, k, None) is not None)
-    return f"{type(self).__name__}[{fields}]"
 
 
 # --------------------------------------------------------------------------
@@ -275,7 +79,7 @@ def _make_classes() -> dict[str, type]:
 
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
-            _read_classic(self, self._plugin, props, self._kind)
+            read_classic(self, self._plugin, props, self._kind)
             self._update()
 
         def _update(self) -> None:
@@ -303,8 +107,15 @@ def _make_classes() -> dict[str, type]:
 
         def traverse(self, callback) -> None:
             callback.put("intensity", self.m_C, mi.ParamFlags.NonDifferentiable)
+            if self.position is not None:
+                # A sweep over the position: phong_local reads it as data, so it does not recompile.
+                callback.put("position", self.m_p, mi.ParamFlags.NonDifferentiable)
 
         def parameters_changed(self, keys) -> None:
+            if "position" in keys and self.position is not None:
+                p = self.m_p
+                self.position = tuple(float(dr.slice(p[i])) if dr.is_array_v(p[i]) else float(p[i])
+                                      for i in range(3))
             if "intensity" in keys:
                 c = self.m_C
                 self.intensity = tuple(float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i])
@@ -315,7 +126,7 @@ def _make_classes() -> dict[str, type]:
                     self.specular = self.intensity
 
         def to_string(self) -> str:
-            return _describe(self)
+            return describe(self)
 
     class PhongPointEmitter(_PhongEmitterBase):
         r"""
@@ -379,7 +190,7 @@ def _make_classes() -> dict[str, type]:
             return self.m_C
 
         def sample_direction(self, it, sample, active=True):
-            ds = _zeros(mi.DirectionSample3f)
+            ds = zeros_record(mi.DirectionSample3f)
             ds.p = mi.Point3f(self.m_p)
             ds.n = mi.Normal3f(0.0)
             ds.uv = mi.Point2f(0.0)
@@ -400,7 +211,7 @@ def _make_classes() -> dict[str, type]:
             return dr.select(active, w, 0.0)
 
         def sample_position(self, time, sample, active=True):
-            ps = _zeros(mi.PositionSample3f)
+            ps = zeros_record(mi.PositionSample3f)
             ps.p = mi.Point3f(self.m_p)
             ps.n = mi.Normal3f(0.0) if self.direction is None else mi.Normal3f(self.m_axis)
             ps.uv = mi.Point2f(0.5)
@@ -415,7 +226,7 @@ def _make_classes() -> dict[str, type]:
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             local = mi.warp.square_to_uniform_sphere(sample3)
-            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), local, time, wav)
             return ray, spec * (4.0 * dr.pi)
 
@@ -475,7 +286,7 @@ def _make_classes() -> dict[str, type]:
             local = mi.warp.square_to_uniform_cone(sample2, self.cos_cutoff)
             pdf = mi.warp.square_to_uniform_cone_pdf(local, self.cos_cutoff)
             d = self.m_frame.to_world(local)
-            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), d, time, wav)
             prof = spot_factor(dr.dot(d, self.m_axis), self.cos_cutoff, self.cutoff_rad, self.exponent,
                                self.softness)
@@ -552,7 +363,7 @@ def _make_classes() -> dict[str, type]:
             center = mi.Point3f(*self.bsphere_center)
             radius = dr.maximum(self.bsphere_radius, dr.norm(it.p - center))
             dist = 2.0 * radius
-            ds = _zeros(mi.DirectionSample3f)
+            ds = zeros_record(mi.DirectionSample3f)
             ds.p = it.p - d * dist
             ds.n = mi.Normal3f(d)
             ds.uv = mi.Point2f(0.0)
@@ -569,7 +380,7 @@ def _make_classes() -> dict[str, type]:
 
         def sample_position(self, time, sample, active=True):
             # No position to sample (as Mitsuba's directional): NaN weight, never used.
-            ps = _zeros(mi.PositionSample3f)
+            ps = zeros_record(mi.PositionSample3f)
             return ps, dr.full(mi.Float, float("nan")) if dr.is_jit_v(mi.Float) else float("nan")
 
         def pdf_position(self, ps, active=True):
@@ -581,7 +392,7 @@ def _make_classes() -> dict[str, type]:
             perp = self.m_frame.to_world(mi.Vector3f(offset.x, offset.y, 0.0))
             r = self.bsphere_radius
             origin = mi.Point3f(*self.bsphere_center) + (perp - d) * r
-            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             return mi.Ray3f(origin, d, time, wav), spec * (dr.pi * r * r)
 
         def bbox(self) -> mi.ScalarBoundingBox3f:

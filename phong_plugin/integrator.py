@@ -5,15 +5,18 @@ variant because it subclasses that variant's ``mi.SamplingIntegrator``.
 """
 from __future__ import annotations
 
+import hashlib
 import math
-from dataclasses import dataclass, field
 from typing import Optional
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
-from .emitters import _rgb as _emitter_rgb
-from .emitters import spot_factor
+from .light_grid import Grid, build_grid
+from .light_groups import FLOAT32_MAX, Plan, is_phong_bsdf, make_plan
+from .light_loop import DeviceLights, ShadingContext, add_lights, upload
+from .light_params import rgb_param
 
 __all__ = ["register", "Plan", "make_plan", "AOV_NAMES"]
 
@@ -22,70 +25,6 @@ AOV_NAMES = ("pos.X", "pos.Y", "pos.Z", "nrm.X", "nrm.Y", "nrm.Z")
 _classes_for: dict[str, type] = {}
 
 _BLACK = (0.0, 0.0, 0.0)
-
-
-def _nonzero(c) -> bool:
-    return any(float(x) != 0.0 for x in c)
-
-
-def _is_phong_bsdf(b) -> bool:
-    """A BSDF that carries the classic coefficients (docs/model.md §8)."""
-    return (b is not None and hasattr(b, "has_specular") and hasattr(b, "lobe")
-            and callable(getattr(b, "eval_attribute_3", None)))
-
-
-def _is_phong_light(e) -> bool:
-    return getattr(e, "kind", None) in ("point", "spot", "directional") and hasattr(e, "cos_cutoff")
-
-
-@dataclass
-class Plan:
-    """What the traced kernel must contain for one scene ("model only what the scene needs").
-
-    Built from plain Python attributes of the scene's BSDFs and emitters at
-    trace time; every flag that is False removes the matching code from the
-    kernel.
-    """
-
-    lights: list = field(default_factory=list)   # phong emitters, in scene order
-    ignored_emitters: int = 0                     # non-phong emitters (not modelled)
-    ambient: bool = False       # ka*A and/or ka*Ca_i terms
-    scene_ambient: bool = False  # ka*A itself
-    emission: bool = False
-    specular: bool = False
-    phong_lobe: bool = False
-    blinn_lobe: bool = False
-    any_phong_bsdf: bool = False
-    any_other_bsdf: bool = False
-
-    @property
-    def both_lobes(self) -> bool:
-        return self.phong_lobe and self.blinn_lobe
-
-
-def make_plan(scene, ambient=_BLACK) -> Plan:
-    """Inspect ``scene`` (its BSDF and emitter objects) and decide which terms to trace."""
-    plan = Plan()
-    for e in scene.emitters():
-        if _is_phong_light(e):
-            plan.lights.append(e)
-        else:
-            plan.ignored_emitters += 1
-    bsdfs = [s.bsdf() for s in scene.shapes()]
-    phong = [b for b in bsdfs if _is_phong_bsdf(b)]
-    plan.any_phong_bsdf = bool(phong)
-    plan.any_other_bsdf = len(phong) != len(bsdfs)
-    any_ka = any(bool(b.has_ambient) for b in phong)
-    plan.scene_ambient = any_ka and _nonzero(ambient)
-    plan.ambient = any_ka and (plan.scene_ambient or any(_nonzero(l.ambient) for l in plan.lights))
-    plan.emission = any(bool(b.has_emission) for b in phong)
-    spec_bsdfs = [b for b in phong if bool(b.has_specular)]
-    plan.specular = bool(spec_bsdfs) and any(_nonzero(l.specular) for l in plan.lights)
-    if plan.specular:
-        lobes = {str(b.lobe) for b in spec_bsdfs}
-        plan.phong_lobe = "phong" in lobes
-        plan.blinn_lobe = "blinn" in lobes
-    return plan
 
 
 def _floats3(v) -> tuple[float, float, float]:
@@ -99,7 +38,7 @@ def _floats3(v) -> tuple[float, float, float]:
 
 def _rgb_prop(props, name: str, default) -> tuple[float, float, float]:
     """A constant RGB option (float, 3-vector, rgb colour or constant texture), parsed as the emitters do."""
-    return _emitter_rgb("phong_local", props, name, default)
+    return rgb_param("phong_local", props, name, default)
 
 
 def _bool_prop(props, name: str, default: bool) -> bool:
@@ -111,51 +50,6 @@ def _bool_prop(props, name: str, default: bool) -> bool:
     if isinstance(v, str) and v.lower() in ("true", "false"):
         return v.lower() == "true"
     raise ValueError(f"phong_local: '{name}' must be a boolean (got {v!r})")
-
-
-def _pow0(x, n):
-    """x^n for x >= 0 with 0^0 = 1 and x^0 = 1 (docs/model.md §2)."""
-    return dr.select(n == 0.0, 1.0, dr.power(x, n))
-
-
-#: float32's largest finite value: the ceiling of every guarded quantity (docs/model.md §7).
-FLOAT32_MAX = 3.4028234663852886e38
-#: Below this distance (metres) the light counts as being at the shading point (docs/model.md §7).
-D_ZERO = 1e-12
-
-
-def _attenuation(light, d):
-    """att(d, r) of docs/model.md §2, or None for 'none' (no code traced).
-
-    ``d`` is the distance with the d = 0 rule already applied (d < 1e-12 m
-    set to 0).  The infinite modes use d_eff = max(d, 1e-12) (docs/model.md §7): inverse_square always, gl only where its denominator is 0.
-    """
-    mode = light.attenuation
-    if mode == "none" or light.kind == "directional":
-        return None
-    # hard case: r tiny (1e-40, a float32 denormal) makes 1/r overflow float32 and 0 * inf = NaN at d = 0; use
-    # (d * (1/r))^2 with 1/r capped at float32 max: finite or +inf, never NaN, 0 at d = 0.
-    inv_r = min(1.0 / float(light.radius), FLOAT32_MAX)
-    if mode == "linear":
-        return dr.maximum(0.0, 1.0 - d * inv_r)
-    q = 1.0 - dr.square(d * inv_r)
-    if mode == "quadratic":
-        return dr.maximum(0.0, q)
-    if mode == "smooth":
-        return dr.square(dr.maximum(0.0, q))
-    if mode == "gaussian":
-        return dr.exp(-dr.square(d * inv_r))
-    if mode == "gl":
-        kc, kl, kq = (float(x) for x in light.gl_attenuation)
-        den = kc + kl * d + kq * dr.square(d)
-        # hard case: gl with kc = 0 at d = 0 (den = 0): use d_eff = 1e-12 (docs/model.md §7);
-        # the cap keeps a den that underflows float32 (kq tiny) from giving +inf.
-        den_eff = kc + kl * D_ZERO + kq * D_ZERO * D_ZERO
-        return dr.minimum(dr.rcp(dr.select(den > 0.0, den, den_eff)), FLOAT32_MAX)
-    if mode == "inverse_square":
-        # hard case: light at the shading point: d_eff = max(d, 1e-12) -> att <= 1e24, finite.
-        return dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
-    raise ValueError(f"phong_local: unknown attenuation mode {mode!r}")
 
 
 def _make_class() -> type:
@@ -196,6 +90,12 @@ def _make_class() -> type:
            - |bool|
            - Add the channels pos.X, pos.Y, pos.Z (hit position) and nrm.X, nrm.Y, nrm.Z (the raw
              shading normal si.sh_frame.n, before any two-sided flip), 0 on misses. (Default: |false|)
+         * - culling
+           - |bool|
+           - Exact light culling: per shading point only the lights that can reach it (linear,
+             quadratic and smooth attenuation beyond r, spots outside their cone add exactly 0),
+             found through a uniform grid of per-cell light lists. The image is bitwise the same
+             with |false| (every light of a group is looped over). JIT variants only. (Default: |true|)
 
         Renders the lecture's local-illumination model (docs/model.md §2) at the first
         surface hit of each camera ray, deterministically over every light::
@@ -223,6 +123,14 @@ def _make_class() -> type:
         Mitsuba's ``diffuse``) counts as kd = eval_diffuse_reflectance(si) and
         ka = ks = e = 0.  Lights are the ``phong_point``, ``phong_spot`` and
         ``phong_directional`` emitters; other emitters are ignored.
+
+        The lights are grouped by the features that decide their code (kind,
+        attenuation mode, cone, soft edge, exponent, specular and ambient
+        colours; :mod:`phong_plugin.light_groups`); each group is one Dr.Jit
+        loop over a table of its lights' data (positions, colours, radii,
+        cosines are gathered, not literals), so the kernel does not depend on
+        the number of lights nor on their values: a sweep over a light's
+        colour or position compiles once (:mod:`phong_plugin.light_loop`).
 
         The kernel contains only the terms the scene uses: no specular code
         when no BSDF has a specular term (or no light a specular colour), no
@@ -256,6 +164,9 @@ def _make_class() -> type:
             self.local_viewer = _bool_prop(props, "local_viewer", True)
             self.clamp = _bool_prop(props, "clamp", True)
             self.aovs = _bool_prop(props, "aovs", False)
+            self.culling = _bool_prop(props, "culling", True)
+            self._uploaded: Optional[tuple[str, DeviceLights]] = None
+            self.last_grid: Optional[Grid] = None
             self.view_direction: Optional[tuple[float, float, float]] = None
             if "view_direction" in props:
                 v = props["view_direction"]
@@ -275,7 +186,7 @@ def _make_class() -> type:
         def to_string(self) -> str:
             return (f"PhongLocalIntegrator[ambient={self.ambient}, shadows={self.shadows}, "
                     f"two_sided={self.two_sided}, local_viewer={self.local_viewer}, clamp={self.clamp}, "
-                    f"background={self.background}, aovs={self.aovs}]")
+                    f"background={self.background}, aovs={self.aovs}, culling={self.culling}]")
 
         # -- viewer --------------------------------------------------------
         def _viewer(self, scene):
@@ -298,13 +209,42 @@ def _make_class() -> type:
                 v = tuple(x / n for x in v)
             return "infinite", (-v[0], -v[1], -v[2])
 
+        # -- lights on the device ------------------------------------------
+        def _device_lights(self, scene, plan: Plan) -> DeviceLights:
+            """The groups' tables and culling grid, rebuilt only when a light or the scene bounds change."""
+            bb = scene.bbox()
+            lo = np.array([float(bb.min[k]) for k in range(3)])
+            hi = np.array([float(bb.max[k]) for k in range(3)])
+            h = hashlib.sha1(lo.tobytes() + hi.tobytes() + bytes([self.culling]))
+            for g in plan.groups:
+                h.update(repr(g.key).encode())
+                h.update(g.table.tobytes())
+                h.update(g.radius.tobytes())
+            digest = h.hexdigest()
+            if self._uploaded is not None and self._uploaded[0] == digest:
+                return self._uploaded[1]
+            grid: Optional[Grid] = None
+            bounded = {gi: (g.column("pos"), g.radius,
+                            (g.column("axis"), g.column("cos_cutoff")[:, 0]) if g.key.cone else None)
+                       for gi, g in enumerate(plan.groups) if g.key.bounded}
+            if self.culling and bounded and dr.is_jit_v(mi.Float) and bb.valid():
+                grid = build_grid(bounded, lo, hi)
+                if grid is None:
+                    # No bounded light reaches the scene: empty lists for every bounded group.
+                    grid = Grid(lo, np.maximum(hi - lo, 1e-30), (1, 1, 1),
+                                {gi: (np.zeros(2, np.uint32), np.zeros(0, np.uint32)) for gi in bounded})
+            dev = upload(plan.groups, grid)
+            self._uploaded = (digest, dev)
+            self.last_grid = grid
+            return dev
+
         # -- material coefficients ------------------------------------------
         def _fetch(self, plan: Plan, si, active):
             """(ka, kd, ks, e, n, lobe) at si; entries not needed by ``plan`` are None."""
             Color = mi.Color3f
 
             def fetch(b, si, active):
-                if _is_phong_bsdf(b):
+                if is_phong_bsdf(b):
                     kd = Color(b.eval_attribute_3("diffuse_reflectance", si, active))
                     ka = ks = e = n = lobe = None
                     if plan.ambient:
@@ -374,9 +314,9 @@ def _make_class() -> type:
             if plan.both_lobes:
                 is_blinn = lobe > 0.5
 
-            for light in plan.lights:
-                I += self._light_term(scene, plan, light, si, p, N, E, ka, kd, ks, n_exp,
-                                      is_blinn if plan.both_lobes else None, valid)
+            ctx = ShadingContext(scene, plan, self.shadows, si, p, N, E, ka, kd, ks, n_exp,
+                                 is_blinn if plan.both_lobes else None, valid)
+            I = add_lights(ctx, self._device_lights(scene, plan), I, self.culling)
 
             # hard case: no Inf/NaN out (docs/model.md §7).  NaN -> 0 first (clip would pass it
             # through or pick a bound depending on the backend), then [0, 1] with clamp, else
@@ -391,63 +331,6 @@ def _make_class() -> type:
                 nz = dr.select(valid, n_raw, 0.0)
                 aovs = [pz.x, pz.y, pz.z, nz.x, nz.y, nz.z]
             return mi.Spectrum(I), valid, aovs
-
-        def _light_term(self, scene, plan, light, si, p, N, E, ka, kd, ks, n_exp, is_blinn, valid):
-            """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for one light, unrolled."""
-            directional = light.kind == "directional"
-            if directional:
-                L = mi.Vector3f(*(-x for x in light.direction))
-                d = None
-            else:
-                to_light = mi.Point3f(*light.position) - p
-                d = dr.norm(to_light)
-                # hard case: light at the shading point (docs/model.md §7): d < 1e-12 m counts as
-                # d = 0 and L := N (lit head-on: L.N = 1, R = N); the attenuation then uses d_eff.
-                at_light = d < D_ZERO
-                L = dr.select(at_light, N, to_light * dr.rcp(dr.select(at_light, 1.0, d)))
-                d = dr.select(at_light, 0.0, d)
-
-            factor = None  # att * spot; None = exactly 1, no code
-            att = _attenuation(light, d) if d is not None else None
-            if att is not None:
-                factor = att
-            if light.kind == "spot" and light.cutoff_angle < 180.0:
-                spot = spot_factor(dr.dot(-L, mi.Vector3f(*light.direction)), light.cos_cutoff,
-                                   light.cutoff_rad, light.exponent, light.softness)
-                factor = spot if factor is None else factor * spot
-
-            NdotL = dr.dot(N, L)
-            lit = valid & (NdotL > 0.0)
-            if factor is not None:
-                lit &= factor > 0.0
-            if self.shadows:
-                ray = si.spawn_ray(L) if directional else si.spawn_ray_to(mi.Point3f(*light.position))
-                occluded = scene.ray_test(ray, lit)
-                lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
-
-            direct = kd * mi.Color3f(*light.diffuse) * NdotL
-            if plan.specular and _nonzero(light.specular):
-                S = None
-                if plan.phong_lobe:
-                    R = 2.0 * NdotL * N - L
-                    # hard case: R.E rounds above 1 in float32 (e.g. 1 + 2^-23 when R = E) and
-                    # (1 + 2^-23)^n overflows for n = 1e9; R.E <= 1 exactly for unit vectors.
-                    S_phong = _pow0(dr.clip(dr.dot(R, E), 0.0, 1.0), n_exp)
-                    S = S_phong
-                if plan.blinn_lobe:
-                    H = L + E
-                    h = dr.norm(H)
-                    H = dr.select(h > 0.0, H * dr.rcp(h), 0.0)
-                    # hard case: N.H rounds above 1 in float32 (H = N): clip to 1 as for R.E.
-                    S_blinn = _pow0(dr.clip(dr.dot(N, H), 0.0, 1.0), n_exp)
-                    S = S_blinn if S is None else dr.select(is_blinn, S_blinn, S_phong)
-                direct += ks * mi.Color3f(*light.specular) * S
-            term = dr.select(lit, direct, 0.0)
-            if plan.ambient and _nonzero(light.ambient):
-                term += ka * mi.Color3f(*light.ambient)
-            if factor is not None:
-                term *= factor
-            return term
 
     return PhongLocalIntegrator
 

@@ -649,7 +649,11 @@ def test_kernel_contains_only_used_terms():
         assert ops([dict(pt, attenuation="gl", gl_attenuation=[1.0, 0.5, 0.25])]) > base
         assert ops([dict(pt, type="phong_spot", direction=[0, 0, -1], cutoff_angle=30)]) > base
         assert ops([pt], {"kd": 0.5, "e": 0.1}) > base
-        assert ops([pt, dict(pt, position=[1, 0, 1])]) > base                        # each light unrolled
+        # Lights are data in a loop per group of shared features (no longer unrolled): another light with
+        # the same features adds no code, one with other features adds its group's loop.
+        assert ops([pt, dict(pt, position=[1, 0, 1])]) == base
+        assert ops([pt, dict(pt, position=[1, 0, 1], intensity=[0.2, 0.3, 0.4])] * 8) == base
+        assert ops([pt, dict(pt, attenuation="smooth", radius=2.0)]) > base
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
 

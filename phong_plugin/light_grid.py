@@ -1,0 +1,140 @@
+"""Exact light culling for ``phong_local``: a uniform 3D grid of per-cell light lists (numpy, host side).
+
+Linear, quadratic and smooth attenuation are exactly 0 for d >= r
+(docs/model.md §2), and a spot is exactly 0 where -L.A_s < cos(theta).  A
+light can therefore be skipped wherever it provably contributes 0, and the
+image does not change by a single bit (a skipped light adds +0).  The grid
+covers the bounds of those lights (clipped to the scene's bounding box,
+where every shading point lies); each cell lists, in ascending order, the
+lights of a group whose sphere of radius r (and, for spots with a cone,
+whose cone) reaches the cell.  The kernel finds a shading point's cell and
+loops over that list only (:mod:`phong_plugin.light_loop`).
+
+Exactness margins (the kernel computes in float32): a light is listed for a
+cell when its sphere, grown by ``REL_MARGIN`` * r plus an absolute margin of
+``ABS_MARGIN`` x the scene's coordinate magnitude, meets the cell grown by
+the same absolute margin plus ``CELL_MARGIN`` x the cell size (a point on a
+cell face may be assigned to either neighbour by float32 rounding).  Only
+beyond these margins, where float32's d/r >= 1 for certain, is a light left
+out.  The cone test is conservative the same way: a cell is outside a cone
+when the angle from the axis to the cell's bounding sphere exceeds theta and
+its cosine is below cos(theta) - ``COS_MARGIN``.
+
+The layout on the device: ``offsets`` (cells + 1) and ``indices`` per group,
+cell c's lights being indices[offsets[c]:offsets[c + 1]] (indices into the
+group's table).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Grid", "build_grid", "REL_MARGIN", "ABS_MARGIN", "CELL_MARGIN", "COS_MARGIN", "MAX_CELLS"]
+
+REL_MARGIN = 1e-4
+ABS_MARGIN = 1e-5
+CELL_MARGIN = 1e-3
+COS_MARGIN = 1e-4
+#: Upper bound on the number of cells (memory: 4 bytes per cell and group for the offsets).
+MAX_CELLS = 1 << 18
+#: Cells per bounded-light radius (median) along each axis.
+CELLS_PER_RADIUS = 2.0
+
+
+@dataclass
+class Grid:
+    """A uniform grid: origin, cell size, dims, and per bounded group the CSR light lists."""
+
+    origin: np.ndarray            # (3,) float64
+    cell: np.ndarray              # (3,) float64 cell size
+    dims: tuple[int, int, int]
+    lists: dict[int, tuple[np.ndarray, np.ndarray]]   # group number -> (offsets, indices), uint32
+
+    @property
+    def cells(self) -> int:
+        return self.dims[0] * self.dims[1] * self.dims[2]
+
+    def cell_of(self, p: np.ndarray) -> np.ndarray:
+        """Flat cell index of points p (K, 3), -1 outside (float64; for tests and the host side)."""
+        q = np.floor((p - self.origin) / self.cell).astype(np.int64)
+        d = np.array(self.dims)
+        inside = np.all((q >= 0) & (q < d), axis=-1)
+        q = np.clip(q, 0, d - 1)
+        flat = q[:, 0] + d[0] * (q[:, 1] + d[1] * q[:, 2])
+        return np.where(inside, flat, -1)
+
+
+def _cone_keeps(apex, axis, cos_cut, centres, rad) -> np.ndarray:
+    """Cells (bounding spheres centres (K, 3), radius rad) that may meet the cone (apex, axis, cos theta)."""
+    v = centres - apex
+    dist = np.linalg.norm(v, axis=-1)
+    near = dist <= rad * (1.0 + 1e-6)
+    cos_b = np.einsum("ij,j->i", v, axis) / np.where(near, 1.0, dist)
+    beta = np.arccos(np.clip(cos_b, -1.0, 1.0))
+    gamma = np.arcsin(np.clip(rad / np.where(near, 1.0, dist), 0.0, 1.0))
+    theta = math.acos(min(max(cos_cut, -1.0), 1.0))
+    ang = beta - gamma
+    outside = (ang > theta) & (np.cos(np.minimum(ang, math.pi)) < cos_cut - COS_MARGIN)
+    return near | ~outside
+
+
+def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]],
+               scene_lo: np.ndarray, scene_hi: np.ndarray) -> Grid | None:
+    """The culling grid for ``bounded``: group number -> (positions (n, 3), radii (n,), cone or None).
+
+    A cone is (axes (n, 3), cos_cutoff (n,)).  Returns None when no bounded
+    light reaches the scene's box (then no point is lit by one).
+    """
+    pos_all = np.concatenate([b[0] for b in bounded.values()])
+    r_all = np.concatenate([b[1] for b in bounded.values()])
+    scale = float(max(np.abs(scene_lo).max(), np.abs(scene_hi).max(), np.abs(pos_all).max(), 1e-30))
+    absm = ABS_MARGIN * scale
+    grow = r_all * (1.0 + REL_MARGIN) + absm
+    lo = np.maximum(np.min(pos_all - grow[:, None], axis=0), scene_lo - absm)
+    hi = np.minimum(np.max(pos_all + grow[:, None], axis=0), scene_hi + absm)
+    if np.any(hi < lo):
+        return None
+    ext = np.maximum(hi - lo, absm)
+    h = float(np.median(r_all)) / CELLS_PER_RADIUS
+    dims = np.clip(np.ceil(ext / h), 1, 1024).astype(np.int64)
+    while int(np.prod(dims)) > MAX_CELLS:
+        h *= 1.25
+        dims = np.clip(np.ceil(ext / h), 1, 1024).astype(np.int64)
+    cell = ext / dims
+    margin = absm + CELL_MARGIN * cell
+    lists = {}
+    for g, (pos, rad, cone) in bounded.items():
+        cells_out, lights_out = [], []
+        for i in range(len(pos)):
+            R = rad[i] * (1.0 + REL_MARGIN) + absm
+            # clipped in float first: a huge r (1e30) would overflow the integer conversion
+            a = np.clip(np.floor((pos[i] - R - margin - lo) / cell), -1, dims).astype(np.int64)
+            b = np.clip(np.floor((pos[i] + R + margin - lo) / cell), -1, dims).astype(np.int64)
+            a = np.maximum(a, 0)
+            b = np.minimum(b, dims - 1)
+            if np.any(b < a):
+                continue
+            ix, iy, iz = np.meshgrid(*(np.arange(a[k], b[k] + 1) for k in range(3)), indexing="ij")
+            idx = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], -1)
+            cmin = lo + idx * cell - margin
+            cmax = lo + (idx + 1) * cell + margin
+            # distance from the light to the (grown) cell box
+            dd = np.maximum(np.maximum(cmin - pos[i], 0.0), pos[i] - cmax)
+            keep = np.einsum("ij,ij->i", dd, dd) <= R * R
+            if cone is not None:
+                centres = 0.5 * (cmin + cmax)
+                crad = 0.5 * np.linalg.norm(cmax - cmin, axis=-1)
+                keep &= _cone_keeps(pos[i], cone[0][i], float(cone[1][i]), centres, crad)
+            idx = idx[keep]
+            cells_out.append(idx[:, 0] + dims[0] * (idx[:, 1] + dims[1] * idx[:, 2]))
+            lights_out.append(np.full(len(idx), i, dtype=np.int64))
+        c = np.concatenate(cells_out) if cells_out else np.zeros(0, np.int64)
+        li = np.concatenate(lights_out) if lights_out else np.zeros(0, np.int64)
+        order = np.lexsort((li, c))      # by cell, then ascending light index (the unculled sum order)
+        c, li = c[order], li[order]
+        offsets = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
+        np.add.at(offsets, c + 1, 1)
+        lists[g] = (np.cumsum(offsets).astype(np.uint32), li.astype(np.uint32))
+    return Grid(lo, cell, (int(dims[0]), int(dims[1]), int(dims[2])), lists)

@@ -1,0 +1,229 @@
+"""What ``phong_local`` traces for one scene: the plan and the light groups (docs/model.md §2, §8).
+
+"Model only what the scene needs", decided on the host from the plugins'
+plain Python attributes at trace time:
+
+- :class:`Plan` holds the scene-wide terms (ambient, emission, specular,
+  the Phong and Blinn lobes) and the phong lights in scene order.
+- :func:`group_lights` splits the lights into groups of shared *features*
+  (:class:`GroupKey`: kind, attenuation mode, cone, soft cone edge,
+  spot exponent, specular colour, ambient colour).  A feature decides which
+  code is traced; everything else (positions, axes, colours, radii, cone
+  cosines, gl coefficients) is *data*, packed per group into one float32
+  table of ``stride`` floats per light (:attr:`LightGroup.table`), which the
+  kernel gathers inside a Dr.Jit loop.  So the kernel depends on the set of
+  group keys only: not on the number of lights nor on their values (a sweep
+  over a light's colour or position compiles once).
+
+Derived per-light constants are computed here in float64 and stored in
+float32 (docs/model.md §7 guards): inv_r = min(1/r, float32 max); for gl
+the denominator at d_eff = 1e-12; for soft spots theta_0 = theta_c (1 - s)
+and 1 / (theta_c - theta_0).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["Plan", "GroupKey", "LightGroup", "make_plan", "group_lights", "is_phong_bsdf",
+           "BOUNDED_MODES", "FLOAT32_MAX", "D_ZERO"]
+
+#: float32's largest finite value: the ceiling of every guarded quantity (docs/model.md §7).
+FLOAT32_MAX = 3.4028234663852886e38
+#: Below this distance (metres) the light counts as being at the shading point (docs/model.md §7).
+D_ZERO = 1e-12
+#: Attenuation modes that are exactly 0 for d >= r (docs/model.md §2): the lights culling can skip.
+BOUNDED_MODES = ("linear", "quadratic", "smooth")
+
+_BLACK = (0.0, 0.0, 0.0)
+
+
+def _nonzero(c) -> bool:
+    return any(float(x) != 0.0 for x in c)
+
+
+def is_phong_bsdf(b) -> bool:
+    """A BSDF that carries the classic coefficients (docs/model.md §8)."""
+    return (b is not None and hasattr(b, "has_specular") and hasattr(b, "lobe")
+            and callable(getattr(b, "eval_attribute_3", None)))
+
+
+def _is_phong_light(e) -> bool:
+    return getattr(e, "kind", None) in ("point", "spot", "directional") and hasattr(e, "cos_cutoff")
+
+
+@dataclass
+class Plan:
+    """What the traced kernel must contain for one scene ("model only what the scene needs").
+
+    Every flag that is False removes the matching code from the kernel.
+    """
+
+    lights: list = field(default_factory=list)   # phong emitters, in scene order
+    ignored_emitters: int = 0                     # non-phong emitters (not modelled)
+    ambient: bool = False       # ka*A and/or ka*Ca_i terms
+    scene_ambient: bool = False  # ka*A itself
+    emission: bool = False
+    specular: bool = False
+    phong_lobe: bool = False
+    blinn_lobe: bool = False
+    any_phong_bsdf: bool = False
+    any_other_bsdf: bool = False
+    groups: list = field(default_factory=list)    # LightGroup, in order of first appearance
+
+    @property
+    def both_lobes(self) -> bool:
+        return self.phong_lobe and self.blinn_lobe
+
+
+def make_plan(scene, ambient=_BLACK) -> Plan:
+    """Inspect ``scene`` (its BSDF and emitter objects) and decide which terms to trace."""
+    plan = Plan()
+    for e in scene.emitters():
+        if _is_phong_light(e):
+            plan.lights.append(e)
+        else:
+            plan.ignored_emitters += 1
+    bsdfs = [s.bsdf() for s in scene.shapes()]
+    phong = [b for b in bsdfs if is_phong_bsdf(b)]
+    plan.any_phong_bsdf = bool(phong)
+    plan.any_other_bsdf = len(phong) != len(bsdfs)
+    any_ka = any(bool(b.has_ambient) for b in phong)
+    plan.scene_ambient = any_ka and _nonzero(ambient)
+    plan.ambient = any_ka and (plan.scene_ambient or any(_nonzero(l.ambient) for l in plan.lights))
+    plan.emission = any(bool(b.has_emission) for b in phong)
+    spec_bsdfs = [b for b in phong if bool(b.has_specular)]
+    plan.specular = bool(spec_bsdfs) and any(_nonzero(l.specular) for l in plan.lights)
+    if plan.specular:
+        lobes = {str(b.lobe) for b in spec_bsdfs}
+        plan.phong_lobe = "phong" in lobes
+        plan.blinn_lobe = "blinn" in lobes
+    plan.groups = group_lights(plan.lights, plan.specular, plan.ambient)
+    return plan
+
+
+class GroupKey(NamedTuple):
+    """The features of a light that decide which code is traced for it."""
+
+    kind: str            # point, spot, directional
+    attenuation: str     # one of ATTENUATION_MODES ('none' for directional lights)
+    cone: bool           # a spot with cutoff < 180: the cone test and spot factor
+    soft: bool           # the UsdLux softness ramp (softness > 0 and theta_0 < theta_c)
+    power: bool          # spot exponent != 0: max(0, c)^alpha
+    specular: bool       # Cs != 0 (and some BSDF has ks)
+    ambient: bool        # Ca != 0 (and some BSDF has ka)
+
+    @property
+    def bounded(self) -> bool:
+        """att(d) = 0 exactly for d >= r (docs/model.md §2): culling may skip the light beyond r."""
+        return self.kind != "directional" and self.attenuation in BOUNDED_MODES
+
+    def layout(self) -> dict[str, tuple[int, int]]:
+        """field name -> (offset, width) in a light's row of the group table."""
+        fields: list[tuple[str, int]] = []
+        fields.append(("dir", 3) if self.kind == "directional" else ("pos", 3))
+        fields.append(("Cd", 3))
+        if self.specular:
+            fields.append(("Cs", 3))
+        if self.ambient:
+            fields.append(("Ca", 3))
+        if self.attenuation in ("linear", "quadratic", "smooth", "gaussian"):
+            fields.append(("inv_r", 1))
+        elif self.attenuation == "gl":
+            fields.append(("gl", 4))   # kc, kl, kq, den(d_eff)
+        if self.cone:
+            fields += [("axis", 3), ("cos_cutoff", 1)]
+            if self.power:
+                fields.append(("exponent", 1))
+            if self.soft:
+                fields += [("theta0", 1), ("inv_width", 1)]
+        out, off = {}, 0
+        for name, w in fields:
+            out[name] = (off, w)
+            off += w
+        return out
+
+
+@dataclass
+class LightGroup:
+    """Lights of one :class:`GroupKey`, their data as a float64 table (one row per light)."""
+
+    key: GroupKey
+    lights: list                 # the emitter objects, in scene order
+    table: np.ndarray            # (n, stride) float64; stored as float32 on the device
+    layout: dict[str, tuple[int, int]]
+    radius: np.ndarray           # (n,) r for bounded modes (else inf)
+
+    @property
+    def stride(self) -> int:
+        return self.table.shape[1] if self.table.ndim == 2 else 0
+
+    def column(self, name: str) -> np.ndarray:
+        off, w = self.layout[name]
+        return self.table[:, off:off + w]
+
+
+def _key(light, specular: bool, ambient: bool) -> GroupKey:
+    kind = light.kind
+    att = "none" if kind == "directional" else str(light.attenuation)
+    cone = kind == "spot" and light.cutoff_angle < 180.0
+    s = min(max(float(light.softness), 0.0), 1.0)
+    start = light.cutoff_rad * (1.0 - s)
+    soft = cone and s > 0.0 and light.cutoff_rad - start > 0.0
+    power = cone and float(light.exponent) != 0.0
+    return GroupKey(kind, att, cone, soft, power, specular and _nonzero(light.specular),
+                    ambient and _nonzero(light.ambient))
+
+
+def _row(light, key: GroupKey, layout) -> list[float]:
+    row = [0.0] * sum(w for _, w in layout.values())
+
+    def put(name, values):
+        off, w = layout[name]
+        row[off:off + w] = [float(v) for v in values]
+
+    if key.kind == "directional":
+        put("dir", light.direction)
+    else:
+        put("pos", light.position)
+    put("Cd", light.diffuse)
+    if key.specular:
+        put("Cs", light.specular)
+    if key.ambient:
+        put("Ca", light.ambient)
+    if "inv_r" in layout:
+        # hard case: r tiny (1e-40, a float32 denormal) makes 1/r overflow float32 and 0 * inf = NaN
+        # at d = 0: 1/r capped at float32 max (docs/model.md §7).
+        put("inv_r", [min(1.0 / float(light.radius), FLOAT32_MAX)])
+    if "gl" in layout:
+        kc, kl, kq = (float(x) for x in light.gl_attenuation)
+        # hard case: kc = 0 at d = 0 (den = 0): the denominator at d_eff = 1e-12 (docs/model.md §7).
+        put("gl", [kc, kl, kq, kc + kl * D_ZERO + kq * D_ZERO * D_ZERO])
+    if key.cone:
+        put("axis", light.direction)
+        put("cos_cutoff", [light.cos_cutoff])
+        if key.power:
+            put("exponent", [light.exponent])
+        if key.soft:
+            s = min(max(float(light.softness), 0.0), 1.0)
+            start = light.cutoff_rad * (1.0 - s)
+            put("theta0", [start])
+            put("inv_width", [1.0 / (light.cutoff_rad - start)])
+    return row
+
+
+def group_lights(lights: list, specular: bool, ambient: bool) -> list[LightGroup]:
+    """Split ``lights`` into :class:`LightGroup` s (groups in order of first appearance, lights in scene order)."""
+    by_key: dict[GroupKey, list] = {}
+    for light in lights:
+        by_key.setdefault(_key(light, specular, ambient), []).append(light)
+    groups = []
+    for key, members in by_key.items():
+        layout = key.layout()
+        table = np.array([_row(l, key, layout) for l in members], dtype=np.float64)
+        radius = np.array([float(l.radius) if key.bounded else math.inf for l in members])
+        groups.append(LightGroup(key, members, table, layout, radius))
+    return groups

@@ -1,0 +1,273 @@
+"""The light sum of ``phong_local`` as a Dr.Jit loop over light data (docs/model.md §2, §7).
+
+For each light group (:mod:`phong_plugin.light_groups`) one ``dr.while_loop``
+runs over the group's lights (all of them, or with culling only those listed
+for the shading point's grid cell, :mod:`phong_plugin.light_grid`), gathers
+the light's row of the group table and adds::
+
+    att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)]
+
+The code traced for a group depends on its :class:`GroupKey` only; the
+values (positions, colours, radii, cosines) and the number of lights are
+gathered data and opaque counts, so the kernel is the same for any number of
+lights and any values.  Scalar variants run the same term per light in a
+Python loop over the group's rows (no culling there).
+
+A light culling skips adds exactly +0 without culling, and the per-cell
+lists keep the group's order, so the image is bitwise the same with culling
+on and off.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .light_grid import Grid
+from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
+
+__all__ = ["ShadingContext", "DeviceLights", "upload", "add_lights", "pow0"]
+
+
+def pow0(x, n):
+    """x^n for x >= 0 with 0^0 = 1 and x^0 = 1 (docs/model.md §2)."""
+    return dr.select(n == 0.0, 1.0, dr.power(x, n))
+
+
+@dataclass
+class ShadingContext:
+    """Everything the light term reads at a shading point (Dr.Jit values; None where not traced)."""
+
+    scene: Any
+    plan: Plan
+    shadows: bool
+    si: Any
+    p: Any
+    N: Any
+    E: Any
+    ka: Any
+    kd: Any
+    ks: Any
+    n_exp: Any
+    is_blinn: Any
+    valid: Any
+
+
+@dataclass
+class _DeviceGroup:
+    key: GroupKey
+    layout: dict
+    stride: int
+    table: Any                  # mi.Float (n * stride), or the float64 rows (scalar variants)
+    count: Any                  # opaque mi.UInt32, or int
+    offsets: Any = None         # mi.UInt32 per-cell CSR (culling), else None
+    indices: Any = None
+
+
+@dataclass
+class DeviceLights:
+    """The groups' tables (and the culling grid) as Dr.Jit arrays."""
+
+    groups: list
+    origin: Any = None          # opaque Vector3f
+    inv_cell: Any = None        # opaque Vector3f
+    dims: Any = None            # opaque UInt32 x3
+
+
+def _opaque_f(a: np.ndarray):
+    x = mi.Float(np.ascontiguousarray(a, dtype=np.float32).ravel())
+    dr.make_opaque(x)
+    return x
+
+
+def _opaque_u(a: np.ndarray):
+    x = mi.UInt32(np.ascontiguousarray(a, dtype=np.uint32).ravel())
+    dr.make_opaque(x)
+    return x
+
+
+def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
+    """Copy the group tables (and the grid's cell lists for the groups it holds) to the device."""
+    jit = dr.is_jit_v(mi.Float)
+    out = DeviceLights([])
+    for gi, g in enumerate(groups):
+        if not jit:
+            out.groups.append(_DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights)))
+            continue
+        dg = _DeviceGroup(g.key, g.layout, g.stride, _opaque_f(g.table), dr.opaque(mi.UInt32, len(g.lights)))
+        if grid is not None and gi in grid.lists:
+            off, idx = grid.lists[gi]
+            dg.offsets = _opaque_u(off)
+            # an empty list still needs a buffer to gather from (never read: every count is 0)
+            dg.indices = _opaque_u(idx if len(idx) else np.zeros(1, np.uint32))
+        out.groups.append(dg)
+    if jit and grid is not None:
+        out.origin = mi.Vector3f(*(dr.opaque(mi.Float, float(v)) for v in grid.origin))
+        out.inv_cell = mi.Vector3f(*(dr.opaque(mi.Float, 1.0 / float(v)) for v in grid.cell))
+        out.dims = [dr.opaque(mi.UInt32, int(v)) for v in grid.dims]
+    return out
+
+
+class _Record:
+    """One light's row: gathered from the device table (JIT) or read from the float64 row (scalar)."""
+
+    def __init__(self, dg: _DeviceGroup, index) -> None:
+        self.dg, self.index = dg, index
+
+    def get(self, name: str, T=None):
+        off, w = self.dg.layout[name]
+        if not dr.is_jit_v(mi.Float):
+            row = self.dg.table[self.index]
+            vals = [float(v) for v in row[off:off + w]]
+            return T(*vals) if T is not None else vals[0]
+        base = self.index * self.dg.stride + off
+        vals = [dr.gather(mi.Float, self.dg.table, base + k) for k in range(w)]
+        return T(*vals) if T is not None else vals[0]
+
+
+def _attenuation(key: GroupKey, rec: _Record, d):
+    """att(d, r) of docs/model.md §2 with the data of ``rec``; None for 'none' (no code traced).
+
+    ``d`` has the d = 0 rule applied (d < 1e-12 m set to 0); inverse_square
+    uses d_eff = max(d, 1e-12), gl d_eff where its denominator is 0 (docs/model.md §7).
+    """
+    mode = key.attenuation
+    if mode == "none" or key.kind == "directional":
+        return None
+    if mode in ("linear", "quadratic", "smooth", "gaussian"):
+        # (d * (1/r))^2 with 1/r capped at float32 max on the host: never 0 * inf = NaN at d = 0.
+        inv_r = rec.get("inv_r")
+        if mode == "linear":
+            return dr.maximum(0.0, 1.0 - d * inv_r)
+        if mode == "gaussian":
+            return dr.exp(-dr.square(d * inv_r))
+        q = 1.0 - dr.square(d * inv_r)
+        return dr.maximum(0.0, q) if mode == "quadratic" else dr.square(dr.maximum(0.0, q))
+    if mode == "gl":
+        off, _ = rec.dg.layout["gl"]
+        if dr.is_jit_v(mi.Float):
+            base = rec.index * rec.dg.stride + off
+            kc, kl, kq, den_eff = (dr.gather(mi.Float, rec.dg.table, base + k) for k in range(4))
+        else:
+            kc, kl, kq, den_eff = (float(v) for v in rec.dg.table[rec.index][off:off + 4])
+        den = kc + kl * d + kq * dr.square(d)
+        # the cap keeps a den that underflows float32 (kq tiny) from giving +inf.
+        return dr.minimum(dr.rcp(dr.select(den > 0.0, den, den_eff)), FLOAT32_MAX)
+    if mode == "inverse_square":
+        # hard case: light at the shading point: d_eff = max(d, 1e-12) -> att <= 1e24, finite.
+        return dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
+    raise ValueError(f"phong_local: unknown attenuation mode {mode!r}")
+
+
+def _spot(key: GroupKey, rec: _Record, cos_a):
+    """The spot factor of docs/model.md §2 (UsdLux softness rule) with the cone as data."""
+    # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
+    # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
+    c = dr.clip(cos_a, 0.0, 1.0)
+    f = dr.power(c, rec.get("exponent")) if key.power else 1.0
+    if key.soft:
+        # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
+        phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
+        t = dr.clip((phi - rec.get("theta0")) * rec.get("inv_width"), 0.0, 1.0)
+        f = f * (1.0 - t * t * (3.0 - 2.0 * t))
+    return dr.select(cos_a >= rec.get("cos_cutoff"), f, 0.0)
+
+
+def _light_term(ctx: ShadingContext, key: GroupKey, rec: _Record, active):
+    """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for the light ``rec`` (docs/model.md §2)."""
+    N, E, p = ctx.N, ctx.E, ctx.p
+    directional = key.kind == "directional"
+    if directional:
+        L = -rec.get("dir", mi.Vector3f)
+        d = None
+    else:
+        pos = rec.get("pos", mi.Point3f)
+        to_light = pos - p
+        d = dr.norm(to_light)
+        # hard case: light at the shading point (docs/model.md §7): d < 1e-12 m counts as
+        # d = 0 and L := N (lit head-on: L.N = 1, R = N); the attenuation then uses d_eff.
+        at_light = d < D_ZERO
+        L = dr.select(at_light, N, to_light * dr.rcp(dr.select(at_light, 1.0, d)))
+        d = dr.select(at_light, 0.0, d)
+
+    factor = _attenuation(key, rec, d) if d is not None else None   # att * spot; None = exactly 1
+    if key.cone:
+        spot = _spot(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)))
+        factor = spot if factor is None else factor * spot
+
+    NdotL = dr.dot(N, L)
+    lit = active & (NdotL > 0.0)
+    if factor is not None:
+        lit &= factor > 0.0
+    if ctx.shadows:
+        # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
+        ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
+        occluded = ctx.scene.ray_test(ray, lit)
+        lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
+
+    direct = ctx.kd * rec.get("Cd", mi.Color3f) * NdotL
+    if ctx.plan.specular and key.specular:
+        S = None
+        if ctx.plan.phong_lobe:
+            R = 2.0 * NdotL * N - L
+            # hard case: R.E rounds above 1 in float32 (e.g. 1 + 2^-23 when R = E) and
+            # (1 + 2^-23)^n overflows for n = 1e9; R.E <= 1 exactly for unit vectors.
+            S_phong = pow0(dr.clip(dr.dot(R, E), 0.0, 1.0), ctx.n_exp)
+            S = S_phong
+        if ctx.plan.blinn_lobe:
+            H = L + E
+            h = dr.norm(H)
+            H = dr.select(h > 0.0, H * dr.rcp(h), 0.0)
+            # hard case: N.H rounds above 1 in float32 (H = N): clip to 1 as for R.E.
+            S_blinn = pow0(dr.clip(dr.dot(N, H), 0.0, 1.0), ctx.n_exp)
+            S = S_blinn if S is None else dr.select(ctx.is_blinn, S_blinn, S_phong)
+        direct += ctx.ks * rec.get("Cs", mi.Color3f) * S
+    term = dr.select(lit, direct, 0.0)
+    if ctx.plan.ambient and key.ambient:
+        term += ctx.ka * rec.get("Ca", mi.Color3f)
+    if factor is not None:
+        term *= factor
+    return term
+
+
+def _cell(dev: DeviceLights, p, valid):
+    """(flat cell index, inside) of p in the culling grid (float32; the grid's margins cover the rounding)."""
+    q = (p - dev.origin) * dev.inv_cell
+    inside = valid
+    idx = []
+    for k in range(3):
+        inside = inside & (q[k] >= 0.0) & (q[k] < mi.Float(dev.dims[k]))
+        idx.append(dr.minimum(mi.UInt32(dr.maximum(q[k], 0.0)), dev.dims[k] - 1))
+    return idx[0] + dev.dims[0] * (idx[1] + dev.dims[1] * idx[2]), inside
+
+
+def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool):
+    """I + the sum over every light of its term (docs/model.md §2), group by group."""
+    if not dr.is_jit_v(mi.Float):
+        for dg in dev.groups:
+            for i in range(dg.count):
+                I = I + _light_term(ctx, dg.key, _Record(dg, i), ctx.valid)
+        return I
+    cell = inside = None
+    for dg in dev.groups:
+        culled = culling and dg.offsets is not None
+        if culled:
+            if cell is None:
+                cell, inside = _cell(dev, ctx.p, ctx.valid)
+            start = dr.gather(mi.UInt32, dg.offsets, cell, inside)
+            end = dr.select(inside, dr.gather(mi.UInt32, dg.offsets, cell + 1, inside), start)
+        else:
+            start = dr.zeros(mi.UInt32, dr.width(ctx.p))
+            end = dr.select(ctx.valid, dg.count, 0)
+
+        def body(i, acc, dg=dg, culled=culled):
+            li = dr.gather(mi.UInt32, dg.indices, i) if culled else i
+            acc = acc + _light_term(ctx, dg.key, _Record(dg, li), ctx.valid)
+            return i + 1, acc
+
+        _, I = dr.while_loop(state=(mi.UInt32(start), I), cond=lambda i, acc, end=end: i < end,
+                             body=body, labels=("i", "I"), label="phong_local_lights")
+    return I
