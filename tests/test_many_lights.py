@@ -1,0 +1,220 @@
+"""phong_local with many lights: lights as data in a loop, one kernel per feature set, exact culling.
+
+Expected values come from the float64 closed form ``np_model`` of
+tests/test_plugin_classic.py (written from docs/model.md §2, never from
+phong_plugin code); kernel facts from Dr.Jit's kernel history; culling
+exactness from a bitwise comparison of the image with culling off, and from
+float64 distances on the host for the grid itself.
+"""
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+mi = pytest.importorskip("mitsuba")
+dr = pytest.importorskip("drjit")
+
+import phong_plugin  # noqa: E402
+from phong_plugin.light_grid import build_grid  # noqa: E402
+from test_plugin_classic import bsdf_dict, np_model, ortho_sensor, plane, use  # noqa: E402
+
+
+
+def _lights(n: int, seed: int = 0) -> list[dict]:
+    """n lights of mixed features over the plane z = 0 (|x|, |y| < 1.5)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        p = [float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(0.05, 0.8))]
+        c = [float(x) for x in rng.uniform(0.05, 0.3, 3)]
+        kind = i % 5
+        if kind == 0:
+            out.append({"type": "phong_point", "position": p, "intensity": c, "attenuation": "smooth",
+                        "radius": float(rng.uniform(0.3, 1.0))})
+        elif kind == 1:
+            out.append({"type": "phong_spot", "position": p, "direction": [float(rng.uniform(-0.5, 0.5)), 0.2, -1.0],
+                        "intensity": c, "attenuation": "linear", "radius": float(rng.uniform(0.5, 1.5)),
+                        "cutoff_angle": float(rng.uniform(10, 60)), "exponent": 2.0, "softness": 0.3,
+                        "specular": [0.2, 0.2, 0.2]})
+        elif kind == 2:
+            out.append({"type": "phong_point", "position": p, "intensity": c, "attenuation": "quadratic",
+                        "radius": float(rng.uniform(0.3, 1.0)), "ambient": [0.02, 0.01, 0.03]})
+        elif kind == 3:
+            out.append({"type": "phong_spot", "position": p, "direction": [0.0, 0.0, -1.0], "intensity": c,
+                        "cutoff_angle": float(rng.uniform(5, 40))})   # no attenuation: not in the grid
+        else:
+            out.append({"type": "phong_point", "position": p, "intensity": c, "attenuation": "gaussian",
+                        "radius": 0.4})
+    out.append({"type": "phong_directional", "direction": [0.3, -0.2, -1.0], "intensity": [0.05, 0.05, 0.05]})
+    return out
+
+
+def _scene(lights, res=24, shadows=False, culling=True, mat=None):
+    mat = mat or {"kd": [0.6, 0.5, 0.4], "ka": [0.3, 0.3, 0.3], "ks": [0.3, 0.3, 0.3], "n": 20.0}
+    d = {"type": "scene",
+         "integrator": {"type": "phong_local", "aovs": True, "clamp": False, "shadows": shadows,
+                        "culling": culling, "ambient": [0.05, 0.05, 0.05]},
+         "sensor": ortho_sensor(res), "plane": plane(mat)}
+    if shadows:
+        d["ball"] = {"type": "sphere", "center": [0.2, 0.1, 0.3], "radius": 0.25, "bsdf": bsdf_dict(mat)}
+    for i, l in enumerate(lights):
+        d[f"l{i:04d}"] = dict(l)
+    return mi.load_dict(d)
+
+
+def _render(scene) -> np.ndarray:
+    img = mi.render(scene, spp=1)
+    dr.eval(img)
+    dr.sync_thread()
+    return np.array(img, dtype=np.float32)
+
+
+def _jit_kernels(fn):
+    """Run fn with the kernel history on; return the JIT kernels it launched."""
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()
+        fn()
+        dr.sync_thread()
+        return dr.kernel_history([dr.KernelType.JIT])
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+
+
+def test_many_lights_match_float64_model():
+    use("llvm_ad_rgb")
+    lights = _lights(60)
+    img = _render(_scene(lights))
+    rgb, P, N = (img[..., k:k + 3].reshape(-1, 3).astype(np.float64) for k in (0, 3, 6))
+    mat = {"kd": [0.6, 0.5, 0.4], "ka": [0.3, 0.3, 0.3], "ks": [0.3, 0.3, 0.3], "n": 20.0}
+    exp = np_model(P, N, mat, lights, A=(0.05, 0.05, 0.05), eye=np.array([0.0, 0.0, 2.0]), clamp=False)
+    assert exp.max() > 0.2
+    assert np.abs(rgb - exp).max() <= 1e-5 * max(1.0, exp.max())
+
+
+@pytest.mark.parametrize("shadows", [False, True])
+def test_culling_on_and_off_bitwise_identical(shadows):
+    use("llvm_ad_rgb")
+    lights = _lights(150, seed=3)
+    on_scene = _scene(lights, res=32, shadows=shadows, culling=True)
+    on = _render(on_scene)
+    off = _render(_scene(lights, res=32, shadows=shadows, culling=False))
+    assert np.isfinite(on).all() and on[..., :3].max() > 0.1
+    assert np.array_equal(on.view(np.uint32), off.view(np.uint32))   # to 0 ulp, sign of zero included
+    # The culling really skipped lights: per cell far fewer than the bounded lights of a group.
+    grid = on_scene.integrator().last_grid
+    assert grid is not None and grid.lists
+    for offsets, _ in grid.lists.values():
+        counts = np.diff(offsets.astype(np.int64))
+        assert counts.mean() < 0.5 * 30
+
+
+def test_grid_lists_every_light_that_can_reach_a_point():
+    """Host-side, float64: a light left out of a point's cell is beyond its radius (or outside its cone)."""
+    rng = np.random.default_rng(7)
+    n = 400
+    pos = rng.uniform(-5, 5, (n, 3))
+    rad = rng.uniform(0.2, 1.5, n)
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    cos_cut = np.cos(np.radians(rng.uniform(0, 80, n)))
+    lo, hi = np.full(3, -5.0), np.full(3, 5.0)
+    grid = build_grid({0: (pos, rad, None), 1: (pos, rad, (axis, cos_cut))}, lo, hi)
+    pts = rng.uniform(-5, 5, (20000, 3))
+    cells = grid.cell_of(pts)
+    assert (cells >= 0).all()
+    v = pts[:, None, :] - pos[None, :, :]
+    d = np.linalg.norm(v, axis=-1)
+    reach = d < rad[None, :]
+    in_cone = np.einsum("kij,ij->ki", v / d[..., None], axis) >= cos_cut[None, :]
+    for g, must in ((0, reach), (1, reach & in_cone)):
+        off, idx = grid.lists[g]
+        listed = np.zeros_like(must)
+        for k, c in enumerate(cells):
+            listed[k, idx[off[c]:off[c + 1]]] = True
+        assert not (must & ~listed).any()
+        assert listed.sum() < 0.25 * listed.size          # and it does cull
+        # lists are in ascending light order (the unculled summation order)
+        for c in range(grid.cells):
+            seg = idx[off[c]:off[c + 1]]
+            assert np.all(np.diff(seg.astype(np.int64)) > 0)
+
+
+def _llvm_literal(v: float) -> str:
+    """How LLVM IR spells the float32 constant v (a double in hex)."""
+    return "0x%016x" % struct.unpack("<Q", struct.pack("<d", float(np.float32(v))))[0]
+
+
+def test_kernel_does_not_depend_on_the_number_of_lights():
+    use("llvm_ad_rgb")
+    ops = []
+    odd = (0.1234567, 0.7654321, 0.3141593, 1.2345678)   # x step, z, colour, radius: values no kernel needs
+    for n in (1, 7, 200):
+        sc = _scene([{"type": "phong_point", "position": [odd[0] * i, 0.0, odd[1]], "attenuation": "smooth",
+                      "radius": odd[3], "intensity": [odd[2]] * 3} for i in range(n)], res=8)
+        hist = _jit_kernels(lambda: _render(sc))
+        ops.append(max(k["operation_count"] for k in hist))
+        ir = "".join(str(k["ir"].getvalue() if hasattr(k["ir"], "getvalue") else k["ir"]) for k in hist)
+        for v in odd[1:] + (odd[0] * (n - 1),):
+            assert _llvm_literal(v) not in ir, f"light value {v} is a kernel literal"
+    assert ops[0] == ops[1] == ops[2]
+
+
+def test_sweep_over_light_colour_and_position_compiles_once():
+    use("llvm_ad_rgb")
+    lights = _lights(40, seed=11)
+    sc = _scene(lights, res=16, shadows=True)
+    first = _render(sc)
+    params = mi.traverse(sc)
+    for step in range(2):
+        params["l0003.intensity"] = mi.Color3f(0.9, 0.2 + 0.3 * step, 0.1)
+        params["l0002.position"] = mi.Point3f(0.3, -0.2 - 0.1 * step, 0.4)
+        params["l0000.position"] = mi.Point3f(-0.1, 0.1, 0.3 + 0.1 * step)
+        params.update()
+        out = {}
+        hist = _jit_kernels(lambda: out.setdefault("img", _render(sc)))
+        assert hist and all(k["cache_hit"] for k in hist), [k["cache_hit"] for k in hist]
+        img = out["img"]
+        assert not np.array_equal(img, first)
+        # ... and the new values are the ones rendered (float64 model with the moved lights).
+        moved = [dict(l) for l in lights]
+        moved[3]["intensity"] = [0.9, 0.2 + 0.3 * step, 0.1]
+        moved[3].pop("diffuse", None)
+        moved[3].pop("specular", None)
+        moved[2]["position"] = [0.3, -0.2 - 0.1 * step, 0.4]
+        moved[0]["position"] = [-0.1, 0.1, 0.3 + 0.1 * step]
+        rgb, P, N = (img[..., k:k + 3].reshape(-1, 3).astype(np.float64) for k in (0, 3, 6))
+        on_plane = np.abs(P[:, 2]) < 1e-6
+        mat = {"kd": [0.6, 0.5, 0.4], "ka": [0.3, 0.3, 0.3], "ks": [0.3, 0.3, 0.3], "n": 20.0}
+        exp = np_model(P, N, mat, moved, A=(0.05, 0.05, 0.05), eye=np.array([0.0, 0.0, 2.0]), clamp=False,
+                       occluded=_ball_occludes)
+        err = np.abs(rgb - exp)[on_plane]
+        assert err.max() <= 2e-5 * max(1.0, exp.max()), err.max()
+
+
+def _ball_occludes(P, L, d):
+    """The sphere of _scene (centre (0.2, 0.1, 0.3), r 0.25) blocks the segment P -> P + d L (float64)."""
+    c, r = np.array([0.2, 0.1, 0.3]), 0.25
+    oc = P - c
+    b = np.sum(oc * L, -1)
+    disc = b * b - (np.sum(oc * oc, -1) - r * r)
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    t0, t1 = -b - sq, -b + sq
+    far = np.full(len(P), np.inf) if d is None else d
+    hit = (disc > 0) & (((t0 > 1e-4) & (t0 < far)) | ((t1 > 1e-4) & (t1 < far)))
+    return hit
+
+
+def test_scalar_variant_loops_over_the_same_groups():
+    if "scalar_rgb" not in mi.variants():
+        pytest.skip("scalar_rgb not available")
+    lights = _lights(10, seed=5)
+    use("scalar_rgb")
+    s = _render(_scene(lights, res=4))
+    use("llvm_ad_rgb")
+    j = _render(_scene(lights, res=4))
+    assert np.abs(s - j).max() <= 1e-5 * max(1.0, float(np.abs(j).max()))
+    assert math.isfinite(float(s.max())) and s[..., :3].max() > 0.0
