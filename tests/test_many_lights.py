@@ -17,7 +17,6 @@ import pytest
 mi = pytest.importorskip("mitsuba")
 dr = pytest.importorskip("drjit")
 
-import phong_plugin  # noqa: E402
 from phong_plugin.light_grid import build_grid  # noqa: E402
 from test_plugin_classic import bsdf_dict, np_model, ortho_sensor, plane, use  # noqa: E402
 
