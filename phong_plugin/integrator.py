@@ -52,6 +52,18 @@ def _bool_prop(props, name: str, default: bool) -> bool:
     raise ValueError(f"phong_local: '{name}' must be a boolean (got {v!r})")
 
 
+class _HostState:
+    """The last plan, device tables and grid of one integrator (a plain object: not a Dr.Jit pytree)."""
+
+    __slots__ = ("digest", "device", "grid", "plan")
+
+    def __init__(self) -> None:
+        self.digest: Optional[str] = None
+        self.device: Optional[DeviceLights] = None
+        self.grid: Optional[Grid] = None
+        self.plan: Optional[Plan] = None
+
+
 def _make_class() -> type:
 
     class PhongLocalIntegrator(mi.SamplingIntegrator):
@@ -165,8 +177,9 @@ def _make_class() -> type:
             self.clamp = _bool_prop(props, "clamp", True)
             self.aovs = _bool_prop(props, "aovs", False)
             self.culling = _bool_prop(props, "culling", True)
-            self._uploaded: Optional[tuple[str, DeviceLights]] = None
-            self.last_grid: Optional[Grid] = None
+            # Host-side state in an opaque holder: Dr.Jit's traversal of the integrator (mi.render's
+            # custom op) descends into lists and dataclasses, and would visit every emitter each render.
+            self._state = _HostState()
             self.view_direction: Optional[tuple[float, float, float]] = None
             if "view_direction" in props:
                 v = props["view_direction"]
@@ -178,7 +191,16 @@ def _make_class() -> type:
                 if not n > 0.0:
                     raise ValueError("phong_local: 'view_direction' must be non-zero")
                 self.view_direction = tuple(x / n for x in v)
-            self.last_plan: Optional[Plan] = None
+
+        @property
+        def last_plan(self) -> Optional[Plan]:
+            """The plan of the last traced render (for tests and tools)."""
+            return self._state.plan
+
+        @property
+        def last_grid(self) -> Optional[Grid]:
+            """The culling grid of the last traced render, None without bounded lights or culling."""
+            return self._state.grid
 
         def aov_names(self) -> list[str]:
             return list(AOV_NAMES) if self.aovs else []
@@ -221,8 +243,9 @@ def _make_class() -> type:
                 h.update(g.table.tobytes())
                 h.update(g.radius.tobytes())
             digest = h.hexdigest()
-            if self._uploaded is not None and self._uploaded[0] == digest:
-                return self._uploaded[1]
+            st = self._state
+            if st.digest == digest:
+                return st.device
             grid: Optional[Grid] = None
             bounded = {gi: (g.column("pos"), g.radius,
                             (g.column("axis"), g.column("cos_cutoff")[:, 0]) if g.key.cone else None)
@@ -234,8 +257,7 @@ def _make_class() -> type:
                     grid = Grid(lo, np.maximum(hi - lo, 1e-30), (1, 1, 1),
                                 {gi: (np.zeros(2, np.uint32), np.zeros(0, np.uint32)) for gi in bounded})
             dev = upload(plan.groups, grid)
-            self._uploaded = (digest, dev)
-            self.last_grid = grid
+            st.digest, st.device, st.grid = digest, dev, grid
             return dev
 
         # -- material coefficients ------------------------------------------
@@ -278,7 +300,7 @@ def _make_class() -> type:
         # -- the model --------------------------------------------------------
         def sample(self, scene, sampler, ray, medium=None, active=True):
             plan = make_plan(scene, self.ambient)
-            self.last_plan = plan
+            self._state.plan = plan
             jit = dr.is_jit_v(mi.Float)
             background = mi.Color3f(*self.background)
             if len(scene.shapes()) == 0:
