@@ -8,6 +8,11 @@
 - :func:`shade_points`: the same shading at points and normals someone else
   found (the hit positions / shading normals a Mitsuba AOV render reports),
   so a render can be checked against the model without re-tracing.
+
+Both work in blocks of ``_CHUNK_SAMPLES`` samples (per-sample work only, so
+blocks change no value) on a few threads, so memory stays bounded for any
+image size; with many lights, the classic shading of a block evaluates each
+linear/quadratic/smooth light only where it is not exactly 0 (``shading.py``).
 """
 from __future__ import annotations
 
@@ -87,17 +92,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
                              uvs=None if hits.uv is None else hits.uv[hit])
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 
-    starts = list(range(0, h, rows))
-    workers = min(len(starts), _threads())
-    if workers <= 1:
-        for y0 in starts:
-            rows_block(y0)
-    else:
-        # numpy releases the GIL inside its array loops, so row blocks overlap on several cores.
-        from concurrent.futures import ThreadPoolExecutor
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            for f in [pool.submit(rows_block, y0) for y0 in starts]:
-                f.result()
+    _run_blocks(rows_block, list(range(0, h, rows)))
     return out
 
 
@@ -152,8 +147,27 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
         UV = UV.reshape(-1, 2)
     out = np.empty((P.shape[0], 3))
     out[:] = np.asarray(scene.light_model.background, np.float64)
-    h = mat >= 0
-    if h.any():
-        out[h] = shade(scene, P[h], N[h], mat[h], mode=mode, shadow_epsilon=shadow_epsilon, max_tests=max_tests,
-                       uvs=None if UV is None else UV[h])
+    hit = np.nonzero(mat >= 0)[0]
+    if hit.size:
+
+        def block(k0: int) -> None:
+            # Per-point work only, so blocks change no value; memory stays bounded by the block size.
+            sel = hit[k0:k0 + _CHUNK_SAMPLES]
+            out[sel] = shade(scene, P[sel], N[sel], mat[sel], mode=mode, shadow_epsilon=shadow_epsilon,
+                             max_tests=max_tests, uvs=None if UV is None else UV[sel])
+
+        _run_blocks(block, list(range(0, hit.size, _CHUNK_SAMPLES)))
     return out.reshape(lead + (3,))
+
+
+def _run_blocks(fn, starts: list) -> None:
+    """fn(start) for every start, on :func:`_threads` threads (numpy releases the GIL in its loops)."""
+    workers = min(len(starts), _threads())
+    if workers <= 1:
+        for s in starts:
+            fn(s)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for f in [pool.submit(fn, s) for s in starts]:
+            f.result()

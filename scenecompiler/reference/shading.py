@@ -22,6 +22,10 @@ Classic mode (docs/model.md §2)::
   quadratic max(0, 1-d^2/r^2); smooth max(0, 1-d^2/r^2)^2; gaussian
   exp(-d^2/r^2); gl 1/(kc + kl d + kq d^2); inverse_square 1/d^2.
 - Clamp (light_model.clamp): each channel of I clipped to [0, 1] at the end.
+- Many lights (classic): a linear, quadratic or smooth light is exactly 0 in
+  float64 at d >= r, so it is evaluated only at the points within r of it
+  (found through the points binned in a uniform grid); elsewhere it would add
+  an exact 0, so the result is the same to the bit (``CLASSIC_CULLING``).
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
@@ -301,6 +305,46 @@ def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.power(np.clip(base, 0.0, 1.0), n)
 
 
+#: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
+CLASSIC_CULLING = True
+#: Attenuation modes that are exactly 0 in float64 for d >= r (d/r >= 1 and d*d/(r*r) >= 1 by monotonic rounding).
+_BOUNDED = ("linear", "quadratic", "smooth")
+
+
+class _PointBins:
+    """The shading points binned in a uniform grid (sorted by cell), to find those near a light quickly."""
+
+    def __init__(self, P: np.ndarray, cell: float) -> None:
+        self.P = P
+        self.lo = P.min(axis=0)
+        ext = P.max(axis=0) - self.lo
+        self.cell = max(float(cell), float(ext.max()) / 256.0, 1e-300)
+        self.dims = np.minimum(np.floor(ext / self.cell).astype(np.int64) + 1, 257)
+        q = np.minimum(np.floor((P - self.lo) / self.cell).astype(np.int64), self.dims - 1)
+        key = q[:, 0] + self.dims[0] * (q[:, 1] + self.dims[1] * q[:, 2])
+        self.order = np.argsort(key, kind="stable")
+        self.keys = key[self.order]
+
+    def within(self, c: np.ndarray, r: float) -> np.ndarray:
+        """Indices (ascending) of the points with d(p, c) < r, exactly (float64)."""
+        a = np.floor((c - r - self.lo) / self.cell)
+        b = np.floor((c + r - self.lo) / self.cell)
+        a = np.clip(a, 0, self.dims - 1).astype(np.int64)
+        b = np.clip(b, -1, self.dims - 1).astype(np.int64)
+        if np.any(b < a) or np.any(c + r < self.lo) or np.any(c - r > self.lo + self.dims * self.cell):
+            return np.zeros(0, np.int64)
+        iy, iz = np.meshgrid(np.arange(a[1], b[1] + 1), np.arange(a[2], b[2] + 1), indexing="ij")
+        row = self.dims[0] * (iy.ravel() + self.dims[1] * iz.ravel())
+        s0 = np.searchsorted(self.keys, row + a[0], side="left")
+        s1 = np.searchsorted(self.keys, row + b[0], side="right")
+        if not np.any(s1 > s0):
+            return np.zeros(0, np.int64)
+        cand = np.concatenate([self.order[x:y] for x, y in zip(s0, s1) if y > x])
+        v = self.P[cand] - c
+        keep = np.sqrt(np.einsum("ij,ij->i", v, v)) < r
+        return np.sort(cand[keep])
+
+
 def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
@@ -308,56 +352,82 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         N = np.where((_dot(N, E) < 0)[:, None], -N, N)
     I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
     # Terms no material uses are skipped (the result is the same, the cost is not).
-    spec_pts = np.nonzero(np.any(m.ks != 0, axis=-1))[0]  # only these points have a specular term
-    specular = spec_pts.size > 0
-    if specular:
-        Nsp, Esp, blinn_sp, ks_sp = N[spec_pts], E[spec_pts], m.blinn[spec_pts], m.ks[spec_pts]
-        n_sp = m.n[spec_pts]
-        n_sp = float(n_sp[0]) if np.all(n_sp == n_sp[0]) else n_sp  # a scalar power is cheaper
-        ne_sp = _dot(Nsp, Esp)
-        blinn_any, phong_any = bool(blinn_sp.any()), bool((~blinn_sp).any())
+    spec_mask = np.any(m.ks != 0, axis=-1)   # only these points have a specular term
+    specular = bool(spec_mask.any())
+    blinn_any = bool((m.blinn & spec_mask).any())
+    phong_any = bool((~m.blinn & spec_mask).any())
+    n_uniform = specular and bool(np.all(m.n[spec_mask] == m.n[spec_mask][0]))
     ambient_any = bool(np.any(m.ka != 0))
     # The light sums are accumulated per term and multiplied by the material once at the end:
     # I += kd * sum_i w_d,i Cd_i + ks * sum_i w_s,i Cs_i + ka * sum_i att_i spot_i Ca_i
     # (w_d = att*spot*(L.N) where lit, w_s = att*spot*S where lit; the same sum, fewer passes).
     D = np.zeros(P.shape)
     A = np.zeros(P.shape) if ambient_any else None
-    Ssum = np.zeros((spec_pts.size, 3)) if specular else None
+    Ssum = np.zeros(P.shape) if specular else None
+    # Exact culling (docs/model.md §2): a linear/quadratic/smooth light is exactly 0 at d >= r, so it
+    # is evaluated only at the points within r of it (adding an exact 0 elsewhere changes nothing).
+    bounded = [l for l in scene.lights if l.kind != "directional" and l.attenuation in _BOUNDED]
+    bounded_ids = {id(l) for l in bounded}
+    bins = None
+    if CLASSIC_CULLING and bounded and P.shape[0] > 64:
+        bins = _PointBins(P, float(np.median([float(l.radius) for l in bounded])))
+    everything = np.arange(P.shape[0])
     for light in scene.lights:
-        L, d = _light_geometry(light, P, N)
-        factor = np.ones(P.shape[0]) if d is None else attenuation(light, d)
+        idx = everything
+        if bins is not None and id(light) in bounded_ids:
+            if not float(light.radius) > 0:
+                attenuation(light, np.zeros(1))   # the radius error, as without culling
+            idx = bins.within(np.asarray(light.position, np.float64), float(light.radius))
+            if idx.size == 0:
+                continue
+        full = idx is everything
+        Pi, Ni = (P, N) if full else (P[idx], N[idx])
+        L, d = _light_geometry(light, Pi, Ni)
+        factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
         if light.kind == "spot":
             factor = _safe_mul(factor, spot_factor(light, L))
-        ndotl = _dot(L, N)
+        ndotl = _dot(L, Ni)
         lit = ndotl > 0
         if lm.shadows:
-            lit &= _visible(scene, light, P, N, L, d, lit & (factor != 0), eps, max_tests)
+            lit &= _visible(scene, light, Pi, Ni, L, d, lit & (factor != 0), eps, max_tests)
         # factor is finite (the d = 0 rule), but 0 * inf := 0 is kept for safety
         wlit = _safe_mul(factor, np.where(lit, 1.0, 0.0)) if not np.all(np.isfinite(factor)) else factor * lit
-        D += np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
+        dterm = np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
+        if full:
+            D += dterm
+        else:
+            D[idx] += dterm
         if specular:
-            Lsp = L[spec_pts]
-            base = np.zeros(spec_pts.size)
-            if phong_any:
-                # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
-                re = 2.0 * ndotl[spec_pts] * ne_sp - _dot(Lsp, Esp)
-                base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
-            if blinn_any:
-                H = Lsp + Esp
-                hn = np.sqrt(_dot(H, H))
-                nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
-                base = np.where(blinn_sp, nh, base)
-            Ssum += np.multiply.outer(_powered(base, n_sp) * wlit[spec_pts],
-                                      np.asarray(light.specular_color, np.float64))
+            sp = np.nonzero(spec_mask if full else spec_mask[idx])[0]
+            if sp.size:
+                Lsp, Nsp = L[sp], Ni[sp]
+                Esp = E[sp] if full else E[idx[sp]]
+                blinn_sp = m.blinn[sp] if full else m.blinn[idx[sp]]
+                n_sp = float(m.n[spec_mask][0]) if n_uniform else (m.n[sp] if full else m.n[idx[sp]])
+                base = np.zeros(sp.size)
+                if phong_any:
+                    # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
+                    re = 2.0 * ndotl[sp] * _dot(Nsp, Esp) - _dot(Lsp, Esp)
+                    base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
+                if blinn_any:
+                    H = Lsp + Esp
+                    hn = np.sqrt(_dot(H, H))
+                    nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
+                    base = np.where(blinn_sp, nh, base)
+                Ssum[sp if full else idx[sp]] += np.multiply.outer(_powered(base, n_sp) * wlit[sp],
+                                                                   np.asarray(light.specular_color, np.float64))
         Ca = np.asarray(light.ambient, np.float64)
         if ambient_any and np.any(Ca != 0):
-            A += np.multiply.outer(factor, Ca)
+            if full:
+                A += np.multiply.outer(factor, Ca)
+            else:
+                A[idx] += np.multiply.outer(factor, Ca)
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
         I += m.kd * D
         if A is not None:
             I += m.ka * A
         if specular:
-            I[spec_pts] += ks_sp * Ssum
+            I[spec_mask] += m.ks[spec_mask] * Ssum[spec_mask]
     # hard case: no Inf/NaN out (docs/model.md §7): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
     return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
