@@ -98,8 +98,12 @@ def build_parser() -> argparse.ArgumentParser:
     scene_opts(sp); common(sp)
 
     sp = sub.add_parser("bench", help="speed against error: spp sweeps, integrators and variants")
-    sp.add_argument("scenes", nargs="+")
+    sp.add_argument("scenes", nargs="*")
     sp.add_argument("--report", default=None)
+    sp.add_argument("--lights", default=None, metavar="N1,N2,...",
+                    help="instead of SCENEs: cost against the number of lights on a generated scene")
+    sp.add_argument("--physical-max", type=int, default=512,
+                    help="--lights: validate in physical mode up to this many lights (default 512)")
     sp.add_argument("--quick", action="store_true", help="a small sweep for tests (well under a minute)")
     sp.add_argument("--width", type=int, default=None, help="image width of the JIT variants (default 64; quick 32)")
     sp.add_argument("--spp", default=None, help="spp sweep, comma-separated squares (default 1,4,16,64,256,1024)")

@@ -1,4 +1,4 @@
-"""``scenecompiler bench SCENE... [--report DIR] [--quick] [--variant V[,V...]] [--width W] [--spp LIST]
+"""``scenecompiler bench --lights N1,N2,... [--physical-max N] [--report DIR]``, or ``scenecompiler bench SCENE... [--report DIR] [--quick] [--variant V[,V...]] [--width W] [--spp LIST]
 [--scalar-width W] [--scalar-spp LIST] [--sampler LIST] [--config LIST] [--repeats N] [--no-progress]``.
 
 Prints the table (every render: configuration, variant, sampler, size, spp, compile / first / median
@@ -32,8 +32,33 @@ def _names(text: Optional[str]) -> Optional[tuple[str, ...]]:
     return tuple(x.strip() for x in text.split(",") if x.strip())
 
 
+def run_lights(args: argparse.Namespace) -> int:
+    """``bench --lights N1,N2,...`` (:mod:`scenecompiler.bench.lights`)."""
+    from ..bench.lights import format_lights_table, run_lights_bench, write_lights_report
+    if args.scenes:
+        raise SceneError("bench --lights generates its own scene: give no SCENE")
+    counts = _ints(args.lights, "--lights")
+    if args.physical_max < 0:
+        raise SceneError(f"--physical-max must be >= 0, got {args.physical_max}")
+    width = getattr(args, "width", None) or 256
+    if width < 1:
+        raise SceneError(f"--width must be >= 1, got {width}")
+    repeats = getattr(args, "repeats", None) or 3
+    res = run_lights_bench(counts, width=width, height=max(1, round(width * 160 / 256)), repeats=repeats,
+                           physical_max=args.physical_max, progress=not getattr(args, "no_progress", False))
+    print(format_lights_table(res))
+    if args.report:
+        j, p = write_lights_report(res, args.report)
+        print(f"report: {j}, {p}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from ..bench import CONFIGS, SAMPLERS, BenchOptions, format_table, run_bench, write_report
+    if getattr(args, "lights", None):
+        return run_lights(args)
+    if not args.scenes:
+        raise SceneError("bench needs at least one SCENE (or --lights N1,N2,...)")
     width = getattr(args, "width", None)
     sw = getattr(args, "scalar_width", None)
     for name, v in (("--width", width), ("--scalar-width", sw)):

@@ -97,6 +97,8 @@ from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .texture import lookup
 
 _SHADOW_EPS_REL = 1e-5
+#: Shadow rays traced per caster call in classic mode (several lights at once; bounded memory).
+_SHADOW_BATCH = 1 << 16
 #: below this distance (metres) a light is at the shading point (docs/model.md §7)
 D_ZERO = 1e-12
 #: float32's largest finite value: the ceiling of an unclamped I (docs/model.md §7)
@@ -372,29 +374,15 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
     if CLASSIC_CULLING and bounded and P.shape[0] > 64:
         bins = _PointBins(P, float(np.median([float(l.radius) for l in bounded])))
     everything = np.arange(P.shape[0])
-    for light in scene.lights:
-        idx = everything
-        if bins is not None and id(light) in bounded_ids:
-            if not float(light.radius) > 0:
-                attenuation(light, np.zeros(1))   # the radius error, as without culling
-            idx = bins.within(np.asarray(light.position, np.float64), float(light.radius))
-            if idx.size == 0:
-                continue
+
+    def accumulate(light, idx, L, d, factor, ndotl, lit) -> None:
         full = idx is everything
-        Pi, Ni = (P, N) if full else (P[idx], N[idx])
-        L, d = _light_geometry(light, Pi, Ni)
-        factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
-        if light.kind == "spot":
-            factor = _safe_mul(factor, spot_factor(light, L))
-        ndotl = _dot(L, Ni)
-        lit = ndotl > 0
-        if lm.shadows:
-            lit &= _visible(scene, light, Pi, Ni, L, d, lit & (factor != 0), eps, max_tests)
+        Ni = N if full else N[idx]
         # factor is finite (the d = 0 rule), but 0 * inf := 0 is kept for safety
         wlit = _safe_mul(factor, np.where(lit, 1.0, 0.0)) if not np.all(np.isfinite(factor)) else factor * lit
         dterm = np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
         if full:
-            D += dterm
+            D[...] += dterm
         else:
             D[idx] += dterm
         if specular:
@@ -419,9 +407,65 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         Ca = np.asarray(light.ambient, np.float64)
         if ambient_any and np.any(Ca != 0):
             if full:
-                A += np.multiply.outer(factor, Ca)
+                A[...] += np.multiply.outer(factor, Ca)
             else:
                 A[idx] += np.multiply.outer(factor, Ca)
+
+    # With shadows, the shadow rays of several lights are traced in one caster call (fewer, larger
+    # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
+    pending: list = []
+    pending_rays = 0
+
+    def flush() -> None:
+        nonlocal pending_rays
+        if lm.shadows and pending_rays:
+            o = np.concatenate([r[7] for r in pending if r[7] is not None])
+            dirs = np.concatenate([r[8] for r in pending if r[8] is not None])
+            tmax = np.concatenate([r[9] for r in pending if r[9] is not None])
+            blocked = occluded(scene.shapes, o, dirs, t_min=eps, t_max=tmax, max_tests=max_tests) \
+                if scene.shapes else np.zeros(o.shape[0], bool)
+            k = 0
+            for r in pending:
+                if r[7] is not None:
+                    sel, nrays = r[10], r[7].shape[0]
+                    r[6][sel] &= ~blocked[k:k + nrays]
+                    k += nrays
+        for r in pending:
+            accumulate(*r[:7])
+        pending.clear()
+        pending_rays = 0
+
+    for light in scene.lights:
+        idx = everything
+        if bins is not None and id(light) in bounded_ids:
+            if not float(light.radius) > 0:
+                attenuation(light, np.zeros(1))   # the radius error, as without culling
+            idx = bins.within(np.asarray(light.position, np.float64), float(light.radius))
+            if idx.size == 0:
+                continue
+        full = idx is everything
+        Pi, Ni = (P, N) if full else (P[idx], N[idx])
+        L, d = _light_geometry(light, Pi, Ni)
+        factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
+        if light.kind == "spot":
+            factor = _safe_mul(factor, spot_factor(light, L))
+        ndotl = _dot(L, Ni)
+        lit = ndotl > 0
+        rays = (None, None, None, None)
+        if lm.shadows:
+            # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
+            active = lit & (factor != 0)
+            if d is not None:
+                active &= d > 0
+            sel = np.nonzero(active)[0]
+            if sel.size:
+                tmax = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
+                rays = (Pi[sel] + eps * Ni[sel], L[sel], tmax, sel)
+                pending_rays += sel.size
+        pending.append((light, idx, L, d, factor, ndotl, lit) + rays)
+        if pending_rays >= _SHADOW_BATCH or not lm.shadows:
+            flush()
+    flush()
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
         I += m.kd * D
         if A is not None:
