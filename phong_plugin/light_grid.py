@@ -67,17 +67,40 @@ class Grid:
 
 
 def _cone_keeps(apex, axis, cos_cut, centres, rad) -> np.ndarray:
-    """Cells (bounding spheres centres (K, 3), radius rad) that may meet the cone (apex, axis, cos theta)."""
+    """Cells (bounding spheres: centres (K, 3), radii (K,)) that may meet the cones (apex, axis, cos theta), per row."""
     v = centres - apex
     dist = np.linalg.norm(v, axis=-1)
     near = dist <= rad * (1.0 + 1e-6)
-    cos_b = np.einsum("ij,j->i", v, axis) / np.where(near, 1.0, dist)
+    safe = np.where(near, 1.0, dist)
+    cos_b = np.einsum("ij,ij->i", v, axis) / safe
     beta = np.arccos(np.clip(cos_b, -1.0, 1.0))
-    gamma = np.arcsin(np.clip(rad / np.where(near, 1.0, dist), 0.0, 1.0))
-    theta = math.acos(min(max(cos_cut, -1.0), 1.0))
+    gamma = np.arcsin(np.clip(rad / safe, 0.0, 1.0))
+    cos_cut = np.clip(cos_cut, -1.0, 1.0)
     ang = beta - gamma
-    outside = (ang > theta) & (np.cos(np.minimum(ang, math.pi)) < cos_cut - COS_MARGIN)
+    outside = (ang > np.arccos(cos_cut)) & (np.cos(np.minimum(ang, math.pi)) < cos_cut - COS_MARGIN)
     return near | ~outside
+
+
+def _chunks(counts: np.ndarray, budget: int = 1 << 22):
+    """Index arrays of consecutive lights whose cell counts sum to about ``budget`` (bounded memory)."""
+    ends = np.cumsum(counts)
+    start = 0
+    while start < len(counts):
+        base = ends[start - 1] if start else 0
+        stop = max(start + 1, int(np.searchsorted(ends, base + budget, side="right")))
+        yield np.arange(start, stop)
+        start = stop
+
+
+def _box_cells(a: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row of each cell, the cells (M, 3)) of the boxes a[i] .. a[i] + size[i] - 1, all at once."""
+    count = np.prod(size, axis=1)
+    li = np.repeat(np.arange(len(a)), count)
+    first = np.concatenate([[0], np.cumsum(count)[:-1]])
+    k = np.arange(int(count.sum())) - first[li]
+    sx, sy = size[li, 0], size[li, 1]
+    q = np.stack([k % sx, (k // sx) % sy, k // (sx * sy)], axis=-1) + a[li]
+    return li, q
 
 
 def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]],
@@ -106,30 +129,29 @@ def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | Non
     margin = absm + CELL_MARGIN * cell
     lists = {}
     for g, (pos, rad, cone) in bounded.items():
+        R = rad * (1.0 + REL_MARGIN) + absm
+        # each light's box of cells, clipped in float first (a huge r, 1e30, would overflow the integers)
+        a = np.clip(np.floor((pos - R[:, None] - margin - lo) / cell), -1, dims).astype(np.int64)
+        b = np.clip(np.floor((pos + R[:, None] + margin - lo) / cell), -1, dims).astype(np.int64)
+        a = np.maximum(a, 0)
+        b = np.minimum(b, dims - 1)
+        size = np.where(np.all(b >= a, axis=1)[:, None], b - a + 1, 0)
         cells_out, lights_out = [], []
-        for i in range(len(pos)):
-            R = rad[i] * (1.0 + REL_MARGIN) + absm
-            # clipped in float first: a huge r (1e30) would overflow the integer conversion
-            a = np.clip(np.floor((pos[i] - R - margin - lo) / cell), -1, dims).astype(np.int64)
-            b = np.clip(np.floor((pos[i] + R + margin - lo) / cell), -1, dims).astype(np.int64)
-            a = np.maximum(a, 0)
-            b = np.minimum(b, dims - 1)
-            if np.any(b < a):
-                continue
-            ix, iy, iz = np.meshgrid(*(np.arange(a[k], b[k] + 1) for k in range(3)), indexing="ij")
-            idx = np.stack([ix.ravel(), iy.ravel(), iz.ravel()], -1)
-            cmin = lo + idx * cell - margin
-            cmax = lo + (idx + 1) * cell + margin
-            # distance from the light to the (grown) cell box
-            dd = np.maximum(np.maximum(cmin - pos[i], 0.0), pos[i] - cmax)
-            keep = np.einsum("ij,ij->i", dd, dd) <= R * R
+        for chunk in _chunks(np.prod(size, axis=1)):
+            li, q = _box_cells(a[chunk], size[chunk])
+            li = chunk[li]
+            cmin = lo + q * cell - margin
+            cmax = lo + (q + 1) * cell + margin
+            # distance from each light to each (grown) cell box of its candidates
+            p = pos[li]
+            dd = np.maximum(np.maximum(cmin - p, 0.0), p - cmax)
+            keep = np.einsum("ij,ij->i", dd, dd) <= R[li] * R[li]
             if cone is not None:
-                centres = 0.5 * (cmin + cmax)
-                crad = 0.5 * np.linalg.norm(cmax - cmin, axis=-1)
-                keep &= _cone_keeps(pos[i], cone[0][i], float(cone[1][i]), centres, crad)
-            idx = idx[keep]
-            cells_out.append(idx[:, 0] + dims[0] * (idx[:, 1] + dims[1] * idx[:, 2]))
-            lights_out.append(np.full(len(idx), i, dtype=np.int64))
+                keep &= _cone_keeps(p, cone[0][li], cone[1][li], 0.5 * (cmin + cmax),
+                                    0.5 * np.linalg.norm(cmax - cmin, axis=-1))
+            q, li = q[keep], li[keep]
+            cells_out.append(q[:, 0] + dims[0] * (q[:, 1] + dims[1] * q[:, 2]))
+            lights_out.append(li)
         c = np.concatenate(cells_out) if cells_out else np.zeros(0, np.int64)
         li = np.concatenate(lights_out) if lights_out else np.zeros(0, np.int64)
         order = np.lexsort((li, c))      # by cell, then ascending light index (the unculled sum order)
