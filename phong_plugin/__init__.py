@@ -11,6 +11,8 @@ Plugins (registered by :func:`register` for the active variant):
   integrators that also carry the classic light parameters (docs/model.md §2).
 - Integrator ``phong_local`` (:mod:`phong_plugin.integrator`): the classic
   local-illumination model of docs/model.md §2, deterministic over all lights.
+- Integrator ``phong_direct`` (:mod:`phong_plugin.direct`): physical direct
+  lighting (docs/model.md §3) from every delta light in one deterministic render.
 
 Importing this package does not touch Mitsuba's variant; call
 ``mi.set_variant(...)`` then ``phong_plugin.register()`` (again after every
@@ -27,7 +29,7 @@ __all__ = ["register", "PLUGINS"]
 PLUGINS = {
     "bsdf": ("phong",),
     "emitter": ("phong_point", "phong_spot", "phong_directional"),
-    "integrator": ("phong_local",),
+    "integrator": ("phong_local", "phong_direct"),
 }
 
 _registered_for: set[str] = set()
@@ -46,8 +48,8 @@ def register() -> None:
         raise RuntimeError("phong_plugin.register(): set a Mitsuba variant first (mi.set_variant)")
     if variant in _registered_for:
         return
-    from . import bsdf, emitters, integrator
+    from . import bsdf, direct, emitters, integrator
 
-    for mod in (bsdf, emitters, integrator):
+    for mod in (bsdf, emitters, integrator, direct):
         mod.register()
     _registered_for.add(variant)

@@ -29,7 +29,8 @@ import numpy as np
 from .light_grid import Grid
 from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
 
-__all__ = ["ShadingContext", "DeviceLights", "upload", "add_lights", "pow0"]
+__all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
+           "spot_from_data"]
 
 
 def pow0(x, n):
@@ -57,7 +58,9 @@ class ShadingContext:
 
 
 @dataclass
-class _DeviceGroup:
+class DeviceGroup:
+    """One light group on the device: its key, row layout and table, and (with culling) its cell lists."""
+
     key: GroupKey
     layout: dict
     stride: int
@@ -95,9 +98,9 @@ def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
     out = DeviceLights([])
     for gi, g in enumerate(groups):
         if not jit:
-            out.groups.append(_DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights)))
+            out.groups.append(DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights)))
             continue
-        dg = _DeviceGroup(g.key, g.layout, g.stride, _opaque_f(g.table), dr.opaque(mi.UInt32, len(g.lights)))
+        dg = DeviceGroup(g.key, g.layout, g.stride, _opaque_f(g.table), dr.opaque(mi.UInt32, len(g.lights)))
         if grid is not None and gi in grid.lists:
             off, idx = grid.lists[gi]
             dg.offsets = _opaque_u(off)
@@ -111,10 +114,10 @@ def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
     return out
 
 
-class _Record:
+class LightRecord:
     """One light's row: gathered from the device table (JIT) or read from the float64 row (scalar)."""
 
-    def __init__(self, dg: _DeviceGroup, index) -> None:
+    def __init__(self, dg: DeviceGroup, index) -> None:
         self.dg, self.index = dg, index
 
     def get(self, name: str, T=None):
@@ -128,7 +131,7 @@ class _Record:
         return T(*vals) if T is not None else vals[0]
 
 
-def _attenuation(key: GroupKey, rec: _Record, d):
+def _attenuation(key: GroupKey, rec: LightRecord, d):
     """att(d, r) of docs/model.md §2 with the data of ``rec``; None for 'none' (no code traced).
 
     ``d`` has the d = 0 rule applied (d < 1e-12 m set to 0); inverse_square
@@ -162,7 +165,7 @@ def _attenuation(key: GroupKey, rec: _Record, d):
     raise ValueError(f"phong_local: unknown attenuation mode {mode!r}")
 
 
-def _spot(key: GroupKey, rec: _Record, cos_a):
+def spot_from_data(key: GroupKey, rec: LightRecord, cos_a):
     """The spot factor of docs/model.md §2 (UsdLux softness rule) with the cone as data."""
     # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
     # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
@@ -176,7 +179,7 @@ def _spot(key: GroupKey, rec: _Record, cos_a):
     return dr.select(cos_a >= rec.get("cos_cutoff"), f, 0.0)
 
 
-def _light_term(ctx: ShadingContext, key: GroupKey, rec: _Record, active):
+def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active):
     """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for the light ``rec`` (docs/model.md §2)."""
     N, E, p = ctx.N, ctx.E, ctx.p
     directional = key.kind == "directional"
@@ -195,7 +198,7 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: _Record, active):
 
     factor = _attenuation(key, rec, d) if d is not None else None   # att * spot; None = exactly 1
     if key.cone:
-        spot = _spot(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)))
+        spot = spot_from_data(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)))
         factor = spot if factor is None else factor * spot
 
     NdotL = dr.dot(N, L)
@@ -249,7 +252,7 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool):
     if not dr.is_jit_v(mi.Float):
         for dg in dev.groups:
             for i in range(dg.count):
-                I = I + _light_term(ctx, dg.key, _Record(dg, i), ctx.valid)
+                I = I + _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid)
         return I
     cell = inside = None
     for dg in dev.groups:
@@ -265,7 +268,7 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool):
 
         def body(i, acc, dg=dg, culled=culled):
             li = dr.gather(mi.UInt32, dg.indices, i) if culled else i
-            acc = acc + _light_term(ctx, dg.key, _Record(dg, li), ctx.valid)
+            acc = acc + _light_term(ctx, dg.key, LightRecord(dg, li), ctx.valid)
             return i + 1, acc
 
         _, I = dr.while_loop(state=(mi.UInt32(start), I), cond=lambda i, acc, end=end: i < end,

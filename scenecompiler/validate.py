@@ -277,38 +277,11 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
 
 
 def render_per_light(scene: Scene, opts: "BuildOptions") -> "RenderResult":
-    """Physical mode, deterministically: the sum of one render per delta light (Mitsuba's ``direct``),
-    plus one pass for the emission seen directly.
-
-    With one delta light and the stratified sampler at pixel (or stratum) centres, ``direct`` has no
-    sampling noise at all (emitter sampling of a delta light is exact; BSDF samples cannot hit it).
-    With several emitters its random emitter choice is noise, and with an unjittered stratified
-    sampler even a bias (the choice falls on fixed strata), so each delta light gets its own render
-    with every material's emission off, and emission gets a pass of its own (``path`` with
-    ``max_depth = 1``: only the emitters camera rays hit).  The light that
-    emissive surfaces cast on others is real transport the direct-lighting reference does not model;
-    it is left out here (named in the notes by :func:`physical_validation_scene`).
-    """
-    from dataclasses import replace
-    from .mitsuba.render import RenderResult, render_scene
-    from .model import BLACK
-    dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) for s in scene.shapes)
-    passes = [(replace(scene, shapes=dark, lights=(light,)), opts) for light in scene.lights]
-    if any(m.has_emission for m in scene.materials):
-        passes.append((replace(scene, lights=()), replace(opts, integrator="path", max_depth=1)))
-    if not passes:
-        passes = [(replace(scene, lights=()), opts)]
-    total = None
-    compile_s = render_s = 0.0
-    for i, (one, o) in enumerate(passes):
-        r = render_scene(one, o, warmup=(i == 0))
-        total = r.image.astype(np.float64) if total is None else total + r.image
-        compile_s += r.compile_seconds
-        render_s += r.render_seconds
-    n = len(scene.lights)
-    return RenderResult(image=total.astype(np.float32), variant=r.variant, integrator=f"{r.integrator} (sum over "
-                        f"{n} light{'s' if n != 1 else ''}{' + emission' if len(passes) > n else ''})", spp=r.spp,
-                        compile_seconds=compile_s, render_seconds=render_s)
+    """Physical mode, deterministically: every delta light (and the emission seen directly) in one
+    ``phong_direct`` render (:mod:`scenecompiler.physical_direct`; no light sampling, so no noise;
+    checked against Mitsuba's ``direct`` light by light in tests/test_phong_direct.py)."""
+    from .physical_direct import render_all_delta_lights
+    return render_all_delta_lights(scene, opts)
 
 
 def _finite_ok(m: dict) -> bool:

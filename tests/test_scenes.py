@@ -70,11 +70,11 @@ def test_local_and_infinite_viewer_differ(variant):
 
 
 def test_physical_multi_light_validation_is_deterministic(variant):
-    """8 lights, physical mode: the per-light sum has no light-selection noise, so the render matches
+    """8 lights, physical mode: phong_direct sums every light (no light-selection noise), so the render matches
     the float64 direct-lighting reference to float precision away from shadow terminators."""
     r = validate_scene(os.path.join(ROOT, "scenes_usd", "bench", "eight_lights.usda"), ValidateOptions())
     m = r.metrics["aov"]
-    assert r.mode == "physical" and "sum over 8 lights" in r.integrator
+    assert r.mode == "physical" and "all 8 delta lights" in r.integrator   # one phong_direct render (was: 8 renders)
     assert m["rmse"] < 1e-3 and m["fraction_over_tol"] < 1e-3
     err = np.abs(r.render - r.reference).max(axis=-1)
     assert np.median(err) < 1e-6

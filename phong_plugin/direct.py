@@ -1,0 +1,213 @@
+"""``phong_direct``: deterministic direct lighting from every delta light, in one render (docs/model.md §3).
+
+At the first surface hit of each camera ray::
+
+    L_o = Le + sum_i f(wi_i, wo) (wi_i.N) Li_i V_i
+
+over every ``phong_point`` / ``phong_spot`` / ``phong_directional`` emitter
+of the scene, no light sampling: Li = C * spot(-L.A_s) / d^2 for point and
+spot lights (C the radiant intensity), C for directional lights (the
+irradiance), V_i a shadow ray.  f (wi.N) is the scene BSDF's own ``eval``
+(Mitsuba's BSDF interface: any BSDF, ours or built-in), Le the emission of an
+area emitter the camera ray hits (``emission``, on by default when the
+scene has one).  The d = 0 rule of docs/model.md §7 applies (L := N,
+d_eff = max(d, 1e-12)).
+
+This is what Mitsuba's ``direct`` estimates; ``direct`` picks one light per
+sample, so with N lights an exact image took N renders of one light each.
+Here the lights are data (as in ``phong_local``,
+:mod:`phong_plugin.light_groups`): positions, intensities and cones are
+gathered in a Dr.Jit loop per group of lights with the same code (kind,
+cone, soft edge, exponent), so the kernel does not depend on the number of
+lights.  The physical face of the emitters is evaluated from their data
+here (the formula above, docs/model.md §3), not through their
+``sample_direction`` (a Dr.Jit virtual call per emitter instance would trace
+one branch per light); ``tests/test_phong_direct.py`` checks it against
+Mitsuba's ``direct`` light by light.
+
+.. pluginparameters::
+
+ * - emission
+   - |bool|
+   - Add Le of the area emitters camera rays hit. (Default: |true|)
+ * - hide_emitters
+   - |bool|
+   - Accepted for compatibility with ``direct``; emitters are never hidden. (Default: |false|)
+
+RGB variants only; other emitters (area, environment) are not summed.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from .light_groups import D_ZERO, GroupKey
+from .light_loop import DeviceGroup, LightRecord, spot_from_data
+
+__all__ = ["register", "PHYSICAL_LAYOUT"]
+
+_classes_for: dict[str, type] = {}
+
+
+def _physical_key(light) -> GroupKey:
+    cone = light.kind == "spot" and light.cutoff_angle < 180.0
+    s = min(max(float(light.softness), 0.0), 1.0)
+    soft = cone and s > 0.0 and light.cutoff_rad * s > 0.0
+    return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False)
+
+
+#: The row of a light in phong_direct's tables: the classic layout with Cd holding C (radiant intensity).
+PHYSICAL_LAYOUT = "pos|dir, Cd := intensity, [axis, cos_cutoff, exponent, theta0, inv_width]"
+
+
+def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
+    groups: dict[GroupKey, list] = {}
+    for l in lights:
+        groups.setdefault(_physical_key(l), []).append(l)
+    out = []
+    for key, members in groups.items():
+        layout = key.layout()
+        rows = []
+        for l in members:
+            row = [0.0] * sum(w for _, w in layout.values())
+
+            def put(name, vals, row=row, layout=layout):
+                off, w = layout[name]
+                row[off:off + w] = [float(v) for v in vals]
+            put("dir" if key.kind == "directional" else "pos",
+                l.direction if key.kind == "directional" else l.position)
+            put("Cd", l.intensity)
+            if key.cone:
+                put("axis", l.direction)
+                put("cos_cutoff", [l.cos_cutoff])
+                if key.power:
+                    put("exponent", [l.exponent])
+                if key.soft:
+                    s = min(max(float(l.softness), 0.0), 1.0)
+                    start = l.cutoff_rad * (1.0 - s)
+                    put("theta0", [start])
+                    put("inv_width", [1.0 / (l.cutoff_rad - start)])
+            rows.append(row)
+        out.append((key, layout, np.array(rows, np.float64)))
+    return out
+
+
+def _make_class() -> type:
+    class PhongDirectIntegrator(mi.SamplingIntegrator):
+        """Deterministic direct lighting over every delta light (module docstring)."""
+
+        def __init__(self, props: mi.Properties) -> None:
+            super().__init__(props)
+            self.emission = bool(props["emission"]) if "emission" in props else True
+            if "hide_emitters" in props:
+                bool(props["hide_emitters"])
+            self._state = _State()
+
+        def to_string(self) -> str:
+            return f"PhongDirectIntegrator[emission={self.emission}]"
+
+        def _groups(self, scene) -> list:
+            lights = [e for e in scene.emitters()
+                      if getattr(e, "kind", None) in ("point", "spot", "directional") and hasattr(e, "cos_cutoff")]
+            tabs = _tables(lights)
+            digest = tuple((k, t.tobytes()) for k, _, t in tabs)
+            if self._state.digest == digest:
+                return self._state.groups
+            jit = dr.is_jit_v(mi.Float)
+            groups = []
+            for key, layout, t in tabs:
+                if jit:
+                    table = mi.Float(t.astype(np.float32).ravel())
+                    dr.make_opaque(table)
+                    groups.append(DeviceGroup(key, layout, t.shape[1], table, dr.opaque(mi.UInt32, len(t))))
+                else:
+                    groups.append(DeviceGroup(key, layout, t.shape[1], t, len(t)))
+            self._state.digest, self._state.groups = digest, groups
+            return groups
+
+        def _term(self, scene, si, key: GroupKey, rec, active):
+            """f (wi.N) Li V for one light (docs/model.md §3)."""
+            N = si.sh_frame.n
+            if key.kind == "directional":
+                L = -rec.get("dir", mi.Vector3f)
+                Li = rec.get("Cd", mi.Color3f)
+                pos = None
+            else:
+                pos = rec.get("pos", mi.Point3f)
+                v = pos - si.p
+                d = dr.norm(v)
+                # d = 0 rule (docs/model.md §7): L := N, d_eff = max(d, 1e-12)
+                at = d < D_ZERO
+                L = dr.select(at, N, v * dr.rcp(dr.select(at, 1.0, d)))
+                Li = rec.get("Cd", mi.Color3f) * dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
+                if key.cone:
+                    Li = Li * spot_from_data(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)))
+            bsdf = si.bsdf()
+            ctx = mi.BSDFContext()
+            f = bsdf.eval(ctx, si, si.to_local(L), active)
+            # only where f and Li are non-zero: a shadow ray (its mask), never at d = 0 (nothing between)
+            contrib = mi.Color3f(f) * Li
+            jit = dr.is_jit_v(mi.Float)
+            act = active & dr.any(contrib != 0.0)
+            if pos is not None:
+                act = act & ~at if jit else (act and not at)
+            ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
+            blocked = scene.ray_test(ray, act)
+            if jit:
+                lit = active & ~(blocked & act)
+            else:
+                lit = active and not (blocked and act)
+            return dr.select(lit, contrib, 0.0)
+
+        def sample(self, scene, sampler, ray, medium=None, active=True):
+            jit = dr.is_jit_v(mi.Float)
+            if len(scene.shapes()) == 0:
+                return mi.Spectrum(0.0), mi.Bool(False), []
+            si = scene.ray_intersect(ray, active)
+            valid = si.is_valid() & active
+            if not jit and not valid:
+                return mi.Spectrum(0.0), False, []
+            result = dr.zeros(mi.Color3f)
+            if self.emission and any(mi.has_flag(e.flags(), mi.EmitterFlags.Surface) for e in scene.emitters()):
+                result += mi.Color3f(si.emitter(scene).eval(si, valid))
+            for dg in self._groups(scene):
+                if not jit:
+                    for i in range(dg.count):
+                        result = result + self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                    continue
+
+                def body(i, acc, dg=dg):
+                    return i + 1, acc + self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                end = dr.select(valid, dg.count, 0)
+                _, result = dr.while_loop(state=(dr.zeros(mi.UInt32, dr.width(valid)), result),
+                                          cond=lambda i, acc, end=end: i < end, body=body,
+                                          labels=("i", "L"), label="phong_direct_lights")
+            return mi.Spectrum(dr.select(valid, result, 0.0)), valid, []
+
+    return PhongDirectIntegrator
+
+
+class _State:
+    """The last light tables (a plain object: Dr.Jit's traversal of the integrator does not descend into it)."""
+
+    __slots__ = ("digest", "groups")
+
+    def __init__(self) -> None:
+        self.digest: Optional[tuple] = None
+        self.groups: list = []
+
+
+def register() -> None:
+    """Register ``phong_direct`` for the active variant (RGB variants only; else a warning)."""
+    if not mi.is_rgb or mi.is_polarized:
+        import warnings
+        warnings.warn(f"phong_direct needs an RGB variant; not registered for {mi.variant()}")
+        return
+    variant = mi.variant()
+    if variant not in _classes_for:
+        _classes_for[variant] = _make_class()
+    cls = _classes_for[variant]
+    mi.register_integrator("phong_direct", lambda props: cls(props))
