@@ -26,6 +26,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..model import (Camera, Disk, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh)
+from .light_power import emitted_power
 
 CLASSIC_INTEGRATOR = "phong_local"
 PHYSICAL_INTEGRATORS = ("direct", "path", "prb", "prb_basic", "direct_projective", "prb_projective")
@@ -252,6 +253,9 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         d["exponent"] = float(light.spot_exponent)
         if light.softness:
             d["softness"] = float(light.softness)
+    if mode == "physical":
+        # Mitsuba's direct/path choose a light in proportion to this (default 1: uniform).
+        d["sampling_weight"] = emitted_power(light)
     if mode == "classic":
         if not _is_zero(light.ambient):
             d["ambient"] = _rgb(light.ambient)
