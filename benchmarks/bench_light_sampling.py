@@ -99,6 +99,9 @@ def main() -> None:
     lt, le = np.log([t for t, _ in uni]), np.log([e for _, e in uni])
     print(f"\n{a.lights} lights, {a.res}x{a.res}, {mi.variant()}; exact image: phong_direct at 16x16 stratum centres")
     for t, e in pw:
+        if not lt[0] <= math.log(t) <= lt[-1]:
+            print(f"at {t:.4f} s: outside the uniform sweep's times (no extrapolation)")
+            continue
         e_uni = float(np.exp(np.interp(np.log(t), lt, le)))
         print(f"at {t:.4f} s: RMSE uniform {e_uni:.5g} / power {e:.5g} = {e_uni / e:.3g}x; "
               f"uniform needs ~{(e_uni / e) ** 2:.3g}x the time for the same RMSE")
