@@ -189,7 +189,12 @@ def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 1
                 print(f"  {n} lights: " + ", ".join(f"{k} {row[k]:.3g} s" for k in COLUMNS if k in row), flush=True)
     base = next((r for r in rows if r["lights"] == 8), rows[0])
     for r in rows:
-        r["ratios"] = {k: r[k] / base[k] for k in COLUMNS if k in r and k in base and base[k] > 0}
+        r["ratios"] = {}
+        for k in COLUMNS:
+            # against the 8-light row, or the first row that has the column (physical stops at physical_max)
+            b = base if k in base else next((x for x in rows if k in x), None)
+            if k in r and b is not None and b[k] > 0:
+                r["ratios"][k] = r[k] / b[k]
     return {"variant": variant, "width": width, "height": height, "repeats": repeats, "baseline_lights": base["lights"],
             "machine": machine_info(), "rows": rows}
 
@@ -200,7 +205,8 @@ def format_lights_table(res: dict) -> str:
     head = "| lights | " + " | ".join(cols) + " |"
     lines = [head, "|" + "---|" * (len(cols) + 1)]
     for r in res["rows"]:
-        cells = [f"{r[c]:.3g} ({r['ratios'][c]:.2g}x)" if c in r else "-" for c in cols]
+        cells = [(f"{r[c]:.3g} ({r['ratios'][c]:.2g}x)" if c in r["ratios"] else f"{r[c]:.3g}") if c in r else "-"
+                 for c in cols]
         lines.append(f"| {r['lights']} | " + " | ".join(cells) + " |")
     m = res["machine"]
     lines.append(f"\n{res['variant']}, {res['width']}x{res['height']}, seconds (ratio to {res['baseline_lights']} lights); "
