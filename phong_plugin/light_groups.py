@@ -42,7 +42,8 @@ _BLACK = (0.0, 0.0, 0.0)
 
 
 def _nonzero(c) -> bool:
-    return any(float(x) != 0.0 for x in c)
+    # the common black tuple first: called per light and per render
+    return c != _BLACK and any(float(x) != 0.0 for x in c)
 
 
 def is_phong_bsdf(b) -> bool:
@@ -168,51 +169,55 @@ class LightGroup:
 
 def _key(light, specular: bool, ambient: bool) -> GroupKey:
     kind = light.kind
-    att = "none" if kind == "directional" else str(light.attenuation)
+    att = "none" if kind == "directional" else light.attenuation
     cone = kind == "spot" and light.cutoff_angle < 180.0
-    s = min(max(float(light.softness), 0.0), 1.0)
-    start = light.cutoff_rad * (1.0 - s)
-    soft = cone and s > 0.0 and light.cutoff_rad - start > 0.0
-    power = cone and float(light.exponent) != 0.0
+    soft = power = False
+    if cone:
+        s = min(max(float(light.softness), 0.0), 1.0)
+        soft = s > 0.0 and light.cutoff_rad - light.cutoff_rad * (1.0 - s) > 0.0
+        power = float(light.exponent) != 0.0
     return GroupKey(kind, att, cone, soft, power, specular and _nonzero(light.specular),
                     ambient and _nonzero(light.ambient))
 
 
-def _row(light, key: GroupKey, layout) -> list[float]:
-    row = [0.0] * sum(w for _, w in layout.values())
+def _table(members: list, key: GroupKey, layout) -> np.ndarray:
+    """The group's float64 table, one row per light, filled column by column (one list per field)."""
+    table = np.zeros((len(members), sum(w for _, w in layout.values())))
 
     def put(name, values):
         off, w = layout[name]
-        row[off:off + w] = [float(v) for v in values]
+        table[:, off:off + w] = np.asarray(values, np.float64).reshape(len(members), w)
 
     if key.kind == "directional":
-        put("dir", light.direction)
+        put("dir", [l.direction for l in members])
     else:
-        put("pos", light.position)
-    put("Cd", light.diffuse)
+        put("pos", [l.position for l in members])
+    put("Cd", [l.diffuse for l in members])
     if key.specular:
-        put("Cs", light.specular)
+        put("Cs", [l.specular for l in members])
     if key.ambient:
-        put("Ca", light.ambient)
+        put("Ca", [l.ambient for l in members])
     if "inv_r" in layout:
         # hard case: r tiny (1e-40, a float32 denormal) makes 1/r overflow float32 and 0 * inf = NaN
         # at d = 0: 1/r capped at float32 max (docs/model.md §7).
-        put("inv_r", [min(1.0 / float(light.radius), FLOAT32_MAX)])
+        put("inv_r", [min(1.0 / float(l.radius), FLOAT32_MAX) for l in members])
     if "gl" in layout:
-        kc, kl, kq = (float(x) for x in light.gl_attenuation)
-        # hard case: kc = 0 at d = 0 (den = 0): the denominator at d_eff = 1e-12 (docs/model.md §7).
-        put("gl", [kc, kl, kq, kc + kl * D_ZERO + kq * D_ZERO * D_ZERO])
+        gl = np.array([[float(x) for x in l.gl_attenuation] for l in members])
+        # hard case: kc = 0 at d = 0 (den = 0): the denominator at d_eff = 1e-12 (docs/model.md §7),
+        # summed in float64 in this order, as a Python expression would.
+        den_eff = [kc + kl * D_ZERO + kq * D_ZERO * D_ZERO for kc, kl, kq in gl.tolist()]
+        put("gl", np.column_stack([gl, den_eff]))
     if key.cone:
-        put("axis", light.direction)
-        put("cos_cutoff", [light.cos_cutoff])
+        put("axis", [l.direction for l in members])
+        put("cos_cutoff", [l.cos_cutoff for l in members])
         if key.power:
-            put("exponent", [light.exponent])
+            put("exponent", [l.exponent for l in members])
         if key.soft:
-            s = min(max(float(light.softness), 0.0), 1.0)
-            start = light.cutoff_rad * (1.0 - s)
-            put("theta0", [start])
-            put("inv_width", [1.0 / (light.cutoff_rad - start)])
-    return row
+            s = [min(max(float(l.softness), 0.0), 1.0) for l in members]
+            start = [l.cutoff_rad * (1.0 - si) for l, si in zip(members, s)]
+            put("theta0", start)
+            put("inv_width", [1.0 / (l.cutoff_rad - st) for l, st in zip(members, start)])
+    return table
 
 
 def group_lights(lights: list, specular: bool, ambient: bool) -> list[LightGroup]:
@@ -223,7 +228,7 @@ def group_lights(lights: list, specular: bool, ambient: bool) -> list[LightGroup
     groups = []
     for key, members in by_key.items():
         layout = key.layout()
-        table = np.array([_row(l, key, layout) for l in members], dtype=np.float64)
+        table = _table(members, key, layout)
         radius = np.array([float(l.radius) if key.bounded else math.inf for l in members])
         groups.append(LightGroup(key, members, table, layout, radius))
     return groups
