@@ -33,6 +33,12 @@ __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "uplo
            "spot_from_data"]
 
 
+#: Lights per loop iteration: two independent light terms give the CPU work to overlap (1024^2,
+#: 8 lights: the kernel ~1.25x faster than one light per iteration); the second is masked off past
+#: the end (an odd count costs at most one masked evaluation per group and point).
+UNROLL = 2
+
+
 def pow0(x, n):
     """x^n for x >= 0 with 0^0 = 1 and x^0 = 1 (docs/model.md §2)."""
     return dr.select(n == 0.0, 1.0, dr.power(x, n))
@@ -266,10 +272,16 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool):
             start = dr.zeros(mi.UInt32, dr.width(ctx.p))
             end = dr.select(ctx.valid, dg.count, 0)
 
-        def body(i, acc, dg=dg, culled=culled):
-            li = dr.gather(mi.UInt32, dg.indices, i) if culled else i
-            acc = acc + _light_term(ctx, dg.key, LightRecord(dg, li), ctx.valid)
-            return i + 1, acc
+        def body(i, acc, dg=dg, culled=culled, end=end):
+            # UNROLL lights per iteration (the later ones masked off past the end), added in order
+            for u in range(UNROLL):
+                j = i + u if u else i
+                act = ctx.valid & (j < end) if u else ctx.valid
+                jj = dr.minimum(j, end - 1) if u else j
+                li = dr.gather(mi.UInt32, dg.indices, jj, act) if culled else jj
+                term = _light_term(ctx, dg.key, LightRecord(dg, li), act)
+                acc = acc + (dr.select(act, term, 0.0) if u else term)
+            return i + UNROLL, acc
 
         _, I = dr.while_loop(state=(mi.UInt32(start), I), cond=lambda i, acc, end=end: i < end,
                              body=body, labels=("i", "I"), label="phong_local_lights")
