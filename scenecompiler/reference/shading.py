@@ -94,6 +94,7 @@ from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+from .point_bins import PointBins
 from .texture import lookup
 
 _SHADOW_EPS_REL = 1e-5
@@ -313,40 +314,6 @@ CLASSIC_CULLING = True
 _BOUNDED = ("linear", "quadratic", "smooth")
 
 
-class _PointBins:
-    """The shading points binned in a uniform grid (sorted by cell), to find those near a light quickly."""
-
-    def __init__(self, P: np.ndarray, cell: float) -> None:
-        self.P = P
-        self.lo = P.min(axis=0)
-        ext = P.max(axis=0) - self.lo
-        self.cell = max(float(cell), float(ext.max()) / 256.0, 1e-300)
-        self.dims = np.minimum(np.floor(ext / self.cell).astype(np.int64) + 1, 257)
-        q = np.minimum(np.floor((P - self.lo) / self.cell).astype(np.int64), self.dims - 1)
-        key = q[:, 0] + self.dims[0] * (q[:, 1] + self.dims[1] * q[:, 2])
-        self.order = np.argsort(key, kind="stable")
-        self.keys = key[self.order]
-
-    def within(self, c: np.ndarray, r: float) -> np.ndarray:
-        """Indices (ascending) of the points with d(p, c) < r, exactly (float64)."""
-        a = np.floor((c - r - self.lo) / self.cell)
-        b = np.floor((c + r - self.lo) / self.cell)
-        a = np.clip(a, 0, self.dims - 1).astype(np.int64)
-        b = np.clip(b, -1, self.dims - 1).astype(np.int64)
-        if np.any(b < a) or np.any(c + r < self.lo) or np.any(c - r > self.lo + self.dims * self.cell):
-            return np.zeros(0, np.int64)
-        iy, iz = np.meshgrid(np.arange(a[1], b[1] + 1), np.arange(a[2], b[2] + 1), indexing="ij")
-        row = self.dims[0] * (iy.ravel() + self.dims[1] * iz.ravel())
-        s0 = np.searchsorted(self.keys, row + a[0], side="left")
-        s1 = np.searchsorted(self.keys, row + b[0], side="right")
-        if not np.any(s1 > s0):
-            return np.zeros(0, np.int64)
-        cand = np.concatenate([self.order[x:y] for x, y in zip(s0, s1) if y > x])
-        v = self.P[cand] - c
-        keep = np.sqrt(np.einsum("ij,ij->i", v, v)) < r
-        return np.sort(cand[keep])
-
-
 def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
@@ -372,7 +339,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
     bounded_ids = {id(l) for l in bounded}
     bins = None
     if CLASSIC_CULLING and bounded and P.shape[0] > 64:
-        bins = _PointBins(P, float(np.median([float(l.radius) for l in bounded])))
+        bins = PointBins(P, float(np.median([float(l.radius) for l in bounded])))
     everything = np.arange(P.shape[0])
 
     def accumulate(light, idx, L, d, factor, ndotl, lit) -> None:
