@@ -217,3 +217,21 @@ def test_scalar_variant_loops_over_the_same_groups():
     j = _render(_scene(lights, res=4))
     assert np.abs(s - j).max() <= 1e-5 * max(1.0, float(np.abs(j).max()))
     assert math.isfinite(float(s.max())) and s[..., :3].max() > 0.0
+
+
+def test_each_group_traces_only_its_features():
+    """Per group "model only what the scene needs": with a specular material, a second group of lights
+    without a specular colour (or without ambient, cone, ...) traces less code than the same group with it."""
+    use("llvm_ad_rgb")
+    spec = {"kd": [0.5, 0.5, 0.5], "ks": [0.4, 0.4, 0.4], "n": 10.0, "ka": [0.2, 0.2, 0.2]}
+    first = {"type": "phong_point", "position": [0.0, 0.0, 0.6]}
+
+    def ops(second):
+        sc = _scene([first, second], res=8, mat=spec)
+        return max(k["operation_count"] for k in _jit_kernels(lambda: _render(sc)))
+    smooth = {"type": "phong_point", "position": [0.3, 0.0, 0.5], "attenuation": "smooth", "radius": 2.0}
+    assert ops(dict(smooth, specular=[0, 0, 0])) < ops(smooth)                       # no specular code
+    assert ops(smooth) < ops(dict(smooth, ambient=[0.1, 0.1, 0.1]))                  # ambient only with Ca
+    spot = dict(smooth, type="phong_spot", direction=[0, 0, -1], cutoff_angle=40.0)
+    assert ops(smooth) < ops(spot) < ops(dict(spot, softness=0.3))                   # cone, then soft edge
+    assert ops(spot) < ops(dict(spot, exponent=2.0))                                 # power only if alpha != 0
