@@ -55,9 +55,10 @@ def _bool_prop(props, name: str, default: bool) -> bool:
 class _HostState:
     """The last plan, device tables and grid of one integrator (a plain object: not a Dr.Jit pytree)."""
 
-    __slots__ = ("digest", "device", "grid", "plan")
+    __slots__ = ("digest", "device", "grid", "plan", "groups_cache")
 
     def __init__(self) -> None:
+        self.groups_cache: dict = {}
         self.digest: Optional[str] = None
         self.device: Optional[DeviceLights] = None
         self.grid: Optional[Grid] = None
@@ -299,7 +300,7 @@ def _make_class() -> type:
 
         # -- the model --------------------------------------------------------
         def sample(self, scene, sampler, ray, medium=None, active=True):
-            plan = make_plan(scene, self.ambient)
+            plan = make_plan(scene, self.ambient, self._state.groups_cache)
             self._state.plan = plan
             jit = dr.is_jit_v(mi.Float)
             background = mi.Color3f(*self.background)

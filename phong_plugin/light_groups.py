@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 import numpy as np
 
@@ -80,8 +80,18 @@ class Plan:
         return self.phong_lobe and self.blinn_lobe
 
 
-def make_plan(scene, ambient=_BLACK) -> Plan:
-    """Inspect ``scene`` (its BSDF and emitter objects) and decide which terms to trace."""
+#: The emitter attributes the groups are built from (the fingerprint of a light, see make_plan).
+_LIGHT_FIELDS = ("kind", "position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
+                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness")
+
+
+def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
+    """Inspect ``scene`` (its BSDF and emitter objects) and decide which terms to trace.
+
+    ``cache`` (a dict kept by the caller between renders): the light groups are reused when every
+    light's parameters (a tuple of its plain attributes) and the scene-wide flags are unchanged,
+    which saves rebuilding thousands of table rows per render.
+    """
     plan = Plan()
     for e in scene.emitters():
         if _is_phong_light(e):
@@ -102,7 +112,14 @@ def make_plan(scene, ambient=_BLACK) -> Plan:
         lobes = {str(b.lobe) for b in spec_bsdfs}
         plan.phong_lobe = "phong" in lobes
         plan.blinn_lobe = "blinn" in lobes
-    plan.groups = group_lights(plan.lights, plan.specular, plan.ambient)
+    if cache is None:
+        plan.groups = group_lights(plan.lights, plan.specular, plan.ambient)
+        return plan
+    key = (plan.specular, plan.ambient,
+           tuple(tuple(getattr(l, f, None) for f in _LIGHT_FIELDS) for l in plan.lights))
+    if cache.get("key") != key:
+        cache["key"], cache["groups"] = key, group_lights(plan.lights, plan.specular, plan.ambient)
+    plan.groups = cache["groups"]
     return plan
 
 
