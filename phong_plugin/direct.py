@@ -30,9 +30,6 @@ Mitsuba's ``direct`` light by light.
  * - emission
    - |bool|
    - Add Le of the area emitters camera rays hit. (Default: |true|)
- * - hide_emitters
-   - |bool|
-   - Accepted for compatibility with ``direct``; emitters are never hidden. (Default: |false|)
 
 RGB variants only; other emitters (area, environment) are not summed.
 """
@@ -47,7 +44,7 @@ import numpy as np
 from .light_groups import D_ZERO, GroupKey
 from .light_loop import DeviceGroup, LightRecord, spot_from_data
 
-__all__ = ["register", "PHYSICAL_LAYOUT"]
+__all__ = ["register"]
 
 _classes_for: dict[str, type] = {}
 
@@ -59,11 +56,9 @@ def _physical_key(light) -> GroupKey:
     return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False)
 
 
-#: The row of a light in phong_direct's tables: the classic layout with Cd holding C (radiant intensity).
-PHYSICAL_LAYOUT = "pos|dir, Cd := intensity, [axis, cos_cutoff, exponent, theta0, inv_width]"
-
-
 def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
+    """(key, layout, float64 table) per group: GroupKey's layout with the "Cd" columns holding C, the
+    radiant intensity (irradiance for directional lights), docs/model.md §3."""
     groups: dict[GroupKey, list] = {}
     for l in lights:
         groups.setdefault(_physical_key(l), []).append(l)
@@ -102,8 +97,6 @@ def _make_class() -> type:
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
             self.emission = bool(props["emission"]) if "emission" in props else True
-            if "hide_emitters" in props:
-                bool(props["hide_emitters"])
             self._state = _State()
 
         def to_string(self) -> str:
