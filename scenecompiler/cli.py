@@ -104,6 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="instead of SCENEs: cost against the number of lights on a generated scene")
     sp.add_argument("--physical-max", type=int, default=512,
                     help="--lights: validate in physical mode up to this many lights (default 512)")
+    sp.add_argument("--raycast-width", type=int, default=1024,
+                    help="--lights: phong_local (8 lights) against a bare ray cast at this width squared (0: skip)")
     sp.add_argument("--quick", action="store_true", help="a small sweep for tests (well under a minute)")
     sp.add_argument("--width", type=int, default=None, help="image width of the JIT variants (default 64; quick 32)")
     sp.add_argument("--spp", default=None, help="spp sweep, comma-separated squares (default 1,4,16,64,256,1024)")

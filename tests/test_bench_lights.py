@@ -28,7 +28,7 @@ def test_generated_scene_has_what_the_bench_promises(tmp_path):
 
 def test_bench_lights_command(tmp_path, capsys, variant):
     rc = main(["bench", "--lights", "2,8", "--width", "32", "--repeats", "1", "--physical-max", "2",
-               "--no-progress", "--report", str(tmp_path)])
+               "--raycast-width", "48", "--no-progress", "--report", str(tmp_path)])
     out = capsys.readouterr().out
     assert rc == 0
     assert "| lights |" in out and "ratio to 8 lights" in out
@@ -40,10 +40,14 @@ def test_bench_lights_command(tmp_path, capsys, variant):
     assert rows[2]["classic_passed"] and rows[8]["classic_passed"]
     assert all(rows[n][k] > 0 for n in rows for k in ("compile", "render", "reference_aov", "validate_classic"))
     assert os.path.getsize(tmp_path / "lights.png") > 1000
+    rcast = res["raycast"]
+    assert (rcast["width"], rcast["height"], rcast["lights"], rcast["shadows"]) == (48, 48, 8, False)
+    assert rcast["ratio"] == rcast["phong_local_s"] / rcast["raycast_s"] and "bare ray cast" in out
 
 
 @pytest.mark.parametrize("argv", [["bench", "--lights", "0"], ["bench", "--lights", "a,b"],
-                                  ["bench", "--lights", "4", "scene.usda"], ["bench"]])
+                                  ["bench", "--lights", "4", "scene.usda"], ["bench"],
+                                  ["bench", "--lights", "4", "--raycast-width", "-1"]])
 def test_bench_lights_bad_input(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -19,6 +19,8 @@ For each N, in one process (llvm_ad_rgb here; the variant the project selects):
 - ``reference_aov``: the float64 model at Mitsuba's hit points (the classic
   validation's shading check); ``reference_analytic``: the float64 image with
   its own ray caster;
+- ``raycast``: ``phong_local`` on the 8-light scene at 1024 x 1024 with shadows off, against a bare
+  primary-ray cast of it (Mitsuba's ``aov`` integrator with a depth AOV), same process;
 - ``validate_classic``: the whole ``validate`` of the scene (classic mode),
   wall time; ``validate_physical``: the same in physical mode (up to
   ``physical_max`` lights: one Mitsuba render per light is the cost being
@@ -170,9 +172,42 @@ def _bench_one(path: str, repeats: int, physical: bool) -> dict:
     return row
 
 
+def raycast_ratio(path: str, repeats: int = 5) -> dict:
+    """``phong_local`` on ``path`` against a bare primary-ray cast (Mitsuba's ``aov`` integrator, depth
+    AOV) of the same scene, in this process: medians of interleaved renders after a warm-up each."""
+    import drjit as dr
+    import mitsuba as mi
+    from ..mitsuba.build import BuildOptions, load_scene
+    from ..usd import read_stage
+    scene = read_stage(path)
+    ms = load_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
+    aov = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
+
+    def run(integ):
+        t = time.perf_counter()
+        dr.eval(mi.render(ms, integrator=integ, spp=1, seed=0))
+        dr.sync_thread()
+        return time.perf_counter() - t
+    for integ in (aov, None, aov, None):
+        run(integ)
+    ta, tp = [], []
+    for _ in range(repeats):
+        ta.append(run(aov))
+        tp.append(run(None))
+    a, p = statistics.median(ta), statistics.median(tp)
+    return {"width": scene.camera.width, "height": scene.camera.height, "lights": len(scene.lights),
+            "shadows": bool(scene.light_model.shadows), "raycast_s": a, "phong_local_s": p, "ratio": p / a}
+
+
 def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 160, repeats: int = 3,
-                     physical_max: int = 512, progress: bool = True, keep_dir: Optional[str] = None) -> dict:
-    """Bench every light count in ``counts`` (module docstring); returns a JSON-ready dict."""
+                     physical_max: int = 512, progress: bool = True, keep_dir: Optional[str] = None,
+                     raycast_width: int = 1024) -> dict:
+    """Bench every light count in ``counts`` (module docstring); returns a JSON-ready dict.
+
+    ``raycast_width`` > 0 also measures :func:`raycast_ratio` on the 8-light scene at
+    ``raycast_width`` squared (1 megapixel by default) with shadows off (one ray per pixel against
+    one); 0 skips it.
+    """
     from ..mitsuba.variants import set_variant
     from .run import machine_info
     variant = set_variant("auto")
@@ -187,6 +222,15 @@ def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 1
             rows.append(row)
             if progress:
                 print(f"  {n} lights: " + ", ".join(f"{k} {row[k]:.3g} s" for k in COLUMNS if k in row), flush=True)
+        raycast = None
+        if raycast_width > 0:
+            path = os.path.join(where, "lights_8_raycast.usda")
+            with open(path, "w") as f:
+                f.write(lights_scene_usda(8, raycast_width, raycast_width, shadows=False))
+            raycast = raycast_ratio(path, repeats=max(3, repeats))
+            if progress:
+                print(f"  8 lights at {raycast_width}^2: phong_local {raycast['phong_local_s']:.4f} s, ray cast "
+                      f"{raycast['raycast_s']:.4f} s: {raycast['ratio']:.2f}x", flush=True)
     base = next((r for r in rows if r["lights"] == 8), rows[0])
     for r in rows:
         r["ratios"] = {}
@@ -196,7 +240,7 @@ def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 1
             if k in r and b is not None and b[k] > 0:
                 r["ratios"][k] = r[k] / b[k]
     return {"variant": variant, "width": width, "height": height, "repeats": repeats, "baseline_lights": base["lights"],
-            "machine": machine_info(), "rows": rows}
+            "machine": machine_info(), "rows": rows, "raycast": raycast}
 
 
 def format_lights_table(res: dict) -> str:
@@ -209,6 +253,11 @@ def format_lights_table(res: dict) -> str:
                  for c in cols]
         lines.append(f"| {r['lights']} | " + " | ".join(cells) + " |")
     m = res["machine"]
+    rc = res.get("raycast")
+    if rc:
+        lines.append(f"\nphong_local with {rc['lights']} lights at {rc['width']}x{rc['height']} (shadows off): "
+                     f"{rc['phong_local_s']:.4f} s against a bare ray cast (aov depth) {rc['raycast_s']:.4f} s: "
+                     f"{rc['ratio']:.2f}x")
     lines.append(f"\n{res['variant']}, {res['width']}x{res['height']}, seconds (ratio to {res['baseline_lights']} lights); "
                  f"{m.get('cpu', '?')}, {m.get('cpu_count')} threads; Mitsuba {m.get('mitsuba')}, Dr.Jit {m.get('drjit')}")
     return "\n".join(lines)

@@ -1,4 +1,5 @@
-"""``scenecompiler bench --lights N1,N2,... [--physical-max N] [--report DIR]``, or ``scenecompiler bench SCENE... [--report DIR] [--quick] [--variant V[,V...]] [--width W] [--spp LIST]
+"""``scenecompiler bench --lights N1,N2,... [--physical-max N] [--raycast-width W] [--report DIR]``, or
+``scenecompiler bench SCENE... [--report DIR] [--quick] [--variant V[,V...]] [--width W] [--spp LIST]
 [--scalar-width W] [--scalar-spp LIST] [--sampler LIST] [--config LIST] [--repeats N] [--no-progress]``.
 
 Prints the table (every render: configuration, variant, sampler, size, spp, compile / first / median
@@ -44,8 +45,11 @@ def run_lights(args: argparse.Namespace) -> int:
     if width < 1:
         raise SceneError(f"--width must be >= 1, got {width}")
     repeats = getattr(args, "repeats", None) or 3
+    if args.raycast_width < 0:
+        raise SceneError(f"--raycast-width must be >= 0, got {args.raycast_width}")
     res = run_lights_bench(counts, width=width, height=max(1, round(width * 160 / 256)), repeats=repeats,
-                           physical_max=args.physical_max, progress=not getattr(args, "no_progress", False))
+                           physical_max=args.physical_max, progress=not getattr(args, "no_progress", False),
+                           raycast_width=args.raycast_width)
     print(format_lights_table(res))
     if args.report:
         j, p = write_lights_report(res, args.report)
