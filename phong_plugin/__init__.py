@@ -15,6 +15,8 @@ Plugins (registered by :func:`register` for the active variant):
   ShapingAPI factor (cone, softness, focus about the light's -Z), for shaped area lights.
 - Integrator ``phong_local`` (:mod:`phong_plugin.integrator`): the classic
   local-illumination model of docs/model.md §2, deterministic over all lights.
+- Integrator ``phong_direct`` (:mod:`phong_plugin.direct`): physical direct
+  lighting (docs/model.md §3) from every delta light in one deterministic render.
 
 Importing this package does not touch Mitsuba's variant; call
 ``mi.set_variant(...)`` then ``phong_plugin.register()`` (again after every
@@ -32,7 +34,7 @@ PLUGINS = {
     "bsdf": ("phong",),
     "emitter": ("phong_point", "phong_spot", "phong_directional", "phong_distant",
                 "phong_area"),
-    "integrator": ("phong_local",),
+    "integrator": ("phong_local", "phong_direct"),
 }
 
 _registered_for: set[str] = set()
@@ -51,8 +53,8 @@ def register() -> None:
         raise RuntimeError("phong_plugin.register(): set a Mitsuba variant first (mi.set_variant)")
     if variant in _registered_for:
         return
-    from . import area, bsdf, distant, emitters, integrator
+    from . import area, bsdf, direct, distant, emitters, integrator
 
-    for mod in (bsdf, emitters, distant, area, integrator):
+    for mod in (bsdf, emitters, distant, area, integrator, direct):
         mod.register()
     _registered_for.add(variant)

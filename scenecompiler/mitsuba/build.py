@@ -30,6 +30,7 @@ import numpy as np
 from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture,
                      TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
+from .light_power import emitted_power
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -296,6 +297,9 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         d["exponent"] = float(light.spot_exponent)
         if light.softness:
             d["softness"] = float(light.softness)
+    if mode == "physical":
+        # Mitsuba's direct/path choose a light in proportion to this (default 1: uniform).
+        d["sampling_weight"] = emitted_power(light)
     if mode == "classic":
         if not _is_zero(light.ambient):
             d["ambient"] = _rgb(light.ambient)

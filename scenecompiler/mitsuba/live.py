@@ -139,6 +139,12 @@ def update_plan(old: BuiltScene, new: BuiltScene, params) -> Optional[list[tuple
                 changes.append((f"{pid}.to_world", _sphere_to_world(d["center"], d["radius"])))
             o = {k: v for k, v in o.items() if k not in placed}
             d = {k: v for k, v in d.items() if k not in placed}
+        if pid in new.light_ids and "sampling_weight" in d:
+            # The light choice in proportion to power (light_power.py) is not traversable; a stale weight
+            # changes only the variance of a Monte Carlo render, never its expectation, so it does not
+            # force a rebuild (a rebuild, for another reason, refreshes it).
+            o = {k: v for k, v in o.items() if k != "sampling_weight"}
+            d = {k: v for k, v in d.items() if k != "sampling_weight"}
         if not diff([pid], o, d):
             return None
     users: dict[str, list[str]] = {}

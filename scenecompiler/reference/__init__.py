@@ -17,7 +17,8 @@ from __future__ import annotations
 from .camera import Rays, camera_rays, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, Hits, cast, intersect, occluded
 from .image import reference_image, shade_points
-from .shading import attenuation, shade, spot_factor
+from .factors import spot_factor
+from .shading import attenuation, shade
 
 __all__ = ["reference_image", "shade_points", "shade", "attenuation", "spot_factor", "camera_rays",
            "stratum_offsets", "Rays", "cast", "intersect", "occluded", "Hits", "DEFAULT_MAX_TESTS"]

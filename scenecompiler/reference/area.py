@@ -19,7 +19,7 @@ energy-scaled kd, ks of docs/model.md §3 (the caller scales them)::
     D = integral max(0, N.w) V(p, w) dw,   S = integral lobe(w) max(0, N.w) V(p, w) dw
 
 c_n = (n+2)/(2 pi) (Phong, lobe = max(0, R(w).wo)^n) or the Blinn normalisation of
-:func:`..shading.blinn_normalisation` (lobe = max(0, N.H)^n); V is the visibility of the source
+:func:`.factors.blinn_normalisation` (lobe = max(0, N.H)^n); V is the visibility of the source
 along w, traced as float64 shadow rays against the scene's shapes and the other sources' own
 surfaces (Mitsuba renders an area light as an opaque black shape that emits).  Surface sources
 are integrated over their area (dw = cos_l dA / d^2), the sphere over its visible cap and the cone
@@ -45,7 +45,8 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
-from . import irradiance, quadrature, shading, texture  # shading imports this module: its names are used at call time
+from . import irradiance, quadrature, texture
+from .factors import spot_factor
 from .caster import DEFAULT_MAX_TESTS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -381,9 +382,9 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     w, dist, wgt = _nodes(s, P, N, order)
     if s.shaped:
         # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
-        # light's -Z, the same rule as a spot light's (shading.spot_factor with L = w)
+        # light's -Z, the same rule as a spot light's (factors.spot_factor with L = w)
         km = w.shape[:2]
-        wgt = wgt * shading.spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
+        wgt = wgt * spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
     cos_p = np.einsum("kmi,ki->km", w, N)
     cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
     need = cw > 0

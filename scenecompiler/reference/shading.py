@@ -22,6 +22,10 @@ Classic mode (docs/model.md §2)::
   quadratic max(0, 1-d^2/r^2); smooth max(0, 1-d^2/r^2)^2; gaussian
   exp(-d^2/r^2); gl 1/(kc + kl d + kq d^2); inverse_square 1/d^2.
 - Clamp (light_model.clamp): each channel of I clipped to [0, 1] at the end.
+- Many lights (classic): a linear, quadratic or smooth light is exactly 0 in
+  float64 at d >= r, so it is evaluated only at the points within r of it
+  (found through the points binned in a uniform grid); elsewhere it would add
+  an exact 0, so the result is the same to the bit (``CLASSIC_CULLING``).
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
@@ -91,11 +95,15 @@ import numpy as np
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
 from . import area
+from .factors import blinn_normalisation, energy_scaled, spot_factor, unit
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+from .point_bins import PointBins
 from .texture import lookup
 
 _SHADOW_EPS_REL = 1e-5
+#: Shadow rays traced per caster call in classic mode (several lights at once; bounded memory).
+_SHADOW_BATCH = 1 << 16
 #: below this distance (metres) a light is at the shading point (docs/model.md §7)
 D_ZERO = 1e-12
 #: float32's largest finite value: the ceiling of an unclamped I (docs/model.md §7)
@@ -104,14 +112,6 @@ FLOAT32_MAX = 3.4028234663852886e38
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", a, b)
-
-
-def _unit(v, what: str, light: Light) -> np.ndarray:
-    v = np.asarray(v, np.float64)
-    n = float(np.linalg.norm(v))
-    if not (np.isfinite(n) and n > 0):
-        raise SceneError(f"{what} {tuple(v)} has no direction", prim=light.prim_path)
-    return v / n
 
 
 def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
@@ -148,36 +148,10 @@ def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
         return 1.0 / (de * de)
 
 
-def _smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
-    t = np.clip((x - a) / (b - a), 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
-def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
-    """spot_i of docs/model.md §2 with UsdLux softness (module docstring) for unit L (K, 3)."""
-    k = L.shape[0]
-    if light.kind != "spot" or light.cutoff_angle >= 180.0:
-        return np.ones(k)
-    axis = _unit(light.direction, "spot direction", light)
-    c = -(L @ axis)
-    theta_c = math.radians(float(light.cutoff_angle))
-    # hard case: the view exactly at the cutoff cosine is lit (addendum); cos(radians(90)) = 6e-17 in
-    # float64 would put c = 0 outside, so exact angles get exact cosines (cos 90 = 0, cos 60 = 0.5)
-    inside = c >= round(math.cos(theta_c), 15)
-    alpha = float(light.spot_exponent)
-    base = np.power(np.clip(c, 0.0, 1.0), alpha)  # numpy: 0.0 ** 0.0 == 1; a cosine is <= 1
-    s = min(1.0, max(0.0, float(light.softness)))
-    # hard case: cutoff 0 with softness > 0 gives theta_0 == theta_c: the hard rule (addendum), not 0/0
-    if s > 0.0 and theta_c * s > 0.0:
-        theta = np.arccos(np.clip(c, -1.0, 1.0))
-        base = base * (1.0 - _smoothstep(theta, theta_c * (1.0 - s), theta_c))
-    return np.where(inside, base, 0.0)
-
-
 def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     """(L (K,3), d (K,) or None): unit vectors toward the light and distances (d = 0 rule: L := N)."""
     if light.kind == "directional":
-        L = np.broadcast_to(-_unit(light.direction, "directional light direction", light), P.shape).copy()
+        L = np.broadcast_to(-unit(light.direction, "directional light direction", light), P.shape).copy()
         return L, None
     if light.kind not in ("point", "spot"):
         raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
@@ -313,6 +287,12 @@ def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.power(np.clip(base, 0.0, 1.0), n)
 
 
+#: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
+CLASSIC_CULLING = True
+#: Attenuation modes that are exactly 0 in float64 for d >= r (d/r >= 1 and d*d/(r*r) >= 1 by monotonic rounding).
+_BOUNDED = ("linear", "quadratic", "smooth")
+
+
 def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
@@ -320,74 +300,127 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         N = np.where((_dot(N, E) < 0)[:, None], -N, N)
     I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
     # Terms no material uses are skipped (the result is the same, the cost is not).
-    spec_pts = np.nonzero(np.any(m.ks != 0, axis=-1))[0]  # only these points have a specular term
-    specular = spec_pts.size > 0
-    if specular:
-        Nsp, Esp, blinn_sp, ks_sp = N[spec_pts], E[spec_pts], m.blinn[spec_pts], m.ks[spec_pts]
-        n_sp = m.n[spec_pts]
-        n_sp = float(n_sp[0]) if np.all(n_sp == n_sp[0]) else n_sp  # a scalar power is cheaper
-        ne_sp = _dot(Nsp, Esp)
-        blinn_any, phong_any = bool(blinn_sp.any()), bool((~blinn_sp).any())
+    spec_mask = np.any(m.ks != 0, axis=-1)   # only these points have a specular term
+    specular = bool(spec_mask.any())
+    blinn_any = bool((m.blinn & spec_mask).any())
+    phong_any = bool((~m.blinn & spec_mask).any())
+    n_uniform = specular and bool(np.all(m.n[spec_mask] == m.n[spec_mask][0]))
     ambient_any = bool(np.any(m.ka != 0))
     # The light sums are accumulated per term and multiplied by the material once at the end:
     # I += kd * sum_i w_d,i Cd_i + ks * sum_i w_s,i Cs_i + ka * sum_i att_i spot_i Ca_i
     # (w_d = att*spot*(L.N) where lit, w_s = att*spot*S where lit; the same sum, fewer passes).
     D = np.zeros(P.shape)
     A = np.zeros(P.shape) if ambient_any else None
-    Ssum = np.zeros((spec_pts.size, 3)) if specular else None
-    for light in scene.lights:
-        L, d = _light_geometry(light, P, N)
-        factor = np.ones(P.shape[0]) if d is None else attenuation(light, d)
-        if light.kind == "spot":
-            factor = _safe_mul(factor, spot_factor(light, L))
-        ndotl = _dot(L, N)
-        lit = ndotl > 0
-        if lm.shadows:
-            lit &= _visible(scene, light, P, N, L, d, lit & (factor != 0), eps, max_tests)
+    Ssum = np.zeros(P.shape) if specular else None
+    # Exact culling (docs/model.md §2): a linear/quadratic/smooth light is exactly 0 at d >= r, so it
+    # is evaluated only at the points within r of it (adding an exact 0 elsewhere changes nothing).
+    bounded = [l for l in scene.lights if l.kind != "directional" and l.attenuation in _BOUNDED]
+    bounded_ids = {id(l) for l in bounded}
+    bins = None
+    if CLASSIC_CULLING and bounded and P.shape[0] > 64:
+        bins = PointBins(P, float(np.median([float(l.radius) for l in bounded])))
+    everything = np.arange(P.shape[0])
+
+    def accumulate(light, idx, L, d, factor, ndotl, lit) -> None:
+        full = idx is everything
+        Ni = N if full else N[idx]
         # factor is finite (the d = 0 rule), but 0 * inf := 0 is kept for safety
         wlit = _safe_mul(factor, np.where(lit, 1.0, 0.0)) if not np.all(np.isfinite(factor)) else factor * lit
-        D += np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
+        dterm = np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
+        if full:
+            D[...] += dterm
+        else:
+            D[idx] += dterm
         if specular:
-            Lsp = L[spec_pts]
-            base = np.zeros(spec_pts.size)
-            if phong_any:
-                # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
-                re = 2.0 * ndotl[spec_pts] * ne_sp - _dot(Lsp, Esp)
-                base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
-            if blinn_any:
-                H = Lsp + Esp
-                hn = np.sqrt(_dot(H, H))
-                nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
-                base = np.where(blinn_sp, nh, base)
-            Ssum += np.multiply.outer(_powered(base, n_sp) * wlit[spec_pts],
-                                      np.asarray(light.specular_color, np.float64))
+            sp = np.nonzero(spec_mask if full else spec_mask[idx])[0]
+            if sp.size:
+                Lsp, Nsp = L[sp], Ni[sp]
+                Esp = E[sp] if full else E[idx[sp]]
+                blinn_sp = m.blinn[sp] if full else m.blinn[idx[sp]]
+                n_sp = float(m.n[spec_mask][0]) if n_uniform else (m.n[sp] if full else m.n[idx[sp]])
+                base = np.zeros(sp.size)
+                if phong_any:
+                    # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
+                    re = 2.0 * ndotl[sp] * _dot(Nsp, Esp) - _dot(Lsp, Esp)
+                    base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
+                if blinn_any:
+                    H = Lsp + Esp
+                    hn = np.sqrt(_dot(H, H))
+                    nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
+                    base = np.where(blinn_sp, nh, base)
+                Ssum[sp if full else idx[sp]] += np.multiply.outer(_powered(base, n_sp) * wlit[sp],
+                                                                   np.asarray(light.specular_color, np.float64))
         Ca = np.asarray(light.ambient, np.float64)
         if ambient_any and np.any(Ca != 0):
-            A += np.multiply.outer(factor, Ca)
+            if full:
+                A[...] += np.multiply.outer(factor, Ca)
+            else:
+                A[idx] += np.multiply.outer(factor, Ca)
+
+    # With shadows, the shadow rays of several lights are traced in one caster call (fewer, larger
+    # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
+    pending: list = []
+    pending_rays = 0
+
+    def flush() -> None:
+        nonlocal pending_rays
+        if lm.shadows and pending_rays:
+            o = np.concatenate([r[7] for r in pending if r[7] is not None])
+            dirs = np.concatenate([r[8] for r in pending if r[8] is not None])
+            tmax = np.concatenate([r[9] for r in pending if r[9] is not None])
+            blocked = occluded(scene.shapes, o, dirs, t_min=eps, t_max=tmax, max_tests=max_tests) \
+                if scene.shapes else np.zeros(o.shape[0], bool)
+            k = 0
+            for r in pending:
+                if r[7] is not None:
+                    sel, nrays = r[10], r[7].shape[0]
+                    r[6][sel] &= ~blocked[k:k + nrays]
+                    k += nrays
+        for r in pending:
+            accumulate(*r[:7])
+        pending.clear()
+        pending_rays = 0
+
+    for light in scene.lights:
+        idx = everything
+        if bins is not None and id(light) in bounded_ids:
+            if not float(light.radius) > 0:
+                attenuation(light, np.zeros(1))   # the radius error, as without culling
+            idx = bins.within(np.asarray(light.position, np.float64), float(light.radius))
+            if idx.size == 0:
+                continue
+        full = idx is everything
+        Pi, Ni = (P, N) if full else (P[idx], N[idx])
+        L, d = _light_geometry(light, Pi, Ni)
+        factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
+        if light.kind == "spot":
+            factor = _safe_mul(factor, spot_factor(light, L))
+        ndotl = _dot(L, Ni)
+        lit = ndotl > 0
+        rays = (None, None, None, None)
+        if lm.shadows:
+            # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
+            active = lit & (factor != 0)
+            if d is not None:
+                active &= d > 0
+            sel = np.nonzero(active)[0]
+            if sel.size:
+                tmax = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
+                rays = (Pi[sel] + eps * Ni[sel], L[sel], tmax, sel)
+                pending_rays += sel.size
+        pending.append((light, idx, L, d, factor, ndotl, lit) + rays)
+        if pending_rays >= _SHADOW_BATCH or not lm.shadows:
+            flush()
+    flush()
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
         I += m.kd * D
         if A is not None:
             I += m.ka * A
         if specular:
-            I[spec_pts] += ks_sp * Ssum
+            I[spec_mask] += m.ks[spec_mask] * Ssum[spec_mask]
     # hard case: no Inf/NaN out (docs/model.md §7): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
     return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
-
-
-def blinn_normalisation(n: np.ndarray) -> np.ndarray:
-    """(n+2)(n+4) / (8 pi (2^(-n/2) + n)): the exact normalisation of a cosine-weighted Blinn lobe
-    (its albedo at normal incidence is 1; Giesen), as the physical ``phong`` BSDF documents it."""
-    return (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (np.exp2(-0.5 * n) + n))
-
-
-def energy_scaled(kd: np.ndarray, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The physical BSDF's energy rule (docs/model.md §3): per channel, where kd + ks > 1 both are
-    scaled by 1 / (kd + ks), so kd' + ks' = 1 there; channels with kd + ks <= 1 are unchanged."""
-    kd = np.asarray(kd, np.float64)
-    ks = np.asarray(ks, np.float64)
-    s = 1.0 / np.maximum(kd + ks, 1.0)
-    return kd * s, ks * s
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
