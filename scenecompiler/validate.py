@@ -41,6 +41,7 @@ from .mitsuba.build import BuildOptions, build_scene, load_built
 from .mitsuba.render import RenderResult, model_shape_index, render_scene
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
+from .montecarlo import check_extended, extended_scene
 from .physical_direct import render_all_delta_lights
 from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error
 from .record import ValidationRecord, status_of
@@ -197,6 +198,23 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     agrees, crit = judge(metrics, primary, tol=tol, visibility=scene.light_model.shadows or mode == "physical",
                          visibility_fraction=options.shadow_fraction,
                          silhouette_fraction=options.silhouette_fraction)
+    render_img, ref_img = res.image, refs[primary]
+    ext = extended_scene(full_scene) if mode == "physical" else None
+    if ext is not None:
+        # The extended sources: a Monte Carlo render, judged statistically (scenecompiler/montecarlo.py).
+        mc = check_extended(ext, seed=options.seed)
+        metrics["statistical"] = mc.to_dict()
+        timings.update(mc.timings)
+        agrees = agrees and mc.stat.passed
+        crit += (f"; extended sources (a {mc.passes}-pass Monte Carlo render, {mc.spp} spp): explained by its "
+                 f"noise (docs/model.md §5, statistical rule; {int(mc.mask.size - mc.mask.sum())} silhouette "
+                 "pixels left out)")
+        notes += list(mc.stat.reasons) if not mc.stat.passed else []
+        if not mc.stat.powered:
+            notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
+                         f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")
+        render_img = (render_img.astype(np.float64) + mc.mean).astype(np.float32)
+        ref_img = ref_img + mc.reference
 
     g_render = g_direct = g_metrics = None
     if options.global_:
@@ -210,8 +228,8 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         metrics=metrics, reference_kind=primary, timings=timings, features=tuple(sorted(scene.features)),
         notes=tuple(notes), left_out=tuple(missing), global_metrics=g_metrics,
         overrides=tuple(tuple(o) for o in overrides))
-    return ValidationResult(record=record.replace(**_plain_numbers(record)), render=res.image,
-                            reference=refs[primary], global_render=g_render, global_direct=g_direct)
+    return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
+                            reference=ref_img, global_render=g_render, global_direct=g_direct)
 
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":

@@ -12,7 +12,8 @@ from scenecompiler.validate import ValidateOptions, validate_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
-    os.path.join(ROOT, "scenes_usd", "default.usda"), os.path.join(ROOT, "scenes_usd", "physical_mix.usda")] + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda")))
+    os.path.join(ROOT, "scenes_usd", n) for n in ("default.usda", "physical_mix.usda", "area_light.usda")] + sorted(
+    glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda"))) + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "anim", "*.usda")))
 
 
 def test_the_lecture_series_is_complete():
@@ -40,6 +41,38 @@ def test_scene_validates(variant, path):
     assert m["nan_pixels"] == 0 and m["inf_pixels"] == 0
     # Not a black image: every scene shows something lit.
     assert float(np.max(r.render)) > 0.05
+
+
+#: Shipped scenes that do not pass in a mode, and why (each is an open problem, not a tolerance).
+KNOWN = {("09_open_surface_two_sided.usda", "physical"):
+         "smooth shading normals on a two-sided open mesh: near the terminator, float32 shadow rays leave "
+         "the surface where float64 ones hit the neighbouring triangle (0.23% of pixels, max 8.7e-4)"}
+
+
+#: Scenes whose statistical check cannot reach the 1% promise of docs/model.md §5, and why (the record
+#: says so too: ``powered`` false, with its ``min_detectable_bias``).
+UNDERPOWERED = {("04_specular_n500.usda", "physical"):
+                "the reference's quadrature (orders 8 and 16) does not resolve an n = 500 lobe under the dome: "
+                "its own error limits the check to biases of about 1.4% at 64 pixels wide"}
+
+
+@pytest.mark.parametrize("mode", ["classic", "physical"])
+@pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))
+def test_scene_validates_in_both_modes(variant, path, mode):
+    """Every shipped scene in both modes (64 pixels wide, to keep the suite short): PASS, or INCOMPLETE
+    naming exactly what the reference leaves out.  In physical mode the extended sources (domes, area
+    lights) are checked by the statistical rule, delta lights and emission deterministically."""
+    name = os.path.basename(path)
+    if (name, mode) in KNOWN:
+        pytest.xfail(KNOWN[(name, mode)])
+    r = validate_scene(path, ValidateOptions(mode=mode, width=64))
+    expected = LEFT_OUT.get(name, []) if mode == "physical" else []
+    st = r.metrics.get("statistical", {})
+    assert r.status == ("INCOMPLETE" if expected else "PASS"), (r.criterion, r.metrics[r.primary]["max_abs"],
+                                                                 st.get("reasons"), r.left_out)
+    assert len(r.left_out) == len(expected) and all(e in x for e, x in zip(expected, r.left_out)), r.left_out
+    if st and (name, mode) not in UNDERPOWERED:
+        assert st["powered"], st["min_detectable_bias"]
 
 
 def _scene(name):

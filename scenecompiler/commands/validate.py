@@ -24,6 +24,12 @@ def record_line(r: ValidationRecord, label: str) -> str:
     m = r.primary_metrics
     line = (f"{r.status} {label}: {r.mode}, {r.primary} max abs {_num(m.get('max_abs'), '.3g')} (tol {r.tol:g}), "
             f"RMSE {_num(m.get('rmse'), '.3g')}, PSNR {_num(m.get('psnr'), '.1f')} dB")
+    st = r.metrics.get("statistical")
+    if st:
+        bias = max((b for b in st.get("bias_rel") or [0.0]), key=abs)
+        share = max(st.get("exceed_share") or [0.0])
+        line += (f"; extended sources ({st['spp']} spp Monte Carlo): image-mean bias {bias:+.3%}, "
+                 f"{share:.2%} of pixels beyond noise (allowed {max(st.get('allowed_share') or [0.0]):.2%})")
     if r.status == INCOMPLETE:
         line += f"; left out of the reference: {'; '.join(r.left_out)}"
     elif not r.passed:

@@ -32,7 +32,7 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -74,12 +74,13 @@ def monte_carlo_build(built: BuiltScene, spp: int, seed: int = 0) -> BuiltScene:
 
 
 def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
-                  seed: int = 0) -> PassStats:
+                  seed: int = 0, pixel_mask: Optional[np.ndarray] = None) -> PassStats:
     """Render ``scene`` in ``passes`` independent passes of ``spp`` samples per pixel.
 
     scene: a :class:`~scenecompiler.mitsuba.build.BuiltScene` (its sampler is replaced by an independent
     one, :func:`monte_carlo_build`), or a loaded ``mi.Scene`` (rendered with its own sampler, which
     should then be ``independent``).  Returns :class:`PassStats` (mean, standard error, per-pass image means).
+    pixel_mask: (H, W) bool, the pixels the per-pass image means are taken over (default: all).
     """
     import drjit as dr
     import mitsuba as mi
@@ -111,7 +112,7 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
             delta = x - mean
             mean += delta / (k + 1)
             m2 += delta * (x - mean)
-        image_means[k] = x.reshape(-1, 3).mean(axis=0)
+        image_means[k] = (x.reshape(-1, 3) if pixel_mask is None else x[pixel_mask]).mean(axis=0)
     render_s = time.perf_counter() - t_start
     stderr = np.sqrt(np.maximum(m2, 0.0) / (passes - 1) / passes)
     return PassStats(mean=mean, stderr=stderr, pass_image_means=image_means, passes=int(passes),

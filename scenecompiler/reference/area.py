@@ -429,9 +429,12 @@ def _lobe(w, N, wo, cos_p, n, blinn) -> np.ndarray:
 
 
 def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
-           max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None
+           max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None, signed: bool = False
            ) -> tuple[np.ndarray, np.ndarray]:
-    """(L_o (K, 3), error estimate (K, 3)) from every extended source at the points of ``sh``."""
+    """(L_o (K, 3), error estimate (K, 3)) from every extended source at the points of ``sh``.
+
+    The estimate is sum |I_2n - I_n| over sources and terms; ``signed``: sum (I_2n - I_n) instead (its
+    mean over an image estimates the error of the image mean, where per-pixel errors partly cancel)."""
     srcs = sources(scene) if srcs is None else list(srcs)
     k = sh.P.shape[0]
     Lo = np.zeros((k, 3))
@@ -462,5 +465,8 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
             D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
             kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
             Lo[act] += kd / math.pi * D2 + ks * c * S2
-            err[act] += kd / math.pi * np.abs(D2 - D1) + ks * c * np.abs(S2 - S1)
+            if signed:
+                err[act] += kd / math.pi * (D2 - D1) + ks * c * (S2 - S1)
+            else:
+                err[act] += kd / math.pi * np.abs(D2 - D1) + ks * c * np.abs(S2 - S1)
     return Lo, err

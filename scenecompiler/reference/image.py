@@ -53,7 +53,7 @@ def _mode(scene: Scene, mode: Optional[str]) -> str:
 
 def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
                     shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
-                    with_error: bool = False, order: Optional[int] = None):
+                    with_error: bool = False, order: Optional[int] = None, signed_error: bool = False):
     """The float64 model image of ``scene``: (H, W, 3), row 0 at the top.
 
     spp: samples per pixel, a perfect square N^2 (the stratum centres of
@@ -65,7 +65,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     (L) or its black back; rays that hit nothing see the DomeLight radiance (``.area``).
     with_error: return (image, error) where error (H, W, 3) is the per-pixel quadrature error
     estimate of the extended sources (|I_2n - I_n|, 0 where the model is exact); order: their
-    quadrature order n (default ``area.DEFAULT_ORDER``).
+    quadrature order n (default ``area.DEFAULT_ORDER``); signed_error: the error as the signed
+    I_2n - I_n (:func:`.area.direct`).
     """
     mode = _mode(scene, mode)
     cam = scene.camera
@@ -108,7 +109,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
             val[hit], err[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit],
                                        hits.material_index[hit], mode=mode, shadow_epsilon=shadow_epsilon,
                                        max_tests=max_tests, uvs=None if hits.uv is None else hits.uv[hit],
-                                       with_error=True, order=order)
+                                       with_error=True, order=order, signed_error=signed_error)
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
         err_img[y0:y1] = err.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 

@@ -237,7 +237,8 @@ class _MaterialArrays:
 def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: np.ndarray, *,
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
-          uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None):
+          uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None,
+          signed_error: bool = False):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
@@ -245,7 +246,8 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     'physical' (default ``scene.light_model.mode``).  uvs: (K, 2) texture
     coordinates, needed where a point's material is textured.  with_error: return
     (colour, error estimate) where the error is the quadrature estimate of the extended
-    sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order.
+    sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order;
+    signed_error: the signed refinement I_2n - I_n instead of its absolute value (:func:`.area.direct`).
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -270,7 +272,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
         out = _classic(scene, P, N, m, eps, max_tests)
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
-        out, err = _physical(scene, P, N, m, eps, max_tests, order)
+        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error)
         return (out, err) if with_error else out
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
@@ -424,7 +426,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
-              order: Optional[int] = None) -> tuple[np.ndarray, np.ndarray]:
+              order: Optional[int] = None, signed: bool = False) -> tuple[np.ndarray, np.ndarray]:
     lm = scene.light_model
     srcs = area.sources(scene)
     extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
@@ -468,6 +470,6 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     if srcs:
         sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
         add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
-                               srcs=srcs)
+                               srcs=srcs, signed=signed)
         Lo = Lo + add
     return Lo, err

@@ -1,0 +1,120 @@
+"""Physical validation of the extended sources: a Monte Carlo render judged statistically (docs/model.md §5).
+
+- :func:`extended_scene` -- the part of a physical scene lit by its extended sources only (area lights,
+  DistantLights with an angle, the DomeLight), or None when it has none.
+- :func:`check_extended` -- render that part in K independent passes, evaluate the float64 reference
+  with its quadrature error, and judge the difference with :func:`scenecompiler.statistics.statistical_check`.
+
+Delta lights and the emission the camera sees are validated deterministically, at pixel centres
+(:func:`scenecompiler.validate.render_per_light`); the extended sources need sampling, so their render
+is a Monte Carlo estimate: Mitsuba's ``direct`` (emitter and BSDF samples with MIS: direct lighting,
+as the reference computes it) with the ``independent`` sampler, K = 16 passes of 16 spp by default
+(:mod:`scenecompiler.statistics` gives the power calculation).  The render averages each pixel over
+its area, the reference samples its centre: pixels on silhouettes
+(:func:`scenecompiler.reference.pixels.silhouettes`) are left out of the statistical check and counted
+in the result.  When the check cannot detect a 1% bias of the image mean (``powered`` false), it is
+rendered again with 4x, then 16x the samples per pass; a render still underpowered then says so in
+its record (``powered`` false, ``min_detectable_bias``) and in the notes.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Optional
+
+import numpy as np
+
+from .mitsuba.build import BuildOptions, build_scene
+from .mitsuba.passes import PassStats, render_passes
+from .model import BLACK, Scene
+from .reference import reference_image
+from .reference.area import DEFAULT_ORDER
+from .reference.pixels import silhouettes
+from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, statistical_check
+
+__all__ = ["extended_scene", "check_extended", "ExtendedCheck", "MC_INTEGRATOR"]
+
+MC_INTEGRATOR = "direct"
+#: How many times the samples per pass grow when a render is underpowered, and how often at most.
+POWER_RETRY = 4
+POWER_RETRIES = 2
+
+
+@dataclass(frozen=True)
+class ExtendedCheck:
+    """The statistical check of the extended sources: the result, the images and what it cost.
+
+    mean, stderr: the K-pass render (H, W, 3); reference, reference_error: the float64 reference and
+    its quadrature error estimate; mask: the pixels compared (False on silhouettes); spp: samples per
+    pixel in all; timings: stage -> seconds.
+    """
+
+    stat: StatResult
+    mean: np.ndarray
+    stderr: np.ndarray
+    reference: np.ndarray
+    reference_error: np.ndarray
+    mask: np.ndarray
+    passes: int
+    spp: int
+    timings: dict
+
+    def to_dict(self) -> dict:
+        """The record's ``statistical`` metrics: the StatResult and how it was obtained."""
+        return {**self.stat.to_dict(), "integrator": MC_INTEGRATOR, "sampler": "independent", "passes": self.passes,
+                "spp": self.spp, "pixels_compared": int(self.mask.sum()),
+                "silhouette_pixels_left_out": int(self.mask.size - self.mask.sum())}
+
+
+def extended_scene(scene: Scene) -> Optional[Scene]:
+    """``scene`` with only its extended sources (no delta light, no emission), or None when it has none."""
+    ext = tuple(l for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0))
+    lm = scene.light_model
+    if not ext and not any(c != 0 for c in lm.ambient) and lm.environment is None:
+        return None
+    dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) if s.material.has_emission else s
+                 for s in scene.shapes)
+    cam = replace(scene.camera, aperture_radius=0.0, focus_distance=0.0)  # the pinhole, as validated
+    return replace(scene, lights=ext, shapes=dark, camera=cam)
+
+
+def _render(scene: Scene, passes: int, spp: int, seed: int, mask: np.ndarray) -> PassStats:
+    built = build_scene(scene, BuildOptions(mode="physical", integrator=MC_INTEGRATOR, spp=spp, seed=seed))
+    return render_passes(built, passes=passes, spp=spp, seed=seed, pixel_mask=mask)
+
+
+def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
+                   order: int = DEFAULT_ORDER) -> ExtendedCheck:
+    """Render ``ext`` (an :func:`extended_scene`) in ``passes`` passes of ``spp`` and judge it (module
+    docstring).  The reference is the quadrature of order 2 * ``order``, its per-pixel error the change
+    from order ``order`` (|I_2n - I_n| of the summed terms).  Needs an active Mitsuba variant."""
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    mask = ~silhouettes(ext)
+    if not mask.any():  # every pixel on a silhouette (a tiny image): compare them all rather than none
+        mask = np.ones_like(mask)
+    timings["silhouettes"] = time.perf_counter() - t
+    t = time.perf_counter()
+    ref, diff = reference_image(ext, spp=1, mode="physical", order=order, with_error=True, signed_error=True)
+    ref_err = np.abs(diff)
+    # The image mean's error: the signed refinement of the image mean, floored at a tenth of the mean
+    # per-pixel refinement (quadrature errors cancel across an image, but not necessarily to nothing).
+    ref_mean_err = np.maximum(np.abs(diff[mask].mean(axis=0)), 0.1 * ref_err[mask].mean(axis=0))
+    timings["reference_extended"] = time.perf_counter() - t
+    t = time.perf_counter()
+    p = _render(ext, passes, spp, seed, mask)
+
+    def judge(p: PassStats) -> StatResult:
+        return statistical_check(p.mean[mask][None], p.stderr[mask][None], ref[mask][None], ref_err[mask][None],
+                                 passes=p.passes, pass_image_means=p.pass_image_means,
+                                 reference_mean_error=ref_mean_err)
+
+    stat = judge(p)
+    for k in range(1, POWER_RETRIES + 1):
+        if stat.powered:
+            break
+        p = _render(ext, passes, spp * POWER_RETRY ** k, seed, mask)
+        stat = judge(p)
+    timings["render_extended"] = time.perf_counter() - t
+    return ExtendedCheck(stat=stat, mean=p.mean, stderr=p.stderr, reference=ref, reference_error=ref_err, mask=mask,
+                         passes=p.passes, spp=p.spp, timings=timings)

@@ -1,0 +1,48 @@
+"""Which pixels a pixel-centre reference stands for: the silhouettes of a scene (numpy, float64).
+
+- :func:`silhouettes` -- (H, W) bool: pixels whose sub-pixel samples see different things (a shape
+  edge, a light's outline, the sky behind an object).
+
+A Monte Carlo render averages each pixel over its area (box filter); the reference is evaluated at
+pixel centres.  Inside a surface the two differ only by the shading's curvature across the pixel; on a
+silhouette they differ by the contrast of the edge, which no noise explains.  The statistical check
+of docs/model.md §5 therefore leaves silhouette pixels out (they are compared deterministically, at
+pixel centres, by the delta-light validation and the analytic reference's 1% silhouette rule).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..model import Scene
+from . import area
+from .camera import rays_from_film
+from .caster import DEFAULT_MAX_TESTS, cast
+
+__all__ = ["silhouettes", "PROBE_OFFSETS"]
+
+#: Sub-pixel probe positions (u, v): the centre and the four quarter points.
+PROBE_OFFSETS = np.array([[0.5, 0.5], [0.0625, 0.0625], [0.9375, 0.0625], [0.0625, 0.9375], [0.9375, 0.9375]])
+
+
+def silhouettes(scene: Scene, *, offsets: np.ndarray = PROBE_OFFSETS, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """(H, W) bool: True where the probes of a pixel see different things.
+
+    A probe sees the side (front or back) of the first shape its camera ray hits, -2 where an extended
+    source's surface is in front (physical mode: area lights are seen), or -1 for nothing (background
+    or dome): an open surface seen from both sides within one pixel is a silhouette too.
+    """
+    cam = scene.camera
+    w, h = int(cam.width), int(cam.height)
+    ys, xs = np.meshgrid(np.arange(h, dtype=np.float64), np.arange(w, dtype=np.float64), indexing="ij")
+    s = np.stack([(xs[..., None] + offsets[None, None, :, 0]) / w, (ys[..., None] + offsets[None, None, :, 1]) / h], -1)
+    rays = rays_from_film(cam, s)
+    o, d, tmax = rays.origins.reshape(-1, 3), rays.directions.reshape(-1, 3), rays.t_max.reshape(-1)
+    hits = cast(scene, o, d, t_min=0.0, t_max=tmax, max_tests=max_tests)
+    front = np.einsum("ki,ki->k", hits.geometric_normal, d) < 0.0
+    seen = np.where(hits.hit, 2 * hits.shape_index + front, -1)
+    srcs = area.sources(scene) if scene.light_model.mode == "physical" else []
+    if srcs:
+        t_src, _ = area.camera_hits(srcs, o, d, tmax)
+        seen[t_src < hits.t] = -2
+    seen = seen.reshape(h, w, len(offsets))
+    return np.any(seen != seen[..., :1], axis=-1)

@@ -1,0 +1,89 @@
+"""Physical validation of extended sources: a Monte Carlo render judged by the statistical rule
+(docs/model.md §5; scenecompiler/montecarlo.py)."""
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from scenecompiler import montecarlo
+from scenecompiler.load import load_scene
+from scenecompiler.reference.pixels import silhouettes
+from scenecompiler.validate import ValidateOptions, validate_scene
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+AREA = os.path.join(ROOT, "scenes_usd", "area_light.usda")
+PHYSICAL = ValidateOptions(mode="physical")
+
+
+def test_an_area_light_scene_is_compared_statistically_and_passes(variant):
+    r = validate_scene(AREA, PHYSICAL)
+    st = r.metrics["statistical"]
+    assert r.status == "PASS", (st["reasons"], r.notes)
+    assert st["powered"] and st["min_detectable_bias"] <= 0.01 and st["integrator"] == "direct"
+    assert all(abs(b) < 0.003 for b in st["bias_rel"])
+    # the record's images are the whole physical image: the extended sources' part is not black
+    assert float(r.reference.mean()) > 0.01 and abs(float(r.render.mean()) / float(r.reference.mean()) - 1) < 0.01
+    assert "statistical rule" in r.criterion and not r.left_out
+
+
+def test_a_render_one_percent_too_bright_fails(variant, monkeypatch):
+    """kd scaled by 1.01 in the Monte Carlo render only (the reference keeps kd): a 1% bias must fail."""
+    build = montecarlo.build_scene
+
+    def brighter(scene, opts):
+        shapes = tuple(replace(s, material=replace(s.material, kd=tuple(1.01 * k for k in s.material.kd)))
+                       for s in scene.shapes)
+        return build(replace(scene, shapes=shapes), opts)
+
+    monkeypatch.setattr(montecarlo, "build_scene", brighter)
+    r = validate_scene(AREA, PHYSICAL)
+    st = r.metrics["statistical"]
+    assert r.status == "FAIL" and st["status"] == "fail"
+    assert all(b == pytest.approx(0.01, abs=0.004) for b in st["bias_rel"])
+    assert any("image mean" in n or "bias" in n for n in st["reasons"])
+
+
+def test_delta_lights_alone_need_no_statistics(variant):
+    r = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda"), PHYSICAL)
+    assert "statistical" not in r.metrics and r.status == "PASS"
+
+
+def test_silhouettes_mark_outlines_only(tmp_path):
+    """A sphere on an empty background: probes disagree only on its outline."""
+    p = tmp_path / "ball.usda"
+    p.write_text('''#usda 1.0
+(
+    upAxis = "Y"
+)
+def Sphere "Ball"
+{
+    double radius = 1
+}
+def Camera "Cam"
+{
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    float focalLength = 35
+    float horizontalAperture = 20.955
+    float verticalAperture = 20.955
+}
+def Scope "Render"
+{
+    def RenderSettings "Settings"
+    {
+        rel camera = </Cam>
+        int2 resolution = (48, 48)
+    }
+}
+''')
+    with pytest.warns(RuntimeWarning):  # no light: rendered black, said once
+        s = load_scene(str(p))
+    sil = silhouettes(s)
+    assert sil.shape == (48, 48) and not sil[24, 24] and not sil[0, 0]
+    # the outline: a ring of pixels, about the circumference in pixels (radius r_px ~ 48 * tan(asin(1/5)) / ...)
+    ys, xs = np.nonzero(sil)
+    rad = np.hypot(xs + 0.5 - 24, ys + 0.5 - 24)
+    assert sil.sum() > 20 and np.ptp(rad) < 3.0
