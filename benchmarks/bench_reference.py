@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     variant = set_variant("llvm_ad_rgb")
     renders = {c: measure(config_dict(c, s, 1, "stratified", 0), 1, 0, args.repeats)["render_s"]
                for c in ("phong_local", "direct_builtin")}
-    threads_default = ref_image._threads()
+    threads_default = ref_image.reference_threads()
     out = {}
     for label, th in (("1 thread", "1"), (f"{threads_default} threads", None)):
         if th is None:

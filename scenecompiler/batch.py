@@ -60,6 +60,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Optional, Sequence
 
+from tqdm import tqdm
+
 from .errors import SceneError
 from .fsutil import write_text_atomically
 from .jsonio import dumps, plain
@@ -250,7 +252,6 @@ def run_jobs(jobs: Sequence[dict], job_fn: JobFn, *, workers: Optional[int] = No
         if log:
             log.write(rec)
 
-    from tqdm import tqdm
     bar = tqdm(total=len(todo), unit="job", file=sys.stderr, disable=(None if progress is None else not progress),
                desc="validate", dynamic_ncols=True)
     where = "serial"
@@ -291,6 +292,8 @@ def run_jobs(jobs: Sequence[dict], job_fn: JobFn, *, workers: Optional[int] = No
 def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler: Optional[str], retries: int,
               finish: Callable[[dict, Any], None], failures: dict[str, str], bar) -> str:
     import logging
+
+    # Dask is imported only for parallel runs: it costs about a second, and a serial run never needs it.
     import dask
     from distributed import Client, LocalCluster, as_completed
 

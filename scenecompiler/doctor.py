@@ -4,6 +4,7 @@ from __future__ import annotations
 import importlib.metadata as md
 import os
 import sys
+import warnings
 from typing import Optional, TextIO
 
 from .errors import VariantError
@@ -45,7 +46,6 @@ def doctor(requested: Optional[str] = None, out: TextIO = sys.stdout) -> int:
             continue
         r = V.probe_variant(name, lib)
         print(f"variant       {name:<18} {'yes' if r.ok else 'no'}" + ("" if r.ok else f" ({r.detail})"), file=out)
-    import warnings
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         auto, lib = V.select_variant("auto")

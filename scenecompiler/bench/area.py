@@ -25,6 +25,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..model import Scene
+from ..reference import reference_image
+from ..reference.area import DEFAULT_ORDER, sources
 from .configs import resized
 from .measure import measure, time_to_rmse
 
@@ -35,7 +37,6 @@ SPPS = (16, 64, 256, 1024, 4096)
 
 def has_extended_sources(scene: Scene) -> bool:
     """True when the physical reference integrates something (docs/model.md §4.2) in ``scene``."""
-    from ..reference.area import sources
     return bool(sources(dataclasses.replace(scene, light_model=dataclasses.replace(scene.light_model,
                                                                                   mode="physical"))))
 
@@ -48,8 +49,6 @@ def area_cost(scene: Scene, *, width: int = 64, seed: int = 0, repeats: int = 3,
               orders: Sequence[int] = ORDERS, spps: Sequence[int] = SPPS) -> dict[str, Any]:
     """Reference cost against render cost at equal error (module docstring).  Needs a variant set."""
     from ..mitsuba.build import BuildOptions, build_scene
-    from ..reference import reference_image
-    from ..reference.area import DEFAULT_ORDER
     sc = resized(dataclasses.replace(scene, light_model=dataclasses.replace(scene.light_model, mode="physical")),
                  width)
     t = time.perf_counter()

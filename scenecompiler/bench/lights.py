@@ -43,6 +43,11 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..fsutil import write_bytes_atomically, write_text_atomically
+from ..reference import reference_image, shade_points
+from ..report.plots import loglog_png
+from ..usd import read_stage
+from ..validate import ValidateOptions, validate_scene
+from .run import machine_info
 
 __all__ = ["lights_scene_usda", "run_lights_bench", "format_lights_table", "write_lights_report", "LIGHT_RADIUS"]
 
@@ -135,12 +140,9 @@ def _timed(fn):
 def _bench_one(path: str, repeats: int, physical: bool) -> dict:
     import drjit as dr
     import mitsuba as mi
+
     from ..mitsuba.build import BuildOptions, build_scene, load_built
-    from ..reference import reference_image
-    from ..usd import read_stage
     from ..mitsuba.render import model_shape_index
-    from ..reference import shade_points
-    from ..validate import ValidateOptions, validate_scene
     row: dict = {}
     row["read"], scene = _timed(lambda: read_stage(path))
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0)
@@ -177,8 +179,8 @@ def raycast_ratio(path: str, repeats: int = 5) -> dict:
     AOV) of the same scene, in this process: medians of interleaved renders after a warm-up each."""
     import drjit as dr
     import mitsuba as mi
+
     from ..mitsuba.build import BuildOptions, load_scene
-    from ..usd import read_stage
     scene = read_stage(path)
     ms = load_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
     aov = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
@@ -209,7 +211,6 @@ def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 1
     one); 0 skips it.
     """
     from ..mitsuba.variants import set_variant
-    from .run import machine_info
     variant = set_variant("auto")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -265,7 +266,6 @@ def format_lights_table(res: dict) -> str:
 
 def write_lights_report(res: dict, directory: str) -> tuple[str, str]:
     """``lights.json`` and ``lights.png`` (log-log: seconds against the number of lights) in ``directory``."""
-    from ..report.plots import loglog_png
     os.makedirs(directory, exist_ok=True)
     n = [r["lights"] for r in res["rows"]]
     series = {c: (n, [r.get(c, float("nan")) for r in res["rows"]]) for c in COLUMNS

@@ -13,9 +13,20 @@ from ..errors import SceneError, VariantError
 from ..mitsuba.variants import select_variant, set_variant
 from ..model import Scene
 from ..reference import reference_image
-from ..reference.image import _threads
-from .configs import (EQUIVALENCE_TOL, RMSE_TARGET, SAMPLERS, VARIANT_ORDER, BenchOptions, builtin_exact,
-                      classic_equivalent, config_dict, load_mitsuba, physical_scene)
+from ..reference.image import reference_threads
+from .configs import (
+    EQUIVALENCE_TOL,
+    RMSE_TARGET,
+    SAMPLERS,
+    VARIANT_ORDER,
+    BenchOptions,
+    builtin_exact,
+    classic_equivalent,
+    config_dict,
+    load_mitsuba,
+    physical_scene,
+)
+
 
 def _render(ms, spp: int, seed: int):
     import drjit as dr
@@ -198,5 +209,5 @@ def reference_cost(scene: Scene, width: int, variant: str, seed: int, repeats: i
     out["ratio_classic_vs_phong_local"] = out["reference_classic_s"] / out["phong_local_render_s"]
     out["ratio_physical_vs_direct"] = out["reference_physical_s"] / out["direct_render_s"]
     out["ratio_physical_vs_direct_builtin"] = out["reference_physical_s"] / out["direct_builtin_render_s"]
-    out["reference_threads"] = _threads()
+    out["reference_threads"] = reference_threads()
     return out

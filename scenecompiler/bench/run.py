@@ -10,15 +10,27 @@ import time
 from typing import Sequence
 
 import numpy as np
+from tqdm import tqdm
 
 from ..compare import compare
 from ..errors import SceneError
 from ..load import load_scene
 from ..mitsuba.variants import set_variant
-from .area import ORDERS as AREA_ORDERS, SPPS as AREA_SPPS, area_cost, has_extended_sources
-from .configs import CONFIGS, PATH_MAX_DEPTH, RMSE_TARGET, SAMPLERS, BenchOptions, config_dict, resized
+from .area import ORDERS as AREA_ORDERS
+from .area import SPPS as AREA_SPPS
+from .area import area_cost, has_extended_sources
+from .configs import (
+    CONFIGS,
+    PATH_MAX_DEPTH,
+    RMSE_TARGET,
+    SAMPLERS,
+    BenchOptions,
+    config_dict,
+    resized,
+)
 from .measure import Refs, measure, plan, reference_cost, working_variants
 from .summary import headlines, ratios, times_to_target
+
 
 def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict:
     """Run the bench on the USD files ``paths``; returns the bench.json dict (images not included)."""
@@ -50,7 +62,6 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
                 if not (config == "phong_local" and sampler != "stratified")]
 
     total = sum(len(jobs(g)) for g in groups) * len(scenes)
-    from tqdm import tqdm
     bar = tqdm(total=total, desc="bench", unit="render", disable=not opts.progress, file=sys.stderr,
                dynamic_ncols=True, leave=True)
     rows: list[dict] = []

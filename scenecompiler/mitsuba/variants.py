@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import glob
 import hashlib
+import importlib.metadata as md
 import json
 import os
 import re
@@ -93,7 +94,6 @@ def _cache_path() -> Path:
 
 def _cache_key(variant: str, libllvm: Optional[str]) -> str:
     try:
-        import importlib.metadata as md
         ver = md.version("mitsuba") + "/" + md.version("drjit")
     except Exception:  # pragma: no cover - metadata missing in odd installs
         ver = "?"

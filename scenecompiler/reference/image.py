@@ -16,6 +16,8 @@ linear/quadratic/smooth light only where it is not exactly 0 (``shading.py``).
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Optional
 
 import numpy as np
@@ -32,9 +34,8 @@ from .shading import shade
 _CHUNK_SAMPLES = 1 << 16
 
 
-def _threads() -> int:
+def reference_threads() -> int:
     """Worker threads for :func:`reference_image`: ``SCENECOMPILER_REFERENCE_THREADS``, else the cores (<= 8)."""
-    import os
     v = os.environ.get("SCENECOMPILER_REFERENCE_THREADS")
     if v:
         try:
@@ -182,13 +183,12 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
 
 
 def _run_blocks(fn, starts: list) -> None:
-    """fn(start) for every start, on :func:`_threads` threads (numpy releases the GIL in its loops)."""
-    workers = min(len(starts), _threads())
+    """fn(start) for every start, on :func:`reference_threads` threads (numpy releases the GIL in its loops)."""
+    workers = min(len(starts), reference_threads())
     if workers <= 1:
         for s in starts:
             fn(s)
         return
-    from concurrent.futures import ThreadPoolExecutor
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for f in [pool.submit(fn, s) for s in starts]:
             f.result()

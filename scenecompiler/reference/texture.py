@@ -28,6 +28,7 @@ import threading
 from typing import Optional
 
 import numpy as np
+from PIL import Image
 
 from ..errors import SceneError
 from ..model import Texture
@@ -45,7 +46,6 @@ def srgb_to_linear(c: np.ndarray) -> np.ndarray:
 
 def _read_rgba(path: str) -> np.ndarray:
     """(H, W, 4) float64 in [0, 1], row 0 at the top of the file, straight from Pillow."""
-    from PIL import Image
     try:
         with Image.open(path) as im:
             mode = im.mode

@@ -22,6 +22,7 @@ from pxr import Sdf, Usd, UsdGeom
 from ..errors import SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
+from .overrides import apply_overrides
 from .settings import MODES, read_settings
 from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis
 from .traverse import walk_stage
@@ -53,7 +54,6 @@ def open_scene_stage(path: str | os.PathLike, overrides: Sequence[tuple[str, str
     unreadable: list[tuple[str, str, str]] = []
     stage, fname = open_stage(path, unreadable)
     if overrides:
-        from .overrides import apply_overrides
         apply_overrides(stage, overrides)
     return OpenedStage(stage=stage, file=fname, unreadable=unreadable)
 

@@ -38,6 +38,7 @@ Decisions (documented here because docs/model.md is silent):
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Optional
 
 import numpy as np
@@ -304,7 +305,6 @@ def untextured(ctx: ReadContext, prim: Usd.Prim, material: Material, why: str) -
     """``material`` without its textures (their constant fallbacks stay), with a note."""
     if not material.textured:
         return material
-    from dataclasses import replace
     ctx.ignore(prim, "texture", f"{why}; the material's constant fallback is used")
     return replace(material, kd_texture=None, ka_texture=None)
 
