@@ -134,7 +134,7 @@ def _stats(d: np.ndarray, ref: np.ndarray) -> ErrorStats:
 
 
 def _delta_e2000(render: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
-    import colour
+    import colour  # colour-science: imported on first use (a slow import, and it warns about SciPy)
 
     cs = colour.RGB_COLOURSPACES["sRGB"]
 
