@@ -18,9 +18,12 @@ from .light_groups import FLOAT32_MAX, Plan, is_phong_bsdf, make_plan
 from .light_loop import DeviceLights, ShadingContext, add_lights, upload
 from .light_params import rgb_param
 
-__all__ = ["register", "Plan", "make_plan", "AOV_NAMES"]
+__all__ = ["register", "Plan", "make_plan", "AOV_NAMES", "TERM_NAMES", "TERM_AOV_NAMES"]
 
 AOV_NAMES = ("pos.X", "pos.Y", "pos.Z", "nrm.X", "nrm.Y", "nrm.Z")
+#: The ``terms`` AOVs (docs/model.md §9): e, ambient, diffuse and specular, unclamped, 0 on misses.
+TERM_NAMES = ("emission", "ambient", "diffuse", "specular")
+TERM_AOV_NAMES = tuple(f"{t}.{c}" for t in TERM_NAMES for c in "RGB")
 
 _classes_for: dict[str, type] = {}
 
@@ -103,6 +106,12 @@ def _make_class() -> type:
            - |bool|
            - Add the channels pos.X, pos.Y, pos.Z (hit position) and nrm.X, nrm.Y, nrm.Z (the raw
              shading normal si.sh_frame.n, before any two-sided flip), 0 on misses. (Default: |false|)
+         * - terms
+           - |bool|
+           - Add the channels emission.R/G/B, ambient.R/G/B, diffuse.R/G/B, specular.R/G/B
+             (docs/model.md §9): e; ka*A + sum_i att_i*spot_i*ka*Ca_i; sum_i att_i*spot_i*Cd_i*kd*(L_i.N)
+             and sum_i att_i*spot_i*Cs_i*ks*S_i where lit; unclamped (NaN -> 0, capped at float32
+             max), 0 on misses. Traced only when |true|. (Default: |false|)
          * - culling
            - |bool|
            - Exact light culling: per shading point only the lights that can reach it (linear,
@@ -177,6 +186,7 @@ def _make_class() -> type:
             self.local_viewer = _bool_prop(props, "local_viewer", True)
             self.clamp = _bool_prop(props, "clamp", True)
             self.aovs = _bool_prop(props, "aovs", False)
+            self.terms = _bool_prop(props, "terms", False)
             self.culling = _bool_prop(props, "culling", True)
             # Host-side state in an opaque holder: Dr.Jit's traversal of the integrator (mi.render's
             # custom op) descends into lists and dataclasses, and would visit every emitter each render.
@@ -204,12 +214,12 @@ def _make_class() -> type:
             return self._state.grid
 
         def aov_names(self) -> list[str]:
-            return list(AOV_NAMES) if self.aovs else []
+            return (list(AOV_NAMES) if self.aovs else []) + (list(TERM_AOV_NAMES) if self.terms else [])
 
         def to_string(self) -> str:
             return (f"PhongLocalIntegrator[ambient={self.ambient}, shadows={self.shadows}, "
                     f"two_sided={self.two_sided}, local_viewer={self.local_viewer}, clamp={self.clamp}, "
-                    f"background={self.background}, aovs={self.aovs}, culling={self.culling}]")
+                    f"background={self.background}, aovs={self.aovs}, terms={self.terms}, culling={self.culling}]")
 
         # -- viewer --------------------------------------------------------
         def _viewer(self, scene):
@@ -307,13 +317,12 @@ def _make_class() -> type:
             if len(scene.shapes()) == 0:
                 # Nothing to hit (and no BSDF to dispatch over): every ray gets the background.
                 zero = mi.Float(0.0)
-                return mi.Spectrum(background), mi.Bool(False), ([zero] * 6 if self.aovs else [])
+                return mi.Spectrum(background), mi.Bool(False), [zero] * len(self.aov_names())
             si = scene.ray_intersect(ray, active)
             valid = si.is_valid() & active
 
             if not jit and not valid:
-                aovs = [0.0] * 6 if self.aovs else []
-                return mi.Spectrum(background), False, aovs
+                return mi.Spectrum(background), False, [0.0] * len(self.aov_names())
 
             p = si.p
             n_raw = mi.Vector3f(si.sh_frame.n)
@@ -339,7 +348,14 @@ def _make_class() -> type:
 
             ctx = ShadingContext(scene, plan, self.shadows, si, p, N, E, ka, kd, ks, n_exp,
                                  is_blinn if plan.both_lobes else None, valid)
-            I = add_lights(ctx, self._device_lights(scene, plan), I, self.culling)
+            dev = self._device_lights(scene, plan)
+            if self.terms:
+                I, t_amb, t_diff, t_spec = add_lights(ctx, dev, I, self.culling, split=True)
+                if plan.scene_ambient:
+                    t_amb = t_amb + ka * mi.Color3f(*self.ambient)
+                term_list = [e if plan.emission else dr.zeros(mi.Color3f), t_amb, t_diff, t_spec]
+            else:
+                I = add_lights(ctx, dev, I, self.culling)
 
             # hard case: no Inf/NaN out (docs/model.md §7).  NaN -> 0 first (clip would pass it
             # through or pick a bound depending on the backend), then [0, 1] with clamp, else
@@ -353,6 +369,12 @@ def _make_class() -> type:
                 pz = dr.select(valid, p, 0.0)
                 nz = dr.select(valid, n_raw, 0.0)
                 aovs = [pz.x, pz.y, pz.z, nz.x, nz.y, nz.z]
+            if self.terms:
+                for t in term_list:
+                    # the unclamped guard of I (docs/model.md §7): NaN -> 0, [0, float32 max]; 0 on misses
+                    t = dr.clip(dr.select(dr.isnan(t), 0.0, t), 0.0, FLOAT32_MAX)
+                    t = dr.select(valid, t, 0.0)
+                    aovs += [t[0], t[1], t[2]]
             return mi.Spectrum(I), valid, aovs
 
     return PhongLocalIntegrator

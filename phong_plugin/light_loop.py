@@ -185,8 +185,13 @@ def spot_from_data(key: GroupKey, rec: LightRecord, cos_a):
     return dr.select(cos_a >= rec.get("cos_cutoff"), f, 0.0)
 
 
-def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active):
-    """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for the light ``rec`` (docs/model.md §2)."""
+def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, split: bool = False):
+    """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for the light ``rec`` (docs/model.md §2).
+
+    ``split`` (the ``terms`` AOVs, docs/model.md §9): return (term, ambient, diffuse, specular) with
+    ambient = att*spot*ka*Ca, diffuse = att*spot*(lit)*Cd*kd*(L.N), specular = att*spot*(lit)*Cs*ks*S
+    (None for a part the group has no code for); ``term`` is computed exactly as without ``split``.
+    """
     N, E, p = ctx.N, ctx.E, ctx.p
     directional = key.kind == "directional"
     if directional:
@@ -218,6 +223,8 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active):
         lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
 
     direct = ctx.kd * rec.get("Cd", mi.Color3f) * NdotL
+    diffuse_part = direct
+    spec_part = None
     if ctx.plan.specular and key.specular:
         S = None
         if ctx.plan.phong_lobe:
@@ -233,13 +240,21 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active):
             # hard case: N.H rounds above 1 in float32 (H = N): clip to 1 as for R.E.
             S_blinn = pow0(dr.clip(dr.dot(N, H), 0.0, 1.0), ctx.n_exp)
             S = S_blinn if S is None else dr.select(ctx.is_blinn, S_blinn, S_phong)
-        direct += ctx.ks * rec.get("Cs", mi.Color3f) * S
+        spec_part = ctx.ks * rec.get("Cs", mi.Color3f) * S
+        direct = direct + spec_part   # not +=: Dr.Jit adds in place, and diffuse_part is the same array
     term = dr.select(lit, direct, 0.0)
+    amb_part = None
     if ctx.plan.ambient and key.ambient:
-        term += ctx.ka * rec.get("Ca", mi.Color3f)
+        amb_part = ctx.ka * rec.get("Ca", mi.Color3f)
+        term += amb_part
     if factor is not None:
         term *= factor
-    return term
+    if not split:
+        return term
+    parts = [amb_part, dr.select(lit, diffuse_part, 0.0), None if spec_part is None else dr.select(lit, spec_part, 0.0)]
+    if factor is not None:
+        parts = [None if x is None else x * factor for x in parts]
+    return (term, *parts)
 
 
 def _cell(dev: DeviceLights, p, valid):
@@ -253,13 +268,32 @@ def _cell(dev: DeviceLights, p, valid):
     return idx[0] + dev.dims[0] * (idx[1] + dev.dims[1] * idx[2]), inside
 
 
-def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool):
-    """I + the sum over every light of its term (docs/model.md §2), group by group."""
+def _add_split(acc: tuple, t: tuple, mask=None) -> tuple:
+    """acc + t part by part (the ``terms`` accumulators; a None part adds nothing), masked by ``mask``."""
+    out = []
+    for a, x in zip(acc, t):
+        if x is not None:
+            a = a + (dr.select(mask, x, 0.0) if mask is not None else x)
+        out.append(a)
+    return tuple(out)
+
+
+def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: bool = False):
+    """I + the sum over every light of its term (docs/model.md §2), group by group.
+
+    ``split``: return (I, ambient, diffuse, specular), the light sums of each part as well (the
+    ``terms`` AOVs, docs/model.md §9); without it no code for them is traced."""
+    acc0: tuple = (I,)
+    if split:
+        zero = dr.zeros(mi.Color3f, dr.width(ctx.p)) if dr.is_jit_v(mi.Float) else dr.zeros(mi.Color3f)
+        acc0 = (I, zero, zero, zero)
     if not dr.is_jit_v(mi.Float):
+        acc = acc0
         for dg in dev.groups:
             for i in range(dg.count):
-                I = I + _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid)
-        return I
+                t = _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid, split)
+                acc = _add_split(acc, t if split else (t,))
+        return acc if split else acc[0]
     cell = inside = None
     for dg in dev.groups:
         culled = culling and dg.offsets is not None
@@ -272,17 +306,19 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool):
             start = dr.zeros(mi.UInt32, dr.width(ctx.p))
             end = dr.select(ctx.valid, dg.count, 0)
 
-        def body(i, acc, dg=dg, culled=culled, end=end):
+        def body(i, *acc, dg=dg, culled=culled, end=end):
             # UNROLL lights per iteration (the later ones masked off past the end), added in order
             for u in range(UNROLL):
                 j = i + u if u else i
                 act = ctx.valid & (j < end) if u else ctx.valid
                 jj = dr.minimum(j, end - 1) if u else j
                 li = dr.gather(mi.UInt32, dg.indices, jj, act) if culled else jj
-                term = _light_term(ctx, dg.key, LightRecord(dg, li), act)
-                acc = acc + (dr.select(act, term, 0.0) if u else term)
-            return i + UNROLL, acc
+                term = _light_term(ctx, dg.key, LightRecord(dg, li), act, split)
+                acc = _add_split(acc, term if split else (term,), act if u else None)
+            return (i + UNROLL, *acc)
 
-        _, I = dr.while_loop(state=(mi.UInt32(start), I), cond=lambda i, acc, end=end: i < end,
-                             body=body, labels=("i", "I"), label="phong_local_lights")
-    return I
+        labels = ("i", "I", "T_ambient", "T_diffuse", "T_specular")[:1 + len(acc0)]
+        _, *acc = dr.while_loop(state=(mi.UInt32(start), *acc0), cond=lambda i, *acc, end=end: i < end,
+                                body=body, labels=labels, label="phong_local_lights")
+        acc0 = tuple(acc)
+    return acc0 if split else acc0[0]

@@ -108,8 +108,9 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
                    height: Optional[int] = None, camera: Optional[str] = None, time: Optional[float] = None,
                    variant: str = "auto", global_: bool = False, workers: Optional[int] = None,
                    scheduler: Optional[str] = None, resume: bool = False,
-                   headlight: bool = False) -> list[ValidationRecord]:
-    """Validate the USD files ``paths`` (:func:`scenecompiler.pipeline.validate_paths`): one record each."""
+                   headlight: bool = False, terms: bool = False) -> list[ValidationRecord]:
+    """Validate the USD files ``paths`` (:func:`scenecompiler.pipeline.validate_paths`): one record each;
+    ``terms``: per-term images and metrics (docs/model.md §9)."""
     from .pipeline import validate_paths as run
     from .validate import ValidateOptions
     if tol is not None and not (tol >= 0):
@@ -119,5 +120,5 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
     if workers is not None and workers < 1:
         raise SceneError(f"--workers must be >= 1, got {workers}")
     opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
-                           camera=camera, time=time, global_=global_, headlight=headlight)
+                           camera=camera, time=time, global_=global_, headlight=headlight, terms=terms)
     return run(list(paths), opts, report=report, workers=workers, scheduler=scheduler, resume=resume)

@@ -46,6 +46,7 @@ from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, jud
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
+from .terms import TermImages, term_metrics, terms_supported
 
 __all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
 
@@ -77,6 +78,7 @@ class ValidateOptions:
     silhouette_fraction: float = SILHOUETTE_FRACTION
     headlight: bool = False
     shadow_fraction: float = VISIBILITY_FRACTION
+    terms: bool = False   # per-term images and metrics (docs/model.md §9; classic, 1 spp)
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,7 @@ class ValidationResult:
     reference: np.ndarray
     global_render: Optional[np.ndarray] = None
     global_direct: Optional[np.ndarray] = None
+    terms: Optional[TermImages] = None   # with ``terms``: part -> render / reference (docs/model.md §9)
 
 
 def _record_field(name: str) -> property:
@@ -100,15 +103,17 @@ def _record_field(name: str) -> property:
 
 
 for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "integrator", "spp", "tol", "criterion",
-              "primary", "metrics", "reference_kind", "timings", "features", "notes", "left_out", "global_metrics"):
+              "primary", "metrics", "reference_kind", "timings", "features", "notes", "left_out", "global_metrics",
+              "term_metrics"):
     setattr(ValidationResult, _name, _record_field(_name))
 
 
-def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None) -> tuple[np.ndarray, float]:
+def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool = False):
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp).
 
     ``live``: a :class:`scenecompiler.mitsuba.live.LiveScene` holding this scene's classic build
-    (frames): its loaded scene is rendered with the ``aov`` integrator instead of loading another."""
+    (frames): its loaded scene is rendered with the ``aov`` integrator instead of loading another.
+    Returns (image, seconds, parts): parts the per-term images (``terms``, docs/model.md §9) or None."""
     import mitsuba as mi
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
@@ -127,8 +132,12 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None) -> tuple[np.
     nrm = img[..., 3:6].reshape(-1, 3)
     shape_index = model_shape_index(ms, img[..., 6], built.shape_index).reshape(-1)
     uvs = img[..., 7:9].reshape(-1, 2) if textured else None
-    out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs)
-    return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0
+    out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs, terms=terms)
+    parts = None
+    if terms:
+        parts = {k: v.reshape(h, w, 3) for k, v in out.items() if k != "total"}
+        out = out["total"]
+    return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0, parts
 
 
 def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
@@ -162,8 +171,11 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     tol = options.tol if options.tol is not None else DEFAULT_TOL
     variant = set_variant(options.variant)
     integrator = "phong_local" if mode == "classic" else "direct"
-    bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed)
-    if mode == "physical" or not scene.shapes:
+    want_terms = options.terms and terms_supported(mode, spp)
+    if options.terms and not want_terms:
+        notes.append("per-term images: modelled for classic mode at 1 spp only (docs/model.md §9): not compared")
+    bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed, terms=want_terms)
+    if mode == "physical" or not scene.shapes or want_terms:
         live = None  # per-light scenes, or render_scene's background-only path: built at every frame
     if mode == "physical":
         res = render_per_light(scene, bopts)
@@ -176,7 +188,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     refs: dict[str, np.ndarray] = {}
     if spp == 1:
-        ref_aov, dt = _aov_reference(scene, bopts, mode, live)
+        ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms)
         timings["reference_aov"] = dt
         refs["aov"] = ref_aov
     if options.analytic:
@@ -198,6 +210,10 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                          visibility_fraction=options.shadow_fraction,
                          silhouette_fraction=options.silhouette_fraction)
 
+    t_images = t_metrics = None
+    if want_terms:
+        t_images = TermImages(render={k: res.aovs[k] for k in ref_parts if k in res.aovs}, reference=ref_parts)
+        t_metrics = term_metrics(t_images.render, t_images.reference, tol)
     g_render = g_direct = g_metrics = None
     if options.global_:
         t2 = time.perf_counter()
@@ -208,10 +224,11 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         status=status_of(agrees, missing), mode=mode, variant=variant, integrator=res.integrator, spp=spp,
         tol=tol, width=int(res.image.shape[1]), height=int(res.image.shape[0]), criterion=crit, primary=primary,
         metrics=metrics, reference_kind=primary, timings=timings, features=tuple(sorted(scene.features)),
-        notes=tuple(notes), left_out=tuple(missing), global_metrics=g_metrics,
+        notes=tuple(notes), left_out=tuple(missing), global_metrics=g_metrics, term_metrics=t_metrics,
         overrides=tuple(tuple(o) for o in overrides))
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=res.image,
-                            reference=refs[primary], global_render=g_render, global_direct=g_direct)
+                            reference=refs[primary], global_render=g_render, global_direct=g_direct,
+                            terms=t_images)
 
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":
@@ -241,6 +258,7 @@ def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:
     back from results.jsonl or returned by a Dask worker."""
     d = record.to_dict()
     return {"metrics": d["metrics"], "timings": d["timings"], "global_metrics": d["global_metrics"],
+            "term_metrics": d["term_metrics"],
             "overrides": tuple(tuple(o) for o in d["overrides"])}
 
 

@@ -371,7 +371,8 @@ def environment_dict(env: Environment, ambient=(0.0, 0.0, 0.0)) -> dict:
 class BuildOptions:
     """How to build: ``mode`` classic|physical, ``integrator`` (None: phong_local / path), ``spp``, ``seed``,
     ``aovs`` (hit position and shading normal channels, classic only), ``max_depth`` for path tracers,
-    ``jitter`` (a jittered stratified sampler for Monte Carlo renders)."""
+    ``jitter`` (a jittered stratified sampler for Monte Carlo renders), ``terms`` (``phong_local``'s
+    per-term AOVs, docs/model.md §9)."""
 
     mode: str = "classic"
     integrator: Optional[str] = None
@@ -383,6 +384,7 @@ class BuildOptions:
     # Mitsuba ``direct``: light and BSDF samples per pixel sample (None: Mitsuba's default).
     emitter_samples: Optional[int] = None
     bsdf_samples: Optional[int] = None
+    terms: bool = False
 
 
 def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
@@ -398,6 +400,8 @@ def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
                  clamp=bool(lm.clamp))
         if opts.aovs:
             d["aovs"] = True
+        if opts.terms:
+            d["terms"] = True
         return d
     d = {"type": name}
     if name in ("path", "prb", "prb_basic", "volpath", "prb_projective") and opts.max_depth != -1:

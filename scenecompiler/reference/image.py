@@ -25,7 +25,7 @@ from ..model import Scene
 from . import area
 from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, triangle_budget_check
-from .shading import shade
+from .shading import TERMS, shade
 
 #: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
 #: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
@@ -119,7 +119,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
 def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
                  shape_ids: Optional[np.ndarray] = None, *, material_ids: Optional[np.ndarray] = None,
                  mode: Optional[str] = None, shadow_epsilon: Optional[float] = None,
-                 max_tests: int = DEFAULT_MAX_TESTS, uvs: Optional[np.ndarray] = None) -> np.ndarray:
+                 max_tests: int = DEFAULT_MAX_TESTS, uvs: Optional[np.ndarray] = None,
+                 terms: bool = False):
     """Model colours at given surface points, e.g. Mitsuba's AOV hit points.
 
     positions, normals: (..., 3) world-space hit points and shading normals
@@ -131,7 +132,8 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     position/normal are ignored and may be NaN).  mode as in
     :func:`reference_image`.  uvs: (..., 2) texture coordinates (e.g. the
     ``aov`` integrator's ``uv`` channels), needed at hits on textured
-    materials.  Returns (..., 3) float64.
+    materials.  Returns (..., 3) float64.  terms (classic mode, docs/model.md §9): a dict of
+    (..., 3) images instead, ``total`` and each of :data:`.shading.TERMS` (0 at misses).
     """
     mode = _mode(scene, mode)
     P = np.asarray(positions, np.float64)
@@ -165,18 +167,29 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
         if UV.shape != lead + (2,):
             raise SceneError(f"uvs {UV.shape} must be (..., 2) matching positions {lead}")
         UV = UV.reshape(-1, 2)
+    if terms and mode != "classic":
+        raise SceneError("per-term reference images are modelled for classic mode only (docs/model.md §9)")
     out = np.empty((P.shape[0], 3))
     out[:] = np.asarray(scene.light_model.background, np.float64)
+    parts = {k: np.zeros((P.shape[0], 3)) for k in TERMS} if terms else {}
     hit = np.nonzero(mat >= 0)[0]
     if hit.size:
 
         def block(k0: int) -> None:
             # Per-point work only, so blocks change no value; memory stays bounded by the block size.
             sel = hit[k0:k0 + _CHUNK_SAMPLES]
-            out[sel] = shade(scene, P[sel], N[sel], mat[sel], mode=mode, shadow_epsilon=shadow_epsilon,
-                             max_tests=max_tests, uvs=None if UV is None else UV[sel])
+            res = shade(scene, P[sel], N[sel], mat[sel], mode=mode, shadow_epsilon=shadow_epsilon,
+                        max_tests=max_tests, uvs=None if UV is None else UV[sel], terms=terms)
+            if terms:
+                out[sel] = res["total"]
+                for k in TERMS:
+                    parts[k][sel] = res[k]
+            else:
+                out[sel] = res
 
         _run_blocks(block, list(range(0, hit.size, _CHUNK_SAMPLES)))
+    if terms:
+        return {"total": out.reshape(lead + (3,)), **{k: v.reshape(lead + (3,)) for k, v in parts.items()}}
     return out.reshape(lead + (3,))
 
 

@@ -237,7 +237,8 @@ class _MaterialArrays:
 def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: np.ndarray, *,
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
-          uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None):
+          uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None,
+          terms: bool = False):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
@@ -246,6 +247,10 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     coordinates, needed where a point's material is textured.  with_error: return
     (colour, error estimate) where the error is the quadrature estimate of the extended
     sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order.
+    terms (classic mode, docs/model.md §9): return a dict instead: ``total`` (the colour) and the
+    unclamped parts :data:`TERMS` (K, 3): ``emission`` e, ``ambient`` ka*A + sum_i att_i spot_i ka Ca_i,
+    ``diffuse`` sum_i att_i spot_i Cd_i kd (L_i.N) and ``specular`` sum_i att_i spot_i Cs_i ks S_i
+    (both only where lit); with_error then adds ``error``.
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -266,8 +271,12 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     m.apply_textures(uvs)
     mode = scene.light_model.mode if mode is None else mode
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
+    if terms and mode != "classic":
+        raise SceneError("per-term reference images are modelled for classic mode only (docs/model.md §9)")
     if mode == "classic":
-        out = _classic(scene, P, N, m, eps, max_tests)
+        out = _classic(scene, P, N, m, eps, max_tests, terms)
+        if terms:
+            return {**out, "error": np.zeros_like(out["total"])} if with_error else out
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
         out, err = _physical(scene, P, N, m, eps, max_tests, order)
@@ -293,7 +302,16 @@ CLASSIC_CULLING = True
 _BOUNDED = ("linear", "quadratic", "smooth")
 
 
-def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
+#: The parts of the classic model a ``terms`` reference returns (docs/model.md §9), in order.
+TERMS = ("emission", "ambient", "diffuse", "specular")
+
+
+def _clean(x: np.ndarray) -> np.ndarray:
+    """The unclamped guard of docs/model.md §7: NaN -> 0, then [0, float32 max]."""
+    return np.clip(np.where(np.isnan(x), 0.0, x), 0.0, FLOAT32_MAX)
+
+
+def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int, terms: bool = False):
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
     if lm.two_sided:
@@ -412,7 +430,16 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         if pending_rays >= _SHADOW_BATCH or not lm.shadows:
             flush()
     flush()
+    parts = {}
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
+        if terms:
+            # the same products as the sum below, kept apart (docs/model.md §9)
+            parts["emission"] = m.e.copy()
+            parts["ambient"] = m.ka * np.asarray(lm.ambient, np.float64) + (m.ka * A if A is not None else 0.0)
+            parts["diffuse"] = m.kd * D
+            parts["specular"] = np.zeros(P.shape)
+            if specular:
+                parts["specular"][spec_mask] = m.ks[spec_mask] * Ssum[spec_mask]
         I += m.kd * D
         if A is not None:
             I += m.ka * A
@@ -420,7 +447,10 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
             I[spec_mask] += m.ks[spec_mask] * Ssum[spec_mask]
     # hard case: no Inf/NaN out (docs/model.md §7): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
-    return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
+    I = np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
+    if not terms:
+        return I
+    return {"total": I, **{k: _clean(parts[k]) for k in TERMS}}
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
