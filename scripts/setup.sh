@@ -3,7 +3,8 @@
 #   bash scripts/setup.sh demo   # install, then render + validate the default scene
 #   bash scripts/setup.sh test   # install, then run the test suite
 # Idempotent. Installs into .venv beside this repository; as root with apt it
-# installs Debian's libllvm19 when no usable libLLVM (>= 16) is found.
+# installs Debian's libllvm19 when no usable libLLVM (>= 16) is found, and for `test` Debian's
+# chromium (headless, for the report tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$(pwd)
@@ -56,6 +57,15 @@ case "${1:-demo}" in
     ;;
   test)
     shift || true
+    # Headless Chromium for the report tests (tests/test_browser.py), Debian's package, as libLLVM above.
+    if ! command -v chromium >/dev/null 2>&1; then
+      if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        echo "setup: installing Debian's chromium (the report tests open reports in it)" >&2
+        (apt-get update -qq && apt-get install -y -qq chromium >/dev/null) || echo "setup: chromium could not be installed; the browser tests will be skipped" >&2
+      else
+        echo "setup: chromium not found and cannot be installed (needs root and apt); the browser tests will be skipped" >&2
+      fi
+    fi
     exec "$VPY" -m pytest -q "$@"
     ;;
   *) echo "usage: bash scripts/setup.sh [demo|test] [args...]" >&2; exit 2 ;;

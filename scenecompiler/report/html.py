@@ -23,9 +23,10 @@ from typing import Any, Sequence
 from ..fsutil import write_text_atomically
 from ..jsonio import dumps
 from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
+from .interactive import VIEWER_CSS, VIEWER_JS, read_values, viewer_html
 
 __all__ = ["record_section", "render_html", "write_report", "render_sweep_html", "flatten", "fmt", "status_html",
-           "img_tag", "table_html", "text_html", "page", "CSS"]
+           "img_tag", "table_html", "text_html", "page", "CSS", "glance_table"]
 
 def img_tag(png: bytes, alt: str, width: int | None = None) -> str:
     w = f' width="{width}"' if width else ""
@@ -56,10 +57,33 @@ def flatten(d: dict, prefix: str = "") -> list[tuple[str, Any]]:
     return rows
 
 
+def glance_table(rows: Sequence[tuple[str, dict]], tol: float) -> str:
+    """One row per comparison (``rows``: label, metrics dict of :func:`scenecompiler.compare.compare`),
+    the channels as columns: max |d| over all channels and per R, G, B, max |d| / tol, RMSE, PSNR,
+    the worst pixel as x and y, and the fraction of pixels over the tolerance."""
+    head = ("<tr><th>comparison</th><th>within tol</th><th>max |d|</th><th>R</th><th>G</th><th>B</th><th>/ tol</th>"
+            "<th>RMSE</th><th>PSNR dB</th><th>worst pixel</th><th>over tol</th></tr>")
+    body = []
+    for label, m in rows:
+        if not m:
+            continue
+        pc = m.get("per_channel") or {}
+        mx = m.get("max_abs")
+        ok = mx is not None and mx <= tol and not m.get("nan_pixels") and not m.get("inf_pixels")
+        wp = m.get("worst_pixel")
+        body.append(f"<tr><td>{html.escape(label)}</td><td>{status_html(PASS if ok else FAIL).replace('PASS', 'yes').replace('FAIL', 'no')}</td>"
+                    f"<td><b>{fmt(mx)}</b></td>" + "".join(f"<td>{fmt((pc.get(c) or {}).get('max_abs'))}</td>" for c in "RGB")
+                    + f"<td>{fmt(mx / tol) if mx is not None and tol > 0 else '-'}</td><td>{fmt(m.get('rmse'))}</td>"
+                    f"<td>{fmt(m.get('psnr')) if m.get('psnr') is not None else '&infin;'}</td>"
+                    f"<td>{f'x = {wp[0]}, y = {wp[1]}' if wp else '-'}</td><td>{fmt(m.get('fraction_over_tol'))}</td></tr>")
+    return f"<table class='glance'>{head}{''.join(body)}</table>"
+
+
 def metrics_table(metrics: dict[str, dict]) -> str:
-    """Rows: metric names; columns: each comparison (e.g. 'aov', 'analytic')."""
+    """Rows: metric names; columns: each comparison (e.g. 'aov', 'analytic').  ``overall`` is left out
+    (its numbers are the top-level max_abs, rmse, ... already)."""
     cols = [c for c in metrics if metrics[c]]
-    flat = {c: dict(flatten(metrics[c])) for c in cols}
+    flat = {c: dict(flatten({k: v for k, v in metrics[c].items() if k != "overall"})) for c in cols}
     names: list[str] = []
     for c in cols:
         for k in flat[c]:
@@ -153,6 +177,8 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     if rec.overrides:
         parts.append("<p>overrides (session layer): " + ", ".join(
             f"<code>{html.escape(str(p))}.{html.escape(str(a))} = {fmt(v)}</code>" for p, a, v in rec.overrides) + "</p>")
+    if imgs.get("values"):
+        parts.append(_viewer(rec, directory, anchor))
     parts.append('<div class="imgs">')
     for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp)"),
                       ("reference_png", f"float64 reference ({rec.reference_kind})"),
@@ -164,9 +190,14 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
                          f"<figcaption>{html.escape(cap)}</figcaption></figure>")
     parts.append("</div>")
     exr = [f'<a href="{html.escape(imgs[k])}">{k}</a>' for k in ("render", "reference", "error") if imgs.get(k)]
-    if exr:
+    if exr and not imgs.get("values"):  # (the viewer links every EXR itself)
         parts.append("<p>linear EXR: " + " &middot; ".join(exr) + "</p>")
-    parts.append("<h3>Metrics</h3>" + metrics_table(dict(rec.metrics)))
+    rows = [(k, dict(m)) for k, m in rec.metrics.items()]
+    rows += [(f"term: {t} ({rec.primary})", dict(m)) for t, m in (rec.term_metrics or {}).items()]
+    parts.append("<h3>Metrics</h3>" + glance_table(rows, float(rec.tol or 0.0))
+                 + "<details><summary>every metric</summary>" + metrics_table(dict(rec.metrics))
+                 + (metrics_table({f"term {t}": dict(m) for t, m in rec.term_metrics.items()}) if rec.term_metrics else "")
+                 + "</details>")
     if rec.global_metrics:
         parts.append("<h3>Local against global</h3>" + metrics_table({"global vs direct": dict(rec.global_metrics)}))
     timings = dict(rec.timings)
@@ -183,6 +214,18 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     return "\n".join(parts)
 
 
+def _viewer(rec: ValidationRecord, directory: str, anchor: str) -> str:
+    """The interactive viewer of a record (:mod:`scenecompiler.report.interactive`), from its values file."""
+    imgs = rec.images or {}
+    try:
+        values = read_values(os.path.join(directory, imgs["values"]))
+    except (OSError, ValueError, KeyError) as e:
+        return f"<p><em>interactive viewer unavailable: {html.escape(str(e))}</em></p>"
+    exr = {k.replace("term_", ""): imgs[k] for k in imgs
+           if k in ("render", "reference", "error") or (k.startswith("term_") and not k.endswith("_png"))}
+    return "<h3>Images</h3>" + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr)
+
+
 def summary_line(records: Sequence[ValidationRecord]) -> str:
     """'2 of 3 PASS, 1 INCOMPLETE' (every status that occurs)."""
     counts = {s: sum(r.status == s for r in records) for s in (PASS, FAIL, INCOMPLETE, ERROR)}
@@ -194,7 +237,7 @@ def render_html(records: Sequence[ValidationRecord], directory: str, *, inline: 
     """The validation page: a summary table, then one section per scene."""
     title = records[0].name if len(records) == 1 else f"{len(records)} scenes"
     out = [f"<!doctype html><html><head><meta charset='utf-8'><title>scenecompiler validation: {html.escape(title)}</title>",
-           f"<style>{CSS}</style></head><body>",
+           f"<style>{CSS}\n{VIEWER_CSS}</style></head><body>",
            f"<h1>Validation: {html.escape(title)}</h1><p>{summary_line(records)}.</p>"]
     rows = []
     for i, r in enumerate(records):
@@ -207,7 +250,7 @@ def render_html(records: Sequence[ValidationRecord], directory: str, *, inline: 
                "<th>render s</th><th>job s</th></tr>" + "".join(rows) + "</table>")
     for i, r in enumerate(records):
         out.append(record_section(r, f"s{i}", directory, inline))
-    out.append("</body></html>")
+    out.append(f"<script>{VIEWER_JS}</script></body></html>")
     return "\n".join(out)
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from ..fsutil import write_bytes_atomically
 from ..mitsuba.render import write_image
 from . import plots
+from .interactive import probe_arrays, values_npz
 
 __all__ = ["write_images", "IMAGES_DIR", "safe_name"]
 
@@ -28,7 +29,9 @@ def safe_name(name: str) -> str:
 
 
 def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: str = "full") -> dict[str, Any]:
-    """Write render, reference and error (EXR and PNG) of ``result`` into ``directory/images``.
+    """Write render, reference and error (EXR and PNG) of ``result`` into ``directory/images``, with
+    ``terms`` each part's render and reference (EXR and PNG, kinds ``term_<part>_render`` ...), and
+    the viewer's float values (``values``, :func:`scenecompiler.report.interactive.probe_arrays`).
 
     ``prefix``: the start of every file name; ``style``: "full" draws the error map as a figure with a
     colour bar, "quick" as a bare colour-mapped PNG (about 50x cheaper, for sweeps; then the map's
@@ -59,6 +62,20 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
         out["error_png_lim"] = lim
     else:
         put("error_png", "error.png", plots.error_map_png(render, reference))
+    terms = getattr(result, "terms", None)
+    pairs = {}
+    if terms is not None:
+        # per-term images (docs/model.md §9): EXRs of the render's and the reference's part, and a PNG each
+        for t, r in terms.render.items():
+            ref = terms.reference[t]
+            pairs[t] = (r, ref)
+            put(f"term_{t}_render", f"{t}_render.exr", array=r)
+            put(f"term_{t}_reference", f"{t}_reference.exr", array=ref)
+            put(f"term_{t}_render_png", f"{t}_render.png", plots.image_png(r))
+            put(f"term_{t}_reference_png", f"{t}_reference.png", plots.image_png(ref))
+    # the float values the interactive viewer embeds (report/interactive.py: exact up to its pixel limit)
+    if style != "quick":   # sweeps show no viewer: no values file per point
+        put("values", "values.npz", values_npz(probe_arrays(render, reference, pairs)))
     if result.global_render is not None:
         put("global_png", "global.png", plots.image_png(result.global_render))
         put("global_error_png", "global_error.png",

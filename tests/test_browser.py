@@ -1,0 +1,135 @@
+"""The interactive report opened in a real browser: Debian's headless Chromium (installed by
+``bash scripts/setup.sh test`` as root), no network.  The page's script must run without console
+messages, and the probe must show the known values at a known pixel (``report.html#probe=x,y``)."""
+from __future__ import annotations
+
+import html
+import os
+import re
+import shutil
+import struct
+import subprocess
+import tempfile
+
+import pytest
+
+from conftest import SCENES
+
+LECTURE = os.path.join(SCENES, "lecture")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--enable-logging=stderr", "--v=0"]
+
+
+@pytest.fixture(scope="module")
+def chromium() -> str:
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.skip("Debian's chromium is not installed: `bash scripts/setup.sh test` installs it as root with apt "
+                    "(apt-get install -y chromium); without root or apt it cannot be installed here")
+    return exe
+
+
+def open_page(exe: str, url: str, *extra: str) -> tuple[str, list[str]]:
+    """(stdout, console lines) of Chromium on ``url`` with a fresh profile."""
+    with tempfile.TemporaryDirectory() as prof:
+        p = subprocess.run([exe, *FLAGS, f"--user-data-dir={prof}", *extra, url], capture_output=True, text=True,
+                           timeout=180)
+    console = [l for l in p.stderr.splitlines() if ":CONSOLE" in l]
+    return p.stdout, console
+
+
+def dump_dom(exe: str, path: str, fragment: str = "") -> tuple[str, list[str]]:
+    return open_page(exe, "file://" + os.path.abspath(path) + fragment, "--dump-dom")
+
+
+def probe_rows(dom: str) -> dict[str, list[float]]:
+    return {k: [float(x) for x in v.split(",")]
+            for k, v in re.findall(r'<tr data-key="([^"]+)" data-values="([-+0-9.e,naNIfity]+)"', dom)}
+
+
+def over_counts(dom: str) -> dict[str, int]:
+    """error canvas key -> its count of pixels over the tolerance (the canvases' data-over)."""
+    out = {}
+    for tag in re.findall(r"<canvas[^>]*data-over[^>]*>", dom):
+        key = re.search(r'data-key="([^"]+)"', tag).group(1)
+        out[key] = int(re.search(r'data-over="(\d+)"', tag).group(1))
+    return out
+
+
+def test_a_script_error_is_seen(chromium, tmp_path):
+    """The console check can fail: a page whose script throws is reported."""
+    bad = tmp_path / "bad.html"
+    bad.write_text("<html><body><script>no_such_function();</script></body></html>")
+    _, console = dump_dom(chromium, str(bad))
+    assert any("no_such_function" in l for l in console)
+
+
+@pytest.fixture(scope="module")
+def ambient_report(variant, tmp_path_factory):
+    from scenecompiler.api import validate_paths
+    d = tmp_path_factory.mktemp("ambient")
+    recs = validate_paths([os.path.join(LECTURE, "01_ambient_only.usda")], report=str(d), terms=True)
+    assert recs[0].status == "PASS"
+    return recs[0], str(d)
+
+
+def test_probe_shows_the_known_value(chromium, ambient_report):
+    rec, d = ambient_report
+    x, y = rec.width // 2, rec.height // 2      # the image centre sees the red ball
+    dom, console = dump_dom(chromium, os.path.join(d, "report.html"), f"#probe={x},{y}")
+    assert console == [], console
+    body = re.search(r"<body[^>]*>", dom).group(0)
+    assert 'data-viewers-ready="1"' in body and "data-js-errors" not in body, body
+    assert re.search(rf'class="probe" data-x="{x}" data-y="{y}"', dom)
+    rows = probe_rows(dom)
+    ka_A = [0.8 * 0.6, 0.1 * 0.6, 0.1 * 0.6]    # I = ka*A: ka (0.8, 0.1, 0.1), DomeLight 0.6 (docs/model.md §2)
+    for key in ("render", "reference", "ambient.render", "ambient.reference"):
+        assert rows[key] == pytest.approx(ka_A, abs=1e-6), key
+    for key in ("diffuse.render", "diffuse.reference", "specular.render", "emission.reference"):
+        assert rows[key] == [0.0, 0.0, 0.0], key
+    # the page's render value is the EXR's float32 pixel, exactly
+    import mitsuba as mi
+    exr = mi.Bitmap(os.path.join(d, rec.images["render"]))
+    import numpy as np
+    assert rows["render"] == [float(v) for v in np.array(exr)[y, x, :3]]
+    # fixed error scale: a PASS shows no pixel over the tolerance in any error panel
+    over = over_counts(dom)
+    assert set(over) == {"render-reference"} | {f"{t}.render-{t}.reference" for t in
+                                                 ("emission", "ambient", "diffuse", "specular")}
+    assert all(v == 0 for v in over.values()), over
+    # worst pixels listed with x and y, metric table with channels as columns, EXR links
+    assert "<th>x</th><th>y</th>" in dom
+    assert "<th>R</th><th>G</th><th>B</th>" in dom and "worst pixel" in dom
+    assert html.escape(rec.images["term_ambient_reference"]) in dom
+
+
+def test_screenshot(chromium, ambient_report, tmp_path):
+    _, d = ambient_report
+    shot = tmp_path / "shot.png"
+    open_page(chromium, "file://" + os.path.join(d, "report.html"), f"--screenshot={shot}", "--window-size=1400,1000")
+    with open(shot, "rb") as f:
+        head = f.read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1400, 1000)
+
+
+def test_wrong_exponent_is_red_in_the_specular_panel_only(chromium, variant, tmp_path, monkeypatch):
+    from scenecompiler.api import validate_paths
+    from scenecompiler.mitsuba import build
+    real = build.material_dict
+
+    def wrong_exponent(m, **kw):
+        out = real(m, **kw)
+        if "exponent" in out:
+            out["exponent"] += 1.0
+        return out
+
+    monkeypatch.setattr(build, "material_dict", wrong_exponent)
+    recs = validate_paths([os.path.join(LECTURE, "04_specular_n5.usda")], report=str(tmp_path), terms=True,
+                          workers=1)
+    assert recs[0].status == "FAIL"
+    dom, console = dump_dom(chromium, str(tmp_path / "report.html"))
+    assert console == [], console
+    over = over_counts(dom)
+    assert over["specular.render-specular.reference"] > 0 and over["render-reference"] > 0
+    assert over["diffuse.render-diffuse.reference"] == 0 and over["ambient.render-ambient.reference"] == 0
