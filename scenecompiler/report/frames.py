@@ -22,7 +22,8 @@ from ..fsutil import write_text_atomically
 from ..jsonio import dumps
 from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
 from . import plots
-from .html import CSS, fmt, img_tag, record_section, report_status, status_html, summary_line
+from .html import (CSS, MAX_VIEWERS, VIEWER_CSS, VIEWER_JS, fmt, img_tag, record_section, report_status, status_html,
+                   summary_line)
 
 __all__ = ["frame_of", "worst_first", "badness", "render_frames_html", "write_frames_report", "FRAME_METRICS"]
 
@@ -83,7 +84,7 @@ def render_frames_html(records: Sequence[ValidationRecord], directory: str) -> s
     names = sorted({r.name.rsplit("@", 1)[0] for r in records})
     title = ", ".join(names)
     out = [f"<!doctype html><html><head><meta charset='utf-8'><title>scenecompiler frames: {html.escape(title)}</title>",
-           f"<style>{CSS}</style></head><body>",
+           f"<style>{CSS}\n{VIEWER_CSS}</style></head><body>",
            f"<h1>Validation over frames: {html.escape(title)}</h1>",
            f"<p>{len(records)} frames: {summary_line(records)}. Status over all frames: {status_html(status)} "
            "(PASS only when every frame passes; the worst frame's status wins).</p>"]
@@ -108,9 +109,9 @@ def render_frames_html(records: Sequence[ValidationRecord], directory: str) -> s
                "<th>result</th><th>max scaled / tol</th><th>max abs</th>"
                "<th>tol</th><th>RMSE</th><th>PSNR</th><th>compile s</th><th>render s</th></tr>"
                + "".join(rows) + "</table>")
-    for i, r in enumerate(ordered):
-        out.append(record_section(r, f"f{i}", directory))
-    out.append("</body></html>")
+    for i, r in enumerate(ordered):   # interactive viewers for the worst frames only
+        out.append(record_section(r, f"f{i}", directory, viewer=i < MAX_VIEWERS))
+    out.append(f"<script>{VIEWER_JS}</script></body></html>")
     return "\n".join(out)
 
 

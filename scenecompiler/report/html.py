@@ -26,7 +26,7 @@ from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
 from .interactive import VIEWER_CSS, VIEWER_JS, read_values, viewer_html
 
 __all__ = ["record_section", "render_html", "write_report", "render_sweep_html", "flatten", "fmt", "status_html",
-           "img_tag", "table_html", "text_html", "page", "CSS", "glance_table"]
+           "img_tag", "table_html", "text_html", "page", "CSS", "glance_table", "MAX_VIEWERS", "VIEWER_CSS", "VIEWER_JS"]
 
 def img_tag(png: bytes, alt: str, width: int | None = None) -> str:
     w = f' width="{width}"' if width else ""
@@ -160,8 +160,14 @@ def _items(title: str, items: Sequence[str]) -> str:
     return f"<h3>{title}</h3><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in items) + "</ul>" if items else ""
 
 
-def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: bool = True) -> str:
-    """One scene's section of the validation page (images read from the files the job wrote)."""
+#: Records per page that get an interactive viewer (each embeds its float images); the rest show PNGs.
+MAX_VIEWERS = 8
+
+
+def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: bool = True,
+                   viewer: bool = True) -> str:
+    """One scene's section of the validation page (images read from the files the job wrote); ``viewer``:
+    the interactive viewer where the record has a values file (the page must hold :data:`VIEWER_JS`)."""
     name = html.escape(rec.name)
     head = f'<section id="{anchor}"><h2>{name} {status_html(rec.status)}</h2>'
     if rec.status == ERROR:
@@ -177,20 +183,22 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     if rec.overrides:
         parts.append("<p>overrides (session layer): " + ", ".join(
             f"<code>{html.escape(str(p))}.{html.escape(str(a))} = {fmt(v)}</code>" for p, a, v in rec.overrides) + "</p>")
-    if imgs.get("values"):
+    viewer = viewer and bool(imgs.get("values"))
+    if viewer:
         parts.append(_viewer(rec, directory, anchor))
+    parts.append('<details><summary>PNG images</summary>' if viewer else "")
     parts.append('<div class="imgs">')
     for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp)"),
                       ("reference_png", f"float64 reference ({rec.reference_kind})"),
-                      ("error_png", "signed error, render \u2212 reference (channel mean)"),
+                      ("error_png", "signed error, render \u2212 reference (channel mean; scale \u00b1tol)"),
                       ("global_png", "path-traced physical render (global illumination)"),
                       ("global_error_png", "what global illumination adds (path \u2212 direct)")):
         if imgs.get(kind):
             parts.append(f"<figure>{file_img(directory, imgs[kind], cap, disp, inline)}"
                          f"<figcaption>{html.escape(cap)}</figcaption></figure>")
-    parts.append("</div>")
+    parts.append("</div>" + ("</details>" if viewer else ""))
     exr = [f'<a href="{html.escape(imgs[k])}">{k}</a>' for k in ("render", "reference", "error") if imgs.get(k)]
-    if exr and not imgs.get("values"):  # (the viewer links every EXR itself)
+    if exr and not viewer:  # (the viewer links every EXR itself)
         parts.append("<p>linear EXR: " + " &middot; ".join(exr) + "</p>")
     rows = [(k, dict(m)) for k, m in rec.metrics.items()]
     rows += [(f"term: {t} ({rec.primary})", dict(m)) for t, m in (rec.term_metrics or {}).items()]
@@ -248,8 +256,11 @@ def render_html(records: Sequence[ValidationRecord], directory: str, *, inline: 
                     f'<td>{fmt(r.timings.get("render"))}</td><td>{fmt(r.job_seconds)}</td></tr>')
     out.append("<table><tr><th>scene</th><th>mode</th><th>result</th><th>max abs</th><th>RMSE</th><th>PSNR</th>"
                "<th>render s</th><th>job s</th></tr>" + "".join(rows) + "</table>")
+    if len(records) > MAX_VIEWERS:
+        out.append(f"<p>Interactive viewers for the first {MAX_VIEWERS} scenes only (each embeds its images' "
+                   "float values); the others show PNGs and link their EXRs.</p>")
     for i, r in enumerate(records):
-        out.append(record_section(r, f"s{i}", directory, inline))
+        out.append(record_section(r, f"s{i}", directory, inline, viewer=i < MAX_VIEWERS))
     out.append(f"<script>{VIEWER_JS}</script></body></html>")
     return "\n".join(out)
 

@@ -35,7 +35,8 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
 
     ``prefix``: the start of every file name; ``style``: "full" draws the error map as a figure with a
     colour bar, "quick" as a bare colour-mapped PNG (about 50x cheaper, for sweeps; then the map's
-    colour scale is returned as ``error_png_lim``).  Returns kind -> path relative to ``directory``.
+    colour scale is returned as ``error_png_lim``), "png" PNGs only (render, reference and terms; no EXR,
+    error map or values: the gallery).  Returns kind -> path relative to ``directory``.
     """
     directory = os.fspath(directory)
     img_dir = os.path.join(directory, IMAGES_DIR)
@@ -43,6 +44,8 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     out: dict[str, Any] = {}
 
     def put(kind: str, name: str, data: bytes | None = None, array: np.ndarray | None = None) -> None:
+        if style == "png" and not name.endswith(".png"):
+            return
         path = os.path.join(img_dir, f"{prefix}_{name}")
         if array is not None:
             write_image(path, np.asarray(array, dtype=np.float32))
@@ -56,12 +59,16 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     put("error", "error.exr", array=np.abs(render.astype(np.float64) - reference))
     put("render_png", "render.png", plots.image_png(render))
     put("reference_png", "reference.png", plots.image_png(reference))
-    if style == "quick":
-        png, lim = plots.error_png_plain(render, reference)
+    tol = getattr(getattr(result, "record", None), "tol", None)   # the error maps' fixed scale
+    if style == "png":
+        pass
+    elif style == "quick":
+        png, lim = plots.error_png_plain(render, reference, lim=tol)
         put("error_png", "error.png", png)
         out["error_png_lim"] = lim
     else:
-        put("error_png", "error.png", plots.error_map_png(render, reference))
+        put("error_png", "error.png", plots.error_map_png(render, reference, f"render - reference (scale \u00b1tol)"
+                                                          if tol else "render - reference", lim=tol))
     terms = getattr(result, "terms", None)
     pairs = {}
     if terms is not None:
@@ -74,7 +81,7 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
             put(f"term_{t}_render_png", f"{t}_render.png", plots.image_png(r))
             put(f"term_{t}_reference_png", f"{t}_reference.png", plots.image_png(ref))
     # the float values the interactive viewer embeds (report/interactive.py: exact up to its pixel limit)
-    if style != "quick":   # sweeps show no viewer: no values file per point
+    if style == "full":   # sweeps and the gallery show no viewer: no values file
         put("values", "values.npz", values_npz(probe_arrays(render, reference, pairs)))
     if result.global_render is not None:
         put("global_png", "global.png", plots.image_png(result.global_render))

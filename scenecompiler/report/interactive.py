@@ -118,7 +118,7 @@ def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Opt
     data = {"w": w, "h": h, "stride": s, "full_w": fw, "full_h": fh, "tol": float(tol), "images": images,
             "rows": rows, "worst": worst}
     note = (f"values embedded for every pixel ({fw}x{fh})" if s == 1 else
-            f"image {fw}x{fh} is over {MAX_PROBE_PIXELS} pixels: embedded every {s}th pixel ({w}x{h}); "
+            f"image {fw}x{fh} is over {MAX_PROBE_PIXELS} pixels: embedded one pixel in {s} along x and y ({w}x{h}); "
             "the probe shows those pixels (full-resolution x, y), the EXRs have every pixel")
     links = " &middot; ".join(f'<a href="{html.escape(p)}">{html.escape(k)}</a>' for k, p in (exr or {}).items())
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")

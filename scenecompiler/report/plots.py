@@ -42,12 +42,16 @@ def image_png(linear: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
-def error_map_png(render: np.ndarray, reference: np.ndarray, title: str = "render - reference") -> bytes:
-    """Signed error heat map (channel mean of render - reference), symmetric colour scale, colour bar."""
+def error_map_png(render: np.ndarray, reference: np.ndarray, title: str = "render - reference",
+                  lim: float | None = None) -> bytes:
+    """Signed error heat map (channel mean of render - reference), symmetric colour scale, colour bar.
+
+    ``lim``: the fixed scale -lim .. +lim (a validation passes its tolerance, so a PASS far inside it is
+    white, never a self-scaled saturated floor); None: scaled to the largest error (Monte Carlo maps)."""
     plt = _plt()
     err = np.nan_to_num(np.asarray(render, np.float64) - np.asarray(reference, np.float64), nan=0.0,
                         posinf=1e30, neginf=-1e30).mean(axis=-1)
-    lim = float(np.max(np.abs(err))) or 1e-12
+    lim = (float(np.max(np.abs(err))) or 1e-12) if lim is None or not lim > 0 else float(lim)
     h, w = err.shape
     fig, ax = plt.subplots(figsize=(4.2, 4.2 * h / w + 0.3), dpi=100)
     im = ax.imshow(err, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest")
@@ -128,16 +132,17 @@ def param_plot_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]]
     return _fig_png(fig)
 
 
-def error_png_plain(render: np.ndarray, reference: np.ndarray) -> tuple[bytes, float]:
+def error_png_plain(render: np.ndarray, reference: np.ndarray, lim: float | None = None) -> tuple[bytes, float]:
     """The signed error map of :func:`error_map_png` as a bare colour-mapped PNG (no axes, no colour bar).
 
     One pixel per pixel, RdBu_r on [-lim, lim]; returns (PNG bytes, lim) so a page
-    can state the scale.  About 50x cheaper than the figure: for sweeps of many points.
+    can state the scale.  About 50x cheaper than the figure: for sweeps of many points.  ``lim``: a fixed
+    scale (the tolerance), as in :func:`error_map_png`.
     """
     plt = _plt()
     err = np.nan_to_num(np.asarray(render, np.float64) - np.asarray(reference, np.float64), nan=0.0,
                         posinf=1e30, neginf=-1e30).mean(axis=-1)
-    lim = float(np.max(np.abs(err))) or 1e-12
+    lim = (float(np.max(np.abs(err))) or 1e-12) if lim is None or not lim > 0 else float(lim)
     buf = io.BytesIO()
     plt.imsave(buf, err, cmap="RdBu_r", vmin=-lim, vmax=lim, format="png")
     return buf.getvalue(), lim
