@@ -30,6 +30,12 @@ Mitsuba's ``direct`` light by light.
  * - emission
    - |bool|
    - Add Le of the area emitters camera rays hit. (Default: |true|)
+ * - terms
+   - |bool|
+   - Add the channels emission.R/G/B (Le), diffuse.R/G/B and specular.R/G/B: the sum above with
+     the BSDF evaluated for its diffuse lobe only (``BSDFContext.type_mask`` DiffuseReflection)
+     and for its glossy lobe only (docs/model.md §9); 0 on misses. Traced only when |true|.
+     (Default: |false|)
 
 RGB variants only; other emitters (area, environment) are not summed.
 """
@@ -97,10 +103,14 @@ def _make_class() -> type:
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
             self.emission = bool(props["emission"]) if "emission" in props else True
+            self.terms = bool(props["terms"]) if "terms" in props else False
             self._state = _State()
 
         def to_string(self) -> str:
-            return f"PhongDirectIntegrator[emission={self.emission}]"
+            return f"PhongDirectIntegrator[emission={self.emission}, terms={self.terms}]"
+
+        def aov_names(self) -> list[str]:
+            return [f"{t}.{c}" for t in ("emission", "diffuse", "specular") for c in "RGB"] if self.terms else []
 
         def _groups(self, scene) -> list:
             lights = [e for e in scene.emitters()
@@ -122,7 +132,7 @@ def _make_class() -> type:
             return groups
 
         def _term(self, scene, si, key: GroupKey, rec, active):
-            """f (wi.N) Li V for one light (docs/model.md §3)."""
+            """f (wi.N) Li V for one light (docs/model.md §3); with ``terms`` (term, diffuse, specular)."""
             N = si.sh_frame.n
             if key.kind == "directional":
                 L = -rec.get("dir", mi.Vector3f)
@@ -153,32 +163,53 @@ def _make_class() -> type:
                 lit = active & ~(blocked & act)
             else:
                 lit = active and not (blocked and act)
-            return dr.select(lit, contrib, 0.0)
+            if not self.terms:
+                return dr.select(lit, contrib, 0.0)
+            parts = []
+            for lobe in (mi.BSDFFlags.DiffuseReflection, mi.BSDFFlags.GlossyReflection):
+                c = mi.BSDFContext()
+                c.type_mask = lobe   # the one lobe (docs/model.md §9)
+                parts.append(dr.select(lit, mi.Color3f(bsdf.eval(c, si, si.to_local(L), active)) * Li, 0.0))
+            return (dr.select(lit, contrib, 0.0), *parts)
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
             jit = dr.is_jit_v(mi.Float)
             if len(scene.shapes()) == 0:
-                return mi.Spectrum(0.0), mi.Bool(False), []
+                return mi.Spectrum(0.0), mi.Bool(False), [mi.Float(0.0)] * len(self.aov_names())
             si = scene.ray_intersect(ray, active)
             valid = si.is_valid() & active
             if not jit and not valid:
-                return mi.Spectrum(0.0), False, []
+                return mi.Spectrum(0.0), False, [0.0] * len(self.aov_names())
             result = dr.zeros(mi.Color3f)
+            le = None
             if self.emission and any(mi.has_flag(e.flags(), mi.EmitterFlags.Surface) for e in scene.emitters()):
-                result += mi.Color3f(si.emitter(scene).eval(si, valid))
+                le = mi.Color3f(si.emitter(scene).eval(si, valid))
+                result = result + le
+            # the total, and with terms the diffuse and specular sums (docs/model.md §9)
+            acc = (result,)
+            if self.terms:
+                acc += (dr.zeros(mi.Color3f, dr.width(valid)) if jit else dr.zeros(mi.Color3f),) * 2
             for dg in self._groups(scene):
                 if not jit:
                     for i in range(dg.count):
-                        result = result + self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                        acc = tuple(a + x for a, x in zip(acc, t if self.terms else (t,)))
                     continue
 
-                def body(i, acc, dg=dg):
-                    return i + 1, acc + self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                def body(i, *acc, dg=dg):
+                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                    return (i + 1, *(a + x for a, x in zip(acc, t if self.terms else (t,))))
                 end = dr.select(valid, dg.count, 0)
-                _, result = dr.while_loop(state=(dr.zeros(mi.UInt32, dr.width(valid)), result),
-                                          cond=lambda i, acc, end=end: i < end, body=body,
-                                          labels=("i", "L"), label="phong_direct_lights")
-            return mi.Spectrum(dr.select(valid, result, 0.0)), valid, []
+                _, *acc = dr.while_loop(state=(dr.zeros(mi.UInt32, dr.width(valid)), *acc),
+                                        cond=lambda i, *acc, end=end: i < end, body=body,
+                                        labels=("i", "L", "L_diffuse", "L_specular")[:1 + len(acc)],
+                                        label="phong_direct_lights")
+            aovs = []
+            if self.terms:
+                for t in (le if le is not None else dr.zeros(mi.Color3f), acc[1], acc[2]):
+                    t = dr.select(valid, t, 0.0)
+                    aovs += [t[0], t[1], t[2]]
+            return mi.Spectrum(dr.select(valid, acc[0], 0.0)), valid, aovs
 
     return PhongDirectIntegrator
 

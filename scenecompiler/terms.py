@@ -1,6 +1,7 @@
 """Per-term validation: the parts of the classic model, rendered and referenced apart (docs/model.md §9).
 
-- :data:`TERMS` -- the parts (emission, ambient, diffuse, specular), in order.
+- :data:`TERMS` -- the parts (classic: emission, ambient, diffuse, specular; physical: emission,
+  diffuse, specular of the delta lights, rendered by ``phong_direct``), in order.
 - :func:`term_metrics` -- each part of the render against the same part of the float64 reference,
   with :func:`scenecompiler.compare.compare` as the total is: part -> metrics dict.
 - :class:`TermImages` -- what a validation with ``terms`` keeps: part -> (render, reference).
@@ -34,15 +35,16 @@ class TermImages:
 
 
 def terms_supported(mode: str, spp: int) -> bool:
-    """Parts are compared in classic mode at 1 spp (the AOV reference's hit points)."""
-    return mode == "classic" and spp == 1
+    """Parts are compared at 1 spp (the AOV reference's hit points): classic ``phong_local`` and the
+    physical ``phong_direct`` render (emission, diffuse, specular of the delta lights)."""
+    return mode in ("classic", "physical") and spp == 1
 
 
 def term_metrics(render: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray],
                  tol: float) -> dict[str, dict]:
     """part -> the metrics of the render's part against the reference's (the total's metrics, per part)."""
     out: dict[str, dict] = {}
-    for t in TERMS:
+    for t in TERMS + ("extended",):
         if t in render and t in reference:
             m = compare(render[t], reference[t], tol=tol).to_dict()
             m["max_scaled_error"] = scaled_error(render[t], reference[t])

@@ -78,7 +78,7 @@ class ValidateOptions:
     silhouette_fraction: float = SILHOUETTE_FRACTION
     headlight: bool = False
     shadow_fraction: float = VISIBILITY_FRACTION
-    terms: bool = False   # per-term images and metrics (docs/model.md §9; classic, 1 spp)
+    terms: bool = False   # per-term images and metrics (docs/model.md §9; 1 spp)
 
 
 @dataclass(frozen=True)
@@ -173,7 +173,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     integrator = "phong_local" if mode == "classic" else "direct"
     want_terms = options.terms and terms_supported(mode, spp)
     if options.terms and not want_terms:
-        notes.append("per-term images: modelled for classic mode at 1 spp only (docs/model.md §9): not compared")
+        notes.append("per-term images: compared at 1 spp only (docs/model.md §9): not compared")
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed, terms=want_terms)
     if mode == "physical" or not scene.shapes or want_terms:
         live = None  # per-light scenes, or render_scene's background-only path: built at every frame
@@ -212,7 +212,8 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     t_images = t_metrics = None
     if want_terms:
-        t_images = TermImages(render={k: res.aovs[k] for k in ref_parts if k in res.aovs}, reference=ref_parts)
+        common = [k for k in ref_parts if k in res.aovs]
+        t_images = TermImages(render={k: res.aovs[k] for k in common}, reference={k: ref_parts[k] for k in common})
         t_metrics = term_metrics(t_images.render, t_images.reference, tol)
     g_render = g_direct = g_metrics = None
     if options.global_:

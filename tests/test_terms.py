@@ -119,10 +119,39 @@ def test_terms_outside_classic_are_a_note(variant):
     assert any("per-term images" in n for n in res.notes)
 
 
-def test_reference_terms_physical_mode_is_refused():
-    from scenecompiler.errors import SceneError
-    from scenecompiler.load import load_scene
-    from scenecompiler.reference import shade_points
-    scene = load_scene(os.path.join(LECTURE, "14_physical.usda"))
-    with pytest.raises(SceneError, match="classic mode only"):
-        shade_points(scene, np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), np.zeros(1, int), terms=True)
+def test_physical_terms_from_phong_direct(variant):
+    """Physical mode: phong_direct's emission, diffuse and specular AOVs against the reference's parts."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    res = validate_scene(os.path.join(LECTURE, "14_physical.usda"), ValidateOptions(terms=True, analytic=False))
+    assert res.status == "PASS" and res.integrator.startswith("phong_direct")
+    assert set(res.term_metrics) == {"emission", "diffuse", "specular"}
+    for t, m in res.term_metrics.items():
+        assert m["max_abs"] <= res.tol, (t, m["max_abs"])
+    ren, ref = res.terms.render, res.terms.reference
+    assert ref["diffuse"].max() > 0.05 and ref["specular"].max() > 1e-3
+    np.testing.assert_allclose(sum(ref.values()), res.reference, atol=1e-12)     # physical: no clamp
+    np.testing.assert_allclose(sum(ren.values()), res.render, atol=1e-5)
+
+
+def test_phong_direct_term_code_only_when_asked(variant):
+    import drjit as dr
+    import mitsuba as mi
+    if not variant.startswith(("llvm", "cuda")):
+        pytest.skip("kernel history needs a JIT variant")
+
+    def ops(terms):
+        d = _scene(False)
+        d["integrator"] = {"type": "phong_direct", **({"terms": True} if terms else {})}
+        sc = mi.load_dict(d)
+        dr.kernel_history()
+        img = np.array(mi.render(sc))
+        dr.sync_thread()
+        return img, max(k["operation_count"] for k in dr.kernel_history([dr.KernelType.JIT]))
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        (a, off), (b, on) = ops(False), ops(True)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert on > off and a.shape[-1] == 3 and b.shape[-1] == 12
+    assert np.array_equal(a, b[..., :3])

@@ -404,6 +404,8 @@ def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
             d["terms"] = True
         return d
     d = {"type": name}
+    if name == "phong_direct" and opts.terms:
+        d["terms"] = True
     if name in ("path", "prb", "prb_basic", "volpath", "prb_projective") and opts.max_depth != -1:
         d["max_depth"] = int(opts.max_depth)
     if name == "direct":

@@ -25,7 +25,7 @@ from ..model import Scene
 from . import area
 from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, triangle_budget_check
-from .shading import TERMS, shade
+from .shading import PHYSICAL_TERMS, TERMS, shade
 
 #: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
 #: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
@@ -132,8 +132,8 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     position/normal are ignored and may be NaN).  mode as in
     :func:`reference_image`.  uvs: (..., 2) texture coordinates (e.g. the
     ``aov`` integrator's ``uv`` channels), needed at hits on textured
-    materials.  Returns (..., 3) float64.  terms (classic mode, docs/model.md §9): a dict of
-    (..., 3) images instead, ``total`` and each of :data:`.shading.TERMS` (0 at misses).
+    materials.  Returns (..., 3) float64.  terms (docs/model.md §9): a dict of (..., 3) images instead,
+    ``total`` and each part (:func:`.shading.shade`; 0 at misses).
     """
     mode = _mode(scene, mode)
     P = np.asarray(positions, np.float64)
@@ -167,11 +167,10 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
         if UV.shape != lead + (2,):
             raise SceneError(f"uvs {UV.shape} must be (..., 2) matching positions {lead}")
         UV = UV.reshape(-1, 2)
-    if terms and mode != "classic":
-        raise SceneError("per-term reference images are modelled for classic mode only (docs/model.md §9)")
     out = np.empty((P.shape[0], 3))
     out[:] = np.asarray(scene.light_model.background, np.float64)
-    parts = {k: np.zeros((P.shape[0], 3)) for k in TERMS} if terms else {}
+    names = (TERMS if mode == "classic" else PHYSICAL_TERMS + (("extended",) if area.sources(scene) else ()))
+    parts = {k: np.zeros((P.shape[0], 3)) for k in names} if terms else {}
     hit = np.nonzero(mat >= 0)[0]
     if hit.size:
 
@@ -182,7 +181,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
                         max_tests=max_tests, uvs=None if UV is None else UV[sel], terms=terms)
             if terms:
                 out[sel] = res["total"]
-                for k in TERMS:
+                for k in names:
                     parts[k][sel] = res[k]
             else:
                 out[sel] = res

@@ -247,10 +247,12 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     coordinates, needed where a point's material is textured.  with_error: return
     (colour, error estimate) where the error is the quadrature estimate of the extended
     sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order.
-    terms (classic mode, docs/model.md §9): return a dict instead: ``total`` (the colour) and the
-    unclamped parts :data:`TERMS` (K, 3): ``emission`` e, ``ambient`` ka*A + sum_i att_i spot_i ka Ca_i,
+    terms (docs/model.md §9): return a dict instead: ``total`` (the colour) and its parts (K, 3).
+    Classic, :data:`TERMS`, unclamped: ``emission`` e, ``ambient`` ka*A + sum_i att_i spot_i ka Ca_i,
     ``diffuse`` sum_i att_i spot_i Cd_i kd (L_i.N) and ``specular`` sum_i att_i spot_i Cs_i ks S_i
-    (both only where lit); with_error then adds ``error``.
+    (both only where lit).  Physical, :data:`PHYSICAL_TERMS`: ``emission`` (e where seen), ``diffuse``
+    sum_i kd/pi (wi.N) Li_i V_i, ``specular`` the lobe's part of the same sum, and ``extended`` (the
+    area lights, DistantLight cones and dome) when the scene has one.  with_error adds ``error``.
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -271,15 +273,17 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     m.apply_textures(uvs)
     mode = scene.light_model.mode if mode is None else mode
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
-    if terms and mode != "classic":
-        raise SceneError("per-term reference images are modelled for classic mode only (docs/model.md §9)")
     if mode == "classic":
         out = _classic(scene, P, N, m, eps, max_tests, terms)
         if terms:
             return {**out, "error": np.zeros_like(out["total"])} if with_error else out
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
-        out, err = _physical(scene, P, N, m, eps, max_tests, order)
+        parts: Optional[dict] = {} if terms else None
+        out, err = _physical(scene, P, N, m, eps, max_tests, order, parts)
+        if terms:
+            res = {"total": out, **parts}
+            return {**res, "error": err} if with_error else res
         return (out, err) if with_error else out
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
@@ -304,6 +308,8 @@ _BOUNDED = ("linear", "quadratic", "smooth")
 
 #: The parts of the classic model a ``terms`` reference returns (docs/model.md §9), in order.
 TERMS = ("emission", "ambient", "diffuse", "specular")
+#: The parts of the physical model's delta-light direct lighting (docs/model.md §9), in order.
+PHYSICAL_TERMS = ("emission", "diffuse", "specular")
 
 
 def _clean(x: np.ndarray) -> np.ndarray:
@@ -454,7 +460,9 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
-              order: Optional[int] = None) -> tuple[np.ndarray, np.ndarray]:
+              order: Optional[int] = None, parts: Optional[dict] = None) -> tuple[np.ndarray, np.ndarray]:
+    """L_o and its error estimate; ``parts`` (a dict, filled in): the terms of docs/model.md §9
+    (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources)."""
     lm = scene.light_model
     srcs = area.sources(scene)
     extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
@@ -464,6 +472,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         N = np.where(front[:, None], N, -N)
         front = np.ones_like(front)
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
+    if parts is not None:
+        parts.update(emission=Lo.copy(), diffuse=np.zeros(P.shape), specular=np.zeros(P.shape))
     kd, ks = energy_scaled(m.kd, m.ks)
     specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
@@ -491,13 +501,22 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
                 H = wi + wo
                 hn = np.sqrt(_dot(H, H))
                 base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
-            f = f + ks * (norm * _powered(base, m.n))[:, None]
+            sf = ks * (norm * _powered(base, m.n))[:, None]
+            f = f + sf
         term = f * (cos_i * active)[:, None] * C
         Lo += _scale(factor, term)
+        if parts is not None:
+            # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
+            dterm = _scale(factor, np.broadcast_to(kd / math.pi, P.shape) * (cos_i * active)[:, None] * C)
+            parts["diffuse"] += dterm
+            if specular:
+                parts["specular"] += _scale(factor, sf * (cos_i * active)[:, None] * C)
     err = np.zeros_like(Lo)
     if srcs:
         sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
         add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
                                srcs=srcs)
         Lo = Lo + add
+        if parts is not None:
+            parts["extended"] = add
     return Lo, err
