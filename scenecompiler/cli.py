@@ -80,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="add a path-traced physical render: what global illumination adds")
     sp.add_argument("--terms", action="store_true", help="per-term images and metrics: emission, ambient, "
                     "diffuse, specular (1 spp; docs/model.md §9)")
+    sp.add_argument("--per-light", action="store_true", help="one image per light (the first 16), render and "
+                    "reference (1 spp)")
     sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
     sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
     sp.add_argument("--resume", action="store_true", help="skip scenes whose result is already in the report")

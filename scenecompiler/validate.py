@@ -46,7 +46,7 @@ from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, jud
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
-from .terms import TermImages, term_metrics, terms_supported
+from .terms import MAX_PER_LIGHT, TermImages, per_light_images, term_metrics, terms_supported
 
 __all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
 
@@ -79,6 +79,7 @@ class ValidateOptions:
     headlight: bool = False
     shadow_fraction: float = VISIBILITY_FRACTION
     terms: bool = False   # per-term images and metrics (docs/model.md §9; 1 spp)
+    per_light: bool = False   # one image per light, up to terms.MAX_PER_LIGHT (1 spp)
 
 
 @dataclass(frozen=True)
@@ -172,6 +173,11 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     variant = set_variant(options.variant)
     integrator = "phong_local" if mode == "classic" else "direct"
     want_terms = options.terms and terms_supported(mode, spp)
+    want_lights = options.per_light and terms_supported(mode, spp) and bool(scene.lights)
+    if options.per_light and not want_lights:
+        notes.append("per-light images: compared at 1 spp, for a scene with lights (docs/model.md §9): none")
+    if want_lights and len(scene.lights) > MAX_PER_LIGHT:
+        notes.append(f"per-light images: the first {MAX_PER_LIGHT} of {len(scene.lights)} lights only")
     if options.terms and not want_terms:
         notes.append("per-term images: compared at 1 spp only (docs/model.md §9): not compared")
     bopts = BuildOptions(mode=mode, integrator=integrator, spp=spp, seed=options.seed, terms=want_terms)
@@ -214,7 +220,18 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     if want_terms:
         common = [k for k in ref_parts if k in res.aovs]
         t_images = TermImages(render={k: res.aovs[k] for k in common}, reference={k: ref_parts[k] for k in common})
+    if want_lights:
+        t2 = time.perf_counter()
+        render_one = (lambda s: render_per_light(s, replace(bopts, terms=False)).image) if mode == "physical" else \
+            (lambda s: render_scene(s, replace(bopts, terms=False)).image)
+        lights, prims = per_light_images(scene, render_one, lambda s: _aov_reference(s, bopts, mode)[0])
+        t_images = TermImages(render={**(t_images.render if t_images else {}), **lights.render},
+                              reference={**(t_images.reference if t_images else {}), **lights.reference})
+        timings["per_light"] = time.perf_counter() - t2
+    if t_images is not None:
         t_metrics = term_metrics(t_images.render, t_images.reference, tol)
+        for k, prim in (prims.items() if want_lights else ()):
+            t_metrics[k]["light"] = prim
     g_render = g_direct = g_metrics = None
     if options.global_:
         t2 = time.perf_counter()

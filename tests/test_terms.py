@@ -155,3 +155,21 @@ def test_phong_direct_term_code_only_when_asked(variant):
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert on > off and a.shape[-1] == 3 and b.shape[-1] == 12
     assert np.array_equal(a, b[..., :3])
+
+
+def test_per_light_images_add_up_and_name_their_lights(variant):
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    res = validate_scene(os.path.join(LECTURE, "05_multiple_lights.usda"),
+                         ValidateOptions(terms=True, per_light=True, analytic=False))
+    lights = {k: m for k, m in res.term_metrics.items() if k.startswith("light_")}
+    assert sorted(lights) == ["light_1", "light_2", "light_3"]
+    assert {m["light"] for m in lights.values()} == {"/World/Red", "/World/Green", "/World/Blue"}
+    assert all(m["max_abs"] <= res.tol for m in lights.values())
+    ref = res.terms.reference
+    # I = e + ka*A + sum_i (light i's own term): the lights here have no ambient colour Ca
+    tot = ref["emission"] + ref["ambient"] + sum(ref[k] for k in lights)
+    unclamped = np.all(tot <= 1.0, axis=-1)
+    np.testing.assert_allclose(tot[unclamped], res.reference[unclamped], atol=1e-12)
+    for k in lights:   # each light lights the image, and differently
+        assert ref[k].max() > 0.05
+    assert not np.allclose(ref["light_1"], ref["light_2"])

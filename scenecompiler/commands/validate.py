@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
                              width=args.width, height=args.height, camera=args.camera, time=args.time,
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,
                              scheduler=args.scheduler, resume=args.resume, headlight=args.headlight,
-                             terms=args.terms)
+                             terms=args.terms, per_light=args.per_light)
     for r in records:
         if r.status == ERROR:
             print(f"scenecompiler: error: {r.error}", file=sys.stderr)
@@ -58,7 +58,7 @@ def _validate_frames(args: argparse.Namespace) -> int:
     from ..validate import ValidateOptions
     opts = ValidateOptions(mode=args.mode, spp=args.spp, tol=args.tol, variant=args.variant or "auto",
                            width=args.width, height=args.height, camera=args.camera, global_=args.global_,
-                           headlight=args.headlight, terms=args.terms)
+                           headlight=args.headlight, terms=args.terms, per_light=args.per_light)
     records = validate_frames(args.scenes, args.frames, opts, report=args.report, workers=args.workers,
                               scheduler=args.scheduler, resume=args.resume)
     for r in records:

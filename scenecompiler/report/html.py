@@ -201,7 +201,8 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     if exr and not viewer:  # (the viewer links every EXR itself)
         parts.append("<p>linear EXR: " + " &middot; ".join(exr) + "</p>")
     rows = [(k, dict(m)) for k, m in rec.metrics.items()]
-    rows += [(f"term: {t} ({rec.primary})", dict(m)) for t, m in (rec.term_metrics or {}).items()]
+    rows += [(f"{'light ' + m['light'] if m.get('light') else 'term: ' + t} ({rec.primary})", dict(m))
+             for t, m in (rec.term_metrics or {}).items()]
     parts.append("<h3>Metrics</h3>" + glance_table(rows, float(rec.tol or 0.0))
                  + "<details><summary>every metric</summary>" + metrics_table(dict(rec.metrics))
                  + (metrics_table({f"term {t}": dict(m) for t, m in rec.term_metrics.items()}) if rec.term_metrics else "")
@@ -231,7 +232,8 @@ def _viewer(rec: ValidationRecord, directory: str, anchor: str) -> str:
         return f"<p><em>interactive viewer unavailable: {html.escape(str(e))}</em></p>"
     exr = {k.replace("term_", ""): imgs[k] for k in imgs
            if k in ("render", "reference", "error") or (k.startswith("term_") and not k.endswith("_png"))}
-    return "<h3>Images</h3>" + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr)
+    labels = {t: f"{t}: {m['light']}" for t, m in (rec.term_metrics or {}).items() if m.get("light")}
+    return "<h3>Images</h3>" + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr, labels)
 
 
 def summary_line(records: Sequence[ValidationRecord]) -> str:

@@ -98,9 +98,11 @@ _TERM_LABEL = {"emission": "emission e", "ambient": "ambient ka*A + \u03a3 ka*Ca
                "specular": "specular \u03a3 Cs*ks*S"}
 
 
-def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Optional[Mapping[str, str]] = None) -> str:
+def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Optional[Mapping[str, str]] = None,
+                labels: Optional[Mapping[str, str]] = None) -> str:
     """One viewer (a ``div.viewer``) for the arrays of :func:`probe_arrays`; ``exr``: label -> relative
-    path of the linear EXR files, linked beside it."""
+    path of the linear EXR files, linked beside it; ``labels``: part -> its row label (e.g. a light's prim)."""
+    labels = {**_TERM_LABEL, **(labels or {})}
     s, fw, fh = (int(v) for v in values["stride"])
     img = values["render"]
     h, w = img.shape[:2]
@@ -113,7 +115,7 @@ def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Opt
             images.append({"key": f"{t}.render", "label": f"{t} (render)", "b64": _b64(values[k])})
             images.append({"key": f"{t}.reference", "label": f"{t} (reference)",
                            "b64": _b64(values[f"term:{t}:reference"])})
-            rows.append([_TERM_LABEL.get(t, t), f"{t}.render", f"{t}.reference", t])
+            rows.append([labels.get(t, t), f"{t}.render", f"{t}.reference", t])
     worst = [[int(x), int(y), float(e)] for x, y, e in np.asarray(values["worst"])]
     data = {"w": w, "h": h, "stride": s, "full_w": fw, "full_h": fh, "tol": float(tol), "images": images,
             "rows": rows, "worst": worst}
