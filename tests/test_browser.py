@@ -133,3 +133,17 @@ def test_wrong_exponent_is_red_in_the_specular_panel_only(chromium, variant, tmp
     over = over_counts(dom)
     assert over["specular.render-specular.reference"] > 0 and over["render-reference"] > 0
     assert over["diffuse.render-diffuse.reference"] == 0 and over["ambient.render-ambient.reference"] == 0
+
+
+def test_fragment_sets_zoom_exposure_and_flip(chromium, ambient_report):
+    rec, d = ambient_report
+    x, y = rec.width // 2, rec.height // 2
+    dom, console = dump_dom(chromium, os.path.join(d, "report.html"), f"#probe={x},{y}&zoom=4&ev=2&flip")
+    assert console == [], console
+    assert "A/B flip: showing B = reference" in dom
+    z, vx, vy, ev = (float(v) for v in re.search(r'data-view="([^"]+)"', dom).group(1).split(","))
+    assert (z, ev) == (4.0, 2.0)
+    assert vx == pytest.approx(x - rec.width / 8) and vy == pytest.approx(y - rec.height / 8)
+    assert '<span class="evv">2</span>' in dom
+    # the probe reads linear values: exposure changes the display only
+    assert probe_rows(dom)["render"] == pytest.approx([0.48, 0.06, 0.06], abs=1e-6)

@@ -109,6 +109,8 @@ def render_frames_html(records: Sequence[ValidationRecord], directory: str) -> s
                "<th>result</th><th>max scaled / tol</th><th>max abs</th>"
                "<th>tol</th><th>RMSE</th><th>PSNR</th><th>compile s</th><th>render s</th></tr>"
                + "".join(rows) + "</table>")
+    if len(ordered) > MAX_VIEWERS:
+        out.append(f"<p>Interactive viewers for the {MAX_VIEWERS} worst frames only; the others show PNGs.</p>")
     for i, r in enumerate(ordered):   # interactive viewers for the worst frames only
         out.append(record_section(r, f"f{i}", directory, viewer=i < MAX_VIEWERS))
     out.append(f"<script>{VIEWER_JS}</script></body></html>")

@@ -21,7 +21,9 @@ logarithmic scale: black below 1e-3 tol, dark blue to cyan up to tol, yellow to 
 (docs/model.md §5 defines the tolerance).  The probe's results are also written into the DOM
 (``.probe`` with ``data-x``, ``data-y``, and one ``tr[data-key]`` per image with ``data-values``; each
 error canvas carries ``data-over``, its count of pixels over the tolerance),
-and ``report.html#probe=x,y`` probes pixel (x, y) on load, which the browser tests read.
+and ``report.html#probe=x,y`` probes pixel (x, y) on load (``&zoom=z``, ``&ev=e``, ``&flip`` set the
+zoom about it, the exposure and the flip; the viewer's ``data-view`` says zoom, x, y, EV), which the
+browser tests read.
 """
 from __future__ import annotations
 
@@ -168,7 +170,7 @@ function fmt(v){return v===0?"0":Math.abs(v)>=1e5||Math.abs(v)<1e-3?v.toExponent
 function Viewer(root){
   var d=JSON.parse(root.querySelector(".vdata").textContent),w=d.w,h=d.h,self=this;
   var img={};d.images.forEach(function(m){img[m.key]={label:m.label,v:f32(m.b64)};});
-  var view={z:1,x:0,y:0},ev=0,flipB=false,pinned=null;
+  var view={z:1,x:0,y:0},ev=0,flipB=false,pinned=null,cur=null;
   var panels=[];var grid=root.querySelector(".vgrid");
   function panel(kind,a,b,label){
     var fig=document.createElement("figure"),c=document.createElement("canvas"),cap=document.createElement("figcaption");
@@ -187,8 +189,11 @@ function Viewer(root){
       if(p.kind==="flip")p.cap.textContent="A/B flip: showing "+(flipB?"B = reference":"A = render");}
     ctx.putImageData(id,0,0);}
   function draw(p){var ctx=p.c.getContext("2d");ctx.setTransform(1,0,0,1,0,0);ctx.fillStyle="#000";ctx.fillRect(0,0,p.c.width,p.c.height);
-    ctx.imageSmoothingEnabled=false;var s=p.sc*view.z;ctx.setTransform(s,0,0,s,-view.x*s,-view.y*s);ctx.drawImage(p.off,0,0);}
+    ctx.imageSmoothingEnabled=false;var s=p.sc*view.z;ctx.setTransform(s,0,0,s,-view.x*s,-view.y*s);ctx.drawImage(p.off,0,0);
+    if(cur){ctx.setTransform(1,0,0,1,0,0);ctx.strokeStyle=pinned?"#ff00ff":"#ffffff";ctx.lineWidth=1; // the probed pixel, on every panel
+      ctx.strokeRect(Math.round((cur[0]-view.x)*s)-1.5,Math.round((cur[1]-view.y)*s)-1.5,Math.max(s,1)+3,Math.max(s,1)+3);}}
   function redraw(refill){panels.forEach(function(p){if(refill===true||refill===p.kind)fill(p);draw(p);});}
+  this.redrawAll=function(){redraw(true);};
   function toPix(p,ev_){var r=p.c.getBoundingClientRect();var s=p.sc*view.z;
     return [view.x+(ev_.clientX-r.left)/s,view.y+(ev_.clientY-r.top)/s];}
   function hook(p){var drag=null;
@@ -202,6 +207,7 @@ function Viewer(root){
       if(pinned)return;var q=toPix(p,e);probe(Math.floor(q[0]),Math.floor(q[1]));});}
   function clampView(){var m=w-w/view.z,n=h-h/view.z;view.x=Math.min(Math.max(view.x,0),m);view.y=Math.min(Math.max(view.y,0),n);}
   function probe(px,py){if(px<0||py<0||px>=w||py>=h)return;var i=3*(py*w+px),pr=root.querySelector(".probe");
+    cur=[px,py];redraw(false);
     var fx=px*d.stride,fy=py*d.stride;pr.setAttribute("data-x",fx);pr.setAttribute("data-y",fy);
     var t="<p>pixel x = "+fx+", y = "+fy+(d.stride>1?" (embedded pixel "+px+", "+py+")":"")+(pinned?" &mdash; pinned, click again to move":"")+"</p><table><tr><th>image</th><th>R</th><th>G</th><th>B</th></tr>";
     function row(key,label,v){t+='<tr data-key="'+key+'" data-values="'+v.join(",")+'"><td>'+label+"</td>"+v.map(function(x){return "<td>"+fmt(x)+"</td>";}).join("")+"</tr>";}
@@ -225,12 +231,20 @@ function Viewer(root){
   root.querySelector(".flip").addEventListener("click",flip);
   root.querySelector(".reset").addEventListener("click",function(){view={z:1,x:0,y:0};redraw(false);});
   var timer=null;root.querySelector(".autoflip").addEventListener("change",function(e){if(timer){clearInterval(timer);timer=null;}if(e.target.checked)timer=setInterval(flip,700);});
-  this.flip=flip;redraw(true);}
+  this.flip=flip;
+  this.setView=function(z,fx,fy,e){if(e!==null){ev=e;evIn.value=e;evv.textContent=e;}
+    if(z){view.z=z;view.x=fx/d.stride-w/(2*z);view.y=fy/d.stride-h/(2*z);clampView();}
+    root.setAttribute("data-view",[view.z,view.x,view.y,ev].join(","));};
+  redraw(true);}
 var viewers=[];
 window.addEventListener("keydown",function(e){if(e.key==="f"&&viewers.length)viewers.forEach(function(v){v.flip();});});
 document.querySelectorAll(".viewer").forEach(function(r){viewers.push(new Viewer(r));});
 var m=/probe=(\d+),(\d+)/.exec(location.hash);
-if(m)viewers.forEach(function(v){v.probeFull(+m[1],+m[2]);});
+// the fragment sets the state a person would reach by hand (the browser tests use it):
+// #probe=x,y&zoom=z&ev=e&flip  (zoom centred on the probed pixel)
+var hz=/zoom=([\d.]+)/.exec(location.hash),he=/ev=(-?[\d.]+)/.exec(location.hash);
+viewers.forEach(function(v){if(hz||he)v.setView(hz?+hz[1]:0,m?+m[1]:0,m?+m[2]:0,he?+he[1]:null);
+  if(/flip/.test(location.hash))v.flip();if(he||hz)v.redrawAll();if(m)v.probeFull(+m[1],+m[2]);});
 document.body.setAttribute("data-viewers-ready",String(viewers.length));
 })();
 """
