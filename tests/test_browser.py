@@ -98,6 +98,10 @@ def test_probe_shows_the_known_value(chromium, ambient_report):
     assert set(over) == {"render-reference"} | {f"{t}.render-{t}.reference" for t in
                                                  ("emission", "ambient", "diffuse", "specular")}
     assert all(v == 0 for v in over.values()), over
+    # self-contained: nothing is fetched (no http(s) source, link or import in the page)
+    with open(os.path.join(d, "report.html"), encoding="utf-8") as f:
+        page = f.read()
+    assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//|@import|fetch\(|XMLHttpRequest""", page)
     # worst pixels listed with x and y, metric table with channels as columns, EXR links
     assert "<th>x</th><th>y</th>" in dom
     assert "<th>R</th><th>G</th><th>B</th>" in dom and "worst pixel" in dom
