@@ -238,7 +238,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
           uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None,
-          signed_error: bool = False):
+          signed_error: bool = False, terms: bool = False):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
@@ -248,6 +248,12 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     (colour, error estimate) where the error is the quadrature estimate of the extended
     sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order;
     signed_error: the signed refinement I_2n - I_n instead of its absolute value (:func:`.area.direct`).
+    terms (docs/model.md §9): return a dict instead: ``total`` (the colour) and its parts (K, 3).
+    Classic, :data:`TERMS`, unclamped: ``emission`` e, ``ambient`` ka*A + sum_i att_i spot_i ka Ca_i,
+    ``diffuse`` sum_i att_i spot_i Cd_i kd (L_i.N) and ``specular`` sum_i att_i spot_i Cs_i ks S_i
+    (both only where lit).  Physical, :data:`PHYSICAL_TERMS`: ``emission`` (e where seen), ``diffuse``
+    sum_i kd/pi (wi.N) Li_i V_i, ``specular`` the lobe's part of the same sum, and ``extended`` (the
+    area lights, DistantLight cones and dome) when the scene has one.  with_error adds ``error``.
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -269,10 +275,16 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     mode = scene.light_model.mode if mode is None else mode
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     if mode == "classic":
-        out = _classic(scene, P, N, m, eps, max_tests)
+        out = _classic(scene, P, N, m, eps, max_tests, terms)
+        if terms:
+            return {**out, "error": np.zeros_like(out["total"])} if with_error else out
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
-        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error)
+        parts: Optional[dict] = {} if terms else None
+        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts)
+        if terms:
+            res = {"total": out, **parts}
+            return {**res, "error": err} if with_error else res
         return (out, err) if with_error else out
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
@@ -295,7 +307,18 @@ CLASSIC_CULLING = True
 _BOUNDED = ("linear", "quadratic", "smooth")
 
 
-def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int) -> np.ndarray:
+#: The parts of the classic model a ``terms`` reference returns (docs/model.md §9), in order.
+TERMS = ("emission", "ambient", "diffuse", "specular")
+#: The parts of the physical model's delta-light direct lighting (docs/model.md §9), in order.
+PHYSICAL_TERMS = ("emission", "diffuse", "specular")
+
+
+def _clean(x: np.ndarray) -> np.ndarray:
+    """The unclamped guard of docs/model.md §7: NaN -> 0, then [0, float32 max]."""
+    return np.clip(np.where(np.isnan(x), 0.0, x), 0.0, FLOAT32_MAX)
+
+
+def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int, terms: bool = False):
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
     if lm.two_sided:
@@ -414,7 +437,16 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
         if pending_rays >= _SHADOW_BATCH or not lm.shadows:
             flush()
     flush()
+    parts = {}
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
+        if terms:
+            # the same products as the sum below, kept apart (docs/model.md §9)
+            parts["emission"] = m.e.copy()
+            parts["ambient"] = m.ka * np.asarray(lm.ambient, np.float64) + (m.ka * A if A is not None else 0.0)
+            parts["diffuse"] = m.kd * D
+            parts["specular"] = np.zeros(P.shape)
+            if specular:
+                parts["specular"][spec_mask] = m.ks[spec_mask] * Ssum[spec_mask]
         I += m.kd * D
         if A is not None:
             I += m.ka * A
@@ -422,11 +454,17 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int)
             I[spec_mask] += m.ks[spec_mask] * Ssum[spec_mask]
     # hard case: no Inf/NaN out (docs/model.md §7): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
-    return np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
+    I = np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
+    if not terms:
+        return I
+    return {"total": I, **{k: _clean(parts[k]) for k in TERMS}}
 
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
-              order: Optional[int] = None, signed: bool = False) -> tuple[np.ndarray, np.ndarray]:
+              order: Optional[int] = None, signed: bool = False,
+              parts: Optional[dict] = None) -> tuple[np.ndarray, np.ndarray]:
+    """L_o and its error estimate; ``parts`` (a dict, filled in): the terms of docs/model.md §9
+    (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources)."""
     lm = scene.light_model
     srcs = area.sources(scene)
     extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
@@ -436,6 +474,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         N = np.where(front[:, None], N, -N)
         front = np.ones_like(front)
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
+    if parts is not None:
+        parts.update(emission=Lo.copy(), diffuse=np.zeros(P.shape), specular=np.zeros(P.shape))
     kd, ks = energy_scaled(m.kd, m.ks)
     specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
@@ -463,13 +503,22 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
                 H = wi + wo
                 hn = np.sqrt(_dot(H, H))
                 base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
-            f = f + ks * (norm * _powered(base, m.n))[:, None]
+            sf = ks * (norm * _powered(base, m.n))[:, None]
+            f = f + sf
         term = f * (cos_i * active)[:, None] * C
         Lo += _scale(factor, term)
+        if parts is not None:
+            # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
+            dterm = _scale(factor, np.broadcast_to(kd / math.pi, P.shape) * (cos_i * active)[:, None] * C)
+            parts["diffuse"] += dterm
+            if specular:
+                parts["specular"] += _scale(factor, sf * (cos_i * active)[:, None] * C)
     err = np.zeros_like(Lo)
     if srcs:
         sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
         add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
                                srcs=srcs, signed=signed)
         Lo = Lo + add
+        if parts is not None:
+            parts["extended"] = add
     return Lo, err

@@ -23,9 +23,10 @@ from typing import Any, Sequence
 from ..fsutil import write_text_atomically
 from ..jsonio import dumps
 from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
+from .interactive import VIEWER_CSS, VIEWER_JS, read_values, viewer_html
 
 __all__ = ["record_section", "render_html", "write_report", "render_sweep_html", "flatten", "fmt", "status_html",
-           "img_tag", "table_html", "text_html", "page", "CSS"]
+           "img_tag", "table_html", "text_html", "page", "CSS", "glance_table", "MAX_VIEWERS", "VIEWER_CSS", "VIEWER_JS"]
 
 def img_tag(png: bytes, alt: str, width: int | None = None) -> str:
     w = f' width="{width}"' if width else ""
@@ -56,10 +57,33 @@ def flatten(d: dict, prefix: str = "") -> list[tuple[str, Any]]:
     return rows
 
 
+def glance_table(rows: Sequence[tuple[str, dict]], tol: float) -> str:
+    """One row per comparison (``rows``: label, metrics dict of :func:`scenecompiler.compare.compare`),
+    the channels as columns: max |d| over all channels and per R, G, B, max |d| / tol, RMSE, PSNR,
+    the worst pixel as x and y, and the fraction of pixels over the tolerance."""
+    head = ("<tr><th>comparison</th><th>within tol</th><th>max |d|</th><th>R</th><th>G</th><th>B</th><th>/ tol</th>"
+            "<th>RMSE</th><th>PSNR dB</th><th>worst pixel</th><th>over tol</th></tr>")
+    body = []
+    for label, m in rows:
+        if not m:
+            continue
+        pc = m.get("per_channel") or {}
+        mx = m.get("max_abs")
+        ok = mx is not None and mx <= tol and not m.get("nan_pixels") and not m.get("inf_pixels")
+        wp = m.get("worst_pixel")
+        body.append(f"<tr><td>{html.escape(label)}</td><td>{status_html(PASS if ok else FAIL).replace('PASS', 'yes').replace('FAIL', 'no')}</td>"
+                    f"<td><b>{fmt(mx)}</b></td>" + "".join(f"<td>{fmt((pc.get(c) or {}).get('max_abs'))}</td>" for c in "RGB")
+                    + f"<td>{fmt(mx / tol) if mx is not None and tol > 0 else '-'}</td><td>{fmt(m.get('rmse'))}</td>"
+                    f"<td>{fmt(m.get('psnr')) if m.get('psnr') is not None else '&infin;'}</td>"
+                    f"<td>{f'x = {wp[0]}, y = {wp[1]}' if wp else '-'}</td><td>{fmt(m.get('fraction_over_tol'))}</td></tr>")
+    return f"<table class='glance'>{head}{''.join(body)}</table>"
+
+
 def metrics_table(metrics: dict[str, dict]) -> str:
-    """Rows: metric names; columns: each comparison (e.g. 'aov', 'analytic')."""
+    """Rows: metric names; columns: each comparison (e.g. 'aov', 'analytic').  ``overall`` is left out
+    (its numbers are the top-level max_abs, rmse, ... already)."""
     cols = [c for c in metrics if metrics[c]]
-    flat = {c: dict(flatten(metrics[c])) for c in cols}
+    flat = {c: dict(flatten({k: v for k, v in metrics[c].items() if k != "overall"})) for c in cols}
     names: list[str] = []
     for c in cols:
         for k in flat[c]:
@@ -136,8 +160,14 @@ def _items(title: str, items: Sequence[str]) -> str:
     return f"<h3>{title}</h3><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in items) + "</ul>" if items else ""
 
 
-def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: bool = True) -> str:
-    """One scene's section of the validation page (images read from the files the job wrote)."""
+#: Records per page that get an interactive viewer (each embeds its float images); the rest show PNGs.
+MAX_VIEWERS = 8
+
+
+def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: bool = True,
+                   viewer: bool = True) -> str:
+    """One scene's section of the validation page (images read from the files the job wrote); ``viewer``:
+    the interactive viewer where the record has a values file (the page must hold :data:`VIEWER_JS`)."""
     name = html.escape(rec.name)
     head = f'<section id="{anchor}"><h2>{name} {status_html(rec.status)}</h2>'
     if rec.status == ERROR:
@@ -153,20 +183,30 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     if rec.overrides:
         parts.append("<p>overrides (session layer): " + ", ".join(
             f"<code>{html.escape(str(p))}.{html.escape(str(a))} = {fmt(v)}</code>" for p, a, v in rec.overrides) + "</p>")
+    viewer = viewer and bool(imgs.get("values"))
+    if viewer:
+        parts.append(_viewer(rec, directory, anchor))
+    parts.append('<details><summary>PNG images</summary>' if viewer else "")
     parts.append('<div class="imgs">')
     for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp)"),
                       ("reference_png", f"float64 reference ({rec.reference_kind})"),
-                      ("error_png", "signed error, render \u2212 reference (channel mean)"),
+                      ("error_png", "signed error, render \u2212 reference (channel mean; scale \u00b1tol)"),
                       ("global_png", "path-traced physical render (global illumination)"),
                       ("global_error_png", "what global illumination adds (path \u2212 direct)")):
         if imgs.get(kind):
             parts.append(f"<figure>{file_img(directory, imgs[kind], cap, disp, inline)}"
                          f"<figcaption>{html.escape(cap)}</figcaption></figure>")
-    parts.append("</div>")
+    parts.append("</div>" + ("</details>" if viewer else ""))
     exr = [f'<a href="{html.escape(imgs[k])}">{k}</a>' for k in ("render", "reference", "error") if imgs.get(k)]
-    if exr:
+    if exr and not viewer:  # (the viewer links every EXR itself)
         parts.append("<p>linear EXR: " + " &middot; ".join(exr) + "</p>")
-    parts.append("<h3>Metrics</h3>" + metrics_table(dict(rec.metrics)))
+    rows = [(k, dict(m)) for k, m in rec.metrics.items()]
+    rows += [(f"{'light ' + m['light'] if m.get('light') else 'term: ' + t} ({rec.primary})", dict(m))
+             for t, m in (rec.term_metrics or {}).items()]
+    parts.append("<h3>Metrics</h3>" + glance_table(rows, float(rec.tol or 0.0))
+                 + "<details><summary>every metric</summary>" + metrics_table(dict(rec.metrics))
+                 + (metrics_table({f"term {t}": dict(m) for t, m in rec.term_metrics.items()}) if rec.term_metrics else "")
+                 + "</details>")
     if rec.global_metrics:
         parts.append("<h3>Local against global</h3>" + metrics_table({"global vs direct": dict(rec.global_metrics)}))
     timings = dict(rec.timings)
@@ -183,6 +223,19 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     return "\n".join(parts)
 
 
+def _viewer(rec: ValidationRecord, directory: str, anchor: str) -> str:
+    """The interactive viewer of a record (:mod:`scenecompiler.report.interactive`), from its values file."""
+    imgs = rec.images or {}
+    try:
+        values = read_values(os.path.join(directory, imgs["values"]))
+    except (OSError, ValueError, KeyError) as e:
+        return f"<p><em>interactive viewer unavailable: {html.escape(str(e))}</em></p>"
+    exr = {k.replace("term_", ""): imgs[k] for k in imgs
+           if k in ("render", "reference", "error") or (k.startswith("term_") and not k.endswith("_png"))}
+    labels = {t: f"{t}: {m['light']}" for t, m in (rec.term_metrics or {}).items() if m.get("light")}
+    return "<h3>Images</h3>" + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr, labels)
+
+
 def summary_line(records: Sequence[ValidationRecord]) -> str:
     """'2 of 3 PASS, 1 INCOMPLETE' (every status that occurs)."""
     counts = {s: sum(r.status == s for r in records) for s in (PASS, FAIL, INCOMPLETE, ERROR)}
@@ -194,7 +247,7 @@ def render_html(records: Sequence[ValidationRecord], directory: str, *, inline: 
     """The validation page: a summary table, then one section per scene."""
     title = records[0].name if len(records) == 1 else f"{len(records)} scenes"
     out = [f"<!doctype html><html><head><meta charset='utf-8'><title>scenecompiler validation: {html.escape(title)}</title>",
-           f"<style>{CSS}</style></head><body>",
+           f"<style>{CSS}\n{VIEWER_CSS}</style></head><body>",
            f"<h1>Validation: {html.escape(title)}</h1><p>{summary_line(records)}.</p>"]
     rows = []
     for i, r in enumerate(records):
@@ -205,9 +258,12 @@ def render_html(records: Sequence[ValidationRecord], directory: str, *, inline: 
                     f'<td>{fmt(r.timings.get("render"))}</td><td>{fmt(r.job_seconds)}</td></tr>')
     out.append("<table><tr><th>scene</th><th>mode</th><th>result</th><th>max abs</th><th>RMSE</th><th>PSNR</th>"
                "<th>render s</th><th>job s</th></tr>" + "".join(rows) + "</table>")
+    if len(records) > MAX_VIEWERS:
+        out.append(f"<p>Interactive viewers for the first {MAX_VIEWERS} scenes only (each embeds its images' "
+                   "float values); the others show PNGs and link their EXRs.</p>")
     for i, r in enumerate(records):
-        out.append(record_section(r, f"s{i}", directory, inline))
-    out.append("</body></html>")
+        out.append(record_section(r, f"s{i}", directory, inline, viewer=i < MAX_VIEWERS))
+    out.append(f"<script>{VIEWER_JS}</script></body></html>")
     return "\n".join(out)
 
 

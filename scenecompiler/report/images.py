@@ -16,6 +16,7 @@ import numpy as np
 from ..fsutil import write_bytes_atomically
 from ..mitsuba.render import write_image
 from . import plots
+from .interactive import probe_arrays, values_npz
 
 __all__ = ["write_images", "IMAGES_DIR", "safe_name"]
 
@@ -28,11 +29,14 @@ def safe_name(name: str) -> str:
 
 
 def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: str = "full") -> dict[str, Any]:
-    """Write render, reference and error (EXR and PNG) of ``result`` into ``directory/images``.
+    """Write render, reference and error (EXR and PNG) of ``result`` into ``directory/images``, with
+    ``terms`` each part's render and reference (EXR and PNG, kinds ``term_<part>_render`` ...), and
+    the viewer's float values (``values``, :func:`scenecompiler.report.interactive.probe_arrays`).
 
     ``prefix``: the start of every file name; ``style``: "full" draws the error map as a figure with a
     colour bar, "quick" as a bare colour-mapped PNG (about 50x cheaper, for sweeps; then the map's
-    colour scale is returned as ``error_png_lim``).  Returns kind -> path relative to ``directory``.
+    colour scale is returned as ``error_png_lim``), "png" PNGs only (render, reference and terms; no EXR,
+    error map or values: the gallery).  Returns kind -> path relative to ``directory``.
     """
     directory = os.fspath(directory)
     img_dir = os.path.join(directory, IMAGES_DIR)
@@ -40,6 +44,8 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     out: dict[str, Any] = {}
 
     def put(kind: str, name: str, data: bytes | None = None, array: np.ndarray | None = None) -> None:
+        if style == "png" and not name.endswith(".png"):
+            return
         path = os.path.join(img_dir, f"{prefix}_{name}")
         if array is not None:
             write_image(path, np.asarray(array, dtype=np.float32))
@@ -53,12 +59,30 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     put("error", "error.exr", array=np.abs(render.astype(np.float64) - reference))
     put("render_png", "render.png", plots.image_png(render))
     put("reference_png", "reference.png", plots.image_png(reference))
-    if style == "quick":
-        png, lim = plots.error_png_plain(render, reference)
+    tol = getattr(getattr(result, "record", None), "tol", None)   # the error maps' fixed scale
+    if style == "png":
+        pass
+    elif style == "quick":
+        png, lim = plots.error_png_plain(render, reference, lim=tol)
         put("error_png", "error.png", png)
         out["error_png_lim"] = lim
     else:
-        put("error_png", "error.png", plots.error_map_png(render, reference))
+        put("error_png", "error.png", plots.error_map_png(render, reference, f"render - reference (scale \u00b1tol)"
+                                                          if tol else "render - reference", lim=tol))
+    terms = getattr(result, "terms", None)
+    pairs = {}
+    if terms is not None:
+        # per-term images (docs/model.md §9): EXRs of the render's and the reference's part, and a PNG each
+        for t, r in terms.render.items():
+            ref = terms.reference[t]
+            pairs[t] = (r, ref)
+            put(f"term_{t}_render", f"{t}_render.exr", array=r)
+            put(f"term_{t}_reference", f"{t}_reference.exr", array=ref)
+            put(f"term_{t}_render_png", f"{t}_render.png", plots.image_png(r))
+            put(f"term_{t}_reference_png", f"{t}_reference.png", plots.image_png(ref))
+    # the float values the interactive viewer embeds (report/interactive.py: exact up to its pixel limit)
+    if style == "full":   # sweeps and the gallery show no viewer: no values file
+        put("values", "values.npz", values_npz(probe_arrays(render, reference, pairs)))
     if result.global_render is not None:
         put("global_png", "global.png", plots.image_png(result.global_render))
         put("global_error_png", "global_error.png",
