@@ -79,6 +79,26 @@ def glance_table(rows: Sequence[tuple[str, dict]], tol: float) -> str:
     return f"<table class='glance'>{head}{''.join(body)}</table>"
 
 
+def statistical_table(st: dict | None) -> str:
+    """The statistical check of a Monte Carlo part (docs/model.md §5), channels as columns; '' for none."""
+    if not st:
+        return ""
+    ch = lambda key, f=fmt: [f(v) for v in (st.get(key) or [])]  # noqa: E731
+    pct = lambda v: "-" if v is None else f"{100.0 * v:+.3f}%"  # noqa: E731
+    share = lambda v: "-" if v is None else f"{100.0 * v:.3f}%"  # noqa: E731
+    rows = [("image-mean bias", *ch("bias_rel", pct)), ("bias / its standard error (z)", *ch("bias_z")),
+            ("pixels beyond noise (share)", *ch("exceed_share", share)), ("allowed share", *ch("allowed_share", share))]
+    head = (f"<h4>Extended sources: Monte Carlo render ({st.get('integrator')}, {st.get('sampler')} sampler, "
+            f"{st.get('passes')} passes, {st.get('spp')} spp) against the float64 reference: "
+            f"{status_html(PASS if st.get('status') == 'pass' else FAIL)}</h4>"
+            f"<p>smallest image-mean bias detected with 99% probability: {share(st.get('min_detectable_bias'))} "
+            f"({'powered' if st.get('powered') else 'underpowered'} for the 1% promise); "
+            f"{st.get('pixels_compared')} pixels compared, {st.get('silhouette_pixels_left_out')} silhouette pixels "
+            "left out (the render averages a pixel, the reference samples its centre)</p>")
+    reasons = "".join(f"<li>{html.escape(r)}</li>" for r in st.get("reasons") or [])
+    return head + table_html(("", "R", "G", "B"), rows) + (f"<ul>{reasons}</ul>" if reasons else "")
+
+
 def metrics_table(metrics: dict[str, dict]) -> str:
     """Rows: metric names; columns: each comparison (e.g. 'aov', 'analytic').  ``overall`` is left out
     (its numbers are the top-level max_abs, rmse, ... already)."""
@@ -200,10 +220,11 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     exr = [f'<a href="{html.escape(imgs[k])}">{k}</a>' for k in ("render", "reference", "error") if imgs.get(k)]
     if exr and not viewer:  # (the viewer links every EXR itself)
         parts.append("<p>linear EXR: " + " &middot; ".join(exr) + "</p>")
-    rows = [(k, dict(m)) for k, m in rec.metrics.items()]
+    rows = [(k, dict(m)) for k, m in rec.metrics.items() if k != "statistical"]
     rows += [(f"{'light ' + m['light'] if m.get('light') else 'term: ' + t} ({rec.primary})", dict(m))
              for t, m in (rec.term_metrics or {}).items()]
     parts.append("<h3>Metrics</h3>" + glance_table(rows, float(rec.tol or 0.0))
+                 + statistical_table(rec.metrics.get("statistical"))
                  + "<details><summary>every metric</summary>" + metrics_table(dict(rec.metrics))
                  + (metrics_table({f"term {t}": dict(m) for t, m in rec.term_metrics.items()}) if rec.term_metrics else "")
                  + "</details>")
@@ -233,7 +254,10 @@ def _viewer(rec: ValidationRecord, directory: str, anchor: str) -> str:
     exr = {k.replace("term_", ""): imgs[k] for k in imgs
            if k in ("render", "reference", "error") or (k.startswith("term_") and not k.endswith("_png"))}
     labels = {t: f"{t}: {m['light']}" for t, m in (rec.term_metrics or {}).items() if m.get("light")}
-    return "<h3>Images</h3>" + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr, labels)
+    mc = ("<p class='vnote'>These images include a Monte Carlo part (the extended sources): its sampling noise "
+          "shows in the error panels and the worst pixels on the deterministic tolerance's scale; that part is "
+          "judged by the statistical check under Metrics, not by tol.</p>") if rec.metrics.get("statistical") else ""
+    return "<h3>Images</h3>" + mc + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr, labels)
 
 
 def summary_line(records: Sequence[ValidationRecord]) -> str:
