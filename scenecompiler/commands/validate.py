@@ -47,14 +47,8 @@ def run(args: argparse.Namespace) -> int:
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,
                              scheduler=args.scheduler, resume=args.resume, headlight=args.headlight,
                              terms=args.terms, per_light=args.per_light)
-    for r in records:
-        if r.status == ERROR:
-            print(f"scenecompiler: error: {r.error}", file=sys.stderr)
-        else:
-            print(record_line(r, r.scene_path))
-    if args.report:
-        print(f"report: {args.report}/report.html")
-    return exit_status(records, allow_incomplete=args.allow_incomplete)
+    _print_records(records, lambda r: r.scene_path)
+    return _finish(args, records)
 
 
 def _validate_frames(args: argparse.Namespace) -> int:
@@ -67,12 +61,21 @@ def _validate_frames(args: argparse.Namespace) -> int:
                            headlight=args.headlight, terms=args.terms, per_light=args.per_light)
     records = validate_frames(args.scenes, args.frames, opts, report=args.report, workers=args.workers,
                               scheduler=args.scheduler, resume=args.resume)
+    _print_records(records, lambda r: r.name, errors_named=True)
+    print(f"over {len(records)} frames: {report_status(records)} ({summary_line(records)})")
+    return _finish(args, records)
+
+
+def _print_records(records, label, errors_named: bool = False) -> None:
+    """One line per record: its status line on stdout, or its error on stderr."""
     for r in records:
         if r.status == ERROR:
-            print(f"scenecompiler: error: {r.name}: {r.error}", file=sys.stderr)
+            print(f"scenecompiler: error: {r.name + ': ' if errors_named else ''}{r.error}", file=sys.stderr)
         else:
-            print(record_line(r, r.name))
-    print(f"over {len(records)} frames: {report_status(records)} ({summary_line(records)})")
+            print(record_line(r, label(r)))
+
+
+def _finish(args: argparse.Namespace, records) -> int:
     if args.report:
         print(f"report: {args.report}/report.html")
     return exit_status(records, allow_incomplete=args.allow_incomplete)
