@@ -22,7 +22,7 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
                 progress: bool = False, headlight: bool = False):
     """Render ``path`` to ``output``; classic mode uses ``phong_local``, physical mode ``path`` by default."""
     from .mitsuba.build import BuildOptions
-    from .mitsuba.render import render_scene, write_image
+    from .mitsuba.render import RENDER_DEFAULT_SPP, render_scene, write_image
     from .mitsuba.variants import set_variant
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
@@ -32,7 +32,7 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
     m = scene.light_model.mode
     if spp is not None and spp < 1:
         raise SceneError(f"--spp must be >= 1, got {spp}")
-    spp = spp or (1 if m == "classic" else 64)
+    spp = spp or RENDER_DEFAULT_SPP[m]
     if integrator == "phong_local" and m == "physical":
         m = "classic"
     # Physical renders are Monte Carlo estimates: a jittered sampler (an unjittered one would put the
@@ -63,14 +63,13 @@ def _render_in_passes(scene: Scene, opts, passes: int, progress: bool):
     estimator as one render of passes*16 spp, with a progress bar."""
     from dataclasses import replace
     from tqdm import tqdm
-    from .mitsuba.build import load_scene
-    from .mitsuba.render import RenderResult
+    from .mitsuba.render import RenderResult, load_checked
     import drjit as dr
     import mitsuba as mi
     import numpy as np
     import time as _time
     t0 = _time.perf_counter()
-    ms = load_scene(scene, replace(opts, spp=PASS_SPP))
+    ms = load_checked(scene, replace(opts, spp=PASS_SPP))  # the size guard, then load
     t1 = _time.perf_counter()
     acc = None
     for i in tqdm(range(passes), desc=f"rendering {opts.spp} spp", unit="pass", disable=not progress):
@@ -87,13 +86,15 @@ def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opt
                  width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
                  time: Optional[float] = None, variant: str = "auto"):
     """Write the Mitsuba XML for ``path``; returns (files written, ``--explain`` lines)."""
-    from .mitsuba.build import BuildOptions, compile_summary
+    from .mitsuba.build import compile_summary
+    from .mitsuba.render import render_options
     from .mitsuba.variants import set_variant
     from .mitsuba.xml import write_xml
     scene = load_scene(path, mode=mode, width=width, height=height, camera=camera, time=time)
     set_variant(variant)
     m = scene.light_model.mode
-    written = write_xml(scene, output, BuildOptions(mode=m, spp=spp or 1))
+    # render's defaults (physical: jittered sampler, 64 spp, path), so a plain mi.load_file renders it right
+    written = write_xml(scene, output, render_options(m, spp))
     return written, compile_summary(scene, m)
 
 

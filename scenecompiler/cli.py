@@ -7,11 +7,12 @@ stderr, never a traceback).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from typing import Callable, Optional, Sequence
 
-from .errors import SceneError
+from .errors import STRICT_ENV, SceneError
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -35,85 +36,142 @@ def _command(name: str) -> Callable[[argparse.Namespace], int]:
     return importlib.import_module(f".commands.{name}", __package__).run
 
 
+def package_version() -> str:
+    """The installed distribution's version (package metadata), else ``scenecompiler.__version__``."""
+    try:
+        from importlib.metadata import PackageNotFoundError, version
+        return version("scenecompiler")
+    except (ImportError, PackageNotFoundError):  # pragma: no cover - running from a plain checkout
+        from . import __version__
+        return __version__
+
+
+# Defaults quoted in the help text, kept here so --help imports neither USD nor Mitsuba; tests check them
+# against mitsuba.render.RENDER_DEFAULT_SPP and usd.camera.DEFAULT_WIDTH.
+RENDER_PHYSICAL_SPP = 64
+DEFAULT_WIDTH = 256
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """Every option states its default in its help text (tests/test_cli_misuse.py checks it)."""
     p = _Parser(prog="scenecompiler",
                 description="Compile USD scenes with lights and Phong materials into Mitsuba 3 scenes, render "
                             "them, and validate them against the analytic local-illumination model.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     p.add_argument("--variant", default=None,
-                   help="Mitsuba variant: auto (default: cuda_ad_rgb, else llvm_ad_rgb, else scalar_rgb) or a name")
+                   help="Mitsuba variant: auto or an RGB variant name (default: auto = cuda_ad_rgb, else "
+                        "llvm_ad_rgb, else scalar_rgb)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     def common(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--variant", default=argparse.SUPPRESS, help="Mitsuba variant (overrides the global option)")
+        sp.add_argument("--variant", default=argparse.SUPPRESS,
+                        help="Mitsuba variant, overrides the global option (default: the global --variant, auto)")
 
-    def scene_opts(sp: argparse.ArgumentParser) -> None:
+    def strict(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--strict", action="store_true",
+                        help="unknown, mistyped or out-of-range attributes and composition errors are errors "
+                             "(exit 2), not warnings (default: off)")
+
+    def size_opts(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--width", type=int, default=None,
+                        help=f"image width in pixels (default: the render settings', else {DEFAULT_WIDTH}; "
+                             "the height alone keeps the aspect)")
+        sp.add_argument("--height", type=int, default=None,
+                        help="image height in pixels (default: the render settings', else from the width "
+                             "and the camera's aspect)")
+
+    def scene_opts(sp: argparse.ArgumentParser, spp_default: str) -> None:
         sp.add_argument("--mode", choices=("classic", "physical"), default=None,
                         help="lighting model (default: the scene's phong:mode, else classic)")
-        sp.add_argument("--spp", type=int, default=None, help="samples per pixel")
-        sp.add_argument("--width", type=int, default=None)
-        sp.add_argument("--height", type=int, default=None)
-        sp.add_argument("--camera", default=None, help="USD camera prim path")
-        sp.add_argument("--time", type=float, default=None, help="USD time code (default: the stage's default)")
+        sp.add_argument("--spp", type=int, default=None, help=f"samples per pixel (default: {spp_default})")
+        size_opts(sp)
+        sp.add_argument("--camera", default=None,
+                        help="USD camera prim path (default: the render settings' camera, else the first "
+                             "camera, else an automatic camera)")
+        sp.add_argument("--time", type=float, default=None,
+                        help="USD time code (default: the stage's start time code when it authors a range, "
+                             "else default values)")
 
     sp = sub.add_parser("render", help="render a USD scene to EXR (linear) or PNG (sRGB)")
-    sp.add_argument("scene")
-    sp.add_argument("-o", "--output", required=True)
-    sp.add_argument("--integrator", default=None, help="phong_local (classic default), direct, path, prb, ...")
+    sp.add_argument("scene", help="USD file (.usd, .usda, .usdc, .usdz)")
+    sp.add_argument("-o", "--output", required=True, help="image file, .exr or .png (required: no default)")
+    sp.add_argument("--integrator", default=None,
+                    help="a Mitsuba integrator: phong_local, direct, path, prb, ...; any but phong_local renders "
+                         f"the physical model at {RENDER_PHYSICAL_SPP} spp unless --mode/--spp say otherwise "
+                         "(default: phong_local in classic mode, path in physical mode)")
     sp.add_argument("--headlight", action="store_true",
-                    help="a stage without lights gets a directional light along the view (as USD viewers do)")
-    scene_opts(sp); common(sp)
+                    help="a stage without lights gets a directional light along the view, as USD viewers do "
+                         "(default: off)")
+    scene_opts(sp, f"1 in classic mode, {RENDER_PHYSICAL_SPP} in physical mode"); strict(sp); common(sp)
 
     sp = sub.add_parser("validate", help="render and compare with the float64 reference; write a report")
-    sp.add_argument("scenes", nargs="+")
-    sp.add_argument("--report", default=None, help="report directory (report.html, report.json)")
-    sp.add_argument("--tol", type=float, default=None, help="per-channel absolute tolerance")
+    sp.add_argument("scenes", nargs="+", help="USD files (several run as Dask jobs)")
+    sp.add_argument("--report", default=None,
+                    help="report directory for report.html and report.json (default: none written)")
+    sp.add_argument("--tol", type=float, default=None,
+                    help="per-channel absolute tolerance (default: 1e-4 for deterministic renders, 2e-3 for "
+                         "physical ones with noise)")
     sp.add_argument("--global", dest="global_", action="store_true",
-                    help="add a path-traced physical render: what global illumination adds")
+                    help="add a path-traced physical render: what global illumination adds (default: off)")
     sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
-    sp.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler")
-    sp.add_argument("--resume", action="store_true", help="skip scenes whose result is already in the report")
+    sp.add_argument("--scheduler", default=None,
+                    help="address of an existing Dask scheduler (default: an embedded LocalCluster)")
+    sp.add_argument("--resume", action="store_true",
+                    help="skip scenes whose result is already in the report (default: off)")
     sp.add_argument("--allow-incomplete", action="store_true",
                     help="exit 0 when the only shortfall is INCOMPLETE (something lights the image that the "
-                         "reference does not model; still reported)")
+                         "reference does not model; still reported; default: off)")
     sp.add_argument("--headlight", action="store_true",
-                    help="a stage without lights gets a directional light along the view (as USD viewers do)")
-    scene_opts(sp); common(sp)
+                    help="a stage without lights gets a directional light along the view, as USD viewers do "
+                         "(default: off)")
+    scene_opts(sp, "1: pixel centres; a perfect square N samples the N stratum centres"); strict(sp); common(sp)
 
     sp = sub.add_parser("compile", help="write a Mitsuba XML scene (meshes as PLY beside it)")
-    sp.add_argument("scene")
-    sp.add_argument("-o", "--output", required=True)
-    sp.add_argument("--explain", action="store_true", help="list features used and USD features ignored")
-    scene_opts(sp); common(sp)
+    sp.add_argument("scene", help="USD file (.usd, .usda, .usdc, .usdz)")
+    sp.add_argument("-o", "--output", required=True, help="Mitsuba scene file, .xml (required: no default)")
+    sp.add_argument("--explain", action="store_true",
+                    help="list features used and USD features ignored (default: off)")
+    scene_opts(sp, f"as render: 1 in classic mode, {RENDER_PHYSICAL_SPP} in physical mode"); strict(sp); common(sp)
 
     sp = sub.add_parser("bench", help="speed against error: spp sweeps, integrators and variants")
-    sp.add_argument("scenes", nargs="+")
-    sp.add_argument("--report", default=None)
-    sp.add_argument("--quick", action="store_true", help="a small sweep for tests (well under a minute)")
-    sp.add_argument("--width", type=int, default=None, help="image width of the JIT variants (default 64; quick 32)")
-    sp.add_argument("--spp", default=None, help="spp sweep, comma-separated squares (default 1,4,16,64,256,1024)")
-    sp.add_argument("--scalar-width", type=int, default=None, help="scalar_rgb image width (default 32; quick 8)")
-    sp.add_argument("--scalar-spp", default=None, help="scalar_rgb spp sweep (default 1,4,16; quick 1,4)")
-    sp.add_argument("--sampler", default=None, help="stratified,independent (default both)")
+    sp.add_argument("scenes", nargs="+", help="USD files")
+    sp.add_argument("--report", default=None,
+                    help="report directory for report.html and bench.json (default: none written)")
+    sp.add_argument("--quick", action="store_true", help="a small sweep for tests, well under a minute "
+                                                         "(default: off)")
+    sp.add_argument("--width", type=int, default=None, help="image width of the JIT variants (default: 64; quick 32)")
+    sp.add_argument("--spp", default=None,
+                    help="spp sweep, comma-separated squares (default: 1,4,16,64,256,1024; quick 1,4,16,64)")
+    sp.add_argument("--scalar-width", type=int, default=None, help="scalar_rgb image width (default: 32; quick 8)")
+    sp.add_argument("--scalar-spp", default=None, help="scalar_rgb spp sweep (default: 1,4,16; quick 1,4)")
+    sp.add_argument("--sampler", default=None, help="stratified,independent (default: both)")
     sp.add_argument("--config", default=None,
-                    help="phong_local,direct,path,direct_builtin,path_builtin (default all)")
-    sp.add_argument("--repeats", type=int, default=None, help="timed renders per point, median (default 3; quick 1)")
-    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
-    common(sp)
+                    help="phong_local,direct,path,direct_builtin,path_builtin (default: all)")
+    sp.add_argument("--repeats", type=int, default=None,
+                    help="timed renders per point, median (default: 3; quick 1)")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar (default: a progress bar)")
+    strict(sp)
+    sp.add_argument("--variant", default=argparse.SUPPRESS,
+                    help="comma-separated RGB variants to bench (default: every variant that works here)")
 
     sp = sub.add_parser("sweep", help="validate over the cartesian product of parameter values")
-    sp.add_argument("scene")
-    sp.add_argument("--param", action="append", default=[], metavar="PRIM.ATTR=V1,V2,...")
-    sp.add_argument("--report", default=None)
-    sp.add_argument("--mode", choices=("classic", "physical"), default=None)
-    sp.add_argument("--spp", type=int, default=None, help="samples per pixel")
-    sp.add_argument("--tol", type=float, default=None, help="per-channel tolerance")
-    sp.add_argument("--width", type=int, default=None)
-    sp.add_argument("--height", type=int, default=None)
-    sp.add_argument("--workers", type=int, default=None)
-    sp.add_argument("--scheduler", default=None)
-    sp.add_argument("--resume", action="store_true")
-    sp.add_argument("--allow-incomplete", action="store_true", help="exit 0 when points are only INCOMPLETE")
-    common(sp)
+    sp.add_argument("scene", help="USD file")
+    sp.add_argument("--param", action="append", default=[], metavar="PRIM.ATTR=V1,V2,...",
+                    help="a parameter and its values, repeatable (default: none: the scene as it is)")
+    sp.add_argument("--report", default=None,
+                    help="report directory: table and plots (default: none written)")
+    sp.add_argument("--mode", choices=("classic", "physical"), default=None,
+                    help="lighting model (default: the scene's phong:mode, else classic)")
+    sp.add_argument("--spp", type=int, default=None, help="samples per pixel (default: 1, as validate)")
+    sp.add_argument("--tol", type=float, default=None, help="per-channel tolerance (default: as validate, 1e-4)")
+    size_opts(sp)
+    sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
+    sp.add_argument("--scheduler", default=None,
+                    help="address of an existing Dask scheduler (default: an embedded LocalCluster)")
+    sp.add_argument("--resume", action="store_true",
+                    help="skip points already in the report (default: off)")
+    sp.add_argument("--allow-incomplete", action="store_true", help="exit 0 when points are only INCOMPLETE (default: off)")
+    strict(sp); common(sp)
 
     sp = sub.add_parser("doctor", help="versions, libLLVM found, and which variants work here")
     common(sp)
@@ -131,6 +189,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     warnings.filterwarnings("ignore", message=r'.*"SciPy" related API features')
     warnings.formatwarning = lambda msg, cat, *a, **k: f"scenecompiler: warning: {msg}\n"
     run = _cmd_doctor if args.command == "doctor" else _command(args.command)
+    # --strict reaches read_stage through the environment, so Dask worker processes started by this
+    # command inherit it; restored afterwards (main() is also called in-process by tests and scripts).
+    saved_strict = os.environ.get(STRICT_ENV)
+    if getattr(args, "strict", False):
+        os.environ[STRICT_ENV] = "1"
     try:
         return int(run(args) or 0)
     except SceneError as e:
@@ -140,13 +203,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print("scenecompiler: interrupted", file=sys.stderr)
         return 130
     except Exception as e:  # a bug, not bad input: still one line unless asked for the traceback
-        import os
         if os.environ.get("SCENECOMPILER_DEBUG"):
             raise
         msg = " ".join(str(e).split())
         print(f"scenecompiler: internal error: {type(e).__name__}: {msg} (SCENECOMPILER_DEBUG=1 shows the traceback)",
               file=sys.stderr)
         return 3
+    finally:
+        if saved_strict is None:
+            os.environ.pop(STRICT_ENV, None)
+        else:
+            os.environ[STRICT_ENV] = saved_strict
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,7 +5,14 @@ Every stage raises :class:`SceneError` for bad input; the CLI prints
 """
 from __future__ import annotations
 
+import errno
+import os
 from typing import Optional
+
+
+#: set to 1 by the CLI's ``--strict``: read_stage's default for ``strict`` (inherited by batch worker
+#: processes); defined here so the CLI can set it without importing USD
+STRICT_ENV = "SCENECOMPILER_STRICT"
 
 
 class SceneError(Exception):
@@ -30,3 +37,20 @@ class SceneError(Exception):
 
 class VariantError(SceneError):
     """A requested Mitsuba variant cannot work on this machine."""
+
+
+def output_error(path: str | os.PathLike, exc: BaseException) -> SceneError:
+    """A failed write of ``path`` as a SceneError naming the user's path, not the temporary file
+    :mod:`scenecompiler.fsutil` writes first (``exc``: the OSError, or Mitsuba's RuntimeError)."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    if isinstance(exc, OSError) and exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        what = "read-only file system" if exc.errno == errno.EROFS else "permission denied"
+        return SceneError(f"cannot write here ({what} in {folder})", file=path)
+    if isinstance(exc, OSError) and exc.errno == errno.EISDIR:
+        return SceneError("is a directory: give a file name", file=path)
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+        return SceneError(f"no space left on the device of {folder}", file=path)
+    if isinstance(exc, OSError):
+        return SceneError(f"cannot write: {exc.strerror or exc}", file=path)
+    return SceneError(f"cannot write: {' '.join(str(exc).split())[:200]}", file=path)

@@ -53,8 +53,14 @@ def test_not_usd_at_all(tmp_path):
 
 
 def test_missing_reference_is_a_composition_error(tmp_path):
-    p = write(tmp_path, 'def Xform "R" (prepend references = @./missing.usda@) {}')
-    e = error_of(p)
+    # Changed expectation: the stage is composed without the broken arc (as USD viewers do) with a warning
+    # naming the prim and the missing target; --strict (strict=True) refuses it as before.
+    p = write(tmp_path, 'def Xform "R" (prepend references = @./missing.usda@) {}\ndef Sphere "S" {}')
+    with pytest.warns(UserWarning, match=r"/R: composition error: .*missing\.usda"):
+        scene = read_stage(p)
+    assert len(scene.shapes) == 1
+    assert any(i.prim_path == "/R" and "missing.usda" in i.reason for i in scene.ignored)
+    e = error_of(p, strict=True)
     assert e.prim == "/R" and "composition error" in e.message and "missing.usda" in e.message
 
 

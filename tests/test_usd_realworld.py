@@ -44,13 +44,19 @@ def test_arc_to_unreadable_format_is_noted_not_fatal(tmp_path):
     with pytest.warns(UserWarning, match="looks.scfmt"):
         sc = read_stage(p)
     assert [s.prim_path for s in sc.shapes] == ["/Asset/M"]
-    (prim, feature, reason), = notes(sc)
+    # (the stage has no camera: the automatic camera's note is left out here)
+    (prim, feature, reason), = [n for n in notes(sc) if n[1] != "automatic camera"]
     assert prim == "/Asset/Materials" and "scfmt" in feature and "no file-format plugin" in reason
 
 
-def test_arc_to_missing_file_of_unknown_format_is_still_an_error(tmp_path):
+def test_arc_to_missing_file_of_unknown_format_is_still_an_error(tmp_path, capsys):
+    # Changed expectation: a missing target is a composition error, which is now a warning naming the prim
+    # (the rest of the stage is compiled, as USD viewers do); --strict keeps it an error (exit 2).
     p = write(tmp_path, 'def Scope "Materials" (prepend references = @./absent.scfmt@) {}')
-    assert cli.main(["compile", str(p), "-o", str(tmp_path / "x.xml")]) == 2
+    with pytest.warns(UserWarning, match="/Materials: composition error"):
+        assert cli.main(["compile", str(p), "-o", str(tmp_path / "x.xml")]) == 0
+    assert cli.main(["compile", str(p), "-o", str(tmp_path / "y.xml"), "--strict"]) == 2
+    assert "absent.scfmt" in capsys.readouterr().err and not (tmp_path / "y.xml").exists()
 
 
 # -- attributes authored with a type the schema does not allow -------------------------------------

@@ -12,6 +12,7 @@ import argparse
 from typing import Optional
 
 from ..errors import SceneError
+from .options import check_variant
 
 
 def _ints(text: Optional[str], what: str) -> Optional[tuple[int, ...]]:
@@ -34,6 +35,7 @@ def _names(text: Optional[str]) -> Optional[tuple[str, ...]]:
 
 def run(args: argparse.Namespace) -> int:
     from ..bench import CONFIGS, SAMPLERS, BenchOptions, format_table, run_bench, write_report
+    check_variant(getattr(args, "variant", None))
     width = getattr(args, "width", None)
     sw = getattr(args, "scalar_width", None)
     for name, v in (("--width", width), ("--scalar-width", sw)):

@@ -2,15 +2,14 @@
 from __future__ import annotations
 
 import argparse
-import os
 
-from ..errors import SceneError
+from .options import check_output, check_variant
 
 
 def run(args: argparse.Namespace) -> int:
     from ..api import compile_file
-    if os.path.splitext(args.output)[1].lower() != ".xml":
-        raise SceneError("output must end in .xml", file=args.output)
+    check_output(args.output, (".xml",))
+    check_variant(args.variant)
     written, summary = compile_file(args.scene, args.output, mode=args.mode, spp=args.spp, width=args.width,
                                     height=args.height, camera=args.camera, time=args.time,
                                     variant=args.variant or "auto")

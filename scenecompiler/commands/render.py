@@ -1,20 +1,36 @@
-"""``scenecompiler render SCENE -o OUT.exr|OUT.png``."""
+"""``scenecompiler render SCENE -o OUT.exr|OUT.png``.
+
+Options are checked before the scene is read (:mod:`.options`): the output path, an RGB variant, an
+integrator Mitsuba has.  ``--integrator NAME`` other than phong_local renders the physical model:
+without ``--mode`` the mode becomes physical (said on stderr) with render's physical defaults
+(jittered sampler, 64 spp unless ``--spp``); with ``--mode classic`` it is an error.
+"""
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-from ..errors import SceneError
+from .options import check_integrator, check_output, check_variant, physical_integrator_mode
 
 
 def run(args: argparse.Namespace) -> int:
     from ..api import render_file
-    ext = os.path.splitext(args.output)[1].lower()
-    if ext not in (".exr", ".png"):
-        raise SceneError("output must end in .exr (linear) or .png (sRGB)", file=args.output)
-    res = render_file(args.scene, args.output, mode=args.mode, spp=args.spp, width=args.width, height=args.height,
-                      camera=args.camera, time=args.time, variant=args.variant or "auto",
+    from ..mitsuba.render import RENDER_DEFAULT_SPP
+    from ..mitsuba.variants import set_variant
+    check_output(args.output, (".exr", ".png"))
+    variant = args.variant or "auto"
+    check_variant(variant)
+    mode = physical_integrator_mode(args.mode, args.integrator)
+    if args.integrator is not None:
+        set_variant(variant)
+        check_integrator(args.integrator)
+        if mode == "physical" and args.mode is None:
+            spp = (f"{args.spp} spp" if args.spp else
+                   f"{RENDER_DEFAULT_SPP['physical']} spp (render's physical default; --spp to change)")
+            print(f"scenecompiler: note: --integrator {args.integrator} renders the physical model: mode physical, "
+                  f"{spp}", file=sys.stderr)
+    res = render_file(args.scene, args.output, mode=mode, spp=args.spp, width=args.width, height=args.height,
+                      camera=args.camera, time=args.time, variant=variant,
                       integrator=args.integrator, progress=sys.stderr.isatty(),
                       headlight=args.headlight)
     print(f"wrote {args.output} ({res.image.shape[1]}x{res.image.shape[0]}, {res.spp} spp, {res.integrator}, "

@@ -10,6 +10,7 @@ import argparse
 import sys
 
 from ..record import ERROR, INCOMPLETE, ValidationRecord, exit_status
+from .options import check_validate_spp, check_variant
 
 
 def _num(v, spec: str) -> str:
@@ -33,6 +34,8 @@ def record_line(r: ValidationRecord, label: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..api import validate_paths
+    check_validate_spp(args.spp)
+    check_variant(args.variant)
     records = validate_paths(args.scenes, report=args.report, mode=args.mode, spp=args.spp, tol=args.tol,
                              width=args.width, height=args.height, camera=args.camera, time=args.time,
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,

@@ -5,21 +5,39 @@
   render times measured apart (render time waits for the kernels with
   ``dr.sync_thread()``).
 - :func:`write_image` -- EXR (linear) or PNG (sRGB-encoded, 8 bit), written
-  atomically (a temporary file renamed into place: never a half-written file).
+  atomically (a temporary file renamed into place: never a half-written file);
+  an output path that cannot be written is a SceneError naming the user's path.
+- :func:`check_render_size` -- the size guard: the memory a render would need,
+  estimated before anything is allocated, against what the machine has and
+  against Dr.Jit's 32-bit array sizes; refused with those figures.
 """
 from __future__ import annotations
 
 import os
+import re
 import time
 from dataclasses import dataclass, field
-from typing import Mapping
+from typing import Mapping, Optional
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import SceneError, output_error
 from ..fsutil import write_atomically
 from ..model import Scene
 from .build import BuildOptions, load_scene
+
+
+#: ``render``'s samples per pixel when ``--spp`` is not given: pixel centres in classic mode; a jittered
+#: Monte Carlo estimate in physical mode.  ``compile`` writes the same into the XML.
+RENDER_DEFAULT_SPP = {"classic": 1, "physical": 64}
+
+
+def render_options(mode: str, spp: Optional[int] = None, integrator: Optional[str] = None) -> BuildOptions:
+    """``render``'s build options: ``spp`` or RENDER_DEFAULT_SPP[mode]; physical mode jittered (an
+    unjittered stratified sampler puts the integrator's light choice on fixed strata: biased with
+    several lights), classic mode at stratum centres."""
+    return BuildOptions(mode=mode, integrator=integrator, spp=spp or RENDER_DEFAULT_SPP[mode],
+                        jitter=(mode == "physical"))
 
 
 @dataclass(frozen=True)
@@ -38,7 +56,7 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
     import drjit as dr
     import mitsuba as mi
     t0 = time.perf_counter()
-    mscene = load_scene(scene, opts)
+    mscene = load_checked(scene, opts)
     t1 = time.perf_counter()
     integrator = opts.integrator or ("phong_local" if opts.mode == "classic" else "path")
     if integrator == "phong_local" and len(mscene.shapes()) == 0:
@@ -68,6 +86,79 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
         aovs = {g: extra[..., idx] for g, idx in groups.items()}
     return RenderResult(image=np.ascontiguousarray(rgb), aovs=aovs, variant=mi.variant(),
                         integrator=integrator, spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
+
+
+#: Dr.Jit indexes its arrays with 32-bit integers: a wavefront of samples (width*height*spp) and the
+#: film's storage (width*height*channels) must each have fewer than 2^32 entries.
+DRJIT_MAX_SIZE = 2 ** 32 - 1
+#: measured peaks (llvm_ad_rgb, default.usda, ru_maxrss above the loaded interpreter; 2 CPU threads, AMD
+#: EPYC): ~47 bytes per pixel (film with alpha and weight, the output tensor, its numpy copy) and 5-12
+#: bytes per sample (fused kernels); the figures below have a margin of about 2x for other scenes.
+BYTES_PER_PIXEL = 96
+BYTES_PER_SAMPLE = 32
+
+
+def available_memory() -> Optional[int]:
+    """Bytes of memory available now: /proc/meminfo's MemAvailable, else os.sysconf; None if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def render_memory(width: int, height: int, spp: int, aovs: bool = False) -> int:
+    """Estimated peak bytes of one render: pixels * BYTES_PER_PIXEL (+ 6 AOV channels * 8 bytes)
+    + width * height * spp * BYTES_PER_SAMPLE."""
+    pixels = int(width) * int(height)
+    return pixels * (BYTES_PER_PIXEL + (48 if aovs else 0)) + pixels * int(spp) * BYTES_PER_SAMPLE
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2 ** 30:.3g} GiB"
+
+
+def check_render_size(scene: Scene, opts: BuildOptions) -> None:
+    """Refuse a render whose wavefront or film exceeds Dr.Jit's 32-bit sizes, or whose estimated memory
+    (:func:`render_memory`) exceeds the memory available; the message gives the figures."""
+    w, h, spp = scene.camera.width, scene.camera.height, max(1, int(opts.spp))
+    channels = 5 + (6 if opts.aovs else 0)  # RGB, alpha, weight (+ position and normal AOVs)
+    where = dict(file=scene.source or None)
+    if w * h * spp > DRJIT_MAX_SIZE:
+        raise SceneError(f"{w}x{h} at {spp} spp is {w * h * spp:.3g} samples in one wavefront: more than "
+                         f"Dr.Jit's 32-bit limit of {DRJIT_MAX_SIZE + 1:.3g} (lower --width/--height or --spp)",
+                         **where)
+    if w * h * channels > DRJIT_MAX_SIZE:
+        raise SceneError(f"a {w}x{h} film has {w * h * channels:.3g} values: more than Dr.Jit's 32-bit limit of "
+                         f"{DRJIT_MAX_SIZE + 1:.3g} (lower --width/--height)", **where)
+    need, avail = render_memory(w, h, spp, opts.aovs), available_memory()
+    if avail is not None and need > avail:
+        raise SceneError(f"a {w}x{h} render at {spp} spp needs about {_gib(need)} of memory, {_gib(avail)} is "
+                         "available (lower --width/--height or --spp)", **where)
+
+
+_MI_REASON = re.compile(r"^(?:\[[^\]]*\]\s*)?(?:At dictionary node [^:]*:\s*)?(?:failed to instantiate[^:]*:\s*)?"
+                        r"(?:\[[^\]]*\]\s*)?")
+
+
+def load_checked(scene: Scene, opts: BuildOptions):
+    """:func:`check_render_size`, then ``load_scene``; an integrator the user named that Mitsuba cannot
+    build here (``aov`` without channels, ``stokes`` outside polarized variants) is a SceneError."""
+    check_render_size(scene, opts)
+    try:
+        return load_scene(scene, opts)
+    except RuntimeError as e:
+        text = " ".join(str(e).split())
+        if opts.integrator and 'node "integrator"' in text:
+            raise SceneError(f"--integrator {opts.integrator}: Mitsuba cannot use it for this render: "
+                             f"{_MI_REASON.sub('', text)[:200]}", file=scene.source or None) from None
+        raise
 
 
 def _background_only(scene: Scene, mscene, opts: BuildOptions, integrator: str, compile_seconds: float) -> RenderResult:
@@ -130,4 +221,9 @@ def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
         data = np.ascontiguousarray(image, dtype=np.float32)
     else:
         data = np.ascontiguousarray(np.round(srgb_encode(np.asarray(image, dtype=np.float64)) * 255.0).astype(np.uint8))
-    write_atomically(path, mi.Bitmap(data, mi.Bitmap.PixelFormat.RGB).write)
+    if os.path.isdir(path):
+        raise SceneError("is a directory: give a file name ending in .exr or .png", file=path)
+    try:
+        write_atomically(path, mi.Bitmap(data, mi.Bitmap.PixelFormat.RGB).write)
+    except (OSError, RuntimeError) as e:  # Mitsuba reports a failed write as RuntimeError
+        raise output_error(path, e) from None

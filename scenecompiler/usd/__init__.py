@@ -18,19 +18,24 @@ from typing import Optional, Sequence
 import numpy as np
 from pxr import Sdf, UsdGeom
 
-from ..errors import SceneError
+from ..errors import STRICT_ENV, SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
+from .checks import check_stage
 from .settings import MODES, read_settings
 from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis
 from .traverse import walk_stage
 
-__all__ = ["read_stage"]
+__all__ = ["read_stage", "STRICT_ENV", "AUTOMATIC_CAMERA"]
+
+#: the Scene.ignored feature naming the automatic camera (one entry, whichever module adds it)
+AUTOMATIC_CAMERA = "automatic camera"
+
 
 
 def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
                width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
-               overrides: Sequence[tuple[str, str, object]] = ()) -> Scene:
+               overrides: Sequence[tuple[str, str, object]] = (), strict: Optional[bool] = None) -> Scene:
     """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (world space, metres).
 
     time: USD time code (default: the stage's startTimeCode if it authors a
@@ -42,9 +47,21 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     value) triples authored in the stage's session layer before reading
     (:mod:`.overrides`; the file itself is never written).  Bad input raises
     :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
+
+    Composition errors (a reference, payload or sublayer whose target is missing) and attributes
+    that are unknown, mistyped or out of range (:mod:`.checks`) are warnings listed in
+    ``Scene.ignored``; ``strict`` (default: the ``SCENECOMPILER_STRICT`` environment variable, which
+    ``--strict`` sets so Dask workers inherit it) makes them errors.
     """
+    if strict is None:
+        strict = os.environ.get(STRICT_ENV, "") not in ("", "0")
     unreadable: list[tuple[str, str, str]] = []
-    stage, fname = open_stage(path, unreadable)
+    broken: list[tuple[Optional[str], str]] = []
+    stage, fname = open_stage(path, unreadable, broken)
+    if broken and strict:
+        site, msg = broken[0]
+        more = f" (and {len(broken) - 1} more)" if len(broken) > 1 else ""
+        raise SceneError(f"composition error: {msg}{more} (--strict)", file=fname, prim=site)
     if overrides:
         from .overrides import apply_overrides
         apply_overrides(stage, overrides)
@@ -62,6 +79,9 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
                    f".{ext}); what it defines (e.g. MaterialX materials) is missing and displayColor is used"
                    + (f" ({len(unreadable)} such arcs, all listed by --explain)" if i == 0 and len(unreadable) > 1
                       else ""), warn=i == 0)
+    for site, msg in broken:
+        ctx.ignore(site or "/", "composition error", msg)
+    check_stage(ctx, strict=strict)
     got = walk_stage(ctx)
     rs = read_settings(ctx, got.render_settings)
 
@@ -100,6 +120,9 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
         cam = _camera.read_camera(ctx, cam_prim, w, h)
     else:
         cam = _camera.default_camera(got.shapes, ctx.up, w, h)
+        # said once on the command line (ignore() warns) and listed by --explain / the report notes
+        ctx.ignore("/", AUTOMATIC_CAMERA, "the stage has no camera: an automatic camera frames the scene "
+                   "(a 3/4 view of its bounds; --camera or a UsdGeom.Camera sets one)")
 
     ambient = np.sum(got.ambient, axis=0) if got.ambient else np.zeros(3)
     lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),

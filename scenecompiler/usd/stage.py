@@ -32,9 +32,12 @@ of USD's row-vector ``Gf.Matrix4d``.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
+import sys
+import tempfile
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Optional
@@ -46,36 +49,108 @@ from ..errors import SceneError
 from ..model import Ignored
 
 
-def open_stage(path: str | os.PathLike, notes: Optional[list] = None) -> tuple[Usd.Stage, str]:
+def open_stage(path: str | os.PathLike, notes: Optional[list] = None,
+               broken: Optional[list] = None) -> tuple[Usd.Stage, str]:
     """Open ``path`` with every payload loaded; return the stage and the file name used in errors.
 
-    A composition error is fatal except for an arc to a file that exists but whose format this USD
-    build has no plugin for (typically a MaterialX ``.mtlx`` reference with usd-core, which ships
-    without usdMtlx): the rest of the stage is what its author wrote, only that layer's prims are
-    missing.  Such arcs are appended to ``notes`` as (prim path, asset path, extension).
+    USD composes what it can and so do we: a reference or payload to a file or prim that does not
+    exist, or a missing sublayer, leaves the rest of the stage as its author wrote it.  Each such
+    composition error is appended to ``broken`` as (prim path, one-line description naming the
+    missing target); the caller warns (or refuses the stage under ``--strict``).  Without a
+    ``broken`` list the first one is a :class:`SceneError`.  An arc to an existing file in a format
+    this USD build has no plugin for (typically a MaterialX ``.mtlx`` with usd-core, which ships
+    without usdMtlx) goes to ``notes`` as (prim path, asset path, extension) instead.  USD's own
+    multi-line warnings about these errors are not passed on to stderr (ours replace them).
     """
     fname = os.fspath(path)
     if not os.path.exists(fname):
         raise SceneError("file not found", file=fname)
     if os.path.isdir(fname):
         raise SceneError("is a directory, not a USD file", file=fname)
+    ext = os.path.splitext(fname)[1].lstrip(".").lower()
+    if not ext or Sdf.FileFormat.FindByExtension(ext) is None:
+        what = f".{ext} files" if ext else "a file without an extension"
+        raise SceneError(f"not a USD file: no USD file format reads {what} (give a .usd, .usda, .usdc or "
+                         ".usdz file)", file=fname)
     try:
-        stage = Usd.Stage.Open(fname, Usd.Stage.LoadAll)
+        with _quiet_usd_composition_warnings():
+            stage = Usd.Stage.Open(fname, Usd.Stage.LoadAll)
     except Tf.ErrorException as e:
-        raise _parse_error(fname, str(e)) from None
+        raise _parse_error(fname, _error_text(e, fname)) from None
     if stage is None:  # pragma: no cover - USD raises instead in practice
         raise SceneError("USD could not open the file", file=fname)
     errors = [e for e in stage.GetCompositionErrors() if not _unreadable_format(e, notes)]
-    if errors:
-        # A reference, payload or sublayer that cannot be opened (or a broken arc) means the stage is not
-        # what its author wrote: refuse it rather than render the rest silently.
-        e = errors[0]
-        msg = " ".join(str(e).split())
-        site = getattr(getattr(e, "rootSite", None), "path", None)
-        more = f" (and {len(errors) - 1} more composition errors)" if len(errors) > 1 else ""
-        raise SceneError(f"composition error: {msg[:300]}{more}", file=fname,
-                         prim=str(site) if site is not None and not site.isEmpty else None)
+    described = [(_site(e), _describe_composition_error(e, fname)) for e in errors]
+    if broken is not None:
+        broken.extend(described)
+    elif described:
+        site, msg = described[0]
+        more = f" (and {len(described) - 1} more composition errors)" if len(described) > 1 else ""
+        raise SceneError(f"composition error: {msg}{more}", file=fname, prim=site)
     return stage, fname
+
+
+def _site(err) -> Optional[str]:
+    site = getattr(getattr(err, "rootSite", None), "path", None)
+    return str(site) if site is not None and not site.isEmpty else None
+
+
+_INTRODUCED = re.compile(r"\s*(?:introduced by|of layer)\s+@[^@]*@(?:<[^>]*>)?")
+
+
+def _describe_composition_error(err, fname: str) -> str:
+    """One line naming the missing target, without USD's absolute layer names."""
+    text = " ".join(str(err).split())
+    text = _INTRODUCED.sub("", text)
+    text = re.sub(r";?\s*skipping\.?$", "", text).rstrip(". ")
+    for name in (os.path.realpath(fname), os.path.abspath(fname)):
+        text = text.replace(name, os.path.basename(fname))
+    kind = str(getattr(err, "errorType", ""))
+    what = ("missing sublayer: the rest of the stage is composed without it" if "Sublayer" in kind else
+            "missing target: the prim is composed without that arc")
+    return f"{text[:300]} ({what})"
+
+
+@contextlib.contextmanager
+def _quiet_usd_composition_warnings():
+    """Hold back USD's stderr warnings while a stage opens; pass on all but the composition-error
+    reports (``_ReportErrors``), which :func:`open_stage` turns into one line each."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no usable fd 2 (embedded interpreter): leave USD's output alone
+        yield
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            kept = [line for line in text.splitlines() if line.strip() and "_ReportErrors" not in line]
+            if kept:
+                print("\n".join(kept), file=sys.stderr)
+
+
+def _error_text(e: Exception, fname: str) -> str:
+    """``str(e)``; USD's message may hold invalid UTF-8 (copied from the file), which str() cannot decode."""
+    try:
+        return str(e)
+    except UnicodeDecodeError:
+        try:
+            with open(fname, "rb") as f:
+                data = f.read()
+            data.decode("utf-8")
+        except UnicodeDecodeError as u:
+            line = data[:u.start].count(b"\n") + 1
+            return f"Error in 'Sdf_TextFileFormatParser' at line 1 in file x : '{fname}:{line}:1: the file is not " \
+                   f"UTF-8 text (byte 0x{data[u.start]:02x}); usda files must be UTF-8'"
+        except OSError:
+            pass
+        return "USD could not open the file (its error message is not readable text)"
 
 
 _ASSET = re.compile(r"Could not open asset @([^@]+)@")
@@ -105,7 +180,8 @@ _IN_PATH = re.compile(r"in <(/[^>]*)>")
 
 
 _LOC = re.compile(r"(?:^|\s)(\S+?):(\d+):(\d+):\s*")
-_PEGTL_NOISE = re.compile(r"parse error matching \S+")
+# pegtl's grammar rule (C++ template text with spaces) up to " at '<text>'" or " in <path>"
+_PEGTL_NOISE = re.compile(r"parse error matching .*?(?=\s+at '|\s+in <|$)", re.S)
 
 
 def _parse_error(fname: str, text: str) -> SceneError:
@@ -146,13 +222,18 @@ def _parse_error(fname: str, text: str) -> SceneError:
             break
     msg = _IN_PATH.sub("", msgs[0])
     msg = _LOC.sub(" ", msg)
-    msg = _PEGTL_NOISE.sub("parse error", msg)
+    rule = _PEGTL_NOISE.search(msg)
+    hint = ("parse error: unterminated string or asset path (no closing quote or @)"
+            if rule and "until<" in rule.group(0) and any(q in rule.group(0) for q in ("'\\\"'", "'\"'", "'@'"))
+            else "parse error")
+    msg = _PEGTL_NOISE.sub(hint, msg)
     for name in (os.path.realpath(fname), os.path.abspath(fname), fname):
         msg = msg.replace(name, "")
     msg = msg.replace("@@", "").replace("<> ", "the file ").strip(" :")
     msg = re.sub(r"\s+at ''$", "", msg)
     if syntax:
         msg = "syntax error" + (f" at {loc}" if loc else "") + (f": {msg}" if msg else "")
+    msg = re.sub(r"\S*(?:pxrInternal|pegtl)\S*", "", msg).strip()  # never C++ grammar or namespace names
     if len(msg) > 240:
         msg = msg[:237] + "..."
     return SceneError(msg or "USD could not open the file", file=fname, prim=prim, attribute=attribute)
@@ -275,6 +356,10 @@ class ReadContext:
             value = use.Get(t)
         except Tf.ErrorException as e:  # pragma: no cover - malformed value types
             raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
+        if isinstance(value, str) and str(use.GetTypeName()) not in _TEXT_TYPES:
+            # a schema attribute authored with a text type (checks.py replaces it where it can edit the
+            # stage; instance proxies it cannot): one line, not a ValueError in the reader
+            raise self.error(f"expected {use.GetTypeName()}, got the text {value[:40]!r}", prim, use.GetName())
         self.check_finite(value, prim, use.GetName())
         return widen(value, use)
 
@@ -304,6 +389,7 @@ class ReadContext:
 
 
 _FLOAT_T = Sdf.ValueTypeNames.Float.type
+_TEXT_TYPES = ("string", "token", "")
 _VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
 
 
