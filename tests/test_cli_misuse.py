@@ -385,3 +385,10 @@ def test_help_shows_defaults_and_version_is_the_package_metadata():
     p = subprocess.run([sys.executable, "-m", "scenecompiler", "--version"], capture_output=True, text=True,
                        cwd=ROOT, env={**os.environ, "PYTHONPATH": ROOT})
     assert p.returncode == 0 and p.stdout.strip() == f"scenecompiler {version('scenecompiler')}"
+
+
+def test_help_defaults_match_the_code():
+    from scenecompiler.mitsuba.render import RENDER_DEFAULT_SPP
+    from scenecompiler.usd.camera import DEFAULT_WIDTH
+    assert cli.RENDER_PHYSICAL_SPP == RENDER_DEFAULT_SPP["physical"] and RENDER_DEFAULT_SPP["classic"] == 1
+    assert cli.DEFAULT_WIDTH == DEFAULT_WIDTH

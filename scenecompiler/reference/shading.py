@@ -57,6 +57,17 @@ direct integrator traces visibility): a float64 shadow ray from
 p + eps*N toward the light (eps = ``shadow_epsilon``, default 1e-5 x the
 scene scale, enough to step off float32 hit points from Mitsuba), with
 t in (eps, d - eps] for point/spot lights and (eps, inf) for directional.
+Where the shading normal and the surface disagree about the light's side
+(smooth normals on a folded or coarsely tessellated mesh), p + eps*N can lie
+across the point's own triangle; Mitsuba's spawn_ray_to offsets along the
+geometric normal toward the light instead.  So a second ray from p + eps*L
+decides with the first: the light is blocked when both rays are blocked
+(the own plane is behind the second ray: a fold does not shadow itself), or
+when the second ray is blocked beyond SELF_HIT_EPS * eps (the far side of a
+closed mesh whose facet faces away from the light; the second ray's own
+near hits at grazing angles, from float32 points just inside a surface, do
+not count).  docs/model.md §2: only what lies between p and the light
+blocks it.
 
 Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
 
@@ -187,6 +198,10 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     return L, np.where(zero, 0.0, d)
 
 
+#: the second shadow ray's hits nearer than this many eps are its own surface (see the module docstring)
+SELF_HIT_EPS = 10.0
+
+
 def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> np.ndarray:
     """(K,) bool: the light is unblocked (only tested where ``active``)."""
     vis = np.ones(P.shape[0], bool)
@@ -200,13 +215,23 @@ def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests) -> 
         o = P + eps * N
         tmax = np.inf if d is None else np.maximum(d - eps, eps)
         blocked = occluded(scene.shapes, o, L, t_min=eps, t_max=tmax, max_tests=max_tests)
-        return ~(blocked & active)
+        blocked &= active
+    else:
+        idx = np.nonzero(active)[0]
+        o = P[idx] + eps * N[idx]
+        tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
+        blocked = np.zeros(P.shape[0], bool)
+        blocked[idx] = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
+    # the second ray, from p + eps*L (module docstring): needed where the first is blocked (both must be)
+    # and where it is not (a far hit still blocks)
     idx = np.nonzero(active)[0]
-    o = P[idx] + eps * N[idx]
-    tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
-    blocked = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
-    vis[idx] = ~blocked
-    return vis
+    o2 = P[idx] + eps * L[idx]
+    tmax2 = np.inf if d is None else np.maximum(d[idx] - 2.0 * eps, eps)
+    first = blocked[idx]
+    t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
+    blocked[idx] = occluded(scene.shapes, o2, L[idx], t_min=t_min2, t_max=np.maximum(tmax2, t_min2),
+                            max_tests=max_tests)
+    return ~blocked
 
 
 def _safe_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

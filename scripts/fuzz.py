@@ -1,0 +1,513 @@
+"""Fuzzing the whole surface with hypothesis: random valid scenes and random mutations of them.
+
+``python scripts/fuzz.py --seed S --cases N [--kind valid|mutate] [--width W --height H] [--log FILE]``
+runs N cases from seed S deterministically and prints one summary line, e.g.::
+
+    fuzz valid seed=1 cases=500: 500 ok (0 FAIL, 0 refused, 0 crashes) in 212.0 s
+
+- **valid** (:func:`valid_scenes`): random scenes within the model (every light kind --
+  SphereLight point and spot with cone/focus/softness, DistantLight, DomeLight, Rect/Disk area
+  lights -- every attenuation mode and radius, gl coefficients, light colours, exposure,
+  blackbody; PhongSurface / UsdPreviewSurface / displayColor materials, spheres, cubes and meshes
+  including degenerate triangles, n-gons and authored normals; translate, rotate, scale and mirror
+  transforms; metersPerUnit, upAxis; classic and physical modes, two-sided, shadows, clamp, the
+  infinite viewer, automatic or authored camera) are validated in-process
+  (:func:`scenecompiler.validate.validate_scene`).  A case is ok when the result is not FAIL under the
+  pass rule; a FAIL is a disagreement between render and reference (to investigate); a SceneError on a
+  valid scene is "refused" (also a finding); any other exception a crash.
+- **mutate** (:func:`mutations`): a valid scene with one or more mutations (attribute type swaps,
+  NaN, Inf, negative and huge values, a truncated file, dangling relationships and references,
+  unknown names) is given to ``scenecompiler render|compile|validate`` (``cli.main`` in-process).
+  A case is ok when the exit status is 0, 1 or 2, stderr has no traceback, and the output folder holds
+  either nothing or the complete output file (never a temporary or partial file).
+
+Each case writes its files into a fresh temporary folder.  ``--log`` appends every finding (the case's
+text and what happened) as JSON lines.  tests/test_fuzz.py runs the same strategies in CI.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import sys
+import tempfile
+import time
+import warnings
+from dataclasses import dataclass, field
+from typing import Optional
+
+from hypothesis import HealthCheck, Phase, given, settings, seed as hyp_seed, strategies as st
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+ATTENUATIONS = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
+
+
+# -- text helpers ---------------------------------------------------------------------------------------
+
+def num(x: float) -> str:
+    return repr(float(x))
+
+
+def vec(v) -> str:
+    return "(" + ", ".join(num(c) for c in v) + ")"
+
+
+def unit_floats(lo: float = 0.0, hi: float = 1.0) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False).map(lambda x: round(x, 4))
+
+
+def colours(lo: float = 0.0, hi: float = 1.0) -> st.SearchStrategy[tuple]:
+    return st.tuples(unit_floats(lo, hi), unit_floats(lo, hi), unit_floats(lo, hi))
+
+
+def positions(r: float = 4.0) -> st.SearchStrategy[tuple]:
+    return st.tuples(unit_floats(-r, r), unit_floats(-r, r), unit_floats(-r, r))
+
+
+# -- valid scenes ---------------------------------------------------------------------------------------
+
+@st.composite
+def transforms(draw, translate: tuple) -> str:
+    """xformOps: translate, optional rotateXYZ and scale (negative: a mirror)."""
+    ops = [f"double3 xformOp:translate = {vec(translate)}"]
+    order = ['"xformOp:translate"']
+    if draw(st.booleans()):
+        ops.append(f"float3 xformOp:rotateXYZ = {vec(draw(positions(180.0)))}")
+        order.append('"xformOp:rotateXYZ"')
+    if draw(st.booleans()):
+        s = draw(st.tuples(*[unit_floats(0.3, 2.0).flatmap(lambda m: st.sampled_from((m, -m)))] * 3))
+        ops.append(f"float3 xformOp:scale = {vec(s)}")
+        order.append('"xformOp:scale"')
+    ops.append(f"uniform token[] xformOpOrder = [{', '.join(order)}]")
+    return "\n        ".join(ops)
+
+
+@st.composite
+def lights(draw, i: int) -> str:
+    kind = draw(st.sampled_from(("point", "point", "spot", "spot", "directional", "dome", "rect", "disk",
+                                 "sphere_area")))
+    body = [f"color3f inputs:color = {vec(draw(colours(0.05, 1.0)))}",
+            f"float inputs:intensity = {num(draw(unit_floats(0.1, 3.0)))}"]
+    if draw(st.booleans()):
+        body.append(f"float inputs:exposure = {num(draw(unit_floats(-1.0, 1.0)))}")
+    if draw(st.integers(0, 5)) == 0:
+        body += ["bool inputs:enableColorTemperature = 1",
+                 f"float inputs:colorTemperature = {num(draw(unit_floats(1500.0, 12000.0)))}"]
+    api = ""
+    pos = draw(positions(4.0))
+    if kind == "dome":
+        return f'def DomeLight "L{i}" {{\n        ' + "\n        ".join(body[:2]) + "\n    }"
+    if kind in ("point", "spot", "sphere_area"):
+        typ = "SphereLight"
+        body.append("bool treatAsPoint = 1" if kind != "sphere_area" else
+                    f"float inputs:radius = {num(draw(unit_floats(0.05, 0.5)))}")
+    elif kind == "directional":
+        typ = "DistantLight"
+    elif kind == "rect":
+        typ = "RectLight"
+        body += [f"float inputs:width = {num(draw(unit_floats(0.1, 2.0)))}",
+                 f"float inputs:height = {num(draw(unit_floats(0.1, 2.0)))}"]
+    else:
+        typ = "DiskLight"
+        body.append(f"float inputs:radius = {num(draw(unit_floats(0.05, 1.0)))}")
+    if kind == "spot":
+        api = ' (\n        prepend apiSchemas = ["ShapingAPI"]\n    )'
+        body += [f"float inputs:shaping:cone:angle = {num(draw(unit_floats(0.0, 180.0)))}",
+                 f"float inputs:shaping:focus = {num(draw(unit_floats(0.0, 50.0)))}"]
+        if draw(st.booleans()):
+            body.append(f"float inputs:shaping:cone:softness = {num(draw(unit_floats(0.0, 1.0)))}")
+    if kind != "directional":
+        att = draw(st.sampled_from(ATTENUATIONS))
+        if att != "none" or draw(st.booleans()):
+            body.append(f'token phong:attenuation = "{att}"')
+        if att in ("linear", "quadratic", "smooth", "gaussian") or draw(st.booleans()):
+            body.append(f"float phong:attenuationRadius = {num(draw(unit_floats(0.5, 12.0)))}")
+        if att == "gl":
+            k = draw(st.tuples(unit_floats(0.0, 1.0), unit_floats(0.0, 0.5), unit_floats(0.0, 0.2)))
+            if not any(k):
+                k = (1.0, 0.0, 0.0)
+            body.append(f"float3 phong:glAttenuation = {vec(k)}")
+    for name in ("ambientColor", "diffuseColor", "specularColor"):
+        if draw(st.integers(0, 3)) == 0:
+            body.append(f"color3f phong:{name} = {vec(draw(colours(0.0, 1.0)))}")
+    # aim at the origin-ish: a rotation that points -Z roughly at the scene
+    rot = draw(st.sampled_from(((0, 0, 0), (-90, 0, 0), (-45, 30, 0), (-60, -20, 10), (90, 0, 0))))
+    body.append(f"double3 xformOp:translate = {vec(pos)}")
+    body.append(f"float3 xformOp:rotateXYZ = {vec(rot)}")
+    body.append('uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]')
+    return f'def {typ} "L{i}"{api} {{\n        ' + "\n        ".join(body) + "\n    }"
+
+
+@st.composite
+def materials(draw, i: int, conserving: bool = False) -> tuple[str, Optional[str]]:
+    """(material prim text or '', displayColor or None).  ``conserving``: kd <= 0.75 and ks <= 0.25 (with
+    F0 <= 0.18 for ior <= 2.5), so kd + ks <= 1 in every channel (see :func:`valid_scenes`)."""
+    kd_hi, ks_hi = (0.75, 0.25) if conserving else (1.0, 0.6)
+    kind = draw(st.sampled_from(("phong", "phong", "preview", "display")))
+    if kind == "display":
+        return "", vec(draw(colours()))
+    if kind == "phong":
+        inputs = [f"color3f inputs:diffuseColor = {vec(draw(colours(0.0, kd_hi)))}",
+                  f"color3f inputs:specularColor = {vec(draw(colours(0.0, ks_hi)))}",
+                  f"float inputs:shininess = {num(draw(unit_floats(0.0, 200.0)))}",
+                  f'token inputs:lobe = "{draw(st.sampled_from(("phong", "blinn")))}"']
+        if draw(st.booleans()):
+            inputs.append(f"color3f inputs:ambientColor = {vec(draw(colours()))}")
+        if draw(st.integers(0, 4)) == 0:
+            inputs.append(f"color3f inputs:emissiveColor = {vec(draw(colours(0.0, 0.5)))}")
+        sid = "PhongSurface"
+    else:
+        inputs = [f"color3f inputs:diffuseColor = {vec(draw(colours(0.0, kd_hi)))}",
+                  f"float inputs:roughness = {num(draw(unit_floats(0.05, 1.0)))}"]
+        if draw(st.booleans()):
+            inputs += ["int inputs:useSpecularWorkflow = 1",
+                       f"color3f inputs:specularColor = {vec(draw(colours(0.0, min(ks_hi, 0.5))))}"]
+        else:
+            inputs += [f"float inputs:metallic = {num(draw(unit_floats()))}",
+                       f"float inputs:ior = {num(draw(unit_floats(1.0, 2.5)))}"]
+        sid = "UsdPreviewSurface"
+    text = (f'def Material "M{i}" {{\n        token outputs:surface.connect = </Looks/M{i}/S.outputs:surface>\n'
+            f'        def Shader "S" {{\n            uniform token info:id = "{sid}"\n            '
+            + "\n            ".join(inputs) + "\n            token outputs:surface\n        }\n    }")
+    return text, None
+
+
+@st.composite
+def meshes(draw) -> str:
+    """A random mesh: a fan of triangles/quads/n-gons over random points, sometimes with degenerate faces
+    (a repeated vertex, collinear points) and authored normals."""
+    n = draw(st.integers(3, 8))
+    pts = [draw(positions(1.5)) for _ in range(n)]
+    counts, idx = [], []
+    k = 1
+    while k + 1 < n:
+        size = draw(st.sampled_from((3, 3, 4))) if k + 2 < n else 3
+        face = [0] + list(range(k, min(k + size - 1, n)))
+        if len(face) < 3:
+            break
+        counts.append(len(face))
+        idx += face
+        k += len(face) - 2
+    if draw(st.integers(0, 3)) == 0:  # degenerate: a repeated vertex and a collinear triple
+        counts += [3, 3]
+        idx += [0, 0, 1]
+        pts.append(tuple((a + b) / 2 for a, b in zip(pts[0], pts[1])))
+        idx += [0, 1, len(pts) - 1]
+    lines = [f"int[] faceVertexCounts = [{', '.join(map(str, counts))}]",
+             f"int[] faceVertexIndices = [{', '.join(map(str, idx))}]",
+             f"point3f[] points = [{', '.join(vec(p) for p in pts)}]"]
+    if draw(st.booleans()):
+        lines.append('uniform token subdivisionScheme = "none"')
+    if draw(st.integers(0, 3)) == 0:
+        lines.append(f"normal3f[] normals = [{vec(draw(positions(1.0)))}] (interpolation = \"constant\")")
+    return "\n        ".join(lines)
+
+
+@st.composite
+def valid_scenes(draw, energy: bool = False) -> str:
+    """A random valid .usda scene (see the module docstring).
+
+    ``energy``: physical scenes may have kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the
+    reference scale both by 1/(kd + ks) there).  Off by default: this branch's physical reference
+    does not apply that rule yet (the fix is being made in parallel in the reference's own area), so
+    those scenes FAIL; ``--energy`` runs them.
+    """
+    mode = draw(st.sampled_from(("classic", "physical")))
+    conserving = mode == "physical" and not energy
+    up = draw(st.sampled_from(("Y", "Z")))
+    mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0)))
+    n_shapes = draw(st.integers(1, 3))
+    mats, shapes = [], []
+    for i in range(n_shapes):
+        mtext, display = draw(materials(i, conserving))
+        if mtext:
+            mats.append(mtext)
+        kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
+        bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
+        disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
+        api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
+        xf = draw(transforms(draw(positions(1.5))))
+        if kind == "sphere":
+            geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(draw(unit_floats(0.2, 1.5)))}'
+        elif kind == "cube":
+            geo = f'def Cube "G{i}"{api} {{\n        double size = {num(draw(unit_floats(0.2, 2.0)))}'
+        elif kind == "floor":
+            geo = (f'def Mesh "G{i}"{api} {{\n        int[] faceVertexCounts = [4]\n        int[] faceVertexIndices = '
+                   f'[0, 1, 2, 3]\n        point3f[] points = [(-4, -1.5, 4), (4, -1.5, 4), (4, -1.5, -4), (-4, -1.5, -4)]')
+        else:
+            geo = f'def Mesh "G{i}"{api} {{\n        ' + draw(meshes())
+        shapes.append(f"{geo}{bind}{disp}\n        {xf}\n    }}")
+    n_lights = draw(st.integers(0, 3))
+    lts = [draw(lights(i)) for i in range(n_lights)]
+    settings_lines = [f'token phong:mode = "{mode}"',
+                      f"bool phong:twoSided = {int(draw(st.booleans()))}",
+                      f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
+                      f"bool phong:shadows = {int(draw(st.integers(0, 3)) == 0)}",
+                      f"bool phong:clamp = {int(draw(st.integers(0, 3)) > 0)}"]
+    camera = ""
+    cam_rel = ""
+    if draw(st.integers(0, 3)) > 0:
+        dist = draw(unit_floats(5.0, 9.0))
+        camera = (f'def Camera "Cam" {{\n        float2 clippingRange = (0.01, 1000)\n'
+                  f'        double3 xformOp:translate = (0, 0, {num(dist)})\n'
+                  f'        uniform token[] xformOpOrder = ["xformOp:translate"]\n    }}')
+        cam_rel = "\n        rel camera = </World/Cam>"
+    world = "\n    ".join(shapes + lts + ([camera] if camera else []))
+    looks = "\n    ".join(mats)
+    return (f'#usda 1.0\n(\n    defaultPrim = "World"\n    upAxis = "{up}"\n    metersPerUnit = {num(mpu)}\n)\n\n'
+            f'def Xform "World" {{\n    {world}\n}}\n\ndef Scope "Looks" {{\n    {looks}\n}}\n\n'
+            f'def Scope "Render" {{\n    def RenderSettings "Settings" {{{cam_rel}\n        '
+            + "\n        ".join(settings_lines) + "\n    }\n}\n")
+
+
+# -- mutations -----------------------------------------------------------------------------------------
+
+_BAD_VALUES = ("nan", "inf", "-inf", "-1", "-1e30", "1e30", "1e39", "0", '"text"', "(1, 2)", "[1, 2, 3]",
+               "@missing.png@", "</Nowhere>", "()")
+_TYPE_SWAPS = (("float ", "string "), ("color3f ", "float "), ("float ", "color3f "), ("double ", "token "),
+               ("bool ", "float3 "), ("token ", "float "), ("float3 ", "int "), ("int[] ", "float[] "),
+               ("point3f[] ", "int[] "), ("point3f[] ", "float3 "), ("double3 ", "string "))
+
+
+@st.composite
+def mutations(draw) -> tuple[str, list[str]]:
+    """(mutated text, a list saying what was done)."""
+    text = draw(valid_scenes())
+    lines = text.split("\n")
+    done = []
+    for _ in range(draw(st.integers(1, 3))):
+        op = draw(st.sampled_from(("value", "value", "swap", "truncate", "dangling", "unknown", "delete",
+                                   "reference", "bytes")))
+        attr_lines = [k for k, ln in enumerate(lines) if " = " in ln and not ln.strip().startswith(("def ", "#"))]
+        if op == "value" and attr_lines:
+            k = draw(st.sampled_from(attr_lines))
+            head = lines[k].split(" = ")[0]
+            v = draw(st.sampled_from(_BAD_VALUES))
+            lines[k] = f"{head} = {v}"
+            done.append(f"value line {k + 1}: {head.strip()} = {v}")
+        elif op == "swap" and attr_lines:
+            k = draw(st.sampled_from(attr_lines))
+            a, b = draw(st.sampled_from(_TYPE_SWAPS))
+            if a in lines[k]:
+                lines[k] = lines[k].replace(a, b, 1)
+                done.append(f"swap line {k + 1}: {a.strip()} -> {b.strip()}")
+        elif op == "truncate":
+            cut = draw(st.integers(0, max(0, len("\n".join(lines)) - 1)))
+            lines = "\n".join(lines)[:cut].split("\n")
+            done.append(f"truncate at {cut}")
+        elif op == "dangling":
+            rels = [k for k, ln in enumerate(lines) if "rel " in ln or ".connect" in ln]
+            if rels:
+                k = draw(st.sampled_from(rels))
+                lines[k] = lines[k].split(" = ")[0] + " = </Does/Not/Exist>"
+                done.append(f"dangling line {k + 1}")
+        elif op == "unknown" and attr_lines:
+            k = draw(st.sampled_from(attr_lines))
+            lines.insert(k, draw(st.sampled_from(("    float inputs:intesity = 3", "    bool treatAsPoit = 1",
+                                                  "    color3f inputs:difuseColor = (1, 0, 0)",
+                                                  "    float inputs:roughness = 0.5",
+                                                  "    float inputs:shaping:cone:angle = 400"))))
+            done.append(f"unknown at line {k + 1}")
+        elif op == "delete" and attr_lines:
+            k = draw(st.sampled_from(attr_lines))
+            done.append(f"delete line {k + 1}: {lines[k].strip()}")
+            del lines[k]
+        elif op == "reference":
+            defs = [k for k, ln in enumerate(lines) if ln.strip().startswith("def ") and "{" in ln
+                    and "(" not in ln]
+            if defs:
+                k = draw(st.sampled_from(defs))
+                target = draw(st.sampled_from(("@./missing.usda@", "</Nope>", "@./missing.usda@</X>")))
+                arc = draw(st.sampled_from(("references", "payload")))
+                lines[k] = lines[k].replace(" {", f" (prepend {arc} = {target}) {{", 1)
+                done.append(f"{arc} {target} at line {k + 1}")
+        elif op == "bytes":
+            k = draw(st.integers(0, max(0, len(lines) - 1)))
+            junk = draw(st.sampled_from(("\x00", "\x01\x02", "\u2028", "é", '"', "@", "{", "}", "\\")))
+            pos = draw(st.integers(0, len(lines[k])))
+            lines[k] = lines[k][:pos] + junk + lines[k][pos:]
+            done.append(f"bytes {junk!r} line {k + 1}")
+    return "\n".join(lines), done
+
+
+# -- running cases -------------------------------------------------------------------------------------
+
+@dataclass
+class Tally:
+    kind: str
+    ok: int = 0
+    boundary: int = 0
+    fail: int = 0
+    refused: int = 0
+    crash: int = 0
+    findings: list = field(default_factory=list)
+    outcomes: dict = field(default_factory=dict)  # valid: record status; mutate: exit status -> count
+
+    @property
+    def cases(self) -> int:
+        return self.ok + self.boundary + self.fail + self.refused + self.crash
+
+
+#: a FAIL is re-validated at this many times the linear resolution (see :func:`run_valid`)
+REFINE = 6
+
+
+def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
+    """('ok' | 'boundary' | 'FAIL' | 'refused' | 'crash', detail) for one valid scene.
+
+    A FAIL where visibility is traced (shadows, physical mode) is validated again at REFINE times the
+    resolution: a point on a shadow terminator or a grazing shadow ray can be lit in float32 and not
+    in float64, and such pixels lie on curves, so their share falls as 1/resolution, while a shading
+    disagreement covers an area and keeps its share.  At 16x12 the pass rule's 0.1% allows no pixel
+    at all.  If the refined render is within the rule and its share of pixels over tol fell by at
+    least 3x, the case is 'boundary' (counted apart, not a disagreement); otherwise it stays FAIL.
+    """
+    from scenecompiler.errors import SceneError
+    with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
+        path = os.path.join(d, "scene.usda")
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(text)
+        try:
+            r = _validate(path, width, height)
+            if r.status == "FAIL" and "visibility traced" in r.criterion:
+                fine = _validate(path, width * REFINE, height * REFINE)
+                share = r.metrics[r.primary].get("fraction_over_tol", 1.0)
+                fine_share = fine.metrics[fine.primary].get("fraction_over_tol", 1.0)
+                if fine.status != "FAIL" and fine_share * 3 <= share:
+                    return "boundary", (f"{r.mode}: {share:.2%} of pixels over tol at {width}x{height}, "
+                                        f"{fine_share:.3%} at {width * REFINE}x{height * REFINE}")
+        except SceneError as e:
+            return "refused", str(e)
+        except Exception as e:  # noqa: BLE001 - a crash is what the fuzzer looks for
+            import traceback
+            return "crash", f"{type(e).__name__}: {e}\n{traceback.format_exc()}"
+        if r.status != "FAIL":  # PASS, or INCOMPLETE (something the reference does not model, said)
+            return "ok", f"{r.mode} {r.status}"
+        m = r.metrics[r.primary]
+        return "FAIL", (f"{r.mode} {r.primary}: max abs {m.get('max_abs')}, scaled {m.get('max_scaled_error')}, "
+                        f"over tol {m.get('fraction_over_tol')}, worst {m.get('worst_pixel')}; {r.criterion}")
+
+
+def _validate(path: str, width: int, height: int):
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return validate_scene(path, ValidateOptions(width=width, height=height))
+
+
+COMMANDS = ("render", "compile", "validate")
+
+
+def run_mutated(text: str, command: str = "render", width: int = 16, height: int = 12) -> tuple[str, str]:
+    """('ok' | 'crash', detail): exit 0/1/2, no traceback, no partial output."""
+    from scenecompiler import cli
+    with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
+        path = os.path.join(d, "scene.usda")
+        with open(path, "w", encoding="utf-8", errors="surrogateescape") as f:
+            f.write(text)
+        out_dir = os.path.join(d, "out")
+        os.mkdir(out_dir)
+        out = os.path.join(out_dir, {"render": "image.exr", "compile": "scene.xml"}.get(command, ""))
+        argv = [command, path, "--width", str(width), "--height", str(height)]
+        argv += ["-o", out] if command != "validate" else []
+        err = io.StringIO()
+        with warnings.catch_warnings(), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            try:
+                rc = cli.main(argv)
+            except SystemExit as e:  # argparse
+                rc = int(e.code or 0)
+        text_err = err.getvalue()
+        left = sorted(os.listdir(out_dir))
+        problems = []
+        if rc not in (0, 1, 2):
+            problems.append(f"exit {rc}")
+        if "Traceback" in text_err:
+            problems.append("traceback")
+        partial = [n for n in left if n.startswith(".tmp-")]
+        if partial:
+            problems.append(f"partial files {partial}")
+        if rc != 0 and command != "validate" and os.path.exists(out):
+            problems.append(f"exit {rc} but {os.path.basename(out)} written")
+        if rc == 0 and command != "validate" and not os.path.exists(out):
+            problems.append("exit 0 without the output")
+        detail = f"{command} rc={rc}: {' '.join(text_err.split())[-400:]}"
+        return ("crash" if problems else "ok"), ("; ".join(problems) + " | " + detail if problems else detail)
+
+
+def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, log: Optional[str] = None,
+         progress: bool = False, energy: bool = False) -> Tally:
+    """Run ``cases`` hypothesis examples of ``kind`` from ``seed`` (deterministic), tallying outcomes."""
+    from scenecompiler.mitsuba.variants import set_variant
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        set_variant("auto")
+    tally = Tally(kind)
+    strategy = valid_scenes(energy) if kind == "valid" else st.tuples(mutations(), st.sampled_from(COMMANDS))
+    t0 = time.perf_counter()
+
+    @hyp_seed(seed)
+    @settings(max_examples=cases, deadline=None, database=None, derandomize=False, phases=(Phase.generate,),
+              suppress_health_check=list(HealthCheck))
+    @given(strategy)
+    def one(case) -> None:
+        if kind == "valid":
+            text, what = case, []
+            status, detail = run_valid(text, width, height)
+        else:
+            (text, what), command = case
+            status, detail = run_mutated(text, command, width, height)
+        key = detail.split(":")[0] if status == "ok" else status
+        tally.outcomes[key] = tally.outcomes.get(key, 0) + 1
+        attr = {"ok": "ok", "boundary": "boundary", "FAIL": "fail", "refused": "refused", "crash": "crash"}[status]
+        setattr(tally, attr, getattr(tally, attr) + 1)
+        if status != "ok":
+            finding = {"kind": kind, "seed": seed, "case": tally.cases, "status": status, "detail": detail,
+                       "mutations": what, "text": text}
+            tally.findings.append(finding)
+            if log:
+                with open(log, "a", encoding="utf-8") as f:
+                    f.write(json.dumps(finding) + "\n")
+        if progress and tally.cases % 50 == 0:
+            print(f"  {tally.cases} cases, {time.perf_counter() - t0:.0f} s: {summary(tally, seed, 0)}",
+                  file=sys.stderr, flush=True)
+
+    one()
+    tally.seconds = time.perf_counter() - t0  # type: ignore[attr-defined]
+    return tally
+
+
+def summary(t: Tally, seed: int, seconds: float) -> str:
+    return (f"fuzz {t.kind} seed={seed} cases={t.cases}: {t.ok + t.boundary} ok ({t.boundary} visibility-boundary "
+            f"only), {t.fail} FAIL, {t.refused} refused, {t.crash} crashes"
+            + (f" in {seconds:.1f} s" if seconds else ""))
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--seed", type=int, default=0, help="hypothesis seed")
+    ap.add_argument("--cases", type=int, default=100, help="number of cases")
+    ap.add_argument("--kind", choices=("valid", "mutate"), default="valid", help="what to generate")
+    ap.add_argument("--width", type=int, default=16, help="image width")
+    ap.add_argument("--height", type=int, default=12, help="image height")
+    ap.add_argument("--log", default=None, help="append findings as JSON lines to this file")
+    ap.add_argument("--progress", action="store_true", help="a line every 50 cases on stderr")
+    ap.add_argument("--energy", action="store_true",
+                    help="valid: physical scenes may have kd + ks > 1 (see valid_scenes)")
+    a = ap.parse_args(argv)
+    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.energy)
+    for f in [f for f in t.findings if f["status"] != "boundary"][:5]:
+        print(f"{f['status']} case {f['case']}: {f['detail'][:300]} {f['mutations']}", file=sys.stderr)
+    print(", ".join(f"{k}: {v}" for k, v in sorted(t.outcomes.items())), file=sys.stderr)
+    print(summary(t, a.seed, t.seconds))  # type: ignore[attr-defined]
+    return 0 if not (t.fail or t.crash or t.refused) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

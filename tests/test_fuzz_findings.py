@@ -1,0 +1,59 @@
+"""Regression tests for what the fuzzer (scripts/fuzz.py) found, each a minimal scene from a failing case."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from usd_text import write  # noqa: E402  (tests/usd_text.py)
+
+# A folded mesh (a triangle and a non-planar quad sharing an edge) with computed smooth normals and a light at
+# the origin, shadows on (fuzz valid seed 4, case 124, reduced).  Where the smooth shading normal faces the light
+# but the point's own triangle has the light behind its plane, the reference used to start its shadow ray at
+# p + eps*N: across its own triangle, which then shadowed it; Mitsuba (spawn_ray_to: offset along the geometric
+# normal toward the light) rightly says lit.  32 pixels of 96x72 disagreed by up to 0.23.
+FOLDED = '''def Mesh "G0" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3, 4]
+    int[] faceVertexIndices = [0, 1, 2, 0, 2, 3, 4]
+    point3f[] points = [(0.0, 0.8, -0.0001), (0.5577, -0.0, -0.7046), (-0.0, -1.5, -0.2263), (-0.8224, 0.2345, -0.5758), (0.0, 0.4101, -0.0)]
+    rel material:binding = </Looks/M0>
+    double3 xformOp:translate = (-0.7901, 0.0, 0.4816)
+    float3 xformOp:rotateXYZ = (0.0, -0.0, 0.125)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+def SphereLight "L1" {
+    color3f inputs:color = (0.9015, 0.4042, 0.05)
+    float inputs:intensity = 0.1
+    bool treatAsPoint = 1
+    color3f phong:ambientColor = (0.0, 0.9953, 0.5831)
+    color3f phong:diffuseColor = (0.0, 0.0, 0.0)
+    color3f phong:specularColor = (0.5025, 0.4528, 0.8468)
+}
+def Scope "Looks" {
+    def Material "M0" {
+        token outputs:surface.connect = </Looks/M0/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "PhongSurface"
+            color3f inputs:diffuseColor = (0.001, 0.1475, 0.0)
+            color3f inputs:specularColor = (0.4162, 0.0, 0.3228)
+            float inputs:shininess = 0.2
+            token outputs:surface
+        }
+    }
+}
+def RenderSettings "Settings" {
+    bool phong:shadows = 1
+    bool phong:localViewer = 0
+}'''
+
+
+def test_own_triangle_never_shadows_a_point_whose_shading_normal_faces_the_light(variant, tmp_path):
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    p = write(tmp_path, FOLDED, up="Z", mpu=100.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(str(p), ValidateOptions(width=96, height=72))
+    m = r.metrics["aov"]
+    assert r.status == "PASS" and m["fraction_over_tol"] == 0.0, (m["fraction_over_tol"], m["max_abs"])
+    # and the specular light of L1 is really there (the case is not trivially dark)
+    assert float(np.max(r.render[..., 0])) > 0.1
