@@ -57,3 +57,28 @@ def test_own_triangle_never_shadows_a_point_whose_shading_normal_faces_the_light
     assert r.status == "PASS" and m["fraction_over_tol"] == 0.0, (m["fraction_over_tol"], m["max_abs"])
     # and the specular light of L1 is really there (the case is not trivially dark)
     assert float(np.max(r.render[..., 0])) > 0.1
+
+
+def _cli(capsys, *argv):
+    from scenecompiler import cli
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rc = cli.main(list(argv))
+    return rc, capsys.readouterr().err
+
+
+def test_a_path_where_a_number_belongs_is_exit_2(tmp_path, capsys):
+    # fuzz mutate: `float2 clippingRange = </Nowhere>` parses (USD keeps the path), then the camera reader
+    # indexed it: TypeError, exit 3
+    p = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}\ndef Camera "Cam" {\n'
+                        '    float2 clippingRange = </Nowhere>\n}')
+    rc, err = _cli(capsys, "compile", str(p), "-o", str(tmp_path / "x.xml"))
+    assert rc == 2 and "/Cam: clippingRange: expected float2, got Path '/Nowhere'" in err
+    assert not (tmp_path / "x.xml").exists()
+
+
+def test_layer_metadata_of_the_wrong_type_is_exit_2(tmp_path, capsys):
+    # fuzz mutate: `upAxis = </Nowhere>`: USD raised from GetStageUpAxis (exit 3 with pxrInternal text)
+    p = write(tmp_path, 'def Sphere "S" {}', up=None, extra="upAxis = </Nowhere>\n")
+    rc, err = _cli(capsys, "render", str(p), "-o", str(tmp_path / "x.png"), "--width", "8")
+    assert rc == 2 and ": /: upAxis: layer metadata upAxis has the wrong type" in err and "pxrInternal" not in err

@@ -71,7 +71,7 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
         if v is not None and (int(v) != v or v <= 0):
             raise SceneError(f"{name} must be a positive integer, got {v!r}", file=fname)
     tc, tval = resolve_time(stage, time, fname)
-    ctx = ReadContext(stage=stage, file=fname, time=tc, mpu=meters_per_unit(stage, fname), up=up_axis(stage))
+    ctx = ReadContext(stage=stage, file=fname, time=tc, mpu=meters_per_unit(stage, fname), up=up_axis(stage, fname))
     for i, (prim_path, asset, ext) in enumerate(unreadable):
         # one warning for the first such arc, the others listed in Scene.ignored (--explain) only
         ctx.ignore(prim_path, f"{ext} layer",

@@ -246,21 +246,46 @@ def resolve_time(stage: Usd.Stage, time: Optional[float], fname: str) -> tuple[U
         if not math.isfinite(t):
             raise SceneError(f"time code must be finite, got {time!r}", file=fname)
         return Usd.TimeCode(t), t
-    if stage.HasAuthoredTimeCodeRange():
-        t = float(stage.GetStartTimeCode())
+    with stage_metadata(fname, "startTimeCode"):
+        ranged = stage.HasAuthoredTimeCodeRange()
+        t = float(stage.GetStartTimeCode()) if ranged else 0.0
+    if ranged:
         return Usd.TimeCode(t), t
     return Usd.TimeCode.EarliestTime(), None
 
 
-def up_axis(stage: Usd.Stage) -> str:
-    axis = str(UsdGeom.GetStageUpAxis(stage))
+@contextlib.contextmanager
+def stage_metadata(fname: str, key: str):
+    """USD's error for layer metadata of the wrong type (``upAxis = </X>``) as a SceneError naming it."""
+    try:
+        yield
+    except Tf.ErrorException as e:
+        raise SceneError(f"layer metadata {key} has the wrong type: {usd_message(e)}", file=fname, prim="/",
+                         attribute=key) from None
+
+
+def usd_message(e: BaseException) -> str:
+    """The last quoted message of a ``Tf.ErrorException``, on one line, without C++ names."""
+    try:
+        text = str(e)
+    except UnicodeDecodeError:
+        return "USD could not read a value (not UTF-8 text)"
+    quoted = re.findall(r" : '(.*?)'\s*(?:\n|$)", text, re.S)
+    msg = " ".join((quoted[-1] if quoted else text).split())
+    return re.sub(r"\S*(?:pxrInternal|pegtl)\S*", "", msg).strip()[:240]
+
+
+def up_axis(stage: Usd.Stage, fname: str = "") -> str:
+    with stage_metadata(fname, "upAxis"):
+        axis = str(UsdGeom.GetStageUpAxis(stage))
     return "Z" if axis == "Z" else "Y"
 
 
 def meters_per_unit(stage: Usd.Stage, fname: str) -> float:
-    if not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
-        return 1.0  # see the module docstring: unauthored means metres here
-    mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
+    with stage_metadata(fname, "metersPerUnit"):
+        if not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
+            return 1.0  # see the module docstring: unauthored means metres here
+        mpu = float(UsdGeom.GetStageMetersPerUnit(stage))
     if not math.isfinite(mpu) or mpu <= 0.0:
         raise SceneError(f"metersPerUnit must be a positive finite number, got {mpu!r}", file=fname,
                          prim="/", attribute="metersPerUnit")
@@ -356,10 +381,12 @@ class ReadContext:
             value = use.Get(t)
         except Tf.ErrorException as e:  # pragma: no cover - malformed value types
             raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
-        if isinstance(value, str) and str(use.GetTypeName()) not in _TEXT_TYPES:
-            # a schema attribute authored with a text type (checks.py replaces it where it can edit the
-            # stage; instance proxies it cannot): one line, not a ValueError in the reader
-            raise self.error(f"expected {use.GetTypeName()}, got the text {value[:40]!r}", prim, use.GetName())
+        if isinstance(value, (str, Sdf.Path, Sdf.AssetPath)) and str(use.GetTypeName()) not in _TEXT_TYPES:
+            # a schema attribute authored with a text or path value (checks.py replaces it where it can edit
+            # the stage; instance proxies and non-light prims it does not): one line, not a crash in the reader
+            shown = str(value.path if isinstance(value, Sdf.AssetPath) else value)[:40]
+            raise self.error(f"expected {use.GetTypeName()}, got {type(value).__name__} {shown!r}", prim,
+                             use.GetName())
         self.check_finite(value, prim, use.GetName())
         return widen(value, use)
 
@@ -389,7 +416,7 @@ class ReadContext:
 
 
 _FLOAT_T = Sdf.ValueTypeNames.Float.type
-_TEXT_TYPES = ("string", "token", "")
+_TEXT_TYPES = ("string", "token", "asset", "")
 _VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
 
 
