@@ -443,8 +443,9 @@ def run_mutated(text: str, command: str = "render", width: int = 16, height: int
 
 
 def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, log: Optional[str] = None,
-         progress: bool = False, known: bool = False) -> Tally:
-    """Run ``cases`` hypothesis examples of ``kind`` from ``seed`` (deterministic), tallying outcomes."""
+         progress: bool = False, known: bool = False, seconds: Optional[float] = None) -> Tally:
+    """Run ``cases`` hypothesis examples of ``kind`` from ``seed`` (deterministic), tallying outcomes;
+    ``seconds``: stop running cases after that long (the rest are generated but not run, not counted)."""
     from scenecompiler.mitsuba.variants import set_variant
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -458,6 +459,8 @@ def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, lo
               suppress_health_check=list(HealthCheck))
     @given(strategy)
     def one(case) -> None:
+        if seconds is not None and time.perf_counter() - t0 > seconds:
+            return
         if kind == "valid":
             text, what = case, []
             status, detail = run_valid(text, width, height)
@@ -502,8 +505,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--progress", action="store_true", help="a line every 50 cases on stderr")
     ap.add_argument("--known", action="store_true",
                     help="valid: also the scenes with known open disagreements (see valid_scenes)")
+    ap.add_argument("--seconds", type=float, default=None,
+                    help="time budget: cases not started by then are not run (the summary counts those run)")
     a = ap.parse_args(argv)
-    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.known)
+    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.known, a.seconds)
     for f in [f for f in t.findings if f["status"] != "boundary"][:5]:
         print(f"{f['status']} case {f['case']}: {f['detail'][:300]} {f['mutations']}", file=sys.stderr)
     print(", ".join(f"{k}: {v}" for k, v in sorted(t.outcomes.items())), file=sys.stderr)
