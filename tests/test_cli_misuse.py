@@ -392,3 +392,16 @@ def test_help_defaults_match_the_code():
     from scenecompiler.usd.camera import DEFAULT_WIDTH
     assert cli.RENDER_PHYSICAL_SPP == RENDER_DEFAULT_SPP["physical"] and RENDER_DEFAULT_SPP["classic"] == 1
     assert cli.DEFAULT_WIDTH == DEFAULT_WIDTH
+
+
+def test_compile_that_cannot_write_leaves_nothing(variant, tmp_path, capsys, monkeypatch):
+    """The XML write fails after the PLY meshes were written: one line naming the XML, and no files left."""
+    from scenecompiler.mitsuba import xml
+
+    def refuse(target, text):
+        raise PermissionError(errno.EACCES, "Permission denied", str(target))
+    monkeypatch.setattr(xml, "write_text_atomically", refuse)
+    rc, err = main_err(capsys, "compile", DEFAULT, "-o", str(tmp_path / "s.xml"), *SMALL)
+    line = one_error_line(err)
+    assert rc == 2 and str(tmp_path / "s.xml") in line and "permission denied" in line
+    assert [p for p in tmp_path.rglob("*") if p.is_file()] == []

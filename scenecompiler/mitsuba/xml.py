@@ -19,7 +19,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import SceneError, output_error
 from ..fsutil import write_atomically, write_text_atomically
 from ..model import Scene, TriangleMesh
 from .build import BuildOptions, BuiltScene, build_scene
@@ -202,20 +202,30 @@ def write_xml(scene: Scene, path: str | os.PathLike, opts: BuildOptions = BuildO
     mesh_files = {key: f"{mesh_dir_rel}/{key}.ply" for key, _ in d_meshes}
     bitmaps: list = []
     text = scene_xml(built, mesh_files, texture_dir=f"{stem}_textures", bitmaps=bitmaps, source=scene.source)
-    written = []
-    if bitmaps:
-        os.makedirs(os.path.join(out_dir, f"{stem}_textures"), exist_ok=True)
-        for rel, bmp in bitmaps:
-            target = os.path.join(out_dir, rel)
-            write_atomically(target, bmp.write)
-            written.append(target)
-    if d_meshes:
-        os.makedirs(os.path.join(out_dir, mesh_dir_rel), exist_ok=True)
-        for key, mesh in d_meshes:
-            target = os.path.join(out_dir, mesh_files[key])
-            write_atomically(target, lambda tmp, mesh=mesh: write_ply(tmp, mesh))
-            written.append(target)
-
-    write_text_atomically(path, text)
+    written: list[str] = []
+    target = path
+    try:
+        if bitmaps:
+            os.makedirs(os.path.join(out_dir, f"{stem}_textures"), exist_ok=True)
+            for rel, bmp in bitmaps:
+                target = os.path.join(out_dir, rel)
+                write_atomically(target, bmp.write)
+                written.append(target)
+        if d_meshes:
+            os.makedirs(os.path.join(out_dir, mesh_dir_rel), exist_ok=True)
+            for key, mesh in d_meshes:
+                target = os.path.join(out_dir, mesh_files[key])
+                write_atomically(target, lambda tmp, mesh=mesh: write_ply(tmp, mesh))
+                written.append(target)
+        target = path
+        write_text_atomically(path, text)
+    except BaseException as e:
+        # no scene without its files, no files without their scene: remove what this call wrote
+        for f in written:
+            if os.path.exists(f):
+                os.unlink(f)
+        if isinstance(e, (OSError, RuntimeError)):
+            raise output_error(target, e) from None
+        raise
     written.append(path)
     return written
