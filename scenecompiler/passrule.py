@@ -4,7 +4,8 @@
 - :func:`judge` -- does the render agree with the reference(s)? (agrees, the rule in words)
 
 Rule, per comparison (``metrics`` from :func:`scenecompiler.compare.compare`, each with
-``max_scaled_error`` added):
+``max_scaled_error`` and ``fraction_scaled_over_tol`` added; "over tol" is always in the scaled
+error, |r - ref| / max(1, |ref|), the per-pixel tolerance of docs/model.md §5):
 
 - no NaN or Inf anywhere;
 - **aov** (the reference evaluated at Mitsuba's own hit points): every pixel within ``tol``
@@ -25,7 +26,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["judge", "scaled_error", "finite", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
+__all__ = ["judge", "scaled_error", "scaled_fraction_over", "finite", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
 
 #: Default tolerance of a deterministic render (classic, or physical delta lights at pixel centres).
 DEFAULT_TOL = 1e-4
@@ -50,6 +51,29 @@ def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
     return float(e.max()) if e.size else 0.0
 
 
+def scaled_fraction_over(render: np.ndarray, reference: np.ndarray, tol: float) -> float:
+    """The share of pixels with some channel's |render - reference| / max(1, |reference|) > tol: the
+    per-pixel tolerance of docs/model.md §5 (absolute up to 1, relative above, as :func:`scaled_error`),
+    so an HDR value of 1e3 that is off by 1e-6 relative is not "over tol".  NaN/Inf pixels count as over.
+
+    >>> scaled_fraction_over(np.array([[[0.5], [1e3]]]), np.array([[[0.5], [1e3 + 1e-3]]]), 1e-4)
+    0.0
+    """
+    r = np.asarray(render, np.float64)
+    ref = np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
+    over = ~(e <= tol)  # NaN compares False: over
+    if over.ndim == 3:
+        over = over.any(axis=-1)
+    return float(over.mean()) if over.size else 0.0
+
+
+def _share(m: Mapping[str, Any]) -> float:
+    """The share of pixels over tol in the scaled error (older records: the absolute one)."""
+    return m.get("fraction_scaled_over_tol", m["fraction_over_tol"])
+
+
 def finite(m: Mapping[str, Any]) -> bool:
     """No NaN and no Inf pixel in the render."""
     return m.get("nan_pixels", 0) == 0 and m.get("inf_pixels", 0) == 0
@@ -65,18 +89,18 @@ def judge(metrics: Mapping[str, Mapping[str, Any]], primary: str, *, tol: float,
     m = metrics[primary]
     if primary == "aov":
         if visibility:
-            ok = finite(m) and m["fraction_over_tol"] <= visibility_fraction
+            ok = finite(m) and _share(m) <= visibility_fraction
             crit = (f"aov (visibility traced): no NaN/Inf and at most {visibility_fraction:.1%} of pixels over tol "
                     "(points on shadow boundaries and cone edges may flip visibility between float32 and float64)")
         else:
             ok = finite(m) and m["max_scaled_error"] <= tol
             crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
     else:
-        ok = finite(m) and m["fraction_over_tol"] <= silhouette_fraction
+        ok = finite(m) and _share(m) <= silhouette_fraction
         crit = (f"analytic: no NaN/Inf and at most {silhouette_fraction:.0%} of pixels over tol "
                 "(sub-pixel samples on silhouettes may hit different surfaces in float32 and float64)")
     if primary != "analytic" and "analytic" in metrics:
         a = metrics["analytic"]
-        ok = ok and finite(a) and a["fraction_over_tol"] <= silhouette_fraction
+        ok = ok and finite(a) and _share(a) <= silhouette_fraction
         crit += f"; analytic: at most {silhouette_fraction:.0%} of pixels over tol (silhouettes)"
     return bool(ok), crit

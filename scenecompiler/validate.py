@@ -38,7 +38,8 @@ from .compare import compare
 from .errors import SceneError
 from .load import load_scene
 from .model import BLACK, Scene
-from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error
+from .passrule import (DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error,
+                       scaled_fraction_over)
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import left_out
@@ -182,6 +183,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     for k, ref in refs.items():
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
         metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
+        metrics[k]["fraction_scaled_over_tol"] = scaled_fraction_over(res.image, ref, tol)
     primary = "aov" if "aov" in refs else "analytic"
     agrees, crit = judge(metrics, primary, tol=tol, visibility=scene.light_model.shadows or mode == "physical",
                          visibility_fraction=options.shadow_fraction,

@@ -378,8 +378,8 @@ def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
             r = _validate(path, width, height)
             if r.status == "FAIL" and "visibility traced" in r.criterion:
                 fine = _validate(path, width * REFINE, height * REFINE)
-                share = r.metrics[r.primary].get("fraction_over_tol", 1.0)
-                fine_share = fine.metrics[fine.primary].get("fraction_over_tol", 1.0)
+                share = r.metrics[r.primary].get("fraction_scaled_over_tol", 1.0)
+                fine_share = fine.metrics[fine.primary].get("fraction_scaled_over_tol", 1.0)
                 if fine.status != "FAIL" and fine_share * 3 <= share:
                     return "boundary", (f"{r.mode}: {share:.2%} of pixels over tol at {width}x{height}, "
                                         f"{fine_share:.3%} at {width * REFINE}x{height * REFINE}")

@@ -405,3 +405,14 @@ def test_compile_that_cannot_write_leaves_nothing(variant, tmp_path, capsys, mon
     line = one_error_line(err)
     assert rc == 2 and str(tmp_path / "s.xml") in line and "permission denied" in line
     assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
+
+
+def test_validate_strict_refuses_and_restores_the_environment(variant, tmp_path, capsys):
+    from scenecompiler.errors import STRICT_ENV
+    p = lit_scene(tmp_path, light="    float inputs:intesity = 2")
+    assert os.environ.get(STRICT_ENV) is None
+    rc, err = main_err(capsys, "validate", str(p), *SMALL, "--strict")
+    assert rc == 2 and "inputs:intesity" in err and "did you mean inputs:intensity?" in err
+    assert os.environ.get(STRICT_ENV) is None  # main() restores it: later calls are not strict
+    rc, err = main_err(capsys, "validate", str(p), *SMALL)
+    assert rc == 0

@@ -82,3 +82,22 @@ def test_layer_metadata_of_the_wrong_type_is_exit_2(tmp_path, capsys):
     p = write(tmp_path, 'def Sphere "S" {}', up=None, extra="upAxis = </Nowhere>\n")
     rc, err = _cli(capsys, "render", str(p), "-o", str(tmp_path / "x.png"), "--width", "8")
     assert rc == 2 and ": /: upAxis: layer metadata upAxis has the wrong type" in err and "pxrInternal" not in err
+
+
+def test_an_xform_op_holding_a_path_is_exit_2_in_render_and_validate(variant, tmp_path, capsys):
+    # fuzz mutate (long run): `float3 xformOp:rotateXYZ = </Nowhere>`: USD raised from the transform cache;
+    # validate turned it into an internal-error record (exit 3)
+    p = write(tmp_path, 'def DistantLight "L" {}\ndef Sphere "S" {\n    float3 xformOp:rotateXYZ = </Nowhere>\n'
+                        '    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}')
+    for argv in (["render", str(p), "-o", str(tmp_path / "x.png")], ["validate", str(p)]):
+        rc, err = _cli(capsys, *argv, "--width", "8", "--height", "6")
+        assert rc == 2 and "/S: xformOp:rotateXYZ: invalid transform" in err and "pxrInternal" not in err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_camera_mitsuba_cannot_build_is_exit_2(variant, tmp_path, capsys):
+    # fuzz mutate (long run): metersPerUnit = 1e39 puts the automatic camera's clipping planes at float32
+    # infinity: Mitsuba refused the sensor (exit 3)
+    p = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}', mpu=1e39)
+    rc, err = _cli(capsys, "render", str(p), "-o", str(tmp_path / "x.png"), "--width", "8", "--height", "6")
+    assert rc == 2 and "Mitsuba cannot build the camera" in err and not (tmp_path / "x.png").exists()

@@ -158,6 +158,12 @@ def load_checked(scene: Scene, opts: BuildOptions):
         if opts.integrator and 'node "integrator"' in text:
             raise SceneError(f"--integrator {opts.integrator}: Mitsuba cannot use it for this render: "
                              f"{_MI_REASON.sub('', text)[:200]}", file=scene.source or None) from None
+        node = re.search(r'At dictionary node "([^"]+)"', text)
+        if node and node.group(1) in ("sensor", "film"):
+            # the camera built from the user's values (e.g. clipping planes that round to the same float32
+            # after a huge metersPerUnit): Mitsuba's reason, on one line
+            raise SceneError(f"Mitsuba cannot build the camera from this scene: {_MI_REASON.sub('', text)[:200]}",
+                             file=scene.source or None, prim=scene.camera.prim_path) from None
         raise
 
 

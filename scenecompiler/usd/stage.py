@@ -340,13 +340,21 @@ class ReadContext:
     # -- transforms -------------------------------------------------------
     def world(self, prim: Usd.Prim) -> np.ndarray:
         """The prim's local-to-world matrix in metres (column-vector convention)."""
-        m = gf_to_np(self.xf_cache.GetLocalToWorldTransform(prim))
+        try:
+            m = gf_to_np(self.xf_cache.GetLocalToWorldTransform(prim))
+        except Tf.ErrorException as e:  # an xformOp whose value does not fit its op (a path, a string)
+            raise self.error(f"invalid transform: {usd_message(e).replace(' Returning identity matrix.', '')}", prim,
+                             _bad_op(prim)) from None
         self.check_matrix(m, prim)
         return self._unit @ m
 
     def relative(self, prim: Usd.Prim, ancestor: Usd.Prim) -> np.ndarray:
         """prim-to-ancestor matrix (scene units; the ancestor's own xform excluded)."""
-        m, _ = self.xf_cache.ComputeRelativeTransform(prim, ancestor)
+        try:
+            m, _ = self.xf_cache.ComputeRelativeTransform(prim, ancestor)
+        except Tf.ErrorException as e:
+            raise self.error(f"invalid transform: {usd_message(e).replace(' Returning identity matrix.', '')}", prim,
+                             _bad_op(prim)) from None
         m = gf_to_np(m)
         self.check_matrix(m, prim)
         return m
@@ -448,6 +456,21 @@ def _path_str(prim: Any) -> Optional[str]:
         return str(prim.GetPath())
     except Exception:
         return str(prim)
+
+
+def _bad_op(prim: Usd.Prim) -> str:
+    """Name the first xformOp (walking up) whose value USD cannot turn into a matrix."""
+    p = prim
+    while p and not p.IsPseudoRoot():
+        xf = UsdGeom.Xformable(p)
+        if xf:
+            for op in xf.GetOrderedXformOps():
+                try:
+                    op.GetOpTransform(Usd.TimeCode.EarliestTime())
+                except Tf.ErrorException:
+                    return op.GetName() if p == prim else f"{p.GetPath()}.{op.GetName()}"
+        p = p.GetParent()
+    return "xformOpOrder"
 
 
 def _xform_attr(prim: Usd.Prim) -> str:
