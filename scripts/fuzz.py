@@ -144,7 +144,7 @@ def lights(draw, i: int) -> str:
 
 
 @st.composite
-def materials(draw, i: int, conserving: bool = False) -> tuple[str, Optional[str]]:
+def materials(draw, i: int, conserving: bool = False, emissive: bool = True) -> tuple[str, Optional[str]]:
     """(material prim text or '', displayColor or None).  ``conserving``: kd <= 0.75 and ks <= 0.25 (with
     F0 <= 0.18 for ior <= 2.5), so kd + ks <= 1 in every channel (see :func:`valid_scenes`)."""
     kd_hi, ks_hi = (0.75, 0.25) if conserving else (1.0, 0.6)
@@ -158,7 +158,7 @@ def materials(draw, i: int, conserving: bool = False) -> tuple[str, Optional[str
                   f'token inputs:lobe = "{draw(st.sampled_from(("phong", "blinn")))}"']
         if draw(st.booleans()):
             inputs.append(f"color3f inputs:ambientColor = {vec(draw(colours()))}")
-        if draw(st.integers(0, 4)) == 0:
+        if emissive and draw(st.integers(0, 4)) == 0:
             inputs.append(f"color3f inputs:emissiveColor = {vec(draw(colours(0.0, 0.5)))}")
         sid = "PhongSurface"
     else:
@@ -217,16 +217,21 @@ def valid_scenes(draw, known: bool = False) -> str:
     scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix is being made
     in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of metres seen from
     about a kilometre: the analytic caster's hit points differ from Mitsuba's float32 ones by ~5 cm,
-    3-4% of the pixels of the analytic check over tol; the aov check agrees exactly).
+    3-4% of the pixels of the analytic check over tol; the aov check agrees exactly), and emissive
+    materials in two-sided physical scenes (the reference emits from both sides of a two-sided
+    surface, Mitsuba's area emitter from its front only: a back seen by the camera is black in the
+    render).
     """
     mode = draw(st.sampled_from(("classic", "physical")))
+    two_sided = draw(st.booleans())
     conserving = mode == "physical" and not known
+    emissive = known or not (mode == "physical" and two_sided)
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0) if known else (1.0, 1.0, 0.01, 0.1)))
     n_shapes = draw(st.integers(1, 3))
     mats, shapes = [], []
     for i in range(n_shapes):
-        mtext, display = draw(materials(i, conserving))
+        mtext, display = draw(materials(i, conserving, emissive))
         if mtext:
             mats.append(mtext)
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
@@ -247,7 +252,7 @@ def valid_scenes(draw, known: bool = False) -> str:
     n_lights = draw(st.integers(0, 3))
     lts = [draw(lights(i)) for i in range(n_lights)]
     settings_lines = [f'token phong:mode = "{mode}"',
-                      f"bool phong:twoSided = {int(draw(st.booleans()))}",
+                      f"bool phong:twoSided = {int(two_sided)}",
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
                       f"bool phong:shadows = {int(draw(st.integers(0, 3)) == 0)}",
                       f"bool phong:clamp = {int(draw(st.integers(0, 3)) > 0)}"]
