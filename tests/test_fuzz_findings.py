@@ -4,6 +4,12 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
+from pxr import Tf
+
+import scenecompiler.usd as usd
+from scenecompiler.errors import SceneError
+from scenecompiler.usd import read_stage
 
 from usd_text import write  # noqa: E402  (tests/usd_text.py)
 
@@ -101,3 +107,24 @@ def test_a_camera_mitsuba_cannot_build_is_exit_2(variant, tmp_path, capsys):
     p = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}', mpu=1e39)
     rc, err = _cli(capsys, "render", str(p), "-o", str(tmp_path / "x.png"), "--width", "8", "--height", "6")
     assert rc == 2 and "Mitsuba cannot build the camera" in err and not (tmp_path / "x.png").exists()
+
+
+def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, capsys):
+    # fuzz mutate (long run): `defaultPrim = </Nowhere>` and a relationship re-authored as an attribute
+    # (`rel camera` -> `camera = ...` after a stray byte): USD raised while reading; validate's pipeline
+    # made them internal-error records (exit 3)
+    bad_default = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}', extra="defaultPrim = </Nowhere>\n",
+                        name="d.usda")
+    rc, err = _cli(capsys, "validate", str(bad_default), "--width", "8", "--height", "6")
+    assert rc == 2 and f"{bad_default}: USD cannot read the scene: " in err and "pxrInternal" not in err
+    # the relationship case, reduced: USD raises when composing the targets of a property that is not one
+    def raising(*a, **k):
+        raise Tf.ErrorException("Error in 'PcpComposeTargetPaths' at line 621 in file targetIndex.cpp : "
+                                "'@s.usda@</Render/Settings.camera> is not a relationship'")
+    orig = usd._read_stage
+    usd._read_stage = raising
+    try:
+        with pytest.raises(SceneError, match="USD cannot read the scene: .*is not a relationship"):
+            read_stage(str(bad_default))
+    finally:
+        usd._read_stage = orig

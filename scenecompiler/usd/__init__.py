@@ -16,14 +16,14 @@ import os
 from typing import Optional, Sequence
 
 import numpy as np
-from pxr import Sdf, UsdGeom
+from pxr import Sdf, Tf, UsdGeom
 
 from ..errors import STRICT_ENV, SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
 from .checks import check_stage
 from .settings import MODES, read_settings
-from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis
+from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis, usd_message
 from .traverse import walk_stage
 
 __all__ = ["read_stage", "STRICT_ENV", "AUTOMATIC_CAMERA"]
@@ -34,6 +34,22 @@ AUTOMATIC_CAMERA = "automatic camera"
 
 
 def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
+               width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
+               overrides: Sequence[tuple[str, str, object]] = (), strict: Optional[bool] = None) -> Scene:
+    """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (:func:`_read_stage`).
+
+    A ``Tf.ErrorException`` USD raises on something in the file no reader check caught (layer metadata
+    or a relationship authored with the wrong kind of value) is a :class:`SceneError` naming the file,
+    so every caller (render, compile, the validate pipeline) reports it as bad input, not as a crash.
+    """
+    try:
+        return _read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode,
+                           overrides=overrides, strict=strict)
+    except Tf.ErrorException as e:
+        raise SceneError(f"USD cannot read the scene: {usd_message(e)}", file=os.fspath(path)) from None
+
+
+def _read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
                width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
                overrides: Sequence[tuple[str, str, object]] = (), strict: Optional[bool] = None) -> Scene:
     """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (world space, metres).
