@@ -42,8 +42,9 @@ from .mitsuba.render import RenderResult, model_shape_index, render_scene
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .montecarlo import check_extended, extended_scene
+from .passrule import (DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error,
+                       scaled_fraction_over)
 from .physical_direct import render_all_delta_lights
-from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
@@ -212,6 +213,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     for k, ref in refs.items():
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
         metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
+        metrics[k]["fraction_scaled_over_tol"] = scaled_fraction_over(res.image, ref, tol)
     primary = "aov" if "aov" in refs else "analytic"
     agrees, crit = judge(metrics, primary, tol=tol, visibility=scene.light_model.shadows or mode == "physical",
                          visibility_fraction=options.shadow_fraction,

@@ -13,6 +13,7 @@ import argparse
 from typing import Optional
 
 from ..errors import SceneError
+from .options import check_variant
 
 
 def _ints(text: Optional[str], what: str) -> Optional[tuple[int, ...]]:
@@ -85,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "frames", None) is not None:
         return _bench_frames(args)
     from ..bench import CONFIGS, SAMPLERS, BenchOptions, format_table, run_bench, write_report
+    check_variant(getattr(args, "variant", None))
     if getattr(args, "lights", None):
         return run_lights(args)
     if not args.scenes:

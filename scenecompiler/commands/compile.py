@@ -2,16 +2,15 @@
 from __future__ import annotations
 
 import argparse
-import os
 
-from ..errors import SceneError
 from .render import frames_given
+from .options import check_output, check_variant
 
 
 def run(args: argparse.Namespace) -> int:
     from ..api import compile_file
-    if os.path.splitext(args.output)[1].lower() != ".xml":
-        raise SceneError("output must end in .xml", file=args.output)
+    check_output(args.output, (".xml",))
+    check_variant(args.variant)
     if frames_given(args):
         from ..animation import compile_frames
         res = compile_frames(args.scene, args.output, args.frames, mode=args.mode, spp=args.spp, width=args.width,

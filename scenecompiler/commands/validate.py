@@ -11,6 +11,7 @@ import sys
 
 from ..record import ERROR, INCOMPLETE, ValidationRecord, exit_status
 from .render import frames_given
+from .options import check_validate_spp, check_variant
 
 
 def _num(v, spec: str) -> str:
@@ -40,6 +41,8 @@ def record_line(r: ValidationRecord, label: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..api import validate_paths
+    check_validate_spp(args.spp)
+    check_variant(args.variant)
     if frames_given(args):
         return _validate_frames(args)
     records = validate_paths(args.scenes, report=args.report, mode=args.mode, spp=args.spp, tol=args.tol,

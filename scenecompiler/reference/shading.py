@@ -61,6 +61,17 @@ direct integrator traces visibility): a float64 shadow ray from
 p + eps*N toward the light (eps = ``shadow_epsilon``, default 1e-5 x the
 scene scale, enough to step off float32 hit points from Mitsuba), with
 t in (eps, d - eps] for point/spot lights and (eps, inf) for directional.
+Where the shading normal and the surface disagree about the light's side
+(smooth normals on a folded or coarsely tessellated mesh), p + eps*N can lie
+across the point's own triangle; Mitsuba's spawn_ray_to offsets along the
+geometric normal toward the light instead.  So a second ray from p + eps*L
+decides with the first: the light is blocked when both rays are blocked
+(the own plane is behind the second ray: a fold does not shadow itself), or
+when the second ray is blocked beyond SELF_HIT_EPS * eps (the far side of a
+closed mesh whose facet faces away from the light; the second ray's own
+near hits at grazing angles, from float32 points just inside a surface, do
+not count).  docs/model.md §2: only what lies between p and the light
+blocks it.
 
 Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
 
@@ -164,6 +175,10 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     return L, np.where(zero, 0.0, d)
 
 
+#: the second shadow ray's hits nearer than this many eps are its own surface (see the module docstring)
+SELF_HIT_EPS = 10.0
+
+
 def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests, extra=None) -> np.ndarray:
     """(K,) bool: the light is unblocked (only tested where ``active``).  ``extra``: an optional
     occluded(o, d, tmin, tmax) for blockers that are not scene shapes (area lights' own surfaces)."""
@@ -178,17 +193,31 @@ def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests, ext
         o = P + eps * N
         tmax = np.inf if d is None else np.maximum(d - eps, eps)
         blocked = occluded(scene.shapes, o, L, t_min=eps, t_max=tmax, max_tests=max_tests)
+        by_extra = extra(o, L, eps, tmax) & active if extra is not None else None
+        blocked &= active
+    else:
+        idx = np.nonzero(active)[0]
+        o = P[idx] + eps * N[idx]
+        tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
+        blocked = np.zeros(P.shape[0], bool)
+        blocked[idx] = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
+        by_extra = None
         if extra is not None:
-            blocked |= extra(o, L, eps, tmax)
-        return ~(blocked & active)
+            by_extra = np.zeros(P.shape[0], bool)
+            by_extra[idx] = extra(o, L[idx], eps, tmax)
+    # the second ray, from p + eps*L (module docstring): needed where the first is blocked (both must be)
+    # and where it is not (a far hit still blocks); blockers other than the scene's shapes cannot be the
+    # point's own surface, so the first ray decides for them
     idx = np.nonzero(active)[0]
-    o = P[idx] + eps * N[idx]
-    tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
-    blocked = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
-    if extra is not None:
-        blocked |= extra(o, L[idx], eps, tmax)
-    vis[idx] = ~blocked
-    return vis
+    o2 = P[idx] + eps * L[idx]
+    tmax2 = np.inf if d is None else np.maximum(d[idx] - 2.0 * eps, eps)
+    first = blocked[idx]
+    t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
+    blocked[idx] = occluded(scene.shapes, o2, L[idx], t_min=t_min2, t_max=np.maximum(tmax2, t_min2),
+                            max_tests=max_tests)
+    if by_extra is not None:
+        blocked |= by_extra
+    return ~blocked
 
 
 def _safe_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -393,8 +422,15 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             o = np.concatenate([r[7] for r in pending if r[7] is not None])
             dirs = np.concatenate([r[8] for r in pending if r[8] is not None])
             tmax = np.concatenate([r[9] for r in pending if r[9] is not None])
-            blocked = occluded(scene.shapes, o, dirs, t_min=eps, t_max=tmax, max_tests=max_tests) \
-                if scene.shapes else np.zeros(o.shape[0], bool)
+            if scene.shapes:
+                o2 = np.concatenate([r[11] for r in pending if r[7] is not None])
+                tmax2 = np.concatenate([r[12] for r in pending if r[7] is not None])
+                first = occluded(scene.shapes, o, dirs, t_min=eps, t_max=tmax, max_tests=max_tests)
+                t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
+                blocked = occluded(scene.shapes, o2, dirs, t_min=t_min2, t_max=np.maximum(tmax2, t_min2),
+                                   max_tests=max_tests)
+            else:
+                blocked = np.zeros(o.shape[0], bool)
             k = 0
             for r in pending:
                 if r[7] is not None:
@@ -422,7 +458,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             factor = _safe_mul(factor, spot_factor(light, L))
         ndotl = _dot(L, Ni)
         lit = ndotl > 0
-        rays = (None, None, None, None)
+        rays = (None, None, None, None, None, None)
         if lm.shadows:
             # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
             active = lit & (factor != 0)
@@ -431,7 +467,9 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             sel = np.nonzero(active)[0]
             if sel.size:
                 tmax = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
-                rays = (Pi[sel] + eps * Ni[sel], L[sel], tmax, sel)
+                tmax2 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - 2.0 * eps, eps)
+                # the first ray from p + eps*N, the second from p + eps*L (the module docstring's rule)
+                rays = (Pi[sel] + eps * Ni[sel], L[sel], tmax, sel, Pi[sel] + eps * L[sel], tmax2)
                 pending_rays += sel.size
         pending.append((light, idx, L, d, factor, ndotl, lit) + rays)
         if pending_rays >= _SHADOW_BATCH or not lm.shadows:

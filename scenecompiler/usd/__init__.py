@@ -17,17 +17,18 @@ from dataclasses import dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom
+from pxr import Sdf, Tf, Usd, UsdGeom
 
-from ..errors import SceneError
+from ..errors import STRICT_ENV, SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
+from .checks import check_stage
 from .overrides import apply_overrides
 from .settings import MODES, read_settings
-from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis
+from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis, usd_message
 from .traverse import walk_stage
 
-__all__ = ["read_stage", "OpenedStage", "open_scene_stage", "read_opened"]
+__all__ = ["read_stage", "STRICT_ENV", "OpenedStage", "open_scene_stage", "read_opened"]
 
 
 @dataclass
@@ -35,11 +36,13 @@ class OpenedStage:
     """A stage opened once (overrides applied) for reading at several times (animation frames).
 
     stage: the composed ``Usd.Stage``; file: its name in errors; unreadable: the arcs to layers no
-    installed plugin reads (see :func:`.stage.open_stage`)."""
+    installed plugin reads; broken: the composition errors (site, message) found when it was opened
+    (see :func:`.stage.open_stage`)."""
 
     stage: Usd.Stage
     file: str
     unreadable: list = field(default_factory=list)
+    broken: list = field(default_factory=list)
 
     @property
     def time_range(self) -> Optional[tuple[float, float]]:
@@ -49,18 +52,45 @@ class OpenedStage:
         return float(self.stage.GetStartTimeCode()), float(self.stage.GetEndTimeCode())
 
 
-def open_scene_stage(path: str | os.PathLike, overrides: Sequence[tuple[str, str, object]] = ()) -> OpenedStage:
-    """Open ``path`` once (payloads loaded) and author ``overrides`` in its session layer."""
+def _strict(strict: Optional[bool]) -> bool:
+    return os.environ.get(STRICT_ENV, "") not in ("", "0") if strict is None else bool(strict)
+
+
+def open_scene_stage(path: str | os.PathLike, overrides: Sequence[tuple[str, str, object]] = (),
+                     strict: Optional[bool] = None) -> OpenedStage:
+    """Open ``path`` once (payloads loaded) and author ``overrides`` in its session layer; with ``strict``
+    (default: the ``SCENECOMPILER_STRICT`` environment variable) a composition error is a SceneError."""
     unreadable: list[tuple[str, str, str]] = []
-    stage, fname = open_stage(path, unreadable)
+    broken: list[tuple[Optional[str], str]] = []
+    stage, fname = open_stage(path, unreadable, broken)
+    if broken and _strict(strict):
+        site, msg = broken[0]
+        more = f" (and {len(broken) - 1} more)" if len(broken) > 1 else ""
+        raise SceneError(f"composition error: {msg}{more} (--strict)", file=fname, prim=site)
     if overrides:
         apply_overrides(stage, overrides)
-    return OpenedStage(stage=stage, file=fname, unreadable=unreadable)
+    return OpenedStage(stage=stage, file=fname, unreadable=unreadable, broken=broken)
 
 
 def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
                width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
-               overrides: Sequence[tuple[str, str, object]] = ()) -> Scene:
+               overrides: Sequence[tuple[str, str, object]] = (), strict: Optional[bool] = None) -> Scene:
+    """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (:func:`_read_stage`).
+
+    A ``Tf.ErrorException`` USD raises on something in the file no reader check caught (layer metadata
+    or a relationship authored with the wrong kind of value) is a :class:`SceneError` naming the file,
+    so every caller (render, compile, the validate pipeline) reports it as bad input, not as a crash.
+    """
+    try:
+        return _read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode,
+                           overrides=overrides, strict=strict)
+    except Tf.ErrorException as e:
+        raise SceneError(f"USD cannot read the scene: {usd_message(e)}", file=os.fspath(path)) from None
+
+
+def _read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera: Optional[str] = None,
+               width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
+               overrides: Sequence[tuple[str, str, object]] = (), strict: Optional[bool] = None) -> Scene:
     """Read the USD file at ``path`` into a :class:`~scenecompiler.model.Scene` (world space, metres).
 
     time: USD time code (default: the stage's startTimeCode if it authors a
@@ -72,23 +102,30 @@ def read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera:
     value) triples authored in the stage's session layer before reading
     (:mod:`.overrides`; the file itself is never written).  Bad input raises
     :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
+
+    Composition errors (a reference, payload or sublayer whose target is missing) and attributes
+    that are unknown, mistyped or out of range (:mod:`.checks`) are warnings listed in
+    ``Scene.ignored``; ``strict`` (default: the ``SCENECOMPILER_STRICT`` environment variable, which
+    ``--strict`` sets so Dask workers inherit it) makes them errors.
     """
-    return read_opened(open_scene_stage(path, overrides), time=time, camera=camera, width=width, height=height,
-                       mode=mode)
+    opened = open_scene_stage(path, overrides, strict)
+    return read_opened(opened, time=time, camera=camera, width=width, height=height, mode=mode, strict=strict)
 
 
 def read_opened(opened: OpenedStage, *, time: Optional[float] = None, camera: Optional[str] = None,
-                width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None) -> Scene:
+                width: Optional[int] = None, height: Optional[int] = None, mode: Optional[str] = None,
+                strict: Optional[bool] = None) -> Scene:
     """Read an already opened stage at ``time`` into a Scene (the arguments are :func:`read_stage`'s):
     every command over frames opens the stage once and reads each frame here."""
-    stage, fname, unreadable = opened.stage, opened.file, opened.unreadable
+    strict = _strict(strict)
+    stage, fname, unreadable, broken = opened.stage, opened.file, opened.unreadable, opened.broken
     if mode is not None and mode not in MODES:
         raise SceneError(f"mode must be 'classic' or 'physical', got {mode!r}", file=fname)
     for name, v in (("width", width), ("height", height)):
         if v is not None and (int(v) != v or v <= 0):
             raise SceneError(f"{name} must be a positive integer, got {v!r}", file=fname)
     tc, tval = resolve_time(stage, time, fname)
-    ctx = ReadContext(stage=stage, file=fname, time=tc, mpu=meters_per_unit(stage, fname), up=up_axis(stage))
+    ctx = ReadContext(stage=stage, file=fname, time=tc, mpu=meters_per_unit(stage, fname), up=up_axis(stage, fname))
     for i, (prim_path, asset, ext) in enumerate(unreadable):
         # one warning for the first such arc, the others listed in Scene.ignored (--explain) only
         ctx.ignore(prim_path, f"{ext} layer",
@@ -96,6 +133,9 @@ def read_opened(opened: OpenedStage, *, time: Optional[float] = None, camera: Op
                    f".{ext}); what it defines (e.g. MaterialX materials) is missing and displayColor is used"
                    + (f" ({len(unreadable)} such arcs, all listed by --explain)" if i == 0 and len(unreadable) > 1
                       else ""), warn=i == 0)
+    for site, msg in broken:
+        ctx.ignore(site or "/", "composition error", msg)
+    check_stage(ctx, strict=strict)
     got = walk_stage(ctx)
     rs = read_settings(ctx, got.render_settings)
 
