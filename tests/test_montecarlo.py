@@ -87,3 +87,15 @@ def Scope "Render"
     ys, xs = np.nonzero(sil)
     rad = np.hypot(xs + 0.5 - 24, ys + 0.5 - 24)
     assert sil.sum() > 20 and np.ptp(rad) < 3.0
+
+
+def test_the_summary_line_survives_undefined_statistics():
+    """A black reference makes the relative bias undefined (None in the record): still one line, no crash
+    (found by fuzzing: a mutated scene whose extended part was black gave exit 3)."""
+    from scenecompiler.commands.validate import record_line
+    from scenecompiler.record import ValidationRecord
+    st = {"spp": 256, "bias_rel": [None, None, None], "exceed_share": [0.0, 0.0, 0.0], "allowed_share": [0.02] * 3}
+    r = ValidationRecord(name="s", scene="/s.usda", status="PASS", mode="physical", primary="aov", tol=1e-4,
+                         metrics={"aov": {"max_abs": 0.0, "rmse": 0.0, "psnr": None}, "statistical": st})
+    line = record_line(r, "/s.usda")
+    assert line.startswith("PASS /s.usda") and "image-mean bias +nan%" in line

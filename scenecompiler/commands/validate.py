@@ -27,10 +27,11 @@ def record_line(r: ValidationRecord, label: str) -> str:
             f"RMSE {_num(m.get('rmse'), '.3g')}, PSNR {_num(m.get('psnr'), '.1f')} dB")
     st = r.metrics.get("statistical")
     if st:
-        bias = max((b for b in st.get("bias_rel") or [0.0]), key=abs)
-        share = max(st.get("exceed_share") or [0.0])
+        finite = lambda key: [v for v in st.get(key) or [] if v is not None] or [float("nan")]  # noqa: E731
+        bias = max(finite("bias_rel"), key=abs)
         line += (f"; extended sources ({st['spp']} spp Monte Carlo): image-mean bias {bias:+.3%}, "
-                 f"{share:.2%} of pixels beyond noise (allowed {max(st.get('allowed_share') or [0.0]):.2%})")
+                 f"{max(finite('exceed_share')):.2%} of pixels beyond noise "
+                 f"(allowed {max(finite('allowed_share')):.2%})")
     if r.status == INCOMPLETE:
         line += f"; left out of the reference: {'; '.join(r.left_out)}"
     elif not r.passed:
