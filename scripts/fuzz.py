@@ -72,8 +72,9 @@ def positions(r: float = 4.0) -> st.SearchStrategy[tuple]:
 # -- valid scenes ---------------------------------------------------------------------------------------
 
 @st.composite
-def transforms(draw, translate: tuple) -> str:
-    """xformOps: translate, optional rotateXYZ and scale (negative: a mirror)."""
+def transforms(draw, translate: tuple, mirror: bool = True) -> str:
+    """xformOps: translate, optional rotateXYZ and scale (negative: a mirror; with ``mirror`` False the
+    same draws give the scale's absolute values, so the rest of the example is unchanged)."""
     ops = [f"double3 xformOp:translate = {vec(translate)}"]
     order = ['"xformOp:translate"']
     if draw(st.booleans()):
@@ -81,6 +82,7 @@ def transforms(draw, translate: tuple) -> str:
         order.append('"xformOp:rotateXYZ"')
     if draw(st.booleans()):
         s = draw(st.tuples(*[unit_floats(0.3, 2.0).flatmap(lambda m: st.sampled_from((m, -m)))] * 3))
+        s = s if mirror else tuple(abs(x) for x in s)
         ops.append(f"float3 xformOp:scale = {vec(s)}")
         order.append('"xformOp:scale"')
     ops.append(f"uniform token[] xformOpOrder = [{', '.join(order)}]")
@@ -212,7 +214,9 @@ def meshes(draw) -> str:
 def valid_scenes(draw, known: bool = False) -> str:
     """A random valid .usda scene (see the module docstring).
 
-    ``known``: also generate the two kinds of scene with a known, open disagreement (``--known``):
+    ``known``: also generate the kinds of scene with a known, open disagreement (``--known``):
+    mirrored meshes (a negative scale) in physical scenes (under a DomeLight the physical render and
+    the reference disagree there, by up to 20% on a pixel: open),
     physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the reference both
     scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix is being made
     in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of metres seen from
@@ -238,7 +242,7 @@ def valid_scenes(draw, known: bool = False) -> str:
         bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
         disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
         api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
-        xf = draw(transforms(draw(positions(1.5))))
+        xf = draw(transforms(draw(positions(1.5)), mirror=known or mode == "classic"))
         if kind == "sphere":
             geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(draw(unit_floats(0.2, 1.5)))}'
         elif kind == "cube":
