@@ -90,9 +90,13 @@ def transforms(draw, translate: tuple, mirror: bool = True) -> str:
 
 
 @st.composite
-def lights(draw, i: int) -> str:
+def lights(draw, i: int, extended: bool = True) -> str:
+    """A UsdLux light; with ``extended`` False the extended kinds (dome, rect, disk, sphere) become points
+    and a DistantLight authors angle = 0 (an ideal directional light)."""
     kind = draw(st.sampled_from(("point", "point", "spot", "spot", "directional", "dome", "rect", "disk",
                                  "sphere_area")))
+    if not extended and kind in ("dome", "rect", "disk", "sphere_area"):
+        kind = "point"
     body = [f"color3f inputs:color = {vec(draw(colours(0.05, 1.0)))}",
             f"float inputs:intensity = {num(draw(unit_floats(0.1, 3.0)))}"]
     if draw(st.booleans()):
@@ -110,6 +114,8 @@ def lights(draw, i: int) -> str:
                     f"float inputs:radius = {num(draw(unit_floats(0.05, 0.5)))}")
     elif kind == "directional":
         typ = "DistantLight"
+        if not extended:  # UsdLux's fallback angle 0.53 degrees is a cone: an extended source
+            body.append("float inputs:angle = 0")
     elif kind == "rect":
         typ = "RectLight"
         body += [f"float inputs:width = {num(draw(unit_floats(0.1, 2.0)))}",
@@ -215,8 +221,10 @@ def valid_scenes(draw, known: bool = False) -> str:
     """A random valid .usda scene (see the module docstring).
 
     ``known``: also generate the kinds of scene with a known, open disagreement (``--known``):
-    mirrored meshes (a negative scale) in physical scenes (under a DomeLight the physical render and
-    the reference disagree there, by up to 20% on a pixel: open),
+    extended sources (DomeLight, Rect/Disk/SphereLight with a size, DistantLight with an angle) in
+    physical scenes, whose Monte
+    Carlo check on these tiny images finds open disagreements (image-mean biases of 0.1-0.3% under
+    domes, up to 20% on a pixel with mirrored meshes), mirrored meshes in physical scenes,
     physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the reference both
     scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix is being made
     in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of metres seen from
@@ -254,7 +262,7 @@ def valid_scenes(draw, known: bool = False) -> str:
             geo = f'def Mesh "G{i}"{api} {{\n        ' + draw(meshes())
         shapes.append(f"{geo}{bind}{disp}\n        {xf}\n    }}")
     n_lights = draw(st.integers(0, 3))
-    lts = [draw(lights(i)) for i in range(n_lights)]
+    lts = [draw(lights(i, extended=known or mode == "classic")) for i in range(n_lights)]
     settings_lines = [f'token phong:mode = "{mode}"',
                       f"bool phong:twoSided = {int(two_sided)}",
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
