@@ -40,7 +40,7 @@ import sys
 import tempfile
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 from pxr import Ar, Gf, Sdf, Tf, Usd, UsdGeom
@@ -458,33 +458,37 @@ def _path_str(prim: Any) -> Optional[str]:
         return str(prim)
 
 
-def _bad_op(prim: Usd.Prim) -> str:
-    """Name the first xformOp (walking up) whose value USD cannot turn into a matrix."""
+def _first_op(prim: Usd.Prim, bad: Callable[[UsdGeom.XformOp], bool]) -> str:
+    """The first xformOp, walking up from ``prim``, for which ``bad(op)`` holds: its name (with the
+    ancestor's path when it is not on ``prim``), else ``xformOpOrder``."""
     p = prim
     while p and not p.IsPseudoRoot():
         xf = UsdGeom.Xformable(p)
         if xf:
             for op in xf.GetOrderedXformOps():
-                try:
-                    op.GetOpTransform(Usd.TimeCode.EarliestTime())
-                except Tf.ErrorException:
+                if bad(op):
                     return op.GetName() if p == prim else f"{p.GetPath()}.{op.GetName()}"
         p = p.GetParent()
     return "xformOpOrder"
+
+
+def _bad_op(prim: Usd.Prim) -> str:
+    """Name the first xformOp (walking up) whose value USD cannot turn into a matrix."""
+    def bad(op: UsdGeom.XformOp) -> bool:
+        try:
+            op.GetOpTransform(Usd.TimeCode.EarliestTime())
+        except Tf.ErrorException:
+            return True
+        return False
+    return _first_op(prim, bad)
 
 
 def _xform_attr(prim: Usd.Prim) -> str:
     """Name the first xformOp holding NaN/Inf (walking up), for the error line."""
-    p = prim
-    while p and not p.IsPseudoRoot():
-        xf = UsdGeom.Xformable(p)
-        if xf:
-            for op in xf.GetOrderedXformOps():
-                try:
-                    v = np.asarray(op.Get(Usd.TimeCode.EarliestTime()), dtype=np.float64)
-                except Exception:
-                    continue
-                if v.size and not np.all(np.isfinite(v)):
-                    return op.GetName() if p == prim else f"{p.GetPath()}.{op.GetName()}"
-        p = p.GetParent()
-    return "xformOpOrder"
+    def bad(op: UsdGeom.XformOp) -> bool:
+        try:
+            v = np.asarray(op.Get(Usd.TimeCode.EarliestTime()), dtype=np.float64)
+        except Exception:  # a value that is not numbers: not this check's case
+            return False
+        return bool(v.size) and not bool(np.all(np.isfinite(v)))
+    return _first_op(prim, bad)
