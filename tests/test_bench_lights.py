@@ -27,14 +27,14 @@ def test_generated_scene_has_what_the_bench_promises(tmp_path):
 
 
 def test_bench_lights_command(tmp_path, capsys, variant):
-    rc = main(["bench", "--lights", "2,8", "--width", "32", "--repeats", "1", "--physical-max", "2",
+    rc = main(["bench", "--variant", variant, "--lights", "2,8", "--width", "32", "--repeats", "1", "--physical-max", "2",
                "--raycast-width", "48", "--no-progress", "--report", str(tmp_path)])
     out = capsys.readouterr().out
     assert rc == 0
     assert "| lights |" in out and "ratio to 8 lights" in out
     res = json.loads((tmp_path / "lights.json").read_text())
     rows = {r["lights"]: r for r in res["rows"]}
-    assert set(rows) == {2, 8}
+    assert set(rows) == {2, 8} and res["variant"] == variant and variant in out
     assert "validate_physical" in rows[2] and "validate_physical" not in rows[8]
     assert rows[8]["ratios"]["render"] == 1.0 and rows[2]["ratios"]["validate_physical"] == 1.0
     assert rows[2]["classic_passed"] and rows[8]["classic_passed"]
@@ -47,7 +47,8 @@ def test_bench_lights_command(tmp_path, capsys, variant):
 
 @pytest.mark.parametrize("argv", [["bench", "--lights", "0"], ["bench", "--lights", "a,b"],
                                   ["bench", "--lights", "4", "scene.usda"], ["bench"],
-                                  ["bench", "--lights", "4", "--raycast-width", "-1"]])
+                                  ["bench", "--lights", "4", "--raycast-width", "-1"],
+                                  ["bench", "--lights", "4", "--variant", "llvm_ad_rgb,scalar_rgb"]])
 def test_bench_lights_bad_input(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -137,7 +137,7 @@ def _timed(fn):
     return time.perf_counter() - t, out
 
 
-def _bench_one(path: str, repeats: int, physical: bool) -> dict:
+def _bench_one(path: str, repeats: int, physical: bool, variant: str) -> dict:
     import drjit as dr
     import mitsuba as mi
 
@@ -165,11 +165,11 @@ def _bench_one(path: str, repeats: int, physical: bool) -> dict:
     ids = model_shape_index(ms, img[..., 6], built.shape_index)
     row["reference_aov"], _ = _timed(lambda: shade_points(scene, img[..., 0:3], img[..., 3:6], ids, mode="classic"))
     row["reference_analytic"], _ = _timed(lambda: reference_image(scene, spp=1, mode="classic"))
-    row["validate_classic"], res = _timed(lambda: validate_scene(path, ValidateOptions(mode="classic")))
+    row["validate_classic"], res = _timed(lambda: validate_scene(path, ValidateOptions(mode="classic", variant=variant)))
     row["classic_passed"] = bool(res.passed)
     row["classic_max_scaled_error"] = float(res.metrics[res.primary]["max_scaled_error"])
     if physical:
-        row["validate_physical"], pres = _timed(lambda: validate_scene(path, ValidateOptions(mode="physical")))
+        row["validate_physical"], pres = _timed(lambda: validate_scene(path, ValidateOptions(mode="physical", variant=variant)))
         row["physical_passed"] = bool(pres.passed)
     return row
 
@@ -203,15 +203,16 @@ def raycast_ratio(path: str, repeats: int = 5) -> dict:
 
 def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 160, repeats: int = 3,
                      physical_max: int = 512, progress: bool = True, keep_dir: Optional[str] = None,
-                     raycast_width: int = 1024) -> dict:
+                     raycast_width: int = 1024, variant: str = "auto") -> dict:
     """Bench every light count in ``counts`` (module docstring); returns a JSON-ready dict.
 
     ``raycast_width`` > 0 also measures :func:`raycast_ratio` on the 8-light scene at
     ``raycast_width`` squared (1 megapixel by default) with shadows off (one ray per pixel against
-    one); 0 skips it.
+    one); 0 skips it.  ``variant``: the Mitsuba variant of every render and validation ("auto": the
+    project's choice, cuda_ad_rgb where a GPU works, else llvm_ad_rgb).
     """
     from ..mitsuba.variants import set_variant
-    variant = set_variant("auto")
+    variant = set_variant(variant)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         where = keep_dir or tmp
@@ -219,7 +220,7 @@ def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 1
             path = os.path.join(where, f"lights_{n}.usda")
             with open(path, "w") as f:
                 f.write(lights_scene_usda(n, width, height))
-            row = {"lights": int(n), **_bench_one(path, repeats, n <= physical_max)}
+            row = {"lights": int(n), **_bench_one(path, repeats, n <= physical_max, variant)}
             rows.append(row)
             if progress:
                 print(f"  {n} lights: " + ", ".join(f"{k} {row[k]:.3g} s" for k in COLUMNS if k in row), flush=True)
@@ -260,7 +261,7 @@ def format_lights_table(res: dict) -> str:
                      f"{rc['phong_local_s']:.4f} s against a bare ray cast (aov depth) {rc['raycast_s']:.4f} s: "
                      f"{rc['ratio']:.2f}x")
     lines.append(f"\n{res['variant']}, {res['width']}x{res['height']}, seconds (ratio to {res['baseline_lights']} lights); "
-                 f"{m.get('cpu', '?')}, {m.get('cpu_count')} threads; Mitsuba {m.get('mitsuba')}, Dr.Jit {m.get('drjit')}")
+                 f"{m.get('cpu', '?')}, {m.get('cpu_count')} threads{', GPU ' + m['gpu'] if m.get('gpu') else ''}; Mitsuba {m.get('mitsuba')}, Dr.Jit {m.get('drjit')}")
     return "\n".join(lines)
 
 

@@ -149,6 +149,20 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
     return result
 
 
+def _gpu_name() -> str:
+    """The first NVIDIA GPU's name from ``nvidia-smi`` (so a cuda figure names its card), else ""."""
+    import shutil
+    import subprocess
+    if not shutil.which("nvidia-smi"):
+        return ""
+    try:
+        out = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total", "--format=csv,noheader"],
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip().splitlines()[0].strip() if out.returncode == 0 and out.stdout.strip() else ""
+
+
 def machine_info() -> dict:
     info = {"platform": platform.platform(), "python": platform.python_version(), "cpu_count": os.cpu_count()}
     try:
@@ -165,6 +179,9 @@ def machine_info() -> dict:
         info["mitsuba"], info["drjit"] = mitsuba.__version__, drjit.__version__
     except Exception:  # pragma: no cover
         pass
+    gpu = _gpu_name()
+    if gpu:
+        info["gpu"] = gpu
     try:
         info["load_average"] = os.getloadavg()
     except OSError:  # pragma: no cover

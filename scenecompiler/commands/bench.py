@@ -72,9 +72,12 @@ def run_lights(args: argparse.Namespace) -> int:
     repeats = getattr(args, "repeats", None) or 3
     if args.raycast_width < 0:
         raise SceneError(f"--raycast-width must be >= 0, got {args.raycast_width}")
+    variants = _names(getattr(args, "variant", None)) or ["auto"]
+    if len(variants) != 1:
+        raise SceneError(f"bench --lights takes one --variant, got {','.join(variants)}")
     res = run_lights_bench(counts, width=width, height=max(1, round(width * 160 / 256)), repeats=repeats,
                            physical_max=args.physical_max, progress=not getattr(args, "no_progress", False),
-                           raycast_width=args.raycast_width)
+                           raycast_width=args.raycast_width, variant=variants[0])
     print(format_lights_table(res))
     if args.report:
         j, p = write_lights_report(res, args.report)
