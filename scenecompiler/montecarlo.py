@@ -30,7 +30,7 @@ from .model import BLACK, Scene
 from .reference import reference_image
 from .reference.area import DEFAULT_ORDER
 from .reference.pixels import silhouettes
-from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, statistical_check
+from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, pixel_z, statistical_check
 
 __all__ = ["extended_scene", "check_extended", "ExtendedCheck", "MC_INTEGRATOR"]
 
@@ -58,6 +58,14 @@ class ExtendedCheck:
     passes: int
     spp: int
     timings: dict
+
+    def pixel_z(self) -> np.ndarray:
+        """(H, W, 3) the statistic rule (a) compares with ``stat.pixel_t_crit``, per pixel and channel:
+        |mean - reference| / sqrt(stderr^2 + reference_error^2), floored as
+        :func:`scenecompiler.statistics.pixel_z` says (docs/model.md §5); the viewer's z panel.
+        Silhouette pixels (``~mask``) have a z too, but the check leaves them out."""
+        return pixel_z(self.mean, self.stderr, self.reference, self.reference_error, t_crit=self.stat.pixel_t_crit,
+                       atol=self.stat.atol)
 
     def to_dict(self) -> dict:
         """The record's ``statistical`` metrics: the StatResult and how it was obtained."""

@@ -308,6 +308,26 @@ def _as_image(a, name: str) -> np.ndarray:
     return x
 
 
+def pixel_z(mean, stderr, reference, reference_error=None, *, t_crit: float, atol: float = DEFAULT_ATOL) -> np.ndarray:
+    """The per-pixel statistic of rule (a) (docs/model.md §5): (H, W, C) float64
+
+        z = |m - r| / max(sigma, tau / t_crit),   sigma = sqrt(s^2 + e^2),   tau = atol * max(1, |r|)
+
+    i.e. |d| / sigma wherever t_crit * sigma >= tau (every pixel the noise speaks for), and the
+    deterministic tolerance measured in the same unit where sigma is smaller, so that a pixel
+    exceeds rule (a) exactly when z > t_crit (``t_crit``: :attr:`StatResult.pixel_t_crit`).
+    A non-finite render value gives z = inf; d = 0 gives z = 0 (also where sigma = tau = 0).
+    """
+    m = _as_image(mean, "mean")
+    s = _as_image(stderr, "stderr")
+    r = _as_image(reference, "reference")
+    e = np.zeros_like(r) if reference_error is None else _as_image(reference_error, "reference_error")
+    d = np.where(np.isfinite(m), m - r, np.inf)
+    floor = np.maximum(np.sqrt(s * s + e * e), atol * np.maximum(1.0, np.abs(r)) / t_crit)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(d == 0, 0.0, np.abs(d) / floor)
+
+
 def statistical_check(mean, stderr, reference, reference_error=None, *, passes: int,
                       pass_image_means=None, reference_mean_error=None, pixel_alpha: float = DEFAULT_PIXEL_ALPHA,
                       false_alarm: float = DEFAULT_FALSE_ALARM, atol: float = DEFAULT_ATOL,
@@ -344,9 +364,8 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
     finite = np.isfinite(m)
     d = np.where(finite, m - r, np.inf)
     sigma = np.sqrt(s * s + e * e)
-    tau = atol * np.maximum(1.0, np.abs(r))
-    limit = np.maximum(t_pix * sigma, tau)
-    excess = np.abs(d) / limit                      # > 1: the pixel exceeds
+    # excess = |d| / max(t_crit * sigma, tau): the viewer's z (pixel_z) over t_crit; > 1: the pixel exceeds
+    excess = pixel_z(m, s, r, e, t_crit=t_pix, atol=atol) / t_pix
     exceeds = excess > 1.0
     stoch = sigma > 0
     n_st = stoch.reshape(-1, nch).sum(axis=0)

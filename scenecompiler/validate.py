@@ -41,7 +41,7 @@ from .mitsuba.build import BuildOptions, build_scene, load_built
 from .mitsuba.render import RenderResult, model_shape_index, render_scene
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
-from .montecarlo import check_extended, extended_scene
+from .montecarlo import ExtendedCheck, check_extended, extended_scene
 from .passrule import (DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error,
                        scaled_fraction_over)
 from .physical_direct import render_all_delta_lights
@@ -99,6 +99,9 @@ class ValidationResult:
     global_render: Optional[np.ndarray] = None
     global_direct: Optional[np.ndarray] = None
     terms: Optional[TermImages] = None   # with ``terms``: part -> render / reference (docs/model.md §9)
+    #: physical scenes with extended sources: their Monte Carlo part (K-pass mean, standard errors, reference
+    #: and its error, the compared pixels; docs/model.md §5), already summed into ``render``/``reference``
+    extended: Optional[ExtendedCheck] = None
 
 
 def _record_field(name: str) -> property:
@@ -220,6 +223,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                          silhouette_fraction=options.silhouette_fraction)
     render_img, ref_img = res.image, refs[primary]
     ext = extended_scene(full_scene) if mode == "physical" else None
+    mc = None
     if ext is not None:
         # The extended sources: a Monte Carlo render, judged statistically (scenecompiler/montecarlo.py).
         mc = check_extended(ext, seed=options.seed)
@@ -266,7 +270,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         overrides=tuple(tuple(o) for o in overrides))
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
-                            terms=t_images)
+                            terms=t_images, extended=mc)
 
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":

@@ -252,11 +252,14 @@ def _viewer(rec: ValidationRecord, directory: str, anchor: str) -> str:
     except (OSError, ValueError, KeyError) as e:
         return f"<p><em>interactive viewer unavailable: {html.escape(str(e))}</em></p>"
     exr = {k.replace("term_", ""): imgs[k] for k in imgs
-           if k in ("render", "reference", "error") or (k.startswith("term_") and not k.endswith("_png"))}
+           if k in ("render", "reference", "error") or (k.startswith(("term_", "mc_")) and not k.endswith("_png"))}
     labels = {t: f"{t}: {m['light']}" for t, m in (rec.term_metrics or {}).items() if m.get("light")}
-    mc = ("<p class='vnote'>These images include a Monte Carlo part (the extended sources): its sampling noise "
-          "shows in the error panels and the worst pixels on the deterministic tolerance's scale; that part is "
-          "judged by the statistical check under Metrics, not by tol.</p>") if rec.metrics.get("statistical") else ""
+    mc = ""
+    if rec.metrics.get("statistical"):
+        mc = ("<p class='vnote'>These images include a Monte Carlo part (the extended sources): its sampling noise "
+              "shows in the total's error panel and worst pixels on the deterministic tolerance's scale; that part "
+              "is judged by the statistical check under Metrics, not by tol")
+        mc += (", and its own row below shows it on that check's scale (z).</p>" if "mc:z" in values else ".</p>")
     return "<h3>Images</h3>" + mc + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr, labels)
 
 

@@ -31,7 +31,9 @@ def safe_name(name: str) -> str:
 def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: str = "full") -> dict[str, Any]:
     """Write render, reference and error (EXR and PNG) of ``result`` into ``directory/images``, with
     ``terms`` each part's render and reference (EXR and PNG, kinds ``term_<part>_render`` ...), and
-    the viewer's float values (``values``, :func:`scenecompiler.report.interactive.probe_arrays`).
+    the viewer's float values (``values``, :func:`scenecompiler.report.interactive.probe_arrays`), and
+    for a result with a Monte Carlo part (``result.extended``, docs/model.md §5) its mean, reference,
+    standard error, reference error, z and compared-pixel mask (kinds ``mc_render`` ... ``mc_mask``).
 
     ``prefix``: the start of every file name; ``style``: "full" draws the error map as a figure with a
     colour bar, "quick" as a bare colour-mapped PNG (about 50x cheaper, for sweeps; then the map's
@@ -80,9 +82,20 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
             put(f"term_{t}_reference", f"{t}_reference.exr", array=ref)
             put(f"term_{t}_render_png", f"{t}_render.png", plots.image_png(r))
             put(f"term_{t}_reference_png", f"{t}_reference.png", plots.image_png(ref))
+    mc = getattr(result, "extended", None)
+    mc_arrays = None
+    if mc is not None and style == "full":   # (the viewer's; sweeps and the gallery show none)
+        # the Monte Carlo part of a physical image (scenecompiler/montecarlo.py): what the statistical
+        # rule judged (docs/model.md §5), as linear EXRs (the mask: 1 compared, 0 a silhouette left out)
+        mc_arrays = {"render": mc.mean, "reference": mc.reference, "stderr": mc.stderr,
+                     "reference_error": mc.reference_error, "z": mc.pixel_z(), "mask": mc.mask,
+                     "t_crit": mc.stat.pixel_t_crit, "dof": mc.stat.dof, "pixel_alpha": mc.stat.pixel_alpha}
+        for name in ("render", "reference", "stderr", "reference_error", "z"):
+            put(f"mc_{name}", f"mc_{name}.exr", array=mc_arrays[name])
+        put("mc_mask", "mc_mask.exr", array=np.repeat(np.asarray(mc.mask, np.float32)[..., None], 3, axis=-1))
     # the float values the interactive viewer embeds (report/interactive.py: exact up to its pixel limit)
     if style == "full":   # sweeps and the gallery show no viewer: no values file
-        put("values", "values.npz", values_npz(probe_arrays(render, reference, pairs)))
+        put("values", "values.npz", values_npz(probe_arrays(render, reference, pairs, mc_arrays)))
     if result.global_render is not None:
         put("global_png", "global.png", plots.image_png(result.global_render))
         put("global_error_png", "global_error.png",

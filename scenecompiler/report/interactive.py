@@ -18,7 +18,17 @@ y (the viewer says so and its probe reports full-resolution x, y of the embedded
 The error panel is |render - reference| (max over channels) divided by the tolerance, on one fixed
 logarithmic scale: black below 1e-3 tol, dark blue to cyan up to tol, yellow to red above it (up to
 1e3 tol), so a PASS far inside the tolerance reads black, never a self-scaled red floor
-(docs/model.md §5 defines the tolerance).  The probe's results are also written into the DOM
+(docs/model.md §5 defines the tolerance).
+
+A physical image with extended sources has a Monte Carlo part, judged statistically (docs/model.md
+§5, :mod:`scenecompiler.statistics`), not by tol: its row shows that part's render (the K-pass
+mean) and reference, and a z panel, z = |render - reference| / sqrt(se^2 + err^2) per pixel and
+channel (:func:`scenecompiler.statistics.pixel_z`, the statistic rule (a) compares with t_crit), on a
+fixed linear scale 0 .. 2 t_crit (cyan at t_crit: the per-pixel threshold), silhouette pixels (left
+out of the check) grey; the probe adds the part's value, reference, standard error, reference error
+and z (``data-mc-excluded`` on ``.probe`` is 1 on a silhouette), a second list ranks the compared
+pixels by z, and the z canvas carries ``data-over`` (compared pixels with max-channel z > t_crit)
+and ``data-excluded``.  The probe's results are also written into the DOM
 (``.probe`` with ``data-x``, ``data-y``, and one ``tr[data-key]`` per image with ``data-values``; each
 error canvas carries ``data-over``, its count of pixels over the tolerance),
 and ``report.html#probe=x,y`` probes pixel (x, y) on load (``&zoom=z``, ``&ev=e``, ``&flip`` set the
@@ -52,10 +62,19 @@ def _stride(h: int, w: int) -> int:
 
 
 def probe_arrays(render: np.ndarray, reference: np.ndarray,
-                 terms: Optional[Mapping[str, tuple[np.ndarray, np.ndarray]]] = None) -> dict[str, np.ndarray]:
+                 terms: Optional[Mapping[str, tuple[np.ndarray, np.ndarray]]] = None,
+                 mc: Optional[Mapping[str, Any]] = None) -> dict[str, np.ndarray]:
     """name -> float32 (h, w, 3) for ``render``, ``reference`` and ``term:<part>:render|reference``,
     every ``stride``-th pixel (:data:`MAX_PROBE_PIXELS`); ``stride`` and ``worst`` ((k, 3): x, y,
-    max-channel |render - reference| of the :data:`WORST_COUNT` worst full-resolution pixels)."""
+    max-channel |render - reference| of the :data:`WORST_COUNT` worst full-resolution pixels).
+
+    ``mc``: the Monte Carlo part of a physical image (docs/model.md §5), a mapping with ``render``
+    (the K-pass mean), ``stderr``, ``reference``, ``reference_error``, ``z`` (H, W, 3:
+    :func:`scenecompiler.statistics.pixel_z`), ``mask`` (H, W: the pixels the check compares;
+    False on silhouettes) and the floats ``t_crit``, ``dof``, ``pixel_alpha``; embedded as
+    ``mc:<name>`` (``mc:mask`` uint8), with ``mc:worst`` ((k, 4): x, y, max-channel z, max-channel
+    |render - reference| of the :data:`WORST_COUNT` compared pixels of largest z) and ``mc:params``
+    (t_crit, dof, pixel_alpha)."""
     render = np.asarray(render)
     h, w = render.shape[:2]
     s = _stride(h, w)
@@ -76,6 +95,19 @@ def probe_arrays(render: np.ndarray, reference: np.ndarray,
     ys, xs = np.unravel_index(flat, err.shape)
     out["worst"] = np.stack([xs, ys, err[ys, xs]], axis=-1).astype(np.float64)
     out["stride"] = np.array([s, w, h], np.int64)
+    if mc is not None:
+        for name in ("render", "reference", "stderr", "reference_error", "z"):
+            put(f"mc:{name}", mc[name])
+        mask = np.asarray(mc["mask"], bool)
+        out["mc:mask"] = np.ascontiguousarray(mask[::s, ::s].astype(np.uint8))
+        z = np.asarray(mc["z"], np.float64).max(axis=-1)
+        z = np.where(np.isnan(z), np.inf, z)
+        dmax = np.abs(np.asarray(mc["render"], np.float64) - np.asarray(mc["reference"], np.float64)).max(axis=-1)
+        ys, xs = np.nonzero(mask)          # the ranking covers the compared pixels only (as the rule does)
+        order = np.argsort(-z[ys, xs], kind="stable")[:WORST_COUNT]
+        ys, xs = ys[order], xs[order]
+        out["mc:worst"] = np.stack([xs, ys, z[ys, xs], dmax[ys, xs]], axis=-1).astype(np.float64).reshape(-1, 4)
+        out["mc:params"] = np.array([mc["t_crit"], mc["dof"], mc["pixel_alpha"]], np.float64)
     return out
 
 
@@ -121,6 +153,27 @@ def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Opt
     worst = [[int(x), int(y), float(e)] for x, y, e in np.asarray(values["worst"])]
     data = {"w": w, "h": h, "stride": s, "full_w": fw, "full_h": fh, "tol": float(tol), "images": images,
             "rows": rows, "worst": worst}
+    mc_note = mc_side = ""
+    if "mc:z" in values:
+        t_crit, dof, alpha = (float(v) for v in values["mc:params"])
+        for k, label in (("render", "Monte Carlo render (K-pass mean)"), ("reference", "float64 reference"),
+                         ("stderr", "standard error of the render"),
+                         ("reference_error", "reference error (quadrature)"),
+                         ("z", "z = |d| / √(se² + err²)")):
+            images.append({"key": f"mc.{k}", "label": label, "b64": _b64(values[f"mc:{k}"])})
+        mask = np.ascontiguousarray(values["mc:mask"], np.uint8)
+        data["mc"] = {"t_crit": t_crit, "mask": base64.b64encode(mask.tobytes()).decode(),
+                      "worst": [[int(x), int(y), _finite(z), float(e)] for x, y, z, e in np.asarray(values["mc:worst"])]}
+        mc_note = (f'<p class="vnote">Monte Carlo part (extended sources, docs/model.md §5): judged on its own '
+                   f"noise, not by tol. z panel: max over channels of z = |render &minus; reference| / "
+                   f"√(se² + err²) (se: the render's standard error over its passes, err: the reference's "
+                   f"quadrature error; floored at the tolerance where the noise is below it), fixed scale 0 .. "
+                   f"2 t<sub>crit</sub>: {_z_legend(t_crit)}. A pixel with z &le; t<sub>crit</sub> = {t_crit:.3g} "
+                   f"(Student t, {dof:.0f} dof) is explained by noise; noise alone puts {100 * alpha:.3g}% of the "
+                   "pixels beyond it, and the check fails only when more exceed than the binomial bound under "
+                   "Metrics allows.</p>")
+        mc_side = ('<h4>Worst pixels, Monte Carlo part (by z)</h4><div class="mcworst"></div>')
+    data["images"] = images
     note = (f"values embedded for every pixel ({fw}x{fh})" if s == 1 else
             f"image {fw}x{fh} is over {MAX_PROBE_PIXELS} pixels: embedded one pixel in {s} along x and y ({w}x{h}); "
             "the probe shows those pixels (full-resolution x, y), the EXRs have every pixel")
@@ -133,11 +186,25 @@ def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Opt
             ' <button type="button" class="reset">reset zoom</button>'
             ' <span class="hint">wheel: zoom &middot; drag: pan &middot; move: probe &middot; click: pin</span></div>'
             f'<p class="vnote">{html.escape(note)}. Error panels: max over channels of |render &minus; reference| / '
-            f'tol (tol = {tol:.3g}), fixed log scale: {_legend()}</p>'
+            f'tol (tol = {tol:.3g}), fixed log scale: {_legend()}</p>' + mc_note +
             '<div class="vgrid"></div><div class="vside"><h4>Probe</h4><div class="probe" data-x="" data-y="">'
-            'move the pointer over an image</div><h4>Worst pixels</h4><div class="worst"></div></div>'
+            'move the pointer over an image</div><h4>Worst pixels' + (" (total, by |d| / tol)" if mc_side else "")
+            + '</h4><div class="worst"></div>' + mc_side + '</div>'
             + (f"<p>linear EXR: {links}</p>" if links else "")
             + f'<script type="application/json" class="vdata">{payload}</script></div>')
+
+
+def _finite(v: float) -> Optional[float]:
+    """A float for strict JSON: None for inf / NaN (the viewer writes 'inf')."""
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def _z_legend(t_crit: float) -> str:
+    stops = [("0", "#000"), (f"{t_crit / 2:.3g}", "#0c3838"), (f"{t_crit:.3g} (= t<sub>crit</sub>)", "#30e0e0"),
+             ("just over t<sub>crit</sub>", "#ffd000"), (f"&ge; {2 * t_crit:.3g}", "#ff0000"), ("silhouette, left out of the check", "#888"),
+             ("NaN/Inf", "#ff00ff")]
+    return " ".join(f'<span class="sw" style="background:{c}"></span>{t}' for t, c in stops)
 
 
 def _legend() -> str:
@@ -147,11 +214,11 @@ def _legend() -> str:
 
 
 VIEWER_CSS = """.viewer{border:1px solid #ddd;padding:.5em;margin:.5em 0;display:grid;grid-template-columns:auto 430px;gap:.5em}
-.vctl,.vnote{grid-column:1/3;margin:0;font-size:13px}.vgrid{display:grid;grid-template-columns:repeat(4,auto);gap:4px;align-items:start}
+.vctl,.vnote{grid-column:1/3;margin:0;font-size:13px}.vgrid{display:grid;grid-template-columns:repeat(4,auto);gap:4px;align-items:start;align-content:start}
 .vgrid canvas{border:1px solid #999;cursor:crosshair;image-rendering:pixelated;background:#000}.vgrid .rl{font-size:12px;align-self:center}
 .vgrid figure{margin:0}.vgrid figcaption{font-size:11px}.vside{font-size:12px;position:sticky;top:0;align-self:start}.vside table{font-size:12px}
 .sw{display:inline-block;width:12px;height:12px;border:1px solid #888;margin:0 2px 0 8px;vertical-align:middle}
-.hint{color:#777}.probe td,.worst td{font-family:monospace}.worst tr{cursor:pointer}"""
+.hint{color:#777}.probe td,.worst td,.mcworst td{font-family:monospace}.worst tr,.mcworst tr{cursor:pointer}.mcx{color:#666}"""
 
 VIEWER_JS = r"""
 window.addEventListener("error",function(e){var b=document.body,o=b.getAttribute("data-js-errors")||"";
@@ -166,10 +233,15 @@ function errColour(e){ // e = err / tol on a fixed log scale
   var l=Math.log10(e);
   if(l<=0){var t=(l+3)/3;return [Math.round(48*t*t),Math.round(224*t*t),Math.round(60+164*t)];}
   var u=Math.min(l/3,1);return [255,Math.round(208*(1-u)),0];}
+function zColour(u){ // u = z / t_crit on a fixed linear scale: black 0, cyan 1 (= t_crit), yellow to red up to 2
+  if(!(u<Infinity))return [255,0,255];if(u<=1)return [Math.round(48*u*u),Math.round(224*u*u),Math.round(224*u*u)];
+  var v=Math.min(u-1,1);return [255,Math.round(208*(1-v)),0];}
+function u8(b64){var s=atob(b64),u=new Uint8Array(s.length);for(var i=0;i<s.length;i++)u[i]=s.charCodeAt(i);return u;}
 function fmt(v){return v===0?"0":Math.abs(v)>=1e5||Math.abs(v)<1e-3?v.toExponential(4):v.toPrecision(6);}
 function Viewer(root){
   var d=JSON.parse(root.querySelector(".vdata").textContent),w=d.w,h=d.h,self=this;
   var img={};d.images.forEach(function(m){img[m.key]={label:m.label,v:f32(m.b64)};});
+  var mc=d.mc||null,mk=mc?u8(mc.mask):null; // the Monte Carlo part: mk[i] = 1 where the statistical check compares
   var view={z:1,x:0,y:0},ev=0,flipB=false,pinned=null,cur=null;
   var panels=[];var grid=root.querySelector(".vgrid");
   function panel(kind,a,b,label){
@@ -184,6 +256,11 @@ function Viewer(root){
       for(var i=0;i<w*h;i++){var e=0;for(var c=0;c<3;c++){var x=Math.abs(A[3*i+c]-B[3*i+c]);if(!(x<=e))e=x;}
         if(!(e<=d.tol))over++;var col=errColour(e/d.tol);o[4*i]=col[0];o[4*i+1]=col[1];o[4*i+2]=col[2];o[4*i+3]=255;}
       p.c.setAttribute("data-over",over);p.c.setAttribute("data-key",p.a+"-"+p.b);}
+    else if(p.kind==="z"){var Z=img["mc.z"].v,zo=0,ex=0;
+      for(var n=0;n<w*h;n++){var z=0;for(var r=0;r<3;r++){var zz=Z[3*n+r];if(!(zz<=z))z=zz;}var cz;
+        if(!mk[n]){ex++;cz=[136,136,136];}else{if(!(z<=mc.t_crit))zo++;cz=zColour(z/mc.t_crit);}
+        o[4*n]=cz[0];o[4*n+1]=cz[1];o[4*n+2]=cz[2];o[4*n+3]=255;}
+      p.c.setAttribute("data-over",zo);p.c.setAttribute("data-excluded",ex);p.c.setAttribute("data-key","mc.z");}
     else{var key=p.kind==="flip"?(flipB?p.b:p.a):p.a,V=img[key].v;
       for(var j=0;j<w*h;j++){for(var q=0;q<3;q++)o[4*j+q]=Math.round(255*srgb(V[3*j+q]*k));o[4*j+3]=255;}
       if(p.kind==="flip")p.cap.textContent="A/B flip: showing "+(flipB?"B = reference":"A = render");}
@@ -213,6 +290,13 @@ function Viewer(root){
     function row(key,label,v){t+='<tr data-key="'+key+'" data-values="'+v.join(",")+'"><td>'+label+"</td>"+v.map(function(x){return "<td>"+fmt(x)+"</td>";}).join("")+"</tr>";}
     d.rows.forEach(function(r){var A=img[r[1]].v,B=img[r[2]].v,a=[A[i],A[i+1],A[i+2]],b=[B[i],B[i+1],B[i+2]];
       row(r[1],img[r[1]].label,a);row(r[2],img[r[2]].label,b);row(r[1]+"-"+r[2],r[3]+": render \u2212 ref.",a.map(function(x,k){return x-b[k];}));});
+    if(mc){var left=!mk[py*w+px];pr.setAttribute("data-mc-excluded",left?"1":"0");
+      t+='<tr><th colspan="4">Monte Carlo part'+(left?' &mdash; <span class="mcx">silhouette: left out of the statistical check</span>':
+        " (z &le; "+fmt(mc.t_crit)+": explained by noise)")+"</th></tr>";
+      var g=function(k){var V=img[k].v;return [V[i],V[i+1],V[i+2]];},ma=g("mc.render"),mb=g("mc.reference");
+      row("mc.render",img["mc.render"].label,ma);row("mc.reference",img["mc.reference"].label,mb);
+      row("mc.render-mc.reference","render \u2212 ref.",ma.map(function(x,k){return x-mb[k];}));
+      ["mc.stderr","mc.reference_error","mc.z"].forEach(function(k){row(k,img[k].label,g(k));});}
     pr.innerHTML=t+"</table>";pr.setAttribute("data-ready","1");}
   this.probeFull=function(fx,fy){probe(Math.floor(fx/d.stride),Math.floor(fy/d.stride));};
   // layout: a row per comparison (label, render, reference, error); the A/B flip beside the totals
@@ -220,10 +304,17 @@ function Viewer(root){
     panel("img",r[1],null,img[r[1]].label);panel("img",r[2],null,img[r[2]].label);panel("err",r[1],r[2],"error / tol");
     if(k===0){grid.style.gridTemplateColumns="auto repeat(4,auto)";panel("flip","render","reference","A/B flip");}
     else{grid.appendChild(document.createElement("div"));}});
+  if(mc){var ml=document.createElement("div");ml.className="rl";ml.textContent="extended sources (Monte Carlo)";grid.appendChild(ml);
+    panel("img","mc.render",null,img["mc.render"].label);panel("img","mc.reference",null,"reference (extended sources)");
+    panel("z","mc.z",null,"z / t_crit (fixed scale; grey: left out)");grid.appendChild(document.createElement("div"));}
   var wl=root.querySelector(".worst"),wt="<table><tr><th>#</th><th>x</th><th>y</th><th>max |d|</th><th>/ tol</th></tr>";
   d.worst.forEach(function(p,k){wt+='<tr data-x="'+p[0]+'" data-y="'+p[1]+'"><td>'+(k+1)+"</td><td>"+p[0]+"</td><td>"+p[1]+"</td><td>"+fmt(p[2])+"</td><td>"+fmt(p[2]/d.tol)+"</td></tr>";});
   wl.innerHTML=wt+"</table>";
-  wl.querySelectorAll("tr[data-x]").forEach(function(tr){tr.addEventListener("click",function(){
+  var zl=root.querySelector(".mcworst");
+  if(mc&&zl){var zt="<table><tr><th>#</th><th>x</th><th>y</th><th>z</th><th>/ t_crit</th><th>max |d|</th></tr>";
+    mc.worst.forEach(function(p,k){var z=p[2]===null?Infinity:p[2];zt+='<tr data-x="'+p[0]+'" data-y="'+p[1]+'" data-z="'+z+'"><td>'+(k+1)+"</td><td>"+p[0]+"</td><td>"+p[1]+"</td><td>"+fmt(z)+"</td><td>"+fmt(z/mc.t_crit)+"</td><td>"+fmt(p[3])+"</td></tr>";});
+    zl.innerHTML=zt+"</table>";}
+  root.querySelectorAll(".worst tr[data-x], .mcworst tr[data-x]").forEach(function(tr){tr.addEventListener("click",function(){
     var x=Math.floor(+tr.getAttribute("data-x")/d.stride),y=Math.floor(+tr.getAttribute("data-y")/d.stride);pinned=[x,y];probe(x,y);});});
   var evIn=root.querySelector(".ev"),evv=root.querySelector(".evv");
   evIn.addEventListener("input",function(){ev=+evIn.value;evv.textContent=ev;redraw(true);});
