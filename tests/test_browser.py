@@ -151,3 +151,72 @@ def test_fragment_sets_zoom_exposure_and_flip(chromium, ambient_report):
     assert '<span class="evv">2</span>' in dom
     # the probe reads linear values: exposure changes the display only
     assert probe_rows(dom)["render"] == pytest.approx([0.48, 0.06, 0.06], abs=1e-6)
+
+
+# ------------------------------------------------------------------ the Monte Carlo part of a physical scene
+
+@pytest.fixture(scope="module")
+def area_report(variant, tmp_path_factory):
+    """scenes_usd/area_light.usda at 32 x 24 with the ball moved into view (its outline: silhouettes the
+    statistical check leaves out), validated with a report."""
+    from scenecompiler.api import validate_paths
+    d = tmp_path_factory.mktemp("area")
+    with open(os.path.join(SCENES, "area_light.usda"), encoding="utf-8") as f:
+        text = f.read()
+    for old, new in (("(0.3, 2.6, 0.6)", "(0.3, 0.9, 0.6)"), ("(64, 64)", "(32, 24)"),
+                     ("float verticalAperture = 40", "float verticalAperture = 30")):
+        assert old in text
+        text = text.replace(old, new)
+    (d / "ball.usda").write_text(text)
+    recs = validate_paths([str(d / "ball.usda")], report=str(d / "report"))
+    assert recs[0].status == "PASS", recs[0].notes
+    return recs[0], str(d / "report")
+
+
+def test_the_monte_carlo_part_is_shown_as_z(chromium, area_report):
+    import mitsuba as mi
+    import numpy as np
+    rec, d = area_report
+    st = rec.metrics["statistical"]
+    t_crit = st["pixel_t_crit"]
+    # independently, from the EXRs the report links: z = |m - r| / sqrt(se^2 + err^2); the rule's
+    # exceedance |d| > max(t_crit * sigma, tau), tau = atol * max(1, |r|) (docs/model.md §5)
+    arr = {k: np.array(mi.Bitmap(os.path.join(d, rec.images[f"mc_{k}"])), np.float64)[..., :3]
+           for k in ("render", "reference", "stderr", "reference_error", "mask")}
+    mask = arr["mask"][..., 0] > 0.5
+    dev = np.abs(arr["render"] - arr["reference"])
+    sig = np.sqrt(arr["stderr"] ** 2 + arr["reference_error"] ** 2)
+    exceeds = dev > np.maximum(t_crit * sig, st["atol"] * np.maximum(1.0, np.abs(arr["reference"])))
+    assert int((~mask).sum()) == st["silhouette_pixels_left_out"] > 0
+    assert tuple((exceeds & mask[..., None]).reshape(-1, 3).sum(axis=0)) == \
+        tuple(a + b for a, b in zip(st["exceed_count"], st["deterministic_mismatches"]))
+    z = np.where(sig > 0, dev / np.where(sig > 0, sig, 1.0), 0.0)
+    zc = np.where(mask, z.max(axis=-1), -1.0)       # the compared pixel of largest z: the top of the z list
+    top = np.unravel_index(np.argmax(zc), zc.shape)
+    # the probed pixel: the largest z where both parts of sigma count (err > se / 10) and noise, not tau, rules
+    both = mask & np.all(arr["reference_error"] > 0.1 * arr["stderr"], axis=-1) & np.all(t_crit * sig > 2e-4, axis=-1)
+    y, x = np.unravel_index(np.argmax(np.where(both, zc, -1.0)), zc.shape)
+    assert both[y, x] and zc[y, x] > 0.5
+    dom, console = dump_dom(chromium, os.path.join(d, "report.html"), f"#probe={x},{y}")
+    assert console == [], console
+    assert 'data-viewers-ready="1"' in dom and "data-js-errors" not in re.search(r"<body[^>]*>", dom).group(0)
+    assert re.search(rf'class="probe" data-x="{x}" data-y="{y}" data-mc-excluded="0"', dom)
+    rows = probe_rows(dom)
+    assert rows["mc.z"] == pytest.approx(z[y, x].tolist(), rel=1e-3)
+    for key in ("render", "reference", "stderr", "reference_error"):
+        assert rows[f"mc.{key}"] == pytest.approx(arr[key][y, x].tolist(), rel=1e-6), key
+    # the z canvas: compared pixels over t_crit (max over channels) and the silhouettes, counted by the page
+    zcanvas = re.search(r'<canvas[^>]*data-key="mc.z"[^>]*>', dom).group(0)
+    assert f'data-excluded="{st["silhouette_pixels_left_out"]}"' in zcanvas
+    assert f'data-over="{int((exceeds.any(axis=-1) & mask).sum())}"' in zcanvas
+    # worst pixels of the Monte Carlo part, by z: compared pixels only, the first is (x, y)
+    listed = re.findall(r'<tr data-x="(\d+)" data-y="(\d+)" data-z="([^"]+)">', dom)
+    assert listed and listed[0][:2] == (str(top[1]), str(top[0]))
+    assert float(listed[0][2]) == pytest.approx(zc[top], rel=1e-3)
+    assert all(mask[int(b), int(a)] for a, b, _ in listed)
+    assert "Student t, 15 dof" in dom and "silhouette, left out of the check" in dom
+    # a silhouette pixel's probe says it is left out
+    sy, sx = np.argwhere(~mask)[0]
+    dom, console = dump_dom(chromium, os.path.join(d, "report.html"), f"#probe={sx},{sy}")
+    assert console == [] and re.search(rf'data-x="{sx}" data-y="{sy}" data-mc-excluded="1"', dom)
+    assert "silhouette: left out of the statistical check" in dom
