@@ -102,6 +102,8 @@ class ValidationResult:
     #: physical scenes with extended sources: their Monte Carlo part (K-pass mean, standard errors, reference
     #: and its error, the compared pixels; docs/model.md §5), already summed into ``render``/``reference``
     extended: Optional[ExtendedCheck] = None
+    #: with ``extended``: the deterministic part (render, reference) judged by tol (delta lights, emission)
+    deterministic: Optional[tuple[np.ndarray, np.ndarray]] = None
 
 
 def _record_field(name: str) -> property:
@@ -223,7 +225,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                          silhouette_fraction=options.silhouette_fraction)
     render_img, ref_img = res.image, refs[primary]
     ext = extended_scene(full_scene) if mode == "physical" else None
-    mc = None
+    mc = det_pair = None
     if ext is not None:
         # The extended sources: a Monte Carlo render, judged statistically (scenecompiler/montecarlo.py).
         mc = check_extended(ext, seed=options.seed)
@@ -237,6 +239,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         if not mc.stat.powered:
             notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
                          f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")
+        det_pair = (render_img, ref_img)
         render_img = (render_img.astype(np.float64) + mc.mean).astype(np.float32)
         ref_img = ref_img + mc.reference
 
@@ -270,7 +273,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         overrides=tuple(tuple(o) for o in overrides))
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
-                            terms=t_images, extended=mc)
+                            terms=t_images, extended=mc, deterministic=det_pair)
 
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":

@@ -167,6 +167,9 @@ def area_report(variant, tmp_path_factory):
                      ("float verticalAperture = 40", "float verticalAperture = 30")):
         assert old in text
         text = text.replace(old, new)
+    # a point light too: a deterministic part, judged by tol, beside the Monte Carlo part
+    text += ('def SphereLight "Bulb"\n{\n    bool treatAsPoint = true\n    float inputs:intensity = 4\n'
+             '    double3 xformOp:translate = (-1, -0.5, 2)\n    uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
     (d / "ball.usda").write_text(text)
     recs = validate_paths([str(d / "ball.usda")], report=str(d / "report"))
     assert recs[0].status == "PASS", recs[0].notes
@@ -215,6 +218,12 @@ def test_the_monte_carlo_part_is_shown_as_z(chromium, area_report):
     assert float(listed[0][2]) == pytest.approx(zc[top], rel=1e-3)
     assert all(mask[int(b), int(a)] for a, b, _ in listed)
     assert "Student t, 15 dof" in dom and "silhouette, left out of the check" in dom
+    # on the tolerance's scale the total shows the noise as over tol, its deterministic part (a PASS) does not
+    over = over_counts(dom)
+    assert over["deterministic.render-deterministic.reference"] == 0 and over["render-reference"] > 0
+    assert rows["deterministic.render"] == pytest.approx(
+        (np.array(rows["render"]) - np.array(rows["mc.render"])).tolist(), abs=1e-6)
+    assert rows["deterministic.render"][0] > 1e-3          # the point light lights the probed pixel
     # a silhouette pixel's probe says it is left out
     sy, sx = np.argwhere(~mask)[0]
     dom, console = dump_dom(chromium, os.path.join(d, "report.html"), f"#probe={sx},{sy}")

@@ -259,7 +259,8 @@ def _viewer(rec: ValidationRecord, directory: str, anchor: str) -> str:
         mc = ("<p class='vnote'>These images include a Monte Carlo part (the extended sources): its sampling noise "
               "shows in the total's error panel and worst pixels on the deterministic tolerance's scale; that part "
               "is judged by the statistical check under Metrics, not by tol")
-        mc += (", and its own row below shows it on that check's scale (z).</p>" if "mc:z" in values else ".</p>")
+        mc += (", and its own row below shows it on that check's scale (z), the deterministic part's row on "
+               "tol's.</p>" if "mc:z" in values else ".</p>")
     return "<h3>Images</h3>" + mc + viewer_html(values, float(rec.tol or 0.0), f"v-{anchor}", exr, labels)
 
 

@@ -93,6 +93,9 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
         for name in ("render", "reference", "stderr", "reference_error", "z"):
             put(f"mc_{name}", f"mc_{name}.exr", array=mc_arrays[name])
         put("mc_mask", "mc_mask.exr", array=np.repeat(np.asarray(mc.mask, np.float32)[..., None], 3, axis=-1))
+        det = getattr(result, "deterministic", None)
+        if det is not None and (np.any(det[0]) or np.any(det[1])):
+            pairs = {"deterministic": det, **pairs}   # its own row, on the tolerance's scale (the viewer's)
     # the float values the interactive viewer embeds (report/interactive.py: exact up to its pixel limit)
     if style == "full":   # sweeps and the gallery show no viewer: no values file
         put("values", "values.npz", values_npz(probe_arrays(render, reference, pairs, mc_arrays)))

@@ -128,7 +128,7 @@ def _b64(a: np.ndarray) -> str:
     return base64.b64encode(np.ascontiguousarray(a, "<f4").tobytes()).decode()
 
 
-_TERM_LABEL = {"emission": "emission e", "ambient": "ambient ka*A + \u03a3 ka*Ca", "diffuse": "diffuse \u03a3 Cd*kd*(L.N)",
+_TERM_LABEL = {"deterministic": "deterministic part (delta lights, emission; judged by tol)", "emission": "emission e", "ambient": "ambient ka*A + \u03a3 ka*Ca", "diffuse": "diffuse \u03a3 Cd*kd*(L.N)",
                "specular": "specular \u03a3 Cs*ks*S"}
 
 
