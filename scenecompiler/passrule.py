@@ -10,9 +10,20 @@ error, |r - ref| / max(1, |ref|), the per-pixel tolerance of docs/model.md §5):
 - no NaN or Inf anywhere;
 - **aov** (the reference evaluated at Mitsuba's own hit points): every pixel within ``tol``
   in the scaled error; where visibility is traced (classic with shadows on, and physical mode,
-  which always traces shadows), at most ``visibility_fraction`` (0.1%) of the pixels over
-  ``tol`` instead: a point on a shadow terminator or a cone edge can be lit in float32 and
-  not in float64 (docs/model.md §5);
+  which always traces shadows), instead:
+
+  * a pixel over ``tol`` that agrees within ``tol`` with the reference re-evaluated with every
+    shadow ray started where the float32 render starts it (p + delta(p) n, delta(p) =
+    (1 + max|p_i|) * 1500 * 2^-24: :mod:`scenecompiler.reference.visibility`) is *explained*: its
+    render differs from the model only by a shadow ray that passes within delta of a silhouette.
+    Such pixels lie in bands along every shadow boundary, so their number grows with the number
+    of lights x occluders (0.14% of the 64-light bench image, 0.13% at 512 lights) and no fixed
+    share can bound it; each one is identified instead of estimated (the metric
+    ``visibility_explained_pixels`` counts them);
+  * at most ``visibility_fraction`` (0.1%) of the pixels over ``tol`` and *not* explained
+    (``fraction_unexplained_over_tol``): a point on a cone edge or a terminator can still be
+    lit in float32 and not in float64 (docs/model.md §5). Older records without the metric are
+    held to the share of all pixels over ``tol``, as before;
 - **analytic** (the float64 ray caster finds the surfaces itself): at most
   ``silhouette_fraction`` (1%) of the pixels over ``tol`` (samples on silhouettes may hit
   different surfaces in float32 and float64). It is the primary comparison when the aov one
@@ -26,7 +37,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["judge", "scaled_error", "scaled_fraction_over", "finite", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
+__all__ = ["judge", "scaled_error", "scaled_fraction_over", "over_tol", "finite", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
 
 #: Default tolerance of a deterministic render (classic, or physical delta lights at pixel centres).
 DEFAULT_TOL = 1e-4
@@ -49,6 +60,16 @@ def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
     if not np.all(np.isfinite(e)):
         return float("inf")
     return float(e.max()) if e.size else 0.0
+
+
+def over_tol(render: np.ndarray, reference: np.ndarray, tol: float) -> np.ndarray:
+    """(...) bool per pixel (the last axis is the channels): some channel's |render - reference| /
+    max(1, |reference|) > tol, or not finite (:func:`scaled_fraction_over` is its mean)."""
+    r = np.asarray(render, np.float64)
+    ref = np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
+    return np.any(~(e <= tol), axis=-1)  # NaN compares False: over
 
 
 def scaled_fraction_over(render: np.ndarray, reference: np.ndarray, tol: float) -> float:
@@ -74,6 +95,12 @@ def _share(m: Mapping[str, Any]) -> float:
     return m.get("fraction_scaled_over_tol", m["fraction_over_tol"])
 
 
+def _unexplained(m: Mapping[str, Any]) -> float:
+    """The share of pixels over tol that the float32 shadow-ray origin does not explain (module
+    docstring); records without that metric: every pixel over tol."""
+    return m.get("fraction_unexplained_over_tol", _share(m))
+
+
 def finite(m: Mapping[str, Any]) -> bool:
     """No NaN and no Inf pixel in the render."""
     return m.get("nan_pixels", 0) == 0 and m.get("inf_pixels", 0) == 0
@@ -89,9 +116,12 @@ def judge(metrics: Mapping[str, Mapping[str, Any]], primary: str, *, tol: float,
     m = metrics[primary]
     if primary == "aov":
         if visibility:
-            ok = finite(m) and _share(m) <= visibility_fraction
+            ok = finite(m) and _unexplained(m) <= visibility_fraction
             crit = (f"aov (visibility traced): no NaN/Inf and at most {visibility_fraction:.1%} of pixels over tol "
                     "(points on shadow boundaries and cone edges may flip visibility between float32 and float64)")
+            if "fraction_unexplained_over_tol" in m:
+                crit += (f", not counting the {m.get('visibility_explained_pixels', 0)} pixels a shadow ray started "
+                         "at the float32 offset explains (docs/model.md §5)")
         else:
             ok = finite(m) and m["max_scaled_error"] <= tol
             crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"

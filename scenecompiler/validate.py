@@ -42,12 +42,13 @@ from .mitsuba.render import RenderResult, model_shape_index, render_scene
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .montecarlo import check_extended, extended_scene
-from .passrule import (DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, scaled_error,
+from .passrule import (DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, over_tol, scaled_error,
                        scaled_fraction_over)
 from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
+from .reference.visibility import float32_origin_reference
 from .terms import MAX_PER_LIGHT, TermImages, per_light_images, term_metrics, terms_supported
 
 __all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
@@ -111,11 +112,14 @@ for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "inte
     setattr(ValidationResult, _name, _record_field(_name))
 
 
-def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool = False):
+def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool = False,
+                   hits: Optional[dict] = None):
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp).
 
     ``live``: a :class:`scenecompiler.mitsuba.live.LiveScene` holding this scene's classic build
     (frames): its loaded scene is rendered with the ``aov`` integrator instead of loading another.
+    ``hits``: a dict filled in with those hit points (``positions``, ``normals``, ``shape_ids``,
+    ``uvs``; flat arrays over pixels), for :func:`_explain_visibility`.
     Returns (image, seconds, parts): parts the per-term images (``terms``, docs/model.md §9) or None."""
     import mitsuba as mi
     t0 = time.perf_counter()
@@ -135,6 +139,8 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     nrm = img[..., 3:6].reshape(-1, 3)
     shape_index = model_shape_index(ms, img[..., 6], built.shape_index).reshape(-1)
     uvs = img[..., 7:9].reshape(-1, 2) if textured else None
+    if hits is not None:
+        hits.update(positions=pos, normals=nrm, shape_ids=shape_index, uvs=uvs)
     out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs, terms=terms)
     parts = None
     if terms:
@@ -196,7 +202,8 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     refs: dict[str, np.ndarray] = {}
     if spp == 1:
-        ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms)
+        aov_hits: dict = {}
+        ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms, aov_hits)
         timings["reference_aov"] = dt
         refs["aov"] = ref_aov
     if options.analytic:
@@ -214,8 +221,13 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
         metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
         metrics[k]["fraction_scaled_over_tol"] = scaled_fraction_over(res.image, ref, tol)
+    visibility = scene.light_model.shadows or mode == "physical"
+    if visibility and "aov" in refs:
+        t1 = time.perf_counter()
+        metrics["aov"].update(_explain_visibility(scene, mode, res.image, refs["aov"], aov_hits, tol))
+        timings["visibility_explained"] = time.perf_counter() - t1
     primary = "aov" if "aov" in refs else "analytic"
-    agrees, crit = judge(metrics, primary, tol=tol, visibility=scene.light_model.shadows or mode == "physical",
+    agrees, crit = judge(metrics, primary, tol=tol, visibility=visibility,
                          visibility_fraction=options.shadow_fraction,
                          silhouette_fraction=options.silhouette_fraction)
     render_img, ref_img = res.image, refs[primary]
@@ -267,6 +279,30 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
                             terms=t_images)
+
+
+def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.ndarray, hits: dict,
+                        tol: float) -> dict[str, Any]:
+    """Which of the aov comparison's pixels over ``tol`` are the float32-versus-float64 visibility
+    ambiguity of docs/model.md §5: those that agree within ``tol`` (the scaled error) with the
+    reference re-evaluated at the same hit points with every shadow ray started where the float32
+    renderer starts it (:func:`scenecompiler.reference.visibility.float32_origin_reference`).
+
+    Returns ``visibility_explained_pixels`` (their number) and ``fraction_unexplained_over_tol`` (the
+    share of pixels over tol that it does not explain), which :func:`scenecompiler.passrule.judge`
+    holds to the visibility allowance."""
+    h, w = ref.shape[:2]
+    over = over_tol(render, ref, tol).reshape(-1)
+    ids = np.asarray(hits["shape_ids"]).reshape(-1)
+    cand = np.nonzero(over & (ids >= 0))[0]
+    explained = 0
+    if cand.size:
+        uvs = hits.get("uvs")
+        alt = float32_origin_reference(scene, hits["positions"][cand], hits["normals"][cand], ids[cand], mode=mode,
+                                       uvs=None if uvs is None else uvs[cand])
+        explained = int(np.count_nonzero(~over_tol(render.reshape(-1, 3)[cand], alt, tol)))
+    return {"visibility_explained_pixels": explained,
+            "fraction_unexplained_over_tol": float((int(over.sum()) - explained) / max(1, h * w))}
 
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":

@@ -1,0 +1,131 @@
+"""Shadow rays started where a float32 renderer starts them: which disagreements are visibility (docs/model.md §5).
+
+A float32 renderer cannot start a shadow ray at its hit point p: p is known to float32 precision
+only, so the ray leaves from a point offset off the surface.  Mitsuba's ``spawn_ray_to`` (the shadow
+rays of ``phong_direct`` and ``phong_local``) starts at::
+
+    o = p + delta(p) * n,    delta(p) = (1 + max_i |p_i|) * RAY_EPSILON,    RAY_EPSILON = 1500 * 2^-24
+
+(n the surface normal, on the light's side) toward the light, and ends at (1 - 10 RAY_EPSILON) of
+the distance from o to the light (a directional light's ray is unbounded).  The reference's own rule
+(:mod:`.shading`, the two-ray rule) decides on the exact segment from p, to within
+eps = 1e-5 x the scene scale.  delta grows with |p|: 0.9 mm at 9 m from the origin, where eps is
+0.23 mm in a 23 m scene.  A shadow ray whose segment passes within about delta of an occluder's
+silhouette can therefore be blocked in one and free in the other; on a receiver lit at incidence
+angle theta that is a band about delta / cos(theta) wide (in the receiver's plane) along every shadow
+boundary, one boundary per light and occluder.  With every light lighting every point (physical mode,
+1/d^2 unbounded) the number of such bands in an image grows with the number of lights, so no fixed
+fraction of pixels can bound it.
+
+:func:`float32_origin_reference` is the reference at given points with every delta light's
+visibility decided by that float32 shadow ray instead (everything else, the shading and the light
+sums, as :func:`.shading.shade`).  A render pixel that disagrees with the reference but agrees with
+this one differs from the model only by which side of a silhouette a shadow ray's start lies within
+delta of the surface: the float32-versus-float64 visibility ambiguity of docs/model.md §5, found
+pixel by pixel (:func:`scenecompiler.passrule.judge`) rather than estimated.
+
+Written from docs/model.md §5 (the float32 origin rule is stated there); independent of phong_plugin.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Optional
+
+import numpy as np
+
+from ..errors import SceneError
+from ..model import BLACK, Scene
+from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+from .shading import _SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
+
+__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin_reference"]
+
+#: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §5).
+RAY_EPSILON = 1500.0 * 2.0 ** -24
+#: The relative shortening of a shadow ray toward a point light (Mitsuba's ShadowEpsilon = 10 RayEpsilon).
+SHADOW_EPSILON = 10.0 * RAY_EPSILON
+
+
+def float32_offset(P: np.ndarray) -> np.ndarray:
+    """delta(p) = (1 + max_i |p_i|) * RAY_EPSILON (K,) for points P (K, 3): the distance off the
+    surface a float32 shadow ray starts at (module docstring, docs/model.md §5)."""
+    P = np.asarray(P, np.float64).reshape(-1, 3)
+    return (1.0 + np.max(np.abs(P), axis=1)) * RAY_EPSILON
+
+
+def _delta_lights(scene: Scene):
+    """The delta lights (point, spot, ideal directional): the ones with one shadow ray per point."""
+    return [l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0)]
+
+
+def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_tests: int) -> np.ndarray:
+    """(K,) bool: the float32 renderer's shadow ray toward ``light`` is blocked (module docstring)."""
+    if light.kind == "directional":
+        L = -np.asarray(light.direction, np.float64)
+        L = np.broadcast_to(L / np.linalg.norm(L), P.shape)
+        side = np.sign(np.einsum("ij,ij->i", N, L))
+        o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+        return occluded(scene.shapes, o, L, t_min=0.0, t_max=np.inf, max_tests=max_tests)
+    target = np.asarray(light.position, np.float64)
+    v = target - P
+    d = np.sqrt(np.einsum("ij,ij->i", v, v))
+    side = np.sign(np.einsum("ij,ij->i", N, v))
+    o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+    w = target - o
+    dist = np.sqrt(np.einsum("ij,ij->i", w, w))
+    far = (d >= D_ZERO) & (dist > 0)   # the d = 0 rule: nothing lies between (docs/model.md §7)
+    blocked = np.zeros(P.shape[0], bool)
+    if far.any():
+        blocked[far] = occluded(scene.shapes, o[far], w[far] / dist[far, None], t_min=0.0,
+                                t_max=dist[far] * (1.0 - SHADOW_EPSILON), max_tests=max_tests)
+    return blocked
+
+
+def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.ndarray,
+                             shape_ids: np.ndarray, *, mode: Optional[str] = None,
+                             uvs: Optional[np.ndarray] = None, shadow_epsilon: Optional[float] = None,
+                             max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """The reference colour (K, 3) at hit points with every delta light's visibility decided by the
+    float32 renderer's shadow ray (module docstring) instead of the reference's own rule.
+
+    positions, normals (K, 3), shape_ids (K,) >= 0 into ``scene.shapes`` (hits only), uvs as in
+    :func:`.image.shade_points`.  With I = the reference (unclamped), S_i light i's own shadowed term
+    and U_i the same term without shadow rays (both with the scene's emission, ambient and the light's
+    Ca set to 0, so S_i = V_i U_i exactly)::
+
+        I' = I + sum_i (V32_i U_i - S_i),    V32_i = 1 - [the float32 ray toward light i is blocked]
+
+    then the clamp of docs/model.md §2 (classic, when on) or the guard of §7.  Where no shadow rays are
+    traced (classic with shadows off) I' = I.  Extended sources keep the reference's own rule.
+    """
+    P = np.asarray(positions, np.float64).reshape(-1, 3)
+    N = np.asarray(normals, np.float64).reshape(-1, 3)
+    ids = np.asarray(shape_ids, np.int64).reshape(-1)
+    if N.shape != P.shape or ids.shape[0] != P.shape[0]:
+        raise SceneError(f"{P.shape[0]} points, {N.shape[0]} normals, {ids.shape[0]} shape ids")
+    if ids.size and (ids.min() < 0 or ids.max() >= len(scene.shapes)):
+        raise SceneError("float32_origin_reference: every point must be a hit (shape id in range)")
+    mode = scene.light_model.mode if mode is None else mode
+    lm = scene.light_model
+    mats = scene.materials
+    mat = np.array([mats.index(s.material) for s in scene.shapes], np.int64)[ids] if ids.size else ids
+    eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
+    kw = dict(mode=mode, shadow_epsilon=eps, max_tests=max_tests, uvs=uvs)
+    total = shade(replace(scene, light_model=replace(lm, clamp=False)), P, N, mat, **kw)
+    if mode == "classic" and not lm.shadows:
+        return shade(scene, P, N, mat, **kw)
+    Nn = N / np.linalg.norm(N, axis=1, keepdims=True)
+    dark = tuple(replace(m, emission=BLACK) for m in mats)   # the light's own term alone
+    lm_one = replace(lm, clamp=False, ambient=BLACK)
+    for light in _delta_lights(scene):
+        one = replace(scene, lights=(replace(light, ambient=BLACK),), light_model=lm_one)
+        S = shade(one, P, N, mat, materials=dark, **kw)
+        U = shade(replace(one, shapes=()), P, N, mat, materials=dark, **kw)
+        adds = np.any(U != 0, axis=1)
+        if not adds.any():
+            continue
+        free = np.zeros(P.shape[0], bool)
+        free[adds] = ~_float32_blocked(scene, light, P[adds], Nn[adds], max_tests)
+        total = total + np.where(free[:, None], U, 0.0) - S
+    total = np.where(np.isnan(total), 0.0, total)
+    return np.clip(total, 0.0, 1.0 if (mode == "classic" and lm.clamp) else FLOAT32_MAX)
