@@ -1,0 +1,147 @@
+"""The float32-versus-float64 visibility ambiguity of docs/model.md §5, identified pixel by pixel.
+
+A float32 shadow ray starts at p + delta(p) n (delta = (1 + max|p_i|) * 1500 * 2^-24, Mitsuba's
+spawn_ray_to); the reference decides on the exact segment from p.  Points whose shadow ray passes a
+silhouette between the two are lit in one and dark in the other
+(:mod:`scenecompiler.reference.visibility`); the pass rule excuses exactly those pixels.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scenecompiler.passrule import judge
+from scenecompiler.reference import shade_points
+from scenecompiler.reference.visibility import RAY_EPSILON, float32_offset, float32_origin_reference
+
+from usd_text import write
+
+C, R, LIGHT = np.array([0.0, 1.0, 0.0]), 1.0, np.array([-4.0, 2.5, 0.0])
+
+
+def _scene(tmp_path):
+    from scenecompiler.load import load_scene
+    h = 20.0
+    p = write(tmp_path, f"""
+def Xform "World" {{
+    def Mesh "Floor" {{
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [({-h}, 0, {h}), ({h}, 0, {h}), ({h}, 0, {-h}), ({-h}, 0, {-h})]
+        normal3f[] normals = [(0, 1, 0)] (interpolation = "constant")
+        uniform token subdivisionScheme = "none"
+        color3f[] primvars:displayColor = [(0.6, 0.6, 0.6)] }}
+    def Sphere "Ball" {{
+        double radius = {R}
+        double3 xformOp:translate = (0, 1, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate"] }}
+    def SphereLight "Light" {{
+        bool treatAsPoint = true
+        float inputs:intensity = 10
+        double3 xformOp:translate = ({LIGHT[0]}, {LIGHT[1]}, {LIGHT[2]})
+        uniform token[] xformOpOrder = ["xformOp:translate"] }}
+    def Camera "Camera" {{
+        double3 xformOp:translate = (0, 10, 30)
+        uniform token[] xformOpOrder = ["xformOp:translate"] }}
+}}
+def RenderSettings "Settings" {{
+    rel camera = </World/Camera>
+    uniform int2 resolution = (16, 8)
+    token phong:mode = "physical" }}
+""")
+    return load_scene(str(p), mode="physical")
+
+
+def _blocked(o: np.ndarray) -> np.ndarray:
+    """Closed form: the segment o -> LIGHT meets the sphere (its distance to C is below R)."""
+    d = LIGHT - o
+    t = np.clip(np.einsum("ij,ij->i", C - o, d) / np.einsum("ij,ij->i", d, d), 0, 1)
+    return np.linalg.norm(o + t[:, None] * d - C, axis=1) < R
+
+
+def _boundary(offset: float) -> float:
+    """x of the far shadow edge on the floor (z = 0) for shadow rays started ``offset`` above it."""
+    lo, hi = 1.0, 19.0   # lo in the shadow, hi lit
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _blocked(np.array([[mid, offset, 0.0]]))[0] else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def test_float32_origin_decides_visibility_as_its_closed_form(tmp_path):
+    scene = _scene(tmp_path)
+    floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
+    x_exact = _boundary(0.0)
+    delta = float32_offset(np.array([[x_exact, 0.0, 0.0]]))[0]
+    assert delta == pytest.approx((1 + x_exact) * RAY_EPSILON)
+    x32 = _boundary(delta)
+    # the float32 start (above the exact one) moves the far shadow edge nearer by centimetres here
+    assert 1e-3 < x_exact - x32 < 0.05
+    xs = np.linspace(x32 - 0.5 * (x_exact - x32), x_exact + 0.5 * (x_exact - x32), 41)
+    xs = xs[(np.abs(xs - x_exact) > 1e-6) & (np.abs(xs - x32) > 1e-6)]
+    P = np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=1)
+    N = np.tile([0.0, 1.0, 0.0], (len(xs), 1))
+    ids = np.full(len(xs), floor)
+    ref = shade_points(scene, P, N, ids, mode="physical")
+    alt = float32_origin_reference(scene, P, N, ids, mode="physical")
+    exact_lit = ~_blocked(P)
+    f32_lit = ~_blocked(P + float32_offset(P)[:, None] * N)
+    assert np.array_equal(ref[:, 0] > 0, exact_lit)     # the reference: the exact segment
+    assert np.array_equal(alt[:, 0] > 0, f32_lit)       # the float32 start, as the closed form says
+    ambiguous = exact_lit != f32_lit
+    assert 0 < ambiguous.sum() < len(xs)                # the band between the two edges, and only it
+    assert np.allclose(alt[~ambiguous], ref[~ambiguous], rtol=0, atol=1e-15)
+    assert np.all(ref[ambiguous] == 0) and np.all(alt[ambiguous] > 0)   # dark in float64, lit in float32
+
+
+def test_a_wrong_value_is_not_explained(tmp_path):
+    from scenecompiler.validate import _explain_visibility
+    scene = _scene(tmp_path)
+    floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
+    x_exact = _boundary(0.0)
+    xs = np.array([x_exact - 1e-4, x_exact - 1e-3, 0.5, -6.0])   # two in the band, one dark, one lit
+    P = np.stack([xs, np.zeros(4), np.zeros(4)], axis=1)
+    N = np.tile([0.0, 1.0, 0.0], (4, 1))
+    ids = np.full(4, floor)
+    ref = shade_points(scene, P, N, ids, mode="physical")
+    alt = float32_origin_reference(scene, P, N, ids, mode="physical")
+    render = alt.copy()
+    assert np.all(ref[:3] == 0) and np.all(alt[:2] > 1e-4) and alt[2, 0] == 0 and ref[3, 0] > 0.05
+    render[3] *= 1.01                      # a real 1% error at a lit point
+    render[2] += 1e-3                      # light where the model has none
+    hits = {"positions": P, "normals": N, "shape_ids": ids, "uvs": None}
+    m = _explain_visibility(scene, "physical", render.reshape(1, 4, 3), ref.reshape(1, 4, 3), hits, 1e-4)
+    assert m["visibility_explained_pixels"] == 2
+    assert m["fraction_unexplained_over_tol"] == pytest.approx(0.5)
+
+
+def _metrics(share, unexplained=None):
+    m = {"fraction_scaled_over_tol": share, "fraction_over_tol": share, "max_scaled_error": 1e-2,
+         "nan_pixels": 0, "inf_pixels": 0}
+    if unexplained is not None:
+        m.update(fraction_unexplained_over_tol=unexplained, visibility_explained_pixels=7)
+    return {"aov": m}
+
+
+def test_judge_holds_the_unexplained_share_to_the_allowance():
+    assert judge(_metrics(0.005, 0.0), "aov", tol=1e-4, visibility=True)[0]
+    assert "7 pixels" in judge(_metrics(0.005, 0.0), "aov", tol=1e-4, visibility=True)[1]
+    assert not judge(_metrics(0.005, 0.002), "aov", tol=1e-4, visibility=True)[0]
+    assert not judge(_metrics(0.005), "aov", tol=1e-4, visibility=True)[0]      # older records: every pixel
+    assert judge(_metrics(0.0005), "aov", tol=1e-4, visibility=True)[0]
+    assert not judge(_metrics(0.005, 0.0), "aov", tol=1e-4, visibility=False)[0]  # no shadows: no excuse
+
+
+def test_bench_scene_64_lights_validates_physical(tmp_path, variant):
+    """The 64-light bench scene (small): more than the 0.1% allowance of its pixels are over tol, every
+    one explained by the float32 shadow-ray start; it failed physical validation before."""
+    from scenecompiler.bench.lights import lights_scene_usda
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    p = tmp_path / "l64.usda"
+    p.write_text(lights_scene_usda(64, width=160, height=100))
+    r = validate_scene(str(p), ValidateOptions(mode="physical"))
+    m = r.metrics["aov"]
+    assert m["fraction_scaled_over_tol"] > 0.001
+    assert m["visibility_explained_pixels"] == round(m["fraction_scaled_over_tol"] * 160 * 100)
+    assert m["fraction_unexplained_over_tol"] == 0.0
+    assert r.status == "PASS", r.criterion
