@@ -119,7 +119,7 @@ def judge(metrics: Mapping[str, Mapping[str, Any]], primary: str, *, tol: float,
             ok = finite(m) and _unexplained(m) <= visibility_fraction
             crit = (f"aov (visibility traced): no NaN/Inf and at most {visibility_fraction:.1%} of pixels over tol "
                     "(points on shadow boundaries and cone edges may flip visibility between float32 and float64)")
-            if "fraction_unexplained_over_tol" in m:
+            if m.get("visibility_explained_pixels"):
                 crit += (f", not counting the {m.get('visibility_explained_pixels', 0)} pixels a shadow ray started "
                          "at the float32 offset explains (docs/model.md §5)")
         else:

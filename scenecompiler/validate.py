@@ -281,6 +281,10 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                             terms=t_images)
 
 
+#: :func:`_explain_visibility` looks for shadow-edge bands only where at most this share of pixels is over tol.
+_EXPLAIN_MAX_SHARE = 0.05
+
+
 def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.ndarray, hits: dict,
                         tol: float) -> dict[str, Any]:
     """Which of the aov comparison's pixels over ``tol`` are the float32-versus-float64 visibility
@@ -290,11 +294,13 @@ def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.nda
 
     Returns ``visibility_explained_pixels`` (their number) and ``fraction_unexplained_over_tol`` (the
     share of pixels over tol that it does not explain), which :func:`scenecompiler.passrule.judge`
-    holds to the visibility allowance."""
+    holds to the visibility allowance.  Shadow-edge bands are thin: where more than
+    :data:`_EXPLAIN_MAX_SHARE` of the pixels are over tol nothing is re-evaluated (the render is wrong
+    for another reason, and the re-evaluation would cost twice the reference)."""
     h, w = ref.shape[:2]
     over = over_tol(render, ref, tol).reshape(-1)
     ids = np.asarray(hits["shape_ids"]).reshape(-1)
-    cand = np.nonzero(over & (ids >= 0))[0]
+    cand = np.nonzero(over & (ids >= 0))[0] if over.mean() <= _EXPLAIN_MAX_SHARE else np.zeros(0, np.int64)
     explained = 0
     if cand.size:
         uvs = hits.get("uvs")

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from usd_text import write
 
 from scenecompiler.passrule import judge
 from scenecompiler.reference import shade_points
-from scenecompiler.reference.visibility import RAY_EPSILON, float32_offset, float32_origin_reference
-
-from usd_text import write
+from scenecompiler.reference.visibility import (
+    RAY_EPSILON,
+    float32_offset,
+    float32_origin_reference,
+)
 
 C, R, LIGHT = np.array([0.0, 1.0, 0.0]), 1.0, np.array([-4.0, 2.5, 0.0])
 

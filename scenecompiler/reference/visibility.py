@@ -110,7 +110,7 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
     mats = scene.materials
     mat = np.array([mats.index(s.material) for s in scene.shapes], np.int64)[ids] if ids.size else ids
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
-    kw = dict(mode=mode, shadow_epsilon=eps, max_tests=max_tests, uvs=uvs)
+    kw = {"mode": mode, "shadow_epsilon": eps, "max_tests": max_tests, "uvs": uvs}
     total = shade(replace(scene, light_model=replace(lm, clamp=False)), P, N, mat, **kw)
     if mode == "classic" and not lm.shadows:
         return shade(scene, P, N, mat, **kw)
