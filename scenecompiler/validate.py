@@ -119,7 +119,7 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     ``live``: a :class:`scenecompiler.mitsuba.live.LiveScene` holding this scene's classic build
     (frames): its loaded scene is rendered with the ``aov`` integrator instead of loading another.
     ``hits``: a dict filled in with those hit points (``positions``, ``normals``, ``shape_ids``,
-    ``uvs``; flat arrays over pixels), for :func:`_explain_visibility`.
+    ``uvs``, ``geo_normals``; flat arrays over pixels), for :func:`_explain_visibility`.
     Returns (image, seconds, parts): parts the per-term images (``terms``, docs/model.md §9) or None."""
     import mitsuba as mi
     t0 = time.perf_counter()
@@ -131,7 +131,8 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
         ms = load_built(built)
     textured = any(m.textured for m in scene.materials)
     # the texture coordinates at the same hits, for textured materials (Mitsuba's interpolated mesh uvs)
-    aovs = "pp:position,nn:sh_normal,si:shape_index" + (",uv:uv" if textured else "")
+    # and the geometric normals last (what a float32 shadow ray is offset along: _explain_visibility)
+    aovs = "pp:position,nn:sh_normal,si:shape_index" + (",uv:uv" if textured else "") + ",ng:geo_normal"
     aov = mi.load_dict({"type": "aov", "aovs": aovs})
     img = np.array(mi.render(ms, integrator=aov, spp=1, seed=mscene_opts.seed), dtype=np.float64)
     h, w = img.shape[:2]
@@ -140,7 +141,8 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     shape_index = model_shape_index(ms, img[..., 6], built.shape_index).reshape(-1)
     uvs = img[..., 7:9].reshape(-1, 2) if textured else None
     if hits is not None:
-        hits.update(positions=pos, normals=nrm, shape_ids=shape_index, uvs=uvs)
+        hits.update(positions=pos, normals=nrm, shape_ids=shape_index, uvs=uvs,
+                    geo_normals=img[..., 9 if textured else 7:][..., :3].reshape(-1, 3))
     out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs, terms=terms)
     parts = None
     if terms:
@@ -304,8 +306,10 @@ def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.nda
     explained = 0
     if cand.size:
         uvs = hits.get("uvs")
+        ng = hits.get("geo_normals")
         alt = float32_origin_reference(scene, hits["positions"][cand], hits["normals"][cand], ids[cand], mode=mode,
-                                       uvs=None if uvs is None else uvs[cand])
+                                       uvs=None if uvs is None else uvs[cand],
+                                       offset_normals=None if ng is None else ng[cand])
         explained = int(np.count_nonzero(~over_tol(render.reshape(-1, 3)[cand], alt, tol)))
     return {"visibility_explained_pixels": explained,
             "fraction_unexplained_over_tol": float((int(over.sum()) - explained) / max(1, h * w))}

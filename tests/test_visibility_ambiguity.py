@@ -22,7 +22,7 @@ from scenecompiler.reference.visibility import (
 C, R, LIGHT = np.array([0.0, 1.0, 0.0]), 1.0, np.array([-4.0, 2.5, 0.0])
 
 
-def _scene(tmp_path):
+def _scene(tmp_path, extra: str = ""):
     from scenecompiler.load import load_scene
     h = 20.0
     p = write(tmp_path, f"""
@@ -43,6 +43,7 @@ def Xform "World" {{
         float inputs:intensity = 10
         double3 xformOp:translate = ({LIGHT[0]}, {LIGHT[1]}, {LIGHT[2]})
         uniform token[] xformOpOrder = ["xformOp:translate"] }}
+{extra}
     def Camera "Camera" {{
         double3 xformOp:translate = (0, 10, 30)
         uniform token[] xformOpOrder = ["xformOp:translate"] }}
@@ -124,6 +125,27 @@ def test_a_wrong_value_is_not_explained(tmp_path):
     m = _explain_visibility(scene, "physical", render[:4].reshape(1, 4, 3), ref[:4].reshape(1, 4, 3),
                             {kk: (v[:4] if v is not None else None) for kk, v in hits.items()}, 1e-4)
     assert m["visibility_explained_pixels"] == 0 and m["fraction_unexplained_over_tol"] == 1.0
+
+
+def test_area_light_surfaces_block_the_float32_rays_too(tmp_path):
+    """An area light's own surface blocks delta lights (docs/model.md §6) for the float32 start as well."""
+    rect = """    def RectLight "Panel" {
+        float inputs:width = 2
+        float inputs:height = 2
+        float inputs:intensity = 1
+        double3 xformOp:translate = (-3, 1.25, 0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"] }"""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    scene, bare = _scene(tmp_path / "a", rect), _scene(tmp_path / "b")
+    floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
+    P, N, ids = np.array([[-2.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]), np.array([floor])
+    ref = shade_points(scene, P, N, ids, mode="physical")
+    alt = float32_origin_reference(scene, P, N, ids, mode="physical")
+    lit = shade_points(bare, P, N, ids, mode="physical")
+    assert lit[0, 0] > 0.05                              # the point light alone lights the point
+    assert np.allclose(alt, ref, rtol=0, atol=1e-15)     # behind the panel in both
 
 
 def _metrics(share, unexplained=None):

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import BLACK, Scene
+from . import area
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .shading import _SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
 
@@ -58,14 +59,16 @@ def _delta_lights(scene: Scene):
     return [l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0)]
 
 
-def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_tests: int) -> np.ndarray:
-    """(K,) bool: the float32 renderer's shadow ray toward ``light`` is blocked (module docstring)."""
+def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_tests: int, extra=None) -> np.ndarray:
+    """(K,) bool: the float32 renderer's shadow ray toward ``light`` is blocked (module docstring); N the
+    normals it offsets along; ``extra`` an occluded(o, d, tmin, tmax) for the area lights' own surfaces."""
     if light.kind == "directional":
         L = -np.asarray(light.direction, np.float64)
         L = np.broadcast_to(L / np.linalg.norm(L), P.shape)
         side = np.sign(np.einsum("ij,ij->i", N, L))
         o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
-        return occluded(scene.shapes, o, L, t_min=0.0, t_max=np.inf, max_tests=max_tests)
+        blocked = occluded(scene.shapes, o, L, t_min=0.0, t_max=np.inf, max_tests=max_tests)
+        return blocked | extra(o, L, 0.0, np.inf) if extra is not None else blocked
     target = np.asarray(light.position, np.float64)
     v = target - P
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
@@ -76,20 +79,25 @@ def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_test
     far = (d >= D_ZERO) & (dist > 0)   # the d = 0 rule: nothing lies between (docs/model.md §7)
     blocked = np.zeros(P.shape[0], bool)
     if far.any():
-        blocked[far] = occluded(scene.shapes, o[far], w[far] / dist[far, None], t_min=0.0,
-                                t_max=dist[far] * (1.0 - SHADOW_EPSILON), max_tests=max_tests)
+        dirs, tmax = w[far] / dist[far, None], dist[far] * (1.0 - SHADOW_EPSILON)
+        blocked[far] = occluded(scene.shapes, o[far], dirs, t_min=0.0, t_max=tmax, max_tests=max_tests)
+        if extra is not None:
+            blocked[far] |= extra(o[far], dirs, 0.0, tmax)
     return blocked
 
 
 def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.ndarray,
                              shape_ids: np.ndarray, *, mode: Optional[str] = None,
                              uvs: Optional[np.ndarray] = None, shadow_epsilon: Optional[float] = None,
-                             max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+                             max_tests: int = DEFAULT_MAX_TESTS,
+                             offset_normals: Optional[np.ndarray] = None) -> np.ndarray:
     """The reference colour (K, 3) at hit points with every delta light's visibility decided by the
     float32 renderer's shadow ray (module docstring) instead of the reference's own rule.
 
     positions, normals (K, 3), shape_ids (K,) >= 0 into ``scene.shapes`` (hits only), uvs as in
-    :func:`.image.shade_points`.  With I = the reference (unclamped), S_i light i's own shadowed term
+    :func:`.image.shade_points`; offset_normals (K, 3): the normals the float32 renderer offsets along,
+    its geometric normals (Mitsuba's ``si.n``; default ``normals``, the same on spheres and flat
+    meshes).  Area lights' own surfaces block the float32 rays as they block the reference's.  With I = the reference (unclamped), S_i light i's own shadowed term
     and U_i the same term without shadow rays (both with the scene's emission, ambient and the light's
     Ca set to 0, so S_i = V_i U_i exactly)::
 
@@ -114,18 +122,25 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
     total = shade(replace(scene, light_model=replace(lm, clamp=False)), P, N, mat, **kw)
     if mode == "classic" and not lm.shadows:
         return shade(scene, P, N, mat, **kw)
-    Nn = N / np.linalg.norm(N, axis=1, keepdims=True)
+    Ng = N if offset_normals is None else np.asarray(offset_normals, np.float64).reshape(-1, 3)
+    if Ng.shape != P.shape:
+        raise SceneError(f"{P.shape[0]} points but {Ng.shape[0]} offset normals")
+    Nn = Ng / np.linalg.norm(Ng, axis=1, keepdims=True)
+    srcs = area.sources(scene)
+    extra = area.blocker(srcs) if srcs else None
     dark = tuple(replace(m, emission=BLACK) for m in mats)   # the light's own term alone
     lm_one = replace(lm, clamp=False, ambient=BLACK)
+    # the area lights' surfaces stay as blockers of S_i, with no emission of their own (docs/model.md §6)
+    panels = tuple(replace(l, area=replace(l.area, radiance=BLACK)) for l in scene.lights if l.area is not None)
     for light in _delta_lights(scene):
         one = replace(scene, lights=(replace(light, ambient=BLACK),), light_model=lm_one)
-        S = shade(one, P, N, mat, materials=dark, **kw)
+        S = shade(replace(one, lights=one.lights + panels), P, N, mat, materials=dark, **kw)
         U = shade(replace(one, shapes=()), P, N, mat, materials=dark, **kw)
         adds = np.any(U != 0, axis=1)
         if not adds.any():
             continue
         free = np.zeros(P.shape[0], bool)
-        free[adds] = ~_float32_blocked(scene, light, P[adds], Nn[adds], max_tests)
+        free[adds] = ~_float32_blocked(scene, light, P[adds], Nn[adds], max_tests, extra)
         total = total + np.where(free[:, None], U, 0.0) - S
     total = np.where(np.isnan(total), 0.0, total)
     return np.clip(total, 0.0, 1.0 if (mode == "classic" and lm.clamp) else FLOAT32_MAX)
