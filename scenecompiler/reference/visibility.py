@@ -1,4 +1,4 @@
-"""Shadow rays started where a float32 renderer starts them: which disagreements are visibility (docs/model.md §5).
+"""Shadow rays started where a float32 renderer starts them: which disagreements are visibility (docs/model.md §5, §7).
 
 A float32 renderer cannot start a shadow ray at its hit point p: p is known to float32 precision
 only, so the ray leaves from a point offset off the surface.  Mitsuba's ``spawn_ray_to`` (the shadow
@@ -24,7 +24,7 @@ this one differs from the model only by which side of a silhouette a shadow ray'
 delta of the surface: the float32-versus-float64 visibility ambiguity of docs/model.md §5, found
 pixel by pixel (:func:`scenecompiler.passrule.judge`) rather than estimated.
 
-Written from docs/model.md §5 (the float32 origin rule is stated there); independent of phong_plugin.
+Written from docs/model.md §7 "Visibility ambiguity" (the float32 origin rule is stated there); independent of phong_plugin.
 """
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ from .shading import _SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
 
 __all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin_reference"]
 
-#: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §5).
+#: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §7).
 RAY_EPSILON = 1500.0 * 2.0 ** -24
 #: The relative shortening of a shadow ray toward a point light (Mitsuba's ShadowEpsilon = 10 RayEpsilon).
 SHADOW_EPSILON = 10.0 * RAY_EPSILON
