@@ -1,6 +1,7 @@
 """``phong_area``: Mitsuba's ``area`` emitter with UsdLux ShapingAPI (docs/model.md §4.1, §4.2).
 
-An area light of constant radiance L on its shape's front side (the side its normal points to),
+An area light of constant radiance L on its shape's front side (the side its normal points to), or
+on both sides with ``two_sided`` (an emissive surface of a two-sided physical scene, docs/model.md §6),
 times the shaping factor of the emission direction w (unit, from the light toward the lit point)
 about the light's axis A (its -Z: the direction it shines), the same rule as a spot light's
 (docs/model.md §2, the UsdLux softness rule), with c = w.A::
@@ -16,8 +17,10 @@ the shaping factor wherever it is evaluated.  The sampling density is the shape'
 follow the shaping), so the estimator is unbiased, only noisier for narrow cones.
 
 Parameters: ``radiance`` (RGB), ``axis`` (A, the light's -Z; any length), ``cutoff_angle`` (theta_c,
-degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0).  Only
-RGB variants.  Must be the child of a shape.
+degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0),
+``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
+shape's own solid-angle sampling serving both, since its pdf uses |cos| already).  Only RGB
+variants.  Must be the child of a shape.
 """
 from __future__ import annotations
 
@@ -73,6 +76,7 @@ def _make_class() -> type:
             self.cutoff_angle = float(props["cutoff_angle"]) if "cutoff_angle" in props else 180.0
             self.exponent = float(props["exponent"]) if "exponent" in props else 0.0
             self.softness = float(props["softness"]) if "softness" in props else 0.0
+            self.two_sided = bool(props["two_sided"]) if "two_sided" in props else False
             if not (0.0 <= self.cutoff_angle) or self.exponent < 0.0:
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle and exponent must be >= 0")
             self.cutoff_rad = math.radians(min(self.cutoff_angle, 180.0))
@@ -86,24 +90,29 @@ def _make_class() -> type:
             c = dr.dot(w_emit, self.m_axis)
             return self.m_L * shaping(c, self.cos_cutoff, self.cutoff_rad, self.exponent, self.softness)
 
+        def _facing(self, cos_emit):
+            """Whether a direction whose cosine with the shape's normal is ``cos_emit`` leaves an
+            emitting side: the front (cos > 0), or either side when two-sided (cos != 0)."""
+            return (cos_emit != 0.0) if self.two_sided else (cos_emit > 0.0)
+
         def eval(self, si, active=True):
-            front = mi.Frame3f.cos_theta(si.wi) > 0.0
+            front = self._facing(mi.Frame3f.cos_theta(si.wi))
             return dr.select(active & front, self._shaped(si.to_world(si.wi), active), 0.0)
 
         def sample_direction(self, it, sample, active=True):
             ds = self.get_shape().sample_direction(it, sample, active)
-            active = active & (dr.dot(ds.d, ds.n) < 0.0) & (ds.pdf != 0.0)
+            active = active & self._facing(-dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
             ds.emitter = mi.EmitterPtr(self) if dr.is_jit_v(mi.Float) else self
             # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
             w = self._shaped(-ds.d, active) / dr.select(ds.pdf > 0.0, ds.pdf, 1.0)
             return ds, dr.select(active, w, 0.0)
 
         def pdf_direction(self, it, ds, active=True):
-            active = active & (dr.dot(ds.d, ds.n) < 0.0)
+            active = active & self._facing(-dr.dot(ds.d, ds.n))
             return dr.select(active, self.get_shape().pdf_direction(it, ds, active), 0.0)
 
         def eval_direction(self, it, ds, active=True):
-            active = active & (dr.dot(ds.d, ds.n) < 0.0)
+            active = active & self._facing(-dr.dot(ds.d, ds.n))
             return dr.select(active, self._shaped(-ds.d, active), 0.0)
 
         def sample_position(self, time, sample, active=True):
@@ -116,10 +125,19 @@ def _make_class() -> type:
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             # a position on the shape, a cosine-weighted direction about its normal (as area.cpp)
             ps = self.get_shape().sample_position(time, sample2, active)
-            local = mi.warp.square_to_cosine_hemisphere(sample3)
+            if self.two_sided:
+                # either side with probability 1/2 (sample3.x reused): the weight doubles
+                back = sample3.x < 0.5
+                s3 = mi.Point2f(dr.select(back, 2.0 * sample3.x, 2.0 * sample3.x - 1.0), sample3.y)
+                local = mi.warp.square_to_cosine_hemisphere(s3)
+                local.z = dr.select(back, -local.z, local.z)
+                side = 2.0
+            else:
+                local = mi.warp.square_to_cosine_hemisphere(sample3)
+                side = 1.0
             si = mi.SurfaceInteraction3f(ps, dr.zeros(mi.Color0f))
             d = si.to_world(local)
-            w = self._shaped(d, active) * (dr.pi / dr.select(ps.pdf > 0.0, ps.pdf, 1.0))
+            w = self._shaped(d, active) * (side * dr.pi / dr.select(ps.pdf > 0.0, ps.pdf, 1.0))
             # spawn_ray offsets the origin off the light's own surface (a plain Ray3f would hit it at t ~ 0)
             ray = si.spawn_ray(d)
             ray.time = time
@@ -142,7 +160,8 @@ def _make_class() -> type:
 
         def to_string(self) -> str:
             return (f"PhongAreaEmitter[radiance={self.radiance}, axis={self.axis}, cutoff_angle="
-                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}]")
+                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}, "
+                    f"two_sided={self.two_sided}]")
 
     return PhongAreaEmitter
 

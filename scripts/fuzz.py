@@ -224,33 +224,31 @@ def valid_scenes(draw, known: bool = False) -> str:
     extended sources (DomeLight, Rect/Disk/SphereLight with a size, DistantLight with an angle) in
     physical scenes, whose Monte
     Carlo check on these tiny images finds open disagreements (image-mean biases of 0.1-0.3% under
-    domes, up to 20% on a pixel with mirrored meshes), mirrored meshes in physical scenes,
-    physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the reference both
-    scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix is being made
-    in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of metres seen from
-    about a kilometre: the analytic caster's hit points differ from Mitsuba's float32 ones by ~5 cm,
-    3-4% of the pixels of the analytic check over tol; the aov check agrees exactly), and emissive
-    materials in two-sided physical scenes (the reference emits from both sides of a two-sided
-    surface, Mitsuba's area emitter from its front only: a back seen by the camera is black in the
-    render).
+    domes), physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the
+    reference both scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix
+    is being made in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of
+    metres seen from about a kilometre: the analytic caster's hit points differ from Mitsuba's
+    float32 ones by ~5 cm, 3-4% of the pixels of the analytic check over tol; the aov check agrees
+    exactly).  Mirrored meshes and emissive materials in two-sided physical scenes are drawn by
+    default (they were known kinds: docs/model.md §6 on two-sided emission; flat-shaded creases are
+    left out of the statistical check as edges, scenecompiler/reference/pixels.py).
     """
     mode = draw(st.sampled_from(("classic", "physical")))
     two_sided = draw(st.booleans())
     conserving = mode == "physical" and not known
-    emissive = known or not (mode == "physical" and two_sided)
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0) if known else (1.0, 1.0, 0.01, 0.1)))
     n_shapes = draw(st.integers(1, 3))
     mats, shapes = [], []
     for i in range(n_shapes):
-        mtext, display = draw(materials(i, conserving, emissive))
+        mtext, display = draw(materials(i, conserving))
         if mtext:
             mats.append(mtext)
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
         bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
         disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
         api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
-        xf = draw(transforms(draw(positions(1.5)), mirror=known or mode == "classic"))
+        xf = draw(transforms(draw(positions(1.5))))
         if kind == "sphere":
             geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(draw(unit_floats(0.2, 1.5)))}'
         elif kind == "cube":

@@ -452,6 +452,15 @@ class BuiltScene:
         return {sid: i for i, sid in enumerate(self.shape_ids)}
 
 
+def emission_emitter(material: Material, two_sided: bool) -> dict:
+    """The emitter of an emissive material in physical mode: radiance e on the shape's front, Mitsuba's
+    ``area``; in a two-sided scene on both sides (docs/model.md §6: a two-sided surface's back is a
+    front, for its emission too), ``phong_area`` with ``two_sided`` (no cone: cutoff 180)."""
+    if two_sided:
+        return {"type": "phong_area", "radiance": _rgb(material.emission), "two_sided": True}
+    return {"type": "area", "radiance": _rgb(material.emission)}
+
+
 def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene:
     """The Mitsuba scene for ``scene`` (docs/model.md §2 for classic, §3 for physical mode).
 
@@ -460,7 +469,7 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     lights (docs/model.md §4).  Physical: the same BSDFs (their physical eval),
     point/spot/directional emitters with inverse-square falloff, area lights as
     Mitsuba ``area`` emitters, DomeLight ambient as a ``constant`` environment,
-    material emission as an ``area`` emitter on the shape.
+    material emission as an emitter on the shape (:func:`emission_emitter`).
     """
     mode = opts.mode
     plugins: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
@@ -476,7 +485,7 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     for sid, s in zip(shape_ids, scene.shapes):
         emitter = None
         if mode == "physical" and s.material.has_emission:
-            emitter = {"type": "area", "radiance": _rgb(s.material.emission)}
+            emitter = emission_emitter(s.material, two_sided)
         if isinstance(s, TriangleMesh):
             meshes.append(MeshShape(sid, s, id_of[s.material], emitter))
         else:

@@ -1,7 +1,7 @@
 """Which pixels a pixel-centre reference stands for: the silhouettes of a scene (numpy, float64).
 
 - :func:`silhouettes` -- (H, W) bool: pixels whose sub-pixel samples see different things (a shape
-  edge, a light's outline, the sky behind an object).
+  edge, a light's outline, the sky behind an object, two faces of a flat-shaded mesh at a crease).
 
 A Monte Carlo render averages each pixel over its area (box filter); the reference is evaluated at
 pixel centres.  Inside a surface the two differ only by the shading's curvature across the pixel; on a
@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model import Scene
+from ..model import Scene, TriangleMesh
 from . import area
 from .camera import rays_from_film
 from .caster import DEFAULT_MAX_TESTS, cast
 
 __all__ = ["silhouettes", "PROBE_OFFSETS"]
+
+#: Two flat faces whose unit normals' dot product is below 1 - this meet at a crease (float64 rounding of
+#: coplanar triangles' normals is ~1e-16).
+CREASE_EPS = 1e-9
 
 #: Sub-pixel probe positions (u, v): the centre and the four quarter points.
 PROBE_OFFSETS = np.array([[0.5, 0.5], [0.0625, 0.0625], [0.9375, 0.0625], [0.0625, 0.9375], [0.9375, 0.9375]])
@@ -29,7 +33,8 @@ def silhouettes(scene: Scene, *, offsets: np.ndarray = PROBE_OFFSETS, max_tests:
 
     A probe sees the side (front or back) of the first shape its camera ray hits, -2 where an extended
     source's surface is in front (physical mode: area lights are seen), or -1 for nothing (background
-    or dome): an open surface seen from both sides within one pixel is a silhouette too.
+    or dome): an open surface seen from both sides within one pixel is a silhouette too, and so is a
+    crease of a flat-shaded mesh (probes on one side of one mesh whose face normals differ).
     """
     cam = scene.camera
     w, h = int(cam.width), int(cam.height)
@@ -45,4 +50,14 @@ def silhouettes(scene: Scene, *, offsets: np.ndarray = PROBE_OFFSETS, max_tests:
         t_src, _ = area.camera_hits(srcs, o, d, tmax)
         seen[t_src < hits.t] = -2
     seen = seen.reshape(h, w, len(offsets))
-    return np.any(seen != seen[..., :1], axis=-1)
+    edge = np.any(seen != seen[..., :1], axis=-1)
+    # A crease of a flat-shaded mesh (a cube's edge): the probes see one shape from one side, but two
+    # faces of different normals, so the pixel's area average mixes two shadings that its centre
+    # does not; a crease is as much an edge as a silhouette (coplanar triangles are not one).
+    flat = np.array([isinstance(sh, TriangleMesh) and sh.normals is None for sh in scene.shapes] + [False])
+    n = hits.geometric_normal.reshape(h, w, len(offsets), 3)
+    on_flat = flat[np.where(hits.hit, hits.shape_index, -1)].reshape(h, w, len(offsets))
+    with np.errstate(invalid="ignore"):
+        turn = np.einsum("hwki,hwi->hwk", n, n[..., 0, :]) < 1.0 - CREASE_EPS
+    crease = np.any(on_flat & on_flat[..., :1] & turn, axis=-1)
+    return edge | crease
