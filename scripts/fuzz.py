@@ -38,7 +38,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Optional
 
-from hypothesis import HealthCheck, Phase, given, settings, seed as hyp_seed, strategies as st
+from hypothesis import HealthCheck, Phase, assume, given, settings, seed as hyp_seed, strategies as st
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
@@ -185,10 +185,49 @@ def materials(draw, i: int, conserving: bool = False, emissive: bool = True) -> 
     return text, None
 
 
+def _coplanar_overlap(tris: list) -> bool:
+    """Whether two of the triangles (3 x 3 point tuples) are coplanar and overlap in more than an
+    edge or a vertex: z-fighting, where the model has no answer (which face a ray meets is
+    float32's choice), so the fuzzer does not draw it (README, fuzzing)."""
+    import numpy as np
+    T = [np.asarray(t, np.float64) for t in tris]
+    for i in range(len(T)):
+        for j in range(i + 1, len(T)):
+            a, b = T[i], T[j]
+            n = np.cross(a[1] - a[0], a[2] - a[0])
+            nn = float(np.linalg.norm(n))
+            m = np.cross(b[1] - b[0], b[2] - b[0])
+            if nn < 1e-12 or float(np.linalg.norm(m)) < 1e-12:
+                continue   # a degenerate triangle covers no area
+            n = n / nn
+            if np.max(np.abs((b - a[0]) @ n)) > 1e-6 * (1.0 + float(np.abs(a).max())):
+                continue   # not in one plane
+            k = int(np.argmax(np.abs(n)))
+            a2, b2 = np.delete(a, k, axis=1), np.delete(b, k, axis=1)
+            # separating axis test in the plane: an edge normal with the two projections apart
+            # (touching along an edge or at a vertex counts as apart)
+            apart = False
+            for t in (a2, b2):
+                for e in range(3):
+                    d = t[(e + 1) % 3] - t[e]
+                    ax = np.array([-d[1], d[0]])
+                    pa, pb = a2 @ ax, b2 @ ax
+                    eps = 1e-9 * (1.0 + float(np.abs(ax).max()))
+                    if pa.max() <= pb.min() + eps or pb.max() <= pa.min() + eps:
+                        apart = True
+                        break
+                if apart:
+                    break
+            if not apart:
+                return True
+    return False
+
+
 @st.composite
 def meshes(draw) -> str:
     """A random mesh: a fan of triangles/quads/n-gons over random points, sometimes with degenerate faces
-    (a repeated vertex, collinear points) and authored normals."""
+    (a repeated vertex, collinear points) and authored normals; never two coplanar faces that
+    overlap (z-fighting has no defined answer: :func:`_coplanar_overlap`)."""
     n = draw(st.integers(3, 8))
     pts = [draw(positions(1.5)) for _ in range(n)]
     counts, idx = [], []
@@ -206,6 +245,12 @@ def meshes(draw) -> str:
         idx += [0, 0, 1]
         pts.append(tuple((a + b) / 2 for a, b in zip(pts[0], pts[1])))
         idx += [0, 1, len(pts) - 1]
+    tris, k = [], 0
+    for c in counts:
+        face = idx[k:k + c]
+        tris += [(pts[face[0]], pts[face[j]], pts[face[j + 1]]) for j in range(1, c - 1)]
+        k += c
+    assume(not _coplanar_overlap(tris))
     lines = [f"int[] faceVertexCounts = [{', '.join(map(str, counts))}]",
              f"int[] faceVertexIndices = [{', '.join(map(str, idx))}]",
              f"point3f[] points = [{', '.join(vec(p) for p in pts)}]"]
