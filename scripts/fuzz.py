@@ -38,7 +38,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Optional
 
-from hypothesis import HealthCheck, Phase, given, settings, seed as hyp_seed, strategies as st
+from hypothesis import HealthCheck, Phase, assume, given, settings, seed as hyp_seed, strategies as st
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
@@ -185,10 +185,49 @@ def materials(draw, i: int, conserving: bool = False, emissive: bool = True) -> 
     return text, None
 
 
+def _coplanar_overlap(tris: list) -> bool:
+    """Whether two of the triangles (3 x 3 point tuples) are coplanar and overlap in more than an
+    edge or a vertex: z-fighting, where the model has no answer (which face a ray meets is
+    float32's choice), so the fuzzer does not draw it (README, fuzzing)."""
+    import numpy as np
+    T = [np.asarray(t, np.float64) for t in tris]
+    for i in range(len(T)):
+        for j in range(i + 1, len(T)):
+            a, b = T[i], T[j]
+            n = np.cross(a[1] - a[0], a[2] - a[0])
+            nn = float(np.linalg.norm(n))
+            m = np.cross(b[1] - b[0], b[2] - b[0])
+            if nn < 1e-12 or float(np.linalg.norm(m)) < 1e-12:
+                continue   # a degenerate triangle covers no area
+            n = n / nn
+            if np.max(np.abs((b - a[0]) @ n)) > 1e-6 * (1.0 + float(np.abs(a).max())):
+                continue   # not in one plane
+            k = int(np.argmax(np.abs(n)))
+            a2, b2 = np.delete(a, k, axis=1), np.delete(b, k, axis=1)
+            # separating axis test in the plane: an edge normal with the two projections apart
+            # (touching along an edge or at a vertex counts as apart)
+            apart = False
+            for t in (a2, b2):
+                for e in range(3):
+                    d = t[(e + 1) % 3] - t[e]
+                    ax = np.array([-d[1], d[0]])
+                    pa, pb = a2 @ ax, b2 @ ax
+                    eps = 1e-9 * (1.0 + float(np.abs(ax).max()))
+                    if pa.max() <= pb.min() + eps or pb.max() <= pa.min() + eps:
+                        apart = True
+                        break
+                if apart:
+                    break
+            if not apart:
+                return True
+    return False
+
+
 @st.composite
 def meshes(draw) -> str:
     """A random mesh: a fan of triangles/quads/n-gons over random points, sometimes with degenerate faces
-    (a repeated vertex, collinear points) and authored normals."""
+    (a repeated vertex, collinear points) and authored normals; never two coplanar faces that
+    overlap (z-fighting has no defined answer: :func:`_coplanar_overlap`)."""
     n = draw(st.integers(3, 8))
     pts = [draw(positions(1.5)) for _ in range(n)]
     counts, idx = [], []
@@ -206,6 +245,12 @@ def meshes(draw) -> str:
         idx += [0, 0, 1]
         pts.append(tuple((a + b) / 2 for a, b in zip(pts[0], pts[1])))
         idx += [0, 1, len(pts) - 1]
+    tris, k = [], 0
+    for c in counts:
+        face = idx[k:k + c]
+        tris += [(pts[face[0]], pts[face[j]], pts[face[j + 1]]) for j in range(1, c - 1)]
+        k += c
+    assume(not _coplanar_overlap(tris))
     lines = [f"int[] faceVertexCounts = [{', '.join(map(str, counts))}]",
              f"int[] faceVertexIndices = [{', '.join(map(str, idx))}]",
              f"point3f[] points = [{', '.join(vec(p) for p in pts)}]"]
@@ -224,33 +269,31 @@ def valid_scenes(draw, known: bool = False) -> str:
     extended sources (DomeLight, Rect/Disk/SphereLight with a size, DistantLight with an angle) in
     physical scenes, whose Monte
     Carlo check on these tiny images finds open disagreements (image-mean biases of 0.1-0.3% under
-    domes, up to 20% on a pixel with mirrored meshes), mirrored meshes in physical scenes,
-    physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the reference both
-    scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix is being made
-    in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of metres seen from
-    about a kilometre: the analytic caster's hit points differ from Mitsuba's float32 ones by ~5 cm,
-    3-4% of the pixels of the analytic check over tol; the aov check agrees exactly), and emissive
-    materials in two-sided physical scenes (the reference emits from both sides of a two-sided
-    surface, Mitsuba's area emitter from its front only: a back seen by the camera is black in the
-    render).
+    domes), physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the
+    reference both scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix
+    is being made in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of
+    metres seen from about a kilometre: the analytic caster's hit points differ from Mitsuba's
+    float32 ones by ~5 cm, 3-4% of the pixels of the analytic check over tol; the aov check agrees
+    exactly).  Mirrored meshes and emissive materials in two-sided physical scenes are drawn by
+    default (they were known kinds: docs/model.md §6 on two-sided emission; flat-shaded creases are
+    left out of the statistical check as edges, scenecompiler/reference/pixels.py).
     """
     mode = draw(st.sampled_from(("classic", "physical")))
     two_sided = draw(st.booleans())
     conserving = mode == "physical" and not known
-    emissive = known or not (mode == "physical" and two_sided)
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0) if known else (1.0, 1.0, 0.01, 0.1)))
     n_shapes = draw(st.integers(1, 3))
     mats, shapes = [], []
     for i in range(n_shapes):
-        mtext, display = draw(materials(i, conserving, emissive))
+        mtext, display = draw(materials(i, conserving))
         if mtext:
             mats.append(mtext)
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
         bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
         disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
         api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
-        xf = draw(transforms(draw(positions(1.5)), mirror=known or mode == "classic"))
+        xf = draw(transforms(draw(positions(1.5))))
         if kind == "sphere":
             geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(draw(unit_floats(0.2, 1.5)))}'
         elif kind == "cube":
