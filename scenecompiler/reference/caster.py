@@ -306,6 +306,9 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     The same per-shape tests as :func:`intersect` (so the same answer), but
     any hit will do: no closest-hit bookkeeping, no hit points or normals
     (sphere), and rays already blocked are not tested against later shapes.
+    A cull first (:class:`_SegmentBoxes`): a shape's exact test runs only on the rays whose segment's
+    bounding box meets the shape's (both padded, :data:`CULL_PAD`), so many rays against a few shapes
+    (shadow rays) cost a few comparisons per ray and shape; the answer is the exact tests'.
     """
     o = np.ascontiguousarray(np.asarray(origins, np.float64).reshape(-1, 3))
     d = np.ascontiguousarray(np.asarray(directions, np.float64).reshape(-1, 3))
@@ -314,34 +317,110 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
     triangle_budget_check(shapes, k, max_tests)
     blocked = np.zeros(k, bool)
-    todo = np.arange(k)
+    if k == 0 or not shapes:
+        for s in shapes:
+            _shape_box(s)   # the same errors for a bad shape
+        return blocked
+    boxes = _SegmentBoxes(o, d, tmin, tmax)
     for s in shapes:
-        if todo.size == 0:
-            break
-        if todo.size == k:
-            oo, dd, lo, hi = o, d, tmin, tmax
-        else:
-            oo, dd, lo, hi = o[todo], d[todo], tmin[todo], tmax[todo]
+        lo_s, hi_s = _shape_box(s)
+        idx = boxes.candidates(lo_s, hi_s, blocked)
+        if idx.size == 0:
+            continue
+        oo, dd, lo, hi = o[idx], d[idx], tmin[idx], tmax[idx]
         if isinstance(s, Sphere):
             t = _sphere_t(s, oo, dd, lo, hi)
         elif isinstance(s, Disk):
             t = _disk_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, Rectangle):
             t = _rect_t(s, oo, dd, lo, hi)[0]
-        elif isinstance(s, TriangleMesh):
+        else:  # TriangleMesh (_shape_box refused every other type)
             t = np.full(oo.shape[0], np.inf)
             near = _bbox_candidates(s, oo, dd, lo, hi)
             if near.all():
                 t = _mesh(s, oo, dd, lo, hi)[0]
             elif near.any():
                 t[near] = _mesh(s, oo[near], dd[near], lo[near], hi[near])[0]
-        else:
-            raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
-                             prim=getattr(s, "prim_path", None))
-        hit = np.isfinite(t)
-        blocked[todo[hit]] = True
-        todo = todo[~hit]
+        blocked[idx[np.isfinite(t)]] = True
     return blocked
+
+
+#: The cull's padding, relative to the magnitudes involved (:class:`_SegmentBoxes`).
+CULL_PAD = 1e-6
+
+
+def _shape_box(s: Shape) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (3,) each: a box holding the shape (sphere c +- r, disk c +- r, rectangle
+    c +- (|u| + |v|), mesh the points' bounds); raises the exact tests' SceneError for a bad shape."""
+    if isinstance(s, Sphere):
+        r = float(s.radius)
+        if not r > 0:
+            raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
+        c = np.asarray(s.center, np.float64)
+        return c - r, c + r
+    if isinstance(s, Disk):
+        if not (np.linalg.norm(np.asarray(s.normal, np.float64)) > 0 and s.radius > 0):
+            raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
+        c, r = np.asarray(s.center, np.float64), float(s.radius)
+        return c - r, c + r
+    if isinstance(s, Rectangle):
+        u, v = np.asarray(s.u, np.float64), np.asarray(s.v, np.float64)
+        if not np.linalg.norm(np.cross(u, v)) > 0:
+            raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
+        c, e = np.asarray(s.center, np.float64), np.abs(u) + np.abs(v)
+        return c - e, c + e
+    if isinstance(s, TriangleMesh):
+        if len(s.positions) == 0 or s.indices.shape[0] == 0:
+            return np.full(3, np.inf), np.full(3, -np.inf)   # nothing to hit: an empty box
+        if s.indices.min() < 0 or s.indices.max() >= s.positions.shape[0]:
+            raise SceneError(f"mesh face indices reach outside its {s.positions.shape[0]} points",
+                             prim=s.prim_path)
+        return s.positions.min(axis=0).astype(np.float64), s.positions.max(axis=0).astype(np.float64)
+    raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
+                     prim=getattr(s, "prim_path", None))
+
+
+class _SegmentBoxes:
+    """Per ray, the bounding box of its segment o + t d, t in [t_min, t_max] (an infinite t gives an
+    infinite side, none where d's component is 0), per axis as contiguous (K,) arrays.
+
+    Why the cull never drops a ray the exact test would hit: a reported hit has t in (t_min, t_max],
+    so the exact point o + t d lies in the exact segment box; the computed box differs from it by a
+    few ulps of the largest finite |o|, |o + t d| of the batch (``scale``), and the exact point lies
+    within ~1e-8 (r + |o - c|) of the shape (a grazing sphere hit's sqrt of a rounded discriminant,
+    the worst case of the tests).  Both boxes are compared padded by CULL_PAD (1e-6) x (the shape's
+    largest |coordinate| + scale), a hundred times that.  Rays with a NaN never hit (the exact tests'
+    comparisons fail too) and are dropped."""
+
+    def __init__(self, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray) -> None:
+        self.lo: list[np.ndarray] = []
+        self.hi: list[np.ndarray] = []
+        scale = float(np.max(np.abs(o), initial=0.0, where=np.isfinite(o)))
+        for a in range(3):
+            oa, da = o[:, a], d[:, a]
+            ends = []
+            for t in (t_min, t_max):
+                with np.errstate(invalid="ignore", over="ignore"):
+                    p = oa + t * da
+                if not np.all(np.isfinite(t)):
+                    p = np.where(da == 0, oa, p)   # inf * 0: the coordinate stays o's
+                ends.append(p)
+            self.lo.append(np.minimum(ends[0], ends[1]))
+            self.hi.append(np.maximum(ends[0], ends[1]))
+            for x in (self.lo[-1], self.hi[-1]):
+                scale = max(scale, float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x))))
+        self.scale = scale
+
+    def candidates(self, lo_s: np.ndarray, hi_s: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+        """Indices of the rays not yet ``blocked`` whose box meets [lo_s, hi_s] (padded)."""
+        if not np.all(lo_s <= hi_s):
+            return np.zeros(0, np.int64)
+        pad = CULL_PAD * (float(np.max(np.abs(np.concatenate([lo_s, hi_s])))) + self.scale)
+        m = ~blocked
+        for a in range(3):
+            m &= self.lo[a] <= hi_s[a] + pad
+            m &= self.hi[a] >= lo_s[a] - pad
+        return np.flatnonzero(m)
 
 
 def _bbox_candidates(s: TriangleMesh, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray

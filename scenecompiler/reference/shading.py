@@ -115,6 +115,9 @@ from .texture import lookup
 _SHADOW_EPS_REL = 1e-5
 #: Shadow rays traced per caster call in classic mode (several lights at once; bounded memory).
 _SHADOW_BATCH = 1 << 16
+#: Physical mode holds the per-point arrays of the lights whose shadow rays wait for one caster call: at most
+#: this many points x lights (about 50 MB), however few rays each light has.
+_PENDING_POINTS = 1 << 20
 #: below this distance (metres) a light is at the shading point (docs/model.md §7)
 D_ZERO = 1e-12
 #: float32's largest finite value: the ceiling of an unclamped I (docs/model.md §7)
@@ -179,45 +182,29 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
 SELF_HIT_EPS = 10.0
 
 
-def _visible(scene: Scene, light: Light, P, N, L, d, active, eps, max_tests, extra=None) -> np.ndarray:
-    """(K,) bool: the light is unblocked (only tested where ``active``).  ``extra``: an optional
-    occluded(o, d, tmin, tmax) for blockers that are not scene shapes (area lights' own surfaces)."""
-    vis = np.ones(P.shape[0], bool)
-    if d is not None:
-        active = active & (d > 0)
-    count = int(np.count_nonzero(active))
-    if count == 0 or not scene.shapes:
-        return vis
-    if count > 0.6 * active.size:
-        # Most points need a shadow ray: trace them all (no gathers), keep the answers where active.
-        o = P + eps * N
-        tmax = np.inf if d is None else np.maximum(d - eps, eps)
-        blocked = occluded(scene.shapes, o, L, t_min=eps, t_max=tmax, max_tests=max_tests)
-        by_extra = extra(o, L, eps, tmax) & active if extra is not None else None
-        blocked &= active
-    else:
-        idx = np.nonzero(active)[0]
-        o = P[idx] + eps * N[idx]
-        tmax = np.inf if d is None else np.maximum(d[idx] - eps, eps)
-        blocked = np.zeros(P.shape[0], bool)
-        blocked[idx] = occluded(scene.shapes, o, L[idx], t_min=eps, t_max=tmax, max_tests=max_tests)
-        by_extra = None
-        if extra is not None:
-            by_extra = np.zeros(P.shape[0], bool)
-            by_extra[idx] = extra(o, L[idx], eps, tmax)
-    # the second ray, from p + eps*L (module docstring): needed where the first is blocked (both must be)
-    # and where it is not (a far hit still blocks); blockers other than the scene's shapes cannot be the
-    # point's own surface, so the first ray decides for them
-    idx = np.nonzero(active)[0]
-    o2 = P[idx] + eps * L[idx]
-    tmax2 = np.inf if d is None else np.maximum(d[idx] - 2.0 * eps, eps)
-    first = blocked[idx]
-    t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
-    blocked[idx] = occluded(scene.shapes, o2, L[idx], t_min=t_min2, t_max=np.maximum(tmax2, t_min2),
-                            max_tests=max_tests)
-    if by_extra is not None:
-        blocked |= by_extra
-    return ~blocked
+def _shadow_blocked(shapes, o1: np.ndarray, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
+                    tmax2: np.ndarray, eps: float, max_tests: int) -> np.ndarray:
+    """(K,) bool: the two-ray rule of the module docstring for shadow rays of any lights.
+
+    The first ray from o1 = p + eps*N over t in (eps, tmax1], the second from o2 = p + eps*L over
+    t in (t_min2, max(tmax2, t_min2)] with t_min2 = eps where the first is blocked, else
+    SELF_HIT_EPS*eps; the light is blocked where the second ray is.  Traced in the order that
+    needs fewest rays, with the same answer: the second ray's range for SELF_HIT_EPS*eps lies
+    within its range for eps, and the tests' hit distances do not depend on the range (only
+    which count), so a second ray clear over the wide range (eps) is clear whatever the first
+    says.  So the second ray is traced over the wide range first; the first ray only where that
+    is blocked; the second again over the narrow range only where the first is then clear."""
+    blocked = occluded(shapes, o2, dirs, t_min=eps, t_max=np.maximum(tmax2, eps), max_tests=max_tests)
+    idx = np.flatnonzero(blocked)
+    if idx.size == 0:
+        return blocked
+    first = occluded(shapes, o1[idx], dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
+    clear = idx[~first]
+    if clear.size:
+        t_min2 = SELF_HIT_EPS * eps
+        blocked[clear] = occluded(shapes, o2[clear], dirs[clear], t_min=t_min2,
+                                  t_max=np.maximum(tmax2[clear], t_min2), max_tests=max_tests)
+    return blocked
 
 
 def _safe_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -425,10 +412,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             if scene.shapes:
                 o2 = np.concatenate([r[11] for r in pending if r[7] is not None])
                 tmax2 = np.concatenate([r[12] for r in pending if r[7] is not None])
-                first = occluded(scene.shapes, o, dirs, t_min=eps, t_max=tmax, max_tests=max_tests)
-                t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
-                blocked = occluded(scene.shapes, o2, dirs, t_min=t_min2, t_max=np.maximum(tmax2, t_min2),
-                                   max_tests=max_tests)
+                blocked = _shadow_blocked(scene.shapes, o, o2, dirs, tmax, tmax2, eps, max_tests)
             else:
                 blocked = np.zeros(o.shape[0], bool)
             k = 0
@@ -518,11 +502,62 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
     norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
+    f_diffuse = np.broadcast_to(kd / math.pi, P.shape)
+    ndotwo = _dot(N, wo) if specular else None
+
+    def accumulate(light: Light, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray, active: np.ndarray) -> None:
+        C = np.asarray(light.color, np.float64)
+        f = f_diffuse
+        if specular:
+            # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
+            base = 2.0 * cos_i * ndotwo - _dot(wi, wo)
+            if blinn_any:
+                H = wi + wo
+                hn = np.sqrt(_dot(H, H))
+                base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
+            sf = ks * (norm * _powered(base, m.n))[:, None]
+            f = f + sf
+        term = f * (cos_i * active)[:, None] * C
+        Lo[...] += _scale(factor, term)
+        if parts is not None:
+            # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
+            dterm = _scale(factor, f_diffuse * (cos_i * active)[:, None] * C)
+            parts["diffuse"] += dterm
+            if specular:
+                parts["specular"] += _scale(factor, sf * (cos_i * active)[:, None] * C)
+
+    # The shadow rays of several lights are traced in one caster call (as in _classic: fewer, larger
+    # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
+    pending: list = []   # (light, wi, factor, cos_i, active, rays or None)
+    pending_rays = 0
+
+    def flush() -> None:
+        nonlocal pending_rays
+        traced = [r for r in pending if r[5] is not None]
+        if traced:
+            sel = [r[5][0] for r in traced]
+            o1 = np.concatenate([r[5][1] for r in traced])
+            o2 = np.concatenate([r[5][2] for r in traced])
+            dirs = np.concatenate([r[5][3] for r in traced])
+            tmax1 = np.concatenate([r[5][4] for r in traced])
+            tmax2 = np.concatenate([r[5][5] for r in traced])
+            blocked = _shadow_blocked(scene.shapes, o1, o2, dirs, tmax1, tmax2, eps, max_tests)
+            if extra is not None:
+                # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
+                blocked |= extra(o1, dirs, eps, tmax1)
+            k = 0
+            for r, s in zip(traced, sel):
+                r[4][s] &= ~blocked[k:k + s.size]
+                k += s.size
+        for r in pending:
+            accumulate(*r[:5])
+        pending.clear()
+        pending_rays = 0
+
     for light in scene.lights:
         if light.area is not None or (light.kind == "directional" and light.angle > 0.0):
             continue  # an extended source: integrated by .area below
         wi, d = _light_geometry(light, P, N)
-        C = np.asarray(light.color, np.float64)
         if d is None:
             factor = np.ones(P.shape[0])
         else:
@@ -531,26 +566,21 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         if light.kind == "spot":
             factor = _safe_mul(factor, spot_factor(light, wi))
         cos_i = _dot(wi, N)
+        # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
         active = front & (cos_i > 0) & (factor != 0)
-        active &= _visible(scene, light, P, N, wi, d, active, eps, max_tests, extra)
-        f = np.broadcast_to(kd / math.pi, P.shape)
-        if specular:
-            # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
-            base = 2.0 * cos_i * _dot(N, wo) - _dot(wi, wo)
-            if blinn_any:
-                H = wi + wo
-                hn = np.sqrt(_dot(H, H))
-                base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
-            sf = ks * (norm * _powered(base, m.n))[:, None]
-            f = f + sf
-        term = f * (cos_i * active)[:, None] * C
-        Lo += _scale(factor, term)
-        if parts is not None:
-            # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
-            dterm = _scale(factor, np.broadcast_to(kd / math.pi, P.shape) * (cos_i * active)[:, None] * C)
-            parts["diffuse"] += dterm
-            if specular:
-                parts["specular"] += _scale(factor, sf * (cos_i * active)[:, None] * C)
+        traced = active if d is None else active & (d > 0)
+        sel = np.flatnonzero(traced) if scene.shapes else np.zeros(0, np.int64)
+        rays = None
+        if sel.size:
+            # the first ray from p + eps*N, the second from p + eps*L (the module docstring's rule)
+            tmax1 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
+            tmax2 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - 2.0 * eps, eps)
+            rays = (sel, P[sel] + eps * N[sel], P[sel] + eps * wi[sel], wi[sel], tmax1, tmax2)
+            pending_rays += sel.size
+        pending.append((light, wi, factor, cos_i, active, rays))
+        if pending_rays >= _SHADOW_BATCH or len(pending) * P.shape[0] >= _PENDING_POINTS:
+            flush()
+    flush()
     err = np.zeros_like(Lo)
     if srcs:
         sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)

@@ -1,0 +1,180 @@
+"""Shadow rays in bulk: the caster's segment-box cull, the two-ray rule traced in its cheap order, and the
+physical model's shadow rays of many lights in one caster call -- each the same answer, to the bit, as
+the plain computation (docs/model.md §2, §3: only what lies between p and the light blocks it)."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from scenecompiler.bench.lights import lights_scene_usda
+from scenecompiler.model import Disk, Light, Rectangle, Sphere, TriangleMesh
+from scenecompiler.reference import intersect, occluded, shade, shade_points
+from scenecompiler.reference import caster, shading
+from scenecompiler.usd import read_stage
+
+SHAPES = (
+    Sphere("/S", center=(0.3, -0.2, 0.1), radius=0.7),
+    Sphere("/Far", center=(1e4, 2e4, -3e4), radius=2.5),          # far from the origin: large |c|
+    Disk("/D", center=(-1.0, 0.5, 0.0), normal=(0.2, 1.0, -0.3), radius=0.6),
+    Rectangle("/R", center=(0.5, 1.0, -0.8), u=(0.8, 0.0, 0.1), v=(0.1, 0.2, 0.7)),
+    TriangleMesh("/M", np.array([(-2.0, -1.0, -2.0), (2.0, -1.0, -2.0), (2.0, -1.0, 2.0), (-2.0, -1.0, 2.0)]),
+                 np.array([(0, 1, 2), (0, 2, 3)])),
+)
+
+
+def _rays(rng: np.random.Generator, k: int):
+    """Random segments, and the hard ones for a cull: grazing the first sphere (the line at r (1 +- 1e-12)
+    from its centre), ending just before or after its surface, aimed at the far sphere, along an axis
+    (zero direction components), unbounded, and starting on the flat mesh's plane."""
+    o = rng.normal(size=(k, 3)) * 2.0
+    d = rng.normal(size=(k, 3))
+    tmax = rng.random(k) * 4.0
+    s = SHAPES[0]
+    c, r = np.asarray(s.center), s.radius
+    q = k // 6
+    # grazing: a unit direction perpendicular to (c - o), and o placed so the line passes at r(1 +- 1e-12)
+    u = rng.normal(size=(q, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    w = np.cross(u, rng.normal(size=(q, 3)))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    off = r * (1.0 + rng.choice([-1e-12, 0.0, 1e-12], q))
+    o[:q] = c + off[:, None] * w - 3.0 * u
+    d[:q] = u
+    tmax[:q] = 6.0
+    # ending just short of / just past the sphere (the exact t of its near hit, +- a few ulps)
+    a, b = q, 2 * q
+    d[a:b] = (c - o[a:b]) / np.linalg.norm(c - o[a:b], axis=1, keepdims=True)
+    dist = np.linalg.norm(c - o[a:b], axis=1) - r
+    tmax[a:b] = np.where(dist > 0, dist * (1.0 + rng.choice([-4e-16, 0.0, 4e-16], q)), 1.0)
+    # toward the far sphere (centre offset by 1e-3 r), unbounded
+    a, b = 2 * q, 3 * q
+    fc = np.asarray(SHAPES[1].center)
+    d[a:b] = fc + rng.normal(size=(q, 3)) * 2.0 - o[a:b]
+    tmax[a:b] = np.inf
+    # axis-aligned directions (inf * 0 in the segment box), a third of them unbounded
+    a, b = 3 * q, 4 * q
+    d[a:b] = 0.0
+    d[np.arange(a, b), rng.integers(0, 3, q)] = rng.choice([-1.0, 1.0], q)
+    tmax[a:b] = np.where(rng.random(q) < 0.33, np.inf, tmax[a:b])
+    # on (or 1e-12 off) the mesh's plane y = -1, nearly parallel to it
+    a, b = 4 * q, 5 * q
+    o[a:b, 1] = -1.0 + rng.choice([0.0, 1e-12, -1e-12], q)
+    d[a:b, 1] = rng.choice([0.0, 1e-9, -1e-9, 0.5], q)
+    tmax[4 * q:] = np.where(rng.random(k - 4 * q) < 0.2, np.inf, tmax[4 * q:])
+    return o, d, tmax
+
+
+def test_occluded_cull_gives_the_exact_answer_on_every_shape():
+    """occluded() (segment-box cull, then the exact tests) agrees with intersect() (every ray against
+    every shape, no cull) on every shape kind, grazing and barely-reaching segments included."""
+    rng = np.random.default_rng(11)
+    o, d, tmax = _rays(rng, 12000)
+    for t_min in (0.0, 1e-7):
+        for s in SHAPES:
+            exact = np.isfinite(intersect([s], o, d, t_min=t_min, t_max=tmax).t)
+            np.testing.assert_array_equal(occluded([s], o, d, t_min=t_min, t_max=tmax), exact, err_msg=s.prim_path)
+            assert 0 < exact.sum() < exact.size, s.prim_path
+        every = np.isfinite(intersect(SHAPES, o, d, t_min=t_min, t_max=tmax).t)
+        np.testing.assert_array_equal(occluded(SHAPES, o, d, t_min=t_min, t_max=tmax), every)
+
+
+def test_segment_box_cull_leaves_out_far_rays():
+    """The cull does work: short segments far from a sphere never reach its exact test."""
+    rng = np.random.default_rng(3)
+    o = rng.normal(size=(500, 3)) + np.array([10.0, 0.0, 0.0])
+    d = rng.normal(size=(500, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    boxes = caster._SegmentBoxes(o, d, np.zeros(500), np.full(500, 1.0))
+    lo, hi = caster._shape_box(SHAPES[0])
+    assert boxes.candidates(lo, hi, np.zeros(500, bool)).size == 0
+    near = caster._SegmentBoxes(o - np.array([10.0, 0.0, 0.0]), d, np.zeros(500), np.full(500, 1.0))
+    assert near.candidates(lo, hi, np.zeros(500, bool)).size > 0
+
+
+def test_shadow_blocked_is_the_two_ray_rule():
+    """_shadow_blocked (second ray over the wide range first, then the first ray and the narrow range
+    only where needed) equals the rule traced in full: first ray everywhere, then the second ray with
+    t_min2 = eps where the first is blocked, else SELF_HIT_EPS * eps (the module docstring)."""
+    rng = np.random.default_rng(5)
+    k, eps = 6000, 1e-5
+    s = SHAPES[0]
+    c, r = np.asarray(s.center), s.radius
+    n = rng.normal(size=(k, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    P = c + r * n * (1.0 + rng.choice([-2e-6, 0.0, 2e-6], k)[:, None])   # on, inside, outside the surface
+    N = n + rng.normal(size=(k, 3)) * 0.3   # shading normals off the true one (smooth-normal folds)
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    L = rng.normal(size=(k, 3))
+    L /= np.linalg.norm(L, axis=1, keepdims=True)
+    dist = rng.uniform(0.0, 3.0, k)
+    tmax1, tmax2 = np.maximum(dist - eps, eps), np.maximum(dist - 2 * eps, eps)
+    o1, o2 = P + eps * N, P + eps * L
+    first = occluded(SHAPES, o1, L, t_min=eps, t_max=tmax1)
+    t_min2 = np.where(first, eps, shading.SELF_HIT_EPS * eps)
+    expected = occluded(SHAPES, o2, L, t_min=t_min2, t_max=np.maximum(tmax2, t_min2))
+    got = shading._shadow_blocked(SHAPES, o1, o2, L, tmax1, tmax2, eps, caster.DEFAULT_MAX_TESTS)
+    np.testing.assert_array_equal(got, expected)
+    wide = occluded(SHAPES, o2, L, t_min=eps, t_max=tmax2)
+    # every branch of the rule is exercised: first blocked / clear, narrow range blocked / clear
+    assert (first & expected).any() and (~first & expected).any() and (~first & wide & ~expected).any()
+    assert (~wide).any()
+
+
+@pytest.fixture(scope="module")
+def physical_scene(tmp_path_factory):
+    """The bench scene in physical mode (floor mesh, nine spheres, point and spot lights) with a
+    directional light, a point light on a sphere's surface (d -> 0 rule's neighbourhood) and a disk."""
+    path = tmp_path_factory.mktemp("shadow") / "lights_12.usda"
+    path.write_text(lights_scene_usda(12, width=40, height=25, mode="physical"))
+    sc = read_stage(str(path))
+    ball = next(s for s in sc.shapes if isinstance(s, Sphere))
+    extra_lights = (Light("/Sun", "directional", color=(0.5, 0.4, 0.3), direction=(0.3, -1.0, 0.2)),
+                    Light("/OnBall", "point", color=(0.2, 0.2, 0.2),
+                          position=tuple(np.asarray(ball.center) + np.array([0.0, ball.radius, 0.0]))))
+    disk = Disk("/Disk", center=(0.0, 2.0, 0.0), normal=(0.0, 1.0, 0.0), radius=1.5, material=ball.material)
+    return replace(sc, lights=sc.lights + extra_lights, shapes=sc.shapes + (disk,))
+
+
+def _points(scene, k: int = 4000):
+    """Points on the floor and on the spheres, their normals and material ids."""
+    rng = np.random.default_rng(9)
+    balls = [s for s in scene.shapes if isinstance(s, Sphere)]
+    side = float(np.ptp(scene.shapes[0].positions[:, 0]))
+    P = np.column_stack([rng.uniform(-side / 2, side / 2, k), np.zeros(k), rng.uniform(-side / 2, side / 2, k)])
+    N = np.tile([0.0, 1.0, 0.0], (k, 1))
+    pick = rng.integers(0, len(balls), k // 2)
+    n = rng.normal(size=(k // 2, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    P[: k // 2] = np.array([balls[i].center for i in pick]) + np.array([balls[i].radius for i in pick])[:, None] * n
+    N[: k // 2] = n
+    mats = np.array([scene.materials.index(balls[0].material)] * (k // 2)
+                    + [scene.materials.index(scene.shapes[0].material)] * (k - k // 2), np.int64)
+    return P, N, mats
+
+
+def test_physical_shadow_rays_of_many_lights_in_one_call_are_bitwise_exact(physical_scene, monkeypatch):
+    """The physical model with every light's shadow rays in one caster call, and with a call per light
+    (the batch limits at 1): identical arrays, total and terms; and some light is blocked somewhere."""
+    P, N, mats = _points(physical_scene)
+    monkeypatch.setattr(shading, "_SHADOW_BATCH", 1 << 30)
+    monkeypatch.setattr(shading, "_PENDING_POINTS", 1 << 40)
+    together = shade(physical_scene, P, N, mats, mode="physical", terms=True)
+    monkeypatch.setattr(shading, "_SHADOW_BATCH", 1)
+    monkeypatch.setattr(shading, "_PENDING_POINTS", 1)
+    alone = shade(physical_scene, P, N, mats, mode="physical", terms=True)
+    for key in together:
+        assert np.array_equal(together[key].view(np.uint64), alone[key].view(np.uint64)), key
+    unshadowed = shade(replace(physical_scene, shapes=()), P, N, mats, mode="physical",
+                       materials=physical_scene.materials)
+    assert (together["total"] < unshadowed - 1e-9).any() and together["total"].max() > 0
+
+
+def test_physical_shade_points_blocks_change_no_value(physical_scene):
+    """shade_points in one block and point by point in small groups: the same values (per-point work)."""
+    P, N, mats = _points(physical_scene, 600)
+    a = shade_points(physical_scene, P, N, material_ids=mats, mode="physical")
+    b = np.concatenate([shade_points(physical_scene, P[k:k + 37], N[k:k + 37], material_ids=mats[k:k + 37],
+                                     mode="physical") for k in range(0, 600, 37)])
+    assert np.array_equal(a.view(np.uint64), b.view(np.uint64))
