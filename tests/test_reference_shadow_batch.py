@@ -63,6 +63,18 @@ def _rays(rng: np.random.Generator, k: int):
     o[a:b, 1] = -1.0 + rng.choice([0.0, 1e-12, -1e-12], q)
     d[a:b, 1] = rng.choice([0.0, 1e-9, -1e-9, 0.5], q)
     tmax[4 * q:] = np.where(rng.random(k - 4 * q) < 0.2, np.inf, tmax[4 * q:])
+    # in (or 1e-12 off) the disk's and the rectangle's planes, nearly parallel to them, through their rims
+    for s, (a, b) in ((SHAPES[2], (5 * q, 5 * q + q // 2)), (SHAPES[3], (5 * q + q // 2, k))):
+        c = np.asarray(s.center)
+        n = np.asarray(s.normal) if isinstance(s, Disk) else np.cross(s.u, s.v)
+        n = n / np.linalg.norm(n)
+        m = b - a
+        t1 = np.cross(n, rng.normal(size=(m, 3)))
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        t2 = np.cross(n, t1)
+        o[a:b] = c - 2.0 * t1 + rng.choice([0.0, 1e-12, -1e-12], m)[:, None] * n + rng.normal(size=(m, 1)) * 0.4 * t2
+        d[a:b] = t1 + rng.choice([0.0, 1e-9, -1e-9, 1e-3], m)[:, None] * n
+        tmax[a:b] = rng.choice([np.inf, 2.0, 4.0], m)
     return o, d, tmax
 
 
@@ -87,10 +99,10 @@ def test_segment_box_cull_leaves_out_far_rays():
     d = rng.normal(size=(500, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     boxes = caster._SegmentBoxes(o, d, np.zeros(500), np.full(500, 1.0))
-    lo, hi = caster._shape_box(SHAPES[0])
-    assert boxes.candidates(lo, hi, np.zeros(500, bool)).size == 0
+    lo, hi, rel = caster._shape_box(SHAPES[0])
+    assert boxes.candidates(lo, hi, rel, np.zeros(500, bool)).size == 0
     near = caster._SegmentBoxes(o - np.array([10.0, 0.0, 0.0]), d, np.zeros(500), np.full(500, 1.0))
-    assert near.candidates(lo, hi, np.zeros(500, bool)).size > 0
+    assert near.candidates(lo, hi, rel, np.zeros(500, bool)).size > 0
 
 
 def test_shadow_blocked_is_the_two_ray_rule():

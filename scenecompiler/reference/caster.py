@@ -323,8 +323,8 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         return blocked
     boxes = _SegmentBoxes(o, d, tmin, tmax)
     for s in shapes:
-        lo_s, hi_s = _shape_box(s)
-        idx = boxes.candidates(lo_s, hi_s, blocked)
+        lo_s, hi_s, rel = _shape_box(s)
+        idx = boxes.candidates(lo_s, hi_s, rel, blocked)
         if idx.size == 0:
             continue
         oo, dd, lo, hi = o[idx], d[idx], tmin[idx], tmax[idx]
@@ -345,37 +345,41 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     return blocked
 
 
-#: The cull's padding, relative to the magnitudes involved (:class:`_SegmentBoxes`).
+#: The cull's padding (:class:`_SegmentBoxes`), relative to the magnitudes involved: for spheres (a grazing
+#: hit's distance is the sqrt of a rounded discriminant: ~1e-8 relative), and for the flat shapes and meshes
+#: (as :func:`_bbox_candidates`: a disk's or rectangle's inside test is on the computed hit point itself).
 CULL_PAD = 1e-6
+CULL_PAD_FLAT = 1e-9
 
 
-def _shape_box(s: Shape) -> tuple[np.ndarray, np.ndarray]:
-    """(lo, hi) (3,) each: a box holding the shape (sphere c +- r, disk c +- r, rectangle
+def _shape_box(s: Shape) -> tuple[np.ndarray, np.ndarray, float]:
+    """(lo, hi, relative pad): a box holding the shape (sphere c +- r, disk c +- r, rectangle
     c +- (|u| + |v|), mesh the points' bounds); raises the exact tests' SceneError for a bad shape."""
     if isinstance(s, Sphere):
         r = float(s.radius)
         if not r > 0:
             raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
         c = np.asarray(s.center, np.float64)
-        return c - r, c + r
+        return c - r, c + r, CULL_PAD
     if isinstance(s, Disk):
         if not (np.linalg.norm(np.asarray(s.normal, np.float64)) > 0 and s.radius > 0):
             raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
         c, r = np.asarray(s.center, np.float64), float(s.radius)
-        return c - r, c + r
+        return c - r, c + r, CULL_PAD_FLAT
     if isinstance(s, Rectangle):
         u, v = np.asarray(s.u, np.float64), np.asarray(s.v, np.float64)
         if not np.linalg.norm(np.cross(u, v)) > 0:
             raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
         c, e = np.asarray(s.center, np.float64), np.abs(u) + np.abs(v)
-        return c - e, c + e
+        return c - e, c + e, CULL_PAD_FLAT
     if isinstance(s, TriangleMesh):
         if len(s.positions) == 0 or s.indices.shape[0] == 0:
-            return np.full(3, np.inf), np.full(3, -np.inf)   # nothing to hit: an empty box
+            return np.full(3, np.inf), np.full(3, -np.inf), 0.0   # nothing to hit: an empty box
         if s.indices.min() < 0 or s.indices.max() >= s.positions.shape[0]:
             raise SceneError(f"mesh face indices reach outside its {s.positions.shape[0]} points",
                              prim=s.prim_path)
-        return s.positions.min(axis=0).astype(np.float64), s.positions.max(axis=0).astype(np.float64)
+        return (s.positions.min(axis=0).astype(np.float64), s.positions.max(axis=0).astype(np.float64),
+                CULL_PAD_FLAT)
     raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
                      prim=getattr(s, "prim_path", None))
 
@@ -387,10 +391,11 @@ class _SegmentBoxes:
     Why the cull never drops a ray the exact test would hit: a reported hit has t in (t_min, t_max],
     so the exact point o + t d lies in the exact segment box; the computed box differs from it by a
     few ulps of the largest finite |o|, |o + t d| of the batch (``scale``), and the exact point lies
-    within ~1e-8 (r + |o - c|) of the shape (a grazing sphere hit's sqrt of a rounded discriminant,
-    the worst case of the tests).  Both boxes are compared padded by CULL_PAD (1e-6) x (the shape's
-    largest |coordinate| + scale), a hundred times that.  Rays with a NaN never hit (the exact tests'
-    comparisons fail too) and are dropped."""
+    within ~1e-8 (r + |o - c|) of a sphere (a grazing hit's sqrt of a rounded discriminant), within a
+    few ulps of a disk or rectangle (their inside test is on the computed point).  The boxes are compared
+    padded by CULL_PAD (1e-6, spheres) or CULL_PAD_FLAT (1e-9: flat shapes, and meshes, whose grazing hits
+    the slab test :func:`_bbox_candidates` bounds the same way) x (the shape's largest |coordinate| +
+    scale).  Rays with a NaN never hit (the exact tests' comparisons fail too) and are dropped."""
 
     def __init__(self, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray) -> None:
         self.lo: list[np.ndarray] = []
@@ -411,11 +416,11 @@ class _SegmentBoxes:
                 scale = max(scale, float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x))))
         self.scale = scale
 
-    def candidates(self, lo_s: np.ndarray, hi_s: np.ndarray, blocked: np.ndarray) -> np.ndarray:
-        """Indices of the rays not yet ``blocked`` whose box meets [lo_s, hi_s] (padded)."""
+    def candidates(self, lo_s: np.ndarray, hi_s: np.ndarray, rel: float, blocked: np.ndarray) -> np.ndarray:
+        """Indices of the rays not yet ``blocked`` whose box meets [lo_s, hi_s] (padded by ``rel`` x scale)."""
         if not np.all(lo_s <= hi_s):
             return np.zeros(0, np.int64)
-        pad = CULL_PAD * (float(np.max(np.abs(np.concatenate([lo_s, hi_s])))) + self.scale)
+        pad = rel * (float(np.max(np.abs(np.concatenate([lo_s, hi_s])))) + self.scale)
         m = ~blocked
         for a in range(3):
             m &= self.lo[a] <= hi_s[a] + pad

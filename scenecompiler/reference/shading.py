@@ -506,25 +506,34 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     ndotwo = _dot(N, wo) if specular else None
 
     def accumulate(light: Light, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray, active: np.ndarray) -> None:
+        # Only where the light adds something (front, lit, unblocked, factor != 0: a spot light's cone is
+        # a small part of the points): elsewhere the product below is an exact 0 (f, C and factor are
+        # finite), and adding it changed nothing.
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            return
         C = np.asarray(light.color, np.float64)
-        f = f_diffuse
+        w = cos_i[idx]   # cos_i * active where active
+        fd = f_diffuse[idx]
+        f = fd
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
-            base = 2.0 * cos_i * ndotwo - _dot(wi, wo)
+            wi_a, wo_a = wi[idx], wo[idx]
+            base = 2.0 * w * ndotwo[idx] - _dot(wi_a, wo_a)
             if blinn_any:
-                H = wi + wo
+                H = wi_a + wo_a
                 hn = np.sqrt(_dot(H, H))
-                base = np.where(m.blinn, np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0), base)
-            sf = ks * (norm * _powered(base, m.n))[:, None]
+                base = np.where(m.blinn[idx], np.where(hn > 0, _dot(N[idx], H) / np.where(hn > 0, hn, 1.0), 0.0),
+                                base)
+            sf = ks[idx] * (norm[idx] * _powered(base, m.n[idx]))[:, None]
             f = f + sf
-        term = f * (cos_i * active)[:, None] * C
-        Lo[...] += _scale(factor, term)
+        fa = factor[idx]
+        Lo[idx] += _scale(fa, f * w[:, None] * C)
         if parts is not None:
             # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
-            dterm = _scale(factor, f_diffuse * (cos_i * active)[:, None] * C)
-            parts["diffuse"] += dterm
+            parts["diffuse"][idx] += _scale(fa, fd * w[:, None] * C)
             if specular:
-                parts["specular"] += _scale(factor, sf * (cos_i * active)[:, None] * C)
+                parts["specular"][idx] += _scale(fa, sf * w[:, None] * C)
 
     # The shadow rays of several lights are traced in one caster call (as in _classic: fewer, larger
     # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
