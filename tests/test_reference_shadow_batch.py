@@ -190,3 +190,40 @@ def test_physical_shade_points_blocks_change_no_value(physical_scene):
     b = np.concatenate([shade_points(physical_scene, P[k:k + 37], N[k:k + 37], material_ids=mats[k:k + 37],
                                      mode="physical") for k in range(0, 600, 37)])
     assert np.array_equal(a.view(np.uint64), b.view(np.uint64))
+
+
+def test_spot_cone_points_leave_out_only_dark_points_and_change_no_value(physical_scene, monkeypatch):
+    """A spot light is evaluated only at the points its cone may reach (_spot_cone_points): every point
+    left out has spot factor 0 (factors.spot_factor over all points), and the model with and without the
+    cull is bitwise the same -- with a narrow spot whose cone holds one point, and a spot at a shading
+    point (the d = 0 rule: L := N, always kept)."""
+    from scenecompiler.reference.factors import spot_factor
+    from scenecompiler.reference.shading import _light_geometry, _spot_cone_points
+    P, N, mats = _points(physical_scene)
+    # the target: the floor point (the second half) farthest from every sphere
+    centres = np.array([s.center for s in physical_scene.shapes if isinstance(s, Sphere)])
+    gap = np.min(np.linalg.norm(P[:, None, [0, 2]] - centres[None, :, [0, 2]], axis=-1), axis=1)
+    ti = P.shape[0] // 2 + int(np.argmax(gap[P.shape[0] // 2:]))
+    target = P[ti]
+    narrow = Light("/Narrow", "spot", color=(3.0, 3.0, 3.0), position=tuple(target + np.array([0.0, 1.0, 0.0])),
+                   direction=(0.0, -1.0, 0.0), cutoff_angle=0.5, softness=0.3)
+    at_point = Light("/AtPoint", "spot", color=(1.0, 1.0, 1.0), position=tuple(P[-3]), direction=(0.0, -1.0, 0.0),
+                     cutoff_angle=30.0)
+    scene = replace(physical_scene, lights=physical_scene.lights + (narrow, at_point))
+    spots = [l for l in scene.lights if l.kind == "spot"]
+    for light in spots:
+        keep = _spot_cone_points(light, P)
+        if keep is None:
+            continue
+        out = np.setdiff1d(np.arange(P.shape[0]), keep)
+        wi, _ = _light_geometry(light, P, N)
+        assert np.all(spot_factor(light, wi)[out] == 0), light.prim_path
+    assert _spot_cone_points(narrow, P).size <= 3
+    assert P.shape[0] - 3 in _spot_cone_points(at_point, P)
+    culled = shade(scene, P, N, mats, mode="physical", terms=True)
+    monkeypatch.setattr(shading, "_spot_cone_points", lambda light, pts: None)
+    every = shade(scene, P, N, mats, mode="physical", terms=True)
+    for key in culled:
+        assert np.array_equal(culled[key].view(np.uint64), every[key].view(np.uint64)), key
+    without = shade(replace(scene, lights=scene.lights[:-2] + (at_point,)), P, N, mats, mode="physical")
+    assert np.all(culled["total"][ti] > without[ti] + 0.5)   # the narrow spot lights its point: 3 / 1 m^2 x 0.6/pi

@@ -71,14 +71,16 @@ def _normalize(v: np.ndarray) -> np.ndarray:
         return v / n
 
 
-def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
-    """The sphere's hit distances t (K,), inf for a miss (shared by :func:`_sphere` and :func:`occluded`)."""
+def _sphere_roots(s: Sphere, o, d, dd=None):
+    """(t0, t1, disc): the two roots t0 <= t1 of the sphere's quadratic (NaN where the line misses:
+    disc < 0), shared by :func:`_sphere_t` and :func:`_sphere_hit`; ``dd``: d.d if known."""
     c = np.asarray(s.center, np.float64)
     r = float(s.radius)
     if not r > 0:
         raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
     oc = o - c
-    dd = np.einsum("ij,ij->i", d, d)
+    if dd is None:
+        dd = np.einsum("ij,ij->i", d, d)
     b = np.einsum("ij,ij->i", oc, d)
     b /= dd
     # Distance^2 from the centre to the ray's line, computed from the foot of
@@ -88,13 +90,33 @@ def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
     disc = np.einsum("ij,ij->i", foot, foot)
     np.subtract(r * r, disc, out=disc)
     disc /= dd
-    ok = disc >= 0
-    sq = np.sqrt(np.where(ok, disc, 0.0))
+    with np.errstate(invalid="ignore"):
+        sq = np.sqrt(disc)
     t0 = np.negative(b)
     t1 = t0 + sq
     t0 -= sq
+    return t0, t1, disc
+
+
+def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
+    """The sphere's hit distances t (K,), inf for a miss (the nearer root in (t_min, t_max], else the farther)."""
+    t0, t1, disc = _sphere_roots(s, o, d)
+    ok = disc >= 0
     t = np.where((t1 > t_min) & (t1 <= t_max) & ok, t1, np.inf)
     return np.where((t0 > t_min) & (t0 <= t_max) & ok, t0, t)
+
+
+def _sphere_hit(s: Sphere, o, d, t_min, t_max, dd=None) -> np.ndarray:
+    """(K,) bool: ``np.isfinite(_sphere_t(...))`` from the same roots (NaN roots fail the comparisons as
+    disc < 0 does; an overflowed root, inf, is not a hit there: t_max is capped at the largest float)."""
+    t0, t1, _ = _sphere_roots(s, o, d, dd)
+    hi = np.minimum(t_max, _FLOAT_MAX)
+    hit = (t0 > t_min) & (t0 <= hi)
+    hit |= (t1 > t_min) & (t1 <= hi)
+    return hit
+
+
+_FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 def _sphere(s: Sphere, o, d, t_min, t_max):
@@ -322,6 +344,7 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
             _shape_box(s)   # the same errors for a bad shape
         return blocked
     boxes = _SegmentBoxes(o, d, tmin, tmax)
+    dsq = None   # d.d, the same for every sphere
     for s in shapes:
         lo_s, hi_s, rel = _shape_box(s)
         idx = boxes.candidates(lo_s, hi_s, rel, blocked)
@@ -329,8 +352,11 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
             continue
         oo, dd, lo, hi = o[idx], d[idx], tmin[idx], tmax[idx]
         if isinstance(s, Sphere):
-            t = _sphere_t(s, oo, dd, lo, hi)
-        elif isinstance(s, Disk):
+            if dsq is None:
+                dsq = np.einsum("ij,ij->i", d, d)
+            blocked[idx[_sphere_hit(s, oo, dd, lo, hi, dsq[idx])]] = True
+            continue
+        if isinstance(s, Disk):
             t = _disk_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, Rectangle):
             t = _rect_t(s, oo, dd, lo, hi)[0]
@@ -400,19 +426,26 @@ class _SegmentBoxes:
     def __init__(self, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray) -> None:
         self.lo: list[np.ndarray] = []
         self.hi: list[np.ndarray] = []
-        scale = float(np.max(np.abs(o), initial=0.0, where=np.isfinite(o)))
+        infinite = [not np.all(np.isfinite(t)) for t in (t_min, t_max)]
         for a in range(3):
             oa, da = o[:, a], d[:, a]
             ends = []
-            for t in (t_min, t_max):
+            for t, inf in zip((t_min, t_max), infinite):
                 with np.errstate(invalid="ignore", over="ignore"):
                     p = oa + t * da
-                if not np.all(np.isfinite(t)):
+                if inf:
                     p = np.where(da == 0, oa, p)   # inf * 0: the coordinate stays o's
                 ends.append(p)
             self.lo.append(np.minimum(ends[0], ends[1]))
             self.hi.append(np.maximum(ends[0], ends[1]))
-            for x in (self.lo[-1], self.hi[-1]):
+        # the largest |coordinate| of the origins and the segments' ends: max(-min, max) when all are
+        # finite (the usual case: one reduction each), else over the finite ones
+        with np.errstate(invalid="ignore"):
+            scale = max(float(-o.min()), float(o.max()), *(float(-x.min()) for x in self.lo),
+                        *(float(x.max()) for x in self.hi))
+        if not np.isfinite(scale):
+            scale = 0.0
+            for x in (o, *self.lo, *self.hi):
                 scale = max(scale, float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x))))
         self.scale = scale
 

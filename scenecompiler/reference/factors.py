@@ -11,13 +11,14 @@ Written from docs/model.md, independently of ``phong_plugin``.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
 from ..errors import SceneError
 from ..model import Light
 
-__all__ = ["spot_factor", "blinn_normalisation", "energy_scaled", "unit", "smoothstep"]
+__all__ = ["spot_factor", "spot_cutoff_cosine", "blinn_normalisation", "energy_scaled", "unit", "smoothstep"]
 
 
 def unit(v, what: str, light: Light) -> np.ndarray:
@@ -33,17 +34,26 @@ def smoothstep(x: np.ndarray, a: float, b: float) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
+def spot_cutoff_cosine(light: Light) -> Optional[float]:
+    """The cosine below which a spot light's factor is 0 (c = -L.A_s < it: outside the cone), or None when
+    the light has no cone (not a spot, or cutoff >= 180 degrees)."""
+    if light.kind != "spot" or light.cutoff_angle >= 180.0:
+        return None
+    # hard case: the view exactly at the cutoff cosine is lit (addendum); cos(radians(90)) = 6e-17 in
+    # float64 would put c = 0 outside, so exact angles get exact cosines (cos 90 = 0, cos 60 = 0.5)
+    return round(math.cos(math.radians(float(light.cutoff_angle))), 15)
+
+
 def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
     """spot_i of docs/model.md §2 with UsdLux softness (module docstring) for unit L (K, 3)."""
     k = L.shape[0]
-    if light.kind != "spot" or light.cutoff_angle >= 180.0:
+    cos_c = spot_cutoff_cosine(light)
+    if cos_c is None:
         return np.ones(k)
     axis = unit(light.direction, "spot direction", light)
     c = -(L @ axis)
     theta_c = math.radians(float(light.cutoff_angle))
-    # hard case: the view exactly at the cutoff cosine is lit (addendum); cos(radians(90)) = 6e-17 in
-    # float64 would put c = 0 outside, so exact angles get exact cosines (cos 90 = 0, cos 60 = 0.5)
-    inside = c >= round(math.cos(theta_c), 15)
+    inside = c >= cos_c
     alpha = float(light.spot_exponent)
     base = np.power(np.clip(c, 0.0, 1.0), alpha)  # numpy: 0.0 ** 0.0 == 1; a cosine is <= 1
     s = min(1.0, max(0.0, float(light.softness)))

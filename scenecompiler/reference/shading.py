@@ -106,7 +106,7 @@ import numpy as np
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
 from . import area
-from .factors import blinn_normalisation, energy_scaled, spot_factor, unit
+from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, unit
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .point_bins import PointBins
@@ -182,13 +182,14 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
 SELF_HIT_EPS = 10.0
 
 
-def _shadow_blocked(shapes, o1: np.ndarray, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
+def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
                     tmax2: np.ndarray, eps: float, max_tests: int) -> np.ndarray:
     """(K,) bool: the two-ray rule of the module docstring for shadow rays of any lights.
 
     The first ray from o1 = p + eps*N over t in (eps, tmax1], the second from o2 = p + eps*L over
     t in (t_min2, max(tmax2, t_min2)] with t_min2 = eps where the first is blocked, else
-    SELF_HIT_EPS*eps; the light is blocked where the second ray is.  Traced in the order that
+    SELF_HIT_EPS*eps; the light is blocked where the second ray is.  ``first_rays``: o1 (K, 3), or a
+    function of ray indices giving o1 there (made only where needed).  Traced in the order that
     needs fewest rays, with the same answer: the second ray's range for SELF_HIT_EPS*eps lies
     within its range for eps, and the tests' hit distances do not depend on the range (only
     which count), so a second ray clear over the wide range (eps) is clear whatever the first
@@ -198,13 +199,43 @@ def _shadow_blocked(shapes, o1: np.ndarray, o2: np.ndarray, dirs: np.ndarray, tm
     idx = np.flatnonzero(blocked)
     if idx.size == 0:
         return blocked
-    first = occluded(shapes, o1[idx], dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
+    o1 = first_rays(idx) if callable(first_rays) else first_rays[idx]
+    first = occluded(shapes, o1, dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
     clear = idx[~first]
     if clear.size:
         t_min2 = SELF_HIT_EPS * eps
         blocked[clear] = occluded(shapes, o2[clear], dirs[clear], t_min=t_min2,
                                   t_max=np.maximum(tmax2[clear], t_min2), max_tests=max_tests)
     return blocked
+
+
+#: a point whose cosine to a spot light's axis is this far below the cutoff's is outside the cone
+#: whatever the rounding (:func:`_spot_cone_points`; a cosine's rounding error is ~1e-16)
+_CONE_MARGIN = 1e-9
+
+
+def _spot_cone_points(light: Light, P: np.ndarray) -> Optional[np.ndarray]:
+    """The indices of the points where a spot light's factor may be non-zero (None: most or all).
+
+    spot = 0 where c = -L.A_s < cos(theta_c) (:func:`.factors.spot_factor`); here c is estimated as
+    -(v.A_s)/|v| (v = position - p) and a point is left out only where that lies _CONE_MARGIN below the
+    cutoff cosine, so the left-out points have spot = 0 there too; points within 2e-12 m of the light
+    (the d = 0 rule: L := N) are always kept.  The caller evaluates the light at the kept points only,
+    which gives the same values (per-point arithmetic) and adds the same exact 0 elsewhere."""
+    cos_c = spot_cutoff_cosine(light)
+    if cos_c is None:
+        return None
+    axis = unit(light.direction, "spot direction", light)
+    v = np.asarray(light.position, np.float64) - P
+    vv = _dot(v, v)
+    keep = -(v @ axis) >= (cos_c - _CONE_MARGIN) * np.sqrt(vv)
+    keep |= vv < (2.0 * D_ZERO) ** 2
+    idx = np.flatnonzero(keep)
+    if idx.size == 1 and P.shape[0] > 1:
+        # a second point along (any point may be evaluated): numpy's matmul of one row (spot_factor's
+        # L @ A_s) takes another path than of several and can differ in the last bit
+        idx = np.array(sorted((int(idx[0]), 1 if idx[0] == 0 else 0)), np.int64)
+    return None if idx.size > 0.5 * P.shape[0] else idx
 
 
 def _safe_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -505,89 +536,103 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     f_diffuse = np.broadcast_to(kd / math.pi, P.shape)
     ndotwo = _dot(N, wo) if specular else None
 
-    def accumulate(light: Light, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray, active: np.ndarray) -> None:
-        # Only where the light adds something (front, lit, unblocked, factor != 0: a spot light's cone is
-        # a small part of the points): elsewhere the product below is an exact 0 (f, C and factor are
-        # finite), and adding it changed nothing.
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
+    # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
+    PN = P + eps * N if scene.shapes else None
+
+    def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
+                   active: np.ndarray) -> None:
+        # ``pts``: the points the light's arrays are for (None: all).  Only where the light adds something
+        # (front, lit, unblocked, factor != 0): elsewhere the product below is an exact 0 (f, C and factor
+        # are finite), and adding it changed nothing.  Most points: the whole arrays, no gathers.
+        loc = np.flatnonzero(active)
+        if loc.size == 0:
             return
+        if pts is None and loc.size > 0.5 * active.size:
+            loc = g = slice(None)
+            w = cos_i * active
+        else:
+            g = loc if pts is None else pts[loc]
+            w = cos_i[loc]   # cos_i * active where active
         C = np.asarray(light.color, np.float64)
-        w = cos_i[idx]   # cos_i * active where active
-        fd = f_diffuse[idx]
+        fd = f_diffuse[g]
         f = fd
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
-            wi_a, wo_a = wi[idx], wo[idx]
-            base = 2.0 * w * ndotwo[idx] - _dot(wi_a, wo_a)
+            wi_a, wo_a = wi[loc], wo[g]
+            base = 2.0 * w * ndotwo[g] - _dot(wi_a, wo_a)
             if blinn_any:
                 H = wi_a + wo_a
                 hn = np.sqrt(_dot(H, H))
-                base = np.where(m.blinn[idx], np.where(hn > 0, _dot(N[idx], H) / np.where(hn > 0, hn, 1.0), 0.0),
+                base = np.where(m.blinn[g], np.where(hn > 0, _dot(N[g], H) / np.where(hn > 0, hn, 1.0), 0.0),
                                 base)
-            sf = ks[idx] * (norm[idx] * _powered(base, m.n[idx]))[:, None]
+            sf = ks[g] * (norm[g] * _powered(base, m.n[g]))[:, None]
             f = f + sf
-        fa = factor[idx]
-        Lo[idx] += _scale(fa, f * w[:, None] * C)
+        fa = factor[loc]
+        Lo[g] += _scale(fa, f * w[:, None] * C)
         if parts is not None:
             # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
-            parts["diffuse"][idx] += _scale(fa, fd * w[:, None] * C)
+            parts["diffuse"][g] += _scale(fa, fd * w[:, None] * C)
             if specular:
-                parts["specular"][idx] += _scale(fa, sf * w[:, None] * C)
+                parts["specular"][g] += _scale(fa, sf * w[:, None] * C)
 
     # The shadow rays of several lights are traced in one caster call (as in _classic: fewer, larger
     # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
-    pending: list = []   # (light, wi, factor, cos_i, active, rays or None)
+    pending: list = []   # (light, pts, wi, factor, cos_i, active, rays or None)
     pending_rays = 0
 
     def flush() -> None:
         nonlocal pending_rays
-        traced = [r for r in pending if r[5] is not None]
+        traced = [r for r in pending if r[6] is not None]
         if traced:
-            sel = [r[5][0] for r in traced]
-            o1 = np.concatenate([r[5][1] for r in traced])
-            o2 = np.concatenate([r[5][2] for r in traced])
-            dirs = np.concatenate([r[5][3] for r in traced])
-            tmax1 = np.concatenate([r[5][4] for r in traced])
-            tmax2 = np.concatenate([r[5][5] for r in traced])
-            blocked = _shadow_blocked(scene.shapes, o1, o2, dirs, tmax1, tmax2, eps, max_tests)
+            sel = [r[6][0] for r in traced]
+            ray_pts = np.concatenate([r[6][1] for r in traced])
+            o2 = np.concatenate([r[6][2] for r in traced])
+            dirs = np.concatenate([r[6][3] for r in traced])
+            dist = np.concatenate([r[6][4] for r in traced])
+            tmax1 = np.maximum(dist - eps, eps)
+            tmax2 = np.maximum(dist - 2.0 * eps, eps)
+            blocked = _shadow_blocked(scene.shapes, lambda i: PN[ray_pts[i]], o2, dirs, tmax1, tmax2, eps,
+                                      max_tests)
             if extra is not None:
                 # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
-                blocked |= extra(o1, dirs, eps, tmax1)
+                blocked |= extra(PN[ray_pts], dirs, eps, tmax1)
             k = 0
             for r, s in zip(traced, sel):
-                r[4][s] &= ~blocked[k:k + s.size]
+                r[5][s] &= ~blocked[k:k + s.size]
                 k += s.size
         for r in pending:
-            accumulate(*r[:5])
+            accumulate(*r[:6])
         pending.clear()
         pending_rays = 0
 
     for light in scene.lights:
         if light.area is not None or (light.kind == "directional" and light.angle > 0.0):
             continue  # an extended source: integrated by .area below
-        wi, d = _light_geometry(light, P, N)
+        pts = _spot_cone_points(light, P) if light.kind == "spot" else None
+        if pts is not None and pts.size == 0:
+            continue   # no point in the cone: the light adds an exact 0 everywhere
+        Pl, Nl, fr = (P, N, front) if pts is None else (P[pts], N[pts], front[pts])
+        wi, d = _light_geometry(light, Pl, Nl)
         if d is None:
-            factor = np.ones(P.shape[0])
+            factor = np.ones(Pl.shape[0])
         else:
             de = np.maximum(d, D_ZERO)  # the d = 0 rule's d_eff, as in classic inverse_square
             factor = 1.0 / (de * de)
         if light.kind == "spot":
             factor = _safe_mul(factor, spot_factor(light, wi))
-        cos_i = _dot(wi, N)
+        cos_i = _dot(wi, Nl)
         # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
-        active = front & (cos_i > 0) & (factor != 0)
+        active = fr & (cos_i > 0) & (factor != 0)
         traced = active if d is None else active & (d > 0)
         sel = np.flatnonzero(traced) if scene.shapes else np.zeros(0, np.int64)
         rays = None
         if sel.size:
-            # the first ray from p + eps*N, the second from p + eps*L (the module docstring's rule)
-            tmax1 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
-            tmax2 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - 2.0 * eps, eps)
-            rays = (sel, P[sel] + eps * N[sel], P[sel] + eps * wi[sel], wi[sel], tmax1, tmax2)
+            # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
+            gs = sel if pts is None else pts[sel]
+            rays = (sel, gs, Pl[sel] + eps * wi[sel], wi[sel], np.full(sel.size, np.inf) if d is None else d[sel])
             pending_rays += sel.size
-        pending.append((light, wi, factor, cos_i, active, rays))
-        if pending_rays >= _SHADOW_BATCH or len(pending) * P.shape[0] >= _PENDING_POINTS:
+        pending.append((light, pts, wi, factor, cos_i, active, rays))
+        if pending_rays >= _SHADOW_BATCH or sum(r[4].size for r in pending) >= _PENDING_POINTS:
             flush()
     flush()
     err = np.zeros_like(Lo)
