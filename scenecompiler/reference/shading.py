@@ -189,23 +189,26 @@ def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1:
     The first ray from o1 = p + eps*N over t in (eps, tmax1], the second from o2 = p + eps*L over
     t in (t_min2, max(tmax2, t_min2)] with t_min2 = eps where the first is blocked, else
     SELF_HIT_EPS*eps; the light is blocked where the second ray is.  ``first_rays``: o1 (K, 3), or a
-    function of ray indices giving o1 there (made only where needed).  Traced in the order that
-    needs fewest rays, with the same answer: the second ray's range for SELF_HIT_EPS*eps lies
-    within its range for eps, and the tests' hit distances do not depend on the range (only
-    which count), so a second ray clear over the wide range (eps) is clear whatever the first
-    says.  So the second ray is traced over the wide range first; the first ray only where that
-    is blocked; the second again over the narrow range only where the first is then clear."""
-    blocked = occluded(shapes, o2, dirs, t_min=eps, t_max=np.maximum(tmax2, eps), max_tests=max_tests)
-    idx = np.flatnonzero(blocked)
-    if idx.size == 0:
+    function of ray indices giving o1 there (made only where needed).
+
+    Traced in the order that needs fewest full rays, with the same answer.  The tests' hit distances
+    do not depend on the range (only which count), so a range's answer is the OR of its parts'.  With
+    e = SELF_HIT_EPS*eps, the narrow range (e, max(tmax2, e)] and the wide one (eps, max(tmax2, eps)]:
+    wide = narrow OR near, near = (eps, min(max(tmax2, eps), e)].  A ray blocked over the narrow range
+    is blocked whatever the first ray says; elsewhere the answer is first AND near.  So: the narrow
+    range for every ray; the near one (a segment of about 9 eps: the cull leaves almost nothing to
+    test) where that is clear; the first ray only where near is blocked."""
+    e = SELF_HIT_EPS * eps
+    blocked = occluded(shapes, o2, dirs, t_min=e, t_max=np.maximum(tmax2, e), max_tests=max_tests)
+    clear = np.flatnonzero(~blocked)
+    if clear.size == 0:
         return blocked
-    o1 = first_rays(idx) if callable(first_rays) else first_rays[idx]
-    first = occluded(shapes, o1, dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
-    clear = idx[~first]
-    if clear.size:
-        t_min2 = SELF_HIT_EPS * eps
-        blocked[clear] = occluded(shapes, o2[clear], dirs[clear], t_min=t_min2,
-                                  t_max=np.maximum(tmax2[clear], t_min2), max_tests=max_tests)
+    near = occluded(shapes, o2[clear], dirs[clear], t_min=eps,
+                    t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests)
+    idx = clear[near]
+    if idx.size:
+        o1 = first_rays(idx) if callable(first_rays) else first_rays[idx]
+        blocked[idx] = occluded(shapes, o1, dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
     return blocked
 
 
