@@ -427,8 +427,9 @@ class _SegmentBoxes:
         self.lo: list[np.ndarray] = []
         self.hi: list[np.ndarray] = []
         infinite = [not np.all(np.isfinite(t)) for t in (t_min, t_max)]
+        oT, dT = np.ascontiguousarray(o.T), np.ascontiguousarray(d.T)   # per axis contiguous: faster passes
         for a in range(3):
-            oa, da = o[:, a], d[:, a]
+            oa, da = oT[a], dT[a]
             ends = []
             for t, inf in zip((t_min, t_max), infinite):
                 with np.errstate(invalid="ignore", over="ignore"):
@@ -441,7 +442,7 @@ class _SegmentBoxes:
         # the largest |coordinate| of the origins and the segments' ends: max(-min, max) when all are
         # finite (the usual case: one reduction each), else over the finite ones
         with np.errstate(invalid="ignore"):
-            scale = max(float(-o.min()), float(o.max()), *(float(-x.min()) for x in self.lo),
+            scale = max(float(-oT.min()), float(oT.max()), *(float(-x.min()) for x in self.lo),
                         *(float(x.max()) for x in self.hi))
         if not np.isfinite(scale):
             scale = 0.0
