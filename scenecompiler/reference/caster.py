@@ -2,7 +2,9 @@
 
 No acceleration structure: every ray is tested against every shape
 (vectorised numpy); triangle meshes use the Moller-Trumbore test over all
-rays x all triangles in memory-bounded chunks.  That is exact and simple, and
+rays x all triangles in memory-bounded chunks.  :func:`occluded` (shadow
+rays) first culls by bounding boxes: a shape's exact test runs only on the
+rays whose segment's box meets the shape's (padded; the same answer).  That is exact and simple, and
 slow for big meshes, so :func:`intersect` refuses (``SceneError``) a call
 whose rays x triangles exceed ``max_tests`` (default
 :data:`DEFAULT_MAX_TESTS`).

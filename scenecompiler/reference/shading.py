@@ -26,6 +26,9 @@ Classic mode (docs/model.md §2)::
   float64 at d >= r, so it is evaluated only at the points within r of it
   (found through the points binned in a uniform grid); elsewhere it would add
   an exact 0, so the result is the same to the bit (``CLASSIC_CULLING``).
+- Many lights (physical): a spot light is evaluated only at the points its cone may reach (spot is
+  exactly 0 elsewhere: :func:`_spot_cone_points`), and the shadow rays of several lights are traced
+  in one caster call (:func:`_shadow_blocked`); the result is the same to the bit.
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
