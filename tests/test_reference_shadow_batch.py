@@ -10,8 +10,14 @@ import pytest
 
 from scenecompiler.bench.lights import lights_scene_usda
 from scenecompiler.model import Disk, Light, Rectangle, Sphere, TriangleMesh
-from scenecompiler.reference import intersect, occluded, shade, shade_points
-from scenecompiler.reference import caster, shading
+from scenecompiler.reference import (
+    caster,
+    intersect,
+    occluded,
+    shade,
+    shade_points,
+    shading,
+)
 from scenecompiler.usd import read_stage
 
 SHAPES = (
