@@ -2,7 +2,9 @@
 
 No acceleration structure: every ray is tested against every shape
 (vectorised numpy); triangle meshes use the Moller-Trumbore test over all
-rays x all triangles in memory-bounded chunks.  That is exact and simple, and
+rays x all triangles in memory-bounded chunks.  :func:`occluded` (shadow
+rays) first culls by bounding boxes: a shape's exact test runs only on the
+rays whose segment's box meets the shape's (padded; the same answer).  That is exact and simple, and
 slow for big meshes, so :func:`intersect` refuses (``SceneError``) a call
 whose rays x triangles exceed ``max_tests`` (default
 :data:`DEFAULT_MAX_TESTS`).
@@ -71,14 +73,16 @@ def _normalize(v: np.ndarray) -> np.ndarray:
         return v / n
 
 
-def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
-    """The sphere's hit distances t (K,), inf for a miss (shared by :func:`_sphere` and :func:`occluded`)."""
+def _sphere_roots(s: Sphere, o, d, dd=None):
+    """(t0, t1, disc): the two roots t0 <= t1 of the sphere's quadratic (NaN where the line misses:
+    disc < 0), shared by :func:`_sphere_t` and :func:`_sphere_hit`; ``dd``: d.d if known."""
     c = np.asarray(s.center, np.float64)
     r = float(s.radius)
     if not r > 0:
         raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
     oc = o - c
-    dd = np.einsum("ij,ij->i", d, d)
+    if dd is None:
+        dd = np.einsum("ij,ij->i", d, d)
     b = np.einsum("ij,ij->i", oc, d)
     b /= dd
     # Distance^2 from the centre to the ray's line, computed from the foot of
@@ -88,13 +92,33 @@ def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
     disc = np.einsum("ij,ij->i", foot, foot)
     np.subtract(r * r, disc, out=disc)
     disc /= dd
-    ok = disc >= 0
-    sq = np.sqrt(np.where(ok, disc, 0.0))
+    with np.errstate(invalid="ignore"):
+        sq = np.sqrt(disc)
     t0 = np.negative(b)
     t1 = t0 + sq
     t0 -= sq
+    return t0, t1, disc
+
+
+def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
+    """The sphere's hit distances t (K,), inf for a miss (the nearer root in (t_min, t_max], else the farther)."""
+    t0, t1, disc = _sphere_roots(s, o, d)
+    ok = disc >= 0
     t = np.where((t1 > t_min) & (t1 <= t_max) & ok, t1, np.inf)
     return np.where((t0 > t_min) & (t0 <= t_max) & ok, t0, t)
+
+
+def _sphere_hit(s: Sphere, o, d, t_min, t_max, dd=None) -> np.ndarray:
+    """(K,) bool: ``np.isfinite(_sphere_t(...))`` from the same roots (NaN roots fail the comparisons as
+    disc < 0 does; an overflowed root, inf, is not a hit there: t_max is capped at the largest float)."""
+    t0, t1, _ = _sphere_roots(s, o, d, dd)
+    hi = np.minimum(t_max, _FLOAT_MAX)
+    hit = (t0 > t_min) & (t0 <= hi)
+    hit |= (t1 > t_min) & (t1 <= hi)
+    return hit
+
+
+_FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
 def _sphere(s: Sphere, o, d, t_min, t_max):
@@ -306,6 +330,9 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     The same per-shape tests as :func:`intersect` (so the same answer), but
     any hit will do: no closest-hit bookkeeping, no hit points or normals
     (sphere), and rays already blocked are not tested against later shapes.
+    A cull first (:class:`_SegmentBoxes`): a shape's exact test runs only on the rays whose segment's
+    bounding box meets the shape's (both padded, :data:`CULL_PAD`), so many rays against a few shapes
+    (shadow rays) cost a few comparisons per ray and shape; the answer is the exact tests'.
     """
     o = np.ascontiguousarray(np.asarray(origins, np.float64).reshape(-1, 3))
     d = np.ascontiguousarray(np.asarray(directions, np.float64).reshape(-1, 3))
@@ -314,34 +341,127 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
     triangle_budget_check(shapes, k, max_tests)
     blocked = np.zeros(k, bool)
-    todo = np.arange(k)
+    if k == 0 or not shapes:
+        for s in shapes:
+            _shape_box(s)   # the same errors for a bad shape
+        return blocked
+    boxes = _SegmentBoxes(o, d, tmin, tmax)
+    dsq = None   # d.d, the same for every sphere
     for s in shapes:
-        if todo.size == 0:
-            break
-        if todo.size == k:
-            oo, dd, lo, hi = o, d, tmin, tmax
-        else:
-            oo, dd, lo, hi = o[todo], d[todo], tmin[todo], tmax[todo]
+        lo_s, hi_s, rel = _shape_box(s)
+        idx = boxes.candidates(lo_s, hi_s, rel, blocked)
+        if idx.size == 0:
+            continue
+        oo, dd, lo, hi = o[idx], d[idx], tmin[idx], tmax[idx]
         if isinstance(s, Sphere):
-            t = _sphere_t(s, oo, dd, lo, hi)
-        elif isinstance(s, Disk):
+            if dsq is None:
+                dsq = np.einsum("ij,ij->i", d, d)
+            blocked[idx[_sphere_hit(s, oo, dd, lo, hi, dsq[idx])]] = True
+            continue
+        if isinstance(s, Disk):
             t = _disk_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, Rectangle):
             t = _rect_t(s, oo, dd, lo, hi)[0]
-        elif isinstance(s, TriangleMesh):
+        else:  # TriangleMesh (_shape_box refused every other type)
             t = np.full(oo.shape[0], np.inf)
             near = _bbox_candidates(s, oo, dd, lo, hi)
             if near.all():
                 t = _mesh(s, oo, dd, lo, hi)[0]
             elif near.any():
                 t[near] = _mesh(s, oo[near], dd[near], lo[near], hi[near])[0]
-        else:
-            raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
-                             prim=getattr(s, "prim_path", None))
-        hit = np.isfinite(t)
-        blocked[todo[hit]] = True
-        todo = todo[~hit]
+        blocked[idx[np.isfinite(t)]] = True
     return blocked
+
+
+#: The cull's padding (:class:`_SegmentBoxes`), relative to the magnitudes involved: for spheres (a grazing
+#: hit's distance is the sqrt of a rounded discriminant: ~1e-8 relative), and for the flat shapes and meshes
+#: (as :func:`_bbox_candidates`: a disk's or rectangle's inside test is on the computed hit point itself).
+CULL_PAD = 1e-6
+CULL_PAD_FLAT = 1e-9
+
+
+def _shape_box(s: Shape) -> tuple[np.ndarray, np.ndarray, float]:
+    """(lo, hi, relative pad): a box holding the shape (sphere c +- r, disk c +- r, rectangle
+    c +- (|u| + |v|), mesh the points' bounds); raises the exact tests' SceneError for a bad shape."""
+    if isinstance(s, Sphere):
+        r = float(s.radius)
+        if not r > 0:
+            raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
+        c = np.asarray(s.center, np.float64)
+        return c - r, c + r, CULL_PAD
+    if isinstance(s, Disk):
+        if not (np.linalg.norm(np.asarray(s.normal, np.float64)) > 0 and s.radius > 0):
+            raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
+        c, r = np.asarray(s.center, np.float64), float(s.radius)
+        return c - r, c + r, CULL_PAD_FLAT
+    if isinstance(s, Rectangle):
+        u, v = np.asarray(s.u, np.float64), np.asarray(s.v, np.float64)
+        if not np.linalg.norm(np.cross(u, v)) > 0:
+            raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
+        c, e = np.asarray(s.center, np.float64), np.abs(u) + np.abs(v)
+        return c - e, c + e, CULL_PAD_FLAT
+    if isinstance(s, TriangleMesh):
+        if len(s.positions) == 0 or s.indices.shape[0] == 0:
+            return np.full(3, np.inf), np.full(3, -np.inf), 0.0   # nothing to hit: an empty box
+        if s.indices.min() < 0 or s.indices.max() >= s.positions.shape[0]:
+            raise SceneError(f"mesh face indices reach outside its {s.positions.shape[0]} points",
+                             prim=s.prim_path)
+        return (s.positions.min(axis=0).astype(np.float64), s.positions.max(axis=0).astype(np.float64),
+                CULL_PAD_FLAT)
+    raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
+                     prim=getattr(s, "prim_path", None))
+
+
+class _SegmentBoxes:
+    """Per ray, the bounding box of its segment o + t d, t in [t_min, t_max] (an infinite t gives an
+    infinite side, none where d's component is 0), per axis as contiguous (K,) arrays.
+
+    Why the cull never drops a ray the exact test would hit: a reported hit has t in (t_min, t_max],
+    so the exact point o + t d lies in the exact segment box; the computed box differs from it by a
+    few ulps of the largest finite |o|, |o + t d| of the batch (``scale``), and the exact point lies
+    within ~1e-8 (r + |o - c|) of a sphere (a grazing hit's sqrt of a rounded discriminant), within a
+    few ulps of a disk or rectangle (their inside test is on the computed point).  The boxes are compared
+    padded by CULL_PAD (1e-6, spheres) or CULL_PAD_FLAT (1e-9: flat shapes, and meshes, whose grazing hits
+    the slab test :func:`_bbox_candidates` bounds the same way) x (the shape's largest |coordinate| +
+    scale).  Rays with a NaN never hit (the exact tests' comparisons fail too) and are dropped."""
+
+    def __init__(self, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray) -> None:
+        self.lo: list[np.ndarray] = []
+        self.hi: list[np.ndarray] = []
+        infinite = [not np.all(np.isfinite(t)) for t in (t_min, t_max)]
+        oT, dT = np.ascontiguousarray(o.T), np.ascontiguousarray(d.T)   # per axis contiguous: faster passes
+        for a in range(3):
+            oa, da = oT[a], dT[a]
+            ends = []
+            for t, inf in zip((t_min, t_max), infinite):
+                with np.errstate(invalid="ignore", over="ignore"):
+                    p = oa + t * da
+                if inf:
+                    p = np.where(da == 0, oa, p)   # inf * 0: the coordinate stays o's
+                ends.append(p)
+            self.lo.append(np.minimum(ends[0], ends[1]))
+            self.hi.append(np.maximum(ends[0], ends[1]))
+        # the largest |coordinate| of the origins and the segments' ends: max(-min, max) when all are
+        # finite (the usual case: one reduction each), else over the finite ones
+        with np.errstate(invalid="ignore"):
+            scale = max(float(-oT.min()), float(oT.max()), *(float(-x.min()) for x in self.lo),
+                        *(float(x.max()) for x in self.hi))
+        if not np.isfinite(scale):
+            scale = 0.0
+            for x in (o, *self.lo, *self.hi):
+                scale = max(scale, float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x))))
+        self.scale = scale
+
+    def candidates(self, lo_s: np.ndarray, hi_s: np.ndarray, rel: float, blocked: np.ndarray) -> np.ndarray:
+        """Indices of the rays not yet ``blocked`` whose box meets [lo_s, hi_s] (padded by ``rel`` x scale)."""
+        if not np.all(lo_s <= hi_s):
+            return np.zeros(0, np.int64)
+        pad = rel * (float(np.max(np.abs(np.concatenate([lo_s, hi_s])))) + self.scale)
+        m = ~blocked
+        for a in range(3):
+            m &= self.lo[a] <= hi_s[a] + pad
+            m &= self.hi[a] >= lo_s[a] - pad
+        return np.flatnonzero(m)
 
 
 def _bbox_candidates(s: TriangleMesh, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray
