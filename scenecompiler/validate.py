@@ -111,17 +111,23 @@ for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "inte
     setattr(ValidationResult, _name, _record_field(_name))
 
 
-def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool = False):
+def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool = False,
+                   rendered: Optional[RenderResult] = None):
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp).
 
     ``live``: a :class:`scenecompiler.mitsuba.live.LiveScene` holding this scene's classic build
-    (frames): its loaded scene is rendered with the ``aov`` integrator instead of loading another.
+    (frames), or ``rendered``: the classic render of this scene (``render_scene``, which keeps its
+    build and loaded scene): that loaded scene is rendered with the ``aov`` integrator instead of
+    loading another (the same sensor and shapes; the ``aov`` integrator replaces the scene's own, so a
+    ``terms`` build serves too).  Loading is what grows with the light count (N Python emitters).
     Returns (image, seconds, parts): parts the per-term images (``terms``, docs/model.md §9) or None."""
     import mitsuba as mi
     t0 = time.perf_counter()
     opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=mscene_opts.seed)
     if live is not None and live.opts == opts:
         built, ms = live.built, live.mscene
+    elif rendered is not None and rendered.mscene is not None and replace(mscene_opts, terms=False) == opts:
+        built, ms = rendered.built, rendered.mscene
     else:
         built = build_scene(scene, opts)
         ms = load_built(built)
@@ -196,7 +202,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 
     refs: dict[str, np.ndarray] = {}
     if spp == 1:
-        ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms)
+        ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms, rendered=res)
         timings["reference_aov"] = dt
         refs["aov"] = ref_aov
     if options.analytic:

@@ -82,3 +82,27 @@ def test_every_result_field_is_json(variant):
 def test_bad_tolerance_is_exit_2(capsys):
     assert cli.main(["validate", DEFAULT, "--tol", "-1"]) == 2
     assert "--tol" in capsys.readouterr().err
+
+
+def test_classic_validation_loads_the_scene_once(variant, monkeypatch):
+    """The AOV reference renders the loaded scene of the classic render (loading N emitters is what grows
+    with the light count): one load per validation, and the same reference as from a scene of its own."""
+    from scenecompiler import validate as v
+    from scenecompiler.mitsuba import render
+    from scenecompiler.mitsuba.build import BuildOptions
+    from scenecompiler.usd import read_stage
+    loads = []
+    real = render.load_built
+    monkeypatch.setattr(render, "load_built", lambda b: loads.append(b) or real(b))
+    monkeypatch.setattr(v, "load_built", lambda b: loads.append(b) or real(b))
+    r = validate_scene(DEFAULT, SMALL)
+    assert r.passed and len(loads) == 1
+    scene = read_stage(DEFAULT, width=64, height=48)
+    opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0)
+    rendered = render.render_scene(scene, opts)
+    assert rendered.mscene is not None and len(loads) == 2
+    shared, _, _ = v._aov_reference(scene, opts, "classic", rendered=rendered)
+    assert len(loads) == 2
+    own, _, _ = v._aov_reference(scene, opts, "classic")
+    assert len(loads) == 3
+    assert np.array_equal(shared, own) and np.array_equal(shared, r.reference)

@@ -17,14 +17,14 @@ import os
 import re
 import time
 from dataclasses import dataclass, field
-from typing import Mapping, Optional
+from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from ..errors import SceneError, output_error
 from ..fsutil import write_atomically
 from ..model import Scene
-from .build import BuildOptions, load_scene
+from .build import BuildOptions, BuiltScene, build_scene, load_built
 
 
 #: ``render``'s samples per pixel when ``--spp`` is not given: pixel centres in classic mode; a jittered
@@ -49,6 +49,11 @@ class RenderResult:
     spp: int = 1
     compile_seconds: float = 0.0
     render_seconds: float = 0.0
+    # The build and the loaded ``mi.Scene`` that rendered it (``render_scene``), so that a caller can
+    # render the same scene again with another integrator (validate's aov reference) without loading
+    # N emitters a second time; not part of the result's value.
+    built: Optional[BuiltScene] = field(default=None, repr=False, compare=False)
+    mscene: Any = field(default=None, repr=False, compare=False)
 
 
 def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: bool = False) -> RenderResult:
@@ -56,7 +61,7 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
     import drjit as dr
     import mitsuba as mi
     t0 = time.perf_counter()
-    mscene = load_checked(scene, opts)
+    built, mscene = load_checked_built(scene, opts)
     t1 = time.perf_counter()
     integrator = opts.integrator or ("phong_local" if opts.mode == "classic" else "path")
     if integrator == "phong_local" and len(mscene.shapes()) == 0:
@@ -85,7 +90,8 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
             groups.setdefault(n.split(".")[0], []).append(i)
         aovs = {g: extra[..., idx] for g, idx in groups.items()}
     return RenderResult(image=np.ascontiguousarray(rgb), aovs=aovs, variant=mi.variant(),
-                        integrator=integrator, spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
+                        integrator=integrator, spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2,
+                        built=built, mscene=mscene)
 
 
 #: Dr.Jit indexes its arrays with 32-bit integers: a wavefront of samples (width*height*spp) and the
@@ -150,9 +156,15 @@ _MI_REASON = re.compile(r"^(?:\[[^\]]*\]\s*)?(?:At dictionary node [^:]*:\s*)?(?
 def load_checked(scene: Scene, opts: BuildOptions):
     """:func:`check_render_size`, then ``load_scene``; an integrator the user named that Mitsuba cannot
     build here (``aov`` without channels, ``stokes`` outside polarized variants) is a SceneError."""
+    return load_checked_built(scene, opts)[1]
+
+
+def load_checked_built(scene: Scene, opts: BuildOptions) -> tuple[BuiltScene, Any]:
+    """:func:`load_checked`, returning the :class:`BuiltScene` with the loaded ``mi.Scene``."""
     check_render_size(scene, opts)
     try:
-        return load_scene(scene, opts)
+        built = build_scene(scene, opts)
+        return built, load_built(built)
     except RuntimeError as e:
         text = " ".join(str(e).split())
         if opts.integrator and 'node "integrator"' in text:
