@@ -51,3 +51,29 @@ def test_reference_matches_phong_local_with_many_lights(many_lights_scene):
     res = validate_scene(many_lights_scene, ValidateOptions(mode="classic"))
     assert res.passed, res.metrics[res.primary]
     assert res.metrics["aov"]["max_scaled_error"] < 1e-4
+
+
+@pytest.mark.parametrize("batch", [1, 64, 1 << 22])
+def test_within_each_is_brute_force_within_r(monkeypatch, batch):
+    """PointBins.within_each (all lights in a few numpy passes, candidates in batches) gives each light
+    exactly the points at float64 distance < r, ascending (brute force over every point), as within()."""
+    from scenecompiler.reference import point_bins
+    monkeypatch.setattr(point_bins, "CANDIDATE_BATCH", batch)
+    rng = np.random.default_rng(7)
+    for trial in range(12):
+        P = rng.normal(size=(int(rng.integers(65, 2500)), 3)) * rng.uniform(0.2, 8.0, 3)
+        if trial % 3 == 0:
+            P[:, 1] = 0.0  # a flat floor: one row of cells
+        C = rng.normal(size=(40, 3)) * 5.0
+        R = rng.uniform(0.0, 3.0, 40) ** 2
+        R[::9] = 0.0  # no points (the caller reports r <= 0 before asking)
+        bins = point_bins.PointBins(P, float(np.median(R)))
+        got = list(bins.within_each(C, R))
+        assert len(got) == len(C)
+        for c, r, idx in zip(C, R, got):
+            v = P - c
+            expect = np.nonzero(np.sqrt(np.einsum("ij,ij->i", v, v)) < r)[0]
+            assert np.array_equal(idx, expect)
+            if r > 0:
+                assert np.array_equal(idx, bins.within(c, r))
+        assert sum(i.size for i in got) > 0

@@ -4,12 +4,22 @@ The float64 reference evaluates a linear, quadratic or smooth light (exactly 0 a
 docs/model.md §2) only at the points within r of it; this finds them: the points are sorted by
 their grid cell, and the cells of the light's bounding box are searched row by row (one binary
 search per row of cells), then the exact float64 distance decides.  Numpy only.
+
+:meth:`PointBins.within_each` does the same for many lights in a few numpy passes (the per-light
+Python overhead is what grows with the light count): the same cells, rows, candidates and float64
+distances, so every light gets exactly the indices :meth:`PointBins.within` gives it.
 """
 from __future__ import annotations
 
+from typing import Iterator
+
 import numpy as np
 
-__all__ = ["PointBins"]
+__all__ = ["PointBins", "CANDIDATE_BATCH"]
+
+#: :meth:`PointBins.within_each` materialises the candidates of this many (point, light) pairs at most
+#: at once (about 100 MB of temporaries), so memory stays bounded whatever the lights' radii.
+CANDIDATE_BATCH = 1 << 22
 
 
 class PointBins:
@@ -44,3 +54,69 @@ class PointBins:
         v = self.P[cand] - c
         keep = np.sqrt(np.einsum("ij,ij->i", v, v)) < r
         return np.sort(cand[keep])
+
+    def within_each(self, C: np.ndarray, R: np.ndarray) -> Iterator[np.ndarray]:
+        """For light k (centre ``C[k]``, radius ``R[k]``), in order: :meth:`within` ``(C[k], R[k])``.
+
+        Vectorised over the lights: each light's cell box (the same floor / clip as :meth:`within`),
+        its rows of cells as (light, y, z) triples, one ``searchsorted`` for all rows, the candidates
+        of a batch of lights (at most :data:`CANDIDATE_BATCH` pairs, a single light may exceed it)
+        gathered and their float64 distances taken at once; a light whose radius is not > 0 or not
+        finite gets no points (the caller reports an invalid radius before asking).
+        """
+        C = np.asarray(C, np.float64).reshape(-1, 3)
+        R = np.asarray(R, np.float64).reshape(-1)
+        n = C.shape[0]
+        if n == 0:
+            return
+        ok = (R > 0) & np.isfinite(R) & np.all(np.isfinite(C), axis=1)
+        Rc = np.where(ok, R, 0.0)[:, None]
+        Cc = np.where(ok[:, None], C, self.lo)
+        a = np.floor((Cc - Rc - self.lo) / self.cell)
+        b = np.floor((Cc + Rc - self.lo) / self.cell)
+        a = np.clip(a, 0, self.dims - 1).astype(np.int64)
+        b = np.clip(b, -1, self.dims - 1).astype(np.int64)
+        ok &= ~(np.any(b < a, axis=1) | np.any(Cc + Rc < self.lo, axis=1)
+                | np.any(Cc - Rc > self.lo + self.dims * self.cell, axis=1))
+        ny = np.where(ok, b[:, 1] - a[:, 1] + 1, 0)
+        nz = np.where(ok, b[:, 2] - a[:, 2] + 1, 0)
+        nrows = ny * nz
+        # every row of every light: (light, iy, iz) in within()'s meshgrid order
+        row_light = np.repeat(np.arange(n), nrows)
+        k = np.arange(row_light.size) - np.repeat(np.cumsum(nrows) - nrows, nrows)
+        nz_r = nz[row_light]
+        iy = a[row_light, 1] + k // np.maximum(nz_r, 1)
+        iz = a[row_light, 2] + k % np.maximum(nz_r, 1)
+        row = self.dims[0] * (iy + self.dims[1] * iz)
+        s0 = np.searchsorted(self.keys, row + a[row_light, 0], side="left")
+        s1 = np.searchsorted(self.keys, row + b[row_light, 0], side="right")
+        length = np.maximum(s1 - s0, 0)
+        per_light = np.bincount(row_light, weights=length, minlength=n).astype(np.int64)
+        row_end = np.cumsum(nrows)
+        empty = np.zeros(0, np.int64)
+        first = 0
+        while first < n:
+            # a batch of consecutive lights whose candidates fit CANDIDATE_BATCH (at least one light)
+            total = np.cumsum(per_light[first:])
+            last = first + max(1, int(np.searchsorted(total, CANDIDATE_BATCH, side="right")))
+            r0, r1 = (row_end[first - 1] if first else 0), row_end[last - 1]
+            ln = length[r0:r1]
+            count = int(ln.sum())
+            if count == 0:
+                for _ in range(first, last):
+                    yield empty
+                first = last
+                continue
+            start = np.repeat(s0[r0:r1] - (np.cumsum(ln) - ln), ln)
+            cand = self.order[start + np.arange(count)]
+            owner = np.repeat(row_light[r0:r1], ln)
+            v = self.P[cand] - C[owner]
+            keep = np.sqrt(np.einsum("ij,ij->i", v, v)) < R[owner]
+            cand, owner = cand[keep], owner[keep]
+            # within() returns each light's indices ascending: sort by (light, index)
+            o = np.lexsort((cand, owner))
+            cand, owner = cand[o], owner[o]
+            bounds = np.searchsorted(owner, np.arange(first, last + 1))
+            for j in range(last - first):
+                yield cand[bounds[j]:bounds[j + 1]] if bounds[j + 1] > bounds[j] else empty
+            first = last

@@ -370,9 +370,12 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
     # is evaluated only at the points within r of it (adding an exact 0 elsewhere changes nothing).
     bounded = [l for l in scene.lights if l.kind != "directional" and l.attenuation in _BOUNDED]
     bounded_ids = {id(l) for l in bounded}
-    bins = None
+    bins = near = None
     if CLASSIC_CULLING and bounded and P.shape[0] > 64:
         bins = PointBins(P, float(np.median([float(l.radius) for l in bounded])))
+        # the points within r of each bounded light, in the loop's order, found for many lights at once
+        near = bins.within_each(np.array([l.position for l in bounded], np.float64).reshape(-1, 3),
+                                np.array([float(l.radius) for l in bounded], np.float64))
     everything = np.arange(P.shape[0])
 
     def accumulate(light, idx, L, d, factor, ndotl, lit) -> None:
@@ -447,7 +450,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
         if bins is not None and id(light) in bounded_ids:
             if not float(light.radius) > 0:
                 attenuation(light, np.zeros(1))   # the radius error, as without culling
-            idx = bins.within(np.asarray(light.position, np.float64), float(light.radius))
+            idx = next(near)
             if idx.size == 0:
                 continue
         full = idx is everything
