@@ -34,6 +34,7 @@ import difflib
 import functools
 from typing import Optional
 
+import numpy as np
 from pxr import Sdf, Sdr, Usd, UsdShade
 
 from .lights import LIGHT_TYPES
@@ -53,6 +54,7 @@ _NUMBERS = {"float", "double", "pxr_half::half", "int", "unsigned int", "long", 
             "bool"}
 
 
+@functools.lru_cache(maxsize=None)
 def _family(type_name: str) -> str:
     """The value family of an Sdf type name: its C++ value type with the precision dropped
     (float/double/half/ints and bool: 'number'; GfVec3f/d/h in every role: 'GfVec3'; token and
@@ -189,22 +191,54 @@ def _number(v) -> Optional[float]:
         return None
 
 
+#: the light attributes :func:`_check_light_range` judges (the others' values are not read here)
+_RANGED = ("intensity", "color", "shaping:cone:angle", "shaping:cone:softness", "phong:ambientColor",
+           "phong:diffuseColor", "phong:specularColor")
+
+
+def _schema_attribute(defn: Usd.PrimDefinition, key: tuple, name: str, cache: dict) -> tuple[bool, object]:
+    """(the prim definition defines ``name``, its fallback value or None), memoised per ``key`` (type and
+    applied schemas: the prim definition is the same for every prim with both)."""
+    k = key + (name,)
+    hit = cache.get(k)
+    if hit is None:
+        defined = bool(defn.GetAttributeDefinition(name))
+        hit = cache[k] = (defined, defn.GetAttributeFallbackValue(name) if defined else None)
+    return hit
+
+
 def _check_light(chk: Checker, prim: Usd.Prim, type_name: str) -> None:
     known = light_attribute_types(type_name)
     defn = prim.GetPrimDefinition()
+    key = ("light schema", type_name, tuple(prim.GetAppliedSchemas()))
+    cache = chk.ctx.cache
     for attr in prim.GetAuthoredAttributes():
         name = attr.GetName()
         if name.startswith(_SKIP_PREFIXES) or name in ("xformOpOrder",):
             continue
-        if name not in known and not defn.GetAttributeDefinition(name):
+        defined, fb = _schema_attribute(defn, key, name, cache)
+        if name not in known and not defined:
             chk.unknown(prim, attr, known, f"{type_name} (UsdLux or phong:*)")
             continue
         if name not in known:  # an applied API's own attribute (another renderer's schema): not ours
             continue
-        fb = defn.GetAttributeFallbackValue(name) if defn.GetAttributeDefinition(name) else None
         if not chk.typed(prim, attr, known[name], fb):
             continue
-        _check_light_range(chk, prim, name, _value(chk.ctx, attr))
+        base = name[len("inputs:"):] if name.startswith("inputs:") else name
+        if base in _RANGED:
+            _check_light_range(chk, prim, name, _value(chk.ctx, attr))
+
+
+def _components(v) -> Optional[tuple[float, ...]]:
+    """The components of a vector value (a Gf vector, a tuple) as floats, else None; read through numpy
+    (indexing a Gf vector from Python element by element is slow)."""
+    if v is None or isinstance(v, (str, bytes)):
+        return None
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return tuple(a.tolist()) if a.ndim == 1 and a.size else None
 
 
 def _check_light_range(chk: Checker, prim: Usd.Prim, name: str, v) -> None:
@@ -214,11 +248,9 @@ def _check_light_range(chk: Checker, prim: Usd.Prim, name: str, v) -> None:
         if x is not None and x < 0:
             chk.report(prim, name, f"negative intensity {x:g}: the light subtracts light (renders dark)")
     elif base == "color" or name in ("phong:ambientColor", "phong:diffuseColor", "phong:specularColor"):
-        try:
-            if v is not None and min(float(c) for c in v) < 0:
-                chk.report(prim, name, f"negative colour component in {tuple(float(c) for c in v)}")
-        except (TypeError, ValueError):
-            pass
+        c = _components(v)
+        if c is not None and min(c) < 0:
+            chk.report(prim, name, f"negative colour component in {c}")
     elif base == "shaping:cone:angle":
         x = _number(v)
         if x is not None and x > 180.0:

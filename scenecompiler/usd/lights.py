@@ -118,6 +118,8 @@ def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
 
 
 def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
+    if not ctx.has_opinion(prim, name):
+        return None
     a = prim.GetAttribute(name)
     if not a or not a.HasAuthoredValue():
         return None
@@ -151,7 +153,7 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
         if r <= 0.0:
             r = 1.0  # unused by this mode
     kw["radius"] = r * ctx.mpu
-    ga = prim.GetAttribute("phong:glAttenuation")
+    ga = prim.GetAttribute("phong:glAttenuation") if ctx.has_opinion(prim, "phong:glAttenuation") else None
     if ga and ga.HasAuthoredValue():
         k = np.array(ctx.get(prim, ga), dtype=np.float64).reshape(-1)
         if k.size != 3:

@@ -314,6 +314,8 @@ class ReadContext:
     def __post_init__(self) -> None:
         self.xf_cache = UsdGeom.XformCache(self.time)
         self._seen: set[Ignored] = set()
+        self._names_prim: Any = None
+        self._names: frozenset[str] = frozenset()
         self._unit = np.diag([self.mpu, self.mpu, self.mpu, 1.0])
 
     # -- errors and notes -------------------------------------------------
@@ -379,7 +381,7 @@ class ReadContext:
             attr = prim.GetAttribute(attr)
         t = self.time if time is None else time
         use = attr
-        if legacy is not None and (not attr or not attr.HasAuthoredValue()):
+        if legacy is not None and (not attr or not attr.HasAuthoredValue()) and self.has_opinion(prim, legacy):
             old = prim.GetAttribute(legacy)
             if old and old.HasAuthoredValue():
                 use = old
@@ -389,6 +391,13 @@ class ReadContext:
             value = use.Get(t)
         except Tf.ErrorException as e:  # pragma: no cover - malformed value types
             raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
+        if isinstance(value, _VEC_F):
+            # float32/half vectors (colours): read through numpy, not element by element (indexing a
+            # Gf vector from Python costs ~8 us per element: most of a light's read time)
+            out = tuple(_shortest32(x) for x in np.asarray(value, dtype=np.float32).tolist())
+            if not all(map(math.isfinite, out)):
+                raise self.error("value contains NaN or Inf", prim, use.GetName())
+            return out
         if isinstance(value, (str, Sdf.Path, Sdf.AssetPath)) and str(use.GetTypeName()) not in _TEXT_TYPES:
             # a schema attribute authored with a text or path value (checks.py replaces it where it can edit
             # the stage; instance proxies and non-light prims it does not): one line, not a crash in the reader
@@ -398,12 +407,23 @@ class ReadContext:
         self.check_finite(value, prim, use.GetName())
         return widen(value, use)
 
+    def has_opinion(self, prim: Usd.Prim, name: str) -> bool:
+        """Whether some layer authors an opinion on property ``name`` of ``prim`` (a value, a block, a
+        connection): a cheap pre-filter before ``GetAttribute(name).HasAuthoredValue()``, which still
+        decides.  The prim's authored names are fetched once for consecutive questions about one prim
+        (the readers ask a light about a dozen names, most of them absent: legacy names, optional
+        phong:* colours), not once per name."""
+        if prim is not self._names_prim:
+            self._names_prim = prim  # held, so the identity test cannot match a new object at a reused id
+            self._names = frozenset(prim.GetAuthoredPropertyNames())
+        return name in self._names
+
     def authored(self, prim: Usd.Prim, attr: Any, *, legacy: Optional[str] = None) -> bool:
         if isinstance(attr, str):
             attr = prim.GetAttribute(attr)
         if attr and attr.HasAuthoredValue():
             return True
-        if legacy is not None:
+        if legacy is not None and self.has_opinion(prim, legacy):
             old = prim.GetAttribute(legacy)
             return bool(old) and old.HasAuthoredValue()
         return False
@@ -428,9 +448,25 @@ _TEXT_TYPES = ("string", "token", "asset", "")
 _VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
 
 
+_SHORTEST: dict[float, float] = {}
+
+
 def _shortest(x: float) -> float:
     """The float64 nearest to the shortest decimal that round-trips the float32 ``x`` (0.2f -> 0.2)."""
     return float(str(np.float32(x)))
+
+
+def _shortest32(x: float) -> float:
+    """:func:`_shortest` of a value that is already a float32 (a Python float holding one), memoised:
+    thousands of lights repeat the same few values (intensity 1, a radius, a cone angle)."""
+    if x == 0.0 or x != x:
+        return _shortest(x)  # -0.0 and 0.0 are one dict key, NaN none: not memoised
+    y = _SHORTEST.get(x)
+    if y is None:
+        if len(_SHORTEST) > 1 << 16:
+            _SHORTEST.clear()
+        y = _SHORTEST[x] = _shortest(x)
+    return y
 
 
 def widen(value: Any, attr: Optional[Usd.Attribute] = None) -> Any:
@@ -439,9 +475,9 @@ def widen(value: Any, attr: Optional[Usd.Attribute] = None) -> Any:
     Arrays (points, normals) are left alone: they go through numpy as they are.
     """
     if isinstance(value, _VEC_F):
-        return tuple(_shortest(v) for v in value)
+        return tuple(_shortest32(v) for v in np.asarray(value, dtype=np.float32).tolist())
     if isinstance(value, float) and attr is not None and attr.GetTypeName().type == _FLOAT_T:
-        return _shortest(value)
+        return _shortest32(value)
     return value
 
 
