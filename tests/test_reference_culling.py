@@ -77,3 +77,49 @@ def test_within_each_is_brute_force_within_r(monkeypatch, batch):
             if r > 0:
                 assert np.array_equal(idx, bins.within(c, r))
         assert sum(i.size for i in got) > 0
+
+
+def _varied(scene):
+    """The many-lights scene with every kind of light parameter the batched path groups by: linear /
+    quadratic / smooth radii, ambient, diffuse and specular colours, cones (180: none, no softness,
+    exponent 0), unbounded lights breaking the runs, a directional light, a light at a shading point
+    (d = 0), and Phong and Blinn materials with different exponents."""
+    from dataclasses import replace
+
+    from scenecompiler.model import Light
+    lights = []
+    for k, l in enumerate(scene.lights):
+        kw = [{}, dict(attenuation="linear", radius=1.5), dict(attenuation="quadratic", radius=3.0, ambient=(0.05, 0.02, 0.0)),
+              dict(diffuse=(0.3, 0.6, 0.1), specular=(1.0, 0.2, 0.2)), dict(cutoff_angle=180.0) if l.kind == "spot" else {},
+              dict(attenuation="none", color=(0.01, 0.01, 0.01)), dict(spot_exponent=0.0, softness=0.0, cutoff_angle=25.0)
+              if l.kind == "spot" else dict(radius=0.7), dict(attenuation="inverse_square", color=(0.02, 0.02, 0.02))][k % 8]
+        lights.append(replace(l, **kw))
+    lights.append(Light("/Sun", "directional", color=(0.05, 0.05, 0.05), direction=(0.0, -0.8, 0.6)))
+    lights.append(replace(scene.lights[0], prim_path="/AtPoint", position=(0.25, 0.0, 0.25)))
+    shapes = [replace(s, material=replace(s.material, ks=(0.4, 0.4, 0.4), exponent=12.0 + i, lobe="blinn"))
+              if i % 2 else s for i, s in enumerate(scene.shapes)]
+    return replace(scene, lights=tuple(lights), shapes=tuple(shapes))
+
+
+@pytest.mark.parametrize("shadows", [False, True])
+def test_batched_light_runs_are_bitwise_every_light_everywhere(many_lights_scene, monkeypatch, shadows):
+    """Runs of culled lights evaluated together (shading.CLASSIC_BATCH) give bitwise the image of the plain
+    loop over every light at every point (no culling, no batches), terms included."""
+    from dataclasses import replace
+    scene = _varied(read_stage(many_lights_scene))
+    scene = replace(scene, light_model=replace(scene.light_model, shadows=shadows, ambient=(0.02, 0.02, 0.02)))
+    rng = np.random.default_rng(3)
+    P = np.column_stack([rng.uniform(-4, 4, 4000), np.zeros(4000), rng.uniform(-4, 4, 4000)])
+    P[0] = (0.25, 0.0, 0.25)  # the /AtPoint light's position: d = 0
+    N = np.tile([0.0, 1.0, 0.0], (4000, 1))
+    mats = rng.integers(0, len(scene.materials), 4000)
+    monkeypatch.setattr(shading, "_PAIR_BATCH", 500)  # several batches per run
+    batched = shade_points(scene, P, N, material_ids=mats, mode="classic", terms=True)
+    image = reference_image(scene, spp=1, mode="classic")
+    monkeypatch.setattr(shading, "CLASSIC_CULLING", False)
+    every = shade_points(scene, P, N, material_ids=mats, mode="classic", terms=True)
+    every_image = reference_image(scene, spp=1, mode="classic")
+    assert every["total"].max() > 0.2 and np.count_nonzero(every["specular"]) > 100
+    for k in every:
+        assert np.array_equal(batched[k].view(np.uint64), every[k].view(np.uint64)), k
+    assert np.array_equal(image.view(np.uint64), every_image.view(np.uint64))

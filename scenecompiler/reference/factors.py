@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import SceneError
 from ..model import Light
 
-__all__ = ["spot_factor", "blinn_normalisation", "energy_scaled", "unit", "smoothstep"]
+__all__ = ["spot_factor", "spot_of_cosine", "blinn_normalisation", "energy_scaled", "unit", "smoothstep"]
 
 
 def unit(v, what: str, light: Light) -> np.ndarray:
@@ -39,7 +39,14 @@ def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
     if light.kind != "spot" or light.cutoff_angle >= 180.0:
         return np.ones(k)
     axis = unit(light.direction, "spot direction", light)
-    c = -(L @ axis)
+    return spot_of_cosine(light, -(L @ axis))
+
+
+def spot_of_cosine(light: Light, c: np.ndarray) -> np.ndarray:
+    """:func:`spot_factor` from c = -L.A_s (K,): only the light's cone, exponent and softness are read,
+    so lights that share them can be evaluated in one call (elementwise: the same values)."""
+    if light.kind != "spot" or light.cutoff_angle >= 180.0:
+        return np.ones(np.shape(c)[0])
     theta_c = math.radians(float(light.cutoff_angle))
     # hard case: the view exactly at the cutoff cosine is lit (addendum); cos(radians(90)) = 6e-17 in
     # float64 would put c = 0 outside, so exact angles get exact cosines (cos 90 = 0, cos 60 = 0.5)

@@ -106,7 +106,7 @@ import numpy as np
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene
 from . import area
-from .factors import blinn_normalisation, energy_scaled, spot_factor, unit
+from .factors import blinn_normalisation, energy_scaled, spot_factor, spot_of_cosine, unit
 from .camera import eye_vectors, view_vectors
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .point_bins import PointBins
@@ -332,6 +332,11 @@ def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 #: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
 CLASSIC_CULLING = True
+#: Classic mode evaluates runs of consecutive culled point/spot lights together (``batch`` in
+#: :func:`_classic`: bitwise the per-light result); False: light by light.
+CLASSIC_BATCH = True
+#: (light, point) pairs evaluated per batch at most (bounded memory: about 40 doubles per pair).
+_PAIR_BATCH = 1 << 18
 #: Attenuation modes that are exactly 0 in float64 for d >= r (d/r >= 1 and d*d/(r*r) >= 1 by monotonic rounding).
 _BOUNDED = ("linear", "quadratic", "smooth")
 
@@ -445,6 +450,101 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
         pending.clear()
         pending_rays = 0
 
+    def batch(run: list) -> None:
+        """Consecutive culled point/spot lights ``run`` [(light, idx)], evaluated together: every
+        (light, point) pair in one set of numpy passes, with the per-light code's operations (the same
+        elementwise expressions and row-wise dot products; a spot's cosine -L.A_s by the same matmul
+        per light; attenuation and cone per group of lights sharing their parameters), and the sums
+        accumulated with ``np.add.at`` in pair order, i.e. light by light in scene order at every point:
+        bitwise the per-light loop's result, without its per-light numpy overhead."""
+        lights_ = [l for l, _ in run]
+        counts = np.array([i.size for _, i in run], np.int64)
+        starts = np.cumsum(counts) - counts
+        pi = np.concatenate([i for _, i in run])
+        li = np.repeat(np.arange(len(run)), counts)
+        Pi, Ni = P[pi], N[pi]
+        v = np.array([l.position for l in lights_], np.float64)[li] - Pi
+        d = np.sqrt(np.einsum("ij,ij->i", v, v))
+        zero = d < D_ZERO  # the d = 0 rule of _light_geometry
+        if zero.any():
+            L = np.where(zero[:, None], Ni, v / np.where(zero, 1.0, d)[:, None])
+            d = np.where(zero, 0.0, d)
+        else:
+            L = v / d[:, None]
+        factor = np.empty(pi.size)
+        group: dict = {}
+        gid = np.array([group.setdefault((l.attenuation, float(l.radius)), len(group)) for l in lights_])
+        for (mode, _r), g in group.items():
+            sel = np.nonzero(gid[li] == g)[0]
+            factor[sel] = attenuation(lights_[int(np.argmax(gid == g))], d[sel])
+        spots = [k for k, l in enumerate(lights_) if l.kind == "spot"]
+        if spots:
+            c = np.empty(pi.size)
+            cone: dict = {}
+            cid = np.full(len(run), -1)
+            for k in spots:
+                l = lights_[k]
+                if l.cutoff_angle < 180.0:
+                    axis = unit(l.direction, "spot direction", l)
+                    c[starts[k]:starts[k] + counts[k]] = -(L[starts[k]:starts[k] + counts[k]].copy() @ axis)
+                cid[k] = cone.setdefault((l.cutoff_angle >= 180.0, float(l.cutoff_angle), float(l.spot_exponent),
+                                          float(l.softness)), len(cone))
+            sf = np.empty(pi.size)
+            for g in cone.values():
+                sel = np.nonzero(cid[li] == g)[0]
+                sf[sel] = spot_of_cosine(lights_[int(np.argmax(cid == g))], c[sel])
+            sel = np.nonzero(cid[li] >= 0)[0]
+            factor[sel] = _safe_mul(factor[sel], sf[sel])
+        ndotl = _dot(L, Ni)
+        lit = ndotl > 0
+        if lm.shadows and scene.shapes:
+            sel = np.nonzero(lit & (factor != 0) & (d > 0))[0]
+            for k0 in range(0, sel.size, _SHADOW_BATCH):
+                s_ = sel[k0:k0 + _SHADOW_BATCH]
+                tmax = np.maximum(d[s_] - eps, eps)
+                tmax2 = np.maximum(d[s_] - 2.0 * eps, eps)
+                first = occluded(scene.shapes, Pi[s_] + eps * Ni[s_], L[s_], t_min=eps, t_max=tmax,
+                                 max_tests=max_tests)
+                t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
+                blocked = occluded(scene.shapes, Pi[s_] + eps * L[s_], L[s_], t_min=t_min2,
+                                   t_max=np.maximum(tmax2, t_min2), max_tests=max_tests)
+                lit[s_] &= ~blocked
+        # accumulate(): wlit per light (the 0 * inf rule where a light's factor is not all finite)
+        finite = np.isfinite(factor)
+        with np.errstate(invalid="ignore"):
+            wlit = factor * lit
+            if not finite.all():
+                bad = np.zeros(len(run), bool)
+                bad[li[~finite]] = True
+                wlit = np.where(bad[li], _safe_mul(factor, np.where(lit, 1.0, 0.0)), wlit)
+        Cd = np.array([l.diffuse_color for l in lights_], np.float64)[li]
+        np.add.at(D, pi, (wlit * ndotl)[:, None] * Cd)
+        if specular:
+            sp = np.nonzero(spec_mask[pi])[0]
+            if sp.size:
+                ip = pi[sp]
+                Lsp, Nsp, Esp = L[sp], Ni[sp], E[ip]
+                blinn_sp = m.blinn[ip]
+                n_sp = float(m.n[spec_mask][0]) if n_uniform else m.n[ip]
+                base = np.zeros(sp.size)
+                if phong_any:
+                    re = 2.0 * ndotl[sp] * _dot(Nsp, Esp) - _dot(Lsp, Esp)
+                    base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
+                if blinn_any:
+                    H = Lsp + Esp
+                    hn = np.sqrt(_dot(H, H))
+                    nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
+                    base = np.where(blinn_sp, nh, base)
+                Cs = np.array([l.specular_color for l in lights_], np.float64)[li[sp]]
+                np.add.at(Ssum, ip, (_powered(base, n_sp) * wlit[sp])[:, None] * Cs)
+        if ambient_any:
+            Ca = np.array([l.ambient for l in lights_], np.float64)
+            has = np.any(Ca != 0, axis=1)[li]
+            if has.any():
+                np.add.at(A, pi[has], factor[has][:, None] * Ca[li[has]])
+
+    run: list = []   # consecutive culled point/spot lights not yet evaluated (batch)
+    run_pairs = 0
     for light in scene.lights:
         idx = everything
         if bins is not None and id(light) in bounded_ids:
@@ -453,6 +553,18 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             idx = next(near)
             if idx.size == 0:
                 continue
+            if CLASSIC_BATCH and light.kind in ("point", "spot"):
+                if pending:
+                    flush()  # the lights before the run accumulate first (scene order)
+                run.append((light, idx))
+                run_pairs += idx.size
+                if run_pairs >= _PAIR_BATCH:
+                    batch(run)
+                    run, run_pairs = [], 0
+                continue
+        if run:
+            batch(run)
+            run, run_pairs = [], 0
         full = idx is everything
         Pi, Ni = (P, N) if full else (P[idx], N[idx])
         L, d = _light_geometry(light, Pi, Ni)
@@ -477,6 +589,8 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
         pending.append((light, idx, L, d, factor, ndotl, lit) + rays)
         if pending_rays >= _SHADOW_BATCH or not lm.shadows:
             flush()
+    if run:
+        batch(run)
     flush()
     parts = {}
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
