@@ -102,17 +102,19 @@ def _t(v) -> tuple[float, float, float]:
 def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
     """C = color * intensity * 2^exposure (* blackbody), docs/model.md §4."""
     api = UsdLux.LightAPI(prim)
-    color = np.array(rgb(ctx.get(prim, api.GetColorAttr(), legacy="color")), dtype=np.float64)
+    color = rgb(ctx.get(prim, api.GetColorAttr(), legacy="color"))
     intensity = float(ctx.get(prim, api.GetIntensityAttr(), legacy="intensity"))
     exposure = float(ctx.get(prim, api.GetExposureAttr(), legacy="exposure"))
-    c = color * intensity * 2.0 ** exposure
+    # in Python floats (the same float64 products as numpy's, without its per-call cost on 3 values)
+    scale = 2.0 ** exposure
+    c = np.array([x * intensity * scale for x in color], dtype=np.float64)
     if ctx.get(prim, api.GetEnableColorTemperatureAttr(), legacy="enableColorTemperature"):
         attr = api.GetColorTemperatureAttr()
         t = float(ctx.get(prim, attr, legacy="colorTemperature"))
         if t <= 0.0:
             raise ctx.error(f"colorTemperature must be > 0 K, got {t:g}", prim, attr.GetName())
         c = c * np.array(blackbody_rgb(t))
-    if not np.all(np.isfinite(c)):
+    if not all(map(math.isfinite, c.tolist())):
         raise ctx.error("light colour * intensity * 2^exposure overflows", prim, "inputs:intensity")
     return c
 
