@@ -134,7 +134,7 @@ def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
 
 def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: bool) -> dict:
     kw: dict = {}
-    a = prim.GetAttribute("phong:attenuation")
+    a = prim.GetAttribute("phong:attenuation") if ctx.has_opinion(prim, "phong:attenuation") else None
     mode = "none"
     if a and a.HasAuthoredValue():
         mode = str(ctx.get(prim, a))
@@ -145,7 +145,7 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
         ctx.ignore(prim, "phong:attenuation", "directional lights have no attenuation (att = 1)", warn=False)
         mode = "none"
     kw["attenuation"] = mode
-    ra = prim.GetAttribute("phong:attenuationRadius")
+    ra = prim.GetAttribute("phong:attenuationRadius") if ctx.has_opinion(prim, "phong:attenuationRadius") else None
     r = 1.0
     if ra and ra.HasAuthoredValue():
         r = float(ctx.get(prim, ra))
@@ -204,6 +204,8 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
 def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
     """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
     what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
+    if not (ctx.has_opinion(prim, _IES) or ctx.has_opinion(prim, _TINT)):
+        return None, None  # neither authored (the usual light): no schema lookups
     sh = UsdLux.ShapingAPI(prim)
     ies = sh.GetShapingIesFileAttr()
     path = None
@@ -218,7 +220,15 @@ def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Opti
     return path, tint
 
 
+#: the ShapingAPI inputs the light reader reads (UsdLux names; the legacy ones drop ``inputs:``)
+_IES, _TINT = "inputs:shaping:ies:file", "inputs:shaping:focusTint"
+_SHAPING_INPUTS = ("inputs:shaping:cone:angle", "inputs:shaping:focus", "inputs:shaping:cone:softness")
+
+
 def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
+    if not prim.HasAPI(UsdLux.ShapingAPI) and not any(
+            ctx.has_opinion(prim, n) or ctx.has_opinion(prim, n[len("inputs:"):]) for n in _SHAPING_INPUTS):
+        return None  # not a spot, and no shaping input authored on it
     sh = UsdLux.ShapingAPI(prim)
     ang_attr = sh.GetShapingConeAngleAttr()
     shaped = prim.HasAPI(UsdLux.ShapingAPI) or any(

@@ -366,7 +366,7 @@ class ReadContext:
         return self._unit
 
     def check_matrix(self, m: np.ndarray, prim: Usd.Prim) -> None:
-        if not np.all(np.isfinite(m)):
+        if not np.isfinite(m).all():
             raise self.error("transform contains NaN or Inf", prim, _xform_attr(prim))
 
     # -- attributes -------------------------------------------------------
@@ -391,6 +391,12 @@ class ReadContext:
             value = use.Get(t)
         except Tf.ErrorException as e:  # pragma: no cover - malformed value types
             raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
+        if type(value) is float:  # the common scalar: check_finite and widen, inlined
+            if not math.isfinite(value):
+                raise self.error(f"value must be finite (no NaN or Inf), got {value}", prim, use.GetName())
+            return _shortest32(value) if use.GetTypeName().type == _FLOAT_T else value
+        if type(value) is bool:
+            return value
         if isinstance(value, _VEC_F):
             # float32/half vectors (colours): read through numpy, not element by element (indexing a
             # Gf vector from Python costs ~8 us per element: most of a light's read time)

@@ -63,12 +63,16 @@ def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, ou
         imageable = prim.IsA(UsdGeom.Imageable)
         p = inherited
         if imageable:
+            # visibility and purpose unauthored: their fallbacks (inherited, default); asked only when a
+            # layer has an opinion (ctx.has_opinion: one lookup of the prim's names, reused by the readers)
             img = UsdGeom.Imageable(prim)
-            if img.GetVisibilityAttr().Get(ctx.time) == UsdGeom.Tokens.invisible:
+            if ctx.has_opinion(prim, "visibility") and \
+                    img.GetVisibilityAttr().Get(ctx.time) == UsdGeom.Tokens.invisible:
                 continue  # the whole subtree is invisible
-            pa = img.GetPurposeAttr()
-            if pa.HasAuthoredValue():
-                p = pa.Get(ctx.time)
+            if ctx.has_opinion(prim, "purpose"):
+                pa = img.GetPurposeAttr()
+                if pa.HasAuthoredValue():
+                    p = pa.Get(ctx.time)
         descend = True
         skip = p in _SKIP_PURPOSES
 
