@@ -304,3 +304,31 @@ def DomeLight "Sky" { asset inputs:texture:file = @sky.png@
     y = read_stage(write(tmp_path, 'def DomeLight_1 "Sky" { asset inputs:texture:file = @sky.png@\n'
                                    ' uniform token poleAxis = "Y" }', up="Z", name="y.usda"))
     np.testing.assert_allclose(y.light_model.environment.to_world, np.eye(3), atol=1e-12)
+
+
+def test_shaping_and_phong_inputs_found_without_the_api(tmp_path):
+    """The reader asks a light only about names some layer authors (ReadContext.has_opinion): shaping inputs
+    without ShapingAPI applied (new and pre-UsdLux-21 names), focus tint, phong:* attributes, a blocked
+    attenuation radius, and a light that authors none of them must all read as before."""
+    L, sc = lights(tmp_path, """
+def SphereLight "New" { bool treatAsPoint = true
+    float inputs:shaping:cone:angle = 25
+    color3f inputs:shaping:focusTint = (1, 0, 0) }
+def SphereLight "Old" { bool treatAsPoint = true
+    float shaping:focus = 3 }
+def SphereLight "Att" { bool treatAsPoint = true
+    token phong:attenuation = "linear"
+    float phong:attenuationRadius = 4
+    color3f phong:specularColor = (0.5, 0.5, 0.5) }
+def SphereLight "Blocked" { bool treatAsPoint = true
+    token phong:attenuation = "none"
+    float phong:attenuationRadius = None }
+def SphereLight "Plain" { bool treatAsPoint = true }
+""")
+    assert L["/New"].kind == "spot" and L["/New"].cutoff_angle == 25.0 and L["/New"].focus_tint == (1.0, 0.0, 0.0)
+    assert L["/Old"].kind == "spot" and L["/Old"].spot_exponent == 3.0 and L["/Old"].cutoff_angle == 90.0
+    assert L["/Att"].attenuation == "linear" and L["/Att"].radius == 4.0 and L["/Att"].specular == (0.5, 0.5, 0.5)
+    assert L["/Blocked"].attenuation == "none" and L["/Blocked"].radius == 1.0
+    p = L["/Plain"]
+    assert (p.kind, p.attenuation, p.radius, p.focus_tint, p.ies_file, p.diffuse) == ("point", "none", 1.0, None,
+                                                                                      None, None)
