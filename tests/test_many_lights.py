@@ -235,3 +235,44 @@ def test_each_group_traces_only_its_features():
     spot = dict(smooth, type="phong_spot", direction=[0, 0, -1], cutoff_angle=40.0)
     assert ops(smooth) < ops(spot) < ops(dict(spot, softness=0.3))                   # cone, then soft edge
     assert ops(spot) < ops(dict(spot, exponent=2.0))                                 # power only if alpha != 0
+
+
+@pytest.mark.parametrize("mode", ["classic", "physical"])
+def test_emitters_loaded_one_by_one_are_the_scene_loads_own(variant, tmp_path, monkeypatch, mode):
+    """load_built instantiates the phong_* emitters itself (not on load_dict's GIL-bound worker threads):
+    the same emitters in the same order with the same ids and traverse keys, and the same image, as when
+    the scene's load_dict builds them; a bad light still fails with the scene load's message."""
+    import os
+    from dataclasses import replace
+
+    from scenecompiler.bench.lights import lights_scene_usda
+    from scenecompiler.mitsuba import build
+    from scenecompiler.usd import read_stage
+    if mode == "classic":
+        path = tmp_path / "lights.usda"
+        path.write_text(lights_scene_usda(40, width=32, height=20))
+    else:
+        path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scenes_usd",
+                            "physical_mix.usda")
+    scene = read_stage(str(path), width=32, height=20)
+    b = build.build_scene(scene, build.BuildOptions(mode=mode, integrator="phong_local" if mode == "classic"
+                                                    else "direct", spp=4 if mode == "physical" else 1))
+    ours = build.load_built(b)
+    monkeypatch.setattr(build, "_PYTHON_EMITTERS", ())
+    theirs = build.load_built(b)
+    assert [e.id() for e in ours.emitters()] == [e.id() for e in theirs.emitters()]
+    assert [type(e).__name__ for e in ours.emitters()] == [type(e).__name__ for e in theirs.emitters()]
+    assert sorted(mi.traverse(ours).keys()) == sorted(mi.traverse(theirs).keys())
+    assert sum(1 for k in b.light_ids if b.plugins[k]["type"].startswith("phong_")) >= 2
+    a, c = np.array(mi.render(ours, seed=1)), np.array(mi.render(theirs, seed=1))
+    assert a.max() > 0 and np.array_equal(a, c)
+    bad = replace(b, plugins=dict(b.plugins, **{b.light_ids[0]: dict(b.plugins[b.light_ids[0]], radius=-1.0)}))
+    with pytest.raises(Exception) as theirs_err:
+        build.load_built(bad)
+    monkeypatch.undo()
+    with pytest.raises(Exception) as ours_err:
+        build.load_built(bad)
+    # the same error (the scene load's, naming the node; only its embedded traceback's line numbers differ)
+    assert type(ours_err.value) is type(theirs_err.value)
+    assert str(ours_err.value).splitlines()[0] == str(theirs_err.value).splitlines()[0]
+    assert b.light_ids[0] in str(ours_err.value) and "'radius' must be > 0" in str(ours_err.value)

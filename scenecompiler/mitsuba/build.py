@@ -498,6 +498,33 @@ def load_scene(scene: Scene, opts: BuildOptions = BuildOptions()):
     return load_built(build_scene(scene, opts))
 
 
+#: the phong_plugin emitters (Python classes) that load_built instantiates itself
+_PYTHON_EMITTERS = ("phong_point", "phong_spot", "phong_directional", "phong_distant")
+
+
+def _preload_emitters(built: BuiltScene, d: dict) -> None:
+    """Instantiate the scene's phong_* emitters one by one, in ``d``: the scene's load_dict would build
+    them on its worker threads, which contend for the GIL (about 40% slower with thousands of lights).
+
+    Only when every emitter of the scene is such a light: Mitsuba lists the emitters of objects given to
+    load_dict before those it builds from dicts, so mixing the two would reorder them (and change the
+    light a physical integrator picks for a sample).  Then the order, ids and objects are those of the
+    scene's own load.  When one fails, all stay dicts, so that the scene load reports it as before
+    (with its node name)."""
+    import mitsuba as mi
+    ours = [k for k in built.light_ids if isinstance(d.get(k), dict) and d[k].get("type") in _PYTHON_EMITTERS]
+    if not ours or len(ours) != len(built.light_ids) or any(m.emitter is not None for m in built.meshes) or any(
+            isinstance(v, dict) and (k == "ambient_env" or "emitter" in v) for k, v in d.items()):
+        return
+    loaded = {}
+    try:
+        for k in ours:
+            loaded[k] = mi.load_dict(dict(d[k], id=k))
+    except Exception:  # noqa: BLE001 - reported by the scene load
+        return
+    d.update(loaded)
+
+
 def load_built(built: BuiltScene):
     """``mi.load_dict`` of a :class:`BuiltScene` (possibly edited by the caller).
 
@@ -516,6 +543,7 @@ def load_built(built: BuiltScene):
     for m in built.meshes:
         em = mi.load_dict(m.emitter) if m.emitter is not None else None
         d[m.id] = mesh_object(m.mesh, bsdfs[m.bsdf_id], em, shape_id=m.id)
+    _preload_emitters(built, d)
     mscene = mi.load_dict(d)
     attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
     attach_distant(mscene)
