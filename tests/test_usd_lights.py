@@ -310,7 +310,7 @@ def test_shaping_and_phong_inputs_found_without_the_api(tmp_path):
     """The reader asks a light only about names some layer authors (ReadContext.has_opinion): shaping inputs
     without ShapingAPI applied (new and pre-UsdLux-21 names), focus tint, phong:* attributes, a blocked
     attenuation radius, and a light that authors none of them must all read as before."""
-    L, sc = lights(tmp_path, """
+    L, _ = lights(tmp_path, """
 def SphereLight "New" { bool treatAsPoint = true
     float inputs:shaping:cone:angle = 25
     color3f inputs:shaping:focusTint = (1, 0, 0) }

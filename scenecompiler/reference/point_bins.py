@@ -15,7 +15,7 @@ from typing import Iterator
 
 import numpy as np
 
-__all__ = ["PointBins", "CANDIDATE_BATCH"]
+__all__ = ["CANDIDATE_BATCH", "PointBins"]
 
 #: :meth:`PointBins.within_each` materialises the candidates of this many (point, light) pairs at most
 #: at once (about 100 MB of temporaries), so memory stays bounded whatever the lights' radii.

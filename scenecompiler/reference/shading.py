@@ -474,7 +474,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
         factor = np.empty(pi.size)
         group: dict = {}
         gid = np.array([group.setdefault((l.attenuation, float(l.radius)), len(group)) for l in lights_])
-        for (mode, _r), g in group.items():
+        for g in group.values():
             sel = np.nonzero(gid[li] == g)[0]
             factor[sel] = attenuation(lights_[int(np.argmax(gid == g))], d[sel])
         spots = [k for k, l in enumerate(lights_) if l.kind == "spot"]

@@ -465,7 +465,7 @@ def _shortest(x: float) -> float:
 def _shortest32(x: float) -> float:
     """:func:`_shortest` of a value that is already a float32 (a Python float holding one), memoised:
     thousands of lights repeat the same few values (intensity 1, a radius, a cone angle)."""
-    if x == 0.0 or x != x:
+    if x == 0.0 or math.isnan(x):
         return _shortest(x)  # -0.0 and 0.0 are one dict key, NaN none: not memoised
     y = _SHORTEST.get(x)
     if y is None:
