@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import SceneError
 from ..model import Light
 
-__all__ = ["spot_factor", "spot_cutoff_cosine", "blinn_normalisation", "energy_scaled", "unit", "smoothstep"]
+__all__ = ["spot_factor", "spot_cutoff_cosine", "spot_of_cosine", "blinn_normalisation", "energy_scaled", "unit", "smoothstep"]
 
 
 def unit(v, what: str, light: Light) -> np.ndarray:
@@ -51,7 +51,15 @@ def spot_factor(light: Light, L: np.ndarray) -> np.ndarray:
     if cos_c is None:
         return np.ones(k)
     axis = unit(light.direction, "spot direction", light)
-    c = -(L @ axis)
+    return spot_of_cosine(light, -(L @ axis))
+
+
+def spot_of_cosine(light: Light, c: np.ndarray) -> np.ndarray:
+    """:func:`spot_factor` from c = -L.A_s (K,): only the light's cone, exponent and softness are read,
+    so lights that share them can be evaluated in one call (elementwise: the same values)."""
+    cos_c = spot_cutoff_cosine(light)
+    if cos_c is None:
+        return np.ones(np.shape(c)[0])
     theta_c = math.radians(float(light.cutoff_angle))
     inside = c >= cos_c
     alpha = float(light.spot_exponent)

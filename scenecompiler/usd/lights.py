@@ -102,22 +102,26 @@ def _t(v) -> tuple[float, float, float]:
 def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
     """C = color * intensity * 2^exposure (* blackbody), docs/model.md §4."""
     api = UsdLux.LightAPI(prim)
-    color = np.array(rgb(ctx.get(prim, api.GetColorAttr(), legacy="color")), dtype=np.float64)
+    color = rgb(ctx.get(prim, api.GetColorAttr(), legacy="color"))
     intensity = float(ctx.get(prim, api.GetIntensityAttr(), legacy="intensity"))
     exposure = float(ctx.get(prim, api.GetExposureAttr(), legacy="exposure"))
-    c = color * intensity * 2.0 ** exposure
+    # in Python floats (the same float64 products as numpy's, without its per-call cost on 3 values)
+    scale = 2.0 ** exposure
+    c = np.array([x * intensity * scale for x in color], dtype=np.float64)
     if ctx.get(prim, api.GetEnableColorTemperatureAttr(), legacy="enableColorTemperature"):
         attr = api.GetColorTemperatureAttr()
         t = float(ctx.get(prim, attr, legacy="colorTemperature"))
         if t <= 0.0:
             raise ctx.error(f"colorTemperature must be > 0 K, got {t:g}", prim, attr.GetName())
         c = c * np.array(blackbody_rgb(t))
-    if not np.all(np.isfinite(c)):
+    if not all(map(math.isfinite, c.tolist())):
         raise ctx.error("light colour * intensity * 2^exposure overflows", prim, "inputs:intensity")
     return c
 
 
 def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
+    if not ctx.has_opinion(prim, name):
+        return None
     a = prim.GetAttribute(name)
     if not a or not a.HasAuthoredValue():
         return None
@@ -130,7 +134,7 @@ def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
 
 def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: bool) -> dict:
     kw: dict = {}
-    a = prim.GetAttribute("phong:attenuation")
+    a = prim.GetAttribute("phong:attenuation") if ctx.has_opinion(prim, "phong:attenuation") else None
     mode = "none"
     if a and a.HasAuthoredValue():
         mode = str(ctx.get(prim, a))
@@ -141,7 +145,7 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
         ctx.ignore(prim, "phong:attenuation", "directional lights have no attenuation (att = 1)", warn=False)
         mode = "none"
     kw["attenuation"] = mode
-    ra = prim.GetAttribute("phong:attenuationRadius")
+    ra = prim.GetAttribute("phong:attenuationRadius") if ctx.has_opinion(prim, "phong:attenuationRadius") else None
     r = 1.0
     if ra and ra.HasAuthoredValue():
         r = float(ctx.get(prim, ra))
@@ -151,7 +155,7 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
         if r <= 0.0:
             r = 1.0  # unused by this mode
     kw["radius"] = r * ctx.mpu
-    ga = prim.GetAttribute("phong:glAttenuation")
+    ga = prim.GetAttribute("phong:glAttenuation") if ctx.has_opinion(prim, "phong:glAttenuation") else None
     if ga and ga.HasAuthoredValue():
         k = np.array(ctx.get(prim, ga), dtype=np.float64).reshape(-1)
         if k.size != 3:
@@ -200,6 +204,8 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
 def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
     """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
     what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
+    if not (ctx.has_opinion(prim, _IES) or ctx.has_opinion(prim, _TINT)):
+        return None, None  # neither authored (the usual light): no schema lookups
     sh = UsdLux.ShapingAPI(prim)
     ies = sh.GetShapingIesFileAttr()
     path = None
@@ -214,7 +220,15 @@ def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Opti
     return path, tint
 
 
+#: the ShapingAPI inputs the light reader reads (UsdLux names; the legacy ones drop ``inputs:``)
+_IES, _TINT = "inputs:shaping:ies:file", "inputs:shaping:focusTint"
+_SHAPING_INPUTS = ("inputs:shaping:cone:angle", "inputs:shaping:focus", "inputs:shaping:cone:softness")
+
+
 def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
+    if not prim.HasAPI(UsdLux.ShapingAPI) and not any(
+            ctx.has_opinion(prim, n) or ctx.has_opinion(prim, n[len("inputs:"):]) for n in _SHAPING_INPUTS):
+        return None  # not a spot, and no shaping input authored on it
     sh = UsdLux.ShapingAPI(prim)
     ang_attr = sh.GetShapingConeAngleAttr()
     shaped = prim.HasAPI(UsdLux.ShapingAPI) or any(
