@@ -188,6 +188,8 @@ def _make_class() -> type:
             self.aovs = _bool_prop(props, "aovs", False)
             self.terms = _bool_prop(props, "terms", False)
             self.culling = _bool_prop(props, "culling", True)
+            # the restricted hit record (see sample); False asks for all of it, with the same bits: for timing
+            self._minimal_hit = True
             # Host-side state in an opaque holder: Dr.Jit's traversal of the integrator (mi.render's
             # custom op) descends into lists and dataclasses, and would visit every emitter each render.
             self._state = _HostState()
@@ -318,7 +320,12 @@ def _make_class() -> type:
                 # Nothing to hit (and no BSDF to dispatch over): every ray gets the background.
                 zero = mi.Float(0.0)
                 return mi.Spectrum(background), mi.Bool(False), [zero] * len(self.aov_names())
-            si = scene.ray_intersect(ray, active)
+            # Only what the model reads (docs/model.md §2): p, the shading normal and the shape, and
+            # the uv where a texture is looked up; no dp/du, dn/du partials (the same p and n).
+            flags = mi.RayFlags.Minimal | mi.RayFlags.ShadingFrame
+            if plan.uv or not self._minimal_hit:
+                flags = mi.RayFlags.All
+            si = scene.ray_intersect(ray, flags, False, active)
             valid = si.is_valid() & active
 
             if not jit and not valid:
@@ -346,8 +353,14 @@ def _make_class() -> type:
             if plan.both_lobes:
                 is_blinn = lobe > 0.5
 
+            spec_on = None
+            if plan.specular and jit:
+                # where S must be evaluated (light_loop._specular_power): ks != 0, or an exponent or E
+                # for which S might not be a finite number >= 0 (n < 0, inf or NaN; E NaN at the eye)
+                spec_on = (dr.any(ks != 0.0) | ~(n_exp >= 0.0) | ~dr.isfinite(n_exp)
+                           | dr.any(dr.isnan(E)))
             ctx = ShadingContext(scene, plan, self.shadows, si, p, N, E, ka, kd, ks, n_exp,
-                                 is_blinn if plan.both_lobes else None, valid)
+                                 is_blinn if plan.both_lobes else None, valid, spec_on)
             dev = self._device_lights(scene, plan)
             if self.terms:
                 I, t_amb, t_diff, t_spec = add_lights(ctx, dev, I, self.culling, split=True)

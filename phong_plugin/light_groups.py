@@ -52,6 +52,18 @@ def is_phong_bsdf(b) -> bool:
             and callable(getattr(b, "eval_attribute_3", None)))
 
 
+_TEXTURES = ("m_diffuse", "m_specular", "m_exponent", "m_emission", "m_ambient")
+
+
+def _varying(b) -> bool:
+    """A phong BSDF with a spatially varying coefficient (or one we cannot inspect)."""
+    for name in _TEXTURES:
+        t = getattr(b, name, None)
+        if t is None or not hasattr(t, "is_spatially_varying") or t.is_spatially_varying():
+            return True
+    return False
+
+
 def _is_phong_light(e) -> bool:
     return getattr(e, "kind", None) in ("point", "spot", "directional") and hasattr(e, "cos_cutoff")
 
@@ -73,6 +85,7 @@ class Plan:
     blinn_lobe: bool = False
     any_phong_bsdf: bool = False
     any_other_bsdf: bool = False
+    uv: bool = True             # some coefficient is a texture (or a non-phong BSDF): the hit needs its uv
     groups: list = field(default_factory=list)    # LightGroup, in order of first appearance
 
     @property
@@ -102,6 +115,8 @@ def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
     phong = [b for b in bsdfs if is_phong_bsdf(b)]
     plan.any_phong_bsdf = bool(phong)
     plan.any_other_bsdf = len(phong) != len(bsdfs)
+    # a BSDF we cannot inspect may read si.uv; phong reads it only through a spatially varying texture
+    plan.uv = plan.any_other_bsdf or any(_varying(b) for b in phong)
     any_ka = any(bool(b.has_ambient) for b in phong)
     plan.scene_ambient = any_ka and _nonzero(ambient)
     plan.ambient = any_ka and (plan.scene_ambient or any(_nonzero(l.ambient) for l in plan.lights))
@@ -133,6 +148,9 @@ class GroupKey(NamedTuple):
     power: bool          # spot exponent != 0: max(0, c)^alpha
     specular: bool       # Cs != 0 (and some BSDF has ks)
     ambient: bool        # Ca != 0 (and some BSDF has ka)
+    #: Cs finite and >= 0 in float32: then ks*Cs*S = +0 wherever ks = 0, so the specular branch of
+    #: phong_plugin.light_loop may skip Cs there (a light with another Cs gets its own group)
+    plain_specular: bool = True
 
     @property
     def bounded(self) -> bool:
@@ -193,8 +211,10 @@ def _key(light, specular: bool, ambient: bool) -> GroupKey:
         s = min(max(float(light.softness), 0.0), 1.0)
         soft = s > 0.0 and light.cutoff_rad - light.cutoff_rad * (1.0 - s) > 0.0
         power = float(light.exponent) != 0.0
-    return GroupKey(kind, att, cone, soft, power, specular and _nonzero(light.specular),
-                    ambient and _nonzero(light.ambient))
+    spec = specular and _nonzero(light.specular)
+    plain = not spec or bool(np.all(np.isfinite(np.float32(light.specular)))
+                             and min(float(x) for x in light.specular) >= 0.0)
+    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain)
 
 
 def _table(members: list, key: GroupKey, layout) -> np.ndarray:

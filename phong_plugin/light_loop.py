@@ -37,6 +37,9 @@ __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "uplo
 #: 8 lights: the kernel ~1.25x faster than one light per iteration); the second is masked off past
 #: the end (an odd count costs at most one masked evaluation per group and point).
 UNROLL = 2
+#: Symbolic branches around the specular term and the spot factor (see _specular_term, spot_from_data);
+#: False evaluates them everywhere, with the same bits: for timing both forms in one process.
+BRANCHES = True
 
 
 def pow0(x, n):
@@ -61,6 +64,9 @@ class ShadingContext:
     n_exp: Any
     is_blinn: Any
     valid: Any
+    #: per point: the specular power must be evaluated (ks != 0, or an exponent or E for which S might
+    #: not be a finite number >= 0); elsewhere ks*Cs*S == ks*Cs*0 exactly and S is skipped. None: everywhere.
+    spec_on: Any = None
 
 
 @dataclass
@@ -171,18 +177,71 @@ def _attenuation(key: GroupKey, rec: LightRecord, d):
     raise ValueError(f"phong_local: unknown attenuation mode {mode!r}")
 
 
-def spot_from_data(key: GroupKey, rec: LightRecord, cos_a):
-    """The spot factor of docs/model.md §2 (UsdLux softness rule) with the cone as data."""
-    # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
-    # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
-    c = dr.clip(cos_a, 0.0, 1.0)
-    f = dr.power(c, rec.get("exponent")) if key.power else 1.0
-    if key.soft:
-        # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
-        phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
-        t = dr.clip((phi - rec.get("theta0")) * rec.get("inv_width"), 0.0, 1.0)
-        f = f * (1.0 - t * t * (3.0 - 2.0 * t))
-    return dr.select(cos_a >= rec.get("cos_cutoff"), f, 0.0)
+def spot_from_data(key: GroupKey, rec: LightRecord, cos_a, active=True):
+    """The spot factor of docs/model.md §2 (UsdLux softness rule) with the cone as data.
+
+    JIT variants compute the factor inside the cone (where ``active``) in a symbolic branch, so a
+    packet of points outside every cone skips the exponent, the softness ramp and their reads; outside
+    it is 0, as the rule says (the same bits)."""
+    def inside(cos_a):
+        # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
+        # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
+        c = dr.clip(cos_a, 0.0, 1.0)
+        f = dr.power(c, rec.get("exponent")) if key.power else 1.0
+        if key.soft:
+            # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
+            phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
+            t = dr.clip((phi - rec.get("theta0")) * rec.get("inv_width"), 0.0, 1.0)
+            f = f * (1.0 - t * t * (3.0 - 2.0 * t))
+        return f
+
+    in_cone = cos_a >= rec.get("cos_cutoff")
+    if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES:
+        return dr.select(in_cone, inside(cos_a), 0.0)
+    return dr.if_stmt(args=(cos_a,), cond=in_cone & active, true_fn=lambda c: mi.Float(inside(c)),
+                      false_fn=lambda c: dr.zeros(mi.Float, dr.width(c)), arg_labels=("cos_a",),
+                      label="phong_local_cone")
+
+
+def _specular_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, NdotL, L, lit):
+    """ks*Cs*S with S = max(0, R.E)^n (Phong) or max(0, N.H)^n (Blinn), 0^0 = 1 (docs/model.md §2).
+
+    JIT variants evaluate it in a symbolic branch taken only where ``lit & ctx.spec_on``, so a packet
+    of points without a specular term (a diffuse floor) skips the power and the reads of Cs. Every
+    result stays bitwise the same: where the branch is not taken and the point is lit, ks = 0 and
+    S is a finite number >= 0 (``spec_on`` covers the points where it might not be), so
+    ks*Cs*S = ks*Cs*0 (the branch gives that, reading Cs, unless ``key.plain_specular`` says it is
+    +0 for every finite Cs >= 0); unlit points discard the term."""
+    N, E = ctx.N, ctx.E
+
+    def power(NdotL, L):
+        S = None
+        if ctx.plan.phong_lobe:
+            R = 2.0 * NdotL * N - L
+            # hard case: R.E rounds above 1 in float32 (e.g. 1 + 2^-23 when R = E) and
+            # (1 + 2^-23)^n overflows for n = 1e9; R.E <= 1 exactly for unit vectors.
+            S_phong = pow0(dr.clip(dr.dot(R, E), 0.0, 1.0), ctx.n_exp)
+            S = S_phong
+        if ctx.plan.blinn_lobe:
+            H = L + E
+            h = dr.norm(H)
+            H = dr.select(h > 0.0, H * dr.rcp(h), 0.0)
+            # hard case: N.H rounds above 1 in float32 (H = N): clip to 1 as for R.E.
+            S_blinn = pow0(dr.clip(dr.dot(N, H), 0.0, 1.0), ctx.n_exp)
+            S = S_blinn if S is None else dr.select(ctx.is_blinn, S_blinn, S_phong)
+        return S
+
+    if not dr.is_jit_v(mi.Float) or ctx.spec_on is None or not BRANCHES:
+        return ctx.ks * rec.get("Cs", mi.Color3f) * power(NdotL, L)
+    if key.plain_specular:
+        return dr.if_stmt(args=(NdotL, L), cond=lit & ctx.spec_on,
+                          true_fn=lambda NdotL, L: ctx.ks * rec.get("Cs", mi.Color3f) * power(NdotL, L),
+                          false_fn=lambda NdotL, L: dr.zeros(mi.Color3f, dr.width(NdotL)),
+                          arg_labels=("NdotL", "L"), label="phong_local_specular")
+    S = dr.if_stmt(args=(NdotL, L), cond=lit & ctx.spec_on, true_fn=power,
+                   false_fn=lambda NdotL, L: dr.zeros(mi.Float, dr.width(NdotL)),
+                   arg_labels=("NdotL", "L"), label="phong_local_specular")
+    return ctx.ks * rec.get("Cs", mi.Color3f) * S
 
 
 def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, split: bool = False):
@@ -192,7 +251,7 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
     ambient = att*spot*ka*Ca, diffuse = att*spot*(lit)*Cd*kd*(L.N), specular = att*spot*(lit)*Cs*ks*S
     (None for a part the group has no code for); ``term`` is computed exactly as without ``split``.
     """
-    N, E, p = ctx.N, ctx.E, ctx.p
+    N, p = ctx.N, ctx.p
     directional = key.kind == "directional"
     if directional:
         L = -rec.get("dir", mi.Vector3f)
@@ -209,7 +268,7 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
 
     factor = _attenuation(key, rec, d) if d is not None else None   # att * spot; None = exactly 1
     if key.cone:
-        spot = spot_from_data(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)))
+        spot = spot_from_data(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)), active)
         factor = spot if factor is None else factor * spot
 
     NdotL = dr.dot(N, L)
@@ -226,21 +285,7 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
     diffuse_part = direct
     spec_part = None
     if ctx.plan.specular and key.specular:
-        S = None
-        if ctx.plan.phong_lobe:
-            R = 2.0 * NdotL * N - L
-            # hard case: R.E rounds above 1 in float32 (e.g. 1 + 2^-23 when R = E) and
-            # (1 + 2^-23)^n overflows for n = 1e9; R.E <= 1 exactly for unit vectors.
-            S_phong = pow0(dr.clip(dr.dot(R, E), 0.0, 1.0), ctx.n_exp)
-            S = S_phong
-        if ctx.plan.blinn_lobe:
-            H = L + E
-            h = dr.norm(H)
-            H = dr.select(h > 0.0, H * dr.rcp(h), 0.0)
-            # hard case: N.H rounds above 1 in float32 (H = N): clip to 1 as for R.E.
-            S_blinn = pow0(dr.clip(dr.dot(N, H), 0.0, 1.0), ctx.n_exp)
-            S = S_blinn if S is None else dr.select(ctx.is_blinn, S_blinn, S_phong)
-        spec_part = ctx.ks * rec.get("Cs", mi.Color3f) * S
+        spec_part = _specular_term(ctx, key, rec, NdotL, L, lit)
         direct = direct + spec_part   # not +=: Dr.Jit adds in place, and diffuse_part is the same array
     term = dr.select(lit, direct, 0.0)
     amb_part = None
