@@ -235,3 +235,52 @@ def test_each_group_traces_only_its_features():
     spot = dict(smooth, type="phong_spot", direction=[0, 0, -1], cutoff_angle=40.0)
     assert ops(smooth) < ops(spot) < ops(dict(spot, softness=0.3))                   # cone, then soft edge
     assert ops(spot) < ops(dict(spot, exponent=2.0))                                 # power only if alpha != 0
+
+
+def _fast_paths(scene, on: bool) -> None:
+    """Switch phong_local's performance forms (symbolic branches, restricted and coherent hit) on/off."""
+    import phong_plugin.light_loop as light_loop
+    light_loop.BRANCHES = on
+    integ = scene.integrator()
+    integ._minimal_hit = integ._coherent = on
+
+
+@pytest.mark.parametrize("textured", [False, True])
+def test_fast_paths_bitwise_identical_to_the_plain_forms(textured):
+    """The specular and cone branches, the restricted hit record and the coherent hint change no bit.
+
+    A glossy sphere over a diffuse plane (packets with and without ks, lit and unlit, inside and outside
+    soft cones, one Blinn material), with the terms AOVs; with a textured kd the hit must keep its uv.
+    """
+    use("llvm_ad_rgb")
+    import phong_plugin.light_loop as light_loop
+    lights = _lights(40, seed=5)
+    floor_bsdf = bsdf_dict({"kd": [0.6, 0.5, 0.4], "ka": [0.3, 0.3, 0.3]})
+    if textured:
+        tex = np.random.default_rng(1).uniform(0.1, 0.8, (8, 8, 3)).astype(np.float32)
+        floor_bsdf["diffuse_reflectance"] = {"type": "bitmap", "bitmap": mi.Bitmap(tex), "raw": True,
+                                             "filter_type": "nearest"}
+    d = {"type": "scene",
+         "integrator": {"type": "phong_local", "aovs": True, "terms": True, "clamp": False,
+                        "ambient": [0.05, 0.05, 0.05]},
+         "sensor": ortho_sensor(40), "plane": plane(None, floor_bsdf),
+         "ball": {"type": "sphere", "center": [0.2, 0.1, 0.3], "radius": 0.5,
+                  "bsdf": bsdf_dict({"kd": [0.5, 0.3, 0.2], "ks": [0.4, 0.4, 0.4], "n": 25.0})},
+         "ball2": {"type": "sphere", "center": [-0.7, -0.6, 0.2], "radius": 0.3,
+                   "bsdf": bsdf_dict({"kd": [0.2, 0.3, 0.5], "ks": [0.3, 0.3, 0.3], "n": 8.0, "lobe": "blinn"})}}
+    for i, l in enumerate(lights):
+        d[f"l{i:04d}"] = dict(l)
+    try:
+        fast = mi.load_dict(d)
+        _fast_paths(fast, True)
+        a = _render(fast)
+        plain = mi.load_dict(d)
+        _fast_paths(plain, False)
+        b = _render(plain)
+    finally:
+        light_loop.BRANCHES = True
+    assert fast.integrator().last_plan.uv == textured   # a texture keeps the uv in the hit record
+    assert np.isfinite(a).all() and a[..., :3].max() > 0.1
+    spec = a[..., 9 + 9:9 + 12]   # the specular term: present on the spheres only
+    assert spec.max() > 0.01 and (spec.sum(axis=-1) == 0).mean() > 0.5
+    assert np.array_equal(a.view(np.uint32), b.view(np.uint32))   # to 0 ulp, sign of zero included
