@@ -8,7 +8,10 @@ after a warm-up render of each, interleaved repeats (the machine is shared), eac
 shadows off (the classic default; the file turns them on for physical mode); also timed: with the
 lights removed (the cost of the material fetch alone) and with shadows on (8 shadow rays per pixel).
 
-    python benchmarks/bench_raycast_limit.py --res 1024 --repeats 9
+    python benchmarks/bench_raycast_limit.py --res 1024 --repeats 9 [--kernels]
+
+``--kernels``: also where the time goes, from Dr.Jit's kernel history of further interleaved renders:
+per case the kernels one render launches (type, size, IR operations) and their median execution times.
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ def main() -> None:
     ap.add_argument("--res", type=int, default=1024)
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--kernels", action="store_true", help="per-kernel execution times (kernel history)")
     a = ap.parse_args()
     warnings.simplefilter("ignore")
     import drjit as dr
@@ -70,6 +74,33 @@ def main() -> None:
     for k, ts in times.items():
         m = statistics.median(ts)
         print(f"  {k:32s} {m * 1e3:8.1f} ms  {m / base:5.2f}x the ray cast")
+    if a.kernels:
+        print_kernels(cases, run, a.repeats)
+
+
+def print_kernels(cases: dict, run, repeats: int) -> None:
+    """Per case: the kernels of one render (type, size, IR ops) with median execution times (ms)."""
+    import drjit as dr
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    hist: dict = {k: [] for k in cases}
+    try:
+        for _ in range(repeats):
+            for k, (ms, integ) in cases.items():
+                dr.kernel_history()
+                run(ms, integ)
+                hist[k].append(dr.kernel_history())
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    print("kernels per render (median execution time over the repeats; memsets under 0.05 ms left out):")
+    for k, runs in hist.items():
+        print(f"  {k}: {len(runs[0])} launches")
+        for i, e in enumerate(runs[0]):
+            t = statistics.median(r[i]["execution_time"] for r in runs if len(r) > i)
+            if t < 0.05:
+                continue
+            ops = e.get("operation_count")
+            print(f"    {str(e['type']).split('.')[-1]:9s} size {e['size']:>9}" + (f" ops {ops:5d}" if ops else " " * 10)
+                  + f"  {t:7.2f} ms")
 
 
 if __name__ == "__main__":

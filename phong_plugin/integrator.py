@@ -136,7 +136,10 @@ def _make_class() -> type:
           the UsdLux softness factor; 1 for cutoff 180 and for non-spots (see
           :mod:`phong_plugin.emitters`).
         - N is si.sh_frame.n: the interpolated normal of smooth meshes, the
-          geometric one of flat meshes, as Mitsuba gives it.
+          geometric one of flat meshes, as Mitsuba gives it.  The hit is asked
+          for p, the shading frame and (only where a coefficient is a texture,
+          or a BSDF is not phong) the uv, without dp/du partials, and with the
+          coherent-ray hint: the same p and N as the full record.
 
         The coefficients come from ``si.bsdf().eval_attribute_3`` /
         ``eval_attribute_1`` ('ambient_reflectance', 'diffuse_reflectance',

@@ -16,6 +16,13 @@ Python loop over the group's rows (no culling there).
 A light culling skips adds exactly +0 without culling, and the per-cell
 lists keep the group's order, so the image is bitwise the same with culling
 on and off.
+
+Two parts of the term run in symbolic branches (``dr.if_stmt``, a real branch
+per packet of lanes on the LLVM backend): the specular term ks*Cs*S only where
+the point is lit and has ks != 0 (a diffuse floor skips the power and the
+reads of Cs), and a spot's exponent and softness ramp only inside the cone.
+Both give the same bits as evaluating everywhere (``BRANCHES = False``; see
+:func:`_specular_term`, :func:`spot_from_data`).
 """
 from __future__ import annotations
 
