@@ -361,9 +361,10 @@ def _make_class() -> type:
                 is_blinn = lobe > 0.5
 
             spec_on = None
-            if plan.specular and jit:
-                # where S must be evaluated (light_loop._specular_power): ks != 0, or an exponent or E
-                # for which S might not be a finite number >= 0 (n < 0, inf or NaN; E NaN at the eye)
+            if plan.specular and jit and not dr.grad_enabled(ks, n_exp, p, N, E):
+                # where S must be evaluated (light_loop._specular_term): ks != 0, or an exponent or E
+                # for which S might not be a finite number >= 0 (n < 0, inf or NaN; E NaN at the eye).
+                # Not when differentiating: d/dks of ks*Cs*S is Cs*S also where ks = 0.
                 spec_on = (dr.any(ks != 0.0) | ~(n_exp >= 0.0) | ~dr.isfinite(n_exp)
                            | dr.any(dr.isnan(E)))
             ctx = ShadingContext(scene, plan, self.shadows, si, p, N, E, ka, kd, ks, n_exp,

@@ -189,7 +189,7 @@ def spot_from_data(key: GroupKey, rec: LightRecord, cos_a, active=True):
 
     JIT variants compute the factor inside the cone (where ``active``) in a symbolic branch, so a
     packet of points outside every cone skips the exponent, the softness ramp and their reads; outside
-    it is 0, as the rule says (the same bits)."""
+    it is 0, as the rule says (the same bits). Not when the cosine carries derivatives."""
     def inside(cos_a):
         # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
         # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
@@ -203,7 +203,8 @@ def spot_from_data(key: GroupKey, rec: LightRecord, cos_a, active=True):
         return f
 
     in_cone = cos_a >= rec.get("cos_cutoff")
-    if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES:
+    # not when differentiating (a derivative through the branch is not needed for the same bits)
+    if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES or dr.grad_enabled(cos_a):
         return dr.select(in_cone, inside(cos_a), 0.0)
     return dr.if_stmt(args=(cos_a,), cond=in_cone & active, true_fn=lambda c: mi.Float(inside(c)),
                       false_fn=lambda c: dr.zeros(mi.Float, dr.width(c)), arg_labels=("cos_a",),
@@ -218,7 +219,8 @@ def _specular_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, NdotL, 
     result stays bitwise the same: where the branch is not taken and the point is lit, ks = 0 and
     S is a finite number >= 0 (``spec_on`` covers the points where it might not be), so
     ks*Cs*S = ks*Cs*0 (the branch gives that, reading Cs, unless ``key.plain_specular`` says it is
-    +0 for every finite Cs >= 0); unlit points discard the term."""
+    +0 for every finite Cs >= 0); unlit points discard the term. ``ctx.spec_on`` None (e.g. when
+    differentiating: d/dks is Cs*S also where ks = 0): no branch."""
     N, E = ctx.N, ctx.E
 
     def power(NdotL, L):

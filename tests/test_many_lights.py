@@ -284,3 +284,33 @@ def test_fast_paths_bitwise_identical_to_the_plain_forms(textured):
     spec = a[..., 9 + 9:9 + 12]   # the specular term: present on the spheres only
     assert spec.max() > 0.01 and (spec.sum(axis=-1) == 0).mean() > 0.5
     assert np.array_equal(a.view(np.uint32), b.view(np.uint32))   # to 0 ulp, sign of zero included
+
+
+def test_specular_branch_keeps_the_derivative_where_ks_is_zero():
+    """d mean(I) / d ks at ks = 0 (unclamped, so I is linear in ks): AD equals the finite difference.
+
+    The specular branch skips points with ks = 0; with ks being differentiated it must not, since
+    d(ks*Cs*S)/dks = Cs*S there too.
+    """
+    use("llvm_ad_rgb")
+
+    def scene(ks):
+        return mi.load_dict({
+            "type": "scene", "integrator": {"type": "phong_local", "clamp": False},
+            "sensor": ortho_sensor(16), "plane": plane({"kd": [0.5, 0.5, 0.5], "ks": [ks] * 3, "n": 10.0}),
+            "l0": {"type": "phong_spot", "position": [0.2, 0.1, 1.0], "direction": [0, 0, -1],
+                   "intensity": [1, 1, 1], "cutoff_angle": 30.0, "exponent": 2.0, "softness": 0.3,
+                   "specular": [0.5, 0.5, 0.5]}})
+
+    sc = scene(0.0)
+    params = mi.traverse(sc)
+    key = next(k for k in params.keys() if "specular_reflectance" in k)
+    dr.enable_grad(params[key])
+    params.update()
+    img = mi.render(sc, params, spp=1)
+    dr.backward(dr.mean(img, axis=None))
+    g = np.array(dr.grad(params[key]), dtype=np.float64).ravel()
+    h = 0.25
+    fd = (_render(scene(h)).astype(np.float64).mean() - _render(scene(0.0)).astype(np.float64).mean()) / h
+    assert fd > 1e-4
+    assert abs(g.sum() - fd) <= 1e-3 * fd
