@@ -136,7 +136,10 @@ def _make_class() -> type:
           the UsdLux softness factor; 1 for cutoff 180 and for non-spots (see
           :mod:`phong_plugin.emitters`).
         - N is si.sh_frame.n: the interpolated normal of smooth meshes, the
-          geometric one of flat meshes, as Mitsuba gives it.
+          geometric one of flat meshes, as Mitsuba gives it.  The hit is asked
+          for p, the shading frame and (only where a coefficient is a texture,
+          or a BSDF is not phong) the uv, without dp/du partials, and with the
+          coherent-ray hint: the same p and N as the full record.
 
         The coefficients come from ``si.bsdf().eval_attribute_3`` /
         ``eval_attribute_1`` ('ambient_reflectance', 'diffuse_reflectance',
@@ -188,6 +191,10 @@ def _make_class() -> type:
             self.aovs = _bool_prop(props, "aovs", False)
             self.terms = _bool_prop(props, "terms", False)
             self.culling = _bool_prop(props, "culling", True)
+            # The restricted hit record and the coherent-ray hint of sample(); False gives the full record
+            # and incoherent traversal with the same bits: for timing both forms in one process.
+            self._minimal_hit = True
+            self._coherent = True
             # Host-side state in an opaque holder: Dr.Jit's traversal of the integrator (mi.render's
             # custom op) descends into lists and dataclasses, and would visit every emitter each render.
             self._state = _HostState()
@@ -318,7 +325,14 @@ def _make_class() -> type:
                 # Nothing to hit (and no BSDF to dispatch over): every ray gets the background.
                 zero = mi.Float(0.0)
                 return mi.Spectrum(background), mi.Bool(False), [zero] * len(self.aov_names())
-            si = scene.ray_intersect(ray, active)
+            # Only what the model reads (docs/model.md §2): p, the shading normal and the shape, and
+            # the uv where a texture is looked up; no dp/du, dn/du partials (the same p and n).
+            # Camera rays at one sample per pixel arrive in scanline order: the coherent hint lets
+            # the ray tracer traverse them as packets (the same hits, ~10% of the render less).
+            flags = mi.RayFlags.Minimal | mi.RayFlags.ShadingFrame
+            if plan.uv or not self._minimal_hit:
+                flags = mi.RayFlags.All
+            si = scene.ray_intersect(ray, flags, self._coherent, active)
             valid = si.is_valid() & active
 
             if not jit and not valid:
@@ -346,8 +360,15 @@ def _make_class() -> type:
             if plan.both_lobes:
                 is_blinn = lobe > 0.5
 
+            spec_on = None
+            if plan.specular and jit and not dr.grad_enabled(ks, n_exp, p, N, E):
+                # where S must be evaluated (light_loop._specular_term): ks != 0, or an exponent or E
+                # for which S might not be a finite number >= 0 (n < 0, inf or NaN; E NaN at the eye).
+                # Not when differentiating: d/dks of ks*Cs*S is Cs*S also where ks = 0.
+                spec_on = (dr.any(ks != 0.0) | ~(n_exp >= 0.0) | ~dr.isfinite(n_exp)
+                           | dr.any(dr.isnan(E)))
             ctx = ShadingContext(scene, plan, self.shadows, si, p, N, E, ka, kd, ks, n_exp,
-                                 is_blinn if plan.both_lobes else None, valid)
+                                 is_blinn if plan.both_lobes else None, valid, spec_on)
             dev = self._device_lights(scene, plan)
             if self.terms:
                 I, t_amb, t_diff, t_spec = add_lights(ctx, dev, I, self.culling, split=True)

@@ -276,3 +276,82 @@ def test_emitters_loaded_one_by_one_are_the_scene_loads_own(variant, tmp_path, m
     assert type(ours_err.value) is type(theirs_err.value)
     assert str(ours_err.value).splitlines()[0] == str(theirs_err.value).splitlines()[0]
     assert b.light_ids[0] in str(ours_err.value) and "'radius' must be > 0" in str(ours_err.value)
+
+
+def _fast_paths(scene, on: bool) -> None:
+    """Switch phong_local's performance forms (symbolic branches, restricted and coherent hit) on/off."""
+    import phong_plugin.light_loop as light_loop
+    light_loop.BRANCHES = on
+    integ = scene.integrator()
+    integ._minimal_hit = integ._coherent = on
+
+
+@pytest.mark.parametrize("textured", [False, True])
+def test_fast_paths_bitwise_identical_to_the_plain_forms(textured):
+    """The specular and cone branches, the restricted hit record and the coherent hint change no bit.
+
+    A glossy sphere over a diffuse plane (packets with and without ks, lit and unlit, inside and outside
+    soft cones, one Blinn material), with the terms AOVs; with a textured kd the hit must keep its uv.
+    """
+    use("llvm_ad_rgb")
+    import phong_plugin.light_loop as light_loop
+    lights = _lights(40, seed=5)
+    floor_bsdf = bsdf_dict({"kd": [0.6, 0.5, 0.4], "ka": [0.3, 0.3, 0.3]})
+    if textured:
+        tex = np.random.default_rng(1).uniform(0.1, 0.8, (8, 8, 3)).astype(np.float32)
+        floor_bsdf["diffuse_reflectance"] = {"type": "bitmap", "bitmap": mi.Bitmap(tex), "raw": True,
+                                             "filter_type": "nearest"}
+    d = {"type": "scene",
+         "integrator": {"type": "phong_local", "aovs": True, "terms": True, "clamp": False,
+                        "ambient": [0.05, 0.05, 0.05]},
+         "sensor": ortho_sensor(40), "plane": plane(None, floor_bsdf),
+         "ball": {"type": "sphere", "center": [0.2, 0.1, 0.3], "radius": 0.5,
+                  "bsdf": bsdf_dict({"kd": [0.5, 0.3, 0.2], "ks": [0.4, 0.4, 0.4], "n": 25.0})},
+         "ball2": {"type": "sphere", "center": [-0.7, -0.6, 0.2], "radius": 0.3,
+                   "bsdf": bsdf_dict({"kd": [0.2, 0.3, 0.5], "ks": [0.3, 0.3, 0.3], "n": 8.0, "lobe": "blinn"})}}
+    for i, l in enumerate(lights):
+        d[f"l{i:04d}"] = dict(l)
+    try:
+        fast = mi.load_dict(d)
+        _fast_paths(fast, True)
+        a = _render(fast)
+        plain = mi.load_dict(d)
+        _fast_paths(plain, False)
+        b = _render(plain)
+    finally:
+        light_loop.BRANCHES = True
+    assert fast.integrator().last_plan.uv == textured   # a texture keeps the uv in the hit record
+    assert np.isfinite(a).all() and a[..., :3].max() > 0.1
+    spec = a[..., 9 + 9:9 + 12]   # the specular term: present on the spheres only
+    assert spec.max() > 0.01 and (spec.sum(axis=-1) == 0).mean() > 0.5
+    assert np.array_equal(a.view(np.uint32), b.view(np.uint32))   # to 0 ulp, sign of zero included
+
+
+def test_specular_branch_keeps_the_derivative_where_ks_is_zero():
+    """d mean(I) / d ks at ks = 0 (unclamped, so I is linear in ks): AD equals the finite difference.
+
+    The specular branch skips points with ks = 0; with ks being differentiated it must not, since
+    d(ks*Cs*S)/dks = Cs*S there too.
+    """
+    use("llvm_ad_rgb")
+
+    def scene(ks):
+        return mi.load_dict({
+            "type": "scene", "integrator": {"type": "phong_local", "clamp": False},
+            "sensor": ortho_sensor(16), "plane": plane({"kd": [0.5, 0.5, 0.5], "ks": [ks] * 3, "n": 10.0}),
+            "l0": {"type": "phong_spot", "position": [0.2, 0.1, 1.0], "direction": [0, 0, -1],
+                   "intensity": [1, 1, 1], "cutoff_angle": 30.0, "exponent": 2.0, "softness": 0.3,
+                   "specular": [0.5, 0.5, 0.5]}})
+
+    sc = scene(0.0)
+    params = mi.traverse(sc)
+    key = next(k for k in params.keys() if "specular_reflectance" in k)
+    dr.enable_grad(params[key])
+    params.update()
+    img = mi.render(sc, params, spp=1)
+    dr.backward(dr.mean(img, axis=None))
+    g = np.array(dr.grad(params[key]), dtype=np.float64).ravel()
+    h = 0.25
+    fd = (_render(scene(h)).astype(np.float64).mean() - _render(scene(0.0)).astype(np.float64).mean()) / h
+    assert fd > 1e-4
+    assert abs(g.sum() - fd) <= 1e-3 * fd
