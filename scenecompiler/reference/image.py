@@ -9,8 +9,8 @@
   found (the hit positions / shading normals a Mitsuba AOV render reports),
   so a render can be checked against the model without re-tracing.
 
-Both work in blocks of ``_CHUNK_SAMPLES`` samples (per-sample work only, so
-blocks change no value) on a few threads, so memory stays bounded for any
+Both work in blocks of at most ``_CHUNK_SAMPLES`` samples, at least one per thread
+(per-sample work only, so blocks change no value) on a few threads, so memory stays bounded for any
 image size; with many lights, the classic shading of a block evaluates each
 linear/quadratic/smooth light only where it is not exactly 0 (``shading.py``).
 """
@@ -32,6 +32,18 @@ from .shading import PHYSICAL_TERMS, TERMS, shade
 #: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
 #: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
 _CHUNK_SAMPLES = 1 << 16
+#: The smallest block an image is split into so that every thread gets one (below it numpy's per-call
+#: overhead, paid once per light and block, outweighs a second core).
+_MIN_BLOCK = 1 << 12
+
+
+def _block_size(n: int, per_item: int = 1) -> int:
+    """Samples per block for ``n`` samples: at most ``_CHUNK_SAMPLES``, and small enough that each of
+    :func:`reference_threads` threads gets a block (an image of 40,000 pixels is not one block on one
+    core), but not below ``_MIN_BLOCK``; a multiple of ``per_item`` (a whole row of pixels x spp)."""
+    threads = reference_threads()
+    size = min(_CHUNK_SAMPLES, max(_MIN_BLOCK, -(-n // threads)))
+    return max(per_item, size // per_item * per_item)
 
 
 def reference_threads() -> int:
@@ -77,7 +89,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     off = stratum_offsets(spp)
     # The budget is checked once for the whole image (the chunks below would each pass it).
     triangle_budget_check(scene.shapes, w * h * spp, max_tests)
-    rows = max(1, _CHUNK_SAMPLES // (w * spp))
+    rows = max(1, _block_size(w * h * spp, w * spp) // (w * spp))
     bg = np.asarray(scene.light_model.background, np.float64)
     out = np.empty((h, w, 3))
     err_img = np.zeros((h, w, 3))
@@ -176,9 +188,11 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     hit = np.nonzero(mat >= 0)[0]
     if hit.size:
 
+        size = _block_size(hit.size)
+
         def block(k0: int) -> None:
             # Per-point work only, so blocks change no value; memory stays bounded by the block size.
-            sel = hit[k0:k0 + _CHUNK_SAMPLES]
+            sel = hit[k0:k0 + size]
             res = shade(scene, P[sel], N[sel], mat[sel], mode=mode, shadow_epsilon=shadow_epsilon,
                         max_tests=max_tests, uvs=None if UV is None else UV[sel], terms=terms)
             if terms:
@@ -188,7 +202,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
             else:
                 out[sel] = res
 
-        _run_blocks(block, list(range(0, hit.size, _CHUNK_SAMPLES)))
+        _run_blocks(block, list(range(0, hit.size, size)))
     if terms:
         return {"total": out.reshape(lead + (3,)), **{k: v.reshape(lead + (3,)) for k, v in parts.items()}}
     return out.reshape(lead + (3,))
