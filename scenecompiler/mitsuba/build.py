@@ -43,11 +43,29 @@ def _is_zero(c) -> bool:
     return all(float(x) == 0.0 for x in c)
 
 
-def look_at(position, forward, up):
-    import mitsuba as mi
+def look_at_matrix(position, forward, up) -> np.ndarray:
+    """The 4 x 4 float64 camera-to-world matrix of Mitsuba's ``look_at(origin, origin + forward, up)``:
+    columns (left, up', dir, origin) with dir = forward / |forward|, left = normalize(up x dir),
+    up' = dir x left (Mitsuba's sensors look along +Z; film x runs along -left)."""
     p = np.asarray(position, dtype=np.float64)
     f = np.asarray(forward, dtype=np.float64)
-    return mi.ScalarTransform4f().look_at(origin=p.tolist(), target=(p + f).tolist(), up=list(map(float, up)))
+    f = f / np.linalg.norm(f)
+    left = np.cross(np.asarray(up, dtype=np.float64), f)
+    left = left / np.linalg.norm(left)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = left, np.cross(f, left), f, p
+    return m
+
+
+def look_at(position, forward, up):
+    """:func:`look_at_matrix` as a Mitsuba transform, each entry rounded to float32 once.
+
+    Not ``ScalarTransform4f().look_at(origin, origin + forward, up)``: that forms origin + forward in
+    float32 and subtracts origin again, so the view direction is off by up to ulp(|origin|) / |forward|
+    (6.7e-7 rad, 1.4e-4 pixel, for a camera 150 m from the origin: the 4096-light bench), and the float64
+    reference's camera rays (docs/model.md §6 "Camera") hit points up to 0.3 mm away on a floor seen at
+    grazing incidence; rounding the float64 frame gives directions within an ulp (6e-8)."""
+    return _matrix(look_at_matrix(position, forward, up))
 
 
 def sampler_dict(spp: int, seed: int = 0, jitter: bool = False) -> dict:
