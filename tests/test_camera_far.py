@@ -81,3 +81,19 @@ def test_far_camera_rays_are_the_reference_rays(tmp_path, variant):
     tilt = float(np.mean(miss @ up))
     assert abs(tilt) < 5e-8, tilt
     assert np.linalg.norm(miss, axis=1).max() < 4e-7
+
+
+def test_4096_light_bench_scene_validates_classic(tmp_path, variant):
+    """The 4096-light bench scene (a 128 m floor, the camera above at 155 m; 64 x 40 pixels here)
+    validates classic with no analytic pixel over tol: the render and the float64 reference find the same
+    floor points.  With the old sensor 1.09% of the pixels were over tol (max scaled error 4.5e-4): a FAIL
+    against the 1% silhouette allowance, although no silhouette was involved."""
+    from scenecompiler.bench.lights import lights_scene_usda
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    p = tmp_path / "lights4096.usda"
+    p.write_text(lights_scene_usda(4096, width=64, height=40))
+    r = validate_scene(str(p), ValidateOptions(mode="classic"))
+    a = r.metrics["analytic"]
+    assert r.passed, r.criterion
+    assert a["fraction_scaled_over_tol"] == 0.0 and a["max_scaled_error"] < r.tol, a
+    assert r.metrics["aov"]["max_scaled_error"] < r.tol
