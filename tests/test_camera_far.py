@@ -9,7 +9,6 @@ frame rounded once (scenecompiler.mitsuba.build.look_at); these tests fail with 
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from scenecompiler.reference.camera import camera_frame, camera_rays
 from scenecompiler.usd import read_stage
