@@ -9,10 +9,12 @@ Delta lights and the emission the camera sees are validated deterministically, a
 (:func:`scenecompiler.validate.render_per_light`); the extended sources need sampling, so their render
 is a Monte Carlo estimate: Mitsuba's ``direct`` (emitter and BSDF samples with MIS: direct lighting,
 as the reference computes it) with the ``independent`` sampler, K = 16 passes of 16 spp by default
-(:mod:`scenecompiler.statistics` gives the power calculation).  The render averages each pixel over
-its area, the reference samples its centre: pixels on silhouettes
-(:func:`scenecompiler.reference.pixels.silhouettes`) are left out of the statistical check and counted
-in the result.  When the check cannot detect a 1% bias of the image mean (``powered`` false), it is
+(:mod:`scenecompiler.statistics` gives the power calculation).  The reference samples each pixel's
+centre and so does the render: every camera ray passes through its pixel's centre
+(:func:`scenecompiler.mitsuba.passes.centre_pass`; a box-filtered render averages the pixel's area,
+which on small images differs from the centre by more than the noise: docs/model.md §5).  Pixels on
+silhouettes (:func:`scenecompiler.reference.pixels.silhouettes`), where float32 and float64 rays grazing
+an outline may hit different shapes, are left out of the statistical check and counted in the result.  When the check cannot detect a 1% bias of the image mean (``powered`` false), it is
 rendered again with 4x, then 16x the samples per pass; a render still underpowered then says so in
 its record (``powered`` false, ``min_detectable_bias``) and in the notes.
 """
@@ -80,7 +82,7 @@ def extended_scene(scene: Scene) -> Optional[Scene]:
 
 def _render(scene: Scene, passes: int, spp: int, seed: int, mask: np.ndarray) -> PassStats:
     built = build_scene(scene, BuildOptions(mode="physical", integrator=MC_INTEGRATOR, spp=spp, seed=seed))
-    return render_passes(built, passes=passes, spp=spp, seed=seed, pixel_mask=mask)
+    return render_passes(built, passes=passes, spp=spp, seed=seed, pixel_mask=mask, pixel_centres=True)
 
 
 def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,

@@ -46,6 +46,74 @@ def test_a_render_one_percent_too_bright_fails(variant, monkeypatch):
     assert any("image mean" in n or "bias" in n for n in st["reasons"])
 
 
+ONE_PIXEL_BALL = """#usda 1.0
+(
+    upAxis = "Z"
+)
+def Sphere "Ball" (
+    prepend apiSchemas = ["MaterialBindingAPI"]
+)
+{
+    double radius = 0.2
+    rel material:binding = </Looks/M>
+    double3 xformOp:translate = (-0.31, 1.26, 0.01)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def DomeLight "Dome"
+{
+    color3f inputs:color = (0.8, 1.0, 0.96)
+    float inputs:intensity = 2.75
+}
+def Camera "Cam"
+{
+    double3 xformOp:translate = (0, 0, 9)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Scope "Looks"
+{
+    def Material "M"
+    {
+        token outputs:surface.connect = </Looks/M/S.outputs:surface>
+        def Shader "S"
+        {
+            uniform token info:id = "PhongSurface"
+            color3f inputs:diffuseColor = (0.5, 0.5, 0.5)
+            color3f inputs:specularColor = (0.5, 0.5, 0.5)
+            float inputs:shininess = 165
+            token inputs:lobe = "blinn"
+            token outputs:surface
+        }
+    }
+}
+def RenderSettings "Settings"
+{
+    token phong:mode = "physical"
+    rel camera = </Cam>
+    int2 resolution = (16, 12)
+}
+"""
+
+
+def test_a_ball_inside_one_pixel_is_compared_at_the_pixel_centre(variant, tmp_path, monkeypatch):
+    """A glossy ball (Blinn n = 165) under a dome that fills about one pixel of a 16 x 12 image (found
+    by fuzzing): its radiance varies strongly across that pixel, and a sliver of the pixel sees the
+    dome, missed by the silhouette probes.  The reference evaluates the pixel centre; a render that
+    averages the pixel's area (mi.render's box filter) is 0.05-0.07% darker in the image mean, at
+    z = -6 to -8 on every seed, and fails.  Rendered through the pixel centres (docs/model.md §5) it
+    is explained by its noise."""
+    p = tmp_path / "ball.usda"
+    p.write_text(ONE_PIXEL_BALL)
+    ext = montecarlo.extended_scene(load_scene(str(p), mode="physical"))
+    for seed in (0, 1):
+        st = montecarlo.check_extended(ext, seed=seed).stat
+        assert st.passed, st.reasons
+        assert all(abs(z) < 3.0 for z in st.bias_z)
+    render = montecarlo.render_passes
+    monkeypatch.setattr(montecarlo, "render_passes", lambda *a, **k: render(*a, **{**k, "pixel_centres": False}))
+    st = montecarlo.check_extended(ext, seed=0).stat
+    assert not st.passed and all(b < -3e-4 for b in st.bias_rel) and all(z < -5.0 for z in st.bias_z)
+
+
 def test_delta_lights_alone_need_no_statistics(variant):
     r = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda"), PHYSICAL)
     assert "statistical" not in r.metrics and r.status == "PASS"

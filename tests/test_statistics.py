@@ -3,7 +3,8 @@
 - the Student-t / binomial / power functions against tabulated values, brute-force sums and simulation;
 - ``statistical_check`` on synthetic renders with known Gaussian noise: unbiased passes (false-alarm
   rate measured), a 1% bias, a local defect, a deterministic mismatch and NaN fail;
-- ``render_passes`` against its definition (K renders with the same seeds, mean and standard error);
+- ``render_passes`` against its definition (K renders with the same seeds, mean and standard error),
+  and with ``pixel_centres`` against the exact radiance at the pixel centres;
 - real Mitsuba renders of a floor lit by a point light and a sphere area light (``path``: Monte
   Carlo emitter choice, area-light and BSDF sampling) against an exact float64 reference: a sphere
   light of radius r and radiance Le entirely above a diffuse plane gives the irradiance of a point
@@ -230,6 +231,34 @@ def test_render_passes_is_mean_and_standard_error_of_the_passes(variant):
     np.testing.assert_allclose(p.stderr, x.std(0, ddof=1) / math.sqrt(5), rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(p.pass_image_means, x.reshape(5, -1, 3).mean(1), rtol=1e-12)
     assert p.stderr.max() > 0 and np.all(p.stderr[0] == 0)   # noisy floor, deterministic (black) border rows
+
+
+def test_pixel_centre_passes_trace_the_pixel_centres_only(variant):
+    """``render_passes(pixel_centres=True)``: every camera ray through its pixel's centre.  A black
+    quad covers column 0 of a 4 x 4 orthographic view (1 m pixels) and 0.3 of column 1, not its
+    centre, in front of a constant dome of radiance A: exactly 0 in column 0 and A in columns 1-3
+    (what a pixel-centre reference computes, noise-free: nothing else is lit), where the box filter
+    of ``mi.render`` gives 0.7 A in column 1."""
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.mitsuba.passes import render_passes
+    A = (0.5, 1.0, 2.0)
+    cam = Camera(position=(0.0, 5.0, 0.0), forward=(0.0, -1.0, 0.0), up=(0.0, 0.0, -1.0), projection="orthographic",
+                 ortho_width=4.0, ortho_height=4.0, width=4, height=4)
+    black = Material(name="black", ka=(0.0, 0.0, 0.0), kd=(0.0, 0.0, 0.0))
+    quad = Rectangle("/Quad", (-1.35, 0.0, 0.0), (0.65, 0.0, 0.0), (0.0, 0.0, -2.5), black)   # x in [-2, -0.7]
+    scene = Scene(camera=cam, shapes=(quad,), lights=(), light_model=LightModel(mode="physical", ambient=A))
+    built = build_scene(scene, BuildOptions(mode="physical", integrator="direct"))
+    centre = render_passes(built, passes=2, spp=16, seed=1, pixel_centres=True)
+    area = render_passes(built, passes=2, spp=256, seed=1)
+    covered = np.all(centre.mean == 0.0, axis=(0, 2))           # the column wholly behind the quad
+    assert covered.sum() == 1
+    c0 = int(np.nonzero(covered)[0][0])
+    c1 = 1 if c0 == 0 else 2                                     # the partly covered column, beside it
+    expected = np.broadcast_to(np.asarray(A), (4, 4, 3)).copy()
+    expected[:, c0] = 0.0
+    np.testing.assert_allclose(centre.mean, expected, rtol=1e-6)
+    assert np.all(centre.stderr == 0.0)
+    np.testing.assert_allclose(area.mean[:, c1], 0.7 * expected[:, c1], rtol=0.1)   # the area average differs
 
 
 @pytest.fixture(scope="module")

@@ -74,13 +74,16 @@ def monte_carlo_build(built: BuiltScene, spp: int, seed: int = 0) -> BuiltScene:
 
 
 def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
-                  seed: int = 0, pixel_mask: Optional[np.ndarray] = None) -> PassStats:
+                  seed: int = 0, pixel_mask: Optional[np.ndarray] = None, pixel_centres: bool = False) -> PassStats:
     """Render ``scene`` in ``passes`` independent passes of ``spp`` samples per pixel.
 
     scene: a :class:`~scenecompiler.mitsuba.build.BuiltScene` (its sampler is replaced by an independent
     one, :func:`monte_carlo_build`), or a loaded ``mi.Scene`` (rendered with its own sampler, which
     should then be ``independent``).  Returns :class:`PassStats` (mean, standard error, per-pass image means).
     pixel_mask: (H, W) bool, the pixels the per-pass image means are taken over (default: all).
+    pixel_centres: every camera ray through its pixel's centre (:func:`centre_pass`: the radiance
+    at the pixel centre, what a pixel-centre reference computes) instead of ``mi.render``'s box
+    filter over the pixel's area; JIT variants only (a scalar variant renders the area, as before).
     """
     import drjit as dr
     import mitsuba as mi
@@ -90,12 +93,13 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
         raise ValueError("spp must be >= 1")
     mscene = load_built(monte_carlo_build(scene, spp, seed)) if isinstance(scene, BuiltScene) else scene
     seeds = pass_seeds(seed, passes)
+    centres = pixel_centres and dr.is_jit_v(mi.Float)
     mean = m2 = None
     image_means = np.empty((passes, 3))
     warm = 0.0
     t_start = time.perf_counter()
     for k, sd in enumerate(seeds):
-        img = mi.render(mscene, spp=spp, seed=sd)
+        img = centre_pass(mscene, spp, sd) if centres else mi.render(mscene, spp=spp, seed=sd)
         x = np.array(img, dtype=np.float64)
         dr.sync_thread()
         if x.ndim == 2:
@@ -118,3 +122,47 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
     return PassStats(mean=mean, stderr=stderr, pass_image_means=image_means, passes=int(passes),
                      spp_per_pass=int(spp), seeds=seeds, variant=mi.variant(), warmup_seconds=warm,
                      render_seconds=render_s)
+
+
+def centre_pass(mscene: Any, spp: int, seed: int) -> np.ndarray:
+    """One pass of ``spp`` samples per pixel whose camera rays all pass through the pixel centres:
+    (H, W, 3) float64, the mean of the integrator's estimates of the radiance L(centre).
+
+    Why (docs/model.md §5): ``mi.render`` averages a pixel over its area (box filter), the
+    reference evaluates the pixel centre, and the two differ wherever the radiance varies across a
+    pixel: silhouettes, but also a small object's curvature, a highlight or a shadow edge inside
+    one pixel.  On small images (fuzzing at 16 x 12: a ball covering one pixel) that difference
+    reached 0.1-0.4% of the image mean at z ~ 5 to 20 (it vanishes against a reference averaged
+    over 8 x 8 strata of each pixel), a bias of the comparison, not of the light transport.  With
+    every ray through the centre, render and reference estimate the same quantity.
+
+    The same steps as Mitsuba's ``SamplingIntegrator::render_sample`` (time, wavelength, film
+    position, aperture sample, ``sensor.sample_ray``, ``integrator.sample``, times the ray weight)
+    with the film position fixed at ((x + 1/2) / W, (y + 1/2) / H) of the crop window; the samples
+    of a pixel are contiguous, summed with ``dr.block_sum``.  The seed is opaque, so every pass
+    reuses the first pass's kernel.
+    """
+    import drjit as dr
+    import mitsuba as mi
+    sensor = mscene.sensors()[0]
+    w, h = (int(v) for v in sensor.film().crop_size())
+    n = w * h * int(spp)
+    sampler = sensor.sampler().clone()
+    sampler.seed(dr.opaque(mi.UInt32, int(seed)), n)
+    idx = dr.arange(mi.UInt32, n)
+    pix = idx // mi.UInt32(spp)
+    x = mi.Float(pix % mi.UInt32(w))
+    y = mi.Float(pix // mi.UInt32(w))
+    pos = mi.Point2f((x + 0.5) / w, (y + 0.5) / h)
+    time = mi.Float(sensor.shutter_open())
+    if sensor.shutter_open_time() > 0:
+        time += sampler.next_1d() * sensor.shutter_open_time()
+    wav = sampler.next_1d() if mi.is_spectral else mi.Float(0.0)
+    aperture = sampler.next_2d() if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+    ray, ray_weight = sensor.sample_ray(time, wav, pos, aperture)
+    L, _, _ = mscene.integrator().sample(mscene, sampler, ray, None, mi.Bool(True))
+    value = mi.Color3f(L * ray_weight)
+    out = np.empty((h, w, 3))
+    for c in range(3):
+        out[..., c] = np.asarray(dr.block_sum(value[c], int(spp)), np.float64).reshape(h, w) / spp
+    return out
