@@ -221,13 +221,11 @@ def valid_scenes(draw, known: bool = False) -> str:
     """A random valid .usda scene (see the module docstring).
 
     ``known``: also generate the kinds of scene with a known, open disagreement (``--known``):
-    extended sources (DomeLight, Rect/Disk/SphereLight with a size, DistantLight with an angle) in
-    physical scenes, whose Monte
-    Carlo check on these tiny images finds open disagreements (image-mean biases of 0.1-0.3% under
-    domes, up to 20% on a pixel with mirrored meshes), mirrored meshes in physical scenes,
-    physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the reference both
-    scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix is being made
-    in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of metres seen from
+    extended sources (DomeLight, sized lights, DistantLight cones) on a mesh with authored normals in
+    a physical scene (a normal far from the faces' own: the render lights points from behind the
+    faces, the reference's shadow rays leave along the authored normal and meet the mesh; measured
+    5x on a SphereLight), mirrored meshes in physical scenes (up to 20% on a pixel under domes),
+    and metersPerUnit = 100 (scenes of hundreds of metres seen from
     about a kilometre: the analytic caster's hit points differ from Mitsuba's float32 ones by ~5 cm,
     3-4% of the pixels of the analytic check over tol; the aov check agrees exactly), and emissive
     materials in two-sided physical scenes (the reference emits from both sides of a two-sided
@@ -236,7 +234,7 @@ def valid_scenes(draw, known: bool = False) -> str:
     """
     mode = draw(st.sampled_from(("classic", "physical")))
     two_sided = draw(st.booleans())
-    conserving = mode == "physical" and not known
+    conserving = False  # kd + ks > 1 too: the energy rule of docs/model.md §3, in the BSDF and the reference
     emissive = known or not (mode == "physical" and two_sided)
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0) if known else (1.0, 1.0, 0.01, 0.1)))
@@ -247,6 +245,10 @@ def valid_scenes(draw, known: bool = False) -> str:
         if mtext:
             mats.append(mtext)
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
+        if kind == "floor" and any('"G' in sh and "(-4, -1.5, 4)" in sh for sh in shapes):
+            # two floors are coplanar whenever their transforms leave y alone (hypothesis draws 0 often):
+            # overlapping coplanar faces z-fight, which no reference decides
+            kind = "cube"
         bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
         disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
         api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
@@ -262,7 +264,11 @@ def valid_scenes(draw, known: bool = False) -> str:
             geo = f'def Mesh "G{i}"{api} {{\n        ' + draw(meshes())
         shapes.append(f"{geo}{bind}{disp}\n        {xf}\n    }}")
     n_lights = draw(st.integers(0, 3))
-    lts = [draw(lights(i, extended=known or mode == "classic")) for i in range(n_lights)]
+    authored = any("normal3f[] normals" in sh for sh in shapes)
+    lts = [draw(lights(i, extended=known or mode == "classic" or not authored)) for i in range(n_lights)]
+    # Two identical area lights coincide: each is the other's occluder at its own distance, decided by
+    # rounding (z-fighting), so no answer is defined; hypothesis draws such repeats often.
+    lts = [t for k, t in enumerate(lts) if t.split("{", 1)[1] not in [u.split("{", 1)[1] for u in lts[:k]]]
     settings_lines = [f'token phong:mode = "{mode}"',
                       f"bool phong:twoSided = {int(two_sided)}",
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
