@@ -139,8 +139,8 @@ def centre_pass(mscene: Any, spp: int, seed: int) -> np.ndarray:
     The same steps as Mitsuba's ``SamplingIntegrator::render_sample`` (time, wavelength, film
     position, aperture sample, ``sensor.sample_ray``, ``integrator.sample``, times the ray weight)
     with the film position fixed at ((x + 1/2) / W, (y + 1/2) / H) of the crop window; the samples
-    of a pixel are contiguous, summed with ``dr.block_sum``.  The seed is opaque, so every pass
-    reuses the first pass's kernel.
+    of a pixel are contiguous and averaged in float64.  The seed is opaque, so every pass reuses the
+    first pass's kernel.
     """
     import drjit as dr
     import mitsuba as mi
@@ -162,7 +162,10 @@ def centre_pass(mscene: Any, spp: int, seed: int) -> np.ndarray:
     ray, ray_weight = sensor.sample_ray(time, wav, pos, aperture)
     L, _, _ = mscene.integrator().sample(mscene, sampler, ray, None, mi.Bool(True))
     value = mi.Color3f(L * ray_weight)
+    dr.eval(value)  # one kernel for the three channels (each read below would otherwise trace its own)
     out = np.empty((h, w, 3))
     for c in range(3):
-        out[..., c] = np.asarray(dr.block_sum(value[c], int(spp)), np.float64).reshape(h, w) / spp
+        # a channel that folded to a constant is one value: broadcast it to every sample
+        x = np.broadcast_to(np.asarray(value[c], np.float64).reshape(-1), (n,))
+        out[..., c] = x.reshape(h, w, int(spp)).mean(axis=-1)
     return out
