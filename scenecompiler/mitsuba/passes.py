@@ -25,6 +25,10 @@ accumulated with Welford's update (no K images kept), and the K per-pass image m
 The first pass traces and JIT-compiles the kernel; the others reuse it (the seed is not baked
 into the kernel), so ``render_seconds`` times passes 2..K only, each ended by ``dr.sync_thread()``.
 
+``pixel_centres`` (:func:`centre_pass`): the camera rays of every pass go through the pixel centres
+instead, so that a pass estimates the radiance at the centre, what a pixel-centre reference computes
+(the physical validation of extended sources, docs/model.md §5).
+
 Needs an active Mitsuba variant with phong_plugin registered (``variants.set_variant``).
 """
 from __future__ import annotations

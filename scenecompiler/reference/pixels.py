@@ -3,11 +3,13 @@
 - :func:`silhouettes` -- (H, W) bool: pixels whose sub-pixel samples see different things (a shape
   edge, a light's outline, the sky behind an object).
 
-A Monte Carlo render averages each pixel over its area (box filter); the reference is evaluated at
-pixel centres.  Inside a surface the two differ only by the shading's curvature across the pixel; on a
-silhouette they differ by the contrast of the edge, which no noise explains.  The statistical check
-of docs/model.md §5 therefore leaves silhouette pixels out (they are compared deterministically, at
-pixel centres, by the delta-light validation and the analytic reference's 1% silhouette rule).
+A box-filtered render averages each pixel over its area, the reference is evaluated at pixel
+centres: on a silhouette they differ by the contrast of the edge, which no noise explains (and inside
+a surface by the radiance's variation across the pixel).  The statistical check of docs/model.md §5
+renders its passes through the pixel centres (``scenecompiler.mitsuba.passes.centre_pass``) and still
+leaves silhouette pixels out, where float32 and float64 rays grazing an outline may hit different
+shapes (they are compared deterministically, at pixel centres, by the delta-light validation and the
+analytic reference's 1% silhouette rule).
 """
 from __future__ import annotations
 

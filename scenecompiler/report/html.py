@@ -94,7 +94,7 @@ def statistical_table(st: dict | None) -> str:
             f"<p>smallest image-mean bias detected with 99% probability: {share(st.get('min_detectable_bias'))} "
             f"({'powered' if st.get('powered') else 'underpowered'} for the 1% promise); "
             f"{st.get('pixels_compared')} pixels compared, {st.get('silhouette_pixels_left_out')} silhouette pixels "
-            "left out (the render averages a pixel, the reference samples its centre)</p>")
+            "left out (float32 and float64 rays grazing an outline may hit different shapes)</p>")
     reasons = "".join(f"<li>{html.escape(r)}</li>" for r in st.get("reasons") or [])
     return head + table_html(("", "R", "G", "B"), rows) + (f"<ul>{reasons}</ul>" if reasons else "")
 
