@@ -313,3 +313,54 @@ def test_rect_light_across_the_horizon_lambert_clipping(tmp_path):
         # the ortho camera's wo = +Z: points whose normal faces away from it see no light (one-sided)
         expect = KD / math.pi * 3.0 * E if n[2] > 0 else 0.0
         assert out[k, 0] == pytest.approx(expect, rel=2e-5, abs=1e-12)
+
+
+def _grazing_lobe_scene(tmp_path, lobe: str, n: float):
+    """The floor (made 200 m wide) turned 80 degrees about X under a dome of radiance 1, seen
+    straight down: wo = +Z at 80 degrees from N everywhere; kd 0, ks 0.5."""
+    src = HEAD.replace("(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)",
+                       "(-100, -100, 0), (100, -100, 0), (100, 100, 0), (-100, 100, 0)")
+    src = src.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                      'rel material:binding = </M>\n float xformOp:rotateX = 80\n'
+                      ' uniform token[] xformOpOrder = ["xformOp:rotateX"] }\n'
+                      'def Material "M" { token outputs:surface.connect = </M/P.outputs:surface>\n'
+                      ' def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                      ' color3f inputs:diffuseColor = (0, 0, 0)\n color3f inputs:specularColor = (0.5, 0.5, 0.5)\n'
+                      f' float inputs:shininess = {n}\n token inputs:lobe = "{lobe}"\n token outputs:surface }} }}')
+    return read_stage(write(tmp_path, src + 'def DomeLight "L" { float inputs:intensity = 1 }', up="Z"))
+
+
+@pytest.mark.parametrize("lobe,n", [("blinn", 500.0), ("blinn", 165.0), ("phong", 165.0)])
+def test_dome_specular_of_a_narrow_lobe_at_a_grazing_view(tmp_path, lobe, n):
+    """A narrow lobe seen at 80 degrees from N lies near N's horizon, between the nodes of the
+    hemisphere rule about N: at n = 500 (Blinn) its orders 8 and 16 both found ~1e-5 of 0.017, and
+    their difference, the error estimate, said nothing (the Monte Carlo check then failed at z ~ 1000).
+    Expected: ks c_n integral lobe(w) max(0, N.w) dw by a 1500 x 3000 midpoint sum over directions w
+    within 0.8 rad of the lobe's peak (the lobe is < 1e-17 beyond), written from docs/model.md §3."""
+    sc = _grazing_lobe_scene(tmp_path, lobe, n)
+    ref, err = reference_image(sc, mode="physical", with_error=True)
+    a = math.radians(80.0)
+    N = np.array([0.0, -math.sin(a), math.cos(a)])  # +Z turned 80 degrees about X
+    wo = np.array([0.0, 0.0, 1.0])
+    R = 2.0 * N.dot(wo) * N - wo                      # the lobe's peak (Phong; Blinn's is near it)
+    ez = R / np.linalg.norm(R)
+    ex = np.cross(ez, [1.0, 0.0, 0.0]) if abs(ez[0]) < 0.9 else np.cross(ez, [0.0, 1.0, 0.0])
+    ex /= np.linalg.norm(ex)
+    ey = np.cross(ez, ex)
+    m, tmax = 1500, 0.8
+    th = (np.arange(m) + 0.5) * tmax / m
+    ph = (np.arange(2 * m) + 0.5) * math.pi / m
+    T, F = np.meshgrid(th, ph, indexing="ij")
+    w = (np.sin(T)[..., None] * (np.cos(F)[..., None] * ex + np.sin(F)[..., None] * ey) + np.cos(T)[..., None] * ez)
+    cos_n = np.maximum(w @ N, 0.0)
+    if lobe == "blinn":
+        h = w + wo
+        v = np.maximum((h @ N) / np.linalg.norm(h, axis=-1), 0.0) ** n
+        c = (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (2.0 ** (-n / 2.0) + n))
+    else:
+        v = np.clip(w @ R, 0.0, 1.0) ** n
+        c = (n + 2.0) / (2.0 * math.pi)
+    expected = 0.5 * c * np.sum(v * cos_n * np.sin(T)) * (tmax / m) * (math.pi / m)
+    floor = ref[4:12, :, 0]                            # every pixel of these rows sees the floor
+    np.testing.assert_allclose(floor, expected, rtol=2e-3)
+    assert float(np.max(err[4:12, :, 0])) < 2e-3 * expected    # and the error estimate says so

@@ -416,6 +416,79 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     return D[:, None] * L, S[:, None] * L
 
 
+#: Exponents from which the dome's specular integral uses the lobe's own nodes (:func:`_dome_lobe_specular`).
+LOBE_NODES_MIN_EXPONENT = 4.0
+
+
+def _dome_lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, eps: float,
+                        S_hemi: np.ndarray) -> np.ndarray:
+    """The dome's S = integral lobe(w) max(0, N.w) V(w) L(w) dw (K, 3) on nodes that follow the lobe.
+
+    The hemisphere rule about N puts its nodes where cos(theta) is large; a narrow lobe (large n)
+    seen at a grazing angle lies near N's horizon, between those nodes: at n = 500, 80 degrees, the
+    orders 8 and 16 both found ~0 of a lobe worth 0.017 (so their difference, the error estimate,
+    said nothing).  Here the variable is the lobe's own, t = cos^(n+1)(theta) about the lobe axis
+    (the substitution the BSDF's sampling makes, docs/model.md §3), so that
+    integral cos^n(theta) g dw = integral g dt dphi / (n + 1) with t Gauss-Legendre, phi midpoint:
+
+    - Phong: theta about R = 2 (N.wo) N - wo, lobe = max(0, R.w)^n, g = max(0, N.w) V L;
+    - Blinn: theta of the half vector H about N, lobe = (N.H)^n, w = 2 (wo.H) H - wo,
+      dw = 4 (wo.H) dH, g = 4 (wo.H) max(0, N.w) V L (0 where wo.H <= 0).
+
+    Points with n < ``LOBE_NODES_MIN_EXPONENT`` keep ``S_hemi`` (a wide lobe is smooth on the
+    hemisphere rule, and Phong's n = 0 lobe is 1 beyond R's hemisphere too).  :func:`direct` chooses
+    between the two rules per point (:func:`_choose_dome_specular`)."""
+    use = spec & (n >= LOBE_NODES_MIN_EXPONENT)
+    if not use.any():
+        return S_hemi
+    u, wu = quadrature.gauss_legendre(order)
+    phi = (np.arange(2 * order) + 0.5) * (math.pi / order)
+    dphi = math.pi / order
+    U, PH = np.meshgrid(u, phi, indexing="ij")
+    U, PH, Wt = U.ravel(), PH.ravel(), np.outer(wu, np.full(2 * order, dphi)).ravel()
+    idx = np.nonzero(use)[0]
+    Pu, Nu, wou, nu, bl = P[idx], N[idx], wo[idx], n[idx], blinn[idx]
+    ct = np.power(U[None, :], 1.0 / (nu[:, None] + 1.0))                # cos(theta) (K, M)
+    st = np.sqrt(np.maximum(0.0, 1.0 - ct * ct))
+    local = np.stack([st * np.cos(PH)[None], st * np.sin(PH)[None], ct], axis=-1)
+    R = 2.0 * np.einsum("ki,ki->k", Nu, wou)[:, None] * Nu - wou
+    axis = np.where(bl[:, None], Nu, R / np.maximum(np.linalg.norm(R, axis=-1, keepdims=True), 1e-300))
+    d = _to_frame(local, axis)                                           # w (Phong) or H (Blinn)
+    wgt = np.broadcast_to(Wt[None, :] / (nu[:, None] + 1.0), ct.shape)
+    woh = np.einsum("kmi,ki->km", d, wou)
+    w = np.where(bl[:, None, None], 2.0 * woh[..., None] * d - wou[:, None, :], d)
+    wgt = np.where(bl[:, None], np.where(woh > 0, 4.0 * woh, 0.0) * wgt, wgt)
+    cos_p = np.einsum("kmi,ki->km", w, Nu)
+    cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
+    V = np.ones(cw.shape)
+    need = cw > 0
+    if need.any():
+        k, m = np.nonzero(need)
+        V[k, m] = np.where(occ(Pu[k] + eps * Nu[k], w[k, m], eps, np.inf), 0.0, 1.0)
+    rad = np.asarray(s.radiance, np.float64)
+    if s.env is not None:
+        vals = np.einsum("km,kmc->kc", cw * V, rad + environment_lookup(s.env, w))
+    else:
+        vals = np.sum(cw * V, axis=1)[:, None] * rad
+    out = np.array(S_hemi, dtype=np.float64, copy=True)
+    out[idx] = vals
+    return out
+
+
+def _choose_dome_specular(S1, S2, L1, L2):
+    """(S at order n, S at 2n) per point: the hemisphere rule's (S1, S2) where the lobe rule's (L1, L2)
+    confirms it, |S2 - L2| <= |S2 - S1| + |L2 - L1| in every channel, and its own estimate
+    |S2 - S1| is the smaller; else the lobe rule's.
+
+    Why both: on the hemisphere rule a lobe about N is smooth (exact for Phong seen along N: a
+    polynomial in its variable), on the lobe rule the cosine at N is not (t^(1/(n+1))); but a narrow
+    lobe near N's horizon escapes the hemisphere rule at both orders, so its n-vs-2n estimate cannot
+    be trusted alone.  Two independent rules that agree within their own estimates confirm the value."""
+    eS, eL = np.abs(S2 - S1), np.abs(L2 - L1)
+    keep = np.all((np.abs(S2 - L2) <= eS + eL) & (eS <= eL), axis=1)[:, None]
+    return np.where(keep, S1, L1), np.where(keep, S2, L2)
+
+
 def _lobe(w, N, wo, cos_p, n, blinn) -> np.ndarray:
     """(K, M) max(0, R(w).wo)^n (Phong) or max(0, N.H)^n (Blinn), clipped to [0, 1] before the power."""
     wn = np.einsum("ki,ki->k", N, wo)[:, None]
@@ -463,6 +536,10 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
             n, blinn, spec = sh.n[act], sh.blinn[act], spec_all[act]
             D1, S1 = _integrals(s, P, N, wo, n, blinn, spec, order, occ, eps)
             D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
+            if s.kind == "dome" and spec.any():
+                S1, S2 = _choose_dome_specular(
+                    S1, S2, _dome_lobe_specular(s, P, N, wo, n, blinn, spec, order, occ, eps, S1),
+                    _dome_lobe_specular(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps, S2))
             kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
             Lo[act] += kd / math.pi * D2 + ks * c * S2
             if signed:
