@@ -266,9 +266,12 @@ def valid_scenes(draw, known: bool = False) -> str:
     n_lights = draw(st.integers(0, 3))
     authored = any("normal3f[] normals" in sh for sh in shapes)
     lts = [draw(lights(i, extended=known or mode == "classic" or not authored)) for i in range(n_lights)]
-    # Two identical area lights coincide: each is the other's occluder at its own distance, decided by
-    # rounding (z-fighting), so no answer is defined; hypothesis draws such repeats often.
-    lts = [t for k, t in enumerate(lts) if t.split("{", 1)[1] not in [u.split("{", 1)[1] for u in lts[:k]]]
+    # Two lights with the same placement coincide: sized ones are each other's occluder at their own
+    # distance, decided by rounding (z-fighting), so no answer is defined; hypothesis draws such repeats
+    # often (differing in colour or a classic-only attribute).
+    def placement(t: str) -> tuple:
+        return tuple(ln.strip() for ln in t.split("\n") if "xformOp:translate" in ln or "xformOp:rotateXYZ" in ln)
+    lts = [t for k, t in enumerate(lts) if "DomeLight" in t or placement(t) not in [placement(u) for u in lts[:k]]]
     settings_lines = [f'token phong:mode = "{mode}"',
                       f"bool phong:twoSided = {int(two_sided)}",
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
