@@ -51,9 +51,8 @@ KNOWN = {("09_open_surface_two_sided.usda", "physical"):
 
 #: Scenes whose statistical check cannot reach the 1% promise of docs/model.md §5, and why (the record
 #: says so too: ``powered`` false, with its ``min_detectable_bias``).
-UNDERPOWERED = {("04_specular_n500.usda", "physical"):
-                "the reference's quadrature (orders 8 and 16) does not resolve an n = 500 lobe under the dome: "
-                "its own error limits the check to biases of about 1.4% at 64 pixels wide"}
+#: (04_specular_n500 was, at 1.4%, until the dome's specular integral got nodes that follow the lobe: 0.30% now.)
+UNDERPOWERED: dict = {}
 
 
 @pytest.mark.parametrize("mode", ["classic", "physical"])

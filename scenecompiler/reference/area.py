@@ -23,7 +23,9 @@ c_n = (n+2)/(2 pi) (Phong, lobe = max(0, R(w).wo)^n) or the Blinn normalisation 
 along w, traced as float64 shadow rays against the scene's shapes and the other sources' own
 surfaces (Mitsuba renders an area light as an opaque black shape that emits).  Surface sources
 are integrated over their area (dw = cos_l dA / d^2), the sphere over its visible cap and the cone
-over its directions, the dome over the hemisphere of N, each with the rules of :mod:`.quadrature`.
+over its directions, the dome over the hemisphere of N, each with the rules of :mod:`.quadrature`;
+the dome's specular integral also on nodes that follow the lobe, the value of the rule the other
+confirms (:func:`_dome_lobe_specular`, :func:`_choose_dome_specular`).
 
 Closed forms where they are exact (:mod:`.irradiance`): for the rect (Lambert's formula with
 horizon clipping), the sphere and the cone (every horizon case) and the dome (pi), D is computed as
