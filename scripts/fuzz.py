@@ -266,21 +266,19 @@ def valid_scenes(draw, known: bool = False) -> str:
     """A random valid .usda scene (see the module docstring).
 
     ``known``: also generate the kinds of scene with a known, open disagreement (``--known``):
-    extended sources (DomeLight, Rect/Disk/SphereLight with a size, DistantLight with an angle) in
-    physical scenes, whose Monte
-    Carlo check on these tiny images finds open disagreements (image-mean biases of 0.1-0.3% under
-    domes), physical scenes with kd + ks > 1 in a channel (docs/model.md §3: the BSDF and the
-    reference both scale by 1/(kd + ks) there; this branch's physical reference does not yet, the fix
-    is being made in the reference's own area), and metersPerUnit = 100 (scenes of hundreds of
-    metres seen from about a kilometre: the analytic caster's hit points differ from Mitsuba's
-    float32 ones by ~5 cm, 3-4% of the pixels of the analytic check over tol; the aov check agrees
-    exactly).  Mirrored meshes and emissive materials in two-sided physical scenes are drawn by
-    default (they were known kinds: docs/model.md §6 on two-sided emission; flat-shaded creases are
-    left out of the statistical check as edges, scenecompiler/reference/pixels.py).
+    extended sources (DomeLight, sized lights, DistantLight cones) on a mesh with authored normals in
+    a physical scene (a normal far from the faces' own: the render lights points from behind the
+    faces, the reference's shadow rays leave along the authored normal and meet the mesh; measured
+    5x on a SphereLight), and metersPerUnit = 100 (scenes of hundreds of metres seen from about a
+    kilometre).  Drawn by default since they were fixed: extended sources and kd + ks > 1 in
+    physical scenes (the Monte Carlo passes trace pixel centres, as the reference samples them),
+    mirrored meshes and emissive materials in two-sided physical scenes (docs/model.md §6 on
+    two-sided emission; flat-shaded creases are left out of the statistical check as edges,
+    scenecompiler/reference/pixels.py).
     """
     mode = draw(st.sampled_from(("classic", "physical")))
     two_sided = draw(st.booleans())
-    conserving = mode == "physical" and not known
+    conserving = False  # kd + ks > 1 too: the energy rule of docs/model.md §3, in the BSDF and the reference
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0) if known else (1.0, 1.0, 0.01, 0.1)))
     n_shapes = draw(st.integers(1, 3))
@@ -290,6 +288,10 @@ def valid_scenes(draw, known: bool = False) -> str:
         if mtext:
             mats.append(mtext)
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
+        if kind == "floor" and any('"G' in sh and "(-4, -1.5, 4)" in sh for sh in shapes):
+            # two floors are coplanar whenever their transforms leave y alone (hypothesis draws 0 often):
+            # overlapping coplanar faces z-fight, which no reference decides
+            kind = "cube"
         bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
         disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
         api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
@@ -305,7 +307,14 @@ def valid_scenes(draw, known: bool = False) -> str:
             geo = f'def Mesh "G{i}"{api} {{\n        ' + draw(meshes())
         shapes.append(f"{geo}{bind}{disp}\n        {xf}\n    }}")
     n_lights = draw(st.integers(0, 3))
-    lts = [draw(lights(i, extended=known or mode == "classic")) for i in range(n_lights)]
+    authored = any("normal3f[] normals" in sh for sh in shapes)
+    lts = [draw(lights(i, extended=known or mode == "classic" or not authored)) for i in range(n_lights)]
+    # Two lights with the same placement coincide: sized ones are each other's occluder at their own
+    # distance, decided by rounding (z-fighting), so no answer is defined; hypothesis draws such repeats
+    # often (differing in colour or a classic-only attribute).
+    def placement(t: str) -> tuple:
+        return tuple(ln.strip() for ln in t.split("\n") if "xformOp:translate" in ln or "xformOp:rotateXYZ" in ln)
+    lts = [t for k, t in enumerate(lts) if "DomeLight" in t or placement(t) not in [placement(u) for u in lts[:k]]]
     settings_lines = [f'token phong:mode = "{mode}"',
                       f"bool phong:twoSided = {int(two_sided)}",
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
