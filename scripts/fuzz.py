@@ -269,8 +269,9 @@ def valid_scenes(draw, known: bool = False) -> str:
     extended sources (DomeLight, sized lights, DistantLight cones) on a mesh with authored normals in
     a physical scene (a normal far from the faces' own: the render lights points from behind the
     faces, the reference's shadow rays leave along the authored normal and meet the mesh; measured
-    5x on a SphereLight), and metersPerUnit = 100 (scenes of hundreds of metres seen from about a
-    kilometre).  Drawn by default since they were fixed: extended sources and kd + ks > 1 in
+    5x on a SphereLight).  Drawn by default since they were fixed: metersPerUnit = 100 (scenes of
+    hundreds of metres seen from about a kilometre; the sensor's float32 look_at tilted Mitsuba's
+    camera rays by ~7e-7 rad, docs/model.md §6 "Camera"), extended sources and kd + ks > 1 in
     physical scenes (the Monte Carlo passes trace pixel centres, as the reference samples them),
     mirrored meshes and emissive materials in two-sided physical scenes (docs/model.md §6 on
     two-sided emission; flat-shaded creases are left out of the statistical check as edges,
@@ -280,7 +281,7 @@ def valid_scenes(draw, known: bool = False) -> str:
     two_sided = draw(st.booleans())
     conserving = False  # kd + ks > 1 too: the energy rule of docs/model.md §3, in the BSDF and the reference
     up = draw(st.sampled_from(("Y", "Z")))
-    mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 100.0) if known else (1.0, 1.0, 0.01, 0.1)))
+    mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 0.1, 100.0)))
     n_shapes = draw(st.integers(1, 3))
     mats, shapes = [], []
     for i in range(n_shapes):
