@@ -15,7 +15,7 @@ For each N, in one process (llvm_ad_rgb here; the variant the project selects):
 - ``read``: USD -> scene model; ``compile``: model -> loaded Mitsuba scene;
 - ``first_render``: the first ``phong_local`` render (tracing, JIT compilation
   or Dr.Jit's kernel cache, the culling grid); ``render``: the median of
-  ``repeats`` further renders (``dr.sync_thread()`` after each);
+  max(``repeats``, :data:`RENDER_REPEATS`) further renders (``dr.sync_thread()`` after each);
 - ``reference_aov``: the float64 model at Mitsuba's hit points (the classic
   validation's shading check); ``reference_analytic``: the float64 image with
   its own ray caster;
@@ -52,6 +52,8 @@ from .run import machine_info
 __all__ = ["lights_scene_usda", "run_lights_bench", "format_lights_table", "write_lights_report", "LIGHT_RADIUS"]
 
 LIGHT_RADIUS = 2.5
+#: the least number of timed renders per light count (each takes milliseconds)
+RENDER_REPEATS = 9
 COLUMNS = ("read", "compile", "first_render", "render", "reference_aov", "reference_analytic",
            "validate_classic", "validate_physical")
 
@@ -154,7 +156,9 @@ def _bench_one(path: str, repeats: int, physical: bool, variant: str) -> dict:
         dr.sync_thread()
         return img
     row["first_render"], _ = _timed(render)
-    row["render"] = statistics.median(_timed(render)[0] for _ in range(repeats))
+    # a render takes milliseconds: at least RENDER_REPEATS of them, so that the median is not one
+    # render that a busy machine happened to pause
+    row["render"] = statistics.median(_timed(render)[0] for _ in range(max(repeats, RENDER_REPEATS)))
     grid = ms.integrator().last_grid
     if grid is not None:
         counts = [np.diff(off.astype(np.int64)) for off, _ in grid.lists.values()]
