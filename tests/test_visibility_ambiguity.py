@@ -98,6 +98,54 @@ def test_float32_origin_decides_visibility_as_its_closed_form(tmp_path):
     assert np.all(ref[ambiguous] == 0) and np.all(alt[ambiguous] > 0)   # dark in float64, lit in float32
 
 
+@pytest.mark.parametrize("extra", ["", """
+    def DistantLight "Sun" {
+        float inputs:intensity = 2
+        float inputs:angle = 0
+        float3 xformOp:rotateXYZ = (-60, 20, 0)
+        uniform token[] xformOpOrder = ["xformOp:rotateXYZ"] }
+    def SphereLight "Spot" (
+        prepend apiSchemas = ["ShapingAPI"] ) {
+        bool treatAsPoint = true
+        float inputs:intensity = 30
+        float inputs:shaping:cone:angle = 40
+        float inputs:shaping:cone:softness = 0.2
+        double3 xformOp:translate = (3, 4, 1)
+        float3 xformOp:rotateXYZ = (-80, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"] }
+    def SphereLight "AtPoint" {
+        bool treatAsPoint = true
+        float inputs:intensity = 1
+        double3 xformOp:translate = (0.5, 0, 0) }"""])
+def test_all_lights_at_once_is_the_per_light_loop_to_the_bit(tmp_path, extra, monkeypatch):
+    """The batched re-evaluation (:data:`visibility.BATCHED`) against the per-light loop, to the bit: points
+    in the float32 band of the point light's shadow edge, lit and dark ones, on the sphere, one at a
+    point light (the d = 0 rule), with a spot (its cone's points) and an ideal sun."""
+    from scenecompiler.reference import visibility
+    scene = _scene(tmp_path, extra)
+    floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
+    ball = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "Sphere")
+    x_exact, x32 = _boundary(0.0), None
+    x32 = _boundary(float32_offset(np.array([[x_exact, 0.0, 0.0]]))[0])
+    xs = np.concatenate([np.linspace(x32 - 0.01, x_exact + 0.01, 31), [-6.0, 0.5, 3.0, 2.9]])
+    P = np.stack([xs, np.zeros_like(xs), np.zeros_like(xs)], axis=1)
+    N = np.tile([0.0, 1.0, 0.0], (len(xs), 1))
+    ids = np.full(len(xs), floor)
+    a = np.linspace(0.1, 3.0, 12)
+    Ns = np.stack([np.cos(a), np.sin(a), 0.3 * np.sin(3 * a)], axis=1)
+    Ns /= np.linalg.norm(Ns, axis=1, keepdims=True)
+    P, N = np.concatenate([P, C + R * Ns]), np.concatenate([N, Ns])
+    ids = np.concatenate([ids, np.full(len(a), ball)])
+    P = P.astype(np.float32).astype(np.float64)    # float32 hit points, as the render's
+    runs = {}
+    for batched in (False, True):
+        monkeypatch.setattr(visibility, "BATCHED", batched)
+        runs[batched] = float32_origin_reference(scene, P, N, ids, mode="physical")
+    assert runs[True].tobytes() == runs[False].tobytes()
+    ref = shade_points(scene, P, N, ids, mode="physical")
+    assert np.count_nonzero(np.abs(runs[True] - ref).max(axis=1) > 1e-6) > 0   # the band is in there
+
+
 def test_a_wrong_value_is_not_explained(tmp_path):
     from scenecompiler.validate import _explain_visibility
     scene = _scene(tmp_path)

@@ -291,7 +291,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
           uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None,
-          signed_error: bool = False, terms: bool = False):
+          signed_error: bool = False, terms: bool = False, light_terms: Optional[list] = None):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
@@ -307,6 +307,9 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     (both only where lit).  Physical, :data:`PHYSICAL_TERMS`: ``emission`` (e where seen), ``diffuse``
     sum_i kd/pi (wi.N) Li_i V_i, ``specular`` the lobe's part of the same sum, and ``extended`` (the
     area lights, DistantLight cones and dome) when the scene has one.  with_error adds ``error``.
+    light_terms (physical only): a list that receives each delta light's own unshadowed term and its
+    two-ray visibility per point instead of their sum (:func:`_physical`; the returned colour is then
+    the emission and extended sources alone).
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -334,7 +337,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
         parts: Optional[dict] = {} if terms else None
-        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts)
+        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts, light_terms)
         if terms:
             res = {"total": out, **parts}
             return {**res, "error": err} if with_error else res
@@ -638,9 +641,14 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
               order: Optional[int] = None, signed: bool = False,
-              parts: Optional[dict] = None) -> tuple[np.ndarray, np.ndarray]:
+              parts: Optional[dict] = None, light_terms: Optional[list] = None) -> tuple[np.ndarray, np.ndarray]:
     """L_o and its error estimate; ``parts`` (a dict, filled in): the terms of docs/model.md §9
-    (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources)."""
+    (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources).
+
+    ``light_terms`` (a list, filled in; :func:`delta_light_terms`): per delta light that adds something
+    unshadowed, (light, g, value, unblocked): the points g where it does, the term
+    f (wi.N) Li added there without the shadow rays (K_g, 3; the same per-point arithmetic as the sum's)
+    and whether the two-ray rule leaves it unblocked (K_g,) bool."""
     lm = scene.light_model
     srcs = area.sources(scene)
     extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
@@ -663,14 +671,16 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     PN = P + eps * N if scene.shapes else None
 
     def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
-                   active: np.ndarray) -> None:
+                   active: np.ndarray, unshadowed: Optional[np.ndarray] = None) -> None:
         # ``pts``: the points the light's arrays are for (None: all).  Only where the light adds something
         # (front, lit, unblocked, factor != 0): elsewhere the product below is an exact 0 (f, C and factor
         # are finite), and adding it changed nothing.  Most points: the whole arrays, no gathers.
-        loc = np.flatnonzero(active)
+        # ``unshadowed`` (light_terms only): ``active`` before the shadow rays; the term is recorded there
+        # instead of summed (the same per-point values: elementwise arithmetic on gathered rows).
+        loc = np.flatnonzero(active if unshadowed is None else unshadowed)
         if loc.size == 0:
             return
-        if pts is None and loc.size > 0.5 * active.size:
+        if unshadowed is None and pts is None and loc.size > 0.5 * active.size:
             loc = g = slice(None)
             w = cos_i * active
         else:
@@ -691,6 +701,9 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             sf = ks[g] * (norm[g] * _powered(base, m.n[g]))[:, None]
             f = f + sf
         fa = factor[loc]
+        if unshadowed is not None:
+            light_terms.append((light, g, _scale(fa, f * w[:, None] * C), active[loc]))
+            return
         Lo[g] += _scale(fa, f * w[:, None] * C)
         if parts is not None:
             # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
@@ -724,7 +737,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
                 r[5][s] &= ~blocked[k:k + s.size]
                 k += s.size
         for r in pending:
-            accumulate(*r[:6])
+            accumulate(*r[:6], *r[7:])
         pending.clear()
         pending_rays = 0
 
@@ -754,7 +767,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             gs = sel if pts is None else pts[sel]
             rays = (sel, gs, Pl[sel] + eps * wi[sel], wi[sel], np.full(sel.size, np.inf) if d is None else d[sel])
             pending_rays += sel.size
-        pending.append((light, pts, wi, factor, cos_i, active, rays))
+        pending.append((light, pts, wi, factor, cos_i, active, rays)
+                       + (() if light_terms is None else (active.copy(),)))
         if pending_rays >= _SHADOW_BATCH or sum(r[4].size for r in pending) >= _PENDING_POINTS:
             flush()
     flush()

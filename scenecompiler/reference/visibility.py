@@ -47,6 +47,11 @@ RAY_EPSILON = 1500.0 * 2.0 ** -24
 SHADOW_EPSILON = 10.0 * RAY_EPSILON
 
 
+#: Physical scenes of delta lights alone are re-evaluated for all lights at once (in
+#: :func:`float32_origin_reference`: bitwise the per-light loop's result); False: light by light.
+BATCHED = True
+
+
 def float32_offset(P: np.ndarray) -> np.ndarray:
     """delta(p) = (1 + max_i |p_i|) * RAY_EPSILON (K,) for points P (K, 3): the distance off the
     surface a float32 shadow ray starts at (module docstring, docs/model.md §5)."""
@@ -83,6 +88,39 @@ def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_test
         blocked[far] = occluded(scene.shapes, o[far], dirs, t_min=0.0, t_max=tmax, max_tests=max_tests)
         if extra is not None:
             blocked[far] |= extra(o[far], dirs, 0.0, tmax)
+    return blocked
+
+
+def _float32_blocked_pairs(scene: Scene, lights, li: np.ndarray, P: np.ndarray, N: np.ndarray,
+                           max_tests: int) -> np.ndarray:
+    """(K,) bool: :func:`_float32_blocked` for (point, light) pairs, ``lights[li[k]]`` at P[k], N[k],
+    in one caster call (the same per-ray arithmetic; a ray's answer does not depend on the others')."""
+    k = P.shape[0]
+    directional = np.array([l.kind == "directional" for l in lights], bool)[li]
+    # per light: the unit vector toward a directional light, the position of a point or spot light
+    Ld = np.zeros((len(lights), 3))
+    pos = np.zeros((len(lights), 3))
+    for j, l in enumerate(lights):
+        if l.kind == "directional":
+            L = -np.asarray(l.direction, np.float64)
+            Ld[j] = L / np.linalg.norm(L)
+        else:
+            pos[j] = np.asarray(l.position, np.float64)
+    target = pos[li]
+    v = np.where(directional[:, None], Ld[li], target - P)
+    side = np.sign(np.einsum("ij,ij->i", N, v))
+    o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+    d = np.sqrt(np.einsum("ij,ij->i", v, v))
+    w = target - o
+    dist = np.sqrt(np.einsum("ij,ij->i", w, w))
+    far = (d >= D_ZERO) & (dist > 0)   # the d = 0 rule: nothing lies between (docs/model.md §7)
+    trace = directional | far
+    dirs = np.where(directional[:, None], v, w / np.where(trace & ~directional, dist, 1.0)[:, None])
+    tmax = np.where(directional, np.inf, dist * (1.0 - SHADOW_EPSILON))
+    blocked = np.zeros(k, bool)
+    sel = np.flatnonzero(trace)
+    if sel.size:
+        blocked[sel] = occluded(scene.shapes, o[sel], dirs[sel], t_min=0.0, t_max=tmax[sel], max_tests=max_tests)
     return blocked
 
 
@@ -126,10 +164,44 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
     if Ng.shape != P.shape:
         raise SceneError(f"{P.shape[0]} points but {Ng.shape[0]} offset normals")
     Nn = Ng / np.linalg.norm(Ng, axis=1, keepdims=True)
-    srcs = area.sources(scene)
-    extra = area.blocker(srcs) if srcs else None
     dark = tuple(replace(m, emission=BLACK) for m in mats)   # the light's own term alone
     lm_one = replace(lm, clamp=False, ambient=BLACK)
+    delta = _delta_lights(scene)
+    only = replace(scene, lights=tuple(delta), light_model=lm_one)
+    if BATCHED and mode == "physical" and len(delta) == len(scene.lights) and not area.sources(scene) \
+            and not area.sources(only):
+        # Every light at once (no extended source, so nothing but the scene's shapes blocks): the
+        # per-light terms U_i and the two-ray visibility from one pass over the lights (shadow rays
+        # batched), the float32 rays of all (point, light) pairs in one caster call, then the same sum
+        # in light order as the loop below: the same values to the bit, without two shade() calls and
+        # a caster call per light.
+        terms: list = []
+        shade(only, P, N, mat, materials=dark, light_terms=terms, **kw)
+        U_rows, adds_rows = [], []
+        for light, g, value, unblocked in terms:
+            u = 0.0 + value    # shade()'s L_o: a zero emission plus the term
+            U_rows.append(u)
+            adds_rows.append(np.any(u != 0, axis=1))
+        li = np.concatenate([np.full(int(a.sum()), j, np.int64) for j, a in enumerate(adds_rows)] + [np.zeros(0, np.int64)])
+        pi = np.concatenate([t[1][a] for t, a in zip(terms, adds_rows)] + [np.zeros(0, np.int64)])
+        blocked32 = _float32_blocked_pairs(scene, [t[0] for t in terms], li, P[pi], Nn[pi], max_tests)
+        k0 = 0
+        for (light, g, value, unblocked), u, a in zip(terms, U_rows, adds_rows):
+            n = int(a.sum())
+            if n == 0:
+                continue
+            U = np.zeros(P.shape)
+            U[g] = u
+            S = np.zeros(P.shape)
+            S[g] = np.where(unblocked[:, None], u, 0.0)
+            free = np.zeros(P.shape[0], bool)
+            free[g[a]] = ~blocked32[k0:k0 + n]
+            k0 += n
+            total = total + np.where(free[:, None], U, 0.0) - S
+        total = np.where(np.isnan(total), 0.0, total)
+        return np.clip(total, 0.0, FLOAT32_MAX)
+    srcs = area.sources(scene)
+    extra = area.blocker(srcs) if srcs else None
     # the area lights' surfaces stay as blockers of S_i, with no emission of their own (docs/model.md §6)
     panels = tuple(replace(l, area=replace(l.area, radiance=BLACK)) for l in scene.lights if l.area is not None)
     for light in _delta_lights(scene):
