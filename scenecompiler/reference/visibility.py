@@ -182,8 +182,9 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
             u = 0.0 + value    # shade()'s L_o: a zero emission plus the term
             U_rows.append(u)
             adds_rows.append(np.any(u != 0, axis=1))
-        li = np.concatenate([np.full(int(a.sum()), j, np.int64) for j, a in enumerate(adds_rows)] + [np.zeros(0, np.int64)])
-        pi = np.concatenate([t[1][a] for t, a in zip(terms, adds_rows)] + [np.zeros(0, np.int64)])
+        none = [np.zeros(0, np.int64)]
+        li = np.concatenate([np.full(int(a.sum()), j, np.int64) for j, a in enumerate(adds_rows)] + none)
+        pi = np.concatenate([t[1][a] for t, a in zip(terms, adds_rows)] + none)
         blocked32 = _float32_blocked_pairs(scene, [t[0] for t in terms], li, P[pi], Nn[pi], max_tests)
         k0 = 0
         for (light, g, value, unblocked), u, a in zip(terms, U_rows, adds_rows):
