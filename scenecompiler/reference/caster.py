@@ -324,7 +324,7 @@ def cast(scene: Scene, origins: np.ndarray, directions: np.ndarray, *, t_min=0.0
 
 
 def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarray, *, t_min=0.0,
-             t_max=np.inf, max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+             t_max=np.inf, max_tests: int = DEFAULT_MAX_TESTS, masks: Optional[dict] = None) -> np.ndarray:
     """(K,) bool: whether anything lies on each segment t in (t_min, t_max].
 
     The same per-shape tests as :func:`intersect` (so the same answer), but
@@ -333,6 +333,9 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     A cull first (:class:`_SegmentBoxes`): a shape's exact test runs only on the rays whose segment's
     bounding box meets the shape's (both padded, :data:`CULL_PAD`), so many rays against a few shapes
     (shadow rays) cost a few comparisons per ray and shape; the answer is the exact tests'.
+    ``masks``: {shape index: (K,) bool}, the caller's own cull for those shapes, used instead of the
+    boxes: it must keep every ray the exact test would find blocked by that shape (then the answer is
+    the same; :func:`.shading._sphere_cone_masks`).
     """
     o = np.ascontiguousarray(np.asarray(origins, np.float64).reshape(-1, 3))
     d = np.ascontiguousarray(np.asarray(directions, np.float64).reshape(-1, 3))
@@ -345,11 +348,15 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         for s in shapes:
             _shape_box(s)   # the same errors for a bad shape
         return blocked
-    boxes = _SegmentBoxes(o, d, tmin, tmax)
+    masks = masks or {}
+    boxes = _SegmentBoxes(o, d, tmin, tmax) if len(masks) < len(shapes) else None
     dsq = None   # d.d, the same for every sphere
-    for s in shapes:
+    for j, s in enumerate(shapes):
         lo_s, hi_s, rel = _shape_box(s)
-        idx = boxes.candidates(lo_s, hi_s, rel, blocked)
+        if j in masks:
+            idx = np.flatnonzero(masks[j] & ~blocked)
+        else:
+            idx = boxes.candidates(lo_s, hi_s, rel, blocked)
         if idx.size == 0:
             continue
         oo, dd, lo, hi = o[idx], d[idx], tmin[idx], tmax[idx]

@@ -186,7 +186,7 @@ SELF_HIT_EPS = 10.0
 
 
 def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
-                    tmax2: np.ndarray, eps: float, max_tests: int) -> np.ndarray:
+                    tmax2: np.ndarray, eps: float, max_tests: int, cone=None) -> np.ndarray:
     """(K,) bool: the two-ray rule of the module docstring for shadow rays of any lights.
 
     The first ray from o1 = p + eps*N over t in (eps, tmax1], the second from o2 = p + eps*L over
@@ -200,19 +200,77 @@ def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1:
     wide = narrow OR near, near = (eps, min(max(tmax2, eps), e)].  A ray blocked over the narrow range
     is blocked whatever the first ray says; elsewhere the answer is first AND near.  So: the narrow
     range for every ray; the near one (a segment of about 9 eps: the cull leaves almost nothing to
-    test) where that is clear; the first ray only where near is blocked."""
+    test) where that is clear; the first ray only where near is blocked.
+
+    ``cone``: (shape indices, (S, K) bool) from :func:`_sphere_cone_masks`, the second rays' cull for
+    those spheres (both of its ranges lie on the segment from the light toward p)."""
     e = SELF_HIT_EPS * eps
-    blocked = occluded(shapes, o2, dirs, t_min=e, t_max=np.maximum(tmax2, e), max_tests=max_tests)
+    masks = None if cone is None else dict(zip(cone[0], cone[1]))
+    blocked = occluded(shapes, o2, dirs, t_min=e, t_max=np.maximum(tmax2, e), max_tests=max_tests, masks=masks)
     clear = np.flatnonzero(~blocked)
     if clear.size == 0:
         return blocked
+    masks = None if cone is None else dict(zip(cone[0], cone[1][:, clear]))
     near = occluded(shapes, o2[clear], dirs[clear], t_min=eps,
-                    t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests)
+                    t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests, masks=masks)
     idx = clear[near]
     if idx.size:
         o1 = first_rays(idx) if callable(first_rays) else first_rays[idx]
         blocked[idx] = occluded(shapes, o1, dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
     return blocked
+
+
+#: the most spheres :func:`_sphere_cone_masks` culls for (an (S, rays) array per light)
+_CONE_SPHERES = 64
+
+
+def _sphere_cone_setup(scene: Scene, P: np.ndarray):
+    """(indices into scene.shapes, centres (S, 3), padded radii (S,)) of the spheres that
+    :func:`_sphere_cone_masks` culls for, or None (none, or too many).  The pad, 1e-6 x the largest
+    coordinate of the points, lights and spheres (at least 1 m), is the caster's sphere cull pad
+    (:data:`.caster.CULL_PAD`): far above the rounding of a ray's line and of a grazing hit."""
+    from ..model import Sphere
+    from .caster import CULL_PAD
+    idx = [i for i, sh in enumerate(scene.shapes) if isinstance(sh, Sphere)]
+    if not idx or len(idx) > _CONE_SPHERES or P.shape[0] == 0:
+        return None
+    c = np.array([scene.shapes[i].center for i in idx], np.float64)
+    r = np.array([float(scene.shapes[i].radius) for i in idx], np.float64)
+    q = [np.abs(np.asarray(l.position, np.float64)).max() for l in scene.lights if l.kind != "directional"]
+    scale = max(1.0, float(np.abs(P).max()), float((np.abs(c).max(axis=1) + np.abs(r)).max()), *q)
+    if not np.isfinite(scale):
+        return None
+    return idx, c, r + CULL_PAD * scale
+
+
+def _sphere_cone_masks(setup, q: np.ndarray, L: np.ndarray, d: np.ndarray, eps: float) -> np.ndarray:
+    """(S, K) bool: which of the spheres of ``setup`` (:func:`_sphere_cone_setup`) the second shadow
+    rays toward a light at q (directions L (K, 3), distances d (K,)) may meet: False only where none
+    of their points can lie in the sphere.
+
+    Both ranges of the second ray (:func:`_shadow_blocked`) lie on the segment from q toward p,
+    q + s u with u = -L and s >= 0, when d >= 11 eps; the segment meets a sphere (c, r') only if
+    t_c = u.(c - q) >= -r' and the line's distance^2 to c, |c - q|^2 - t_c^2, is at most r'^2 (here with
+    a margin of 1e-9 |c - q|^2 for the rounding of u and t_c).  Where q is within r' of c, or the ray
+    is short (d < 13 eps), every ray is kept.  r' the radius padded as :func:`_sphere_cone_setup` says,
+    so a ray the exact test finds blocked by a sphere is always kept."""
+    _, c, r2 = setup
+    wc = c - q
+    D2 = np.einsum("ij,ij->i", wc, wc)
+    # (S, K): u.(c - q), per axis (no matrix product: BLAS threads would cost more CPU than they save)
+    w, LT = q - c, np.ascontiguousarray(L.T)
+    tc = np.multiply.outer(w[:, 0], LT[0])
+    tmp = np.empty_like(tc)
+    for a in (1, 2):
+        np.multiply.outer(w[:, a], LT[a], out=tmp)
+        tc += tmp
+    keep = tc >= -r2[:, None]
+    np.multiply(tc, tc, out=tc)
+    # |c - q|^2 - t_c^2 <= r'^2 (+ the margin, which also covers this rearrangement's rounding)
+    keep &= tc >= (D2 - (r2 * r2 + 1e-9 * D2))[:, None]
+    keep[D2 <= r2 * r2] = True
+    keep[:, d < 13.0 * eps] = True
+    return keep
 
 
 #: a point whose cosine to a spot light's axis is this far below the cutoff's is outside the cone
@@ -357,6 +415,9 @@ def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.power(np.clip(base, 0.0, 1.0), n)
 
 
+#: Physical mode culls the second shadow rays of point and spot lights against spheres by their cone
+#: from the light (:func:`_sphere_cone_masks`: the same answer); False: the caster's box cull alone.
+SPHERE_CONES = True
 #: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
 CLASSIC_CULLING = True
 #: Classic mode evaluates runs of consecutive culled point/spot lights together (``batch`` in
@@ -669,6 +730,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
 
     # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
     PN = P + eps * N if scene.shapes else None
+    # the spheres' cull of the second shadow rays (point and spot lights: :func:`_sphere_cone_masks`)
+    cones = _sphere_cone_setup(scene, P) if scene.shapes and SPHERE_CONES else None
 
     def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
                    active: np.ndarray, unshadowed: Optional[np.ndarray] = None) -> None:
@@ -727,8 +790,11 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             dist = np.concatenate([r[6][4] for r in traced])
             tmax1 = np.maximum(dist - eps, eps)
             tmax2 = np.maximum(dist - 2.0 * eps, eps)
+            cone = None
+            if all(len(r[6]) > 5 for r in traced):
+                cone = (cones[0], np.concatenate([r[6][5] for r in traced], axis=1))
             blocked = _shadow_blocked(scene.shapes, lambda i: PN[ray_pts[i]], o2, dirs, tmax1, tmax2, eps,
-                                      max_tests)
+                                      max_tests, cone)
             if extra is not None:
                 # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
                 blocked |= extra(PN[ray_pts], dirs, eps, tmax1)
@@ -766,6 +832,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
             gs = sel if pts is None else pts[sel]
             rays = (sel, gs, Pl[sel] + eps * wi[sel], wi[sel], np.full(sel.size, np.inf) if d is None else d[sel])
+            if cones is not None and d is not None:
+                rays += (_sphere_cone_masks(cones, np.asarray(light.position, np.float64), rays[3], rays[4], eps),)
             pending_rays += sel.size
         pending.append((light, pts, wi, factor, cos_i, active, rays)
                        + (() if light_terms is None else (active.copy(),)))
