@@ -4,6 +4,7 @@ the plain computation (docs/model.md §2, §3: only what lies between p and the 
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -233,3 +234,62 @@ def test_spot_cone_points_leave_out_only_dark_points_and_change_no_value(physica
         assert np.array_equal(culled[key].view(np.uint64), every[key].view(np.uint64)), key
     without = shade(replace(scene, lights=scene.lights[:-2] + (at_point,)), P, N, mats, mode="physical")
     assert np.all(culled["total"][ti] > without[ti] + 0.5)   # the narrow spot lights its point: 3 / 1 m^2 x 0.6/pi
+
+
+def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
+    """_sphere_cone_masks (the second shadow rays' cull against spheres by their cone from the light)
+    keeps every ray that the exact test finds blocked by a sphere, over both of its ranges: rays
+    grazing a sphere (the line at r (1 +- 1e-12) from its centre), lights inside a sphere, on its
+    surface and just outside it, far from the origin, and points within a few eps of the light."""
+    rng = np.random.default_rng(5)
+    eps = 1e-4
+    e = shading.SELF_HIT_EPS * eps
+    spheres = (Sphere("/A", center=(0.0, 1.0, 0.0), radius=1.0), Sphere("/B", center=(3.0, 0.5, -1.0), radius=0.5),
+               Sphere("/Far", center=(1e4, 2e4, -3e4), radius=2.5))
+    lights = [np.array([0.5, 3.5, 0.2]), np.array([0.0, 1.2, 0.1]), np.array([0.0, 2.0, 0.0]),
+              np.array([0.0, 2.0 + 1e-9, 0.0]), np.array([3.0, 1.0 + 1e-12, -1.0]),
+              np.array([1e4 + 4.0, 2e4, -3e4 + 1.0])]
+    kept_hits = 0
+    for q in lights:
+        k = 3000
+        P = q + rng.normal(size=(k, 3)) * np.where(np.abs(q).max() > 100, 8.0, 3.0)
+        # grazing: p on a line through q tangent to a sphere, at r (1 +- 1e-12) from its centre
+        for j, s in enumerate(spheres):
+            c, r = np.asarray(s.center), s.radius
+            if np.linalg.norm(c - q) <= r * 1.01:
+                continue
+            m = k // 6
+            sl = slice(j * m, (j + 1) * m)
+            w = rng.normal(size=(m, 3))
+            w -= np.outer(w @ (c - q), c - q) / np.dot(c - q, c - q)
+            w /= np.linalg.norm(w, axis=1, keepdims=True)
+            foot = c + r * (1.0 + rng.choice([-1e-12, 0.0, 1e-12], m))[:, None] * w
+            P[sl] = q + (foot - q) * rng.uniform(1.2, 3.0, m)[:, None]
+        P[-20:] = q + rng.normal(size=(20, 3)) * 3 * eps   # within a few eps of the light
+        v = q - P
+        d = np.sqrt(np.einsum("ij,ij->i", v, v))
+        L = v / d[:, None]
+        o2 = P + eps * L
+        tmax2 = np.maximum(d - 2.0 * eps, eps)
+        scene = SimpleNamespace(shapes=spheres, lights=(Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q)),))
+        setup = shading._sphere_cone_setup(scene, P)
+        masks = shading._sphere_cone_masks(setup, q, L, d, eps)
+        for j, s in enumerate(spheres):
+            narrow = occluded([s], o2, L, t_min=e, t_max=np.maximum(tmax2, e))
+            near = occluded([s], o2, L, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e))
+            hit = narrow | near
+            assert not np.any(hit & ~masks[j]), (s.prim_path, q)
+            kept_hits += int(hit.sum())
+        assert masks.mean() < 0.9
+    assert kept_hits > 1000
+
+
+def test_physical_sphere_cones_change_no_value(physical_scene, monkeypatch):
+    """The physical model with and without the spheres' cone cull of the shadow rays
+    (shading.SPHERE_CONES): bitwise the same total and terms (the light on a sphere included)."""
+    P, N, mats = _points(physical_scene)
+    on = shade(physical_scene, P, N, mats, mode="physical", terms=True)
+    monkeypatch.setattr(shading, "SPHERE_CONES", False)
+    off = shade(physical_scene, P, N, mats, mode="physical", terms=True)
+    for key in on:
+        assert np.array_equal(on[key].view(np.uint64), off[key].view(np.uint64)), key
