@@ -271,7 +271,8 @@ def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
         L = v / d[:, None]
         o2 = P + eps * L
         tmax2 = np.maximum(d - 2.0 * eps, eps)
-        scene = SimpleNamespace(shapes=spheres, lights=(Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q)),))
+        light = Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q))
+        scene = SimpleNamespace(shapes=spheres, lights=(light,))
         setup = shading._sphere_cone_setup(scene, P)
         masks = shading._sphere_cone_masks(setup, q, L, d, eps)
         for j, s in enumerate(spheres):
