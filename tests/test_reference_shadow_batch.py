@@ -294,3 +294,52 @@ def test_physical_sphere_cones_change_no_value(physical_scene, monkeypatch):
     off = shade(physical_scene, P, N, mats, mode="physical", terms=True)
     for key in on:
         assert np.array_equal(on[key].view(np.uint64), off[key].view(np.uint64)), key
+
+
+def test_plane_slab_masks_keep_every_ray_a_flat_mesh_blocks():
+    """_plane_slab_masks (the second shadow rays' cull against flat meshes by their plane's slab) keeps
+    every ray that the exact test finds blocked by the mesh over both of its ranges: a tilted quad far
+    from the origin and an axis-aligned one, points on their planes (their own surface, float32-rounded),
+    just off them, rays grazing the plane, lights on and near the plane."""
+    rng = np.random.default_rng(8)
+    eps = 1e-4
+    e = shading.SELF_HIT_EPS * eps
+    u, v = np.array([1.0, 0.3, -0.2]), np.array([-0.1, 0.5, 1.0])
+    n = np.cross(u, v) / np.linalg.norm(np.cross(u, v))
+    hits = 0
+    for origin, scale in ((np.zeros(3), 1.0), (np.array([300.0, -40.0, 120.0]), 3.0)):
+        quad = origin + scale * np.array([-u - v, u - v, u + v, -u + v]) * 2.0
+        tilted = TriangleMesh("/Tilted", quad, np.array([(0, 1, 2), (0, 2, 3)]))
+        flat = TriangleMesh("/Flat", np.array([(-2.0, 0.0, -2.0), (2.0, 0.0, -2.0), (2.0, 0.0, 2.0), (-2.0, 0.0, 2.0)])
+                            + origin, np.array([(0, 1, 2), (0, 2, 3)]))
+        for mesh, nrm in ((tilted, n), (flat, np.array([0.0, 1.0, 0.0]))):
+            c = mesh.positions.mean(axis=0)
+            k = 4000
+            a, b = rng.uniform(-0.9, 0.9, (2, k))
+            t1 = mesh.positions[1] - mesh.positions[0]
+            t2 = mesh.positions[3] - mesh.positions[0]
+            P = mesh.positions[0] + ((a + 1) / 2)[:, None] * t1 + ((b + 1) / 2)[:, None] * t2
+            P[k // 4: k // 2] += rng.choice([1e-12, -1e-12, 3e-5, -3e-5], k // 4)[:, None] * nrm
+            P[: k // 2] = P[: k // 2].astype(np.float32).astype(np.float64)   # float32 hit points
+            P[k // 2:] = c + rng.normal(size=(k - k // 2, 3)) * 2.0 * scale
+            q_in_plane = c + 0.5 * scale * t1
+            for q in (c + 1.5 * scale * nrm + 0.3 * scale * t1, c - 1.5 * scale * nrm, c + 1e-9 * nrm + 0.5 * t2,
+                      mesh.positions[2] + 1e-5 * nrm, q_in_plane):
+                # rays grazing the plane: points in it, with the light just off it
+                v_ = q - P
+                d = np.sqrt(np.einsum("ij,ij->i", v_, v_))
+                keep = d > 0
+                Pk, dk = P[keep], d[keep]
+                L = v_[keep] / dk[:, None]
+                o2 = Pk + eps * L
+                tmax2 = np.maximum(dk - 2.0 * eps, eps)
+                light = Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q))
+                setup = shading._plane_slab_setup(SimpleNamespace(shapes=(mesh,), lights=(light,)), Pk)
+                mask = shading._plane_slab_masks(setup, np.arange(Pk.shape[0]), L, dk, eps)[0]
+                narrow = occluded([mesh], o2, L, t_min=e, t_max=np.maximum(tmax2, e))
+                near = occluded([mesh], o2, L, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e))
+                hit = narrow | near
+                assert not np.any(hit & ~mask), (mesh.prim_path, q)
+                assert mask.mean() < 0.95 or q is q_in_plane, (mesh.prim_path, q)
+                hits += int(hit.sum())
+    assert hits > 1000

@@ -273,6 +273,72 @@ def _sphere_cone_masks(setup, q: np.ndarray, L: np.ndarray, d: np.ndarray, eps: 
     return keep
 
 
+def _plane_slab_setup(scene: Scene, P: np.ndarray):
+    """(indices into scene.shapes, unit normals n (M, 3), offsets h (M,), slab half-widths (M,), and the
+    points' signed distances n.p - h (M, K)) of the flat triangle meshes (every vertex within 1e-9 x
+    the scale of one plane) that :func:`_plane_slab_masks` culls for, or None.  The half-width is the
+    vertices' largest distance from the plane plus the caster's flat-shape pad (:data:`.caster.CULL_PAD_FLAT`
+    x (the mesh's largest |coordinate| + the largest of the points and lights), the pad its box cull uses)."""
+    from ..model import TriangleMesh
+    from .caster import CULL_PAD_FLAT
+    if P.shape[0] == 0:
+        return None
+    q = [np.abs(np.asarray(l.position, np.float64)).max() for l in scene.lights if l.kind != "directional"]
+    scale = max(1.0, float(np.abs(P).max()), *q)
+    idx, ns, hs, tol = [], [], [], []
+    for i, sh in enumerate(scene.shapes):
+        if not isinstance(sh, TriangleMesh) or sh.indices.shape[0] == 0 or len(idx) >= _CONE_SPHERES:
+            continue
+        pos = np.asarray(sh.positions, np.float64)
+        if sh.indices.min() < 0 or sh.indices.max() >= pos.shape[0]:
+            continue   # the caster's own error, from its exact test
+        v0, v1, v2 = pos[sh.indices[:, 0]], pos[sh.indices[:, 1]], pos[sh.indices[:, 2]]
+        cr = np.cross(v1 - v0, v2 - v0)
+        k = int(np.argmax(np.einsum("ij,ij->i", cr, cr)))
+        nn = float(np.linalg.norm(cr[k]))
+        if not nn > 0:
+            continue
+        n = cr[k] / nn
+        h = float(v0[k] @ n)
+        big = float(np.abs(pos).max())
+        dev = float(np.abs(pos @ n - h).max())
+        if not (np.isfinite(big) and np.isfinite(dev)) or dev > 1e-9 * max(big, 1.0):
+            continue
+        idx.append(i)
+        ns.append(n)
+        hs.append(h)
+        tol.append(dev + CULL_PAD_FLAT * (big + scale) * 4.0)
+    if not idx or not np.isfinite(scale):
+        return None
+    n, h = np.array(ns), np.array(hs)
+    G = np.multiply.outer(n[:, 0], P[:, 0])
+    for a in (1, 2):
+        G += np.multiply.outer(n[:, a], P[:, a])
+    G -= h[:, None]
+    return idx, n, h, np.array(tol), G
+
+
+def _plane_slab_masks(setup, gs: np.ndarray, L: np.ndarray, d: np.ndarray, eps: float) -> np.ndarray:
+    """(M, K) bool: which of the flat meshes of ``setup`` (:func:`_plane_slab_setup`) the second shadow
+    rays from the points ``gs`` toward a point or spot light (directions L, distances d) may meet.
+
+    Both of the second ray's ranges (:func:`_shadow_blocked`) lie on p + s L with s in
+    [2 eps, eps + max(d - 2 eps, SELF_HIT_EPS eps)]; the signed distance to the plane there is
+    g(s) = (n.p - h) + s (n.L), linear, so the segment meets the slab |g| <= half-width only if
+    g at one end is at most the half-width and at the other at least minus it."""
+    _, n, _, tol, G = setup
+    nL = np.multiply.outer(n[:, 0], L[:, 0])
+    for a in (1, 2):
+        nL += np.multiply.outer(n[:, a], L[:, a])
+    g0 = G[:, gs]
+    s_hi = eps + np.maximum(d - 2.0 * eps, SELF_HIT_EPS * eps)
+    lo = g0 + (2.0 * eps) * nL
+    hi = g0 + s_hi * nL
+    keep = np.minimum(lo, hi) <= tol[:, None]
+    keep &= np.maximum(lo, hi) >= -tol[:, None]
+    return keep
+
+
 #: a point whose cosine to a spot light's axis is this far below the cutoff's is outside the cone
 #: whatever the rounding (:func:`_spot_cone_points`; a cosine's rounding error is ~1e-16)
 _CONE_MARGIN = 1e-9
@@ -416,7 +482,8 @@ def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
 
 
 #: Physical mode culls the second shadow rays of point and spot lights against spheres by their cone
-#: from the light (:func:`_sphere_cone_masks`: the same answer); False: the caster's box cull alone.
+#: from the light (:func:`_sphere_cone_masks`) and against flat meshes by their plane's slab
+#: (:func:`_plane_slab_masks`): the same answer; False: the caster's box cull alone.
 SPHERE_CONES = True
 #: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
 CLASSIC_CULLING = True
@@ -732,6 +799,9 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     PN = P + eps * N if scene.shapes else None
     # the spheres' cull of the second shadow rays (point and spot lights: :func:`_sphere_cone_masks`)
     cones = _sphere_cone_setup(scene, P) if scene.shapes and SPHERE_CONES else None
+    # and the flat meshes' (:func:`_plane_slab_masks`); with both, no shape needs the caster's boxes
+    slabs = _plane_slab_setup(scene, P) if scene.shapes and SPHERE_CONES else None
+    culled = (cones[0] if cones else []) + (slabs[0] if slabs else [])
 
     def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
                    active: np.ndarray, unshadowed: Optional[np.ndarray] = None) -> None:
@@ -792,7 +862,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             tmax2 = np.maximum(dist - 2.0 * eps, eps)
             cone = None
             if all(len(r[6]) > 5 for r in traced):
-                cone = (cones[0], np.concatenate([r[6][5] for r in traced], axis=1))
+                cone = (culled, np.concatenate([r[6][5] for r in traced], axis=1))
             blocked = _shadow_blocked(scene.shapes, lambda i: PN[ray_pts[i]], o2, dirs, tmax1, tmax2, eps,
                                       max_tests, cone)
             if extra is not None:
@@ -832,8 +902,11 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
             gs = sel if pts is None else pts[sel]
             rays = (sel, gs, Pl[sel] + eps * wi[sel], wi[sel], np.full(sel.size, np.inf) if d is None else d[sel])
-            if cones is not None and d is not None:
-                rays += (_sphere_cone_masks(cones, np.asarray(light.position, np.float64), rays[3], rays[4], eps),)
+            if culled and d is not None:
+                q = np.asarray(light.position, np.float64)
+                rows = [_sphere_cone_masks(cones, q, rays[3], rays[4], eps)] if cones else []
+                rows += [_plane_slab_masks(slabs, gs, rays[3], rays[4], eps)] if slabs else []
+                rays += (rows[0] if len(rows) == 1 else np.concatenate(rows),)
             pending_rays += sel.size
         pending.append((light, pts, wi, factor, cos_i, active, rays)
                        + (() if light_terms is None else (active.copy(),)))
