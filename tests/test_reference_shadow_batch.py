@@ -285,13 +285,18 @@ def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
     assert kept_hits > 1000
 
 
-def test_physical_sphere_cones_change_no_value(physical_scene, monkeypatch):
-    """The physical model with and without the spheres' cone cull of the shadow rays
-    (shading.SPHERE_CONES): bitwise the same total and terms (the light on a sphere included)."""
-    P, N, mats = _points(physical_scene)
-    on = shade(physical_scene, P, N, mats, mode="physical", terms=True)
+@pytest.mark.parametrize("disk", [True, False])
+def test_physical_sphere_cones_change_no_value(physical_scene, monkeypatch, disk):
+    """The physical model with and without the spheres' cone and the flat meshes' slab cull of the
+    shadow rays (shading.SPHERE_CONES): bitwise the same total and terms (the light on a sphere
+    included); with a disk (the caster's boxes for it) and without (every shape culled by its mask)."""
+    scene = physical_scene if disk else replace(physical_scene, shapes=tuple(
+        s for s in physical_scene.shapes if not isinstance(s, Disk)))
+    assert any(isinstance(s, Disk) for s in scene.shapes) == disk
+    P, N, mats = _points(scene)
+    on = shade(scene, P, N, mats, mode="physical", terms=True)
     monkeypatch.setattr(shading, "SPHERE_CONES", False)
-    off = shade(physical_scene, P, N, mats, mode="physical", terms=True)
+    off = shade(scene, P, N, mats, mode="physical", terms=True)
     for key in on:
         assert np.array_equal(on[key].view(np.uint64), off[key].view(np.uint64)), key
 

@@ -210,10 +210,18 @@ def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1:
     clear = np.flatnonzero(~blocked)
     if clear.size == 0:
         return blocked
-    masks = None if cone is None else dict(zip(cone[0], cone[1][:, clear]))
-    near = occluded(shapes, o2[clear], dirs[clear], t_min=eps,
-                    t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests, masks=masks)
-    idx = clear[near]
+    if cone is not None and len(cone[0]) == len(shapes):
+        # every shape has its cull: the near range of the clear rays without gathering them (the
+        # blocked ones are left out by the masks)
+        free = ~blocked
+        near = occluded(shapes, o2, dirs, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e),
+                        max_tests=max_tests, masks={j: m & free for j, m in zip(cone[0], cone[1])})
+        idx = np.flatnonzero(near)
+    else:
+        masks = None if cone is None else dict(zip(cone[0], cone[1][:, clear]))
+        near = occluded(shapes, o2[clear], dirs[clear], t_min=eps,
+                        t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests, masks=masks)
+        idx = clear[near]
     if idx.size:
         o1 = first_rays(idx) if callable(first_rays) else first_rays[idx]
         blocked[idx] = occluded(shapes, o1, dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
