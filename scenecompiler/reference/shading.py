@@ -28,7 +28,9 @@ Classic mode (docs/model.md §2)::
   an exact 0, so the result is the same to the bit (``CLASSIC_CULLING``).
 - Many lights (physical): a spot light is evaluated only at the points its cone may reach (spot is
   exactly 0 elsewhere: :func:`_spot_cone_points`), and the shadow rays of several lights are traced
-  in one caster call (:func:`_shadow_blocked`); the result is the same to the bit.
+  in one caster call (:func:`_shadow_blocked`), their second rays culled against spheres by the cone
+  from the light (:func:`_sphere_cone_masks`) and against flat meshes by the plane's slab
+  (:func:`_plane_slab_masks`) instead of the caster's segment boxes; the result is the same to the bit.
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
