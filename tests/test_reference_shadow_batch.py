@@ -4,6 +4,7 @@ the plain computation (docs/model.md §2, §3: only what lies between p and the 
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -233,3 +234,117 @@ def test_spot_cone_points_leave_out_only_dark_points_and_change_no_value(physica
         assert np.array_equal(culled[key].view(np.uint64), every[key].view(np.uint64)), key
     without = shade(replace(scene, lights=scene.lights[:-2] + (at_point,)), P, N, mats, mode="physical")
     assert np.all(culled["total"][ti] > without[ti] + 0.5)   # the narrow spot lights its point: 3 / 1 m^2 x 0.6/pi
+
+
+def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
+    """_sphere_cone_masks (the second shadow rays' cull against spheres by their cone from the light)
+    keeps every ray that the exact test finds blocked by a sphere, over both of its ranges: rays
+    grazing a sphere (the line at r (1 +- 1e-12) from its centre), lights inside a sphere, on its
+    surface and just outside it, far from the origin, and points within a few eps of the light."""
+    rng = np.random.default_rng(5)
+    eps = 1e-4
+    e = shading.SELF_HIT_EPS * eps
+    spheres = (Sphere("/A", center=(0.0, 1.0, 0.0), radius=1.0), Sphere("/B", center=(3.0, 0.5, -1.0), radius=0.5),
+               Sphere("/Far", center=(1e4, 2e4, -3e4), radius=2.5))
+    lights = [np.array([0.5, 3.5, 0.2]), np.array([0.0, 1.2, 0.1]), np.array([0.0, 2.0, 0.0]),
+              np.array([0.0, 2.0 + 1e-9, 0.0]), np.array([3.0, 1.0 + 1e-12, -1.0]),
+              np.array([1e4 + 4.0, 2e4, -3e4 + 1.0])]
+    kept_hits = 0
+    for q in lights:
+        k = 3000
+        P = q + rng.normal(size=(k, 3)) * np.where(np.abs(q).max() > 100, 8.0, 3.0)
+        # grazing: p on a line through q tangent to a sphere, at r (1 +- 1e-12) from its centre
+        for j, s in enumerate(spheres):
+            c, r = np.asarray(s.center), s.radius
+            if np.linalg.norm(c - q) <= r * 1.01:
+                continue
+            m = k // 6
+            sl = slice(j * m, (j + 1) * m)
+            w = rng.normal(size=(m, 3))
+            w -= np.outer(w @ (c - q), c - q) / np.dot(c - q, c - q)
+            w /= np.linalg.norm(w, axis=1, keepdims=True)
+            foot = c + r * (1.0 + rng.choice([-1e-12, 0.0, 1e-12], m))[:, None] * w
+            P[sl] = q + (foot - q) * rng.uniform(1.2, 3.0, m)[:, None]
+        P[-20:] = q + rng.normal(size=(20, 3)) * 3 * eps   # within a few eps of the light
+        v = q - P
+        d = np.sqrt(np.einsum("ij,ij->i", v, v))
+        L = v / d[:, None]
+        o2 = P + eps * L
+        tmax2 = np.maximum(d - 2.0 * eps, eps)
+        light = Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q))
+        scene = SimpleNamespace(shapes=spheres, lights=(light,))
+        setup = shading._sphere_cone_setup(scene, P)
+        masks = shading._sphere_cone_masks(setup, q, L, d, eps)
+        for j, s in enumerate(spheres):
+            narrow = occluded([s], o2, L, t_min=e, t_max=np.maximum(tmax2, e))
+            near = occluded([s], o2, L, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e))
+            hit = narrow | near
+            assert not np.any(hit & ~masks[j]), (s.prim_path, q)
+            kept_hits += int(hit.sum())
+        assert masks.mean() < 0.9
+    assert kept_hits > 1000
+
+
+@pytest.mark.parametrize("disk", [True, False])
+def test_physical_sphere_cones_change_no_value(physical_scene, monkeypatch, disk):
+    """The physical model with and without the spheres' cone and the flat meshes' slab cull of the
+    shadow rays (shading.SPHERE_CONES): bitwise the same total and terms (the light on a sphere
+    included); with a disk (the caster's boxes for it) and without (every shape culled by its mask)."""
+    scene = physical_scene if disk else replace(physical_scene, shapes=tuple(
+        s for s in physical_scene.shapes if not isinstance(s, Disk)))
+    assert any(isinstance(s, Disk) for s in scene.shapes) == disk
+    P, N, mats = _points(scene)
+    on = shade(scene, P, N, mats, mode="physical", terms=True)
+    monkeypatch.setattr(shading, "SPHERE_CONES", False)
+    off = shade(scene, P, N, mats, mode="physical", terms=True)
+    for key in on:
+        assert np.array_equal(on[key].view(np.uint64), off[key].view(np.uint64)), key
+
+
+def test_plane_slab_masks_keep_every_ray_a_flat_mesh_blocks():
+    """_plane_slab_masks (the second shadow rays' cull against flat meshes by their plane's slab) keeps
+    every ray that the exact test finds blocked by the mesh over both of its ranges: a tilted quad far
+    from the origin and an axis-aligned one, points on their planes (their own surface, float32-rounded),
+    just off them, rays grazing the plane, lights on and near the plane."""
+    rng = np.random.default_rng(8)
+    eps = 1e-4
+    e = shading.SELF_HIT_EPS * eps
+    u, v = np.array([1.0, 0.3, -0.2]), np.array([-0.1, 0.5, 1.0])
+    n = np.cross(u, v) / np.linalg.norm(np.cross(u, v))
+    hits = 0
+    for origin, scale in ((np.zeros(3), 1.0), (np.array([300.0, -40.0, 120.0]), 3.0)):
+        quad = origin + scale * np.array([-u - v, u - v, u + v, -u + v]) * 2.0
+        tilted = TriangleMesh("/Tilted", quad, np.array([(0, 1, 2), (0, 2, 3)]))
+        flat = TriangleMesh("/Flat", np.array([(-2.0, 0.0, -2.0), (2.0, 0.0, -2.0), (2.0, 0.0, 2.0), (-2.0, 0.0, 2.0)])
+                            + origin, np.array([(0, 1, 2), (0, 2, 3)]))
+        for mesh, nrm in ((tilted, n), (flat, np.array([0.0, 1.0, 0.0]))):
+            c = mesh.positions.mean(axis=0)
+            k = 4000
+            a, b = rng.uniform(-0.9, 0.9, (2, k))
+            t1 = mesh.positions[1] - mesh.positions[0]
+            t2 = mesh.positions[3] - mesh.positions[0]
+            P = mesh.positions[0] + ((a + 1) / 2)[:, None] * t1 + ((b + 1) / 2)[:, None] * t2
+            P[k // 4: k // 2] += rng.choice([1e-12, -1e-12, 3e-5, -3e-5], k // 4)[:, None] * nrm
+            P[: k // 2] = P[: k // 2].astype(np.float32).astype(np.float64)   # float32 hit points
+            P[k // 2:] = c + rng.normal(size=(k - k // 2, 3)) * 2.0 * scale
+            q_in_plane = c + 0.5 * scale * t1
+            for q in (c + 1.5 * scale * nrm + 0.3 * scale * t1, c - 1.5 * scale * nrm, c + 1e-9 * nrm + 0.5 * t2,
+                      mesh.positions[2] + 1e-5 * nrm, q_in_plane):
+                # rays grazing the plane: points in it, with the light just off it
+                v_ = q - P
+                d = np.sqrt(np.einsum("ij,ij->i", v_, v_))
+                keep = d > 0
+                Pk, dk = P[keep], d[keep]
+                L = v_[keep] / dk[:, None]
+                o2 = Pk + eps * L
+                tmax2 = np.maximum(dk - 2.0 * eps, eps)
+                light = Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q))
+                setup = shading._plane_slab_setup(SimpleNamespace(shapes=(mesh,), lights=(light,)), Pk)
+                mask = shading._plane_slab_masks(setup, np.arange(Pk.shape[0]), L, dk, eps)[0]
+                narrow = occluded([mesh], o2, L, t_min=e, t_max=np.maximum(tmax2, e))
+                near = occluded([mesh], o2, L, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e))
+                hit = narrow | near
+                assert not np.any(hit & ~mask), (mesh.prim_path, q)
+                assert mask.mean() < 0.95 or q is q_in_plane, (mesh.prim_path, q)
+                hits += int(hit.sum())
+    assert hits > 1000

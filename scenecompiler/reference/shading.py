@@ -28,7 +28,9 @@ Classic mode (docs/model.md §2)::
   an exact 0, so the result is the same to the bit (``CLASSIC_CULLING``).
 - Many lights (physical): a spot light is evaluated only at the points its cone may reach (spot is
   exactly 0 elsewhere: :func:`_spot_cone_points`), and the shadow rays of several lights are traced
-  in one caster call (:func:`_shadow_blocked`); the result is the same to the bit.
+  in one caster call (:func:`_shadow_blocked`), their second rays culled against spheres by the cone
+  from the light (:func:`_sphere_cone_masks`) and against flat meshes by the plane's slab
+  (:func:`_plane_slab_masks`) instead of the caster's segment boxes; the result is the same to the bit.
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
@@ -186,7 +188,7 @@ SELF_HIT_EPS = 10.0
 
 
 def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
-                    tmax2: np.ndarray, eps: float, max_tests: int) -> np.ndarray:
+                    tmax2: np.ndarray, eps: float, max_tests: int, cone=None) -> np.ndarray:
     """(K,) bool: the two-ray rule of the module docstring for shadow rays of any lights.
 
     The first ray from o1 = p + eps*N over t in (eps, tmax1], the second from o2 = p + eps*L over
@@ -200,19 +202,151 @@ def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1:
     wide = narrow OR near, near = (eps, min(max(tmax2, eps), e)].  A ray blocked over the narrow range
     is blocked whatever the first ray says; elsewhere the answer is first AND near.  So: the narrow
     range for every ray; the near one (a segment of about 9 eps: the cull leaves almost nothing to
-    test) where that is clear; the first ray only where near is blocked."""
+    test) where that is clear; the first ray only where near is blocked.
+
+    ``cone``: (shape indices, (S, K) bool) from :func:`_sphere_cone_masks`, the second rays' cull for
+    those spheres (both of its ranges lie on the segment from the light toward p)."""
     e = SELF_HIT_EPS * eps
-    blocked = occluded(shapes, o2, dirs, t_min=e, t_max=np.maximum(tmax2, e), max_tests=max_tests)
+    masks = None if cone is None else dict(zip(cone[0], cone[1]))
+    blocked = occluded(shapes, o2, dirs, t_min=e, t_max=np.maximum(tmax2, e), max_tests=max_tests, masks=masks)
     clear = np.flatnonzero(~blocked)
     if clear.size == 0:
         return blocked
-    near = occluded(shapes, o2[clear], dirs[clear], t_min=eps,
-                    t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests)
-    idx = clear[near]
+    if cone is not None and len(cone[0]) == len(shapes):
+        # every shape has its cull: the near range of the clear rays without gathering them (the
+        # blocked ones are left out by the masks)
+        free = ~blocked
+        near = occluded(shapes, o2, dirs, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e),
+                        max_tests=max_tests, masks={j: m & free for j, m in zip(cone[0], cone[1])})
+        idx = np.flatnonzero(near)
+    else:
+        masks = None if cone is None else dict(zip(cone[0], cone[1][:, clear]))
+        near = occluded(shapes, o2[clear], dirs[clear], t_min=eps,
+                        t_max=np.minimum(np.maximum(tmax2[clear], eps), e), max_tests=max_tests, masks=masks)
+        idx = clear[near]
     if idx.size:
         o1 = first_rays(idx) if callable(first_rays) else first_rays[idx]
         blocked[idx] = occluded(shapes, o1, dirs[idx], t_min=eps, t_max=tmax1[idx], max_tests=max_tests)
     return blocked
+
+
+#: the most spheres :func:`_sphere_cone_masks` culls for (an (S, rays) array per light)
+_CONE_SPHERES = 64
+
+
+def _sphere_cone_setup(scene: Scene, P: np.ndarray):
+    """(indices into scene.shapes, centres (S, 3), padded radii (S,)) of the spheres that
+    :func:`_sphere_cone_masks` culls for, or None (none, or too many).  The pad, 1e-6 x the largest
+    coordinate of the points, lights and spheres (at least 1 m), is the caster's sphere cull pad
+    (:data:`.caster.CULL_PAD`): far above the rounding of a ray's line and of a grazing hit."""
+    from ..model import Sphere
+    from .caster import CULL_PAD
+    idx = [i for i, sh in enumerate(scene.shapes) if isinstance(sh, Sphere)]
+    if not idx or len(idx) > _CONE_SPHERES or P.shape[0] == 0:
+        return None
+    c = np.array([scene.shapes[i].center for i in idx], np.float64)
+    r = np.array([float(scene.shapes[i].radius) for i in idx], np.float64)
+    q = [np.abs(np.asarray(l.position, np.float64)).max() for l in scene.lights if l.kind != "directional"]
+    scale = max(1.0, float(np.abs(P).max()), float((np.abs(c).max(axis=1) + np.abs(r)).max()), *q)
+    if not np.isfinite(scale):
+        return None
+    return idx, c, r + CULL_PAD * scale
+
+
+def _sphere_cone_masks(setup, q: np.ndarray, L: np.ndarray, d: np.ndarray, eps: float) -> np.ndarray:
+    """(S, K) bool: which of the spheres of ``setup`` (:func:`_sphere_cone_setup`) the second shadow
+    rays toward a light at q (directions L (K, 3), distances d (K,)) may meet: False only where none
+    of their points can lie in the sphere.
+
+    Both ranges of the second ray (:func:`_shadow_blocked`) lie on the segment from q toward p,
+    q + s u with u = -L and s >= 0, when d >= 11 eps; the segment meets a sphere (c, r') only if
+    t_c = u.(c - q) >= -r' and the line's distance^2 to c, |c - q|^2 - t_c^2, is at most r'^2 (here with
+    a margin of 1e-9 |c - q|^2 for the rounding of u and t_c).  Where q is within r' of c, or the ray
+    is short (d < 13 eps), every ray is kept.  r' the radius padded as :func:`_sphere_cone_setup` says,
+    so a ray the exact test finds blocked by a sphere is always kept."""
+    _, c, r2 = setup
+    wc = c - q
+    D2 = np.einsum("ij,ij->i", wc, wc)
+    # (S, K): u.(c - q), per axis (no matrix product: BLAS threads would cost more CPU than they save)
+    w, LT = q - c, np.ascontiguousarray(L.T)
+    tc = np.multiply.outer(w[:, 0], LT[0])
+    tmp = np.empty_like(tc)
+    for a in (1, 2):
+        np.multiply.outer(w[:, a], LT[a], out=tmp)
+        tc += tmp
+    keep = tc >= -r2[:, None]
+    np.multiply(tc, tc, out=tc)
+    # |c - q|^2 - t_c^2 <= r'^2 (+ the margin, which also covers this rearrangement's rounding)
+    keep &= tc >= (D2 - (r2 * r2 + 1e-9 * D2))[:, None]
+    keep[D2 <= r2 * r2] = True
+    keep[:, d < 13.0 * eps] = True
+    return keep
+
+
+def _plane_slab_setup(scene: Scene, P: np.ndarray):
+    """(indices into scene.shapes, unit normals n (M, 3), offsets h (M,), slab half-widths (M,), and the
+    points' signed distances n.p - h (M, K)) of the flat triangle meshes (every vertex within 1e-9 x
+    the scale of one plane) that :func:`_plane_slab_masks` culls for, or None.  The half-width is the
+    vertices' largest distance from the plane plus the caster's flat-shape pad (:data:`.caster.CULL_PAD_FLAT`
+    x (the mesh's largest |coordinate| + the largest of the points and lights), the pad its box cull uses)."""
+    from ..model import TriangleMesh
+    from .caster import CULL_PAD_FLAT
+    if P.shape[0] == 0:
+        return None
+    q = [np.abs(np.asarray(l.position, np.float64)).max() for l in scene.lights if l.kind != "directional"]
+    scale = max(1.0, float(np.abs(P).max()), *q)
+    idx, ns, hs, tol = [], [], [], []
+    for i, sh in enumerate(scene.shapes):
+        if not isinstance(sh, TriangleMesh) or sh.indices.shape[0] == 0 or len(idx) >= _CONE_SPHERES:
+            continue
+        pos = np.asarray(sh.positions, np.float64)
+        if sh.indices.min() < 0 or sh.indices.max() >= pos.shape[0]:
+            continue   # the caster's own error, from its exact test
+        v0, v1, v2 = pos[sh.indices[:, 0]], pos[sh.indices[:, 1]], pos[sh.indices[:, 2]]
+        cr = np.cross(v1 - v0, v2 - v0)
+        k = int(np.argmax(np.einsum("ij,ij->i", cr, cr)))
+        nn = float(np.linalg.norm(cr[k]))
+        if not nn > 0:
+            continue
+        n = cr[k] / nn
+        h = float(v0[k] @ n)
+        big = float(np.abs(pos).max())
+        dev = float(np.abs(pos @ n - h).max())
+        if not (np.isfinite(big) and np.isfinite(dev)) or dev > 1e-9 * max(big, 1.0):
+            continue
+        idx.append(i)
+        ns.append(n)
+        hs.append(h)
+        tol.append(dev + CULL_PAD_FLAT * (big + scale) * 4.0)
+    if not idx or not np.isfinite(scale):
+        return None
+    n, h = np.array(ns), np.array(hs)
+    G = np.multiply.outer(n[:, 0], P[:, 0])
+    for a in (1, 2):
+        G += np.multiply.outer(n[:, a], P[:, a])
+    G -= h[:, None]
+    return idx, n, h, np.array(tol), G
+
+
+def _plane_slab_masks(setup, gs: np.ndarray, L: np.ndarray, d: np.ndarray, eps: float) -> np.ndarray:
+    """(M, K) bool: which of the flat meshes of ``setup`` (:func:`_plane_slab_setup`) the second shadow
+    rays from the points ``gs`` toward a point or spot light (directions L, distances d) may meet.
+
+    Both of the second ray's ranges (:func:`_shadow_blocked`) lie on p + s L with s in
+    [2 eps, eps + max(d - 2 eps, SELF_HIT_EPS eps)]; the signed distance to the plane there is
+    g(s) = (n.p - h) + s (n.L), linear, so the segment meets the slab |g| <= half-width only if
+    g at one end is at most the half-width and at the other at least minus it."""
+    _, n, _, tol, G = setup
+    nL = np.multiply.outer(n[:, 0], L[:, 0])
+    for a in (1, 2):
+        nL += np.multiply.outer(n[:, a], L[:, a])
+    g0 = G[:, gs]
+    s_hi = eps + np.maximum(d - 2.0 * eps, SELF_HIT_EPS * eps)
+    lo = g0 + (2.0 * eps) * nL
+    hi = g0 + s_hi * nL
+    keep = np.minimum(lo, hi) <= tol[:, None]
+    keep &= np.maximum(lo, hi) >= -tol[:, None]
+    return keep
 
 
 #: a point whose cosine to a spot light's axis is this far below the cutoff's is outside the cone
@@ -291,7 +425,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
           uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None,
-          signed_error: bool = False, terms: bool = False):
+          signed_error: bool = False, terms: bool = False, light_terms: Optional[list] = None):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
@@ -307,6 +441,9 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     (both only where lit).  Physical, :data:`PHYSICAL_TERMS`: ``emission`` (e where seen), ``diffuse``
     sum_i kd/pi (wi.N) Li_i V_i, ``specular`` the lobe's part of the same sum, and ``extended`` (the
     area lights, DistantLight cones and dome) when the scene has one.  with_error adds ``error``.
+    light_terms (physical only): a list that receives each delta light's own unshadowed term and its
+    two-ray visibility per point instead of their sum (:func:`_physical`; the returned colour is then
+    the emission and extended sources alone).
     """
     P = np.asarray(points, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -334,7 +471,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
         parts: Optional[dict] = {} if terms else None
-        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts)
+        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts, light_terms)
         if terms:
             res = {"total": out, **parts}
             return {**res, "error": err} if with_error else res
@@ -354,6 +491,10 @@ def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.power(np.clip(base, 0.0, 1.0), n)
 
 
+#: Physical mode culls the second shadow rays of point and spot lights against spheres by their cone
+#: from the light (:func:`_sphere_cone_masks`) and against flat meshes by their plane's slab
+#: (:func:`_plane_slab_masks`): the same answer; False: the caster's box cull alone.
+SPHERE_CONES = True
 #: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
 CLASSIC_CULLING = True
 #: Classic mode evaluates runs of consecutive culled point/spot lights together (``batch`` in
@@ -638,9 +779,14 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
               order: Optional[int] = None, signed: bool = False,
-              parts: Optional[dict] = None) -> tuple[np.ndarray, np.ndarray]:
+              parts: Optional[dict] = None, light_terms: Optional[list] = None) -> tuple[np.ndarray, np.ndarray]:
     """L_o and its error estimate; ``parts`` (a dict, filled in): the terms of docs/model.md §9
-    (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources)."""
+    (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources).
+
+    ``light_terms`` (a list, filled in; :func:`delta_light_terms`): per delta light that adds something
+    unshadowed, (light, g, value, unblocked): the points g where it does, the term
+    f (wi.N) Li added there without the shadow rays (K_g, 3; the same per-point arithmetic as the sum's)
+    and whether the two-ray rule leaves it unblocked (K_g,) bool."""
     lm = scene.light_model
     srcs = area.sources(scene)
     extra = area.blocker(srcs) if srcs else None  # area lights are opaque shapes for the delta lights too
@@ -661,16 +807,23 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
 
     # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
     PN = P + eps * N if scene.shapes else None
+    # the spheres' cull of the second shadow rays (point and spot lights: :func:`_sphere_cone_masks`)
+    cones = _sphere_cone_setup(scene, P) if scene.shapes and SPHERE_CONES else None
+    # and the flat meshes' (:func:`_plane_slab_masks`); with both, no shape needs the caster's boxes
+    slabs = _plane_slab_setup(scene, P) if scene.shapes and SPHERE_CONES else None
+    culled = (cones[0] if cones else []) + (slabs[0] if slabs else [])
 
     def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
-                   active: np.ndarray) -> None:
+                   active: np.ndarray, unshadowed: Optional[np.ndarray] = None) -> None:
         # ``pts``: the points the light's arrays are for (None: all).  Only where the light adds something
         # (front, lit, unblocked, factor != 0): elsewhere the product below is an exact 0 (f, C and factor
         # are finite), and adding it changed nothing.  Most points: the whole arrays, no gathers.
-        loc = np.flatnonzero(active)
+        # ``unshadowed`` (light_terms only): ``active`` before the shadow rays; the term is recorded there
+        # instead of summed (the same per-point values: elementwise arithmetic on gathered rows).
+        loc = np.flatnonzero(active if unshadowed is None else unshadowed)
         if loc.size == 0:
             return
-        if pts is None and loc.size > 0.5 * active.size:
+        if unshadowed is None and pts is None and loc.size > 0.5 * active.size:
             loc = g = slice(None)
             w = cos_i * active
         else:
@@ -691,6 +844,9 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             sf = ks[g] * (norm[g] * _powered(base, m.n[g]))[:, None]
             f = f + sf
         fa = factor[loc]
+        if unshadowed is not None:
+            light_terms.append((light, g, _scale(fa, f * w[:, None] * C), active[loc]))
+            return
         Lo[g] += _scale(fa, f * w[:, None] * C)
         if parts is not None:
             # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
@@ -714,8 +870,11 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             dist = np.concatenate([r[6][4] for r in traced])
             tmax1 = np.maximum(dist - eps, eps)
             tmax2 = np.maximum(dist - 2.0 * eps, eps)
+            cone = None
+            if all(len(r[6]) > 5 for r in traced):
+                cone = (culled, np.concatenate([r[6][5] for r in traced], axis=1))
             blocked = _shadow_blocked(scene.shapes, lambda i: PN[ray_pts[i]], o2, dirs, tmax1, tmax2, eps,
-                                      max_tests)
+                                      max_tests, cone)
             if extra is not None:
                 # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
                 blocked |= extra(PN[ray_pts], dirs, eps, tmax1)
@@ -724,7 +883,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
                 r[5][s] &= ~blocked[k:k + s.size]
                 k += s.size
         for r in pending:
-            accumulate(*r[:6])
+            accumulate(*r[:6], *r[7:])
         pending.clear()
         pending_rays = 0
 
@@ -753,8 +912,14 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
             gs = sel if pts is None else pts[sel]
             rays = (sel, gs, Pl[sel] + eps * wi[sel], wi[sel], np.full(sel.size, np.inf) if d is None else d[sel])
+            if culled and d is not None:
+                q = np.asarray(light.position, np.float64)
+                rows = [_sphere_cone_masks(cones, q, rays[3], rays[4], eps)] if cones else []
+                rows += [_plane_slab_masks(slabs, gs, rays[3], rays[4], eps)] if slabs else []
+                rays += (rows[0] if len(rows) == 1 else np.concatenate(rows),)
             pending_rays += sel.size
-        pending.append((light, pts, wi, factor, cos_i, active, rays))
+        pending.append((light, pts, wi, factor, cos_i, active, rays)
+                       + (() if light_terms is None else (active.copy(),)))
         if pending_rays >= _SHADOW_BATCH or sum(r[4].size for r in pending) >= _PENDING_POINTS:
             flush()
     flush()
