@@ -9,7 +9,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..errors import SceneError
-from ..mitsuba.build import BuildOptions, build_scene, load_built, sensor_dict
+from ..mitsuba.build import BuildOptions, build_scene, load_built, look_at, sensor_dict
 from ..model import BLACK, Light, LightModel, Material, Scene
 
 CONFIGS: tuple[str, ...] = ("phong_local", "direct", "path", "direct_builtin", "path_builtin")
@@ -130,7 +130,6 @@ def builtin_bsdf(m: Material, two_sided: bool = False) -> dict:
 
 def builtin_light(light: Light) -> dict:
     """Mitsuba's ``point`` / ``spot`` / ``directional`` for a model light (physical: C in W/sr or W/m^2)."""
-    import mitsuba as mi
     if light.kind == "directional":
         return {"type": "directional", "direction": list(map(float, light.direction)),
                 "irradiance": _rgb(light.color)}
@@ -142,7 +141,8 @@ def builtin_light(light: Light) -> dict:
     up = [0.0, 1.0, 0.0] if abs(a[1]) < 0.9 else [1.0, 0.0, 0.0]
     cutoff = min(float(light.cutoff_angle), 90.0)
     theta0 = cutoff * (1.0 - min(1.0, max(0.0, float(light.softness))))
-    return {"type": "spot", "to_world": mi.ScalarTransform4f().look_at(origin=p.tolist(), target=(p + a).tolist(), up=up),
+    # the float64 frame rounded once (build.look_at), as for our own sensor: not origin + axis in float32
+    return {"type": "spot", "to_world": look_at(p, a, up),
             "intensity": _rgb(light.color), "cutoff_angle": cutoff, "beam_width": max(1e-3, min(theta0, cutoff - 1e-3))}
 
 
