@@ -265,17 +265,15 @@ def meshes(draw) -> str:
 def valid_scenes(draw, known: bool = False) -> str:
     """A random valid .usda scene (see the module docstring).
 
-    ``known``: also generate the kinds of scene with a known, open disagreement (``--known``):
-    extended sources (DomeLight, sized lights, DistantLight cones) on a mesh with authored normals in
-    a physical scene (a normal far from the faces' own: the render lights points from behind the
-    faces, the reference's shadow rays leave along the authored normal and meet the mesh; measured
-    5x on a SphereLight).  Drawn by default since they were fixed: metersPerUnit = 100 (scenes of
-    hundreds of metres seen from about a kilometre; the sensor's float32 look_at tilted Mitsuba's
-    camera rays by ~7e-7 rad, docs/model.md §6 "Camera"), extended sources and kd + ks > 1 in
-    physical scenes (the Monte Carlo passes trace pixel centres, as the reference samples them),
-    mirrored meshes and emissive materials in two-sided physical scenes (docs/model.md §6 on
-    two-sided emission; flat-shaded creases are left out of the statistical check as edges,
-    scenecompiler/reference/pixels.py).
+    ``known``: also generate the kinds of scene with a known, open disagreement (``--known``): none
+    at present (the flag stays for the next one).  Drawn by default since they were fixed: extended
+    sources on meshes with authored normals far from the faces' own (the reference's shadow rays of
+    extended sources follow the delta lights' two-ray rule, reference/area.py), metersPerUnit = 100
+    (the sensor's float32 look_at tilted Mitsuba's camera rays, docs/model.md §6 "Camera"),
+    extended sources and kd + ks > 1 in physical scenes (the Monte Carlo passes trace pixel centres,
+    as the reference samples them), mirrored meshes and emissive materials in two-sided physical
+    scenes (docs/model.md §6 on two-sided emission; flat-shaded creases are left out of the
+    statistical check as edges, scenecompiler/reference/pixels.py).
     """
     mode = draw(st.sampled_from(("classic", "physical")))
     two_sided = draw(st.booleans())
@@ -308,8 +306,7 @@ def valid_scenes(draw, known: bool = False) -> str:
             geo = f'def Mesh "G{i}"{api} {{\n        ' + draw(meshes())
         shapes.append(f"{geo}{bind}{disp}\n        {xf}\n    }}")
     n_lights = draw(st.integers(0, 3))
-    authored = any("normal3f[] normals" in sh for sh in shapes)
-    lts = [draw(lights(i, extended=known or mode == "classic" or not authored)) for i in range(n_lights)]
+    lts = [draw(lights(i, extended=True)) for i in range(n_lights)]
     # Two lights with the same placement coincide: sized ones are each other's occluder at their own
     # distance, decided by rounding (z-fighting), so no answer is defined; hypothesis draws such repeats
     # often (differing in colour or a classic-only attribute).

@@ -167,3 +167,16 @@ def test_the_summary_line_survives_undefined_statistics():
                          metrics={"aov": {"max_abs": 0.0, "rmse": 0.0, "psnr": None}, "statistical": st})
     line = record_line(r, "/s.usda")
     assert line.startswith("PASS /s.usda") and "image-mean bias +nan%" in line
+
+
+def test_an_authored_normal_toward_a_source_behind_the_face_is_lit_in_both(variant):
+    """A floor (geometric normal +Y) with an authored normal tilted 60 degrees toward +X, and a
+    SphereLight below the floor's plane but on the authored normal's side: Mitsuba's `direct` lights
+    it (its shadow rays leave along the geometric normal, toward the light's side), and so must the
+    reference: the delta lights' two-ray shadow rule (reference/shading.py) applies to extended
+    sources too.  With the first ray alone (from p + eps*N, which crosses the floor to reach the
+    light) the reference was black: a +48% image-mean bias, every pixel beyond the noise."""
+    src = os.path.join(os.path.dirname(__file__), "data", "authored_normal_sphere_light.usda")
+    res = validate_scene(src, ValidateOptions(mode="physical"))
+    assert res.status == "PASS", res.record.criterion
+    assert float(np.mean(res.reference)) > 0.01   # lit, not black: the light is seen through the normal

@@ -20,8 +20,9 @@ energy-scaled kd, ks of docs/model.md §3 (the caller scales them)::
 
 c_n = (n+2)/(2 pi) (Phong, lobe = max(0, R(w).wo)^n) or the Blinn normalisation of
 :func:`.factors.blinn_normalisation` (lobe = max(0, N.H)^n); V is the visibility of the source
-along w, traced as float64 shadow rays against the scene's shapes and the other sources' own
-surfaces (Mitsuba renders an area light as an opaque black shape that emits).  Surface sources
+along w, traced as float64 shadow rays against the scene's shapes (the two-ray rule of the delta
+lights, :mod:`.shading`) and the other sources' own surfaces (Mitsuba renders an area light as an
+opaque black shape that emits).  Surface sources
 are integrated over their area (dw = cos_l dA / d^2), the sphere over its visible cap and the cone
 over its directions, the dome over the hemisphere of N, each with the rules of :mod:`.quadrature`;
 the dome's specular integral also on nodes that follow the lobe, the value of the rule the other
@@ -49,7 +50,7 @@ from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
 from . import irradiance, quadrature, texture
 from .factors import spot_factor
-from .caster import DEFAULT_MAX_TESTS, intersect, occluded
+from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
 DEFAULT_ORDER = 8
@@ -393,11 +394,7 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     V = np.ones(cw.shape)
     if need.any():
         idx = np.nonzero(need)
-        o = P[idx[0]] + eps * N[idx[0]]
-        d = w[idx]
-        dd = dist[idx]
-        tmax = np.where(np.isfinite(dd), np.maximum(dd - eps, eps), np.inf)
-        V[idx] = np.where(occ(o, d, eps, tmax), 0.0, 1.0)
+        V[idx] = np.where(occ(P[idx[0]], N[idx[0]], w[idx], dist[idx]), 0.0, 1.0)
     L = np.asarray(s.radiance, np.float64)
     if s.env is not None:
         # per-node radiance A + scale * texel(w): the integrals carry it, channel by channel
@@ -466,7 +463,7 @@ def _dome_lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Ca
     need = cw > 0
     if need.any():
         k, m = np.nonzero(need)
-        V[k, m] = np.where(occ(Pu[k] + eps * Nu[k], w[k, m], eps, np.inf), 0.0, 1.0)
+        V[k, m] = np.where(occ(Pu[k], Nu[k], w[k, m], np.full(k.size, np.inf)), 0.0, 1.0)
     rad = np.asarray(s.radiance, np.float64)
     if s.env is not None:
         vals = np.einsum("km,kmc->kc", cw * V, rad + environment_lookup(s.env, w))
@@ -521,9 +518,24 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
     for s in srcs:
         extra = blocker(srcs, exclude=s.prim_path)
 
-        def occ(o, d, tmin, tmax, _extra=extra):
-            b = occluded(scene.shapes, o, d, t_min=tmin, t_max=tmax, max_tests=max_tests)
-            return b | _extra(o, d, tmin, tmax) if _extra is not None else b
+        def occ(p, nrm, d, dist, _extra=extra):
+            # the two-ray rule of the delta lights (reference/shading.py's module docstring), so that a
+            # smooth or authored normal that disagrees with the surface about the source's side is
+            # shadowed as Mitsuba's spawn_ray_to (offset along the geometric normal) shadows it: the
+            # first ray from p + eps*N over (eps, d - eps], the second from p + eps*w over
+            # (t_min2, d - 2 eps] with t_min2 = eps where the first is blocked, else SELF_HIT_EPS*eps;
+            # the second decides.  The other sources' surfaces are not the point's own: the first decides.
+            fin = np.isfinite(dist)
+            o1 = p + eps * nrm
+            tmax1 = np.where(fin, np.maximum(dist - eps, eps), np.inf)
+            b = np.zeros(p.shape[0], bool)
+            if scene.shapes:
+                first = occluded(scene.shapes, o1, d, t_min=eps, t_max=tmax1, max_tests=max_tests)
+                tmin2 = np.where(first, eps, SELF_HIT_EPS * eps)
+                tmax2 = np.where(fin, np.maximum(dist - 2.0 * eps, eps), np.inf)
+                b = occluded(scene.shapes, p + eps * d, d, t_min=tmin2, t_max=np.maximum(tmax2, tmin2),
+                             max_tests=max_tests)
+            return b | _extra(o1, d, eps, tmax1) if _extra is not None else b
 
         m_max = _nodes(s, sh.P[:1], sh.N[:1], 2 * order)[0].shape[1]
         block = max(1, _BLOCK_ELEMENTS // m_max)

@@ -38,6 +38,10 @@ from ..model import Disk, Material, Rectangle, Scene, Shape, Sphere, TriangleMes
 #: minute of numpy on one core).
 DEFAULT_MAX_TESTS: int = 200_000_000
 
+#: a shadow ray's second form (from p + eps*L) counts hits nearer than this many eps as its own
+#: surface (the two-ray rule of :mod:`.shading`, used for every light: :mod:`.area` too)
+SELF_HIT_EPS = 10.0
+
 # Elements of one (rays, triangles) work array per chunk: bounds memory to a
 # few hundred MB for the ~10 float64 temporaries Moller-Trumbore needs.
 _CHUNK_ELEMENTS = 1_000_000

@@ -113,7 +113,7 @@ from ..model import ATTENUATION_MODES, Light, Material, Scene
 from . import area
 from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, spot_of_cosine, unit
 from .camera import eye_vectors, view_vectors
-from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, occluded, scene_scale
 from .point_bins import PointBins
 from .texture import lookup
 
@@ -183,8 +183,6 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     return L, np.where(zero, 0.0, d)
 
 
-#: the second shadow ray's hits nearer than this many eps are its own surface (see the module docstring)
-SELF_HIT_EPS = 10.0
 
 
 def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
