@@ -44,9 +44,9 @@ def test_scene_validates(variant, path):
 
 
 #: Shipped scenes that do not pass in a mode, and why (each is an open problem, not a tolerance).
-KNOWN = {("09_open_surface_two_sided.usda", "physical"):
-         "smooth shading normals on a two-sided open mesh: near the terminator, float32 shadow rays leave "
-         "the surface where float64 ones hit the neighbouring triangle (0.23% of pixels, max 8.7e-4)"}
+#: (09_open_surface_two_sided physical was one, 0.23% of pixels at the terminator of its smooth normals,
+#: until the reference's two-ray shadow rule; it passes with max error 5e-10 now.)
+KNOWN: dict = {}
 
 
 #: Scenes whose statistical check cannot reach the 1% promise of docs/model.md §5, and why (the record
