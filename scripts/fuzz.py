@@ -152,10 +152,10 @@ def lights(draw, i: int, extended: bool = True) -> str:
 
 
 @st.composite
-def materials(draw, i: int, conserving: bool = False, emissive: bool = True) -> tuple[str, Optional[str]]:
-    """(material prim text or '', displayColor or None).  ``conserving``: kd <= 0.75 and ks <= 0.25 (with
-    F0 <= 0.18 for ior <= 2.5), so kd + ks <= 1 in every channel (see :func:`valid_scenes`)."""
-    kd_hi, ks_hi = (0.75, 0.25) if conserving else (1.0, 0.6)
+def materials(draw, i: int) -> tuple[str, Optional[str]]:
+    """(material prim text or '', displayColor or None); kd + ks may exceed 1 in a channel (the energy
+    rule of docs/model.md §3, in the BSDF and the reference alike), and a Phong material may emit."""
+    kd_hi, ks_hi = 1.0, 0.6
     kind = draw(st.sampled_from(("phong", "phong", "preview", "display")))
     if kind == "display":
         return "", vec(draw(colours()))
@@ -166,7 +166,7 @@ def materials(draw, i: int, conserving: bool = False, emissive: bool = True) -> 
                   f'token inputs:lobe = "{draw(st.sampled_from(("phong", "blinn")))}"']
         if draw(st.booleans()):
             inputs.append(f"color3f inputs:ambientColor = {vec(draw(colours()))}")
-        if emissive and draw(st.integers(0, 4)) == 0:
+        if draw(st.integers(0, 4)) == 0:
             inputs.append(f"color3f inputs:emissiveColor = {vec(draw(colours(0.0, 0.5)))}")
         sid = "PhongSurface"
     else:
@@ -262,11 +262,11 @@ def meshes(draw) -> str:
 
 
 @st.composite
-def valid_scenes(draw, known: bool = False) -> str:
+def valid_scenes(draw) -> str:
     """A random valid .usda scene (see the module docstring).
 
-    ``known``: also generate the kinds of scene with a known, open disagreement (``--known``): none
-    at present (the flag stays for the next one).  Drawn by default since they were fixed: extended
+    No kind of valid scene is left out for a known, open disagreement (the ``--known`` flag that
+    added such kinds is gone with the last of them).  Drawn since they were fixed: extended
     sources on meshes with authored normals far from the faces' own (the reference's shadow rays of
     extended sources follow the delta lights' two-ray rule, reference/area.py), metersPerUnit = 100
     (the sensor's float32 look_at tilted Mitsuba's camera rays, docs/model.md §6 "Camera"),
@@ -277,13 +277,12 @@ def valid_scenes(draw, known: bool = False) -> str:
     """
     mode = draw(st.sampled_from(("classic", "physical")))
     two_sided = draw(st.booleans())
-    conserving = False  # kd + ks > 1 too: the energy rule of docs/model.md §3, in the BSDF and the reference
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 0.1, 100.0)))
     n_shapes = draw(st.integers(1, 3))
     mats, shapes = [], []
     for i in range(n_shapes):
-        mtext, display = draw(materials(i, conserving))
+        mtext, display = draw(materials(i))
         if mtext:
             mats.append(mtext)
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
@@ -510,7 +509,7 @@ def run_mutated(text: str, command: str = "render", width: int = 16, height: int
 
 
 def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, log: Optional[str] = None,
-         progress: bool = False, known: bool = False, seconds: Optional[float] = None) -> Tally:
+         progress: bool = False, seconds: Optional[float] = None) -> Tally:
     """Run ``cases`` hypothesis examples of ``kind`` from ``seed`` (deterministic), tallying outcomes;
     ``seconds``: stop running cases after that long (the rest are generated but not run, not counted)."""
     from scenecompiler.mitsuba.variants import set_variant
@@ -518,7 +517,7 @@ def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, lo
         warnings.simplefilter("ignore")
         set_variant("auto")
     tally = Tally(kind)
-    strategy = valid_scenes(known) if kind == "valid" else st.tuples(mutations(), st.sampled_from(COMMANDS))
+    strategy = valid_scenes() if kind == "valid" else st.tuples(mutations(), st.sampled_from(COMMANDS))
     t0 = time.perf_counter()
 
     @hyp_seed(seed)
@@ -570,12 +569,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--height", type=int, default=12, help="image height")
     ap.add_argument("--log", default=None, help="append findings as JSON lines to this file")
     ap.add_argument("--progress", action="store_true", help="a line every 50 cases on stderr")
-    ap.add_argument("--known", action="store_true",
-                    help="valid: also the scenes with known open disagreements (see valid_scenes)")
     ap.add_argument("--seconds", type=float, default=None,
                     help="time budget: cases not started by then are not run (the summary counts those run)")
     a = ap.parse_args(argv)
-    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.known, a.seconds)
+    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.seconds)
     for f in [f for f in t.findings if f["status"] != "boundary"][:5]:
         print(f"{f['status']} case {f['case']}: {f['detail'][:300]} {f['mutations']}", file=sys.stderr)
     print(", ".join(f"{k}: {v}" for k, v in sorted(t.outcomes.items())), file=sys.stderr)
