@@ -515,6 +515,24 @@ def _clean(x: np.ndarray) -> np.ndarray:
     return np.clip(np.where(np.isnan(x), 0.0, x), 0.0, FLOAT32_MAX)
 
 
+def _classic_lobe_base(L: np.ndarray, N: np.ndarray, E: np.ndarray, ndotl: np.ndarray, blinn: np.ndarray,
+                       phong_any: bool, blinn_any: bool) -> np.ndarray:
+    """The cosine the classic specular term raises to n (docs/model.md §2), per point: R.E with
+    R = 2 (L.N) N - L (Phong), or N.H with H = (L + E) / |L + E| (Blinn, 0 where L + E = 0); only the
+    lobes some point uses are computed (``phong_any``, ``blinn_any``)."""
+    base = np.zeros(L.shape[0])
+    if phong_any:
+        # a cosine of unit vectors, clipped to [0, 1] by _powered as in the plugin
+        re = 2.0 * ndotl * _dot(N, E) - _dot(L, E)
+        base = re if not blinn_any else np.where(blinn, 0.0, re)
+    if blinn_any:
+        H = L + E
+        hn = np.sqrt(_dot(H, H))
+        nh = np.where(hn > 0, _dot(N, H) / np.where(hn > 0, hn, 1.0), 0.0)
+        base = np.where(blinn, nh, base)
+    return base
+
+
 def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int, terms: bool = False):
     lm = scene.light_model
     E = eye_vectors(scene.camera, P, local=lm.local_viewer)
@@ -563,16 +581,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
                 Esp = E[sp] if full else E[idx[sp]]
                 blinn_sp = m.blinn[sp] if full else m.blinn[idx[sp]]
                 n_sp = float(m.n[spec_mask][0]) if n_uniform else (m.n[sp] if full else m.n[idx[sp]])
-                base = np.zeros(sp.size)
-                if phong_any:
-                    # R.E with R = 2 (L.N) N - L; a cosine of unit vectors, clipped to [0, 1] as in the plugin
-                    re = 2.0 * ndotl[sp] * _dot(Nsp, Esp) - _dot(Lsp, Esp)
-                    base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
-                if blinn_any:
-                    H = Lsp + Esp
-                    hn = np.sqrt(_dot(H, H))
-                    nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
-                    base = np.where(blinn_sp, nh, base)
+                base = _classic_lobe_base(Lsp, Nsp, Esp, ndotl[sp], blinn_sp, phong_any, blinn_any)
                 Ssum[sp if full else idx[sp]] += np.multiply.outer(_powered(base, n_sp) * wlit[sp],
                                                                    np.asarray(light.specular_color, np.float64))
         Ca = np.asarray(light.ambient, np.float64)
@@ -686,15 +695,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
                 Lsp, Nsp, Esp = L[sp], Ni[sp], E[ip]
                 blinn_sp = m.blinn[ip]
                 n_sp = float(m.n[spec_mask][0]) if n_uniform else m.n[ip]
-                base = np.zeros(sp.size)
-                if phong_any:
-                    re = 2.0 * ndotl[sp] * _dot(Nsp, Esp) - _dot(Lsp, Esp)
-                    base = re if not blinn_any else np.where(blinn_sp, 0.0, re)
-                if blinn_any:
-                    H = Lsp + Esp
-                    hn = np.sqrt(_dot(H, H))
-                    nh = np.where(hn > 0, _dot(Nsp, H) / np.where(hn > 0, hn, 1.0), 0.0)
-                    base = np.where(blinn_sp, nh, base)
+                base = _classic_lobe_base(Lsp, Nsp, Esp, ndotl[sp], blinn_sp, phong_any, blinn_any)
                 Cs = np.array([l.specular_color for l in lights_], np.float64)[li[sp]]
                 np.add.at(Ssum, ip, (_powered(base, n_sp) * wlit[sp])[:, None] * Cs)
         if ambient_any:
