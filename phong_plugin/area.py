@@ -30,6 +30,8 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
+from .light_params import emitter_ptr, rgb_param
+
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
 
 PLUGIN_NAME = "phong_area"
@@ -61,13 +63,7 @@ def _make_class() -> type:
 
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
-            r = props["radiance"] if "radiance" in props else 1.0
-            if isinstance(r, (int, float)):
-                r = (float(r),) * 3
-            elif isinstance(r, mi.Texture):
-                c = r.eval(dr.zeros(mi.SurfaceInteraction3f) if dr.is_jit_v(mi.Float) else mi.SurfaceInteraction3f())
-                r = tuple(float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i]) for i in range(3))
-            self.radiance = (float(r[0]), float(r[1]), float(r[2]))
+            self.radiance = rgb_param(PLUGIN_NAME, props, "radiance", (1.0, 1.0, 1.0))
             a = props["axis"] if "axis" in props else (0.0, 0.0, -1.0)
             n = math.sqrt(float(a[0]) ** 2 + float(a[1]) ** 2 + float(a[2]) ** 2)
             if not (n > 0 and math.isfinite(n)):
@@ -102,7 +98,7 @@ def _make_class() -> type:
         def sample_direction(self, it, sample, active=True):
             ds = self.get_shape().sample_direction(it, sample, active)
             active = active & self._facing(-dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
-            ds.emitter = mi.EmitterPtr(self) if dr.is_jit_v(mi.Float) else self
+            ds.emitter = emitter_ptr(self)
             # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
             w = self._shaped(-ds.d, active) / dr.select(ds.pdf > 0.0, ds.pdf, 1.0)
             return ds, dr.select(active, w, 0.0)

@@ -32,6 +32,8 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
+from .light_params import emitter_ptr, rgb_param, zeros_record
+
 __all__ = ["register", "attach_scene", "PLUGIN_NAME"]
 
 PLUGIN_NAME = "phong_distant"
@@ -39,30 +41,6 @@ PLUGIN_NAME = "phong_distant"
 FALLBACK_RADIUS = 1.0e5
 
 _classes_for: dict[str, type] = {}
-
-
-def _zeros(T):
-    """A zero-initialised record (dr.zeros in JIT variants; scalar records are built zeroed)."""
-    return dr.zeros(T) if dr.is_jit_v(mi.Float) else T()
-
-
-def _ptr(obj):
-    return mi.EmitterPtr(obj) if dr.is_jit_v(mi.Float) else obj
-
-
-def _constant_rgb(props: mi.Properties, name: str) -> tuple[float, float, float]:
-    if name not in props:
-        return (1.0, 1.0, 1.0)
-    v = props[name]
-    if isinstance(v, (int, float)):
-        return (float(v),) * 3
-    if isinstance(v, mi.Texture):
-        if v.is_spatially_varying():
-            raise ValueError(f"{PLUGIN_NAME}: '{name}' must be a constant colour")
-        c = v.eval(_zeros(mi.SurfaceInteraction3f))
-        vals = [float(dr.slice(c[i])) if dr.is_array_v(c[i]) else float(c[i]) for i in range(len(c))]
-        return (vals[0],) * 3 if len(vals) == 1 else (vals[0], vals[1], vals[2])
-    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _make_class() -> type:
@@ -84,7 +62,7 @@ def _make_class() -> type:
             if not (n > 0.0 and math.isfinite(n)):
                 raise ValueError(f"{PLUGIN_NAME}: 'direction' must be a non-zero finite vector, got {d}")
             self.direction = (d[0] / n, d[1] / n, d[2] / n)
-            self.radiance = _constant_rgb(props, "radiance")
+            self.radiance = rgb_param(PLUGIN_NAME, props, "radiance", (1.0, 1.0, 1.0))
             ha = float(props["half_angle"]) if "half_angle" in props else 0.265
             if not (0.0 < ha <= 180.0):
                 raise ValueError(f"{PLUGIN_NAME}: 'half_angle' must be in (0, 180] degrees, got {ha:g}")
@@ -124,14 +102,14 @@ def _make_class() -> type:
             w = self._cone_direction(sample)
             center = mi.Point3f(*self.bsphere_center)
             dist = 2.0 * dr.maximum(self.bsphere_radius, dr.norm(it.p - center))
-            ds = _zeros(mi.DirectionSample3f)
+            ds = zeros_record(mi.DirectionSample3f)
             ds.p = it.p + w * dist
             ds.n = mi.Normal3f(-w)
             ds.uv = mi.Point2f(0.0)
             ds.time = it.time
             ds.pdf = mi.Float(1.0 / self.solid_angle)
             ds.delta = mi.Bool(True)  # weight 1 in MIS: BSDF samples never see this source (docstring)
-            ds.emitter = _ptr(self)
+            ds.emitter = emitter_ptr(self)
             ds.d = w
             ds.dist = dist
             return ds, dr.select(active, self.m_L * self.solid_angle, 0.0)
@@ -147,7 +125,7 @@ def _make_class() -> type:
             return dr.zeros(mi.Spectrum)
 
         def sample_position(self, time, sample, active=True):
-            ps = _zeros(mi.PositionSample3f)
+            ps = zeros_record(mi.PositionSample3f)
             return ps, dr.full(mi.Float, float("nan")) if dr.is_jit_v(mi.Float) else float("nan")
 
         def pdf_position(self, ps, active=True):
@@ -162,7 +140,7 @@ def _make_class() -> type:
             r = self.bsphere_radius
             origin = mi.Point3f(*self.bsphere_center) + (frame.to_world(mi.Vector3f(offset.x, offset.y, 0.0))
                                                           + w) * r
-            wav, spec = self.sample_wavelengths(_zeros(mi.SurfaceInteraction3f), sample1, active)
+            wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             return mi.Ray3f(origin, -w, time, wav), spec * (self.solid_angle * dr.pi * r * r)
 
         def sample_wavelengths(self, si, sample, active=True):

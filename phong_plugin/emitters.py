@@ -44,7 +44,7 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
-from .light_params import ATTENUATION_MODES, describe, read_classic, spot_factor, zeros_record
+from .light_params import ATTENUATION_MODES, describe, emitter_ptr, read_classic, spot_factor, zeros_record
 
 __all__ = ["register", "attach_scene", "spot_factor", "ATTENUATION_MODES", "PLUGIN_NAMES"]
 
@@ -54,10 +54,6 @@ PLUGIN_NAMES = ("phong_point", "phong_spot", "phong_directional")
 FALLBACK_RADIUS = 1.0e5
 
 _classes_for: dict[str, dict[str, type]] = {}
-
-
-def _self_ptr(obj):
-    return mi.EmitterPtr(obj) if dr.is_jit_v(mi.Float) else obj
 
 
 # --------------------------------------------------------------------------
@@ -197,7 +193,7 @@ def _make_classes() -> dict[str, type]:
             ds.pdf = mi.Float(1.0)
             ds.time = it.time
             ds.delta = mi.Bool(True)
-            ds.emitter = _self_ptr(self)
+            ds.emitter = emitter_ptr(self)
             d = ds.p - it.p
             ds.dist = dr.norm(d)
             inv_dist = dr.rcp(ds.dist)
@@ -370,7 +366,7 @@ def _make_classes() -> dict[str, type]:
             ds.time = it.time
             ds.pdf = mi.Float(1.0)
             ds.delta = mi.Bool(True)
-            ds.emitter = _self_ptr(self)
+            ds.emitter = emitter_ptr(self)
             ds.d = -d
             ds.dist = dist
             return ds, dr.select(active, self.m_C, 0.0)

@@ -20,7 +20,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-__all__ = ["ATTENUATION_MODES", "spot_factor", "zeros_record", "rgb_param", "read_classic", "describe"]
+__all__ = ["ATTENUATION_MODES", "spot_factor", "zeros_record", "emitter_ptr", "rgb_param", "read_classic", "describe"]
 
 ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
 
@@ -51,6 +51,11 @@ def spot_factor(cos_a, cos_cutoff: float, cutoff_rad: float, exponent: float, so
 def zeros_record(T):
     """A zero-initialised record (dr.zeros in JIT variants; scalar records are built zeroed)."""
     return dr.zeros(T) if dr.is_jit_v(mi.Float) else T()
+
+
+def emitter_ptr(obj):
+    """What a record's ``emitter`` field takes: an EmitterPtr in JIT variants, the object in scalar ones."""
+    return mi.EmitterPtr(obj) if dr.is_jit_v(mi.Float) else obj
 
 
 def _fail(plugin: str, msg: str) -> None:
