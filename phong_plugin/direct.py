@@ -48,7 +48,7 @@ import mitsuba as mi
 import numpy as np
 
 from .light_groups import D_ZERO, GroupKey
-from .light_loop import DeviceGroup, LightRecord, spot_from_data
+from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
 
 __all__ = ["register"]
 
@@ -123,9 +123,8 @@ def _make_class() -> type:
             groups = []
             for key, layout, t in tabs:
                 if jit:
-                    table = mi.Float(t.astype(np.float32).ravel())
-                    dr.make_opaque(table)
-                    groups.append(DeviceGroup(key, layout, t.shape[1], table, dr.opaque(mi.UInt32, len(t))))
+                    table, stride = device_table(t)
+                    groups.append(DeviceGroup(key, layout, stride, table, dr.opaque(mi.UInt32, len(t))))
                 else:
                     groups.append(DeviceGroup(key, layout, t.shape[1], t, len(t)))
             self._state.digest, self._state.groups = digest, groups

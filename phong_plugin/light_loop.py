@@ -37,13 +37,21 @@ from .light_grid import Grid
 from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
-           "spot_from_data"]
+           "spot_from_data", "device_table"]
 
 
 #: Lights per loop iteration: two independent light terms give the CPU work to overlap (1024^2,
 #: 8 lights: the kernel ~1.25x faster than one light per iteration); the second is masked off past
 #: the end (an odd count costs at most one masked evaluation per group and point).
 UNROLL = 2
+#: Floats per packet load of a light's row: the device table's rows are padded to a multiple of it, and
+#: a row is read as whole packets (``dr.gather(mi.Vector4f, ...)``: Dr.Jit bundles a gather of a
+#: power-of-two run of contiguous floats into packet loads, one load per lane instead of one gather
+#: per float; the same values).
+PACKET = 4
+#: False: one gather per float of the padded rows instead (the same values), for timing both forms in
+#: one process.
+PACKET_LOADS = True
 #: Symbolic branches around the specular term and the spot factor (see _specular_term, spot_from_data);
 #: False evaluates them everywhere, with the same bits: for timing both forms in one process.
 BRANCHES = True
@@ -82,7 +90,7 @@ class DeviceGroup:
 
     key: GroupKey
     layout: dict
-    stride: int
+    stride: int                 # floats per row of ``table`` (JIT: the layout's, padded to PACKET)
     table: Any                  # mi.Float (n * stride), or the float64 rows (scalar variants)
     count: Any                  # opaque mi.UInt32, or int
     offsets: Any = None         # mi.UInt32 per-cell CSR (culling), else None
@@ -100,7 +108,14 @@ class DeviceLights:
 
 
 def _opaque_f(a: np.ndarray):
-    x = mi.Float(np.ascontiguousarray(a, dtype=np.float32).ravel())
+    # Dr.Jit maps a numpy array's memory as it is, and reads packets (PACKET) only from memory aligned
+    # to its vector width (else it falls back to one gather per float, silently: the kernel would
+    # depend on where numpy put the table); numpy aligns to 16 bytes, so the table is placed at 64.
+    flat = np.ascontiguousarray(a, dtype=np.float32).ravel()
+    buf = np.empty(flat.size + 16, np.float32)
+    off = (-buf.ctypes.data % 64) // 4
+    buf[off:off + flat.size] = flat
+    x = mi.Float(buf[off:off + flat.size])
     dr.make_opaque(x)
     return x
 
@@ -111,6 +126,15 @@ def _opaque_u(a: np.ndarray):
     return x
 
 
+def device_table(rows: np.ndarray) -> tuple[Any, int]:
+    """(opaque mi.Float, stride): a group's (n, w) float64 rows on the device as float32, each row padded
+    to a multiple of PACKET floats (so that :class:`LightRecord` reads it as packets)."""
+    stride = -(-rows.shape[1] // PACKET) * PACKET
+    table = np.zeros((rows.shape[0], stride))
+    table[:, :rows.shape[1]] = rows
+    return _opaque_f(table), stride
+
+
 def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
     """Copy the group tables (and the grid's cell lists for the groups it holds) to the device."""
     jit = dr.is_jit_v(mi.Float)
@@ -119,7 +143,8 @@ def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
         if not jit:
             out.groups.append(DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights)))
             continue
-        dg = DeviceGroup(g.key, g.layout, g.stride, _opaque_f(g.table), dr.opaque(mi.UInt32, len(g.lights)))
+        table, stride = device_table(g.table.reshape(len(g.lights), g.stride))
+        dg = DeviceGroup(g.key, g.layout, stride, table, dr.opaque(mi.UInt32, len(g.lights)))
         if grid is not None and gi in grid.lists:
             off, idx = grid.lists[gi]
             dg.offsets = _opaque_u(off)
@@ -138,15 +163,25 @@ class LightRecord:
 
     def __init__(self, dg: DeviceGroup, index) -> None:
         self.dg, self.index = dg, index
+        self._packets = None
+        if dr.is_jit_v(mi.Float) and PACKET_LOADS and dg.stride % PACKET == 0:
+            # The whole row, gathered here (not on first use: a value first read inside a symbolic
+            # branch could not be reused after it); packets no field reads are never traced.
+            per_row = dg.stride // PACKET
+            self._packets = [dr.gather(mi.Vector4f, dg.table, index * per_row + k) for k in range(per_row)]
 
-    def get(self, name: str, T=None):
+    def values(self, name: str) -> list:
+        """The field's floats: Dr.Jit values (JIT) or Python floats (scalar)."""
         off, w = self.dg.layout[name]
         if not dr.is_jit_v(mi.Float):
-            row = self.dg.table[self.index]
-            vals = [float(v) for v in row[off:off + w]]
-            return T(*vals) if T is not None else vals[0]
+            return [float(v) for v in self.dg.table[self.index][off:off + w]]
+        if self._packets is not None:
+            return [self._packets[(off + k) // PACKET][(off + k) % PACKET] for k in range(w)]
         base = self.index * self.dg.stride + off
-        vals = [dr.gather(mi.Float, self.dg.table, base + k) for k in range(w)]
+        return [dr.gather(mi.Float, self.dg.table, base + k) for k in range(w)]
+
+    def get(self, name: str, T=None):
+        vals = self.values(name)
         return T(*vals) if T is not None else vals[0]
 
 
@@ -169,12 +204,7 @@ def _attenuation(key: GroupKey, rec: LightRecord, d):
         q = 1.0 - dr.square(d * inv_r)
         return dr.maximum(0.0, q) if mode == "quadratic" else dr.square(dr.maximum(0.0, q))
     if mode == "gl":
-        off, _ = rec.dg.layout["gl"]
-        if dr.is_jit_v(mi.Float):
-            base = rec.index * rec.dg.stride + off
-            kc, kl, kq, den_eff = (dr.gather(mi.Float, rec.dg.table, base + k) for k in range(4))
-        else:
-            kc, kl, kq, den_eff = (float(v) for v in rec.dg.table[rec.index][off:off + 4])
+        kc, kl, kq, den_eff = rec.values("gl")
         den = kc + kl * d + kq * dr.square(d)
         # the cap keeps a den that underflows float32 (kq tiny) from giving +inf.
         return dr.minimum(dr.rcp(dr.select(den > 0.0, den, den_eff)), FLOAT32_MAX)
