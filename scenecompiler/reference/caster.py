@@ -79,21 +79,36 @@ def _normalize(v: np.ndarray) -> np.ndarray:
 
 def _sphere_roots(s: Sphere, o, d, dd=None):
     """(t0, t1, disc): the two roots t0 <= t1 of the sphere's quadratic (NaN where the line misses:
-    disc < 0), shared by :func:`_sphere_t` and :func:`_sphere_hit`; ``dd``: d.d if known."""
-    c = np.asarray(s.center, np.float64)
+    disc < 0), shared by :func:`_sphere_t` and :func:`_sphere_hit`; ``dd``: d.d if known.  o, d (K, 3)."""
+    return _sphere_roots_t(s, o.T, d.T, dd)
+
+
+def _dot_t(a, b):
+    """Row-wise dot products of vectors by component, a and b (3, K): (K,) (one order of the sums for
+    every caller, so that a ray's tests give the same answer wherever they are made)."""
+    out = a[0] * b[0]
+    out += a[1] * b[1]
+    out += a[2] * b[2]
+    return out
+
+
+def _sphere_roots_t(s: Sphere, oT, dT, dd=None):
+    """:func:`_sphere_roots` with the rays by component, oT and dT (3, K) (any strides): numpy's loops
+    then run over the K rays of a component, not over the 3 components of each ray."""
+    c = np.asarray(s.center, np.float64)[:, None]
     r = float(s.radius)
     if not r > 0:
         raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
-    oc = o - c
+    oc = oT - c
     if dd is None:
-        dd = np.einsum("ij,ij->i", d, d)
-    b = np.einsum("ij,ij->i", oc, d)
+        dd = _dot_t(dT, dT)
+    b = _dot_t(oc, dT)
     b /= dd
     # Distance^2 from the centre to the ray's line, computed from the foot of
     # the perpendicular: far more accurate than b^2 - c for distant spheres.
-    foot = np.multiply(b[:, None], d)
+    foot = np.multiply(b, dT)
     np.subtract(oc, foot, out=foot)
-    disc = np.einsum("ij,ij->i", foot, foot)
+    disc = _dot_t(foot, foot)
     np.subtract(r * r, disc, out=disc)
     disc /= dd
     with np.errstate(invalid="ignore"):
@@ -112,10 +127,11 @@ def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
     return np.where((t0 > t_min) & (t0 <= t_max) & ok, t0, t)
 
 
-def _sphere_hit(s: Sphere, o, d, t_min, t_max, dd=None) -> np.ndarray:
+def _sphere_hit(s: Sphere, o, d, t_min, t_max, dd=None, by_component: bool = False) -> np.ndarray:
     """(K,) bool: ``np.isfinite(_sphere_t(...))`` from the same roots (NaN roots fail the comparisons as
-    disc < 0 does; an overflowed root, inf, is not a hit there: t_max is capped at the largest float)."""
-    t0, t1, _ = _sphere_roots(s, o, d, dd)
+    disc < 0 does; an overflowed root, inf, is not a hit there: t_max is capped at the largest float).
+    ``by_component``: o and d are (3, K)."""
+    t0, t1, _ = _sphere_roots_t(s, o, d, dd) if by_component else _sphere_roots(s, o, d, dd)
     hi = np.minimum(t_max, _FLOAT_MAX)
     hit = (t0 > t_min) & (t0 <= hi)
     hit |= (t1 > t_min) & (t1 <= hi)
@@ -341,8 +357,13 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
     boxes: it must keep every ray the exact test would find blocked by that shape (then the answer is
     the same; :func:`.shading._sphere_cone_masks`).
     """
-    o = np.ascontiguousarray(np.asarray(origins, np.float64).reshape(-1, 3))
-    d = np.ascontiguousarray(np.asarray(directions, np.float64).reshape(-1, 3))
+    o = np.asarray(origins, np.float64).reshape(-1, 3)
+    d = np.asarray(directions, np.float64).reshape(-1, 3)
+    # spheres test the rays by component (3, K): free when the caller's arrays are stored that way; the
+    # segment boxes take them by ray (made when needed), the other shapes' gathers either layout
+    oT, dT = np.ascontiguousarray(o.T), np.ascontiguousarray(d.T)
+    if not masks or len(masks) < len(shapes):
+        o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
     k = o.shape[0]
     tmin = np.broadcast_to(np.asarray(t_min, np.float64), (k,))
     tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
@@ -354,7 +375,6 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         return blocked
     masks = masks or {}
     boxes = _SegmentBoxes(o, d, tmin, tmax) if len(masks) < len(shapes) else None
-    dsq = None   # d.d, the same for every sphere
     for j, s in enumerate(shapes):
         lo_s, hi_s, rel = _shape_box(s)
         if j in masks:
@@ -363,12 +383,12 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
             idx = boxes.candidates(lo_s, hi_s, rel, blocked)
         if idx.size == 0:
             continue
-        oo, dd, lo, hi = o[idx], d[idx], tmin[idx], tmax[idx]
+        lo, hi = tmin[idx], tmax[idx]
         if isinstance(s, Sphere):
-            if dsq is None:
-                dsq = np.einsum("ij,ij->i", d, d)
-            blocked[idx[_sphere_hit(s, oo, dd, lo, hi, dsq[idx])]] = True
+            hit = _sphere_hit(s, np.take(oT, idx, axis=1), np.take(dT, idx, axis=1), lo, hi, by_component=True)
+            blocked[idx[hit]] = True
             continue
+        oo, dd = np.take(o, idx, axis=0), np.take(d, idx, axis=0)
         if isinstance(s, Disk):
             t = _disk_t(s, oo, dd, lo, hi)[0]
         elif isinstance(s, Rectangle):

@@ -31,6 +31,8 @@ Classic mode (docs/model.md §2)::
   in one caster call (:func:`_shadow_blocked`), their second rays culled against spheres by the cone
   from the light (:func:`_sphere_cone_masks`) and against flat meshes by the plane's slab
   (:func:`_plane_slab_masks`) instead of the caster's segment boxes; the result is the same to the bit.
+  The loop keeps vectors and colours by component, (3, K) arrays (:func:`_dot_t`), and evaluates the
+  lobe's power only where it can change the sum (:func:`_lobe_power`): the same per-point arithmetic.
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
 
@@ -120,6 +122,9 @@ from .texture import lookup
 _SHADOW_EPS_REL = 1e-5
 #: Shadow rays traced per caster call in classic mode (several lights at once; bounded memory).
 _SHADOW_BATCH = 1 << 16
+#: Physical mode traces a light with at least this many shadow rays in a caster call of its own (joining
+#: such lights' rays would copy more than the calls' overhead saves).
+_SHADOW_ALONE = 1 << 15
 #: Physical mode holds the per-point arrays of the lights whose shadow rays wait for one caster call: at most
 #: this many points x lights (about 50 MB), however few rays each light has.
 _PENDING_POINTS = 1 << 20
@@ -131,6 +136,18 @@ FLOAT32_MAX = 3.4028234663852886e38
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", a, b)
+
+
+def _dot_t(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of vectors stored by component, a and b (3, K): (K,).
+
+    The physical delta-light loop keeps its vectors as (3, K) arrays: an operation between a (K, 3)
+    array and a (3,) or (K, 1) one runs numpy's inner loop over 3 elements per row, ~10x slower than
+    over the K elements of a component."""
+    out = a[0] * b[0]
+    out += a[1] * b[1]
+    out += a[2] * b[2]
+    return out
 
 
 def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
@@ -183,6 +200,23 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
     return L, np.where(zero, 0.0, d)
 
 
+
+
+def _light_geometry_t(light: Light, PT: np.ndarray, NT: np.ndarray):
+    """:func:`_light_geometry` with vectors by component: (L (3, K), d (K,) or None) for PT, NT (3, K)."""
+    if light.kind == "directional":
+        L = np.broadcast_to(-unit(light.direction, "directional light direction", light)[:, None], PT.shape)
+        return L, None
+    if light.kind not in ("point", "spot"):
+        raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
+    v = np.asarray(light.position, np.float64)[:, None] - PT
+    d = np.sqrt(_dot_t(v, v))
+    zero = d < D_ZERO  # hard case: the light at the shading point (docs/model.md §7): L := N
+    if not zero.any():
+        v /= d
+        return v, d
+    L = np.where(zero, NT, v / np.where(zero, 1.0, d))
+    return L, np.where(zero, 0.0, d)
 
 
 def _shadow_blocked(shapes, first_rays, o2: np.ndarray, dirs: np.ndarray, tmax1: np.ndarray,
@@ -267,11 +301,10 @@ def _sphere_cone_masks(setup, q: np.ndarray, L: np.ndarray, d: np.ndarray, eps: 
     D2 = np.einsum("ij,ij->i", wc, wc)
     # (S, K): u.(c - q), per axis (no matrix product: BLAS threads would cost more CPU than they save)
     w, LT = q - c, np.ascontiguousarray(L.T)
-    tc = np.multiply.outer(w[:, 0], LT[0])
-    tmp = np.empty_like(tc)
+    # (np.multiply.outer gives the same products ~10x slower than a broadcast over the rays)
+    tc = w[:, 0:1] * LT[0]
     for a in (1, 2):
-        np.multiply.outer(w[:, a], LT[a], out=tmp)
-        tc += tmp
+        tc += w[:, a:a + 1] * LT[a]
     keep = tc >= -r2[:, None]
     np.multiply(tc, tc, out=tc)
     # |c - q|^2 - t_c^2 <= r'^2 (+ the margin, which also covers this rearrangement's rounding)
@@ -319,9 +352,10 @@ def _plane_slab_setup(scene: Scene, P: np.ndarray):
     if not idx or not np.isfinite(scale):
         return None
     n, h = np.array(ns), np.array(hs)
-    G = np.multiply.outer(n[:, 0], P[:, 0])
+    PT = np.ascontiguousarray(P.T)
+    G = n[:, 0:1] * PT[0]
     for a in (1, 2):
-        G += np.multiply.outer(n[:, a], P[:, a])
+        G += n[:, a:a + 1] * PT[a]
     G -= h[:, None]
     return idx, n, h, np.array(tol), G
 
@@ -335,9 +369,10 @@ def _plane_slab_masks(setup, gs: np.ndarray, L: np.ndarray, d: np.ndarray, eps: 
     g(s) = (n.p - h) + s (n.L), linear, so the segment meets the slab |g| <= half-width only if
     g at one end is at most the half-width and at the other at least minus it."""
     _, n, _, tol, G = setup
-    nL = np.multiply.outer(n[:, 0], L[:, 0])
+    LT = np.ascontiguousarray(L.T)
+    nL = n[:, 0:1] * LT[0]
     for a in (1, 2):
-        nL += np.multiply.outer(n[:, a], L[:, a])
+        nL += n[:, a:a + 1] * LT[a]
     g0 = G[:, gs]
     s_hi = eps + np.maximum(d - 2.0 * eps, SELF_HIT_EPS * eps)
     lo = g0 + (2.0 * eps) * nL
@@ -364,15 +399,11 @@ def _spot_cone_points(light: Light, P: np.ndarray) -> Optional[np.ndarray]:
     if cos_c is None:
         return None
     axis = unit(light.direction, "spot direction", light)
-    v = np.asarray(light.position, np.float64) - P
-    vv = _dot(v, v)
-    keep = -(v @ axis) >= (cos_c - _CONE_MARGIN) * np.sqrt(vv)
+    v = np.asarray(light.position, np.float64)[:, None] - P.T   # by component (_dot_t)
+    vv = _dot_t(v, v)
+    keep = -_dot_t(v, axis[:, None]) >= (cos_c - _CONE_MARGIN) * np.sqrt(vv)
     keep |= vv < (2.0 * D_ZERO) ** 2
     idx = np.flatnonzero(keep)
-    if idx.size == 1 and P.shape[0] > 1:
-        # a second point along (any point may be evaluated): numpy's matmul of one row (spot_factor's
-        # L @ A_s) takes another path than of several and can differ in the last bit
-        idx = np.array(sorted((int(idx[0]), 1 if idx[0] == 0 else 0)), np.int64)
     return None if idx.size > 0.5 * P.shape[0] else idx
 
 
@@ -484,9 +515,44 @@ def _scale(factor: np.ndarray, x: np.ndarray) -> np.ndarray:
     return _safe_mul(factor[:, None], x)
 
 
+def _scale_t(factor: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """:func:`_scale` for x by component (3, K): factor * x, with 0 * inf := 0 only where it can occur."""
+    if np.all(np.isfinite(factor)):
+        return factor * x
+    return _safe_mul(factor, x)
+
+
+def _add_cols(acc: np.ndarray, g, x: np.ndarray) -> None:
+    """acc[:, g] += x for (3, K) ``acc`` (``g`` a slice or distinct indices)."""
+    if isinstance(g, slice):
+        acc[:, g] += x
+    else:
+        acc[:, g] = np.take(acc, g, axis=1) + x
+
+
 def _powered(base: np.ndarray, n: np.ndarray) -> np.ndarray:
     """max(0, min(base, 1))^n with 0^0 = 1 (numpy's 0.0 ** 0.0 == 1)."""
     return np.power(np.clip(base, 0.0, 1.0), n)
+
+
+def _lobe_power(base: np.ndarray, n: np.ndarray, specular: np.ndarray) -> np.ndarray:
+    """A stand-in for :func:`_powered` that gives ks * (norm * it) the same value at every point, with
+    np.power (~100 multiplies' time) only where that needs it.  x = max(0, min(base, 1)):
+
+    - x = 0 and n > 0: 0^n = 0 exactly, set as such;
+    - ``specular`` False (every channel of ks is 0) and x finite: x^n is finite and >= 0, so
+      ks * (norm * x^n) = 0 * finite = 0 for any such value: 0 is used (norm is finite, n finite >= 0);
+    - elsewhere (some ks != 0 with x > 0 or n = 0; x NaN, which ks = 0 does not cancel): np.power."""
+    x = np.clip(base, 0.0, 1.0)
+    need = specular & ((x > 0.0) | (n == 0.0))
+    need |= np.isnan(x)
+    if need.all():
+        return np.power(x, n)
+    out = np.zeros_like(x)
+    idx = np.flatnonzero(need)
+    if idx.size:
+        out[idx] = np.power(x[idx], n[idx])
+    return out
 
 
 #: Physical mode culls the second shadow rays of point and spot lights against spheres by their cone
@@ -796,13 +862,20 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         front = np.ones_like(front)
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
     if parts is not None:
-        parts.update(emission=Lo.copy(), diffuse=np.zeros(P.shape), specular=np.zeros(P.shape))
+        parts.update(emission=Lo.copy())
     kd, ks = energy_scaled(m.kd, m.ks)
     specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
     norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
-    f_diffuse = np.broadcast_to(kd / math.pi, P.shape)
-    ndotwo = _dot(N, wo) if specular else None
+    # The light loop keeps vectors and colours by component, (3, K) (see _dot_t); the same arithmetic.
+    PT, NT, woT = (np.ascontiguousarray(x.T) for x in (P, N, wo))
+    LoT = np.ascontiguousarray(Lo.T)
+    f_diffuse = np.ascontiguousarray((kd / math.pi).T)
+    ksT = np.ascontiguousarray(ks.T)
+    diffT = np.zeros(PT.shape) if parts is not None else None
+    specT = np.zeros(PT.shape) if parts is not None else None
+    ndotwo = _dot_t(NT, woT) if specular else None
+    ks_any = np.any(ks != 0, axis=1) if specular else None   # where the lobe's power is needed (_lobe_power)
 
     # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
     PN = P + eps * N if scene.shapes else None
@@ -812,13 +885,16 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     slabs = _plane_slab_setup(scene, P) if scene.shapes and SPHERE_CONES else None
     culled = (cones[0] if cones else []) + (slabs[0] if slabs else [])
 
+    def cols(a: np.ndarray, idx) -> np.ndarray:
+        return a[:, idx] if isinstance(idx, slice) else np.take(a, idx, axis=-1)
+
     def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
                    active: np.ndarray, unshadowed: Optional[np.ndarray] = None) -> None:
-        # ``pts``: the points the light's arrays are for (None: all).  Only where the light adds something
-        # (front, lit, unblocked, factor != 0): elsewhere the product below is an exact 0 (f, C and factor
-        # are finite), and adding it changed nothing.  Most points: the whole arrays, no gathers.
-        # ``unshadowed`` (light_terms only): ``active`` before the shadow rays; the term is recorded there
-        # instead of summed (the same per-point values: elementwise arithmetic on gathered rows).
+        # ``pts``: the points the light's arrays are for (None: all); ``wi`` (3, K_l).  Only where the
+        # light adds something (front, lit, unblocked, factor != 0): elsewhere the product below is an
+        # exact 0 (f, C and factor are finite), and adding it changed nothing.  Most points: the whole
+        # arrays, no gathers.  ``unshadowed`` (light_terms only): ``active`` before the shadow rays; the
+        # term is recorded there instead of summed (the same per-point values).
         loc = np.flatnonzero(active if unshadowed is None else unshadowed)
         if loc.size == 0:
             return
@@ -828,30 +904,31 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         else:
             g = loc if pts is None else pts[loc]
             w = cos_i[loc]   # cos_i * active where active
-        C = np.asarray(light.color, np.float64)
-        fd = f_diffuse[g]
+        C = np.asarray(light.color, np.float64)[:, None]
+        fd = cols(f_diffuse, g)
         f = fd
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
-            wi_a, wo_a = wi[loc], wo[g]
-            base = 2.0 * w * ndotwo[g] - _dot(wi_a, wo_a)
+            wi_a, wo_a = cols(wi, loc), cols(woT, g)
+            base = 2.0 * w * ndotwo[g] - _dot_t(wi_a, wo_a)
             if blinn_any:
                 H = wi_a + wo_a
-                hn = np.sqrt(_dot(H, H))
-                base = np.where(m.blinn[g], np.where(hn > 0, _dot(N[g], H) / np.where(hn > 0, hn, 1.0), 0.0),
-                                base)
-            sf = ks[g] * (norm[g] * _powered(base, m.n[g]))[:, None]
+                hn = np.sqrt(_dot_t(H, H))
+                base = np.where(m.blinn[g], np.where(hn > 0, _dot_t(cols(NT, g), H) / np.where(hn > 0, hn, 1.0),
+                                                     0.0), base)
+            sf = cols(ksT, g) * (norm[g] * _lobe_power(base, m.n[g], ks_any[g]))
             f = f + sf
         fa = factor[loc]
+        term = _scale_t(fa, f * w * C)
         if unshadowed is not None:
-            light_terms.append((light, g, _scale(fa, f * w[:, None] * C), active[loc]))
+            light_terms.append((light, g, np.ascontiguousarray(term.T), active[loc]))
             return
-        Lo[g] += _scale(fa, f * w[:, None] * C)
+        _add_cols(LoT, g, term)
         if parts is not None:
             # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
-            parts["diffuse"][g] += _scale(fa, fd * w[:, None] * C)
+            _add_cols(diffT, g, _scale_t(fa, fd * w * C))
             if specular:
-                parts["specular"][g] += _scale(fa, sf * w[:, None] * C)
+                _add_cols(specT, g, _scale_t(fa, sf * w * C))
 
     # The shadow rays of several lights are traced in one caster call (as in _classic: fewer, larger
     # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
@@ -863,20 +940,23 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         traced = [r for r in pending if r[6] is not None]
         if traced:
             sel = [r[6][0] for r in traced]
-            ray_pts = np.concatenate([r[6][1] for r in traced])
-            o2 = np.concatenate([r[6][2] for r in traced])
-            dirs = np.concatenate([r[6][3] for r in traced])
-            dist = np.concatenate([r[6][4] for r in traced])
+
+            def joined(k: int, axis: int = 0) -> np.ndarray:
+                # one light's arrays as they are (a light with many rays is traced alone: no copy)
+                parts_k = [r[6][k] for r in traced]
+                return parts_k[0] if len(parts_k) == 1 else np.concatenate(parts_k, axis=axis)
+            ray_pts = joined(1)
+            # (3, n) by component; the caster takes the (n, 3) views
+            o2, dirs = joined(2, 1).T, joined(3, 1).T
+            dist = joined(4)
             tmax1 = np.maximum(dist - eps, eps)
             tmax2 = np.maximum(dist - 2.0 * eps, eps)
-            cone = None
-            if all(len(r[6]) > 5 for r in traced):
-                cone = (culled, np.concatenate([r[6][5] for r in traced], axis=1))
-            blocked = _shadow_blocked(scene.shapes, lambda i: PN[ray_pts[i]], o2, dirs, tmax1, tmax2, eps,
-                                      max_tests, cone)
+            cone = (culled, joined(5, 1)) if all(len(r[6]) > 5 for r in traced) else None
+            blocked = _shadow_blocked(scene.shapes, lambda i: np.take(PN, np.take(ray_pts, i), axis=0), o2, dirs,
+                                      tmax1, tmax2, eps, max_tests, cone)
             if extra is not None:
                 # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
-                blocked |= extra(PN[ray_pts], dirs, eps, tmax1)
+                blocked |= extra(np.take(PN, ray_pts, axis=0), np.ascontiguousarray(dirs), eps, tmax1)
             k = 0
             for r, s in zip(traced, sel):
                 r[5][s] &= ~blocked[k:k + s.size]
@@ -889,19 +969,21 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     for light in scene.lights:
         if light.area is not None or (light.kind == "directional" and light.angle > 0.0):
             continue  # an extended source: integrated by .area below
-        pts = _spot_cone_points(light, P) if light.kind == "spot" else None
+        pts = _spot_cone_points(light, PT.T) if light.kind == "spot" else None
         if pts is not None and pts.size == 0:
             continue   # no point in the cone: the light adds an exact 0 everywhere
-        Pl, Nl, fr = (P, N, front) if pts is None else (P[pts], N[pts], front[pts])
-        wi, d = _light_geometry(light, Pl, Nl)
+        Pl, Nl, fr = (PT, NT, front) if pts is None else (np.take(PT, pts, axis=1), np.take(NT, pts, axis=1),
+                                                            front[pts])
+        wi, d = _light_geometry_t(light, Pl, Nl)
         if d is None:
-            factor = np.ones(Pl.shape[0])
+            factor = np.ones(Pl.shape[1])
         else:
             de = np.maximum(d, D_ZERO)  # the d = 0 rule's d_eff, as in classic inverse_square
             factor = 1.0 / (de * de)
         if light.kind == "spot":
-            factor = _safe_mul(factor, spot_factor(light, wi))
-        cos_i = _dot(wi, Nl)
+            axis = unit(light.direction, "spot direction", light)
+            factor = _safe_mul(factor, spot_of_cosine(light, -_dot_t(wi, axis[:, None])))
+        cos_i = _dot_t(wi, Nl)
         # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
         active = fr & (cos_i > 0) & (factor != 0)
         traced = active if d is None else active & (d > 0)
@@ -910,18 +992,27 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         if sel.size:
             # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
             gs = sel if pts is None else pts[sel]
-            rays = (sel, gs, Pl[sel] + eps * wi[sel], wi[sel], np.full(sel.size, np.inf) if d is None else d[sel])
+            wi_s = np.take(wi, sel, axis=1)
+            o2 = np.take(Pl, sel, axis=1)
+            o2 += eps * wi_s
+            rays = (sel, gs, o2, wi_s, np.full(sel.size, np.inf) if d is None else d[sel])
             if culled and d is not None:
                 q = np.asarray(light.position, np.float64)
-                rows = [_sphere_cone_masks(cones, q, rays[3], rays[4], eps)] if cones else []
-                rows += [_plane_slab_masks(slabs, gs, rays[3], rays[4], eps)] if slabs else []
+                rows = [_sphere_cone_masks(cones, q, wi_s.T, rays[4], eps)] if cones else []
+                rows += [_plane_slab_masks(slabs, gs, wi_s.T, rays[4], eps)] if slabs else []
                 rays += (rows[0] if len(rows) == 1 else np.concatenate(rows),)
-            pending_rays += sel.size
+        if sel.size >= _SHADOW_ALONE and pending:
+            flush()   # the light's rays are enough for one caster call of their own
+        pending_rays += sel.size
         pending.append((light, pts, wi, factor, cos_i, active, rays)
                        + (() if light_terms is None else (active.copy(),)))
-        if pending_rays >= _SHADOW_BATCH or sum(r[4].size for r in pending) >= _PENDING_POINTS:
+        if pending_rays >= _SHADOW_BATCH or sel.size >= _SHADOW_ALONE or \
+                sum(r[4].size for r in pending) >= _PENDING_POINTS:
             flush()
     flush()
+    Lo = np.ascontiguousarray(LoT.T)
+    if parts is not None:
+        parts.update(diffuse=np.ascontiguousarray(diffT.T), specular=np.ascontiguousarray(specT.T))
     err = np.zeros_like(Lo)
     if srcs:
         sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
