@@ -138,7 +138,12 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
         built, ms = rendered.built, rendered.mscene
     else:
         built = build_scene(scene, opts)
-        ms = load_built(built)
+        if rendered is not None and rendered.built is not None and rendered.mscene is not None and \
+                _same_hits(built, rendered.built, scene):
+            # a physical render's loaded scene: the same camera and shapes (its emitters are not read)
+            built, ms = rendered.built, rendered.mscene
+        else:
+            ms = load_built(built)
     textured = any(m.textured for m in scene.materials)
     # the texture coordinates at the same hits, for textured materials (Mitsuba's interpolated mesh uvs)
     # and the geometric normals last (what a float32 shadow ray is offset along: _explain_visibility)
@@ -159,6 +164,19 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
         parts = {k: v.reshape(h, w, 3) for k, v in out.items() if k != "total"}
         out = out["total"]
     return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0, parts
+
+
+def _same_hits(classic, other, scene: Scene) -> bool:
+    """Whether the ``aov`` integrator sees the same hits in the loaded scene of build ``other`` (e.g. the
+    physical render's) as in the classic build ``classic`` of ``scene``: the same sensor and shapes, and
+    no area light, which only a physical build makes a shape."""
+    same_meshes = len(other.meshes) == len(classic.meshes) and all(
+        a.id == b.id and a.mesh is b.mesh and a.bsdf_id == b.bsdf_id and a.emitter is None and b.emitter is None
+        for a, b in zip(other.meshes, classic.meshes))
+    return (other.plugins.get("sensor") == classic.plugins.get("sensor") and other.shape_ids == classic.shape_ids
+            and same_meshes and all(l.area is None for l in scene.lights)
+            and all(other.plugins.get(k) == classic.plugins.get(k) for k in classic.shape_ids
+                    if k in classic.plugins))
 
 
 def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),

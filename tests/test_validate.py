@@ -106,3 +106,36 @@ def test_classic_validation_loads_the_scene_once(variant, monkeypatch):
     own, _, _ = v._aov_reference(scene, opts, "classic")
     assert len(loads) == 3
     assert np.array_equal(shared, own) and np.array_equal(shared, r.reference)
+
+
+def test_physical_validation_reuses_the_render_only_where_the_hits_are_the_same(variant, monkeypatch):
+    """Physical mode: the AOV reference renders the physical render's loaded scene (no second load of N
+    emitters) when the classic build would have the same camera and shapes; not with an area light (a
+    shape only in the physical build) nor an emissive shape (an emitter on it). The reference is the one
+    a classic build of its own gives."""
+    from dataclasses import replace
+
+    from scenecompiler import validate as v
+    from scenecompiler.mitsuba import render
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.usd import read_stage
+    loads = []
+    real = render.load_built
+    monkeypatch.setattr(render, "load_built", lambda b: loads.append(b) or real(b))
+    monkeypatch.setattr(v, "load_built", lambda b: loads.append(b) or real(b))
+    r = validate_scene(DEFAULT, ValidateOptions(mode="physical", width=64, height=48))
+    assert r.passed and len(loads) == 1
+    scene, _ = v.physical_validation_scene(read_stage(DEFAULT, width=64, height=48, mode="physical"))
+    popts = BuildOptions(mode="physical", integrator="direct", spp=1, seed=0)
+    rendered = v.render_per_light(scene, popts)
+    shared, _, _ = v._aov_reference(scene, popts, "physical", rendered=rendered)
+    own, _, _ = v._aov_reference(scene, popts, "physical")
+    assert np.array_equal(shared, own) and np.array_equal(shared, r.deterministic[1] if r.deterministic else r.reference)
+    classic = build_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
+    assert v._same_hits(classic, rendered.built, scene)
+    glowing = replace(scene, shapes=(replace(scene.shapes[0], material=replace(
+        scene.shapes[0].material, emission=(1.0, 0.5, 0.25))),) + scene.shapes[1:])
+    for other in (glowing, read_stage(os.path.join(SCENES, "area_light.usda"), width=32, mode="physical")):
+        c = build_scene(other, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
+        p = build_scene(other, popts)
+        assert not v._same_hits(c, p, other)
