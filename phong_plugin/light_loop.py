@@ -3,7 +3,7 @@
 For each light group (:mod:`phong_plugin.light_groups`) one ``dr.while_loop``
 runs over the group's lights (all of them, or with culling only those listed
 for the shading point's grid cell, :mod:`phong_plugin.light_grid`), gathers
-the light's row of the group table and adds::
+the light's row of the group table (as 4-float packet loads, :data:`PACKET`) and adds::
 
     att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)]
 
