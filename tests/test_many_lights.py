@@ -279,16 +279,18 @@ def test_emitters_loaded_one_by_one_are_the_scene_loads_own(variant, tmp_path, m
 
 
 def _fast_paths(scene, on: bool) -> None:
-    """Switch phong_local's performance forms (symbolic branches, restricted and coherent hit) on/off."""
+    """Switch phong_local's performance forms (symbolic branches, packet loads of the light rows,
+    restricted and coherent hit) on/off."""
     import phong_plugin.light_loop as light_loop
-    light_loop.BRANCHES = on
+    light_loop.BRANCHES = light_loop.PACKET_LOADS = on
     integ = scene.integrator()
     integ._minimal_hit = integ._coherent = on
 
 
 @pytest.mark.parametrize("textured", [False, True])
 def test_fast_paths_bitwise_identical_to_the_plain_forms(textured):
-    """The specular and cone branches, the restricted hit record and the coherent hint change no bit.
+    """The specular and cone branches, the packet loads, the restricted hit record and the coherent hint
+    change no bit.
 
     A glossy sphere over a diffuse plane (packets with and without ks, lit and unlit, inside and outside
     soft cones, one Blinn material), with the terms AOVs; with a textured kd the hit must keep its uv.
@@ -319,7 +321,7 @@ def test_fast_paths_bitwise_identical_to_the_plain_forms(textured):
         _fast_paths(plain, False)
         b = _render(plain)
     finally:
-        light_loop.BRANCHES = True
+        light_loop.BRANCHES = light_loop.PACKET_LOADS = True
     assert fast.integrator().last_plan.uv == textured   # a texture keeps the uv in the hit record
     assert np.isfinite(a).all() and a[..., :3].max() > 0.1
     spec = a[..., 9 + 9:9 + 12]   # the specular term: present on the spheres only

@@ -348,3 +348,24 @@ def test_plane_slab_masks_keep_every_ray_a_flat_mesh_blocks():
                 assert mask.mean() < 0.95 or q is q_in_plane, (mesh.prim_path, q)
                 hits += int(hit.sum())
     assert hits > 1000
+
+
+def test_lobe_power_gives_the_plain_products_bits():
+    """_lobe_power stands in for _powered only where ks * (norm * power) cannot tell: the products are
+    the plain form's to the bit (sign of zero included) for bases below 0, 0, in (0, 1], above 1 and NaN,
+    exponents 0, tiny, ordinary and 1e9, and points with ks = 0 in every channel, in some, in none."""
+    rng = np.random.default_rng(3)
+    k = 4000
+    base = rng.choice([-0.5, 0.0, 1e-300, 0.3, 0.999999, 1.0, 1.5, np.nan], k)
+    base = np.where(rng.random(k) < 0.5, rng.uniform(-1.0, 1.2, k), base)
+    n = rng.choice([0.0, 1e-300, 0.5, 20.0, 1e9], k)
+    ks = rng.choice([0.0, 0.2, 1.0], (3, k))
+    ks[:, : k // 4] = 0.0
+    norm = (n + 2.0) / (2.0 * np.pi)
+    plain = ks * (norm * shading._powered(base, n))
+    ours = ks * (norm * shading._lobe_power(base, n, np.any(ks != 0, axis=0)))
+    assert np.array_equal(plain.view(np.uint64), ours.view(np.uint64))   # NaN payloads too
+    assert np.isnan(plain).any() and (plain == 0).mean() > 0.3
+    # the power was skipped somewhere (the ks = 0 points and the zero bases), else the test shows nothing
+    need = np.any(ks != 0, axis=0) & ((np.clip(base, 0, 1) > 0) | (n == 0)) | np.isnan(base)
+    assert 0.2 < need.mean() < 0.8
