@@ -166,13 +166,20 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     return np.asarray(out, dtype=np.float64).reshape(h, w, 3), time.perf_counter() - t0, parts
 
 
+def _same_arrays(a, b) -> bool:
+    """Two built meshes with the same vertices, faces, normals and texture coordinates."""
+    def same(x, y) -> bool:
+        return x is y or (x is not None and y is not None and x.shape == y.shape and np.array_equal(x, y))
+    return all(same(getattr(a, k), getattr(b, k)) for k in ("positions", "indices", "normals", "texcoords"))
+
+
 def _same_hits(classic, other, scene: Scene) -> bool:
     """Whether the ``aov`` integrator sees the same hits in the loaded scene of build ``other`` (e.g. the
     physical render's) as in the classic build ``classic`` of ``scene``: the same sensor and shapes, and
     no area light, which only a physical build makes a shape."""
     same_meshes = len(other.meshes) == len(classic.meshes) and all(
-        a.id == b.id and a.mesh is b.mesh and a.bsdf_id == b.bsdf_id and a.emitter is None and b.emitter is None
-        for a, b in zip(other.meshes, classic.meshes))
+        a.id == b.id and a.bsdf_id == b.bsdf_id and a.emitter is None and b.emitter is None
+        and _same_arrays(a.mesh, b.mesh) for a, b in zip(other.meshes, classic.meshes))
     return (other.plugins.get("sensor") == classic.plugins.get("sensor") and other.shape_ids == classic.shape_ids
             and same_meshes and all(l.area is None for l in scene.lights)
             and all(other.plugins.get(k) == classic.plugins.get(k) for k in classic.shape_ids

@@ -84,3 +84,34 @@ def test_perspective_fov_x(variant):
     # pixel centres at NDC +-0.5 -> x = +-0.5 * tan(45 deg) * 1
     np.testing.assert_allclose(img[0, :, 0], [-0.5, 0.5], atol=1e-5)
     np.testing.assert_allclose(img[:, 0, 1], [0.5, -0.5], atol=1e-5)
+
+
+def test_flat_meshes_go_to_mitsuba_without_their_redundant_normals():
+    """A mesh whose every corner normal is its triangle's own unit normal (winding order) is built without
+    vertex normals (Mitsuba's flat shading gives the same N); a flipped, tilted, non-planar-smooth or
+    degenerate one keeps them."""
+    import numpy as np
+
+    from scenecompiler.mitsuba.build import FLAT_NORMAL_TOL, without_redundant_normals
+    from scenecompiler.model import TriangleMesh
+    quad = np.array([(-1.0, 0.0, 1.0), (1.0, 0.0, 1.0), (1.0, 0.0, -1.0), (-1.0, 0.0, -1.0)])
+    tri = np.array([(0, 1, 2), (0, 2, 3)])
+    up = np.tile((0.0, 1.0, 0.0), (4, 1))
+
+    def mesh(n, p=quad, t=tri):
+        return TriangleMesh("/M", p, t, normals=n)
+    assert without_redundant_normals(mesh(up)).normals is None
+    assert without_redundant_normals(mesh(up * 3.0)).normals is None            # non-unit, same direction
+    nearly = up + np.array([0.3 * FLAT_NORMAL_TOL, 0.0, 0.0])
+    assert without_redundant_normals(mesh(nearly)).normals is None
+    assert without_redundant_normals(mesh(-up)).normals is not None             # against the winding
+    tilted = np.tile((0.0, 1.0, 10.0 * FLAT_NORMAL_TOL), (4, 1))
+    assert without_redundant_normals(mesh(tilted)).normals is not None
+    bent = up.copy()
+    bent[1] = (0.6, 0.8, 0.0)                                                    # one smooth corner
+    assert without_redundant_normals(mesh(bent)).normals is not None
+    flat_tri = np.array([(0, 1, 2), (0, 2, 3), (0, 0, 1)])                      # a degenerate triangle
+    assert without_redundant_normals(mesh(up, t=flat_tri)).normals is not None
+    assert without_redundant_normals(mesh(None)).normals is None
+    kept = without_redundant_normals(mesh(up))
+    assert np.array_equal(kept.positions, quad) and np.array_equal(kept.indices, tri)

@@ -22,7 +22,7 @@ Needs an active Mitsuba variant (``scenecompiler.mitsuba.variants.set_variant``)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Optional
 
 import numpy as np
@@ -246,6 +246,37 @@ def rectangle_to_world(r: Rectangle) -> np.ndarray:
     m[:3, 0], m[:3, 1], m[:3, 2] = r.u, r.v, r.normal
     m[:3, 3] = r.center
     return m
+
+
+#: how far (unit vectors) a vertex normal may be from its triangle's own normal and still be dropped
+FLAT_NORMAL_TOL = 1e-6
+
+
+def without_redundant_normals(mesh: TriangleMesh) -> TriangleMesh:
+    """``mesh`` with ``normals=None`` where its normals say nothing that flat shading does not.
+
+    That holds when, at every corner of every triangle, the unit vertex normal is the triangle's own
+    unit normal (its winding order's, which Mitsuba's flat shading uses) within
+    :data:`FLAT_NORMAL_TOL`: a plane authored with a constant normal, a cube with faceVarying normals.
+    Mitsuba then gives the geometric normal as the shading normal (docs/model.md §2: N), which differs
+    by float32 rounding, and skips interpolating three normals per hit (about a tenth of a ``phong_local``
+    render of a floor).  Any other mesh, or one with a degenerate triangle, is returned as it is."""
+    N, tri = mesh.normals, mesh.indices
+    if N is None or tri.shape[0] == 0:
+        return mesh
+    P = np.asarray(mesh.positions, np.float64)
+    c = np.cross(P[tri[:, 1]] - P[tri[:, 0]], P[tri[:, 2]] - P[tri[:, 0]])
+    cl = np.linalg.norm(c, axis=1)
+    n = np.asarray(N, np.float64)
+    nl = np.linalg.norm(n, axis=1)
+    if not (np.all(cl > 0) and np.all(np.isfinite(cl)) and np.all(nl > 0) and np.all(np.isfinite(nl))):
+        return mesh
+    f = c / cl[:, None]
+    u = n / nl[:, None]
+    for k in range(3):
+        if np.abs(u[tri[:, k]] - f).max() > FLAT_NORMAL_TOL:
+            return mesh
+    return replace(mesh, normals=None)
 
 
 def mesh_object(mesh: TriangleMesh, bsdf: Any, emitter: Any = None, shape_id: Optional[str] = None):
@@ -505,7 +536,7 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
         if mode == "physical" and s.material.has_emission:
             emitter = emission_emitter(s.material, two_sided)
         if isinstance(s, TriangleMesh):
-            meshes.append(MeshShape(sid, s, id_of[s.material], emitter))
+            meshes.append(MeshShape(sid, without_redundant_normals(s), id_of[s.material], emitter))
         else:
             plugins[sid] = shape_dict(s, {"type": "ref", "id": id_of[s.material]}, emitter)
     light_ids = tuple(f"light{i}" for i in range(len(scene.lights)))
