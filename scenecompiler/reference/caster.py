@@ -84,8 +84,11 @@ def _sphere_roots(s: Sphere, o, d, dd=None):
 
 
 def _dot_t(a, b):
-    """Row-wise dot products of vectors by component, a and b (3, K): (K,) (one order of the sums for
-    every caller, so that a ray's tests give the same answer wherever they are made)."""
+    """Row-wise dot products of vectors stored by component, a and b (3, K): (K,), in one order of the
+    sums for every caller (the caster's tests and the physical shading loop of :mod:`.shading`).
+
+    An operation between a (K, 3) array and a (3,) or (K, 1) one runs numpy's inner loop over the 3
+    elements of each row, ~10x slower than over the K elements of a component."""
     out = a[0] * b[0]
     out += a[1] * b[1]
     out += a[2] * b[2]
@@ -127,11 +130,11 @@ def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
     return np.where((t0 > t_min) & (t0 <= t_max) & ok, t0, t)
 
 
-def _sphere_hit(s: Sphere, o, d, t_min, t_max, dd=None, by_component: bool = False) -> np.ndarray:
+def _sphere_hit(s: Sphere, oT, dT, t_min, t_max, dd=None) -> np.ndarray:
     """(K,) bool: ``np.isfinite(_sphere_t(...))`` from the same roots (NaN roots fail the comparisons as
     disc < 0 does; an overflowed root, inf, is not a hit there: t_max is capped at the largest float).
-    ``by_component``: o and d are (3, K)."""
-    t0, t1, _ = _sphere_roots_t(s, o, d, dd) if by_component else _sphere_roots(s, o, d, dd)
+    The rays by component: oT, dT (3, K)."""
+    t0, t1, _ = _sphere_roots_t(s, oT, dT, dd)
     hi = np.minimum(t_max, _FLOAT_MAX)
     hit = (t0 > t_min) & (t0 <= hi)
     hit |= (t1 > t_min) & (t1 <= hi)
@@ -385,7 +388,7 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
             continue
         lo, hi = tmin[idx], tmax[idx]
         if isinstance(s, Sphere):
-            hit = _sphere_hit(s, np.take(oT, idx, axis=1), np.take(dT, idx, axis=1), lo, hi, by_component=True)
+            hit = _sphere_hit(s, np.take(oT, idx, axis=1), np.take(dT, idx, axis=1), lo, hi)
             blocked[idx[hit]] = True
             continue
         oo, dd = np.take(o, idx, axis=0), np.take(d, idx, axis=0)

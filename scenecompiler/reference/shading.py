@@ -31,7 +31,7 @@ Classic mode (docs/model.md §2)::
   in one caster call (:func:`_shadow_blocked`), their second rays culled against spheres by the cone
   from the light (:func:`_sphere_cone_masks`) and against flat meshes by the plane's slab
   (:func:`_plane_slab_masks`) instead of the caster's segment boxes; the result is the same to the bit.
-  The loop keeps vectors and colours by component, (3, K) arrays (:func:`_dot_t`), and evaluates the
+  The loop keeps vectors and colours by component, (3, K) arrays (:func:`.caster._dot_t`), and evaluates the
   lobe's power only where it can change the sum (:func:`_lobe_power`): the same per-point arithmetic.
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
@@ -115,7 +115,7 @@ from ..model import ATTENUATION_MODES, Light, Material, Scene
 from . import area
 from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, spot_of_cosine, unit
 from .camera import eye_vectors, view_vectors
-from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, occluded, scene_scale
+from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, _dot_t, occluded, scene_scale
 from .point_bins import PointBins
 from .texture import lookup
 
@@ -136,18 +136,6 @@ FLOAT32_MAX = 3.4028234663852886e38
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", a, b)
-
-
-def _dot_t(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise dot products of vectors stored by component, a and b (3, K): (K,).
-
-    The physical delta-light loop keeps its vectors as (3, K) arrays: an operation between a (K, 3)
-    array and a (3,) or (K, 1) one runs numpy's inner loop over 3 elements per row, ~10x slower than
-    over the K elements of a component."""
-    out = a[0] * b[0]
-    out += a[1] * b[1]
-    out += a[2] * b[2]
-    return out
 
 
 def attenuation(light: Light, d: np.ndarray) -> np.ndarray:
@@ -198,8 +186,6 @@ def _light_geometry(light: Light, P: np.ndarray, N: np.ndarray):
         return v / d[:, None], d
     L = np.where(zero[:, None], N, v / np.where(zero, 1.0, d)[:, None])
     return L, np.where(zero, 0.0, d)
-
-
 
 
 def _light_geometry_t(light: Light, PT: np.ndarray, NT: np.ndarray):
@@ -508,15 +494,9 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     raise SceneError(f"unknown mode {mode!r} (classic or physical)")
 
 
-def _scale(factor: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """factor[:, None] * x, with 0 * inf := 0 only where it can occur (the d = 0 rule)."""
-    if np.all(np.isfinite(factor)):
-        return factor[:, None] * x
-    return _safe_mul(factor[:, None], x)
-
-
 def _scale_t(factor: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """:func:`_scale` for x by component (3, K): factor * x, with 0 * inf := 0 only where it can occur."""
+    """factor * x for x by component (3, K) and factor (K,), with 0 * inf := 0 (the d = 0 rule) only where
+    it can occur."""
     if np.all(np.isfinite(factor)):
         return factor * x
     return _safe_mul(factor, x)
