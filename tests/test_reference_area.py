@@ -364,3 +364,34 @@ def test_dome_specular_of_a_narrow_lobe_at_a_grazing_view(tmp_path, lobe, n):
     floor = ref[4:12, :, 0]                            # every pixel of these rows sees the floor
     np.testing.assert_allclose(floor, expected, rtol=2e-3)
     assert float(np.max(err[4:12, :, 0])) < 2e-3 * expected    # and the error estimate says so
+
+
+@pytest.mark.parametrize("lobe", ["phong", "blinn"])
+def test_highlight_of_a_narrow_lobe_on_a_large_rect_light(tmp_path, lobe):
+    """n = 30000 under a 4 x 4 m RectLight 2 m above the floor, seen straight down (wo = N = +Z):
+    the lobe (< 1e-16 beyond 0.05 rad) lies wholly inside the light, between the nodes of the rule
+    over the light's area; with those alone the orders 8 and 16 gave an image mean of 0.120 against
+    0.104 (order 128), and the Monte Carlo check failed a correct render by -13%.
+    Expected, written from docs/model.md §3 (kd 0, ks 0.5, L 3): Phong, ks c_n integral cos^n cos dw
+    = ks L exactly; Blinn, ks c_n L integral cos^n(theta/2) cos(theta) dw by a 2000 x 64 midpoint sum
+    over theta < 0.05 rad."""
+    n = 30000.0
+    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
+                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                       ' color3f inputs:diffuseColor = (0, 0, 0)\n color3f inputs:specularColor = (0.5, 0.5, 0.5)\n'
+                       f' float inputs:shininess = {n}\n token inputs:lobe = "{lobe}"\n token outputs:surface }} }}')
+    light = ('def RectLight "L" { float inputs:width = 4\n float inputs:height = 4\n float inputs:intensity = 3\n'
+             ' double3 xformOp:translate = (0, 0, 2)\n uniform token[] xformOpOrder = ["xformOp:translate"] }')
+    sc = read_stage(write(tmp_path, src + light, up="Z"))
+    pts = np.array([[0.0, 0.0, 0.0], [1.3, -0.7, 0.0], [-1.85, 1.85, 0.0]])   # >= 0.15 m inside the edges
+    out = shade_points(sc, pts, np.array([[0, 0, 1.0]] * 3), np.zeros(3, int), mode="physical")
+    if lobe == "phong":
+        expected = 0.5 * 3.0
+    else:
+        m, tmax = 2000, 0.05
+        th = (np.arange(m) + 0.5) * tmax / m
+        c = (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (2.0 ** (-n / 2.0) + n))
+        integral = 2.0 * math.pi * np.sum(np.cos(th / 2.0) ** n * np.cos(th) * np.sin(th)) * (tmax / m)
+        expected = 0.5 * c * 3.0 * integral
+    np.testing.assert_allclose(out[:, 0], expected, rtol=1e-4)

@@ -24,9 +24,9 @@ along w, traced as float64 shadow rays against the scene's shapes (the two-ray r
 lights, :mod:`.shading`) and the other sources' own surfaces (Mitsuba renders an area light as an
 opaque black shape that emits).  Surface sources
 are integrated over their area (dw = cos_l dA / d^2), the sphere over its visible cap and the cone
-over its directions, the dome over the hemisphere of N, each with the rules of :mod:`.quadrature`;
-the dome's specular integral also on nodes that follow the lobe, the value of the rule the other
-confirms (:func:`_dome_lobe_specular`, :func:`_choose_dome_specular`).
+over its directions, the dome over the hemisphere of N, each with the rules of :mod:`.quadrature`.
+Every source's specular integral is also evaluated on nodes that follow the lobe, and the value of
+the rule that the other confirms is kept (:func:`_lobe_specular`, :func:`_choose_specular`).
 
 Closed forms where they are exact (:mod:`.irradiance`): for the rect (Lambert's formula with
 horizon clipping), the sphere and the cone (every horizon case) and the dome (pi), D is computed as
@@ -415,31 +415,58 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     return D[:, None] * L, S[:, None] * L
 
 
-#: Exponents from which the dome's specular integral uses the lobe's own nodes (:func:`_dome_lobe_specular`).
+#: Exponents from which a source's specular integral is also evaluated on the lobe's own nodes
+#: (:func:`_lobe_specular`).
 LOBE_NODES_MIN_EXPONENT = 4.0
 
 
-def _dome_lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, eps: float,
-                        S_hemi: np.ndarray) -> np.ndarray:
-    """The dome's S = integral lobe(w) max(0, N.w) V(w) L(w) dw (K, 3) on nodes that follow the lobe.
+def _radiance_along(s: Source, P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(radiance (K, M, 3), distance (K, M)) that a ray from P (K, 3) along the unit w (K, M, 3) receives
+    from ``s`` alone: 0 (and an infinite distance) where it misses the source or meets its back.
 
-    The hemisphere rule about N puts its nodes where cos(theta) is large; a narrow lobe (large n)
-    seen at a grazing angle lies near N's horizon, between those nodes: at n = 500, 80 degrees, the
-    orders 8 and 16 both found ~0 of a lobe worth 0.017 (so their difference, the error estimate,
-    said nothing).  Here the variable is the lobe's own, t = cos^(n+1)(theta) about the lobe axis
-    (the substitution the BSDF's sampling makes, docs/model.md §3), so that
-    integral cos^n(theta) g dw = integral g dt dphi / (n + 1) with t Gauss-Legendre, phi midpoint:
+    dome: A + the texture's texel(w); cone: L within theta_max of the source's direction; surface sources:
+    L on their emitting side (:func:`camera_hits`), times the ShapingAPI factor of the emission direction
+    -w about the light's -Z (the rule of :func:`_integrals`)."""
+    km = w.shape[:2]
+    L = np.asarray(s.radiance, np.float64)
+    if s.kind == "dome":
+        rad = np.broadcast_to(L, km + (3,))
+        if s.env is not None:
+            rad = rad + environment_lookup(s.env, w)
+        return np.array(rad), np.full(km, np.inf)
+    if s.kind == "cone":
+        inside = np.einsum("kmi,i->km", w, s.toward) >= math.cos(s.half_angle)
+        return np.where(inside[..., None], L, 0.0), np.full(km, np.inf)
+    o = np.broadcast_to(P[:, None, :], w.shape).reshape(-1, 3)
+    t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
+    if s.shaped:
+        val = val * spot_factor(s.shaping, w.reshape(-1, 3))[:, None]
+    return val.reshape(km + (3,)), t.reshape(km)
+
+
+def _lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, S_area: np.ndarray) -> np.ndarray:
+    """S = integral lobe(w) max(0, N.w) V(w) L(w) dw (K, 3) of one source on nodes that follow the lobe.
+
+    The source's own rule (its area, its cap, its cone, the hemisphere about N) puts its nodes where
+    the source is, evenly; a narrow lobe (large n) falls between them: at n = 500, 80 degrees, the
+    dome's orders 8 and 16 both found ~0 of a lobe worth 0.017, and a 4 x 4 m RectLight 2 m from a
+    floor of n = 30000 gave 0.120 at order 16 for an image mean of 0.104 (so the difference of the
+    two orders, the error estimate, did not bound the error).  Here the variable is the lobe's own,
+    t = cos^(n+1)(theta) about the lobe axis (the substitution the BSDF's sampling makes,
+    docs/model.md §3), so that integral cos^n(theta) g dw = integral g dt dphi / (n + 1) with t
+    Gauss-Legendre, phi midpoint:
 
     - Phong: theta about R = 2 (N.wo) N - wo, lobe = max(0, R.w)^n, g = max(0, N.w) V L;
     - Blinn: theta of the half vector H about N, lobe = (N.H)^n, w = 2 (wo.H) H - wo,
       dw = 4 (wo.H) dH, g = 4 (wo.H) max(0, N.w) V L (0 where wo.H <= 0).
 
-    Points with n < ``LOBE_NODES_MIN_EXPONENT`` keep ``S_hemi`` (a wide lobe is smooth on the
-    hemisphere rule, and Phong's n = 0 lobe is 1 beyond R's hemisphere too).  :func:`direct` chooses
-    between the two rules per point (:func:`_choose_dome_specular`)."""
+    L(w) is :func:`_radiance_along` (0 off the source: for a source smaller than the lobe this rule
+    is the coarse one, and :func:`_choose_specular` keeps the source's).  Points with
+    n < ``LOBE_NODES_MIN_EXPONENT`` keep ``S_area`` (a wide lobe is smooth on the source's rule, and
+    Phong's n = 0 lobe is 1 beyond R's hemisphere too)."""
     use = spec & (n >= LOBE_NODES_MIN_EXPONENT)
     if not use.any():
-        return S_hemi
+        return S_area
     u, wu = quadrature.gauss_legendre(order)
     phi = (np.arange(2 * order) + 0.5) * (math.pi / order)
     dphi = math.pi / order
@@ -459,30 +486,27 @@ def _dome_lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Ca
     wgt = np.where(bl[:, None], np.where(woh > 0, 4.0 * woh, 0.0) * wgt, wgt)
     cos_p = np.einsum("kmi,ki->km", w, Nu)
     cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
+    rad, dist = _radiance_along(s, Pu, w)
     V = np.ones(cw.shape)
-    need = cw > 0
+    need = (cw > 0) & np.any(rad > 0, axis=-1)
     if need.any():
         k, m = np.nonzero(need)
-        V[k, m] = np.where(occ(Pu[k], Nu[k], w[k, m], np.full(k.size, np.inf)), 0.0, 1.0)
-    rad = np.asarray(s.radiance, np.float64)
-    if s.env is not None:
-        vals = np.einsum("km,kmc->kc", cw * V, rad + environment_lookup(s.env, w))
-    else:
-        vals = np.sum(cw * V, axis=1)[:, None] * rad
-    out = np.array(S_hemi, dtype=np.float64, copy=True)
-    out[idx] = vals
+        V[k, m] = np.where(occ(Pu[k], Nu[k], w[k, m], dist[k, m]), 0.0, 1.0)
+    out = np.array(S_area, dtype=np.float64, copy=True)
+    out[idx] = np.einsum("km,kmc->kc", cw * V, rad)
     return out
 
 
-def _choose_dome_specular(S1, S2, L1, L2):
-    """(S at order n, S at 2n) per point: the hemisphere rule's (S1, S2) where the lobe rule's (L1, L2)
+def _choose_specular(S1, S2, L1, L2):
+    """(S at order n, S at 2n) per point: the source's rule's (S1, S2) where the lobe rule's (L1, L2)
     confirms it, |S2 - L2| <= |S2 - S1| + |L2 - L1| in every channel, and its own estimate
     |S2 - S1| is the smaller; else the lobe rule's.
 
-    Why both: on the hemisphere rule a lobe about N is smooth (exact for Phong seen along N: a
-    polynomial in its variable), on the lobe rule the cosine at N is not (t^(1/(n+1))); but a narrow
-    lobe near N's horizon escapes the hemisphere rule at both orders, so its n-vs-2n estimate cannot
-    be trusted alone.  Two independent rules that agree within their own estimates confirm the value."""
+    Why both: on the source's rule a lobe wider than the source is smooth (and on the hemisphere a
+    lobe about N: exact for Phong seen along N, a polynomial in its variable), on the lobe rule the
+    cosine at N and the source's edges are not; but a narrow lobe escapes the source's rule at both
+    orders, so its n-vs-2n estimate cannot be trusted alone.  Two independent rules that agree within
+    their own estimates confirm the value."""
     eS, eL = np.abs(S2 - S1), np.abs(L2 - L1)
     keep = np.all((np.abs(S2 - L2) <= eS + eL) & (eS <= eL), axis=1)[:, None]
     return np.where(keep, S1, L1), np.where(keep, S2, L2)
@@ -550,10 +574,9 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
             n, blinn, spec = sh.n[act], sh.blinn[act], spec_all[act]
             D1, S1 = _integrals(s, P, N, wo, n, blinn, spec, order, occ, eps)
             D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
-            if s.kind == "dome" and spec.any():
-                S1, S2 = _choose_dome_specular(
-                    S1, S2, _dome_lobe_specular(s, P, N, wo, n, blinn, spec, order, occ, eps, S1),
-                    _dome_lobe_specular(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps, S2))
+            if spec.any():
+                S1, S2 = _choose_specular(S1, S2, _lobe_specular(s, P, N, wo, n, blinn, spec, order, occ, S1),
+                                          _lobe_specular(s, P, N, wo, n, blinn, spec, 2 * order, occ, S2))
             kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
             Lo[act] += kd / math.pi * D2 + ks * c * S2
             if signed:
