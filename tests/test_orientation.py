@@ -238,3 +238,94 @@ def test_phong_area_two_sided_is_both_one_sided_emitters(variant, integrator):
     assert ref.mean() > 0.005
     assert abs(ours.mean() - ref.mean()) <= 0.02 * ref.mean()
     assert one.mean() < 0.7 * ours.mean()  # the default stays one-sided
+
+
+# -- area lights under mirrors -------------------------------------------------------------------
+
+def _light_scene(tmp_path, kind: str, ops: list[tuple[str, str]], name: str) -> str:
+    """A grey floor (z = 0, up Z) seen straight down by an orthographic camera, lit by one RectLight
+    (2 x 1 m) or DiskLight (r 0.6 m) of intensity 3 with the xformOps ``ops`` ((op, value) in order)."""
+    size = "float inputs:width = 2\n    float inputs:height = 1" if kind == "RectLight" else "float inputs:radius = 0.6"
+    ops_text = "\n    ".join(f"{'float' if 'rotate' in op else 'double3'} xformOp:{op} = {v}" for op, v in ops)
+    order = ", ".join(f'"xformOp:{op}"' for op, _ in ops)
+    text = f'''#usda 1.0
+(
+    upAxis = "Z"
+    metersPerUnit = 1
+)
+def Camera "Cam" {{
+    token projection = "orthographic"
+    float horizontalAperture = 60
+    float verticalAperture = 60
+    double3 xformOp:translate = (0, 0, 10)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def Mesh "Floor" {{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)]
+    color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)]
+}}
+def {kind} "Panel" {{
+    {size}
+    float inputs:intensity = 3
+    {ops_text}
+    uniform token[] xformOpOrder = [{order}]
+}}
+def RenderSettings "Settings" {{
+    token phong:mode = "physical"
+    int2 resolution = (24, 24)
+}}
+'''
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+# A light shines along the -Z axis of its own transform (docs/model.md §4.1), mirrors included: its
+# world emission direction is M (0, 0, -1).  Each mirrored light against its twin authored without a
+# mirror: a mirror in local x or y of a rect or disk (both symmetric) leaves it as it was; a mirror in
+# local z turns it to shine up (the twin: rotateX 180, which maps the shape onto itself and -Z to +Z);
+# a world mirror in x or y (the scale first in xformOpOrder) moves the light to the mirrored position
+# and conjugates its rotation (rotateY 30 -> -30 under x, unchanged under y), emission still down.
+MIRRORED_LIGHTS = [
+    ([("translate", "(0.4, 0.2, 1)"), ("rotateY", "30"), ("scale", "(-1, 1, 1)")],
+     [("translate", "(0.4, 0.2, 1)"), ("rotateY", "30")]),
+    ([("translate", "(0.4, 0.2, 1)"), ("rotateY", "30"), ("scale", "(1, 1, -1)")],
+     [("translate", "(0.4, 0.2, 1)"), ("rotateY", "30"), ("rotateX", "180")]),
+    ([("translate", "(0.4, 0.2, 1)"), ("rotateY", "30"), ("scale", "(-1, -1, -1)")],
+     [("translate", "(0.4, 0.2, 1)"), ("rotateY", "30"), ("rotateX", "180")]),
+    ([("scale", "(-1, 1, 1)"), ("translate", "(0.4, 0.2, 1)"), ("rotateY", "30")],
+     [("translate", "(-0.4, 0.2, 1)"), ("rotateY", "-30")]),
+    ([("scale", "(1, -1, 1)"), ("translate", "(0.4, 0.2, 1)"), ("rotateY", "30")],
+     [("translate", "(0.4, -0.2, 1)"), ("rotateY", "30")]),
+]
+
+
+@pytest.mark.parametrize("kind", ["RectLight", "DiskLight"])
+@pytest.mark.parametrize("mirrored,twin", MIRRORED_LIGHTS)
+def test_a_mirrored_area_light_is_its_twin_in_the_reference(tmp_path, kind, mirrored, twin):
+    from scenecompiler.reference import reference_image
+    from scenecompiler.usd import read_stage
+    a = reference_image(read_stage(_light_scene(tmp_path, kind, mirrored, "m.usda")), mode="physical")
+    b = reference_image(read_stage(_light_scene(tmp_path, kind, twin, "t.usda")), mode="physical")
+    np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+    if any(op == "rotateX" for op, _ in twin):   # shining up: the floor is dark, the camera sees L
+        assert a[:, :3].max() == 0.0              # the left columns see only floor
+        assert a.max() == pytest.approx(3.0)
+    else:                                         # shining down: its back is black, the floor lit
+        assert a.mean() > 1e-3 and a.max() < 1.0
+
+
+@pytest.mark.parametrize("mirrored,twin", [MIRRORED_LIGHTS[1], MIRRORED_LIGHTS[3]])
+def test_a_mirrored_area_light_renders_as_its_twin(variant, tmp_path, mirrored, twin):
+    """Mitsuba's emitter (the light's transform as built) against the reference, and the render against
+    the twin's: the same image to the Monte Carlo noise of Mitsuba's direct integrator."""
+    opts = ValidateOptions(width=24, height=24)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rm = validate_scene(_light_scene(tmp_path, "RectLight", mirrored, "m.usda"), opts)
+        rt = validate_scene(_light_scene(tmp_path, "RectLight", twin, "t.usda"), opts)
+    assert rm.status == rt.status == "PASS", (rm.record.notes, rt.record.notes)
+    a, b = np.asarray(rm.render, np.float64), np.asarray(rt.render, np.float64)
+    np.testing.assert_allclose(a.mean(), b.mean(), rtol=0.02)
