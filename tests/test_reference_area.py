@@ -395,3 +395,44 @@ def test_highlight_of_a_narrow_lobe_on_a_large_rect_light(tmp_path, lobe):
         integral = 2.0 * math.pi * np.sum(np.cos(th / 2.0) ** n * np.cos(th) * np.sin(th)) * (tmax / m)
         expected = 0.5 * c * 3.0 * integral
     np.testing.assert_allclose(out[:, 0], expected, rtol=1e-4)
+
+
+@pytest.mark.parametrize("lobe", ["phong", "blinn"])
+def test_highlight_of_a_small_source_in_a_wide_lobe(tmp_path, lobe):
+    """A DistantLight of 0.53 degrees, 20 degrees from the vertical, on a floor of n = 50 seen straight
+    down: the source is far narrower than the lobe, so the lobe's own nodes miss it at both orders
+    (their estimate 0 next to the cone's): the cone's rule must be the one kept (a generalisation that
+    kept the lobe's gave 0 and failed Mitsuba's render of a fuzzed scene by +10%).  Expected, from
+    docs/model.md §3 and §4.2 (kd 0, ks 0.5, intensity 2, normalize off: the radiance L = 2):
+    ks c_n L integral lobe(w) (N.w) dw over the cone by a 400 x 400 midpoint sum."""
+    n = 50.0
+    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
+                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                       ' color3f inputs:diffuseColor = (0, 0, 0)\n color3f inputs:specularColor = (0.5, 0.5, 0.5)\n'
+                       f' float inputs:shininess = {n}\n token inputs:lobe = "{lobe}"\n token outputs:surface }} }}')
+    light = ('def DistantLight "Sun" { float inputs:angle = 0.53\n float inputs:intensity = 2\n'
+             ' float xformOp:rotateY = 20\n uniform token[] xformOpOrder = ["xformOp:rotateY"] }')
+    sc = read_stage(write(tmp_path, src + light, up="Z"))
+    out = shade_points(sc, np.array([[0.3, -0.2, 0.0]]), np.array([[0, 0, 1.0]]), np.zeros(1, int), mode="physical")
+    a, tc = math.radians(20.0), math.radians(0.265)
+    toward = np.array([math.sin(a), 0.0, math.cos(a)])         # -(the light's -Z turned 20 degrees about Y)
+    ex = np.array([math.cos(a), 0.0, -math.sin(a)])
+    ey = np.cross(toward, ex)
+    m = 400
+    t = (np.arange(m) + 0.5) * tc / m
+    f = (np.arange(m) + 0.5) * 2.0 * math.pi / m
+    T, F = np.meshgrid(t, f, indexing="ij")
+    w = (np.cos(T)[..., None] * toward + np.sin(T)[..., None] * (np.cos(F)[..., None] * ex + np.sin(F)[..., None] * ey))
+    dw = np.sin(T) * (tc / m) * (2.0 * math.pi / m)
+    wo = np.array([0.0, 0.0, 1.0])
+    cos_n = w[..., 2]
+    if lobe == "phong":
+        v, c = np.clip(2.0 * cos_n - w @ wo, 0.0, 1.0) ** n, (n + 2.0) / (2.0 * math.pi)
+    else:
+        h = w + wo
+        v = ((h @ wo) / np.linalg.norm(h, axis=-1)) ** n
+        c = (n + 2.0) * (n + 4.0) / (8.0 * math.pi * (2.0 ** (-n / 2.0) + n))
+    L = 2.0
+    expected = 0.5 * c * L * np.sum(v * cos_n * dw)
+    assert out[0, 0] == pytest.approx(expected, rel=1e-5)

@@ -461,7 +461,7 @@ def _lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callabl
       dw = 4 (wo.H) dH, g = 4 (wo.H) max(0, N.w) V L (0 where wo.H <= 0).
 
     L(w) is :func:`_radiance_along` (0 off the source: for a source smaller than the lobe this rule
-    is the coarse one, and :func:`_choose_specular` keeps the source's).  Points with
+    is the coarse one, and :func:`_choose_specular` keeps the source's rule there).  Points with
     n < ``LOBE_NODES_MIN_EXPONENT`` keep ``S_area`` (a wide lobe is smooth on the source's rule, and
     Phong's n = 0 lobe is 1 beyond R's hemisphere too)."""
     use = spec & (n >= LOBE_NODES_MIN_EXPONENT)
@@ -497,18 +497,30 @@ def _lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callabl
     return out
 
 
-def _choose_specular(S1, S2, L1, L2):
-    """(S at order n, S at 2n) per point: the source's rule's (S1, S2) where the lobe rule's (L1, L2)
-    confirms it, |S2 - L2| <= |S2 - S1| + |L2 - L1| in every channel, and its own estimate
-    |S2 - S1| is the smaller; else the lobe rule's.
+def _source_is_narrower(s: Source, P, N, wo, n, blinn, order: int) -> np.ndarray:
+    """(K,) bool: the source subtends less solid angle from P than the lobe spreads over.
 
-    Why both: on the source's rule a lobe wider than the source is smooth (and on the hemisphere a
-    lobe about N: exact for Phong seen along N, a polynomial in its variable), on the lobe rule the
-    cosine at N and the source's edges are not; but a narrow lobe escapes the source's rule at both
-    orders, so its n-vs-2n estimate cannot be trusted alone.  Two independent rules that agree within
-    their own estimates confirm the value."""
+    The source's: the sum of its rule's solid-angle weights (its emitting side, its cap, its cone; 2 pi
+    for the dome).  The lobe's: integral cos^n dw = 2 pi / (n + 1) about R (Phong); about N in the half
+    vector for Blinn, 4 (wo.N) times that in w (dw = 4 (wo.H) dH near H = N)."""
+    omega_s = np.sum(_nodes(s, P, N, order)[2], axis=1)
+    omega_l = 2.0 * math.pi / (n + 1.0) * np.where(blinn, 4.0 * np.maximum(np.einsum("ki,ki->k", N, wo), 0.0), 1.0)
+    return omega_s < omega_l
+
+
+def _choose_specular(S1, S2, L1, L2, source_narrower):
+    """(S at order n, S at 2n) per point from the source's rule (S1, S2) and the lobe rule (L1, L2).
+
+    Where the two agree within their own estimates, |S2 - L2| <= |S2 - S1| + |L2 - L1| in every
+    channel, the rule of the smaller estimate; where they do not, one rule's nodes have missed the
+    narrower of the two features, the lobe or the source, at both orders (so that its own estimate
+    says nothing), and the rule that follows that feature is kept: the source's where the source is
+    narrower (``source_narrower``, :func:`_source_is_narrower`), else the lobe's.  A lobe narrower
+    than a RectLight escapes the light's nodes (n = 30000 under 4 x 4 m: 0.120 for 0.104); a
+    DistantLight of 0.53 degrees escapes the nodes of an n = 50 lobe (both orders found 0)."""
     eS, eL = np.abs(S2 - S1), np.abs(L2 - L1)
-    keep = np.all((np.abs(S2 - L2) <= eS + eL) & (eS <= eL), axis=1)[:, None]
+    agree = np.all(np.abs(S2 - L2) <= eS + eL, axis=1)
+    keep = np.where(agree, np.all(eS <= eL, axis=1), source_narrower)[:, None]
     return np.where(keep, S1, L1), np.where(keep, S2, L2)
 
 
@@ -576,7 +588,8 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
             D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
             if spec.any():
                 S1, S2 = _choose_specular(S1, S2, _lobe_specular(s, P, N, wo, n, blinn, spec, order, occ, S1),
-                                          _lobe_specular(s, P, N, wo, n, blinn, spec, 2 * order, occ, S2))
+                                          _lobe_specular(s, P, N, wo, n, blinn, spec, 2 * order, occ, S2),
+                                          _source_is_narrower(s, P, N, wo, n, blinn, 2 * order))
             kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
             Lo[act] += kd / math.pi * D2 + ks * c * S2
             if signed:
