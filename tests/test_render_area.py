@@ -253,3 +253,39 @@ def test_exr_dome_is_rendered_and_named_as_left_out(variant, tmp_path):
     img = _render(sc)
     np.testing.assert_allclose(img.mean(), KD * 2.0 * 0.5, rtol=0.01)   # the render has it: kd * L
     assert float(reference_image(sc).max()) == 0.0                     # the reference has not
+
+
+def test_equal_python_emitters_on_two_shapes_stay_two_emitters(variant, tmp_path):
+    """Mitsuba's parser merges nodes of equal properties except its own emitters and shapes, and takes a
+    Python emitter for neither: two shapes whose phong_area dicts are equal (two emissive spheres of
+    one colour in a two-sided scene; two shaped RectLights side by side) once shared one emitter, and
+    the load failed with a traceback ("an endpoint can only be attached to a single shape").  Now each
+    shape has its own, and each lights the floor: with one of them removed the mean is half (1%)."""
+    from scenecompiler.mitsuba.build import load_scene
+    sph = ('def Sphere "B{i}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{ double radius = 0.4\n'
+           ' rel material:binding = </E>\n double3 xformOp:translate = ({x}, 0, 1)\n'
+           ' uniform token[] xformOpOrder = ["xformOp:translate"] }}\n')
+    mat = ('def Material "E" { token outputs:surface.connect = </E/P.outputs:surface>\n'
+           ' def Shader "P" { uniform token info:id = "PhongSurface"\n color3f inputs:diffuseColor = (0, 0, 0)\n'
+           ' color3f inputs:emissiveColor = (0.5, 0.5, 0.5)\n token outputs:surface } }\n')
+    from scenecompiler.usd import read_stage
+    from test_reference_area import HEAD
+    from usd_text import write
+    head = HEAD.replace('token phong:mode = "physical"', 'token phong:mode = "physical"\n bool phong:twoSided = 1')
+    sc = read_stage(write(tmp_path, head + sph.format(i=0, x=-1) + sph.format(i=1, x=1) + mat, up="Z",
+                          name="spheres.usda"))
+    assert sc.light_model.two_sided
+    ms = load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=4))
+    ems = [s.emitter() for s in ms.shapes() if s.emitter() is not None]
+    assert len(ems) == 2 and ems[0] is not ems[1]
+    # the same dict for both (no transform in it): shaped lights facing down, mirror images in x
+    lights = ''.join(f'def RectLight "L{i}" (prepend apiSchemas = ["ShapingAPI"]) {{ float inputs:intensity = 3\n'
+                     f' float inputs:shaping:cone:angle = 60\n double3 xformOp:translate = ({x}, 0, 1.5)\n'
+                     f' uniform token[] xformOpOrder = ["xformOp:translate"] }}\n' for i, x in ((0, -1), (1, 1)))
+    both = reference_image(_scene(tmp_path, lights, name="two.usda"), order=16)
+    img = _render(_scene(tmp_path, lights, name="two.usda"))
+    one = _render(_scene(tmp_path, lights.split('def RectLight "L1"')[0], name="one.usda"))
+    x, y = _xy()                                      # the camera sees the lights' black backs: not there
+    mask = (np.minimum(np.abs(x - 1), np.abs(x + 1)) > 0.5 + HALF) | (np.abs(y) > 0.5 + HALF)
+    _close(img, both[..., 0], mask)
+    assert float(one[..., 0][mask].mean()) == pytest.approx(0.5 * float(img[..., 0][mask].mean()), rel=0.01)

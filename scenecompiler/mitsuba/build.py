@@ -597,6 +597,12 @@ def load_built(built: BuiltScene):
     for k, v in built.plugins.items():
         if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
             v = dict(v, bsdf=bsdfs[v["bsdf"]["id"]])
+        if isinstance(v, dict) and isinstance(v.get("emitter"), dict) and v["emitter"].get("type") == "phong_area":
+            # Mitsuba's parser merges nodes of equal properties except its own emitters and shapes, and
+            # takes a Python emitter for neither: two shapes with equal phong_area dicts (two emissive
+            # spheres of one colour in a two-sided scene, two equal shaped RectLights) would share one
+            # emitter, which it then refuses ("an endpoint can only be attached to a single shape").
+            v = dict(v, emitter=mi.load_dict(v["emitter"]))
         d[k] = v
     for m in built.meshes:
         em = mi.load_dict(m.emitter) if m.emitter is not None else None
