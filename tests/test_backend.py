@@ -115,3 +115,19 @@ def test_flat_meshes_go_to_mitsuba_without_their_redundant_normals():
     assert without_redundant_normals(mesh(None)).normals is None
     kept = without_redundant_normals(mesh(up))
     assert np.array_equal(kept.positions, quad) and np.array_equal(kept.indices, tri)
+
+
+def test_equal_lights_stay_two_emitters(variant):
+    """Mitsuba's parser merges nodes of equal properties, but for its own emitters and shapes, and a
+    Python emitter is neither: two equal point lights beside a dome (so not preloaded one by one) were
+    one object listed twice, with one id and one set of parameters for both (a sweep of one light's
+    intensity changed both).  The scene is loaded without that merge: two objects, two ids."""
+    import mitsuba as mi
+    twin = Light("/A", "point", position=(0, 4, 0))
+    s = scene(lights=(twin, Light("/B", "point", position=(0, 4, 0))),
+              light_model=LightModel(mode="physical", ambient=(0.1, 0.1, 0.1)))
+    ms = load_scene(s, BuildOptions(mode="physical", integrator="direct", spp=4))
+    ems = [e for e in ms.emitters() if e.id().startswith("light")]
+    assert sorted(e.id() for e in ems) == ["light0", "light1"] and ems[0] is not ems[1]
+    keys = set(mi.traverse(ms).keys())
+    assert any(k.startswith("light0.") for k in keys) and any(k.startswith("light1.") for k in keys)

@@ -597,18 +597,18 @@ def load_built(built: BuiltScene):
     for k, v in built.plugins.items():
         if isinstance(v, dict) and isinstance(v.get("bsdf"), dict) and v["bsdf"].get("type") == "ref":
             v = dict(v, bsdf=bsdfs[v["bsdf"]["id"]])
-        if isinstance(v, dict) and isinstance(v.get("emitter"), dict) and v["emitter"].get("type") == "phong_area":
-            # Mitsuba's parser merges nodes of equal properties except its own emitters and shapes, and
-            # takes a Python emitter for neither: two shapes with equal phong_area dicts (two emissive
-            # spheres of one colour in a two-sided scene, two equal shaped RectLights) would share one
-            # emitter, which it then refuses ("an endpoint can only be attached to a single shape").
-            v = dict(v, emitter=mi.load_dict(v["emitter"]))
         d[k] = v
     for m in built.meshes:
         em = mi.load_dict(m.emitter) if m.emitter is not None else None
         d[m.id] = mesh_object(m.mesh, bsdfs[m.bsdf_id], em, shape_id=m.id)
     _preload_emitters(built, d)
-    mscene = mi.load_dict(d)
+    # Not optimize: Mitsuba's parser would merge nodes of equal properties, sparing only its own
+    # emitters and shapes, and it takes a Python emitter for neither: two equal phong_point lights
+    # became one object listed twice (one id, one set of parameters for both), and two shapes with
+    # equal phong_area dicts (two emissive spheres of one colour in a two-sided scene, two equal shaped
+    # RectLights) one emitter, which it then refused ("an endpoint can only be attached to a single
+    # shape"). Every BSDF and mesh here is an object already: there is nothing else to merge.
+    mscene = mi.load_dict(d, optimize=False)
     attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
     attach_distant(mscene)
     return mscene
