@@ -35,6 +35,15 @@ def RenderSettings "S" { token phong:mode = "physical"
 '''
 
 
+def _glossy_floor(kd: float, ks: float, n: float, lobe: str = "phong") -> str:
+    """HEAD with the floor bound to a PhongSurface of grey kd, ks, shininess n and ``lobe``."""
+    return HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
+                        'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
+                        '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
+                        f' color3f inputs:diffuseColor = ({kd}, {kd}, {kd})\n color3f inputs:specularColor = ({ks}, {ks}, {ks})\n'
+                        f' float inputs:shininess = {n}\n token inputs:lobe = "{lobe}"\n token outputs:surface }} }}')
+
+
 def _xy():
     c = -2.0 + (np.arange(RES) + 0.5) * 4.0 / RES
     x, y = np.meshgrid(c, -c)            # row 0 at the top (+Y)
@@ -181,11 +190,7 @@ def test_constant_dome(tmp_path):
 def test_rect_light_with_a_phong_lobe(tmp_path):
     """ks 0.4, n 20 on the floor seen head-on: against a 1200 x 1200 midpoint sum over the light written here."""
     light = RECT.replace("{extra}", "")
-    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
-                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
-                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
-                       ' color3f inputs:diffuseColor = (0.5, 0.5, 0.5)\n color3f inputs:specularColor = (0.4, 0.4, 0.4)\n'
-                       ' float inputs:shininess = 20\n token outputs:surface } }')
+    src = _glossy_floor(0.5, 0.4, 20)
     sc = read_stage(write(tmp_path, src + light, up="Z"))
     pts = np.array([[0.3, 0.2, 0.0], [1.5, -0.8, 0.0], [-1.9, 1.9, 0.0]])
     out = shade_points(sc, pts, np.array([[0, 0, 1.0]] * 3), np.zeros(3, int), mode="physical")
@@ -376,11 +381,7 @@ def test_highlight_of_a_narrow_lobe_on_a_large_rect_light(tmp_path, lobe):
     = ks L exactly; Blinn, ks c_n L integral cos^n(theta/2) cos(theta) dw by a 2000 x 64 midpoint sum
     over theta < 0.05 rad."""
     n = 30000.0
-    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
-                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
-                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
-                       ' color3f inputs:diffuseColor = (0, 0, 0)\n color3f inputs:specularColor = (0.5, 0.5, 0.5)\n'
-                       f' float inputs:shininess = {n}\n token inputs:lobe = "{lobe}"\n token outputs:surface }} }}')
+    src = _glossy_floor(0, 0.5, n, lobe)
     light = ('def RectLight "L" { float inputs:width = 4\n float inputs:height = 4\n float inputs:intensity = 3\n'
              ' double3 xformOp:translate = (0, 0, 2)\n uniform token[] xformOpOrder = ["xformOp:translate"] }')
     sc = read_stage(write(tmp_path, src + light, up="Z"))
@@ -406,11 +407,7 @@ def test_highlight_of_a_small_source_in_a_wide_lobe(tmp_path, lobe):
     docs/model.md §3 and §4.2 (kd 0, ks 0.5, intensity 2, normalize off: the radiance L = 2):
     ks c_n L integral lobe(w) (N.w) dw over the cone by a 400 x 400 midpoint sum."""
     n = 50.0
-    src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
-                       'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
-                       '</M/P.outputs:surface>\n def Shader "P" { uniform token info:id = "PhongSurface"\n'
-                       ' color3f inputs:diffuseColor = (0, 0, 0)\n color3f inputs:specularColor = (0.5, 0.5, 0.5)\n'
-                       f' float inputs:shininess = {n}\n token inputs:lobe = "{lobe}"\n token outputs:surface }} }}')
+    src = _glossy_floor(0, 0.5, n, lobe)
     light = ('def DistantLight "Sun" { float inputs:angle = 0.53\n float inputs:intensity = 2\n'
              ' float xformOp:rotateY = 20\n uniform token[] xformOpOrder = ["xformOp:rotateY"] }')
     sc = read_stage(write(tmp_path, src + light, up="Z"))
