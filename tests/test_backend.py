@@ -131,3 +131,19 @@ def test_equal_lights_stay_two_emitters(variant):
     assert sorted(e.id() for e in ems) == ["light0", "light1"] and ems[0] is not ems[1]
     keys = set(mi.traverse(ms).keys())
     assert any(k.startswith("light0.") for k in keys) and any(k.startswith("light1.") for k in keys)
+
+
+def test_xml_plugins_carry_the_ids_of_the_dict_scene(variant, tmp_path):
+    """Lights and analytic shapes of the XML have the ids the dict scene gives them (light0,
+    shape0, ...), so that mi.traverse names the lights' parameters alike (they were anonymous,
+    'object_<address>'; a BSDF is named by its id, mat0, ..., in the XML and under its shape in the
+    dict scene)."""
+    import mitsuba as mi
+    s = scene(light_model=LightModel(mode="physical"))
+    opts = BuildOptions(mode="physical", integrator="direct", spp=4)
+    write_xml(s, tmp_path / "p.xml", opts)
+    xs, ds = mi.load_file(str(tmp_path / "p.xml")), load_scene(s, opts)
+    lights = {k for k in mi.traverse(ds).keys() if k.startswith("light")}
+    assert lights and lights <= set(mi.traverse(xs).keys())
+    assert sorted(e.id() for e in xs.emitters()) == sorted(e.id() for e in ds.emitters()) == ["light0", "light1", "light2"]
+    assert sorted(sh.id() for sh in xs.shapes()) == sorted(sh.id() for sh in ds.shapes())

@@ -181,7 +181,7 @@ def test_xml_export_of_the_new_emitters(variant, tmp_path):
                 ' bool inputs:normalize = 1 }')
     write_xml(sc, str(tmp_path / "s.xml"), BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True))
     text = (tmp_path / "s.xml").read_text()
-    assert '<emitter type="phong_distant">' in text and '<emitter type="phong_area">' in text
+    assert '<emitter type="phong_distant"' in text and '<emitter type="phong_area">' in text
     a = np.array(mi.render(mi.load_file(str(tmp_path / "s.xml")), spp=256, seed=1), dtype=np.float64)
     b = np.array(mi.render(load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True)),
                            spp=256, seed=1), dtype=np.float64)

@@ -173,8 +173,8 @@ def scene_xml(built: BuiltScene, mesh_files: dict[str, str], texture_dir: str = 
     for key, value in bsdfs.items():  # declared before the shapes that refer to them
         lines += _plugin_xml(key, value, "    ", plugin_id=key)
     for key, value in plugins.items():
-        if key != "type":
-            lines += _plugin_xml(key, value, "    ")
+        if key != "type":  # with the ids of the dict scene, so that mi.traverse names them alike
+            lines += _plugin_xml(key, value, "    ", plugin_id=key)
     for m in built.meshes:
         lines.append(f'    <shape type="ply" id={quoteattr(m.id)}>')
         lines.append(f'        <string name="filename" value={quoteattr(mesh_files[m.id])}/>')
