@@ -41,7 +41,10 @@ errors of neighbouring pixels share their sign: treated as fully correlated, the
 choice; for independent pixel errors it overstates se_R by sqrt(N) and costs power).
 z_bias = (M - R) / sqrt(se_M^2 + se_R^2) is t_nu; the channel fails when
 |z_bias| > t_nu quantile at 1 - alpha_test / 2 and |M - R| > bias_rtol * mean(|R|) (default 1e-4:
-a floor for float32 rounding, 100x below the 1% promise).
+a floor for float32 rounding, 100x below the 1% promise).  An image mean without noise
+(sqrt(se_M^2 + se_R^2) <= 2^-23 max(|M|, |R|), float32 rounding: every pass gave the same image)
+is a deterministic value and fails only beyond max(bias_rtol * mean(|R|), tau) with rule (a)'s
+tau = atol * max(1, |R|).
 
 False alarms: the 2C tests (C channels, rules a and b) each run at alpha_test = false_alarm / (2C),
 so by Bonferroni an unbiased render fails with probability at most ``false_alarm`` (default 1e-3).
@@ -94,6 +97,8 @@ DEFAULT_PIXEL_ALPHA = 0.01
 DEFAULT_SHARE_SLACK = 0.5
 #: Deterministic tolerance tau = atol * max(1, |r|), as for deterministic renders (docs/model.md §5).
 DEFAULT_ATOL = 1e-4
+#: float32's relative rounding (2^-23): standard errors of image means below it of the means are no noise.
+_FLOAT32_EPS = 2.0 ** -23
 #: Share of deterministic pixels allowed over tau (float32/float64 visibility, docs/model.md §5).
 DEFAULT_DETERMINISTIC_SHARE = 1e-3
 #: Image-mean biases below this share of the image mean never fail (float32 rounding; 100x below 1%).
@@ -403,8 +408,15 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
     overall = float(np.mean(np.abs(rm)))
     # A floor far below the 1% promise: float32 accumulation alone moves an image mean by ~1e-6 of it.
     bias_tol = bias_rtol * overall
+    # Without noise (se_M and se_R within float32 rounding of the means: every pass gave the same
+    # image) the image mean is a deterministic value, held to rule (a)'s tau: an image of ~1e-25
+    # (rounding residue of light that reaches nothing) otherwise failed on a bias of 6e-25 that
+    # every pixel's tolerance allows.
+    noiseless = se_b <= _FLOAT32_EPS * np.maximum(np.abs(mm), np.abs(rm))
+    noiseless_tol = np.maximum(bias_tol, atol * np.maximum(1.0, np.abs(rm)))
     with np.errstate(divide="ignore", invalid="ignore"):
-        bias_z = np.where(se_b > 0, bias / se_b, np.where(np.abs(bias) > bias_tol, np.inf, 0.0))
+        bias_z = np.where(~noiseless, bias / np.where(noiseless, 1.0, se_b),
+                          np.where(np.abs(bias) > noiseless_tol, np.inf, 0.0))
         bias_rel = bias / overall if overall > 0 else np.where(bias == 0, 0.0, np.inf)
     for c in range(nch):
         if abs(bias_z[c]) > t_bias and abs(bias[c]) > bias_tol:

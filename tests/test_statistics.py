@@ -293,3 +293,19 @@ def test_one_percent_brighter_render_fails_at_the_default_count(floor_case):
         assert not r.passed
         assert any("image-mean bias" in x for x in r.reasons)
         assert all(b == pytest.approx(0.01, rel=0.25) for b in np.array(r.bias) / np.array(r.reference_mean))
+
+
+@pytest.mark.parametrize("scale,offset,passes", [(3e-25, 6e-25, True), (0.5, 8e-5, True), (0.5, 2e-4, False)])
+def test_a_noiseless_image_mean_is_held_to_the_deterministic_tolerance(scale, offset, passes):
+    """Every pass gave the same image (se_M = se_R = 0): the image mean is a deterministic value and
+    fails only beyond rule (a)'s tau = atol * max(1, |R|) (1e-4 here).  A fuzzed physical scene whose
+    sun reaches nothing (an image of ~3e-25, rounding residue) failed on a bias of 6e-25; within tau on
+    every pixel is within it for the mean; 2e-4 on every pixel fails both rules."""
+    t = np.full((8, 8, 3), scale)
+    m = t + offset
+    s = np.zeros_like(t)
+    pm = np.tile(m.reshape(-1, 3).mean(axis=0), (DEFAULT_PASSES, 1))
+    r = statistical_check(m, s, t, passes=DEFAULT_PASSES, pass_image_means=pm)
+    assert r.passed == passes, r.reasons
+    if not passes:
+        assert any("image-mean bias" in x for x in r.reasons) and any("pixels beyond" in x for x in r.reasons)
