@@ -381,8 +381,10 @@ class Shading:
 
 
 def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, eps: float):
-    """(L * D (K, 3), L * S (K, 3)) of one source at order ``order`` (module docstring)."""
+    """(L * D (K, 3), L * S (K, 3), omega (K,)) of one source at order ``order`` (module docstring);
+    omega is the solid angle the source's rule covers from each point (the sum of its weights)."""
     w, dist, wgt = _nodes(s, P, N, order)
+    omega = np.sum(wgt, axis=1)
     if s.shaped:
         # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
         # light's -Z, the same rule as a spot light's (factors.spot_factor with L = w)
@@ -403,7 +405,7 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         S = np.zeros((P.shape[0], 3))
         if spec.any():
             S = np.where(spec[:, None], np.einsum("km,kmc->kc", cw * V * _lobe(w, N, wo, cos_p, n, blinn), rad), 0.0)
-        return D, S
+        return D, S, omega
     closed = _closed_form(s, P, N)
     if closed is None:
         D = np.sum(cw * V, axis=1)
@@ -412,7 +414,7 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     S = np.zeros(P.shape[0])
     if spec.any():
         S = np.where(spec, np.sum(cw * V * _lobe(w, N, wo, cos_p, n, blinn), axis=1), 0.0)
-    return D[:, None] * L, S[:, None] * L
+    return D[:, None] * L, S[:, None] * L, omega
 
 
 #: Exponents from which a source's specular integral is also evaluated on the lobe's own nodes
@@ -497,13 +499,13 @@ def _lobe_specular(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callabl
     return out
 
 
-def _source_is_narrower(s: Source, P, N, wo, n, blinn, order: int) -> np.ndarray:
-    """(K,) bool: the source subtends less solid angle from P than the lobe spreads over.
+def _source_is_narrower(omega_s: np.ndarray, N, wo, n, blinn) -> np.ndarray:
+    """(K,) bool: the source subtends less solid angle from the points than the lobe spreads over.
 
-    The source's: the sum of its rule's solid-angle weights (its emitting side, its cap, its cone; 2 pi
-    for the dome).  The lobe's: integral cos^n dw = 2 pi / (n + 1) about R (Phong); about N in the half
-    vector for Blinn, 4 (wo.N) times that in w (dw = 4 (wo.H) dH near H = N)."""
-    omega_s = np.sum(_nodes(s, P, N, order)[2], axis=1)
+    The source's, ``omega_s``: the sum of its rule's solid-angle weights (its emitting side, its cap, its
+    cone; 2 pi for the dome), from :func:`_integrals`.  The lobe's: integral cos^n dw = 2 pi / (n + 1)
+    about R (Phong); about N in the half vector for Blinn, 4 (wo.N) times that in w (dw = 4 (wo.H) dH
+    near H = N)."""
     omega_l = 2.0 * math.pi / (n + 1.0) * np.where(blinn, 4.0 * np.maximum(np.einsum("ki,ki->k", N, wo), 0.0), 1.0)
     return omega_s < omega_l
 
@@ -584,12 +586,12 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
                 continue
             P, N, wo = sh.P[act], sh.N[act], sh.wo[act]
             n, blinn, spec = sh.n[act], sh.blinn[act], spec_all[act]
-            D1, S1 = _integrals(s, P, N, wo, n, blinn, spec, order, occ, eps)
-            D2, S2 = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
+            D1, S1, _ = _integrals(s, P, N, wo, n, blinn, spec, order, occ, eps)
+            D2, S2, omega = _integrals(s, P, N, wo, n, blinn, spec, 2 * order, occ, eps)
             if spec.any():
                 S1, S2 = _choose_specular(S1, S2, _lobe_specular(s, P, N, wo, n, blinn, spec, order, occ, S1),
                                           _lobe_specular(s, P, N, wo, n, blinn, spec, 2 * order, occ, S2),
-                                          _source_is_narrower(s, P, N, wo, n, blinn, 2 * order))
+                                          _source_is_narrower(omega, N, wo, n, blinn))
             kd, ks, c = sh.kd[act], sh.ks[act], sh.norm[act][:, None]
             Lo[act] += kd / math.pi * D2 + ks * c * S2
             if signed:

@@ -79,7 +79,8 @@ def _normalize(v: np.ndarray) -> np.ndarray:
 
 def _sphere_roots(s: Sphere, o, d, dd=None):
     """(t0, t1, disc): the two roots t0 <= t1 of the sphere's quadratic (NaN where the line misses:
-    disc < 0), shared by :func:`_sphere_t` and :func:`_sphere_hit`; ``dd``: d.d if known.  o, d (K, 3)."""
+    disc < 0) for :func:`_sphere_t`; ``dd``: d.d if known.  o, d (K, 3); :func:`_sphere_hit` takes the
+    rays by component (:func:`_sphere_roots_t`)."""
     return _sphere_roots_t(s, o.T, d.T, dd)
 
 
