@@ -20,6 +20,13 @@ out.  The cone test is conservative the same way: a cell is outside a cone
 when the angle from the axis to the cell's bounding sphere exceeds theta and
 its cosine is below cos(theta) - ``COS_MARGIN``.
 
+Cell size: a quarter of the bounded lights' median radius (``CELLS_PER_RADIUS``),
+larger where that grid would have more than ``MAX_CELLS`` cells or its build
+would test more than ``MAX_CANDIDATES`` (light, cell) pairs.  Finer cells
+list fewer lights that do not reach a point (the 512-light bench scene at
+256x160 rendered in 12.4 ms at r/4 against 16.3 ms at r/2); the build,
+linear in the pairs, is the price.
+
 The layout on the device: ``offsets`` (cells + 1) and ``indices`` per group,
 cell c's lights being indices[offsets[c]:offsets[c + 1]] (indices into the
 group's table).
@@ -39,8 +46,12 @@ CELL_MARGIN = 1e-3
 COS_MARGIN = 1e-4
 #: Upper bound on the number of cells (memory: 4 bytes per cell and group for the offsets).
 MAX_CELLS = 1 << 18
-#: Cells per bounded-light radius (median) along each axis.
-CELLS_PER_RADIUS = 2.0
+#: Cells per bounded-light radius (median) along each axis, at most: a cell of r/4 lists ~1.5x the
+#: lights that reach a point of it, one of r/2 ~2.5x (a light's sphere grown by a cell's diagonal).
+CELLS_PER_RADIUS = 4.0
+#: Upper bound on the (light, cell) pairs the build examines, the host cost of the grid: where the
+#: finest grid would examine more, the cells grow (1.25x a step) until it examines fewer.
+MAX_CANDIDATES = 1 << 20
 
 
 @dataclass
@@ -93,14 +104,52 @@ def _chunks(counts: np.ndarray, budget: int = 1 << 22):
 
 
 def _box_cells(a: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row of each cell, the cells (M, 3)) of the boxes a[i] .. a[i] + size[i] - 1, all at once."""
+    """(row of each cell, the cells (M, d)) of the boxes a[i] .. a[i] + size[i] - 1 (d = 2 or 3), all at once."""
     count = np.prod(size, axis=1)
     li = np.repeat(np.arange(len(a)), count)
     first = np.concatenate([[0], np.cumsum(count)[:-1]])
     k = np.arange(int(count.sum())) - first[li]
-    sx, sy = size[li, 0], size[li, 1]
-    q = np.stack([k % sx, (k // sx) % sy, k // (sx * sy)], axis=-1) + a[li]
-    return li, q
+    sx = size[li, 0]
+    if size.shape[1] == 2:
+        return li, np.stack([k % sx, k // sx], axis=-1) + a[li]
+    sy = size[li, 1]
+    return li, np.stack([k % sx, (k // sx) % sy, k // (sx * sy)], axis=-1) + a[li]
+
+
+def _sphere_cells(pos: np.ndarray, R: np.ndarray, a: np.ndarray, size: np.ndarray, lo: np.ndarray,
+                  cell: np.ndarray, dims: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(light of each cell, the cells (M, 3)) whose grown boxes meet the lights' spheres (pos, R).
+
+    The squared distance from a point to a box is a sum over the axes, so per column (x, y) of a
+    light's box the cells within R form one run along z: those within sqrt(R^2 - dx^2 - dy^2) of
+    the light's z, found with the floors that bound the box itself.
+    """
+    li, q2 = _box_cells(a[:, :2], size[:, :2])
+    p = pos[li]
+    cmin = lo[:2] + q2 * cell[:2] - margin[:2]
+    cmax = lo[:2] + (q2 + 1) * cell[:2] + margin[:2]
+    d = np.maximum(np.maximum(cmin - p[:, :2], 0.0), p[:, :2] - cmax)
+    rest = R[li] * R[li] - (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    ok = rest >= 0.0
+    li, q2, pz, s = li[ok], q2[ok], p[ok, 2], np.sqrt(rest[ok])
+    z0 = np.clip(np.floor((pz - s - margin[2] - lo[2]) / cell[2]), 0, dims[2] - 1).astype(np.int64)
+    z1 = np.clip(np.floor((pz + s + margin[2] - lo[2]) / cell[2]), -1, dims[2] - 1).astype(np.int64)
+    nz = np.maximum(z1 - z0 + 1, 0)
+    col = np.repeat(np.arange(len(li)), nz)
+    first = np.concatenate([[0], np.cumsum(nz)[:-1]])
+    z = np.arange(int(nz.sum())) - first[col] + z0[col]
+    return li[col], np.column_stack([q2[col], z])
+
+
+def _light_boxes(pos: np.ndarray, R: np.ndarray, lo: np.ndarray, cell: np.ndarray, dims: np.ndarray,
+                 margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first cell (n, 3), cells per axis (n, 3), 0 where none) of each light's box of candidate cells."""
+    # clipped in float first: a huge r (1e30) would overflow the integers
+    a = np.clip(np.floor((pos - R[:, None] - margin - lo) / cell), -1, dims).astype(np.int64)
+    b = np.clip(np.floor((pos + R[:, None] + margin - lo) / cell), -1, dims).astype(np.int64)
+    a = np.maximum(a, 0)
+    b = np.minimum(b, dims - 1)
+    return a, np.where(np.all(b >= a, axis=1)[:, None], b - a + 1, 0)
 
 
 def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | None]],
@@ -121,42 +170,42 @@ def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | Non
         return None
     ext = np.maximum(hi - lo, absm)
     h = float(np.median(r_all)) / CELLS_PER_RADIUS
-    dims = np.clip(np.ceil(ext / h), 1, 1024).astype(np.int64)
-    while int(np.prod(dims)) > MAX_CELLS:
-        h *= 1.25
+    if not h >= float(ext.max()) / 1024.0:
+        h = float(ext.max()) / 1024.0     # radii of 0 (or NaN): the finest grid the dims allow
+    while True:
         dims = np.clip(np.ceil(ext / h), 1, 1024).astype(np.int64)
-    cell = ext / dims
-    margin = absm + CELL_MARGIN * cell
+        cell = ext / dims
+        margin = absm + CELL_MARGIN * cell
+        boxes = {g: _light_boxes(pos, rad * (1.0 + REL_MARGIN) + absm, lo, cell, dims, margin)
+                 for g, (pos, rad, _) in bounded.items()}
+        candidates = sum(int(np.prod(size, axis=1).sum()) for _, size in boxes.values())
+        if int(np.prod(dims)) <= MAX_CELLS and (candidates <= MAX_CANDIDATES or np.all(dims == 1)):
+            break
+        h *= 1.25
     lists = {}
     for g, (pos, rad, cone) in bounded.items():
         R = rad * (1.0 + REL_MARGIN) + absm
-        # each light's box of cells, clipped in float first (a huge r, 1e30, would overflow the integers)
-        a = np.clip(np.floor((pos - R[:, None] - margin - lo) / cell), -1, dims).astype(np.int64)
-        b = np.clip(np.floor((pos + R[:, None] + margin - lo) / cell), -1, dims).astype(np.int64)
-        a = np.maximum(a, 0)
-        b = np.minimum(b, dims - 1)
-        size = np.where(np.all(b >= a, axis=1)[:, None], b - a + 1, 0)
+        a, size = boxes[g]
         cells_out, lights_out = [], []
         for chunk in _chunks(np.prod(size, axis=1)):
-            li, q = _box_cells(a[chunk], size[chunk])
+            li, q = _sphere_cells(pos[chunk], R[chunk], a[chunk], size[chunk], lo, cell, dims, margin)
             li = chunk[li]
-            cmin = lo + q * cell - margin
-            cmax = lo + (q + 1) * cell + margin
-            # distance from each light to each (grown) cell box of its candidates
-            p = pos[li]
-            dd = np.maximum(np.maximum(cmin - p, 0.0), p - cmax)
-            keep = np.einsum("ij,ij->i", dd, dd) <= R[li] * R[li]
             if cone is not None:
-                keep &= _cone_keeps(p, cone[0][li], cone[1][li], 0.5 * (cmin + cmax),
-                                    0.5 * np.linalg.norm(cmax - cmin, axis=-1))
-            q, li = q[keep], li[keep]
+                cmin = lo + q * cell - margin
+                cmax = lo + (q + 1) * cell + margin
+                keep = _cone_keeps(pos[li], cone[0][li], cone[1][li], 0.5 * (cmin + cmax),
+                                   0.5 * np.linalg.norm(cmax - cmin, axis=-1))
+                q, li = q[keep], li[keep]
             cells_out.append(q[:, 0] + dims[0] * (q[:, 1] + dims[1] * q[:, 2]))
             lights_out.append(li)
         c = np.concatenate(cells_out) if cells_out else np.zeros(0, np.int64)
         li = np.concatenate(lights_out) if lights_out else np.zeros(0, np.int64)
-        order = np.lexsort((li, c))      # by cell, then ascending light index (the unculled sum order)
-        c, li = c[order], li[order]
+        # by cell, then ascending light index (the unculled sum order): one sort of a combined key
+        nl = max(len(pos), 1)
+        key = np.sort(c * nl + li)
+        c = key // nl
+        li = key - c * nl
         offsets = np.zeros(int(np.prod(dims)) + 1, dtype=np.int64)
-        np.add.at(offsets, c + 1, 1)
-        lists[g] = (np.cumsum(offsets).astype(np.uint32), li.astype(np.uint32))
+        offsets[1:] = np.cumsum(np.bincount(c, minlength=int(np.prod(dims))))
+        lists[g] = (offsets.astype(np.uint32), li.astype(np.uint32))
     return Grid(lo, cell, (int(dims[0]), int(dims[1]), int(dims[2])), lists)

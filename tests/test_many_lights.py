@@ -142,6 +142,52 @@ def test_grid_lists_every_light_that_can_reach_a_point():
             assert np.all(np.diff(seg.astype(np.int64)) > 0)
 
 
+def _brute_force_lists(grid, pos, rad, scene_lo, scene_hi):
+    """Per cell, the lights whose sphere (grown by the grid's margins) meets the cell box (grown too):
+    every (cell, light) pair tested in float64, the definition in phong_plugin.light_grid's docstring."""
+    from phong_plugin import light_grid as lg
+    scale = max(np.abs(scene_lo).max(), np.abs(scene_hi).max(), np.abs(pos).max())
+    absm = lg.ABS_MARGIN * scale
+    margin = absm + lg.CELL_MARGIN * grid.cell
+    R = rad * (1.0 + lg.REL_MARGIN) + absm
+    d = np.array(grid.dims)
+    q = np.stack(np.meshgrid(*(np.arange(k) for k in d), indexing="ij"), axis=-1).reshape(-1, 3)
+    flat = q[:, 0] + d[0] * (q[:, 1] + d[1] * q[:, 2])
+    lo = grid.origin + q * grid.cell - margin
+    hi = grid.origin + (q + 1) * grid.cell + margin
+    dd = np.maximum(np.maximum(lo[:, None, :] - pos[None], 0.0), pos[None] - hi[:, None, :])
+    meets = np.einsum("cld,cld->cl", dd, dd) <= R[None] ** 2
+    out = [None] * len(flat)
+    for row, c in enumerate(flat):
+        out[c] = np.nonzero(meets[row])[0]
+    return out
+
+
+@pytest.mark.parametrize("max_candidates", [None, 2000])
+def test_grid_lists_are_the_lights_whose_spheres_meet_each_cell(monkeypatch, max_candidates):
+    """The per-column sphere runs give exactly the brute-force (cell, light) pairs; with a small
+    candidate budget the cells grow (fewer, larger cells) and the lists are still exactly those."""
+    from phong_plugin import light_grid as lg
+    if max_candidates is not None:
+        monkeypatch.setattr(lg, "MAX_CANDIDATES", max_candidates)
+    rng = np.random.default_rng(11)
+    n = 60
+    pos = rng.uniform(-4, 4, (n, 3))
+    rad = rng.uniform(0.3, 2.0, n)
+    lo, hi = np.array([-5.0, -1.0, -5.0]), np.array([5.0, 3.0, 5.0])
+    grid = build_grid({0: (pos, rad, None)}, lo, hi)
+    off, idx = grid.lists[0]
+    want = _brute_force_lists(grid, pos, rad, lo, hi)
+    for c in range(grid.cells):
+        assert np.array_equal(idx[off[c]:off[c + 1]], want[c]), c
+    fine = lg.CELLS_PER_RADIUS / np.median(rad)
+    if max_candidates is None:
+        assert np.allclose(grid.cell, 1.0 / fine, rtol=0.2)             # the finest grid: r/4 per cell
+    else:
+        assert np.all(grid.cell > 1.5 / fine)                           # coarsened to fit the budget
+        assert len(idx) <= max_candidates
+
+
 def _llvm_literal(v: float) -> str:
     """How LLVM IR spells the float32 constant v (a double in hex)."""
     return "0x%016x" % struct.unpack("<Q", struct.pack("<d", float(np.float32(v))))[0]
