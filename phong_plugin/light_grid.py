@@ -23,9 +23,10 @@ its cosine is below cos(theta) - ``COS_MARGIN``.
 Cell size: a quarter of the bounded lights' median radius (``CELLS_PER_RADIUS``),
 larger where that grid would have more than ``MAX_CELLS`` cells or its build
 would test more than ``MAX_CANDIDATES`` (light, cell) pairs.  Finer cells
-list fewer lights that do not reach a point (the 512-light bench scene at
-256x160 rendered in 12.4 ms at r/4 against 16.3 ms at r/2); the build,
-linear in the pairs, is the price.
+list fewer lights that do not reach a point: the bench scene
+(:mod:`scenecompiler.bench.lights`, 256x160) renders 1-7% faster at r/4 than at
+r/2 from 8 to 4096 lights (medians of 15 interleaved renders); the build,
+linear in the pairs, is the price (2048 lights: 49 ms against 24 ms).
 
 The layout on the device: ``offsets`` (cells + 1) and ``indices`` per group,
 cell c's lights being indices[offsets[c]:offsets[c + 1]] (indices into the
@@ -51,7 +52,7 @@ MAX_CELLS = 1 << 18
 CELLS_PER_RADIUS = 4.0
 #: Upper bound on the (light, cell) pairs the build examines, the host cost of the grid: where the
 #: finest grid would examine more, the cells grow (1.25x a step) until it examines fewer.
-MAX_CANDIDATES = 1 << 20
+MAX_CANDIDATES = 1 << 19
 
 
 @dataclass
@@ -77,18 +78,18 @@ class Grid:
         return np.where(inside, flat, -1)
 
 
-def _cone_keeps(apex, axis, cos_cut, centres, rad) -> np.ndarray:
-    """Cells (bounding spheres: centres (K, 3), radii (K,)) that may meet the cones (apex, axis, cos theta), per row."""
+def _cone_keeps(apex, axis, theta, cos_cut, centres, rad: float) -> np.ndarray:
+    """Cells (bounding spheres: centres (K, 3), radius ``rad``) that may meet the cones (apex, axis,
+    theta = arccos(cos_cut)), per row."""
     v = centres - apex
-    dist = np.linalg.norm(v, axis=-1)
+    dist = np.sqrt(np.einsum("ij,ij->i", v, v))
     near = dist <= rad * (1.0 + 1e-6)
     safe = np.where(near, 1.0, dist)
     cos_b = np.einsum("ij,ij->i", v, axis) / safe
     beta = np.arccos(np.clip(cos_b, -1.0, 1.0))
     gamma = np.arcsin(np.clip(rad / safe, 0.0, 1.0))
-    cos_cut = np.clip(cos_cut, -1.0, 1.0)
     ang = beta - gamma
-    outside = (ang > np.arccos(cos_cut)) & (np.cos(np.minimum(ang, math.pi)) < cos_cut - COS_MARGIN)
+    outside = (ang > theta) & (np.cos(np.minimum(ang, math.pi)) < cos_cut - COS_MARGIN)
     return near | ~outside
 
 
@@ -117,12 +118,13 @@ def _box_cells(a: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def _sphere_cells(pos: np.ndarray, R: np.ndarray, a: np.ndarray, size: np.ndarray, lo: np.ndarray,
-                  cell: np.ndarray, dims: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(light of each cell, the cells (M, 3)) whose grown boxes meet the lights' spheres (pos, R).
+                  cell: np.ndarray, dims: np.ndarray, margin: np.ndarray):
+    """The (light, cell) pairs whose grown cell boxes meet the lights' spheres (pos, R): per pair its
+    light, its column's number and its z; per column (x, y) of a light's box the cells (M, 2).
 
-    The squared distance from a point to a box is a sum over the axes, so per column (x, y) of a
-    light's box the cells within R form one run along z: those within sqrt(R^2 - dx^2 - dy^2) of
-    the light's z, found with the floors that bound the box itself.
+    The squared distance from a point to a box is a sum over the axes, so per column of a light's
+    box the cells within R form one run along z: those within sqrt(R^2 - dx^2 - dy^2) of the
+    light's z, found with the floors that bound the box itself.
     """
     li, q2 = _box_cells(a[:, :2], size[:, :2])
     p = pos[li]
@@ -136,9 +138,9 @@ def _sphere_cells(pos: np.ndarray, R: np.ndarray, a: np.ndarray, size: np.ndarra
     z1 = np.clip(np.floor((pz + s + margin[2] - lo[2]) / cell[2]), -1, dims[2] - 1).astype(np.int64)
     nz = np.maximum(z1 - z0 + 1, 0)
     col = np.repeat(np.arange(len(li)), nz)
-    first = np.concatenate([[0], np.cumsum(nz)[:-1]])
-    z = np.arange(int(nz.sum())) - first[col] + z0[col]
-    return li[col], np.column_stack([q2[col], z])
+    first = np.cumsum(nz) - nz
+    z = np.arange(int(nz.sum())) + (z0 - first)[col]
+    return li[col], col, q2, z
 
 
 def _light_boxes(pos: np.ndarray, R: np.ndarray, lo: np.ndarray, cell: np.ndarray, dims: np.ndarray,
@@ -187,16 +189,22 @@ def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | Non
         R = rad * (1.0 + REL_MARGIN) + absm
         a, size = boxes[g]
         cells_out, lights_out = [], []
+        if cone is not None:
+            cos_cut = np.clip(cone[1], -1.0, 1.0)
+            theta = np.arccos(cos_cut)
+            # every cell's bounding sphere: the grown cell's half diagonal
+            rad_cell = 0.5 * float(np.linalg.norm(cell + 2.0 * margin))
         for chunk in _chunks(np.prod(size, axis=1)):
-            li, q = _sphere_cells(pos[chunk], R[chunk], a[chunk], size[chunk], lo, cell, dims, margin)
+            li, col, q2, z = _sphere_cells(pos[chunk], R[chunk], a[chunk], size[chunk], lo, cell, dims, margin)
             li = chunk[li]
+            flat = (q2[:, 0] + dims[0] * q2[:, 1])[col] + (dims[0] * dims[1]) * z
             if cone is not None:
-                cmin = lo + q * cell - margin
-                cmax = lo + (q + 1) * cell + margin
-                keep = _cone_keeps(pos[li], cone[0][li], cone[1][li], 0.5 * (cmin + cmax),
-                                   0.5 * np.linalg.norm(cmax - cmin, axis=-1))
-                q, li = q[keep], li[keep]
-            cells_out.append(q[:, 0] + dims[0] * (q[:, 1] + dims[1] * q[:, 2]))
+                centres = np.empty((len(z), 3))
+                centres[:, :2] = (lo[:2] + (q2 + 0.5) * cell[:2])[col]
+                centres[:, 2] = lo[2] + (z + 0.5) * cell[2]
+                keep = _cone_keeps(pos[li], cone[0][li], theta[li], cos_cut[li], centres, rad_cell)
+                flat, li = flat[keep], li[keep]
+            cells_out.append(flat)
             lights_out.append(li)
         c = np.concatenate(cells_out) if cells_out else np.zeros(0, np.int64)
         li = np.concatenate(lights_out) if lights_out else np.zeros(0, np.int64)
