@@ -22,9 +22,9 @@ For each N, in one process (llvm_ad_rgb here; the variant the project selects):
 - ``raycast``: ``phong_local`` on the 8-light scene at 1024 x 1024 with shadows off, against a bare
   primary-ray cast of it (Mitsuba's ``aov`` integrator with a depth AOV), same process;
 - ``validate_classic``: the whole ``validate`` of the scene (classic mode),
-  wall time; ``validate_physical``: the same in physical mode (up to
-  ``physical_max`` lights: one Mitsuba render per light is the cost being
-  measured).
+  wall time, the median of ``repeats`` runs; ``validate_physical``: the same in
+  physical mode (up to ``physical_max`` lights: every light reaches every point
+  there, so the float64 references grow with N).
 
 Ratios against the 8-light row (or the smallest N) are printed with the
 machine; :func:`write_lights_report` draws the log-log plot
@@ -169,13 +169,25 @@ def _bench_one(path: str, repeats: int, physical: bool, variant: str) -> dict:
     ids = model_shape_index(ms, img[..., 6], built.shape_index)
     row["reference_aov"], _ = _timed(lambda: shade_points(scene, img[..., 0:3], img[..., 3:6], ids, mode="classic"))
     row["reference_analytic"], _ = _timed(lambda: reference_image(scene, spp=1, mode="classic"))
-    row["validate_classic"], res = _timed(lambda: validate_scene(path, ValidateOptions(mode="classic", variant=variant)))
+    row["validate_classic"], res = _median_timed(lambda: validate_scene(path, ValidateOptions(mode="classic", variant=variant)),
+                                                 repeats)
     row["classic_passed"] = bool(res.passed)
     row["classic_max_scaled_error"] = float(res.metrics[res.primary]["max_scaled_error"])
     if physical:
-        row["validate_physical"], pres = _timed(lambda: validate_scene(path, ValidateOptions(mode="physical", variant=variant)))
+        row["validate_physical"], pres = _median_timed(
+            lambda: validate_scene(path, ValidateOptions(mode="physical", variant=variant)), repeats)
         row["physical_passed"] = bool(pres.passed)
     return row
+
+
+def _median_timed(fn, repeats: int):
+    """(median wall time of ``repeats`` calls, the last call's result): a single validation's time moves
+    by a third from run to run on a shared 2-core machine, and a ratio of two such times by more."""
+    times, out = [], None
+    for _ in range(max(1, repeats)):
+        t, out = _timed(fn)
+        times.append(t)
+    return statistics.median(times), out
 
 
 def raycast_ratio(path: str, repeats: int = 5) -> dict:
