@@ -58,11 +58,12 @@ def _bool_prop(props, name: str, default: bool) -> bool:
 class _HostState:
     """The last plan, device tables and grid of one integrator (a plain object: not a Dr.Jit pytree)."""
 
-    __slots__ = ("digest", "device", "grid", "plan", "groups_cache")
+    __slots__ = ("digest", "grid_digest", "device", "grid", "plan", "groups_cache")
 
     def __init__(self) -> None:
         self.groups_cache: dict = {}
         self.digest: Optional[str] = None
+        self.grid_digest: Optional[str] = None
         self.device: Optional[DeviceLights] = None
         self.grid: Optional[Grid] = None
         self.plan: Optional[Plan] = None
@@ -251,13 +252,26 @@ def _make_class() -> type:
 
         # -- lights on the device ------------------------------------------
         def _device_lights(self, scene, plan: Plan) -> DeviceLights:
-            """The groups' tables and culling grid, rebuilt only when a light or the scene bounds change."""
+            """The groups' tables (uploaded again when a light changes) and the culling grid (built again
+            only when a group, a bounded light's position, radius or cone, or the scene bounds change)."""
             bb = scene.bbox()
             lo = np.array([float(bb.min[k]) for k in range(3)])
             hi = np.array([float(bb.max[k]) for k in range(3)])
-            h = hashlib.sha1(lo.tobytes() + hi.tobytes() + bytes([self.culling]))
+            bounded = {gi: (g.column("pos"), g.radius,
+                            (g.column("axis"), g.column("cos_cutoff")[:, 0]) if g.key.cone else None)
+                       for gi, g in enumerate(plan.groups) if g.key.bounded}
+            # The grid depends on the groups' keys, positions, radii and cones only: a sweep over a
+            # light's colour uploads new tables but keeps the grid.
+            hg = hashlib.sha1(lo.tobytes() + hi.tobytes() + bytes([self.culling]))
+            for gi, g in enumerate(plan.groups):
+                hg.update(repr(g.key).encode())
+                if gi in bounded:
+                    pos, radius, cone = bounded[gi]
+                    for x in (pos, radius) + (cone if cone is not None else ()):
+                        hg.update(np.ascontiguousarray(x, dtype=np.float64).tobytes())
+            grid_digest = hg.hexdigest()
+            h = hashlib.sha1(grid_digest.encode())
             for g in plan.groups:
-                h.update(repr(g.key).encode())
                 h.update(g.table.tobytes())
                 h.update(g.radius.tobytes())
             digest = h.hexdigest()
@@ -265,17 +279,16 @@ def _make_class() -> type:
             if st.digest == digest:
                 return st.device
             grid: Optional[Grid] = None
-            bounded = {gi: (g.column("pos"), g.radius,
-                            (g.column("axis"), g.column("cos_cutoff")[:, 0]) if g.key.cone else None)
-                       for gi, g in enumerate(plan.groups) if g.key.bounded}
-            if self.culling and bounded and dr.is_jit_v(mi.Float) and bb.valid():
+            if st.grid_digest == grid_digest:
+                grid = st.grid
+            elif self.culling and bounded and dr.is_jit_v(mi.Float) and bb.valid():
                 grid = build_grid(bounded, lo, hi)
                 if grid is None:
                     # No bounded light reaches the scene: empty lists for every bounded group.
                     grid = Grid(lo, np.maximum(hi - lo, 1e-30), (1, 1, 1),
                                 {gi: (np.zeros(2, np.uint32), np.zeros(0, np.uint32)) for gi in bounded})
             dev = upload(plan.groups, grid)
-            st.digest, st.device, st.grid = digest, dev, grid
+            st.digest, st.grid_digest, st.device, st.grid = digest, grid_digest, dev, grid
             return dev
 
         # -- material coefficients ------------------------------------------

@@ -403,3 +403,30 @@ def test_specular_branch_keeps_the_derivative_where_ks_is_zero():
     fd = (_render(scene(h)).astype(np.float64).mean() - _render(scene(0.0)).astype(np.float64).mean()) / h
     assert fd > 1e-4
     assert abs(g.sum() - fd) <= 1e-3 * fd
+
+
+def test_a_colour_sweep_keeps_the_culling_grid():
+    """Changing a light's colour uploads its table again but keeps the grid (the same object); moving a
+    light builds a new one.  Both renders equal a fresh scene's with the new values (bitwise)."""
+    use("llvm_ad_rgb")
+    lights = _lights(30, seed=5)
+    assert lights[0]["type"] == "phong_point" and lights[0]["attenuation"] == "smooth"
+    sc = _scene(lights, res=16)
+    integ = sc.integrator()
+    _render(sc)
+    grid = integ.last_grid
+    assert grid is not None
+    params = mi.traverse(sc)
+    params["l0000.intensity"] = mi.Color3f(0.9, 0.1, 0.4)
+    params.update()
+    img = _render(sc)
+    assert integ.last_grid is grid
+    changed = [dict(l) for l in lights]
+    changed[0]["intensity"] = [0.9, 0.1, 0.4]
+    assert np.array_equal(img.view(np.uint32), _render(_scene(changed, res=16)).view(np.uint32))
+    params["l0000.position"] = mi.Point3f(0.3, -0.2, 0.4)
+    params.update()
+    img = _render(sc)
+    assert integ.last_grid is not grid
+    changed[0]["position"] = [0.3, -0.2, 0.4]
+    assert np.array_equal(img.view(np.uint32), _render(_scene(changed, res=16)).view(np.uint32))
