@@ -19,8 +19,21 @@ follow the shaping), so the estimator is unbiased, only noisier for narrow cones
 Parameters: ``radiance`` (RGB), ``axis`` (A, the light's -Z; any length), ``cutoff_angle`` (theta_c,
 degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0),
 ``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
-shape's own solid-angle sampling serving both, since its pdf uses |cos| already).  Only RGB
-variants.  Must be the child of a shape.
+shape's own solid-angle sampling serving both, since its pdf uses |cos| already), ``sphere_center``
+and ``sphere_radius`` (the shape's sphere, when it is one: see below).  Only RGB variants.  Must
+be the child of a shape.
+
+A sphere samples the cone of directions it subtends from a point outside it, of solid angle
+2 pi (1 - cos theta_max), sin theta_max = s = r / d.  Mitsuba's sphere samples that cone accurately
+for small spheres but gives the sample the density 1 / (2 pi (1 - cos theta_max)) with
+1 - cos theta_max formed in float32: a relative error of about 2^-24 / (1 - cos theta_max), +0.14%
+for s = 0.005 (0.29 degrees, the sun's angular radius).  With ``sphere_center`` and ``sphere_radius``
+the density is 1 / (2 pi s^2 / (1 + sqrt(1 - s^2))), the same quantity without the cancellation, in
+``sample_direction`` and ``pdf_direction`` alike (points inside the sphere keep the shape's)::
+
+    'type': 'sphere', 'center': [0, 0, 5], 'radius': 0.05,
+    'emitter': {'type': 'phong_area', 'radiance': [1e4, 1e4, 1e4],
+                'sphere_center': [0, 0, 5], 'sphere_radius': 0.05}
 """
 from __future__ import annotations
 
@@ -81,6 +94,24 @@ def _make_class() -> type:
             self.m_flags = mi.EmitterFlags.Surface
             self.m_L = mi.Spectrum(mi.Color3f(*self.radiance))
             self.m_axis = mi.Vector3f(*self.axis)
+            self.sphere = None
+            if "sphere_radius" in props:
+                c = props["sphere_center"] if "sphere_center" in props else (0.0, 0.0, 0.0)
+                r = float(props["sphere_radius"])
+                if not (r > 0.0 and math.isfinite(r)):
+                    raise ValueError(f"{PLUGIN_NAME}: 'sphere_radius' must be > 0 and finite")
+                self.sphere = ((float(c[0]), float(c[1]), float(c[2])), r)
+
+        def _cone_pdf(self, p):
+            """(p outside the sphere, the solid-angle density of the sphere's cone of directions from p):
+            1 / (2 pi (1 - cos theta_max)) with 1 - cos theta_max = s^2 / (1 + sqrt(1 - s^2)),
+            s = radius / |centre - p|, free of float32 cancellation (module docstring)."""
+            (cx, cy, cz), r = self.sphere
+            d2 = dr.squared_norm(mi.Point3f(cx, cy, cz) - p)
+            s2 = (r * r) / d2
+            outside = s2 < 1.0
+            one_minus_cos = s2 / (1.0 + dr.safe_sqrt(1.0 - s2))
+            return outside, dr.rcp(2.0 * dr.pi * dr.select(outside, one_minus_cos, 1.0))
 
         def _shaped(self, w_emit, active):
             c = dr.dot(w_emit, self.m_axis)
@@ -97,6 +128,9 @@ def _make_class() -> type:
 
         def sample_direction(self, it, sample, active=True):
             ds = self.get_shape().sample_direction(it, sample, active)
+            if self.sphere is not None:
+                outside, pdf = self._cone_pdf(it.p)
+                ds.pdf = dr.select(outside & (ds.pdf > 0.0), pdf, ds.pdf)
             active = active & self._facing(-dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
             ds.emitter = emitter_ptr(self)
             # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
@@ -105,7 +139,11 @@ def _make_class() -> type:
 
         def pdf_direction(self, it, ds, active=True):
             active = active & self._facing(-dr.dot(ds.d, ds.n))
-            return dr.select(active, self.get_shape().pdf_direction(it, ds, active), 0.0)
+            pdf = self.get_shape().pdf_direction(it, ds, active)
+            if self.sphere is not None:
+                outside, cone = self._cone_pdf(it.p)
+                pdf = dr.select(outside & (pdf > 0.0), cone, pdf)
+            return dr.select(active, pdf, 0.0)
 
         def eval_direction(self, it, ds, active=True):
             active = active & self._facing(-dr.dot(ds.d, ds.n))

@@ -289,3 +289,106 @@ def test_equal_python_emitters_on_two_shapes_stay_two_emitters(variant, tmp_path
     mask = (np.minimum(np.abs(x - 1), np.abs(x + 1)) > 0.5 + HALF) | (np.abs(y) > 0.5 + HALF)
     _close(img, both[..., 0], mask)
     assert float(one[..., 0][mask].mean()) == pytest.approx(0.5 * float(img[..., 0][mask].mean()), rel=0.01)
+
+
+@pytest.mark.parametrize("s", [0.005, 0.02, 0.2])
+def test_sphere_light_irradiance_without_float32_cancellation(variant, s):
+    """phong_area on a sphere of angular radius asin(s): the emitter-sampled irradiance at a point on
+    the axis facing it is the closed form pi L s^2 (docs/model.md §4) to 1e-5, and pdf_direction
+    gives the density the sample carries.  (Mitsuba's own ``area`` on the sphere is 1.3e-3 too bright at
+    s = 0.005: its cone density forms 1 - cos theta_max in float32, where it is 1.25e-5.)"""
+    import drjit as dr
+    import mitsuba as mi
+    d, r = 0.1, 0.1 * s
+    sc = mi.load_dict({"type": "scene", "s": {"type": "sphere", "center": [0, 0, d], "radius": r, "emitter": {
+        "type": "phong_area", "radiance": [1.0, 1.0, 1.0], "sphere_center": [0, 0, d], "sphere_radius": r}}})
+    n = 1 << 20
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.p = mi.Point3f(0.0, 0.0, 0.0)
+    si.n = mi.Normal3f(0.0, 0.0, 1.0)
+    si.sh_frame = mi.Frame3f(si.n)
+    rng = np.random.default_rng(4)
+    u = mi.Point2f(mi.Float(rng.random(n).astype(np.float32)), mi.Float(rng.random(n).astype(np.float32)))
+    ds, w = sc.sample_emitter_direction(si, u, test_visibility=False)
+    E = np.array(w.x * dr.maximum(ds.d.z, 0.0), np.float64).mean()
+    assert abs(E / (math.pi * s * s) - 1.0) < 1e-5, E / (math.pi * s * s)
+    assert np.allclose(np.array(sc.pdf_emitter_direction(si, ds)), np.array(ds.pdf), rtol=1e-6)
+
+
+def test_small_sphere_light_validates(variant, tmp_path):
+    """A SphereLight of the sun's angular size (0.29 degrees) over a floor: the physical validation's
+    statistical check passes (with Mitsuba's ``area`` emitter it failed: image-mean bias +0.12%, 7.6%
+    of the pixels beyond noise), and the build gives the sphere phong_area with its cone."""
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.usd import read_stage
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    path = tmp_path / "sun_sphere.usda"
+    path.write_text(SMALL_SPHERE)
+    built = build_scene(read_stage(str(path)), BuildOptions(mode="physical", integrator="direct"))
+    em = next(v["emitter"] for v in built.plugins.values() if isinstance(v, dict) and v.get("type") == "sphere")
+    assert em["type"] == "phong_area" and em["sphere_radius"] == pytest.approx(0.0005)
+    res = validate_scene(str(path), ValidateOptions(mode="physical", variant=variant))
+    st = res.record.metrics["statistical"]
+    assert res.passed, res.record.criterion
+    assert max(abs(b) for b in st["bias_rel"]) < 5e-4, st["bias_rel"]
+
+
+SMALL_SPHERE = '''#usda 1.0
+(
+    defaultPrim = "World"
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "World"
+{
+    def Mesh "Floor" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-0.01, 0, 0.01), (0.01, 0, 0.01), (0.01, 0, -0.01), (-0.01, 0, -0.01)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </World/Looks/Grey>
+    }
+    def SphereLight "Sun"
+    {
+        float inputs:radius = 0.0005
+        float inputs:intensity = 300000
+        double3 xformOp:translate = (0, 0.0104528, -0.0994522)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def Camera "Camera"
+    {
+        float focalLength = 50
+        float2 clippingRange = (0.001, 10)
+        float horizontalAperture = 36
+        float verticalAperture = 27
+        double3 xformOp:translate = (0, 0.045, 0.0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
+    def Scope "Looks"
+    {
+        def Material "Grey"
+        {
+            token outputs:surface.connect = </World/Looks/Grey/Phong.outputs:surface>
+            def Shader "Phong"
+            {
+                uniform token info:id = "PhongSurface"
+                color3f inputs:diffuseColor = (0.7, 0.7, 0.7)
+                color3f inputs:specularColor = (0, 0, 0)
+                token outputs:surface
+            }
+        }
+    }
+}
+def Scope "Render"
+{
+    def RenderSettings "Settings"
+    {
+        int2 resolution = (64, 48)
+        custom token phong:mode = "physical"
+    }
+}
+'''

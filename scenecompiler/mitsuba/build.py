@@ -379,6 +379,13 @@ def area_light_shape(light: Light) -> Optional[dict]:
                    "softness": float(light.softness)}
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
+        # phong_area with the sphere's cone: Mitsuba's sphere samples the cone of a small sphere
+        # accurately but gives it the density 1 / (2 pi (1 - cos theta_max)) with 1 - cos theta_max
+        # formed in float32, a bias of about 2^-24 / (1 - cos theta_max) (+0.14% at an angular radius
+        # of 0.29 degrees, the sun's size); phong_area forms it without the cancellation.
+        if emitter["type"] == "area":
+            emitter = {"type": "phong_area", "radiance": _rgb(a.radiance)}
+        emitter = dict(emitter, sphere_center=m[:3, 3].tolist(), sphere_radius=float(a.radius))
         return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
                 "emitter": emitter, "bsdf": black}
     if a.kind == "rect":
