@@ -60,6 +60,10 @@ class ExtendedCheck:
     passes: int
     spp: int
     timings: dict
+    #: Only where the check failed and shadow rays started as a float32 renderer starts them change the
+    #: reference: whether the render passes against that reference (the failure is the renderer's ray
+    #: offset, docs/model.md §7 "Visibility ambiguity"); else None.
+    float32_origins_pass: Optional[bool] = None
 
     def pixel_z(self) -> np.ndarray:
         """(H, W, 3) the statistic rule (a) compares with ``stat.pixel_t_crit``, per pixel and channel:
@@ -73,7 +77,8 @@ class ExtendedCheck:
         """The record's ``statistical`` metrics: the StatResult and how it was obtained."""
         return {**self.stat.to_dict(), "integrator": MC_INTEGRATOR, "sampler": "independent", "passes": self.passes,
                 "spp": self.spp, "pixels_compared": int(self.mask.sum()),
-                "silhouette_pixels_left_out": int(self.mask.size - self.mask.sum())}
+                "silhouette_pixels_left_out": int(self.mask.size - self.mask.sum()),
+                "float32_origins_pass": self.float32_origins_pass}
 
 
 def extended_scene(scene: Scene) -> Optional[Scene]:
@@ -114,7 +119,7 @@ def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, s
     t = time.perf_counter()
     p = _render(ext, passes, spp, seed, mask)
 
-    def judge(p: PassStats) -> StatResult:
+    def judge(p: PassStats, ref=ref, ref_err=ref_err, ref_mean_err=ref_mean_err) -> StatResult:
         return statistical_check(p.mean[mask][None], p.stderr[mask][None], ref[mask][None], ref_err[mask][None],
                                  passes=p.passes, pass_image_means=p.pass_image_means,
                                  reference_mean_error=ref_mean_err)
@@ -126,5 +131,22 @@ def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, s
         p = _render(ext, passes, spp * POWER_RETRY ** k, seed, mask)
         stat = judge(p)
     timings["render_extended"] = time.perf_counter() - t
+    # The check saw the compared pixels in a row (1, M, 3): its worst pixel back in image coordinates.
+    ys, xs = np.nonzero(mask)
+    k = stat.worst.get("x")
+    if k is not None and 0 <= k < ys.size:
+        stat = replace(stat, worst={**stat.worst, "x": int(xs[k]), "y": int(ys[k])})
+    f32 = None
+    if not stat.passed and ext.shapes:
+        # Why it failed: with every shadow ray started where the renderer starts it, does it pass?
+        # (A diagnosis only: docs/model.md §5 asks Monte Carlo differences to be explained by noise.)
+        t = time.perf_counter()
+        ref32, diff32 = reference_image(ext, spp=1, mode="physical", order=order, with_error=True, signed_error=True,
+                                        float32_origins=True)
+        if not np.array_equal(ref32, ref):
+            err32 = np.abs(diff32)
+            mean_err32 = np.maximum(np.abs(diff32[mask].mean(axis=0)), 0.1 * err32[mask].mean(axis=0))
+            f32 = bool(judge(p, ref32, err32, mean_err32).passed)
+        timings["reference_float32_origins"] = time.perf_counter() - t
     return ExtendedCheck(stat=stat, mean=p.mean, stderr=p.stderr, reference=ref, reference_error=ref_err, mask=mask,
-                         passes=p.passes, spp=p.spp, timings=timings)
+                         passes=p.passes, spp=p.spp, timings=timings, float32_origins_pass=f32)

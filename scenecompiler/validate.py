@@ -280,6 +280,12 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                  f"noise (docs/model.md §5, statistical rule; {int(mc.mask.size - mc.mask.sum())} silhouette "
                  "pixels left out)")
         notes += list(mc.stat.reasons) if not mc.stat.passed else []
+        if mc.float32_origins_pass:
+            notes.append("extended sources: against the reference whose shadow rays start where a float32 renderer "
+                         "starts them (p + (1 + max|p_i|) * 1500 * 2^-24 m along the normal, docs/model.md §7 "
+                         "'Visibility ambiguity') the render passes: the disagreement is the renderer's ray offset, "
+                         "large against this scene's features; still a FAIL (docs/model.md §5: Monte Carlo "
+                         "differences must be explained by noise)")
         if not mc.stat.powered:
             notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
                          f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")

@@ -331,6 +331,7 @@ def test_small_sphere_light_validates(variant, tmp_path):
     st = res.record.metrics["statistical"]
     assert res.passed, res.record.criterion
     assert max(abs(b) for b in st["bias_rel"]) < 5e-4, st["bias_rel"]
+    assert st["float32_origins_pass"] is None          # no failure to diagnose
 
 
 SMALL_SPHERE = '''#usda 1.0

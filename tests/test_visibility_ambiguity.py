@@ -226,3 +226,96 @@ def test_bench_scene_64_lights_validates_physical(tmp_path, variant):
     assert m["visibility_explained_pixels"] == round(m["fraction_scaled_over_tol"] * 160 * 100)
     assert m["fraction_unexplained_over_tol"] == 0.0
     assert r.status == "PASS", r.criterion
+
+
+FOLD = '''#usda 1.0
+(
+    defaultPrim = "World"
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "World"
+{
+    def Mesh "Floor" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-0.01, 0, 0.01), (0.01, 0, 0.01), (0.01, 0, -0.01), (-0.01, 0, -0.01)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </World/Looks/Grey>
+    }
+    def Mesh "Ridge" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        int[] faceVertexCounts = [4, 4]
+        int[] faceVertexIndices = [0, 1, 2, 3, 3, 2, 4, 5]
+        point3f[] points = [(-0.01, 0, -0.003), (0.01, 0, -0.003), (0.01, 0.001, -0.002), (-0.01, 0.001, -0.002), (0.01, 0, -0.001), (-0.01, 0, -0.001)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </World/Looks/Grey>
+    }
+    def SphereLight "Sun"
+    {
+        float inputs:radius = 0.003
+        float inputs:intensity = 300
+        double3 xformOp:translate = (0, 0.0104528, -0.0994522)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def Camera "Camera"
+    {
+        float focalLength = 50
+        float2 clippingRange = (0.001, 10)
+        float horizontalAperture = 36
+        float verticalAperture = 27
+        double3 xformOp:translate = (0, 0.045, 0.0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
+    def Scope "Looks"
+    {
+        def Material "Grey"
+        {
+            token outputs:surface.connect = </World/Looks/Grey/Phong.outputs:surface>
+            def Shader "Phong"
+            {
+                uniform token info:id = "PhongSurface"
+                color3f inputs:diffuseColor = (0.7, 0.7, 0.7)
+                color3f inputs:specularColor = (0, 0, 0)
+                token outputs:surface
+            }
+        }
+    }
+}
+def Scope "Render"
+{
+    def RenderSettings "Settings"
+    {
+        int2 resolution = (64, 48)
+        custom token phong:mode = "physical"
+    }
+}
+'''
+
+
+def test_a_penumbra_moved_by_the_float32_ray_offset_fails_and_says_why(tmp_path, capsys):
+    """A 1 mm ridge on a 2 cm floor, lit 6 degrees above the horizon by a 3 mm SphereLight 10 cm away:
+    Mitsuba starts its shadow rays ~0.09 mm off the floor (docs/model.md §7), which shortens the
+    ridge's shadow by ~0.85 mm, most of its penumbra.  The statistical check fails (Monte Carlo
+    differences must be explained by noise, docs/model.md §5); against the reference with float32
+    shadow-ray origins the render passes, and the record and the summary line say so and where."""
+    from scenecompiler.cli import main
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    path = tmp_path / "fold.usda"
+    path.write_text(FOLD)
+    res = validate_scene(str(path), ValidateOptions(mode="physical"))
+    st = res.record.metrics["statistical"]
+    assert not res.passed and st["status"] == "fail"
+    assert st["float32_origins_pass"] is True
+    assert any("float32 renderer" in n and "still a FAIL" in n for n in res.record.notes)
+    # the worst pixel beyond noise lies in the penumbra behind the ridge, in image coordinates
+    assert 32 <= st["worst"]["y"] <= 44 and 0 <= st["worst"]["x"] < 64
+    assert main(["validate", str(path), "--mode", "physical"]) == 1
+    out = capsys.readouterr().out
+    assert "worst pixel beyond noise (x, y) = (" in out and "worst pixel (x, y)" not in out

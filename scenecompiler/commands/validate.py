@@ -36,7 +36,14 @@ def record_line(r: ValidationRecord, label: str) -> str:
         line += f"; left out of the reference: {'; '.join(r.left_out)}"
     elif not r.passed:
         wp = m.get("worst_pixel")
-        line += f"; worst pixel (x, y) = ({wp[0]}, {wp[1]})" if wp else ""
+        stat_failed = bool(st) and st.get("status") == "fail"
+        # the deterministic part's worst pixel where it has something over tol (else the failure is the
+        # statistical part's, and its own worst pixel is the one to look at)
+        if wp and (not stat_failed or (m.get("max_abs") or 0.0) > r.tol):
+            line += f"; worst pixel (x, y) = ({wp[0]}, {wp[1]})"
+        sw = st.get("worst") if stat_failed else None
+        if sw and sw.get("x") is not None:
+            line += f"; worst pixel beyond noise (x, y) = ({sw['x']}, {sw['y']}), z = {_num(sw.get('z'), '.3g')}"
     return line
 
 

@@ -538,13 +538,37 @@ def _lobe(w, N, wo, cos_p, n, blinn) -> np.ndarray:
     return np.power(np.clip(base, 0.0, 1.0), n[:, None])
 
 
+def _float32_occ(scene: Scene, extra: Optional[Callable], max_tests: int) -> Callable:
+    """occluded(p, n, d, dist) for shadow rays started as a float32 renderer starts them (Mitsuba's
+    ``spawn_ray_to``: o = p + delta(p) n toward the node's side of n, to the node's point, stopping
+    (1 - SHADOW_EPSILON) of the way; an escaping direction unbounded)."""
+    from .visibility import SHADOW_EPSILON, float32_offset   # visibility imports this module
+
+    def occ(p, nrm, d, dist):
+        side = np.sign(np.einsum("ij,ij->i", nrm, d))
+        o = p + (float32_offset(p) * np.where(side == 0, 1.0, side))[:, None] * nrm
+        fin = np.isfinite(dist)
+        w = np.where(fin[:, None], p + np.where(fin, dist, 0.0)[:, None] * d - o, d)
+        length = np.where(fin, np.sqrt(np.einsum("ij,ij->i", w, w)), 1.0)
+        dirs = w / np.where(length > 0, length, 1.0)[:, None]
+        tmax = np.where(fin, length * (1.0 - SHADOW_EPSILON), np.inf)
+        b = occluded(scene.shapes, o, dirs, t_min=0.0, t_max=tmax, max_tests=max_tests) if scene.shapes \
+            else np.zeros(p.shape[0], bool)
+        return b | extra(o, dirs, 0.0, tmax) if extra is not None else b
+    return occ
+
+
 def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
-           max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None, signed: bool = False
-           ) -> tuple[np.ndarray, np.ndarray]:
+           max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None, signed: bool = False,
+           float32_origins: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(L_o (K, 3), error estimate (K, 3)) from every extended source at the points of ``sh``.
 
     The estimate is sum |I_2n - I_n| over sources and terms; ``signed``: sum (I_2n - I_n) instead (its
-    mean over an image estimates the error of the image mean, where per-pixel errors partly cancel)."""
+    mean over an image estimates the error of the image mean, where per-pixel errors partly cancel).
+    ``float32_origins``: every shadow ray starts where a float32 renderer starts it instead, at
+    p + delta(p) n on the node's side of the normal n of ``sh`` and stopping (1 - SHADOW_EPSILON) of the
+    way to the node (:mod:`.visibility`, docs/model.md §7 "Visibility ambiguity"): a diagnosis of a
+    failed statistical check, not the model."""
     srcs = sources(scene) if srcs is None else list(srcs)
     k = sh.P.shape[0]
     Lo = np.zeros((k, 3))
@@ -575,6 +599,8 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
                              max_tests=max_tests)
             return b | _extra(o1, d, eps, tmax1) if _extra is not None else b
 
+        if float32_origins:
+            occ = _float32_occ(scene, extra, max_tests)
         m_max = _nodes(s, sh.P[:1], sh.N[:1], 2 * order)[0].shape[1]
         block = max(1, _BLOCK_ELEMENTS // m_max)
         if tris:

@@ -66,7 +66,8 @@ def _mode(scene: Scene, mode: Optional[str]) -> str:
 
 def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
                     shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
-                    with_error: bool = False, order: Optional[int] = None, signed_error: bool = False):
+                    with_error: bool = False, order: Optional[int] = None, signed_error: bool = False,
+                    float32_origins: bool = False):
     """The float64 model image of ``scene``: (H, W, 3), row 0 at the top.
 
     spp: samples per pixel, a perfect square N^2 (the stratum centres of
@@ -79,7 +80,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     with_error: return (image, error) where error (H, W, 3) is the per-pixel quadrature error
     estimate of the extended sources (|I_2n - I_n|, 0 where the model is exact); order: their
     quadrature order n (default ``area.DEFAULT_ORDER``); signed_error: the error as the signed
-    I_2n - I_n (:func:`.area.direct`).
+    I_2n - I_n (:func:`.area.direct`); float32_origins: the extended sources' shadow rays start where a
+    float32 renderer starts them (:func:`.area.direct`; a diagnosis, not the model).
     """
     mode = _mode(scene, mode)
     cam = scene.camera
@@ -122,7 +124,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
             val[hit], err[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit],
                                        hits.material_index[hit], mode=mode, shadow_epsilon=shadow_epsilon,
                                        max_tests=max_tests, uvs=None if hits.uv is None else hits.uv[hit],
-                                       with_error=True, order=order, signed_error=signed_error)
+                                       with_error=True, order=order, signed_error=signed_error,
+                                       float32_origins=float32_origins)
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
         err_img[y0:y1] = err.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 

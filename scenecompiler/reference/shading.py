@@ -440,7 +440,8 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
           mode: Optional[str] = None, materials: Optional[Sequence[Material]] = None,
           shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
           uvs: Optional[np.ndarray] = None, with_error: bool = False, order: Optional[int] = None,
-          signed_error: bool = False, terms: bool = False, light_terms: Optional[list] = None):
+          signed_error: bool = False, terms: bool = False, light_terms: Optional[list] = None,
+          float32_origins: bool = False):
     """Colour at every point: (K, 3) float64 (module docstring; docs/model.md §2, §3).
 
     points (K, 3), normals (K, 3) (normalised here), material_ids (K,) into
@@ -450,6 +451,8 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
     (colour, error estimate) where the error is the quadrature estimate of the extended
     sources (:mod:`.area`; 0 in classic mode and for delta lights); order: their quadrature order;
     signed_error: the signed refinement I_2n - I_n instead of its absolute value (:func:`.area.direct`).
+    float32_origins: the extended sources' shadow rays start where a float32 renderer starts them
+    (:func:`.area.direct`; a diagnosis, not the model).
     terms (docs/model.md §9): return a dict instead: ``total`` (the colour) and its parts (K, 3).
     Classic, :data:`TERMS`, unclamped: ``emission`` e, ``ambient`` ka*A + sum_i att_i spot_i ka Ca_i,
     ``diffuse`` sum_i att_i spot_i Cd_i kd (L_i.N) and ``specular`` sum_i att_i spot_i Cs_i ks S_i
@@ -486,7 +489,8 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
         return (out, np.zeros_like(out)) if with_error else out
     if mode == "physical":
         parts: Optional[dict] = {} if terms else None
-        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts, light_terms)
+        out, err = _physical(scene, P, N, m, eps, max_tests, order, signed_error, parts, light_terms,
+                             float32_origins)
         if terms:
             res = {"total": out, **parts}
             return {**res, "error": err} if with_error else res
@@ -824,7 +828,8 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
 
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
               order: Optional[int] = None, signed: bool = False,
-              parts: Optional[dict] = None, light_terms: Optional[list] = None) -> tuple[np.ndarray, np.ndarray]:
+              parts: Optional[dict] = None, light_terms: Optional[list] = None,
+              float32_origins: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """L_o and its error estimate; ``parts`` (a dict, filled in): the terms of docs/model.md §9
     (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources).
 
@@ -997,7 +1002,7 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     if srcs:
         sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
         add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
-                               srcs=srcs, signed=signed)
+                               srcs=srcs, signed=signed, float32_origins=float32_origins)
         Lo = Lo + add
         if parts is not None:
             parts["extended"] = add
