@@ -228,25 +228,10 @@ def test_bench_scene_64_lights_validates_physical(tmp_path, variant):
     assert r.status == "PASS", r.criterion
 
 
-FOLD = '''#usda 1.0
-(
-    defaultPrim = "World"
-    upAxis = "Y"
-    metersPerUnit = 1
-)
-def Xform "World"
-{
-    def Mesh "Floor" (
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    )
-    {
-        int[] faceVertexCounts = [4]
-        int[] faceVertexIndices = [0, 1, 2, 3]
-        point3f[] points = [(-0.01, 0, 0.01), (0.01, 0, 0.01), (0.01, 0, -0.01), (-0.01, 0, -0.01)]
-        uniform token subdivisionScheme = "none"
-        rel material:binding = </World/Looks/Grey>
-    }
-    def Mesh "Ridge" (
+def _fold_usda() -> str:
+    """test_render_area's small-sphere floor with a 1 mm ridge across it, under a 3 mm SphereLight."""
+    from test_render_area import SMALL_SPHERE
+    ridge = """    def Mesh "Ridge" (
         prepend apiSchemas = ["MaterialBindingAPI"]
     )
     {
@@ -256,47 +241,10 @@ def Xform "World"
         uniform token subdivisionScheme = "none"
         rel material:binding = </World/Looks/Grey>
     }
-    def SphereLight "Sun"
-    {
-        float inputs:radius = 0.003
-        float inputs:intensity = 300
-        double3 xformOp:translate = (0, 0.0104528, -0.0994522)
-        uniform token[] xformOpOrder = ["xformOp:translate"]
-    }
-    def Camera "Camera"
-    {
-        float focalLength = 50
-        float2 clippingRange = (0.001, 10)
-        float horizontalAperture = 36
-        float verticalAperture = 27
-        double3 xformOp:translate = (0, 0.045, 0.0)
-        float3 xformOp:rotateXYZ = (-90, 0, 0)
-        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
-    }
-    def Scope "Looks"
-    {
-        def Material "Grey"
-        {
-            token outputs:surface.connect = </World/Looks/Grey/Phong.outputs:surface>
-            def Shader "Phong"
-            {
-                uniform token info:id = "PhongSurface"
-                color3f inputs:diffuseColor = (0.7, 0.7, 0.7)
-                color3f inputs:specularColor = (0, 0, 0)
-                token outputs:surface
-            }
-        }
-    }
-}
-def Scope "Render"
-{
-    def RenderSettings "Settings"
-    {
-        int2 resolution = (64, 48)
-        custom token phong:mode = "physical"
-    }
-}
-'''
+"""
+    out = SMALL_SPHERE.replace('    def SphereLight "Sun"', ridge + '    def SphereLight "Sun"')
+    out = out.replace("float inputs:radius = 0.0005", "float inputs:radius = 0.003")
+    return out.replace("float inputs:intensity = 300000", "float inputs:intensity = 300")
 
 
 def test_a_penumbra_moved_by_the_float32_ray_offset_fails_and_says_why(tmp_path, capsys):
@@ -308,7 +256,7 @@ def test_a_penumbra_moved_by_the_float32_ray_offset_fails_and_says_why(tmp_path,
     from scenecompiler.cli import main
     from scenecompiler.validate import ValidateOptions, validate_scene
     path = tmp_path / "fold.usda"
-    path.write_text(FOLD)
+    path.write_text(_fold_usda())
     res = validate_scene(str(path), ValidateOptions(mode="physical"))
     st = res.record.metrics["statistical"]
     assert not res.passed and st["status"] == "fail"
