@@ -70,7 +70,50 @@ def _make_class() -> type:
         raise RuntimeError(f"{PLUGIN_NAME} supports RGB variants only, not {mi.variant()}")
 
     class PhongAreaEmitter(mi.Emitter):
-        """An ``area`` emitter times the UsdLux shaping factor (module docstring)."""
+        r"""
+        .. _emitter-phong_area:
+
+        Shaped area light (:monosp:`phong_area`)
+        ----------------------------------------
+
+        .. pluginparameters::
+
+         * - radiance
+           - |rgb|
+           - L, the radiance of the emitting side(s). (Default: (1, 1, 1))
+         * - axis
+           - |vector|
+           - A, the direction the light shines along (the UsdLux light's -Z); any length. (Default: (0, 0, -1))
+         * - cutoff_angle
+           - |float|
+           - theta_c, the ShapingAPI cone angle in degrees; 180 = no cone. (Default: 180)
+         * - exponent
+           - |float|
+           - The ShapingAPI focus, >= 0: max(0, w.A)^focus inside the cone. (Default: 0)
+         * - softness
+           - |float|
+           - The ShapingAPI cone softness in [0, 1] (clamped). (Default: 0)
+         * - two_sided
+           - |bool|
+           - Emit L from both sides of the shape. (Default: |false|)
+         * - sphere_center, sphere_radius
+           - |point|, |float|
+           - The shape's sphere, when it is one: the density of its cone of directions without
+             float32 cancellation (module docstring). (Default: none, the shape's own density)
+
+        Mitsuba's ``area`` times the shaping factor of the emission direction (module docstring,
+        docs/model.md §4.1), sampled by the shape itself (not by the shaping: unbiased, noisier
+        for narrow cones).  Must be the child of a shape; RGB variants only.  It does not do
+        textured radiance or IES profiles.
+
+        .. tabs::
+
+            .. code-tab:: python
+
+                'type': 'rectangle',
+                'emitter': {'type': 'phong_area', 'radiance': [5, 5, 5], 'axis': [0, 0, 1],
+                            'cutoff_angle': 40, 'softness': 0.2}
+        """
 
         kind = "area_shaped"
 
