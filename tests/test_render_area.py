@@ -393,3 +393,24 @@ def Scope "Render"
     }
 }
 '''
+
+
+def test_an_emissive_sphere_gets_its_cone_too(variant, tmp_path):
+    """A sphere with an emissive material (physical mode) is built with phong_area and its sphere's
+    centre and radius, one-sided or two-sided; other emissive shapes keep Mitsuba's area."""
+    from dataclasses import replace
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.model import Material, Sphere
+    from scenecompiler.usd import read_stage
+    path = tmp_path / "s.usda"
+    path.write_text(SMALL_SPHERE)
+    base = read_stage(str(path))
+    glow = Material(name="/World/Looks/Glow", emission=(2.0, 2.0, 2.0))
+    ball = Sphere(prim_path="/World/Glow", center=(0.0, 0.004, 0.0), radius=0.001, material=glow)
+    for two_sided in (False, True):
+        sc = replace(base, shapes=base.shapes + (ball,),
+                     light_model=replace(base.light_model, two_sided=two_sided))
+        built = build_scene(sc, BuildOptions(mode="physical", integrator="direct"))
+        em = built.plugins[built.shape_ids[-1]]["emitter"]
+        assert em["type"] == "phong_area" and em["sphere_radius"] == 0.001
+        assert em["sphere_center"] == [0.0, 0.004, 0.0] and em.get("two_sided", False) == two_sided

@@ -365,6 +365,15 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
     return d
 
 
+def sphere_emitter(emitter: dict, center, radius: float) -> dict:
+    """The emitter dict of a sphere: ``phong_area`` (from Mitsuba's ``area`` where given one) with the
+    sphere's centre and radius, so that the density of its cone of directions has no float32
+    cancellation (docs/model.md §4, "other lights"; :mod:`phong_plugin.area`)."""
+    if emitter["type"] == "area":
+        emitter = {"type": "phong_area", "radiance": emitter["radiance"]}
+    return dict(emitter, sphere_center=[float(x) for x in center], sphere_radius=float(radius))
+
+
 def area_light_shape(light: Light) -> Optional[dict]:
     """Physical mode: the Mitsuba area emitter for a USD area light (docs/model.md §4, 'other lights')."""
     a = light.area
@@ -383,9 +392,7 @@ def area_light_shape(light: Light) -> Optional[dict]:
         # accurately but gives it the density 1 / (2 pi (1 - cos theta_max)) with 1 - cos theta_max
         # formed in float32, a bias of about 2^-24 / (1 - cos theta_max) (+0.14% at an angular radius
         # of 0.29 degrees, the sun's size); phong_area forms it without the cancellation.
-        if emitter["type"] == "area":
-            emitter = {"type": "phong_area", "radiance": _rgb(a.radiance)}
-        emitter = dict(emitter, sphere_center=m[:3, 3].tolist(), sphere_radius=float(a.radius))
+        emitter = sphere_emitter(emitter, m[:3, 3], a.radius)
         return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
                 "emitter": emitter, "bsdf": black}
     if a.kind == "rect":
@@ -542,6 +549,8 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
         emitter = None
         if mode == "physical" and s.material.has_emission:
             emitter = emission_emitter(s.material, two_sided)
+            if isinstance(s, Sphere):
+                emitter = sphere_emitter(emitter, s.center, s.radius)
         if isinstance(s, TriangleMesh):
             meshes.append(MeshShape(sid, without_redundant_normals(s), id_of[s.material], emitter))
         else:
