@@ -267,3 +267,4 @@ def test_a_penumbra_moved_by_the_float32_ray_offset_fails_and_says_why(tmp_path,
     assert main(["validate", str(path), "--mode", "physical"]) == 1
     out = capsys.readouterr().out
     assert "worst pixel beyond noise (x, y) = (" in out and "worst pixel (x, y)" not in out
+    assert "started where a float32 renderer starts them it passes" in out

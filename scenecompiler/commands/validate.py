@@ -44,6 +44,9 @@ def record_line(r: ValidationRecord, label: str) -> str:
         sw = st.get("worst") if stat_failed else None
         if sw and sw.get("x") is not None:
             line += f"; worst pixel beyond noise (x, y) = ({sw['x']}, {sw['y']}), z = {_num(sw.get('z'), '.3g')}"
+        if stat_failed and st.get("float32_origins_pass"):
+            line += ("; with shadow rays started where a float32 renderer starts them it passes: the renderer's "
+                     "ray offset (docs/model.md §7)")
     return line
 
 
