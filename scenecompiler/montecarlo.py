@@ -16,7 +16,10 @@ which on small images differs from the centre by more than the noise: docs/model
 silhouettes (:func:`scenecompiler.reference.pixels.silhouettes`), where float32 and float64 rays grazing
 an outline may hit different shapes, are left out of the statistical check and counted in the result.  When the check cannot detect a 1% bias of the image mean (``powered`` false), it is
 rendered again with 4x, then 16x the samples per pass; a render still underpowered then says so in
-its record (``powered`` false, ``min_detectable_bias``) and in the notes.
+its record (``powered`` false, ``min_detectable_bias``) and in the notes.  A failed check is judged
+once more against the reference whose shadow rays start where a float32 renderer starts them
+(docs/model.md §7 "Visibility ambiguity"): whether the render passes there (``float32_origins_pass``)
+names the likely cause of the failure; the failure stands (docs/model.md §5).
 """
 from __future__ import annotations
 
@@ -98,6 +101,13 @@ def _render(scene: Scene, passes: int, spp: int, seed: int, mask: np.ndarray) ->
     return render_passes(built, passes=passes, spp=spp, seed=seed, pixel_mask=mask, pixel_centres=True)
 
 
+def _mean_error(diff: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """(3,) the reference image mean's error from its signed refinement ``diff`` (I_2n - I_n) over the
+    compared pixels: the refinement of the mean, floored at a tenth of the mean per-pixel refinement
+    (quadrature errors cancel across an image, but not necessarily to nothing)."""
+    return np.maximum(np.abs(diff[mask].mean(axis=0)), 0.1 * np.abs(diff[mask]).mean(axis=0))
+
+
 def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
                    order: int = DEFAULT_ORDER) -> ExtendedCheck:
     """Render ``ext`` (an :func:`extended_scene`) in ``passes`` passes of ``spp`` and judge it (module
@@ -112,9 +122,7 @@ def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, s
     t = time.perf_counter()
     ref, diff = reference_image(ext, spp=1, mode="physical", order=order, with_error=True, signed_error=True)
     ref_err = np.abs(diff)
-    # The image mean's error: the signed refinement of the image mean, floored at a tenth of the mean
-    # per-pixel refinement (quadrature errors cancel across an image, but not necessarily to nothing).
-    ref_mean_err = np.maximum(np.abs(diff[mask].mean(axis=0)), 0.1 * ref_err[mask].mean(axis=0))
+    ref_mean_err = _mean_error(diff, mask)
     timings["reference_extended"] = time.perf_counter() - t
     t = time.perf_counter()
     p = _render(ext, passes, spp, seed, mask)
@@ -144,9 +152,7 @@ def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, s
         ref32, diff32 = reference_image(ext, spp=1, mode="physical", order=order, with_error=True, signed_error=True,
                                         float32_origins=True)
         if not np.array_equal(ref32, ref):
-            err32 = np.abs(diff32)
-            mean_err32 = np.maximum(np.abs(diff32[mask].mean(axis=0)), 0.1 * err32[mask].mean(axis=0))
-            f32 = bool(judge(p, ref32, err32, mean_err32).passed)
+            f32 = bool(judge(p, ref32, np.abs(diff32), _mean_error(diff32, mask)).passed)
         timings["reference_float32_origins"] = time.perf_counter() - t
     return ExtendedCheck(stat=stat, mean=p.mean, stderr=p.stderr, reference=ref, reference_error=ref_err, mask=mask,
                          passes=p.passes, spp=p.spp, timings=timings, float32_origins_pass=f32)
