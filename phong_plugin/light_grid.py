@@ -104,17 +104,15 @@ def _chunks(counts: np.ndarray, budget: int = 1 << 22):
         start = stop
 
 
-def _box_cells(a: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row of each cell, the cells (M, d)) of the boxes a[i] .. a[i] + size[i] - 1 (d = 2 or 3), all at once."""
+def _box_columns(a: np.ndarray, size: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(row of each column, the columns (M, 2)) of the rectangles a[i] .. a[i] + size[i] - 1 of cells
+    (x, y), all at once."""
     count = np.prod(size, axis=1)
     li = np.repeat(np.arange(len(a)), count)
     first = np.concatenate([[0], np.cumsum(count)[:-1]])
     k = np.arange(int(count.sum())) - first[li]
     sx = size[li, 0]
-    if size.shape[1] == 2:
-        return li, np.stack([k % sx, k // sx], axis=-1) + a[li]
-    sy = size[li, 1]
-    return li, np.stack([k % sx, (k // sx) % sy, k // (sx * sy)], axis=-1) + a[li]
+    return li, np.stack([k % sx, k // sx], axis=-1) + a[li]
 
 
 def _sphere_cells(pos: np.ndarray, R: np.ndarray, a: np.ndarray, size: np.ndarray, lo: np.ndarray,
@@ -126,7 +124,7 @@ def _sphere_cells(pos: np.ndarray, R: np.ndarray, a: np.ndarray, size: np.ndarra
     box the cells within R form one run along z: those within sqrt(R^2 - dx^2 - dy^2) of the
     light's z, found with the floors that bound the box itself.
     """
-    li, q2 = _box_cells(a[:, :2], size[:, :2])
+    li, q2 = _box_columns(a[:, :2], size[:, :2])
     p = pos[li]
     cmin = lo[:2] + q2 * cell[:2] - margin[:2]
     cmax = lo[:2] + (q2 + 1) * cell[:2] + margin[:2]
@@ -174,19 +172,19 @@ def build_grid(bounded: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray | Non
     h = float(np.median(r_all)) / CELLS_PER_RADIUS
     if not h >= float(ext.max()) / 1024.0:
         h = float(ext.max()) / 1024.0     # radii of 0 (or NaN): the finest grid the dims allow
+    grown = {g: rad * (1.0 + REL_MARGIN) + absm for g, (_, rad, _) in bounded.items()}
     while True:
         dims = np.clip(np.ceil(ext / h), 1, 1024).astype(np.int64)
         cell = ext / dims
         margin = absm + CELL_MARGIN * cell
-        boxes = {g: _light_boxes(pos, rad * (1.0 + REL_MARGIN) + absm, lo, cell, dims, margin)
-                 for g, (pos, rad, _) in bounded.items()}
+        boxes = {g: _light_boxes(pos, grown[g], lo, cell, dims, margin) for g, (pos, _, _) in bounded.items()}
         candidates = sum(int(np.prod(size, axis=1).sum()) for _, size in boxes.values())
         if int(np.prod(dims)) <= MAX_CELLS and (candidates <= MAX_CANDIDATES or np.all(dims == 1)):
             break
         h *= 1.25
     lists = {}
-    for g, (pos, rad, cone) in bounded.items():
-        R = rad * (1.0 + REL_MARGIN) + absm
+    for g, (pos, _, cone) in bounded.items():
+        R = grown[g]
         a, size = boxes[g]
         cells_out, lights_out = [], []
         if cone is not None:

@@ -368,7 +368,9 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
 def sphere_emitter(emitter: dict, center, radius: float) -> dict:
     """The emitter dict of a sphere: ``phong_area`` (from Mitsuba's ``area`` where given one) with the
     sphere's centre and radius, so that the density of its cone of directions has no float32
-    cancellation (docs/model.md §4, "other lights"; :mod:`phong_plugin.area`)."""
+    cancellation: Mitsuba's sphere forms its 1 - cos theta_max in float32, about 2^-24 / (1 - cos
+    theta_max) wrong, +0.14% at the sun's angular radius (docs/model.md §4, "other lights";
+    :mod:`phong_plugin.area`)."""
     if emitter["type"] == "area":
         emitter = {"type": "phong_area", "radiance": emitter["radiance"]}
     return dict(emitter, sphere_center=[float(x) for x in center], sphere_radius=float(radius))
@@ -388,10 +390,6 @@ def area_light_shape(light: Light) -> Optional[dict]:
                    "softness": float(light.softness)}
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
-        # phong_area with the sphere's cone: Mitsuba's sphere samples the cone of a small sphere
-        # accurately but gives it the density 1 / (2 pi (1 - cos theta_max)) with 1 - cos theta_max
-        # formed in float32, a bias of about 2^-24 / (1 - cos theta_max) (+0.14% at an angular radius
-        # of 0.29 degrees, the sun's size); phong_area forms it without the cancellation.
         emitter = sphere_emitter(emitter, m[:3, 3], a.radius)
         return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
                 "emitter": emitter, "bsdf": black}

@@ -542,11 +542,10 @@ def _float32_occ(scene: Scene, extra: Optional[Callable], max_tests: int) -> Cal
     """occluded(p, n, d, dist) for shadow rays started as a float32 renderer starts them (Mitsuba's
     ``spawn_ray_to``: o = p + delta(p) n toward the node's side of n, to the node's point, stopping
     (1 - SHADOW_EPSILON) of the way; an escaping direction unbounded)."""
-    from .visibility import SHADOW_EPSILON, float32_offset   # visibility imports this module
+    from .visibility import SHADOW_EPSILON, float32_origin   # visibility imports this module
 
     def occ(p, nrm, d, dist):
-        side = np.sign(np.einsum("ij,ij->i", nrm, d))
-        o = p + (float32_offset(p) * np.where(side == 0, 1.0, side))[:, None] * nrm
+        o = float32_origin(p, nrm, d)
         fin = np.isfinite(dist)
         w = np.where(fin[:, None], p + np.where(fin, dist, 0.0)[:, None] * d - o, d)
         length = np.where(fin, np.sqrt(np.einsum("ij,ij->i", w, w)), 1.0)

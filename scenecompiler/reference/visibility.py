@@ -39,7 +39,7 @@ from . import area
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
 from .shading import _SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
 
-__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin_reference"]
+__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference"]
 
 #: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §7).
 RAY_EPSILON = 1500.0 * 2.0 ** -24
@@ -59,6 +59,14 @@ def float32_offset(P: np.ndarray) -> np.ndarray:
     return (1.0 + np.max(np.abs(P), axis=1)) * RAY_EPSILON
 
 
+def float32_origin(P: np.ndarray, N: np.ndarray, toward: np.ndarray) -> np.ndarray:
+    """(K, 3) the origin p + delta(p) n of a float32 renderer's shadow ray from the points P along
+    their normals N, on the side of ``toward`` (directions or vectors toward the target; n where it
+    is tangent), as Mitsuba's ``offset_p`` (module docstring)."""
+    side = np.sign(np.einsum("ij,ij->i", N, toward))
+    return P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+
+
 def _delta_lights(scene: Scene):
     """The delta lights (point, spot, ideal directional): the ones with one shadow ray per point."""
     return [l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0)]
@@ -70,15 +78,13 @@ def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_test
     if light.kind == "directional":
         L = -np.asarray(light.direction, np.float64)
         L = np.broadcast_to(L / np.linalg.norm(L), P.shape)
-        side = np.sign(np.einsum("ij,ij->i", N, L))
-        o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+        o = float32_origin(P, N, L)
         blocked = occluded(scene.shapes, o, L, t_min=0.0, t_max=np.inf, max_tests=max_tests)
         return blocked | extra(o, L, 0.0, np.inf) if extra is not None else blocked
     target = np.asarray(light.position, np.float64)
     v = target - P
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    side = np.sign(np.einsum("ij,ij->i", N, v))
-    o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+    o = float32_origin(P, N, v)
     w = target - o
     dist = np.sqrt(np.einsum("ij,ij->i", w, w))
     far = (d >= D_ZERO) & (dist > 0)   # the d = 0 rule: nothing lies between (docs/model.md §7)
@@ -108,8 +114,7 @@ def _float32_blocked_pairs(scene: Scene, lights, li: np.ndarray, P: np.ndarray, 
             pos[j] = np.asarray(l.position, np.float64)
     target = pos[li]
     v = np.where(directional[:, None], Ld[li], target - P)
-    side = np.sign(np.einsum("ij,ij->i", N, v))
-    o = P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
+    o = float32_origin(P, N, v)
     d = np.sqrt(np.einsum("ij,ij->i", v, v))
     w = target - o
     dist = np.sqrt(np.einsum("ij,ij->i", w, w))
