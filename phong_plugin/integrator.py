@@ -257,12 +257,22 @@ def _make_class() -> type:
             bb = scene.bbox()
             lo = np.array([float(bb.min[k]) for k in range(3)])
             hi = np.array([float(bb.max[k]) for k in range(3)])
+            scope = lo.tobytes() + hi.tobytes() + bytes([self.culling])
+            h = hashlib.sha1(scope)
+            for g in plan.groups:
+                h.update(repr(g.key).encode())
+                h.update(g.table.tobytes())
+                h.update(g.radius.tobytes())
+            digest = h.hexdigest()
+            st = self._state
+            if st.digest == digest:
+                return st.device
             bounded = {gi: (g.column("pos"), g.radius,
                             (g.column("axis"), g.column("cos_cutoff")[:, 0]) if g.key.cone else None)
                        for gi, g in enumerate(plan.groups) if g.key.bounded}
             # The grid depends on the groups' keys, positions, radii and cones only: a sweep over a
             # light's colour uploads new tables but keeps the grid.
-            hg = hashlib.sha1(lo.tobytes() + hi.tobytes() + bytes([self.culling]))
+            hg = hashlib.sha1(scope)
             for gi, g in enumerate(plan.groups):
                 hg.update(repr(g.key).encode())
                 if gi in bounded:
@@ -270,14 +280,6 @@ def _make_class() -> type:
                     for x in (pos, radius) + (cone if cone is not None else ()):
                         hg.update(np.ascontiguousarray(x, dtype=np.float64).tobytes())
             grid_digest = hg.hexdigest()
-            h = hashlib.sha1(grid_digest.encode())
-            for g in plan.groups:
-                h.update(g.table.tobytes())
-                h.update(g.radius.tobytes())
-            digest = h.hexdigest()
-            st = self._state
-            if st.digest == digest:
-                return st.device
             grid: Optional[Grid] = None
             if st.grid_digest == grid_digest:
                 grid = st.grid
