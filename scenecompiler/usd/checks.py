@@ -159,6 +159,7 @@ class Checker:
                     attr.Set(fallback)
                 else:
                     attr.Block()
+            self.ctx.forget(prim)
         return False
 
 
@@ -180,6 +181,14 @@ def check_stage(ctx: ReadContext, strict: bool = False) -> int:
 def _value(ctx: ReadContext, attr: Usd.Attribute):
     try:
         return attr.Get(ctx.time)
+    except Exception:  # noqa: BLE001 - an unreadable value is the reader's to report
+        return None
+
+
+def _held_value(ctx: ReadContext, prim: Usd.Prim, name: str):
+    """:func:`_value`, held by the context for the light reader, which asks for the same value next."""
+    try:
+        return ctx.value(prim, name)
     except Exception:  # noqa: BLE001 - an unreadable value is the reader's to report
         return None
 
@@ -212,8 +221,7 @@ def _check_light(chk: Checker, prim: Usd.Prim, type_name: str) -> None:
     defn = prim.GetPrimDefinition()
     key = ("light schema", type_name, tuple(prim.GetAppliedSchemas()))
     cache = chk.ctx.cache
-    for attr in prim.GetAuthoredAttributes():
-        name = attr.GetName()
+    for name, attr in chk.ctx.attributes(prim).items():  # the reader asks the same prim again: fetched once
         if name.startswith(_SKIP_PREFIXES) or name in ("xformOpOrder",):
             continue
         defined, fb = _schema_attribute(defn, key, name, cache)
@@ -226,7 +234,7 @@ def _check_light(chk: Checker, prim: Usd.Prim, type_name: str) -> None:
             continue
         base = name[len("inputs:"):] if name.startswith("inputs:") else name
         if base in _RANGED:
-            _check_light_range(chk, prim, name, _value(chk.ctx, attr))
+            _check_light_range(chk, prim, name, _held_value(chk.ctx, prim, name))
 
 
 def _components(v) -> Optional[tuple[float, ...]]:

@@ -101,18 +101,17 @@ def _t(v) -> tuple[float, float, float]:
 
 def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
     """C = color * intensity * 2^exposure (* blackbody), docs/model.md §4."""
-    api = UsdLux.LightAPI(prim)
-    color = rgb(ctx.get(prim, api.GetColorAttr(), legacy="color"))
-    intensity = float(ctx.get(prim, api.GetIntensityAttr(), legacy="intensity"))
-    exposure = float(ctx.get(prim, api.GetExposureAttr(), legacy="exposure"))
+    # by name (UsdLux's LightAPI names): ReadContext.get looks a light's authored attributes up once
+    color = rgb(ctx.get(prim, "inputs:color", legacy="color"))
+    intensity = float(ctx.get(prim, "inputs:intensity", legacy="intensity"))
+    exposure = float(ctx.get(prim, "inputs:exposure", legacy="exposure"))
     # in Python floats (the same float64 products as numpy's, without its per-call cost on 3 values)
     scale = 2.0 ** exposure
     c = np.array([x * intensity * scale for x in color], dtype=np.float64)
-    if ctx.get(prim, api.GetEnableColorTemperatureAttr(), legacy="enableColorTemperature"):
-        attr = api.GetColorTemperatureAttr()
-        t = float(ctx.get(prim, attr, legacy="colorTemperature"))
+    if ctx.get(prim, "inputs:enableColorTemperature", legacy="enableColorTemperature"):
+        t = float(ctx.get(prim, "inputs:colorTemperature", legacy="colorTemperature"))
         if t <= 0.0:
-            raise ctx.error(f"colorTemperature must be > 0 K, got {t:g}", prim, attr.GetName())
+            raise ctx.error(f"colorTemperature must be > 0 K, got {t:g}", prim, "inputs:colorTemperature")
         c = c * np.array(blackbody_rgb(t))
     if not all(map(math.isfinite, c.tolist())):
         raise ctx.error("light colour * intensity * 2^exposure overflows", prim, "inputs:intensity")
@@ -120,12 +119,9 @@ def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
 
 
 def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
-    if not ctx.has_opinion(prim, name):
+    if ctx.authored_attribute(prim, name) is None:
         return None
-    a = prim.GetAttribute(name)
-    if not a or not a.HasAuthoredValue():
-        return None
-    v = ctx.get(prim, a)
+    v = ctx.get(prim, name)
     try:
         return rgb(v)
     except (TypeError, ValueError):
@@ -134,10 +130,9 @@ def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):
 
 def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: bool) -> dict:
     kw: dict = {}
-    a = prim.GetAttribute("phong:attenuation") if ctx.has_opinion(prim, "phong:attenuation") else None
     mode = "none"
-    if a and a.HasAuthoredValue():
-        mode = str(ctx.get(prim, a))
+    if ctx.authored_attribute(prim, "phong:attenuation") is not None:
+        mode = str(ctx.get(prim, "phong:attenuation"))
         if mode not in ATTENUATION_MODES:
             raise ctx.error(f"unknown attenuation {mode!r} (expected one of {', '.join(ATTENUATION_MODES)})",
                             prim, "phong:attenuation")
@@ -145,19 +140,17 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
         ctx.ignore(prim, "phong:attenuation", "directional lights have no attenuation (att = 1)", warn=False)
         mode = "none"
     kw["attenuation"] = mode
-    ra = prim.GetAttribute("phong:attenuationRadius") if ctx.has_opinion(prim, "phong:attenuationRadius") else None
     r = 1.0
-    if ra and ra.HasAuthoredValue():
-        r = float(ctx.get(prim, ra))
+    if ctx.authored_attribute(prim, "phong:attenuationRadius") is not None:
+        r = float(ctx.get(prim, "phong:attenuationRadius"))
         if r <= 0.0 and mode in NEEDS_RADIUS:
             raise ctx.error(f"attenuationRadius must be > 0 for attenuation {mode!r}, got {r:g}",
                             prim, "phong:attenuationRadius")
         if r <= 0.0:
             r = 1.0  # unused by this mode
     kw["radius"] = r * ctx.mpu
-    ga = prim.GetAttribute("phong:glAttenuation") if ctx.has_opinion(prim, "phong:glAttenuation") else None
-    if ga and ga.HasAuthoredValue():
-        k = np.array(ctx.get(prim, ga), dtype=np.float64).reshape(-1)
+    if ctx.authored_attribute(prim, "phong:glAttenuation") is not None:
+        k = np.array(ctx.get(prim, "phong:glAttenuation"), dtype=np.float64).reshape(-1)
         if k.size != 3:
             raise ctx.error("glAttenuation needs 3 values (kc, kl, kq)", prim, "phong:glAttenuation")
         if mode == "gl" and (np.any(k < 0) or not np.any(k > 0)):
@@ -169,13 +162,12 @@ def _phong_attrs(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray, directional: b
         kw["ambient"] = amb
     dif = _opt_color(ctx, prim, "phong:diffuseColor")
     spe = _opt_color(ctx, prim, "phong:specularColor")
-    api = UsdLux.LightAPI(prim)
-    if dif is None and ctx.authored(prim, api.GetDiffuseAttr(), legacy="diffuse"):
-        m = float(ctx.get(prim, api.GetDiffuseAttr(), legacy="diffuse"))
+    if dif is None and ctx.authored(prim, "inputs:diffuse", legacy="diffuse"):
+        m = float(ctx.get(prim, "inputs:diffuse", legacy="diffuse"))
         if m != 1.0:
             dif = _t(C * m)
-    if spe is None and ctx.authored(prim, api.GetSpecularAttr(), legacy="specular"):
-        m = float(ctx.get(prim, api.GetSpecularAttr(), legacy="specular"))
+    if spe is None and ctx.authored(prim, "inputs:specular", legacy="specular"):
+        m = float(ctx.get(prim, "inputs:specular", legacy="specular"))
         if m != 1.0:
             spe = _t(C * m)
     kw["diffuse"], kw["specular"] = dif, spe
@@ -189,14 +181,12 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
     2^exposure) is the radiance L of the source disc and E = L * sizeFactor(theta_max); normalize
     on: E = C.  sizeFactor = 1 at theta_max = 0 (so angle 0 gives E = C either way).
     """
-    attr = UsdLux.DistantLight(prim).GetAngleAttr()
-    angle = ctx.get(prim, attr, legacy="angle")
+    angle = ctx.get(prim, "inputs:angle", legacy="angle")
     angle = 0.53 if angle is None else float(angle)
     if angle < 0.0:
-        raise ctx.error(f"angle must be >= 0 degrees, got {angle:g}", prim, attr.GetName())
+        raise ctx.error(f"angle must be >= 0 degrees, got {angle:g}", prim, "inputs:angle")
     angle = min(angle, 360.0)
-    api = UsdLux.LightAPI(prim)
-    if ctx.get(prim, api.GetNormalizeAttr(), legacy="normalize"):
+    if ctx.get(prim, "inputs:normalize", legacy="normalize"):
         return angle, C
     return angle, C * distant_size_factor(math.radians(angle / 2.0))
 
@@ -204,19 +194,15 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
 def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
     """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
     what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
-    if not (ctx.has_opinion(prim, _IES) or ctx.has_opinion(prim, _TINT)):
-        return None, None  # neither authored (the usual light): no schema lookups
-    sh = UsdLux.ShapingAPI(prim)
-    ies = sh.GetShapingIesFileAttr()
+    ies, ta = ctx.authored_attribute(prim, _IES), ctx.authored_attribute(prim, _TINT)
     path = None
-    if ies and ies.HasAuthoredValue():
+    if ies is not None:
         v = ies.Get(ctx.time)
         path = (getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else ""
         path = path or None
     tint = None
-    ta = sh.GetShapingFocusTintAttr()
-    if ta and ta.HasAuthoredValue():
-        tint = _t(rgb(ctx.get(prim, ta)))
+    if ta is not None:
+        tint = _t(rgb(ctx.get(prim, _TINT)))
     return path, tint
 
 
@@ -227,42 +213,34 @@ _SHAPING_INPUTS = ("inputs:shaping:cone:angle", "inputs:shaping:focus", "inputs:
 
 def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     if not prim.HasAPI(UsdLux.ShapingAPI) and not any(
-            ctx.has_opinion(prim, n) or ctx.has_opinion(prim, n[len("inputs:"):]) for n in _SHAPING_INPUTS):
+            ctx.authored(prim, n, legacy=n[len("inputs:"):]) for n in _SHAPING_INPUTS):
         return None  # not a spot, and no shaping input authored on it
-    sh = UsdLux.ShapingAPI(prim)
-    ang_attr = sh.GetShapingConeAngleAttr()
-    shaped = prim.HasAPI(UsdLux.ShapingAPI) or any(
-        ctx.authored(prim, a, legacy=old) for a, old in (
-            (ang_attr, "shaping:cone:angle"), (sh.GetShapingFocusAttr(), "shaping:focus"),
-            (sh.GetShapingConeSoftnessAttr(), "shaping:cone:softness")))
-    if not shaped:
-        return None
-    def value(attr, legacy: str, fallback: float) -> float:
+
+    def value(name: str, fallback: float) -> float:
         # Shaping inputs authored without ShapingAPI applied have no schema fallback: use UsdLux's.
-        v = ctx.get(prim, attr, legacy=legacy)
+        v = ctx.get(prim, name, legacy=name[len("inputs:"):])
         return fallback if v is None else float(v)
 
-    angle = value(ang_attr, "shaping:cone:angle", 90.0)
+    ang, foc, sof = _SHAPING_INPUTS
+    angle = value(ang, 90.0)
     if angle < 0.0:
-        raise ctx.error(f"cone angle must be >= 0 degrees, got {angle:g}", prim, ang_attr.GetName())
+        raise ctx.error(f"cone angle must be >= 0 degrees, got {angle:g}", prim, ang)
     if angle > 180.0:
         angle = 180.0
-    focus = value(sh.GetShapingFocusAttr(), "shaping:focus", 0.0)
+    focus = value(foc, 0.0)
     if focus < 0.0:
-        raise ctx.error(f"focus (the spot exponent) must be >= 0, got {focus:g}", prim, "inputs:shaping:focus")
-    soft_attr = sh.GetShapingConeSoftnessAttr()
-    soft = value(soft_attr, "shaping:cone:softness", 0.0)
+        raise ctx.error(f"focus (the spot exponent) must be >= 0, got {focus:g}", prim, foc)
+    soft = value(sof, 0.0)
     if soft < 0.0:
-        raise ctx.error(f"cone softness must be in [0, 1], got {soft:g}", prim, soft_attr.GetName())
+        raise ctx.error(f"cone softness must be in [0, 1], got {soft:g}", prim, sof)
     if soft > 1.0:
-        ctx.ignore(prim, soft_attr.GetName(), f"softness {soft:g} clamped to 1", warn=False)
+        ctx.ignore(prim, sof, f"softness {soft:g} clamped to 1", warn=False)
         soft = 1.0
-    ies = sh.GetShapingIesFileAttr()
-    if ies and ies.HasAuthoredValue() and str(ies.Get(ctx.time).path if ies.Get(ctx.time) else ""):
-        ctx.ignore(prim, "inputs:shaping:ies:file", "IES profiles are not modelled")
-    tint = sh.GetShapingFocusTintAttr()
-    if tint and tint.HasAuthoredValue():
-        ctx.ignore(prim, "inputs:shaping:focusTint", "not part of the Phong spot model", warn=False)
+    ies = ctx.authored_attribute(prim, _IES)
+    if ies is not None and str(ies.Get(ctx.time).path if ies.Get(ctx.time) else ""):
+        ctx.ignore(prim, _IES, "IES profiles are not modelled")
+    if ctx.authored_attribute(prim, _TINT) is not None:
+        ctx.ignore(prim, _TINT, "not part of the Phong spot model", warn=False)
     return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
 
 
@@ -308,10 +286,11 @@ def _frame(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out, scale
 
 
-def _size(ctx: ReadContext, prim: Usd.Prim, attr, legacy: str, name: str) -> float:
-    v = float(ctx.get(prim, attr, legacy=legacy))
+def _size(ctx: ReadContext, prim: Usd.Prim, legacy: str) -> float:
+    """The size attribute ``inputs:<legacy>`` (radius, width, height, length), >= 0."""
+    v = float(ctx.get(prim, "inputs:" + legacy, legacy=legacy))
     if v < 0.0:
-        raise ctx.error(f"{name} must be >= 0, got {v:g}", prim, attr.GetName())
+        raise ctx.error(f"{legacy} must be >= 0, got {v:g}", prim, "inputs:" + legacy)
     return v
 
 
@@ -341,32 +320,28 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
     shaping = _shaping(ctx, prim)
     area: Optional[AreaSource] = None
     if type_name == "SphereLight":
-        sl = UsdLux.SphereLight(prim)
-        radius = _size(ctx, prim, sl.GetRadiusAttr(), "radius", "radius")
-        if not ctx.get(prim, sl.GetTreatAsPointAttr()) and radius > 0.0:
+        radius = _size(ctx, prim, "radius")
+        if not ctx.get(prim, "treatAsPoint") and radius > 0.0:
             frame, s = _frame(M)
             r = radius * float(np.cbrt(abs(np.prod(s))))
             area = _area(ctx, prim, "sphere", C, frame, 4.0 * math.pi * r * r, radius=r)
     elif type_name == "RectLight":
-        rl = UsdLux.RectLight(prim)
-        w = _size(ctx, prim, rl.GetWidthAttr(), "width", "width")
-        h = _size(ctx, prim, rl.GetHeightAttr(), "height", "height")
+        w = _size(ctx, prim, "width")
+        h = _size(ctx, prim, "height")
         frame, s = _frame(M)
         w, h = w * s[0], h * s[1]
-        tex = rl.GetTextureFileAttr()
-        if tex and tex.HasAuthoredValue() and tex.Get(ctx.time) and tex.Get(ctx.time).path:
+        tex = ctx.authored_attribute(prim, "inputs:texture:file")
+        if tex is not None and tex.Get(ctx.time) and tex.Get(ctx.time).path:
             ctx.ignore(prim, "inputs:texture:file", "textured rect light: the texture is ignored")
         area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h)
     elif type_name == "DiskLight":
-        dl = UsdLux.DiskLight(prim)
-        r = _size(ctx, prim, dl.GetRadiusAttr(), "radius", "radius")
+        r = _size(ctx, prim, "radius")
         frame, s = _frame(M)
         r = r * float(math.sqrt(abs(s[0] * s[1])))
         area = _area(ctx, prim, "disk", C, frame, math.pi * r * r, radius=r)
     elif type_name == "CylinderLight":
-        cl = UsdLux.CylinderLight(prim)
-        r = _size(ctx, prim, cl.GetRadiusAttr(), "radius", "radius")
-        length = _size(ctx, prim, cl.GetLengthAttr(), "length", "length")
+        r = _size(ctx, prim, "radius")
+        length = _size(ctx, prim, "length")
         frame, s = _frame(M)
         r, length = r * float(math.sqrt(abs(s[1] * s[2]))), length * s[0]
         area = _area(ctx, prim, "cylinder", C, frame, 2.0 * math.pi * r * length, radius=r, length=length)
@@ -385,9 +360,8 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
 
 def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,
           **sizes: float) -> AreaSource:
-    api = UsdLux.LightAPI(prim)
     L = C
-    if ctx.get(prim, api.GetNormalizeAttr(), legacy="normalize"):
+    if ctx.get(prim, "inputs:normalize", legacy="normalize"):
         if area_m2 <= 0.0:
             raise ctx.error("normalize is on but the light has zero area", prim, "inputs:normalize")
         L = C / area_m2

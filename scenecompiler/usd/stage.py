@@ -316,6 +316,11 @@ class ReadContext:
         self._seen: set[Ignored] = set()
         self._names_prim: Any = None
         self._names: frozenset[str] = frozenset()
+        self._records: dict[Any, _Authored] = {}
+        self._rec_prim: Any = None
+        self._rec: Optional[_Authored] = None
+        self._fallbacks: dict[tuple, Any] = {}
+        self._float_types: dict[tuple, Any] = {}
         self._unit = np.diag([self.mpu, self.mpu, self.mpu, 1.0])
 
     # -- errors and notes -------------------------------------------------
@@ -377,9 +382,11 @@ class ReadContext:
         instead of ``inputs:intensity``), used when the new attribute is not authored.
         Returns None when neither is present and the schema gives no fallback.
         """
+        if isinstance(attr, str) and time is None:
+            return self._get_named(prim, attr, legacy)
+        t = self.time if time is None else time
         if isinstance(attr, str):
             attr = prim.GetAttribute(attr)
-        t = self.time if time is None else time
         use = attr
         if legacy is not None and (not attr or not attr.HasAuthoredValue()) and self.has_opinion(prim, legacy):
             old = prim.GetAttribute(legacy)
@@ -387,15 +394,70 @@ class ReadContext:
                 use = old
         if not use:
             return None
+        return self._convert(prim, use, self._read(prim, use, t))
+
+    def _get_named(self, prim: Usd.Prim, name: str, legacy: Optional[str]):
+        """:meth:`get` by name at the context time, from the prim's :class:`_Authored` record: a
+        light's reader asks about a dozen names, and each USD call from Python costs microseconds
+        (``GetAttribute``, ``HasAuthoredValue``, ``Get``: most of a light's read time with thousands
+        of lights).  The same resolution as :meth:`get` with attribute objects: the attribute's
+        authored value; else the legacy name's authored value; else the schema's fallback (held per
+        prim definition, which the prim type and its applied schemas decide) or None."""
+        rec = self._authored(prim)
+        a = rec.attrs.get(name)
+        if a is not None:
+            v = rec.value(self, prim, name, a)
+            # v None: blocked (no value); v not None without an authored value (only metadata or a
+            # connection authored: the fallback) matters only when a legacy value could win
+            if v is not None and (legacy is None or legacy not in rec.attrs or a.HasAuthoredValue()):
+                return self._convert(prim, a, v, self._float32(rec, prim, name, a, v))
+        if legacy is not None:
+            b = rec.attrs.get(legacy)
+            if b is not None and b.HasAuthoredValue():
+                v = rec.value(self, prim, legacy, b)
+                return self._convert(prim, b, v, self._float32(rec, prim, legacy, b, v))
+        if a is not None:  # blocked, or no value and no legacy one: what USD resolves (None or the fallback)
+            v = rec.value(self, prim, name, a)
+            return None if v is None else self._convert(prim, a, v, self._float32(rec, prim, name, a, v))
+        key = (rec.definition(prim), name)
+        hit = self._fallbacks.get(key, _MISSING)
+        if hit is _MISSING:
+            fa = prim.GetAttribute(name)
+            hit = self._convert(prim, fa, self._read(prim, fa, self.time)) if fa else None
+            if hit is None or isinstance(hit, (bool, int, float, str, tuple)):
+                self._fallbacks[key] = hit
+        return hit
+
+    def _float32(self, rec: "_Authored", prim: Usd.Prim, name: str, a: Usd.Attribute, v: Any) -> Optional[bool]:
+        """Whether the scalar ``v`` read from ``a`` is a float32 value (to widen), None for other values.
+        A schema attribute's type is its definition's, whatever a layer authored, so it is held per
+        prim definition; another attribute's is asked of USD."""
+        if type(v) is not float:
+            return None
+        key = (rec.definition(prim), name)
+        hit = self._float_types.get(key)
+        if hit is None:  # first asked: held when the definition decides (True, False), else "ask"
+            hit = self._float_types[key] = (a.GetTypeName().type == _FLOAT_T) if \
+                prim.GetPrimDefinition().GetAttributeDefinition(name) else "ask"
+        return (a.GetTypeName().type == _FLOAT_T) if hit == "ask" else hit
+
+    def _read(self, prim: Usd.Prim, use: Usd.Attribute, t: Usd.TimeCode):
         try:
-            value = use.Get(t)
+            return use.Get(t)
         except Tf.ErrorException as e:  # pragma: no cover - malformed value types
             raise self.error(f"cannot read value: {' '.join(str(e).split())[:200]}", prim, use.GetName()) from None
+
+    def _convert(self, prim: Usd.Prim, use: Usd.Attribute, value: Any, float32: Optional[bool] = None):
+        """A value USD returned for ``use``: NaN/Inf checked, float32 scalars and vectors widened to the
+        decimal the author typed (:func:`widen`).  ``float32``: whether a scalar is a float32 value, when
+        the caller knows (else ``use``'s type decides)."""
         if type(value) is float:  # the common scalar: check_finite and widen, inlined
             if not math.isfinite(value):
                 raise self.error(f"value must be finite (no NaN or Inf), got {value}", prim, use.GetName())
-            return _shortest32(value) if use.GetTypeName().type == _FLOAT_T else value
-        if type(value) is bool:
+            if float32 is None:
+                float32 = use.GetTypeName().type == _FLOAT_T
+            return _shortest32(value) if float32 else value
+        if type(value) is bool or value is None:
             return value
         if isinstance(value, _VEC_F):
             # float32/half vectors (colours): read through numpy, not element by element (indexing a
@@ -424,9 +486,45 @@ class ReadContext:
             self._names = frozenset(prim.GetAuthoredPropertyNames())
         return name in self._names
 
+    def _authored(self, prim: Usd.Prim) -> "_Authored":
+        if prim is self._rec_prim:  # the reader's consecutive questions about one prim
+            return self._rec
+        key = prim.GetPath()
+        rec = self._records.get(key)
+        if rec is None:
+            rec = self._records[key] = _Authored({a.GetName(): a for a in prim.GetAuthoredAttributes()})
+        self._rec_prim, self._rec = prim, rec  # held, so the identity test cannot match a reused id
+        return rec
+
+    def attributes(self, prim: Usd.Prim) -> dict[str, Usd.Attribute]:
+        """The prim's authored attributes by name (``GetAuthoredAttributes``: a value, a block, a
+        connection or metadata authored in some layer), fetched once per prim and context: the checks
+        (:mod:`.checks`) and the light reader both ask for a light's attributes.  :meth:`forget` drops
+        a prim's record after an edit."""
+        return self._authored(prim).attrs
+
+    def value(self, prim: Usd.Prim, name: str):
+        """The raw value USD returns for the authored attribute ``name`` at the context time (held for
+        the reader after the checks asked), or None when ``name`` is not authored on ``prim``."""
+        rec = self._authored(prim)
+        a = rec.attrs.get(name)
+        return None if a is None else rec.value(self, prim, name, a)
+
+    def forget(self, prim: Usd.Prim) -> None:
+        """Drop what is held for ``prim`` (after the session layer was edited there)."""
+        self._records.pop(prim.GetPath(), None)
+        self._rec_prim = self._rec = None
+
+    def authored_attribute(self, prim: Usd.Prim, name: str) -> Optional[Usd.Attribute]:
+        """The attribute ``name`` when it has an authored value (a default or time samples, not a block),
+        else None."""
+        a = self._authored(prim).attrs.get(name)
+        return a if a is not None and a.HasAuthoredValue() else None
+
     def authored(self, prim: Usd.Prim, attr: Any, *, legacy: Optional[str] = None) -> bool:
         if isinstance(attr, str):
-            attr = prim.GetAttribute(attr)
+            return self.authored_attribute(prim, attr) is not None or (
+                legacy is not None and self.authored_attribute(prim, legacy) is not None)
         if attr and attr.HasAuthoredValue():
             return True
         if legacy is not None and self.has_opinion(prim, legacy):
@@ -450,6 +548,28 @@ class ReadContext:
 
 
 _FLOAT_T = Sdf.ValueTypeNames.Float.type
+_MISSING = object()
+
+
+class _Authored:
+    """One prim's authored attributes by name, the raw values read so far (at the context time) and its
+    prim definition's key (type name, applied schemas), for :meth:`ReadContext.get` by name."""
+
+    __slots__ = ("attrs", "raw", "key")
+
+    def __init__(self, attrs: dict) -> None:
+        self.attrs, self.raw, self.key = attrs, {}, None
+
+    def value(self, ctx: "ReadContext", prim: Usd.Prim, name: str, a: Usd.Attribute):
+        v = self.raw.get(name, _MISSING)
+        if v is _MISSING:
+            v = self.raw[name] = ctx._read(prim, a, ctx.time)
+        return v
+
+    def definition(self, prim: Usd.Prim) -> tuple:
+        if self.key is None:
+            self.key = (str(prim.GetTypeName()), tuple(prim.GetAppliedSchemas()))
+        return self.key
 _TEXT_TYPES = ("string", "token", "asset", "")
 _VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
 
