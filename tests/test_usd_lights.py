@@ -332,3 +332,69 @@ def SphereLight "Plain" { bool treatAsPoint = true }
     p = L["/Plain"]
     assert (p.kind, p.attenuation, p.radius, p.focus_tint, p.ies_file, p.diffuse) == ("point", "none", 1.0, None,
                                                                                       None, None)
+
+
+_RESOLUTION_CASES = {
+    # a new name with only metadata authored (its value is the fallback) beside an authored legacy value
+    "meta": ('color3f inputs:color (doc = "x")\n color3f color = (1, 0, 0)\n float intensity = 2',
+             {"inputs:color": (1.0, 0.0, 0.0), "inputs:intensity": 2.0}),
+    # a blocked new name beside an authored legacy value, and a blocked name alone
+    "blocked": ("float inputs:intensity = None\n float intensity = 3\n float inputs:exposure = None",
+                {"inputs:intensity": 3.0, "inputs:exposure": 0.0}),
+    # a connection on the new name (no value) beside a legacy value
+    "connected": ("float inputs:intensity.connect = </L.foo>\n float intensity = 4\n float foo = 1",
+                  {"inputs:intensity": 4.0}),
+    # the new name wins over the legacy one; float32 values widened to the decimal typed, also a double
+    # authored on a float schema attribute (the schema's type decides, as USD composes it)
+    "both": ("float inputs:intensity = 0.2\n float intensity = 9\n double inputs:exposure = 0.2000000029802322",
+             {"inputs:intensity": 0.2, "inputs:exposure": 0.2}),
+    # nothing authored: the schema fallbacks (the same for a second light of the same definition)
+    "none": ("", {"inputs:intensity": 1.0, "inputs:color": (1.0, 1.0, 1.0), "inputs:radius": 0.5}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_RESOLUTION_CASES))
+def test_get_by_name_resolves_as_usd_does(tmp_path, case):
+    """ReadContext.get by name (the light reader's path: a prim's authored attributes fetched once, schema
+    fallbacks held per prim definition) against the expected values and against get with USD's own
+    attribute objects on a fresh context (no record held), for every name and its legacy name."""
+    from pxr import Usd
+    from scenecompiler.usd.stage import ReadContext
+
+    body, expected = _RESOLUTION_CASES[case]
+    p = write(tmp_path, f'def SphereLight "L" {{ {body} }}\ndef SphereLight "M" {{ float inputs:intensity = 5 }}')
+    stage = Usd.Stage.Open(str(p))
+    names = ("inputs:color", "inputs:intensity", "inputs:exposure", "inputs:radius", "inputs:diffuse",
+             "inputs:enableColorTemperature", "treatAsPoint", "inputs:shaping:cone:angle")
+
+    def ctx():
+        return ReadContext(stage=stage, file=str(p), time=Usd.TimeCode.EarliestTime(), mpu=1.0, up="Y")
+    fast = ctx()
+    for prim_path in ("/L", "/M", "/L"):  # a second light between: the records and fallbacks held per prim
+        prim = stage.GetPrimAtPath(prim_path)
+        for name in names:
+            legacy = name.split(":", 1)[1] if name.startswith("inputs:") else None
+            slow = ctx().get(prim, prim.GetAttribute(name), legacy=legacy)
+            assert fast.get(prim, name, legacy=legacy) == slow, (prim_path, name)
+            assert fast.authored(prim, name, legacy=legacy) == ctx().authored(prim, prim.GetAttribute(name),
+                                                                               legacy=legacy), (prim_path, name)
+    prim = stage.GetPrimAtPath("/L")
+    for name, want in expected.items():
+        legacy = name.split(":", 1)[1]
+        assert fast.get(prim, name, legacy=legacy) == pytest.approx(want, rel=0, abs=0), name
+    assert fast.get(stage.GetPrimAtPath("/M"), "inputs:intensity", legacy="intensity") == 5.0
+
+
+def test_get_by_name_keeps_a_double_on_a_non_schema_attribute(tmp_path):
+    """phong:attenuationRadius is not a UsdLux attribute: its authored type decides per prim, a double kept
+    exactly and a float widened (the float32-ness held per prim definition is only a schema attribute's)."""
+    from pxr import Usd
+    from scenecompiler.usd.stage import ReadContext
+
+    p = write(tmp_path, 'def SphereLight "A" { double phong:attenuationRadius = 0.2000000029802322 }\n'
+                        'def SphereLight "B" { float phong:attenuationRadius = 0.2 }')
+    stage = Usd.Stage.Open(str(p))
+    ctx = ReadContext(stage=stage, file=str(p), time=Usd.TimeCode.EarliestTime(), mpu=1.0, up="Y")
+    assert ctx.get(stage.GetPrimAtPath("/A"), "phong:attenuationRadius") == 0.2000000029802322
+    assert ctx.get(stage.GetPrimAtPath("/B"), "phong:attenuationRadius") == 0.2
+    assert ctx.get(stage.GetPrimAtPath("/A"), "phong:attenuationRadius") == 0.2000000029802322
