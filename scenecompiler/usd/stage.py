@@ -26,6 +26,12 @@ What this module decides (docs/model.md §4; docs/architecture.md "usd/: reading
 - **Up axis.**  Recorded (``Y`` or ``Z``); coordinates are *not* rotated: the
   model keeps the stage's own frame (docs/model.md, model.py docstring).
 
+- **Attributes by name.**  :meth:`ReadContext.get` with a name resolves as USD does (the
+  authored value, else a legacy name's, else the schema fallback) from one fetch of the prim's
+  authored attributes, shared by the checks and the light reader, with fallbacks held per prim
+  definition: the same values as asking USD attribute by attribute, with a fraction of the Python
+  calls for thousands of lights (tests/test_usd_lights.py compares the two).
+
 Matrices handed to the other modules are numpy float64 4x4 in the
 column-vector convention (``p_world = M @ [x, y, z, 1]``), i.e. the transpose
 of USD's row-vector ``Gf.Matrix4d``.
@@ -436,10 +442,10 @@ class ReadContext:
             return None
         key = (rec.definition(prim), name)
         hit = self._float_types.get(key)
-        if hit is None:  # first asked: held when the definition decides (True, False), else "ask"
+        if hit is None:  # first asked: held when the definition decides (True, False), else _ASK
             hit = self._float_types[key] = (a.GetTypeName().type == _FLOAT_T) if \
-                prim.GetPrimDefinition().GetAttributeDefinition(name) else "ask"
-        return (a.GetTypeName().type == _FLOAT_T) if hit == "ask" else hit
+                prim.GetPrimDefinition().GetAttributeDefinition(name) else _ASK
+        return (a.GetTypeName().type == _FLOAT_T) if hit is _ASK else hit
 
     def _read(self, prim: Usd.Prim, use: Usd.Attribute, t: Usd.TimeCode):
         try:
@@ -548,7 +554,10 @@ class ReadContext:
 
 
 _FLOAT_T = Sdf.ValueTypeNames.Float.type
-_MISSING = object()
+_TEXT_TYPES = ("string", "token", "asset", "")
+_VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
+#: sentinels: a value not read yet (or no fallback held); a type USD is asked for per attribute
+_MISSING, _ASK = object(), object()
 
 
 class _Authored:
@@ -570,8 +579,6 @@ class _Authored:
         if self.key is None:
             self.key = (str(prim.GetTypeName()), tuple(prim.GetAppliedSchemas()))
         return self.key
-_TEXT_TYPES = ("string", "token", "asset", "")
-_VEC_F = (Gf.Vec2f, Gf.Vec3f, Gf.Vec4f, Gf.Vec2h, Gf.Vec3h, Gf.Vec4h)
 
 
 _SHORTEST: dict[float, float] = {}
