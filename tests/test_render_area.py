@@ -334,6 +334,68 @@ def test_small_sphere_light_validates(variant, tmp_path):
     assert st["float32_origins_pass"] is None          # no failure to diagnose
 
 
+def _small_floor(tmp_path):
+    """SMALL_SPHERE at 16 x 12: the 2 cm floor's edges lie 0.06 px inside its border pixels."""
+    path = tmp_path / "sun_floor_16x12.usda"
+    path.write_text(SMALL_SPHERE.replace("int2 resolution = (64, 48)", "int2 resolution = (16, 12)"))
+    return path
+
+
+def test_scalar_variant_validates_at_pixel_centres(variant, tmp_path):
+    """The statistical check's pixel-centre passes in scalar_rgb (one ray at a time): the 16 x 12 floor
+    whose edges cut its border pixels PASSes there (with the pixel-area render of mi.render, which the
+    scalar path used before, it FAILed: image-mean bias -2.7%, 36% of the pixels beyond noise)."""
+    import mitsuba as mi
+    from scenecompiler.mitsuba.variants import set_variant
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    if "scalar_rgb" not in mi.variants():
+        pytest.skip("scalar_rgb not available")
+    try:
+        res = validate_scene(str(_small_floor(tmp_path)), ValidateOptions(mode="physical", variant="scalar_rgb"))
+    finally:
+        set_variant(variant)
+    st = res.record.metrics["statistical"]
+    assert res.passed, res.record.criterion
+    assert max(abs(b) for b in st["bias_rel"]) < 5e-3, st["bias_rel"]
+
+
+def test_scalar_centre_passes_agree_with_the_jit_ones(variant, tmp_path):
+    """The scalar and the JIT centre passes estimate the same pixel-centre radiance: per pixel their
+    means differ by noise only (|z| < 5.5 everywhere, image mean |z| < 4), while the image mean of the
+    scalar pixel-area render (mi.render) differs from the centres' by more than 10 standard errors."""
+    import mitsuba as mi
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.passes import render_passes
+    from scenecompiler.mitsuba.variants import set_variant
+    from scenecompiler.usd import read_stage
+    if "scalar_rgb" not in mi.variants() or not variant.startswith(("llvm", "cuda")):
+        pytest.skip("needs scalar_rgb and a JIT variant")
+    sc = read_stage(str(_small_floor(tmp_path)))
+    opts = BuildOptions(mode="physical", integrator="direct")
+    got = {}
+    try:
+        for v in ("scalar_rgb", variant):
+            set_variant(v)
+            built = build_scene(sc, opts)
+            got[v] = render_passes(built, passes=16, spp=16, seed=11, pixel_centres=True)
+            if v == "scalar_rgb":
+                got["area"] = render_passes(build_scene(sc, opts), passes=16, spp=16, seed=11)
+    finally:
+        set_variant(variant)
+    s, j, a = got["scalar_rgb"], got[variant], got["area"]
+
+    def z(x, y):
+        return (x.mean - y.mean) / np.sqrt(np.maximum(x.stderr ** 2 + y.stderr ** 2, 1e-300))
+    zz = z(s, j)[..., 0]
+    assert np.abs(zz).max() < 5.5, np.abs(zz).max()  # 192 pixels, t with ~30 degrees of freedom
+    def image_z(x, y):
+        se = math.sqrt(np.mean(x.pass_image_means, axis=1).var(ddof=1) / x.passes
+                       + np.mean(y.pass_image_means, axis=1).var(ddof=1) / y.passes)
+        return (x.mean.mean() - y.mean.mean()) / se
+    assert abs(image_z(s, j)) < 4, image_z(s, j)
+    assert abs(image_z(a, j)) > 10, image_z(a, j)
+
+
 SMALL_SPHERE = '''#usda 1.0
 (
     defaultPrim = "World"

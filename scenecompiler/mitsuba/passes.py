@@ -87,7 +87,8 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
     pixel_mask: (H, W) bool, the pixels the per-pass image means are taken over (default: all).
     pixel_centres: every camera ray through its pixel's centre (:func:`centre_pass`: the radiance
     at the pixel centre, what a pixel-centre reference computes) instead of ``mi.render``'s box
-    filter over the pixel's area; JIT variants only (a scalar variant renders the area, as before).
+    filter over the pixel's area (in a scalar variant one ray at a time from Python, about as slow
+    as ``mi.render`` there, whose Python plugins run per ray anyway).
     """
     import drjit as dr
     import mitsuba as mi
@@ -97,7 +98,7 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
         raise ValueError("spp must be >= 1")
     mscene = load_built(monte_carlo_build(scene, spp, seed)) if isinstance(scene, BuiltScene) else scene
     seeds = pass_seeds(seed, passes)
-    centres = pixel_centres and dr.is_jit_v(mi.Float)
+    centres = bool(pixel_centres)
     mean = m2 = None
     image_means = np.empty((passes, 3))
     warm = 0.0
@@ -148,6 +149,8 @@ def centre_pass(mscene: Any, spp: int, seed: int) -> np.ndarray:
     """
     import drjit as dr
     import mitsuba as mi
+    if not dr.is_jit_v(mi.Float):
+        return _centre_pass_scalar(mscene, spp, seed)
     sensor = mscene.sensors()[0]
     w, h = (int(v) for v in sensor.film().crop_size())
     n = w * h * int(spp)
@@ -172,4 +175,36 @@ def centre_pass(mscene: Any, spp: int, seed: int) -> np.ndarray:
         # a channel that folded to a constant is one value: broadcast it to every sample
         x = np.broadcast_to(np.asarray(value[c], np.float64).reshape(-1), (n,))
         out[..., c] = x.reshape(h, w, int(spp)).mean(axis=-1)
+    return out
+
+
+def _centre_pass_scalar(mscene: Any, spp: int, seed: int) -> np.ndarray:
+    """:func:`centre_pass` in a scalar variant: the same steps for one ray at a time, pixel by pixel.
+
+    The sampler is seeded per pixel with ``seed * W * H + pixel`` (mod 2^32; Mitsuba's independent
+    sampler hashes the seed, so neighbouring seeds give independent streams) and advanced after
+    each of the pixel's ``spp`` samples, as Mitsuba's scalar render loop does.
+    """
+    import mitsuba as mi
+    sensor = mscene.sensors()[0]
+    integrator = mscene.integrator()
+    w, h = (int(v) for v in sensor.film().crop_size())
+    sampler = sensor.sampler().clone()
+    t_open, t_len = float(sensor.shutter_open()), float(sensor.shutter_open_time())
+    aperture_needed = bool(sensor.needs_aperture_sample())
+    out = np.empty((h, w, 3))
+    for y in range(h):
+        for x in range(w):
+            sampler.seed((int(seed) * w * h + y * w + x) & 0xFFFFFFFF, 1)
+            pos = mi.Point2f((x + 0.5) / w, (y + 0.5) / h)
+            acc = np.zeros(3)
+            for _ in range(int(spp)):
+                t = t_open + (sampler.next_1d() * t_len if t_len > 0 else 0.0)
+                wav = sampler.next_1d() if mi.is_spectral else 0.0
+                aperture = sampler.next_2d() if aperture_needed else mi.Point2f(0.5)
+                ray, ray_weight = sensor.sample_ray(t, wav, pos, aperture)
+                L, _, _ = integrator.sample(mscene, sampler, ray, None, True)
+                acc += np.asarray(mi.Color3f(L * ray_weight), np.float64).reshape(3)
+                sampler.advance()
+            out[y, x] = acc / int(spp)
     return out
