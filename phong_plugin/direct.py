@@ -182,7 +182,10 @@ def _make_class() -> type:
             result = dr.zeros(mi.Color3f)
             le = None
             if self.emission and any(mi.has_flag(e.flags(), mi.EmitterFlags.Surface) for e in scene.emitters()):
-                le = mi.Color3f(si.emitter(scene).eval(si, valid))
+                em = si.emitter(scene)
+                # scalar variants: a hit on a shape without an emitter gives None (JIT: a null pointer,
+                # whose eval is zero)
+                le = mi.Color3f(em.eval(si, valid)) if jit or em is not None else mi.Color3f(0.0)
                 result = result + le
             # the total, and with terms the diffuse and specular sums (docs/model.md §9)
             acc = (result,)

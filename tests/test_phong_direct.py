@@ -80,6 +80,19 @@ def test_scalar_variant_agrees():
     assert np.abs(s - j).max() <= 1e-5 * max(1.0, j.max())
 
 
+def test_scalar_variant_agrees_with_an_emitter_in_the_scene():
+    """With an area emitter, a camera ray that hits a shape without one: si.emitter() is None in scalar
+    variants (it crashed phong_direct there); the image equals the JIT one."""
+    if "scalar_rgb" not in mi.variants():
+        pytest.skip("scalar_rgb not available")
+    use("scalar_rgb")
+    s = _img(_scene({"type": "phong_direct"}, {"l0": LIGHTS["l0"]}, emitter="area", res=(8, 6)))
+    use("llvm_ad_rgb")
+    j = _img(_scene({"type": "phong_direct"}, {"l0": LIGHTS["l0"]}, emitter="area", res=(8, 6)))
+    assert j.max() > 0.5
+    assert np.abs(s - j).max() <= 1e-5 * max(1.0, j.max())
+
+
 def test_kernel_does_not_grow_with_the_light_count():
     use("llvm_ad_rgb")
     rng = np.random.default_rng(0)
