@@ -147,3 +147,40 @@ def test_xml_plugins_carry_the_ids_of_the_dict_scene(variant, tmp_path):
     assert lights and lights <= set(mi.traverse(xs).keys())
     assert sorted(e.id() for e in xs.emitters()) == sorted(e.id() for e in ds.emitters()) == ["light0", "light1", "light2"]
     assert sorted(sh.id() for sh in xs.shapes()) == sorted(sh.id() for sh in ds.shapes())
+
+
+def test_lights_built_from_properties_equal_load_dict(variant):
+    """load_built creates each phong_* light from a mi.Properties (build._emitter_properties) instead of
+    mi.load_dict's parsing: every attribute, the id, the sampling weight and the traversed parameters of
+    the light are those load_dict gives, for point, spot, directional and distant lights, classic and
+    physical, with every optional colour and attenuation parameter."""
+    import mitsuba as mi
+    from scenecompiler.mitsuba.build import _emitter_properties, build_scene
+    lights = (Light("/P", "point", position=(0.1, 2.0, -0.3), color=(0.2, 0.4, 0.6), ambient=(0.1, 0.2, 0.3),
+                    diffuse=(0.3, 0.2, 0.1), specular=(0.7, 0.7, 0.7), attenuation="gl",
+                    gl_attenuation=(1.0, 0.1, 0.01)),
+              Light("/Q", "point", position=(1.0, 1.0, 1.0), attenuation="smooth", radius=2.5),
+              Light("/S", "spot", position=(0, 4, 0), direction=(0.6, -0.8, 0.0), cutoff_angle=33.3,
+                    spot_exponent=2.5, softness=0.2, color=(0.5, 0.5, 0.2), attenuation="linear", radius=7.0),
+              Light("/D", "directional", direction=(0, -1, -1), color=(0.2, 0.2, 0.3)),
+              Light("/A", "directional", direction=(0.3, -1, 0.2), color=(0.9, 0.8, 0.7), angle=2.0))
+    keys = ("kind", "position", "direction", "frame", "intensity", "ambient", "diffuse", "specular", "attenuation",
+            "radius", "gl_attenuation", "cutoff_angle", "exponent", "softness", "cos_cutoff",
+            "diffuse_follows_intensity", "specular_follows_intensity")
+    seen = set()
+    for mode, integ in (("classic", "phong_local"), ("physical", "direct")):
+        built = build_scene(scene(lights=lights), BuildOptions(mode=mode, integrator=integ))
+        for k in built.light_ids:
+            d = built.plugins[k]
+            props = _emitter_properties(d, k)
+            assert props is not None, d
+            ours, theirs = mi.PluginManager.instance().create_object(props), mi.load_dict(dict(d, id=k))
+            seen.add(d["type"])
+            for obj in (ours, theirs):
+                assert obj.id() == k
+            assert [getattr(ours, x, None) for x in keys] == [getattr(theirs, x, None) for x in keys], d
+            assert ours.sampling_weight() == theirs.sampling_weight()
+            assert str(mi.traverse(ours)) == str(mi.traverse(theirs))
+    assert seen == {"phong_point", "phong_spot", "phong_directional", "phong_distant"}
+    # anything but numbers, strings, 3-lists, vectors and rgb colours is left to load_dict
+    assert _emitter_properties({"type": "phong_point", "intensity": {"type": "bitmap", "filename": "x.exr"}}, "x") is None

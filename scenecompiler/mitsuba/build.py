@@ -577,6 +577,7 @@ _PYTHON_EMITTERS = ("phong_point", "phong_spot", "phong_directional", "phong_dis
 def _preload_emitters(built: BuiltScene, d: dict) -> None:
     """Instantiate the scene's phong_* emitters one by one, in ``d``: the scene's load_dict would build
     them on its worker threads, which contend for the GIL (about 40% slower with thousands of lights).
+    Each is created from the ``mi.Properties`` load_dict would parse (:func:`_emitter_properties`).
 
     Only when every emitter of the scene is such a light: Mitsuba lists the emitters of objects given to
     load_dict before those it builds from dicts, so mixing the two would reorder them (and change the
@@ -589,12 +590,38 @@ def _preload_emitters(built: BuiltScene, d: dict) -> None:
             isinstance(v, dict) and (k == "ambient_env" or "emitter" in v) for k, v in d.items()):
         return
     loaded = {}
+    create = mi.PluginManager.instance().create_object
     try:
         for k in ours:
-            loaded[k] = mi.load_dict(dict(d[k], id=k))
+            props = _emitter_properties(d[k], k)
+            loaded[k] = create(props) if props is not None else mi.load_dict(dict(d[k], id=k))
     except Exception:  # noqa: BLE001 - reported by the scene load
         return
     d.update(loaded)
+
+
+def _emitter_properties(spec: dict, ident: str):
+    """The ``mi.Properties`` that ``mi.load_dict`` would build from a light's dict (numbers, strings,
+    3-lists, Mitsuba vectors, and ``{"type": "rgb"}`` colours as double-precision colours), or None
+    for anything else (then load_dict builds it).  Without load_dict's parsing a light is created in
+    about half the time (140 -> 80 us; thousands of lights)."""
+    import mitsuba as mi
+    props = mi.Properties(spec["type"])
+    props.set_id(ident)
+    for k, v in spec.items():
+        if k == "type":
+            continue
+        if isinstance(v, dict):
+            if v.get("type") != "rgb" or set(v) != {"type", "value"}:
+                return None
+            props[k] = mi.ScalarColor3d(*(float(x) for x in v["value"]))
+        elif isinstance(v, (bool, int, float, str)) or (isinstance(v, list) and len(v) == 3):
+            props[k] = v
+        elif isinstance(v, (mi.ScalarVector3f, mi.ScalarPoint3f)):
+            props[k] = v
+        else:
+            return None
+    return props
 
 
 def load_built(built: BuiltScene):
