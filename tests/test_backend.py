@@ -184,3 +184,15 @@ def test_lights_built_from_properties_equal_load_dict(variant):
     assert seen == {"phong_point", "phong_spot", "phong_directional", "phong_distant"}
     # anything but numbers, strings, 3-lists, vectors and rgb colours is left to load_dict
     assert _emitter_properties({"type": "phong_point", "intensity": {"type": "bitmap", "filename": "x.exr"}}, "x") is None
+
+
+def test_a_light_key_no_plugin_reads_is_still_reported(variant):
+    """A key the light plugin does not read (a caller's edit of a BuiltScene) is an error of the scene
+    load naming it, as with mi.load_dict, not silently dropped by the light creation from Properties."""
+    import pytest
+    from scenecompiler.mitsuba.build import build_scene, load_built
+    built = build_scene(scene(), BuildOptions(mode="classic", integrator="phong_local"))
+    k = built.light_ids[0]
+    built.plugins[k] = dict(built.plugins[k], intensty=2.0)
+    with pytest.raises(Exception, match="intensty"):
+        load_built(built)

@@ -594,7 +594,12 @@ def _preload_emitters(built: BuiltScene, d: dict) -> None:
     try:
         for k in ours:
             props = _emitter_properties(d[k], k)
-            loaded[k] = create(props) if props is not None else mi.load_dict(dict(d[k], id=k))
+            if props is None:
+                loaded[k] = mi.load_dict(dict(d[k], id=k))
+                continue
+            loaded[k] = create(props)
+            if props.unqueried():
+                return  # a key the plugin does not read: the scene load reports it, as load_dict does
     except Exception:  # noqa: BLE001 - reported by the scene load
         return
     d.update(loaded)
