@@ -620,9 +620,8 @@ def _emitter_properties(spec: dict, ident: str):
             if v.get("type") != "rgb" or set(v) != {"type", "value"}:
                 return None
             props[k] = mi.ScalarColor3d(*(float(x) for x in v["value"]))
-        elif isinstance(v, (bool, int, float, str)) or (isinstance(v, list) and len(v) == 3):
-            props[k] = v
-        elif isinstance(v, (mi.ScalarVector3f, mi.ScalarPoint3f)):
+        elif isinstance(v, (bool, int, float, str, mi.ScalarVector3f, mi.ScalarPoint3f)) or (
+                isinstance(v, list) and len(v) == 3):
             props[k] = v
         else:
             return None

@@ -197,7 +197,7 @@ def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Opti
     ies, ta = ctx.authored_attribute(prim, _IES), ctx.authored_attribute(prim, _TINT)
     path = None
     if ies is not None:
-        v = ies.Get(ctx.time)
+        v = ctx.value(prim, _IES)   # held: _shaping asks for it too
         path = (getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else ""
         path = path or None
     tint = None
@@ -236,8 +236,8 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     if soft > 1.0:
         ctx.ignore(prim, sof, f"softness {soft:g} clamped to 1", warn=False)
         soft = 1.0
-    ies = ctx.authored_attribute(prim, _IES)
-    if ies is not None and str(ies.Get(ctx.time).path if ies.Get(ctx.time) else ""):
+    ies = ctx.value(prim, _IES) if ctx.authored_attribute(prim, _IES) is not None else None
+    if ies and str(ies.path):
         ctx.ignore(prim, _IES, "IES profiles are not modelled")
     if ctx.authored_attribute(prim, _TINT) is not None:
         ctx.ignore(prim, _TINT, "not part of the Phong spot model", warn=False)

@@ -411,20 +411,15 @@ class ReadContext:
         prim definition, which the prim type and its applied schemas decide) or None."""
         rec = self._authored(prim)
         a = rec.attrs.get(name)
-        if a is not None:
+        # the legacy name only where it is authored and the new one has no authored value (absent,
+        # blocked, or only metadata or a connection authored); HasAuthoredValue asked only then
+        if legacy is not None and legacy in rec.attrs and (a is None or not a.HasAuthoredValue()):
+            b = rec.attrs[legacy]
+            if b.HasAuthoredValue():
+                a, name = b, legacy
+        if a is not None:  # its value, or what USD resolves for it (the fallback, or None where blocked)
             v = rec.value(self, prim, name, a)
-            # v None: blocked (no value); v not None without an authored value (only metadata or a
-            # connection authored: the fallback) matters only when a legacy value could win
-            if v is not None and (legacy is None or legacy not in rec.attrs or a.HasAuthoredValue()):
-                return self._convert(prim, a, v, self._float32(rec, prim, name, a, v))
-        if legacy is not None:
-            b = rec.attrs.get(legacy)
-            if b is not None and b.HasAuthoredValue():
-                v = rec.value(self, prim, legacy, b)
-                return self._convert(prim, b, v, self._float32(rec, prim, legacy, b, v))
-        if a is not None:  # blocked, or no value and no legacy one: what USD resolves (None or the fallback)
-            v = rec.value(self, prim, name, a)
-            return None if v is None else self._convert(prim, a, v, self._float32(rec, prim, name, a, v))
+            return self._convert(prim, a, v, self._float32(rec, prim, name, a, v))
         key = (rec.definition(prim), name)
         hit = self._fallbacks.get(key, _MISSING)
         if hit is _MISSING:
