@@ -360,24 +360,18 @@ def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.nda
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":
     """Render ``scene`` with the LiveScene ``live`` (updated in place, or rebuilt); ``compile`` is the
-    update or build time, ``render`` the render.  After a build an untimed render comes first, as
-    ``render_scene(warmup=True)`` does; after an in-place update of values ``phong_local`` reads as
-    Python numbers (light parameters, the eye), the timed render includes tracing the new kernel."""
-    import drjit as dr
+    update or build time, ``render`` the render.  After a build the time is a warm render's, as
+    ``render_scene(warmup=True)`` gives (:func:`.mitsuba.render.warm_render`); after an in-place update
+    of values ``phong_local`` reads as Python numbers (light parameters, the eye), the timed render
+    includes tracing the new kernel."""
     import mitsuba as mi
-    from .mitsuba.render import RenderResult
+    from .mitsuba.render import RenderResult, timed, warm_render
     t0 = time.perf_counter()
     action = live.set(scene, opts)
     t1 = time.perf_counter()
-    if action == "built":
-        live.render()
-        dr.sync_thread()
-    t2 = time.perf_counter()
-    arr = np.array(live.render(), dtype=np.float32)
-    dr.sync_thread()
-    t3 = time.perf_counter()
+    arr, render_s = (warm_render if action == "built" else timed)(live.render)
     return RenderResult(image=np.ascontiguousarray(arr[..., :3]), variant=mi.variant(), integrator=opts.integrator,
-                        spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2)
+                        spp=opts.spp, compile_seconds=t1 - t0, render_seconds=render_s)
 
 
 def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:

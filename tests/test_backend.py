@@ -196,3 +196,48 @@ def test_a_light_key_no_plugin_reads_is_still_reported(variant):
     built.plugins[k] = dict(built.plugins[k], intensty=2.0)
     with pytest.raises(Exception, match="intensty"):
         load_built(built)
+
+
+def test_warm_render_renders_again_only_after_a_compilation(variant):
+    """warm_render times a render whose kernels all came from Dr.Jit's kernel cache: a render that
+    compiled a kernel (a literal no cache holds yet) is rendered again, a cached one only once, and
+    a caller's kernel history is left alone (untimed render, then the timed one; the flag stays on)."""
+    import uuid
+    import drjit as dr
+    import mitsuba as mi
+    from scenecompiler.mitsuba.render import warm_render
+    import pytest
+    from scenecompiler.mitsuba.variants import set_variant
+    if not variant.startswith(("llvm", "cuda")):
+        pytest.skip("needs a JIT variant")
+    c = 1.0 + (uuid.uuid4().int % 10 ** 6) * 1e-9
+    calls = []
+
+    def render():
+        calls.append(1)
+        return dr.arange(mi.Float, 64) * c + 0.25
+
+    expected = np.arange(64, dtype=np.float32) * np.float32(c) + np.float32(0.25)
+    for want in (2, 1):
+        calls.clear()
+        arr, seconds = warm_render(render)
+        assert len(calls) == want and seconds > 0
+        np.testing.assert_allclose(arr, expected, rtol=1e-6)
+    assert not dr.flag(dr.JitFlag.KernelHistory)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        calls.clear()
+        warm_render(render)
+        assert len(calls) == 2 and dr.flag(dr.JitFlag.KernelHistory)
+        assert dr.kernel_history([dr.KernelType.JIT])   # the caller's entries are still there
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+        dr.kernel_history()
+    if "scalar_rgb" in mi.variants():
+        set_variant("scalar_rgb")
+        try:
+            calls.clear()
+            warm_render(lambda: calls.append(1) or mi.Float(1.0))
+            assert calls == [1]   # no kernels: the first render is a warm one
+        finally:
+            set_variant(variant)

@@ -4,6 +4,8 @@
   with the RGB image (float32, linear), any AOV channels, and the compile and
   render times measured apart (render time waits for the kernels with
   ``dr.sync_thread()``).
+- :func:`warm_render` -- a render timed without JIT compilation: rendered again only where Dr.Jit's
+  kernel history shows that the first render compiled a kernel.
 - :func:`write_image` -- EXR (linear) or PNG (sRGB-encoded, 8 bit), written
   atomically (a temporary file renamed into place: never a half-written file);
   an output path that cannot be written is a SceneError naming the user's path.
@@ -17,7 +19,7 @@ import os
 import re
 import time
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Optional
+from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
@@ -57,8 +59,8 @@ class RenderResult:
 
 
 def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: bool = False) -> RenderResult:
-    """Render ``scene``; with ``warmup`` the first (tracing + JIT compiling) render is not timed."""
-    import drjit as dr
+    """Render ``scene``; with ``warmup`` the time is a warm render's (:func:`warm_render`: no JIT
+    compilation in it), else the first render's, compilation included."""
     import mitsuba as mi
     t0 = time.perf_counter()
     built, mscene = load_checked_built(scene, opts)
@@ -69,14 +71,8 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
         # ray misses, so the image is the background.  Rendered directly because a JIT dispatch over
         # the BSDFs of a scene that has none fails inside phong_local (no BSDF instance to call).
         return _background_only(scene, mscene, opts, integrator, t1 - t0)
-    if warmup:
-        mi.render(mscene, spp=opts.spp, seed=opts.seed)
-        dr.sync_thread()
-    t2 = time.perf_counter()
-    img = mi.render(mscene, spp=opts.spp, seed=opts.seed)
-    arr = np.array(img, dtype=np.float32)
-    dr.sync_thread()
-    t3 = time.perf_counter()
+    render = lambda: mi.render(mscene, spp=opts.spp, seed=opts.seed)  # noqa: E731
+    arr, render_s = warm_render(render) if warmup else timed(render)
     if arr.ndim == 2:
         arr = arr[..., None]
     rgb = arr[..., :3] if arr.shape[-1] >= 3 else np.repeat(arr[..., :1], 3, axis=-1)
@@ -90,8 +86,41 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
             groups.setdefault(n.split(".")[0], []).append(i)
         aovs = {g: extra[..., idx] for g, idx in groups.items()}
     return RenderResult(image=np.ascontiguousarray(rgb), aovs=aovs, variant=mi.variant(),
-                        integrator=integrator, spp=opts.spp, compile_seconds=t1 - t0, render_seconds=t3 - t2,
+                        integrator=integrator, spp=opts.spp, compile_seconds=t1 - t0, render_seconds=render_s,
                         built=built, mscene=mscene)
+
+
+def timed(render: Callable[[], Any]) -> tuple[np.ndarray, float]:
+    """``render()`` as a float32 numpy array, and its wall time up to the end of its kernels."""
+    import drjit as dr
+    t0 = time.perf_counter()
+    arr = np.array(render(), dtype=np.float32)
+    dr.sync_thread()
+    return arr, time.perf_counter() - t0
+
+
+def warm_render(render: Callable[[], Any]) -> tuple[np.ndarray, float]:
+    """``render()`` and the time of a warm render: one whose kernels all come from Dr.Jit's kernel cache.
+
+    The first render runs with Dr.Jit's kernel history on.  Where it compiled no kernel (every JIT
+    kernel a cache hit, in memory or on disk; or a scalar variant, which has none) it was a warm render,
+    and it is the one timed; otherwise ``render()`` runs again and that is timed.  The second render of
+    a cached kernel cost as much as the first (the physical validation render of 512 lights: 0.33-0.44 s
+    both ways), so rendering twice only doubled the cost.  Where the caller already records the kernel
+    history (the flag is on), it is left to them: an untimed render, then the timed one."""
+    import drjit as dr
+    flag = dr.JitFlag.KernelHistory
+    if dr.flag(flag):
+        timed(render)
+        return timed(render)
+    dr.kernel_history()  # entries older than this render (none are recorded while the flag is off)
+    dr.set_flag(flag, True)
+    try:
+        arr, seconds = timed(render)
+        compiled = any(not k.get("cache_hit", 0) for k in dr.kernel_history([dr.KernelType.JIT]))
+    finally:
+        dr.set_flag(flag, False)
+    return timed(render) if compiled else (arr, seconds)
 
 
 #: Dr.Jit indexes its arrays with 32-bit integers: a wavefront of samples (width*height*spp) and the
