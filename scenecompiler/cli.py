@@ -12,6 +12,7 @@ import sys
 import warnings
 from typing import Callable, Optional, Sequence
 
+from .allocator import keep_freed_memory
 from .batch import Interrupted
 from .errors import STRICT_ENV, SceneError
 
@@ -213,6 +214,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     warnings.filterwarnings("ignore", message=r'.*"SciPy" related API features')
     warnings.formatwarning = lambda msg, cat, *a, **k: f"scenecompiler: warning: {msg}\n"
     run = _cmd_doctor if args.command == "doctor" else _command(args.command)
+    keep_freed_memory()   # the reference's numpy temporaries, not page-faulted again (scenecompiler/allocator.py)
     # --strict reaches read_stage through the environment, so Dask worker processes started by this
     # command inherit it; restored afterwards (main() is also called in-process by tests and scripts).
     saved_strict = os.environ.get(STRICT_ENV)
