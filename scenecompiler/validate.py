@@ -350,9 +350,12 @@ def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.nda
     if cand.size:
         uvs = hits.get("uvs")
         ng = hits.get("geo_normals")
+        # the aov reference at those points is the re-evaluation's I where no clamp applies
+        unclamped = mode == "physical" or not scene.light_model.clamp
         alt = float32_origin_reference(scene, hits["positions"][cand], hits["normals"][cand], ids[cand], mode=mode,
                                        uvs=None if uvs is None else uvs[cand],
-                                       offset_normals=None if ng is None else ng[cand])
+                                       offset_normals=None if ng is None else ng[cand],
+                                       reference=ref.reshape(-1, 3)[cand] if unclamped else None)
         explained = int(np.count_nonzero(~over_tol(render.reshape(-1, 3)[cand], alt, tol)))
     return {"visibility_explained_pixels": explained,
             "fraction_unexplained_over_tol": float((int(over.sum()) - explained) / max(1, h * w))}

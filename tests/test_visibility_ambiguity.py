@@ -144,6 +144,16 @@ def test_all_lights_at_once_is_the_per_light_loop_to_the_bit(tmp_path, extra, mo
     assert runs[True].tobytes() == runs[False].tobytes()
     ref = shade_points(scene, P, N, ids, mode="physical")
     assert np.count_nonzero(np.abs(runs[True] - ref).max(axis=1) > 1e-6) > 0   # the band is in there
+    # validate's reuse of the aov reference (shade_points at the same points) as I: the same, to the bit
+    for batched in (False, True):
+        monkeypatch.setattr(visibility, "BATCHED", batched)
+        again = float32_origin_reference(scene, P, N, ids, mode="physical", reference=ref)
+        assert again.tobytes() == runs[True].tobytes()
+    # and it is the given I that the float32 visibility corrects (not a shade of its own)
+    shifted = float32_origin_reference(scene, P, N, ids, mode="physical", reference=ref + 0.5)
+    assert np.allclose(shifted, runs[True] + 0.5, rtol=1e-12, atol=1e-12)
+    with pytest.raises(Exception, match="reference colours"):
+        float32_origin_reference(scene, P, N, ids, mode="physical", reference=ref[:-1])
 
 
 def test_a_wrong_value_is_not_explained(tmp_path):

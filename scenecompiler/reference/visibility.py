@@ -133,14 +133,18 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
                              shape_ids: np.ndarray, *, mode: Optional[str] = None,
                              uvs: Optional[np.ndarray] = None, shadow_epsilon: Optional[float] = None,
                              max_tests: int = DEFAULT_MAX_TESTS,
-                             offset_normals: Optional[np.ndarray] = None) -> np.ndarray:
+                             offset_normals: Optional[np.ndarray] = None,
+                             reference: Optional[np.ndarray] = None) -> np.ndarray:
     """The reference colour (K, 3) at hit points with every delta light's visibility decided by the
     float32 renderer's shadow ray (module docstring) instead of the reference's own rule.
 
     positions, normals (K, 3), shape_ids (K,) >= 0 into ``scene.shapes`` (hits only), uvs as in
     :func:`.image.shade_points`; offset_normals (K, 3): the normals the float32 renderer offsets along,
     its geometric normals (Mitsuba's ``si.n``; default ``normals``, the same on spheres and flat
-    meshes).  Area lights' own surfaces block the float32 rays as they block the reference's.  With I = the reference (unclamped), S_i light i's own shadowed term
+    meshes).  reference (K, 3): I at these points as :func:`.shading.shade` gives it with the clamp off
+    (:func:`.image.shade_points`' result at the same points and shadow epsilon, where no clamp applies:
+    physical mode, or classic with ``clamp`` off), used instead of shading them once more.
+    Area lights' own surfaces block the float32 rays as they block the reference's.  With I = the reference (unclamped), S_i light i's own shadowed term
     and U_i the same term without shadow rays (both with the scene's emission, ambient and the light's
     Ca set to 0, so S_i = V_i U_i exactly)::
 
@@ -162,7 +166,12 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
     mat = np.array([mats.index(s.material) for s in scene.shapes], np.int64)[ids] if ids.size else ids
     eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     kw = {"mode": mode, "shadow_epsilon": eps, "max_tests": max_tests, "uvs": uvs}
-    total = shade(replace(scene, light_model=replace(lm, clamp=False)), P, N, mat, **kw)
+    if reference is None:
+        total = shade(replace(scene, light_model=replace(lm, clamp=False)), P, N, mat, **kw)
+    else:
+        total = np.asarray(reference, np.float64).reshape(-1, 3)
+        if total.shape != P.shape:
+            raise SceneError(f"{P.shape[0]} points but {total.shape[0]} reference colours")
     if mode == "classic" and not lm.shadows:
         return shade(scene, P, N, mat, **kw)
     Ng = N if offset_normals is None else np.asarray(offset_normals, np.float64).reshape(-1, 3)
