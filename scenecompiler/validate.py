@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import Any, Optional, Sequence
 
@@ -48,6 +49,7 @@ from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
+from .reference.image import reference_threads
 from .reference.visibility import float32_origin_reference
 from .terms import MAX_PER_LIGHT, TermImages, per_light_images, term_metrics, terms_supported
 
@@ -118,7 +120,8 @@ for _name in ("name", "scene_path", "status", "passed", "mode", "variant", "inte
 
 
 def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool = False,
-                   hits: Optional[dict] = None, rendered: Optional[RenderResult] = None):
+                   hits: Optional[dict] = None, rendered: Optional[RenderResult] = None,
+                   threads: Optional[int] = None):
     """Float64 model at the hit points Mitsuba's built-in ``aov`` integrator reports (1 spp).
 
     ``live``: a :class:`scenecompiler.mitsuba.live.LiveScene` holding this scene's classic build
@@ -127,7 +130,8 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     loading another (the same sensor and shapes; the ``aov`` integrator replaces the scene's own, so a
     ``terms`` build serves too).  Loading is what grows with the light count (N Python emitters).
     ``hits``: a dict filled in with those hit points (``positions``, ``normals``, ``shape_ids``,
-    ``uvs``, ``geo_normals``; flat arrays over pixels), for :func:`_explain_visibility`.
+    ``uvs``, ``geo_normals``; flat arrays over pixels), for :func:`_explain_visibility`.  ``threads``:
+    the reference's (:func:`scenecompiler.reference.image.shade_points`).
     Returns (image, seconds, parts): parts the per-term images (``terms``, docs/model.md §9) or None."""
     import mitsuba as mi
     t0 = time.perf_counter()
@@ -158,7 +162,7 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     if hits is not None:
         hits.update(positions=pos, normals=nrm, shape_ids=shape_index, uvs=uvs,
                     geo_normals=img[..., 9 if textured else 7:][..., :3].reshape(-1, 3))
-    out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs, terms=terms)
+    out = shade_points(scene, pos, nrm, shape_index, mode=mode, uvs=uvs, terms=terms, threads=threads)
     parts = None
     if terms:
         parts = {k: v.reshape(h, w, 3) for k, v in out.items() if k != "total"}
@@ -238,18 +242,31 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     timings["render"] = res.render_seconds
 
     refs: dict[str, np.ndarray] = {}
-    if spp == 1:
-        aov_hits: dict = {}
-        ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms, aov_hits, rendered=res)
-        timings["reference_aov"] = dt
-        refs["aov"] = ref_aov
-    if options.analytic:
+    # The two references side by side, each on its share of the threads: most of a reference of many
+    # lights is Python's per-light work, which holds the GIL, so one reference split over two threads
+    # gains little; two references, one a thread, overlap (physical, 512 lights: 2.37 s against 2.87 s
+    # for the two one after the other).  Each timing is its own wall time, alongside the other.
+    both = spp == 1 and options.analytic
+    threads = max(1, reference_threads() // 2) if both else None
+
+    def analytic() -> tuple[np.ndarray, float]:
         t1 = time.perf_counter()
-        try:
-            refs["analytic"] = np.asarray(reference_image(scene, spp=spp, mode=mode), dtype=np.float64)
-            timings["reference_analytic"] = time.perf_counter() - t1
-        except SceneError as e:
-            notes.append(f"analytic reference skipped: {e}")
+        img = np.asarray(reference_image(scene, spp=spp, mode=mode, threads=threads), dtype=np.float64)
+        return img, time.perf_counter() - t1
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        later = pool.submit(analytic) if options.analytic else None
+        if spp == 1:
+            aov_hits: dict = {}
+            ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms, aov_hits, rendered=res,
+                                                    threads=threads)
+            timings["reference_aov"] = dt
+            refs["aov"] = ref_aov
+        if later is not None:
+            try:
+                refs["analytic"], timings["reference_analytic"] = later.result()
+            except SceneError as e:
+                notes.append(f"analytic reference skipped: {e}")
     if not refs:
         raise SceneError("no reference could be computed (the analytic caster refused and the AOV path needs "
                          "classic mode at 1 spp)", file=path)

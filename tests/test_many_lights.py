@@ -430,3 +430,27 @@ def test_a_colour_sweep_keeps_the_culling_grid():
     assert integ.last_grid is not grid
     changed[0]["position"] = [0.3, -0.2, 0.4]
     assert np.array_equal(img.view(np.uint32), _render(_scene(changed, res=16)).view(np.uint32))
+
+
+def test_references_do_not_depend_on_their_threads(tmp_path):
+    """reference_image and shade_points split their points into blocks over ``threads`` threads (validate
+    runs the two references side by side, each on half the threads): per-point work only, so one thread
+    and five give the same images to the bit, physical and classic, on the bench scene of 64 lights."""
+    from scenecompiler.bench.lights import lights_scene_usda
+    from scenecompiler.load import load_scene
+    from scenecompiler.reference.image import reference_image, shade_points
+    p = tmp_path / "lights.usda"
+    p.write_text(lights_scene_usda(64, width=96, height=60))
+    for mode in ("physical", "classic"):
+        scene = load_scene(str(p), mode=mode)
+        one = reference_image(scene, threads=1)
+        five = reference_image(scene, threads=5)
+        assert one.tobytes() == five.tobytes() and np.count_nonzero(one) > one.size // 5, mode
+        rng = np.random.default_rng(3)
+        floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
+        P = np.c_[rng.uniform(-4, 4, 9000), np.zeros(9000), rng.uniform(-4, 4, 9000)]
+        N = np.tile([0.0, 1.0, 0.0], (9000, 1))
+        ids = np.full(9000, floor)
+        a = shade_points(scene, P, N, ids, threads=1)
+        b = shade_points(scene, P, N, ids, threads=3)
+        assert a.tobytes() == b.tobytes(), mode

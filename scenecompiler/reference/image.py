@@ -37,11 +37,12 @@ _CHUNK_SAMPLES = 1 << 16
 _MIN_BLOCK = 1 << 12
 
 
-def _block_size(n: int, per_item: int = 1) -> int:
+def _block_size(n: int, per_item: int = 1, threads: Optional[int] = None) -> int:
     """Samples per block for ``n`` samples: at most ``_CHUNK_SAMPLES``, and small enough that each of
-    :func:`reference_threads` threads gets a block (an image of 40,000 pixels is not one block on one
-    core), but not below ``_MIN_BLOCK``; a multiple of ``per_item`` (a whole row of pixels x spp)."""
-    threads = reference_threads()
+    ``threads`` (default :func:`reference_threads`) threads gets a block (an image of 40,000 pixels is
+    not one block on one core), but not below ``_MIN_BLOCK``; a multiple of ``per_item`` (a whole row
+    of pixels x spp)."""
+    threads = reference_threads() if threads is None else max(1, int(threads))
     size = min(_CHUNK_SAMPLES, max(_MIN_BLOCK, -(-n // threads)))
     return max(per_item, size // per_item * per_item)
 
@@ -67,7 +68,7 @@ def _mode(scene: Scene, mode: Optional[str]) -> str:
 def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
                     shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
                     with_error: bool = False, order: Optional[int] = None, signed_error: bool = False,
-                    float32_origins: bool = False):
+                    float32_origins: bool = False, threads: Optional[int] = None):
     """The float64 model image of ``scene``: (H, W, 3), row 0 at the top.
 
     spp: samples per pixel, a perfect square N^2 (the stratum centres of
@@ -81,7 +82,8 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     estimate of the extended sources (|I_2n - I_n|, 0 where the model is exact); order: their
     quadrature order n (default ``area.DEFAULT_ORDER``); signed_error: the error as the signed
     I_2n - I_n (:func:`.area.direct`); float32_origins: the extended sources' shadow rays start where a
-    float32 renderer starts them (:func:`.area.direct`; a diagnosis, not the model).
+    float32 renderer starts them (:func:`.area.direct`; a diagnosis, not the model).  threads: worker
+    threads for its blocks of rows (default :func:`reference_threads`; the values do not depend on it).
     """
     mode = _mode(scene, mode)
     cam = scene.camera
@@ -91,7 +93,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     off = stratum_offsets(spp)
     # The budget is checked once for the whole image (the chunks below would each pass it).
     triangle_budget_check(scene.shapes, w * h * spp, max_tests)
-    rows = max(1, _block_size(w * h * spp, w * spp) // (w * spp))
+    rows = max(1, _block_size(w * h * spp, w * spp, threads) // (w * spp))
     bg = np.asarray(scene.light_model.background, np.float64)
     out = np.empty((h, w, 3))
     err_img = np.zeros((h, w, 3))
@@ -129,7 +131,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
         err_img[y0:y1] = err.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 
-    _run_blocks(rows_block, list(range(0, h, rows)))
+    _run_blocks(rows_block, list(range(0, h, rows)), threads)
     return (out, err_img) if with_error else out
 
 
@@ -137,7 +139,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
                  shape_ids: Optional[np.ndarray] = None, *, material_ids: Optional[np.ndarray] = None,
                  mode: Optional[str] = None, shadow_epsilon: Optional[float] = None,
                  max_tests: int = DEFAULT_MAX_TESTS, uvs: Optional[np.ndarray] = None,
-                 terms: bool = False):
+                 terms: bool = False, threads: Optional[int] = None):
     """Model colours at given surface points, e.g. Mitsuba's AOV hit points.
 
     positions, normals: (..., 3) world-space hit points and shading normals
@@ -150,7 +152,8 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     :func:`reference_image`.  uvs: (..., 2) texture coordinates (e.g. the
     ``aov`` integrator's ``uv`` channels), needed at hits on textured
     materials.  Returns (..., 3) float64.  terms (docs/model.md §9): a dict of (..., 3) images instead,
-    ``total`` and each part (:func:`.shading.shade`; 0 at misses).
+    ``total`` and each part (:func:`.shading.shade`; 0 at misses).  threads: as in
+    :func:`reference_image`.
     """
     mode = _mode(scene, mode)
     P = np.asarray(positions, np.float64)
@@ -191,7 +194,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     hit = np.nonzero(mat >= 0)[0]
     if hit.size:
 
-        size = _block_size(hit.size)
+        size = _block_size(hit.size, threads=threads)
 
         def block(k0: int) -> None:
             # Per-point work only, so blocks change no value; memory stays bounded by the block size.
@@ -205,15 +208,16 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
             else:
                 out[sel] = res
 
-        _run_blocks(block, list(range(0, hit.size, size)))
+        _run_blocks(block, list(range(0, hit.size, size)), threads)
     if terms:
         return {"total": out.reshape(lead + (3,)), **{k: v.reshape(lead + (3,)) for k, v in parts.items()}}
     return out.reshape(lead + (3,))
 
 
-def _run_blocks(fn, starts: list) -> None:
-    """fn(start) for every start, on :func:`reference_threads` threads (numpy releases the GIL in its loops)."""
-    workers = min(len(starts), reference_threads())
+def _run_blocks(fn, starts: list, threads: Optional[int] = None) -> None:
+    """fn(start) for every start, on ``threads`` (default :func:`reference_threads`) threads (numpy
+    releases the GIL in its loops)."""
+    workers = min(len(starts), reference_threads() if threads is None else max(1, int(threads)))
     if workers <= 1:
         for s in starts:
             fn(s)
