@@ -19,6 +19,9 @@ Two references:
 - **analytic**: the float64 ray caster finds the surface point itself, so it
   checks everything end to end (camera, geometry, shading).
 
+The two are computed side by side after the render, each on half the reference threads (their values
+do not depend on the threads).
+
 The pass rule is :func:`scenecompiler.passrule.judge`; what the reference leaves out
 (:func:`scenecompiler.reference.coverage.left_out`) makes a validation INCOMPLETE
 (:mod:`scenecompiler.record`, docs/model.md §5).  Physical scenes are rendered deterministically by
