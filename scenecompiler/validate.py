@@ -249,8 +249,9 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     # lights is Python's per-light work, which holds the GIL, so one reference split over two threads
     # gains little; two references, one a thread, overlap (physical, 512 lights: 2.37 s against 2.87 s
     # for the two one after the other).  Each timing is its own wall time, alongside the other.
-    both = spp == 1 and options.analytic
-    threads = max(1, reference_threads() // 2) if both else None
+    # With one reference thread (SCENECOMPILER_REFERENCE_THREADS=1, or one core) one after the other.
+    both = spp == 1 and options.analytic and reference_threads() >= 2
+    threads = reference_threads() // 2 if both else None
 
     def analytic() -> tuple[np.ndarray, float]:
         t1 = time.perf_counter()
@@ -258,16 +259,16 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         return img, time.perf_counter() - t1
 
     with ThreadPoolExecutor(max_workers=1) as pool:
-        later = pool.submit(analytic) if options.analytic else None
+        later = pool.submit(analytic) if both else None
         if spp == 1:
             aov_hits: dict = {}
             ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms, aov_hits, rendered=res,
                                                     threads=threads)
             timings["reference_aov"] = dt
             refs["aov"] = ref_aov
-        if later is not None:
+        if options.analytic:
             try:
-                refs["analytic"], timings["reference_analytic"] = later.result()
+                refs["analytic"], timings["reference_analytic"] = later.result() if both else analytic()
             except SceneError as e:
                 notes.append(f"analytic reference skipped: {e}")
     if not refs:

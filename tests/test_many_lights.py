@@ -454,3 +454,21 @@ def test_references_do_not_depend_on_their_threads(tmp_path):
         a = shade_points(scene, P, N, ids, threads=1)
         b = shade_points(scene, P, N, ids, threads=3)
         assert a.tobytes() == b.tobytes(), mode
+
+
+def test_validation_is_the_same_side_by_side_and_one_after_the_other(tmp_path, monkeypatch, variant):
+    """validate runs its two references side by side with two or more reference threads, one after the
+    other with one (SCENECOMPILER_REFERENCE_THREADS=1): the same metrics and reference images."""
+    from scenecompiler.bench.lights import lights_scene_usda
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    p = tmp_path / "lights.usda"
+    p.write_text(lights_scene_usda(16, width=48, height=30))
+    for mode in ("classic", "physical"):
+        got = {}
+        for threads in ("1", "2"):
+            monkeypatch.setenv("SCENECOMPILER_REFERENCE_THREADS", threads)
+            r = validate_scene(str(p), ValidateOptions(mode=mode, variant=variant))
+            got[threads] = r
+            assert r.passed and set(r.metrics) >= {"aov", "analytic"}, (mode, threads)
+        assert got["1"].metrics == got["2"].metrics, mode
+        assert got["1"].reference.tobytes() == got["2"].reference.tobytes(), mode
