@@ -113,7 +113,7 @@ def warm_render(render: Callable[[], Any]) -> tuple[np.ndarray, float]:
     if dr.flag(flag):
         timed(render)
         return timed(render)
-    dr.kernel_history()  # entries older than this render (none are recorded while the flag is off)
+    dr.kernel_history()  # dropped: entries left from an earlier time with the flag on, not this render's
     dr.set_flag(flag, True)
     try:
         arr, seconds = timed(render)
