@@ -37,12 +37,17 @@ _CHUNK_SAMPLES = 1 << 16
 _MIN_BLOCK = 1 << 12
 
 
+def _threads(threads: Optional[int]) -> int:
+    """``threads`` (at least 1), or :func:`reference_threads` where it is None."""
+    return reference_threads() if threads is None else max(1, int(threads))
+
+
 def _block_size(n: int, per_item: int = 1, threads: Optional[int] = None) -> int:
     """Samples per block for ``n`` samples: at most ``_CHUNK_SAMPLES``, and small enough that each of
     ``threads`` (default :func:`reference_threads`) threads gets a block (an image of 40,000 pixels is
     not one block on one core), but not below ``_MIN_BLOCK``; a multiple of ``per_item`` (a whole row
     of pixels x spp)."""
-    threads = reference_threads() if threads is None else max(1, int(threads))
+    threads = _threads(threads)
     size = min(_CHUNK_SAMPLES, max(_MIN_BLOCK, -(-n // threads)))
     return max(per_item, size // per_item * per_item)
 
@@ -217,7 +222,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
 def _run_blocks(fn, starts: list, threads: Optional[int] = None) -> None:
     """fn(start) for every start, on ``threads`` (default :func:`reference_threads`) threads (numpy
     releases the GIL in its loops)."""
-    workers = min(len(starts), reference_threads() if threads is None else max(1, int(threads)))
+    workers = min(len(starts), _threads(threads))
     if workers <= 1:
         for s in starts:
             fn(s)

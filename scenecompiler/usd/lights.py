@@ -194,14 +194,10 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
 def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
     """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
     what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
-    ies, ta = ctx.authored_attribute(prim, _IES), ctx.authored_attribute(prim, _TINT)
-    path = None
-    if ies is not None:
-        v = ctx.value(prim, _IES)   # held: _shaping asks for it too
-        path = (getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else ""
-        path = path or None
+    v = ctx.authored_value(prim, _IES)   # held: _shaping asks for it too
+    path = ((getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else "") or None
     tint = None
-    if ta is not None:
+    if ctx.authored_attribute(prim, _TINT) is not None:
         tint = _t(rgb(ctx.get(prim, _TINT)))
     return path, tint
 
@@ -236,7 +232,7 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     if soft > 1.0:
         ctx.ignore(prim, sof, f"softness {soft:g} clamped to 1", warn=False)
         soft = 1.0
-    ies = ctx.value(prim, _IES) if ctx.authored_attribute(prim, _IES) is not None else None
+    ies = ctx.authored_value(prim, _IES)
     if ies and str(ies.path):
         ctx.ignore(prim, _IES, "IES profiles are not modelled")
     if ctx.authored_attribute(prim, _TINT) is not None:
@@ -330,8 +326,8 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
         h = _size(ctx, prim, "height")
         frame, s = _frame(M)
         w, h = w * s[0], h * s[1]
-        tex = ctx.authored_attribute(prim, "inputs:texture:file")
-        if tex is not None and tex.Get(ctx.time) and tex.Get(ctx.time).path:
+        tex = ctx.authored_value(prim, "inputs:texture:file")
+        if tex and tex.path:
             ctx.ignore(prim, "inputs:texture:file", "textured rect light: the texture is ignored")
         area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h)
     elif type_name == "DiskLight":

@@ -522,6 +522,11 @@ class ReadContext:
         a = self._authored(prim).attrs.get(name)
         return a if a is not None and a.HasAuthoredValue() else None
 
+    def authored_value(self, prim: Usd.Prim, name: str):
+        """The raw value of the attribute ``name`` where it has an authored value (:meth:`value`, held),
+        else None (absent, blocked, or only metadata authored)."""
+        return None if self.authored_attribute(prim, name) is None else self.value(prim, name)
+
     def authored(self, prim: Usd.Prim, attr: Any, *, legacy: Optional[str] = None) -> bool:
         if isinstance(attr, str):
             return self.authored_attribute(prim, attr) is not None or (
