@@ -30,10 +30,11 @@ import tempfile
 import zipfile
 from importlib import metadata
 
+#: the variants the bench uses; the others' Python extensions (mitsuba/<variant>.cpython-*.so) are left out
 KEEP_VARIANTS = ("scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb")
-#: Mitsuba's other variants' Python extensions, and the spectral upsampling table (spectral variants only)
+#: the spectral upsampling table (spectral variants only), left out too
 DROP_DATA = ("mitsuba/data/srgb.coeff",)
-FIRST = ("mitsuba", "drjit")
+#: the second folder's wheels (the first: Mitsuba, cut, and Dr.Jit)
 SECOND = ("usd-core", "colour-science")
 
 
@@ -75,6 +76,16 @@ def download(names: list[str], python: str, folder: str) -> None:
     subprocess.run(cmd + pins, check=True)
 
 
+def cut_mitsuba(python: str, folder: str) -> None:
+    """This project's Mitsuba wheel for ``python`` ("": this interpreter), cut (:func:`slim_mitsuba`), into
+    ``folder``; prints the sizes."""
+    with tempfile.TemporaryDirectory() as tmp:
+        download(["mitsuba"], python, tmp)
+        src = next(os.path.join(tmp, f) for f in os.listdir(tmp) if f.startswith("mitsuba-"))
+        before, after = slim_mitsuba(src, os.path.join(folder, os.path.basename(src)))
+    print(f"mitsuba: {before / 2**20:.1f} MiB -> {after / 2**20:.1f} MiB")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--python", default="3.12", help="the device's Python (default 3.12)")
@@ -86,11 +97,7 @@ def main() -> int:
     a, b = os.path.join(args.out, "a"), os.path.join(args.out, "b")
     for d in (a, b):
         os.makedirs(d, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        download(["mitsuba"], args.python, tmp)
-        src = next(os.path.join(tmp, f) for f in os.listdir(tmp) if f.startswith("mitsuba-"))
-        before, after = slim_mitsuba(src, os.path.join(a, os.path.basename(src)))
-        print(f"mitsuba: {before / 2**20:.1f} MiB -> {after / 2**20:.1f} MiB")
+    cut_mitsuba(args.python, a)
     download(["drjit"], args.python, a)
     download(list(SECOND), args.python, b)
     exclude = os.path.join(".git", "info", "exclude")
@@ -110,9 +117,7 @@ def check() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         wheels, site = os.path.join(tmp, "w"), os.path.join(tmp, "site")
         os.makedirs(wheels)
-        download(["mitsuba"], "", tmp)
-        src = next(os.path.join(tmp, f) for f in os.listdir(tmp) if f.startswith("mitsuba-"))
-        before, after = slim_mitsuba(src, os.path.join(wheels, os.path.basename(src)))
+        cut_mitsuba("", wheels)
         download(["drjit"], "", wheels)
         subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-index", "--no-deps", "--no-compile",
                         "--target", site] + [os.path.join(wheels, f) for f in os.listdir(wheels)], check=True)
@@ -123,7 +128,6 @@ def check() -> int:
                 "img = np.array(mi.render(s)); print(mi.__file__, sorted(mi.variants()), float(img.mean()) > 0)")
         out = subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=site),
                              capture_output=True, text=True)
-        print(f"mitsuba: {before / 2**20:.1f} MiB -> {after / 2**20:.1f} MiB")
         print(out.stdout.strip() or out.stderr[-2000:])
         return out.returncode
 
