@@ -38,6 +38,7 @@ the density is 1 / (2 pi s^2 / (1 + sqrt(1 - s^2))), the same quantity without t
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Callable
 
 import drjit as dr
@@ -246,7 +247,6 @@ def _make_class() -> type:
 def register() -> None:
     """Register ``phong_area`` for the active variant (RGB variants only; else a warning)."""
     if not mi.is_rgb or mi.is_polarized:
-        import warnings
         warnings.warn(f"{PLUGIN_NAME} needs an RGB variant; not registered for {mi.variant()}")
         return
     variant = mi.variant()

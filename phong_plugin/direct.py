@@ -41,6 +41,7 @@ RGB variants only; other emitters (area, environment) are not summed.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Optional
 
 import drjit as dr
@@ -229,7 +230,6 @@ class _State:
 def register() -> None:
     """Register ``phong_direct`` for the active variant (RGB variants only; else a warning)."""
     if not mi.is_rgb or mi.is_polarized:
-        import warnings
         warnings.warn(f"phong_direct needs an RGB variant; not registered for {mi.variant()}")
         return
     variant = mi.variant()

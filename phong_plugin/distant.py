@@ -27,6 +27,7 @@ Light tracing (``ptracer``) needs the scene's bounds: call :func:`attach_scene` 
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Callable
 
 import drjit as dr
@@ -178,7 +179,6 @@ def attach_scene(scene) -> None:
 def register() -> None:
     """Register ``phong_distant`` for the active variant (RGB variants only; else a warning)."""
     if not mi.is_rgb or mi.is_polarized:
-        import warnings
         warnings.warn(f"{PLUGIN_NAME} needs an RGB variant; not registered for {mi.variant()}")
         return
     variant = mi.variant()

@@ -39,6 +39,7 @@ per variant because they subclass that variant's ``mi.Emitter``.
 """
 from __future__ import annotations
 
+import warnings
 from typing import Any, Callable
 
 import drjit as dr
@@ -429,7 +430,6 @@ def register() -> None:
     registers.
     """
     if not mi.is_rgb or mi.is_polarized:
-        import warnings
         warnings.warn(f"phong_plugin emitters need an RGB variant; not registered for {mi.variant()}")
         return
     for name, cls in classes().items():

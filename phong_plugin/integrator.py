@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import warnings
 from typing import Optional
 
 import drjit as dr
@@ -431,7 +432,6 @@ def integrator_class() -> type:
 def register() -> None:
     """Register ``phong_local`` for the active variant (RGB variants only; else a warning)."""
     if not mi.is_rgb or mi.is_polarized:
-        import warnings
         warnings.warn(f"phong_local needs an RGB variant; not registered for {mi.variant()}")
         return
     cls = integrator_class()

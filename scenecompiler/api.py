@@ -4,11 +4,21 @@
 - :func:`render_file` -- USD -> image file (EXR linear / PNG sRGB).
 - :func:`compile_file` -- USD -> Mitsuba XML (+ PLY meshes) and the compile summary.
 - :func:`validate_paths` -- USD files -> validation records (+ report directory).
+
+Each function imports the stages it runs when it is called, so that a render does not pay for
+importing the validation pipeline and a validation not for the XML writer (a few tenths of a
+second each); Dr.Jit and Mitsuba come last, after :func:`.mitsuba.variants.set_variant`.
 """
 from __future__ import annotations
 
 import os
+import sys
+import time as _time
+from dataclasses import replace
 from typing import Optional, Sequence
+
+import numpy as np
+from tqdm import tqdm
 
 from .errors import SceneError
 from .load import load_scene
@@ -47,7 +57,6 @@ def render_model(scene: Scene, output: str, *, spp: Optional[int] = None, varian
     passes = _passes(spp) if m == "physical" else 1
     if passes == 1:
         if progress:
-            import sys
             print(f"rendering {scene.camera.width}x{scene.camera.height} at {spp} spp ...", file=sys.stderr, flush=True)
         res = render_scene(scene, opts)
     else:
@@ -67,13 +76,9 @@ def _passes(spp: int) -> int:
 def _render_in_passes(scene: Scene, opts, passes: int, progress: bool):
     """The mean of ``passes`` independent renders of 16 spp each (seeds seed, seed+1, ...): the same
     estimator as one render of passes*16 spp, with a progress bar."""
-    from dataclasses import replace
-    from tqdm import tqdm
     from .mitsuba.render import RenderResult, load_checked
     import drjit as dr
     import mitsuba as mi
-    import numpy as np
-    import time as _time
     t0 = _time.perf_counter()
     ms = load_checked(scene, replace(opts, spp=PASS_SPP))  # the size guard, then load
     t1 = _time.perf_counter()

@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import os
 import signal
 import sys
@@ -291,8 +292,6 @@ def run_jobs(jobs: Sequence[dict], job_fn: JobFn, *, workers: Optional[int] = No
 
 def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler: Optional[str], retries: int,
               finish: Callable[[dict, Any], None], failures: dict[str, str], bar) -> str:
-    import logging
-
     # Dask is imported only for parallel runs: it costs about a second, and a serial run never needs it.
     import dask
     from distributed import Client, LocalCluster, as_completed
@@ -349,7 +348,6 @@ def _run_dask(todo: list[dict], job_fn: JobFn, workers: Optional[int], scheduler
 
 def _quietly(close: Callable[[], Any]) -> None:
     """Close a Dask client or cluster without its shutdown chatter (an interrupted run prints one line)."""
-    import logging
     logging.disable(logging.CRITICAL)
     try:
         close()

@@ -7,11 +7,14 @@ stderr, never a traceback).
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import warnings
+from importlib.metadata import PackageNotFoundError, version
 from typing import Callable, Optional, Sequence
 
+from . import __version__
 from .allocator import keep_freed_memory
 from .batch import Interrupted
 from .errors import STRICT_ENV, SceneError
@@ -34,17 +37,14 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
 def _command(name: str) -> Callable[[argparse.Namespace], int]:
     """The ``run`` function of ``scenecompiler.commands.<name>``; imported on demand, so that
     ``--help`` and argument errors do not pay for importing Mitsuba, USD and Dask."""
-    import importlib
     return importlib.import_module(f".commands.{name}", __package__).run
 
 
 def package_version() -> str:
     """The installed distribution's version (package metadata), else ``scenecompiler.__version__``."""
     try:
-        from importlib.metadata import PackageNotFoundError, version
         return version("scenecompiler")
-    except (ImportError, PackageNotFoundError):  # pragma: no cover - running from a plain checkout
-        from . import __version__
+    except PackageNotFoundError:  # pragma: no cover - running from a plain checkout
         return __version__
 
 

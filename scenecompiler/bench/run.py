@@ -5,6 +5,8 @@ import datetime as _dt
 import math
 import os
 import platform
+import shutil
+import subprocess
 import sys
 import time
 from typing import Sequence
@@ -151,8 +153,6 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
 
 def _gpu_name() -> str:
     """The first NVIDIA GPU's name from ``nvidia-smi`` (so a cuda figure names its card), else ""."""
-    import shutil
-    import subprocess
     if not shutil.which("nvidia-smi"):
         return ""
     try:

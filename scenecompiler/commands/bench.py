@@ -10,6 +10,8 @@ DIR/bench.json.  Exit 0, or 2 on bad input.  See :mod:`scenecompiler.bench` for 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 from typing import Optional
 
 from ..errors import SceneError
@@ -39,8 +41,6 @@ def _bench_frames(args: argparse.Namespace) -> int:
     from ..bench.frames import bench_frames, format_frames_table
     from ..fsutil import write_text_atomically
     from ..jsonio import dumps
-    import dataclasses
-    import os
     repeats = getattr(args, "repeats", None)
     if repeats is not None and repeats < 1:
         raise SceneError(f"--repeats must be >= 1, got {repeats}")

@@ -84,7 +84,7 @@ def _sphere_roots(s: Sphere, o, d, dd=None):
     return _sphere_roots_t(s, o.T, d.T, dd)
 
 
-def _dot_t(a, b):
+def dot_t(a, b):
     """Row-wise dot products of vectors stored by component, a and b (3, K): (K,), in one order of the
     sums for every caller (the caster's tests and the physical shading loop of :mod:`.shading`).
 
@@ -105,14 +105,14 @@ def _sphere_roots_t(s: Sphere, oT, dT, dd=None):
         raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
     oc = oT - c
     if dd is None:
-        dd = _dot_t(dT, dT)
-    b = _dot_t(oc, dT)
+        dd = dot_t(dT, dT)
+    b = dot_t(oc, dT)
     b /= dd
     # Distance^2 from the centre to the ray's line, computed from the foot of
     # the perpendicular: far more accurate than b^2 - c for distant spheres.
     foot = np.multiply(b, dT)
     np.subtract(oc, foot, out=foot)
-    disc = _dot_t(foot, foot)
+    disc = dot_t(foot, foot)
     np.subtract(r * r, disc, out=disc)
     disc /= dd
     with np.errstate(invalid="ignore"):

@@ -31,7 +31,7 @@ Classic mode (docs/model.md §2)::
   in one caster call (:func:`_shadow_blocked`), their second rays culled against spheres by the cone
   from the light (:func:`_sphere_cone_masks`) and against flat meshes by the plane's slab
   (:func:`_plane_slab_masks`) instead of the caster's segment boxes; the result is the same to the bit.
-  The loop keeps vectors and colours by component, (3, K) arrays (:func:`.caster._dot_t`), and evaluates the
+  The loop keeps vectors and colours by component, (3, K) arrays (:func:`.caster.dot_t`), and evaluates the
   lobe's power only where it can change the sum (:func:`_lobe_power`): the same per-point arithmetic.
 - Textures (``Material.kd_texture`` / ``ka_texture``): kd / ka at a point are the texture's
   bilinear value at the point's texture coordinates ``uvs`` (:mod:`.texture`), in both modes.
@@ -111,15 +111,17 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..errors import SceneError
-from ..model import ATTENUATION_MODES, Light, Material, Scene
+from ..model import ATTENUATION_MODES, Light, Material, Scene, Sphere, TriangleMesh
 from . import area
 from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, spot_of_cosine, unit
 from .camera import eye_vectors, view_vectors
-from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, _dot_t, occluded, scene_scale
+from .caster import CULL_PAD, CULL_PAD_FLAT, DEFAULT_MAX_TESTS, SELF_HIT_EPS, dot_t, occluded, scene_scale
 from .point_bins import PointBins
 from .texture import lookup
 
-_SHADOW_EPS_REL = 1e-5
+#: The default shadow-ray offset eps as a fraction of the scene's scale (module docstring; also
+#: :mod:`.visibility`'s float32-origin rays).
+SHADOW_EPS_REL = 1e-5
 #: Shadow rays traced per caster call in classic mode (several lights at once; bounded memory).
 _SHADOW_BATCH = 1 << 16
 #: Physical mode traces a light with at least this many shadow rays in a caster call of its own (joining
@@ -196,7 +198,7 @@ def _light_geometry_t(light: Light, PT: np.ndarray, NT: np.ndarray):
     if light.kind not in ("point", "spot"):
         raise SceneError(f"unknown light kind {light.kind!r}", prim=light.prim_path)
     v = np.asarray(light.position, np.float64)[:, None] - PT
-    d = np.sqrt(_dot_t(v, v))
+    d = np.sqrt(dot_t(v, v))
     zero = d < D_ZERO  # hard case: the light at the shading point (docs/model.md §7): L := N
     if not zero.any():
         v /= d
@@ -257,8 +259,6 @@ def _sphere_cone_setup(scene: Scene, P: np.ndarray):
     :func:`_sphere_cone_masks` culls for, or None (none, or too many).  The pad, 1e-6 x the largest
     coordinate of the points, lights and spheres (at least 1 m), is the caster's sphere cull pad
     (:data:`.caster.CULL_PAD`): far above the rounding of a ray's line and of a grazing hit."""
-    from ..model import Sphere
-    from .caster import CULL_PAD
     idx = [i for i, sh in enumerate(scene.shapes) if isinstance(sh, Sphere)]
     if not idx or len(idx) > _CONE_SPHERES or P.shape[0] == 0:
         return None
@@ -306,8 +306,6 @@ def _plane_slab_setup(scene: Scene, P: np.ndarray):
     the scale of one plane) that :func:`_plane_slab_masks` culls for, or None.  The half-width is the
     vertices' largest distance from the plane plus the caster's flat-shape pad (:data:`.caster.CULL_PAD_FLAT`
     x (the mesh's largest |coordinate| + the largest of the points and lights), the pad its box cull uses)."""
-    from ..model import TriangleMesh
-    from .caster import CULL_PAD_FLAT
     if P.shape[0] == 0:
         return None
     q = [np.abs(np.asarray(l.position, np.float64)).max() for l in scene.lights if l.kind != "directional"]
@@ -385,9 +383,9 @@ def _spot_cone_points(light: Light, P: np.ndarray) -> Optional[np.ndarray]:
     if cos_c is None:
         return None
     axis = unit(light.direction, "spot direction", light)
-    v = np.asarray(light.position, np.float64)[:, None] - P.T   # by component (_dot_t)
-    vv = _dot_t(v, v)
-    keep = -_dot_t(v, axis[:, None]) >= (cos_c - _CONE_MARGIN) * np.sqrt(vv)
+    v = np.asarray(light.position, np.float64)[:, None] - P.T   # by component (dot_t)
+    vv = dot_t(v, v)
+    keep = -dot_t(v, axis[:, None]) >= (cos_c - _CONE_MARGIN) * np.sqrt(vv)
     keep |= vv < (2.0 * D_ZERO) ** 2
     idx = np.flatnonzero(keep)
     return None if idx.size > 0.5 * P.shape[0] else idx
@@ -481,7 +479,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
             raise SceneError(f"{P.shape[0]} points but {uvs.shape[0]} uvs")
     m.apply_textures(uvs)
     mode = scene.light_model.mode if mode is None else mode
-    eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
+    eps = SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     if mode == "classic":
         out = _classic(scene, P, N, m, eps, max_tests, terms)
         if terms:
@@ -852,14 +850,14 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     specular = bool(np.any(ks != 0))
     blinn_any = bool(m.blinn.any())
     norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
-    # The light loop keeps vectors and colours by component, (3, K) (see _dot_t); the same arithmetic.
+    # The light loop keeps vectors and colours by component, (3, K) (see dot_t); the same arithmetic.
     PT, NT, woT = (np.ascontiguousarray(x.T) for x in (P, N, wo))
     LoT = np.ascontiguousarray(Lo.T)
     f_diffuse = np.ascontiguousarray((kd / math.pi).T)
     ksT = np.ascontiguousarray(ks.T)
     diffT = np.zeros(PT.shape) if parts is not None else None
     specT = np.zeros(PT.shape) if parts is not None else None
-    ndotwo = _dot_t(NT, woT) if specular else None
+    ndotwo = dot_t(NT, woT) if specular else None
     ks_any = np.any(ks != 0, axis=1) if specular else None   # where the lobe's power is needed (_lobe_power)
 
     # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
@@ -895,11 +893,11 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
         if specular:
             # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
             wi_a, wo_a = cols(wi, loc), cols(woT, g)
-            base = 2.0 * w * ndotwo[g] - _dot_t(wi_a, wo_a)
+            base = 2.0 * w * ndotwo[g] - dot_t(wi_a, wo_a)
             if blinn_any:
                 H = wi_a + wo_a
-                hn = np.sqrt(_dot_t(H, H))
-                base = np.where(m.blinn[g], np.where(hn > 0, _dot_t(cols(NT, g), H) / np.where(hn > 0, hn, 1.0),
+                hn = np.sqrt(dot_t(H, H))
+                base = np.where(m.blinn[g], np.where(hn > 0, dot_t(cols(NT, g), H) / np.where(hn > 0, hn, 1.0),
                                                      0.0), base)
             sf = cols(ksT, g) * (norm[g] * _lobe_power(base, m.n[g], ks_any[g]))
             f = f + sf
@@ -967,8 +965,8 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
             factor = 1.0 / (de * de)
         if light.kind == "spot":
             axis = unit(light.direction, "spot direction", light)
-            factor = _safe_mul(factor, spot_of_cosine(light, -_dot_t(wi, axis[:, None])))
-        cos_i = _dot_t(wi, Nl)
+            factor = _safe_mul(factor, spot_of_cosine(light, -dot_t(wi, axis[:, None])))
+        cos_i = dot_t(wi, Nl)
         # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
         active = fr & (cos_i > 0) & (factor != 0)
         traced = active if d is None else active & (d > 0)

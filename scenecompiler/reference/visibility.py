@@ -37,7 +37,7 @@ from ..errors import SceneError
 from ..model import BLACK, Scene
 from . import area
 from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
-from .shading import _SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
+from .shading import SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
 
 __all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference"]
 
@@ -164,7 +164,7 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
     lm = scene.light_model
     mats = scene.materials
     mat = np.array([mats.index(s.material) for s in scene.shapes], np.int64)[ids] if ids.size else ids
-    eps = _SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
+    eps = SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     kw = {"mode": mode, "shadow_epsilon": eps, "max_tests": max_tests, "uvs": uvs}
     if reference is None:
         total = shade(replace(scene, light_model=replace(lm, clamp=False)), P, N, mat, **kw)
