@@ -76,6 +76,9 @@ def test_structure(bench):
     # outputs
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 3 and "src=\"http" not in html
+    # the sweeps' first and last images (run_bench's previews, kept out of bench.json)
+    assert "Images (first and last spp of each sweep)" in html and "reference (" in html
+    assert "previews" not in data and "_previews" not in data
     assert "efficiency" in stdout and "time to RMSE" in stdout
 
 

@@ -12,7 +12,7 @@ Modules, one job each:
 - :mod:`.area` -- for scenes with extended sources (area lights, DistantLight cones, a dome): the
   physical reference's cost against the render's at equal error (``area_reference``).
 
-Public API: :class:`BenchOptions`, :func:`run_bench`, :func:`write_report`,
+Public API: :class:`BenchOptions`, :func:`run_bench` (a :class:`BenchRun`), :func:`write_report`,
 :func:`format_table`, :func:`classic_equivalent`, :func:`builtin_scene_dict`,
 :func:`time_to_rmse`.
 """
@@ -20,8 +20,8 @@ from .configs import (BASELINE, CONFIGS, SAMPLERS, BenchOptions, builtin_scene_d
                       config_dict, physical_scene)
 from .measure import measure, time_to_rmse
 from .report import write_report
-from .run import run_bench
+from .run import BenchRun, run_bench
 from .summary import format_table
 
 __all__ = ["BASELINE", "CONFIGS", "SAMPLERS", "BenchOptions", "builtin_scene_dict", "classic_equivalent",
-           "config_dict", "physical_scene", "measure", "time_to_rmse", "write_report", "run_bench", "format_table"]
+           "config_dict", "physical_scene", "measure", "time_to_rmse", "write_report", "BenchRun", "run_bench", "format_table"]

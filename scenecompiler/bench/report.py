@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import html
 import os
+from typing import Optional
 
 from ..fsutil import write_text_atomically
 from ..jsonio import dumps, plain
@@ -42,14 +43,17 @@ def _headline_rows(headlines: dict) -> list[list]:
             for k, v in (flatten(h) if isinstance(h, dict) else [("", h)])]
 
 
-def write_report(res: dict, directory: str) -> tuple[str, str]:
+def write_report(res: dict, directory: str, previews: Optional[dict] = None) -> tuple[str, str]:
     """Write ``directory``/bench.json and a self-contained ``report.html`` (images inlined); returns both paths.
+
+    ``res``: the bench.json dict (:attr:`.run.BenchRun.data`); ``previews``: the images to show by sweep
+    and label (:attr:`.run.BenchRun.previews`), none by default.
 
     The page is built from the report parts of :mod:`scenecompiler.report.html` (style, tables, images).
     """
     os.makedirs(directory, exist_ok=True)
-    previews = res.get("_previews", {})
-    data = plain({k: v for k, v in res.items() if not k.startswith("_")}, finite=True)
+    previews = previews or {}
+    data = plain(res, finite=True)
     jpath = os.path.join(directory, "bench.json")
     write_text_atomically(jpath, dumps(data, indent=1))
 

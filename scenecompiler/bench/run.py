@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -34,8 +35,17 @@ from .measure import Refs, measure, plan, reference_cost, working_variants
 from .summary import headlines, ratios, times_to_target
 
 
-def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict:
-    """Run the bench on the USD files ``paths``; returns the bench.json dict (images not included)."""
+@dataclass(frozen=True)
+class BenchRun:
+    """One bench run: ``data``, the bench.json dict (plain values), and ``previews``, the first and last
+    image of each sweep by sweep and label (float32 arrays for the report, not in the JSON)."""
+
+    data: dict
+    previews: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+
+
+def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> BenchRun:
+    """Run the bench on the USD files ``paths``: the bench.json dict and the sweeps' preview images."""
     t_start = time.perf_counter()
     variants, skipped = working_variants(opts.variants)
     if not variants:
@@ -147,8 +157,7 @@ def run_bench(paths: Sequence[str], opts: BenchOptions = BenchOptions()) -> dict
     result["ratios"] = ratios(rows)
     result["headlines"] = headlines(result)
     result["total_s"] = time.perf_counter() - t_start
-    result["_previews"] = previews
-    return result
+    return BenchRun(result, previews)
 
 
 def _gpu_name() -> str:

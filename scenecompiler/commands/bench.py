@@ -109,9 +109,9 @@ def run(args: argparse.Namespace) -> int:
         samplers=_names(getattr(args, "sampler", None)) or SAMPLERS,
         configs=_names(getattr(args, "config", None)) or CONFIGS,
         repeats=repeats, progress=not getattr(args, "no_progress", False))
-    res = run_bench(args.scenes, opts)
-    print(format_table(res))
+    run = run_bench(args.scenes, opts)
+    print(format_table(run.data))
     if args.report:
-        _, h = write_report(res, args.report)
+        _, h = write_report(run.data, args.report, run.previews)
         print(f"report: {h}")
     return 0
