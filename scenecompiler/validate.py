@@ -244,51 +244,25 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     timings["compile"] = res.compile_seconds
     timings["render"] = res.render_seconds
 
-    refs: dict[str, np.ndarray] = {}
-    # The two references side by side, each on its share of the threads: most of a reference of many
-    # lights is Python's per-light work, which holds the GIL, so one reference split over two threads
-    # gains little; two references, one a thread, overlap (physical, 512 lights: 2.37 s against 2.87 s
-    # for the two one after the other).  Each timing is its own wall time, alongside the other.
-    # With one reference thread (SCENECOMPILER_REFERENCE_THREADS=1, or one core) one after the other.
-    both = spp == 1 and options.analytic and reference_threads() >= 2
-    threads = reference_threads() // 2 if both else None
-
-    def analytic() -> tuple[np.ndarray, float]:
-        t1 = time.perf_counter()
-        img = np.asarray(reference_image(scene, spp=spp, mode=mode, threads=threads), dtype=np.float64)
-        return img, time.perf_counter() - t1
-
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        later = pool.submit(analytic) if both else None
-        if spp == 1:
-            aov_hits: dict = {}
-            ref_aov, dt, ref_parts = _aov_reference(scene, bopts, mode, live, want_terms, aov_hits, rendered=res,
-                                                    threads=threads)
-            timings["reference_aov"] = dt
-            refs["aov"] = ref_aov
-        if options.analytic:
-            try:
-                refs["analytic"], timings["reference_analytic"] = later.result() if both else analytic()
-            except SceneError as e:
-                notes.append(f"analytic reference skipped: {e}")
-    if not refs:
+    refs = _references(scene, bopts, spp, options.analytic, live, want_terms, res, timings, notes)
+    if not refs.images:
         raise SceneError("no reference could be computed (the analytic caster refused and the AOV path needs "
                          "classic mode at 1 spp)", file=path)
     metrics: dict[str, dict] = {}
-    for k, ref in refs.items():
+    for k, ref in refs.images.items():
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
         metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
         metrics[k]["fraction_scaled_over_tol"] = scaled_fraction_over(res.image, ref, tol)
     visibility = scene.light_model.shadows or mode == "physical"
-    if visibility and "aov" in refs:
+    if visibility and "aov" in refs.images:
         t1 = time.perf_counter()
-        metrics["aov"].update(_explain_visibility(scene, mode, res.image, refs["aov"], aov_hits, tol))
+        metrics["aov"].update(_explain_visibility(scene, mode, res.image, refs.images["aov"], refs.aov_hits, tol))
         timings["visibility_explained"] = time.perf_counter() - t1
-    primary = "aov" if "aov" in refs else "analytic"
+    primary = "aov" if "aov" in refs.images else "analytic"
     agrees, crit = judge(metrics, primary, tol=tol, visibility=visibility,
                          visibility_fraction=options.shadow_fraction,
                          silhouette_fraction=options.silhouette_fraction)
-    render_img, ref_img = res.image, refs[primary]
+    render_img, ref_img = res.image, refs.images[primary]
     ext = extended_scene(full_scene) if mode == "physical" else None
     mc = det_pair = None
     if ext is not None:
@@ -300,35 +274,16 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         crit += (f"; extended sources (a {mc.passes}-pass Monte Carlo render, {mc.spp} spp): explained by its "
                  f"noise (docs/model.md §5, statistical rule; {int(mc.mask.size - mc.mask.sum())} silhouette "
                  "pixels left out)")
-        notes += list(mc.stat.reasons) if not mc.stat.passed else []
-        if mc.float32_origins_pass:
-            notes.append("extended sources: against the reference whose shadow rays start where a float32 renderer "
-                         "starts them (p + (1 + max|p_i|) * 1500 * 2^-24 m along the normal, docs/model.md §7 "
-                         "'Visibility ambiguity') the render passes: the disagreement is the renderer's ray offset, "
-                         "large against this scene's features; still a FAIL (docs/model.md §5: Monte Carlo "
-                         "differences must be explained by noise)")
-        if not mc.stat.powered:
-            notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
-                         f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")
+        notes += _extended_notes(mc)
         det_pair = (render_img, ref_img)
         render_img = (render_img.astype(np.float64) + mc.mean).astype(np.float32)
         ref_img = ref_img + mc.reference
 
-    t_images = t_metrics = None
-    if want_terms:
-        common = [k for k in ref_parts if k in res.aovs]
-        t_images = TermImages(render={k: res.aovs[k] for k in common}, reference={k: ref_parts[k] for k in common})
-    if want_lights:
-        t2 = time.perf_counter()
-        render_one = (lambda s: render_per_light(s, replace(bopts, terms=False)).image) if mode == "physical" else \
-            (lambda s: render_scene(s, replace(bopts, terms=False)).image)
-        lights, prims = per_light_images(scene, render_one, lambda s: _aov_reference(s, bopts, mode)[0])
-        t_images = TermImages(render={**(t_images.render if t_images else {}), **lights.render},
-                              reference={**(t_images.reference if t_images else {}), **lights.reference})
-        timings["per_light"] = time.perf_counter() - t2
+    t_images = _term_images(scene, bopts, res, refs.parts, want_terms, want_lights, timings)
+    t_metrics = None
     if t_images is not None:
         t_metrics = term_metrics(t_images.render, t_images.reference, tol)
-        for k, prim in (prims.items() if want_lights else ()):
+        for k, prim in t_images.lights.items():
             t_metrics[k]["light"] = prim
     g_render = g_direct = g_metrics = None
     if options.global_:
@@ -344,7 +299,99 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         overrides=tuple(tuple(o) for o in overrides))
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
-                            terms=t_images, extended=mc, deterministic=det_pair)
+                            terms=None if t_images is None else TermImages(render=t_images.render, reference=t_images.reference),
+                            extended=mc, deterministic=det_pair)
+
+
+@dataclass
+class _References:
+    """The float64 references of one validation: ``images`` by kind ('aov': the model at Mitsuba's own
+    hit points, 'analytic': at the float64 caster's), the aov hit points (for
+    :func:`_explain_visibility`) and the per-term parts of the aov reference (``terms``), or None."""
+
+    images: dict[str, np.ndarray]
+    aov_hits: dict
+    parts: Optional[dict]
+
+
+def _references(scene: Scene, bopts: BuildOptions, spp: int, analytic: bool, live, want_terms: bool,
+                rendered: RenderResult, timings: dict, notes: list) -> _References:
+    """The aov reference (1 spp only) and the analytic one (``analytic``), timed into ``timings``; a
+    caster refusal of the analytic one becomes a note.
+
+    The two run side by side, each on its share of the threads: most of a reference of many lights is
+    Python's per-light work, which holds the GIL, so one reference split over two threads gains little;
+    two references, one a thread, overlap (physical, 512 lights: 2.37 s against 2.87 s for the two one
+    after the other).  Each timing is its own wall time, alongside the other.  With one reference
+    thread (SCENECOMPILER_REFERENCE_THREADS=1, or one core) they run one after the other."""
+    mode = bopts.mode
+    out = _References({}, {}, None)
+    both = spp == 1 and analytic and reference_threads() >= 2
+    threads = reference_threads() // 2 if both else None
+
+    def analytic_image() -> tuple[np.ndarray, float]:
+        t1 = time.perf_counter()
+        img = np.asarray(reference_image(scene, spp=spp, mode=mode, threads=threads), dtype=np.float64)
+        return img, time.perf_counter() - t1
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        later = pool.submit(analytic_image) if both else None
+        if spp == 1:
+            out.images["aov"], timings["reference_aov"], out.parts = _aov_reference(
+                scene, bopts, mode, live, want_terms, out.aov_hits, rendered=rendered, threads=threads)
+        if analytic:
+            try:
+                out.images["analytic"], timings["reference_analytic"] = later.result() if both else analytic_image()
+            except SceneError as e:
+                notes.append(f"analytic reference skipped: {e}")
+    return out
+
+
+def _extended_notes(mc: ExtendedCheck) -> list[str]:
+    """What the summary says of the extended sources' Monte Carlo check beyond pass or fail."""
+    notes = list(mc.stat.reasons) if not mc.stat.passed else []
+    if mc.float32_origins_pass:
+        notes.append("extended sources: against the reference whose shadow rays start where a float32 renderer "
+                     "starts them (p + (1 + max|p_i|) * 1500 * 2^-24 m along the normal, docs/model.md §7 "
+                     "'Visibility ambiguity') the render passes: the disagreement is the renderer's ray offset, "
+                     "large against this scene's features; still a FAIL (docs/model.md §5: Monte Carlo "
+                     "differences must be explained by noise)")
+    if not mc.stat.powered:
+        notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
+                     f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")
+    return notes
+
+
+@dataclass
+class _TermImages:
+    """The per-term and per-light images (:class:`TermImages`) and the light prim of each per-light key."""
+
+    render: dict
+    reference: dict
+    lights: dict
+
+
+def _term_images(scene: Scene, bopts: BuildOptions, res: RenderResult, parts: Optional[dict], want_terms: bool,
+                 want_lights: bool, timings: dict) -> Optional[_TermImages]:
+    """The per-term images (the render's term AOVs beside the aov reference's ``parts``) and, with
+    ``want_lights``, one render and reference per light (docs/model.md §9); None without either."""
+    if not (want_terms or want_lights):
+        return None
+    out = _TermImages({}, {}, {})
+    if want_terms:
+        common = [k for k in parts if k in res.aovs]
+        out.render.update({k: res.aovs[k] for k in common})
+        out.reference.update({k: parts[k] for k in common})
+    if want_lights:
+        t2 = time.perf_counter()
+        plain = replace(bopts, terms=False)
+        render_one = (lambda s: render_per_light(s, plain).image) if bopts.mode == "physical" else \
+            (lambda s: render_scene(s, plain).image)
+        lights, out.lights = per_light_images(scene, render_one, lambda s: _aov_reference(s, bopts, bopts.mode)[0])
+        out.render.update(lights.render)
+        out.reference.update(lights.reference)
+        timings["per_light"] = time.perf_counter() - t2
+    return out
 
 
 #: :func:`_explain_visibility` looks for shadow-edge bands only where at most this share of pixels is over tol.
