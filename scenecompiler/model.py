@@ -396,11 +396,17 @@ class LightModel:
 
 @dataclass(frozen=True)
 class Ignored:
-    """A USD feature that the compiler did not model, with where and why."""
+    """A USD feature that the compiler did not model, with where and why.
+
+    ``emits``: the feature is a light source that emits (a mesh light, a light type the compiler does
+    not model): neither the render nor the reference has its light, so a validation of the scene is
+    INCOMPLETE and names it (docs/model.md §5).
+    """
 
     prim_path: str
     feature: str
     reason: str
+    emits: bool = False
 
 
 @dataclass(frozen=True)

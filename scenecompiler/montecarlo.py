@@ -33,7 +33,7 @@ from .mitsuba.build import BuildOptions, build_scene
 from .mitsuba.passes import PassStats, render_passes
 from .model import BLACK, Scene
 from .reference import reference_image
-from .reference.area import DEFAULT_ORDER
+from .reference.area import DEFAULT_ORDER, environment_readable
 from .reference.pixels import silhouettes
 from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, pixel_z, statistical_check
 
@@ -85,15 +85,20 @@ class ExtendedCheck:
 
 
 def extended_scene(scene: Scene) -> Optional[Scene]:
-    """``scene`` with only its extended sources (no delta light, no emission), or None when it has none."""
+    """``scene`` with only its extended sources (no delta light, no emission), or None when it has none.
+
+    Only what the reference models: a DomeLight image the reference cannot decode is left out of this
+    render too (the validation names it, docs/model.md §5), or the check would compare a render lit by
+    it with a reference that is not."""
     ext = tuple(l for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0))
     lm = scene.light_model
-    if not ext and not any(c != 0 for c in lm.ambient) and lm.environment is None:
+    env = lm.environment if lm.environment is not None and environment_readable(lm.environment) else None
+    if not ext and not any(c != 0 for c in lm.ambient) and env is None:
         return None
     dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) if s.material.has_emission else s
                  for s in scene.shapes)
     cam = replace(scene.camera, aperture_radius=0.0, focus_distance=0.0)  # the pinhole, as validated
-    return replace(scene, lights=ext, shapes=dark, camera=cam)
+    return replace(scene, lights=ext, shapes=dark, camera=cam, light_model=replace(lm, environment=env))
 
 
 def _render(scene: Scene, passes: int, spp: int, seed: int, mask: np.ndarray) -> PassStats:

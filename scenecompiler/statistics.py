@@ -420,7 +420,8 @@ def statistical_check(mean, stderr, reference, reference_error=None, *, passes: 
         bias_rel = bias / overall if overall > 0 else np.where(bias == 0, 0.0, np.inf)
     for c in range(nch):
         if abs(bias_z[c]) > t_bias and abs(bias[c]) > bias_tol:
-            reasons.append(f"channel {c}: image-mean bias {bias[c]:.4g} ({100 * bias_rel[c]:+.3g}% of the image mean) "
+            rel = f"{100 * bias_rel[c]:+.3g}% of the image mean" if overall > 0 else "the reference's image mean is 0"
+            reasons.append(f"channel {c}: image-mean bias {bias[c]:.4g} ({rel}) "
                            f"is {abs(bias_z[c]):.3g} standard errors, over {t_bias:.3g} (docs/model.md §5)")
     delta_min = min_detectable_delta(dof, t_bias)
     mdb = float(delta_min * se_b.max() / overall) if overall > 0 else math.inf

@@ -30,6 +30,7 @@ The pass rule is :func:`scenecompiler.passrule.judge`; what the reference leaves
 """
 from __future__ import annotations
 
+import math
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -356,7 +357,7 @@ def _extended_notes(mc: ExtendedCheck) -> list[str]:
                      "'Visibility ambiguity') the render passes: the disagreement is the renderer's ray offset, "
                      "large against this scene's features; still a FAIL (docs/model.md §5: Monte Carlo "
                      "differences must be explained by noise)")
-    if not mc.stat.powered:
+    if not mc.stat.powered and math.isfinite(mc.stat.min_detectable_bias):  # inf: a black reference, no scale
         notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
                      f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")
     return notes

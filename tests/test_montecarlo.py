@@ -159,14 +159,18 @@ def Scope "Render"
 
 def test_the_summary_line_survives_undefined_statistics():
     """A black reference makes the relative bias undefined (None in the record): still one line, no crash
-    (found by fuzzing: a mutated scene whose extended part was black gave exit 3)."""
+    (found by fuzzing: a mutated scene whose extended part was black gave exit 3), and it gives the
+    absolute bias instead of "+nan%"."""
     from scenecompiler.commands.validate import record_line
     from scenecompiler.record import ValidationRecord
-    st = {"spp": 256, "bias_rel": [None, None, None], "exceed_share": [0.0, 0.0, 0.0], "allowed_share": [0.02] * 3}
+    st = {"spp": 256, "bias_rel": [None, None, None], "bias": [0.0, -2e-3, 1e-3], "exceed_share": [0.0, 0.0, 0.0],
+          "allowed_share": [0.02] * 3}
     r = ValidationRecord(name="s", scene="/s.usda", status="PASS", mode="physical", primary="aov", tol=1e-4,
                          metrics={"aov": {"max_abs": 0.0, "rmse": 0.0, "psnr": None}, "statistical": st})
     line = record_line(r, "/s.usda")
-    assert line.startswith("PASS /s.usda") and "image-mean bias +nan%" in line
+    # the absolute bias where the relative one has no scale
+    assert line.startswith("PASS /s.usda") and "image-mean bias -0.002 (the reference's mean is 0)" in line
+    assert "nan" not in line
 
 
 def test_an_authored_normal_toward_a_source_behind_the_face_is_lit_in_both(variant):

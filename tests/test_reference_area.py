@@ -255,6 +255,39 @@ def RectLight "Plain" {}
     assert left_out(plain, "physical") == [] and left_out(plain, "classic") == []
 
 
+def test_lights_the_compiler_leaves_out_are_left_out_of_the_validation(tmp_path):
+    """A mesh light, a volume light and a light type the compiler does not model emit light that neither
+    the render nor the reference has: each is named by coverage.left_out in both modes, so a validation
+    is INCOMPLETE (docs/model.md §5), not PASS.  A PortalLight emits nothing, nor does a mesh light of
+    intensity 0: neither is named."""
+    body = '''
+def SphereLight "Bulb" { bool treatAsPoint = 1
+    double3 xformOp:translate = (0, 0, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }
+def Mesh "Glow" (prepend apiSchemas = ["MeshLightAPI"]) { float inputs:intensity = 5
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(-1, -1, 1), (1, -1, 1), (0, 1, 1)] }
+def Mesh "Dark" (prepend apiSchemas = ["MeshLightAPI"]) { float inputs:intensity = 0
+    int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(2, -1, 1), (4, -1, 1), (3, 1, 1)] }
+def Volume "Fog" (prepend apiSchemas = ["VolumeLightAPI"]) { }
+def PluginLight "Custom" { }
+def PortalLight "Window" { }
+'''
+    with pytest.warns(UserWarning):
+        sc = read_stage(write(tmp_path, HEAD + body, up="Z"))
+    for mode in ("classic", "physical"):
+        text = "\n".join(left_out(sc, mode))
+        for name in ("</Glow>", "</Fog>", "</Custom>"):
+            assert name in text, (mode, text)
+        assert "</Dark>" not in text and "</Window>" not in text and "</Bulb>" not in text
+        assert len(left_out(sc, mode)) == 3
+    emitting = {ig.prim_path for ig in sc.ignored if ig.emits}
+    assert emitting == {"/Glow", "/Fog", "/Custom"}
+
+
 def test_occluded_bbox_cull_gives_the_exact_answer():
     """The caster's bounding-box cull before Moller-Trumbore (shadow rays) changes no answer: occluded()
     agrees with intersect() on random segments, rays grazing a flat mesh included."""

@@ -255,6 +255,29 @@ def test_exr_dome_is_rendered_and_named_as_left_out(variant, tmp_path):
     assert float(reference_image(sc).max()) == 0.0                     # the reference has not
 
 
+def test_exr_dome_validation_is_incomplete_not_a_failed_statistical_check(variant, tmp_path):
+    """A physical scene lit by a point light and an EXR dome the reference cannot decode: the validation
+    is INCOMPLETE and names the dome (docs/model.md §5).  The Monte Carlo check of the extended sources
+    renders only what the reference models: it once rendered the dome, compared it with a reference
+    without it, and gave FAIL ("image-mean bias +nan%") whatever --allow-incomplete said."""
+    import mitsuba as mi
+    from scenecompiler.montecarlo import extended_scene
+    from scenecompiler.record import INCOMPLETE
+    from scenecompiler.usd import read_stage
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    from test_reference_area import HEAD
+    from usd_text import write
+    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.exr"))
+    bulb = ('def SphereLight "Bulb" { bool treatAsPoint = 1\n float inputs:intensity = 1\n'
+            ' double3 xformOp:translate = (1.5, 1.5, 2)\n uniform token[] xformOpOrder = ["xformOp:translate"] }\n')
+    path = write(tmp_path, HEAD + bulb + DOME.format(file="sky.exr"), up="Z")
+    assert extended_scene(read_stage(path)) is None          # nothing the reference integrates is left
+    r = validate_scene(str(path), ValidateOptions())
+    assert r.status == INCOMPLETE and "statistical" not in r.metrics, (r.status, r.criterion, r.notes)
+    assert len(r.left_out) == 1 and "</Sky>" in r.left_out[0] and "EXR" in r.left_out[0]
+    assert r.metrics["aov"]["max_abs"] < 1e-6                 # the point light's part agrees
+
+
 def test_equal_python_emitters_on_two_shapes_stay_two_emitters(variant, tmp_path):
     """Mitsuba's parser merges nodes of equal properties except its own emitters and shapes, and takes a
     Python emitter for neither: two shapes whose phong_area dicts are equal (two emissive spheres of

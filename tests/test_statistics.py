@@ -153,6 +153,20 @@ def test_one_percent_bias_fails_and_is_reported():
     assert not statistical_check(m, s, t, passes=DEFAULT_PASSES).passed
 
 
+def test_a_black_reference_is_reported_without_a_relative_bias():
+    """A render with light where the reference is black everywhere (image mean 0): it fails, and its
+    reason gives the absolute bias and says the reference's mean is 0, not "+inf%"; the relative bias
+    and the power have no scale (inf), which the record's JSON writes as null."""
+    rng = np.random.default_rng(4)
+    t, sigma = truth_image()
+    m, s, pm = synthetic(rng, t, sigma)
+    r = statistical_check(m, s, np.zeros_like(t), passes=DEFAULT_PASSES, pass_image_means=pm)
+    assert not r.passed
+    text = " ".join(r.reasons)
+    assert "the reference's image mean is 0" in text and "inf%" not in text and "nan" not in text
+    assert r.min_detectable_bias == math.inf and not r.powered
+
+
 def test_local_defect_fails_by_the_pixel_share():
     rng = np.random.default_rng(3)
     t, sigma = truth_image()

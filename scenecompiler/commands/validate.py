@@ -29,7 +29,9 @@ def record_line(r: ValidationRecord, label: str) -> str:
     if st:
         finite = lambda key: [v for v in st.get(key) or [] if v is not None] or [float("nan")]  # noqa: E731
         bias = max(finite("bias_rel"), key=abs)
-        line += (f"; extended sources ({st['spp']} spp Monte Carlo): image-mean bias {bias:+.3%}, "
+        # relative to the reference's image mean; where that is 0 (no finite ratio), the absolute bias
+        said = f"{bias:+.3%}" if bias == bias else f"{max(finite('bias'), key=abs):+.3g} (the reference's mean is 0)"
+        line += (f"; extended sources ({st['spp']} spp Monte Carlo): image-mean bias {said}, "
                  f"{max(finite('exceed_share')):.2%} of pixels beyond noise "
                  f"(allowed {max(finite('allowed_share')):.2%})")
     if r.status == INCOMPLETE:

@@ -16,7 +16,8 @@ angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emi
 camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
 (``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
 reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
-and (physical mode) the light that emissive surfaces cast on other surfaces.  Classic mode models area lights as point
+(physical mode) the light that emissive surfaces cast on other surfaces, and the lights the compiler
+itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
 lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
 """
 from __future__ import annotations
@@ -54,7 +55,11 @@ def left_out(scene: Scene, mode: str) -> list[str]:
                f"the reference cannot decode {env.file.rsplit('.', 1)[-1].upper()} images (Pillow formats only)")
         items.append(f"DomeLight <{env.prim_path}> with a latlong texture ({why})")
     for ig in scene.ignored:
-        if ig.feature in ("DomeLight", "DomeLight_1"):
+        if ig.emits:
+            # a light neither the render nor the reference has (a mesh light, an unsupported light type)
+            items.append(f"{ig.feature} <{ig.prim_path}> ({ig.reason.split(';')[0]}: neither the render nor "
+                         "the reference has its light)")
+        elif ig.feature in ("DomeLight", "DomeLight_1"):
             items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
         elif ig.feature == "inputs:texture:file":
             items.append(f"RectLight <{ig.prim_path}> with a texture (inputs:texture:file)")

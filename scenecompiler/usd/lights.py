@@ -47,6 +47,7 @@ from typing import Optional
 import numpy as np
 from pxr import Usd, UsdLux
 
+from ..errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
 from .stage import ReadContext
 
@@ -116,6 +117,19 @@ def light_color(ctx: ReadContext, prim: Usd.Prim) -> np.ndarray:
     if not all(map(math.isfinite, c.tolist())):
         raise ctx.error("light colour * intensity * 2^exposure overflows", prim, "inputs:intensity")
     return c
+
+
+def emits(ctx: ReadContext, prim: Usd.Prim) -> bool:
+    """Whether a light prim the compiler does not model (a mesh or volume light, an unsupported light
+    type) emits: C = color * intensity * 2^exposure != 0 (docs/model.md §4), with UsdLux's defaults.
+    A PortalLight never does (it only guides a DomeLight's sampling); a value that cannot be read
+    counts as emitting, so that a validation leaves nothing out silently (docs/model.md §5)."""
+    if prim.IsA(UsdLux.PortalLight):
+        return False
+    try:
+        return bool(np.any(light_color(ctx, prim) != 0.0))
+    except (SceneError, TypeError, ValueError):
+        return True
 
 
 def _opt_color(ctx: ReadContext, prim: Usd.Prim, name: str):

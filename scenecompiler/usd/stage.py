@@ -333,10 +333,11 @@ class ReadContext:
     def error(self, message: str, prim: Any = None, attribute: Optional[str] = None) -> SceneError:
         return SceneError(message, file=self.file, prim=_path_str(prim), attribute=attribute)
 
-    def ignore(self, prim: Any, feature: str, reason: str, *, warn: bool = True) -> None:
-        """Record an unsupported feature in Scene.ignored (and warn with the prim path)."""
+    def ignore(self, prim: Any, feature: str, reason: str, *, warn: bool = True, emits: bool = False) -> None:
+        """Record an unsupported feature in Scene.ignored (and warn with the prim path); ``emits``: it is
+        a light source that emits (:class:`scenecompiler.model.Ignored`)."""
         p = _path_str(prim) or "/"
-        entry = Ignored(p, feature, reason)
+        entry = Ignored(p, feature, reason, emits)
         if entry in self._seen:  # a prototype's note is made once, not once per instance
             return
         self._seen.add(entry)

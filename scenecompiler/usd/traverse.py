@@ -103,7 +103,7 @@ def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, ou
         elif prim.IsA(UsdLux.BoundableLightBase) or prim.IsA(UsdLux.NonboundableLightBase) \
                 or prim.HasAPI(UsdLux.LightAPI) and not prim.IsA(UsdGeom.Gprim):
             if not skip:
-                ctx.ignore(prim, tn or "light", "unsupported light type; ignored")
+                ctx.ignore(prim, tn or "light", "unsupported light type; ignored", emits=lights.emits(ctx, prim))
         elif prim.IsA(UsdLux.LightFilter):
             ctx.ignore(prim, tn, "light filters are not modelled")
         elif imageable and prim.IsA(UsdGeom.Gprim):
@@ -112,7 +112,10 @@ def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, ou
         elif tn and registry.FindConcretePrimDefinition(tn) is None:
             ctx.ignore(prim, tn, "unknown prim type (no registered schema); ignored")
         if prim.HasAPI(UsdLux.MeshLightAPI) and not skip:
-            ctx.ignore(prim, "MeshLightAPI", "mesh lights are not modelled; the mesh is drawn unlit by itself")
+            ctx.ignore(prim, "MeshLightAPI", "mesh lights are not modelled; the mesh is drawn unlit by itself",
+                       emits=lights.emits(ctx, prim))
+        elif prim.HasAPI(UsdLux.VolumeLightAPI) and not skip:
+            ctx.ignore(prim, "VolumeLightAPI", "volume lights are not modelled; ignored", emits=lights.emits(ctx, prim))
 
         if descend:
             children = prim.GetFilteredChildren(_PREDICATE)
