@@ -106,6 +106,7 @@ Physical mode (docs/model.md §3), direct lighting only, no clamp, no ambient::
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
 import numpy as np
@@ -543,8 +544,8 @@ def _lobe_power(base: np.ndarray, n: np.ndarray, specular: np.ndarray) -> np.nda
 SPHERE_CONES = True
 #: Classic mode skips, per light, the points where it is exactly 0 (:func:`_classic`); False: every point.
 CLASSIC_CULLING = True
-#: Classic mode evaluates runs of consecutive culled point/spot lights together (``batch`` in
-#: :func:`_classic`: bitwise the per-light result); False: light by light.
+#: Classic mode evaluates runs of consecutive culled point/spot lights together
+#: (:meth:`_ClassicSums.add_run`: bitwise the per-light result); False: light by light.
 CLASSIC_BATCH = True
 #: (light, point) pairs evaluated per batch at most (bounded memory: about 40 doubles per pair).
 _PAIR_BATCH = 1 << 18
@@ -581,105 +582,164 @@ def _classic_lobe_base(L: np.ndarray, N: np.ndarray, E: np.ndarray, ndotl: np.nd
     return base
 
 
-def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int, terms: bool = False):
-    lm = scene.light_model
-    E = eye_vectors(scene.camera, P, local=lm.local_viewer)
-    if lm.two_sided:
-        N = np.where((_dot(N, E) < 0)[:, None], -N, N)
-    I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
-    # Terms no material uses are skipped (the result is the same, the cost is not).
-    spec_mask = np.any(m.ks != 0, axis=-1)   # only these points have a specular term
-    specular = bool(spec_mask.any())
-    blinn_any = bool((m.blinn & spec_mask).any())
-    phong_any = bool((~m.blinn & spec_mask).any())
-    n_uniform = specular and bool(np.all(m.n[spec_mask] == m.n[spec_mask][0]))
-    ambient_any = bool(np.any(m.ka != 0))
-    # The light sums are accumulated per term and multiplied by the material once at the end:
-    # I += kd * sum_i w_d,i Cd_i + ks * sum_i w_s,i Cs_i + ka * sum_i att_i spot_i Ca_i
-    # (w_d = att*spot*(L.N) where lit, w_s = att*spot*S where lit; the same sum, fewer passes).
-    D = np.zeros(P.shape)
-    A = np.zeros(P.shape) if ambient_any else None
-    Ssum = np.zeros(P.shape) if specular else None
-    # Exact culling (docs/model.md §2): a linear/quadratic/smooth light is exactly 0 at d >= r, so it
-    # is evaluated only at the points within r of it (adding an exact 0 elsewhere changes nothing).
-    bounded = [l for l in scene.lights if l.kind != "directional" and l.attenuation in _BOUNDED]
-    bounded_ids = {id(l) for l in bounded}
-    bins = near = None
-    if CLASSIC_CULLING and bounded and P.shape[0] > 64:
-        bins = PointBins(P, float(np.median([float(l.radius) for l in bounded])))
-        # the points within r of each bounded light, in the loop's order, found for many lights at once
-        near = bins.within_each(np.array([l.position for l in bounded], np.float64).reshape(-1, 3),
-                                np.array([float(l.radius) for l in bounded], np.float64))
-    everything = np.arange(P.shape[0])
+@dataclass
+class _ShadowRays:
+    """A light's shadow rays waiting for :meth:`_ClassicSums.flush`: at its points ``sel`` (indices into
+    the light's points), the first ray from ``o1`` = p + eps*N over (eps, ``tmax``] and the second from
+    ``o2`` = p + eps*L over t up to ``tmax2`` (the module docstring's two-ray rule), along ``dirs`` = L."""
 
-    def accumulate(light, idx, L, d, factor, ndotl, lit) -> None:
-        full = idx is everything
-        Ni = N if full else N[idx]
+    o1: np.ndarray
+    dirs: np.ndarray
+    tmax: np.ndarray
+    sel: np.ndarray
+    o2: np.ndarray
+    tmax2: np.ndarray
+
+
+@dataclass
+class _LightAtPoints:
+    """One light at its points ``idx`` (or every point): L, d (None: directional), att*spot, L.N, lit;
+    ``rays``: its shadow rays, traced later (``lit`` is then cleared where they are blocked)."""
+
+    light: Light
+    idx: np.ndarray
+    L: np.ndarray
+    d: Optional[np.ndarray]
+    factor: np.ndarray
+    ndotl: np.ndarray
+    lit: np.ndarray
+    rays: Optional[_ShadowRays] = None
+
+
+class _ClassicSums:
+    """The light sums of classic mode at the points P (docs/model.md §2), light by light in scene order::
+
+        D = sum_i w_d,i Cd_i,   S = sum_i w_s,i Cs_i,   A = sum_i att_i spot_i Ca_i
+
+    with w_d = att*spot*(L.N) and w_s = att*spot*S_i where the light is lit (one-sided, unshadowed);
+    :func:`_classic` adds kd*D + ks*S + ka*A to I once at the end (the same sum, fewer passes).  A sum
+    that no material uses is not kept (None): the result is the same, the cost is not.
+
+    - :meth:`add`: one light at every point, or at the points ``idx`` within its radius (culling);
+    - :meth:`add_run`: consecutive culled point and spot lights together (every (light, point) pair in
+      one set of numpy passes);
+    - :meth:`flush`: with shadows, the waiting lights' shadow rays in one caster call (fewer, larger
+      numpy passes), then their sums, in scene order.
+
+    Each keeps the per-light loop's sums bitwise (tests/test_reference_culling.py,
+    tests/test_reference_shadow_batch.py)."""
+
+    def __init__(self, scene: Scene, P: np.ndarray, N: np.ndarray, E: np.ndarray, m: _MaterialArrays,
+                 eps: float, max_tests: int) -> None:
+        self.scene, self.shadows = scene, scene.light_model.shadows
+        self.P, self.N, self.E, self.m, self.eps, self.max_tests = P, N, E, m, eps, max_tests
+        self.spec_mask = np.any(m.ks != 0, axis=-1)   # only these points have a specular term
+        self.specular = bool(self.spec_mask.any())
+        self.blinn_any = bool((m.blinn & self.spec_mask).any())
+        self.phong_any = bool((~m.blinn & self.spec_mask).any())
+        self.n_uniform = self.specular and bool(np.all(m.n[self.spec_mask] == m.n[self.spec_mask][0]))
+        self.ambient_any = bool(np.any(m.ka != 0))
+        self.D = np.zeros(P.shape)
+        self.A = np.zeros(P.shape) if self.ambient_any else None
+        self.S = np.zeros(P.shape) if self.specular else None
+        self.everything = np.arange(P.shape[0])
+        self.pending: list[_LightAtPoints] = []
+        self.pending_rays = 0
+
+    def _exponent(self, at):
+        """n at the points ``at`` (one float when every specular point has the same n)."""
+        return float(self.m.n[self.spec_mask][0]) if self.n_uniform else self.m.n[at]
+
+    def accumulate(self, x: _LightAtPoints) -> None:
+        """Add the light ``x`` to D, S and A at its points."""
+        m, idx, full = self.m, x.idx, x.idx is self.everything
+        Ni = self.N if full else self.N[idx]
+        factor, ndotl, lit, L = x.factor, x.ndotl, x.lit, x.L
         # factor is finite (the d = 0 rule), but 0 * inf := 0 is kept for safety
         wlit = _safe_mul(factor, np.where(lit, 1.0, 0.0)) if not np.all(np.isfinite(factor)) else factor * lit
-        dterm = np.multiply.outer(wlit * ndotl, np.asarray(light.diffuse_color, np.float64))
+        dterm = np.multiply.outer(wlit * ndotl, np.asarray(x.light.diffuse_color, np.float64))
         if full:
-            D[...] += dterm
+            self.D[...] += dterm
         else:
-            D[idx] += dterm
-        if specular:
-            sp = np.nonzero(spec_mask if full else spec_mask[idx])[0]
+            self.D[idx] += dterm
+        if self.specular:
+            sp = np.nonzero(self.spec_mask if full else self.spec_mask[idx])[0]
             if sp.size:
-                Lsp, Nsp = L[sp], Ni[sp]
-                Esp = E[sp] if full else E[idx[sp]]
-                blinn_sp = m.blinn[sp] if full else m.blinn[idx[sp]]
-                n_sp = float(m.n[spec_mask][0]) if n_uniform else (m.n[sp] if full else m.n[idx[sp]])
-                base = _classic_lobe_base(Lsp, Nsp, Esp, ndotl[sp], blinn_sp, phong_any, blinn_any)
-                Ssum[sp if full else idx[sp]] += np.multiply.outer(_powered(base, n_sp) * wlit[sp],
-                                                                   np.asarray(light.specular_color, np.float64))
-        Ca = np.asarray(light.ambient, np.float64)
-        if ambient_any and np.any(Ca != 0):
+                at = sp if full else idx[sp]
+                base = _classic_lobe_base(L[sp], Ni[sp], self.E[at], ndotl[sp], m.blinn[at], self.phong_any,
+                                          self.blinn_any)
+                self.S[at] += np.multiply.outer(_powered(base, self._exponent(at)) * wlit[sp],
+                                                np.asarray(x.light.specular_color, np.float64))
+        Ca = np.asarray(x.light.ambient, np.float64)
+        if self.ambient_any and np.any(Ca != 0):
             if full:
-                A[...] += np.multiply.outer(factor, Ca)
+                self.A[...] += np.multiply.outer(factor, Ca)
             else:
-                A[idx] += np.multiply.outer(factor, Ca)
+                self.A[idx] += np.multiply.outer(factor, Ca)
 
-    # With shadows, the shadow rays of several lights are traced in one caster call (fewer, larger
-    # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
-    pending: list = []
-    pending_rays = 0
+    def add(self, light: Light, idx: np.ndarray) -> None:
+        """The light at the points ``idx`` (``self.everything``: all): its geometry, att*spot and, with
+        shadows, its shadow rays where it adds something (never at d = 0: nothing lies between)."""
+        full = idx is self.everything
+        Pi, Ni = (self.P, self.N) if full else (self.P[idx], self.N[idx])
+        L, d = _light_geometry(light, Pi, Ni)
+        factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
+        if light.kind == "spot":
+            factor = _safe_mul(factor, spot_factor(light, L))
+        ndotl = _dot(L, Ni)
+        x = _LightAtPoints(light, idx, L, d, factor, ndotl, ndotl > 0)
+        if self.shadows:
+            active = x.lit & (factor != 0)
+            if d is not None:
+                active &= d > 0
+            sel = np.nonzero(active)[0]
+            if sel.size:
+                eps = self.eps
+                tmax = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
+                tmax2 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - 2.0 * eps, eps)
+                x.rays = _ShadowRays(Pi[sel] + eps * Ni[sel], L[sel], tmax, sel, Pi[sel] + eps * L[sel], tmax2)
+                self.pending_rays += sel.size
+        self.pending.append(x)
+        if self.pending_rays >= _SHADOW_BATCH or not self.shadows:
+            self.flush()
 
-    def flush() -> None:
-        nonlocal pending_rays
-        if lm.shadows and pending_rays:
-            o = np.concatenate([r[7] for r in pending if r[7] is not None])
-            dirs = np.concatenate([r[8] for r in pending if r[8] is not None])
-            tmax = np.concatenate([r[9] for r in pending if r[9] is not None])
-            if scene.shapes:
-                o2 = np.concatenate([r[11] for r in pending if r[7] is not None])
-                tmax2 = np.concatenate([r[12] for r in pending if r[7] is not None])
-                blocked = _shadow_blocked(scene.shapes, o, o2, dirs, tmax, tmax2, eps, max_tests)
+    def flush(self) -> None:
+        """Trace the waiting lights' shadow rays in one caster call, then accumulate them in order."""
+        with_rays = [x for x in self.pending if x.rays is not None]
+        if self.shadows and self.pending_rays:
+            o = np.concatenate([x.rays.o1 for x in with_rays])
+            dirs = np.concatenate([x.rays.dirs for x in with_rays])
+            tmax = np.concatenate([x.rays.tmax for x in with_rays])
+            if self.scene.shapes:
+                o2 = np.concatenate([x.rays.o2 for x in with_rays])
+                tmax2 = np.concatenate([x.rays.tmax2 for x in with_rays])
+                blocked = _shadow_blocked(self.scene.shapes, o, o2, dirs, tmax, tmax2, self.eps, self.max_tests)
             else:
                 blocked = np.zeros(o.shape[0], bool)
             k = 0
-            for r in pending:
-                if r[7] is not None:
-                    sel, nrays = r[10], r[7].shape[0]
-                    r[6][sel] &= ~blocked[k:k + nrays]
-                    k += nrays
-        for r in pending:
-            accumulate(*r[:7])
-        pending.clear()
-        pending_rays = 0
+            for x in with_rays:
+                nrays = x.rays.o1.shape[0]
+                x.lit[x.rays.sel] &= ~blocked[k:k + nrays]
+                k += nrays
+        for x in self.pending:
+            self.accumulate(x)
+        self.pending.clear()
+        self.pending_rays = 0
 
-    def batch(run: list) -> None:
+    def add_run(self, run: list) -> None:
         """Consecutive culled point/spot lights ``run`` [(light, idx)], evaluated together: every
         (light, point) pair in one set of numpy passes, with the per-light code's operations (the same
         elementwise expressions and row-wise dot products; a spot's cosine -L.A_s by the same matmul
         per light; attenuation and cone per group of lights sharing their parameters), and the sums
         accumulated with ``np.add.at`` in pair order, i.e. light by light in scene order at every point:
         bitwise the per-light loop's result, without its per-light numpy overhead."""
+        m, eps, shapes = self.m, self.eps, self.scene.shapes
         lights_ = [l for l, _ in run]
         counts = np.array([i.size for _, i in run], np.int64)
         starts = np.cumsum(counts) - counts
         pi = np.concatenate([i for _, i in run])
         li = np.repeat(np.arange(len(run)), counts)
-        Pi, Ni = P[pi], N[pi]
+        Pi, Ni = self.P[pi], self.N[pi]
         v = np.array([l.position for l in lights_], np.float64)[li] - Pi
         d = np.sqrt(np.einsum("ij,ij->i", v, v))
         zero = d < D_ZERO  # the d = 0 rule of _light_geometry
@@ -714,17 +774,17 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             factor[sel] = _safe_mul(factor[sel], sf[sel])
         ndotl = _dot(L, Ni)
         lit = ndotl > 0
-        if lm.shadows and scene.shapes:
+        if self.shadows and shapes:
             sel = np.nonzero(lit & (factor != 0) & (d > 0))[0]
             for k0 in range(0, sel.size, _SHADOW_BATCH):
                 s_ = sel[k0:k0 + _SHADOW_BATCH]
                 tmax = np.maximum(d[s_] - eps, eps)
                 tmax2 = np.maximum(d[s_] - 2.0 * eps, eps)
-                first = occluded(scene.shapes, Pi[s_] + eps * Ni[s_], L[s_], t_min=eps, t_max=tmax,
-                                 max_tests=max_tests)
+                first = occluded(shapes, Pi[s_] + eps * Ni[s_], L[s_], t_min=eps, t_max=tmax,
+                                 max_tests=self.max_tests)
                 t_min2 = np.where(first, eps, SELF_HIT_EPS * eps)
-                blocked = occluded(scene.shapes, Pi[s_] + eps * L[s_], L[s_], t_min=t_min2,
-                                   t_max=np.maximum(tmax2, t_min2), max_tests=max_tests)
+                blocked = occluded(shapes, Pi[s_] + eps * L[s_], L[s_], t_min=t_min2,
+                                   t_max=np.maximum(tmax2, t_min2), max_tests=self.max_tests)
                 lit[s_] &= ~blocked
         # accumulate(): wlit per light (the 0 * inf rule where a light's factor is not all finite)
         finite = np.isfinite(factor)
@@ -735,27 +795,45 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
                 bad[li[~finite]] = True
                 wlit = np.where(bad[li], _safe_mul(factor, np.where(lit, 1.0, 0.0)), wlit)
         Cd = np.array([l.diffuse_color for l in lights_], np.float64)[li]
-        np.add.at(D, pi, (wlit * ndotl)[:, None] * Cd)
-        if specular:
-            sp = np.nonzero(spec_mask[pi])[0]
+        np.add.at(self.D, pi, (wlit * ndotl)[:, None] * Cd)
+        if self.specular:
+            sp = np.nonzero(self.spec_mask[pi])[0]
             if sp.size:
                 ip = pi[sp]
-                Lsp, Nsp, Esp = L[sp], Ni[sp], E[ip]
-                blinn_sp = m.blinn[ip]
-                n_sp = float(m.n[spec_mask][0]) if n_uniform else m.n[ip]
-                base = _classic_lobe_base(Lsp, Nsp, Esp, ndotl[sp], blinn_sp, phong_any, blinn_any)
+                base = _classic_lobe_base(L[sp], Ni[sp], self.E[ip], ndotl[sp], m.blinn[ip], self.phong_any,
+                                          self.blinn_any)
                 Cs = np.array([l.specular_color for l in lights_], np.float64)[li[sp]]
-                np.add.at(Ssum, ip, (_powered(base, n_sp) * wlit[sp])[:, None] * Cs)
-        if ambient_any:
+                np.add.at(self.S, ip, (_powered(base, self._exponent(ip)) * wlit[sp])[:, None] * Cs)
+        if self.ambient_any:
             Ca = np.array([l.ambient for l in lights_], np.float64)
             has = np.any(Ca != 0, axis=1)[li]
             if has.any():
-                np.add.at(A, pi[has], factor[has][:, None] * Ca[li[has]])
+                np.add.at(self.A, pi[has], factor[has][:, None] * Ca[li[has]])
 
-    run: list = []   # consecutive culled point/spot lights not yet evaluated (batch)
+
+def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int, terms: bool = False):
+    """I at the points P (docs/model.md §2): e + ka*A + the light sums (:class:`_ClassicSums`), clamped
+    and guarded (docs/model.md §7); ``terms``: also its parts (docs/model.md §9)."""
+    lm = scene.light_model
+    E = eye_vectors(scene.camera, P, local=lm.local_viewer)
+    if lm.two_sided:
+        N = np.where((_dot(N, E) < 0)[:, None], -N, N)
+    I = m.e + m.ka * np.asarray(lm.ambient, np.float64)
+    sums = _ClassicSums(scene, P, N, E, m, eps, max_tests)
+    # Exact culling (docs/model.md §2): a linear/quadratic/smooth light is exactly 0 at d >= r, so it
+    # is evaluated only at the points within r of it (adding an exact 0 elsewhere changes nothing).
+    bounded = [l for l in scene.lights if l.kind != "directional" and l.attenuation in _BOUNDED]
+    bounded_ids = {id(l) for l in bounded}
+    bins = near = None
+    if CLASSIC_CULLING and bounded and P.shape[0] > 64:
+        bins = PointBins(P, float(np.median([float(l.radius) for l in bounded])))
+        # the points within r of each bounded light, in the loop's order, found for many lights at once
+        near = bins.within_each(np.array([l.position for l in bounded], np.float64).reshape(-1, 3),
+                                np.array([float(l.radius) for l in bounded], np.float64))
+    run: list = []   # consecutive culled point/spot lights not yet evaluated (add_run)
     run_pairs = 0
     for light in scene.lights:
-        idx = everything
+        idx = sums.everything
         if bins is not None and id(light) in bounded_ids:
             if not float(light.radius) > 0:
                 attenuation(light, np.zeros(1))   # the radius error, as without culling
@@ -763,44 +841,22 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             if idx.size == 0:
                 continue
             if CLASSIC_BATCH and light.kind in ("point", "spot"):
-                if pending:
-                    flush()  # the lights before the run accumulate first (scene order)
+                if sums.pending:
+                    sums.flush()  # the lights before the run accumulate first (scene order)
                 run.append((light, idx))
                 run_pairs += idx.size
                 if run_pairs >= _PAIR_BATCH:
-                    batch(run)
+                    sums.add_run(run)
                     run, run_pairs = [], 0
                 continue
         if run:
-            batch(run)
+            sums.add_run(run)
             run, run_pairs = [], 0
-        full = idx is everything
-        Pi, Ni = (P, N) if full else (P[idx], N[idx])
-        L, d = _light_geometry(light, Pi, Ni)
-        factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
-        if light.kind == "spot":
-            factor = _safe_mul(factor, spot_factor(light, L))
-        ndotl = _dot(L, Ni)
-        lit = ndotl > 0
-        rays = (None, None, None, None, None, None)
-        if lm.shadows:
-            # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
-            active = lit & (factor != 0)
-            if d is not None:
-                active &= d > 0
-            sel = np.nonzero(active)[0]
-            if sel.size:
-                tmax = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - eps, eps)
-                tmax2 = np.full(sel.size, np.inf) if d is None else np.maximum(d[sel] - 2.0 * eps, eps)
-                # the first ray from p + eps*N, the second from p + eps*L (the module docstring's rule)
-                rays = (Pi[sel] + eps * Ni[sel], L[sel], tmax, sel, Pi[sel] + eps * L[sel], tmax2)
-                pending_rays += sel.size
-        pending.append((light, idx, L, d, factor, ndotl, lit) + rays)
-        if pending_rays >= _SHADOW_BATCH or not lm.shadows:
-            flush()
+        sums.add(light, idx)
     if run:
-        batch(run)
-    flush()
+        sums.add_run(run)
+    sums.flush()
+    D, A, S, spec_mask = sums.D, sums.A, sums.S, sums.spec_mask
     parts = {}
     with np.errstate(invalid="ignore"):  # inf * 0 -> NaN is mapped to 0 below, as before
         if terms:
@@ -809,13 +865,13 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             parts["ambient"] = m.ka * np.asarray(lm.ambient, np.float64) + (m.ka * A if A is not None else 0.0)
             parts["diffuse"] = m.kd * D
             parts["specular"] = np.zeros(P.shape)
-            if specular:
-                parts["specular"][spec_mask] = m.ks[spec_mask] * Ssum[spec_mask]
+            if S is not None:
+                parts["specular"][spec_mask] = m.ks[spec_mask] * S[spec_mask]
         I += m.kd * D
         if A is not None:
             I += m.ka * A
-        if specular:
-            I[spec_mask] += m.ks[spec_mask] * Ssum[spec_mask]
+        if S is not None:
+            I[spec_mask] += m.ks[spec_mask] * S[spec_mask]
     # hard case: no Inf/NaN out (docs/model.md §7): [0, 1] when clamping, else [0, float32 max], NaN -> 0
     I = np.where(np.isnan(I), 0.0, I)
     I = np.clip(I, 0.0, 1.0 if lm.clamp else FLOAT32_MAX)
