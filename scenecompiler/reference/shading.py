@@ -107,7 +107,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -880,12 +880,214 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
     return {"total": I, **{k: _clean(parts[k]) for k in TERMS}}
 
 
+@dataclass
+class _DeltaShadowRays:
+    """A delta light's shadow rays waiting for :meth:`_PhysicalDeltaSums.flush`, at its points ``sel``
+    (indices into the light's points; ``points``: into all points, whose p + eps*N starts the first
+    ray): the second rays' origins p + eps*wi and directions wi, (3, n) by component, the distances to
+    the light (inf: directional) and, with the sphere and slab culls, their mask rows (else None)."""
+
+    sel: np.ndarray
+    points: np.ndarray
+    o2: np.ndarray
+    dirs: np.ndarray
+    dist: np.ndarray
+    cone: Optional[np.ndarray] = None
+
+
+@dataclass
+class _DeltaAtPoints:
+    """A delta light at its points ``pts`` (None: all): wi (3, K_l), the falloff times the spot factor,
+    wi.N and where it adds something (front, lit, factor != 0; cleared where its shadow rays are
+    blocked); ``unshadowed``: ``active`` before the shadow rays (light_terms only)."""
+
+    light: Light
+    pts: Optional[np.ndarray]
+    wi: np.ndarray
+    factor: np.ndarray
+    cos_i: np.ndarray
+    active: np.ndarray
+    rays: Optional[_DeltaShadowRays] = None
+    unshadowed: Optional[np.ndarray] = None
+
+
+class _PhysicalDeltaSums:
+    """L_o of the delta lights at the points P (docs/model.md §3), light by light in scene order::
+
+        L_o += f(wi, wo) (wi.N) C_i / d_i^2 * spot_i * V_i
+
+    with f = kd/pi + ks (n+2)/(2 pi) max(0, R(wi).wo)^n (Blinn: its own normalisation) after the energy
+    rule, where the point faces the camera and the light (one-sided unless two-sided) and V_i the
+    two-ray visibility of the module docstring.  Vectors and colours are kept by component, (3, K)
+    (see :func:`.caster.dot_t`); the same arithmetic.
+
+    - :meth:`add`: one light (its cone's points only for a spot);
+    - :meth:`flush`: the waiting lights' shadow rays in one caster call (fewer, larger numpy passes),
+      then their terms in scene order, so the sums are unchanged;
+    - ``parts`` (the terms of docs/model.md §9) and ``light_terms`` (:func:`delta_light_terms`) as
+      for :func:`_physical`."""
+
+    def __init__(self, scene: Scene, P, N, wo, front, m: _MaterialArrays, Lo, eps: float, max_tests: int,
+                 extra: Optional[Callable], parts: Optional[dict], light_terms: Optional[list]) -> None:
+        self.scene, self.m, self.eps, self.max_tests, self.extra = scene, m, eps, max_tests, extra
+        self.parts, self.light_terms, self.front = parts, light_terms, front
+        kd, ks = energy_scaled(m.kd, m.ks)
+        self.kd, self.ks = kd, ks
+        self.specular = bool(np.any(ks != 0))
+        self.blinn_any = bool(m.blinn.any())
+        self.norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
+        self.PT, self.NT, self.woT = (np.ascontiguousarray(x.T) for x in (P, N, wo))
+        self.LoT = np.ascontiguousarray(Lo.T)
+        self.f_diffuse = np.ascontiguousarray((kd / math.pi).T)
+        self.ksT = np.ascontiguousarray(ks.T)
+        self.diffT = np.zeros(self.PT.shape) if parts is not None else None
+        self.specT = np.zeros(self.PT.shape) if parts is not None else None
+        self.ndotwo = dot_t(self.NT, self.woT) if self.specular else None
+        # where the lobe's power is needed (_lobe_power)
+        self.ks_any = np.any(ks != 0, axis=1) if self.specular else None
+        # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
+        self.PN = P + eps * N if scene.shapes else None
+        # the spheres' cull of the second shadow rays (point and spot lights: :func:`_sphere_cone_masks`)
+        self.cones = _sphere_cone_setup(scene, P) if scene.shapes and SPHERE_CONES else None
+        # and the flat meshes' (:func:`_plane_slab_masks`); with both, no shape needs the caster's boxes
+        self.slabs = _plane_slab_setup(scene, P) if scene.shapes and SPHERE_CONES else None
+        self.culled = (self.cones[0] if self.cones else []) + (self.slabs[0] if self.slabs else [])
+        self.pending: list[_DeltaAtPoints] = []
+        self.pending_rays = 0
+
+    @staticmethod
+    def _cols(a: np.ndarray, idx) -> np.ndarray:
+        return a[:, idx] if isinstance(idx, slice) else np.take(a, idx, axis=-1)
+
+    def accumulate(self, x: _DeltaAtPoints) -> None:
+        """Add the light ``x``'s term where it adds something (front, lit, unblocked, factor != 0):
+        elsewhere the product is an exact 0 (f, C and factor are finite), and adding it changed
+        nothing.  Most points: the whole arrays, no gathers.  With ``unshadowed`` (light_terms only)
+        the term is recorded there instead of summed (the same per-point values)."""
+        m, cols, specular = self.m, self._cols, self.specular
+        active, cos_i = x.active, x.cos_i
+        loc = np.flatnonzero(active if x.unshadowed is None else x.unshadowed)
+        if loc.size == 0:
+            return
+        if x.unshadowed is None and x.pts is None and loc.size > 0.5 * active.size:
+            loc = g = slice(None)
+            w = cos_i * active
+        else:
+            g = loc if x.pts is None else x.pts[loc]
+            w = cos_i[loc]   # cos_i * active where active
+        C = np.asarray(x.light.color, np.float64)[:, None]
+        fd = cols(self.f_diffuse, g)
+        f = fd
+        if specular:
+            # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
+            wi_a, wo_a = cols(x.wi, loc), cols(self.woT, g)
+            base = 2.0 * w * self.ndotwo[g] - dot_t(wi_a, wo_a)
+            if self.blinn_any:
+                H = wi_a + wo_a
+                hn = np.sqrt(dot_t(H, H))
+                base = np.where(m.blinn[g], np.where(hn > 0, dot_t(cols(self.NT, g), H) / np.where(hn > 0, hn, 1.0),
+                                                     0.0), base)
+            sf = cols(self.ksT, g) * (self.norm[g] * _lobe_power(base, m.n[g], self.ks_any[g]))
+            f = f + sf
+        fa = x.factor[loc]
+        term = _scale_t(fa, f * w * C)
+        if x.unshadowed is not None:
+            self.light_terms.append((x.light, g, np.ascontiguousarray(term.T), active[loc]))
+            return
+        _add_cols(self.LoT, g, term)
+        if self.parts is not None:
+            # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
+            _add_cols(self.diffT, g, _scale_t(fa, fd * w * C))
+            if specular:
+                _add_cols(self.specT, g, _scale_t(fa, sf * w * C))
+
+    def flush(self) -> None:
+        """Trace the waiting lights' shadow rays in one caster call, then accumulate them in order."""
+        traced = [x for x in self.pending if x.rays is not None]
+        if traced:
+            eps = self.eps
+
+            def joined(name: str, axis: int = 0) -> np.ndarray:
+                # one light's arrays as they are (a light with many rays is traced alone: no copy)
+                parts_k = [getattr(x.rays, name) for x in traced]
+                return parts_k[0] if len(parts_k) == 1 else np.concatenate(parts_k, axis=axis)
+            ray_pts = joined("points")
+            # (3, n) by component; the caster takes the (n, 3) views
+            o2, dirs = joined("o2", 1).T, joined("dirs", 1).T
+            dist = joined("dist")
+            tmax1 = np.maximum(dist - eps, eps)
+            tmax2 = np.maximum(dist - 2.0 * eps, eps)
+            cone = (self.culled, joined("cone", 1)) if all(x.rays.cone is not None for x in traced) else None
+            PN = self.PN
+            blocked = _shadow_blocked(self.scene.shapes, lambda i: np.take(PN, np.take(ray_pts, i), axis=0), o2,
+                                      dirs, tmax1, tmax2, eps, self.max_tests, cone)
+            if self.extra is not None:
+                # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
+                blocked |= self.extra(np.take(PN, ray_pts, axis=0), np.ascontiguousarray(dirs), eps, tmax1)
+            k = 0
+            for x in traced:
+                s_ = x.rays.sel
+                x.active[s_] &= ~blocked[k:k + s_.size]
+                k += s_.size
+        for x in self.pending:
+            self.accumulate(x)
+        self.pending.clear()
+        self.pending_rays = 0
+
+    def add(self, light: Light) -> None:
+        """A point, spot or ideal directional light: its falloff, spot factor and, where it adds
+        something, its shadow rays (never at d = 0: nothing lies between)."""
+        scene, eps, PT, NT = self.scene, self.eps, self.PT, self.NT
+        pts = _spot_cone_points(light, PT.T) if light.kind == "spot" else None
+        if pts is not None and pts.size == 0:
+            return   # no point in the cone: the light adds an exact 0 everywhere
+        Pl, Nl, fr = (PT, NT, self.front) if pts is None else (np.take(PT, pts, axis=1), np.take(NT, pts, axis=1),
+                                                                 self.front[pts])
+        wi, d = _light_geometry_t(light, Pl, Nl)
+        if d is None:
+            factor = np.ones(Pl.shape[1])
+        else:
+            de = np.maximum(d, D_ZERO)  # the d = 0 rule's d_eff, as in classic inverse_square
+            factor = 1.0 / (de * de)
+        if light.kind == "spot":
+            axis = unit(light.direction, "spot direction", light)
+            factor = _safe_mul(factor, spot_of_cosine(light, -dot_t(wi, axis[:, None])))
+        cos_i = dot_t(wi, Nl)
+        active = fr & (cos_i > 0) & (factor != 0)
+        traced = active if d is None else active & (d > 0)
+        sel = np.flatnonzero(traced) if scene.shapes else np.zeros(0, np.int64)
+        rays = None
+        if sel.size:
+            # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
+            gs = sel if pts is None else pts[sel]
+            wi_s = np.take(wi, sel, axis=1)
+            o2 = np.take(Pl, sel, axis=1)
+            o2 += eps * wi_s
+            rays = _DeltaShadowRays(sel, gs, o2, wi_s, np.full(sel.size, np.inf) if d is None else d[sel])
+            if self.culled and d is not None:
+                q = np.asarray(light.position, np.float64)
+                rows = [_sphere_cone_masks(self.cones, q, wi_s.T, rays.dist, eps)] if self.cones else []
+                rows += [_plane_slab_masks(self.slabs, gs, wi_s.T, rays.dist, eps)] if self.slabs else []
+                rays.cone = rows[0] if len(rows) == 1 else np.concatenate(rows)
+        if sel.size >= _SHADOW_ALONE and self.pending:
+            self.flush()   # the light's rays are enough for one caster call of their own
+        self.pending_rays += sel.size
+        self.pending.append(_DeltaAtPoints(light, pts, wi, factor, cos_i, active, rays,
+                                           None if self.light_terms is None else active.copy()))
+        if self.pending_rays >= _SHADOW_BATCH or sel.size >= _SHADOW_ALONE or \
+                sum(x.cos_i.size for x in self.pending) >= _PENDING_POINTS:
+            self.flush()
+
+
 def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
               order: Optional[int] = None, signed: bool = False,
               parts: Optional[dict] = None, light_terms: Optional[list] = None,
               float32_origins: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """L_o and its error estimate; ``parts`` (a dict, filled in): the terms of docs/model.md §9
     (emission, diffuse kd/pi, specular lobe, each summed over the delta lights; extended sources).
+
+    The emission where the point faces the camera, the delta lights (:class:`_PhysicalDeltaSums`), then
+    the extended sources (:func:`.area.direct`, with its error estimate).
 
     ``light_terms`` (a list, filled in; :func:`delta_light_terms`): per delta light that adds something
     unshadowed, (light, g, value, unblocked): the points g where it does, the term
@@ -902,159 +1104,19 @@ def _physical(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int
     Lo = np.where(front[:, None], m.e, 0.0)   # a one-sided emitter is dark from behind
     if parts is not None:
         parts.update(emission=Lo.copy())
-    kd, ks = energy_scaled(m.kd, m.ks)
-    specular = bool(np.any(ks != 0))
-    blinn_any = bool(m.blinn.any())
-    norm = np.where(m.blinn, blinn_normalisation(m.n), (m.n + 2.0) / (2.0 * math.pi))
-    # The light loop keeps vectors and colours by component, (3, K) (see dot_t); the same arithmetic.
-    PT, NT, woT = (np.ascontiguousarray(x.T) for x in (P, N, wo))
-    LoT = np.ascontiguousarray(Lo.T)
-    f_diffuse = np.ascontiguousarray((kd / math.pi).T)
-    ksT = np.ascontiguousarray(ks.T)
-    diffT = np.zeros(PT.shape) if parts is not None else None
-    specT = np.zeros(PT.shape) if parts is not None else None
-    ndotwo = dot_t(NT, woT) if specular else None
-    ks_any = np.any(ks != 0, axis=1) if specular else None   # where the lobe's power is needed (_lobe_power)
-
-    # light-independent: the first shadow ray's origin p + eps*N (the module docstring's rule)
-    PN = P + eps * N if scene.shapes else None
-    # the spheres' cull of the second shadow rays (point and spot lights: :func:`_sphere_cone_masks`)
-    cones = _sphere_cone_setup(scene, P) if scene.shapes and SPHERE_CONES else None
-    # and the flat meshes' (:func:`_plane_slab_masks`); with both, no shape needs the caster's boxes
-    slabs = _plane_slab_setup(scene, P) if scene.shapes and SPHERE_CONES else None
-    culled = (cones[0] if cones else []) + (slabs[0] if slabs else [])
-
-    def cols(a: np.ndarray, idx) -> np.ndarray:
-        return a[:, idx] if isinstance(idx, slice) else np.take(a, idx, axis=-1)
-
-    def accumulate(light: Light, pts, wi: np.ndarray, factor: np.ndarray, cos_i: np.ndarray,
-                   active: np.ndarray, unshadowed: Optional[np.ndarray] = None) -> None:
-        # ``pts``: the points the light's arrays are for (None: all); ``wi`` (3, K_l).  Only where the
-        # light adds something (front, lit, unblocked, factor != 0): elsewhere the product below is an
-        # exact 0 (f, C and factor are finite), and adding it changed nothing.  Most points: the whole
-        # arrays, no gathers.  ``unshadowed`` (light_terms only): ``active`` before the shadow rays; the
-        # term is recorded there instead of summed (the same per-point values).
-        loc = np.flatnonzero(active if unshadowed is None else unshadowed)
-        if loc.size == 0:
-            return
-        if unshadowed is None and pts is None and loc.size > 0.5 * active.size:
-            loc = g = slice(None)
-            w = cos_i * active
-        else:
-            g = loc if pts is None else pts[loc]
-            w = cos_i[loc]   # cos_i * active where active
-        C = np.asarray(light.color, np.float64)[:, None]
-        fd = cols(f_diffuse, g)
-        f = fd
-        if specular:
-            # Phong: max(0, R(wi).wo)^n; Blinn (the BSDF's lobe = blinn): max(0, N.H)^n
-            wi_a, wo_a = cols(wi, loc), cols(woT, g)
-            base = 2.0 * w * ndotwo[g] - dot_t(wi_a, wo_a)
-            if blinn_any:
-                H = wi_a + wo_a
-                hn = np.sqrt(dot_t(H, H))
-                base = np.where(m.blinn[g], np.where(hn > 0, dot_t(cols(NT, g), H) / np.where(hn > 0, hn, 1.0),
-                                                     0.0), base)
-            sf = cols(ksT, g) * (norm[g] * _lobe_power(base, m.n[g], ks_any[g]))
-            f = f + sf
-        fa = factor[loc]
-        term = _scale_t(fa, f * w * C)
-        if unshadowed is not None:
-            light_terms.append((light, g, np.ascontiguousarray(term.T), active[loc]))
-            return
-        _add_cols(LoT, g, term)
-        if parts is not None:
-            # the same product with f's diffuse part alone; specular = the rest of f (docs/model.md §9)
-            _add_cols(diffT, g, _scale_t(fa, fd * w * C))
-            if specular:
-                _add_cols(specT, g, _scale_t(fa, sf * w * C))
-
-    # The shadow rays of several lights are traced in one caster call (as in _classic: fewer, larger
-    # numpy passes); each light is then accumulated in scene order, so the sums are unchanged.
-    pending: list = []   # (light, pts, wi, factor, cos_i, active, rays or None)
-    pending_rays = 0
-
-    def flush() -> None:
-        nonlocal pending_rays
-        traced = [r for r in pending if r[6] is not None]
-        if traced:
-            sel = [r[6][0] for r in traced]
-
-            def joined(k: int, axis: int = 0) -> np.ndarray:
-                # one light's arrays as they are (a light with many rays is traced alone: no copy)
-                parts_k = [r[6][k] for r in traced]
-                return parts_k[0] if len(parts_k) == 1 else np.concatenate(parts_k, axis=axis)
-            ray_pts = joined(1)
-            # (3, n) by component; the caster takes the (n, 3) views
-            o2, dirs = joined(2, 1).T, joined(3, 1).T
-            dist = joined(4)
-            tmax1 = np.maximum(dist - eps, eps)
-            tmax2 = np.maximum(dist - 2.0 * eps, eps)
-            cone = (culled, joined(5, 1)) if all(len(r[6]) > 5 for r in traced) else None
-            blocked = _shadow_blocked(scene.shapes, lambda i: np.take(PN, np.take(ray_pts, i), axis=0), o2, dirs,
-                                      tmax1, tmax2, eps, max_tests, cone)
-            if extra is not None:
-                # blockers that are not scene shapes cannot be the point's own surface: the first ray decides
-                blocked |= extra(np.take(PN, ray_pts, axis=0), np.ascontiguousarray(dirs), eps, tmax1)
-            k = 0
-            for r, s in zip(traced, sel):
-                r[5][s] &= ~blocked[k:k + s.size]
-                k += s.size
-        for r in pending:
-            accumulate(*r[:6], *r[7:])
-        pending.clear()
-        pending_rays = 0
-
+    sums = _PhysicalDeltaSums(scene, P, N, wo, front, m, Lo, eps, max_tests, extra, parts, light_terms)
     for light in scene.lights:
         if light.area is not None or (light.kind == "directional" and light.angle > 0.0):
             continue  # an extended source: integrated by .area below
-        pts = _spot_cone_points(light, PT.T) if light.kind == "spot" else None
-        if pts is not None and pts.size == 0:
-            continue   # no point in the cone: the light adds an exact 0 everywhere
-        Pl, Nl, fr = (PT, NT, front) if pts is None else (np.take(PT, pts, axis=1), np.take(NT, pts, axis=1),
-                                                            front[pts])
-        wi, d = _light_geometry_t(light, Pl, Nl)
-        if d is None:
-            factor = np.ones(Pl.shape[1])
-        else:
-            de = np.maximum(d, D_ZERO)  # the d = 0 rule's d_eff, as in classic inverse_square
-            factor = 1.0 / (de * de)
-        if light.kind == "spot":
-            axis = unit(light.direction, "spot direction", light)
-            factor = _safe_mul(factor, spot_of_cosine(light, -dot_t(wi, axis[:, None])))
-        cos_i = dot_t(wi, Nl)
-        # shadow rays only where the light adds something, never at d = 0 (nothing lies between)
-        active = fr & (cos_i > 0) & (factor != 0)
-        traced = active if d is None else active & (d > 0)
-        sel = np.flatnonzero(traced) if scene.shapes else np.zeros(0, np.int64)
-        rays = None
-        if sel.size:
-            # the second ray from p + eps*L (the first, from p + eps*N, is PN's); directional: t up to inf
-            gs = sel if pts is None else pts[sel]
-            wi_s = np.take(wi, sel, axis=1)
-            o2 = np.take(Pl, sel, axis=1)
-            o2 += eps * wi_s
-            rays = (sel, gs, o2, wi_s, np.full(sel.size, np.inf) if d is None else d[sel])
-            if culled and d is not None:
-                q = np.asarray(light.position, np.float64)
-                rows = [_sphere_cone_masks(cones, q, wi_s.T, rays[4], eps)] if cones else []
-                rows += [_plane_slab_masks(slabs, gs, wi_s.T, rays[4], eps)] if slabs else []
-                rays += (rows[0] if len(rows) == 1 else np.concatenate(rows),)
-        if sel.size >= _SHADOW_ALONE and pending:
-            flush()   # the light's rays are enough for one caster call of their own
-        pending_rays += sel.size
-        pending.append((light, pts, wi, factor, cos_i, active, rays)
-                       + (() if light_terms is None else (active.copy(),)))
-        if pending_rays >= _SHADOW_BATCH or sel.size >= _SHADOW_ALONE or \
-                sum(r[4].size for r in pending) >= _PENDING_POINTS:
-            flush()
-    flush()
-    Lo = np.ascontiguousarray(LoT.T)
+        sums.add(light)
+    sums.flush()
+    Lo = np.ascontiguousarray(sums.LoT.T)
     if parts is not None:
-        parts.update(diffuse=np.ascontiguousarray(diffT.T), specular=np.ascontiguousarray(specT.T))
+        parts.update(diffuse=np.ascontiguousarray(sums.diffT.T), specular=np.ascontiguousarray(sums.specT.T))
     err = np.zeros_like(Lo)
     if srcs:
-        sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=kd, ks=ks, n=m.n, blinn=m.blinn, norm=norm)
+        sh = area.Shading(P=P, N=N, wo=wo, front=front, kd=sums.kd, ks=sums.ks, n=m.n, blinn=m.blinn,
+                          norm=sums.norm)
         add, err = area.direct(scene, sh, eps=eps, order=order or area.DEFAULT_ORDER, max_tests=max_tests,
                                srcs=srcs, signed=signed, float32_origins=float32_origins)
         Lo = Lo + add
