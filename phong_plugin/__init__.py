@@ -20,7 +20,10 @@ Plugins (registered by :func:`register` for the active variant):
 
 Importing this package does not touch Mitsuba's variant; call
 ``mi.set_variant(...)`` then ``phong_plugin.register()`` (again after every
-``set_variant``).
+``set_variant``).  For light tracing (``ptracer``) also call
+``phong_plugin.attach_scene(scene)`` after loading a scene: Mitsuba hands the
+scene's bounds only to its own emitters, and the directional and distant ones
+need them to start light paths.
 
     >>> import mitsuba as mi, phong_plugin
     >>> mi.set_variant("scalar_rgb"); phong_plugin.register()
@@ -28,7 +31,7 @@ Importing this package does not touch Mitsuba's variant; call
 """
 from __future__ import annotations
 
-__all__ = ["register", "PLUGINS"]
+__all__ = ["register", "attach_scene", "PLUGINS"]
 
 PLUGINS = {
     "bsdf": ("phong",),
@@ -58,3 +61,17 @@ def register() -> None:
     for mod in (bsdf, emitters, distant, area, integrator, direct):
         mod.register()
     _registered_for.add(variant)
+
+
+def attach_scene(scene) -> None:
+    """Hand ``scene``'s bounding sphere to its ``phong_directional`` and ``phong_distant`` emitters.
+
+    Mitsuba calls ``Emitter::set_scene`` only on its C++ emitters (the Python trampoline does not
+    forward it); these two need the bounds to start light paths (``sample_ray``: light tracing,
+    ``ptracer``).  Call it after loading, and again after moving geometry; ``direct``, ``path``,
+    ``prb``, ``phong_local`` and ``phong_direct`` do not need it.
+    """
+    from . import distant, emitters  # here, not at the top: importing the package imports no Dr.Jit
+
+    emitters.attach_scene(scene)
+    distant.attach_scene(scene)

@@ -44,7 +44,7 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
-from .light_params import emitter_ptr, rgb_param
+from .light_params import bool_param, emitter_ptr, rgb_param
 
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
 
@@ -129,9 +129,10 @@ def _make_class() -> type:
             self.cutoff_angle = float(props["cutoff_angle"]) if "cutoff_angle" in props else 180.0
             self.exponent = float(props["exponent"]) if "exponent" in props else 0.0
             self.softness = float(props["softness"]) if "softness" in props else 0.0
-            self.two_sided = bool(props["two_sided"]) if "two_sided" in props else False
-            if not (0.0 <= self.cutoff_angle) or self.exponent < 0.0:
-                raise ValueError(f"{PLUGIN_NAME}: cutoff_angle and exponent must be >= 0")
+            self.two_sided = bool_param(PLUGIN_NAME, props, "two_sided", False)
+            if not (0.0 <= self.cutoff_angle) or not (0.0 <= self.exponent < math.inf):
+                raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
+                                 f"(got {self.cutoff_angle!r}, {self.exponent!r})")
             self.cutoff_rad = math.radians(min(self.cutoff_angle, 180.0))
             # exact cosines for exact angles (cos 90 = 0), as the spot light does
             self.cos_cutoff = round(math.cos(self.cutoff_rad), 15)

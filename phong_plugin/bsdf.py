@@ -12,6 +12,8 @@ import importlib
 import math
 import warnings
 
+from .light_params import bool_param
+
 __all__ = ["register", "get_class", "PhongEnergyWarning", "CLASSIC_ATTRIBUTES_3", "CLASSIC_ATTRIBUTES_1"]
 
 #: Names served by ``eval_attribute_3`` (mi.Color3f) for the classic integrator.
@@ -269,9 +271,10 @@ def _build_class(variant: str) -> type:
             if lobe not in _LOBES:
                 raise ValueError(f"phong: lobe must be 'phong' or 'blinn', got {lobe!r}")
             self.lobe: str = lobe
-            self.two_sided: bool = bool(props.get("two_sided", False))
-            if not self.m_exponent.is_spatially_varying() and scalar(self.m_exponent.mean()) < 0.0:
-                raise ValueError(f"phong: exponent must be >= 0, got {scalar(self.m_exponent.mean())}")
+            self.two_sided: bool = bool_param("phong", props, "two_sided", False)
+            # n >= 0 and finite (docs/model.md §2): a NaN or infinite exponent made eval and pdf NaN
+            if not self.m_exponent.is_spatially_varying() and not (0.0 <= scalar(self.m_exponent.mean()) < math.inf):
+                raise ValueError(f"phong: exponent must be finite and >= 0, got {scalar(self.m_exponent.mean())}")
 
             sides = Flags.FrontSide | (Flags.BackSide if self.two_sided else Flags(0))
             varying = any(t.is_spatially_varying() for t in (self.m_diffuse, self.m_specular, self.m_exponent))

@@ -50,6 +50,7 @@ import numpy as np
 
 from .light_groups import D_ZERO, GroupKey
 from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
+from .light_params import bool_param
 
 __all__ = ["register"]
 
@@ -103,8 +104,8 @@ def _make_class() -> type:
 
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
-            self.emission = bool(props["emission"]) if "emission" in props else True
-            self.terms = bool(props["terms"]) if "terms" in props else False
+            self.emission = bool_param("phong_direct", props, "emission", True)
+            self.terms = bool_param("phong_direct", props, "terms", False)
             self._state = _State()
 
         def to_string(self) -> str:

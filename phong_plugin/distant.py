@@ -21,8 +21,8 @@ therefore not visible to camera rays, as for ``phong_directional`` (the referenc
 
 Parameters: ``direction`` (the travel direction of the light, the DistantLight's -Z; any length),
 ``radiance`` (L, RGB), ``half_angle`` (theta_max in degrees, in (0, 180]).  Only RGB variants.
-Light tracing (``ptracer``) needs the scene's bounds: call :func:`attach_scene` after loading
-(Mitsuba does not forward ``set_scene`` to Python emitters).
+Light tracing (``ptracer``) needs the scene's bounds: call ``phong_plugin.attach_scene(scene)`` after
+loading (Mitsuba does not forward ``set_scene`` to Python emitters); ``sample_ray`` warns without them.
 """
 from __future__ import annotations
 
@@ -33,6 +33,7 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
+from .emitters import warn_unattached
 from .light_params import emitter_ptr, rgb_param, zeros_record
 
 __all__ = ["register", "attach_scene", "PLUGIN_NAME"]
@@ -76,6 +77,7 @@ def _make_class() -> type:
             self.m_needs_sample_3 = False
             self.bsphere_center = (0.0, 0.0, 0.0)
             self.bsphere_radius = FALLBACK_RADIUS
+            self.bounds_known = False
             self._update()
 
         def _update(self) -> None:
@@ -86,6 +88,7 @@ def _make_class() -> type:
         def set_scene(self, scene) -> None:
             """The scene's bounding sphere (for ``sample_ray``, as Mitsuba's directional.cpp)."""
             eps = 2.0 ** -24 * 1500.0
+            self.bounds_known = True
             bb = scene.bbox()
             if bb.valid():
                 bs = bb.bounding_sphere()
@@ -135,6 +138,8 @@ def _make_class() -> type:
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             # Direction uniform in the cone, origin uniform on a disc of the bounding sphere's radius
             # perpendicular to it, upstream: flux = L * Omega * pi r^2 through the disc.
+            if not self.bounds_known:
+                warn_unattached(PLUGIN_NAME)
             w = self._cone_direction(sample3)
             frame = mi.Frame3f(w)
             offset = mi.warp.square_to_uniform_disk_concentric(sample2)

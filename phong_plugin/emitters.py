@@ -309,8 +309,10 @@ def _make_classes() -> dict[str, type]:
            - |rgb|
            - Ca, Cd, Cs as for ``phong_point``.
 
-        Physically the same as Mitsuba's ``directional`` (docs/model.md §3); it needs
-        the scene's bounding sphere, which Mitsuba hands over in ``set_scene``.
+        Physically the same as Mitsuba's ``directional`` (docs/model.md §3). Light
+        tracing (``ptracer``) needs the scene's bounding sphere, which Mitsuba hands
+        only to its own C++ emitters: call ``phong_plugin.attach_scene(scene)`` after
+        loading (``direct``, ``path``, ``prb`` and ``phong_local`` do not need it).
         No attenuation (att = 1, docs/model.md §2).
 
         .. tabs::
@@ -333,8 +335,9 @@ def _make_classes() -> dict[str, type]:
             # so the scene bounds are unknown unless attach_scene() (or
             # set_scene()) is called.  Until then a sphere of radius
             # FALLBACK_RADIUS stands in: shadow rays from sample_direction stay
-            # correct for any scene inside it, and sample_ray stays unbiased
-            # (only noisier for light tracing).
+            # correct for any scene inside it; sample_ray is unbiased in principle
+            # but almost no light path from a 1e5 m disc reaches a scene of metres
+            # (black in practice), so it warns (warn_unattached).
             self.bsphere_center = (0.0, 0.0, 0.0)
             self.bsphere_radius = FALLBACK_RADIUS
             self.bounds_known = False
@@ -384,6 +387,8 @@ def _make_classes() -> dict[str, type]:
             return dr.zeros(mi.Float)
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
+            if not self.bounds_known:
+                warn_unattached(self._plugin)
             offset = mi.warp.square_to_uniform_disk_concentric(sample2)
             d = mi.Vector3f(self.m_axis)
             perp = self.m_frame.to_world(mi.Vector3f(offset.x, offset.y, 0.0))
@@ -399,8 +404,18 @@ def _make_classes() -> dict[str, type]:
             "phong_directional": PhongDirectionalEmitter}
 
 
+def warn_unattached(plugin: str) -> None:
+    """The warning of a light-tracing ``sample_ray`` before :func:`phong_plugin.attach_scene`."""
+    warnings.warn(f"{plugin}: light tracing (sample_ray) without the scene's bounds: call "
+                  "phong_plugin.attach_scene(scene) after loading the scene (Mitsuba does not hand them to "
+                  f"Python emitters); until then light paths start on a disc of radius {FALLBACK_RADIUS:g} "
+                  "around the origin and almost none reaches a scene of a few metres (a black image)",
+                  RuntimeWarning, stacklevel=3)
+
+
 def attach_scene(scene) -> None:
-    """Hand ``scene``'s bounds to its phong_directional emitters.
+    """Hand ``scene``'s bounds to its phong_directional emitters (:func:`phong_plugin.attach_scene`
+    does this for every phong emitter that needs them).
 
     Mitsuba calls ``Emitter::set_scene`` only on C++ emitters (the Python
     trampoline does not forward it), so call this after loading a scene that

@@ -17,7 +17,7 @@ import numpy as np
 from .light_grid import Grid, build_grid
 from .light_groups import FLOAT32_MAX, Plan, is_phong_bsdf, make_plan
 from .light_loop import DeviceLights, ShadingContext, add_lights, upload
-from .light_params import rgb_param
+from .light_params import bool_param, rgb_param
 
 __all__ = ["register", "Plan", "make_plan", "AOV_NAMES", "TERM_NAMES", "TERM_AOV_NAMES"]
 
@@ -43,17 +43,6 @@ def _floats3(v) -> tuple[float, float, float]:
 def _rgb_prop(props, name: str, default) -> tuple[float, float, float]:
     """A constant RGB option (float, 3-vector, rgb colour or constant texture), parsed as the emitters do."""
     return rgb_param("phong_local", props, name, default)
-
-
-def _bool_prop(props, name: str, default: bool) -> bool:
-    if name not in props:
-        return default
-    v = props[name]
-    if isinstance(v, bool):
-        return v
-    if isinstance(v, str) and v.lower() in ("true", "false"):
-        return v.lower() == "true"
-    raise ValueError(f"phong_local: '{name}' must be a boolean (got {v!r})")
 
 
 class _HostState:
@@ -186,13 +175,13 @@ def _make_class() -> type:
             super().__init__(props)
             self.ambient = _rgb_prop(props, "ambient", _BLACK)
             self.background = _rgb_prop(props, "background", _BLACK)
-            self.shadows = _bool_prop(props, "shadows", False)
-            self.two_sided = _bool_prop(props, "two_sided", False)
-            self.local_viewer = _bool_prop(props, "local_viewer", True)
-            self.clamp = _bool_prop(props, "clamp", True)
-            self.aovs = _bool_prop(props, "aovs", False)
-            self.terms = _bool_prop(props, "terms", False)
-            self.culling = _bool_prop(props, "culling", True)
+            self.shadows = bool_param("phong_local", props, "shadows", False)
+            self.two_sided = bool_param("phong_local", props, "two_sided", False)
+            self.local_viewer = bool_param("phong_local", props, "local_viewer", True)
+            self.clamp = bool_param("phong_local", props, "clamp", True)
+            self.aovs = bool_param("phong_local", props, "aovs", False)
+            self.terms = bool_param("phong_local", props, "terms", False)
+            self.culling = bool_param("phong_local", props, "culling", True)
             # The restricted hit record and the coherent-ray hint of sample(); False gives the full record
             # and incoherent traversal with the same bits: for timing both forms in one process.
             self._minimal_hit = True

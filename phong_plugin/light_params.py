@@ -1,9 +1,10 @@
-"""Shared maths and parameter parsing of the phong emitters (docs/model.md §2, §8).
+"""Shared maths and parameter parsing of the phong plugins (docs/model.md §2, §8).
 
-The spot factor (used by the emitters' physical face and by ``phong_local``)
-and the parsing of the classic light parameters into plain Python attributes
-(``read_classic``), kept apart from the per-variant emitter classes in
-:mod:`phong_plugin.emitters`.  The spot factor, with c = -L.A_s, theta the cone
+The spot factor (used by the emitters' physical face and by ``phong_local``),
+the parsing of the classic light parameters into plain Python attributes
+(``read_classic``) and of the plugins' boolean and colour options (``bool_param``,
+``rgb_param``), kept apart from the per-variant classes in :mod:`phong_plugin.emitters`
+and the other plugin modules.  The spot factor, with c = -L.A_s, theta the cone
 half-angle and alpha the exponent::
 
     spot(c) = 0                                      if c < cos(theta)
@@ -20,7 +21,8 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-__all__ = ["ATTENUATION_MODES", "spot_factor", "zeros_record", "emitter_ptr", "rgb_param", "read_classic", "describe"]
+__all__ = ["ATTENUATION_MODES", "spot_factor", "zeros_record", "emitter_ptr", "bool_param", "rgb_param",
+           "read_classic", "describe"]
 
 ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
 
@@ -60,6 +62,20 @@ def emitter_ptr(obj):
 
 def _fail(plugin: str, msg: str) -> None:
     raise ValueError(f"{plugin}: {msg}")
+
+
+def bool_param(plugin: str, props, name: str, default: bool) -> bool:
+    """A boolean option: a bool (XML ``<boolean>``, a Python bool), or the strings "true" / "false" in any
+    case (XML ``<string>``); anything else is an error naming the plugin and the option.  (``bool("false")``
+    is True: a string read that way once made ``two_sided = "false"`` two-sided.)"""
+    if name not in props:
+        return default
+    v = props[name]
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.strip().lower() in ("true", "false"):
+        return v.strip().lower() == "true"
+    _fail(plugin, f"'{name}' must be a boolean (true or false), got {v!r}")
 
 
 def rgb_param(plugin: str, props: mi.Properties, name: str, default) -> tuple[float, float, float]:

@@ -179,11 +179,28 @@ def test_xml_and_classic_interface(rgb):
     assert not phong(ambient_reflectance=0.0).has_ambient
 
 
-@pytest.mark.parametrize("bad", [{"lobe": "cook"}, {"exponent": -1.0}])
+@pytest.mark.parametrize("bad", [{"lobe": "cook"}, {"exponent": -1.0}, {"exponent": float("nan")},
+                                 {"exponent": float("inf")}, {"two_sided": "maybe"}, {"two_sided": 1}])
 def test_bad_input_one_line_error(rgb, bad):
+    # a NaN or infinite exponent once loaded and made eval and pdf NaN (docs/model.md §2: n >= 0, finite)
     with pytest.raises(Exception) as e:
         phong(**bad)
-    assert ("lobe" in str(e.value)) or ("exponent" in str(e.value))
+    name = next(iter(bad))
+    assert "phong" in str(e.value) and name in str(e.value)
+
+
+@pytest.mark.parametrize("text,two_sided", [("false", False), ("False", False), ("true", True), ("TRUE", True)])
+def test_string_booleans_are_read_as_written(rgb, text, two_sided):
+    """XML's <string name="two_sided" value="false"/> (or a string in load_dict) means false: the option was
+    once read with bool(), which made every non-empty string two-sided (a lit back face)."""
+    F = mi.BSDFFlags
+    for b in (phong(two_sided=text), mi.load_string(
+            f'<bsdf version="3.0.0" type="phong"><string name="two_sided" value="{text}"/></bsdf>')):
+        assert bool(b.flags() & F.BackSide) == two_sided
+        si = make_si([0.0, 0.0, -1.0])    # from below the surface
+        wo = mi.Vector3f(0.3, 0.0, -0.95)
+        v = float(np.array(b.eval(mi.BSDFContext(), si, wo)).ravel()[0])
+        assert (v > 0.0) == two_sided
 
 
 def test_ambient_is_the_diffuse_object_and_traverse(rgb):

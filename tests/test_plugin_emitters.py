@@ -95,6 +95,56 @@ def test_sample_ray_equals_builtin_under_ptracer(kind):
     assert np.abs(a - b).max() <= 1e-4 * max(1.0, a.max())
 
 
+def test_light_tracing_without_the_scene_bounds_warns_and_attach_scene_fixes_it():
+    """Mitsuba hands the scene's bounds only to its C++ emitters: a directional light under ptracer
+    before phong_plugin.attach_scene starts its light paths on a 1e5 m disc and the image is black.
+    It now says so (a RuntimeWarning naming attach_scene), and the package-level attach_scene
+    (directional and distant emitters) gives the built-in directional's image."""
+    use("llvm_ad_rgb")
+    builtin, ours = PAIRS["directional"]
+    sa = mi.load_dict(scene_dict(builtin(), 16, spp=16))
+    sb = mi.load_dict(scene_dict(ours(), 16, spp=16))
+    a = render(sa, "ptracer", seed=1)
+    with pytest.warns(RuntimeWarning, match="attach_scene"):
+        dark = render(sb, "ptracer", seed=1)
+    assert dark.mean() < 1e-3 * a.mean()
+    phong_plugin.attach_scene(sb)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)   # attached: no warning
+        b = render(sb, "ptracer", seed=1)
+    assert np.abs(a - b).max() <= 1e-4 * max(1.0, a.max())
+
+
+@pytest.mark.parametrize("plugin,name", [("phong_area", "two_sided"), ("phong_direct", "emission"),
+                                         ("phong_direct", "terms"), ("phong_local", "shadows")])
+def test_boolean_options_take_booleans_or_true_false_strings(plugin, name):
+    """bool("false") is True: a string option read that way once turned two_sided = "false" on."""
+    use("llvm_ad_rgb")
+    kind = "emitter" if plugin == "phong_area" else "integrator"
+    attr = name
+    for text, value in (("false", False), ("True", True)):
+        d = {"type": plugin, name: text}
+        obj = mi.load_dict(d) if kind == "integrator" else None
+        if obj is None:   # an area emitter needs its shape
+            sh = mi.load_dict({"type": "rectangle", "emitter": d})
+            obj = sh.emitter()
+        assert bool(getattr(obj, attr)) is value
+    for bad in ("maybe", 1):
+        d = {"type": plugin, name: bad}
+        with pytest.raises(Exception) as info:
+            mi.load_dict(d if kind == "integrator" else {"type": "rectangle", "emitter": d})
+        assert plugin in str(info.value) and name in str(info.value)
+
+
+def test_phong_area_refuses_a_nan_or_infinite_exponent():
+    use("llvm_ad_rgb")
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(Exception) as info:
+            mi.load_dict({"type": "rectangle", "emitter": {"type": "phong_area", "exponent": bad}})
+        assert "phong_area" in str(info.value) and "exponent" in str(info.value)
+
+
 def aov_hits(scene: dict):
     """Positions and normals at pixel centres from Mitsuba's built-in aov integrator."""
     img = render(scene, "aov", aovs="p:position,n:sh_normal")

@@ -635,8 +635,7 @@ def load_built(built: BuiltScene):
     object at construction, and a top-level object cannot be the target of a ``{'type': 'ref'}``.
     """
     import mitsuba as mi
-    from phong_plugin.distant import attach_scene as attach_distant
-    from phong_plugin.emitters import attach_scene
+    from phong_plugin import attach_scene
     bsdfs = {k: mi.load_dict(v) for k, v in built.bsdfs.items()}
     d = {}
     for k, v in built.plugins.items():
@@ -655,7 +654,6 @@ def load_built(built: BuiltScene):
     # shape"). Every BSDF and mesh here is an object already: there is nothing else to merge.
     mscene = mi.load_dict(d, optimize=False)
     attach_scene(mscene)  # Mitsuba does not forward set_scene to Python emitters
-    attach_distant(mscene)
     return mscene
 
 
