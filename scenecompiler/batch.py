@@ -63,7 +63,7 @@ from typing import Any, Callable, Iterable, Optional, Sequence
 
 from tqdm import tqdm
 
-from .errors import SceneError
+from .errors import SceneError, output_error
 from .fsutil import write_text_atomically
 from .jsonio import dumps, plain
 
@@ -146,10 +146,13 @@ class ResultsLog:
 
     def __init__(self, path: str, keep: Iterable[dict] = ()) -> None:
         self.path = path
-        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-        # Start from exactly the records kept (a fresh run keeps none), written atomically.
-        write_text_atomically(path, "".join(_dumps(rec) + "\n" for rec in keep))
-        self._f = open(path, "a", encoding="utf-8")
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+            # Start from exactly the records kept (a fresh run keeps none), written atomically.
+            write_text_atomically(path, "".join(_dumps(rec) + "\n" for rec in keep))
+            self._f = open(path, "a", encoding="utf-8")
+        except OSError as e:
+            raise output_error(path, e) from None
 
     def write(self, rec: dict) -> None:
         self._f.write(_dumps(rec) + "\n")

@@ -37,7 +37,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["judge", "scaled_error", "scaled_fraction_over", "over_tol", "finite", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
+__all__ = ["judge", "scaled_error", "scaled_fraction_over", "over_tol", "finite", "scaled_metrics", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
 
 #: Default tolerance of a deterministic render (classic, or physical delta lights at pixel centres).
 DEFAULT_TOL = 1e-4
@@ -99,6 +99,27 @@ def _unexplained(m: Mapping[str, Any]) -> float:
     """The share of pixels over tol that the float32 shadow-ray origin does not explain (module
     docstring); records without that metric: every pixel over tol."""
     return m.get("fraction_unexplained_over_tol", _share(m))
+
+
+def scaled_metrics(render: np.ndarray, reference: np.ndarray, tol: float) -> dict[str, Any]:
+    """The comparison's numbers on the tolerance's own scale (docs/model.md §5), added to its
+    :func:`scenecompiler.compare.compare` metrics: ``max_scaled_error`` (:func:`scaled_error`),
+    ``fraction_scaled_over_tol`` (:func:`scaled_fraction_over`), ``worst_scaled_pixel`` ((x, y) of the
+    largest finite error on that scale, None without one) and ``passed``: every pixel finite and within
+    tol on that scale (compare's own ``passed`` and ``worst_pixel`` are on the absolute difference,
+    which an unclamped image of values ~1e3 fails where it agrees to 1e-7)."""
+    e = scaled_error(render, reference)
+    r = np.asarray(render, np.float64)
+    ref = np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        px = (np.abs(r - ref) / np.maximum(1.0, np.abs(ref))).reshape(r.shape[0], r.shape[1], -1).max(axis=-1)
+    px = np.where(np.isfinite(px), px, -1.0)
+    worst = None
+    if px.size and px.max() >= 0.0:
+        y, x = np.unravel_index(int(np.argmax(px)), px.shape)
+        worst = [int(x), int(y)]
+    return {"max_scaled_error": e, "fraction_scaled_over_tol": scaled_fraction_over(render, reference, tol),
+            "worst_scaled_pixel": worst, "passed": bool(e <= tol)}
 
 
 def finite(m: Mapping[str, Any]) -> bool:

@@ -23,7 +23,7 @@ import numpy as np
 
 from .compare import compare
 from .model import BLACK, Scene
-from .passrule import scaled_error
+from .passrule import scaled_metrics
 from .reference.shading import TERMS
 
 __all__ = ["TERMS", "TermImages", "term_metrics", "terms_supported", "MAX_PER_LIGHT", "one_light_scenes",
@@ -54,7 +54,7 @@ def term_metrics(render: Mapping[str, np.ndarray], reference: Mapping[str, np.nd
     for t in list(TERMS) + ["extended"] + [k for k in render if k.startswith("light_")]:
         if t in render and t in reference:
             m = compare(render[t], reference[t], tol=tol).to_dict()
-            m["max_scaled_error"] = scaled_error(render[t], reference[t])
+            m.update(scaled_metrics(render[t], reference[t], tol))
             out[t] = m
     return out
 

@@ -47,8 +47,7 @@ from .mitsuba.render import RenderResult, model_shape_index, render_scene
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .montecarlo import ExtendedCheck, check_extended, extended_scene
-from .passrule import (DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, over_tol, scaled_error,
-                       scaled_fraction_over)
+from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, over_tol, scaled_metrics
 from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
@@ -252,8 +251,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     metrics: dict[str, dict] = {}
     for k, ref in refs.images.items():
         metrics[k] = compare(res.image, ref, tol=tol).to_dict()
-        metrics[k]["max_scaled_error"] = scaled_error(res.image, ref)
-        metrics[k]["fraction_scaled_over_tol"] = scaled_fraction_over(res.image, ref, tol)
+        metrics[k].update(scaled_metrics(res.image, ref, tol))
     visibility = scene.light_model.shadows or mode == "physical"
     if visibility and "aov" in refs.images:
         t1 = time.perf_counter()

@@ -93,6 +93,41 @@ def test_output_naming_a_directory(variant, tmp_path, capsys):
     assert os.listdir(d) == [] and os.listdir(tmp_path) == ["out.png"]
 
 
+@pytest.mark.parametrize("command", [["validate", DEFAULT, *SMALL], ["sweep", DEFAULT, "--param", "/World/Key.inputs:intensity=1,2", *SMALL],
+                                     ["bench", DEFAULT, "--quick"], ["bench", "--lights", "1"]])
+def test_a_report_path_that_cannot_hold_a_report_is_exit_2_before_any_work(variant, tmp_path, capsys, command):
+    """--report naming a file, or a folder under a file: one line and exit 2, checked before any work
+    (it was exit 3, 'internal error: FileExistsError', after the work: 23 s of a bench lost)."""
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    for bad in (afile, afile / "rep"):
+        rc, err = main_err(capsys, *command, "--report", str(bad))
+        assert rc == 2 and str(bad) in one_error_line(err), err
+    assert afile.read_text() == "x" and sorted(os.listdir(tmp_path)) == ["afile"]
+
+
+def test_output_under_a_file_says_it_is_a_file(variant, tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    rc, err = main_err(capsys, "render", DEFAULT, "-o", str(afile / "x.exr"), *SMALL)
+    assert rc == 2 and "is a file, not a directory" in one_error_line(err)
+
+
+@pytest.mark.parametrize("token", ["Orthographic", "fisheye"])
+def test_a_projection_usd_does_not_allow_is_an_error(variant, tmp_path, capsys, token):
+    """UsdGeom.Camera's projection allows perspective and orthographic only; a mistyped token was
+    rendered as perspective without a word."""
+    p = write(tmp_path, f'''def Camera "Cam" {{ token projection = "{token}" }}
+def Sphere "Ball" {{ }}
+def SphereLight "Key" {{ bool treatAsPoint = 1
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"] }}''')
+    rc, err = main_err(capsys, "render", str(p), "-o", str(tmp_path / "x.exr"), *SMALL)
+    line = one_error_line(err)
+    assert rc == 2 and "/Cam" in line and "projection" in line and token in line
+    assert not (tmp_path / "x.exr").exists()
+
+
 def test_unwritable_output_names_the_users_path(variant, tmp_path, capsys, monkeypatch):
     # As root os.access says yes to everything: the write itself fails here, as on a read-only mount.
     from scenecompiler import fsutil

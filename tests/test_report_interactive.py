@@ -23,7 +23,8 @@ def test_small_images_are_embedded_exactly_with_the_worst_pixels_as_x_y(tmp_path
     a = probe_arrays(ren, ref, {"diffuse": (ren * 0.5, ref * 0.5)})
     assert a["stride"].tolist() == [1, 60, 40]
     assert np.array_equal(a["render"], ren) and a["reference"].dtype == np.float32
-    assert a["worst"][0].tolist() == [17, 5, np.float64(ren[5, 17, 1]) - ref[5, 17, 1]]
+    d = np.float64(ren[5, 17, 1]) - ref[5, 17, 1]
+    assert a["worst"][0].tolist() == [17, 5, d, d / max(1.0, abs(np.float64(ref[5, 17, 1])))]
     assert a["worst"][1][:2].tolist() == [3, 9]
     p = tmp_path / "v.npz"
     p.write_bytes(values_npz(a))
@@ -49,6 +50,60 @@ def test_glance_table_has_channels_as_columns_and_x_y():
     t = glance_table([("aov", m)], 1e-3)
     assert "<th>R</th><th>G</th><th>B</th>" in t and "x = 17, y = 5" in t
     assert "<b>0.25" in t   # the max over channels, in G's column too
+
+
+def test_an_unclamped_bright_image_is_judged_on_the_tolerances_scale():
+    """The tolerance is on e = |d| / max(1, |reference|) (docs/model.md §5).  An unclamped image of values
+    ~2e3 that agrees to ~1e-6 relative (|d| up to a few 1e-3, over tol = 1e-3 in absolute terms) once
+    read "within tol: no" with a share of pixels "over tol" beside its PASS; the glance table, the
+    worst-pixel ranking and the viewer's error panel now use e: a dim pixel off by 5e-3 is the worst."""
+    from scenecompiler.passrule import scaled_metrics
+    rng = np.random.default_rng(2)
+    ref = 2e3 * (0.5 + rng.random((20, 30, 3)))
+    ren = ref * (1.0 + 1e-6 * rng.standard_normal(ref.shape))
+    ref[3, 4] = ren[3, 4] = 0.2
+
+    def row(ren):
+        m = compare(ren, ref, tol=1e-3).to_dict()
+        m.update(scaled_metrics(ren, ref, 1e-3))
+        return m, glance_table([("aov", m)], 1e-3).split("<tr>")[2]
+    m, r = row(ren)
+    assert m["fraction_over_tol"] > 0.05 and m["max_abs"] > 1e-3     # over tol in absolute terms ...
+    assert m["passed"] and m["fraction_scaled_over_tol"] == 0.0      # ... within it on its own scale
+    assert '<span class="pass">yes</span>' in r
+    assert r.split("</td>")[-2] == "<td>0"                            # the share over tol, on e
+    ren[3, 4, 2] += 5e-3                         # a dim pixel (e = |d|), 5x over tol
+    m, r = row(ren)
+    assert not m["passed"] and m["max_scaled_error"] == pytest.approx(5e-3)
+    assert '<span class="fail">no</span>' in r and "<td>5</td>" in r and "x = 4, y = 3" in r
+    # the worst pixels by e: the dim one first, though bright ones have a larger |d|
+    a = probe_arrays(ren.astype(np.float32), ref)
+    assert a["worst"][0][:2].tolist() == [4, 3] and a["worst"][0][3] == pytest.approx(5e-3, rel=1e-4)
+    assert a["worst"][1][2] < a["worst"][0][2] or a["worst"][1][3] < a["worst"][0][3]
+
+
+def test_the_summary_table_shows_the_monte_carlo_part_and_no_raw_none(tmp_path):
+    """A physical scene lit only by an area light has an empty deterministic comparison (max abs 0, PSNR
+    None = identical): the summary table shows PSNR as infinity and the statistical check in its own
+    column, and the render's caption says the image includes the Monte Carlo render; an ERROR record
+    shows dashes, not Python's None."""
+    from scenecompiler.record import ValidationRecord
+    from scenecompiler.report.html import render_html
+    st = {"status": "pass", "integrator": "direct", "passes": 16, "spp": 16, "bias_rel": [0.001, -0.002, 0.0005],
+          "exceed_share": [0.01, 0.02, 0.015], "allowed_share": [0.047] * 3}
+    mc = ValidationRecord(name="area", scene="/a.usda", status="PASS", mode="physical", primary="aov", tol=1e-4,
+                          integrator="phong_direct (all 0 delta lights)", spp=1, width=8, height=8,
+                          metrics={"aov": {"max_abs": 0.0, "rmse": 0.0, "psnr": None}, "statistical": st},
+                          images={"render_png": "images/a_render.png"})
+    bad = ValidationRecord(name="broken", scene="/b.usda", status="ERROR", error="/b.usda: no such file")
+    (tmp_path / "images").mkdir()
+    (tmp_path / "images" / "a_render.png").write_bytes(b"\x89PNG\r\n\x1a\n")
+    page = render_html([mc, bad], str(tmp_path))
+    top = page.split("<table>", 1)[1].split("</table>", 1)[0]
+    assert "None" not in top and "&infin;" in top
+    assert "bias -0.200%, 2.00% beyond noise (allowed 4.70%)" in top
+    import html
+    assert html.escape("the extended sources' Monte Carlo render (direct, 16 passes of 16 spp)") in page
 
 
 # ------------------------------------------------------------------ the Monte Carlo part: z (docs/model.md §5)

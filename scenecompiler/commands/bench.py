@@ -15,7 +15,7 @@ import os
 from typing import Optional
 
 from ..errors import SceneError
-from .options import check_variant
+from .options import check_report, check_variant
 
 
 def _ints(text: Optional[str], what: str) -> Optional[tuple[int, ...]]:
@@ -86,6 +86,7 @@ def run_lights(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_report(getattr(args, "report", None))
     if getattr(args, "frames", None) is not None:
         return _bench_frames(args)
     from ..bench import CONFIGS, SAMPLERS, BenchOptions, format_table, run_bench, write_report

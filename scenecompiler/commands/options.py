@@ -36,9 +36,29 @@ def check_output(path: str, extensions: Sequence[str], option: str = "-o") -> No
         raise SceneError(f"{option}: the output must end in {' or '.join(extensions)}", file=path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
+        above = folder
+        while not os.path.exists(above) and os.path.dirname(above) != above:
+            above = os.path.dirname(above)
+        if os.path.exists(above) and not os.path.isdir(above):
+            raise SceneError(f"{option}: {above} is a file, not a directory", file=path)
         raise SceneError(f"{option}: the output directory {folder} does not exist", file=path)
     if not os.access(folder, os.W_OK):
         raise SceneError(f"{option}: the output directory {folder} is not writable", file=path)
+
+
+def check_report(path: Optional[str], option: str = "--report") -> None:
+    """The report directory: made here, before any work, so that a path that cannot hold a report (a
+    file, a folder under a file, a read-only place) costs nothing and is one line, exit 2."""
+    if not path:
+        return
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise SceneError(f"{option} names a file: give a directory for the report", file=path)
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as e:
+        raise SceneError(f"{option}: cannot make the report directory ({e.strerror or e})", file=path) from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise SceneError(f"{option}: the report directory is not writable", file=path)
 
 
 def check_variant(variant: Optional[str]) -> None:

@@ -12,7 +12,7 @@ import sys
 
 from ..record import ERROR
 from ..report.html import summary_line
-from .options import check_validate_spp, check_variant
+from .options import check_report, check_validate_spp, check_variant
 from .validate import record_line
 
 
@@ -20,6 +20,7 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep import label_value, run_sweep
     check_validate_spp(getattr(args, "spp", None))
     check_variant(getattr(args, "variant", None))
+    check_report(args.report)
     res = run_sweep(args.scene, args.param, report=args.report, mode=args.mode,
                     spp=getattr(args, "spp", None), tol=getattr(args, "tol", None),
                     width=getattr(args, "width", None), height=getattr(args, "height", None),

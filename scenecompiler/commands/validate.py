@@ -11,7 +11,7 @@ import sys
 
 from ..record import ERROR, INCOMPLETE, ValidationRecord, exit_status
 from .render import frames_given
-from .options import check_validate_spp, check_variant
+from .options import check_report, check_validate_spp, check_variant
 
 
 def _num(v, spec: str) -> str:
@@ -37,11 +37,11 @@ def record_line(r: ValidationRecord, label: str) -> str:
     if r.status == INCOMPLETE:
         line += f"; left out of the reference: {'; '.join(r.left_out)}"
     elif not r.passed:
-        wp = m.get("worst_pixel")
+        wp = m.get("worst_scaled_pixel") or m.get("worst_pixel")   # on the tolerance's scale
         stat_failed = bool(st) and st.get("status") == "fail"
         # the deterministic part's worst pixel where it has something over tol (else the failure is the
         # statistical part's, and its own worst pixel is the one to look at)
-        if wp and (not stat_failed or (m.get("max_abs") or 0.0) > r.tol):
+        if wp and (not stat_failed or (m.get("max_scaled_error", m.get("max_abs")) or 0.0) > r.tol):
             line += f"; worst pixel (x, y) = ({wp[0]}, {wp[1]})"
         sw = st.get("worst") if stat_failed else None
         if sw and sw.get("x") is not None:
@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from ..api import validate_paths
     check_validate_spp(args.spp)
     check_variant(args.variant)
+    check_report(args.report)
     if frames_given(args):
         return _validate_frames(args)
     records = validate_paths(args.scenes, report=args.report, mode=args.mode, spp=args.spp, tol=args.tol,

@@ -18,7 +18,7 @@ import base64
 import html
 import os
 import re
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 from ..fsutil import write_text_atomically
 from ..jsonio import dumps
@@ -32,6 +32,32 @@ def img_tag(png: bytes, alt: str, width: int | None = None) -> str:
     w = f' width="{width}"' if width else ""
     return (f'<img alt="{html.escape(alt)}"{w} style="image-rendering:pixelated" '
             f'src="data:image/png;base64,{base64.b64encode(png).decode()}">')
+
+
+def _num_or_dash(v: Any) -> str:
+    return "-" if v is None else fmt(v)
+
+
+def _psnr(m: dict) -> str:
+    """PSNR in dB; None means identical images (+inf) where the comparison has pixels, else '-'."""
+    if m.get("psnr") is not None:
+        return fmt(m["psnr"])
+    return "&infin;" if m.get("max_abs") == 0 else "-"
+
+
+def _monte_carlo_cell(st: Optional[dict]) -> str:
+    """The statistical check of the extended sources in a few words, '-' without one."""
+    if not st:
+        return "-"
+    bias = [v for v in st.get("bias_rel") or [] if v is not None]
+    share = [v for v in st.get("exceed_share") or [] if v is not None]
+    allowed = [v for v in st.get("allowed_share") or [] if v is not None]
+    said = f"bias {100.0 * max(bias, key=abs):+.3f}%" if bias else "bias -"
+    if share:
+        said += f", {100.0 * max(share):.2f}% beyond noise"
+        if allowed:
+            said += f" (allowed {100.0 * max(allowed):.2f}%)"
+    return f"{status_html(PASS if st.get('status') == 'pass' else FAIL)} {html.escape(said)}"
 
 
 def fmt(v: Any) -> str:
@@ -59,24 +85,32 @@ def flatten(d: dict, prefix: str = "") -> list[tuple[str, Any]]:
 
 def glance_table(rows: Sequence[tuple[str, dict]], tol: float) -> str:
     """One row per comparison (``rows``: label, metrics dict of :func:`scenecompiler.compare.compare`),
-    the channels as columns: max |d| over all channels and per R, G, B, max |d| / tol, RMSE, PSNR,
-    the worst pixel as x and y, and the fraction of pixels over the tolerance."""
-    head = ("<tr><th>comparison</th><th>within tol</th><th>max |d|</th><th>R</th><th>G</th><th>B</th><th>/ tol</th>"
-            "<th>RMSE</th><th>PSNR dB</th><th>worst pixel</th><th>over tol</th></tr>")
+    the channels as columns: max |d| over all channels and per R, G, B, RMSE, PSNR, the worst pixel as
+    x and y; and on the tolerance's own scale (docs/model.md §5: |d| / max(1, |reference|), absolute up
+    to 1, relative above) whether every pixel is within it, the largest such error / tol and the share
+    of pixels over it.  (On the absolute |d| an unclamped image of values ~1e3 that agrees to 1e-7 read
+    "within tol: no" beside its PASS.)  Records without the scaled metrics fall back to |d|."""
+    head = ("<tr><th>comparison</th><th>all pixels within tol</th><th>max |d|</th><th>R</th><th>G</th><th>B</th>"
+            "<th>max e / tol</th><th>RMSE</th><th>PSNR dB</th><th>worst pixel</th><th>over tol</th></tr>")
     body = []
     for label, m in rows:
         if not m:
             continue
         pc = m.get("per_channel") or {}
         mx = m.get("max_abs")
-        ok = mx is not None and mx <= tol and not m.get("nan_pixels") and not m.get("inf_pixels")
-        wp = m.get("worst_pixel")
+        e = m.get("max_scaled_error", mx)
+        ok = e is not None and e <= tol and not m.get("nan_pixels") and not m.get("inf_pixels")
+        wp = m.get("worst_scaled_pixel") or m.get("worst_pixel")   # on e where the record has it
         body.append(f"<tr><td>{html.escape(label)}</td><td>{status_html(PASS if ok else FAIL).replace('PASS', 'yes').replace('FAIL', 'no')}</td>"
                     f"<td><b>{fmt(mx)}</b></td>" + "".join(f"<td>{fmt((pc.get(c) or {}).get('max_abs'))}</td>" for c in "RGB")
-                    + f"<td>{fmt(mx / tol) if mx is not None and tol > 0 else '-'}</td><td>{fmt(m.get('rmse'))}</td>"
+                    + f"<td>{fmt(e / tol) if e is not None and tol > 0 else '-'}</td><td>{fmt(m.get('rmse'))}</td>"
                     f"<td>{fmt(m.get('psnr')) if m.get('psnr') is not None else '&infin;'}</td>"
-                    f"<td>{f'x = {wp[0]}, y = {wp[1]}' if wp else '-'}</td><td>{fmt(m.get('fraction_over_tol'))}</td></tr>")
-    return f"<table class='glance'>{head}{''.join(body)}</table>"
+                    f"<td>{f'x = {wp[0]}, y = {wp[1]}' if wp else '-'}</td>"
+                    f"<td>{fmt(m.get('fraction_scaled_over_tol', m.get('fraction_over_tol')))}</td></tr>")
+    note = ("<p class='hint'>e = |render &minus; reference| / max(1, |reference|) per pixel and channel: the "
+            "tolerance's scale (docs/model.md §5; absolute up to 1, relative above); max |d|, R, G, B and RMSE are "
+            "absolute. The status follows the criterion above, which may allow a share of pixels over tol.</p>")
+    return f"<table class='glance'>{head}{''.join(body)}</table>{note}"
 
 
 def statistical_table(st: dict | None) -> str:
@@ -195,7 +229,8 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     imgs = rec.images or {}
     disp = max(256, min(512, int(rec.width or 128) * 2))
     parts = [head, f"<p><code>{html.escape(rec.scene)}</code> &mdash; mode <b>{html.escape(rec.mode)}</b>, "
-                   f"tolerance {fmt(rec.tol)} (max abs error per channel), {html.escape(rec.criterion)}</p>"]
+                   f"tolerance {fmt(rec.tol)} on |render &minus; reference| / max(1, |reference|) per channel "
+                   f"(docs/model.md §5), {html.escape(rec.criterion)}</p>"]
     if rec.left_out:
         parts.append('<p class="incomplete">INCOMPLETE: these light the image but are not in the reference, so '
                      "the comparison above does not cover them:</p>" + _items("Left out of the reference",
@@ -208,9 +243,14 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
         parts.append(_viewer(rec, directory, anchor))
     parts.append('<details><summary>PNG images</summary>' if viewer else "")
     parts.append('<div class="imgs">')
-    for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp)"),
+    st = rec.metrics.get("statistical")
+    # a physical image with extended sources is the deterministic render plus their Monte Carlo one
+    mc_cap = (f" + the extended sources' Monte Carlo render ({st.get('integrator')}, {st.get('passes')} passes "
+              f"of {st.get('spp')} spp)") if st else ""
+    for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp{mc_cap})"),
                       ("reference_png", f"float64 reference ({rec.reference_kind})"),
-                      ("error_png", "signed error, render \u2212 reference (channel mean; scale \u00b1tol)"),
+                      ("error_png", "signed error on the tolerance's scale, (render \u2212 reference) / max(1, |reference|) "
+                                   "(channel mean; scale \u00b1tol)"),
                       ("global_png", "path-traced physical render (global illumination)"),
                       ("global_error_png", "what global illumination adds (path \u2212 direct)")):
         if imgs.get(kind):
@@ -280,12 +320,17 @@ def render_html(records: Sequence[ValidationRecord], directory: str, *, inline: 
     rows = []
     for i, r in enumerate(records):
         m = r.primary_metrics
+        cells = [fmt(m.get("max_abs")), fmt(m.get("rmse")), _psnr(m)] if m else ["-", "-", "-"]
         rows.append(f'<tr><td><a href="#s{i}">{html.escape(r.name)}</a></td><td>{html.escape(r.mode)}</td>'
-                    f"<td>{status_html(r.status)}</td>"
-                    f'<td>{fmt(m.get("max_abs"))}</td><td>{fmt(m.get("rmse"))}</td><td>{fmt(m.get("psnr"))}</td>'
-                    f'<td>{fmt(r.timings.get("render"))}</td><td>{fmt(r.job_seconds)}</td></tr>')
+                    f"<td>{status_html(r.status)}</td>" + "".join(f"<td>{c}</td>" for c in cells)
+                    + f"<td>{_monte_carlo_cell(r.metrics.get('statistical'))}</td>"
+                    f'<td>{_num_or_dash(r.timings.get("render"))}</td><td>{_num_or_dash(r.job_seconds)}</td></tr>')
     out.append("<table><tr><th>scene</th><th>mode</th><th>result</th><th>max abs</th><th>RMSE</th><th>PSNR</th>"
-               "<th>render s</th><th>job s</th></tr>" + "".join(rows) + "</table>")
+               "<th>extended sources (Monte Carlo)</th><th>render s</th><th>job s</th></tr>" + "".join(rows)
+               + "</table><p class='hint'>max abs, RMSE and PSNR: the deterministic comparison (classic; "
+               "physical delta lights and the emission the camera sees). A physical scene with area lights, a "
+               "DomeLight or a DistantLight of angle &gt; 0 also has their Monte Carlo render, judged "
+               "statistically (docs/model.md §5): its image-mean bias and share of pixels beyond the noise.</p>")
     if len(records) > MAX_VIEWERS:
         out.append(f"<p>Interactive viewers for the first {MAX_VIEWERS} scenes only (each embeds its images' "
                    "float values); the others show PNGs and link their EXRs.</p>")

@@ -65,12 +65,14 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     if style == "png":
         pass
     elif style == "quick":
-        png, lim = plots.error_png_plain(render, reference, lim=tol)
+        png, lim = plots.error_png_plain(render, reference, lim=tol, scaled=True)
         put("error_png", "error.png", png)
         out["error_png_lim"] = lim
     else:
-        put("error_png", "error.png", plots.error_map_png(render, reference, f"render - reference (scale \u00b1tol)"
-                                                          if tol else "render - reference", lim=tol))
+        # on the tolerance's scale, (render - reference) / max(1, |reference|) (docs/model.md §5)
+        put("error_png", "error.png", plots.error_map_png(
+            render, reference, "(render - reference) / max(1, |ref|)" + (" (scale \u00b1tol)" if tol else ""),
+            lim=tol, scaled=True))
     terms = getattr(result, "terms", None)
     pairs = {}
     if terms is not None:

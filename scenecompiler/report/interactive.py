@@ -15,8 +15,9 @@ Values are embedded as base64 little-endian float32 arrays (H, W, 3), exact up t
 :data:`MAX_PROBE_PIXELS` pixels per image; a larger image is embedded every ``stride``-th pixel in x and
 y (the viewer says so and its probe reports full-resolution x, y of the embedded pixels).
 
-The error panel is |render - reference| (max over channels) divided by the tolerance, on one fixed
-logarithmic scale: black below 1e-3 tol, dark blue to cyan up to tol, yellow to red above it (up to
+The error panel is e = |render - reference| / max(1, |reference|) (max over channels: the
+tolerance's scale, docs/model.md §5, absolute up to 1 and relative above) divided by the tolerance,
+on one fixed logarithmic scale: black below 1e-3 tol, dark blue to cyan up to tol, yellow to red above it (up to
 1e3 tol), so a PASS far inside the tolerance reads black, never a self-scaled red floor
 (docs/model.md §5 defines the tolerance).
 
@@ -65,8 +66,9 @@ def probe_arrays(render: np.ndarray, reference: np.ndarray,
                  terms: Optional[Mapping[str, tuple[np.ndarray, np.ndarray]]] = None,
                  mc: Optional[Mapping[str, Any]] = None) -> dict[str, np.ndarray]:
     """name -> float32 (h, w, 3) for ``render``, ``reference`` and ``term:<part>:render|reference``,
-    every ``stride``-th pixel (:data:`MAX_PROBE_PIXELS`); ``stride`` and ``worst`` ((k, 3): x, y,
-    max-channel |render - reference| of the :data:`WORST_COUNT` worst full-resolution pixels).
+    every ``stride``-th pixel (:data:`MAX_PROBE_PIXELS`); ``stride`` and ``worst`` ((k, 4): x, y,
+    max-channel |render - reference| and max-channel e = |render - reference| / max(1, |reference|) of
+    the :data:`WORST_COUNT` full-resolution pixels of largest e, the tolerance's scale).
 
     ``mc``: the Monte Carlo part of a physical image (docs/model.md §5), a mapping with ``render``
     (the K-pass mean), ``stderr``, ``reference``, ``reference_error``, ``z`` (H, W, 3:
@@ -88,12 +90,16 @@ def probe_arrays(render: np.ndarray, reference: np.ndarray,
     for t, (r, ref) in (terms or {}).items():
         put(f"term:{t}:render", r)
         put(f"term:{t}:reference", ref)
-    err = np.abs(render.astype(np.float64) - np.asarray(reference, np.float64)).max(axis=-1)
-    err = np.where(np.isfinite(err), err, np.inf)
-    k = min(WORST_COUNT, err.size)
-    flat = np.argsort(-err, axis=None, kind="stable")[:k]
-    ys, xs = np.unravel_index(flat, err.shape)
-    out["worst"] = np.stack([xs, ys, err[ys, xs]], axis=-1).astype(np.float64)
+    ref64 = np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = np.abs(render.astype(np.float64) - ref64)
+        e = d / np.maximum(1.0, np.abs(ref64))
+    err = np.where(np.isfinite(d.max(axis=-1)), d.max(axis=-1), np.inf)
+    scaled = np.where(np.isfinite(e.max(axis=-1)), e.max(axis=-1), np.inf)
+    k = min(WORST_COUNT, scaled.size)
+    flat = np.argsort(-scaled, axis=None, kind="stable")[:k]
+    ys, xs = np.unravel_index(flat, scaled.shape)
+    out["worst"] = np.stack([xs, ys, err[ys, xs], scaled[ys, xs]], axis=-1).astype(np.float64)
     out["stride"] = np.array([s, w, h], np.int64)
     if mc is not None:
         for name in ("render", "reference", "stderr", "reference_error", "z"):
@@ -150,7 +156,9 @@ def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Opt
             images.append({"key": f"{t}.reference", "label": f"{t} (reference)",
                            "b64": _b64(values[f"term:{t}:reference"])})
             rows.append([labels.get(t, t), f"{t}.render", f"{t}.reference", t])
-    worst = [[int(x), int(y), float(e)] for x, y, e in np.asarray(values["worst"])]
+    # x, y, max |d|, max e (a values file written before e was kept: e = |d|)
+    worst = [[int(r[0]), int(r[1]), float(r[2]), float(r[3] if len(r) > 3 else r[2])]
+             for r in np.asarray(values["worst"], np.float64)]
     data = {"w": w, "h": h, "stride": s, "full_w": fw, "full_h": fh, "tol": float(tol), "images": images,
             "rows": rows, "worst": worst}
     mc_note = mc_side = ""
@@ -180,15 +188,15 @@ def viewer_html(values: Mapping[str, np.ndarray], tol: float, uid: str, exr: Opt
     links = " &middot; ".join(f'<a href="{html.escape(p)}">{html.escape(k)}</a>' for k, p in (exr or {}).items())
     payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
     return (f'<div class="viewer" id="{html.escape(uid)}">'
-            '<div class="vctl"><label>exposure <input type="range" class="ev" min="-8" max="8" step="0.25" value="0">'
+            '<div class="vctl"><label>exposure <input type="range" class="ev" min="-24" max="24" step="0.25" value="0">'
             ' <span class="evv">0</span> EV</label> <button type="button" class="flip">A/B flip (f)</button>'
             ' <label><input type="checkbox" class="autoflip"> auto flip</label>'
             ' <button type="button" class="reset">reset zoom</button>'
             ' <span class="hint">wheel: zoom &middot; drag: pan &middot; move: probe &middot; click: pin</span></div>'
-            f'<p class="vnote">{html.escape(note)}. Error panels: max over channels of |render &minus; reference| / '
-            f'tol (tol = {tol:.3g}), fixed log scale: {_legend()}</p>' + mc_note +
+            f'<p class="vnote">{html.escape(note)}. Error panels: max over channels of e = |render &minus; reference| '
+            f'/ max(1, |reference|), the tolerance\'s scale, over tol (tol = {tol:.3g}), fixed log scale: {_legend()}</p>' + mc_note +
             '<div class="vgrid"></div><div class="vside"><h4>Probe</h4><div class="probe" data-x="" data-y="">'
-            'move the pointer over an image</div><h4>Worst pixels' + (" (total, by |d| / tol)" if mc_side else "")
+            'move the pointer over an image</div><h4>Worst pixels' + (" (total, by e / tol)" if mc_side else "")
             + '</h4><div class="worst"></div>' + mc_side + '</div>'
             + (f"<p>linear EXR: {links}</p>" if links else "")
             + f'<script type="application/json" class="vdata">{payload}</script></div>')
@@ -253,7 +261,7 @@ function Viewer(root){
   function fill(p){
     var ctx=p.off.getContext("2d"),id=ctx.createImageData(w,h),o=id.data,k=Math.pow(2,ev);
     if(p.kind==="err"){var A=img[p.a].v,B=img[p.b].v,over=0;
-      for(var i=0;i<w*h;i++){var e=0;for(var c=0;c<3;c++){var x=Math.abs(A[3*i+c]-B[3*i+c]);if(!(x<=e))e=x;}
+      for(var i=0;i<w*h;i++){var e=0;for(var c=0;c<3;c++){var x=Math.abs(A[3*i+c]-B[3*i+c])/Math.max(1,Math.abs(B[3*i+c]));if(!(x<=e))e=x;}
         if(!(e<=d.tol))over++;var col=errColour(e/d.tol);o[4*i]=col[0];o[4*i+1]=col[1];o[4*i+2]=col[2];o[4*i+3]=255;}
       p.c.setAttribute("data-over",over);p.c.setAttribute("data-key",p.a+"-"+p.b);}
     else if(p.kind==="z"){var Z=img["mc.z"].v,zo=0,ex=0;
@@ -307,8 +315,8 @@ function Viewer(root){
   if(mc){var ml=document.createElement("div");ml.className="rl";ml.textContent="extended sources (Monte Carlo)";grid.appendChild(ml);
     panel("img","mc.render",null,img["mc.render"].label);panel("img","mc.reference",null,"reference (extended sources)");
     panel("z","mc.z",null,"z / t_crit (fixed scale; grey: left out)");grid.appendChild(document.createElement("div"));}
-  var wl=root.querySelector(".worst"),wt="<table><tr><th>#</th><th>x</th><th>y</th><th>max |d|</th><th>/ tol</th></tr>";
-  d.worst.forEach(function(p,k){wt+='<tr data-x="'+p[0]+'" data-y="'+p[1]+'"><td>'+(k+1)+"</td><td>"+p[0]+"</td><td>"+p[1]+"</td><td>"+fmt(p[2])+"</td><td>"+fmt(p[2]/d.tol)+"</td></tr>";});
+  var wl=root.querySelector(".worst"),wt="<table><tr><th>#</th><th>x</th><th>y</th><th>max |d|</th><th>e / tol</th></tr>";
+  d.worst.forEach(function(p,k){wt+='<tr data-x="'+p[0]+'" data-y="'+p[1]+'"><td>'+(k+1)+"</td><td>"+p[0]+"</td><td>"+p[1]+"</td><td>"+fmt(p[2])+"</td><td>"+fmt(p[3]/d.tol)+"</td></tr>";});
   wl.innerHTML=wt+"</table>";
   var zl=root.querySelector(".mcworst");
   if(mc&&zl){var zt="<table><tr><th>#</th><th>x</th><th>y</th><th>z</th><th>/ t_crit</th><th>max |d|</th></tr>";

@@ -42,15 +42,27 @@ def image_png(linear: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+def _signed_error(render: np.ndarray, reference: np.ndarray, scaled: bool) -> np.ndarray:
+    """(H, W) channel mean of render - reference, each channel divided by max(1, |reference|) when
+    ``scaled`` (the tolerance's scale, docs/model.md §5); non-finite values capped at +-1e30."""
+    r, ref = np.asarray(render, np.float64), np.asarray(reference, np.float64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = r - ref
+        if scaled:
+            d = d / np.maximum(1.0, np.abs(ref))
+    return np.nan_to_num(d, nan=0.0, posinf=1e30, neginf=-1e30).mean(axis=-1)
+
+
 def error_map_png(render: np.ndarray, reference: np.ndarray, title: str = "render - reference",
-                  lim: float | None = None) -> bytes:
+                  lim: float | None = None, scaled: bool = False) -> bytes:
     """Signed error heat map (channel mean of render - reference), symmetric colour scale, colour bar.
 
     ``lim``: the fixed scale -lim .. +lim (a validation passes its tolerance, so a PASS far inside it is
-    white, never a self-scaled saturated floor); None: scaled to the largest error (Monte Carlo maps)."""
+    white, never a self-scaled saturated floor); None: scaled to the largest error (Monte Carlo maps).
+    ``scaled``: each channel's difference divided by max(1, |reference|), the scale the tolerance is
+    on (docs/model.md §5), so an unclamped image is not red where it agrees to 1e-7 relative."""
     plt = _plt()
-    err = np.nan_to_num(np.asarray(render, np.float64) - np.asarray(reference, np.float64), nan=0.0,
-                        posinf=1e30, neginf=-1e30).mean(axis=-1)
+    err = _signed_error(render, reference, scaled)
     lim = (float(np.max(np.abs(err))) or 1e-12) if lim is None or not lim > 0 else float(lim)
     h, w = err.shape
     fig, ax = plt.subplots(figsize=(4.2, 4.2 * h / w + 0.3), dpi=100)
@@ -132,16 +144,16 @@ def param_plot_png(series: Mapping[str, tuple[Sequence[float], Sequence[float]]]
     return _fig_png(fig)
 
 
-def error_png_plain(render: np.ndarray, reference: np.ndarray, lim: float | None = None) -> tuple[bytes, float]:
+def error_png_plain(render: np.ndarray, reference: np.ndarray, lim: float | None = None,
+                    scaled: bool = False) -> tuple[bytes, float]:
     """The signed error map of :func:`error_map_png` as a bare colour-mapped PNG (no axes, no colour bar).
 
     One pixel per pixel, RdBu_r on [-lim, lim]; returns (PNG bytes, lim) so a page
-    can state the scale.  About 50x cheaper than the figure: for sweeps of many points.  ``lim``: a fixed
-    scale (the tolerance), as in :func:`error_map_png`.
+    can state the scale.  About 50x cheaper than the figure: for sweeps of many points.  ``lim`` and
+    ``scaled``: as in :func:`error_map_png`.
     """
     plt = _plt()
-    err = np.nan_to_num(np.asarray(render, np.float64) - np.asarray(reference, np.float64), nan=0.0,
-                        posinf=1e30, neginf=-1e30).mean(axis=-1)
+    err = _signed_error(render, reference, scaled)
     lim = (float(np.max(np.abs(err))) or 1e-12) if lim is None or not lim > 0 else float(lim)
     buf = io.BytesIO()
     plt.imsave(buf, err, cmap="RdBu_r", vmin=-lim, vmax=lim, format="png")

@@ -169,6 +169,9 @@ def read_camera(ctx: ReadContext, prim: Usd.Prim, width: int, height: int, frami
     if not (np.all(np.isfinite(fwd)) and np.all(np.isfinite(up))) or np.linalg.norm(fwd) == 0:
         raise ctx.error("camera transform is singular", prim, "xformOpOrder")
     proj = ctx.get(prim, cam.GetProjectionAttr())
+    # UsdGeom's allowedTokens: a mistyped one ("Orthographic", "fisheye") was rendered as perspective
+    if proj not in (UsdGeom.Tokens.perspective, UsdGeom.Tokens.orthographic):
+        raise ctx.error(f"projection must be perspective or orthographic, got {proj!r}", prim, "projection")
     ap = {}
     for attr in (cam.GetHorizontalApertureAttr(), cam.GetVerticalApertureAttr()):
         ap[attr.GetName()] = v = float(ctx.get(prim, attr))
