@@ -23,9 +23,8 @@ EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse's own errors: exit 2, one line
-        self.print_usage(sys.stderr)
-        print(f"scenecompiler: error: {message}", file=sys.stderr)
+    def error(self, message: str) -> None:  # argparse's own errors: exit 2, one line (no usage block)
+        print(f"scenecompiler: error: {message} ({self.prog} --help lists the options)", file=sys.stderr)
         raise SystemExit(EXIT_BAD_INPUT)
 
 

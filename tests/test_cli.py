@@ -22,10 +22,11 @@ def test_no_command_exits_2():
 
 
 def test_usage_error_is_one_line_exit_2():
-    p = run("render")
-    assert p.returncode == 2
-    assert "Traceback" not in p.stderr
-    assert "required" in p.stderr
+    for args, said in ((("render",), "required"), (("render", "x.usda", "-o", "x.exr", "--width", "abc"), "--width")):
+        p = run(*args)
+        assert p.returncode == 2 and "Traceback" not in p.stderr
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and said in lines[0] and "scenecompiler render --help" in lines[0], p.stderr
 
 
 def test_missing_scene_file_exit_2(tmp_path):
