@@ -45,8 +45,11 @@ holds this run's jobs only.
 Ctrl-C: the worker processes of an embedded LocalCluster are started with
 SIGINT ignored, so only this process sees the interrupt; it closes the cluster
 quietly and raises :class:`Interrupted` (what finished is in results.jsonl).  Job keys are deterministic: a SHA-256 of the absolute scene path, the
-overrides and the options (:func:`job_key`), so the same job has the same
-key in every run, on every machine.
+scene file's contents, the overrides and the options (:func:`job_key`), so the
+same job has the same key in every run, on every machine, and a scene file
+edited since the results were written is validated again on ``resume`` (an
+edit only in a layer it references or sublayers is not seen: run without
+``resume`` then).
 """
 from __future__ import annotations
 
@@ -91,12 +94,26 @@ def options_dict(options: Any = None) -> dict[str, Any]:
 def job_key(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), options: Any = None) -> str:
     """Deterministic key of a job: SHA-256 (first 20 hex digits) of its canonical JSON.
 
-    The canonical form is ``[absolute normalised scene path, overrides as lists, options dict]``
-    with sorted keys, so it does not depend on the run, the process or dict order.
+    The canonical form is ``[absolute normalised scene path, SHA-256 of the file's bytes ("" when it
+    cannot be read: the job then fails with its own error), overrides as lists, options dict]`` with
+    sorted keys, so it does not depend on the run, the process or dict order, and changes when the file
+    does.
     """
-    canon = json.dumps([os.path.abspath(os.fspath(scene)), plain([list(o) for o in overrides]),
-                        options_dict(options)], sort_keys=True, separators=(",", ":"), allow_nan=True)
+    path = os.path.abspath(os.fspath(scene))
+    canon = json.dumps([path, _file_digest(path), plain([list(o) for o in overrides]), options_dict(options)],
+                       sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(canon.encode("utf-8")).hexdigest()[:20]
+
+
+def _file_digest(path: str) -> str:
+    h = hashlib.sha256()
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError:
+        return ""
+    return h.hexdigest()
 
 
 def make_job(scene: str | os.PathLike, overrides: Sequence[Sequence[Any]] = (), options: Any = None, *,

@@ -90,6 +90,13 @@ def test_job_key_is_deterministic_and_sensitive(tmp_path, monkeypatch):
     assert batch.job_key(DEFAULT, [("/World/Key", "inputs:intensity", 2.0)], {"width": 48}) != k
     assert batch.job_key(DEFAULT, [("/World/Key", "inputs:exposure", 2.0)], {"width": 32}) != k
     assert batch.job_key(str(tmp_path / "other.usda"), [("/World/Key", "inputs:intensity", 2.0)], {"width": 32}) != k
+    # the file's contents are part of the key: an edited scene is validated again on --resume
+    f = tmp_path / "s.usda"
+    f.write_text("#usda 1.0\n")
+    k1 = batch.job_key(str(f), [], {})
+    assert batch.job_key(str(f), [], {}) == k1
+    f.write_text("#usda 1.0\n# edited\n")
+    assert batch.job_key(str(f), [], {}) != k1
     with pytest.raises(ValueError, match="unknown validate options"):
         validate_options({"widht": 3})
 

@@ -42,6 +42,7 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     """Items that light the image in ``mode`` ('classic' or 'physical') but are not in the reference."""
     items: list[str] = []
     physical = mode == "physical"
+    shadows = physical or scene.light_model.shadows   # shadow linking matters only where shadows are traced
     for light in scene.lights:
         if light.ies_file:
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
@@ -59,6 +60,8 @@ def left_out(scene: Scene, mode: str) -> list[str]:
             # a light neither the render nor the reference has (a mesh light, an unsupported light type)
             items.append(f"{ig.feature} <{ig.prim_path}> ({ig.reason.split(';')[0]}: neither the render nor "
                          "the reference has its light)")
+        elif ig.feature == "collection:lightLink" or (ig.feature == "collection:shadowLink" and shadows):
+            items.append(f"light linking of <{ig.prim_path}> ({ig.feature}): {ig.reason.split(': ', 1)[-1]}")
         elif ig.feature in ("DomeLight", "DomeLight_1"):
             items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
         elif ig.feature == "inputs:texture:file":

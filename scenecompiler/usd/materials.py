@@ -1,8 +1,9 @@
 """UsdShade materials -> model.Material (docs/model.md §4, "Materials").
 
-Binding: ``UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()`` (direct
-and collection bindings, inherited from ancestors, binding strength) with the
-all-purpose binding.  The material's universal surface output
+Binding: ``UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial("full")`` (direct
+and collection bindings, inherited from ancestors, binding strength) for the
+"full" purpose, a final render's: ``material:binding:full`` where authored, else
+the all-purpose ``material:binding`` (UsdShade's own fallback).  The material's universal surface output
 (``Material.ComputeSurfaceSource()``) picks the shader:
 
 ``PhongSurface`` (``info:id = "PhongSurface"``), used as given:
@@ -81,7 +82,8 @@ def material_for(ctx: ReadContext, prim: Usd.Prim) -> Material:
 
 
 def bound_material(prim: Usd.Prim) -> Optional[Usd.Prim]:
-    mat, _rel = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+    # the "full" purpose (a final render): material:binding:full, else the all-purpose binding
+    mat, _rel = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(UsdShade.Tokens.full)
     if mat and mat.GetPrim().IsValid():
         return mat.GetPrim()
     return None
@@ -259,8 +261,9 @@ def preview_exponent(roughness: float) -> float:
 def _preview(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Material:
     sprim = shader.GetPrim()
     kd_tex = texture_input(ctx, shader, "diffuseColor")
-    diffuse = np.array(_color(ctx, shader, "diffuseColor", PREVIEW_DEFAULTS["diffuseColor"],
-                              textured=kd_tex is not None))
+    # a texture, or a primvar reader of displayColor (each prim's own colour: material_for), is modelled
+    modelled = kd_tex is not None or primvar_reader(shader, "diffuseColor") == "displayColor"
+    diffuse = np.array(_color(ctx, shader, "diffuseColor", PREVIEW_DEFAULTS["diffuseColor"], textured=modelled))
     rough = _float(ctx, shader, "roughness", PREVIEW_DEFAULTS["roughness"])
     if rough < 0.0:
         raise ctx.error(f"roughness must be >= 0, got {rough:g}", sprim, "inputs:roughness")
@@ -344,11 +347,16 @@ def _pbr_surface(ctx: ReadContext, shader: UsdShade.Shader, name: str, names: di
 
 
 def display_color_material(ctx: ReadContext, prim: Usd.Prim) -> Material:
-    """kd = ka = primvars:displayColor (constant, or averaged with a note), else DEFAULT_MATERIAL."""
+    """kd = ka = primvars:displayColor (constant, or averaged with a note), else DEFAULT_MATERIAL.
+
+    The prim's own displayColor, else a constant one inherited from an ancestor (UsdGeom's primvar
+    inheritance, ``FindPrimvarWithInheritance``: an Xform's displayColor colours the gprims below it)."""
     gp = UsdGeom.Gprim(prim)
     if not gp:
         return DEFAULT_MATERIAL
     pv = gp.GetDisplayColorPrimvar()
+    if not pv or not pv.HasAuthoredValue():
+        pv = UsdGeom.PrimvarsAPI(prim).FindPrimvarWithInheritance("displayColor")
     if not pv or not pv.HasAuthoredValue():
         return DEFAULT_MATERIAL
     vals = pv.ComputeFlattened(ctx.time)

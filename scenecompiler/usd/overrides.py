@@ -27,9 +27,10 @@ import math
 import re
 from typing import Any, Optional, Sequence
 
-from pxr import Sdf, Tf, Usd
+from pxr import Sdf, Tf, Usd, UsdShade
 
 from ..errors import SceneError
+from .checks import shader_input_types
 
 _FLOAT_SCALARS = {"float", "double", "half", "timecode"}
 _INT_SCALARS = {"int", "uint", "int64", "uint64", "uchar"}
@@ -170,11 +171,34 @@ def find_attribute(stage: Usd.Stage, prim_path: str, attribute: str, *,
     prim = stage.GetPrimAtPath(sp)
     if not prim or not prim.IsValid():
         raise SceneError("no such prim in the stage", file=fname, prim=str(prim_path), attribute=attribute)
+    if prim.IsInstanceProxy():
+        # USD edits an instance's prototype only through the prim it references (it refused with a
+        # "pxrInternal_..._ValidateEditPrim" error at every sweep point)
+        raise SceneError("is inside an instance (an instance proxy), which USD does not edit: override the prim "
+                         "the instance references, or make the instance not instanceable", file=fname,
+                         prim=str(prim_path), attribute=attribute)
     attr = prim.GetAttribute(attribute) if attribute and Sdf.Path.IsValidNamespacedIdentifier(attribute) else None
+    if not attr and attribute:
+        attr = _known_shader_input(prim, attribute)
     if not attr:
         raise SceneError(f"prim ({prim.GetTypeName() or 'untyped'}) has no such attribute", file=fname,
                          prim=str(prim_path), attribute=attribute)
     return attr
+
+
+def _known_shader_input(prim: Usd.Prim, attribute: str) -> Optional[Usd.Attribute]:
+    """An input the material reader reads (a PhongSurface or UsdPreviewSurface ``inputs:*``, e.g.
+    ``inputs:shininess``) that the file does not author: created with its type in the session layer (the
+    strongest layer; nothing in the file changes), so a sweep can set it.  None for anything else."""
+    shader = UsdShade.Shader(prim)
+    if not shader:
+        return None
+    types = shader_input_types(str(shader.GetShaderId() or ""))
+    if not types or attribute not in types:
+        return None
+    stage = prim.GetStage()
+    with Usd.EditContext(stage, Usd.EditTarget(stage.GetSessionLayer())):
+        return prim.CreateAttribute(attribute, Sdf.ValueTypeNames.Find(types[attribute]))
 
 
 def apply_overrides(stage: Usd.Stage, overrides: Sequence[tuple[str, str, object]]) -> None:

@@ -477,6 +477,11 @@ class ReadContext:
         self.check_finite(value, prim, use.GetName())
         return widen(value, use)
 
+    def has_opinion_prefix(self, prim: Usd.Prim, prefix: str) -> bool:
+        """Whether some layer authors a property of ``prim`` whose name starts with ``prefix``."""
+        self.has_opinion(prim, "")   # fetch the prim's authored names (has_opinion's cache)
+        return any(n.startswith(prefix) for n in self._names)
+
     def has_opinion(self, prim: Usd.Prim, name: str) -> bool:
         """Whether some layer authors an opinion on property ``name`` of ``prim`` (a value, a block, a
         connection): a cheap pre-filter before ``GetAttribute(name).HasAuthoredValue()``, which still

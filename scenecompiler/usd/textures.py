@@ -134,7 +134,7 @@ def texture_input(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Optio
     sprim = shader.GetPrim()
     where = f"inputs:{name} <- {src.GetPath()}"
     if out not in _OUTPUT_CHANNELS:
-        ctx.ignore(sprim, where, f"UsdUVTexture output {out!r} is not modelled; the fallback is used")
+        ctx.ignore(sprim, where, f"UsdUVTexture output {out!r} is not modelled; the texture's inputs:fallback, else the input's own value or default, is used")
         return None
     key = ("texture", str(tprim.GetPath()), out)
     if key in ctx.cache:
@@ -149,33 +149,33 @@ def _read_texture(ctx: ReadContext, tex: UsdShade.Shader, out: str, sprim, where
     var = _primvar_name(ctx, tex)
     if var is None:  # without texture coordinates the image cannot be placed (checked before the file)
         ctx.ignore(sprim, where, "the texture's inputs:st is not connected to a UsdPrimvarReader_float2; "
-                   "the fallback is used")
+                   "the texture's inputs:fallback, else the input's own value or default, is used")
         return None
     fv = _value(ctx, tex, "file", None)
     if fv is None or not getattr(fv, "path", ""):
-        ctx.ignore(sprim, where, "the UsdUVTexture has no inputs:file; the fallback is used")
+        ctx.ignore(sprim, where, "the UsdUVTexture has no inputs:file; the texture's inputs:fallback, else the input's own value or default, is used")
         return None
     # A missing texture does not stop a render (as in any renderer): warned about, listed by --explain,
     # and the input's fallback is used.
     resolved = str(fv.resolvedPath or "")
     if not resolved:
         ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found (the asset resolver cannot "
-                   "resolve it); the fallback is used")
+                   "resolve it); the texture's inputs:fallback, else the input's own value or default, is used")
         return None
     if "[" in resolved and resolved.endswith("]"):  # inside a usdz package
         path = _extract_packaged(resolved)
         if path is None:
             ctx.ignore(tprim, "inputs:file", f"texture @{fv.path}@ cannot be read from its package {resolved}; "
-                       "the fallback is used")
+                       "the texture's inputs:fallback, else the input's own value or default, is used")
             return None
     else:
         path = os.path.abspath(resolved)
     if not os.path.isfile(path):
-        ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found ({path}); the fallback is used")
+        ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found ({path}); the texture's inputs:fallback, else the input's own value or default, is used")
         return None
     mode, why = image_info(path)
     if mode is None:
-        ctx.ignore(tprim, "inputs:file", f"{os.path.basename(path)}: {why}; the fallback is used")
+        ctx.ignore(tprim, "inputs:file", f"{os.path.basename(path)}: {why}; the texture's inputs:fallback, else the input's own value or default, is used")
         return None
     wraps = []
     for wn in ("wrapS", "wrapT"):

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
-from pxr import Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdShade
 
 from ..model import Environment, Light
 from . import geometry, gprims, lights, materials
@@ -45,13 +45,45 @@ class Collected:
     environments: list[Environment] = field(default_factory=list)
     cameras: list[Usd.Prim] = field(default_factory=list)
     render_settings: list[Usd.Prim] = field(default_factory=list)
+    #: light prims that author a light or shadow link collection (UsdLux light linking)
+    linked: list[Usd.Prim] = field(default_factory=list)
+
+
+#: UsdLux's link collections and what leaving a prim out of each means
+_LINKS = {"lightLink": ("are not lit by this light", "it lights every shape"),
+          "shadowLink": ("cast no shadow of this light", "every shape casts its shadows")}
 
 
 def walk_stage(ctx: ReadContext) -> Collected:
     out = Collected()
     for child in ctx.stage.GetPseudoRoot().GetFilteredChildren(_PREDICATE):
         _walk(ctx, child, None, UsdGeom.Tokens.default_, out, depth=0)
+    _note_linking(ctx, out)
     return out
+
+
+def _note_linking(ctx: ReadContext, out: Collected) -> None:
+    """UsdLux light and shadow linking is not modelled (every shape is lit by, and shadows, every light):
+    a light whose link collection leaves one of the scene's shapes out is noted (Scene.ignored), and
+    coverage.left_out names it, so a validation is INCOMPLETE, not a PASS of a scene USD lights otherwise
+    (docs/model.md §5).  A collection that includes every shape (UsdLux's default: includeRoot) is not."""
+    for prim in out.linked:
+        for name, (in_usd, here) in _LINKS.items():
+            if not any(n.startswith(f"collection:{name}") for n in prim.GetAuthoredPropertyNames()):
+                continue
+            query = Usd.CollectionAPI(prim, name).ComputeMembershipQuery()
+            left = [s.prim_path for s in out.shapes if not _included(query, s.prim_path)]
+            if left:
+                ctx.ignore(prim, f"collection:{name}",
+                           f"light linking is not modelled: in USD {len(left)} shape(s) (<{left[0]}>"
+                           f"{', ...' if len(left) > 1 else ''}) {in_usd}; here {here}")
+
+
+def _included(query, path: str) -> bool:
+    try:
+        return bool(query.IsPathIncluded(Sdf.Path(path)))
+    except Exception:  # a shape path USD cannot parse (none expected): count it as linked, not left out
+        return True
 
 
 def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, out: Collected, depth: int) -> None:
@@ -88,6 +120,8 @@ def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, ou
                 light, amb = lights.read_light(ctx, prim, _world(ctx, prim, xf), tn)
                 if light is not None:
                     out.lights.append(light)
+                    if ctx.has_opinion_prefix(prim, "collection:"):
+                        out.linked.append(prim)
                 if isinstance(amb, Environment):
                     out.environments.append(amb)
                 elif amb is not None:
