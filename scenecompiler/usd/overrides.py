@@ -160,7 +160,9 @@ def stage_file(stage: Usd.Stage) -> str:
 
 def find_attribute(stage: Usd.Stage, prim_path: str, attribute: str, *,
                    file: Optional[str] = None) -> Usd.Attribute:
-    """The attribute ``attribute`` of the prim at ``prim_path``; SceneError when either is missing."""
+    """The attribute ``attribute`` of the prim at ``prim_path``; SceneError when either is missing or the
+    prim is inside an instance.  A shader input the reader reads but the file leaves unauthored is created
+    in the session layer (:func:`_known_shader_input`), so it can be overridden like an authored one."""
     fname = file or stage_file(stage)
     try:
         sp = Sdf.Path(prim_path)
