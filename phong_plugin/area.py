@@ -44,7 +44,7 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
-from .light_params import bool_param, emitter_ptr, rgb_param
+from .light_params import bool_param, emitter_ptr, rgb_param, spot_factor
 
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
 
@@ -52,18 +52,11 @@ PLUGIN_NAME = "phong_area"
 _classes_for: dict[str, type] = {}
 
 
-def shaping(c, cos_cutoff: float, cutoff_rad: float, exponent: float, softness: float):
-    """The shaping factor of the module docstring for the cosine ``c`` (a Dr.Jit Float)."""
-    if cutoff_rad >= math.pi:
-        return 1.0  # cutoff 180: no cone at all, as for a spot light (docs/model.md §2)
-    inside = c >= cos_cutoff
-    val = dr.power(dr.clip(c, 0.0, 1.0), exponent) if exponent != 0.0 else mi.Float(1.0)
-    s = min(1.0, max(0.0, softness))
-    if s > 0.0 and cutoff_rad * s > 0.0:
-        lo = cutoff_rad * (1.0 - s)
-        t = dr.clip((dr.acos(dr.clip(c, -1.0, 1.0)) - lo) / (cutoff_rad - lo), 0.0, 1.0)
-        val = val * (1.0 - t * t * (3.0 - 2.0 * t))
-    return dr.select(inside, val, 0.0)
+def shaping(w, axis, cutoff_rad: float, exponent: float, softness: float):
+    """The shaping factor of the module docstring for the unit emission direction ``w`` and the axis:
+    a spot light's factor (:func:`phong_plugin.light_params.spot_factor`, the same rule and the same
+    float32-safe cone test; cutoff 180: no cone, docs/model.md §2)."""
+    return spot_factor(w, axis, cutoff_rad, exponent, softness)
 
 
 def _make_class() -> type:
@@ -159,8 +152,7 @@ def _make_class() -> type:
             return outside, dr.rcp(2.0 * dr.pi * dr.select(outside, one_minus_cos, 1.0))
 
         def _shaped(self, w_emit, active):
-            c = dr.dot(w_emit, self.m_axis)
-            return self.m_L * shaping(c, self.cos_cutoff, self.cutoff_rad, self.exponent, self.softness)
+            return self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
 
         def _facing(self, cos_emit):
             """Whether a direction whose cosine with the shape's normal is ``cos_emit`` leaves an

@@ -48,7 +48,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .light_groups import D_ZERO, GroupKey
+from .light_groups import D_ZERO, GroupKey, cone_fields
 from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
 from .light_params import bool_param
 
@@ -84,15 +84,8 @@ def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
                 l.direction if key.kind == "directional" else l.position)
             put("Cd", l.intensity)
             if key.cone:
-                put("axis", l.direction)
-                put("cos_cutoff", [l.cos_cutoff])
-                if key.power:
-                    put("exponent", [l.exponent])
-                if key.soft:
-                    s = min(max(float(l.softness), 0.0), 1.0)
-                    start = l.cutoff_rad * (1.0 - s)
-                    put("theta0", [start])
-                    put("inv_width", [1.0 / (l.cutoff_rad - start)])
+                for name, vals in cone_fields(key, l).items():
+                    put(name, vals)
             rows.append(row)
         out.append((key, layout, np.array(rows, np.float64)))
     return out
@@ -148,7 +141,7 @@ def _make_class() -> type:
                 L = dr.select(at, N, v * dr.rcp(dr.select(at, 1.0, d)))
                 Li = rec.get("Cd", mi.Color3f) * dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
                 if key.cone:
-                    Li = Li * spot_from_data(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)))
+                    Li = Li * spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f))
             bsdf = si.bsdf()
             ctx = mi.BSDFContext()
             f = bsdf.eval(ctx, si, si.to_local(L), active)

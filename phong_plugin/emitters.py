@@ -275,8 +275,7 @@ def _make_classes() -> dict[str, type]:
         _plugin = "phong_spot"
 
         def _emission(self, d_from_light, active):
-            cos_a = dr.dot(d_from_light, self.m_axis)
-            return self.m_C * spot_factor(cos_a, self.cos_cutoff, self.cutoff_rad, self.exponent, self.softness)
+            return self.m_C * spot_factor(d_from_light, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             # Uniform in the cone (as Mitsuba's spot); the weight carries the profile.
@@ -285,8 +284,7 @@ def _make_classes() -> dict[str, type]:
             d = self.m_frame.to_world(local)
             wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), d, time, wav)
-            prof = spot_factor(dr.dot(d, self.m_axis), self.cos_cutoff, self.cutoff_rad, self.exponent,
-                               self.softness)
+            prof = spot_factor(d, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
             return ray, spec * (prof / pdf)
 
     class PhongDirectionalEmitter(_PhongEmitterBase):

@@ -28,6 +28,8 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
+from .light_params import cone_cuts
+
 __all__ = ["Plan", "GroupKey", "LightGroup", "make_plan", "group_lights", "is_phong_bsdf",
            "BOUNDED_MODES", "FLOAT32_MAX", "D_ZERO"]
 
@@ -171,7 +173,8 @@ class GroupKey(NamedTuple):
         elif self.attenuation == "gl":
             fields.append(("gl", 4))   # kc, kl, kq, den(d_eff)
         if self.cone:
-            fields += [("axis", 3), ("cos_cutoff", 1)]
+            # cos_cutoff for the culling grid (host side); the kernel tests the cuts (light_params.cone_cuts)
+            fields += [("axis", 3), ("cos_cutoff", 1), ("cut_minus", 1), ("cut_cos", 1), ("cut_plus", 1)]
             if self.power:
                 fields.append(("exponent", 1))
             if self.soft:
@@ -245,16 +248,28 @@ def _table(members: list, key: GroupKey, layout) -> np.ndarray:
         den_eff = [kc + kl * D_ZERO + kq * D_ZERO * D_ZERO for kc, kl, kq in gl.tolist()]
         put("gl", np.column_stack([gl, den_eff]))
     if key.cone:
-        put("axis", [l.direction for l in members])
-        put("cos_cutoff", [l.cos_cutoff for l in members])
-        if key.power:
-            put("exponent", [l.exponent for l in members])
-        if key.soft:
-            s = [min(max(float(l.softness), 0.0), 1.0) for l in members]
-            start = [l.cutoff_rad * (1.0 - si) for l, si in zip(members, s)]
-            put("theta0", start)
-            put("inv_width", [1.0 / (l.cutoff_rad - st) for l, st in zip(members, start)])
+        fields = [cone_fields(key, l) for l in members]
+        for name in fields[0]:
+            put(name, [f[name] for f in fields])
     return table
+
+
+def cone_fields(key: GroupKey, light) -> dict[str, list[float]]:
+    """A spot's cone columns of a group table (``phong_local``'s and ``phong_direct``'s): the axis, the
+    cosine of the cutoff (for the culling grid), the cuts the kernel tests (light_params.cone_cuts),
+    and with ``key.power`` the exponent, with ``key.soft`` the ramp's start angle and 1 / its width."""
+    cut_minus, cut_cos, cut_plus = cone_cuts(light.cutoff_rad)
+    # +-inf (a test that is always true) as +-float32 max: the same comparisons, and the table stays finite
+    out = {"axis": list(light.direction), "cos_cutoff": [light.cos_cutoff], "cut_minus": [min(cut_minus, FLOAT32_MAX)],
+           "cut_cos": [max(cut_cos, -FLOAT32_MAX)], "cut_plus": [cut_plus]}
+    if key.power:
+        out["exponent"] = [light.exponent]
+    if key.soft:
+        s = min(max(float(light.softness), 0.0), 1.0)
+        start = light.cutoff_rad * (1.0 - s)
+        out["theta0"] = [start]
+        out["inv_width"] = [1.0 / (light.cutoff_rad - start)]
+    return out
 
 
 def group_lights(lights: list, specular: bool, ambient: bool) -> list[LightGroup]:

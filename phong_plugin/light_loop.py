@@ -35,6 +35,7 @@ import numpy as np
 
 from .light_grid import Grid
 from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
+from .light_params import cone_angle, cone_geometry, pow_cos
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
            "spot_from_data", "device_table"]
@@ -214,31 +215,36 @@ def _attenuation(key: GroupKey, rec: LightRecord, d):
     raise ValueError(f"phong_local: unknown attenuation mode {mode!r}")
 
 
-def spot_from_data(key: GroupKey, rec: LightRecord, cos_a, active=True):
-    """The spot factor of docs/model.md §2 (UsdLux softness rule) with the cone as data.
+def spot_from_data(key: GroupKey, rec: LightRecord, w, axis, active=True):
+    """The spot factor of docs/model.md §2 (UsdLux softness rule) with the cone as data, for the unit
+    direction ``w`` from the light (-L) and the spot axis ``axis``.
 
+    The inside test, the power and the soft ramp use 1 -+ w.A (:func:`.light_params.cone_geometry`,
+    the cuts of :func:`.light_params.cone_cuts` in the table), not the float32 cosine, which cannot
+    tell a 0.01-degree cone from a 0.024-degree one (:mod:`phong_plugin.light_params`).
     JIT variants compute the factor inside the cone (where ``active``) in a symbolic branch, so a
     packet of points outside every cone skips the exponent, the softness ramp and their reads; outside
-    it is 0, as the rule says (the same bits). Not when the cosine carries derivatives."""
-    def inside(cos_a):
-        # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
-        # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
-        c = dr.clip(cos_a, 0.0, 1.0)
-        f = dr.power(c, rec.get("exponent")) if key.power else 1.0
+    it is 0, as the rule says (the same bits). Not when the direction carries derivatives."""
+    c, one_minus, one_plus = cone_geometry(w, axis)
+
+    def inside(c, one_minus, one_plus):
+        f = pow_cos(c, one_minus, rec.get("exponent")) if key.power else 1.0
         if key.soft:
             # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
-            phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
+            phi = cone_angle(one_minus, one_plus)
             t = dr.clip((phi - rec.get("theta0")) * rec.get("inv_width"), 0.0, 1.0)
             f = f * (1.0 - t * t * (3.0 - 2.0 * t))
         return f
 
-    in_cone = cos_a >= rec.get("cos_cutoff")
+    # the three cuts of light_params.cone_cuts (two of them always true for a given light)
+    in_cone = (one_minus <= rec.get("cut_minus")) & (c >= rec.get("cut_cos")) & (one_plus >= rec.get("cut_plus"))
     # not when differentiating (a derivative through the branch is not needed for the same bits)
-    if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES or dr.grad_enabled(cos_a):
-        return dr.select(in_cone, inside(cos_a), 0.0)
-    return dr.if_stmt(args=(cos_a,), cond=in_cone & active, true_fn=lambda c: mi.Float(inside(c)),
-                      false_fn=lambda c: dr.zeros(mi.Float, dr.width(c)), arg_labels=("cos_a",),
-                      label="phong_local_cone")
+    if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES or dr.grad_enabled(w):
+        return dr.select(in_cone, inside(c, one_minus, one_plus), 0.0)
+    return dr.if_stmt(args=(c, one_minus, one_plus), cond=in_cone & active,
+                      true_fn=lambda c, m, p: mi.Float(inside(c, m, p)),
+                      false_fn=lambda c, m, p: dr.zeros(mi.Float, dr.width(c)),
+                      arg_labels=("c", "one_minus", "one_plus"), label="phong_local_cone")
 
 
 def _specular_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, NdotL, L, lit):
@@ -307,7 +313,7 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
 
     factor = _attenuation(key, rec, d) if d is not None else None   # att * spot; None = exactly 1
     if key.cone:
-        spot = spot_from_data(key, rec, dr.dot(-L, rec.get("axis", mi.Vector3f)), active)
+        spot = spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f), active)
         factor = spot if factor is None else factor * spot
 
     NdotL = dr.dot(N, L)

@@ -21,33 +21,92 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-__all__ = ["ATTENUATION_MODES", "spot_factor", "zeros_record", "emitter_ptr", "bool_param", "rgb_param",
-           "read_classic", "describe"]
+__all__ = ["ATTENUATION_MODES", "spot_factor", "cone_cuts", "cone_geometry", "pow_cos", "cone_angle",
+           "zeros_record", "emitter_ptr", "bool_param", "rgb_param", "read_classic", "describe"]
 
 ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
 
-def spot_factor(cos_a, cos_cutoff: float, cutoff_rad: float, exponent: float, softness: float):
-    """The spot factor of docs/model.md §2 with the UsdLux softness rule (see module doc).
+def cone_cuts(cutoff_rad: float) -> tuple[float, float, float]:
+    """(cut_minus, cut_cos, cut_plus) of a cone of half-angle theta_c in (0, pi), in float64: a unit
+    direction w is inside (w.A >= cos theta_c, docs/model.md §2) iff 1 - w.A <= cut_minus and
+    w.A >= cut_cos and 1 + w.A >= cut_plus, each test written where it keeps float32's digits and the
+    other two always true (inf, -inf, 0):
 
-    ``cos_a`` = -L.A_s (a Dr.Jit Float or a Python float); the other arguments
-    are Python floats, so the cone code is specialised at trace time.
-    ``cutoff_rad >= pi`` returns 1 (no cone).
+    - theta_c < 45 degrees: 1 - w.A <= 2 sin^2(theta_c / 2) (1 - w.A = |w - A|^2 / 2, :func:`cone_geometry`);
+    - 45 to 135 degrees: w.A >= cos theta_c (the cosine is far from +-1: full relative precision,
+      and 90 degrees is exactly 0);
+    - above 135 degrees: 1 + w.A >= 2 cos^2(theta_c / 2).
+
+    The cosine alone cannot decide a narrow or a nearly closed cone in float32: cos(0.01 deg) and
+    cos(179.99 deg) round to 1 and -1, which lit a cone 2.4 times too wide and every direction of a
+    179.99-degree cone; 1 - w.A alone loses the sign of a cosine near 0 at a 90-degree cutoff."""
+    if cutoff_rad < 0.25 * math.pi:
+        return _exact(2.0 * math.sin(0.5 * cutoff_rad) ** 2), -math.inf, 0.0
+    if cutoff_rad <= 0.75 * math.pi:
+        return math.inf, round(math.cos(cutoff_rad), 15), 0.0
+    return math.inf, -math.inf, _exact(2.0 * math.cos(0.5 * cutoff_rad) ** 2)
+
+
+def _exact(x: float) -> float:
+    """x snapped to 12 decimals where it is that within rounding (2 sin^2(45 deg) = 1 - 2e-16 -> 1, so a
+    direction exactly on a 90-degree cone is inside, as cos 90 = 0 is; a small cut keeps its digits)."""
+    r = round(x, 12)
+    return r if abs(x - r) <= 1e-15 * max(1.0, abs(x)) else x
+
+
+def cone_geometry(w, axis):
+    """(c, 1 - c, 1 + c) for c = w.A of unit vectors: 1 -+ c as |w -+ A|^2 / 2, without the
+    cancellation of 1 -+ c where w is near +-A (the BSDF's lobe does the same)."""
+    return dr.dot(w, axis), 0.5 * dr.squared_norm(w - axis), 0.5 * dr.squared_norm(w + axis)
+
+
+def _log1p_neg(d):
+    # log(1 - d) for d in [0, 0.5] without cancellation (Goldberg's trick): where float32 1 - d rounds
+    # to 1, log(1 - d) would be 0, not -d.  (Scalar variants evaluate both branches: no 0/0 at w = 1.)
+    w = 1.0 - d
+    return dr.select(w == 1.0, -d, dr.log(w) * (-d) / dr.select(w == 1.0, 1.0, w - 1.0))
+
+
+def pow_cos(c, one_minus, exponent):
+    """max(0, c)^exponent for exponent > 0, as exp(exponent * log(1 - (1 - c))) with ``one_minus`` =
+    1 - c from :func:`cone_geometry`: a focus of 1e6 raised a float32 c within 1e-7 of 1 with up to
+    9% error.  At most 1 (1 - c >= 0), 0 for c <= 0."""
+    lg = dr.select(one_minus < 0.5, _log1p_neg(dr.minimum(one_minus, 0.5)), dr.log(dr.maximum(c, 1e-30)))
+    return dr.select(c > 0.0, dr.exp(exponent * lg), 0.0)
+
+
+def cone_angle(one_minus, one_plus):
+    """The angle between w and A, 2 atan2(|w - A|, |w + A|): accurate at every angle, where acos(w.A)
+    loses half its digits near 0 and 180 degrees."""
+    return 2.0 * dr.atan2(dr.sqrt(one_minus), dr.sqrt(one_plus))
+
+
+def spot_factor(w, axis, cutoff_rad: float, exponent: float, softness: float):
+    """The spot factor of docs/model.md §2 with the UsdLux softness rule (see module doc) for the unit
+    direction ``w`` from the light (-L) and the unit spot axis ``axis``.
+
+    The Python floats ``cutoff_rad``, ``exponent`` and ``softness`` specialise the cone code at trace
+    time; ``cutoff_rad >= pi`` returns 1 (no cone).  Inside test, power and soft ramp are computed from
+    1 -+ w.A (:func:`cone_geometry`, :func:`cone_cuts`, :func:`pow_cos`, :func:`cone_angle`), so narrow,
+    nearly closed and very focused spots keep float32's precision.
     """
+    c, one_minus, one_plus = cone_geometry(w, axis)
     if cutoff_rad >= math.pi:
-        return dr.full(type(cos_a), 1.0) if dr.is_array_v(cos_a) else 1.0
-    # hard case: -L.A_s rounds above 1 in float32 (L parallel to A_s) and c^alpha overflows for a huge
-    # exponent (1.0000001^1e9 = inf): a cosine is <= 1, so clip it.
-    c = dr.clip(cos_a, 0.0, 1.0)
-    f = 1.0 if exponent == 0.0 else dr.power(c, exponent)
+        return dr.full(type(c), 1.0) if dr.is_array_v(c) else 1.0
+    cut_minus, cut_cos, cut_plus = cone_cuts(cutoff_rad)
+    f = 1.0 if exponent == 0.0 else pow_cos(c, one_minus, exponent)
     s = min(max(softness, 0.0), 1.0)
     start = cutoff_rad * (1.0 - s)
     # hard case: cutoff 0 with softness > 0 (theta_0 == theta_c): (phi - a) / (b - a) = 0/0; the
     # addendum's hard rule applies whenever theta_0 == theta_c.
     if s > 0.0 and cutoff_rad - start > 0.0:
-        phi = dr.acos(dr.clip(cos_a, -1.0, 1.0))
+        phi = cone_angle(one_minus, one_plus)
         t = dr.clip((phi - start) * (1.0 / (cutoff_rad - start)), 0.0, 1.0)
         f = f * (1.0 - t * t * (3.0 - 2.0 * t))
-    return dr.select(cos_a >= cos_cutoff, f, 0.0)
+    # only the test cone_cuts writes for this cutoff is traced
+    inside = (one_minus <= cut_minus) if cut_minus < math.inf else \
+        (c >= cut_cos) if cut_cos > -math.inf else (one_plus >= cut_plus)
+    return dr.select(inside, f, 0.0)
 
 
 def zeros_record(T):

@@ -9,6 +9,7 @@ float64 distances on the host for the grid itself.
 from __future__ import annotations
 
 import math
+import os
 import struct
 
 import numpy as np
@@ -472,3 +473,17 @@ def test_validation_is_the_same_side_by_side_and_one_after_the_other(tmp_path, m
             assert r.passed and set(r.metrics) >= {"aov", "analytic"}, (mode, threads)
         assert got["1"].metrics == got["2"].metrics, mode
         assert got["1"].reference.tobytes() == got["2"].reference.tobytes(), mode
+
+
+@pytest.mark.parametrize("name", ["cone_0.01_degrees", "cone_179.99_degrees_up", "focus_1e6"])
+@pytest.mark.parametrize("mode", ["classic", "physical"])
+def test_spots_float32_cannot_decide_by_the_cosine(variant, name, mode):
+    """A 0.01-degree cone (cos rounds to 1 in float32: lit 2.4x too wide), a 179.99-degree cone aimed
+    away from the plane (cos rounds to -1: every direction lit) and a focus of 1e6 (the power of a cosine
+    within 1e-7 of 1: up to 9% off) agree with the float64 reference in both modes: the spot factor uses
+    1 -+ w.A = |w -+ A|^2 / 2 and the cuts of light_params.cone_cuts (each failed before)."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    path = os.path.join(os.path.dirname(__file__), "data", "spot_float32", f"{name}.usda")
+    r = validate_scene(path, ValidateOptions(mode=mode, variant=variant))
+    assert r.passed, (r.criterion, r.metrics["aov"]["max_scaled_error"])
+    assert r.metrics["aov"]["max_scaled_error"] < 1e-5 and float(np.max(r.reference)) > 0.05
