@@ -139,3 +139,18 @@ def test_physical_validation_reuses_the_render_only_where_the_hits_are_the_same(
         c = build_scene(other, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
         p = build_scene(other, popts)
         assert not v._same_hits(c, p, other)
+
+
+def test_the_summary_line_says_when_the_analytic_reference_was_skipped():
+    """A scene too large for the float64 caster is compared at the aov hit points only; the one-line
+    summary says so (it was only in the report's notes)."""
+    from scenecompiler.commands.validate import record_line
+    from scenecompiler.record import ValidationRecord
+    note = ("analytic reference skipped: reference caster: 3072 rays x 100352 triangles = 3.08e+08 "
+            "ray-triangle tests exceed its budget of 2e+08 (no BVH)")
+    r = ValidationRecord(name="s", scene="/s.usda", status="PASS", mode="classic", primary="aov", tol=1e-4,
+                         metrics={"aov": {"max_abs": 1e-7, "rmse": 1e-8, "psnr": 150.0}}, notes=(note,))
+    assert record_line(r, "/s.usda").endswith("; analytic reference skipped (see the notes)")
+    both = ValidationRecord(name="s", scene="/s.usda", status="PASS", mode="classic", primary="aov", tol=1e-4,
+                            metrics={"aov": {"max_abs": 1e-7}, "analytic": {"max_abs": 1e-7}})
+    assert "skipped" not in record_line(both, "/s.usda")
