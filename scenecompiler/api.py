@@ -20,6 +20,7 @@ from typing import Optional, Sequence
 import numpy as np
 from tqdm import tqdm
 
+from .commands.options import check_validate_spp, check_variant
 from .errors import SceneError
 from .load import load_scene
 from .model import Scene
@@ -44,10 +45,10 @@ def render_model(scene: Scene, output: str, *, spp: Optional[int] = None, varian
     from .mitsuba.build import BuildOptions
     from .mitsuba.render import RENDER_DEFAULT_SPP, render_scene, write_image
     from .mitsuba.variants import set_variant
+    _check_spp(spp)
+    check_variant(variant)
     set_variant(variant)
     m = scene.light_model.mode
-    if spp is not None and spp < 1:
-        raise SceneError(f"--spp must be >= 1, got {spp}")
     spp = spp or RENDER_DEFAULT_SPP[m]
     if integrator == "phong_local" and m == "physical":
         m = "classic"
@@ -66,6 +67,12 @@ def render_model(scene: Scene, output: str, *, spp: Optional[int] = None, varian
 
 
 PASS_SPP = 16
+
+
+def _check_spp(spp) -> None:
+    """The CLI's --spp rule for API callers too: an integer >= 1 (a negative one was 'math domain error')."""
+    if spp is not None and (isinstance(spp, bool) or not isinstance(spp, int) or spp < 1):
+        raise SceneError(f"--spp must be an integer >= 1, got {spp!r}")
 
 
 def _passes(spp: int) -> int:
@@ -101,6 +108,10 @@ def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opt
     from .mitsuba.render import render_options
     from .mitsuba.variants import set_variant
     from .mitsuba.xml import write_xml
+    _check_spp(spp)
+    check_variant(variant)
+    if os.path.splitext(os.fspath(output))[1].lower() != ".xml":
+        raise SceneError("the output must end in .xml", file=os.fspath(output))
     scene = load_scene(path, mode=mode, width=width, height=height, camera=camera, time=time)
     set_variant(variant)
     m = scene.light_model.mode
@@ -121,8 +132,11 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
     from .validate import ValidateOptions
     if tol is not None and not (tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {tol}")
-    if spp is not None and spp < 1:
-        raise SceneError(f"--spp must be >= 1, got {spp}")
+    _check_spp(spp)
+    check_validate_spp(spp)
+    check_variant(variant)
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]   # one scene, not one path per character
     if workers is not None and workers < 1:
         raise SceneError(f"--workers must be >= 1, got {workers}")
     opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,

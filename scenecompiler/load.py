@@ -20,6 +20,7 @@ import warnings
 from dataclasses import replace
 from typing import Any, Optional, Sequence
 
+from .errors import SceneError
 from .model import Ignored, Light, Scene
 from .usd import OpenedStage, open_scene_stage, read_opened, read_stage
 
@@ -50,6 +51,8 @@ def load_scene(path: str | os.PathLike, *, mode: Optional[str] = None, width: Op
     Every argument but ``headlight`` is :func:`scenecompiler.usd.read_stage`'s. Bad input raises
     :class:`scenecompiler.errors.SceneError`.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise SceneError(f"a scene must be a file path, got {type(path).__name__}")
     scene = read_stage(path, time=time, camera=camera, width=width, height=height, mode=mode,
                        overrides=tuple(overrides))
     return _headlight_rule(scene, os.fspath(path), headlight)

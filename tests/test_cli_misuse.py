@@ -451,3 +451,29 @@ def test_validate_strict_refuses_and_restores_the_environment(variant, tmp_path,
     assert os.environ.get(STRICT_ENV) is None  # main() restores it: later calls are not strict
     rc, err = main_err(capsys, "validate", str(p), *SMALL)
     assert rc == 0
+
+
+def test_the_python_api_checks_what_the_cli_checks(variant, tmp_path):
+    """The API's functions refuse what the CLI refuses, with a SceneError: a negative or zero spp to
+    compile (was ValueError 'math domain error', exit 3), a non-RGB variant (was Mitsuba's 'Plugin
+    phong_local not found'), a compile output that is not .xml, a validation spp that is not a perfect
+    square, a scene that is not a path; and validate_paths takes one path as one scene (a string was
+    validated character by character)."""
+    from scenecompiler.api import compile_file, load_scene, render_file, validate_paths
+    out = str(tmp_path / "x.xml")
+    for kw in ({"spp": -3}, {"spp": 0}, {"spp": "4"}, {"variant": "scalar_spectral"}):
+        with pytest.raises(SceneError):
+            compile_file(DEFAULT, out, **kw)
+    with pytest.raises(SceneError, match=r"\.xml"):
+        compile_file(DEFAULT, str(tmp_path / "x.txt"))
+    with pytest.raises(SceneError, match="RGB"):
+        render_file(DEFAULT, str(tmp_path / "x.exr"), variant="scalar_spectral", width=8, height=6)
+    with pytest.raises(SceneError, match="perfect square"):
+        validate_paths([DEFAULT], spp=3)
+    with pytest.raises(SceneError, match="file path"):
+        load_scene(None)
+    assert os.listdir(tmp_path) == []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        recs = validate_paths(DEFAULT, width=16, height=12)
+    assert [r.scene for r in recs] == [DEFAULT] and recs[0].status == "PASS"

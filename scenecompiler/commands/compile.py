@@ -25,5 +25,8 @@ def run(args: argparse.Namespace) -> int:
                                     variant=args.variant or "auto")
     if args.explain:
         print("\n".join(summary))
-    print(f"wrote {args.output}" + (f" and {len(written) - 1} mesh file(s)" if len(written) > 1 else ""))
+    meshes = sum(1 for w in written[1:] if str(w).lower().endswith(".ply"))
+    others = len(written) - 1 - meshes
+    print(f"wrote {args.output}" + (f" and {meshes} mesh file(s)" if meshes else "")
+          + (f" and {others} texture file(s)" if others else ""))
     return 0
