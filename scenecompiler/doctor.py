@@ -45,7 +45,9 @@ def doctor(requested: Optional[str] = None, out: TextIO = sys.stdout) -> int:
             print(f"variant       {name:<18} no (no usable libLLVM >= {V.MIN_LLVM})", file=out)
             continue
         r = V.probe_variant(name, lib)
-        print(f"variant       {name:<18} {'yes' if r.ok else 'no'}" + ("" if r.ok else f" ({r.detail})"), file=out)
+        # the BSDF runs in every variant; phong_local and the emitters need RGB (docs/model.md §8)
+        scope = "" if not r.ok or name.endswith("_rgb") else " (the phong BSDF only: phong_local and the emitters need *_rgb)"
+        print(f"variant       {name:<18} {'yes' if r.ok else 'no'}" + (scope if r.ok else f" ({r.detail})"), file=out)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         auto, lib = V.select_variant("auto")

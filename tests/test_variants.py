@@ -90,5 +90,9 @@ def test_doctor_reports_llvm_usable(tmp_path):
                        timeout=600)
     assert p.returncode == 0, p.stderr
     line = next(l for l in p.stdout.splitlines() if "llvm_ad_rgb" in l and l.startswith("variant"))
-    assert "yes" in line
+    assert "yes" in line and "BSDF only" not in line
+    # a non-RGB variant that works runs the BSDF only: the doctor says so (it said a bare "yes")
+    for l in p.stdout.splitlines():
+        if l.startswith("variant") and l.split()[2:3] == ["yes"] and not l.split()[1].endswith("_rgb"):
+            assert "the phong BSDF only" in l, l
     assert "mitsuba" in p.stdout and "usd-core" in p.stdout and "colour-science" in p.stdout
