@@ -127,8 +127,6 @@ def _make_class() -> type:
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
                                  f"(got {self.cutoff_angle!r}, {self.exponent!r})")
             self.cutoff_rad = math.radians(min(self.cutoff_angle, 180.0))
-            # exact cosines for exact angles (cos 90 = 0), as the spot light does
-            self.cos_cutoff = round(math.cos(self.cutoff_rad), 15)
             self.m_flags = mi.EmitterFlags.Surface
             self.m_L = mi.Spectrum(mi.Color3f(*self.radiance))
             self.m_axis = mi.Vector3f(*self.axis)

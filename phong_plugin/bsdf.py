@@ -12,7 +12,7 @@ import importlib
 import math
 import warnings
 
-from .light_params import bool_param
+from .light_params import bool_param, pow_cos
 
 __all__ = ["register", "get_class", "PhongEnergyWarning", "CLASSIC_ATTRIBUTES_3", "CLASSIC_ATTRIBUTES_1"]
 
@@ -199,14 +199,6 @@ def _build_class(variant: str) -> type:
             return mi.luminance(v, si.wavelengths)
         return v[0]
 
-    def log1p_neg(d):
-        # log(1 - d) for d in [0, 0.5] without cancellation (Goldberg's trick):
-        # for a lobe of n = 1e9 the relevant d = 1 - cos(alpha) ~ 1e-9, where
-        # float32 1 - d rounds to 1 and log(1 - d) would be 0, not -d.
-        w = 1.0 - d
-        # hard case: scalar variants evaluate both select branches (Python floats): no 0/0 at w = 1.
-        return dr.select(w == 1.0, -d, dr.log(w) * (-d) / dr.select(w == 1.0, 1.0, w - 1.0))
-
     def expm1(t):
         # exp(t) - 1 for t <= 0 without cancellation: sampling n = 1e9 gives
         # t = log(u)/(n+1) ~ -1e-9, where exp(t) rounds to 1.
@@ -214,17 +206,10 @@ def _build_class(variant: str) -> type:
         return dr.select(t > -0.1, series, dr.exp(t) - 1.0)
 
     def pow_lobe(c, d, n):
-        """max(0, c)^n, where d = 1 - c is computed without cancellation."""
-        # exp(n log c) instead of pow: n up to 1e9 and c within 1e-9 of 1.
-        # d >= 0 by construction (a squared norm), so log c <= 0 and the
-        # result never exceeds 1 even where the float32 dot product c
-        # rounds above 1.
-        lg = dr.select(d < 0.5, log1p_neg(dr.minimum(d, 0.5)), dr.log(dr.maximum(c, 1e-30)))
-        v = dr.exp(n * lg)
-        # c <= 0: the lobe is 0 for n > 0; 0^0 = 1 (docs/model.md §2). n * log(0)
-        # would be 0 * -inf = NaN, hence the selects instead of arithmetic.
-        v = dr.select(c > 0.0, v, 0.0)
-        return dr.select(n == 0.0, 1.0, v)
+        """max(0, c)^n, where d = 1 - c is computed without cancellation (a squared norm, >= 0): n up to
+        1e9 and c within 1e-9 of 1 (light_params.pow_cos, which the spot factor uses too)."""
+        # 0^0 = 1 (docs/model.md §2): n * log(0) would be 0 * -inf = NaN, hence a select.
+        return dr.select(n == 0.0, 1.0, pow_cos(c, d, n))
 
     def lobe_frame_direction(u, n):
         """Direction around +Z with density (n+1)/(2 pi) cos^n(alpha), exact inversion."""

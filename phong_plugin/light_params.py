@@ -61,16 +61,18 @@ def cone_geometry(w, axis):
 
 
 def _log1p_neg(d):
-    # log(1 - d) for d in [0, 0.5] without cancellation (Goldberg's trick): where float32 1 - d rounds
-    # to 1, log(1 - d) would be 0, not -d.  (Scalar variants evaluate both branches: no 0/0 at w = 1.)
+    # log(1 - d) for d in [0, 0.5] without cancellation (Goldberg's trick): for a lobe of n = 1e9 the
+    # relevant d = 1 - cos ~ 1e-9, where float32 1 - d rounds to 1 and log(1 - d) would be 0, not -d.
+    # (Scalar variants evaluate both select branches, Python floats: no 0/0 at w = 1.)
     w = 1.0 - d
     return dr.select(w == 1.0, -d, dr.log(w) * (-d) / dr.select(w == 1.0, 1.0, w - 1.0))
 
 
 def pow_cos(c, one_minus, exponent):
     """max(0, c)^exponent for exponent > 0, as exp(exponent * log(1 - (1 - c))) with ``one_minus`` =
-    1 - c from :func:`cone_geometry`: a focus of 1e6 raised a float32 c within 1e-7 of 1 with up to
-    9% error.  At most 1 (1 - c >= 0), 0 for c <= 0."""
+    1 - c from :func:`cone_geometry` (or the BSDF's |a - b|^2 / 2): ``dr.power`` of a float32 c within
+    1e-7 of 1 was up to 9% off for a focus of 1e6.  At most 1 (1 - c >= 0, also where the float32 c
+    rounds above 1), 0 for c <= 0 (a select: n * log(0) is not evaluated into the result)."""
     lg = dr.select(one_minus < 0.5, _log1p_neg(dr.minimum(one_minus, 0.5)), dr.log(dr.maximum(c, 1e-30)))
     return dr.select(c > 0.0, dr.exp(exponent * lg), 0.0)
 
