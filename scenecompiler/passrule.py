@@ -37,7 +37,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["judge", "scaled_error", "scaled_fraction_over", "over_tol", "finite", "scaled_metrics", "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
+from .compare import compare
+
+__all__ = ["judge", "scaled_error", "scaled_fraction_over", "over_tol", "finite", "scaled_metrics", "compared",
+           "SILHOUETTE_FRACTION", "VISIBILITY_FRACTION", "DEFAULT_TOL"]
 
 #: Default tolerance of a deterministic render (classic, or physical delta lights at pixel centres).
 DEFAULT_TOL = 1e-4
@@ -53,23 +56,34 @@ def scaled_error(render: np.ndarray, reference: np.ndarray) -> float:
     >>> scaled_error(np.array([0.5, 10.0]), np.array([0.5001, 10.01]))  # doctest: +ELLIPSIS
     0.00099...
     """
+    return _max_error(_errors(render, reference))
+
+
+def _errors(render: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """|render - reference| / max(1, |reference|) per value, float64 (NaN/Inf where a value is not finite)."""
     r = np.asarray(render, np.float64)
     ref = np.asarray(reference, np.float64)
     with np.errstate(invalid="ignore", over="ignore"):
-        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
+        return np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
+
+
+def _max_error(e: np.ndarray) -> float:
     if not np.all(np.isfinite(e)):
         return float("inf")
     return float(e.max()) if e.size else 0.0
 
 
+def _share_over(e: np.ndarray, tol: float) -> float:
+    over = ~(e <= tol)  # NaN compares False: over
+    if over.ndim == 3:
+        over = over.any(axis=-1)
+    return float(over.mean()) if over.size else 0.0
+
+
 def over_tol(render: np.ndarray, reference: np.ndarray, tol: float) -> np.ndarray:
     """(...) bool per pixel (the last axis is the channels): some channel's |render - reference| /
     max(1, |reference|) > tol, or not finite (:func:`scaled_fraction_over` is its mean)."""
-    r = np.asarray(render, np.float64)
-    ref = np.asarray(reference, np.float64)
-    with np.errstate(invalid="ignore", over="ignore"):
-        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
-    return np.any(~(e <= tol), axis=-1)  # NaN compares False: over
+    return np.any(~(_errors(render, reference) <= tol), axis=-1)  # NaN compares False: over
 
 
 def scaled_fraction_over(render: np.ndarray, reference: np.ndarray, tol: float) -> float:
@@ -80,14 +94,7 @@ def scaled_fraction_over(render: np.ndarray, reference: np.ndarray, tol: float) 
     >>> scaled_fraction_over(np.array([[[0.5], [1e3]]]), np.array([[[0.5], [1e3 + 1e-3]]]), 1e-4)
     0.0
     """
-    r = np.asarray(render, np.float64)
-    ref = np.asarray(reference, np.float64)
-    with np.errstate(invalid="ignore", over="ignore"):
-        e = np.abs(r - ref) / np.maximum(1.0, np.abs(ref))
-    over = ~(e <= tol)  # NaN compares False: over
-    if over.ndim == 3:
-        over = over.any(axis=-1)
-    return float(over.mean()) if over.size else 0.0
+    return _share_over(_errors(render, reference), tol)
 
 
 def _share(m: Mapping[str, Any]) -> float:
@@ -108,18 +115,24 @@ def scaled_metrics(render: np.ndarray, reference: np.ndarray, tol: float) -> dic
     largest finite error on that scale, None without one) and ``passed``: every pixel finite and within
     tol on that scale (compare's own ``passed`` and ``worst_pixel`` are on the absolute difference,
     which an unclamped image of values ~1e3 fails where it agrees to 1e-7)."""
-    e = scaled_error(render, reference)
-    r = np.asarray(render, np.float64)
-    ref = np.asarray(reference, np.float64)
-    with np.errstate(invalid="ignore", over="ignore"):
-        px = (np.abs(r - ref) / np.maximum(1.0, np.abs(ref))).reshape(r.shape[0], r.shape[1], -1).max(axis=-1)
+    errors = _errors(render, reference)   # once, for all four numbers
+    e = _max_error(errors)
+    px = errors.reshape(errors.shape[0], errors.shape[1], -1).max(axis=-1)
     px = np.where(np.isfinite(px), px, -1.0)
     worst = None
     if px.size and px.max() >= 0.0:
         y, x = np.unravel_index(int(np.argmax(px)), px.shape)
         worst = [int(x), int(y)]
-    return {"max_scaled_error": e, "fraction_scaled_over_tol": scaled_fraction_over(render, reference, tol),
+    return {"max_scaled_error": e, "fraction_scaled_over_tol": _share_over(errors, tol),
             "worst_scaled_pixel": worst, "passed": bool(e <= tol)}
+
+
+def compared(render: np.ndarray, reference: np.ndarray, tol: float) -> dict[str, Any]:
+    """A comparison's metrics as a validation records them: :func:`scenecompiler.compare.compare`'s,
+    with :func:`scaled_metrics` (its ``passed`` on the tolerance's scale) over them."""
+    m = compare(render, reference, tol=tol).to_dict()
+    m.update(scaled_metrics(render, reference, tol))
+    return m
 
 
 def finite(m: Mapping[str, Any]) -> bool:

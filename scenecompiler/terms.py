@@ -21,9 +21,8 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .compare import compare
 from .model import BLACK, Scene
-from .passrule import scaled_metrics
+from .passrule import compared
 from .reference.shading import TERMS
 
 __all__ = ["TERMS", "TermImages", "term_metrics", "terms_supported", "MAX_PER_LIGHT", "one_light_scenes",
@@ -53,9 +52,7 @@ def term_metrics(render: Mapping[str, np.ndarray], reference: Mapping[str, np.nd
     out: dict[str, dict] = {}
     for t in list(TERMS) + ["extended"] + [k for k in render if k.startswith("light_")]:
         if t in render and t in reference:
-            m = compare(render[t], reference[t], tol=tol).to_dict()
-            m.update(scaled_metrics(render[t], reference[t], tol))
-            out[t] = m
+            out[t] = compared(render[t], reference[t], tol)
     return out
 
 

@@ -47,7 +47,7 @@ from .mitsuba.render import RenderResult, model_shape_index, render_scene
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .montecarlo import ExtendedCheck, check_extended, extended_scene
-from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, judge, over_tol, scaled_metrics
+from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, compared, judge, over_tol
 from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
@@ -250,8 +250,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
                          "classic mode at 1 spp)", file=path)
     metrics: dict[str, dict] = {}
     for k, ref in refs.images.items():
-        metrics[k] = compare(res.image, ref, tol=tol).to_dict()
-        metrics[k].update(scaled_metrics(res.image, ref, tol))
+        metrics[k] = compared(res.image, ref, tol)
     visibility = scene.light_model.shadows or mode == "physical"
     if visibility and "aov" in refs.images:
         t1 = time.perf_counter()
@@ -278,11 +277,11 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         render_img = (render_img.astype(np.float64) + mc.mean).astype(np.float32)
         ref_img = ref_img + mc.reference
 
-    t_images = _term_images(scene, bopts, res, refs.parts, want_terms, want_lights, timings)
+    t_images, light_prims = _term_images(scene, bopts, res, refs.parts, want_terms, want_lights, timings)
     t_metrics = None
     if t_images is not None:
         t_metrics = term_metrics(t_images.render, t_images.reference, tol)
-        for k, prim in t_images.lights.items():
+        for k, prim in light_prims.items():
             t_metrics[k]["light"] = prim
     g_render = g_direct = g_metrics = None
     if options.global_:
@@ -298,8 +297,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         overrides=tuple(tuple(o) for o in overrides))
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
-                            terms=None if t_images is None else TermImages(render=t_images.render, reference=t_images.reference),
-                            extended=mc, deterministic=det_pair)
+                            terms=t_images, extended=mc, deterministic=det_pair)
 
 
 @dataclass
@@ -361,36 +359,30 @@ def _extended_notes(mc: ExtendedCheck) -> list[str]:
     return notes
 
 
-@dataclass
-class _TermImages:
-    """The per-term and per-light images (:class:`TermImages`) and the light prim of each per-light key."""
-
-    render: dict
-    reference: dict
-    lights: dict
-
-
 def _term_images(scene: Scene, bopts: BuildOptions, res: RenderResult, parts: Optional[dict], want_terms: bool,
-                 want_lights: bool, timings: dict) -> Optional[_TermImages]:
+                 want_lights: bool, timings: dict) -> tuple[Optional[TermImages], dict[str, str]]:
     """The per-term images (the render's term AOVs beside the aov reference's ``parts``) and, with
-    ``want_lights``, one render and reference per light (docs/model.md §9); None without either."""
+    ``want_lights``, one render and reference per light (docs/model.md §9): (the images, None without
+    either; per-light key -> the light's prim path)."""
     if not (want_terms or want_lights):
-        return None
-    out = _TermImages({}, {}, {})
+        return None, {}
+    render: dict[str, np.ndarray] = {}
+    reference: dict[str, np.ndarray] = {}
+    prims: dict[str, str] = {}
     if want_terms:
         common = [k for k in parts if k in res.aovs]
-        out.render.update({k: res.aovs[k] for k in common})
-        out.reference.update({k: parts[k] for k in common})
+        render.update({k: res.aovs[k] for k in common})
+        reference.update({k: parts[k] for k in common})
     if want_lights:
         t2 = time.perf_counter()
         plain = replace(bopts, terms=False)
         render_one = (lambda s: render_per_light(s, plain).image) if bopts.mode == "physical" else \
             (lambda s: render_scene(s, plain).image)
-        lights, out.lights = per_light_images(scene, render_one, lambda s: _aov_reference(s, bopts, bopts.mode)[0])
-        out.render.update(lights.render)
-        out.reference.update(lights.reference)
+        lights, prims = per_light_images(scene, render_one, lambda s: _aov_reference(s, bopts, bopts.mode)[0])
+        render.update(lights.render)
+        reference.update(lights.reference)
         timings["per_light"] = time.perf_counter() - t2
-    return out
+    return TermImages(render=render, reference=reference), prims
 
 
 #: :func:`_explain_visibility` looks for shadow-edge bands only where at most this share of pixels is over tol.

@@ -34,10 +34,9 @@ def record_line(r: ValidationRecord, label: str) -> str:
         line += (f"; extended sources ({st['spp']} spp Monte Carlo): image-mean bias {said}, "
                  f"{max(finite('exceed_share')):.2%} of pixels beyond noise "
                  f"(allowed {max(finite('allowed_share')):.2%})")
-    skipped = [n for n in r.notes if n.startswith("analytic reference skipped")]
-    if skipped and "analytic" not in r.metrics:
+    if "analytic" not in r.metrics and any(n.startswith("analytic reference skipped") for n in r.notes):
         # a scene too large for the float64 caster is compared at the aov hit points only: say so here too
-        line += "; " + skipped[0].split(" (", 1)[0].split(": ", 1)[0] + " (see the notes)"
+        line += "; analytic reference skipped (see the notes)"
     if r.status == INCOMPLETE:
         line += f"; left out of the reference: {'; '.join(r.left_out)}"
     elif not r.passed:

@@ -479,8 +479,7 @@ class ReadContext:
 
     def has_opinion_prefix(self, prim: Usd.Prim, prefix: str) -> bool:
         """Whether some layer authors a property of ``prim`` whose name starts with ``prefix``."""
-        self.has_opinion(prim, "")   # fetch the prim's authored names (has_opinion's cache)
-        return any(n.startswith(prefix) for n in self._names)
+        return any(n.startswith(prefix) for n in self._authored_names(prim))
 
     def has_opinion(self, prim: Usd.Prim, name: str) -> bool:
         """Whether some layer authors an opinion on property ``name`` of ``prim`` (a value, a block, a
@@ -488,10 +487,14 @@ class ReadContext:
         decides.  The prim's authored names are fetched once for consecutive questions about one prim
         (the readers ask a light about a dozen names, most of them absent: legacy names, optional
         phong:* colours), not once per name."""
+        return name in self._authored_names(prim)
+
+    def _authored_names(self, prim: Usd.Prim) -> frozenset[str]:
+        """The names of ``prim``'s authored properties, fetched once for consecutive questions about it."""
         if prim is not self._names_prim:
             self._names_prim = prim  # held, so the identity test cannot match a new object at a reused id
             self._names = frozenset(prim.GetAuthoredPropertyNames())
-        return name in self._names
+        return self._names
 
     def _authored(self, prim: Usd.Prim) -> "_Authored":
         if prim is self._rec_prim:  # the reader's consecutive questions about one prim

@@ -39,6 +39,8 @@ _OUTPUT_CHANNELS = {"rgb": "rgb", "r": "r", "g": "g", "b": "b", "a": "a"}
 _WRAPS = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror", "black": "black", "useMetadata": "black"}
 _MITSUBA_WRAP = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror", "black": "clamp"}
 #: Pillow modes the reader accepts (8 bits per channel, or 16-bit greyscale)
+#: What the notes of a texture that is not used say replaces it (materials._input: the same order).
+_FALLBACK_USED = "the texture's inputs:fallback, else the input's own value or default, is used"
 IMAGE_MODES = ("L", "LA", "RGB", "RGBA", "P", "PA", "I;16", "I;16B", "I;16L", "1")
 
 
@@ -134,7 +136,7 @@ def texture_input(ctx: ReadContext, shader: UsdShade.Shader, name: str) -> Optio
     sprim = shader.GetPrim()
     where = f"inputs:{name} <- {src.GetPath()}"
     if out not in _OUTPUT_CHANNELS:
-        ctx.ignore(sprim, where, f"UsdUVTexture output {out!r} is not modelled; the texture's inputs:fallback, else the input's own value or default, is used")
+        ctx.ignore(sprim, where, f"UsdUVTexture output {out!r} is not modelled; " + _FALLBACK_USED)
         return None
     key = ("texture", str(tprim.GetPath()), out)
     if key in ctx.cache:
@@ -149,33 +151,33 @@ def _read_texture(ctx: ReadContext, tex: UsdShade.Shader, out: str, sprim, where
     var = _primvar_name(ctx, tex)
     if var is None:  # without texture coordinates the image cannot be placed (checked before the file)
         ctx.ignore(sprim, where, "the texture's inputs:st is not connected to a UsdPrimvarReader_float2; "
-                   "the texture's inputs:fallback, else the input's own value or default, is used")
+                   + _FALLBACK_USED)
         return None
     fv = _value(ctx, tex, "file", None)
     if fv is None or not getattr(fv, "path", ""):
-        ctx.ignore(sprim, where, "the UsdUVTexture has no inputs:file; the texture's inputs:fallback, else the input's own value or default, is used")
+        ctx.ignore(sprim, where, "the UsdUVTexture has no inputs:file; " + _FALLBACK_USED)
         return None
     # A missing texture does not stop a render (as in any renderer): warned about, listed by --explain,
     # and the input's fallback is used.
     resolved = str(fv.resolvedPath or "")
     if not resolved:
         ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found (the asset resolver cannot "
-                   "resolve it); the texture's inputs:fallback, else the input's own value or default, is used")
+                   "resolve it); " + _FALLBACK_USED)
         return None
     if "[" in resolved and resolved.endswith("]"):  # inside a usdz package
         path = _extract_packaged(resolved)
         if path is None:
             ctx.ignore(tprim, "inputs:file", f"texture @{fv.path}@ cannot be read from its package {resolved}; "
-                       "the texture's inputs:fallback, else the input's own value or default, is used")
+                       + _FALLBACK_USED)
             return None
     else:
         path = os.path.abspath(resolved)
     if not os.path.isfile(path):
-        ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found ({path}); the texture's inputs:fallback, else the input's own value or default, is used")
+        ctx.ignore(tprim, "inputs:file", f"texture file @{fv.path}@ not found ({path}); " + _FALLBACK_USED)
         return None
     mode, why = image_info(path)
     if mode is None:
-        ctx.ignore(tprim, "inputs:file", f"{os.path.basename(path)}: {why}; the texture's inputs:fallback, else the input's own value or default, is used")
+        ctx.ignore(tprim, "inputs:file", f"{os.path.basename(path)}: {why}; " + _FALLBACK_USED)
         return None
     wraps = []
     for wn in ("wrapS", "wrapT"):

@@ -69,7 +69,7 @@ def _note_linking(ctx: ReadContext, out: Collected) -> None:
     (docs/model.md §5).  A collection that includes every shape (UsdLux's default: includeRoot) is not."""
     for prim in out.linked:
         for name, (in_usd, here) in _LINKS.items():
-            if not any(n.startswith(f"collection:{name}") for n in prim.GetAuthoredPropertyNames()):
+            if not ctx.has_opinion_prefix(prim, f"collection:{name}"):
                 continue
             query = Usd.CollectionAPI(prim, name).ComputeMembershipQuery()
             left = [s.prim_path for s in out.shapes if not _included(query, s.prim_path)]
