@@ -10,7 +10,10 @@ floor and nine spheres, point and spot lights, smooth attenuation), shadows off,
 - ``pre``: ``scene.ray_intersect_preliminary`` only, p = o + t d, the normal from a per-shape table
   (spheres: normalize(p - centre); the floor: +Y), kd from the table: Mitsuba's per-shape
   ``compute_surface_interaction`` call bypassed (an experiment: these p and N are not Mitsuba's);
-- ``phong``: phong_local itself; ``aov``: the bare ray cast (``aov`` integrator, depth AOV).
+- ``phong``: phong_local itself (its one-sample film pass, ``phong_plugin.film_pass``: the film written by
+  the render kernel); ``phong_mi``: phong_local through Mitsuba's own render pass (a cleared block,
+  scatter-adds, a develop kernel), as the trivial integrators above go; ``aov``: the bare ray cast
+  (``aov`` integrator, depth AOV, which develops one channel).
 
 In one process, after two warm-up renders of each, interleaved repeats, each followed by
 ``dr.sync_thread()``; the median and the ratio to the ray cast are printed (README "Many lights").
@@ -99,15 +102,19 @@ def main() -> None:
 
     for name, cls in (("bench_triv", Triv), ("bench_trivt", TrivT), ("bench_pre", Pre)):
         mi.register_integrator(name, lambda props, cls=cls: cls(props))
-    integs = {"phong": None, "triv": mi.load_dict({"type": "bench_triv"}),
+    from phong_plugin import film_pass
+    integs = {"phong": None, "phong_mi": None, "triv": mi.load_dict({"type": "bench_triv"}),
               "trivt": mi.load_dict({"type": "bench_trivt"}), "pre": mi.load_dict({"type": "bench_pre"}),
               "aov": mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})}
 
     def run(name: str) -> float:
+        film_pass.ENABLED = name != "phong_mi"
         t = time.perf_counter()
         dr.eval(mi.render(ms, integrator=integs[name], spp=1, seed=0))
         dr.sync_thread()
-        return time.perf_counter() - t
+        t = time.perf_counter() - t
+        film_pass.ENABLED = True
+        return t
 
     for n in integs:
         run(n)
@@ -120,7 +127,7 @@ def main() -> None:
     print(f"{args.res}x{args.res}, median of {args.repeats} interleaved renders each (llvm_ad_rgb)")
     for n, ts in times.items():
         m = statistics.median(ts)
-        print(f"  {n:6s} {m * 1e3:7.1f} ms  {m / base:.2f}x the ray cast")
+        print(f"  {n:8s} {m * 1e3:7.1f} ms  {m / base:.2f}x the ray cast")
 
 
 if __name__ == "__main__":

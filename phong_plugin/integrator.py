@@ -14,6 +14,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from . import film_pass
 from .light_grid import Grid, build_grid
 from .light_groups import FLOAT32_MAX, Plan, is_phong_bsdf, make_plan
 from .light_loop import DeviceLights, ShadingContext, add_lights, upload
@@ -156,6 +157,11 @@ def _make_class() -> type:
         per hit by the 'lobe' attribute).  These choices are made from the
         plugins' Python attributes when the kernel is traced.
 
+        At one sample per pixel through a box filter (the films the compiler makes), ``render``
+        writes the film from the render kernel itself (:mod:`phong_plugin.film_pass`): bitwise the
+        image and film storage of Mitsuba's own pass, without its cleared block, scatter-adds and
+        develop kernel; any other film, filter or sample count goes through Mitsuba's pass.
+
         It does not do: light transport (no interreflection, no area lights,
         no environment maps), textured light colours, antialiasing beyond
         what the sampler provides (use 1 spp at pixel centres to compare with
@@ -218,6 +224,18 @@ def _make_class() -> type:
             return (f"PhongLocalIntegrator[ambient={self.ambient}, shadows={self.shadows}, "
                     f"two_sided={self.two_sided}, local_viewer={self.local_viewer}, clamp={self.clamp}, "
                     f"background={self.background}, aovs={self.aovs}, terms={self.terms}, culling={self.culling}]")
+
+        # -- render --------------------------------------------------------
+        def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+            """Mitsuba's render; at one sample per pixel through a box filter the film is written by
+            the render kernel itself (:mod:`phong_plugin.film_pass`: the same image and film storage)."""
+            cam = sensor
+            if isinstance(sensor, int):
+                cams = scene.sensors()
+                cam = cams[sensor] if 0 <= sensor < len(cams) else None
+            if cam is not None and film_pass.unsupported(cam, spp, develop) is None:
+                return film_pass.render(self, scene, cam, seed, spp, evaluate)
+            return super().render(scene, sensor, seed, spp, develop, evaluate)
 
         # -- viewer --------------------------------------------------------
         def _viewer(self, scene):

@@ -43,6 +43,8 @@ def test_bench_lights_command(tmp_path, capsys, variant):
     rcast = res["raycast"]
     assert (rcast["width"], rcast["height"], rcast["lights"], rcast["shadows"]) == (48, 48, 8, False)
     assert rcast["ratio"] == rcast["phong_local_s"] / rcast["raycast_s"] and "bare ray cast" in out
+    assert rcast["ratio_mitsuba_pass"] == rcast["phong_local_mitsuba_pass_s"] / rcast["raycast_s"]
+    assert "Mitsuba's own render pass" in out
 
 
 @pytest.mark.parametrize("argv", [["bench", "--lights", "0"], ["bench", "--lights", "a,b"],

@@ -20,7 +20,9 @@ For each N, in one process (llvm_ad_rgb here; the variant the project selects):
   validation's shading check); ``reference_analytic``: the float64 image with
   its own ray caster;
 - ``raycast``: ``phong_local`` on the 8-light scene at 1024 x 1024 with shadows off, against a bare
-  primary-ray cast of it (Mitsuba's ``aov`` integrator with a depth AOV), same process;
+  primary-ray cast of it (Mitsuba's ``aov`` integrator with a depth AOV), same process, medians of at
+  least 9 interleaved renders; and ``phong_local`` through Mitsuba's own render pass
+  (``phong_plugin.film_pass`` off), so the two parts of the difference show;
 - ``validate_classic``: the whole ``validate`` of the scene (classic mode),
   wall time, the median of ``repeats`` runs; ``validate_physical``: the same in
   physical mode (up to ``physical_max`` lights: every light reaches every point
@@ -190,30 +192,40 @@ def _median_timed(fn, repeats: int):
     return statistics.median(times), out
 
 
-def raycast_ratio(path: str, repeats: int = 5) -> dict:
+def raycast_ratio(path: str, repeats: int = 9) -> dict:
     """``phong_local`` on ``path`` against a bare primary-ray cast (Mitsuba's ``aov`` integrator, depth
-    AOV) of the same scene, in this process: medians of interleaved renders after a warm-up each."""
+    AOV) of the same scene, in this process: medians of interleaved renders after a warm-up each.
+    Also ``phong_local`` through Mitsuba's own render pass (``phong_plugin.film_pass`` off: a cleared
+    block, scatter-adds and a develop kernel instead of the film written by the render kernel)."""
     import drjit as dr
     import mitsuba as mi
+    from phong_plugin import film_pass
 
     from ..mitsuba.build import BuildOptions, load_scene
     scene = read_stage(path)
     ms = load_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
     aov = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
 
-    def run(integ):
-        t = time.perf_counter()
-        dr.eval(mi.render(ms, integrator=integ, spp=1, seed=0))
-        dr.sync_thread()
-        return time.perf_counter() - t
+    def run(integ, own_pass: bool = True):
+        film_pass.ENABLED = own_pass
+        try:
+            t = time.perf_counter()
+            dr.eval(mi.render(ms, integrator=integ, spp=1, seed=0))
+            dr.sync_thread()
+            return time.perf_counter() - t
+        finally:
+            film_pass.ENABLED = True
     for integ in (aov, None, aov, None):
         run(integ)
-    ta, tp = [], []
+        run(integ, False)
+    ta, tp, tm = [], [], []
     for _ in range(repeats):
         ta.append(run(aov))
         tp.append(run(None))
-    a, p = statistics.median(ta), statistics.median(tp)
+        tm.append(run(None, False))
+    a, p, m = statistics.median(ta), statistics.median(tp), statistics.median(tm)
     return {"width": scene.camera.width, "height": scene.camera.height, "lights": len(scene.lights),
+            "phong_local_mitsuba_pass_s": m, "ratio_mitsuba_pass": m / a,
             "shadows": bool(scene.light_model.shadows), "raycast_s": a, "phong_local_s": p, "ratio": p / a}
 
 
@@ -245,10 +257,11 @@ def run_lights_bench(counts: Sequence[int], *, width: int = 256, height: int = 1
             path = os.path.join(where, "lights_8_raycast.usda")
             with open(path, "w") as f:
                 f.write(lights_scene_usda(8, raycast_width, raycast_width, shadows=False))
-            raycast = raycast_ratio(path, repeats=max(3, repeats))
+            raycast = raycast_ratio(path, repeats=max(9, repeats))
             if progress:
                 print(f"  8 lights at {raycast_width}^2: phong_local {raycast['phong_local_s']:.4f} s, ray cast "
-                      f"{raycast['raycast_s']:.4f} s: {raycast['ratio']:.2f}x", flush=True)
+                      f"{raycast['raycast_s']:.4f} s: {raycast['ratio']:.2f}x (through Mitsuba's render pass "
+                      f"{raycast['ratio_mitsuba_pass']:.2f}x)", flush=True)
     base = next((r for r in rows if r["lights"] == 8), rows[0])
     for r in rows:
         r["ratios"] = {}
@@ -275,7 +288,8 @@ def format_lights_table(res: dict) -> str:
     if rc:
         lines.append(f"\nphong_local with {rc['lights']} lights at {rc['width']}x{rc['height']} (shadows off): "
                      f"{rc['phong_local_s']:.4f} s against a bare ray cast (aov depth) {rc['raycast_s']:.4f} s: "
-                     f"{rc['ratio']:.2f}x")
+                     f"{rc['ratio']:.2f}x (through Mitsuba's own render pass {rc['phong_local_mitsuba_pass_s']:.4f} s: "
+                     f"{rc['ratio_mitsuba_pass']:.2f}x)")
     lines.append(f"\n{res['variant']}, {res['width']}x{res['height']}, seconds (ratio to {res['baseline_lights']} lights); "
                  f"{m.get('cpu', '?')}, {m.get('cpu_count')} threads{', GPU ' + m['gpu'] if m.get('gpu') else ''}; Mitsuba {m.get('mitsuba')}, Dr.Jit {m.get('drjit')}")
     return "\n".join(lines)
