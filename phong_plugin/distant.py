@@ -34,13 +34,11 @@ import drjit as dr
 import mitsuba as mi
 
 from .emitters import warn_unattached
-from .light_params import emitter_ptr, rgb_param, zeros_record
+from .light_params import FALLBACK_RADIUS, emitter_ptr, rgb_param, scene_bounding_sphere, zeros_record
 
 __all__ = ["register", "attach_scene", "PLUGIN_NAME"]
 
 PLUGIN_NAME = "phong_distant"
-#: Bounding-sphere radius assumed before the scene's bounds are known (scene units).
-FALLBACK_RADIUS = 1.0e5
 
 _classes_for: dict[str, type] = {}
 
@@ -86,14 +84,9 @@ def _make_class() -> type:
             self.m_frame = mi.Frame3f(mi.Vector3f(*toward))
 
         def set_scene(self, scene) -> None:
-            """The scene's bounding sphere (for ``sample_ray``, as Mitsuba's directional.cpp)."""
-            eps = 2.0 ** -24 * 1500.0
+            """The scene's bounding sphere (light_params.scene_bounding_sphere, as Mitsuba's directional.cpp)."""
             self.bounds_known = True
-            bb = scene.bbox()
-            if bb.valid():
-                bs = bb.bounding_sphere()
-                self.bsphere_center = (float(bs.center[0]), float(bs.center[1]), float(bs.center[2]))
-                self.bsphere_radius = max(eps, float(bs.radius) * (1.0 + eps))
+            self.bsphere_center, self.bsphere_radius = scene_bounding_sphere(scene)
 
         def _cone_direction(self, sample):
             """A unit direction toward the source, uniform in the cone (world space)."""

@@ -45,14 +45,12 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
-from .light_params import ATTENUATION_MODES, describe, emitter_ptr, read_classic, spot_factor, zeros_record
+from .light_params import (ATTENUATION_MODES, FALLBACK_RADIUS, describe, emitter_ptr, read_classic,
+                           scene_bounding_sphere, spot_factor, zeros_record)
 
 __all__ = ["register", "attach_scene", "spot_factor", "ATTENUATION_MODES", "PLUGIN_NAMES"]
 
 PLUGIN_NAMES = ("phong_point", "phong_spot", "phong_directional")
-
-#: Bounding-sphere radius a phong_directional assumes before it knows the scene (scene units).
-FALLBACK_RADIUS = 1.0e5
 
 _classes_for: dict[str, dict[str, type]] = {}
 
@@ -341,20 +339,9 @@ def _make_classes() -> dict[str, type]:
             self.bounds_known = False
 
         def set_scene(self, scene) -> None:
-            """Take the scene's bounding sphere (as Mitsuba's directional.cpp)."""
+            """Take the scene's bounding sphere (light_params.scene_bounding_sphere, as Mitsuba's directional.cpp)."""
             self.bounds_known = True
-            bb = scene.bbox()
-            # Mitsuba's RayEpsilon (dr.epsilon(Float32) * 1500); a constant because dr.epsilon refuses the
-            # plain Python float that mi.Float is in scalar variants (attach_scene crashed in scalar_rgb).
-            eps = 2.0 ** -24 * 1500.0
-            if bb.valid():
-                bs = bb.bounding_sphere()
-                c = bs.center
-                self.bsphere_center = (float(c[0]), float(c[1]), float(c[2]))
-                self.bsphere_radius = max(eps, float(bs.radius) * (1.0 + eps))
-            else:
-                self.bsphere_center = (0.0, 0.0, 0.0)
-                self.bsphere_radius = eps
+            self.bsphere_center, self.bsphere_radius = scene_bounding_sphere(scene)
 
         def sample_direction(self, it, sample, active=True):
             d = mi.Vector3f(self.m_axis)

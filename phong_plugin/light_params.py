@@ -21,10 +21,30 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-__all__ = ["ATTENUATION_MODES", "spot_factor", "cone_cuts", "cone_geometry", "pow_cos", "cone_angle",
+__all__ = ["ATTENUATION_MODES", "FALLBACK_RADIUS", "RAY_EPSILON", "scene_bounding_sphere", "spot_factor", "cone_cuts", "cone_geometry", "pow_cos", "cone_angle",
            "zeros_record", "emitter_ptr", "bool_param", "rgb_param", "read_classic", "describe"]
 
 ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
+
+#: Bounding-sphere radius a directional source (phong_directional, phong_distant) assumes before it knows
+#: the scene (scene units).
+FALLBACK_RADIUS = 1.0e5
+#: Mitsuba's RayEpsilon for float32 (dr.epsilon(Float32) * 1500); a constant because dr.epsilon refuses
+#: the plain Python float that mi.Float is in scalar variants.
+RAY_EPSILON = 2.0 ** -24 * 1500.0
+
+
+def scene_bounding_sphere(scene) -> tuple[tuple[float, float, float], float]:
+    """(centre, radius) a directional source samples from, as Mitsuba's ``directional.cpp`` ``set_scene``:
+    the bounding sphere of the scene's box with its radius grown by RAY_EPSILON (relative) and at least
+    RAY_EPSILON; an empty scene (an invalid box): the origin and RAY_EPSILON."""
+    bb = scene.bbox()
+    if not bb.valid():
+        return (0.0, 0.0, 0.0), RAY_EPSILON
+    bs = bb.bounding_sphere()
+    c = bs.center
+    return (float(c[0]), float(c[1]), float(c[2])), max(RAY_EPSILON, float(bs.radius) * (1.0 + RAY_EPSILON))
+
 
 def cone_cuts(cutoff_rad: float) -> tuple[float, float, float]:
     """(cut_minus, cut_cos, cut_plus) of a cone of half-angle theta_c in (0, pi), in float64: a unit

@@ -300,3 +300,28 @@ def test_bad_parameters_give_one_line_errors(variant, bad, msg):
     with pytest.raises(Exception) as info:
         mi.load_dict(bad)
     assert msg in str(info.value)
+
+
+def test_an_empty_scene_gives_the_builtins_bounding_sphere():
+    """A scene without shapes has an invalid box: Mitsuba's directional then starts its light paths on
+    a sphere of radius RayEpsilon (2^-24 * 1500) about the origin. phong_directional and phong_distant do
+    the same once attached (phong_distant kept its 1e5 m stand-in: a weight 1e25 times too large)."""
+    use("llvm_ad_rgb")
+    rng = np.random.default_rng(3)
+    u = [mi.Point2f(*rng.random((2, 64))) for _ in range(2)]
+
+    def rays(light: dict):
+        scene = mi.load_dict({"type": "scene", "light": light})
+        phong_plugin.attach_scene(scene)
+        ray, w = scene.emitters()[0].sample_ray(0.0, 0.5, u[0], u[1])
+        return np.array(ray.o), np.array(w)
+
+    builtin, ours = PAIRS["directional"]
+    (oa, wa), (ob, wb) = rays(builtin()), rays(ours())
+    assert np.allclose(ob, oa, rtol=0.0, atol=1e-9) and np.allclose(wb, wa, rtol=1e-6, atol=0.0)
+    eps = 2.0 ** -24 * 1500.0
+    assert np.all(np.linalg.norm(oa, axis=0) <= 2.0 * eps)
+    half = math.radians(10.0)
+    o, w = rays({"type": "phong_distant", "direction": [0.0, 0.0, -1.0], "radiance": 1.0, "half_angle": 10.0})
+    expect = 2.0 * math.pi * (1.0 - math.cos(half)) * math.pi * eps * eps     # L * Omega * pi r^2, L = 1
+    assert np.allclose(w, expect, rtol=1e-5) and np.all(np.linalg.norm(o, axis=0) <= 2.0 * eps)
