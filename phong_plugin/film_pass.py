@@ -16,8 +16,10 @@ film's own size while the film's storage is still the cleared literal, without a
 copy.  The returned image, the film's storage and what ``film.develop()`` or
 ``film.bitmap()`` give afterwards are therefore bitwise those of Mitsuba's pass: the
 same sampler calls in the same order, the same camera ray, the same ``sample()``
-(tests/test_film_pass.py compares them on every shipped scene).  What goes away is
-the zeroed buffer, the scatter-adds and the develop kernel: at 1 MP with the
+(tests/test_film_pass.py compares them on every shipped scene).  While differentiating (a
+stored value carries derivatives) the values are added to cleared buffers, as in Mitsuba's block, so
+forward and backward derivatives are Mitsuba's too (a value of 0 passes its derivative).  What goes
+away is the zeroed buffer, the scatter-adds and the develop kernel: at 1 MP with the
 many-lights bench's 8 lights, 41 ms -> 35 ms in one process (README, "Many lights").
 
 Functions:
@@ -26,8 +28,9 @@ Functions:
 - :func:`render`: the pass.
 
 It applies only where every condition holds (JIT variant, Mitsuba's ``hdrfilm`` in
-``rgb`` or ``rgba``, box filter, no sample border, one sample per pixel, a developed
-result); anywhere else ``phong_local`` calls Mitsuba's own ``render``.
+``rgb`` or ``rgba``, box filter, no sample border, one sample per pixel as the sampler counts
+it (``ldsampler`` and ``orthogonal`` make 4 of 1), a developed result); anywhere else
+``phong_local`` calls Mitsuba's own ``render``.
 """
 from __future__ import annotations
 
@@ -70,7 +73,12 @@ def unsupported(sensor: Any, spp: int, develop: bool) -> Optional[str]:
         return f"reconstruction filter {film.rfilter().class_name()}"
     if film.sample_border():
         return "sample_border"
-    count = int(spp) if spp else int(sensor.sampler().sample_count())
+    sampler = sensor.sampler()
+    if spp:
+        # the count the sampler makes of it (ldsampler and orthogonal round 1 up to 4), on a copy
+        sampler = sampler.clone()
+        sampler.set_sample_count(spp)
+    count = int(sampler.sample_count())
     if count != 1:
         return f"{count} samples per pixel"
     return None
@@ -133,10 +141,18 @@ def render(integrator: Any, scene: Any, sensor: Any, seed: Any = 0, spp: int = 0
 
     # One scatter per buffer, of all its channels at once (the channels of a pixel are contiguous):
     # Dr.Jit launches a kernel before a second scatter into a buffer that still has one pending.
-    data = dr.empty(mi.Float, n * channels)
-    dr.scatter(data, mi.ArrayXf([_plus_zero(v) for v in stored]), idx)
-    image = dr.empty(mi.Float, n * len(developed))
-    dr.scatter(image, mi.ArrayXf([_plus_zero(v) for v in developed]), idx)
+    if dr.grad_enabled(stored):
+        # Differentiating: Mitsuba's own 0 + v (an add into a cleared buffer), whose derivative is v's
+        # also where v = 0 (the select of _plus_zero has none there); it costs the buffers' clearing.
+        data = dr.zeros(mi.Float, n * channels)
+        dr.scatter_add(data, mi.ArrayXf(stored), idx)
+        image = dr.zeros(mi.Float, n * len(developed))
+        dr.scatter_add(image, mi.ArrayXf(developed), idx)
+    else:
+        data = dr.empty(mi.Float, n * channels)
+        dr.scatter(data, mi.ArrayXf([_plus_zero(v) for v in stored]), idx)
+        image = dr.empty(mi.Float, n * len(developed))
+        dr.scatter(image, mi.ArrayXf([_plus_zero(v) for v in developed]), idx)
 
     block = mi.ImageBlock(mi.TensorXf(data, (h, w, channels)), mi.ScalarPoint2i(int(crop[0]), int(crop[1])),
                           film.rfilter())

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import operator
 import warnings
 from typing import Optional
 
@@ -229,12 +230,20 @@ def _make_class() -> type:
         def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
             """Mitsuba's render; at one sample per pixel through a box filter the film is written by
             the render kernel itself (:mod:`phong_plugin.film_pass`: the same image and film storage)."""
-            cam = sensor
-            if isinstance(sensor, int):
+            cam = sensor if isinstance(sensor, mi.Sensor) else None
+            if cam is None and not isinstance(sensor, bool):
+                try:
+                    i = operator.index(sensor)   # an int, or a numpy integer, as Mitsuba's binding takes
+                except TypeError:
+                    i = -1
                 cams = scene.sensors()
-                cam = cams[sensor] if 0 <= sensor < len(cams) else None
-            if cam is not None and film_pass.unsupported(cam, spp, develop) is None:
-                return film_pass.render(self, scene, cam, seed, spp, evaluate)
+                cam = cams[i] if 0 <= i < len(cams) else None
+            try:
+                spp_count = operator.index(spp)
+            except TypeError:
+                spp_count = None                  # Mitsuba's pass gives the error
+            if cam is not None and spp_count is not None and film_pass.unsupported(cam, spp_count, develop) is None:
+                return film_pass.render(self, scene, cam, seed, spp_count, evaluate)
             return super().render(scene, sensor, seed, spp, develop, evaluate)
 
         # -- viewer --------------------------------------------------------

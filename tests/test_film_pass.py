@@ -270,3 +270,68 @@ print(len(set(means)), means[0])
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
     n, mean = r.stdout.split()
     assert n == "1" and float(mean) > 0.05
+
+
+@pytest.mark.parametrize("sampler", ["ldsampler", "orthogonal"])
+def test_samplers_that_round_one_sample_up(jit, sampler):
+    """ldsampler and orthogonal make 4 samples of a count of 1: spp=1 must render what Mitsuba renders
+    (4 samples a pixel, W = 4), not one."""
+    from phong_plugin import film_pass
+    look = mi.ScalarTransform4f().look_at(origin=[0.5, -4.0, 2.0], target=[0, 0, 0], up=[0, 0, 1])
+    scene = _dict_scene({"type": "perspective", "fov": 45.0, "to_world": look}, {"type": sampler, "sample_count": 16}, {})
+    assert film_pass.unsupported(scene.sensors()[0], 1, True) == "4 samples per pixel"
+    both = _render_both(scene, seed=1, spp=1)
+    _assert_same(both)
+    assert np.all(both[1][1][..., 3] == 4.0)
+
+
+def test_a_numpy_integer_sensor_index(jit):
+    scene = _compiled(os.path.join(ROOT, "scenes_usd", "default.usda"))
+    integ = scene.integrator()
+    a = np.array(integ.render(scene, np.int64(0), 0, 1))
+    b = np.array(integ.render(scene, 0, 0, 1))
+    assert np.array_equal(_bits(a), _bits(b))
+    with pytest.raises(TypeError):
+        integ.render(scene, 0, 0, 1.0)          # as Mitsuba's binding: spp is an integer
+
+
+def test_derivatives_through_zero_valued_channels(jit):
+    """d/dz of the floor's height where the floor is at z = 0: pos.Z is 0 there and its derivative 1.
+    Mitsuba's pass adds the sample to a cleared buffer (0 + v: the derivative passes); forward and
+    backward derivatives must be bitwise Mitsuba's (a select of -0 to +0 had none at v = 0, and the
+    scatter into an uninitialised buffer gave NaN derivatives)."""
+    if not dr.is_diff_v(mi.Float):
+        pytest.skip("needs an AD variant")
+    from phong_plugin import film_pass
+    look = mi.ScalarTransform4f().look_at(origin=[0.5, -4.0, 2.0], target=[0, 0, 0], up=[0, 0, 1])
+
+    def scene():
+        return _dict_scene({"type": "perspective", "fov": 45.0, "to_world": look},
+                           {"type": "independent", "sample_count": 1}, {"aovs": True})
+    dz = mi.Matrix4f([[0.0] * 4] * 2 + [[0.0, 0.0, 0.0, 1.0], [0.0] * 4])
+    fwd, bwd = {}, {}
+    for enabled in (False, True):
+        film_pass.ENABLED = enabled
+        try:
+            s = scene()
+            params = mi.traverse(s)
+            key = "floor.to_world"
+            m = mi.ScalarTransform4f().scale(3.0)       # the floor in z = 0
+            params[key] = m
+            dr.enable_grad(params[key])
+            params.update()
+            img = mi.render(s, params, seed=1)
+            dr.set_grad(params[key], dz)
+            fwd[enabled] = np.array(dr.forward_to(img))
+            s = scene()
+            params = mi.traverse(s)
+            params[key] = m
+            dr.enable_grad(params[key])
+            params.update()
+            dr.backward(mi.render(s, params, seed=1))
+            bwd[enabled] = np.array(dr.grad(params[key]).matrix)
+        finally:
+            film_pass.ENABLED = True
+    assert not np.isnan(fwd[True]).any()
+    assert np.array_equal(_bits(fwd[False]), _bits(fwd[True])) and np.array_equal(_bits(bwd[False]), _bits(bwd[True]))
+    assert np.any(fwd[False][..., 5] == 1.0)     # pos.Z moves with the floor
