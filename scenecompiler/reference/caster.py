@@ -1,13 +1,12 @@
 """A fully analytic float64 ray caster for the scene model's shapes.
 
-No acceleration structure: every ray is tested against every shape
-(vectorised numpy); triangle meshes use the Moller-Trumbore test over all
-rays x all triangles in memory-bounded chunks.  :func:`occluded` (shadow
-rays) first culls by bounding boxes: a shape's exact test runs only on the
-rays whose segment's box meets the shape's (padded; the same answer).  That is exact and simple, and
-slow for big meshes, so :func:`intersect` refuses (``SceneError``) a call
-whose rays x triangles exceed ``max_tests`` (default
-:data:`DEFAULT_MAX_TESTS`).
+Every ray is tested against every sphere, disk and rectangle (vectorised numpy); triangle meshes go
+through a bounding-volume hierarchy (:mod:`.mesh_bvh`) that only skips (ray, triangle) pairs whose
+padded boxes the ray's segment misses, so the Moller-Trumbore tests that remain give the answer of
+testing every triangle.  :func:`occluded` (shadow rays) first culls by bounding boxes: a shape's exact
+test runs only on the rays whose segment's box meets the shape's (padded; the same answer).  A call
+whose estimated work exceeds ``max_tests`` (default :data:`DEFAULT_MAX_TESTS`) is refused
+(``SceneError``, :func:`triangle_budget_check`).
 
 Per shape (all intersected from both sides, as Mitsuba does):
 - Sphere(c, r): the smallest root t of |o + t d - c| = r in (t_min, t_max];
@@ -33,18 +32,20 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import Disk, Material, Rectangle, Scene, Shape, Sphere, TriangleMesh
+from .mesh_bvh import candidate_pairs, estimated_tests_per_ray, meets, mesh_bvh, segment_range
 
-#: The most ray-triangle tests one :func:`intersect` call may do (about a
-#: minute of numpy on one core).
+#: The most ray-triangle and box tests (estimated) one :func:`intersect` call may do (about a minute of
+#: numpy on one core).
 DEFAULT_MAX_TESTS: int = 200_000_000
 
 #: a shadow ray's second form (from p + eps*L) counts hits nearer than this many eps as its own
 #: surface (the two-ray rule of :mod:`.shading`, used for every light: :mod:`.area` too)
 SELF_HIT_EPS = 10.0
 
-# Elements of one (rays, triangles) work array per chunk: bounds memory to a
-# few hundred MB for the ~10 float64 temporaries Moller-Trumbore needs.
-_CHUNK_ELEMENTS = 1_000_000
+# (ray, triangle) pairs per pass of the mesh test (rays x mesh_bvh.estimated_tests_per_ray): bounds the
+# memory of the ~10 float64 temporaries Moller-Trumbore needs to a few hundred MB, and lets a small
+# mesh (a floor of 2 triangles) take all its rays in one pass.
+_MESH_PAIRS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -218,6 +219,22 @@ def _rectangle(s: Rectangle, o, d, t_min, t_max):
     return _flat_hits(*_rect_t(s, o, d, t_min, t_max), o, d)
 
 
+def _moller_trumbore(o, d, v0, e1, e2, t_min, t_max):
+    """(t, u, v) of rays o + t d against triangles v0 + u e1 + v e2, pair by pair ((P, 3) / (P,)
+    arrays); t = inf where the pair misses (u, v >= 0, u + v <= 1 inclusive, t in (t_min, t_max])."""
+    pvec = np.cross(d, e2)
+    det = np.einsum("pi,pi->p", pvec, e1)
+    good = det != 0
+    inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)
+    tvec = o - v0
+    uu = np.einsum("pi,pi->p", tvec, pvec) * inv
+    qvec = np.cross(tvec, e1)
+    vv = np.einsum("pi,pi->p", d, qvec) * inv
+    tt = np.einsum("pi,pi->p", qvec, e2) * inv
+    ok = good & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (tt > t_min) & (tt <= t_max)
+    return np.where(ok, tt, np.inf), uu, vv
+
+
 def _mesh(s: TriangleMesh, o, d, t_min, t_max):
     pos, idx = s.positions, s.indices
     k = o.shape[0]
@@ -233,29 +250,23 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
         raise SceneError(f"mesh face indices reach outside its {pos.shape[0]} points", prim=s.prim_path)
     v0, v1, v2 = pos[idx[:, 0]], pos[idx[:, 1]], pos[idx[:, 2]]
     e1, e2 = v1 - v0, v2 - v0
-    step = max(1, _CHUNK_ELEMENTS // f)
+    bvh = mesh_bvh(s)
+    tmin, tmax = np.broadcast_to(t_min, (k,)), np.broadcast_to(t_max, (k,))
+    step = max(256, _MESH_PAIRS // estimated_tests_per_ray(f))
     for a in range(0, k, step):
         b = min(k, a + step)
-        oc, dc = o[a:b, None, :], d[a:b, None, :]
-        pvec = np.cross(dc, e2[None])                        # (R, F, 3)
-        det = np.einsum("rfi,fi->rf", pvec, e1)
-        good = det != 0
-        inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)
-        tvec = oc - v0[None]
-        uu = np.einsum("rfi,rfi->rf", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1[None])
-        vv = np.einsum("rfi,rfi->rf", np.broadcast_to(dc, qvec.shape), qvec) * inv
-        tt = np.einsum("rfi,fi->rf", qvec, e2) * inv
-        ok = good & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (tt > t_min[a:b, None]) & (tt <= t_max[a:b, None])
-        tt = np.where(ok, tt, np.inf)
-        j = np.argmin(tt, axis=1)
-        rows = np.arange(b - a)
-        tj = tt[rows, j]
-        hit = np.isfinite(tj)
-        best_t[a:b] = tj
-        best_f[a:b] = np.where(hit, j, -1)
-        best_u[a:b] = uu[rows, j]
-        best_v[a:b] = vv[rows, j]
+        # only the pairs whose boxes the segments meet (mesh_bvh): the same answer as every pair
+        rr, ff = candidate_pairs(bvh, o[a:b], d[a:b], tmin[a:b], tmax[a:b])
+        tt, uu, vv = _moller_trumbore(o[a:b][rr], d[a:b][rr], v0[ff], e1[ff], e2[ff], tmin[a:b][rr], tmax[a:b][rr])
+        hit = np.isfinite(tt)
+        rr, ff, tt, uu, vv = rr[hit], ff[hit], tt[hit], uu[hit], vv[hit]
+        # the closest hit per ray, the lowest face index among equal t (as an argmin over all faces)
+        first = np.lexsort((ff, tt, rr))
+        rr, ff, tt, uu, vv = rr[first], ff[first], tt[first], uu[first], vv[first]
+        lead = np.ones(rr.shape[0], bool)
+        lead[1:] = rr[1:] != rr[:-1]
+        j = a + rr[lead]
+        best_t[j], best_f[j], best_u[j], best_v[j] = tt[lead], ff[lead], uu[lead], vv[lead]
     hit = best_f >= 0
     fi = np.where(hit, best_f, 0)
     p = o + np.where(hit, best_t, 0.0)[:, None] * d
@@ -278,14 +289,17 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
 
 
 def triangle_budget_check(shapes: Sequence[Shape], ray_count: int, max_tests: int = DEFAULT_MAX_TESTS) -> None:
-    """Raise SceneError if ``ray_count`` rays x all triangles exceeds ``max_tests``."""
-    tris = sum(s.triangle_count for s in shapes if isinstance(s, TriangleMesh))
-    if tris and ray_count * tris > max_tests:
-        big = max((s for s in shapes if isinstance(s, TriangleMesh)), key=lambda s: s.triangle_count)
+    """Raise SceneError if ``ray_count`` rays would cost more than ``max_tests`` ray-triangle and box
+    tests: per mesh :func:`.mesh_bvh.estimated_tests_per_ray` (an estimate of the hierarchy's work)."""
+    meshes = [s for s in shapes if isinstance(s, TriangleMesh) and s.triangle_count]
+    per_ray = sum(estimated_tests_per_ray(s.triangle_count) for s in meshes)
+    if per_ray and ray_count * per_ray > max_tests:
+        big = max(meshes, key=lambda s: s.triangle_count)
+        tris = sum(s.triangle_count for s in meshes)
         raise SceneError(
-            f"reference caster: {ray_count} rays x {tris} triangles = {ray_count * tris:.3g} ray-triangle tests "
-            f"exceed its budget of {max_tests:.3g} (no BVH); use a smaller image, fewer spp or a coarser mesh",
-            prim=big.prim_path)
+            f"reference caster: {ray_count} rays through {len(meshes)} meshes of {tris} triangles, about "
+            f"{ray_count * per_ray:.3g} ray-triangle and box tests, exceed its budget of {max_tests:.3g}; "
+            "use a smaller image, fewer spp or a coarser mesh", prim=big.prim_path)
 
 
 def intersect(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarray, *,
@@ -510,23 +524,7 @@ def _bbox_candidates(s: TriangleMesh, o: np.ndarray, d: np.ndarray, t_min: np.nd
         return np.zeros(o.shape[0], bool)
     lo_b, hi_b = s.positions.min(axis=0), s.positions.max(axis=0)
     pad = 1e-9 * float(np.max(hi_b - lo_b)) + 1e-300
-    lo_b, hi_b = lo_b - pad, hi_b + pad
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = 1.0 / d
-        t0 = (lo_b - o) * inv
-        t1 = (hi_b - o) * inv
-    tn = np.minimum(t0, t1)
-    tf = np.maximum(t0, t1)
-    # d_i = 0: inside the slab for every t (origin within it) or never
-    inside = (o >= lo_b) & (o <= hi_b)
-    tn = np.where(d == 0, np.where(inside, -np.inf, np.inf), tn)
-    tf = np.where(d == 0, np.where(inside, np.inf, -np.inf), tf)
-    enter = np.max(tn, axis=1)
-    leave = np.min(tf, axis=1)
-    lo_t = t_min - 1e-9 * np.maximum(1.0, np.abs(t_min))
-    with np.errstate(invalid="ignore"):
-        hi_t = np.where(np.isfinite(t_max), t_max + 1e-9 * np.maximum(1.0, np.abs(t_max)), np.inf)
-    return (enter <= leave) & (leave >= lo_t) & (enter <= hi_t)
+    return meets(lo_b - pad, hi_b + pad, o, d, *segment_range(t_min, t_max))
 
 
 def scene_scale(scene: Scene) -> float:
