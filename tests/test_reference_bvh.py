@@ -230,3 +230,75 @@ def test_a_20000_triangle_mesh_gets_its_analytic_reference(tmp_path, variant):
         assert r.status == "PASS", (mode, r.criterion, r.notes)
         assert not any("skipped" in n for n in r.notes), r.notes
         assert "analytic" in r.metrics and r.metrics["analytic"]["fraction_over_tol"] <= 0.01
+
+
+def _far_tiny():
+    p = np.array([[168433.36607162992, 168433.3653887349, -168433.3613505451],
+                  [168433.36612300767, 168433.36532010572, -168433.36194722494],
+                  [168433.36461024996, 168433.36449552965, -168433.36067929922]])
+    return p, [[0, 1, 2]], [[168433.3658523227, 168433.3642163857, -168433.3620941551]], \
+        [[0.23622312621563693, 0.9632015613889565, 0.12822397115511322]]
+
+
+UNIT = [[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]
+#: (points, faces, ray origins, ray directions): cases an independent test of the hierarchy found, where
+#: a box test's rounding (or a NaN) lost a hit that Moller-Trumbore over every triangle reports
+HARD = {
+    # a 2 mm triangle 168 km from the origin: 1e-9 of its extent is below an ulp of its coordinates
+    "far_tiny_triangle": _far_tiny(),
+    # a 1 m triangle at 1e8 m, straight down onto its edge with d_x = 0, a subnormal 1e-310 and -0
+    "edge_at_1e8_subnormal_direction": ((1e8 + np.array(UNIT)).tolist(), [[0, 1, 2]],
+                                        [[1e8, 1e8 + 0.5, 1e8 + 1.0]] * 3,
+                                        [[0.0, 0.0, -1.0], [1e-310, 0.0, -1.0], [-0.0, 0.0, -1.0]]),
+    # a ray from 3e7 m onto the edge x = 0 of a unit triangle: bound - origin rounds by 4e-9, the pad is 1e-9
+    "ray_from_3e7_m": (UNIT, [[0, 1, 2]], [[-16827956.636143792, -1915386.9955462299, 24761889.368571818]],
+                       [[0.5609318878714598, 0.06384625935857298, -0.8253963122857273]]),
+    # a NaN point, unused or in a face of its own, must not make every box NaN
+    "unused_nan_point": (UNIT + [[np.nan, 0.0, 0.0]], [[0, 1, 2]], [[0.2, 0.2, 1.0]] * 2,
+                         [[0.0, 0.0, -1.0], [0.1, 0.0, -1.0]]),
+    "nan_point_in_another_face": (UNIT + [[np.nan, 0.0, 0.0]], [[0, 1, 2], [0, 1, 3]], [[0.2, 0.2, 1.0]] * 2,
+                                  [[0.0, 0.0, -1.0], [0.1, 0.0, -1.0]]),
+    "unused_point_at_1e300": (UNIT + [[1e300, 0.0, 0.0]], [[0, 1, 2]], [[0.2, 0.2, 1.0]], [[0.0, 0.0, -1.0]]),
+}
+
+
+@pytest.mark.parametrize("case", list(HARD))
+def test_hard_single_triangle_cases(case):
+    p, f, o, d = (np.asarray(x, float) for x in HARD[case])
+    mesh = _mesh(p, np.asarray(f, np.int64))
+    k = o.shape[0]   # the directions as found (unit, or nearly: renormalising moves a grazing hit)
+    zero, inf = np.zeros(k), np.full(k, np.inf)
+    v0 = p[mesh.indices[:, 0]]
+    e1, e2 = p[mesh.indices[:, 1]] - v0, p[mesh.indices[:, 2]] - v0
+    r = np.repeat(np.arange(k), len(f))
+    fc = np.tile(np.arange(len(f)), k)
+    t_all = caster._moller_trumbore(o[r], d[r], v0[fc], e1[fc], e2[fc], zero[r], inf[r])[0].reshape(k, len(f))
+    expect = t_all.min(axis=1)
+    assert np.all(np.isfinite(expect)), "every ray of these cases hits"
+    assert np.array_equal(caster.intersect([mesh], o, d).t, expect)
+    assert caster.occluded([mesh], o, d).all()
+
+
+@pytest.mark.parametrize("outlier", ["unused_point", "sliver_face"])
+def test_one_far_point_does_not_widen_every_box(outlier):
+    """A point 1e9 m away (unused, or the tip of a sliver face) once widened every box by 1e-9 of the
+    mesh's extent (1 m) and crowded the centroids' Morton codes: every ray met every leaf (18,400 pairs a
+    ray on 19,600 triangles, 5.6 GB). Boxes are padded per triangle and ordered by rank now."""
+    rng = np.random.default_rng(5)
+    p, f = _sphere_mesh(70, rng)
+    f = f[rng.permutation(len(f))]
+    p = np.vstack([p, [[1e9, 0.0, 0.0]]])
+    if outlier == "sliver_face":
+        f = np.vstack([f, [[0, 1, len(p) - 1]]])
+    mesh = _mesh(p, f)
+    ball = _mesh(*_sphere_mesh(70, rng))
+    o, d, t_min, t_max = _rays("random", ball, rng, k=150)
+    counts: dict = {}
+    candidate_pairs(mesh_bvh(mesh), o, d, t_min, t_max, counts=counts)
+    per_ray = (counts["boxes"] + counts["triangles"]) / o.shape[0]
+    assert per_ray <= estimated_tests_per_ray(mesh.indices.shape[0]), per_ray
+    t = caster._mesh(mesh, o, d, t_min, t_max)[0]
+    r, fc, tt = _all_pairs(mesh, o, d, t_min, t_max)
+    expect = np.full(o.shape[0], np.inf)
+    np.minimum.at(expect, r, tt)
+    assert np.array_equal(t, expect)

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import Disk, Material, Rectangle, Scene, Shape, Sphere, TriangleMesh
-from .mesh_bvh import candidate_pairs, estimated_tests_per_ray, meets, mesh_bvh, segment_range
+from .mesh_bvh import box_pad, estimated_tests_per_ray, meets, mesh_bvh, pair_blocks, segment_range
 
 #: The most ray-triangle and box tests (estimated) one :func:`intersect` call may do (about a minute of
 #: numpy on one core).
@@ -41,11 +41,6 @@ DEFAULT_MAX_TESTS: int = 200_000_000
 #: a shadow ray's second form (from p + eps*L) counts hits nearer than this many eps as its own
 #: surface (the two-ray rule of :mod:`.shading`, used for every light: :mod:`.area` too)
 SELF_HIT_EPS = 10.0
-
-# (ray, triangle) pairs per pass of the mesh test (rays x mesh_bvh.estimated_tests_per_ray): bounds the
-# memory of the ~10 float64 temporaries Moller-Trumbore needs to a few hundred MB, and lets a small
-# mesh (a floor of 2 triangles) take all its rays in one pass.
-_MESH_PAIRS = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -250,14 +245,11 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
         raise SceneError(f"mesh face indices reach outside its {pos.shape[0]} points", prim=s.prim_path)
     v0, v1, v2 = pos[idx[:, 0]], pos[idx[:, 1]], pos[idx[:, 2]]
     e1, e2 = v1 - v0, v2 - v0
-    bvh = mesh_bvh(s)
     tmin, tmax = np.broadcast_to(t_min, (k,)), np.broadcast_to(t_max, (k,))
-    step = max(256, _MESH_PAIRS // estimated_tests_per_ray(f))
-    for a in range(0, k, step):
-        b = min(k, a + step)
-        # only the pairs whose boxes the segments meet (mesh_bvh): the same answer as every pair
-        rr, ff = candidate_pairs(bvh, o[a:b], d[a:b], tmin[a:b], tmax[a:b])
-        tt, uu, vv = _moller_trumbore(o[a:b][rr], d[a:b][rr], v0[ff], e1[ff], e2[ff], tmin[a:b][rr], tmax[a:b][rr])
+    # only the pairs whose boxes the segments meet (mesh_bvh): the same answer as every pair; in blocks
+    # of bounded size, a ray's pairs all in one block
+    for rr, ff in pair_blocks(mesh_bvh(s), o, d, tmin, tmax):
+        tt, uu, vv = _moller_trumbore(o[rr], d[rr], v0[ff], e1[ff], e2[ff], tmin[rr], tmax[rr])
         hit = np.isfinite(tt)
         rr, ff, tt, uu, vv = rr[hit], ff[hit], tt[hit], uu[hit], vv[hit]
         # the closest hit per ray, the lowest face index among equal t (as an argmin over all faces)
@@ -265,7 +257,7 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
         rr, ff, tt, uu, vv = rr[first], ff[first], tt[first], uu[first], vv[first]
         lead = np.ones(rr.shape[0], bool)
         lead[1:] = rr[1:] != rr[:-1]
-        j = a + rr[lead]
+        j = rr[lead]
         best_t[j], best_f[j], best_u[j], best_v[j] = tt[lead], ff[lead], uu[lead], vv[lead]
     hit = best_f >= 0
     fi = np.where(hit, best_f, 0)
@@ -455,8 +447,9 @@ def _shape_box(s: Shape) -> tuple[np.ndarray, np.ndarray, float]:
         if s.indices.min() < 0 or s.indices.max() >= s.positions.shape[0]:
             raise SceneError(f"mesh face indices reach outside its {s.positions.shape[0]} points",
                              prim=s.prim_path)
-        return (s.positions.min(axis=0).astype(np.float64), s.positions.max(axis=0).astype(np.float64),
-                CULL_PAD_FLAT)
+        # fmin/fmax: a NaN point (which no hit can use) must not make the box NaN and cull every ray
+        return (np.fmin.reduce(s.positions, axis=0).astype(np.float64),
+                np.fmax.reduce(s.positions, axis=0).astype(np.float64), CULL_PAD_FLAT)
     raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
                      prim=getattr(s, "prim_path", None))
 
@@ -518,13 +511,13 @@ def _bbox_candidates(s: TriangleMesh, o: np.ndarray, d: np.ndarray, t_min: np.nd
     """(K,) bool: rays whose segment (t_min, t_max] may meet the mesh's bounding box (slab test).
 
     A cull before Moller-Trumbore (shadow rays from a floor never meet the floor's flat box): the box
-    is widened by 1e-9 of its extent plus 1e-300 and the t range by 1e-9 relative, so a ray that the
+    is widened as the hierarchy's are (:func:`.mesh_bvh.box_pad`) and the t range by 1e-9 relative, so a ray that the
     exact test would hit is never culled; the answer is the exact test's."""
     if len(s.positions) == 0:
         return np.zeros(o.shape[0], bool)
-    lo_b, hi_b = s.positions.min(axis=0), s.positions.max(axis=0)
-    pad = 1e-9 * float(np.max(hi_b - lo_b)) + 1e-300
-    return meets(lo_b - pad, hi_b + pad, o, d, *segment_range(t_min, t_max))
+    pad = box_pad(s.positions)
+    return meets(np.fmin.reduce(s.positions, axis=0) - pad, np.fmax.reduce(s.positions, axis=0) + pad, o, d,
+                 *segment_range(t_min, t_max))
 
 
 def scene_scale(scene: Scene) -> float:
