@@ -80,7 +80,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     Mitsuba's stratified sampler without jitter; 1 = pixel centres).
     mode: 'classic' (docs/model.md §2) or 'physical' (docs/model.md §3, direct light
     only); default ``scene.light_model.mode``.  Raises SceneError when the
-    meshes are too big for the BVH-free caster (``max_tests``).
+    meshes are too big for the caster's budget (``max_tests``, :func:`.caster.triangle_budget_check`).
     Physical mode: camera rays that reach an area light's surface first see its emitting side
     (L) or its black back; rays that hit nothing see the DomeLight radiance (``.area``).
     with_error: return (image, error) where error (H, W, 3) is the per-pixel quadrature error
