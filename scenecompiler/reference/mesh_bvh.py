@@ -215,10 +215,10 @@ def candidate_pairs(bvh: MeshBVH, o: np.ndarray, d: np.ndarray, t_min: np.ndarra
 def estimated_tests_per_ray(faces: int) -> int:
     """The box and triangle tests a ray typically costs in a mesh of ``faces`` triangles, for the
     caster's budget: 16 leaves' triangles and 8 boxes a child per level.  Measured (2,000 rays each,
-    boxes + triangles a ray): closed spheres of 2e3, 4e4 and 2e5 triangles 60-170, 110-340 and
+    boxes + triangles a ray): closed spheres of 2e3, 4e4 and 2e5 triangles 70-190, 110-360 and
     160-420 (rays through the whole sphere cost the most: no pruning by the nearest hit so far),
-    flat grids of 2e4 and 2e5 50-90 and 60-160; a soup of large overlapping triangles costs far more
-    (240-5,100), which the estimate does not bound."""
+    flat grids of 2e4 and 2e5 40-90 and 60-160; a soup of large overlapping triangles costs far more
+    (290-8,600), which the estimate does not bound."""
     if faces <= LEAF:
         return faces
     depth = max(1, math.ceil(math.log(faces / LEAF, BRANCH)))
