@@ -4,18 +4,18 @@ The caster's answer for a mesh is the Moller-Trumbore test of every (ray, triang
 only says which pairs can be skipped without changing that answer.  The triangles are sorted by the
 Morton code of their centroids; :data:`LEAF` consecutive triangles form a leaf, :data:`BRANCH`
 consecutive nodes a parent, up to a top level of at most :data:`BRANCH` nodes.  Every box holds its
-triangles' vertices and is widened by 1e-9 of the mesh's extent and at least 8 ulps of its largest
-coordinate (:func:`box_pad`), and a ray's segment
-(t_min, t_max] by 1e-9 relative, as the caster's whole-mesh cull does: a ray whose exact test would
-hit a triangle passes every box above it.  Rays descend the tree a level at a time as (ray, node)
-pairs (numpy arrays; no per-ray Python), and reach the triangle test only through leaves whose box
+triangles' boxes, each widened by 1e-9 of the triangle's extent and at least 8 ulps of its largest
+coordinate (:func:`box_pads`); a ray's segment (t_min, t_max] is widened by 1e-9 relative, and the slab
+test by the rounding of its own arithmetic (:func:`meets`), as in the caster's whole-mesh cull: a ray
+whose exact test would hit a triangle passes every box above it.  Rays descend the tree a level at a
+time as (ray, node) pairs (numpy arrays; no per-ray Python), and reach the triangle test only through leaves whose box
 their segment meets; the closest hit is then chosen exactly as over all triangles (the least t, the
 lowest face index among equal t).  The one difference from testing every pair: where det ~ 0 (a sliver
 nearly parallel to the ray, e.g. at the poles of a sphere mesh, or a ray nearly in a triangle's
 plane) rounding can make Moller-Trumbore report a hit far off the triangle (t = 8 on a ray passing 0.3
 from it); the ray's segment misses that triangle's box, so the hierarchy drops the spurious hit,
-which the caster reported before it.  Each triangle's box is padded by its own size and coordinates,
-and the centroids are ordered by their ranks along each axis, so one far point does not make every
+which the caster reported before it.  Padding each triangle's box by its own size and coordinates,
+and ordering the centroids by their ranks along each axis, keep one far point from making every
 box hold the whole mesh.  Where boxes cannot prune (a stack of large overlapping triangles) the
 pairs come in blocks of bounded size: the memory stays bounded, the time exceeds brute force's (10,000
 stacked triangles, 2,000 rays: 9.7 s and 0.3 GB against 1.9 s).
@@ -26,8 +26,8 @@ Functions:
 - :func:`pair_blocks`, :func:`candidate_pairs`: the (ray, triangle) pairs whose boxes the rays'
   segments meet (in blocks of bounded size, or all at once);
 - :func:`estimated_tests_per_ray`: the pair tests a ray costs, for the caster's budget;
-- :func:`box_pad`, :func:`segment_range`, :func:`meets`: the padded slab test (also the caster's
-  whole-mesh cull).
+- :func:`box_pads`, :func:`box_pad`, :func:`segment_range`, :func:`meets`: the padded slab test
+  (also the caster's whole-mesh cull).
 """
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ from typing import Iterator, Optional
 
 import numpy as np
 
-__all__ = ["LEAF", "BRANCH", "MeshBVH", "mesh_bvh", "pair_blocks", "candidate_pairs", "estimated_tests_per_ray", "box_pad",
+__all__ = ["LEAF", "BRANCH", "MeshBVH", "mesh_bvh", "pair_blocks", "candidate_pairs", "estimated_tests_per_ray", "box_pads", "box_pad",
            "segment_range", "meets"]
 
 #: Triangles per leaf and children per node: small leaves keep the triangle tests few; a branching of 8
@@ -82,15 +82,22 @@ def _morton(c: np.ndarray) -> np.ndarray:
     return code
 
 
+def box_pads(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """How far boxes [lo, hi] ((..., 3)) are widened: 1e-9 of their extent, and at least 8 ulps of
+    their largest coordinate (far from the origin 1e-9 of a small box's extent is below an ulp: the box
+    would be the vertices' rounded bounds, and the slab test's own rounding could miss a hit on an
+    edge); NaN for a NaN box."""
+    with np.errstate(invalid="ignore"):
+        return (1e-9 * np.max(hi - lo, axis=-1) + 8.0 * _EPS * np.max(np.maximum(np.abs(lo), np.abs(hi)), axis=-1)
+                + 1e-300)
+
+
 def box_pad(positions: np.ndarray) -> float:
-    """How far a mesh's boxes are widened: 1e-9 of its extent, and at least 8 ulps of its largest
-    coordinate (far from the origin 1e-9 of a small mesh's extent is below an ulp: the box would be
-    the vertices' rounded bounds, and the slab test's own rounding could miss a hit on an edge)."""
-    p = positions[np.isfinite(positions).all(axis=1)]    # a NaN or inf point must not poison every box
+    """:func:`box_pads` of the box of a mesh's finite points (the caster's whole-mesh cull)."""
+    p = positions[np.isfinite(positions).all(axis=1)]    # a NaN or inf point must not poison the box
     if p.shape[0] == 0:
         return 1e-300
-    extent = float(np.max(p.max(axis=0) - p.min(axis=0)))
-    return 1e-9 * extent + 8.0 * _EPS * float(np.max(np.abs(p))) + 1e-300
+    return float(box_pads(p.min(axis=0), p.max(axis=0)))
 
 
 def _reduce(lo: np.ndarray, hi: np.ndarray, group: int) -> tuple[np.ndarray, np.ndarray]:
@@ -104,11 +111,9 @@ def _build(positions: np.ndarray, indices: np.ndarray) -> MeshBVH:
     order = np.argsort(_morton(tri.mean(axis=1)), kind="stable")
     tri = tri[order]
     lo, hi = np.fmin.reduce(tri, axis=1), np.fmax.reduce(tri, axis=1)
-    # each triangle's own pad (box_pad's rule on its points): an outlying point elsewhere in the mesh
-    # must not widen every box (a mesh's extent of 1e9 m made every box hold the whole mesh)
-    with np.errstate(invalid="ignore"):
-        pad = (1e-9 * np.max(hi - lo, axis=1) + 8.0 * _EPS * np.max(np.maximum(np.abs(lo), np.abs(hi)), axis=1)
-               + 1e-300)[:, None]
+    # each triangle's own pad: an outlying point elsewhere in the mesh must not widen every box (a
+    # mesh's extent of 1e9 m made every box hold the whole mesh)
+    pad = box_pads(lo, hi)[:, None]
     lo, hi = _reduce(lo - pad, hi + pad, LEAF)
     los, his = [lo], [hi]
     while los[-1].shape[0] > BRANCH:
