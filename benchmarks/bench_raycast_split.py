@@ -16,7 +16,7 @@ floor and nine spheres, point and spot lights, smooth attenuation), shadows off,
   (``aov`` integrator, depth AOV, which develops one channel).
 
 In one process, after two warm-up renders of each, interleaved repeats, each followed by
-``dr.sync_thread()``; the median and the ratio to the ray cast are printed (README "Many lights").
+``dr.sync_thread()``; the median and the ratio to the ray cast are printed (docs/performance.md).
 
     python benchmarks/bench_raycast_split.py --res 1024 --repeats 11
 """

@@ -20,7 +20,7 @@ same sampler calls in the same order, the same camera ray, the same ``sample()``
 stored value carries derivatives) the values are added to cleared buffers, as in Mitsuba's block, so
 forward and backward derivatives are Mitsuba's too (a value of 0 passes its derivative).  What goes
 away is the zeroed buffer, the scatter-adds and the develop kernel: at 1 MP with the
-many-lights bench's 8 lights, 41 ms -> 35 ms in one process (README, "Many lights").
+many-lights bench's 8 lights, 41 ms -> 35 ms in one process (docs/performance.md, "Many lights").
 
 Functions:
 

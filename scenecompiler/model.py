@@ -73,7 +73,7 @@ class Texture:
 
     Lookup (both the Mitsuba backend and the float64 reference): texture coordinates (s, t) with t
     up (USD: (0, 0) is the image's lower-left corner); bilinear between texel centres,
-    x = s * W - 0.5, y = t * H - 0.5 counted from the bottom row (the README, "How USD says it").
+    x = s * W - 0.5, y = t * H - 0.5 counted from the bottom row (docs/model.md §6, "Textures").
     """
 
     file: str

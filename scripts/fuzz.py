@@ -188,7 +188,7 @@ def materials(draw, i: int) -> tuple[str, Optional[str]]:
 def _coplanar_overlap(tris: list) -> bool:
     """Whether two of the triangles (3 x 3 point tuples) are coplanar and overlap in more than an
     edge or a vertex: z-fighting, where the model has no answer (which face a ray meets is
-    float32's choice), so the fuzzer does not draw it (README, fuzzing)."""
+    float32's choice), so the fuzzer does not draw it (docs/fuzzing.md)."""
     import numpy as np
     T = [np.asarray(t, np.float64) for t in tris]
     for i in range(len(T)):

@@ -59,7 +59,7 @@ def ratios(rows: list[dict]) -> list[dict]:
 
 
 def headlines(res: dict) -> dict:
-    """The figures the README quotes (see module docstring); None where a piece was not run."""
+    """The figures docs/performance.md quotes (see module docstring); None where a piece was not run."""
     rows = res["rows"]
     tt = res["time_to_target"]
     jit = [v for v in res["variants"] if v != "scalar_rgb"]

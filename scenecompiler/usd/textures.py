@@ -1,4 +1,4 @@
-"""UsdUVTexture -> model.Texture (docs/model.md §4, "Materials"; README "How USD says it").
+"""UsdUVTexture -> model.Texture (docs/model.md §4, "Materials").
 
 A material input (PhongSurface / UsdPreviewSurface ``inputs:diffuseColor``, PhongSurface
 ``inputs:ambientColor``) connected to a ``UsdUVTexture`` output becomes a :class:`Texture` when:
