@@ -13,6 +13,7 @@ are the whole diffuse answer, and quadrature only integrates the shadowed part (
   beta with N (a SphereLight seen from outside: sin(alpha) = r/d; a DistantLight with angle):
   every horizon case (Snyder 1996, "Area light sources for real-time graphics"):
     beta <= 90 - alpha:  pi sin^2(alpha) cos(beta)                          (wholly above)
+                         (this case, not the next, at alpha = 90, beta = 0: the hemisphere, pi)
     beta >= 90 + alpha:  0                                                  (wholly below)
     otherwise, x = cot(alpha), y = -x cot(beta):
         (cos(beta) acos(y) - x sin(beta) sqrt(1 - y^2)) sin^2(alpha) + atan(sin(beta) sqrt(1 - y^2) / x)
@@ -79,7 +80,10 @@ def _cone_upto_90(cos_beta: np.ndarray, sin2_alpha: np.ndarray) -> np.ndarray:
     cb = np.clip(cos_beta, -1.0, 1.0)
     s2 = np.clip(sin2_alpha, 0.0, 1.0)
     sb = np.sqrt(np.maximum(0.0, 1.0 - cb * cb))
-    whole = cb * cb > s2
+    # >=: at alpha = 90 degrees and beta = 0 (a hemisphere of directions about N) the partial case's
+    # atan term is atan2(0, 0) = 0 where its limit is pi/2 (half the answer); the whole case is exact
+    # on its boundary beta = 90 - alpha, and at beta = 90 + alpha it gives 0 as it should.
+    whole = cb * cb >= s2
     out = np.where(whole, np.pi * s2 * np.maximum(cb, 0.0), 0.0)
     part = ~whole & (s2 > 0)
     if np.any(part):
