@@ -37,6 +37,7 @@ from .errors import SceneError
 from .frames import FrameSpec, check_frames, frame_label, frame_paths, parse_frame_spec
 from .load import load_frame, load_scene, open_scene
 from .mitsuba.build import BuildOptions, compile_summary
+from .mitsuba import sampling
 from .mitsuba.live import LiveScene
 from .mitsuba.render import write_image
 from .mitsuba.variants import set_variant
@@ -79,12 +80,8 @@ class FrameRender:
 
 
 def render_options(scene: Scene, spp: Optional[int], integrator: Optional[str]) -> BuildOptions:
-    """render's choices (scenecompiler.api.render_file): classic phong_local at 1 spp, physical path at 64."""
-    m = scene.light_model.mode
-    if integrator == "phong_local" and m == "physical":
-        m = "classic"
-    return BuildOptions(mode=m, integrator=integrator, spp=spp or (1 if m == "classic" else 64),
-                        jitter=(m == "physical"))
+    """render's options for ``scene`` (:func:`scenecompiler.mitsuba.sampling.render_options`)."""
+    return sampling.render_options(scene.light_model.mode, spp, integrator)
 
 
 def _check_spp(spp: Optional[int]) -> None:
@@ -169,7 +166,7 @@ def compile_frames(path: str, output: str, frames: str, *, mode: Optional[str] =
                      disable=(None if progress is None else not progress), dynamic_ncols=True):
         scene = load_frame(opened, f, mode=mode, width=width, height=height, camera=camera)
         m = scene.light_model.mode
-        written = write_xml(scene, p, BuildOptions(mode=m, spp=spp or 1))
+        written = write_xml(scene, p, sampling.render_options(m, spp))
         summary = compile_summary(scene, m)
         out.append((f, p, list(written), summary if summary != last else []))
         last = summary

@@ -13,11 +13,8 @@ from __future__ import annotations
 
 import os
 import sys
-import time as _time
-from dataclasses import replace
 from typing import Optional, Sequence
 
-import numpy as np
 from tqdm import tqdm
 
 from .commands.options import check_validate_spp, check_variant
@@ -41,32 +38,28 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
 
 def render_model(scene: Scene, output: str, *, spp: Optional[int] = None, variant: str = "auto",
                  integrator: Optional[str] = None, progress: bool = False):
-    """Render a loaded scene model to ``output`` as :func:`render_file` does (one frame of a Dask render)."""
-    from .mitsuba.build import BuildOptions
-    from .mitsuba.render import RENDER_DEFAULT_SPP, render_scene, write_image
+    """Render a loaded scene model to ``output`` as :func:`render_file` does (one frame of a Dask render):
+    the options, passes and seeds of :mod:`scenecompiler.mitsuba.sampling`."""
+    from .mitsuba.render import render_scene, write_image
+    from .mitsuba.sampling import render_options, render_passes_count
     from .mitsuba.variants import set_variant
     _check_spp(spp)
     check_variant(variant)
     set_variant(variant)
-    m = scene.light_model.mode
-    spp = spp or RENDER_DEFAULT_SPP[m]
-    if integrator == "phong_local" and m == "physical":
-        m = "classic"
-    # Physical renders are Monte Carlo estimates: a jittered sampler (an unjittered one would put the
-    # integrator's light choice on fixed strata: biased with several lights). Classic: pixel centres.
-    opts = BuildOptions(mode=m, integrator=integrator, spp=spp, jitter=(m == "physical"))
-    passes = _passes(spp) if m == "physical" else 1
-    if passes == 1:
-        if progress:
-            print(f"rendering {scene.camera.width}x{scene.camera.height} at {spp} spp ...", file=sys.stderr, flush=True)
-        res = render_scene(scene, opts)
-    else:
-        res = _render_in_passes(scene, opts, passes, progress)
+    opts = render_options(scene.light_model.mode, spp, integrator)
+    passes = render_passes_count(opts)
+    bar = None
+    if progress and passes == 1:
+        print(f"rendering {scene.camera.width}x{scene.camera.height} at {opts.spp} spp ...", file=sys.stderr, flush=True)
+    elif progress:
+        bar = tqdm(total=passes, desc=f"rendering {opts.spp} spp", unit="pass")
+    try:
+        res = render_scene(scene, opts, progress=None if bar is None else (lambda k: bar.update(1)))
+    finally:
+        if bar is not None:
+            bar.close()
     write_image(output, res.image)
     return res
-
-
-PASS_SPP = 16
 
 
 def _check_spp(spp) -> None:
@@ -75,37 +68,12 @@ def _check_spp(spp) -> None:
         raise SceneError(f"--spp must be an integer >= 1, got {spp!r}")
 
 
-def _passes(spp: int) -> int:
-    """Long Monte Carlo renders go in passes of 16 spp (a progress bar can then move); 1 otherwise."""
-    return spp // PASS_SPP if spp >= 4 * PASS_SPP and spp % PASS_SPP == 0 else 1
-
-
-def _render_in_passes(scene: Scene, opts, passes: int, progress: bool):
-    """The mean of ``passes`` independent renders of 16 spp each (seeds seed, seed+1, ...): the same
-    estimator as one render of passes*16 spp, with a progress bar."""
-    from .mitsuba.render import RenderResult, load_checked
-    import drjit as dr
-    import mitsuba as mi
-    t0 = _time.perf_counter()
-    ms = load_checked(scene, replace(opts, spp=PASS_SPP))  # the size guard, then load
-    t1 = _time.perf_counter()
-    acc = None
-    for i in tqdm(range(passes), desc=f"rendering {opts.spp} spp", unit="pass", disable=not progress):
-        img = np.array(mi.render(ms, spp=PASS_SPP, seed=opts.seed + i), dtype=np.float64)[..., :3]
-        acc = img if acc is None else acc + img
-    dr.sync_thread()
-    t2 = _time.perf_counter()
-    return RenderResult(image=(acc / passes).astype(np.float32), variant=mi.variant(),
-                        integrator=opts.integrator or "path", spp=opts.spp, compile_seconds=t1 - t0,
-                        render_seconds=t2 - t1)
-
-
 def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
                  width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
                  time: Optional[float] = None, variant: str = "auto"):
     """Write the Mitsuba XML for ``path``; returns (files written, ``--explain`` lines)."""
     from .mitsuba.build import compile_summary
-    from .mitsuba.render import render_options
+    from .mitsuba.sampling import render_options
     from .mitsuba.variants import set_variant
     from .mitsuba.xml import write_xml
     _check_spp(spp)
@@ -115,7 +83,8 @@ def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opt
     scene = load_scene(path, mode=mode, width=width, height=height, camera=camera, time=time)
     set_variant(variant)
     m = scene.light_model.mode
-    # render's defaults (physical: jittered sampler, 64 spp, path), so a plain mi.load_file renders it right
+    # render's options (physical: the independent sampler, 64 spp, path), so a plain mi.load_file renders
+    # the estimate render writes
     written = write_xml(scene, output, render_options(m, spp))
     return written, compile_summary(scene, m)
 

@@ -48,7 +48,7 @@ def package_version() -> str:
 
 
 # Defaults quoted in the help text, kept here so --help imports neither USD nor Mitsuba; tests check them
-# against mitsuba.render.RENDER_DEFAULT_SPP and usd.camera.DEFAULT_WIDTH.
+# against mitsuba.sampling.RENDER_DEFAULT_SPP and usd.camera.DEFAULT_WIDTH.
 RENDER_PHYSICAL_SPP = 64
 DEFAULT_WIDTH = 256
 

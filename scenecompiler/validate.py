@@ -44,6 +44,7 @@ from .errors import SceneError
 from .load import load_scene
 from .mitsuba.build import BuildOptions, build_scene, load_built
 from .mitsuba.render import RenderResult, model_shape_index, render_scene
+from .mitsuba.sampling import render_options
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .montecarlo import ExtendedCheck, check_extended, extended_scene
@@ -447,10 +448,11 @@ def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:
 
 def _global(scene: Scene, spp: int, seed: int, tol: float) -> tuple[np.ndarray, np.ndarray, dict]:
     """``--global``: path-traced and direct physical renders of the whole scene (area lights and the
-    environment included), as Monte Carlo estimates, and what global illumination adds."""
+    environment included), as ``render`` makes them (:mod:`scenecompiler.mitsuba.sampling`), and what
+    global illumination adds."""
     g_spp = max(spp, 64)
-    gp = render_scene(scene, BuildOptions(mode="physical", integrator="path", spp=g_spp, seed=seed, jitter=True))
-    gd = render_scene(scene, BuildOptions(mode="physical", integrator="direct", spp=g_spp, seed=seed, jitter=True))
+    gp = render_scene(scene, render_options("physical", g_spp, "path", seed))
+    gd = render_scene(scene, render_options("physical", g_spp, "direct", seed))
     diff = gp.image.astype(np.float64) - gd.image.astype(np.float64)
     g_metrics = {"spp": g_spp, "mean_added": float(np.mean(diff)), "max_added": float(np.max(diff)),
                  "fraction_of_light_from_gi": float(np.sum(diff) / max(np.sum(gp.image), 1e-30)),

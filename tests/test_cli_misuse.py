@@ -372,8 +372,9 @@ def test_compile_physical_xml_renders_like_render(variant, tmp_path, capsys):
     scene = os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda")
     assert cli.main(["compile", scene, "-o", str(tmp_path / "d.xml"), "--mode", "physical", *SMALL]) == 0
     xml = (tmp_path / "d.xml").read_text()
-    assert re.search(r'<sampler type="stratified">.*?name="sample_count" value="64".*?name="jitter" '
-                     r'value="true"', xml, re.S)
+    # the independent sampler: unbiased at every spp (tests/test_sampler_bias.py)
+    assert re.search(r'<sampler type="independent">.*?name="sample_count" value="64"', xml, re.S)
+    assert "stratified" not in xml
     assert '<integrator type="path">' in xml
     # the same seed and spp (one pass): the XML renders exactly what render writes
     assert cli.main(["compile", scene, "-o", str(tmp_path / "s.xml"), "--mode", "physical", "--spp", "16",
@@ -423,7 +424,7 @@ def test_help_shows_defaults_and_version_is_the_package_metadata():
 
 
 def test_help_defaults_match_the_code():
-    from scenecompiler.mitsuba.render import RENDER_DEFAULT_SPP
+    from scenecompiler.mitsuba.sampling import RENDER_DEFAULT_SPP
     from scenecompiler.usd.camera import DEFAULT_WIDTH
     assert cli.RENDER_PHYSICAL_SPP == RENDER_DEFAULT_SPP["physical"] and RENDER_DEFAULT_SPP["classic"] == 1
     assert cli.DEFAULT_WIDTH == DEFAULT_WIDTH

@@ -141,15 +141,17 @@ def test_bad_input_is_one_line_exit_2_and_no_output(tmp_path, name):
 
 def test_long_physical_renders_go_in_passes_of_the_same_estimator(variant, tmp_path):
     """128 spp as 8 passes of 16 (with a progress bar) estimates the same image as one 128 spp render."""
-    from scenecompiler.api import _passes, render_file
+    from scenecompiler.api import render_file
     from scenecompiler.mitsuba.build import BuildOptions
+    from scenecompiler.mitsuba.sampling import render_options, render_passes_count
     from scenecompiler.mitsuba.render import render_scene
     from scenecompiler.usd import read_stage
     scene_path = os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda")
-    assert _passes(128) == 8 and _passes(16) == 1 and _passes(100) == 1
+    assert [render_passes_count(render_options("physical", n)) for n in (128, 16, 100)] == [8, 1, 1]
+    assert render_passes_count(render_options("classic", 128)) == 1
     res = render_file(scene_path, str(tmp_path / "p.exr"), spp=128, width=48, height=36)
     one = render_scene(read_stage(scene_path, width=48, height=36),
-                       BuildOptions(mode="physical", spp=128, seed=7, jitter=True)).image
+                       BuildOptions(mode="physical", spp=128, seed=7, monte_carlo=True)).image
     assert res.spp == 128
     # Same expectation: the image means agree to well within the Monte Carlo noise of 128 spp.
     assert abs(float(res.image.mean()) - float(one.mean())) < 0.02 * float(one.mean())

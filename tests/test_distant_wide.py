@@ -63,7 +63,7 @@ def test_render_is_the_closed_form(variant, tmp_path, angle, normalize):
     """Every pixel has the same expectation here, so the spread over pixels is the noise of their mean."""
     sc = _scene(tmp_path, _light(angle, normalize))
     img = render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=64, seed=5,
-                                        jitter=True)).image[..., 0].astype(np.float64)
+                                        monte_carlo=True)).image[..., 0].astype(np.float64)
     exp = _expected(angle, normalize)
     se = img.std(ddof=1) / math.sqrt(img.size)
     assert abs(img.mean() - exp) <= 4.0 * se + 1e-6 * exp, (img.mean(), exp, se)

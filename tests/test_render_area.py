@@ -30,8 +30,8 @@ def _our_variant(variant):
 
 
 
-def _render(sc):
-    return render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=SPP, seed=3, jitter=True)).image
+def _render(sc, spp=SPP):
+    return render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=spp, seed=3, monte_carlo=True)).image
 
 
 def _close(render, expected, mask):
@@ -95,8 +95,11 @@ def test_cylinder_and_occluded_rect_render_match_the_reference(variant, tmp_path
     occ = _scene(tmp_path, RECT.replace("{extra}", "") + '\ndef Sphere "Ball" { double radius = 0.25\n'
                  ' double3 xformOp:translate = (0.8, 0.8, 0.5)\n uniform token[] xformOpOrder = ["xformOp:translate"] }',
                  name="o.usda")
-    ref = reference_image(occ, order=16)
-    img = _render(occ)
+    # The penumbra varies inside a pixel: the render's pixel average is 1.1% above the pixel centre on the
+    # shadowed pixels, so the reference is the pixel average too (4 x 4 strata; 8 x 8 differs by 0.03%),
+    # and 4,096 spp bring the independent sampler's noise on those ~20 pixels to 0.3% (sd).
+    ref = reference_image(occ, order=16, spp=16)
+    img = _render(occ, 4 * SPP)
     mask = ((np.abs(x) > 1 + HALF) | (np.abs(y) > 0.5 + HALF)) & (np.hypot(x - 0.8, y - 0.8) > 0.25 + 2 * HALF)
     _close(img, ref[..., 0], mask)
     # the shadowed pixels alone, too
@@ -179,11 +182,11 @@ def test_xml_export_of_the_new_emitters(variant, tmp_path):
     sc = _scene(tmp_path, SHAPED.replace("{extra}", "float inputs:shaping:cone:angle = 40") +
                 '\ndef DistantLight "Sun" { float inputs:angle = 10\n float inputs:intensity = 2\n'
                 ' bool inputs:normalize = 1 }')
-    write_xml(sc, str(tmp_path / "s.xml"), BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True))
+    write_xml(sc, str(tmp_path / "s.xml"), BuildOptions(mode="physical", integrator="direct", spp=256, monte_carlo=True))
     text = (tmp_path / "s.xml").read_text()
     assert '<emitter type="phong_distant"' in text and '<emitter type="phong_area">' in text
     a = np.array(mi.render(mi.load_file(str(tmp_path / "s.xml")), spp=256, seed=1), dtype=np.float64)
-    b = np.array(mi.render(load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, jitter=True)),
+    b = np.array(mi.render(load_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, monte_carlo=True)),
                            spp=256, seed=1), dtype=np.float64)
     assert abs(a.mean() - b.mean()) <= 0.02 * b.mean()
 

@@ -2,10 +2,10 @@
 
 For a scene with area lights, DistantLight cones or a DomeLight (``reference.area``), both sides
 are approximations that converge: the float64 reference by quadrature order n (Gauss-Legendre,
-:mod:`scenecompiler.reference.quadrature`), the render (Mitsuba ``direct`` with our plugins, a
-jittered stratified sampler) by samples per pixel.  Both are measured against a much finer
-reference (order :data:`TRUTH_ORDER`) at the pixel centres.  The render's camera samples are
-jittered over each pixel, so the scene should show no outline inside the view, where a pixel
+:mod:`scenecompiler.reference.quadrature`), the render (Mitsuba ``direct`` with our plugins and
+``render``'s independent sampler, :func:`scenecompiler.mitsuba.build.sampler_dict`) by samples per
+pixel.  Both are measured against a much finer reference (order :data:`TRUTH_ORDER`) at the pixel centres.  The render's camera samples are
+spread over each pixel, so the scene should show no outline inside the view, where a pixel
 average and a pixel centre differ (``scenes_usd/area_light.usda``: a floor seen straight down,
 the light and the occluder out of view).
 
@@ -65,7 +65,7 @@ def area_cost(scene: Scene, *, width: int = 64, seed: int = 0, repeats: int = 3,
                                  "mean_error_estimate": float(np.mean(err))})
     points = []
     for spp in spps:
-        d = build_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=spp, seed=seed, jitter=True))
+        d = build_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=spp, seed=seed, monte_carlo=True))
         m = measure(d, spp, seed, repeats)
         r = _rmse(m["image"], truth)
         out["render"].append({"spp": int(spp), "seconds": m["render_s"], "rmse": r})

@@ -123,7 +123,7 @@ def check_validate_spp(spp: Optional[int]) -> None:
 
 def physical_integrator_mode(mode: Optional[str], integrator: Optional[str]) -> Optional[str]:
     """The mode for ``render --integrator NAME``: a physical integrator (anything but phong_local)
-    without ``--mode`` renders the physical model (with render's physical defaults: jittered
+    without ``--mode`` renders the physical model (with render's physical defaults: independent
     sampler, 64 spp); ``--mode classic`` with one is an error (the classic model is phong_local's)."""
     if integrator is None or integrator == "phong_local":
         return mode

@@ -3,7 +3,7 @@
 Options are checked before the scene is read (:mod:`.options`): the output path, an RGB variant, an
 integrator Mitsuba has.  ``--integrator NAME`` other than phong_local renders the physical model:
 without ``--mode`` the mode becomes physical (said on stderr) with render's physical defaults
-(jittered sampler, 64 spp unless ``--spp``); with ``--mode classic`` it is an error.
+(independent sampler, 64 spp unless ``--spp``); with ``--mode classic`` it is an error.
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def _render_frames(args: argparse.Namespace, mode) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from ..api import render_file
-    from ..mitsuba.render import RENDER_DEFAULT_SPP
+    from ..mitsuba.sampling import RENDER_DEFAULT_SPP
     from ..mitsuba.variants import set_variant
     check_output(args.output, (".exr", ".png"))
     variant = args.variant or "auto"

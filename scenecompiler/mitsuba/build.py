@@ -13,7 +13,7 @@ Functions
 Conventions: Mitsuba sensors look along +Z of ``to_world``; ``look_at``
 builds it from the model camera's position/forward/up.  The film uses a box
 filter and, for square sample counts, a stratified sampler without jitter, so
-a 1 spp render samples pixel centres exactly as the float64 reference does
+a deterministic 1 spp render samples pixel centres exactly as the float64 reference does
 (docs/model.md §2: "a pixel's value is I at the first surface hit by the ray
 through the pixel").
 
@@ -68,18 +68,26 @@ def look_at(position, forward, up):
     return _matrix(look_at_matrix(position, forward, up))
 
 
-def sampler_dict(spp: int, seed: int = 0, jitter: bool = False) -> dict:
-    """Stratified without jitter for square ``spp`` (deterministic stratum centres, as the reference
-    samples), else independent.  ``jitter``: a jittered stratified sampler, for Monte Carlo estimates
-    (an unjittered one puts every random choice, e.g. the light an integrator picks, on fixed strata)."""
+def sampler_dict(spp: int, seed: int = 0, monte_carlo: bool = False) -> dict:
+    """The one sampler rule (docs/model.md §5).  A deterministic render (classic, and physical
+    validation's delta lights): stratified without jitter for square ``spp`` (the stratum centres the
+    reference samples), else independent.  ``monte_carlo`` (every estimate that is averaged: ``render``
+    and ``compile`` in physical mode, validation's Monte Carlo part): ``independent``, the sampler
+    whose image mean is unbiased at every spp (tests/test_sampler_bias.py).  Mitsuba's jittered
+    ``stratified`` correlates the dimensions of a path (pixel position, light choice, BSDF and light
+    samples): on scenes_usd/lecture/14_physical.usda with ``path`` its image mean is -2.1% at 4 spp,
+    +0.59% at 16, +0.07% at 64 off an independent 2,048 spp render, with Mitsuba's own ``diffuse``
+    and ``point`` too; an unjittered one puts every random choice on fixed strata."""
+    if monte_carlo:
+        return {"type": "independent", "sample_count": spp, "seed": seed}
     root = int(round(math.sqrt(spp)))
     if root * root == spp:
-        return {"type": "stratified", "sample_count": spp, "jitter": bool(jitter), "seed": seed}
+        return {"type": "stratified", "sample_count": spp, "jitter": False, "seed": seed}
     return {"type": "independent", "sample_count": spp, "seed": seed}
 
 
 def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optional[dict] = None,
-                jitter: bool = False, thin_lens: bool = False) -> dict:
+                monte_carlo: bool = False, thin_lens: bool = False) -> dict:
     """Mitsuba sensor for ``camera``'s screen window (xmin, ymin, xmax, ymax) on its film (W, H)
     (docs/model.md §6 "Camera").
 
@@ -103,7 +111,7 @@ def sensor_dict(camera: Camera, spp: int = 1, seed: int = 0, extra_film: Optiona
     if extra_film:
         film.update(extra_film)
     to_world = look_at(camera.position, camera.forward, camera.up)
-    d: dict[str, Any] = {"film": film, "sampler": sampler_dict(spp, seed, jitter),
+    d: dict[str, Any] = {"film": film, "sampler": sampler_dict(spp, seed, monte_carlo),
                          "near_clip": float(camera.near), "far_clip": float(camera.far)}
     x0, y0, x1, y1 = (float(v) for v in camera.screen_window)
     wx, wy = x1 - x0, y1 - y0
@@ -432,7 +440,7 @@ def environment_dict(env: Environment, ambient=(0.0, 0.0, 0.0)) -> dict:
 class BuildOptions:
     """How to build: ``mode`` classic|physical, ``integrator`` (None: phong_local / path), ``spp``, ``seed``,
     ``aovs`` (hit position and shading normal channels, classic only), ``max_depth`` for path tracers,
-    ``jitter`` (a jittered stratified sampler for Monte Carlo renders), ``terms`` (``phong_local``'s
+    ``monte_carlo`` (an estimate to be averaged: the independent sampler, :func:`sampler_dict`), ``terms`` (``phong_local``'s
     per-term AOVs, docs/model.md §9)."""
 
     mode: str = "classic"
@@ -441,7 +449,7 @@ class BuildOptions:
     seed: int = 0
     aovs: bool = False
     max_depth: int = -1
-    jitter: bool = False
+    monte_carlo: bool = False
     # Mitsuba ``direct``: light and BSDF samples per pixel sample (None: Mitsuba's default).
     emitter_samples: Optional[int] = None
     bsdf_samples: Optional[int] = None
@@ -534,7 +542,7 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     """
     mode = opts.mode
     plugins: dict[str, Any] = {"type": "scene", "integrator": integrator_dict(scene, opts),
-                               "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, jitter=opts.jitter,
+                               "sensor": sensor_dict(scene.camera, opts.spp, opts.seed, monte_carlo=opts.monte_carlo,
                                                      thin_lens=mode == "physical")}
     two_sided = scene.light_model.two_sided
     textures: dict = {}

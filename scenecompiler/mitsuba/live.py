@@ -27,12 +27,14 @@ keep the kernel.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Optional
 
 import numpy as np
 
 from ..model import Scene
 from .build import BuildOptions, BuiltScene, build_scene, load_built
+from .sampling import render_image
 
 __all__ = ["LiveScene", "update_plan", "BUILT", "UPDATED", "UNCHANGED"]
 
@@ -225,6 +227,7 @@ class LiveScene:
         return self.action
 
     def render(self, spp: Optional[int] = None, seed: Optional[int] = None):
-        """``mi.render`` of the loaded scene (the build options' spp and seed by default)."""
-        import mitsuba as mi
-        return mi.render(self.mscene, spp=spp or self.opts.spp, seed=self.opts.seed if seed is None else seed)
+        """The loaded scene's image as ``render`` makes it (:func:`scenecompiler.mitsuba.sampling.render_image`:
+        the build options' spp and seed by default)."""
+        opts = replace(self.opts, spp=spp or self.opts.spp, seed=self.opts.seed if seed is None else int(seed))
+        return render_image(self.mscene, opts)

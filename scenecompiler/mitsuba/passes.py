@@ -36,12 +36,12 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, replace
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
 from ..statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS
-from .build import BuiltScene, load_built
+from .build import BuiltScene, load_built, sampler_dict
 
 
 @dataclass(frozen=True)
@@ -73,12 +73,13 @@ def monte_carlo_build(built: BuiltScene, spp: int, seed: int = 0) -> BuiltScene:
     """A copy of ``built`` whose sensor has an ``independent`` sampler of ``spp`` samples (unbiased
     Monte Carlo estimates; see the module docstring for why not the jittered stratified sampler)."""
     sensor = copy.copy(built.plugins["sensor"])
-    sensor["sampler"] = {"type": "independent", "sample_count": int(spp), "seed": int(seed)}
+    sensor["sampler"] = sampler_dict(int(spp), int(seed), monte_carlo=True)
     return replace(built, plugins=dict(built.plugins, sensor=sensor))
 
 
 def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
-                  seed: int = 0, pixel_mask: Optional[np.ndarray] = None, pixel_centres: bool = False) -> PassStats:
+                  seed: int = 0, pixel_mask: Optional[np.ndarray] = None, pixel_centres: bool = False,
+                  progress: Optional[Callable[[int], None]] = None) -> PassStats:
     """Render ``scene`` in ``passes`` independent passes of ``spp`` samples per pixel.
 
     scene: a :class:`~scenecompiler.mitsuba.build.BuiltScene` (its sampler is replaced by an independent
@@ -89,6 +90,8 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
     at the pixel centre, what a pixel-centre reference computes) instead of ``mi.render``'s box
     filter over the pixel's area (in a scalar variant one ray at a time from Python, about as slow
     as ``mi.render`` there, whose Python plugins run per ray anyway).
+    progress: called with k after pass k (``render``'s progress bar).
+    This is the one multi-pass loop: ``render`` runs it too (:func:`scenecompiler.mitsuba.sampling.render_image`).
     """
     import drjit as dr
     import mitsuba as mi
@@ -122,6 +125,8 @@ def render_passes(scene: Any, *, passes: int = DEFAULT_PASSES, spp: int = DEFAUL
             mean += delta / (k + 1)
             m2 += delta * (x - mean)
         image_means[k] = (x.reshape(-1, 3) if pixel_mask is None else x[pixel_mask]).mean(axis=0)
+        if progress is not None:
+            progress(k)
     render_s = time.perf_counter() - t_start
     stderr = np.sqrt(np.maximum(m2, 0.0) / (passes - 1) / passes)
     return PassStats(mean=mean, stderr=stderr, pass_image_means=image_means, passes=int(passes),

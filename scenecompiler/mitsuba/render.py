@@ -27,19 +27,7 @@ from ..errors import SceneError, output_error
 from ..fsutil import write_atomically
 from ..model import Scene
 from .build import BuildOptions, BuiltScene, build_scene, load_built
-
-
-#: ``render``'s samples per pixel when ``--spp`` is not given: pixel centres in classic mode; a jittered
-#: Monte Carlo estimate in physical mode.  ``compile`` writes the same into the XML.
-RENDER_DEFAULT_SPP = {"classic": 1, "physical": 64}
-
-
-def render_options(mode: str, spp: Optional[int] = None, integrator: Optional[str] = None) -> BuildOptions:
-    """``render``'s build options: ``spp`` or RENDER_DEFAULT_SPP[mode]; physical mode jittered (an
-    unjittered stratified sampler puts the integrator's light choice on fixed strata: biased with
-    several lights), classic mode at stratum centres."""
-    return BuildOptions(mode=mode, integrator=integrator, spp=spp or RENDER_DEFAULT_SPP[mode],
-                        jitter=(mode == "physical"))
+from .sampling import PASS_SPP, render_image, render_passes_count
 
 
 @dataclass(frozen=True)
@@ -58,9 +46,12 @@ class RenderResult:
     mscene: Any = field(default=None, repr=False, compare=False)
 
 
-def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: bool = False) -> RenderResult:
-    """Render ``scene``; with ``warmup`` the time is a warm render's (:func:`warm_render`: no JIT
-    compilation in it), else the first render's, compilation included."""
+def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: bool = False,
+                 progress: Optional[Callable[[int], None]] = None) -> RenderResult:
+    """Render ``scene`` as ``render`` does (:func:`scenecompiler.mitsuba.sampling.render_image`: one
+    render, or passes of PASS_SPP for a long Monte Carlo one, ``progress(k)`` after pass k); with
+    ``warmup`` the time is a warm render's (:func:`warm_render`: no JIT compilation in it), else the
+    first render's, compilation included."""
     import mitsuba as mi
     t0 = time.perf_counter()
     built, mscene = load_checked_built(scene, opts)
@@ -71,7 +62,7 @@ def render_scene(scene: Scene, opts: BuildOptions = BuildOptions(), *, warmup: b
         # ray misses, so the image is the background.  Rendered directly because a JIT dispatch over
         # the BSDFs of a scene that has none fails inside phong_local (no BSDF instance to call).
         return _background_only(scene, mscene, opts, integrator, t1 - t0)
-    render = lambda: mi.render(mscene, spp=opts.spp, seed=opts.seed)  # noqa: E731
+    render = lambda: render_image(mscene, opts, progress)  # noqa: E731
     arr, render_s = warm_render(render) if warmup else timed(render)
     if arr.ndim == 2:
         arr = arr[..., None]
@@ -162,7 +153,9 @@ def _gib(n: float) -> str:
 def check_render_size(scene: Scene, opts: BuildOptions) -> None:
     """Refuse a render whose wavefront or film exceeds Dr.Jit's 32-bit sizes, or whose estimated memory
     (:func:`render_memory`) exceeds the memory available; the message gives the figures."""
-    w, h, spp = scene.camera.width, scene.camera.height, max(1, int(opts.spp))
+    # a render in passes holds one pass's samples at a time
+    spp = PASS_SPP if render_passes_count(opts) > 1 else max(1, int(opts.spp))
+    w, h = scene.camera.width, scene.camera.height
     channels = 5 + (6 if opts.aovs else 0)  # RGB, alpha, weight (+ position and normal AOVs)
     where = dict(file=scene.source or None)
     if w * h * spp > DRJIT_MAX_SIZE:
