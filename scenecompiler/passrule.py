@@ -26,7 +26,9 @@ error, |r - ref| / max(1, |ref|), the per-pixel tolerance of docs/model.md §5):
     held to the share of all pixels over ``tol``, as before;
 - **analytic** (the float64 ray caster finds the surfaces itself): at most
   ``silhouette_fraction`` (1%) of the pixels over ``tol`` (samples on silhouettes may hit
-  different surfaces in float32 and float64). It is the primary comparison when the aov one
+  different surfaces in float32 and float64); where visibility is traced, of the pixels over
+  ``tol`` that the same float32 shadow-ray origin, at the caster's own hit points, does not
+  explain (:mod:`scenecompiler.visibility_check`: one rule for both comparisons). It is the primary comparison when the aov one
   does not apply (N^2 spp) and an extra check otherwise.
 
 What was compared is a separate question (INCOMPLETE, :mod:`scenecompiler.record`).
@@ -140,6 +142,13 @@ def finite(m: Mapping[str, Any]) -> bool:
     return m.get("nan_pixels", 0) == 0 and m.get("inf_pixels", 0) == 0
 
 
+def _explained_words(m: Mapping[str, Any]) -> str:
+    """The criterion's words for the pixels the float32 shadow-ray origin explains, if any."""
+    n = m.get("visibility_explained_pixels")
+    return (f", not counting the {n} pixels a shadow ray started at the float32 offset explains "
+            "(docs/model.md §5)") if n else ""
+
+
 def judge(metrics: Mapping[str, Mapping[str, Any]], primary: str, *, tol: float, visibility: bool,
           visibility_fraction: float = VISIBILITY_FRACTION,
           silhouette_fraction: float = SILHOUETTE_FRACTION) -> tuple[bool, str]:
@@ -153,18 +162,17 @@ def judge(metrics: Mapping[str, Mapping[str, Any]], primary: str, *, tol: float,
             ok = finite(m) and _unexplained(m) <= visibility_fraction
             crit = (f"aov (visibility traced): no NaN/Inf and at most {visibility_fraction:.1%} of pixels over tol "
                     "(points on shadow boundaries and cone edges may flip visibility between float32 and float64)")
-            if m.get("visibility_explained_pixels"):
-                crit += (f", not counting the {m.get('visibility_explained_pixels', 0)} pixels a shadow ray started "
-                         "at the float32 offset explains (docs/model.md §5)")
+            crit += _explained_words(m)
         else:
             ok = finite(m) and m["max_scaled_error"] <= tol
             crit = "aov: max |render - reference| / max(1, |reference|) <= tol and no NaN/Inf"
     else:
-        ok = finite(m) and _share(m) <= silhouette_fraction
+        ok = finite(m) and _unexplained(m) <= silhouette_fraction
         crit = (f"analytic: no NaN/Inf and at most {silhouette_fraction:.0%} of pixels over tol "
-                "(sub-pixel samples on silhouettes may hit different surfaces in float32 and float64)")
+                "(sub-pixel samples on silhouettes may hit different surfaces in float32 and float64)"
+                + _explained_words(m))
     if primary != "analytic" and "analytic" in metrics:
         a = metrics["analytic"]
-        ok = ok and finite(a) and _share(a) <= silhouette_fraction
-        crit += f"; analytic: at most {silhouette_fraction:.0%} of pixels over tol (silhouettes)"
+        ok = ok and finite(a) and _unexplained(a) <= silhouette_fraction
+        crit += f"; analytic: at most {silhouette_fraction:.0%} of pixels over tol (silhouettes)" + _explained_words(a)
     return bool(ok), crit

@@ -48,13 +48,13 @@ from .mitsuba.sampling import render_options
 from .mitsuba.variants import set_variant
 from .model import BLACK, Scene
 from .montecarlo import ExtendedCheck, check_extended, extended_scene
-from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, compared, judge, over_tol
+from .passrule import DEFAULT_TOL, SILHOUETTE_FRACTION, VISIBILITY_FRACTION, compared, judge
 from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
 from .reference.image import reference_threads
-from .reference.visibility import float32_origin_reference
+from .visibility_check import aov_reevaluation, analytic_reevaluation, explain_visibility
 from .terms import MAX_PER_LIGHT, TermImages, per_light_images, term_metrics, terms_supported
 
 __all__ = ["ValidateOptions", "ValidationResult", "validate_scene", "physical_validation_scene", "render_per_light"]
@@ -134,7 +134,7 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
     loading another (the same sensor and shapes; the ``aov`` integrator replaces the scene's own, so a
     ``terms`` build serves too).  Loading is what grows with the light count (N Python emitters).
     ``hits``: a dict filled in with those hit points (``positions``, ``normals``, ``shape_ids``,
-    ``uvs``, ``geo_normals``; flat arrays over pixels), for :func:`_explain_visibility`.  ``threads``:
+    ``uvs``, ``geo_normals``; flat arrays over pixels), for :func:`.visibility_check.aov_reevaluation`.  ``threads``:
     the reference's (:func:`scenecompiler.reference.image.shade_points`).
     Returns (image, seconds, parts): parts the per-term images (``terms``, docs/model.md §9) or None."""
     import mitsuba as mi
@@ -154,7 +154,7 @@ def _aov_reference(scene: Scene, mscene_opts, mode: str, live=None, terms: bool 
             ms = load_built(built)
     textured = any(m.textured for m in scene.materials)
     # the texture coordinates at the same hits, for textured materials (Mitsuba's interpolated mesh uvs)
-    # and the geometric normals last (what a float32 shadow ray is offset along: _explain_visibility)
+    # and the geometric normals last (what a float32 shadow ray is offset along: visibility_check)
     aovs = "pp:position,nn:sh_normal,si:shape_index" + (",uv:uv" if textured else "") + ",ng:geo_normal"
     aov = mi.load_dict({"type": "aov", "aovs": aovs})
     img = np.array(mi.render(ms, integrator=aov, spp=1, seed=mscene_opts.seed), dtype=np.float64)
@@ -253,9 +253,15 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
     for k, ref in refs.images.items():
         metrics[k] = compared(res.image, ref, tol)
     visibility = scene.light_model.shadows or mode == "physical"
-    if visibility and "aov" in refs.images:
+    if visibility:
+        # docs/model.md §7 "Visibility ambiguity": the same rule for both comparisons, at their own hit points
         t1 = time.perf_counter()
-        metrics["aov"].update(_explain_visibility(scene, mode, res.image, refs.images["aov"], refs.aov_hits, tol))
+        for kind, ref in refs.images.items():
+            if kind == "aov":
+                reevaluate, cand = aov_reevaluation(scene, mode, ref, refs.aov_hits)
+            else:
+                reevaluate, cand = analytic_reevaluation(scene, mode, spp), None
+            metrics[kind].update(explain_visibility(res.image, ref, tol, reevaluate, cand))
         timings["visibility_explained"] = time.perf_counter() - t1
     primary = "aov" if "aov" in refs.images else "analytic"
     agrees, crit = judge(metrics, primary, tol=tol, visibility=visibility,
@@ -305,7 +311,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
 class _References:
     """The float64 references of one validation: ``images`` by kind ('aov': the model at Mitsuba's own
     hit points, 'analytic': at the float64 caster's), the aov hit points (for
-    :func:`_explain_visibility`) and the per-term parts of the aov reference (``terms``), or None."""
+    :mod:`.visibility_check`) and the per-term parts of the aov reference (``terms``), or None."""
 
     images: dict[str, np.ndarray]
     aov_hits: dict
@@ -384,41 +390,6 @@ def _term_images(scene: Scene, bopts: BuildOptions, res: RenderResult, parts: Op
         reference.update(lights.reference)
         timings["per_light"] = time.perf_counter() - t2
     return TermImages(render=render, reference=reference), prims
-
-
-#: :func:`_explain_visibility` looks for shadow-edge bands only where at most this share of pixels is over tol.
-_EXPLAIN_MAX_SHARE = 0.05
-
-
-def _explain_visibility(scene: Scene, mode: str, render: np.ndarray, ref: np.ndarray, hits: dict,
-                        tol: float) -> dict[str, Any]:
-    """Which of the aov comparison's pixels over ``tol`` are the float32-versus-float64 visibility
-    ambiguity of docs/model.md §5: those that agree within ``tol`` (the scaled error) with the
-    reference re-evaluated at the same hit points with every shadow ray started where the float32
-    renderer starts it (:func:`scenecompiler.reference.visibility.float32_origin_reference`).
-
-    Returns ``visibility_explained_pixels`` (their number) and ``fraction_unexplained_over_tol`` (the
-    share of pixels over tol that it does not explain), which :func:`scenecompiler.passrule.judge`
-    holds to the visibility allowance.  Shadow-edge bands are thin: where more than
-    :data:`_EXPLAIN_MAX_SHARE` of the pixels are over tol nothing is re-evaluated (the render is wrong
-    for another reason, and the re-evaluation would cost twice the reference)."""
-    h, w = ref.shape[:2]
-    over = over_tol(render, ref, tol).reshape(-1)
-    ids = np.asarray(hits["shape_ids"]).reshape(-1)
-    cand = np.nonzero(over & (ids >= 0))[0] if over.mean() <= _EXPLAIN_MAX_SHARE else np.zeros(0, np.int64)
-    explained = 0
-    if cand.size:
-        uvs = hits.get("uvs")
-        ng = hits.get("geo_normals")
-        # the aov reference at those points is the re-evaluation's I where no clamp applies
-        unclamped = mode == "physical" or not scene.light_model.clamp
-        alt = float32_origin_reference(scene, hits["positions"][cand], hits["normals"][cand], ids[cand], mode=mode,
-                                       uvs=None if uvs is None else uvs[cand],
-                                       offset_normals=None if ng is None else ng[cand],
-                                       reference=ref.reshape(-1, 3)[cand] if unclamped else None)
-        explained = int(np.count_nonzero(~over_tol(render.reshape(-1, 3)[cand], alt, tol)))
-    return {"visibility_explained_pixels": explained,
-            "fraction_unexplained_over_tol": float((int(over.sum()) - explained) / max(1, h * w))}
 
 
 def _render_live(scene: Scene, opts: "BuildOptions", live) -> "RenderResult":

@@ -157,8 +157,13 @@ def test_all_lights_at_once_is_the_per_light_loop_to_the_bit(tmp_path, extra, mo
 
 
 def test_a_wrong_value_is_not_explained(tmp_path):
-    from scenecompiler.validate import _explain_visibility
+    from scenecompiler.visibility_check import aov_reevaluation, explain_visibility
     scene = _scene(tmp_path)
+
+    def _explain_visibility(scene, mode, render, ref, hits, tol):
+        reevaluate, cand = aov_reevaluation(scene, mode, ref, hits)
+        return explain_visibility(render, ref, tol, reevaluate, cand)
+
     floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
     x_exact = _boundary(0.0)
     xs = np.array([x_exact - 1e-4, x_exact - 1e-3, 0.5, -6.0])   # two in the band, one dark, one lit

@@ -36,10 +36,12 @@ import numpy as np
 from ..errors import SceneError
 from ..model import BLACK, Scene
 from . import area
-from .caster import DEFAULT_MAX_TESTS, occluded, scene_scale
+from .camera import rays_from_film, stratum_offsets
+from .caster import DEFAULT_MAX_TESTS, cast, occluded, scene_scale
 from .shading import SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
 
-__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference"]
+__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference",
+           "float32_origin_pixels"]
 
 #: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §7).
 RAY_EPSILON = 1500.0 * 2.0 ** -24
@@ -231,3 +233,42 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
         total = total + np.where(free[:, None], U, 0.0) - S
     total = np.where(np.isnan(total), 0.0, total)
     return np.clip(total, 0.0, 1.0 if (mode == "classic" and lm.clamp) else FLOAT32_MAX)
+
+
+def float32_origin_pixels(scene: Scene, pixels: np.ndarray, *, spp: int = 1, mode: Optional[str] = None,
+                          max_tests: int = DEFAULT_MAX_TESTS) -> np.ndarray:
+    """(K, 3): the analytic reference (:func:`.image.reference_image`) of the pixels ``pixels`` (flat
+    indices y * W + x) with every delta light's visibility decided by the float32 renderer's shadow ray.
+
+    The same camera rays (the spp stratum centres of each pixel) and the caster's own first hits as
+    the reference image; at each hit :func:`float32_origin_reference` (offset along the caster's
+    geometric normal), a miss the background (plus the DomeLight radiance), a ray that reaches an area
+    light first what it sees there; the mean over the pixel's samples.  What the analytic comparison
+    re-evaluates its pixels over tol with (docs/model.md §7 "Visibility ambiguity")."""
+    mode = scene.light_model.mode if mode is None else mode
+    cam = scene.camera
+    w, h = int(cam.width), int(cam.height)
+    pix = np.asarray(pixels, np.int64).reshape(-1)
+    off = stratum_offsets(spp)
+    film = np.stack([((pix % w)[:, None] + off[None, :, 0]) / w, ((pix // w)[:, None] + off[None, :, 1]) / h],
+                    axis=-1)
+    rays = rays_from_film(cam, film)
+    o, d, t_max = rays.origins.reshape(-1, 3), rays.directions.reshape(-1, 3), rays.t_max.reshape(-1)
+    hits = cast(scene, o, d, t_min=0.0, t_max=t_max, max_tests=max_tests)
+    val = np.empty((o.shape[0], 3))
+    val[:] = np.asarray(scene.light_model.background, np.float64)
+    hit = hits.hit
+    srcs = area.sources(scene) if mode == "physical" else []
+    if any(s.kind == "dome" for s in srcs) and not hit.all():
+        val[~hit] += area.escaped_radiance(scene, d[~hit])
+    if srcs:
+        t_src, seen = area.camera_hits(srcs, o, d, t_max)
+        on_src = t_src < hits.t
+        val[on_src] = seen[on_src]
+        hit = hit & ~on_src
+    if hit.any():
+        val[hit] = float32_origin_reference(scene, hits.position[hit], hits.shading_normal[hit],
+                                            hits.shape_index[hit], mode=mode, max_tests=max_tests,
+                                            uvs=None if hits.uv is None else hits.uv[hit],
+                                            offset_normals=hits.geometric_normal[hit])
+    return val.reshape(pix.size, -1, 3).mean(axis=1)
