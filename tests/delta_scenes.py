@@ -52,8 +52,10 @@ def _light_positions(rng: np.random.Generator, balls, n: int) -> list[tuple[str,
 
 
 def delta_scene_usda(seed: int, lights: int = 512, width: int = 48, height: int = 32,
-                     spots: float = 0.5, intensity: float = 0.4) -> str:
-    """The usda text of one random scene (module docstring), physical mode, ``width`` x ``height``."""
+                     spots: float = 0.5, intensity: float = 0.4, only: str | None = None) -> str:
+    """The usda text of one random scene (module docstring), physical mode, ``width`` x ``height``;
+    ``only``: the first ``lights`` lights of that placement ('inside', 'outside', 'floor', 'free') of
+    8 x ``lights`` placed."""
     rng = np.random.default_rng(seed)
     balls = spheres(rng)
     h = 10.0
@@ -73,7 +75,10 @@ def delta_scene_usda(seed: int, lights: int = 512, width: int = 48, height: int 
         double3 xformOp:translate = ({c[0]:.17g}, {c[1]:.17g}, {c[2]:.17g})
         uniform token[] xformOpOrder = ["xformOp:translate"]
     }}''')
-    for i, (where, p) in enumerate(_light_positions(rng, balls, lights)):
+    placed = _light_positions(rng, balls, lights * 8 if only else lights)
+    if only:
+        placed = [w_p for w_p in placed if w_p[0] == only][:lights]
+    for i, (where, p) in enumerate(placed):
         col = rng.uniform(0.3, 1.0, 3)
         spot = rng.uniform() < spots
         api = ' (prepend apiSchemas = ["ShapingAPI"])' if spot else ""

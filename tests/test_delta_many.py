@@ -51,3 +51,21 @@ def test_the_analytic_reevaluation_is_the_reference_away_from_shadow_edges(many)
     # to rounding on most pixels; elsewhere a dim light's shadow ray flips (measured: 4% of them, < 1e-5)
     assert np.mean(np.all(err <= 1e-12, axis=1)) > 0.9
     assert np.mean(np.all(err <= 1e-5, axis=1)) > 0.99
+
+
+@pytest.mark.xfail(strict=True, reason="the render is wrong: Mitsuba's float32 sphere test (llvm_ad_rgb) misses or "
+                   "invents hits for shadow rays that pass within ~2e-5 m of a sphere's surface, metres from their "
+                   "origin; neither the float32 origin nor the reference explains it")
+def test_lights_just_outside_a_sphere(variant, tmp_path):
+    """64 point and spot lights 1-5 mm outside a sphere (seed 1).  Light L22 is 2.3 mm off Ball6 (r =
+    0.552): the float64 segment from the floor point (1.62, 0, 5.71) to it passes 8 um inside the sphere
+    (a 6 mm chord 48 mm before the light; the reference's 0 is right), and Mitsuba's ray_test from the
+    floor says free, so the render is 0.13 too bright there; elsewhere it reports hits for rays that pass
+    ~1e-5 m outside (the render too dark).  In 200,000 rays from the floor to that light Mitsuba missed 12
+    of the crossings (depth up to 2.0e-5 m) and found 9 hits outside; from the light, none.  0.17% of the
+    pixels stay unexplained in the aov check (0.1% allowed)."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    path = tmp_path / "outside.usda"
+    path.write_text(delta_scene_usda(1, lights=64, width=64, height=64, intensity=4.0, only="outside"))
+    res = validate_scene(str(path), ValidateOptions())
+    assert res.metrics["aov"]["fraction_unexplained_over_tol"] <= 0.001
