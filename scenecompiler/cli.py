@@ -18,6 +18,7 @@ from . import __version__
 from .allocator import keep_freed_memory
 from .batch import Interrupted
 from .errors import STRICT_ENV, SceneError
+from .usd.notices import VERBOSE_ENV
 
 EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -62,11 +63,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variant", default=None,
                    help="Mitsuba variant: auto or an RGB variant name (default: auto = cuda_ad_rgb, else "
                         "llvm_ad_rgb, else scalar_rgb)")
+    loud = p.add_mutually_exclusive_group()
+    loud.add_argument("-q", "--quiet", action="store_true",
+                      help="no warnings: errors and results only (default: one warning line per cause)")
+    loud.add_argument("-v", "--verbose", action="store_true",
+                      help="one warning line per prim and feature (default: one line per cause, with a count "
+                           "and an example prim; --explain and the report list every prim)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     def common(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--variant", default=argparse.SUPPRESS,
                         help="Mitsuba variant, overrides the global option (default: the global --variant, auto)")
+        g = sp.add_mutually_exclusive_group()
+        g.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help="no warnings (default: the global -q, off)")
+        g.add_argument("-v", "--verbose", action="store_true", default=argparse.SUPPRESS,
+                       help="one warning line per prim and feature (default: the global -v, off)")
 
     def strict(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--strict", action="store_true",
@@ -208,17 +220,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if not args.command:
         parser.print_help()
         return EXIT_BAD_INPUT
-    warnings.simplefilter("default")
-    # colour-science announces optional SciPy features at import; nothing we use needs them.
-    warnings.filterwarnings("ignore", message=r'.*"SciPy" related API features')
+    warnings.simplefilter("ignore" if args.quiet else "default")
     warnings.formatwarning = lambda msg, cat, *a, **k: f"scenecompiler: warning: {msg}\n"
     run = _cmd_doctor if args.command == "doctor" else _command(args.command)
     keep_freed_memory()   # the reference's numpy temporaries, not page-faulted again (scenecompiler/allocator.py)
     # --strict reaches read_stage through the environment, so Dask worker processes started by this
     # command inherit it; restored afterwards (main() is also called in-process by tests and scripts).
-    saved_strict = os.environ.get(STRICT_ENV)
+    saved = {k: os.environ.get(k) for k in (STRICT_ENV, VERBOSE_ENV)}
     if getattr(args, "strict", False):
         os.environ[STRICT_ENV] = "1"
+    if args.verbose:
+        os.environ[VERBOSE_ENV] = "1"
     try:
         return int(run(args) or 0)
     except Interrupted as e:  # Ctrl-C during a batch: one line, what finished is kept
@@ -243,10 +255,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               file=sys.stderr)
         return 3
     finally:
-        if saved_strict is None:
-            os.environ.pop(STRICT_ENV, None)
-        else:
-            os.environ[STRICT_ENV] = saved_strict
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 if __name__ == "__main__":  # pragma: no cover

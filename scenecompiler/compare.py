@@ -41,6 +41,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
+from . import thirdparty
 from .errors import SceneError
 
 #: relMSE's epsilon in the denominator (reference^2 + eps).
@@ -134,7 +135,7 @@ def _stats(d: np.ndarray, ref: np.ndarray) -> ErrorStats:
 
 
 def _delta_e2000(render: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
-    import colour  # colour-science: imported on first use (a slow import, and it warns about SciPy)
+    colour = thirdparty.colour()
 
     cs = colour.RGB_COLOURSPACES["sRGB"]
 

@@ -23,6 +23,7 @@ from ..errors import STRICT_ENV, SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
 from .checks import check_stage
+from .notices import composition_cause
 from .overrides import apply_overrides
 from .settings import MODES, read_settings
 from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis, usd_message
@@ -134,7 +135,7 @@ def read_opened(opened: OpenedStage, *, time: Optional[float] = None, camera: Op
                    + (f" ({len(unreadable)} such arcs, all listed by --explain)" if i == 0 and len(unreadable) > 1
                       else ""), warn=i == 0)
     for site, msg in broken:
-        ctx.ignore(site or "/", "composition error", msg)
+        ctx.ignore(site or "/", "composition error", msg, cause=composition_cause(msg))
     check_stage(ctx, strict=strict)
     got = walk_stage(ctx)
     rs = read_settings(ctx, got.render_settings)
@@ -182,6 +183,7 @@ def read_opened(opened: OpenedStage, *, time: Optional[float] = None, camera: Op
     for extra in got.environments[1:]:  # Mitsuba renders one environment map
         ctx.ignore(extra.prim_path, "DomeLight", f"a second textured dome light is not modelled (only "
                    f"{got.environments[0].prim_path} is); ignored")
+    ctx.warn_pending()
     lm = LightModel(ambient=(float(ambient[0]), float(ambient[1]), float(ambient[2])),
                     environment=got.environments[0] if got.environments else None,
                     local_viewer=rs.local_viewer, two_sided=rs.two_sided, shadows=rs.shadows, clamp=rs.clamp,

@@ -32,13 +32,14 @@ from __future__ import annotations
 
 import difflib
 import functools
-from typing import Optional
+from typing import Hashable, Optional
 
 import numpy as np
 from pxr import Sdf, Sdr, Usd, UsdShade
 
 from .lights import LIGHT_TYPES
 from .materials import PHONG_DEFAULTS
+from .notices import UNKNOWN
 from .stage import ReadContext
 
 #: our own light attributes (docs/model.md §4, :mod:`.lights`) and their types
@@ -126,11 +127,11 @@ class Checker:
     def __init__(self, ctx: ReadContext, strict: bool) -> None:
         self.ctx, self.strict, self.count = ctx, strict, 0
 
-    def report(self, prim: Usd.Prim, attribute: str, message: str) -> None:
+    def report(self, prim: Usd.Prim, attribute: str, message: str, cause: Optional[Hashable] = None) -> None:
         self.count += 1
         if self.strict:
             raise self.ctx.error(message + " (--strict)", prim, attribute)
-        self.ctx.ignore(prim, attribute, message)
+        self.ctx.ignore(prim, attribute, message, cause=cause)
 
     def unknown(self, prim: Usd.Prim, attr: Usd.Attribute, known: dict[str, str], what: str,
                 listing: str = "") -> None:
@@ -141,7 +142,9 @@ class Checker:
         if not close and ns not in _OWN_NAMESPACES:
             return
         hint = f" (did you mean {close[0]}?)" if close else listing
-        self.report(prim, name, f"unknown attribute: not read by {what}{hint}; ignored")
+        # a likely typo keeps a line of its own; other unknown names are listed per prim (notices.py)
+        self.report(prim, name, f"unknown attribute: not read by {what}{hint}; ignored",
+                    cause=None if close else (UNKNOWN, what))
 
     def typed(self, prim: Usd.Prim, attr: Usd.Attribute, expected: str, fallback) -> bool:
         """False (and reported, value replaced in the session layer) when ``attr``'s type is wrong."""

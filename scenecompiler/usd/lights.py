@@ -47,6 +47,7 @@ from typing import Optional
 import numpy as np
 from pxr import Usd, UsdLux
 
+from .. import thirdparty
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
 from .stage import ReadContext
@@ -59,7 +60,7 @@ LIGHT_TYPES = ("SphereLight", "DistantLight", "DomeLight", "DomeLight_1", "RectL
 
 @functools.lru_cache(maxsize=256)
 def _blackbody_xyz(kelvin: float) -> tuple[float, float, float]:
-    import colour  # colour-science; imported lazily (slow import)
+    colour = thirdparty.colour()
 
     cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     sd = colour.sd_blackbody(kelvin, cmfs.shape)

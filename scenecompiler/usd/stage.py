@@ -46,13 +46,14 @@ import sys
 import tempfile
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Hashable, Optional
 
 import numpy as np
 from pxr import Ar, Gf, Sdf, Tf, Usd, UsdGeom
 
 from ..errors import SceneError
 from ..model import Ignored
+from .notices import warning_lines
 
 
 def open_stage(path: str | os.PathLike, notes: Optional[list] = None,
@@ -316,6 +317,7 @@ class ReadContext:
     ignored: list[Ignored] = field(default_factory=list)
     approximations: list[Ignored] = field(default_factory=list)
     cache: dict[Any, Any] = field(default_factory=dict)
+    pending: list[tuple[Ignored, Optional[Hashable]]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.xf_cache = UsdGeom.XformCache(self.time)
@@ -333,9 +335,12 @@ class ReadContext:
     def error(self, message: str, prim: Any = None, attribute: Optional[str] = None) -> SceneError:
         return SceneError(message, file=self.file, prim=_path_str(prim), attribute=attribute)
 
-    def ignore(self, prim: Any, feature: str, reason: str, *, warn: bool = True, emits: bool = False) -> None:
-        """Record an unsupported feature in Scene.ignored (and warn with the prim path); ``emits``: it is
-        a light source that emits (:class:`scenecompiler.model.Ignored`)."""
+    def ignore(self, prim: Any, feature: str, reason: str, *, warn: bool = True, emits: bool = False,
+               cause: Optional[Hashable] = None) -> None:
+        """Record an unsupported feature in Scene.ignored and, with ``warn``, hold it for the warning of
+        its cause (``cause``: notes sharing one are one warning line, :mod:`.notices`; default: the
+        same feature and reason); ``emits``: it is a light source that emits
+        (:class:`scenecompiler.model.Ignored`)."""
         p = _path_str(prim) or "/"
         entry = Ignored(p, feature, reason, emits)
         if entry in self._seen:  # a prototype's note is made once, not once per instance
@@ -343,7 +348,13 @@ class ReadContext:
         self._seen.add(entry)
         self.ignored.append(entry)
         if warn:
-            warnings.warn(f"{self.file}: {p}: {feature}: {reason}", stacklevel=3)
+            self.pending.append((entry, cause))
+
+    def warn_pending(self) -> None:
+        """Warn once per cause of the notes held by :meth:`ignore` (:func:`.notices.warning_lines`)."""
+        for line in warning_lines(self.file, self.pending):
+            warnings.warn(line, stacklevel=3)
+        self.pending.clear()
 
     def approximate(self, prim: Any, feature: str, reason: str) -> None:
         entry = Ignored(_path_str(prim) or "/", feature, reason)
