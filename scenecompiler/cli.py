@@ -17,10 +17,9 @@ from typing import Callable, Optional, Sequence
 from . import __version__
 from .allocator import keep_freed_memory
 from .batch import Interrupted
-from .errors import STRICT_ENV, SceneError
+from .errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, STRICT_ENV, SceneError
 from .usd.notices import VERBOSE_ENV
 
-EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class _Parser(argparse.ArgumentParser):
@@ -235,13 +234,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return int(run(args) or 0)
     except Interrupted as e:  # Ctrl-C during a batch: one line, what finished is kept
         print(f"scenecompiler: {e}", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except SceneError as e:
         print(f"scenecompiler: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("scenecompiler: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except Exception as e:  # a bug, not bad input: still one line unless asked for the traceback
         if type(e).__name__ == "ErrorException" and type(e).__module__.startswith("pxr"):
             # USD refusing something in the file that no reader check caught: still the file's problem
@@ -253,7 +252,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         msg = " ".join(str(e).split())
         print(f"scenecompiler: internal error: {type(e).__name__}: {msg} (SCENECOMPILER_DEBUG=1 shows the traceback)",
               file=sys.stderr)
-        return 3
+        return EXIT_INTERNAL
     finally:
         for k, v in saved.items():
             if v is None:

@@ -10,6 +10,10 @@ import os
 from typing import Optional
 
 
+#: exit statuses, the one home of the README's table "Exit codes": 0 every result PASS, 1 a FAIL or an
+#: INCOMPLETE (docs/model.md §5), 2 bad input (a SceneError), 3 an internal error, 130 interrupted
+EXIT_OK, EXIT_FAIL, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
 #: set to 1 by the CLI's ``--strict``: read_stage's default for ``strict`` (inherited by batch worker
 #: processes); defined here so the CLI can set it without importing USD
 STRICT_ENV = "SCENECOMPILER_STRICT"

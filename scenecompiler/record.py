@@ -23,6 +23,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Sequence
 
+from .errors import EXIT_BAD_INPUT, EXIT_FAIL, EXIT_INTERNAL, EXIT_OK
 from .jsonio import plain
 
 __all__ = ["ValidationRecord", "STATUSES", "PASS", "FAIL", "INCOMPLETE", "ERROR", "status_of", "exit_status"]
@@ -30,7 +31,6 @@ __all__ = ["ValidationRecord", "STATUSES", "PASS", "FAIL", "INCOMPLETE", "ERROR"
 PASS, FAIL, INCOMPLETE, ERROR = "PASS", "FAIL", "INCOMPLETE", "ERROR"
 STATUSES = (PASS, FAIL, INCOMPLETE, ERROR)
 
-EXIT_OK, EXIT_OUTSIDE, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def status_of(agrees: bool, left_out: Sequence[str]) -> str:
@@ -142,5 +142,5 @@ def exit_status(records: Sequence[ValidationRecord], *, allow_incomplete: bool =
         if r.status == ERROR:
             code = max(code, EXIT_BAD_INPUT if r.error_type == "SceneError" else EXIT_INTERNAL)
         elif r.status == FAIL or (r.status == INCOMPLETE and not allow_incomplete):
-            code = max(code, EXIT_OUTSIDE)
+            code = max(code, EXIT_FAIL)
     return code
