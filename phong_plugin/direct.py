@@ -51,6 +51,7 @@ import numpy as np
 from .light_groups import D_ZERO, GroupKey, cone_fields
 from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
 from .light_params import bool_param
+from .shadow_ray import ray_from_light
 
 __all__ = ["register"]
 
@@ -151,7 +152,8 @@ def _make_class() -> type:
             act = active & dr.any(contrib != 0.0)
             if pos is not None:
                 act = act & ~at if jit else (act and not at)
-            ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
+            # a point or spot light's ray starts at the light (shadow_ray: the sphere test is exact near its origin)
+            ray = si.spawn_ray(L) if pos is None else ray_from_light(si, pos)
             blocked = scene.ray_test(ray, act)
             if jit:
                 lit = active & ~(blocked & act)

@@ -36,6 +36,7 @@ import numpy as np
 from .light_grid import Grid
 from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
 from .light_params import cone_angle, cone_geometry, pow_cos
+from .shadow_ray import ray_from_light
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
            "spot_from_data", "device_table"]
@@ -322,7 +323,8 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         lit &= factor > 0.0
     if ctx.shadows:
         # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
-        ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
+        # a point or spot light's ray starts at the light (shadow_ray: the sphere test is exact near its origin)
+        ray = ctx.si.spawn_ray(L) if directional else ray_from_light(ctx.si, pos)
         occluded = ctx.scene.ray_test(ray, lit)
         lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
 

@@ -53,9 +53,6 @@ def test_the_analytic_reevaluation_is_the_reference_away_from_shadow_edges(many)
     assert np.mean(np.all(err <= 1e-5, axis=1)) > 0.99
 
 
-@pytest.mark.xfail(strict=True, reason="the render is wrong: Mitsuba's float32 sphere test (llvm_ad_rgb) misses or "
-                   "invents hits for shadow rays that pass within ~2e-5 m of a sphere's surface, metres from their "
-                   "origin; neither the float32 origin nor the reference explains it")
 def test_lights_just_outside_a_sphere(variant, tmp_path):
     """64 point and spot lights 1-5 mm outside a sphere (seed 1).  Light L22 is 2.3 mm off Ball6 (r =
     0.552): the float64 segment from the floor point (1.62, 0, 5.71) to it passes 8 um inside the sphere

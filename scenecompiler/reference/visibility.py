@@ -1,14 +1,15 @@
-"""Shadow rays started where a float32 renderer starts them: which disagreements are visibility (docs/model.md §5, §7).
+"""Shadow rays traced where a float32 renderer traces them: which disagreements are visibility (docs/model.md §5, §7).
 
 A float32 renderer cannot start a shadow ray at its hit point p: p is known to float32 precision
-only, so the ray leaves from a point offset off the surface.  Mitsuba's ``spawn_ray_to`` (the shadow
-rays of ``phong_direct`` and ``phong_local``) starts at::
+only, so the ray's end at p is a point offset off the surface, Mitsuba's ``offset_p``::
 
-    o = p + delta(p) * n,    delta(p) = (1 + max_i |p_i|) * RAY_EPSILON,    RAY_EPSILON = 1500 * 2^-24
+    e = p + delta(p) * n,    delta(x) = (1 + max_i |x_i|) * RAY_EPSILON,    RAY_EPSILON = 1500 * 2^-24
 
-(n the surface normal, on the light's side) toward the light, and ends at (1 - 10 RAY_EPSILON) of
-the distance from o to the light (a directional light's ray is unbounded).  The reference's own rule
-(:mod:`.shading`, the two-ray rule) decides on the exact segment from p, to within
+(n the surface normal, on the light's side).  The shadow ray of a point or spot light (``phong_direct``
+and ``phong_local``, phong_plugin/shadow_ray.py) starts at the light x_l, where Mitsuba's float32 sphere
+test is exact to rounding, and runs toward e over t in [delta(x_l), |e - x_l| - delta(p)/2]; a
+directional light's ray starts at e (Mitsuba's ``spawn_ray``) and is unbounded.  The reference's own
+rule (:mod:`.shading`, the two-ray rule) decides on the exact segment from p, to within
 eps = 1e-5 x the scene scale.  delta grows with |p|: 0.9 mm at 9 m from the origin, where eps is
 0.23 mm in a 23 m scene.  A shadow ray whose segment passes within about delta of an occluder's
 silhouette can therefore be blocked in one and free in the other; on a receiver lit at incidence
@@ -20,11 +21,11 @@ fraction of pixels can bound it.
 :func:`float32_origin_reference` is the reference at given points with every delta light's
 visibility decided by that float32 shadow ray instead (everything else, the shading and the light
 sums, as :func:`.shading.shade`).  A render pixel that disagrees with the reference but agrees with
-this one differs from the model only by which side of a silhouette a shadow ray's start lies within
+this one differs from the model only by which side of a silhouette a shadow ray's end lies within
 delta of the surface: the float32-versus-float64 visibility ambiguity of docs/model.md §5, found
 pixel by pixel (:func:`scenecompiler.passrule.judge`) rather than estimated.
 
-Written from docs/model.md §7 "Visibility ambiguity" (the float32 origin rule is stated there); independent of phong_plugin.
+Written from docs/model.md §7 "Visibility ambiguity" (the float32 ray rule is stated there); independent of phong_plugin.
 """
 from __future__ import annotations
 
@@ -40,12 +41,13 @@ from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, occluded, scene_scale
 from .shading import SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
 
-__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference",
+__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference", "light_segments",
            "float32_origin_pixels"]
 
 #: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §7).
 RAY_EPSILON = 1500.0 * 2.0 ** -24
-#: The relative shortening of a shadow ray toward a point light (Mitsuba's ShadowEpsilon = 10 RayEpsilon).
+#: The relative shortening of a shadow ray toward a point light (Mitsuba's ShadowEpsilon = 10 RayEpsilon):
+#: the area lights' rays (:mod:`.area`); a delta light's ray runs from the light (:func:`light_segments`).
 SHADOW_EPSILON = 10.0 * RAY_EPSILON
 
 
@@ -69,6 +71,23 @@ def float32_origin(P: np.ndarray, N: np.ndarray, toward: np.ndarray) -> np.ndarr
     return P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
 
 
+def light_segments(targets: np.ndarray, P: np.ndarray, N: np.ndarray):
+    """The float32 renderer's shadow rays of point or spot lights at ``targets`` (K, 3) from the points
+    P (K, 3) with normals N (module docstring): (origins, unit directions, t_min, t_max, far), each ray
+    from the light x_l toward e = float32_origin(p), over t in [delta(x_l), |e - x_l| - delta(p)/2];
+    ``far``: d = |x_l - p| >= D_ZERO and e != x_l (elsewhere nothing lies between, docs/model.md §7)."""
+    v = targets - P
+    d = np.sqrt(np.einsum("ij,ij->i", v, v))
+    e = float32_origin(P, N, v)
+    w = e - targets
+    dist = np.sqrt(np.einsum("ij,ij->i", w, w))
+    far = (d >= D_ZERO) & (dist > 0)
+    dirs = w / np.where(far, dist, 1.0)[:, None]
+    t_min = float32_offset(targets)
+    t_max = np.maximum(dist - 0.5 * float32_offset(P), 0.0)
+    return targets, dirs, t_min, t_max, far
+
+
 def _delta_lights(scene: Scene):
     """The delta lights (point, spot, ideal directional): the ones with one shadow ray per point."""
     return [l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0)]
@@ -83,19 +102,14 @@ def _float32_blocked(scene: Scene, light, P: np.ndarray, N: np.ndarray, max_test
         o = float32_origin(P, N, L)
         blocked = occluded(scene.shapes, o, L, t_min=0.0, t_max=np.inf, max_tests=max_tests)
         return blocked | extra(o, L, 0.0, np.inf) if extra is not None else blocked
-    target = np.asarray(light.position, np.float64)
-    v = target - P
-    d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    o = float32_origin(P, N, v)
-    w = target - o
-    dist = np.sqrt(np.einsum("ij,ij->i", w, w))
-    far = (d >= D_ZERO) & (dist > 0)   # the d = 0 rule: nothing lies between (docs/model.md §7)
+    target = np.broadcast_to(np.asarray(light.position, np.float64), P.shape)
+    o, dirs, tmin, tmax, far = light_segments(target, P, N)   # far: the d = 0 rule (docs/model.md §7)
     blocked = np.zeros(P.shape[0], bool)
     if far.any():
-        dirs, tmax = w[far] / dist[far, None], dist[far] * (1.0 - SHADOW_EPSILON)
-        blocked[far] = occluded(scene.shapes, o[far], dirs, t_min=0.0, t_max=tmax, max_tests=max_tests)
+        o, dirs, tmin, tmax = o[far], dirs[far], tmin[far], tmax[far]
+        blocked[far] = occluded(scene.shapes, o, dirs, t_min=tmin, t_max=tmax, max_tests=max_tests)
         if extra is not None:
-            blocked[far] |= extra(o[far], dirs, 0.0, tmax)
+            blocked[far] |= extra(o, dirs, tmin, tmax)
     return blocked
 
 
@@ -114,20 +128,19 @@ def _float32_blocked_pairs(scene: Scene, lights, li: np.ndarray, P: np.ndarray, 
             Ld[j] = L / np.linalg.norm(L)
         else:
             pos[j] = np.asarray(l.position, np.float64)
-    target = pos[li]
-    v = np.where(directional[:, None], Ld[li], target - P)
-    o = float32_origin(P, N, v)
-    d = np.sqrt(np.einsum("ij,ij->i", v, v))
-    w = target - o
-    dist = np.sqrt(np.einsum("ij,ij->i", w, w))
-    far = (d >= D_ZERO) & (dist > 0)   # the d = 0 rule: nothing lies between (docs/model.md §7)
+    # a directional light's ray from e along L, unbounded; a point or spot light's from the light
+    ol, dl, tmin_l, tmax_l, far = light_segments(pos[li], P, N)   # far: the d = 0 rule (docs/model.md §7)
+    L = Ld[li]
+    o = np.where(directional[:, None], float32_origin(P, N, L), ol)
+    dirs = np.where(directional[:, None], L, dl)
+    tmin = np.where(directional, 0.0, tmin_l)
+    tmax = np.where(directional, np.inf, tmax_l)
     trace = directional | far
-    dirs = np.where(directional[:, None], v, w / np.where(trace & ~directional, dist, 1.0)[:, None])
-    tmax = np.where(directional, np.inf, dist * (1.0 - SHADOW_EPSILON))
     blocked = np.zeros(k, bool)
     sel = np.flatnonzero(trace)
     if sel.size:
-        blocked[sel] = occluded(scene.shapes, o[sel], dirs[sel], t_min=0.0, t_max=tmax[sel], max_tests=max_tests)
+        blocked[sel] = occluded(scene.shapes, o[sel], dirs[sel], t_min=tmin[sel], t_max=tmax[sel],
+                                max_tests=max_tests)
     return blocked
 
 
