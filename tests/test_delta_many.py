@@ -66,3 +66,15 @@ def test_lights_just_outside_a_sphere(variant, tmp_path):
     path.write_text(delta_scene_usda(1, lights=64, width=64, height=64, intensity=4.0, only="outside"))
     res = validate_scene(str(path), ValidateOptions())
     assert res.metrics["aov"]["fraction_unexplained_over_tol"] <= 0.001
+
+
+def test_seed_13_shadow_wedges(variant, tmp_path):
+    """Seed 13 (512 lights, 64 x 64, intensities x 4): with shadow rays traced from the shading point 5
+    pixels (0.12%) stayed unexplained in the aov check; tracing the delta lights' rays from the light (the
+    one change, docs/model.md §7) leaves none, so they were the same misjudged sphere crossings as above."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    path = tmp_path / "seed13.usda"
+    path.write_text(delta_scene_usda(13, width=64, height=64, intensity=4.0))
+    res = validate_scene(str(path), ValidateOptions())
+    assert res.metrics["aov"]["fraction_unexplained_over_tol"] <= 0.001
+    assert res.passed, res.criterion

@@ -1,7 +1,8 @@
 """The float32-versus-float64 visibility ambiguity of docs/model.md §5, identified pixel by pixel.
 
-A float32 shadow ray starts at p + delta(p) n (delta = (1 + max|p_i|) * 1500 * 2^-24, Mitsuba's
-spawn_ray_to); the reference decides on the exact segment from p.  Points whose shadow ray passes a
+A float32 shadow ray ends at p + delta(p) n (delta = (1 + max|p_i|) * 1500 * 2^-24, Mitsuba's
+offset_p; a point light's ray runs from the light, docs/model.md §7); the reference decides on the
+exact segment from p.  Points whose shadow ray passes a
 silhouette between the two are lit in one and dark in the other
 (:mod:`scenecompiler.reference.visibility`); the pass rule excuses exactly those pixels.
 """
