@@ -39,7 +39,7 @@ def ray_from_light(si: "mi.SurfaceInteraction3f", pos: "mi.Point3f") -> "mi.Ray3
     e = dr.fma(si.n, side, si.p)
     w = e - pos
     dist = dr.norm(w)
-    d = w * dr.rcp(dist)
+    d = w * dr.rcp(dr.maximum(dist, 1e-30))   # e = x_l: a zero direction and maxt 0, not NaN
     start = _offset(pos)
     ray = mi.Ray3f(dr.fma(d, start, pos), d)
     # set apart: Ray3f(o, d, x) would take x as the time

@@ -46,6 +46,13 @@ def _grazing(n: int, seed: int = 7):
     return light, p, depth
 
 
+def _jit_only():
+    import drjit as dr
+    import mitsuba as mi
+    if not dr.is_jit_v(mi.Float):
+        pytest.skip("one ray at a time in scalar variants, whose sphere test is float64")
+
+
 def _ray_test(rays_from_light: bool, light, p):
     import drjit as dr
     import mitsuba as mi
@@ -61,6 +68,7 @@ def _ray_test(rays_from_light: bool, light, p):
 
 
 def test_rays_from_the_light_see_every_crossing(variant):
+    _jit_only()
     light, p, depth = _grazing(200_000)
     clear = np.abs(depth) > 3e-6
     assert clear.sum() > 50_000
@@ -72,9 +80,7 @@ def test_rays_from_the_light_see_every_crossing(variant):
 def test_rays_from_the_floor_misjudge_crossings_in_float32(variant):
     """The cause, measured: Mitsuba's own spawn_ray_to from the floor point misjudges some of the same
     rays where its sphere test is float32 (scalar variants solve it in float64)."""
-    import mitsuba as mi
-    if not mi.variant().startswith(("llvm", "cuda")):
-        pytest.skip("float64 sphere test in scalar variants")
+    _jit_only()
     light, p, depth = _grazing(200_000)
     clear = np.abs(depth) > 3e-6
     wrong = _ray_test(False, light, p)[clear] != (depth[clear] > 0)
@@ -88,6 +94,7 @@ def test_the_reference_traces_the_plugins_ray(variant):
     import mitsuba as mi
     from phong_plugin.shadow_ray import ray_from_light
     from scenecompiler.reference.visibility import light_segments
+    _jit_only()
     rng = np.random.default_rng(3)
     n = 1000
     P = rng.uniform(-9, 9, (n, 3)).astype(np.float32).astype(np.float64)
