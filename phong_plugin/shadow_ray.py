@@ -16,6 +16,11 @@ n the geometric normal on the light's side.  The start skips delta(x_l) so that 
 surface does not shadow itself; the end stops delta(p)/2 before e, so the receiver (delta(p) / cos
 beyond e along the ray) is never hit, while occluders down to ~delta(p)/2 above it still are.
 Directional lights keep Mitsuba's ``spawn_ray`` from the point (there is no finite light end).
+
+The error stays, mirrored, for occluders near the receiver and metres from the light: of 191,683
+rays from a point 2.3 mm off a sphere to lights 5 m away, passing 3-30 um from tangency, 98 crossings
+are missed and 300 invented (from the point: none).  On the receiver that is a band ~2e-5 m wide
+along the shadow edge, far under a pixel, where near the light the same error fans out into wedges.
 """
 from __future__ import annotations
 

@@ -56,11 +56,10 @@ def test_the_analytic_reevaluation_is_the_reference_away_from_shadow_edges(many)
 def test_lights_just_outside_a_sphere(variant, tmp_path):
     """64 point and spot lights 1-5 mm outside a sphere (seed 1).  Light L22 is 2.3 mm off Ball6 (r =
     0.552): the float64 segment from the floor point (1.62, 0, 5.71) to it passes 8 um inside the sphere
-    (a 6 mm chord 48 mm before the light; the reference's 0 is right), and Mitsuba's ray_test from the
-    floor says free, so the render is 0.13 too bright there; elsewhere it reports hits for rays that pass
-    ~1e-5 m outside (the render too dark).  In 200,000 rays from the floor to that light Mitsuba missed 12
-    of the crossings (depth up to 2.0e-5 m) and found 9 hits outside; from the light, none.  0.17% of the
-    pixels stay unexplained in the aov check (0.1% allowed)."""
+    (a 6 mm chord 48 mm before the light; the reference's 0 is right).  Mitsuba's float32 ray_test of a
+    ray started at the floor point says free there (the render 0.13 too bright, 0.17% of the pixels
+    unexplained in the aov check); traced from the light (phong_plugin/shadow_ray.py, docs/model.md §7)
+    the sphere test is exact near its origin and the aov check has at most 0.1% left."""
     from scenecompiler.validate import ValidateOptions, validate_scene
     path = tmp_path / "outside.usda"
     path.write_text(delta_scene_usda(1, lights=64, width=64, height=64, intensity=4.0, only="outside"))
@@ -69,9 +68,9 @@ def test_lights_just_outside_a_sphere(variant, tmp_path):
 
 
 def test_seed_13_shadow_wedges(variant, tmp_path):
-    """Seed 13 (512 lights, 64 x 64, intensities x 4): with shadow rays traced from the shading point 5
-    pixels (0.12%) stayed unexplained in the aov check; tracing the delta lights' rays from the light (the
-    one change, docs/model.md §7) leaves none, so they were the same misjudged sphere crossings as above."""
+    """Seed 13 (512 lights, 64 x 64, intensities x 4): 5 pixels (0.12%) are unexplained in the aov check
+    with the delta lights' rays traced from the shading point, none with them traced from the light
+    (docs/model.md §7): the same misjudged sphere crossings as above."""
     from scenecompiler.validate import ValidateOptions, validate_scene
     path = tmp_path / "seed13.usda"
     path.write_text(delta_scene_usda(13, width=64, height=64, intensity=4.0))
