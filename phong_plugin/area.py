@@ -3,13 +3,13 @@
 An area light of constant radiance L on its shape's front side (the side its normal points to), or
 on both sides with ``two_sided`` (an emissive surface of a two-sided physical scene, docs/model.md §6),
 times the shaping factor of the emission direction w (unit, from the light toward the lit point)
-about the light's axis A (its -Z: the direction it shines), the same rule as a spot light's
-(docs/model.md §2, the UsdLux softness rule), with c = w.A::
+about the light's axis A (its -Z: the direction it shines, not the surface normal of a sphere or
+cylinder), the same rule as a spot light's (docs/model.md §2, UsdLux ShapingAPI), with c = w.A::
 
-    shaping(w) = 1                                   if theta_c >= 180 degrees (as a spot's cutoff 180)
-               = 0                                   if c < cos(theta_c)
-               = max(0, c)^focus * soft(acos(c))     otherwise
-    soft(phi)  = 1 - smoothstep(phi; theta_c (1 - s), theta_c)   (s = softness; 1 for s = 0)
+    shaping(w) = (T + (1 - T) |c|^focus) * (1 - smoothstep(acos(c); theta_c (1 - s), theta_c))
+
+(T the focus tint, per channel; a ramp of zero width is the hard cone, 0 for c < cos(theta_c);
+theta_c = 180 with s = 0: no cone, the focus still applies; :func:`phong_plugin.light_params.shaping_core`).
 
 Method by method it follows Mitsuba's ``src/emitters/area.cpp`` (positions and directions are
 sampled by the shape itself: ``get_shape().sample_direction`` etc.), multiplying the radiance by
@@ -18,7 +18,7 @@ follow the shaping), so the estimator is unbiased, only noisier for narrow cones
 
 Parameters: ``radiance`` (RGB), ``axis`` (A, the light's -Z; any length), ``cutoff_angle`` (theta_c,
 degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0),
-``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
+``focus_tint`` (T, RGB, default 0), ``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
 shape's own solid-angle sampling serving both, since its pdf uses |cos| already), ``sphere_center``
 and ``sphere_radius`` (the shape's sphere, when it is one: see below).  Only RGB variants.  Must
 be the child of a shape.
@@ -52,11 +52,11 @@ PLUGIN_NAME = "phong_area"
 _classes_for: dict[str, type] = {}
 
 
-def shaping(w, axis, cutoff_rad: float, exponent: float, softness: float):
+def shaping(w, axis, cutoff_rad: float, exponent: float, softness: float, tint=None):
     """The shaping factor of the module docstring for the unit emission direction ``w`` and the axis:
     a spot light's factor (:func:`phong_plugin.light_params.spot_factor`, the same rule and the same
-    float32-safe cone test; cutoff 180: no cone, docs/model.md §2)."""
-    return spot_factor(w, axis, cutoff_rad, exponent, softness)
+    float32-safe cone test, docs/model.md §2)."""
+    return spot_factor(w, axis, cutoff_rad, exponent, softness, tint)
 
 
 def _make_class() -> type:
@@ -83,7 +83,10 @@ def _make_class() -> type:
            - theta_c, the ShapingAPI cone angle in degrees; 180 = no cone. (Default: 180)
          * - exponent
            - |float|
-           - The ShapingAPI focus, >= 0: max(0, w.A)^focus inside the cone. (Default: 0)
+           - The ShapingAPI focus, >= 0: |w.A|^focus inside the cone. (Default: 0)
+         * - focus_tint
+           - |rgb|
+           - The ShapingAPI focus tint T: T + (1 - T) |w.A|^focus. (Default: 0)
          * - softness
            - |float|
            - The ShapingAPI cone softness in [0, 1] (clamped). (Default: 0)
@@ -122,6 +125,7 @@ def _make_class() -> type:
             self.cutoff_angle = float(props["cutoff_angle"]) if "cutoff_angle" in props else 180.0
             self.exponent = float(props["exponent"]) if "exponent" in props else 0.0
             self.softness = float(props["softness"]) if "softness" in props else 0.0
+            self.focus_tint = rgb_param(PLUGIN_NAME, props, "focus_tint", (0.0, 0.0, 0.0))
             self.two_sided = bool_param(PLUGIN_NAME, props, "two_sided", False)
             if not (0.0 <= self.cutoff_angle) or not (0.0 <= self.exponent < math.inf):
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
@@ -150,7 +154,8 @@ def _make_class() -> type:
             return outside, dr.rcp(2.0 * dr.pi * dr.select(outside, one_minus_cos, 1.0))
 
         def _shaped(self, w_emit, active):
-            return self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            return self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness,
+                                      self.focus_tint)
 
         def _facing(self, cos_emit):
             """Whether a direction whose cosine with the shape's normal is ``cos_emit`` leaves an
@@ -229,7 +234,7 @@ def _make_class() -> type:
 
         def to_string(self) -> str:
             return (f"PhongAreaEmitter[radiance={self.radiance}, axis={self.axis}, cutoff_angle="
-                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}, "
+                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}, focus_tint={self.focus_tint}, "
                     f"two_sided={self.two_sided}]")
 
     return PhongAreaEmitter

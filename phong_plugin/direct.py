@@ -48,7 +48,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .light_groups import D_ZERO, GroupKey, cone_fields
+from .light_groups import D_ZERO, GroupKey, cone_fields, shaping_features
 from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
 from .light_params import bool_param
 
@@ -58,10 +58,8 @@ _classes_for: dict[str, type] = {}
 
 
 def _physical_key(light) -> GroupKey:
-    cone = light.kind == "spot" and light.cutoff_angle < 180.0
-    s = min(max(float(light.softness), 0.0), 1.0)
-    soft = cone and s > 0.0 and light.cutoff_rad * s > 0.0
-    return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False)
+    cone, soft, power, tint = shaping_features(light)
+    return GroupKey(light.kind, "none", cone, soft, power, False, False, True, tint)
 
 
 def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:

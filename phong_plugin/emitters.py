@@ -14,22 +14,15 @@ Each emitter has two faces (docs/model.md §2, §3):
   (:mod:`phong_plugin.integrator`) reads at trace time.  The attenuation modes
   are classic-only: the physical face always uses 1/d^2 (docs/model.md §3).
 
-Spot factor (docs/model.md §2, §4), with c = -L.A_s the cosine between the spot
-axis and the direction from the light to the lit point, theta the cone
-half-angle and alpha the exponent::
+Spot factor (docs/model.md §2, the UsdLux ShapingAPI rule): c = -L.A_s, the cosine between the
+spot axis (the light's -Z) and the direction from the light to the lit point, theta_c the cone
+angle, s the softness, alpha the exponent (focus) and T the focus tint::
 
-    spot(c) = 0                                      if c < cos(theta)
-            = max(0, c)^alpha * soft(acos(c))        otherwise
-    soft(phi) = 1 - smoothstep(phi, theta*(1 - s), theta)   for softness s in (0, 1]
-    soft(phi) = 1                                            for s = 0
-    smoothstep(x, a, b) = t^2 (3 - 2 t),  t = clamp((x - a) / (b - a), 0, 1)
+    spot(c) = (T + (1 - T) |c|^alpha) * (1 - smoothstep(acos(c); theta_c (1 - s), theta_c))
 
-The softness rule is UsdLux's ``shaping:cone:softness`` (pxr/usd/usdLux
-schema.usda: theta_smoothStart = lerp(softness, theta_cutoff, 0), luminance
-times 1 - smoothStep(theta_offAxis, theta_smoothStart, theta_cutoff), softness
-clamped to [0, 1]).  ``cutoff_angle >= 180`` means no cone at all: spot = 1
-(exponent and softness ignored, as OpenGL's cutoff 180).  ``max(0, c)`` keeps
-the power defined for cones wider than 90 degrees; 0^0 = 1.
+a ramp of zero width being the hard cone (0 for c < cos(theta_c)); ``cutoff_angle`` 180 with no
+softness is no cone, the focus still applies; 0^0 = 1.  Stated once, in
+:func:`phong_plugin.light_params.shaping_core`.
 
 Only RGB variants (scalar_rgb, llvm_ad_rgb, cuda_ad_rgb, ...) are supported:
 the colours are RGB constants, not spectra.
@@ -250,10 +243,13 @@ def _make_classes() -> dict[str, type]:
            - theta: cone half-angle in degrees, in [0, 180]; 180 = no cone; 0 = the axis only. (Default: 180)
          * - exponent
            - |float|
-           - alpha >= 0: spot = (-L.A_s)^alpha inside the cone. (Default: 0)
+           - alpha >= 0 (UsdLux focus): spot = |-L.A_s|^alpha inside the cone. (Default: 0)
          * - softness
            - |float|
            - UsdLux shaping:cone:softness in [0, 1] (clamped). (Default: 0)
+         * - focus_tint
+           - |rgb|
+           - UsdLux shaping:focusTint T: the focus factor is T + (1 - T) |c|^alpha. (Default: 0)
 
         Physically: radiant intensity C * spot(-L.A_s) with the 1/d^2 falloff
         (docs/model.md §2, 3; spot factor in the module docstring).  Unlike Mitsuba's
@@ -273,7 +269,8 @@ def _make_classes() -> dict[str, type]:
         _plugin = "phong_spot"
 
         def _emission(self, d_from_light, active):
-            return self.m_C * spot_factor(d_from_light, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            return self.m_C * spot_factor(d_from_light, self.m_axis, self.cutoff_rad, self.exponent, self.softness,
+                                          self.focus_tint)
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             # Uniform in the cone (as Mitsuba's spot); the weight carries the profile.
@@ -282,7 +279,7 @@ def _make_classes() -> dict[str, type]:
             d = self.m_frame.to_world(local)
             wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), d, time, wav)
-            prof = spot_factor(d, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            prof = spot_factor(d, self.m_axis, self.cutoff_rad, self.exponent, self.softness, self.focus_tint)
             return ray, spec * (prof / pdf)
 
     class PhongDirectionalEmitter(_PhongEmitterBase):

@@ -31,7 +31,7 @@ import numpy as np
 from .light_params import cone_cuts
 
 __all__ = ["Plan", "GroupKey", "LightGroup", "make_plan", "group_lights", "is_phong_bsdf",
-           "BOUNDED_MODES", "FLOAT32_MAX", "D_ZERO"]
+           "BOUNDED_MODES", "FLOAT32_MAX", "D_ZERO", "shaping_features"]
 
 #: float32's largest finite value: the ceiling of every guarded quantity (docs/model.md §7).
 FLOAT32_MAX = 3.4028234663852886e38
@@ -145,14 +145,15 @@ class GroupKey(NamedTuple):
 
     kind: str            # point, spot, directional
     attenuation: str     # one of ATTENUATION_MODES ('none' for directional lights)
-    cone: bool           # a spot with cutoff < 180: the cone test and spot factor
+    cone: bool           # a spot whose factor is not 1 (cone < 180, a focus or a ramp): the spot factor
     soft: bool           # the UsdLux softness ramp (softness > 0 and theta_0 < theta_c)
-    power: bool          # spot exponent != 0: max(0, c)^alpha
+    power: bool          # spot exponent (focus) != 0: |c|^alpha
     specular: bool       # Cs != 0 (and some BSDF has ks)
     ambient: bool        # Ca != 0 (and some BSDF has ka)
     #: Cs finite and >= 0 in float32: then ks*Cs*S = +0 wherever ks = 0, so the specular branch of
     #: phong_plugin.light_loop may skip Cs there (a light with another Cs gets its own group)
     plain_specular: bool = True
+    tint: bool = False   # a focus tint T != 0 (with power): F = T + (1 - T) |c|^alpha per channel
 
     @property
     def bounded(self) -> bool:
@@ -177,6 +178,8 @@ class GroupKey(NamedTuple):
             fields += [("axis", 3), ("cos_cutoff", 1), ("cut_minus", 1), ("cut_cos", 1), ("cut_plus", 1)]
             if self.power:
                 fields.append(("exponent", 1))
+            if self.tint:
+                fields.append(("tint", 3))
             if self.soft:
                 fields += [("theta0", 1), ("inv_width", 1)]
         out, off = {}, 0
@@ -205,19 +208,28 @@ class LightGroup:
         return self.table[:, off:off + w]
 
 
+def shaping_features(light) -> tuple[bool, bool, bool, bool]:
+    """(cone, soft, power, tint) of a light (:class:`GroupKey`): which parts of the spot factor
+    (light_params.shaping_core) it traces; all False where the factor is 1 (not a spot, or a 180-degree
+    cone without focus or softness)."""
+    if light.kind != "spot":
+        return False, False, False, False
+    s = min(max(float(light.softness), 0.0), 1.0)
+    soft = s > 0.0 and light.cutoff_rad - light.cutoff_rad * (1.0 - s) > 0.0
+    power = float(light.exponent) != 0.0
+    tint = power and _nonzero(getattr(light, "focus_tint", (0.0, 0.0, 0.0)))
+    cone = light.cutoff_angle < 180.0 or soft or power
+    return cone, soft, power, tint
+
+
 def _key(light, specular: bool, ambient: bool) -> GroupKey:
     kind = light.kind
     att = "none" if kind == "directional" else light.attenuation
-    cone = kind == "spot" and light.cutoff_angle < 180.0
-    soft = power = False
-    if cone:
-        s = min(max(float(light.softness), 0.0), 1.0)
-        soft = s > 0.0 and light.cutoff_rad - light.cutoff_rad * (1.0 - s) > 0.0
-        power = float(light.exponent) != 0.0
+    cone, soft, power, tint = shaping_features(light)
     spec = specular and _nonzero(light.specular)
     plain = not spec or bool(np.all(np.isfinite(np.float32(light.specular)))
                              and min(float(x) for x in light.specular) >= 0.0)
-    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain)
+    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain, tint)
 
 
 def _table(members: list, key: GroupKey, layout) -> np.ndarray:
@@ -264,6 +276,8 @@ def cone_fields(key: GroupKey, light) -> dict[str, list[float]]:
            "cut_cos": [max(cut_cos, -FLOAT32_MAX)], "cut_plus": [cut_plus]}
     if key.power:
         out["exponent"] = [light.exponent]
+    if key.tint:
+        out["tint"] = list(light.focus_tint)
     if key.soft:
         s = min(max(float(light.softness), 0.0), 1.0)
         start = light.cutoff_rad * (1.0 - s)

@@ -35,7 +35,7 @@ import numpy as np
 
 from .light_grid import Grid
 from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
-from .light_params import cone_angle, cone_geometry, pow_cos
+from .light_params import cone_geometry, shaping_core
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
            "spot_from_data", "device_table"]
@@ -226,15 +226,13 @@ def spot_from_data(key: GroupKey, rec: LightRecord, w, axis, active=True):
     packet of points outside every cone skips the exponent, the softness ramp and their reads; outside
     it is 0, as the rule says (the same bits). Not when the direction carries derivatives."""
     c, one_minus, one_plus = cone_geometry(w, axis)
+    T = mi.Color3f if key.tint else mi.Float
 
     def inside(c, one_minus, one_plus):
-        f = pow_cos(c, one_minus, rec.get("exponent")) if key.power else 1.0
-        if key.soft:
-            # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
-            phi = cone_angle(one_minus, one_plus)
-            t = dr.clip((phi - rec.get("theta0")) * rec.get("inv_width"), 0.0, 1.0)
-            f = f * (1.0 - t * t * (3.0 - 2.0 * t))
-        return f
+        # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
+        return shaping_core(c, one_minus, one_plus, True, rec.get("exponent") if key.power else None,
+                            rec.get("theta0") if key.soft else None, rec.get("inv_width") if key.soft else None,
+                            rec.get("tint", mi.Color3f) if key.tint else None)
 
     # the three cuts of light_params.cone_cuts (two of them always true for a given light)
     in_cone = (one_minus <= rec.get("cut_minus")) & (c >= rec.get("cut_cos")) & (one_plus >= rec.get("cut_plus"))
@@ -242,8 +240,8 @@ def spot_from_data(key: GroupKey, rec: LightRecord, w, axis, active=True):
     if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES or dr.grad_enabled(w):
         return dr.select(in_cone, inside(c, one_minus, one_plus), 0.0)
     return dr.if_stmt(args=(c, one_minus, one_plus), cond=in_cone & active,
-                      true_fn=lambda c, m, p: mi.Float(inside(c, m, p)),
-                      false_fn=lambda c, m, p: dr.zeros(mi.Float, dr.width(c)),
+                      true_fn=lambda c, m, p: T(inside(c, m, p)),
+                      false_fn=lambda c, m, p: dr.zeros(T, dr.width(c)),
                       arg_labels=("c", "one_minus", "one_plus"), label="phong_local_cone")
 
 
@@ -319,7 +317,10 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
     NdotL = dr.dot(N, L)
     lit = active & (NdotL > 0.0)
     if factor is not None:
-        lit &= factor > 0.0
+        if key.tint:   # a Color3f factor (the focus tint): lit where a channel is
+            lit &= (factor[0] > 0.0) | (factor[1] > 0.0) | (factor[2] > 0.0)
+        else:
+            lit &= factor > 0.0
     if ctx.shadows:
         # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
         ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)

@@ -4,15 +4,17 @@ The spot factor (used by the emitters' physical face and by ``phong_local``),
 the parsing of the classic light parameters into plain Python attributes
 (``read_classic``) and of the plugins' boolean and colour options (``bool_param``,
 ``rgb_param``), kept apart from the per-variant classes in :mod:`phong_plugin.emitters`
-and the other plugin modules.  The spot factor, with c = -L.A_s, theta the cone
-half-angle and alpha the exponent::
+and the other plugin modules.  The spot factor (UsdLux ShapingAPI, docs/model.md §2), with
+c = w.A the cosine between the emission direction w and the light's axis A (its -Z), theta_c the
+cone angle, s the softness, alpha the focus and T the focus tint (per channel)::
 
-    spot(c) = 0                                      if c < cos(theta)
-            = max(0, c)^alpha * soft(acos(c))        otherwise
-    soft(phi) = 1 - smoothstep(phi, theta*(1 - s), theta)   for softness s in (0, 1]
-    soft(phi) = 1                                            for s = 0
+    spot(c) = F(c) * (1 - smoothstep(acos(c); theta_c (1 - s), theta_c))
+    F(c)    = T + (1 - T) |c|^alpha                 (1 for alpha = 0)
+    smoothstep(x; a, b) = t^2 (3 - 2 t),  t = clamp((x - a) / (b - a), 0, 1)
 
-(UsdLux ``shaping:cone:softness``; ``cutoff_angle >= 180`` means no cone.)
+A ramp of zero width (s = 0 or theta_c = 0) is the hard cone: spot = 0 for c < cos(theta_c);
+theta_c = 180 with s = 0 is no cone, F still applies.  :func:`shaping_core` states it once, for the
+emitters (:func:`spot_factor`) and for the light tables of ``phong_local`` / ``phong_direct``.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-__all__ = ["ATTENUATION_MODES", "FALLBACK_RADIUS", "RAY_EPSILON", "scene_bounding_sphere", "spot_factor", "cone_cuts", "cone_geometry", "pow_cos", "cone_angle",
+__all__ = ["ATTENUATION_MODES", "FALLBACK_RADIUS", "RAY_EPSILON", "scene_bounding_sphere", "spot_factor", "shaping_core", "pow_abs_cos", "cone_cuts", "cone_geometry", "pow_cos", "cone_angle",
            "zeros_record", "emitter_ptr", "bool_param", "rgb_param", "read_classic", "describe"]
 
 ATTENUATION_MODES = ("none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_square")
@@ -103,32 +105,63 @@ def cone_angle(one_minus, one_plus):
     return 2.0 * dr.atan2(dr.sqrt(one_minus), dr.sqrt(one_plus))
 
 
-def spot_factor(w, axis, cutoff_rad: float, exponent: float, softness: float):
-    """The spot factor of docs/model.md §2 with the UsdLux softness rule (see module doc) for the unit
-    direction ``w`` from the light (-L) and the unit spot axis ``axis``.
+def pow_abs_cos(c, one_minus, one_plus, exponent):
+    """|c|^exponent for exponent > 0 (:func:`pow_cos` of |c|, with 1 - |c| from ``one_minus`` or
+    ``one_plus``, so a cosine near -1 keeps its digits as one near +1 does)."""
+    neg = c < 0.0
+    return pow_cos(dr.select(neg, -c, c), dr.select(neg, one_plus, one_minus), exponent)
 
-    The Python floats ``cutoff_rad``, ``exponent`` and ``softness`` specialise the cone code at trace
-    time; ``cutoff_rad >= pi`` returns 1 (no cone).  Inside test, power and soft ramp are computed from
-    1 -+ w.A (:func:`cone_geometry`, :func:`cone_cuts`, :func:`pow_cos`, :func:`cone_angle`), so narrow,
-    nearly closed and very focused spots keep float32's precision.
+
+def shaping_core(c, one_minus, one_plus, in_cone, exponent=None, theta0=None, inv_width=None, tint=None):
+    """The spot factor of the module docstring from c = w.A and 1 -+ c (:func:`cone_geometry`) and the
+    cone test ``in_cone`` (the caller's: :func:`cone_cuts`, or True).  ``exponent`` None: no focus;
+    ``theta0``/``inv_width`` None: no ramp (else its start theta_c (1 - s) and 1 / (theta_c - theta0));
+    ``tint`` None: T = 0 (else a Color3f, and so is the result).  Python floats or Dr.Jit values alike
+    (constants of an emitter, or columns of a light table)."""
+    f = 1.0
+    if exponent is not None:
+        f = pow_abs_cos(c, one_minus, one_plus, exponent)
+        if tint is not None:
+            f = tint + (1.0 - tint) * f
+    if inv_width is not None:
+        t = dr.clip((cone_angle(one_minus, one_plus) - theta0) * inv_width, 0.0, 1.0)
+        f = f * (1.0 - t * t * (3.0 - 2.0 * t))
+    if in_cone is True:
+        return f
+    return dr.select(in_cone, f, 0.0)
+
+
+def spot_factor(w, axis, cutoff_rad: float, exponent: float, softness: float, tint=None):
+    """The spot factor of the module docstring for the unit emission direction ``w`` (-L) and the unit
+    axis ``axis``; ``tint`` an RGB triple or None (black: no tint).
+
+    The Python floats ``cutoff_rad``, ``exponent``, ``softness`` and ``tint`` specialise the code at trace
+    time (:func:`shaping_core`); the cone test, power and ramp use 1 -+ w.A (:func:`cone_geometry`,
+    :func:`cone_cuts`, :func:`pow_cos`, :func:`cone_angle`), so narrow, nearly closed and very focused
+    spots keep float32's precision.
     """
     c, one_minus, one_plus = cone_geometry(w, axis)
-    if cutoff_rad >= math.pi:
-        return dr.full(type(c), 1.0) if dr.is_array_v(c) else 1.0
-    cut_minus, cut_cos, cut_plus = cone_cuts(cutoff_rad)
-    f = 1.0 if exponent == 0.0 else pow_cos(c, one_minus, exponent)
     s = min(max(softness, 0.0), 1.0)
     start = cutoff_rad * (1.0 - s)
     # hard case: cutoff 0 with softness > 0 (theta_0 == theta_c): (phi - a) / (b - a) = 0/0; the
     # addendum's hard rule applies whenever theta_0 == theta_c.
-    if s > 0.0 and cutoff_rad - start > 0.0:
-        phi = cone_angle(one_minus, one_plus)
-        t = dr.clip((phi - start) * (1.0 / (cutoff_rad - start)), 0.0, 1.0)
-        f = f * (1.0 - t * t * (3.0 - 2.0 * t))
-    # only the test cone_cuts writes for this cutoff is traced
-    inside = (one_minus <= cut_minus) if cut_minus < math.inf else \
-        (c >= cut_cos) if cut_cos > -math.inf else (one_plus >= cut_plus)
-    return dr.select(inside, f, 0.0)
+    ramp = s > 0.0 and cutoff_rad - start > 0.0
+    tinted = tint is not None and exponent != 0.0 and any(float(x) != 0.0 for x in tint)
+    if cutoff_rad >= math.pi and exponent == 0.0 and not ramp:
+        return dr.full(type(c), 1.0) if dr.is_array_v(c) else 1.0
+    if cutoff_rad >= math.pi:
+        in_cone = True
+    else:
+        cut_minus, cut_cos, cut_plus = cone_cuts(cutoff_rad)
+        # only the test cone_cuts writes for this cutoff is traced
+        in_cone = (one_minus <= cut_minus) if cut_minus < math.inf else \
+            (c >= cut_cos) if cut_cos > -math.inf else (one_plus >= cut_plus)
+    f = shaping_core(c, one_minus, one_plus, in_cone, exponent if exponent != 0.0 else None,
+                     start if ramp else None, 1.0 / (cutoff_rad - start) if ramp else None,
+                     mi.Color3f(*(float(x) for x in tint)) if tinted else None)
+    if not dr.is_array_v(f) and dr.is_array_v(c):
+        f = dr.full(type(c), f)
+    return f
 
 
 def zeros_record(T):
@@ -296,6 +329,7 @@ def read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
     self.cutoff_angle = 180.0
     self.exponent = 0.0
     self.softness = 0.0
+    self.focus_tint = (0.0, 0.0, 0.0)
     if kind == "spot":
         self.cutoff_angle = _float(plugin, props, "cutoff_angle", 180.0)
         # hard case: cutoff 0 is valid UsdLux (shaping:cone:angle >= 0): only the axis itself is lit.
@@ -306,6 +340,8 @@ def read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
         if not (self.exponent >= 0.0 and math.isfinite(self.exponent)):
             _fail(plugin, f"'exponent' must be a finite number >= 0 (got {self.exponent})")
         self.softness = min(max(_float(plugin, props, "softness", 0.0), 0.0), 1.0)
+        # UsdLux shaping:focusTint: F = T + (1 - T) |c|^focus per channel (docs/model.md §2)
+        self.focus_tint = rgb_param(plugin, props, "focus_tint", (0.0, 0.0, 0.0))
     self.cutoff_rad = math.radians(self.cutoff_angle)
     # Rounded so that exact angles give exact cosines (cos 90 = 0, cos 60 = 0.5), not 6e-17 / 0.5000000000000001.
     self.cos_cutoff = -1.0 if self.cutoff_angle >= 180.0 else round(math.cos(self.cutoff_rad), 15)
@@ -313,6 +349,6 @@ def read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
 
 def describe(self) -> str:
     keys = ("position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
-            "radius", "gl_attenuation", "cutoff_angle", "exponent", "softness")
+            "radius", "gl_attenuation", "cutoff_angle", "exponent", "softness", "focus_tint")
     fields = ", ".join(f"{k}={getattr(self, k)!r}" for k in keys if getattr(self, k, None) is not None)
     return f"{type(self).__name__}[{fields}]"

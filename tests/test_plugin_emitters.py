@@ -152,9 +152,12 @@ def aov_hits(scene: dict):
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
-@pytest.mark.parametrize("theta,alpha,soft", [(35, 0, 0.0), (35, 4, 0.0), (50, 1.5, 0.5), (180, 3, 0.0)])
+@pytest.mark.parametrize("theta,alpha,soft", [(35, 0, 0.0), (35, 4, 0.0), (50, 1.5, 0.5), (180, 3, 0.0),
+                                              (130, 2, 0.6), (180, 1, 0.5)])
 def test_spot_profile_closed_form(variant, theta, alpha, soft):
-    # direct + diffuse floor at 1 spp pixel centres: L_o = kd/pi * C * spot(-L.A) * (N.L) / d^2, exactly.
+    # direct + diffuse floor at 1 spp pixel centres: L_o = kd/pi * C * spot(-L.A) * (N.L) / d^2, exactly,
+    # spot = |c|^alpha (1 - smoothstep(acos c; theta (1 - s), theta)) (docs/model.md §2: the focus
+    # applies behind a cone over 90 degrees and at 180, where the ramp still dims the back).
     use(variant)
     res = 6 if variant.startswith("scalar") else 24
     pos, axis = np.array([0.2, 1.2, 0.1]), np.array([0.3, -1.0, 0.1])
@@ -171,20 +174,17 @@ def test_spot_profile_closed_form(variant, theta, alpha, soft):
     d = np.linalg.norm(v, axis=1)
     L = v / d[:, None]
     c = np.sum(-L * axis / np.linalg.norm(axis), 1)
-    if theta >= 180:
-        spot = np.ones_like(c)
-    else:
-        th = math.radians(theta)
-        f = np.maximum(c, 0) ** alpha
-        if soft > 0:
-            a = th * (1 - soft)
-            t = np.clip((np.arccos(np.clip(c, -1, 1)) - a) / (th - a), 0, 1)
-            f = f * (1 - t * t * (3 - 2 * t))
-        spot = np.where(c >= math.cos(th), f, 0.0)
+    th = math.radians(theta)
+    f = np.abs(c) ** alpha
+    if soft > 0:
+        a = th * (1 - soft)
+        t = np.clip((np.arccos(np.clip(c, -1, 1)) - a) / (th - a), 0, 1)
+        f = f * (1 - t * t * (3 - 2 * t))
+    spot = f if theta >= 180 else np.where(c >= math.cos(th), f, 0.0)
     cos_s = np.maximum(L[:, 1], 0)
     exp = np.array([0.3, 0.6, 0.2]) / np.pi * np.array([2.0, 1.5, 1.0]) * (spot * cos_s / d ** 2)[:, None]
     robust = np.abs(c - math.cos(math.radians(min(theta, 179.9)))) > 1e-4
-    if theta < 180:
+    if theta < 90:
         assert (spot[robust] == 0).any() and (spot[robust] > 0).any()
     err = np.abs(img[hit] - exp)[robust]
     assert err.max() <= 2e-6 * max(1.0, exp.max())

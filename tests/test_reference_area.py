@@ -245,11 +245,11 @@ def RectLight "Plain" {}
     items = left_out(sc, "physical")
     text = "\n".join(items)
     assert "</Ies>" in text and "shaping:ies:file" in text
-    assert "</Tinted>" in text and "focusTint" in text
     assert "</Sky>" in text and "texture" in text
     assert "</Sun>" not in text and "</Plain>" not in text and "</Shaped>" not in text  # modelled
-    assert len(items) == 3
-    assert len(left_out(sc, "classic")) == 3
+    assert "</Tinted>" not in text                    # focusTint is modelled (docs/model.md §2)
+    assert len(items) == 2
+    assert len(left_out(sc, "classic")) == 2
     assert any("</Sun>" in s for s in extended_sources(sc, "physical"))
     plain = _scene(tmp_path, RECT.replace("{extra}", ""), name="plain.usda")
     assert left_out(plain, "physical") == [] and left_out(plain, "classic") == []

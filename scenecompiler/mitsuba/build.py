@@ -346,6 +346,8 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         d["exponent"] = float(light.spot_exponent)
         if light.softness:
             d["softness"] = float(light.softness)
+        if _tinted(light):
+            d["focus_tint"] = _rgb(light.focus_tint)
     if mode == "physical":
         # Mitsuba's direct/path choose a light in proportion to this (default 1: uniform).
         d["sampling_weight"] = emitted_power(light)
@@ -363,6 +365,11 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
             if light.attenuation == "gl":
                 d["gl_attenuation"] = mi.ScalarVector3f(*map(float, light.gl_attenuation))
     return d
+
+
+def _tinted(light: Light) -> bool:
+    """A focusTint that changes the spot factor (docs/model.md §2: not black, and a focus to tint)."""
+    return light.focus_tint is not None and bool(light.spot_exponent) and any(x != 0.0 for x in light.focus_tint)
 
 
 def sphere_emitter(emitter: dict, center, radius: float) -> dict:
@@ -383,11 +390,13 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
     emitter = {"type": "area", "radiance": _rgb(a.radiance)}
-    if light.kind == "spot" and light.cutoff_angle < 180.0:
+    if light.kind == "spot" and (light.cutoff_angle < 180.0 or light.spot_exponent or light.softness):
         # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
         emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),
                    "cutoff_angle": float(light.cutoff_angle), "exponent": float(light.spot_exponent),
                    "softness": float(light.softness)}
+        if _tinted(light):
+            emitter["focus_tint"] = _rgb(light.focus_tint)
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         emitter = sphere_emitter(emitter, m[:3, 3], a.radius)

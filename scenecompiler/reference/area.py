@@ -49,7 +49,7 @@ import numpy as np
 from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
 from . import irradiance, quadrature, texture
-from .factors import spot_factor
+from .factors import is_shaped, spot_factor, tint_split
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -100,10 +100,10 @@ def size_factor(theta_max: float) -> float:
 def sources(scene: Scene) -> list[Source]:
     """The extended sources of ``scene`` in physical mode (module docstring's table)."""
     out: list[Source] = []
-    for light in scene.lights:
+    for light in (x for l in scene.lights for x in tint_split(l)):
         a = light.area
         if a is not None:
-            shaped = light.kind == "spot" and light.cutoff_angle < 180.0
+            shaped = is_shaped(light)
             out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
                               frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
                               radius=a.radius, length=a.length, shaping=light if shaped else None))
@@ -243,13 +243,16 @@ def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.
     """Camera rays against the surface sources: (t (K,), radiance seen (K, 3)); t = inf for a miss.
 
     The emitting side shows L (rect, disk: the side the light's -Z points to; sphere and cylinder:
-    outside), the other side 0 (a black, opaque shape, as Mitsuba renders it)."""
+    outside) times the ShapingAPI factor of the emission direction -d about the light's -Z
+    (docs/model.md §2), the other side 0 (a black, opaque shape, as Mitsuba renders it).  The two
+    sources of one tinted light (:func:`.factors.tint_split`, the same prim and surface) add up."""
     o = np.asarray(o, np.float64).reshape(-1, 3)
     d = np.asarray(d, np.float64).reshape(-1, 3)
     k = o.shape[0]
     best_t = np.full(k, np.inf)
     val = np.zeros((k, 3))
     tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
+    prev = None
     for s in srcs:
         L = np.asarray(s.radiance, np.float64)
         if s.kind == "cylinder":
@@ -265,9 +268,15 @@ def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.
                 front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
             else:  # emits along the light's -Z: seen from the side -Z points to, the ray runs along +Z
                 front = d @ s.axis(2) > 0
+        seen = np.where(front[:, None], L, 0.0)
+        if s.shaped:
+            seen = seen * spot_factor(s.shaping, d)[:, None]
+        if prev is not None and prev == s.prim_path:
+            val = np.where(((t == best_t) & np.isfinite(t))[:, None], val + seen, val)
         closer = t < best_t
         best_t = np.where(closer, t, best_t)
-        val = np.where(closer[:, None], np.where(front[:, None], L, 0.0), val)
+        val = np.where(closer[:, None], seen, val)
+        prev = s.prim_path
     return best_t, val
 
 
@@ -386,8 +395,8 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     w, dist, wgt = _nodes(s, P, N, order)
     omega = np.sum(wgt, axis=1)
     if s.shaped:
-        # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
-        # light's -Z, the same rule as a spot light's (factors.spot_factor with L = w)
+        # ShapingAPI (docs/model.md §2): the factor of the emission direction -w about the light's -Z,
+        # the same rule as a spot light's (factors.spot_factor with L = w)
         km = w.shape[:2]
         wgt = wgt * spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
     cos_p = np.einsum("kmi,ki->km", w, N)
@@ -441,8 +450,6 @@ def _radiance_along(s: Source, P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray
         return np.where(inside[..., None], L, 0.0), np.full(km, np.inf)
     o = np.broadcast_to(P[:, None, :], w.shape).reshape(-1, 3)
     t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
-    if s.shaped:
-        val = val * spot_factor(s.shaping, w.reshape(-1, 3))[:, None]
     return val.reshape(km + (3,)), t.reshape(km)
 
 

@@ -13,8 +13,8 @@ must be named.  This module is the one place that knows the reference's coverage
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
 angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emitting surfaces of area lights and emissive materials as the
-camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
-(``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
+camera sees them, ShapingAPI cone, focus, softness and focusTint on every light.  Not modelled: IES
+profiles (``shaping:ies:file``), textured RectLights, DomeLights whose image the
 reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
 (physical mode) the light that emissive surfaces cast on other surfaces, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
@@ -46,10 +46,6 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     for light in scene.lights:
         if light.ies_file:
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
-        # UsdLux's focusTint defaults to black, which is the model's focus falloff itself
-        if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
-                and any(c != 0.0 for c in light.focus_tint):
-            items.append(f"{_name(light)} with shaping:focusTint {light.focus_tint}")
     env = scene.light_model.environment
     if env is not None and (not physical or not environment_readable(env)):
         why = ("the classic model has no environment" if not physical else

@@ -48,20 +48,15 @@ when clamping, else to [0, 3.4028235e38] (float32 max, what the float32
 render can hold) with NaN -> 0 -- a guard, as 0 * inf := 0 is in
 :func:`_safe_mul`.
 
-**Spot factor** (docs/model.md §2 with the UsdLux ShapingAPI softness rule): with
-A_s = normalize(light.direction), c = -L.A_s, theta_c = cutoff_angle and
-s = clamp(softness, 0, 1)::
+**Spot factor** (docs/model.md §2, the UsdLux ShapingAPI rule as hdEmbree evaluates it): with
+A_s = normalize(light.direction) (the light's -Z), c = -L.A_s, theta = acos(c), theta_c = cutoff_angle
+and s = clamp(softness, 0, 1)::
 
-    theta_c >= 180 deg:   spot = 1 (OpenGL's cutoff 180: no cone, no exponent)
-    c < cos(theta_c):     spot = 0
-    otherwise:            spot = max(0, c)^alpha * (1 - smoothstep(theta_off; theta_c*(1 - s), theta_c))
+    spot = F * (1 - smoothstep(theta; theta_c*(1 - s), theta_c)),   F = T + (1 - T) |c|^alpha
 
-where theta_off = acos(c), smoothstep(x; a, b) = 3t^2 - 2t^3 with
-t = clamp((x - a)/(b - a), 0, 1), and the softness factor is 1 when s = 0.
-This is the UsdLux rule (OpenUSD schema doc for ``inputs:shaping:cone:softness``:
-theta_smoothStart = lerp(softness, theta_cutoff, 0), emission multiplied by
-1 - smoothStep(theta_offAxis, theta_smoothStart, theta_cutoff)), in angle
-space, not cosine space, with softness clamped to [0, 1].
+a ramp of zero width being the hard cone (spot = 0 for c < cos(theta_c)); theta_c = 180 with s = 0
+has no cone but keeps F; T is the focusTint (per channel; 0 by default).  One function states it,
+:func:`.factors.spot_of_cosine`; the tint is a sum of two lights (:func:`.factors.tint_split`).
 
 Shadows (classic: when light_model.shadows; physical: always, as Mitsuba's
 direct integrator traces visibility): a float64 shadow ray from
@@ -114,7 +109,8 @@ import numpy as np
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene, Sphere, TriangleMesh
 from . import area
-from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, spot_of_cosine, unit
+from .factors import (blinn_normalisation, energy_scaled, is_shaped, spot_cutoff_cosine, spot_factor, spot_of_cosine,
+                      tints_split, unit)
 from .camera import eye_vectors, view_vectors
 from .caster import CULL_PAD, CULL_PAD_FLAT, DEFAULT_MAX_TESTS, SELF_HIT_EPS, dot_t, occluded, scene_scale
 from .point_bins import PointBins
@@ -479,6 +475,7 @@ def shade(scene: Scene, points: np.ndarray, normals: np.ndarray, material_ids: n
         if uvs.shape[0] != P.shape[0]:
             raise SceneError(f"{P.shape[0]} points but {uvs.shape[0]} uvs")
     m.apply_textures(uvs)
+    scene = tints_split(scene)   # focusTint: docs/model.md §2, a sum of two lights
     mode = scene.light_model.mode if mode is None else mode
     eps = SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     if mode == "classic":
@@ -761,7 +758,7 @@ class _ClassicSums:
             cid = np.full(len(run), -1)
             for k in spots:
                 l = lights_[k]
-                if l.cutoff_angle < 180.0:
+                if is_shaped(l):
                     axis = unit(l.direction, "spot direction", l)
                     c[starts[k]:starts[k] + counts[k]] = -(L[starts[k]:starts[k] + counts[k]].copy() @ axis)
                 cid[k] = cone.setdefault((l.cutoff_angle >= 180.0, float(l.cutoff_angle), float(l.spot_exponent),

@@ -5,7 +5,7 @@ A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 | USD | model |
 |---|---|
 | SphereLight, treatAsPoint = true or inputs:radius = 0 | point light at the origin of its transform |
-| ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness; axis = the light's world -Z |
+| ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness, focus_tint = shaping:focusTint; axis = the light's world -Z |
 | DistantLight | directional, direction = the light's world -Z (travel direction); ``color`` = the illuminance E of docs/model.md §4.2 (normalize on: C; off: C * sizeFactor(angle / 2)), ``angle`` kept (> 0: a cone source in physical mode) |
 | DomeLight / DomeLight_1 without texture | adds C to the ambient A (summed over dome lights) |
 | DomeLight with inputs:texture:file (latlong) | an :class:`Environment` (physical mode: the environment's radiance; classic: ignored) |
@@ -206,8 +206,8 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
 
 
 def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
-    """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
-    what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
+    """An authored shaping:ies:file (its path: what the model leaves out is listed,
+    ``scenecompiler.reference.coverage``) and shaping:focusTint (docs/model.md §2)."""
     v = ctx.authored_value(prim, _IES)   # held: _shaping asks for it too
     path = ((getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else "") or None
     tint = None
@@ -249,8 +249,6 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
     ies = ctx.authored_value(prim, _IES)
     if ies and str(ies.path):
         ctx.ignore(prim, _IES, "IES profiles are not modelled")
-    if ctx.authored_attribute(prim, _TINT) is not None:
-        ctx.ignore(prim, _TINT, "not part of the Phong spot model", warn=False)
     return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
 
 
