@@ -99,11 +99,12 @@ def np_att(mode, d, r, gl):
 
 
 def np_spot(c, theta_deg, alpha, soft):
-    """0 if c < cos(theta) else max(0,c)^alpha * (1 - smoothstep(acos c, theta(1-s), theta))."""
-    if theta_deg >= 180.0:
-        return np.ones_like(c)
-    th = math.radians(theta_deg)
-    f = np.maximum(c, 0.0) ** alpha
+    """0 if c < cos(theta) else |c|^alpha * (1 - smoothstep(acos c, theta(1-s), theta)) (docs/model.md §2;
+    theta = 180 with no softness: no cone, the focus still applies)."""
+    th = math.radians(min(theta_deg, 180.0))
+    f = np.abs(c) ** alpha
+    if theta_deg >= 180.0 and soft == 0:
+        return f
     if soft > 0:
         phi = np.arccos(np.clip(c, -1, 1))
         a = th * (1 - min(soft, 1.0))
@@ -360,8 +361,8 @@ def test_spot_cone(variant, theta, alpha, soft):
         outside = c < math.cos(math.radians(theta))
         check(rgb[outside], np.zeros((outside.sum(), 3)))   # outside: nothing, not even Ca
     else:
-        # theta = 180: spot = 1 everywhere, the exponent is ignored (OpenGL cutoff 180)
-        check(rgb, np_model(P, N, mat, [dict(l, type="phong_point")], eye=eye))
+        # theta = 180: no cone, but the focus applies (UsdLux; OpenGL's cutoff 180 would ignore it)
+        assert np.abs(rgb - np_model(P, N, mat, [dict(l, type="phong_point")], eye=eye)).max() > 0.01
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
