@@ -229,11 +229,11 @@ def test_spot_cutoff_exponent_and_softness():
     smooth = 1.0 - (3 * t * t - 2 * t ** 3)
     np.testing.assert_allclose(pixel(img_s, 3, 1), [0.5 * (2 / math.sqrt(5)) * 0.8 * smooth] * 3, rtol=1e-12)
     np.testing.assert_allclose(pixel(img_s, 2, 1), [0.5] * 3, rtol=1e-12)  # inside 15 deg: untouched
-    # cutoff 180: no cone and (as OpenGL) no exponent
+    # cutoff 180: no cone, but the focus applies as |c|^alpha, behind the light too (UsdLux, docs/model.md §2)
     wide = Light("/S", "spot", position=(0.5, 0.5, 2.0), direction=(1.0, 0.0, 0.0), cutoff_angle=180.0,
                  spot_exponent=5.0)
-    L = np.array([[0.0, 0.0, 1.0]])
-    assert spot_factor(wide, L)[0] == 1.0
+    L = np.array([[-0.6, 0.0, 0.8], [0.6, 0.0, 0.8]])
+    np.testing.assert_allclose(spot_factor(wide, L), [0.6 ** 5, 0.6 ** 5], rtol=1e-12)
 
 
 def test_one_sided_and_two_sided_back_face():
