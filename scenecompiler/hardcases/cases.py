@@ -440,9 +440,10 @@ case("spot_cutoff_0", "cutoff 0: only the axis is lit: the centre hit (-L.A_s = 
 case("spot_cutoff_0_soft", "cutoff 0 with softness 0.5: theta_0 = theta_c = 0: the hard rule, not 0/0 = NaN",
      spot((0, 0, 1), (0, 0, -1), 0, softness=0.5) + plane() + MAT_S, guard="theta_0 == theta_c -> hard edge",
      extra={"centre": (0.8, 0.8, 0.8)})
-case("spot_cutoff_180", "cutoff 180 with exponent 4 (aimed along +X): no cone; both implementations give "
-     "spot = 1 (OpenGL), see the report on the addendum",
-     spot((0, 0, 1), (1, 0, 0), 180, focus=4) + plane() + MAT_S, extra={"centre": (0.8, 0.8, 0.8)})
+case("spot_cutoff_180", "cutoff 180 with focus 4 (axis (0.8, 0, -0.6)): no cone, the focus still applies "
+     "(UsdLux, docs/model.md §2): spot = |c|^4 = 0.6^4 at the centre, and |c|^4 behind the light too",
+     spot((0, 0, 1), (0.8, 0, -0.6), 180, focus=4) + plane() + MAT_S,
+     extra={"centre": (0.8 * 0.6 ** 4, 0.8 * 0.6 ** 4, 0.8 * 0.6 ** 4)})
 case("spot_exponent_0", "exponent 0: spot = 1 inside the 40-degree cone, 0 outside",
      spot((0, 0, 1), (0, 0, -1), 40, focus=0) + plane() + MAT_S, tol=SENS)
 case("spot_exponent_1e6", "exponent 1e6: (-L.A_s)^1e6 = 1 on the axis, 0 elsewhere; spread ~ 1e6 * 2^-20",
