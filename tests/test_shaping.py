@@ -268,3 +268,28 @@ def test_a_render_with_another_focus_fails(tmp_path, variant, monkeypatch):
     monkeypatch.setattr(montecarlo, "build_scene", refocused)
     r = validate_scene(_scene_file(tmp_path, "sphere", 45, 0.5, 0), ValidateOptions(mode="physical"))
     assert r.status == "FAIL" and r.metrics["statistical"]["status"] == "fail"
+
+
+def test_animated_focus_without_a_cone_changes_the_frames(tmp_path, variant):
+    """A RectLight whose focus goes 0 -> 5 with no cone (180): frame 10 is darker off the axis than frame 1,
+    in the reference (against the brute-force sums of both focus values) and in the Monte Carlo render
+    (phong_area with exponent 5 at frame 10; image means within 2% of the reference)."""
+    from scenecompiler.load import load_scene
+    from scenecompiler.mitsuba.variants import set_variant
+    set_variant(variant)
+    light = _light("rect", 180, 0.0, 0, 110).replace("float inputs:shaping:focus = 0",
+                                                     "float inputs:shaping:focus.timeSamples = { 1: 0, 10: 5 }")
+    path = write(tmp_path, HEAD + light, up="Z")
+    _, outside = _seen_mask("rect", 110)
+    _, clear = _seen_mask("rect", 110, margin=0.4)
+    means = {}
+    for frame, focus in ((1.0, 0), (10.0, 5)):
+        sc = load_scene(path, time=frame)
+        assert sc.lights[0].spot_exponent == focus
+        ref = reference_image(sc, order=16)
+        floor, _ = _brute_force("rect", 180, 0.0, focus, 110)
+        assert abs(ref[outside].mean() / floor[outside].mean() - 1.0) < 2e-3
+        img = render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, seed=2, jitter=True)).image
+        assert abs(float(img[clear].mean()) / float(ref[clear].mean()) - 1.0) < 0.02
+        means[frame] = float(ref[outside].mean())
+    assert means[10.0] < 0.8 * means[1.0]
