@@ -236,15 +236,17 @@ class Light:
     ambient: Ca (OpenGL light_ambient, default black).  diffuse / specular:
     Cd / Cs, None meaning "use ``color``".
     attenuation, radius (r > 0), gl_attenuation (kc, kl, kq): docs/model.md §2.
-    cutoff_angle: spot cone half-angle theta in degrees (180: no cone);
-    spot_exponent: alpha; softness: UsdLux shaping:cone:softness in [0, 1].
+    cutoff_angle: spot cone half-angle theta in degrees (180: no cone, the focus still applies);
+    spot_exponent: alpha (UsdLux shaping:focus, |c|^alpha); softness: UsdLux shaping:cone:softness in
+    [0, 1] (the factor of every shaped light, point or area: docs/model.md §2).
     area: the USD area light this point light approximates, if any.
     angle: a directional light's angular diameter in degrees (UsdLux DistantLight inputs:angle,
     clamped to [0, 360]; theta_max = angle / 2); ``color`` is then its illuminance E
     (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
     uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
     ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
-    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint``.
+    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint`` T,
+    the focus factor T + (1 - T) |c|^alpha per channel (docs/model.md §2).
     """
 
     prim_path: str
