@@ -186,6 +186,7 @@ POINT = '''def SphereLight "L" (prepend apiSchemas = ["ShapingAPI"]) {{ float in
     (180, 0.0, 4, None, 0),                       # focus at 180: no cone, yet |c|^4 (not OpenGL's 1)
     (180, 0.0, 3, (0.5, 0.0, 0.25), 0),          # focusTint per channel
     (130, 0.4, 2, (0.0, 0.3, 1.0), 70),          # c < 0 lit inside a cone over 90 degrees: |c|^focus
+    (180, 0.7, 1, None, 80),                      # cone 180 with softness: the ramp from 54 to 180 degrees
 ])
 def test_point_spot_factor_closed_form(tmp_path, variant, mode, cone, soft, focus, tint, rot):
     """A point spot (treatAsPoint / radius 0) over the floor: render and reference divided by the same
