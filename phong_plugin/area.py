@@ -44,6 +44,7 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
+from .ies import ies_table
 from .light_params import bool_param, emitter_ptr, rgb_param, spot_factor
 
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
@@ -127,6 +128,7 @@ def _make_class() -> type:
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
                                  f"(got {self.cutoff_angle!r}, {self.exponent!r})")
             self.cutoff_rad = math.radians(min(self.cutoff_angle, 180.0))
+            self.ies = ies_table(PLUGIN_NAME, props)   # an IES profile: L times ies(w) (phong_plugin.ies)
             self.m_flags = mi.EmitterFlags.Surface
             self.m_L = mi.Spectrum(mi.Color3f(*self.radiance))
             self.m_axis = mi.Vector3f(*self.axis)
@@ -150,7 +152,8 @@ def _make_class() -> type:
             return outside, dr.rcp(2.0 * dr.pi * dr.select(outside, one_minus_cos, 1.0))
 
         def _shaped(self, w_emit, active):
-            return self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            L = self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            return L if self.ies is None else L * self.ies.eval(w_emit)
 
         def _facing(self, cos_emit):
             """Whether a direction whose cosine with the shape's normal is ``cos_emit`` leaves an

@@ -110,22 +110,28 @@ def _make_class() -> type:
         def _groups(self, scene) -> list:
             lights = [e for e in scene.emitters()
                       if getattr(e, "kind", None) in ("point", "spot", "directional") and hasattr(e, "cos_cutoff")]
+            # a light with an IES profile is its own group of one, whose Li carries its table's lookup
+            ies = [e for e in lights if getattr(e, "ies", None) is not None]
+            lights = [e for e in lights if getattr(e, "ies", None) is None]
             tabs = _tables(lights)
-            digest = tuple((k, t.tobytes()) for k, _, t in tabs)
+            tabs_ies = [(_tables([e])[0], e.ies) for e in ies]
+            digest = tuple((k, t.tobytes()) for k, _, t in tabs) + tuple((k, t.tobytes(), id(p))
+                                                                          for (k, _, t), p in tabs_ies)
             if self._state.digest == digest:
                 return self._state.groups
             jit = dr.is_jit_v(mi.Float)
             groups = []
-            for key, layout, t in tabs:
+            for (key, layout, t), profile in [(x, None) for x in tabs] + tabs_ies:
                 if jit:
                     table, stride = device_table(t)
                     groups.append(DeviceGroup(key, layout, stride, table, dr.opaque(mi.UInt32, len(t))))
                 else:
                     groups.append(DeviceGroup(key, layout, t.shape[1], t, len(t)))
+                groups[-1].profile = profile
             self._state.digest, self._state.groups = digest, groups
             return groups
 
-        def _term(self, scene, si, key: GroupKey, rec, active):
+        def _term(self, scene, si, key: GroupKey, rec, active, profile=None):
             """f (wi.N) Li V for one light (docs/model.md §3); with ``terms`` (term, diffuse, specular)."""
             N = si.sh_frame.n
             if key.kind == "directional":
@@ -142,6 +148,8 @@ def _make_class() -> type:
                 Li = rec.get("Cd", mi.Color3f) * dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
                 if key.cone:
                     Li = Li * spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f))
+                if profile is not None:
+                    Li = Li * profile.eval(-L)
             bsdf = si.bsdf()
             ctx = mi.BSDFContext()
             f = bsdf.eval(ctx, si, si.to_local(L), active)
@@ -189,12 +197,12 @@ def _make_class() -> type:
             for dg in self._groups(scene):
                 if not jit:
                     for i in range(dg.count):
-                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid, dg.profile)
                         acc = tuple(a + x for a, x in zip(acc, t if self.terms else (t,)))
                     continue
 
                 def body(i, *acc, dg=dg):
-                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid, dg.profile)
                     return (i + 1, *(a + x for a, x in zip(acc, t if self.terms else (t,))))
                 end = dr.select(valid, dg.count, 0)
                 _, *acc = dr.while_loop(state=(dr.zeros(mi.UInt32, dr.width(valid)), *acc),

@@ -45,6 +45,7 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
+from .ies import ies_table
 from .light_params import (ATTENUATION_MODES, FALLBACK_RADIUS, describe, emitter_ptr, read_classic,
                            scene_bounding_sphere, spot_factor, zeros_record)
 
@@ -75,6 +76,8 @@ def _make_classes() -> dict[str, type]:
         def __init__(self, props: mi.Properties) -> None:
             super().__init__(props)
             read_classic(self, self._plugin, props, self._kind)
+            # an IES profile (phong_plugin.ies; point and spot lights): emission times ies(w)
+            self.ies = ies_table(self._plugin, props) if self._kind != "directional" else None
             self._update()
 
         def _update(self) -> None:
@@ -182,7 +185,7 @@ def _make_classes() -> dict[str, type]:
 
         def _emission(self, d_from_light, active):
             """Radiant intensity towards the unit direction ``d_from_light``."""
-            return self.m_C
+            return self.m_C if self.ies is None else self.m_C * self.ies.eval(d_from_light)
 
         def sample_direction(self, it, sample, active=True):
             ds = zeros_record(mi.DirectionSample3f)
@@ -223,7 +226,7 @@ def _make_classes() -> dict[str, type]:
             local = mi.warp.square_to_uniform_sphere(sample3)
             wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), local, time, wav)
-            return ray, spec * (4.0 * dr.pi)
+            return ray, spec * (4.0 * dr.pi) * (1.0 if self.ies is None else self.ies.eval(local))
 
         def bbox(self) -> mi.ScalarBoundingBox3f:
             p = mi.ScalarPoint3f(*self.position)
@@ -273,7 +276,8 @@ def _make_classes() -> dict[str, type]:
         _plugin = "phong_spot"
 
         def _emission(self, d_from_light, active):
-            return self.m_C * spot_factor(d_from_light, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            f = self.m_C * spot_factor(d_from_light, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            return f if self.ies is None else f * self.ies.eval(d_from_light)
 
         def sample_ray(self, time, sample1, sample2, sample3, active=True):
             # Uniform in the cone (as Mitsuba's spot); the weight carries the profile.
@@ -283,6 +287,8 @@ def _make_classes() -> dict[str, type]:
             wav, spec = self.sample_wavelengths(zeros_record(mi.SurfaceInteraction3f), sample1, active)
             ray = mi.Ray3f(mi.Point3f(self.m_p), d, time, wav)
             prof = spot_factor(d, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            if self.ies is not None:
+                prof = prof * self.ies.eval(d)
             return ray, spec * (prof / pdf)
 
     class PhongDirectionalEmitter(_PhongEmitterBase):

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple, Optional
+from typing import Any, NamedTuple, Optional
 
 import numpy as np
 
@@ -97,7 +97,7 @@ class Plan:
 
 #: The emitter attributes the groups are built from (the fingerprint of a light, see make_plan).
 _LIGHT_FIELDS = ("kind", "position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
-                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness")
+                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness", "ies")
 
 
 def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
@@ -195,6 +195,7 @@ class LightGroup:
     table: np.ndarray            # (n, stride) float64; stored as float32 on the device
     layout: dict[str, tuple[int, int]]
     radius: np.ndarray           # (n,) r for bounded modes (else inf)
+    profile: Any = None          # an IES table (phong_plugin.ies): a group of one light, its term times ies(w)
 
     @property
     def stride(self) -> int:
@@ -274,13 +275,17 @@ def cone_fields(key: GroupKey, light) -> dict[str, list[float]]:
 
 def group_lights(lights: list, specular: bool, ambient: bool) -> list[LightGroup]:
     """Split ``lights`` into :class:`LightGroup` s (groups in order of first appearance, lights in scene order)."""
-    by_key: dict[GroupKey, list] = {}
+    by_key: dict = {}
     for light in lights:
-        by_key.setdefault(_key(light, specular, ambient), []).append(light)
+        # a light with an IES profile is a group of its own (its table is not row data)
+        ies = getattr(light, "ies", None)
+        k = _key(light, specular, ambient)
+        by_key.setdefault((k, id(light)) if ies is not None else (k, None), []).append(light)
     groups = []
-    for key, members in by_key.items():
+    for (key, own), members in by_key.items():
         layout = key.layout()
         table = _table(members, key, layout)
         radius = np.array([float(l.radius) if key.bounded else math.inf for l in members])
-        groups.append(LightGroup(key, members, table, layout, radius))
+        groups.append(LightGroup(key, members, table, layout, radius,
+                                 profile=members[0].ies if own is not None else None))
     return groups

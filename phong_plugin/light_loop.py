@@ -96,6 +96,7 @@ class DeviceGroup:
     count: Any                  # opaque mi.UInt32, or int
     offsets: Any = None         # mi.UInt32 per-cell CSR (culling), else None
     indices: Any = None
+    profile: Any = None         # the group's IES table (phong_plugin.ies), else None
 
 
 @dataclass
@@ -142,10 +143,10 @@ def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
     out = DeviceLights([])
     for gi, g in enumerate(groups):
         if not jit:
-            out.groups.append(DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights)))
+            out.groups.append(DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights), profile=g.profile))
             continue
         table, stride = device_table(g.table.reshape(len(g.lights), g.stride))
-        dg = DeviceGroup(g.key, g.layout, stride, table, dr.opaque(mi.UInt32, len(g.lights)))
+        dg = DeviceGroup(g.key, g.layout, stride, table, dr.opaque(mi.UInt32, len(g.lights)), profile=g.profile)
         if grid is not None and gi in grid.lists:
             off, idx = grid.lists[gi]
             dg.offsets = _opaque_u(off)
@@ -289,7 +290,7 @@ def _specular_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, NdotL, 
     return ctx.ks * rec.get("Cs", mi.Color3f) * S
 
 
-def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, split: bool = False):
+def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, split: bool = False, profile=None):
     """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for the light ``rec`` (docs/model.md §2).
 
     ``split`` (the ``terms`` AOVs, docs/model.md §9): return (term, ambient, diffuse, specular) with
@@ -315,6 +316,10 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
     if key.cone:
         spot = spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f), active)
         factor = spot if factor is None else factor * spot
+    if profile is not None and d is not None:
+        # an IES profile (docs/model.md §4.2): times ies of the emission direction -L
+        ies = profile.eval(-L)
+        factor = ies if factor is None else factor * ies
 
     NdotL = dr.dot(N, L)
     lit = active & (NdotL > 0.0)
@@ -381,7 +386,7 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
         acc = acc0
         for dg in dev.groups:
             for i in range(dg.count):
-                t = _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid, split)
+                t = _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid, split, dg.profile)
                 acc = _add_split(acc, t if split else (t,))
         return acc if split else acc[0]
     cell = inside = None
@@ -403,7 +408,7 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
                 act = ctx.valid & (j < end) if u else ctx.valid
                 jj = dr.minimum(j, end - 1) if u else j
                 li = dr.gather(mi.UInt32, dg.indices, jj, act) if culled else jj
-                term = _light_term(ctx, dg.key, LightRecord(dg, li), act, split)
+                term = _light_term(ctx, dg.key, LightRecord(dg, li), act, split, dg.profile)
                 acc = _add_split(acc, term if split else (term,), act if u else None)
             return (i + UNROLL, *acc)
 

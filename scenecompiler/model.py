@@ -28,6 +28,8 @@ from typing import Literal, Optional, Union
 
 import numpy as np
 
+from .ies import IESShaping
+
 RGB = tuple[float, float, float]
 Vec3 = tuple[float, float, float]
 
@@ -243,8 +245,9 @@ class Light:
     clamped to [0, 360]; theta_max = angle / 2); ``color`` is then its illuminance E
     (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
     uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
-    ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
-    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint``.
+    ies_file: an authored ``shaping:ies:file``; ies: its profile, angleScale, normalize and the
+    light's frame (docs/model.md §4.2 "IES"; None where the file is not a type C profile, which
+    ``scenecompiler.reference.coverage`` lists as left out); focus_tint: an authored ``shaping:focusTint``.
     """
 
     prim_path: str
@@ -265,6 +268,7 @@ class Light:
     angle: float = 0.0
     ies_file: Optional[str] = None
     focus_tint: Optional[RGB] = None
+    ies: Optional[IESShaping] = None
 
     @property
     def diffuse_color(self) -> RGB:

@@ -30,6 +30,7 @@ import numpy as np
 from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture,
                      TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
+from .ies_params import ies_params
 from .light_power import emitted_power
 
 CLASSIC_INTEGRATOR = "phong_local"
@@ -346,6 +347,8 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         d["exponent"] = float(light.spot_exponent)
         if light.softness:
             d["softness"] = float(light.softness)
+    if light.ies is not None and light.kind != "directional":
+        d.update(ies_params(light.ies))
     if mode == "physical":
         # Mitsuba's direct/path choose a light in proportion to this (default 1: uniform).
         d["sampling_weight"] = emitted_power(light)
@@ -388,6 +391,10 @@ def area_light_shape(light: Light) -> Optional[dict]:
         emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),
                    "cutoff_angle": float(light.cutoff_angle), "exponent": float(light.spot_exponent),
                    "softness": float(light.softness)}
+    if light.ies is not None:
+        if emitter["type"] == "area":
+            emitter = {"type": "phong_area", "radiance": _rgb(a.radiance)}
+        emitter.update(ies_params(light.ies))
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         emitter = sphere_emitter(emitter, m[:3, 3], a.radius)

@@ -50,6 +50,7 @@ from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
 from . import irradiance, quadrature, texture
 from .factors import spot_factor
+from .ies import ies_toward
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -103,7 +104,7 @@ def sources(scene: Scene) -> list[Source]:
     for light in scene.lights:
         a = light.area
         if a is not None:
-            shaped = light.kind == "spot" and light.cutoff_angle < 180.0
+            shaped = (light.kind == "spot" and light.cutoff_angle < 180.0) or light.ies is not None
             out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
                               frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
                               radius=a.radius, length=a.length, shaping=light if shaped else None))
@@ -389,7 +390,8 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
         # light's -Z, the same rule as a spot light's (factors.spot_factor with L = w)
         km = w.shape[:2]
-        wgt = wgt * spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
+        w3 = w.reshape(-1, 3)
+        wgt = wgt * (spot_factor(s.shaping, w3) * ies_toward(s.shaping, w3)).reshape(km)
     cos_p = np.einsum("kmi,ki->km", w, N)
     cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
     need = cw > 0
@@ -442,7 +444,8 @@ def _radiance_along(s: Source, P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray
     o = np.broadcast_to(P[:, None, :], w.shape).reshape(-1, 3)
     t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
     if s.shaped:
-        val = val * spot_factor(s.shaping, w.reshape(-1, 3))[:, None]
+        w3 = w.reshape(-1, 3)
+        val = val * (spot_factor(s.shaping, w3) * ies_toward(s.shaping, w3))[:, None]
     return val.reshape(km + (3,)), t.reshape(km)
 
 

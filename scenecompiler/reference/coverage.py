@@ -13,8 +13,8 @@ must be named.  This module is the one place that knows the reference's coverage
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
 angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emitting surfaces of area lights and emissive materials as the
-camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
-(``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
+camera sees them, ShapingAPI cone, focus and softness on every light, type C IES profiles.
+Not modelled: IES profiles of photometric types A and B, ``shaping:focusTint``, textured RectLights, DomeLights whose image the
 reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
 (physical mode) the light that emissive surfaces cast on other surfaces, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
@@ -44,7 +44,8 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     physical = mode == "physical"
     shadows = physical or scene.light_model.shadows   # shadow linking matters only where shadows are traced
     for light in scene.lights:
-        if light.ies_file:
+        if light.ies_file and light.ies is None:
+            # type C profiles are modelled (docs/model.md §4.2); types A and B are not
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
         # UsdLux's focusTint defaults to black, which is the model's focus falloff itself
         if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \

@@ -114,6 +114,7 @@ import numpy as np
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene, Sphere, TriangleMesh
 from . import area
+from .ies import ies_toward
 from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, spot_of_cosine, unit
 from .camera import eye_vectors, view_vectors
 from .caster import CULL_PAD, CULL_PAD_FLAT, DEFAULT_MAX_TESTS, SELF_HIT_EPS, dot_t, occluded, scene_scale
@@ -686,6 +687,8 @@ class _ClassicSums:
         factor = np.ones(Pi.shape[0]) if d is None else attenuation(light, d)
         if light.kind == "spot":
             factor = _safe_mul(factor, spot_factor(light, L))
+        if light.ies is not None:
+            factor = _safe_mul(factor, ies_toward(light, L))
         ndotl = _dot(L, Ni)
         x = _LightAtPoints(light, idx, L, d, factor, ndotl, ndotl > 0)
         if self.shadows:
@@ -840,7 +843,7 @@ def _classic(scene: Scene, P, N, m: _MaterialArrays, eps: float, max_tests: int,
             idx = next(near)
             if idx.size == 0:
                 continue
-            if CLASSIC_BATCH and light.kind in ("point", "spot"):
+            if CLASSIC_BATCH and light.kind in ("point", "spot") and light.ies is None:
                 if sums.pending:
                     sums.flush()  # the lights before the run accumulate first (scene order)
                 run.append((light, idx))
@@ -1052,6 +1055,8 @@ class _PhysicalDeltaSums:
         if light.kind == "spot":
             axis = unit(light.direction, "spot direction", light)
             factor = _safe_mul(factor, spot_of_cosine(light, -dot_t(wi, axis[:, None])))
+        if light.ies is not None:
+            factor = _safe_mul(factor, ies_toward(light, wi.T))
         cos_i = dot_t(wi, Nl)
         active = fr & (cos_i > 0) & (factor != 0)
         traced = active if d is None else active & (d > 0)

@@ -49,6 +49,7 @@ from pxr import Usd, UsdLux
 
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
+from .ies_light import read_ies_shaping
 from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
@@ -248,7 +249,8 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
         soft = 1.0
     ies = ctx.authored_value(prim, _IES)
     if ies and str(ies.path):
-        ctx.ignore(prim, _IES, "IES profiles are not modelled")
+        # docs/model.md §4.2: the cone does not limit an IES profile (focus still applies)
+        angle, soft = 180.0, 0.0
     if ctx.authored_attribute(prim, _TINT) is not None:
         ctx.ignore(prim, _TINT, "not part of the Phong spot model", warn=False)
     return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
@@ -316,6 +318,8 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
 
     C = light_color(ctx, prim)
     ies, tint = _ies_and_tint(ctx, prim)
+    profile = read_ies_shaping(ctx, prim, ctx.authored_value(prim, _IES), _frame(M)[0][:3, :3]) \
+        if ies and type_name != "DistantLight" else None
     if type_name == "DistantLight":
         angle, E = distant_illuminance(ctx, prim, C)
         kw = _phong_attrs(ctx, prim, E, directional=True)
@@ -363,9 +367,9 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
                         f"matching area emitter")
     if shaping is not None:
         return Light(path, "spot", color=_t(C), position=position, direction=_t(_vec(M, (0.0, 0.0, -1.0))),
-                     area=area, ies_file=ies, focus_tint=tint, **shaping, **kw), None
+                     area=area, ies_file=ies, focus_tint=tint, ies=profile, **shaping, **kw), None
     return Light(path, "point", color=_t(C), position=position, area=area, ies_file=ies, focus_tint=tint,
-                 **kw), None
+                 ies=profile, **kw), None
 
 
 def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,

@@ -1,0 +1,51 @@
+"""ShapingAPI's IES inputs of a UsdLux light -> :class:`scenecompiler.ies.IESShaping` (docs/model.md §4.2 "IES").
+
+Reads ``inputs:shaping:ies:file`` (an IESNA LM-63 file, parsed by :func:`scenecompiler.ies.read_ies`),
+``inputs:shaping:ies:angleScale`` (> -1: the profile's vertical angle is theta / (1 + angleScale))
+and ``inputs:shaping:ies:normalize``, and keeps the light's rotation, whose -Z is vertical angle 0
+and whose +X is horizontal angle 0 (+Y: 90 degrees).  A file that cannot be read or parsed is a
+one-line :class:`SceneError` naming the USD file, the prim, the attribute and the IES file.
+Photometric types A and B are recorded as ignored (the model's lookup is type C's).
+"""
+from __future__ import annotations
+
+import os
+from typing import Optional
+
+import numpy as np
+from pxr import Usd
+
+from ..errors import SceneError
+from ..ies import TYPE_C, IESShaping, read_ies
+from .stage import ReadContext
+
+__all__ = ["read_ies_shaping", "IES_FILE"]
+
+IES_FILE = "inputs:shaping:ies:file"
+_SCALE, _NORMALIZE = "inputs:shaping:ies:angleScale", "inputs:shaping:ies:normalize"
+
+
+def read_ies_shaping(ctx: ReadContext, prim: Usd.Prim, value, rotation: np.ndarray) -> Optional[IESShaping]:
+    """The light's IES shaping, or None when ``value`` (the authored asset) is empty.
+
+    ``rotation``: the light's 3x3 rotation (light -> world, column-vector convention)."""
+    if not value or not str(getattr(value, "path", "") or ""):
+        return None
+    resolved = str(getattr(value, "resolvedPath", "") or "")
+    if not resolved or not os.path.isfile(resolved):
+        raise ctx.error(f"IES file @{value.path}@ not found", prim, IES_FILE)
+    try:
+        profile = read_ies(resolved)
+    except SceneError as e:
+        raise ctx.error(f"{e.file}: {e.message}", prim, IES_FILE) from None
+    scale = ctx.get(prim, _SCALE, legacy=_SCALE[len("inputs:"):])
+    scale = 0.0 if scale is None else float(scale)
+    if not (scale > -1.0 and np.isfinite(scale)):
+        raise ctx.error(f"angleScale must be > -1 (the vertical angle is divided by 1 + angleScale), got {scale:g}",
+                        prim, _SCALE)
+    normalize = bool(ctx.get(prim, _NORMALIZE, legacy=_NORMALIZE[len("inputs:"):]) or False)
+    if profile.photometric_type != TYPE_C:
+        ctx.ignore(prim, IES_FILE, f"photometric type {profile.type_name} profiles are not modelled (type C only)")
+        return None
+    frame = tuple(tuple(float(x) for x in row) for row in np.asarray(rotation, np.float64)[:3, :3])
+    return IESShaping(profile, angle_scale=scale, normalize=normalize, frame=frame)
