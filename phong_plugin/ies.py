@@ -3,7 +3,7 @@
 An emitter given ``ies_vertical`` multiplies its emission towards the unit world direction w (leaving
 the light) by::
 
-    ies(w) = I(theta / (1 + angle_scale), phi) * (1 / mean if normalize else 1)
+    ies(w) = I(180 - (180 - theta) / (1 + angle_scale), phi) * (1 / mean if normalize else 1)
 
 with (x, y, z) = w in the light's frame, theta = atan2(sqrt(x^2 + y^2), -z) (degrees from the
 light's -Z: the LM-63 vertical angle) and phi = atan2(y, x) in [0, 360) (the horizontal angle from
@@ -151,7 +151,10 @@ class IESTable:
         """ies(w) for the unit world direction(s) w leaving the light (module docstring)."""
         X, Y, Z = (mi.Vector3f(*a) for a in self.axes)
         x, y, z = dr.dot(w, X), dr.dot(w, Y), dr.dot(w, Z)
-        theta = dr.atan2(dr.sqrt(x * x + y * y), -z) * (_DEG / (1.0 + self.angle_scale))
+        theta = dr.atan2(dr.sqrt(x * x + y * y), -z) * _DEG
+        if self.angle_scale != 0.0:
+            # the scale's origin is the vertical angle 180 (UsdLux, hdEmbree, RenderMan)
+            theta = 180.0 - (180.0 - theta) * (1.0 / (1.0 + self.angle_scale))
         inside = (theta >= self.v_range[0]) & (theta <= self.v_range[1])
         if self.nv == 1:
             iv, tv = (dr.zeros(mi.UInt32, dr.width(theta)) if dr.is_jit_v(mi.Float) else 0), mi.Float(0.0)

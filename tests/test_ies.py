@@ -138,9 +138,15 @@ def test_cos_power_profile_is_the_analytic_spot_at_its_angles():
     wa = np.stack([np.sin(at), np.zeros_like(at), -np.cos(at)], axis=1)
     # the file holds 4 decimals
     assert np.allclose(ies_factor(s, wa), 1000.0 * np.cos(at) ** 4, rtol=0.0, atol=5.1e-5)
-    # angleScale 1: the profile twice as wide (the vertical angle halved)
-    s2 = IESShaping(p, angle_scale=1.0)
-    assert np.allclose(ies_factor(s2, wa), ies_factor(s, np.stack([np.sin(at / 2), 0 * at, -np.cos(at / 2)], 1)))
+    # angleScale 1: the angle from the vertical 180 halved (UsdLux's rule), ies(theta) = I(90 + theta / 2)
+    f = read_ies(_f("lm63_2002_full.ies"))
+    s1, s2 = IESShaping(f), IESShaping(f, angle_scale=1.0)
+    t = np.radians(np.linspace(0.0, 180.0, 37))
+    u = 0.5 * math.pi + 0.5 * t
+    at_t = np.stack([np.sin(t), 0 * t, -np.cos(t)], 1)
+    at_u = np.stack([np.sin(u), 0 * u, -np.cos(u)], 1)
+    assert np.allclose(ies_factor(s2, at_t), ies_factor(s1, at_u), rtol=1e-12, atol=1e-9)
+    assert np.allclose(ies_factor(s2, at_t), candela_at(f, 90.0 + 0.5 * np.degrees(t), np.zeros_like(t)))
 
 
 def _usda(tmp_path, ies_text=None, extra="", light_extra="", name="s"):
@@ -225,3 +231,12 @@ def test_bad_ies_in_usd_names_file_prim_and_attribute(tmp_path):
     path = _usda(tmp_path, ISO, light_extra="float inputs:shaping:ies:angleScale = -1", name="t")
     with pytest.raises(SceneError, match="angleScale"):
         read_stage(path)
+
+
+def test_ies_rect_light_passes(variant):
+    """An IES-shaped RectLight (normalize on): the Monte Carlo render against the reference's quadrature."""
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    r = validate_scene(os.path.join(ROOT, "scenes_usd", "ies_rect.usda"), ValidateOptions(width=48))
+    st = r.metrics.get("statistical", {})
+    assert r.status == "PASS" and not r.left_out, (r.criterion, st.get("reasons"), r.left_out)
+    assert float(np.max(r.reference)) > 0.05

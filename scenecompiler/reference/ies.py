@@ -3,7 +3,7 @@
 A light with an IES profile emits, towards the unit world direction w (from the light), its own L or C
 times::
 
-    ies(w) = I(theta / (1 + angleScale), phi) / (mean if normalize else 1)
+    ies(w) = I(180 - (180 - theta) / (1 + angleScale), phi) / (mean if normalize else 1)
 
 - (x, y, z) = w in the light's frame (``IESShaping.frame``); theta = the angle between w and the
   light's -Z in degrees (the LM-63 vertical angle, 0 = along -Z); phi = atan2(y, x) in [0, 360) (the
@@ -121,7 +121,9 @@ def ies_factor(s: IESShaping, w: np.ndarray) -> np.ndarray:
     R = np.asarray(s.frame, np.float64)
     loc = w @ R   # R's columns are the light's axes in world space
     x, y, z = loc[:, 0], loc[:, 1], loc[:, 2]
-    theta = np.degrees(np.arctan2(np.hypot(x, y), -z)) / (1.0 + s.angle_scale)
+    theta = np.degrees(np.arctan2(np.hypot(x, y), -z))
+    # UsdLux / hdEmbree (RenderMan's rule): the scale's origin is the vertical angle 180
+    theta = 180.0 - (180.0 - theta) / (1.0 + s.angle_scale)
     phi = np.degrees(np.arctan2(y, x))
     val = candela_at(s.profile, theta, phi)
     if s.normalize:

@@ -1,7 +1,8 @@
 """ShapingAPI's IES inputs of a UsdLux light -> :class:`scenecompiler.ies.IESShaping` (docs/model.md §4.2 "IES").
 
 Reads ``inputs:shaping:ies:file`` (an IESNA LM-63 file, parsed by :func:`scenecompiler.ies.read_ies`),
-``inputs:shaping:ies:angleScale`` (> -1: the profile's vertical angle is theta / (1 + angleScale))
+``inputs:shaping:ies:angleScale`` (> -1: the profile's vertical angle is
+180 - (180 - theta) / (1 + angleScale), UsdLux's rule as hdEmbree applies it)
 and ``inputs:shaping:ies:normalize``, and keeps the light's rotation, whose -Z is vertical angle 0
 and whose +X is horizontal angle 0 (+Y: 90 degrees).  A file that cannot be read or parsed is a
 one-line :class:`SceneError` naming the USD file, the prim, the attribute and the IES file.
@@ -41,7 +42,7 @@ def read_ies_shaping(ctx: ReadContext, prim: Usd.Prim, value, rotation: np.ndarr
     scale = ctx.get(prim, _SCALE, legacy=_SCALE[len("inputs:"):])
     scale = 0.0 if scale is None else float(scale)
     if not (scale > -1.0 and np.isfinite(scale)):
-        raise ctx.error(f"angleScale must be > -1 (the vertical angle is divided by 1 + angleScale), got {scale:g}",
+        raise ctx.error(f"angleScale must be > -1 (1 + angleScale divides the angle from the vertical 180), got {scale:g}",
                         prim, _SCALE)
     normalize = bool(ctx.get(prim, _NORMALIZE, legacy=_NORMALIZE[len("inputs:"):]) or False)
     if profile.photometric_type != TYPE_C:
