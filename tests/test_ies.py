@@ -240,3 +240,4 @@ def test_ies_rect_light_passes(variant):
     st = r.metrics.get("statistical", {})
     assert r.status == "PASS" and not r.left_out, (r.criterion, st.get("reasons"), r.left_out)
     assert float(np.max(r.reference)) > 0.05
+

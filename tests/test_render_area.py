@@ -240,23 +240,58 @@ def RenderSettings "S" { token phong:mode = "physical"
     np.testing.assert_allclose(reference_image(grey), KD * 2.0 * lin, rtol=1e-9)
 
 
-def test_exr_dome_is_rendered_and_named_as_left_out(variant, tmp_path):
+@pytest.mark.parametrize("ext", ["exr", "hdr"])
+def test_exr_and_hdr_domes_are_in_the_reference(variant, tmp_path, ext):
+    """A uniform EXR / HDR dome of 0.5 (the reference decodes it itself: OpenEXR's reader, its own RGBE
+    decoder): the floor shows kd * L (intensity 2) in the reference and the render, nothing left out."""
     import mitsuba as mi
     from scenecompiler.reference.coverage import left_out
     from scenecompiler.usd import read_stage
     from test_reference_area import HEAD
     from usd_text import write
-    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.exr"))
-    sc = read_stage(write(tmp_path, HEAD + DOME.format(file="sky.exr"), up="Z"))
-    items = left_out(sc, "physical")
-    assert len(items) == 1 and "</Sky>" in items[0] and "EXR" in items[0]
+    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / f"sky.{ext}"))
+    sc = read_stage(write(tmp_path, HEAD + DOME.format(file=f"sky.{ext}"), up="Z"))
+    assert left_out(sc, "physical") == []
     img = _render(sc)
-    np.testing.assert_allclose(img.mean(), KD * 2.0 * 0.5, rtol=0.01)   # the render has it: kd * L
-    assert float(reference_image(sc).max()) == 0.0                     # the reference has not
+    np.testing.assert_allclose(img.mean(), KD * 2.0 * 0.5, rtol=0.01)
+    ref, err = reference_image(sc, with_error=True)
+    np.testing.assert_allclose(ref, KD * 2.0 * 0.5, rtol=1e-6)
 
 
-def test_exr_dome_validation_is_incomplete_not_a_failed_statistical_check(variant, tmp_path):
-    """A physical scene lit by a point light and an EXR dome the reference cannot decode: the validation
+def test_dome_orientation_agrees_for_an_exr(variant, tmp_path):
+    """A latlong EXR with a different colour per quadrant and a band at each pole, seen by the camera:
+    the render's envmap (Mitsuba's decoder) and the reference's lookup (OpenEXR's) agree texel for texel."""
+    import OpenEXR
+    from scenecompiler.usd import read_stage
+    from usd_text import write
+    h, w = 32, 64
+    a = np.zeros((h, w, 3), np.float32)
+    a[:, : w // 4] = (1.0, 0.1, 0.1)
+    a[:, w // 4: w // 2] = (0.1, 1.0, 0.1)
+    a[:, w // 2: 3 * w // 4] = (0.1, 0.1, 1.0)
+    a[:, 3 * w // 4:] = (0.9, 0.9, 0.1)
+    a[:4] = (2.0, 2.0, 2.0)      # the +Y pole (the image's top rows)
+    a[-4:] = (0.0, 0.5, 0.5)
+    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                      {"RGB": a}) as f:
+        f.write(str(tmp_path / "quad.exr"))
+    cam = '''def Camera "Cam" { float focalLength = 8
+    float horizontalAperture = 36
+    float verticalAperture = 36
+    float xformOp:rotateX = 50
+    uniform token[] xformOpOrder = ["xformOp:rotateX"] }
+def RenderSettings "S" { token phong:mode = "physical"
+    int2 resolution = (24, 24) }
+'''
+    view = read_stage(write(tmp_path, cam + DOME.format(file="quad.exr"), up="Z", name="q.usda"))
+    r = render_scene(view, BuildOptions(mode="physical", integrator="direct", spp=1)).image
+    ref = reference_image(view)
+    assert ref.std() > 0.1
+    np.testing.assert_allclose(r, ref, atol=1e-5)
+
+
+def test_undecodable_dome_validation_is_incomplete_not_a_failed_statistical_check(variant, tmp_path):
+    """A physical scene lit by a point light and a (PFM) dome the reference cannot decode: the validation
     is INCOMPLETE and names the dome (docs/model.md §5).  The Monte Carlo check of the extended sources
     renders only what the reference models: it once rendered the dome, compared it with a reference
     without it, and gave FAIL ("image-mean bias +nan%") whatever --allow-incomplete said."""
@@ -267,14 +302,14 @@ def test_exr_dome_validation_is_incomplete_not_a_failed_statistical_check(varian
     from scenecompiler.validate import ValidateOptions, validate_scene
     from test_reference_area import HEAD
     from usd_text import write
-    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.exr"))
+    mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.pfm"))
     bulb = ('def SphereLight "Bulb" { bool treatAsPoint = 1\n float inputs:intensity = 1\n'
             ' double3 xformOp:translate = (1.5, 1.5, 2)\n uniform token[] xformOpOrder = ["xformOp:translate"] }\n')
-    path = write(tmp_path, HEAD + bulb + DOME.format(file="sky.exr"), up="Z")
+    path = write(tmp_path, HEAD + bulb + DOME.format(file="sky.pfm"), up="Z")
     assert extended_scene(read_stage(path)) is None          # nothing the reference integrates is left
     r = validate_scene(str(path), ValidateOptions())
     assert r.status == INCOMPLETE and "statistical" not in r.metrics, (r.status, r.criterion, r.notes)
-    assert len(r.left_out) == 1 and "</Sky>" in r.left_out[0] and "EXR" in r.left_out[0]
+    assert len(r.left_out) == 1 and "</Sky>" in r.left_out[0] and "cannot decode sky.pfm" in r.left_out[0]
     assert r.metrics["aov"]["max_abs"] < 1e-6                 # the point light's part agrees
 
 

@@ -40,7 +40,9 @@ A surface source seen directly (by a camera ray) shows L on its emitting side an
 """
 from __future__ import annotations
 
+import functools
 import math
+import os
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
@@ -50,6 +52,7 @@ from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
 from . import irradiance, quadrature, texture
 from .factors import spot_factor
+from .hdr_images import is_hdr_image, read_hdr_rgb
 from .ies import ies_toward
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
@@ -128,12 +131,26 @@ def sources(scene: Scene) -> list[Source]:
 # -- the textured dome ---------------------------------------------------------------------------
 
 def _env_texels(env: Environment) -> np.ndarray:
-    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome)."""
+    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome); EXR and HDR by
+    :mod:`.hdr_images` (OpenEXR's reader, our RGBE decoder), other formats by Pillow."""
+    if is_hdr_image(env.file):
+        try:
+            stamp = os.path.getmtime(env.file)
+        except OSError:
+            stamp = None   # read_hdr_rgb names the file
+        return _hdr_texels(env.file, stamp)
     return texture.texels(Texture(file=env.file, color_space=env.color_space))[::-1]
 
 
+@functools.lru_cache(maxsize=8)
+def _hdr_texels(path: str, _stamp) -> np.ndarray:
+    a = read_hdr_rgb(path)
+    a.setflags(write=False)
+    return a
+
+
 def environment_readable(env: Environment) -> bool:
-    """Whether the reference can decode the dome's image (Pillow: PNG, JPEG, TIFF...; not EXR/HDR)."""
+    """Whether the reference can decode the dome's image (Pillow's formats, EXR, HDR)."""
     try:
         _env_texels(env)
     except SceneError:

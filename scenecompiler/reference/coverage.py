@@ -12,15 +12,17 @@ must be named.  This module is the one place that knows the reference's coverage
 
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
-angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emitting surfaces of area lights and emissive materials as the
+angle, a DomeLight (constant, or a latlong image: Pillow's formats, EXR, HDR), and the emitting surfaces of area lights and emissive materials as the
 camera sees them, ShapingAPI cone, focus and softness on every light, type C IES profiles.
 Not modelled: IES profiles of photometric types A and B, ``shaping:focusTint``, textured RectLights, DomeLights whose image the
-reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
+reference cannot decode or in another layout than latlong, textured domes in classic mode,
 (physical mode) the light that emissive surfaces cast on other surfaces, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
 lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
 """
 from __future__ import annotations
+
+import os
 
 from ..model import Light, Scene
 from .area import environment_readable
@@ -54,7 +56,7 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     env = scene.light_model.environment
     if env is not None and (not physical or not environment_readable(env)):
         why = ("the classic model has no environment" if not physical else
-               f"the reference cannot decode {env.file.rsplit('.', 1)[-1].upper()} images (Pillow formats only)")
+               f"the reference cannot decode {os.path.basename(env.file)}")
         items.append(f"DomeLight <{env.prim_path}> with a latlong texture ({why})")
     for ig in scene.ignored:
         if ig.emits:

@@ -4,8 +4,9 @@ Reads ``inputs:shaping:ies:file`` (an IESNA LM-63 file, parsed by :func:`sceneco
 ``inputs:shaping:ies:angleScale`` (> -1: the profile's vertical angle is
 180 - (180 - theta) / (1 + angleScale), UsdLux's rule as hdEmbree applies it)
 and ``inputs:shaping:ies:normalize``, and keeps the light's rotation, whose -Z is vertical angle 0
-and whose +X is horizontal angle 0 (+Y: 90 degrees).  A file that cannot be read or parsed is a
-one-line :class:`SceneError` naming the USD file, the prim, the attribute and the IES file.
+and whose +X is horizontal angle 0 (+Y: 90 degrees).  A file that does not resolve is a warning (as
+a missing texture is; the light is listed as left out of the reference); a file that cannot be read
+or parsed is a one-line :class:`SceneError` naming the USD file, the prim, the attribute and the file.
 Photometric types A and B are recorded as ignored (the model's lookup is type C's).
 """
 from __future__ import annotations
@@ -34,7 +35,9 @@ def read_ies_shaping(ctx: ReadContext, prim: Usd.Prim, value, rotation: np.ndarr
         return None
     resolved = str(getattr(value, "resolvedPath", "") or "")
     if not resolved or not os.path.isfile(resolved):
-        raise ctx.error(f"IES file @{value.path}@ not found", prim, IES_FILE)
+        # as a missing texture: a warning, and the light without its profile (listed as left out)
+        ctx.ignore(prim, IES_FILE, f"IES file @{value.path}@ not found; the light has no profile")
+        return None
     try:
         profile = read_ies(resolved)
     except SceneError as e:
