@@ -214,7 +214,8 @@ class AreaSource:
     (radius for sphere/disk/cylinder, width/height for rect, length for
     cylinder); ``radiance`` is the UsdLux emitted radiance (already divided by
     the area when inputs:normalize is on); ``to_world`` the light's 4x4
-    transform (row-major, column-vector convention, metres).
+    transform (row-major, column-vector convention, metres); ``texture``: a
+    RectLight's inputs:texture:file (L times the texel, docs/model.md §4.2).
     """
 
     kind: Literal["sphere", "rect", "disk", "cylinder"]
@@ -224,6 +225,7 @@ class AreaSource:
     width: float = 0.0
     height: float = 0.0
     length: float = 0.0
+    texture: Optional[Texture] = None
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scen
 from ..reference.coverage import left_out
 from .ies_params import ies_params
 from .light_power import emitted_power
+from .light_texture import textured_rect_emitter
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -386,6 +387,8 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
     emitter = {"type": "area", "radiance": _rgb(a.radiance)}
+    if a.texture is not None and a.kind == "rect":
+        emitter = textured_rect_emitter(a)   # docs/model.md §4.2: L times the texel
     if light.kind == "spot" and light.cutoff_angle < 180.0:
         # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
         emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),

@@ -54,6 +54,7 @@ from . import irradiance, quadrature, texture
 from .factors import spot_factor
 from .hdr_images import is_hdr_image, read_hdr_rgb
 from .ies import ies_toward
+from .light_texture import rect_texture_at, textured_rect_nodes
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -79,6 +80,7 @@ class Source:
     half_angle: float = 0.0                 # radians (cone)
     shaping: Optional[Light] = None         # the spot Light whose cone/focus/softness shape the emission
     env: Optional[Environment] = None       # dome: a latlong texture, radiance A + scale * texel(w)
+    texture: Optional[Texture] = None       # rect: L times the texel (.light_texture)
 
     @property
     def shaped(self) -> bool:
@@ -110,7 +112,8 @@ def sources(scene: Scene) -> list[Source]:
             shaped = (light.kind == "spot" and light.cutoff_angle < 180.0) or light.ies is not None
             out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
                               frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
-                              radius=a.radius, length=a.length, shaping=light if shaped else None))
+                              radius=a.radius, length=a.length, shaping=light if shaped else None,
+                              texture=a.texture if a.kind == "rect" else None))
         elif light.kind == "directional" and light.angle > 0.0:
             theta = math.radians(min(light.angle / 2.0, 180.0))
             d = np.asarray(light.direction, np.float64)
@@ -285,7 +288,12 @@ def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.
                 front = d @ s.axis(2) > 0
         closer = t < best_t
         best_t = np.where(closer, t, best_t)
-        val = np.where(closer[:, None], np.where(front[:, None], L, 0.0), val)
+        Lk = L
+        if s.texture is not None:
+            hit = np.isfinite(t)
+            Lk = np.zeros((k, 3))
+            Lk[hit] = L * rect_texture_at(s.texture, s.frame, s.width, s.height, o[hit] + t[hit, None] * d[hit])
+        val = np.where(closer[:, None], np.where(front[:, None], Lk, 0.0), val)
     return best_t, val
 
 
@@ -315,7 +323,8 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
     k = P.shape[0]
     if s.kind in ("rect", "disk", "cylinder"):
         if s.kind == "rect":
-            pos, nrm, dA = quadrature.rect(s.width, s.height, order)
+            pos, nrm, dA = (quadrature.rect(s.width, s.height, order) if s.texture is None else
+                            textured_rect_nodes(s.texture, s.width, s.height, order))
         elif s.kind == "disk":
             pos, nrm, dA = quadrature.disk(s.radius, order)
         else:
@@ -357,7 +366,7 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
 
 def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
     """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources)."""
-    if s.shaped:
+    if s.shaped or s.texture is not None:
         return None
     if s.kind == "rect":
         c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
@@ -417,9 +426,11 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         idx = np.nonzero(need)
         V[idx] = np.where(occ(P[idx[0]], N[idx[0]], w[idx], dist[idx]), 0.0, 1.0)
     L = np.asarray(s.radiance, np.float64)
-    if s.env is not None:
-        # per-node radiance A + scale * texel(w): the integrals carry it, channel by channel
-        rad = L + environment_lookup(s.env, w)                # (K, M, 3)
+    if s.env is not None or s.texture is not None:
+        # per-node radiance A + scale * texel(w) (dome) or L * texel(node) (textured rect): the
+        # integrals carry it, channel by channel
+        rad = (L + environment_lookup(s.env, w) if s.env is not None else
+               L * rect_texture_at(s.texture, s.frame, s.width, s.height, P[:, None, :] + w * dist[..., None]))
         D = np.einsum("km,kmc->kc", cw * V, rad)
         S = np.zeros((P.shape[0], 3))
         if spec.any():

@@ -12,9 +12,9 @@ must be named.  This module is the one place that knows the reference's coverage
 
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
-angle, a DomeLight (constant, or a latlong image: Pillow's formats, EXR, HDR), and the emitting surfaces of area lights and emissive materials as the
+angle, a DomeLight (constant, or a latlong image: Pillow's formats, EXR, HDR), textured RectLights, and the emitting surfaces of area lights and emissive materials as the
 camera sees them, ShapingAPI cone, focus and softness on every light, type C IES profiles.
-Not modelled: IES profiles of photometric types A and B, ``shaping:focusTint``, textured RectLights, DomeLights whose image the
+Not modelled: IES profiles of photometric types A and B, ``shaping:focusTint``, textured RectLights with a cone or an IES profile, DomeLights whose image the
 reference cannot decode or in another layout than latlong, textured domes in classic mode,
 (physical mode) the light that emissive surfaces cast on other surfaces, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point

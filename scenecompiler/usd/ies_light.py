@@ -1,4 +1,6 @@
-"""ShapingAPI's IES inputs of a UsdLux light -> :class:`scenecompiler.ies.IESShaping` (docs/model.md §4.2 "IES").
+"""A UsdLux light's IES profile and a RectLight's texture (docs/model.md §4.2).
+
+:func:`read_ies_shaping`: ShapingAPI's IES inputs -> :class:`scenecompiler.ies.IESShaping`.
 
 Reads ``inputs:shaping:ies:file`` (an IESNA LM-63 file, parsed by :func:`scenecompiler.ies.read_ies`),
 ``inputs:shaping:ies:angleScale`` (> -1: the profile's vertical angle is
@@ -19,9 +21,10 @@ from pxr import Usd
 
 from ..errors import SceneError
 from ..ies import TYPE_C, IESShaping, read_ies
+from ..model import Texture
 from .stage import ReadContext
 
-__all__ = ["read_ies_shaping", "IES_FILE"]
+__all__ = ["read_ies_shaping", "rect_texture", "IES_FILE"]
 
 IES_FILE = "inputs:shaping:ies:file"
 _SCALE, _NORMALIZE = "inputs:shaping:ies:angleScale", "inputs:shaping:ies:normalize"
@@ -53,3 +56,24 @@ def read_ies_shaping(ctx: ReadContext, prim: Usd.Prim, value, rotation: np.ndarr
         return None
     frame = tuple(tuple(float(x) for x in row) for row in np.asarray(rotation, np.float64)[:3, :3])
     return IESShaping(profile, angle_scale=scale, normalize=normalize, frame=frame)
+
+
+_EIGHT_BIT = (".png", ".jpg", ".jpeg", ".bmp", ".tga", ".gif")
+
+
+def rect_texture(ctx: ReadContext, prim: Usd.Prim, value, shaped: bool = False) -> Optional[Texture]:
+    """A RectLight's ``inputs:texture:file`` as a :class:`Texture` (clamped; 8-bit images sRGB, others
+    raw), or None: not authored, not found (a warning), or on a shaped light (ShapingAPI cone or IES:
+    the texture is ignored with a note, the render's shaped emitter has no texture)."""
+    if not value or not str(getattr(value, "path", "") or ""):
+        return None
+    resolved = str(getattr(value, "resolvedPath", "") or "")
+    if not resolved or not os.path.isfile(resolved):
+        ctx.ignore(prim, "inputs:texture:file", f"textured rect light: @{value.path}@ not found; the light is "
+                   "untextured")
+        return None
+    if shaped:
+        ctx.ignore(prim, "inputs:texture:file", "textured rect light with ShapingAPI: the texture is ignored")
+        return None
+    space = "sRGB" if os.path.splitext(resolved)[1].lower() in _EIGHT_BIT else "raw"
+    return Texture(file=os.path.abspath(resolved), wrap_s="clamp", wrap_t="clamp", color_space=space)

@@ -49,7 +49,7 @@ from pxr import Usd, UsdLux
 
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
-from .ies_light import read_ies_shaping
+from .ies_light import read_ies_shaping, rect_texture
 from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
@@ -344,10 +344,10 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
         h = _size(ctx, prim, "height")
         frame, s = _frame(M)
         w, h = w * s[0], h * s[1]
-        tex = ctx.authored_value(prim, "inputs:texture:file")
-        if tex and tex.path:
-            ctx.ignore(prim, "inputs:texture:file", "textured rect light: the texture is ignored")
-        area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h)
+        area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h,
+                     texture=rect_texture(ctx, prim, ctx.authored_value(prim, "inputs:texture:file"),
+                                          shaped=profile is not None or (shaping is not None and
+                                                                  shaping["cutoff_angle"] < 180.0)))
     elif type_name == "DiskLight":
         r = _size(ctx, prim, "radius")
         frame, s = _frame(M)
@@ -373,11 +373,11 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
 
 
 def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,
-          **sizes: float) -> AreaSource:
+          texture=None, **sizes: float) -> AreaSource:
     L = C
     if ctx.get(prim, "inputs:normalize", legacy="normalize"):
         if area_m2 <= 0.0:
             raise ctx.error("normalize is on but the light has zero area", prim, "inputs:normalize")
         L = C / area_m2
     to_world = tuple(tuple(float(x) for x in row) for row in frame)
-    return AreaSource(kind=kind, radiance=_t(L), to_world=to_world, **sizes)  # type: ignore[arg-type]
+    return AreaSource(kind=kind, radiance=_t(L), to_world=to_world, texture=texture, **sizes)  # type: ignore[arg-type]
