@@ -22,7 +22,7 @@ from ..model import Texture
 from . import texture as _texture
 from .hdr_images import is_hdr_image, read_hdr_rgb
 
-__all__ = ["light_texels", "rect_texture_at", "textured_rect_nodes", "MAX_PANELS"]
+__all__ = ["light_texels", "rect_texture_at", "textured_rect_nodes", "PANELS_PER_ORDER"]
 
 
 @functools.lru_cache(maxsize=16)
@@ -69,14 +69,14 @@ def rect_texture_at(tex: Texture, frame: np.ndarray, width: float, height: float
     return val.reshape(lead + (3,))
 
 
-#: at most this many panels per axis in :func:`textured_rect_nodes` (neighbouring texel cells merge)
-MAX_PANELS = 32
+#: at most PANELS_PER_ORDER * n panels per axis at order n (:func:`textured_rect_nodes`)
+PANELS_PER_ORDER = 4
 
 
-def _panels(img: np.ndarray, axis: int) -> np.ndarray:
+def _panels(img: np.ndarray, axis: int, max_panels: int) -> np.ndarray:
     """Breaks in [0, 1] across one axis of the image (axis 1: columns, 0: rows): the texel centres
     where the bilinear interpolant has a kink (its slope changes: a non-zero second difference, and
-    the first and last centres, past which it is clamped), merged to at most MAX_PANELS panels."""
+    the first and last centres, past which it is clamped), merged to at most ``max_panels`` panels."""
     n = img.shape[axis]
     centres = (np.arange(n) + 0.5) / n
     if n > 2:
@@ -86,22 +86,25 @@ def _panels(img: np.ndarray, axis: int) -> np.ndarray:
     else:
         kink = np.ones(n, bool)
     b = np.unique(np.concatenate([[0.0], centres[kink], [1.0]]))
-    if b.size - 1 > MAX_PANELS:
-        b = b[np.unique(np.round(np.linspace(0, b.size - 1, MAX_PANELS + 1)).astype(int))]
+    if b.size - 1 > max_panels:
+        b = b[np.unique(np.round(np.linspace(0, b.size - 1, max_panels + 1)).astype(int))]
     return b
 
 
 def textured_rect_nodes(tex: Texture, width: float, height: float, n: int):
     """(pos (M, 3), normal (M, 3), dA (M,)) on the light's rectangle (its frame, -Z normal): Gauss-Legendre
-    with max(2, n // 2) nodes on every panel between the texel centres where the interpolant has a kink
-    (a = 0.5 - x / w across X, b = 0.5 - y / h across Y: :func:`_panels`), so that they fall on panel edges; the order n's rule, as
-    :func:`.quadrature.rect`'s, halves its error at 2n."""
+    on every panel between the texel centres where the interpolant has a kink (a = 0.5 - x / w across
+    X, b = 0.5 - y / h across Y: :func:`_panels`), so that they fall on panel edges: n // 2 nodes per
+    panel with up to n panels on an axis, else 2 (at most PANELS_PER_ORDER * n panels, neighbours
+    merged beyond); the rule at 2n refines the rule at n, as :func:`.quadrature.rect`'s does."""
     img = light_texels(tex)
-    g, gw = np.polynomial.legendre.leggauss(max(2, int(n) // 2))
-    g, gw = 0.5 * (g + 1.0), 0.5 * gw
+    n = int(n)
 
     def axis(k: int, size: float):
-        b = _panels(img, k)
+        b = _panels(img, k, PANELS_PER_ORDER * n)
+        q = max(2, n // 2) if b.size - 1 <= n else 2
+        g, gw = np.polynomial.legendre.leggauss(q)
+        g, gw = 0.5 * (g + 1.0), 0.5 * gw
         t = (b[:-1, None] + (b[1:] - b[:-1])[:, None] * g[None, :]).ravel()
         wt = ((b[1:] - b[:-1])[:, None] * gw[None, :]).ravel()
         return (0.5 - t) * size, wt * size    # a = 0.5 - x / size  ->  x = (0.5 - a) size
