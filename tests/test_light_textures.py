@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -169,3 +170,22 @@ def test_textured_rect_scene_passes(variant):
     st = r.metrics.get("statistical", {})
     assert r.status == "PASS" and not r.left_out, (r.criterion, st.get("reasons"), r.left_out)
     assert float(np.max(r.reference)) > 0.05
+
+
+@pytest.mark.slow
+def test_tiled_texture_passes_at_full_size(variant, tmp_path):
+    """A 32 x 16 tiled texture (tiles with dark leading) at the scene's 64 x 48: PASS.  The render once
+    put the image on the light with a bitmap ``to_uv`` of 1 - uv, which Mitsuba's area emitter does
+    not apply when it samples positions from the bitmap: 2.92% of pixels beyond noise (2.62% allowed),
+    image-mean bias +0.16%; with the image itself turned by 180 degrees, 0.86% and -0.03%."""
+    from PIL import Image
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    cols = [(230, 60, 40), (250, 200, 40), (60, 160, 230), (80, 200, 90), (200, 80, 200), (240, 240, 230)]
+    img = np.array([[(20, 20, 20) if (r % 4 == 0 or c % 4 == 0) else cols[(r // 4 * 3 + c // 4) % 6]
+                     for c in range(32)] for r in range(16)], np.uint8)
+    Image.fromarray(img, "RGB").save(tmp_path / "tiles.png")
+    text = open(os.path.join(ROOT, "scenes_usd", "rect_textured.usda")).read()
+    (tmp_path / "t.usda").write_text(text.replace("@textures/stained_glass.png@", "@tiles.png@"))
+    r = validate_scene(str(tmp_path / "t.usda"), ValidateOptions())
+    st = r.metrics.get("statistical", {})
+    assert r.status == "PASS" and not r.left_out, (r.criterion, st.get("reasons"), r.left_out)
