@@ -114,8 +114,8 @@ import numpy as np
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene, Sphere, TriangleMesh
 from . import area
-from .ies import ies_toward
 from .factors import blinn_normalisation, energy_scaled, spot_cutoff_cosine, spot_factor, spot_of_cosine, unit
+from .ies import ies_toward
 from .camera import eye_vectors, view_vectors
 from .caster import CULL_PAD, CULL_PAD_FLAT, DEFAULT_MAX_TESTS, SELF_HIT_EPS, dot_t, occluded, scene_scale
 from .point_bins import PointBins
