@@ -87,6 +87,11 @@ def table_mean(v: np.ndarray, h: np.ndarray, cd: np.ndarray) -> float:
     return float(np.sum(_linear_sin_integral(a, b, g[:-1], g[1:])) / (4.0 * math.pi))
 
 
+def _gather(table, i):
+    """table[i]: a gather from a device array (JIT variants) or a list index (scalar variants)."""
+    return dr.gather(mi.Float, table, i) if dr.is_jit_v(mi.Float) else table[int(i)]
+
+
 class IESTable:
     """A type C candela table and its lookup :meth:`eval` (module docstring)."""
 
@@ -117,7 +122,8 @@ class IESTable:
         self.v_range = (float(v[0]), float(v[-1]))
         R = frame.reshape(3, 3)
         self.axes = tuple(tuple(float(x) for x in R[:, k]) for k in range(3))   # the light's X, Y, Z in world
-        arr = mi.Float if dr.is_jit_v(mi.Float) else dr.scalar.ArrayXf
+        # JIT: device arrays read by gathers; scalar variants: Python floats read by index
+        arr = mi.Float if dr.is_jit_v(mi.Float) else (lambda a: [float(x) for x in a])
         self.m_v, self.m_h = arr(v), arr(hh)
         self.m_cd = arr((c * scale).ravel())
 
@@ -140,11 +146,11 @@ class IESTable:
         step = 1 << max(n - 2, 0).bit_length() >> 1 if n > 2 else 0
         while step:
             cand = i + step
-            ok = (cand <= n - 2) & (dr.gather(mi.Float, table, dr.minimum(cand, n - 1)) <= x)
+            ok = (cand <= n - 2) & (_gather(table, dr.minimum(cand, n - 1)) <= x)
             i = dr.select(ok, cand, i)
             step >>= 1
-        x0 = dr.gather(mi.Float, table, i)
-        x1 = dr.gather(mi.Float, table, i + 1)
+        x0 = _gather(table, i)
+        x1 = _gather(table, i + 1)
         return i, dr.clip((x - x0) / (x1 - x0), 0.0, 1.0)
 
     def eval(self, w):
@@ -171,10 +177,10 @@ class IESTable:
             ih, th = self._interval(self.m_h, self.nh, phi)
             jh = ih + 1
         nv = self.nv
-        c00 = dr.gather(mi.Float, self.m_cd, ih * nv + iv)
-        c01 = dr.gather(mi.Float, self.m_cd, ih * nv + jv)
-        c10 = dr.gather(mi.Float, self.m_cd, jh * nv + iv)
-        c11 = dr.gather(mi.Float, self.m_cd, jh * nv + jv)
+        c00 = _gather(self.m_cd, ih * nv + iv)
+        c01 = _gather(self.m_cd, ih * nv + jv)
+        c10 = _gather(self.m_cd, jh * nv + iv)
+        c11 = _gather(self.m_cd, jh * nv + jv)
         val = dr.lerp(dr.lerp(c00, c01, tv), dr.lerp(c10, c11, tv), th)
         return dr.select(inside, val, 0.0)
 

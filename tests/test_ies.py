@@ -241,3 +241,38 @@ def test_ies_rect_light_passes(variant):
     assert r.status == "PASS" and not r.left_out, (r.criterion, st.get("reasons"), r.left_out)
     assert float(np.max(r.reference)) > 0.05
 
+
+
+def test_plugin_lookup_in_a_scalar_variant():
+    """phong_plugin.ies in scalar_rgb (no device arrays: list lookups) against the reference, in a fresh
+    process (the session's variant is a JIT one)."""
+    import subprocess
+    import sys
+    code = f'''
+import mitsuba as mi
+mi.set_variant("scalar_rgb")
+import numpy as np
+from phong_plugin.ies import IESTable
+from scenecompiler.ies import IESShaping, read_ies
+from scenecompiler.mitsuba.ies_params import ies_params
+from scenecompiler.reference.ies import ies_factor
+rng = np.random.default_rng(3)
+worst = 0.0
+for f in {[os.path.basename(f) for f in FILES]!r}:
+    p = read_ies(__import__("os").path.join({DATA!r}, f))
+    s = IESShaping(p, angle_scale=0.25, normalize=True)
+    props = mi.Properties("phong_point")
+    for k, v in ies_params(s).items():
+        props[k] = v
+    t = IESTable("phong_point", props)
+    w = rng.normal(size=(200, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    got = np.array([float(t.eval(mi.Vector3f(*x))) for x in w])
+    ref = ies_factor(s, w)
+    worst = max(worst, float(np.quantile(np.abs(got - ref), 0.99) / max(ref.max(), 1e-30)))
+print(worst)
+'''
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert float(out.stdout.strip().splitlines()[-1]) < 1e-4
