@@ -276,3 +276,23 @@ print(worst)
                          cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
     assert out.returncode == 0, out.stderr[-2000:]
     assert float(out.stdout.strip().splitlines()[-1]) < 1e-4
+
+
+def test_what_coverage_lists(tmp_path):
+    """Type B photometry and a missing file are left out (INCOMPLETE, named); a type C profile is not;
+    a DistantLight's IES file is shaping at infinity, ignored with a note, not a left-out light."""
+    from scenecompiler.reference.coverage import left_out
+    from scenecompiler.usd import read_stage
+    type_b = ISO.replace("1 -1 1 3 1 1 2", "1 -1 1 3 1 2 2")
+    with pytest.warns(UserWarning, match="type B"):
+        sc = read_stage(_usda(tmp_path, type_b, name="b"))
+    assert len(left_out(sc, "physical")) == 1 and "IES" in left_out(sc, "physical")[0]
+    assert left_out(read_stage(_usda(tmp_path, ISO, name="c")), "physical") == []
+    (tmp_path / "gone.usda").write_text(open(_usda(tmp_path, ISO, name="g")).read().replace("@g.ies@", "@nothere.ies@"))
+    with pytest.warns(UserWarning, match="not found"):
+        sc = read_stage(str(tmp_path / "gone.usda"))
+    assert len(left_out(sc, "classic")) == 1
+    sun = _usda(tmp_path, ISO, name="d")
+    text = open(sun).read().replace('def SphereLight "Lamp"', 'def DistantLight "Lamp"').replace("bool treatAsPoint = 1", "")
+    (tmp_path / "sun.usda").write_text(text)
+    assert left_out(read_stage(str(tmp_path / "sun.usda")), "physical") == []

@@ -46,8 +46,9 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     physical = mode == "physical"
     shadows = physical or scene.light_model.shadows   # shadow linking matters only where shadows are traced
     for light in scene.lights:
-        if light.ies_file and light.ies is None:
-            # type C profiles are modelled (docs/model.md §4.2); types A and B are not
+        if light.ies_file and light.ies is None and light.kind != "directional":
+            # type C profiles are modelled (docs/model.md §4.2); types A and B are not (a DistantLight's
+            # shaping has no meaning at infinity: the reader notes it, nothing lights the image)
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
         # UsdLux's focusTint defaults to black, which is the model's focus falloff itself
         if light.focus_tint is not None and light.kind == "spot" and light.spot_exponent > 0 \
