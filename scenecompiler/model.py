@@ -28,6 +28,8 @@ from typing import Literal, Optional, Union
 
 import numpy as np
 
+from .ies import IESShaping
+
 RGB = tuple[float, float, float]
 Vec3 = tuple[float, float, float]
 
@@ -212,7 +214,8 @@ class AreaSource:
     (radius for sphere/disk/cylinder, width/height for rect, length for
     cylinder); ``radiance`` is the UsdLux emitted radiance (already divided by
     the area when inputs:normalize is on); ``to_world`` the light's 4x4
-    transform (row-major, column-vector convention, metres).
+    transform (row-major, column-vector convention, metres); ``texture``: a
+    RectLight's inputs:texture:file (L times the texel, docs/model.md §4.2).
     """
 
     kind: Literal["sphere", "rect", "disk", "cylinder"]
@@ -222,6 +225,7 @@ class AreaSource:
     width: float = 0.0
     height: float = 0.0
     length: float = 0.0
+    texture: Optional[Texture] = None
 
 
 @dataclass(frozen=True)
@@ -244,9 +248,10 @@ class Light:
     clamped to [0, 360]; theta_max = angle / 2); ``color`` is then its illuminance E
     (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
     uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
-    ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
-    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint`` T,
-    the focus factor T + (1 - T) |c|^alpha per channel (docs/model.md §2).
+    ies_file: an authored ``shaping:ies:file``; ies: its profile, angleScale, normalize and the
+    light's frame (docs/model.md §4.2 "IES"; None where the file is not a type C profile, which
+    ``scenecompiler.reference.coverage`` lists as left out); focus_tint: an authored ``shaping:focusTint``
+    T, the focus factor T + (1 - T) |c|^alpha per channel (docs/model.md §2).
     """
 
     prim_path: str
@@ -267,6 +272,7 @@ class Light:
     angle: float = 0.0
     ies_file: Optional[str] = None
     focus_tint: Optional[RGB] = None
+    ies: Optional[IESShaping] = None
 
     @property
     def diffuse_color(self) -> RGB:

@@ -30,7 +30,9 @@ import numpy as np
 from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture,
                      TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
+from .ies_params import ies_params
 from .light_power import emitted_power
+from .light_texture import textured_rect_emitter
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -356,6 +358,8 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
             d["softness"] = float(light.softness)
         if _tinted(light):
             d["focus_tint"] = _rgb(light.focus_tint)
+    if light.ies is not None and light.kind != "directional":
+        d.update(ies_params(light.ies))
     if mode == "physical":
         # Mitsuba's direct/path choose a light in proportion to this (default 1: uniform).
         d["sampling_weight"] = emitted_power(light)
@@ -398,6 +402,8 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
     emitter = {"type": "area", "radiance": _rgb(a.radiance)}
+    if a.texture is not None and a.kind == "rect":
+        emitter = textured_rect_emitter(a)   # docs/model.md §4.2: L times the texel
     if light.kind == "spot" and (light.cutoff_angle < 180.0 or light.spot_exponent or light.softness):
         # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
         emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),
@@ -405,6 +411,10 @@ def area_light_shape(light: Light) -> Optional[dict]:
                    "softness": float(light.softness)}
         if _tinted(light):
             emitter["focus_tint"] = _rgb(light.focus_tint)
+    if light.ies is not None:
+        if emitter["type"] == "area":
+            emitter = {"type": "phong_area", "radiance": _rgb(a.radiance)}
+        emitter.update(ies_params(light.ies))
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         emitter = sphere_emitter(emitter, m[:3, 3], a.radius)

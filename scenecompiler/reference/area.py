@@ -40,7 +40,9 @@ A surface source seen directly (by a camera ray) shows L on its emitting side an
 """
 from __future__ import annotations
 
+import functools
 import math
+import os
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
@@ -50,6 +52,9 @@ from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
 from . import irradiance, quadrature, texture
 from .factors import is_shaped, spot_factor, tint_split
+from .hdr_images import is_hdr_image, read_hdr_rgb
+from .ies import ies_toward
+from .light_texture import rect_texture_at, textured_rect_nodes
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -75,6 +80,7 @@ class Source:
     half_angle: float = 0.0                 # radians (cone)
     shaping: Optional[Light] = None         # the spot Light whose cone/focus/softness shape the emission
     env: Optional[Environment] = None       # dome: a latlong texture, radiance A + scale * texel(w)
+    texture: Optional[Texture] = None       # rect: L times the texel (.light_texture)
 
     @property
     def shaped(self) -> bool:
@@ -103,10 +109,11 @@ def sources(scene: Scene) -> list[Source]:
     for light in (x for l in scene.lights for x in tint_split(l)):
         a = light.area
         if a is not None:
-            shaped = is_shaped(light)
+            shaped = is_shaped(light) or light.ies is not None
             out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
                               frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
-                              radius=a.radius, length=a.length, shaping=light if shaped else None))
+                              radius=a.radius, length=a.length, shaping=light if shaped else None,
+                              texture=a.texture if a.kind == "rect" else None))
         elif light.kind == "directional" and light.angle > 0.0:
             theta = math.radians(min(light.angle / 2.0, 180.0))
             d = np.asarray(light.direction, np.float64)
@@ -127,12 +134,26 @@ def sources(scene: Scene) -> list[Source]:
 # -- the textured dome ---------------------------------------------------------------------------
 
 def _env_texels(env: Environment) -> np.ndarray:
-    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome)."""
+    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome); EXR and HDR by
+    :mod:`.hdr_images` (OpenEXR's reader, our RGBE decoder), other formats by Pillow."""
+    if is_hdr_image(env.file):
+        try:
+            stamp = os.path.getmtime(env.file)
+        except OSError:
+            stamp = None   # read_hdr_rgb names the file
+        return _hdr_texels(env.file, stamp)
     return texture.texels(Texture(file=env.file, color_space=env.color_space))[::-1]
 
 
+@functools.lru_cache(maxsize=8)
+def _hdr_texels(path: str, _stamp) -> np.ndarray:
+    a = read_hdr_rgb(path)
+    a.setflags(write=False)
+    return a
+
+
 def environment_readable(env: Environment) -> bool:
-    """Whether the reference can decode the dome's image (Pillow: PNG, JPEG, TIFF...; not EXR/HDR)."""
+    """Whether the reference can decode the dome's image (Pillow's formats, EXR, HDR)."""
     try:
         _env_texels(env)
     except SceneError:
@@ -268,9 +289,14 @@ def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.
                 front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
             else:  # emits along the light's -Z: seen from the side -Z points to, the ray runs along +Z
                 front = d @ s.axis(2) > 0
-        seen = np.where(front[:, None], L, 0.0)
+        Lk = L
+        if s.texture is not None:   # docs/model.md §4.2: L times the texel at the hit
+            hit = np.isfinite(t)
+            Lk = np.zeros((k, 3))
+            Lk[hit] = L * rect_texture_at(s.texture, s.frame, s.width, s.height, o[hit] + t[hit, None] * d[hit])
+        seen = np.where(front[:, None], Lk, 0.0)
         if s.shaped:
-            seen = seen * spot_factor(s.shaping, d)[:, None]
+            seen = seen * (spot_factor(s.shaping, d) * ies_toward(s.shaping, d))[:, None]
         if prev is not None and prev == s.prim_path:
             val = np.where(((t == best_t) & np.isfinite(t))[:, None], val + seen, val)
         closer = t < best_t
@@ -306,7 +332,8 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
     k = P.shape[0]
     if s.kind in ("rect", "disk", "cylinder"):
         if s.kind == "rect":
-            pos, nrm, dA = quadrature.rect(s.width, s.height, order)
+            pos, nrm, dA = (quadrature.rect(s.width, s.height, order) if s.texture is None else
+                            textured_rect_nodes(s.texture, s.width, s.height, order))
         elif s.kind == "disk":
             pos, nrm, dA = quadrature.disk(s.radius, order)
         else:
@@ -348,7 +375,7 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
 
 def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
     """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources)."""
-    if s.shaped:
+    if s.shaped or s.texture is not None:
         return None
     if s.kind == "rect":
         c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
@@ -398,7 +425,8 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         # ShapingAPI (docs/model.md §2): the factor of the emission direction -w about the light's -Z,
         # the same rule as a spot light's (factors.spot_factor with L = w)
         km = w.shape[:2]
-        wgt = wgt * spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
+        w3 = w.reshape(-1, 3)
+        wgt = wgt * (spot_factor(s.shaping, w3) * ies_toward(s.shaping, w3)).reshape(km)
     cos_p = np.einsum("kmi,ki->km", w, N)
     cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
     need = cw > 0
@@ -407,9 +435,11 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         idx = np.nonzero(need)
         V[idx] = np.where(occ(P[idx[0]], N[idx[0]], w[idx], dist[idx]), 0.0, 1.0)
     L = np.asarray(s.radiance, np.float64)
-    if s.env is not None:
-        # per-node radiance A + scale * texel(w): the integrals carry it, channel by channel
-        rad = L + environment_lookup(s.env, w)                # (K, M, 3)
+    if s.env is not None or s.texture is not None:
+        # per-node radiance A + scale * texel(w) (dome) or L * texel(node) (textured rect): the
+        # integrals carry it, channel by channel
+        rad = (L + environment_lookup(s.env, w) if s.env is not None else
+               L * rect_texture_at(s.texture, s.frame, s.width, s.height, P[:, None, :] + w * dist[..., None]))
         D = np.einsum("km,kmc->kc", cw * V, rad)
         S = np.zeros((P.shape[0], 3))
         if spec.any():
