@@ -49,6 +49,9 @@ from .light_params import bool_param, emitter_ptr, rgb_param, spot_factor
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
 
 PLUGIN_NAME = "phong_area"
+#: A point nearer a two-sided sphere's centre than r^2 (1 - this) is inside it (:meth:`_facing_from`);
+#: points on the sphere, which float32 rounding puts either side of r, are outside.
+SPHERE_INSIDE_REL = 2.0 ** -10
 _classes_for: dict[str, type] = {}
 
 
@@ -157,6 +160,19 @@ def _make_class() -> type:
             emitting side: the front (cos > 0), or either side when two-sided (cos != 0)."""
             return (cos_emit != 0.0) if self.two_sided else (cos_emit > 0.0)
 
+        def _facing_from(self, p, cos_emit):
+            """:meth:`_facing` for a direction toward the point ``p``: a two-sided sphere emits toward a
+            point on or outside it from its outside only (its inside is seen from inside alone), so that
+            a point on the sphere does not receive its own back face: Mitsuba's sphere, sampling the
+            whole surface for a point that float32 rounding puts just inside, returns samples next to
+            the point itself whose direction grazes the tangent plane on the outer side (+27% of the
+            emission on a kd = 0.5 sphere, light a convex surface cannot give itself)."""
+            if self.sphere is None or not self.two_sided:
+                return self._facing(cos_emit)
+            (cx, cy, cz), r = self.sphere
+            inside = dr.squared_norm(mi.Point3f(cx, cy, cz) - p) < (r * r) * (1.0 - SPHERE_INSIDE_REL)
+            return dr.select(inside, cos_emit != 0.0, cos_emit > 0.0)
+
         def eval(self, si, active=True):
             front = self._facing(mi.Frame3f.cos_theta(si.wi))
             return dr.select(active & front, self._shaped(si.to_world(si.wi), active), 0.0)
@@ -166,14 +182,14 @@ def _make_class() -> type:
             if self.sphere is not None:
                 outside, pdf = self._cone_pdf(it.p)
                 ds.pdf = dr.select(outside & (ds.pdf > 0.0), pdf, ds.pdf)
-            active = active & self._facing(-dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
+            active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
             ds.emitter = emitter_ptr(self)
             # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
             w = self._shaped(-ds.d, active) / dr.select(ds.pdf > 0.0, ds.pdf, 1.0)
             return ds, dr.select(active, w, 0.0)
 
         def pdf_direction(self, it, ds, active=True):
-            active = active & self._facing(-dr.dot(ds.d, ds.n))
+            active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n))
             pdf = self.get_shape().pdf_direction(it, ds, active)
             if self.sphere is not None:
                 outside, cone = self._cone_pdf(it.p)
@@ -181,7 +197,7 @@ def _make_class() -> type:
             return dr.select(active, pdf, 0.0)
 
         def eval_direction(self, it, ds, active=True):
-            active = active & self._facing(-dr.dot(ds.d, ds.n))
+            active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n))
             return dr.select(active, self._shaped(-ds.d, active), 0.0)
 
         def sample_position(self, time, sample, active=True):

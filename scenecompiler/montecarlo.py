@@ -34,6 +34,7 @@ from .mitsuba.passes import PassStats, render_passes
 from .model import BLACK, Scene
 from .reference import reference_image
 from .reference.area import DEFAULT_ORDER, environment_readable
+from .reference.emissive import emitting_shapes
 from .reference.pixels import silhouettes
 from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, pixel_z, statistical_check
 
@@ -85,7 +86,8 @@ class ExtendedCheck:
 
 
 def extended_scene(scene: Scene) -> Optional[Scene]:
-    """``scene`` with only its extended sources (no delta light, no emission), or None when it has none.
+    """``scene`` with only its extended sources (no delta light; emission only on the emissive surfaces that
+    are lights, :func:`scenecompiler.reference.emissive.emitting_shapes`), or None when it has none.
 
     Only what the reference models: a DomeLight image the reference cannot decode is left out of this
     render too (the validation names it, docs/model.md §5), or the check would compare a render lit by
@@ -93,10 +95,11 @@ def extended_scene(scene: Scene) -> Optional[Scene]:
     ext = tuple(l for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0))
     lm = scene.light_model
     env = lm.environment if lm.environment is not None and environment_readable(lm.environment) else None
-    if not ext and not any(c != 0 for c in lm.ambient) and env is None:
+    lamps = {id(s) for s in emitting_shapes(scene)}
+    if not ext and not any(c != 0 for c in lm.ambient) and env is None and not lamps:
         return None
-    dark = tuple(replace(s, material=replace(s.material, emission=BLACK)) if s.material.has_emission else s
-                 for s in scene.shapes)
+    dark = tuple(replace(s, material=replace(s.material, emission=BLACK))
+                 if s.material.has_emission and id(s) not in lamps else s for s in scene.shapes)
     cam = replace(scene.camera, aperture_radius=0.0, focus_distance=0.0)  # the pinhole, as validated
     return replace(scene, lights=ext, shapes=dark, camera=cam, light_model=replace(lm, environment=env))
 

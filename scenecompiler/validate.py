@@ -52,6 +52,7 @@ from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
+from .reference.emissive import emitting_shapes
 from .reference.image import reference_threads
 from .reference.visibility import float32_origin_reference
 from .terms import MAX_PER_LIGHT, TermImages, per_light_images, term_metrics, terms_supported
@@ -465,13 +466,17 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
     Delta lights (point, spot, ideal directional) and emission as seen.  The extended sources the
     reference models but whose render is a Monte Carlo estimate
     (:func:`scenecompiler.reference.coverage.extended_sources`: area lights, DistantLights with angle,
-    the DomeLight) are left out of this render and reference; what the reference does not model at
+    the DomeLight, the emissive surfaces that light others) are left out of this render and reference; what the reference does not model at
     all is named by :func:`scenecompiler.reference.coverage.left_out` (the validation is then
     INCOMPLETE).  A thin lens is validated as the pinhole at its centre (a note)."""
     notes = [f"{item}: in the reference, but its render is a Monte Carlo estimate: not in the deterministic "
              "comparison" for item in extended_sources(scene, "physical")]
     kept = tuple(l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0))
     lm = replace(scene.light_model, ambient=BLACK, environment=None)
+    # an emissive surface that lights others is an extended source: its emission is in the Monte Carlo part
+    lamps = {id(s) for s in emitting_shapes(scene)}
+    shapes = tuple(replace(s, material=replace(s.material, emission=BLACK)) if id(s) in lamps else s
+                   for s in scene.shapes)
     cam = scene.camera
     if cam.aperture_radius > 0:
         # docs/model.md §6 "Camera": the thin lens is a render feature; validation frames the same image
@@ -479,7 +484,7 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
         notes.append(f"{cam.prim_path}: depth of field (thin lens, aperture radius {cam.aperture_radius:.4g} m, "
                      f"focus {cam.focus_distance:.4g} m) not validated: validated as the pinhole at the lens centre")
         cam = replace(cam, aperture_radius=0.0, focus_distance=0.0)
-    return replace(scene, lights=kept, light_model=lm, camera=cam), notes
+    return replace(scene, lights=kept, shapes=shapes, light_model=lm, camera=cam), notes
 
 
 def render_per_light(scene: Scene, opts: BuildOptions) -> RenderResult:

@@ -27,7 +27,7 @@ def test_the_lecture_series_is_complete():
 
 
 #: Shipped scenes whose light is not all in the reference: what INCOMPLETE must name (docs/model.md §5).
-LEFT_OUT = {"physical_mix.usda": ["the light emissive surfaces cast on other surfaces"]}
+LEFT_OUT: dict = {}
 
 
 @pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))

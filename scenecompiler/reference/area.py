@@ -11,6 +11,7 @@ that are not delta lights:
 | cylinder | ``Light.area`` kind cylinder (axis X) | L from its side, no end caps |
 | cone | a directional ``Light`` with angle > 0 | L = E / sizeFactor(theta_max) from every direction within theta_max of the source |
 | dome | ``light_model.ambient`` (+ ``light_model.environment``) in physical mode | radiance A (+ the latlong texture's scale * texel(w), :func:`environment_lookup`) from every direction |
+| sphere, disk, mesh | an emissive shape (:mod:`.emissive`) | its emission e from its front (both sides when two-sided) |
 
 Outgoing radiance at a point p (normal N, view direction wo) from one source, with the
 energy-scaled kd, ks of docs/model.md §3 (the caller scales them)::
@@ -47,8 +48,8 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..errors import SceneError
-from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
-from . import irradiance, quadrature, texture
+from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Shape, Sphere, Texture, TriangleMesh
+from . import emissive, irradiance, quadrature, texture
 from .factors import spot_factor
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
@@ -75,6 +76,9 @@ class Source:
     half_angle: float = 0.0                 # radians (cone)
     shaping: Optional[Light] = None         # the spot Light whose cone/focus/softness shape the emission
     env: Optional[Environment] = None       # dome: a latlong texture, radiance A + scale * texel(w)
+    shape: Optional[Shape] = None           # an emissive shape of the scene (:mod:`.emissive`)
+    triangles: Optional[np.ndarray] = None  # (T, 3, 3) a mesh source's triangles
+    two_sided: bool = False                 # a shape source of a two-sided scene emits on both sides
 
     @property
     def shaped(self) -> bool:
@@ -121,6 +125,7 @@ def sources(scene: Scene) -> list[Source]:
     if env is not None or any(c != 0 for c in A):
         out.append(Source(env.prim_path if env is not None else "DomeLight", "dome", tuple(float(x) for x in A),
                           env=env))
+    out += [Source(**emissive.source_fields(s, scene.light_model.two_sided)) for s in emissive.emitting_shapes(scene)]
     return out
 
 
@@ -183,7 +188,10 @@ def has_sources(scene: Scene) -> bool:
 # -- the sources' own surfaces: occluders and what camera rays see ------------------------------
 
 def proxy_shape(s: Source):
-    """The model shape of a surface source (rect, disk, sphere), or None (cylinder, cone, dome)."""
+    """The model shape of a surface source (rect, disk, sphere), or None (cylinder, cone, dome, and an
+    emissive shape: the scene's caster traces that shape itself)."""
+    if s.shape is not None:
+        return None
     if s.kind == "rect":
         return Rectangle(s.prim_path, tuple(s.center), tuple(s.axis(0) * s.width / 2.0),
                          tuple(s.axis(1) * s.height / 2.0), _BLACK)
@@ -295,6 +303,8 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
     """(w (K, M, 3) unit directions from P, dist (K, M) to the source, weight (K, M) in solid angle
     including the emitting-side test)."""
     k = P.shape[0]
+    if s.kind == "mesh":
+        return emissive.mesh_nodes(s, P, order)
     if s.kind in ("rect", "disk", "cylinder"):
         if s.kind == "rect":
             pos, nrm, dA = quadrature.rect(s.width, s.height, order)
@@ -309,6 +319,7 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
         dist = np.sqrt(np.einsum("kmi,kmi->km", v, v))
         w = v / np.maximum(dist, 1e-300)[..., None]
         cos_l = -np.einsum("kmi,mi->km", w, NY)
+        cos_l = np.abs(cos_l) if s.two_sided else cos_l
         wgt = np.where(cos_l > 0, cos_l * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
         return w, dist, wgt
     if s.kind == "sphere":
@@ -341,6 +352,8 @@ def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray
     """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources)."""
     if s.shaped:
         return None
+    if s.kind == "mesh":
+        return emissive.mesh_closed_form(s, P, N)
     if s.kind == "rect":
         c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
         V = np.array([c - ex - ey, c + ex - ey, c + ex + ey, c - ex + ey])
@@ -440,7 +453,10 @@ def _radiance_along(s: Source, P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray
         inside = np.einsum("kmi,i->km", w, s.toward) >= math.cos(s.half_angle)
         return np.where(inside[..., None], L, 0.0), np.full(km, np.inf)
     o = np.broadcast_to(P[:, None, :], w.shape).reshape(-1, 3)
-    t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
+    if s.shape is not None:
+        t, val = emissive.hits(s, o, w.reshape(-1, 3))
+    else:
+        t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
     if s.shaped:
         val = val * spot_factor(s.shaping, w.reshape(-1, 3))[:, None]
     return val.reshape(km + (3,)), t.reshape(km)

@@ -7,16 +7,15 @@ must be named.  This module is the one place that knows the reference's coverage
 - :func:`left_out` -- one human-readable item per light, emissive surface, environment or light
   feature that lights the image but that the reference does not model (empty: it models all).
 - :func:`extended_sources` -- the lights the reference integrates (area lights, DistantLights with
-  angle > 0, the DomeLight environment in physical mode): modelled, but a render of them is a
+  angle > 0, the DomeLight environment and the emissive surfaces in physical mode): modelled, but a render of them is a
   Monte Carlo estimate, to be compared statistically (docs/model.md §5).
 
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
-angle, a DomeLight (constant, or a latlong image Pillow can decode), and the emitting surfaces of area lights and emissive materials as the
-camera sees them, ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
+angle, a DomeLight (constant, or a latlong image Pillow can decode), the emitting surfaces of area lights and emissive materials as the
+camera sees them, the light emissive surfaces cast on other surfaces (:mod:`.emissive`), ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
 (``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
-reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode,
-(physical mode) the light that emissive surfaces cast on other surfaces, and the lights the compiler
+reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
 lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
 """
@@ -24,6 +23,7 @@ from __future__ import annotations
 
 from ..model import Light, Scene
 from .area import environment_readable
+from .emissive import emitting_shapes
 
 __all__ = ["left_out", "extended_sources"]
 
@@ -66,11 +66,6 @@ def left_out(scene: Scene, mode: str) -> list[str]:
             items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
         elif ig.feature == "inputs:texture:file":
             items.append(f"RectLight <{ig.prim_path}> with a texture (inputs:texture:file)")
-    if physical and len(scene.shapes) > 1:
-        lamps = [s.prim_path for s in scene.shapes if s.material.has_emission]
-        if lamps:
-            items.append("the light emissive surfaces cast on other surfaces (" + ", ".join(f"<{p}>" for p in lamps)
-                         + "): the reference has their emission as seen, not as a light")
     return items
 
 
@@ -84,4 +79,5 @@ def extended_sources(scene: Scene, mode: str) -> list[str]:
         out.append(f"DomeLight <{env.prim_path}> (latlong texture)")
     elif any(c != 0 for c in scene.light_model.ambient):
         out.append("DomeLight environment (constant)")
+    out += [f"emissive surface <{s.prim_path}>" for s in emitting_shapes(scene)]
     return out

@@ -1,0 +1,153 @@
+"""Emissive surfaces as light sources in the physical reference (float64, numpy only).
+
+docs/model.md §4.2 "Emissive surfaces": in physical mode a shape whose material has an emission e
+(PhongSurface / UsdPreviewSurface ``emissiveColor``) is an area light of constant radiance e on its
+front (the side its geometric normal points to), on both sides in a two-sided scene (docs/model.md
+§6); a sphere emits from its outside.  :mod:`.area` integrates such a shape as one more extended
+source, with the rules of this module:
+
+- :func:`emitting_shapes` -- the emissive shapes that light other surfaces: every emissive shape of a
+  scene with more than one shape, and a lone emissive mesh that is not planar (it can light itself).
+- :func:`source_fields` -- the :class:`.area.Source` of one shape: a Sphere is the ``sphere`` source
+  (its visible cap: the closed form pi sin^2(alpha) cos(beta) with horizon clipping, :func:`.irradiance.cone`),
+  a Disk the ``disk`` source (frame -Z = the disk's normal), a Rectangle or a TriangleMesh a ``mesh``
+  source: its triangles (T, 3, 3).
+- :func:`mesh_nodes` -- the quadrature of a ``mesh`` source: per triangle, the Duffy square
+  y = (1 - u) a + u ((1 - v) b + v c), dA = 2 A u du dv, with m x m Gauss-Legendre nodes,
+  m = max(order // 8, ceil(order / sqrt(T))), so that order n and 2n differ (the error estimate of
+  :mod:`.area`); dw = cos_l dA / d^2 where the node's side emits toward the point.
+- :func:`mesh_closed_form` -- E/L of the unoccluded mesh: the sum over its triangles of Lambert's
+  polygon formula with the triangle clipped at the receiver's horizon (:func:`.irradiance.polygon`),
+  each triangle counted where the receiver is on its emitting side.  Exact for the diffuse lobe; the
+  mesh's own triangles that hide each other are the visibility term's (V - 1) part.
+- :func:`hits` -- what a ray from a point receives from one shape source alone (the Phong lobe's nodes,
+  :func:`.area._lobe_specular`): e on the emitting side of the first hit of that shape, else 0.
+
+The emitting shape stays a shape of the scene: its own surface is traced by the scene's caster (as an
+occluder and where the camera sees it, with the emission term of :mod:`.shading`), not as a proxy.
+"""
+from __future__ import annotations
+
+import math
+import numpy as np
+
+from ..model import Disk, Rectangle, Scene, Shape, Sphere, TriangleMesh
+from . import irradiance, quadrature
+from .caster import intersect
+
+__all__ = ["emitting_shapes", "source_fields", "mesh_nodes", "mesh_closed_form", "hits"]
+
+#: Relative size below which a triangle of an emitting mesh has no area (dropped from its source).
+_DEGENERATE = 1e-12
+
+
+def _planar(mesh: TriangleMesh) -> bool:
+    p = mesh.positions[np.unique(mesh.indices)] if mesh.indices.size else mesh.positions
+    if p.shape[0] < 4:
+        return True
+    q = p - p.mean(axis=0)
+    s = np.linalg.svd(q, compute_uv=False)
+    return bool(s[-1] <= 1e-9 * max(s[0], 1e-300))
+
+
+def emitting_shapes(scene: Scene) -> list[Shape]:
+    """The emissive shapes of ``scene`` that light a surface (module docstring), in scene order."""
+    many = len(scene.shapes) > 1
+    return [s for s in scene.shapes if s.material.has_emission
+            and (many or (isinstance(s, TriangleMesh) and not _planar(s)))]
+
+
+def _triangles(shape: Shape) -> np.ndarray:
+    if isinstance(shape, Rectangle):
+        c, u, v = (np.asarray(x, np.float64) for x in (shape.center, shape.u, shape.v))
+        # both triangles wound as u x v, the rectangle's normal
+        return np.array([[c - u - v, c + u - v, c + u + v], [c - u - v, c + u + v, c - u + v]])
+    tri = shape.positions[shape.indices]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=-1)
+    scale = max(float(np.max(np.abs(tri))) if tri.size else 1.0, 1e-300)
+    return tri[area2 > _DEGENERATE * scale * scale]
+
+
+def _frame_z(z: np.ndarray) -> np.ndarray:
+    """A 3x3 rotation whose third column is the unit ``z``."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(a, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def source_fields(shape: Shape, two_sided: bool) -> dict:
+    """Keyword arguments of the :class:`.area.Source` of an emitting shape (module docstring)."""
+    base = dict(prim_path=shape.prim_path, radiance=tuple(float(x) for x in shape.material.emission), shape=shape,
+                two_sided=two_sided)
+    frame = np.eye(4)
+    if isinstance(shape, Sphere):
+        frame[:3, 3] = shape.center
+        return dict(base, kind="sphere", frame=frame, radius=float(shape.radius), two_sided=False)
+    if isinstance(shape, Disk):
+        n = np.asarray(shape.normal, np.float64)
+        frame[:3, :3] = _frame_z(-n / np.linalg.norm(n))   # a disk source emits along its frame's -Z
+        frame[:3, 3] = shape.center
+        return dict(base, kind="disk", frame=frame, radius=float(shape.radius))
+    return dict(base, kind="mesh", triangles=_triangles(shape))
+
+
+def _geometry(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit geometric normals (T, 3), areas (T,)) of triangles (T, 3, 3)."""
+    cr = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    a2 = np.linalg.norm(cr, axis=-1)
+    return cr / np.maximum(a2, 1e-300)[:, None], 0.5 * a2
+
+
+def per_triangle_order(order: int, triangles: int) -> int:
+    """m of the m x m rule per triangle (module docstring)."""
+    return max(order // 8, math.ceil(order / math.sqrt(max(triangles, 1))), 1)
+
+
+def mesh_nodes(s, P: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(w (K, M, 3) unit directions from P, dist (K, M), weight (K, M) in solid angle) of a ``mesh``
+    source ``s`` (an :class:`.area.Source`) at points P (K, 3)."""
+    tris = s.triangles
+    nrm, area = _geometry(tris)
+    m = per_triangle_order(order, tris.shape[0])
+    u, wu = quadrature.gauss_legendre(m)
+    U, V = (x.ravel() for x in np.meshgrid(u, u, indexing="ij"))
+    W = np.outer(wu, wu).ravel()
+    a, b, c = tris[:, 0, None], tris[:, 1, None], tris[:, 2, None]
+    Y = ((1.0 - U)[None, :, None] * a + U[None, :, None] * ((1.0 - V)[None, :, None] * b + V[None, :, None] * c))
+    dA = 2.0 * area[:, None] * (U * W)[None, :]                      # (T, m^2)
+    Y = Y.reshape(-1, 3)
+    NY = np.repeat(nrm, m * m, axis=0)
+    dA = dA.ravel()
+    v = Y[None, :, :] - P[:, None, :]
+    dist = np.sqrt(np.einsum("kmi,kmi->km", v, v))
+    w = v / np.maximum(dist, 1e-300)[..., None]
+    cos_l = -np.einsum("kmi,mi->km", w, NY)
+    if s.two_sided:
+        cos_l = np.abs(cos_l)
+    wgt = np.where(cos_l > 0, cos_l * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
+    return w, dist, wgt
+
+
+def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """Unoccluded E/L (K,) of a ``mesh`` source at points P (K, 3) with unit normals N (module docstring)."""
+    tris = s.triangles
+    nrm, _ = _geometry(tris)
+    out = np.zeros(P.shape[0])
+    for t in range(tris.shape[0]):
+        lit = np.ones(P.shape[0], bool) if s.two_sided else (P - tris[t, 0]) @ nrm[t] > 0
+        if lit.any():
+            out[lit] += irradiance.polygon(P[lit], N[lit], tris[t])
+    return out
+
+
+def hits(s, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(t (K,), radiance (K, 3)) that rays (o, d) receive from the shape of source ``s`` alone: its
+    radiance where the first hit is on an emitting side, else 0; t = inf for a miss."""
+    h = intersect([s.shape], o, d, t_min=0.0, t_max=np.full(o.shape[0], np.inf))
+    front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
+    if s.two_sided and not isinstance(s.shape, Sphere):
+        front = np.ones_like(front)
+    L = np.asarray(s.radiance, np.float64)
+    return h.t, np.where((np.isfinite(h.t) & front)[:, None], L, 0.0)
+
