@@ -49,7 +49,7 @@ import mitsuba as mi
 import numpy as np
 
 from .light_groups import D_ZERO, GroupKey, cone_fields
-from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
+from .light_loop import DeviceGroup, LightRecord, device_table, linked_here, spot_from_data
 from .light_params import bool_param
 
 __all__ = ["register"]
@@ -61,7 +61,8 @@ def _physical_key(light) -> GroupKey:
     cone = light.kind == "spot" and light.cutoff_angle < 180.0
     s = min(max(float(light.softness), 0.0), 1.0)
     soft = cone and s > 0.0 and light.cutoff_rad * s > 0.0
-    return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False)
+    return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False,
+                    linked=getattr(light, "link_mask", None) is not None)
 
 
 def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
@@ -86,6 +87,8 @@ def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
             if key.cone:
                 for name, vals in cone_fields(key, l).items():
                     put(name, vals)
+            if key.linked:
+                put("link", [l.link_mask])
             rows.append(row)
         out.append((key, layout, np.array(rows, np.float64)))
     return out
@@ -125,7 +128,7 @@ def _make_class() -> type:
             self._state.digest, self._state.groups = digest, groups
             return groups
 
-        def _term(self, scene, si, key: GroupKey, rec, active):
+        def _term(self, scene, si, key: GroupKey, rec, active, link_class=None):
             """f (wi.N) Li V for one light (docs/model.md §3); with ``terms`` (term, diffuse, specular)."""
             N = si.sh_frame.n
             if key.kind == "directional":
@@ -143,6 +146,9 @@ def _make_class() -> type:
                 if key.cone:
                     Li = Li * spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f))
             bsdf = si.bsdf()
+            if key.linked and link_class is not None:
+                # light linking (docs/model.md §4.2): nothing where the light does not light the shape
+                active = active & linked_here(rec.get("link"), link_class)
             ctx = mi.BSDFContext()
             f = bsdf.eval(ctx, si, si.to_local(L), active)
             # only where f and Li are non-zero: a shadow ray (its mask), never at d = 0 (nothing between)
@@ -186,15 +192,21 @@ def _make_class() -> type:
             acc = (result,)
             if self.terms:
                 acc += (dr.zeros(mi.Color3f, dr.width(valid)) if jit else dr.zeros(mi.Color3f),) * 2
-            for dg in self._groups(scene):
+            groups = self._groups(scene)
+            link_class = None
+            if any(dg.key.linked for dg in groups):
+                def fetch(b, si):
+                    return mi.Float(float(getattr(b, "link_class", -1.0)))
+                link_class = dr.dispatch(si.bsdf(), fetch, si) if jit else fetch(si.bsdf(), si)
+            for dg in groups:
                 if not jit:
                     for i in range(dg.count):
-                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid, link_class)
                         acc = tuple(a + x for a, x in zip(acc, t if self.terms else (t,)))
                     continue
 
                 def body(i, *acc, dg=dg):
-                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid, link_class)
                     return (i + 1, *(a + x for a, x in zip(acc, t if self.terms else (t,))))
                 end = dr.select(valid, dg.count, 0)
                 _, *acc = dr.while_loop(state=(dr.zeros(mi.UInt32, dr.width(valid)), *acc),

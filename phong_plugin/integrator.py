@@ -311,6 +311,14 @@ def _make_class() -> type:
             return dev
 
         # -- material coefficients ------------------------------------------
+        def _link_class(self, si):
+            """The link class of the hit's BSDF (light linking, docs/model.md §4.2; -1 without one)."""
+            def fetch(b, si):
+                return mi.Float(float(getattr(b, "link_class", -1.0)))
+            if dr.is_jit_v(mi.Float):
+                return dr.dispatch(si.bsdf(), fetch, si)
+            return fetch(si.bsdf(), si)
+
         def _fetch(self, plan: Plan, si, active):
             """(ka, kd, ks, e, n, lobe) at si; entries not needed by ``plan`` are None."""
             Color = mi.Color3f
@@ -400,7 +408,8 @@ def _make_class() -> type:
                 spec_on = (dr.any(ks != 0.0) | ~(n_exp >= 0.0) | ~dr.isfinite(n_exp)
                            | dr.any(dr.isnan(E)))
             ctx = ShadingContext(scene, plan, self.shadows, si, p, N, E, ka, kd, ks, n_exp,
-                                 is_blinn if plan.both_lobes else None, valid, spec_on)
+                                 is_blinn if plan.both_lobes else None, valid, spec_on,
+                                 self._link_class(si) if plan.linked else None)
             dev = self._device_lights(scene, plan)
             if self.terms:
                 I, t_amb, t_diff, t_spec = add_lights(ctx, dev, I, self.culling, split=True)

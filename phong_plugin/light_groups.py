@@ -88,6 +88,7 @@ class Plan:
     any_phong_bsdf: bool = False
     any_other_bsdf: bool = False
     uv: bool = True             # some coefficient is a texture (or a non-phong BSDF): the hit needs its uv
+    linked: bool = False        # some light has a link_mask: the hit's link class is fetched
     groups: list = field(default_factory=list)    # LightGroup, in order of first appearance
 
     @property
@@ -97,7 +98,8 @@ class Plan:
 
 #: The emitter attributes the groups are built from (the fingerprint of a light, see make_plan).
 _LIGHT_FIELDS = ("kind", "position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
-                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness")
+                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness",
+                 "link_mask")
 
 
 def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
@@ -119,6 +121,7 @@ def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
     plan.any_other_bsdf = len(phong) != len(bsdfs)
     # a BSDF we cannot inspect may read si.uv; phong reads it only through a spatially varying texture
     plan.uv = plan.any_other_bsdf or any(_varying(b) for b in phong)
+    plan.linked = any(getattr(l, "link_mask", None) is not None for l in plan.lights)
     any_ka = any(bool(b.has_ambient) for b in phong)
     plan.scene_ambient = any_ka and _nonzero(ambient)
     plan.ambient = any_ka and (plan.scene_ambient or any(_nonzero(l.ambient) for l in plan.lights))
@@ -153,6 +156,8 @@ class GroupKey(NamedTuple):
     #: Cs finite and >= 0 in float32: then ks*Cs*S = +0 wherever ks = 0, so the specular branch of
     #: phong_plugin.light_loop may skip Cs there (a light with another Cs gets its own group)
     plain_specular: bool = True
+    #: a link_mask (light linking, docs/model.md §4.2): the term is masked by the hit's link class
+    linked: bool = False
 
     @property
     def bounded(self) -> bool:
@@ -179,6 +184,8 @@ class GroupKey(NamedTuple):
                 fields.append(("exponent", 1))
             if self.soft:
                 fields += [("theta0", 1), ("inv_width", 1)]
+        if self.linked:
+            fields.append(("link", 1))
         out, off = {}, 0
         for name, w in fields:
             out[name] = (off, w)
@@ -217,7 +224,8 @@ def _key(light, specular: bool, ambient: bool) -> GroupKey:
     spec = specular and _nonzero(light.specular)
     plain = not spec or bool(np.all(np.isfinite(np.float32(light.specular)))
                              and min(float(x) for x in light.specular) >= 0.0)
-    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain)
+    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain,
+                    getattr(light, "link_mask", None) is not None)
 
 
 def _table(members: list, key: GroupKey, layout) -> np.ndarray:
@@ -251,6 +259,8 @@ def _table(members: list, key: GroupKey, layout) -> np.ndarray:
         fields = [cone_fields(key, l) for l in members]
         for name in fields[0]:
             put(name, [f[name] for f in fields])
+    if key.linked:
+        put("link", [l.link_mask for l in members])
     return table
 
 

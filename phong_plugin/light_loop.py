@@ -38,7 +38,7 @@ from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
 from .light_params import cone_angle, cone_geometry, pow_cos
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
-           "spot_from_data", "device_table"]
+           "spot_from_data", "device_table", "linked_here"]
 
 
 #: Lights per loop iteration: two independent light terms give the CPU work to overlap (1024^2,
@@ -83,6 +83,8 @@ class ShadingContext:
     #: per point: the specular power must be evaluated (ks != 0, or an exponent or E for which S might
     #: not be a finite number >= 0); elsewhere ks*Cs*S == ks*Cs*0 exactly and S is skipped. None: everywhere.
     spec_on: Any = None
+    #: per point: the link class of the hit's BSDF (light linking, docs/model.md §4.2; -1: none), or None
+    link_class: Any = None
 
 
 @dataclass
@@ -316,10 +318,15 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         spot = spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f), active)
         factor = spot if factor is None else factor * spot
 
+    linked = None
+    if key.linked and ctx.link_class is not None:
+        linked = linked_here(rec.get("link"), ctx.link_class)
     NdotL = dr.dot(N, L)
     lit = active & (NdotL > 0.0)
     if factor is not None:
         lit &= factor > 0.0
+    if linked is not None:
+        lit &= linked
     if ctx.shadows:
         # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
         ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
@@ -339,12 +346,26 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         term += amb_part
     if factor is not None:
         term *= factor
+    if linked is not None:
+        # a light that does not light the shape adds nothing there, its ambient part included
+        term = dr.select(linked, term, 0.0)
+        if amb_part is not None:
+            amb_part = dr.select(linked, amb_part, 0.0)
     if not split:
         return term
     parts = [amb_part, dr.select(lit, diffuse_part, 0.0), None if spec_part is None else dr.select(lit, spec_part, 0.0)]
     if factor is not None:
         parts = [None if x is None else x * factor for x in parts]
     return (term, *parts)
+
+
+def linked_here(mask, link_class):
+    """Whether a light whose ``link_mask`` is ``mask`` (a float32-exact integer) lights a point whose BSDF
+    has ``link_class`` (docs/model.md §4.2): bit link_class of the mask; a point without a class (-1) is
+    lit by every light."""
+    cls = mi.UInt32(dr.maximum(link_class, 0.0))
+    bit = (mi.UInt32(mask) >> cls) & 1
+    return (link_class < 0.0) | (bit != 0)
 
 
 def _cell(dev: DeviceLights, p, valid):

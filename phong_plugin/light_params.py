@@ -253,6 +253,11 @@ def _placement(plugin: str, props: mi.Properties, need_position: bool, need_dire
     return pos, axis, frame
 
 
+#: Link classes a light's ``link_mask`` can name: its bits are float32-exact integers (2^24).
+LINK_CLASSES = 24
+LINK_CLASSES_MAX_MASK = float(2 ** LINK_CLASSES)
+
+
 def read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
     """Parse the parameters of docs/model.md §8 into plain attributes."""
     self.kind = kind
@@ -274,6 +279,15 @@ def read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
     self.frame = frame  # x and y axes around the +Z axis 'direction' (sampling only)
     self.position = pos if kind != "directional" else None
     self.direction = axis if kind != "point" else None
+
+    # light linking (docs/model.md §4.2): bit c set where the light lights the shapes of link class c
+    # (the BSDF's ``link_class``); None: every shape
+    self.link_mask = None
+    if "link_mask" in props:
+        m = _float(plugin, props, "link_mask", 0.0)
+        if not (0.0 <= m < LINK_CLASSES_MAX_MASK and m == math.floor(m)):
+            _fail(plugin, f"'link_mask' must be an integer bit mask in [0, 2^{LINK_CLASSES}) (got {m})")
+        self.link_mask = m
 
     self.attenuation = "none"
     self.radius = 1.0

@@ -245,6 +245,9 @@ class Light:
     uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
     ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
     out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint``.
+    light_link: the indices into ``Scene.shapes`` of the shapes this light lights (UsdLux
+    ``collection:lightLink``), None for every shape; shadow_link: the indices of the shapes that
+    shadow it (``collection:shadowLink``), None for every shape (docs/model.md §4.2).
     """
 
     prim_path: str
@@ -265,6 +268,8 @@ class Light:
     angle: float = 0.0
     ies_file: Optional[str] = None
     focus_tint: Optional[RGB] = None
+    light_link: Optional[frozenset[int]] = None
+    shadow_link: Optional[frozenset[int]] = None
 
     @property
     def diffuse_color(self) -> RGB:

@@ -31,6 +31,7 @@ from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scen
                      TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
 from .light_power import emitted_power
+from .linking import LINKABLE as _LINKABLE, link_classes
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -543,20 +544,27 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     bsdfs = {id_of[m]: material_dict(m, two_sided=two_sided, textures=textures) for m in scene.materials}
     meshes = []
     shape_ids = tuple(f"shape{i}" for i in range(len(scene.shapes)))
-    for sid, s in zip(shape_ids, scene.shapes):
+    links = link_classes(scene)   # light linking (docs/model.md §4.2): a BSDF per material and link class
+    for i, (sid, s) in enumerate(zip(shape_ids, scene.shapes)):
+        bid = id_of[s.material]
+        if links is not None:
+            bid, base = f"{bid}_link{links[0][i]}", bid
+            bsdfs.setdefault(bid, dict(bsdfs[base], link_class=float(links[0][i])))
         emitter = None
         if mode == "physical" and s.material.has_emission:
             emitter = emission_emitter(s.material, two_sided)
             if isinstance(s, Sphere):
                 emitter = sphere_emitter(emitter, s.center, s.radius)
         if isinstance(s, TriangleMesh):
-            meshes.append(MeshShape(sid, without_redundant_normals(s), id_of[s.material], emitter))
+            meshes.append(MeshShape(sid, without_redundant_normals(s), bid, emitter))
         else:
-            plugins[sid] = shape_dict(s, {"type": "ref", "id": id_of[s.material]}, emitter)
+            plugins[sid] = shape_dict(s, {"type": "ref", "id": bid}, emitter)
     light_ids = tuple(f"light{i}" for i in range(len(scene.lights)))
-    for lid, l in zip(light_ids, scene.lights):
+    for j, (lid, l) in enumerate(zip(light_ids, scene.lights)):
         shp = area_light_shape(l) if mode == "physical" and l.area is not None else None
         plugins[lid] = shp if shp is not None else light_dict(l, mode)
+        if links is not None and links[1][j] is not None and plugins[lid]["type"] in _LINKABLE:
+            plugins[lid]["link_mask"] = links[1][j]
     if mode == "physical" and scene.light_model.environment is not None:
         plugins["ambient_env"] = environment_dict(scene.light_model.environment, scene.light_model.ambient)
     elif mode == "physical" and not _is_zero(scene.light_model.ambient):

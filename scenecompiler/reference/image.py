@@ -27,7 +27,8 @@ from ..model import Scene
 from . import area
 from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, triangle_budget_check
-from .shading import PHYSICAL_TERMS, TERMS, shade
+from .linking import shade_linked
+from .shading import PHYSICAL_TERMS, TERMS
 
 #: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
 #: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
@@ -128,8 +129,9 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
             val[on_src] = seen[on_src]
             hit = hit & ~on_src
         if hit.any():
-            val[hit], err[hit] = shade(scene, hits.position[hit], hits.shading_normal[hit],
-                                       hits.material_index[hit], mode=mode, shadow_epsilon=shadow_epsilon,
+            val[hit], err[hit] = shade_linked(scene, hits.position[hit], hits.shading_normal[hit],
+                                       hits.material_index[hit], hits.shape_index[hit], mode=mode,
+                                       shadow_epsilon=shadow_epsilon,
                                        max_tests=max_tests, uvs=None if hits.uv is None else hits.uv[hit],
                                        with_error=True, order=order, signed_error=signed_error,
                                        float32_origins=float32_origins)
@@ -186,6 +188,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     P = P.reshape(-1, 3)
     N = N.reshape(-1, 3)
     mat = mat.reshape(-1)
+    sid = None if shape_ids is None else ids.reshape(-1)   # light linking needs the shape (.linking)
     UV = None
     if uvs is not None:
         UV = np.asarray(uvs, np.float64)
@@ -204,8 +207,9 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
         def block(k0: int) -> None:
             # Per-point work only, so blocks change no value; memory stays bounded by the block size.
             sel = hit[k0:k0 + size]
-            res = shade(scene, P[sel], N[sel], mat[sel], mode=mode, shadow_epsilon=shadow_epsilon,
-                        max_tests=max_tests, uvs=None if UV is None else UV[sel], terms=terms)
+            res = shade_linked(scene, P[sel], N[sel], mat[sel], None if sid is None else sid[sel], mode=mode,
+                               shadow_epsilon=shadow_epsilon, max_tests=max_tests,
+                               uvs=None if UV is None else UV[sel], terms=terms)
             if terms:
                 out[sel] = res["total"]
                 for k in names:

@@ -22,14 +22,14 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Optional
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..model import Environment, Light
-from . import geometry, gprims, lights, materials
+from . import geometry, gprims, lights, linking, materials
 from .stage import ReadContext, gf_to_np
 
 XfFn = Callable[[Usd.Prim], np.ndarray]
@@ -49,41 +49,27 @@ class Collected:
     linked: list[Usd.Prim] = field(default_factory=list)
 
 
-#: UsdLux's link collections and what leaving a prim out of each means
-_LINKS = {"lightLink": ("are not lit by this light", "it lights every shape"),
-          "shadowLink": ("cast no shadow of this light", "every shape casts its shadows")}
-
-
 def walk_stage(ctx: ReadContext) -> Collected:
     out = Collected()
     for child in ctx.stage.GetPseudoRoot().GetFilteredChildren(_PREDICATE):
         _walk(ctx, child, None, UsdGeom.Tokens.default_, out, depth=0)
-    _note_linking(ctx, out)
+    _apply_linking(ctx, out)
     return out
 
 
-def _note_linking(ctx: ReadContext, out: Collected) -> None:
-    """UsdLux light and shadow linking is not modelled (every shape is lit by, and shadows, every light):
-    a light whose link collection leaves one of the scene's shapes out is noted (Scene.ignored), and
-    coverage.left_out names it, so a validation is INCOMPLETE, not a PASS of a scene USD lights otherwise
-    (docs/model.md §5).  A collection that includes every shape (UsdLux's default: includeRoot) is not."""
+def _apply_linking(ctx: ReadContext, out: Collected) -> None:
+    """UsdLux light and shadow linking (docs/model.md §4.2, :mod:`.linking`): each light of a prim that
+    authors a link collection gets the indices of the shapes it lights and of those that shadow it."""
+    if not out.linked:
+        return
+    paths = [s.prim_path for s in out.shapes]
+    sets = {}
     for prim in out.linked:
-        for name, (in_usd, here) in _LINKS.items():
-            if not ctx.has_opinion_prefix(prim, f"collection:{name}"):
-                continue
-            query = Usd.CollectionAPI(prim, name).ComputeMembershipQuery()
-            left = [s.prim_path for s in out.shapes if not _included(query, s.prim_path)]
-            if left:
-                ctx.ignore(prim, f"collection:{name}",
-                           f"light linking is not modelled: in USD {len(left)} shape(s) (<{left[0]}>"
-                           f"{', ...' if len(left) > 1 else ''}) {in_usd}; here {here}")
-
-
-def _included(query, path: str) -> bool:
-    try:
-        return bool(query.IsPathIncluded(Sdf.Path(path)))
-    except Exception:  # a shape path USD cannot parse (none expected): count it as linked, not left out
-        return True
+        authored = [n for n in linking.COLLECTIONS if ctx.has_opinion_prefix(prim, f"collection:{n}")]
+        if authored:
+            sets[str(prim.GetPath())] = linking.link_sets(prim, paths, authored)
+    out.lights = [replace(l, light_link=sets[l.prim_path][0], shadow_link=sets[l.prim_path][1])
+                  if l.prim_path in sets else l for l in out.lights]
 
 
 def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, out: Collected, depth: int) -> None:
