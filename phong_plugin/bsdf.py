@@ -259,9 +259,12 @@ def _build_class(variant: str) -> type:
             self.two_sided: bool = bool_param("phong", props, "two_sided", False)
             # light linking (docs/model.md §4.2): the class of the shapes this BSDF is bound to, whose bit
             # in a light's link_mask says whether it lights them (-1: no class, lit by every light)
-            self.link_class: float = float(props["link_class"]) if "link_class" in props else -1.0
-            if not (self.link_class == -1.0 or (0.0 <= self.link_class < 24.0 and self.link_class == int(self.link_class))):
-                raise ValueError(f"phong: link_class must be an integer in [0, 24) (got {self.link_class})")
+            # and (shadow linking) the class whose bit in a light's shadow_mask says whether they shadow it
+            for name in ("link_class", "shadow_class"):
+                c = float(props[name]) if name in props else -1.0
+                if not (c == -1.0 or (0.0 <= c < 24.0 and c == int(c))):
+                    raise ValueError(f"phong: {name} must be an integer in [0, 24) (got {c})")
+                setattr(self, name, c)
             # n >= 0 and finite (docs/model.md §2): a NaN or infinite exponent made eval and pdf NaN
             if not self.m_exponent.is_spatially_varying() and not (0.0 <= scalar(self.m_exponent.mean()) < math.inf):
                 raise ValueError(f"phong: exponent must be finite and >= 0, got {scalar(self.m_exponent.mean())}")

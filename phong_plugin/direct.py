@@ -49,7 +49,7 @@ import mitsuba as mi
 import numpy as np
 
 from .light_groups import D_ZERO, GroupKey, cone_fields
-from .light_loop import DeviceGroup, LightRecord, device_table, linked_here, spot_from_data
+from .light_loop import DeviceGroup, LightRecord, device_table, linked_here, linked_occluded, spot_from_data
 from .light_params import bool_param
 
 __all__ = ["register"]
@@ -62,7 +62,8 @@ def _physical_key(light) -> GroupKey:
     s = min(max(float(light.softness), 0.0), 1.0)
     soft = cone and s > 0.0 and light.cutoff_rad * s > 0.0
     return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False,
-                    linked=getattr(light, "link_mask", None) is not None)
+                    linked=getattr(light, "link_mask", None) is not None,
+                    shadow_linked=getattr(light, "shadow_mask", None) is not None)
 
 
 def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
@@ -89,6 +90,8 @@ def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
                     put(name, vals)
             if key.linked:
                 put("link", [l.link_mask])
+            if key.shadow_linked:
+                put("shadow", [l.shadow_mask])
             rows.append(row)
         out.append((key, layout, np.array(rows, np.float64)))
     return out
@@ -157,8 +160,11 @@ def _make_class() -> type:
             act = active & dr.any(contrib != 0.0)
             if pos is not None:
                 act = act & ~at if jit else (act and not at)
-            ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
-            blocked = scene.ray_test(ray, act)
+            if key.shadow_linked:
+                blocked = linked_occluded(scene, si, pos, L, rec.get("shadow"), act)
+            else:
+                ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
+                blocked = scene.ray_test(ray, act)
             if jit:
                 lit = active & ~(blocked & act)
             else:

@@ -99,7 +99,7 @@ class Plan:
 #: The emitter attributes the groups are built from (the fingerprint of a light, see make_plan).
 _LIGHT_FIELDS = ("kind", "position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
                  "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness",
-                 "link_mask")
+                 "link_mask", "shadow_mask")
 
 
 def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
@@ -158,6 +158,8 @@ class GroupKey(NamedTuple):
     plain_specular: bool = True
     #: a link_mask (light linking, docs/model.md §4.2): the term is masked by the hit's link class
     linked: bool = False
+    #: a shadow_mask (shadow linking): its shadow rays pass the shapes whose shadow class is not in it
+    shadow_linked: bool = False
 
     @property
     def bounded(self) -> bool:
@@ -186,6 +188,8 @@ class GroupKey(NamedTuple):
                 fields += [("theta0", 1), ("inv_width", 1)]
         if self.linked:
             fields.append(("link", 1))
+        if self.shadow_linked:
+            fields.append(("shadow", 1))
         out, off = {}, 0
         for name, w in fields:
             out[name] = (off, w)
@@ -225,7 +229,7 @@ def _key(light, specular: bool, ambient: bool) -> GroupKey:
     plain = not spec or bool(np.all(np.isfinite(np.float32(light.specular)))
                              and min(float(x) for x in light.specular) >= 0.0)
     return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain,
-                    getattr(light, "link_mask", None) is not None)
+                    getattr(light, "link_mask", None) is not None, getattr(light, "shadow_mask", None) is not None)
 
 
 def _table(members: list, key: GroupKey, layout) -> np.ndarray:
@@ -261,6 +265,8 @@ def _table(members: list, key: GroupKey, layout) -> np.ndarray:
             put(name, [f[name] for f in fields])
     if key.linked:
         put("link", [l.link_mask for l in members])
+    if key.shadow_linked:
+        put("shadow", [l.shadow_mask for l in members])
     return table
 
 

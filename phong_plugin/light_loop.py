@@ -38,7 +38,7 @@ from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
 from .light_params import cone_angle, cone_geometry, pow_cos
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
-           "spot_from_data", "device_table", "linked_here"]
+           "spot_from_data", "device_table", "linked_here", "linked_occluded"]
 
 
 #: Lights per loop iteration: two independent light terms give the CPU work to overlap (1024^2,
@@ -329,8 +329,11 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         lit &= linked
     if ctx.shadows:
         # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
-        ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
-        occluded = ctx.scene.ray_test(ray, lit)
+        if key.shadow_linked:
+            occluded = linked_occluded(ctx.scene, ctx.si, None if directional else pos, L, rec.get("shadow"), lit)
+        else:
+            ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
+            occluded = ctx.scene.ray_test(ray, lit)
         lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
 
     direct = ctx.kd * rec.get("Cd", mi.Color3f) * NdotL
@@ -433,3 +436,48 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
                                 body=body, labels=labels, label="phong_local_lights")
         acc0 = tuple(acc)
     return acc0 if split else acc0[0]
+
+
+#: Surfaces a shadow ray of a shadow-linked light passes at most (each one a shape that does not
+#: shadow the light) before it counts as unblocked.
+SHADOW_LINK_STEPS = 16
+
+
+def _shadow_class(si):
+    def fetch(b, si):
+        return mi.Float(float(getattr(b, "shadow_class", -1.0)))
+    return dr.dispatch(si.bsdf(), fetch, si) if dr.is_jit_v(mi.Float) else fetch(si.bsdf(), si)
+
+
+def linked_occluded(scene, si, pos, L, mask, active):
+    """Whether the shadow ray from ``si`` toward the light (the point ``pos``, or the direction L for a
+    directional light when ``pos`` is None) meets a shape that shadows the light (shadow linking,
+    docs/model.md §4.2): a shape whose BSDF's ``shadow_class`` has its bit in ``mask`` (or has no class).
+    Shapes that do not shadow it are passed through, at most :data:`SHADOW_LINK_STEPS` of them, each
+    new segment spawned from the surface passed as the first is from ``si``."""
+    ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
+    if not dr.is_jit_v(mi.Float):
+        for _ in range(SHADOW_LINK_STEPS):
+            if not active:
+                return False
+            s2 = scene.ray_intersect(ray, mi.RayFlags.All, False, active)
+            if not s2.is_valid():
+                return False
+            if linked_here(mask, _shadow_class(s2)):
+                return True
+            ray = s2.spawn_ray(L) if pos is None else s2.spawn_ray_to(pos)
+        return False
+
+    def body(blocked, go, k, ray):
+        s2 = scene.ray_intersect(ray, mi.RayFlags.All, False, go)
+        hit = go & s2.is_valid()
+        casts = hit & linked_here(mask, _shadow_class(s2))
+        nxt = s2.spawn_ray(L) if pos is None else s2.spawn_ray_to(pos)
+        go = hit & ~casts & (k + 1 < SHADOW_LINK_STEPS)
+        return blocked | casts, go, k + 1, dr.select(go, nxt, ray)
+
+    blocked, _, _, _ = dr.while_loop(state=(dr.zeros(mi.Bool, dr.width(active)), mi.Bool(active),
+                                            dr.zeros(mi.UInt32, dr.width(active)), ray),
+                                     cond=lambda blocked, go, k, ray: go, body=body,
+                                     labels=("blocked", "go", "k", "ray"), label="shadow_link")
+    return blocked

@@ -282,12 +282,14 @@ def read_classic(self, plugin: str, props: mi.Properties, kind: str) -> None:
 
     # light linking (docs/model.md §4.2): bit c set where the light lights the shapes of link class c
     # (the BSDF's ``link_class``); None: every shape
-    self.link_mask = None
-    if "link_mask" in props:
-        m = _float(plugin, props, "link_mask", 0.0)
-        if not (0.0 <= m < LINK_CLASSES_MAX_MASK and m == math.floor(m)):
-            _fail(plugin, f"'link_mask' must be an integer bit mask in [0, 2^{LINK_CLASSES}) (got {m})")
-        self.link_mask = m
+    # shadow linking: bit c set where the shapes of shadow class c (the BSDF's ``shadow_class``) shadow it
+    for name in ("link_mask", "shadow_mask"):
+        m = None
+        if name in props:
+            m = _float(plugin, props, name, 0.0)
+            if not (0.0 <= m < LINK_CLASSES_MAX_MASK and m == math.floor(m)):
+                _fail(plugin, f"'{name}' must be an integer bit mask in [0, 2^{LINK_CLASSES}) (got {m})")
+        setattr(self, name, m)
 
     self.attenuation = "none"
     self.radius = 1.0

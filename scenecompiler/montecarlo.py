@@ -92,7 +92,10 @@ def extended_scene(scene: Scene) -> Optional[Scene]:
     Only what the reference models: a DomeLight image the reference cannot decode is left out of this
     render too (the validation names it, docs/model.md §5), or the check would compare a render lit by
     it with a reference that is not."""
-    ext = tuple(l for l in scene.lights if l.area is not None or (l.kind == "directional" and l.angle > 0.0))
+    # light links of extended sources: Mitsuba's integrators light every shape (coverage.unrendered_links
+    # names them, INCOMPLETE), so render and reference compare the unlinked light
+    ext = tuple(replace(l, light_link=None, shadow_link=None) for l in scene.lights
+                if l.area is not None or (l.kind == "directional" and l.angle > 0.0))
     lm = scene.light_model
     env = lm.environment if lm.environment is not None and environment_readable(lm.environment) else None
     lamps = {id(s) for s in emitting_shapes(scene)}

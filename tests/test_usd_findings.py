@@ -74,10 +74,11 @@ def Mesh "Quad" (prepend apiSchemas = ["MaterialBindingAPI"]) {{ {QUAD}
 
 
 @pytest.mark.parametrize("mode", ["classic", "physical"])
-def test_light_linking_that_leaves_a_shape_out_makes_the_validation_incomplete(tmp_path, mode):
-    """UsdLux light linking is not modelled: a light whose collection:lightLink excludes a shape is named by
-    coverage.left_out (INCOMPLETE), as is shadow linking where shadows are traced; a link collection that
-    includes every shape (UsdLux's default, includeRoot) is not named."""
+def test_light_linking_is_read_into_shape_sets_and_only_unrenderable_links_are_named(tmp_path, mode):
+    """UsdLux light linking (docs/model.md §4.2): collection:lightLink / shadowLink become the indices of
+    the shapes a light lights / that shadow it (None: every shape, UsdLux's includeRoot default);
+    delta lights' links are rendered, so nothing is named; an extended source's links are named in
+    physical mode (its Monte Carlo render lights every shape), shadow links only where shadows are traced."""
     sc, said = _read(tmp_path, f'''def DistantLight "Excl" (prepend apiSchemas = ["CollectionAPI:lightLink"]) {{
     float inputs:angle = 0
     uniform bool collection:lightLink:includeRoot = 1
@@ -87,14 +88,23 @@ def DistantLight "All" (prepend apiSchemas = ["CollectionAPI:lightLink", "Collec
     uniform bool collection:lightLink:includeRoot = 1
     uniform bool collection:shadowLink:includeRoot = 0
     rel collection:shadowLink:includes = </Other> }}
+def DistantLight "Wide" {{
+    float inputs:angle = 5
+    rel collection:shadowLink:excludes = </Other> }}
 def Mesh "Quad" {{ {QUAD} }}
 def Mesh "Other" {{ {QUAD} }}''')
+    paths = [s.prim_path for s in sc.shapes]
+    lights = {l.prim_path: l for l in sc.lights}
+    assert lights["/Excl"].light_link == frozenset({paths.index("/Other")}) and lights["/Excl"].shadow_link is None
+    assert lights["/All"].light_link is None and lights["/All"].shadow_link == frozenset({paths.index("/Other")})
+    assert lights["/Wide"].light_link is None and lights["/Wide"].shadow_link == frozenset({paths.index("/Quad")})
     items = left_out(sc, mode)
-    text = "\n".join(items)
-    assert "light linking of </Excl> (collection:lightLink)" in text and "</Quad>" in text
-    assert ("</All> (collection:shadowLink)" in text) == (mode == "physical")   # classic: shadows off
-    assert "</All> (collection:lightLink)" not in text
-    assert any("light linking is not modelled" in m for m in said)
+    if mode == "physical":
+        assert items == ["light linking of DistantLight </Wide> (collection:shadowLink): the Monte Carlo render of "
+                         "an extended source lights and shadows every shape"]
+    else:
+        assert items == []
+    assert not any("light linking" in m for m in said)
 
 
 def test_a_sweep_may_set_a_shader_input_the_file_does_not_author(tmp_path):

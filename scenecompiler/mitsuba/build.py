@@ -31,7 +31,7 @@ from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scen
                      TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
 from .light_power import emitted_power
-from .linking import LINKABLE as _LINKABLE, link_classes
+from .linking import LINKABLE as _LINKABLE, bsdf_fields, light_fields, link_classes
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -548,8 +548,9 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     for i, (sid, s) in enumerate(zip(shape_ids, scene.shapes)):
         bid = id_of[s.material]
         if links is not None:
-            bid, base = f"{bid}_link{links[0][i]}", bid
-            bsdfs.setdefault(bid, dict(bsdfs[base], link_class=float(links[0][i])))
+            extra = bsdf_fields(links, i)
+            bid, base = bid + "".join(f"_{k}{int(v)}" for k, v in extra.items()), bid
+            bsdfs.setdefault(bid, dict(bsdfs[base], **extra))
         emitter = None
         if mode == "physical" and s.material.has_emission:
             emitter = emission_emitter(s.material, two_sided)
@@ -563,8 +564,8 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     for j, (lid, l) in enumerate(zip(light_ids, scene.lights)):
         shp = area_light_shape(l) if mode == "physical" and l.area is not None else None
         plugins[lid] = shp if shp is not None else light_dict(l, mode)
-        if links is not None and links[1][j] is not None and plugins[lid]["type"] in _LINKABLE:
-            plugins[lid]["link_mask"] = links[1][j]
+        if links is not None and plugins[lid]["type"] in _LINKABLE:
+            plugins[lid].update(light_fields(links, j))
     if mode == "physical" and scene.light_model.environment is not None:
         plugins["ambient_env"] = environment_dict(scene.light_model.environment, scene.light_model.ambient)
     elif mode == "physical" and not _is_zero(scene.light_model.ambient):

@@ -14,7 +14,8 @@ Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), dir
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
 angle, a DomeLight (constant, or a latlong image Pillow can decode), the emitting surfaces of area lights and emissive materials as the
 camera sees them, the light emissive surfaces cast on other surfaces (:mod:`.emissive`), ShapingAPI cone, focus and softness on every light.  Not modelled: IES profiles
-(``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, DomeLights whose image the
+(``shaping:ies:file``), ``shaping:focusTint``, textured RectLights, light links the render cannot honour
+(:func:`unrendered_links`: the reference honours them, the render does not), DomeLights whose image the
 reference cannot decode (EXR, HDR) or in another layout than latlong, textured domes in classic mode, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
 lights at their centre by definition (docs/model.md §4.1), so they are not left out there.
@@ -25,7 +26,7 @@ from ..model import Light, Scene
 from .area import environment_readable
 from .emissive import emitting_shapes
 
-__all__ = ["left_out", "extended_sources"]
+__all__ = ["left_out", "extended_sources", "unrendered_links", "LINK_CLASSES"]
 
 _KIND_NAMES = {"sphere": "SphereLight", "rect": "RectLight", "disk": "DiskLight", "cylinder": "CylinderLight"}
 
@@ -42,7 +43,6 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     """Items that light the image in ``mode`` ('classic' or 'physical') but are not in the reference."""
     items: list[str] = []
     physical = mode == "physical"
-    shadows = physical or scene.light_model.shadows   # shadow linking matters only where shadows are traced
     for light in scene.lights:
         if light.ies_file:
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
@@ -60,13 +60,42 @@ def left_out(scene: Scene, mode: str) -> list[str]:
             # a light neither the render nor the reference has (a mesh light, an unsupported light type)
             items.append(f"{ig.feature} <{ig.prim_path}> ({ig.reason.split(';')[0]}: neither the render nor "
                          "the reference has its light)")
-        elif ig.feature == "collection:lightLink" or (ig.feature == "collection:shadowLink" and shadows):
-            items.append(f"light linking of <{ig.prim_path}> ({ig.feature}): {ig.reason.split(': ', 1)[-1]}")
         elif ig.feature in ("DomeLight", "DomeLight_1"):
             items.append(f"DomeLight <{ig.prim_path}> with a latlong texture (inputs:texture:file)")
         elif ig.feature == "inputs:texture:file":
             items.append(f"RectLight <{ig.prim_path}> with a texture (inputs:texture:file)")
+    items += unrendered_links(scene, mode)
     return items
+
+
+#: Link classes the render's kernels can tell apart (a float32-exact bit mask: docs/model.md §4.2).
+LINK_CLASSES = 24
+
+
+def unrendered_links(scene: Scene, mode: str) -> list[str]:
+    """The light and shadow links the reference honours but the render does not (docs/model.md §4.2):
+    in physical mode those of the extended sources (area lights, DistantLights with an angle), whose
+    Monte Carlo render goes through Mitsuba's integrators; shadow links only where shadows are traced;
+    and every link when the shapes fall into more than :data:`LINK_CLASSES` classes."""
+    physical = mode == "physical"
+    shadows = physical or scene.light_model.shadows
+    out: list[str] = []
+    kinds = [("lightLink", "light_link")] + ([("shadowLink", "shadow_link")] if shadows else [])
+    for light in scene.lights:
+        extended = physical and (light.area is not None or (light.kind == "directional" and light.angle > 0.0))
+        for usd, attr in kinds:
+            if extended and getattr(light, attr) is not None:
+                out.append(f"light linking of {_name(light)} (collection:{usd}): the Monte Carlo render of an "
+                           "extended source lights and shadows every shape")
+    for usd, attr in kinds:
+        sets = [getattr(l, attr) for l in scene.lights]
+        linked = [x for x in sets if x is not None]
+        if linked:
+            classes = {tuple(k for k, x in enumerate(linked) if i in x) for i in range(len(scene.shapes))}
+            if len(classes) > LINK_CLASSES:
+                out.append(f"light linking (collection:{usd}): {len(classes)} classes of shapes, more than the "
+                           f"render's {LINK_CLASSES}")
+    return out
 
 
 def extended_sources(scene: Scene, mode: str) -> list[str]:
