@@ -122,8 +122,12 @@ def test_validation_render_equals_the_light_by_light_sum(variant):
     from scenecompiler.usd import read_stage
     from scenecompiler.validate import physical_validation_scene
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    scene, _ = physical_validation_scene(read_stage(os.path.join(root, "scenes_usd", "physical_mix.usda"),
-                                                    mode="physical"))
+    from dataclasses import replace
+    full = read_stage(os.path.join(root, "scenes_usd", "physical_mix.usda"), mode="physical")
+    scene, _ = physical_validation_scene(full)
+    # the ball's emission lights the floor, so validation checks it with the extended sources: put it back,
+    # as the emission pass this test compares
+    scene = replace(scene, shapes=full.shapes)
     assert len(scene.lights) >= 3 and any(m.has_emission for m in scene.materials)
     opts = BuildOptions(mode="physical", integrator="direct", spp=1, seed=0)
     one = render_all_delta_lights(scene, opts)
