@@ -12,7 +12,8 @@ from scenecompiler.validate import ValidateOptions, validate_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
-    os.path.join(ROOT, "scenes_usd", n) for n in ("default.usda", "physical_mix.usda", "area_light.usda")] + sorted(
+    os.path.join(ROOT, "scenes_usd", n) for n in ("default.usda", "physical_mix.usda", "area_light.usda",
+                                               "light_linking.usda")] + sorted(
     glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda"))) + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "anim", "*.usda")))
 
 

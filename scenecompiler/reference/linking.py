@@ -8,10 +8,11 @@ clamp (docs/model.md §2, §3), so :func:`shade_linked` evaluates the model as t
 
     I = clamp( base + sum_j [j lights the point's shape] * term_j(occluders_j) )
 
-- base: :func:`.shading.shade` of the scene with every light dark (their colours and radiances 0, so
-  that the area lights' surfaces still block): the emission e, ka*A (classic), the DomeLight and the
-  emissive surfaces (physical);
-- term_j: ``shade`` of the scene with every light but j dark, no ambient, no environment, no emission
+- base: :func:`.shading.shade` of the scene without its lights but the area lights, dark (their
+  radiance 0, so that their surfaces still block): the emission e, ka*A (classic), the DomeLight and
+  the emissive surfaces (physical);
+- term_j: ``shade`` of the scene with light j and the other area lights dark, no ambient, no
+  environment, no emission
   (materials and shapes), the shapes cut to light j's shadow_link, at the points of the shapes it
   lights; the unclamped parts of docs/model.md §9 (classic: ambient, diffuse, specular; physical:
   diffuse, specular, extended) are summed.
@@ -59,9 +60,10 @@ def shade_linked(scene: Scene, P: np.ndarray, N: np.ndarray, mat: np.ndarray, sh
     eps = SHADOW_EPS_REL * scene_scale(scene) if shadow_epsilon is None else float(shadow_epsilon)
     mats = scene.materials
     names = TERMS if mode == "classic" else PHYSICAL_TERMS
-    dark = tuple(dark_light(l) for l in scene.lights)
-    base = shade(replace(scene, lights=dark), P, N, mat, materials=mats, mode=mode, terms=True, with_error=True,
-                 shadow_epsilon=eps, **kw)
+    # a dark delta light adds nothing and blocks nothing: only the area lights stay, dark, as occluders
+    dark = [dark_light(l) if l.area is not None else None for l in scene.lights]
+    base = shade(replace(scene, lights=tuple(d for d in dark if d is not None)), P, N, mat, materials=mats,
+                 mode=mode, terms=True, with_error=True, shadow_epsilon=eps, **kw)
     parts = {k: np.array(base[k]) for k in base if k not in ("total", "error")}
     err = np.array(base["error"])
     dark_mats = tuple(_dark_material(m) for m in mats)
@@ -75,7 +77,8 @@ def shade_linked(scene: Scene, P: np.ndarray, N: np.ndarray, mat: np.ndarray, sh
             continue
         shapes = dark_shapes if light.shadow_link is None else \
             tuple(s for i, s in enumerate(dark_shapes) if i in light.shadow_link)
-        one = replace(scene, lights=dark[:j] + (light,) + dark[j + 1:], shapes=shapes, light_model=lm)
+        others = tuple(d for k, d in enumerate(dark) if d is not None and k != j)
+        one = replace(scene, lights=(light,) + others, shapes=shapes, light_model=lm)
         sub = {k: (v[at] if isinstance(v, np.ndarray) and v.shape[:1] == (P.shape[0],) else v) for k, v in kw.items()}
         res = shade(one, P[at], N[at], mat[at], materials=dark_mats, mode=mode, terms=True, with_error=True,
                     shadow_epsilon=eps, **sub)
