@@ -256,10 +256,10 @@ def RectLight "Plain" {}
 
 
 def test_lights_the_compiler_leaves_out_are_left_out_of_the_validation(tmp_path):
-    """A mesh light, a volume light and a light type the compiler does not model emit light that neither
-    the render nor the reference has: each is named by coverage.left_out in both modes, so a validation
-    is INCOMPLETE (docs/model.md §5), not PASS.  A PortalLight emits nothing, nor does a mesh light of
-    intensity 0: neither is named."""
+    """A volume light and a light type the compiler does not model emit light that neither the render
+    nor the reference has: each is named by coverage.left_out in both modes, so a validation is
+    INCOMPLETE (docs/model.md §5), not PASS.  A PortalLight emits nothing: not named.  A mesh light is
+    an emissive surface (tests/test_reference_emissive.py): not named either."""
     body = '''
 def SphereLight "Bulb" { bool treatAsPoint = 1
     double3 xformOp:translate = (0, 0, 2)
@@ -280,12 +280,14 @@ def PortalLight "Window" { }
         sc = read_stage(write(tmp_path, HEAD + body, up="Z"))
     for mode in ("classic", "physical"):
         text = "\n".join(left_out(sc, mode))
-        for name in ("</Glow>", "</Fog>", "</Custom>"):
+        for name in ("</Fog>", "</Custom>"):
             assert name in text, (mode, text)
-        assert "</Dark>" not in text and "</Window>" not in text and "</Bulb>" not in text
-        assert len(left_out(sc, mode)) == 3
+        assert "</Glow>" not in text and "</Dark>" not in text and "</Window>" not in text and "</Bulb>" not in text
+        assert len(left_out(sc, mode)) == 2
     emitting = {ig.prim_path for ig in sc.ignored if ig.emits}
-    assert emitting == {"/Glow", "/Fog", "/Custom"}
+    assert emitting == {"/Fog", "/Custom"}
+    glow = {s.prim_path: s for s in sc.shapes}["/Glow"]
+    assert glow.material.emission == (5.0, 5.0, 5.0)
 
 
 def test_occluded_bbox_cull_gives_the_exact_answer():

@@ -182,3 +182,34 @@ def test_the_render_of_an_emissive_surface_matches_the_reference(variant, tmp_pa
     assert ext is not None
     st = montecarlo.check_extended(ext, seed=1).stat
     assert st.passed, st.reasons
+
+
+#: SQUARE as a UsdLux mesh light of intensity 2 (no material): the same radiance as the Glow material.
+MESH_LIGHT = SQUARE.replace('(prepend apiSchemas = ["MaterialBindingAPI"])', '(prepend apiSchemas = ["MeshLightAPI"])') \
+    .replace("rel material:binding = </Glow> }", "float inputs:intensity = 1\n    float inputs:exposure = 1 }")
+
+
+def test_a_mesh_light_lights_the_floor_as_its_emissive_surface(tmp_path):
+    """UsdLux MeshLightAPI (docs/model.md §4.2): L = intensity * 2^exposure = 2 from the mesh, as the emissive
+    square: the same brute force, not left out."""
+    sc = _scene(tmp_path, MESH_LIGHT)
+    assert left_out(sc, "physical") == [] and extended_sources(sc, "physical") == ["emissive surface </Lamp>"]
+    P = _floor_points()
+    Pl = P[P[:, 0] < 0.45]
+    floor = sc.materials.index(next(s.material for s in sc.shapes if s.prim_path == "/Floor"))
+    got = shade_points(sc, Pl, np.tile([0.0, 0.0, 1.0], (Pl.shape[0], 1)), material_ids=np.full(Pl.shape[0], floor))
+    np.testing.assert_allclose(got[:, 0], KD / math.pi * L * _brute_square(Pl), rtol=2e-4, atol=1e-9)
+
+
+def test_a_normalized_mesh_light_divides_by_its_world_area(tmp_path):
+    body = '''def Mesh "Lamp" (prepend apiSchemas = ["MeshLightAPI"]) { int[] faceVertexCounts = [3]
+    int[] faceVertexIndices = [0, 1, 2]
+    point3f[] points = [(0, 0, 1), (2, 0, 1), (0, 1, 1)]
+    float inputs:intensity = 3
+    bool inputs:normalize = 1
+    float3 xformOp:scale = (2, 1, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"] }'''
+    sc = _scene(tmp_path, body)
+    lamp = {s.prim_path: s for s in sc.shapes}["/Lamp"]
+    assert lamp.material.emission == pytest.approx((1.5, 1.5, 1.5), rel=1e-12)   # area 1/2 * 4 * 1 = 2 m^2
+

@@ -29,7 +29,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..model import Environment, Light
-from . import geometry, gprims, lights, linking, materials
+from . import geometry, gprims, lights, linking, materials, mesh_lights
 from .stage import ReadContext, gf_to_np
 
 XfFn = Callable[[Usd.Prim], np.ndarray]
@@ -131,7 +131,7 @@ def _walk(ctx: ReadContext, root: Usd.Prim, xf: Optional[XfFn], purpose: str, ou
                 ctx.ignore(prim, tn, "unsupported geometry type; ignored")
         elif tn and registry.FindConcretePrimDefinition(tn) is None:
             ctx.ignore(prim, tn, "unknown prim type (no registered schema); ignored")
-        if prim.HasAPI(UsdLux.MeshLightAPI) and not skip:
+        if prim.HasAPI(UsdLux.MeshLightAPI) and not skip and tn != "Mesh":
             ctx.ignore(prim, "MeshLightAPI", "mesh lights are not modelled; the mesh is drawn unlit by itself",
                        emits=lights.emits(ctx, prim))
         elif prim.HasAPI(UsdLux.VolumeLightAPI) and not skip:
@@ -151,7 +151,10 @@ def _gprim(ctx: ReadContext, prim: Usd.Prim, tn: str, xf: Optional[XfFn], out: C
     mat = materials.material_for(ctx, prim)
     if tn == "Mesh":
         subsets = materials.subset_materials(ctx, prim) if _has_subsets(prim) else None
-        out.shapes.extend(geometry.read_mesh(ctx, prim, M, mat, subsets))
+        shapes = geometry.read_mesh(ctx, prim, M, mat, subsets)
+        if prim.HasAPI(UsdLux.MeshLightAPI):
+            shapes = mesh_lights.emitting(ctx, prim, shapes)   # an emissive surface (docs/model.md §4.2)
+        out.shapes.extend(shapes)
     else:
         out.shapes.extend(gprims.read_gprim(ctx, prim, M, mat, tn))
 
