@@ -152,8 +152,8 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     positions, normals: (..., 3) world-space hit points and shading normals
     (any leading shape, e.g. (H, W, 3) AOV planes).  Give exactly one of
     shape_ids (positional or keyword): (...) int, index into ``scene.shapes``
-    (its material is used), or material_ids: (...) int, index into
-    ``scene.materials``;
+    (its material is used, and the lights' links: :mod:`.linking`), or material_ids: (...) int, index
+    into ``scene.materials`` (a point of no known shape: every light lights it, docs/model.md §4.2);
     a negative id marks a miss: it gets ``light_model.background`` (its
     position/normal are ignored and may be NaN).  mode as in
     :func:`reference_image`.  uvs: (..., 2) texture coordinates (e.g. the
