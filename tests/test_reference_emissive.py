@@ -174,7 +174,12 @@ def test_a_two_sided_sphere_does_not_light_itself(variant):
     np.testing.assert_allclose(img[6:10, 6:10], e, rtol=1e-5)
 
 
-@pytest.mark.parametrize("body", [SQUARE, SPHERE], ids=["square", "sphere"])
+#: SQUARE as a UsdLux mesh light of intensity 2 (no material): the same radiance as the Glow material.
+MESH_LIGHT = SQUARE.replace('(prepend apiSchemas = ["MaterialBindingAPI"])', '(prepend apiSchemas = ["MeshLightAPI"])') \
+    .replace("rel material:binding = </Glow> }", "float inputs:intensity = 1\n    float inputs:exposure = 1 }")
+
+
+@pytest.mark.parametrize("body", [SQUARE, SPHERE, MESH_LIGHT], ids=["square", "sphere", "mesh_light"])
 def test_the_render_of_an_emissive_surface_matches_the_reference(variant, tmp_path, body):
     from scenecompiler import montecarlo
     sc = _scene(tmp_path, body)
@@ -182,11 +187,6 @@ def test_the_render_of_an_emissive_surface_matches_the_reference(variant, tmp_pa
     assert ext is not None
     st = montecarlo.check_extended(ext, seed=1).stat
     assert st.passed, st.reasons
-
-
-#: SQUARE as a UsdLux mesh light of intensity 2 (no material): the same radiance as the Glow material.
-MESH_LIGHT = SQUARE.replace('(prepend apiSchemas = ["MaterialBindingAPI"])', '(prepend apiSchemas = ["MeshLightAPI"])') \
-    .replace("rel material:binding = </Glow> }", "float inputs:intensity = 1\n    float inputs:exposure = 1 }")
 
 
 def test_a_mesh_light_lights_the_floor_as_its_emissive_surface(tmp_path):
