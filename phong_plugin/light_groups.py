@@ -88,6 +88,7 @@ class Plan:
     any_phong_bsdf: bool = False
     any_other_bsdf: bool = False
     uv: bool = True             # some coefficient is a texture (or a non-phong BSDF): the hit needs its uv
+    linked: bool = False        # some light has a link_mask: the hit's link class is fetched
     groups: list = field(default_factory=list)    # LightGroup, in order of first appearance
 
     @property
@@ -97,7 +98,8 @@ class Plan:
 
 #: The emitter attributes the groups are built from (the fingerprint of a light, see make_plan).
 _LIGHT_FIELDS = ("kind", "position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
-                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness", "ies")
+                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness", "ies",
+                 "link_mask", "shadow_mask")
 
 
 def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
@@ -119,6 +121,7 @@ def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
     plan.any_other_bsdf = len(phong) != len(bsdfs)
     # a BSDF we cannot inspect may read si.uv; phong reads it only through a spatially varying texture
     plan.uv = plan.any_other_bsdf or any(_varying(b) for b in phong)
+    plan.linked = any(getattr(l, "link_mask", None) is not None for l in plan.lights)
     any_ka = any(bool(b.has_ambient) for b in phong)
     plan.scene_ambient = any_ka and _nonzero(ambient)
     plan.ambient = any_ka and (plan.scene_ambient or any(_nonzero(l.ambient) for l in plan.lights))
@@ -154,6 +157,10 @@ class GroupKey(NamedTuple):
     #: phong_plugin.light_loop may skip Cs there (a light with another Cs gets its own group)
     plain_specular: bool = True
     tint: bool = False   # a focus tint T != 0 (with power): F = T + (1 - T) |c|^alpha per channel
+    #: a link_mask (light linking, docs/model.md §4.2): the term is masked by the hit's link class
+    linked: bool = False
+    #: a shadow_mask (shadow linking): its shadow rays pass the shapes whose shadow class is not in it
+    shadow_linked: bool = False
 
     @property
     def bounded(self) -> bool:
@@ -182,6 +189,10 @@ class GroupKey(NamedTuple):
                 fields.append(("tint", 3))
             if self.soft:
                 fields += [("theta0", 1), ("inv_width", 1)]
+        if self.linked:
+            fields.append(("link", 1))
+        if self.shadow_linked:
+            fields.append(("shadow", 1))
         out, off = {}, 0
         for name, w in fields:
             out[name] = (off, w)
@@ -230,7 +241,8 @@ def _key(light, specular: bool, ambient: bool) -> GroupKey:
     spec = specular and _nonzero(light.specular)
     plain = not spec or bool(np.all(np.isfinite(np.float32(light.specular)))
                              and min(float(x) for x in light.specular) >= 0.0)
-    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain, tint)
+    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain, tint,
+                    getattr(light, "link_mask", None) is not None, getattr(light, "shadow_mask", None) is not None)
 
 
 def _table(members: list, key: GroupKey, layout) -> np.ndarray:
@@ -264,6 +276,10 @@ def _table(members: list, key: GroupKey, layout) -> np.ndarray:
         fields = [cone_fields(key, l) for l in members]
         for name in fields[0]:
             put(name, [f[name] for f in fields])
+    if key.linked:
+        put("link", [l.link_mask for l in members])
+    if key.shadow_linked:
+        put("shadow", [l.shadow_mask for l in members])
     return table
 
 

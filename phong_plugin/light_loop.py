@@ -38,7 +38,7 @@ from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
 from .light_params import cone_geometry, shaping_core
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
-           "spot_from_data", "device_table"]
+           "spot_from_data", "device_table", "linked_here", "linked_occluded"]
 
 
 #: Lights per loop iteration: two independent light terms give the CPU work to overlap (1024^2,
@@ -83,6 +83,8 @@ class ShadingContext:
     #: per point: the specular power must be evaluated (ks != 0, or an exponent or E for which S might
     #: not be a finite number >= 0); elsewhere ks*Cs*S == ks*Cs*0 exactly and S is skipped. None: everywhere.
     spec_on: Any = None
+    #: per point: the link class of the hit's BSDF (light linking, docs/model.md §4.2; -1: none), or None
+    link_class: Any = None
 
 
 @dataclass
@@ -319,6 +321,9 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         ies = profile.eval(-L)
         factor = ies if factor is None else factor * ies
 
+    linked = None
+    if key.linked and ctx.link_class is not None:
+        linked = linked_here(rec.get("link"), ctx.link_class)
     NdotL = dr.dot(N, L)
     lit = active & (NdotL > 0.0)
     if factor is not None:
@@ -326,10 +331,15 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
             lit &= (factor[0] > 0.0) | (factor[1] > 0.0) | (factor[2] > 0.0)
         else:
             lit &= factor > 0.0
+    if linked is not None:
+        lit &= linked
     if ctx.shadows:
         # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
-        ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
-        occluded = ctx.scene.ray_test(ray, lit)
+        if key.shadow_linked:
+            occluded = linked_occluded(ctx.scene, ctx.si, None if directional else pos, L, rec.get("shadow"), lit)
+        else:
+            ray = ctx.si.spawn_ray(L) if directional else ctx.si.spawn_ray_to(pos)
+            occluded = ctx.scene.ray_test(ray, lit)
         lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
 
     direct = ctx.kd * rec.get("Cd", mi.Color3f) * NdotL
@@ -345,12 +355,26 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         term += amb_part
     if factor is not None:
         term *= factor
+    if linked is not None:
+        # a light that does not light the shape adds nothing there, its ambient part included
+        term = dr.select(linked, term, 0.0)
+        if amb_part is not None:
+            amb_part = dr.select(linked, amb_part, 0.0)
     if not split:
         return term
     parts = [amb_part, dr.select(lit, diffuse_part, 0.0), None if spec_part is None else dr.select(lit, spec_part, 0.0)]
     if factor is not None:
         parts = [None if x is None else x * factor for x in parts]
     return (term, *parts)
+
+
+def linked_here(mask, link_class):
+    """Whether a light whose ``link_mask`` is ``mask`` (a float32-exact integer) lights a point whose BSDF
+    has ``link_class`` (docs/model.md §4.2): bit link_class of the mask; a point without a class (-1) is
+    lit by every light."""
+    cls = mi.UInt32(dr.maximum(link_class, 0.0))
+    bit = (mi.UInt32(mask) >> cls) & 1
+    return (link_class < 0.0) | (bit != 0)
 
 
 def _cell(dev: DeviceLights, p, valid):
@@ -418,3 +442,48 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
                                 body=body, labels=labels, label="phong_local_lights")
         acc0 = tuple(acc)
     return acc0 if split else acc0[0]
+
+
+#: Surfaces a shadow ray of a shadow-linked light passes at most (each one a shape that does not
+#: shadow the light) before it counts as unblocked.
+SHADOW_LINK_STEPS = 16
+
+
+def _shadow_class(si):
+    def fetch(b, si):
+        return mi.Float(float(getattr(b, "shadow_class", -1.0)))
+    return dr.dispatch(si.bsdf(), fetch, si) if dr.is_jit_v(mi.Float) else fetch(si.bsdf(), si)
+
+
+def linked_occluded(scene, si, pos, L, mask, active):
+    """Whether the shadow ray from ``si`` toward the light (the point ``pos``, or the direction L for a
+    directional light when ``pos`` is None) meets a shape that shadows the light (shadow linking,
+    docs/model.md §4.2): a shape whose BSDF's ``shadow_class`` has its bit in ``mask`` (or has no class).
+    Shapes that do not shadow it are passed through, at most :data:`SHADOW_LINK_STEPS` of them, each
+    new segment spawned from the surface passed as the first is from ``si``."""
+    ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
+    if not dr.is_jit_v(mi.Float):
+        for _ in range(SHADOW_LINK_STEPS):
+            if not active:
+                return False
+            s2 = scene.ray_intersect(ray, mi.RayFlags.All, False, active)
+            if not s2.is_valid():
+                return False
+            if linked_here(mask, _shadow_class(s2)):
+                return True
+            ray = s2.spawn_ray(L) if pos is None else s2.spawn_ray_to(pos)
+        return False
+
+    def body(blocked, go, k, ray):
+        s2 = scene.ray_intersect(ray, mi.RayFlags.All, False, go)
+        hit = go & s2.is_valid()
+        casts = hit & linked_here(mask, _shadow_class(s2))
+        nxt = s2.spawn_ray(L) if pos is None else s2.spawn_ray_to(pos)
+        go = hit & ~casts & (k + 1 < SHADOW_LINK_STEPS)
+        return blocked | casts, go, k + 1, dr.select(go, nxt, ray)
+
+    blocked, _, _, _ = dr.while_loop(state=(dr.zeros(mi.Bool, dr.width(active)), mi.Bool(active),
+                                            dr.zeros(mi.UInt32, dr.width(active)), ray),
+                                     cond=lambda blocked, go, k, ray: go, body=body,
+                                     labels=("blocked", "go", "k", "ray"), label="shadow_link")
+    return blocked

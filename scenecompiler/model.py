@@ -252,6 +252,9 @@ class Light:
     light's frame (docs/model.md §4.2 "IES"; None where the file is not a type C profile, which
     ``scenecompiler.reference.coverage`` lists as left out); focus_tint: an authored ``shaping:focusTint``
     T, the focus factor T + (1 - T) |c|^alpha per channel (docs/model.md §2).
+    light_link: the indices into ``Scene.shapes`` of the shapes this light lights (UsdLux
+    ``collection:lightLink``), None for every shape; shadow_link: the indices of the shapes that
+    shadow it (``collection:shadowLink``), None for every shape (docs/model.md §4.2).
     """
 
     prim_path: str
@@ -273,6 +276,8 @@ class Light:
     ies_file: Optional[str] = None
     focus_tint: Optional[RGB] = None
     ies: Optional[IESShaping] = None
+    light_link: Optional[frozenset[int]] = None
+    shadow_link: Optional[frozenset[int]] = None
 
     @property
     def diffuse_color(self) -> RGB:

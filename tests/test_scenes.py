@@ -11,9 +11,9 @@ import pytest
 from scenecompiler.validate import ValidateOptions, validate_scene
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
-    os.path.join(ROOT, "scenes_usd", n) for n in ("default.usda", "physical_mix.usda", "area_light.usda",
-                                                   "shaping_focus_tint.usda")] + sorted(
+#: every shipped scene: the lecture's, the top-level ones, the bench's and the animated ones
+SCENES = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + sorted(
+    glob.glob(os.path.join(ROOT, "scenes_usd", "*.usda"))) + sorted(
     glob.glob(os.path.join(ROOT, "scenes_usd", "bench", "*.usda"))) + sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "anim", "*.usda")))
 
 
@@ -28,7 +28,7 @@ def test_the_lecture_series_is_complete():
 
 
 #: Shipped scenes whose light is not all in the reference: what INCOMPLETE must name (docs/model.md §5).
-LEFT_OUT = {"physical_mix.usda": ["the light emissive surfaces cast on other surfaces"]}
+LEFT_OUT: dict = {}
 
 
 @pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))
