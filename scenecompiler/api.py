@@ -125,9 +125,11 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
                    height: Optional[int] = None, camera: Optional[str] = None, time: Optional[float] = None,
                    variant: str = "auto", global_: bool = False, workers: Optional[int] = None,
                    scheduler: Optional[str] = None, resume: bool = False,
-                   headlight: bool = False, terms: bool = False, per_light: bool = False) -> list[ValidationRecord]:
+                   headlight: bool = False, terms: bool = False, per_light: bool = False,
+                   arbiter: bool = False) -> list[ValidationRecord]:
     """Validate the USD files ``paths`` (:func:`scenecompiler.pipeline.validate_paths`): one record each;
-    ``terms``: per-term images and metrics, ``per_light``: one image per light (docs/model.md §9)."""
+    ``terms``: per-term images and metrics, ``per_light``: one image per light (docs/model.md §9);
+    ``arbiter``: the arbiter's verdict on physical scenes (docs/arbiter.md; always on a physical FAIL)."""
     from .pipeline import validate_paths as run
     from .validate import ValidateOptions
     if tol is not None and not (tol >= 0):
@@ -141,5 +143,5 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
         raise SceneError(f"--workers must be >= 1, got {workers}")
     opts = ValidateOptions(mode=mode, spp=spp, tol=tol, variant=variant, width=width, height=height,
                            camera=camera, time=time, global_=global_, headlight=headlight, terms=terms,
-                           per_light=per_light)
+                           per_light=per_light, arbiter=arbiter)
     return run(list(paths), opts, report=report, workers=workers, scheduler=scheduler, resume=resume)

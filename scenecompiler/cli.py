@@ -128,6 +128,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "diffuse, specular (1 spp; docs/model.md §9) (default: off)")
     sp.add_argument("--per-light", action="store_true", help="one image per light (the first 16), render and "
                     "reference (1 spp) (default: off)")
+    sp.add_argument("--arbiter", action="store_true", help="physical scenes: an independent float64 Monte Carlo "
+                    "estimate of the most disputed pixels names the side that is wrong (docs/arbiter.md; always "
+                    "run on a physical FAIL) (default: off)")
     sp.add_argument("--workers", type=int, default=None, help="Dask workers (default: the machine's cores)")
     sp.add_argument("--scheduler", default=None,
                     help="address of an existing Dask scheduler (default: an embedded LocalCluster)")

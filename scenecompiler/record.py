@@ -53,7 +53,8 @@ class ValidationRecord:
     ignored or approximated; left_out: what lights the image but is not in the reference;
     global_metrics: ``--global``'s numbers; term_metrics: with ``--terms``, part -> metrics of that part
     of the render against the same part of the reference (docs/model.md §9; ``metrics`` stays the
-    total's); images: kind -> file path relative to the report
+    total's); arbiter: the arbiter's verdict on a physical validation (docs/arbiter.md:
+    ``ArbiterResult.to_dict``), None where it did not run; images: kind -> file path relative to the report
     directory; overrides, options: the job's session-layer overrides and validate options;
     key: the job key; error, error_type: why an ERROR record has no numbers; worker,
     job_seconds, finished_at: where and how long the job ran.
@@ -79,6 +80,7 @@ class ValidationRecord:
     left_out: tuple[str, ...] = ()
     global_metrics: Optional[Mapping[str, Any]] = None
     term_metrics: Optional[Mapping[str, Mapping[str, Any]]] = None
+    arbiter: Optional[Mapping[str, Any]] = None
     images: Mapping[str, Any] = field(default_factory=dict)
     overrides: tuple = ()
     options: Mapping[str, Any] = field(default_factory=dict)

@@ -39,6 +39,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
+from .arbiter.validation import arbitrate_validation
 from .compare import compare
 from .errors import SceneError
 from .load import load_scene
@@ -88,6 +89,7 @@ class ValidateOptions:
     shadow_fraction: float = VISIBILITY_FRACTION
     terms: bool = False   # per-term images and metrics (docs/model.md §9; 1 spp)
     per_light: bool = False   # one image per light, up to terms.MAX_PER_LIGHT (1 spp)
+    arbiter: bool = False   # physical: the arbiter's verdict (docs/arbiter.md); always on a physical FAIL
 
 
 @dataclass(frozen=True)
@@ -288,13 +290,20 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         t2 = time.perf_counter()
         g_render, g_direct, g_metrics = _global(full_scene, spp, options.seed, tol)
         timings["global"] = time.perf_counter() - t2
+    arb = None
+    if mode == "physical" and (options.arbiter or not agrees):
+        t3 = time.perf_counter()
+        arb = arbitrate_validation(full_scene, ext, render_img, ref_img, det_pair or (render_img, ref_img), tol, mc,
+                                   seed=options.seed)
+        timings["arbiter"] = time.perf_counter() - t3
+        notes.append(arb.summary())
     record = ValidationRecord(
         name=name or os.path.splitext(os.path.basename(path))[0], scene=os.path.abspath(os.fspath(path)),
         status=status_of(agrees, missing), mode=mode, variant=variant, integrator=res.integrator, spp=spp,
         tol=tol, width=int(res.image.shape[1]), height=int(res.image.shape[0]), criterion=crit, primary=primary,
         metrics=metrics, reference_kind=primary, timings=timings, features=tuple(sorted(scene.features)),
         notes=tuple(notes), left_out=tuple(missing), global_metrics=g_metrics, term_metrics=t_metrics,
-        overrides=tuple(tuple(o) for o in overrides))
+        overrides=tuple(tuple(o) for o in overrides), arbiter=None if arb is None else arb.to_dict())
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
                             terms=t_images, extended=mc, deterministic=det_pair)
@@ -441,7 +450,7 @@ def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:
     back from results.jsonl or returned by a Dask worker."""
     d = record.to_dict()
     return {"metrics": d["metrics"], "timings": d["timings"], "global_metrics": d["global_metrics"],
-            "term_metrics": d["term_metrics"],
+            "term_metrics": d["term_metrics"], "arbiter": d["arbiter"],
             "overrides": tuple(tuple(o) for o in d["overrides"])}
 
 

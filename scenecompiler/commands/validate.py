@@ -37,6 +37,8 @@ def record_line(r: ValidationRecord, label: str) -> str:
     if "analytic" not in r.metrics and any(n.startswith("analytic reference skipped") for n in r.notes):
         # a scene too large for the float64 caster is compared at the aov hit points only: say so here too
         line += "; analytic reference skipped (see the notes)"
+    if r.arbiter:
+        line += f"; arbiter: {r.arbiter.get('words', r.arbiter.get('verdict'))}"
     if r.status == INCOMPLETE:
         line += f"; left out of the reference: {'; '.join(r.left_out)}"
     elif not r.passed:
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
                              width=args.width, height=args.height, camera=args.camera, time=args.time,
                              variant=args.variant or "auto", global_=args.global_, workers=args.workers,
                              scheduler=args.scheduler, resume=args.resume, headlight=args.headlight,
-                             terms=args.terms, per_light=args.per_light)
+                             terms=args.terms, per_light=args.per_light, arbiter=args.arbiter)
     _print_records(records, lambda r: r.scene_path)
     return _finish(args, records)
 
@@ -78,7 +80,8 @@ def _validate_frames(args: argparse.Namespace) -> int:
     from ..validate import ValidateOptions
     opts = ValidateOptions(mode=args.mode, spp=args.spp, tol=args.tol, variant=args.variant or "auto",
                            width=args.width, height=args.height, camera=args.camera, global_=args.global_,
-                           headlight=args.headlight, terms=args.terms, per_light=args.per_light)
+                           headlight=args.headlight, terms=args.terms, per_light=args.per_light,
+                           arbiter=args.arbiter)
     records = validate_frames(args.scenes, args.frames, opts, report=args.report, workers=args.workers,
                               scheduler=args.scheduler, resume=args.resume)
     _print_records(records, lambda r: r.name, errors_named=True)

@@ -1,0 +1,188 @@
+"""Which side the arbiter sides with, pixel by pixel and overall (docs/arbiter.md).
+
+For a chosen pixel and its disputed channel (the one of largest |render - reference| / max(1, |reference|))
+with the arbiter's mean a and standard error s_a over n samples:
+
+    z_render    = (render - a)    / sqrt(s_a^2 + s_render^2 + f^2)
+    z_reference = (reference - a) / sqrt(s_a^2 + e_ref^2 + f^2),   f = (tol / 4) max(1, |a|)
+
+s_render is the Monte Carlo render's own standard error (0 for the deterministic part), e_ref the
+reference's quadrature error estimate, f a floor for float32 rounding (a quarter of the deterministic
+tolerance).  A side *agrees* when |z| < ``z_agree`` (3) and *disagrees* when |z| > z_crit: for the
+reference and a deterministic render the normal quantile at 1 - alpha / (2 P) (P pixels, alpha
+1e-3, at least 5); for a Monte Carlo render's pixel the Student-t quantile (nu = K - 1) at
+1 - alpha / (2 * 3 * pixels of the image), since its pixels were chosen for their large
+differences, noise included (without that, the largest of many noisy pixels would always read as
+the renderer's error).  Verdict: ``renderer`` (the render disagrees, the reference agrees),
+``reference`` (the other way), ``neither`` (both disagree), ``agree`` (both agree), else ``undecided``.  Undecided pixels
+(and agreeing ones) are sampled again, twice as many samples each round, until they are decided, until
+more samples cannot change them (s_a below a tenth of the other terms, a quarter for an agreement), or the budget (samples per pixel,
+seconds) runs out.  Overall: the verdict of more than half of the decided pixels (renderer, reference,
+neither); with none decided, ``agree`` where every estimated pixel agrees; else ``undecided``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from ..model import Scene
+from ..statistics import t_quantile
+from .estimate import prepare, sample
+
+__all__ = ["ArbiterResult", "arbitrate", "choose_pixels", "VERDICT_WORDS"]
+
+VERDICT_WORDS = {"renderer": "the renderer is wrong here", "reference": "the reference is wrong here",
+                 "neither": "neither side matches the arbiter here",
+                 "agree": "render and reference both agree with the arbiter here",
+                 "undecided": "undecided at this sample count"}
+#: normal-like dof for the reference's and a deterministic render's z
+_LARGE_DOF = 1e6
+
+
+@dataclass(frozen=True)
+class ArbiterResult:
+    """The arbiter's finding: ``verdict`` overall, ``pixels`` one dict each (x, y, channel, render,
+    reference, arbiter, arbiter_se, samples, z_render, z_reference, verdict), ``counts`` by verdict."""
+
+    verdict: str
+    pixels: tuple
+    counts: dict
+    z_agree: float
+    z_crit_render: float
+    z_crit_reference: float
+    seconds: float
+    samples: int
+    notes: tuple = field(default_factory=tuple)
+
+    @property
+    def words(self) -> str:
+        return VERDICT_WORDS.get(self.verdict, self.verdict)
+
+    def summary(self) -> str:
+        c = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v)
+        return (f"arbiter (independent float64 Monte Carlo, docs/arbiter.md): {self.words} "
+                f"({len(self.pixels)} pixels: {c or 'none'}; up to {self.samples} samples a pixel)")
+
+    def to_dict(self) -> dict:
+        return {"verdict": self.verdict, "words": self.words, "counts": dict(self.counts),
+                "z_agree": self.z_agree, "z_crit_render": self.z_crit_render,
+                "z_crit_reference": self.z_crit_reference, "seconds": self.seconds, "samples": self.samples,
+                "pixels": [dict(p) for p in self.pixels], "notes": list(self.notes)}
+
+
+def choose_pixels(score: np.ndarray, max_pixels: int) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, cols) of the ``max_pixels`` pixels of largest ``score`` (H, W), those above 1 (flagged)
+    first; every pixel with a positive score is eligible."""
+    flat = np.nan_to_num(np.asarray(score, float), nan=np.inf).reshape(-1)
+    order = np.argsort(-flat, kind="stable")
+    order = order[flat[order] > 0][:max_pixels]
+    return np.unravel_index(order, score.shape)
+
+
+def _decide(zr: np.ndarray, zf: np.ndarray, z_agree: float, zc_r: np.ndarray, zc_f: float) -> np.ndarray:
+    out = np.full(zr.shape, "undecided", dtype=object)
+    ar, af = np.abs(zr) < z_agree, np.abs(zf) < z_agree
+    dr, df = np.abs(zr) > zc_r, np.abs(zf) > zc_f
+    out[dr & af] = "renderer"
+    out[df & ar] = "reference"
+    out[dr & df] = "neither"
+    out[ar & af] = "agree"
+    return out
+
+
+def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np.ndarray, *, tol: float,
+              render_se: Optional[np.ndarray] = None, reference_error: Optional[np.ndarray] = None,
+              render_passes: Optional[int] = None, max_pixels: int = 64, first_samples: int = 256,
+              max_samples: int = 1 << 16, seconds: float = 20.0, seed: int = 0, z_agree: float = 3.0,
+              alpha: float = 1e-3) -> ArbiterResult:
+    """Estimate the disputed pixels of ``scene`` (module docstring) and side with render or reference.
+
+    render, reference, render_se, reference_error: (H, W, 3) images of the validated quantity;
+    score: (H, W) how disputed each pixel is (> 1: flagged by the pass rule); render_passes: K of a
+    Monte Carlo render (its pixels' z uses Student-t with K - 1 dof), None for a deterministic one."""
+    t0 = time.perf_counter()
+    H, W = score.shape
+    rows, cols = choose_pixels(score, max_pixels)
+    P = rows.size
+    zeros = np.zeros((H, W, 3))
+    rs = zeros if render_se is None else np.asarray(render_se, float)
+    re = zeros if reference_error is None else np.asarray(reference_error, float)
+    if P == 0:
+        return ArbiterResult("undecided", (), {"undecided": 0}, z_agree, math.inf, math.inf,
+                             time.perf_counter() - t0, 0, ("no disputed pixel",))
+    R = np.asarray(render, float)[rows, cols]
+    F = np.asarray(reference, float)[rows, cols]
+    ch = np.argmax(np.abs(R - F) / np.maximum(1.0, np.abs(F)), axis=1)
+    pick = np.arange(P), ch
+    r, f, sr, ef = R[pick], F[pick], rs[rows, cols][pick], re[rows, cols][pick]
+    zc_f = max(5.0, t_quantile(1 - alpha / (2 * P), _LARGE_DOF))
+    zc_mc = t_quantile(1 - alpha / (2 * 3 * H * W), render_passes - 1) if render_passes and render_passes > 1 \
+        else zc_f
+    zc_r = np.where(sr > 0, max(zc_mc, zc_f), zc_f)
+    rng = np.random.default_rng(seed)
+    px = prepare(scene, rows, cols)
+    s1, s2 = np.zeros((P, 3)), np.zeros((P, 3))
+    n = np.zeros(P, np.int64)
+    floor = tol / 4.0
+
+    def stats():
+        mean = px.exact + np.where(n[:, None] > 0, s1 / np.maximum(n, 1)[:, None], 0.0)
+        var = np.where(n[:, None] > 1, (s2 - s1 * s1 / np.maximum(n, 1)[:, None]) / np.maximum(n - 1, 1)[:, None], 0.0)
+        se = np.sqrt(np.maximum(var, 0.0) / np.maximum(n, 1)[:, None])
+        a, sa = mean[pick], se[pick]
+        fl = floor * np.maximum(1.0, np.abs(a))
+        zr = (r - a) / np.sqrt(sa ** 2 + sr ** 2 + fl ** 2)
+        zf = (f - a) / np.sqrt(sa ** 2 + ef ** 2 + fl ** 2)
+        return a, sa, fl, zr, zf
+
+    batch = first_samples
+    notes = []
+    while px.stochastic:
+        a, sa, fl, zr, zf = stats()
+        v = _decide(zr, zf, z_agree, zc_r, zc_f)
+        other = np.minimum(np.sqrt(sr ** 2 + fl ** 2), np.sqrt(ef ** 2 + fl ** 2))
+        # an agreement too may turn into a disagreement while s_a dominates: sample until it does not
+        open_ = ((v == "undecided") & (sa > 0.1 * other)) | ((v == "agree") & (sa > 0.25 * other))
+        want = px.supported & ((n == 0) | open_) & (n + batch <= max_samples)
+        if not want.any():
+            break
+        if time.perf_counter() - t0 > seconds:
+            notes.append(f"time budget ({seconds:g} s) spent")
+            break
+        idx = np.nonzero(want)[0]
+        sub = _subset(px, idx)
+        a1, a2 = sample(scene, sub, batch, rng)
+        s1[idx] += a1
+        s2[idx] += a2
+        n[idx] += batch
+        batch *= 2
+    a, sa, fl, zr, zf = stats()
+    v = _decide(zr, zf, z_agree, zc_r, zc_f)
+    v[~px.supported] = "not estimated"
+    if (~px.supported).any():
+        notes.append("textured materials are not estimated by the arbiter")
+    pixels = tuple({"x": int(cols[i]), "y": int(rows[i]), "channel": int(ch[i]), "render": float(r[i]),
+                    "reference": float(f[i]), "arbiter": float(a[i]), "arbiter_se": float(sa[i]),
+                    "render_se": float(sr[i]), "reference_error": float(ef[i]), "samples": int(n[i]),
+                    "z_render": float(zr[i]), "z_reference": float(zf[i]), "verdict": str(v[i])} for i in range(P))
+    counts = {k: int(np.count_nonzero(v == k)) for k in ("renderer", "reference", "neither", "agree", "undecided",
+                                                          "not estimated")}
+    decided = counts["renderer"] + counts["reference"] + counts["neither"]
+    best = max(("renderer", "reference", "neither"), key=lambda k: counts[k])
+    overall = best if decided and counts[best] * 2 > decided else "undecided"
+    if not decided and counts["agree"] and counts["agree"] == int(px.supported.sum()):
+        overall = "agree"
+    return ArbiterResult(overall, pixels, counts, z_agree, float(np.max(zc_r)), float(zc_f),
+                         time.perf_counter() - t0, int(n.max()), tuple(notes))
+
+
+def _subset(px, idx: np.ndarray):
+    """The pixels ``idx`` of ``px`` (a :class:`.estimate.Pixels`)."""
+    from dataclasses import replace
+    return replace(px, rows=px.rows[idx], cols=px.cols[idx], exact=px.exact[idx], supported=px.supported[idx],
+                   shaded=px.shaded[idx], position=px.position[idx], ng=px.ng[idx], normal=px.normal[idx],
+                   wo=px.wo[idx], shape=px.shape[idx])
