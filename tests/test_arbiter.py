@@ -196,3 +196,19 @@ def test_an_area_light_reference_too_dark_is_the_references_fault(variant, monke
     # the record carries it through JSON
     from scenecompiler.record import ValidationRecord
     assert ValidationRecord.from_dict(r.record.to_dict()).arbiter == r.record.arbiter
+
+
+def test_validate_arbiter_on_the_command_line_writes_it_to_report_json_and_the_page(variant, tmp_path, capsys):
+    """``validate --arbiter`` on a scene that agrees: every pixel's render and reference agree with the arbiter
+    (delta lights: exact), and the line, report.json and report.html say so."""
+    import json
+    from scenecompiler.cli import main
+    code = main(["validate", MIX, "--width", "32", "--height", "32", "--arbiter", "--allow-incomplete",
+                 "--report", str(tmp_path), "--workers", "1"])
+    out = capsys.readouterr().out
+    assert code == 0 and "arbiter: render and reference both agree with the arbiter here" in out, out
+    a = json.loads((tmp_path / "report.json").read_text())["scenes"][0]["arbiter"]
+    assert a["verdict"] == "agree" and len(a["pixels"]) == 64
+    assert all(abs(p["z_render"]) < 3 and abs(p["z_reference"]) < 3 for p in a["pixels"])
+    page = (tmp_path / "report.html").read_text()
+    assert "<h3>Arbiter</h3>" in page and "z reference" in page

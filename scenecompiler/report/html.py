@@ -23,6 +23,7 @@ from typing import Any, Optional, Sequence
 from ..fsutil import write_text_atomically
 from ..jsonio import dumps
 from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
+from .arbiter import arbiter_html
 from .interactive import VIEWER_CSS, VIEWER_JS, read_values, viewer_html
 
 __all__ = ["record_section", "render_html", "write_report", "render_sweep_html", "flatten", "fmt", "status_html",
@@ -268,6 +269,7 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
                  + "<details><summary>every metric</summary>" + metrics_table(dict(rec.metrics))
                  + (metrics_table({f"term {t}": dict(m) for t, m in rec.term_metrics.items()}) if rec.term_metrics else "")
                  + "</details>")
+    parts.append(arbiter_html(rec.arbiter))
     if rec.global_metrics:
         parts.append("<h3>Local against global</h3>" + metrics_table({"global vs direct": dict(rec.global_metrics)}))
     timings = dict(rec.timings)
