@@ -16,8 +16,9 @@ differences, noise included (without that, the largest of many noisy pixels woul
 the renderer's error).  Verdict: ``renderer`` (the render disagrees, the reference agrees),
 ``reference`` (the other way), ``neither`` (both disagree), ``agree`` (both agree), else ``undecided``.  Undecided pixels
 (and agreeing ones) are sampled again, twice as many samples each round, until they are decided, until
-more samples cannot change them (s_a below a tenth of the other terms, a quarter for an agreement), or the budget (samples per pixel,
-seconds) runs out.  Overall: the verdict of more than half of the decided pixels (renderer, reference,
+more samples cannot change them (s_a below a tenth of the other terms, a quarter for an agreement), or the
+budget (samples per pixel, seconds) runs out; a first round of 16 samples measures what a sample costs,
+so that no round overruns the seconds.  Overall: the verdict of more than half of the decided pixels (renderer, reference,
 neither); with none decided, ``agree`` where every estimated pixel agrees; else ``undecided``.
 """
 from __future__ import annotations
@@ -39,6 +40,8 @@ VERDICT_WORDS = {"renderer": "the renderer is wrong here", "reference": "the ref
                  "neither": "neither side matches the arbiter here",
                  "agree": "render and reference both agree with the arbiter here",
                  "undecided": "undecided at this sample count"}
+#: samples a pixel of the first round, which measures the time a sample takes
+_PROBE = 16
 #: normal-like dof for the reference's and a deterministic render's z
 _LARGE_DOF = 1e6
 
@@ -140,7 +143,8 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
         return a, sa, fl, zr, zf
 
     batch = first_samples
-    notes = []
+    notes: list[str] = []
+    rate = None   # seconds per pixel and sample, measured
     while px.stochastic:
         a, sa, fl, zr, zf = stats()
         v = _decide(zr, zf, z_agree, zc_r, zc_f)
@@ -150,16 +154,21 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
         want = px.supported & ((n == 0) | open_) & (n + batch <= max_samples)
         if not want.any():
             break
-        if time.perf_counter() - t0 > seconds:
+        idx = np.nonzero(want)[0]
+        left = seconds - (time.perf_counter() - t0)
+        # the first round is a probe of _PROBE samples: its time per sample bounds the later rounds' size
+        m = _PROBE if rate is None else min(batch, int(left / max(rate * idx.size, 1e-12)))
+        if m < _PROBE:
             notes.append(f"time budget ({seconds:g} s) spent")
             break
-        idx = np.nonzero(want)[0]
-        sub = _subset(px, idx)
-        a1, a2 = sample(scene, sub, batch, rng)
+        t1 = time.perf_counter()
+        a1, a2 = sample(scene, _subset(px, idx), m, rng)
+        rate = (time.perf_counter() - t1) / (m * idx.size)
         s1[idx] += a1
         s2[idx] += a2
-        n[idx] += batch
-        batch *= 2
+        n[idx] += m
+        if m == batch:
+            batch *= 2
     a, sa, fl, zr, zf = stats()
     v = _decide(zr, zf, z_agree, zc_r, zc_f)
     v[~px.supported] = "not estimated"

@@ -1,0 +1,109 @@
+"""More of the arbiter's estimates against closed forms and brute-force integrals (docs/arbiter.md):
+a RectLight (Lambert's form factor), a CylinderLight (a quadrature over its side, here), the BSDF's
+normalisation, and the dome's latlong lookup against the reference's (two implementations of one rule)."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from scenecompiler.arbiter.bsdf import phong_f
+from scenecompiler.arbiter.estimate import prepare, sample
+from scenecompiler.arbiter.sources import environment_radiance
+from scenecompiler.model import AreaSource, Camera, Environment, Light, LightModel, Material, Rectangle, Scene
+
+KD = 0.5
+FLOOR = Rectangle("/Floor", (0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), Material(kd=(KD, KD, KD)))
+_F = np.array([0.0, 3.0, -0.5]) / math.hypot(3.0, 0.5)
+#: one pixel whose centre ray meets the floor at the origin, low enough to pass under the lights
+ONE_PIXEL = Camera(position=(0.0, -3.0, 0.5), forward=tuple(_F), up=(0.0, 0.5 / math.hypot(3.0, 0.5),
+                   3.0 / math.hypot(3.0, 0.5)), fov_x=10.0, width=1, height=1)
+
+
+def _frame(c, z) -> tuple:
+    z = np.asarray(z, float) / np.linalg.norm(z)
+    x = np.cross([0.0, 1.0, 0.0] if abs(z[0]) > 0.9 else [1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, np.cross(z, x), z, c
+    return tuple(map(tuple, m))
+
+
+def _origin_estimate(light: Light, n: int = 1 << 16) -> tuple[float, float]:
+    sc = Scene(camera=ONE_PIXEL, shapes=(FLOOR,), lights=(light,), light_model=LightModel(mode="physical"))
+    px = prepare(sc, np.array([0]), np.array([0]))
+    assert np.allclose(px.position[0], 0.0, atol=1e-12)
+    s1, s2 = sample(sc, px, n, np.random.default_rng(5))
+    m = s1[0, 0] / n
+    return m, math.sqrt(max(s2[0, 0] / n - m * m, 0.0) / (n - 1))
+
+
+def test_a_rect_light_above_its_centre_gives_lamberts_form_factor():
+    """E at the foot of a w x h rectangle's axis at height c: 2 L [A atan(b/A') ...] (four corner form factors)."""
+    w, h, c, L = 2.0, 1.0, 1.0, 3.0
+    light = Light("/R", "point", position=(0, 0, c), area=AreaSource("rect", (L, L, L), _frame((0, 0, c), (0, 0, 1)),
+                                                                      width=w, height=h))
+    a, b = w / 2, h / 2
+    ra, rb = math.hypot(a, c), math.hypot(b, c)
+    E = 2 * L * (a / ra * math.atan(b / ra) + b / rb * math.atan(a / rb))
+    m, se = _origin_estimate(light)
+    assert abs(m - KD / math.pi * E) < 4.5 * se and se < 0.005 * m
+
+
+def test_a_cylinder_light_against_a_quadrature_over_its_side():
+    """A horizontal CylinderLight (no end caps) over the floor: E = integral L cos_p cos_l / d^2 dA over the
+    part of its side that faces the point (the tube is convex, so that part is unoccluded)."""
+    c, r, length, L = np.array([0.2, 0.1, 0.8]), 0.25, 1.5, 2.0
+    frame = _frame(c, (0, 0, 1))
+    light = Light("/C", "point", position=tuple(c), area=AreaSource("cylinder", (L, L, L), frame, radius=r,
+                                                                    length=length))
+    M = np.asarray(frame)
+    X, Y, Z = M[:3, 0], M[:3, 1], M[:3, 2]
+    k = 1500
+    x = (np.arange(k) + 0.5) / k * length - length / 2
+    phi = (np.arange(k) + 0.5) / k * 2 * math.pi
+    nq = np.cos(phi)[None, :, None] * Y + np.sin(phi)[None, :, None] * Z
+    q = c + x[:, None, None] * X + r * nq
+    d = np.linalg.norm(q, axis=-1)
+    cos_p = q[..., 2] / d
+    cos_l = -np.einsum("ijk,ijk->ij", nq, q) / d
+    g = np.where((cos_l > 0) & (cos_p > 0), cos_p * cos_l / d ** 2, 0.0)
+    E = L * g.sum() * (length / k) * (2 * math.pi * r / k)
+    m, se = _origin_estimate(light)
+    assert abs(m - KD / math.pi * E) < 4.5 * se + 1e-6 * E and se < 0.01 * m   # half its side faces away
+
+
+def test_the_bsdf_at_normal_incidence_reflects_ks_with_either_lobe():
+    """docs/model.md §3: the lobes are normalised so that at normal incidence the specular albedo is ks."""
+    N = np.array([0.0, 0.0, 1.0])
+    k = 20000
+    th = (np.arange(k) + 0.5) / k * math.pi / 2
+    for lobe in ("phong", "blinn"):
+        for n in (1.0, 10.0, 200.0):
+            m = Material(kd=(0.0, 0.0, 0.0), ks=(0.8, 0.8, 0.8), exponent=n, lobe=lobe)
+            wi = np.stack([np.sin(th), np.zeros(k), np.cos(th)], axis=1)
+            f = phong_f(m, N, N, wi)[:, 0]
+            albedo = np.sum(f * np.cos(th) * np.sin(th)) * (math.pi / 2 / k) * 2 * math.pi
+            assert abs(albedo - 0.8) < 1e-5, (lobe, n, albedo)
+    m = Material(kd=(0.7, 0.7, 0.7), ks=(0.6, 0.0, 0.0), exponent=5.0)
+    f = phong_f(m, N, N, np.array([0.0, 0.0, 1.0]))
+    # kd + ks > 1 in red: both scaled by 1 / 1.3 there (docs/model.md §3)
+    assert np.allclose(f, [(0.7 / math.pi + 0.6 * 7 / (2 * math.pi)) / 1.3, 0.7 / math.pi, 0.7 / math.pi])
+    assert not phong_f(m, N, N, np.array([0.0, 0.6, -0.8])).any()
+
+
+def test_the_dome_lookup_is_the_references(tmp_path):
+    from PIL import Image
+    from scenecompiler.reference.area import environment_lookup
+    rng = np.random.default_rng(2)
+    img = (rng.random((9, 16, 3)) * 255).astype(np.uint8)
+    path = str(tmp_path / "dome.png")
+    Image.fromarray(img).save(path)
+    c, s = math.cos(0.4), math.sin(0.4)
+    env = Environment("/Dome", path, scale=(1.5, 1.0, 0.5), to_world=((c, 0, s), (0, 1, 0), (-s, 0, c)))
+    w = rng.normal(size=(500, 3))
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    assert np.allclose(environment_radiance(env, w), environment_lookup(env, w), rtol=1e-12, atol=1e-12)
+    raw = replace(env, color_space="raw")
+    assert np.allclose(environment_radiance(raw, w), environment_lookup(raw, w), rtol=1e-12, atol=1e-12)
