@@ -212,3 +212,57 @@ def test_validate_arbiter_on_the_command_line_writes_it_to_report_json_and_the_p
     assert all(abs(p["z_render"]) < 3 and abs(p["z_reference"]) < 3 for p in a["pixels"])
     page = (tmp_path / "report.html").read_text()
     assert "<h3>Arbiter</h3>" in page and "z reference" in page
+
+
+SHAPED_RECT = """#usda 1.0
+(
+    upAxis = "Z"
+    metersPerUnit = 1
+)
+def Camera "Cam"
+{
+    token projection = "orthographic"
+    float horizontalAperture = 60
+    float verticalAperture = 60
+    double3 xformOp:translate = (0, 0, 10)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Mesh "Floor"
+{
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    point3f[] points = [(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)]
+    color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)]
+}
+def RectLight "Panel" (prepend apiSchemas = ["ShapingAPI"])
+{
+    float inputs:width = 1
+    float inputs:height = 0.5
+    float inputs:intensity = 5
+    float inputs:shaping:cone:angle = 40
+    float inputs:shaping:focus = 2
+    float inputs:shaping:cone:softness = 0.3
+    double3 xformOp:translate = (0, 4, 1.5)
+    float xformOp:rotateX = -30
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
+}
+def RenderSettings "Settings"
+{
+    token phong:mode = "physical"
+}
+"""
+
+
+def test_a_shaped_rect_lights_focus_doubled_in_the_render_only_is_the_renderers_fault(variant, monkeypatch, tmp_path):
+    """ShapingAPI on an area light (docs/model.md §6): the arbiter's own shaping rule agrees with the reference's
+    and names the render whose focus is 4 instead of 2."""
+    from scenecompiler.mitsuba import build
+    path = tmp_path / "shaped_rect.usda"
+    path.write_text(SHAPED_RECT)
+    shape = build.area_light_shape
+    monkeypatch.setattr(build, "area_light_shape", lambda light: shape(replace(light, spot_exponent=4.0)))
+    r = _validate(str(path))
+    a = r.record.arbiter
+    assert r.status == "FAIL" and a["verdict"] == "renderer", a["counts"]
+    # (|z_reference| is the arbiter's own noise: N(0, 1), so a few of 64 pixels may pass 3 and stay undecided)
+    assert a["counts"]["renderer"] >= 0.9 * len(a["pixels"]) and not a["counts"]["reference"]

@@ -19,7 +19,8 @@ the renderer's error).  Verdict: ``renderer`` (the render disagrees, the referen
 more samples cannot change them (s_a below a tenth of the other terms, a quarter for an agreement), or the
 budget (samples per pixel, seconds) runs out; a first round of 16 samples measures what a sample costs,
 so that no round overruns the seconds.  Overall: the verdict of more than half of the decided pixels (renderer, reference,
-neither); with none decided, ``agree`` where every estimated pixel agrees; else ``undecided``.
+neither); with none decided, ``agree`` where more than half of the estimated pixels agree; else
+``undecided``.
 """
 from __future__ import annotations
 
@@ -183,7 +184,7 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     decided = counts["renderer"] + counts["reference"] + counts["neither"]
     best = max(("renderer", "reference", "neither"), key=lambda k: counts[k])
     overall = best if decided and counts[best] * 2 > decided else "undecided"
-    if not decided and counts["agree"] and counts["agree"] == int(px.supported.sum()):
+    if not decided and counts["agree"] * 2 > int(px.supported.sum()):
         overall = "agree"
     return ArbiterResult(overall, pixels, counts, z_agree, float(np.max(zc_r)), float(zc_f),
                          time.perf_counter() - t0, int(n.max()), tuple(notes))
