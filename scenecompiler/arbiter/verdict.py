@@ -6,7 +6,10 @@ with the arbiter's mean a and standard error s_a over n samples:
     z_render    = (render - a)    / sqrt(s_a^2 + s_render^2 + f^2)
     z_reference = (reference - a) / sqrt(s_a^2 + e_ref^2 + f^2),   f = (tol / 4) max(1, |a|)
 
-s_render is the Monte Carlo render's own standard error (0 for the deterministic part), e_ref the
+s_a is at least 3 / n times the larger of the sampled part's mean and |render - reference| (the rule of
+three: an event none of the n samples met, an occluder or a lit sliver, may have a probability up to
+3 / n), and a pixel is decided only after ``first_samples`` (256) samples.  s_render is the Monte Carlo
+render's own standard error (0 for the deterministic part), e_ref the
 reference's quadrature error estimate, f a floor for float32 rounding (a quarter of the deterministic
 tolerance).  A side *agrees* when |z| < ``z_agree`` (3) and *disagrees* when |z| > z_crit: for the
 reference and a deterministic render the normal quantile at 1 - alpha / (2 P) (P pixels, alpha
@@ -138,6 +141,11 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
         var = np.where(n[:, None] > 1, (s2 - s1 * s1 / np.maximum(n, 1)[:, None]) / np.maximum(n - 1, 1)[:, None], 0.0)
         se = np.sqrt(np.maximum(var, 0.0) / np.maximum(n, 1)[:, None])
         a, sa = mean[pick], se[pick]
+        if px.stochastic:
+            # the rule of three: an event none of n samples met (an occluder, a lit sliver) may have a
+            # probability up to 3 / n, and weigh as much as the sampled part or the disputed gap
+            sampled = np.abs(s1[pick] / np.maximum(n, 1))
+            sa = np.maximum(sa, 3.0 / np.maximum(n, 1) * np.maximum(sampled, np.abs(r - f)))
         fl = floor * np.maximum(1.0, np.abs(a))
         zr = (r - a) / np.sqrt(sa ** 2 + sr ** 2 + fl ** 2)
         zf = (f - a) / np.sqrt(sa ** 2 + ef ** 2 + fl ** 2)
@@ -149,6 +157,7 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     while px.stochastic:
         a, sa, fl, zr, zf = stats()
         v = _decide(zr, zf, z_agree, zc_r, zc_f)
+        v[n < first_samples] = "undecided"
         other = np.minimum(np.sqrt(sr ** 2 + fl ** 2), np.sqrt(ef ** 2 + fl ** 2))
         # an agreement too may turn into a disagreement while s_a dominates: sample until it does not
         open_ = ((v == "undecided") & (sa > 0.1 * other)) | ((v == "agree") & (sa > 0.25 * other))
@@ -172,6 +181,8 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
             batch *= 2
     a, sa, fl, zr, zf = stats()
     v = _decide(zr, zf, z_agree, zc_r, zc_f)
+    if px.stochastic:
+        v[n < first_samples] = "undecided"   # the probe only measures the cost of a sample
     v[~px.supported] = "not estimated"
     if (~px.supported).any():
         notes.append("textured materials are not estimated by the arbiter")
