@@ -24,7 +24,8 @@ do not depend on the threads).
 
 The pass rule is :func:`scenecompiler.passrule.judge`; what the reference leaves out
 (:func:`scenecompiler.reference.coverage.left_out`) makes a validation INCOMPLETE
-(:mod:`scenecompiler.record`, docs/model.md §5).  Physical scenes are rendered deterministically by
+(:mod:`scenecompiler.record`, docs/model.md §5); a physical FAIL (or ``arbiter``) adds the verdict of
+:mod:`scenecompiler.arbiter` (docs/arbiter.md).  Physical scenes are rendered deterministically by
 :func:`render_per_light` on the part of the scene the reference models
 (:func:`physical_validation_scene`).
 """
