@@ -107,3 +107,26 @@ def test_the_dome_lookup_is_the_references(tmp_path):
     assert np.allclose(environment_radiance(env, w), environment_lookup(env, w), rtol=1e-12, atol=1e-12)
     raw = replace(env, color_space="raw")
     assert np.allclose(environment_radiance(raw, w), environment_lookup(raw, w), rtol=1e-12, atol=1e-12)
+
+
+def test_an_occluder_the_first_samples_miss_does_not_decide_a_pixel():
+    """A floor under a constant dome, a small ball high above: it hides pi L sin^2(alpha) cos(theta) of the
+    floor's irradiance E = pi L (the sphere-light formula), so L_o = kd L (1 - sin^2(alpha) cos(theta)).
+    Render and reference both give that; the arbiter must agree with both.  Cosine-weighted samples meet
+    the ball with a probability of about sin^2(alpha) = 1.6%, so a first round of 16 samples usually
+    misses it: a zero sample variance there is no exact value (docs/arbiter.md, the rule of three)."""
+    from scenecompiler.arbiter import arbitrate
+    from scenecompiler.model import Sphere
+    c, r, L = np.array([1.5, 0.0, 2.0]), 0.32, 1.0
+    cam = Camera(position=(0.0, 0.0, 5.0), forward=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), projection="orthographic",
+                 ortho_width=0.4, ortho_height=0.4, width=4, height=4)
+    ball = Sphere("/Ball", tuple(c), r, Material(kd=(0.0, 0.0, 0.0)))
+    sc = Scene(camera=cam, shapes=(FLOOR, ball), lights=(), light_model=LightModel(mode="physical", ambient=(L, L, L)))
+    px = prepare(sc, *np.divmod(np.arange(16), 4))
+    assert not np.any(px.shape == 1)   # every pixel sees the floor beside the ball
+    v = c - px.position
+    d = np.linalg.norm(v, axis=1)
+    want = KD * L * (1.0 - (r / d) ** 2 * v[:, 2] / d)
+    img = np.repeat(want.reshape(4, 4, 1), 3, axis=2)
+    res = arbitrate(sc, img, img, np.ones((4, 4)), tol=1e-4, max_pixels=16, seconds=60.0, max_samples=1 << 14)
+    assert res.verdict == "agree" and res.counts["agree"] >= 14 and not res.counts["neither"], res.counts
