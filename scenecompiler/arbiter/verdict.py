@@ -46,6 +46,8 @@ VERDICT_WORDS = {"renderer": "the renderer is wrong here", "reference": "the ref
                  "undecided": "undecided at this sample count"}
 #: samples a pixel of the first round, which measures the time a sample takes
 _PROBE = 16
+#: samples a pixel per call of :func:`.estimate.sample`
+_CHUNK = 2048
 #: normal-like dof for the reference's and a deterministic render's z
 _LARGE_DOF = 1e6
 
@@ -172,10 +174,12 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
             notes.append(f"time budget ({seconds:g} s) spent")
             break
         t1 = time.perf_counter()
-        a1, a2 = sample(scene, _subset(px, idx), m, rng)
+        sub = _subset(px, idx)
+        for k in range(0, m, _CHUNK):   # bounded temporaries: (pixels, _CHUNK, 3) arrays
+            a1, a2 = sample(scene, sub, min(_CHUNK, m - k), rng)
+            s1[idx] += a1
+            s2[idx] += a2
         rate = (time.perf_counter() - t1) / (m * idx.size)
-        s1[idx] += a1
-        s2[idx] += a2
         n[idx] += m
         if m == batch:
             batch *= 2
