@@ -89,8 +89,8 @@ def test_a_disk_light_on_its_axis_emits_along_minus_z_only():
                  area=AreaSource("disk", (L, L, L), _frame((0, 0, h), (0, 0, 1)), radius=R))
     f = np.array([0.0, 3.0, -0.5]) / math.hypot(3.0, 0.5)
     # one pixel whose centre ray meets the floor at the origin (on the disk's axis), passing under the disk
-    cam = Camera(position=(0.0, -3.0, 0.5), forward=tuple(f), up=(0.0, 0.5 / math.hypot(3.0, 0.5), 3.0 / math.hypot(3.0, 0.5)),
-                 fov_x=10.0, width=1, height=1)
+    cam = Camera(position=(0.0, -3.0, 0.5), forward=tuple(f),
+                 up=(0.0, 0.5 / math.hypot(3.0, 0.5), 3.0 / math.hypot(3.0, 0.5)), fov_x=10.0, width=1, height=1)
     for light, want in ((down, KD * L * R * R / (h * h + R * R)),
                         (replace(down, area=replace(down.area, to_world=_frame((0, 0, h), (0, 0, -1)))), 0.0)):
         sc = replace(_floor(light), camera=cam)
@@ -179,7 +179,8 @@ def test_an_area_light_too_bright_in_the_monte_carlo_render_is_the_renderers_fau
     a = r.record.arbiter
     assert r.status == "FAIL" and r.metrics["statistical"]["status"] == "fail"
     assert a["verdict"] == "renderer", a["counts"]
-    assert a["z_crit_render"] > a["z_crit_reference"]   # the Monte Carlo render's pixels were chosen for their noise too
+    # the Monte Carlo render's pixels were chosen for their noise too: a higher bar for its z
+    assert a["z_crit_render"] > a["z_crit_reference"]
 
 
 def test_an_area_light_reference_too_dark_is_the_references_fault(variant, monkeypatch):

@@ -214,6 +214,7 @@ def sample_dome(scene: Scene, N: np.ndarray, n: int, rng: np.random.Generator) -
     r, phi = np.sqrt(u1), 2 * math.pi * u2
     cz = np.sqrt(np.maximum(1 - u1, 0.0))
     x, y = _frame(N)
-    wi = x[:, None] * (r * np.cos(phi))[..., None] + y[:, None] * (r * np.sin(phi))[..., None] + N[:, None] * cz[..., None]
+    wi = (x[:, None] * (r * np.cos(phi))[..., None] + y[:, None] * (r * np.sin(phi))[..., None]
+          + N[:, None] * cz[..., None])
     L = dome_radiance(scene, wi)
     return Sampled(wi, np.full((k, n), np.inf), L * (math.pi / np.maximum(cz, 1e-300))[..., None])

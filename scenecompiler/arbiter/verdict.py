@@ -16,14 +16,16 @@ reference and a deterministic render the normal quantile at 1 - alpha / (2 P) (P
 1e-3, at least 5); for a Monte Carlo render's pixel the Student-t quantile (nu = K - 1) at
 1 - alpha / (2 * 3 * pixels of the image), since its pixels were chosen for their large
 differences, noise included (without that, the largest of many noisy pixels would always read as
-the renderer's error).  Verdict: ``renderer`` (the render disagrees, the reference agrees),
-``reference`` (the other way), ``neither`` (both disagree), ``agree`` (both agree), else ``undecided``.  Undecided pixels
-(and agreeing ones) are sampled again, twice as many samples each round, until they are decided, until
-more samples cannot change them (s_a below a tenth of the other terms, a quarter for an agreement), or the
-budget (samples per pixel, seconds) runs out; a first round of 16 samples measures what a sample costs,
-so that no round overruns the seconds.  Overall: the verdict of more than half of the decided pixels (renderer, reference,
-neither); with none decided, ``agree`` where more than half of the estimated pixels agree; else
-``undecided``.
+the renderer's error).
+
+Verdict: ``renderer`` (the render disagrees, the reference agrees), ``reference`` (the other way),
+``neither`` (both disagree), ``agree`` (both agree), else ``undecided``.  Undecided pixels (and
+agreeing ones) are sampled again, twice as many samples each round, until they are decided, until
+more samples cannot change them (s_a below a tenth of the other terms, a quarter for an agreement),
+or the budget (samples per pixel, seconds) runs out; a first round of 16 samples measures what a
+sample costs, so that no round overruns the seconds.  Overall: the verdict of more than half of the
+decided pixels (renderer, reference, neither); with none decided, ``agree`` where more than half of
+the estimated pixels agree; else ``undecided``.
 """
 from __future__ import annotations
 
