@@ -40,7 +40,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from .arbiter.validation import arbitrate_validation
+from .arbiter.validation import arbiter_of
 from .compare import compare
 from .errors import SceneError
 from .load import load_scene
@@ -291,13 +291,8 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         t2 = time.perf_counter()
         g_render, g_direct, g_metrics = _global(full_scene, spp, options.seed, tol)
         timings["global"] = time.perf_counter() - t2
-    arb = None
-    if mode == "physical" and (options.arbiter or not agrees):
-        t3 = time.perf_counter()
-        arb = arbitrate_validation(full_scene, ext, render_img, ref_img, det_pair or (render_img, ref_img), tol, mc,
-                                   seed=options.seed)
-        timings["arbiter"] = time.perf_counter() - t3
-        notes.append(arb.summary())
+    arb = arbiter_of(mode, options.arbiter, agrees, full_scene, ext, render_img, ref_img, det_pair, tol, mc,
+                     seed=options.seed, timings=timings, notes=notes)
     record = ValidationRecord(
         name=name or os.path.splitext(os.path.basename(path))[0], scene=os.path.abspath(os.fspath(path)),
         status=status_of(agrees, missing), mode=mode, variant=variant, integrator=res.integrator, spp=spp,

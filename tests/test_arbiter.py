@@ -267,3 +267,10 @@ def test_a_shaped_rect_lights_focus_doubled_in_the_render_only_is_the_renderers_
     assert r.status == "FAIL" and a["verdict"] == "renderer", a["counts"]
     # (|z_reference| is the arbiter's own noise: N(0, 1), so a few of 64 pixels may pass 3 and stay undecided)
     assert a["counts"]["renderer"] >= 0.9 * len(a["pixels"]) and not a["counts"]["reference"]
+
+
+def test_arbiter_on_a_classic_scene_is_a_note(variant):
+    from scenecompiler.validate import ValidateOptions, validate_scene
+    r = validate_scene(os.path.join(ROOT, "scenes_usd", "lecture", "02_diffuse_point.usda"),
+                       ValidateOptions(width=16, height=16, arbiter=True))
+    assert r.record.arbiter is None and any(n.startswith("arbiter: physical scenes only") for n in r.notes)

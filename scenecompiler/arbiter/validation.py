@@ -10,6 +10,7 @@ reference reads it (as the Monte Carlo part does).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from typing import Optional
 
@@ -18,7 +19,8 @@ import numpy as np
 from ..model import Scene
 from .verdict import ArbiterResult, arbitrate
 
-__all__ = ["arbiter_scene", "disputed_score", "arbitrate_validation", "DEFAULT_PIXELS", "DEFAULT_SECONDS"]
+__all__ = ["arbiter_scene", "disputed_score", "arbitrate_validation", "arbiter_of", "DEFAULT_PIXELS",
+           "DEFAULT_SECONDS"]
 
 #: how many pixels the arbiter estimates, and its time budget (seconds)
 DEFAULT_PIXELS = 64
@@ -56,3 +58,23 @@ def arbitrate_validation(full: Scene, ext: Optional[Scene], render: np.ndarray, 
                      reference_error=None if mc is None else mc.reference_error,
                      render_passes=None if mc is None else mc.passes, max_pixels=max_pixels, seconds=seconds,
                      seed=seed)
+
+
+def arbiter_of(mode: str, asked: bool, agrees: bool, full: Scene, ext: Optional[Scene], render: np.ndarray,
+               reference: np.ndarray, det: Optional[tuple[np.ndarray, np.ndarray]], tol: float, mc=None, *,
+               seed: int, timings: dict, notes: list) -> Optional[ArbiterResult]:
+    """The arbiter in :func:`scenecompiler.validate.validate_scene`: on a physical scene that failed
+    (``agrees`` false) or where it was ``asked`` for; its time goes into ``timings`` and its summary into
+    ``notes``.  ``det``: the deterministic part where the image has a Monte Carlo part too, else None
+    (the whole image is deterministic).  Asked for on a classic scene: a note, no verdict."""
+    if mode != "physical":
+        if asked:
+            notes.append("arbiter: physical scenes only (docs/arbiter.md): not run on this classic validation")
+        return None
+    if agrees and not asked:
+        return None
+    t = time.perf_counter()
+    res = arbitrate_validation(full, ext, render, reference, det or (render, reference), tol, mc, seed=seed)
+    timings["arbiter"] = time.perf_counter() - t
+    notes.append(res.summary())
+    return res
