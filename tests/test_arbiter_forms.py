@@ -130,3 +130,18 @@ def test_an_occluder_the_first_samples_miss_does_not_decide_a_pixel():
     img = np.repeat(want.reshape(4, 4, 1), 3, axis=2)
     res = arbitrate(sc, img, img, np.ones((4, 4)), tol=1e-4, max_pixels=16, seconds=60.0, max_samples=1 << 14)
     assert res.verdict == "agree" and res.counts["agree"] >= 14 and not res.counts["neither"], res.counts
+
+
+def test_a_nan_render_is_the_renderers_fault_even_at_tol_0():
+    from scenecompiler.arbiter import arbitrate
+    light = Light("/P", "point", color=(2.0, 2.0, 2.0), position=(0.0, 0.0, 1.5))
+    cam = Camera(position=(0.0, 0.0, 5.0), forward=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), projection="orthographic",
+                 ortho_width=2.0, ortho_height=2.0, width=2, height=2)
+    sc = Scene(camera=cam, shapes=(FLOOR,), lights=(light,), light_model=LightModel(mode="physical"))
+    px = prepare(sc, *np.divmod(np.arange(4), 2))
+    ref = px.exact.reshape(2, 2, 3)
+    render = ref.astype(np.float32).astype(np.float64)   # float32 rounding only
+    render[0, 1] = np.nan
+    res = arbitrate(sc, render, ref, np.ones((2, 2)), tol=0.0)
+    by = {(p["x"], p["y"]): p["verdict"] for p in res.pixels}
+    assert by[(1, 0)] == "renderer" and [v for k, v in by.items() if k != (1, 0)] == ["agree"] * 3

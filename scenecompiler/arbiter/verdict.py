@@ -11,7 +11,8 @@ three: an event none of the n samples met, an occluder or a lit sliver, may have
 3 / n), and a pixel is decided only after ``first_samples`` (256) samples.  s_render is the Monte Carlo
 render's own standard error (0 for the deterministic part), e_ref the
 reference's quadrature error estimate, f a floor for float32 rounding (a quarter of the deterministic
-tolerance).  A side *agrees* when |z| < ``z_agree`` (3) and *disagrees* when |z| > z_crit: for the
+tolerance, at least 2^-24).  A non-finite render or reference value disagrees (z = inf).
+A side *agrees* when |z| < ``z_agree`` (3) and *disagrees* when |z| > z_crit: for the
 reference and a deterministic render the normal quantile at 1 - alpha / (2 P) (P pixels, alpha
 1e-3, at least 5); for a Monte Carlo render's pixel the Student-t quantile (nu = K - 1) at
 1 - alpha / (2 * 3 * pixels of the image), since its pixels were chosen for their large
@@ -138,7 +139,7 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     px = prepare(scene, rows, cols)
     s1, s2 = np.zeros((P, 3)), np.zeros((P, 3))
     n = np.zeros(P, np.int64)
-    floor = tol / 4.0
+    floor = max(tol, 2.0 ** -22) / 4.0   # tol 0 still leaves float32's rounding
 
     def stats():
         mean = px.exact + np.where(n[:, None] > 0, s1 / np.maximum(n, 1)[:, None], 0.0)
@@ -151,8 +152,9 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
             sampled = np.abs(s1[pick] / np.maximum(n, 1))
             sa = np.maximum(sa, 3.0 / np.maximum(n, 1) * np.maximum(sampled, np.abs(r - f)))
         fl = floor * np.maximum(1.0, np.abs(a))
-        zr = (r - a) / np.sqrt(sa ** 2 + sr ** 2 + fl ** 2)
-        zf = (f - a) / np.sqrt(sa ** 2 + ef ** 2 + fl ** 2)
+        with np.errstate(invalid="ignore"):   # a non-finite value disagrees with any estimate
+            zr = np.where(np.isfinite(r), (r - a) / np.sqrt(sa ** 2 + sr ** 2 + fl ** 2), np.inf)
+            zf = np.where(np.isfinite(f), (f - a) / np.sqrt(sa ** 2 + ef ** 2 + fl ** 2), np.inf)
         return a, sa, fl, zr, zf
 
     batch = first_samples
