@@ -150,7 +150,8 @@ def sample(scene: Scene, px: Pixels, n: int, rng: np.random.Generator) -> tuple[
         for j in extended_lights(scene):
             s = sample_light(j, scene.lights[j], px.position[idx], n, rng)
             total[idx] += _reflected(scene, px, idx, s)
-        s = sample_dome(scene, px.normal[idx], n, rng)
+        m = scene.shapes[int(px.shape[idx[0]])].material
+        s = sample_dome(scene, px.normal[idx], n, rng, wo=px.wo[idx], exponent=m.exponent if m.has_specular else None)
         if s is not None:
             total[idx] += _reflected(scene, px, idx, s)
     return total.sum(axis=1), (total * total).sum(axis=1)

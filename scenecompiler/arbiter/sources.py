@@ -13,7 +13,7 @@ light (delta lights: one exact "sample", pdf 1, weight = intensity / d^2 or the 
 | SphereLight | uniform in the cone it subtends, 1 - cos theta_max = s^2 / (1 + sqrt(1 - s^2)), s = r / d | L spot(-wi) 2 pi (1 - cos theta_max) |
 | RectLight, DiskLight | uniform over its area; emits where -wi.(-Z) > 0 | L spot(-wi) A cos_l / d^2 |
 | CylinderLight | uniform over its side; emits where n_q.(-wi) > 0 | L spot(-wi) A cos_l / d^2 |
-| DomeLight | cosine-weighted about N | L(wi) pi / (N.wi) |
+| DomeLight | cosine-weighted about N; for a glossy material half of them from its Phong lobe about R | L(wi) / pdf, the mixture's pdf |
 
 spot(-wi) is :func:`.shaping.shaping_factor` of the emission direction (from the light toward the
 point) about the light's -Z; L is the UsdLux radiance (``AreaSource.radiance``).
@@ -204,8 +204,15 @@ def dome_radiance(scene: Scene, w: np.ndarray) -> Optional[np.ndarray]:
     return out
 
 
-def sample_dome(scene: Scene, N: np.ndarray, n: int, rng: np.random.Generator) -> Optional[Sampled]:
-    """n cosine-weighted directions about N (K, 3), weight L(wi) pi / (N.wi)."""
+def sample_dome(scene: Scene, N: np.ndarray, n: int, rng: np.random.Generator, wo: Optional[np.ndarray] = None,
+                exponent: Optional[float] = None) -> Optional[Sampled]:
+    """n directions for the DomeLight at points of normal N (K, 3), weight L(wi) / pdf(wi).
+
+    Without ``exponent``: cosine-weighted about N, pdf = max(0, N.wi) / pi.  With a glossy material's
+    ``exponent`` n_s and the view directions ``wo``: half of the samples (at random) from the cosine,
+    half from the Phong lobe about R = 2 (wo.N) N - wo, pdf_l = (n_s + 1) / (2 pi) max(0, R.wi)^n_s, and
+    every sample weighted by the mixture pdf (pdf_c + pdf_l) / 2 (exact, so unbiased; a lobe sample
+    below the horizon contributes 0)."""
     lm = scene.light_model
     if lm.environment is None and not any(c != 0 for c in lm.ambient):
         return None
@@ -216,5 +223,21 @@ def sample_dome(scene: Scene, N: np.ndarray, n: int, rng: np.random.Generator) -
     x, y = _frame(N)
     wi = (x[:, None] * (r * np.cos(phi))[..., None] + y[:, None] * (r * np.sin(phi))[..., None]
           + N[:, None] * cz[..., None])
+    if exponent is None:
+        L = dome_radiance(scene, wi)
+        return Sampled(wi, np.full((k, n), np.inf), L * (math.pi / np.maximum(cz, 1e-300))[..., None])
+    ns = float(exponent)
+    R = 2 * np.einsum("kj,kj->k", wo, N)[:, None] * N - wo
+    R = R / np.linalg.norm(R, axis=1, keepdims=True)
+    ca = rng.random((k, n)) ** (1.0 / (ns + 1.0))
+    sa = np.sqrt(np.maximum(1 - ca * ca, 0.0))
+    ph = 2 * math.pi * rng.random((k, n))
+    rx, ry = _frame(R)
+    lobe = (rx[:, None] * (sa * np.cos(ph))[..., None] + ry[:, None] * (sa * np.sin(ph))[..., None]
+            + R[:, None] * ca[..., None])
+    wi = np.where((rng.random((k, n)) < 0.5)[..., None], wi, lobe)
+    pc = np.maximum(np.einsum("knj,kj->kn", wi, N), 0.0) / math.pi
+    pl = (ns + 1) / (2 * math.pi) * np.clip(np.einsum("knj,kj->kn", wi, R), 0.0, 1.0) ** ns
+    pdf = 0.5 * (pc + pl)
     L = dome_radiance(scene, wi)
-    return Sampled(wi, np.full((k, n), np.inf), L * (math.pi / np.maximum(cz, 1e-300))[..., None])
+    return Sampled(wi, np.full((k, n), np.inf), L / np.maximum(pdf, 1e-300)[..., None])

@@ -8,7 +8,8 @@ with the arbiter's mean a and standard error s_a over n samples:
 
 s_a is at least 3 / n times the larger of the sampled part's mean and |render - reference| (the rule of
 three: an event none of the n samples met, an occluder or a lit sliver, may have a probability up to
-3 / n), and a pixel is decided only after ``first_samples`` (256) samples.  s_render is the Monte Carlo
+3 / n), and a pixel is decided only after ``min_samples`` (1024) samples (a heavy-tailed estimate,
+a glossy lobe's, reads low with a small variance at first).  s_render is the Monte Carlo
 render's own standard error (0 for the deterministic part), e_ref the
 reference's quadrature error estimate, f a floor for float32 rounding (a quarter of the deterministic
 tolerance, at least 2^-24).  A non-finite render or reference value disagrees (z = inf).
@@ -109,6 +110,7 @@ def _decide(zr: np.ndarray, zf: np.ndarray, z_agree: float, zc_r: np.ndarray, zc
 def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np.ndarray, *, tol: float,
               render_se: Optional[np.ndarray] = None, reference_error: Optional[np.ndarray] = None,
               render_passes: Optional[int] = None, max_pixels: int = 64, first_samples: int = 256,
+              min_samples: int = 1024,
               max_samples: int = 1 << 16, seconds: float = 20.0, seed: int = 0, z_agree: float = 3.0,
               alpha: float = 1e-3) -> ArbiterResult:
     """Estimate the disputed pixels of ``scene`` (module docstring) and side with render or reference.
@@ -140,6 +142,7 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     s1, s2 = np.zeros((P, 3)), np.zeros((P, 3))
     n = np.zeros(P, np.int64)
     floor = max(tol, 2.0 ** -22) / 4.0   # tol 0 still leaves float32's rounding
+    sampled = px.supported & px.shaded   # the pixels with a sampled part (the others are exact)
 
     def stats():
         mean = px.exact + np.where(n[:, None] > 0, s1 / np.maximum(n, 1)[:, None], 0.0)
@@ -149,8 +152,8 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
         if px.stochastic:
             # the rule of three: an event none of n samples met (an occluder, a lit sliver) may have a
             # probability up to 3 / n, and weigh as much as the sampled part or the disputed gap
-            sampled = np.abs(s1[pick] / np.maximum(n, 1))
-            sa = np.maximum(sa, 3.0 / np.maximum(n, 1) * np.maximum(sampled, np.abs(r - f)))
+            part = np.abs(s1[pick] / np.maximum(n, 1))
+            sa = np.where(sampled, np.maximum(sa, 3.0 / np.maximum(n, 1) * np.maximum(part, np.abs(r - f))), sa)
         fl = floor * np.maximum(1.0, np.abs(a))
         with np.errstate(invalid="ignore"):   # a non-finite value disagrees with any estimate
             zr = np.where(np.isfinite(r), (r - a) / np.sqrt(sa ** 2 + sr ** 2 + fl ** 2), np.inf)
@@ -163,11 +166,11 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     while px.stochastic:
         a, sa, fl, zr, zf = stats()
         v = _decide(zr, zf, z_agree, zc_r, zc_f)
-        v[n < first_samples] = "undecided"
+        v[sampled & (n < min_samples)] = "undecided"
         other = np.minimum(np.sqrt(sr ** 2 + fl ** 2), np.sqrt(ef ** 2 + fl ** 2))
         # an agreement too may turn into a disagreement while s_a dominates: sample until it does not
         open_ = ((v == "undecided") & (sa > 0.1 * other)) | ((v == "agree") & (sa > 0.25 * other))
-        want = px.supported & ((n == 0) | open_) & (n + batch <= max_samples)
+        want = sampled & ((n == 0) | open_) & (n + batch <= max_samples)
         if not want.any():
             break
         idx = np.nonzero(want)[0]
@@ -190,7 +193,7 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     a, sa, fl, zr, zf = stats()
     v = _decide(zr, zf, z_agree, zc_r, zc_f)
     if px.stochastic:
-        v[n < first_samples] = "undecided"   # the probe only measures the cost of a sample
+        v[sampled & (n < min_samples)] = "undecided"
     v[~px.supported] = "not estimated"
     if (~px.supported).any():
         notes.append("textured materials are not estimated by the arbiter")
