@@ -7,6 +7,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from scenecompiler.arbiter.bsdf import phong_f
 from scenecompiler.arbiter.estimate import prepare, sample
@@ -147,17 +148,22 @@ def test_a_nan_render_is_the_renderers_fault_even_at_tol_0():
     assert by[(1, 0)] == "renderer" and [v for k, v in by.items() if k != (1, 0)] == ["agree"] * 3
 
 
-def test_a_glossy_floor_seen_head_on_under_a_dome_reflects_kd_plus_ks():
-    """A constant dome over an unoccluded floor seen along its normal: R = N, so the Phong lobe's albedo
-    is ks (docs/model.md §3) and L_o = L (kd + ks); the dome is sampled from the cosine and the lobe."""
+@pytest.mark.parametrize("exponent, tilt", [(200.0, 0.0), (0.0, 0.0), (0.0, 60.0)])
+def test_a_glossy_floor_under_a_dome_reflects_kd_plus_ks(exponent, tilt):
+    """A constant dome over an unoccluded floor: L_o = L (kd + ks) where the Phong lobe's albedo is ks
+    (docs/model.md §3): seen along the normal (R = N) for any n, and from any direction for n = 0 (a lobe
+    of x^0 = 1, f = ks / pi).  The dome is sampled from the cosine and the lobe about R, whose samples
+    lie in R's hemisphere only (seen at 60 degrees that is not N's)."""
     L = 0.8
-    glossy = replace(FLOOR, material=Material(kd=(0.3, 0.3, 0.3), ks=(0.6, 0.6, 0.6), exponent=200.0))
-    cam = Camera(position=(0.0, 0.0, 5.0), forward=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), projection="orthographic",
-                 ortho_width=1.0, ortho_height=1.0, width=2, height=2)
+    glossy = replace(FLOOR, material=Material(kd=(0.3, 0.3, 0.3), ks=(0.6, 0.6, 0.6), exponent=exponent))
+    t = math.radians(tilt)
+    cam = Camera(position=(0.0, -5.0 * math.sin(t), 5.0 * math.cos(t)), forward=(0.0, math.sin(t), -math.cos(t)),
+                 up=(0.0, math.cos(t), math.sin(t)), projection="orthographic", ortho_width=1.0, ortho_height=1.0,
+                 width=2, height=2)
     sc = Scene(camera=cam, shapes=(glossy,), lights=(), light_model=LightModel(mode="physical", ambient=(L, L, L)))
     px = prepare(sc, *np.divmod(np.arange(4), 2))
     n = 1 << 15
     s1, s2 = sample(sc, px, n, np.random.default_rng(4))
     m = s1[:, 0] / n
     se = np.sqrt(np.maximum(s2[:, 0] / n - m * m, 0.0) / (n - 1))
-    assert np.all(np.abs(m - L * 0.9) < 4.5 * se) and np.all(se < 0.003 * L * 0.9), (m, se)
+    assert np.all(np.abs(m - L * 0.9) < 4.5 * se) and np.all(se < 0.005 * L * 0.9), (m, se)

@@ -237,7 +237,9 @@ def sample_dome(scene: Scene, N: np.ndarray, n: int, rng: np.random.Generator, w
             + R[:, None] * ca[..., None])
     wi = np.where((rng.random((k, n)) < 0.5)[..., None], wi, lobe)
     pc = np.maximum(np.einsum("knj,kj->kn", wi, N), 0.0) / math.pi
-    pl = (ns + 1) / (2 * math.pi) * np.clip(np.einsum("knj,kj->kn", wi, R), 0.0, 1.0) ** ns
+    cr = np.einsum("knj,kj->kn", wi, R)
+    # the lobe's samples lie in the hemisphere about R: its pdf is 0 outside, also at n_s = 0 (0^0 = 1)
+    pl = np.where(cr > 0, (ns + 1) / (2 * math.pi) * np.clip(cr, 0.0, 1.0) ** ns, 0.0)
     pdf = 0.5 * (pc + pl)
     L = dome_radiance(scene, wi)
     return Sampled(wi, np.full((k, n), np.inf), L / np.maximum(pdf, 1e-300)[..., None])
