@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
-from . import irradiance, quadrature, texture
+from . import dome_fast, irradiance, quadrature, texture
 from .factors import spot_factor
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
@@ -557,9 +557,16 @@ def _float32_occ(scene: Scene, extra: Optional[Callable], max_tests: int) -> Cal
     return occ
 
 
+def _proxies(srcs: Sequence[Source], exclude: str) -> list:
+    """The other sources' surfaces as occluders for :mod:`.dome_fast` (a cylinder as its bounding sphere)."""
+    out = [p for s in srcs if s.prim_path != exclude for p in [proxy_shape(s)] if p is not None]
+    return out + [(s.center, math.hypot(s.radius, s.length / 2.0)) for s in srcs
+                  if s.kind == "cylinder" and s.prim_path != exclude]
+
+
 def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
            max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None, signed: bool = False,
-           float32_origins: bool = False) -> tuple[np.ndarray, np.ndarray]:
+           float32_origins: bool = False, closed_dome: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(L_o (K, 3), error estimate (K, 3)) from every extended source at the points of ``sh``.
 
     The estimate is sum |I_2n - I_n| over sources and terms; ``signed``: sum (I_2n - I_n) instead (its
@@ -567,7 +574,8 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
     ``float32_origins``: every shadow ray starts where a float32 renderer starts it instead, at
     p + delta(p) n on the node's side of the normal n of ``sh`` and stopping (1 - SHADOW_EPSILON) of the
     way to the node (:mod:`.visibility`, docs/model.md §7 "Visibility ambiguity"): a diagnosis of a
-    failed statistical check, not the model."""
+    failed statistical check, not the model.  ``closed_dome``: a constant dome's points that
+    :func:`.dome_fast.constant_dome` covers take its closed forms (False: the quadrature everywhere)."""
     srcs = sources(scene) if srcs is None else list(srcs)
     k = sh.P.shape[0]
     Lo = np.zeros((k, 3))
@@ -600,13 +608,20 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
 
         if float32_origins:
             occ = _float32_occ(scene, extra, max_tests)
+        todo = sh.front
+        if closed_dome and s.kind == "dome" and s.env is None and not float32_origins:
+            done, add, e = dome_fast.constant_dome(scene, sh, s, _proxies(srcs, s.prim_path), eps=eps,
+                                                   order=order, signed=signed)
+            Lo += add
+            err += e
+            todo = sh.front & ~done
         m_max = _nodes(s, sh.P[:1], sh.N[:1], 2 * order)[0].shape[1]
         block = max(1, _BLOCK_ELEMENTS // m_max)
         if tris:
             block = max(1, min(block, max_tests // max(1, tris * m_max)))
         for b0 in range(0, k, block):
             sl = slice(b0, min(k, b0 + block))
-            act = np.nonzero(sh.front[sl])[0] + b0
+            act = np.nonzero(todo[sl])[0] + b0
             if act.size == 0:
                 continue
             P, N, wo = sh.P[act], sh.N[act], sh.wo[act]
