@@ -323,16 +323,10 @@ def constant_dome(scene: Scene, sh, source, extra_shapes: Sequence, *, eps: floa
             busy = spec & ~lobe_free
             if busy.any():
                 L2 = _lobe_specular(source, P, N, wo, n, blinn, busy, 2 * order, shadow, S2)
+                S1l = _lobe_specular(source, P, N, wo, n, blinn, busy, order, shadow, S1)
                 S1b, S2b = _choose_specular(
-                    S1, S2, _lobe_specular(source, P, N, wo, n, blinn, busy, order, shadow, S1), L2,
+                    S1, S2, S1l, L2,
                     _source_is_narrower(omega, N, wo, n, blinn))
-                # the kept rule's estimate is no smaller than its distance from the other rule: two orders
-                # of the lobe's rule can agree with each other and not with the truth where the horizon
-                # cuts a grazing lobe (0.1215 against 0.1207 at n = 20, N.y = -0.03 over the floor)
-                other = np.where(np.all(S2b == L2, axis=1)[:, None], S2, L2)
-                gap = np.abs(S2b - other)
-                widen = gap > np.abs(S2b - S1b)
-                S1b = np.where(widen, S2b - np.where(S2b >= S1b, 1.0, -1.0) * gap, S1b)
                 S1, S2 = np.where(busy[:, None], S1b, S1), np.where(busy[:, None], S2b, S2)
         g = idx[sel]
         kd, ks, c = sh.kd[g], sh.ks[g], sh.norm[g][:, None]
