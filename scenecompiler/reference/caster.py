@@ -230,6 +230,10 @@ def _moller_trumbore(o, d, v0, e1, e2, t_min, t_max):
     return np.where(ok, tt, np.inf), uu, vv
 
 
+#: Meshes of at most this many faces are tested face by face against every ray (no BVH).
+SMALL_MESH_FACES = 4
+
+
 def _mesh(s: TriangleMesh, o, d, t_min, t_max):
     pos, idx = s.positions, s.indices
     k = o.shape[0]
@@ -248,7 +252,18 @@ def _mesh(s: TriangleMesh, o, d, t_min, t_max):
     tmin, tmax = np.broadcast_to(t_min, (k,)), np.broadcast_to(t_max, (k,))
     # only the pairs whose boxes the segments meet (mesh_bvh): the same answer as every pair; in blocks
     # of bounded size, a ray's pairs all in one block
-    for rr, ff in pair_blocks(mesh_bvh(s), o, d, tmin, tmax):
+    if f <= SMALL_MESH_FACES:
+        # every ray against each face in turn: the same pairs' arithmetic as below, without the BVH's
+        # bookkeeping (most of a two-triangle floor's cost); a later face wins only when strictly closer,
+        # so equal t keeps the lowest face index, as below
+        for fi in range(f):
+            tt, uu, vv = _moller_trumbore(o, d, *(np.broadcast_to(x[fi], (k, 3)) for x in (v0, e1, e2)), tmin, tmax)
+            closer = tt < best_t
+            best_t = np.where(closer, tt, best_t)
+            best_f = np.where(closer, fi, best_f)
+            best_u = np.where(closer, uu, best_u)
+            best_v = np.where(closer, vv, best_v)
+    for rr, ff in ([] if f <= SMALL_MESH_FACES else pair_blocks(mesh_bvh(s), o, d, tmin, tmax)):
         tt, uu, vv = _moller_trumbore(o[rr], d[rr], v0[ff], e1[ff], e2[ff], tmin[rr], tmax[rr])
         hit = np.isfinite(tt)
         rr, ff, tt, uu, vv = rr[hit], ff[hit], tt[hit], uu[hit], vv[hit]

@@ -19,6 +19,7 @@ from ..model import Scene, TriangleMesh
 from . import area
 from .camera import rays_from_film
 from .caster import DEFAULT_MAX_TESTS, cast
+from .image import _block_size, _run_blocks
 
 __all__ = ["silhouettes", "PROBE_OFFSETS"]
 
@@ -40,8 +41,26 @@ def silhouettes(scene: Scene, *, offsets: np.ndarray = PROBE_OFFSETS, max_tests:
     """
     cam = scene.camera
     w, h = int(cam.width), int(cam.height)
-    ys, xs = np.meshgrid(np.arange(h, dtype=np.float64), np.arange(w, dtype=np.float64), indexing="ij")
-    s = np.stack([(xs[..., None] + offsets[None, None, :, 0]) / w, (ys[..., None] + offsets[None, None, :, 1]) / h], -1)
+    out = np.zeros((h, w), bool)
+    # per-pixel work only, so blocks of rows on the reference's threads change no value
+    rows = max(1, _block_size(w * h * len(offsets), w * len(offsets)) // (w * len(offsets)))
+
+    def block(y0: int) -> None:
+        y1 = min(h, y0 + rows)
+        out[y0:y1] = _rows(scene, offsets, max_tests, y0, y1)
+
+    _run_blocks(block, list(range(0, h, rows)))
+    return out
+
+
+def _rows(scene: Scene, offsets: np.ndarray, max_tests: int, y0: int, y1: int) -> np.ndarray:
+    """:func:`silhouettes` of the rows y0 .. y1 - 1."""
+    cam = scene.camera
+    w = int(cam.width)
+    h = y1 - y0
+    ys, xs = np.meshgrid(np.arange(y0, y1, dtype=np.float64), np.arange(w, dtype=np.float64), indexing="ij")
+    s = np.stack([(xs[..., None] + offsets[None, None, :, 0]) / w,
+                  (ys[..., None] + offsets[None, None, :, 1]) / int(cam.height)], -1)
     rays = rays_from_film(cam, s)
     o, d, tmax = rays.origins.reshape(-1, 3), rays.directions.reshape(-1, 3), rays.t_max.reshape(-1)
     hits = cast(scene, o, d, t_min=0.0, t_max=tmax, max_tests=max_tests)

@@ -1,0 +1,28 @@
+"""Small meshes are cast face by face (caster.SMALL_MESH_FACES): the same hits, bitwise, as the BVH
+path, including rays through a shared edge (equal t on two faces: the lower face index wins)."""
+from __future__ import annotations
+
+import numpy as np
+
+from scenecompiler.model import TriangleMesh
+from scenecompiler.reference import caster
+
+
+def test_face_by_face_equals_the_bvh(monkeypatch):
+    rng = np.random.default_rng(3)
+    pos = np.array([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    mesh = TriangleMesh("/M", pos, np.array([[0, 1, 2], [0, 2, 3], [0, 1, 4], [2, 3, 4]]))
+    o = rng.uniform(-1, 1, (4000, 3)) + np.array([0.0, 3.0, 0.0])
+    d = rng.normal(size=(4000, 3)) * np.array([0.3, 1.0, 0.3])
+    d[:, 1] = -np.abs(d[:, 1])
+    # rays aimed at the diagonal 0-2 that both floor triangles share
+    tgt = np.linspace(-1, 1, 200)[:, None] * np.array([1.0, 0.0, 1.0])
+    o = np.vstack([o, np.tile([0.3, 2.0, -0.2], (200, 1))])
+    d = np.vstack([d, tgt - o[-200:]])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    got = caster._mesh(mesh, o, d, 0.0, np.inf)
+    monkeypatch.setattr(caster, "SMALL_MESH_FACES", 0)
+    want = caster._mesh(mesh, o, d, 0.0, np.inf)
+    assert np.isfinite(want[0]).sum() > 1000
+    for g, w in zip(got[:4], want[:4]):
+        np.testing.assert_array_equal(g, w)
