@@ -240,16 +240,21 @@ def _shadow(occs: list[_Occluder], eps: float):
             sq = np.sqrt(np.maximum(disc, 0.0))
             hit |= (disc >= 0) & ((-b + sq) > eps)
         for v0, v1, v2 in tris:
+            # Moller-Trumbore with one cross product per ray: a = (o - v0) x d, det = d.(e2 x e1),
+            # u = e2.a / det, v = -e1.a / det, t = (o - v0).(e1 x e2) / det
             e1, e2 = v1 - v0, v2 - v0
-            pv = np.cross(d, e2)
-            det = pv @ e1
+            c12 = np.cross(e1, e2)
+            tv = org - v0
+            av = np.empty_like(tv)
+            av[:, 0] = tv[:, 1] * d[:, 2] - tv[:, 2] * d[:, 1]
+            av[:, 1] = tv[:, 2] * d[:, 0] - tv[:, 0] * d[:, 2]
+            av[:, 2] = tv[:, 0] * d[:, 1] - tv[:, 1] * d[:, 0]
+            det = -(d @ c12)
             with np.errstate(divide="ignore", invalid="ignore"):
                 inv = 1.0 / det
-                tv = org - v0
-                uu = _dot(tv, pv) * inv
-                qv = np.cross(tv, e1)
-                vv = _dot(d, qv) * inv
-                tt = (qv @ e2) * inv
+                uu = (av @ e2) * inv
+                vv = -(av @ e1) * inv
+                tt = (tv @ c12) * inv
             hit |= (det != 0) & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (tt > eps)
         return hit
     return occ
