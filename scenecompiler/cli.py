@@ -139,7 +139,25 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--headlight", action="store_true",
                     help="a stage without lights gets a directional light along the view, as USD viewers do "
                          "(default: off)")
+    sp.add_argument("--image", action="append", default=None, metavar="RENDER.exr",
+                    help="judge this image of another renderer instead of rendering (repeat for independent "
+                         "renders: two or more get the statistical rule; docs/peers.md) (default: none)")
+    sp.add_argument("--renderer", default="external",
+                    help="with --image: who made the images, for the report (default: external)")
     scene_opts(sp, "1: pixel centres; a perfect square N samples the N stratum centres"); strict(sp); common(sp)
+
+    sp = sub.add_parser("peer", help="render scenes with another renderer (Blender's Cycles) and judge its images")
+    sp.add_argument("renderer", choices=("cycles",), help="the peer renderer (Blender's USD importer + Cycles)")
+    sp.add_argument("scenes", nargs="*", help="USD files (default: none; or --suite)")
+    sp.add_argument("--suite", action="store_true",
+                    help="the UsdLux conformance table: one generated scene per light feature (default: off)")
+    sp.add_argument("--seeds", type=int, default=16, help="independent renders per scene (default: 16)")
+    sp.add_argument("--spp", type=int, default=16, help="Cycles samples per pixel in each (default: 16)")
+    sp.add_argument("--out", default="out/peer", help="directory for the scenes and images (default: out/peer)")
+    sp.add_argument("--report", default=None, help="report directory (default: none written)")
+    sp.add_argument("--any-material", action="store_true",
+                    help="compare scenes whose surfaces Blender renders differently too (default: only "
+                         "Lambertian UsdPreviewSurface scenes are compared)")
 
     sp = sub.add_parser("compile", help="write a Mitsuba XML scene (meshes as PLY beside it)")
     sp.add_argument("scene", help="USD file (.usd, .usda, .usdc, .usdz)")

@@ -57,6 +57,9 @@ def record_line(r: ValidationRecord, label: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from ..api import validate_paths
+    if getattr(args, "image", None):
+        from .peer import run_images
+        return run_images(args)
     check_validate_spp(args.spp)
     check_variant(args.variant)
     check_report(args.report)

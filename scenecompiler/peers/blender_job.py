@@ -2,10 +2,11 @@
 
 ``python -m scenecompiler.peers.blender_job JOB.json``: JOB holds ``scene`` (a USD file), ``camera``
 (the USD camera's prim path), ``width``, ``height``, ``spp``, ``seeds`` and ``outputs`` (one EXR per
-seed), ``direct`` (direct light only), ``import_options`` (``bpy.ops.wm.usd_import`` keywords) and
-``ortho_scale_factor``.  It imports the stage with Blender's USD importer, renders it with Cycles on the
-CPU (no denoiser, a box pixel filter one pixel wide, the ``Standard`` view transform with no look so the
-EXR holds scene-linear Rec.709 values) and writes one linear float EXR per seed; it prints one JSON line
+seed), ``direct`` (direct light only), ``has_dome`` (the stage has a DomeLight) and ``import_options``
+(``bpy.ops.wm.usd_import`` keywords).  It imports the stage with Blender's USD importer, renders it with
+Cycles on the CPU (no denoiser, no clamping, a box pixel filter 0.01 pixel wide: Cycles' minimum, rays
+through the pixel centres; the ``Standard`` view transform with no look, so the EXR holds scene-linear
+Rec.709 values) and writes one linear float EXR per seed; it prints one JSON line
 with what Blender made of the lights and the camera (docs/peers.md).
 
 Imports nothing of scenecompiler but this file: ``bpy`` wheels pin their own numpy (docs/peers.md).
@@ -46,22 +47,31 @@ def _lights(bpy) -> list[dict]:
 
 def run(job: dict) -> dict:
     import bpy
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # the startup scene, emptied (read_factory_settings would also unload Cycles, an add-on)
+    for o in list(bpy.data.objects):
+        bpy.data.objects.remove(o, do_unlink=True)
+    for coll in (bpy.data.meshes, bpy.data.lights, bpy.data.cameras, bpy.data.materials):
+        for d in list(coll):
+            coll.remove(d)
     bpy.ops.wm.usd_import(filepath=job["scene"], **job.get("import_options", {}))
     sc = bpy.context.scene
     cam = _usd_camera_object(bpy, job["camera"]) if job.get("camera") else None
-    info: dict = {"lights": _lights(bpy), "world": bool(sc.world), "camera": None}
+    info: dict = {"blender": bpy.app.version_string, "lights": _lights(bpy), "camera": None,
+                  "world": sc.world.name if sc.world else None}
     if cam is not None:
         sc.camera = cam
         c = cam.data
-        if c.type == "ORTHO":
-            c.ortho_scale *= float(job.get("ortho_scale_factor", 1.0))
         info["camera"] = {"name": cam.name, "type": c.type, "lens": c.lens, "sensor_width": c.sensor_width,
                           "sensor_height": c.sensor_height, "sensor_fit": c.sensor_fit, "ortho_scale": c.ortho_scale,
                           "clip_start": c.clip_start, "clip_end": c.clip_end}
-    if sc.world is None:   # no DomeLight read: a black world (the factory one is grey)
+    if sc.world is None or not job.get("has_dome", False):
+        # no DomeLight in the stage: a black world (the factory one is grey)
         sc.world = bpy.data.worlds.new("black")
         sc.world.color = (0.0, 0.0, 0.0)
+        if sc.world.node_tree is not None:
+            for n in sc.world.node_tree.nodes:
+                if n.type == "BACKGROUND":
+                    n.inputs["Strength"].default_value = 0.0
     sc.render.engine = "CYCLES"
     cy = sc.cycles
     cy.device = "CPU"
@@ -69,7 +79,7 @@ def run(job: dict) -> dict:
     cy.use_adaptive_sampling = False
     cy.use_denoising = False
     cy.pixel_filter_type = "BOX"
-    cy.filter_width = 1.0
+    cy.filter_width = 0.01   # Cycles' minimum: the rays through the pixel centres
     cy.sample_clamp_direct = 0.0
     cy.sample_clamp_indirect = 0.0
     if job.get("direct", True):

@@ -160,10 +160,13 @@ def summary_line(res: ValidationResult) -> str:
     if "statistical" in r.metrics:
         st = r.metrics["statistical"]
         ratio = [m / q if q else float("nan") for m, q in zip(st["image_mean"], st["reference_mean"])]
+        z = max((math.inf if v is None else v for v in st["bias_z"]), key=abs)   # None: infinite (JSON)
+        mdb = st.get("min_detectable_bias")
         return (f"{r.status} {r.name}: {r.integrator} ({r.variant}), image-mean ratio "
-                f"{', '.join(f'{v:.4g}' for v in ratio)} (R, G, B), bias z {max(st['bias_z'], key=abs):+.3g} "
+                f"{', '.join(f'{v:.4g}' for v in ratio)} (R, G, B), bias z {z:+.3g} "
                 f"(limit {st['bias_t_crit']:.3g}), {max(st['exceed_share']):.2%} of pixels beyond noise "
-                f"(allowed {max(st['allowed_share']):.2%}); detects a {st['min_detectable_bias']:.2%} bias")
+                f"(allowed {max(st['allowed_share']):.2%}); detects a "
+                f"{'n/a' if mdb is None else format(mdb, '.2%')} bias")
     s = r.metrics["single_image"]
     fmt = lambda v: "n/a" if v is None else f"{v:.4g}"  # noqa: E731
     return (f"{r.status} {r.name}: {SINGLE_WORDING}. Image-mean ratio {', '.join(fmt(v) for v in s['mean_ratio'])} "

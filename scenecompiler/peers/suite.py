@@ -2,13 +2,15 @@
 
 Every scene is the same stage: a 4 m x 4 m Lambertian floor (UsdPreviewSurface, diffuseColor 0.5,
 metallic 0, roughness 1, ior 1: F0 = 0, so no specular lobe in our model, docs/model.md §4, nor in
-Blender's Principled BSDF), a perspective camera 3 m above it looking straight down, physical mode
+Blender's Principled BSDF), a perspective camera 1.5 m above it looking straight down (under the light), physical mode
 (docs/model.md §3) at 48 x 36 pixels, and one light whose attributes are the row's feature.  What the
 floor receives is direct light only, so every renderer that reads UsdLux as specified agrees with the
 float64 reference up to its noise.
 
 - :data:`CASES` -- feature name -> the light's prim type, attributes, position and rotation.
 - :func:`write_case` -- one case as a .usda file.
+
+The camera sees 2.7 m x 2.0 m of the floor and nothing else.
 """
 from __future__ import annotations
 
@@ -20,6 +22,9 @@ __all__ = ["Case", "CASES", "write_case", "WIDTH", "HEIGHT"]
 
 WIDTH, HEIGHT = 48, 36
 ALBEDO = 0.5
+#: Below the lights (at 2 m): the camera sees the floor only, never a light's shape (whether that shape is
+#: seen, and blocks what is behind it, is this project's choice, docs/model.md §6, not UsdLux's).
+CAMERA_HEIGHT = 1.5
 
 
 @dataclass(frozen=True)
@@ -69,7 +74,8 @@ _TYPES = {"intensity": "Float", "exposure": "Float", "radius": "Float", "width":
 
 
 def _dome_texture(path: str) -> None:
-    """A 32 x 16 lat-long EXR: a sky brighter towards the zenith, linear Rec.709."""
+    """A 32 x 16 lat-long PNG (sRGB, as both the reference and Blender decode it): a sky brighter towards
+    the zenith.  PNG, not EXR: the reference decodes Pillow's formats only (docs/model.md §6 "Textures")."""
     import numpy as np
     from ..mitsuba.render import write_image
     v = (np.arange(16) + 0.5) / 16.0
@@ -108,7 +114,7 @@ def write_case(name: str, directory: str) -> str:
     cam.CreateVerticalApertureAttr(27.0)
     cam.CreateClippingRangeAttr(Gf.Vec2f(0.1, 100.0))
     cx = UsdGeom.XformCommonAPI(cam)
-    cx.SetTranslate(Gf.Vec3d(0, 3, 0))
+    cx.SetTranslate(Gf.Vec3d(0, CAMERA_HEIGHT, 0))
     cx.SetRotate(Gf.Vec3f(-90, 0, 0))
     light_path = "/World/Light"
     light = getattr(UsdLux, case.light).Define(stage, light_path)
@@ -121,7 +127,7 @@ def write_case(name: str, directory: str) -> str:
     if case.treat_as_point:
         prim.CreateAttribute("treatAsPoint", Sdf.ValueTypeNames.Bool).Set(True)
     if case.dome_texture:
-        tex = os.path.splitext(path)[0] + "_sky.exr"
+        tex = os.path.splitext(path)[0] + "_sky.png"
         _dome_texture(tex)
         prim.CreateAttribute("inputs:texture:file", Sdf.ValueTypeNames.Asset).Set(os.path.basename(tex))
         prim.CreateAttribute("inputs:texture:format", Sdf.ValueTypeNames.Token).Set("latlong")
