@@ -145,8 +145,9 @@ def describe(r: CyclesRender) -> list[str]:
     for li in r.info.get("lights", []):
         size = {k: li[k] for k in ("shadow_soft_size", "angle", "size", "size_y", "spot_size", "spot_blend")
                 if k in li}
+        temp = f", temperature {li.get('temperature'):.6g} K" if li.get("use_temperature") else ""
         notes.append(f"Blender light {li['name']}: {li['type']}, energy {li['energy']:.6g}, colour "
-                     f"{tuple(round(c, 4) for c in li['color'])}, normalize {li.get('normalize')}, exposure "
+                     f"{tuple(round(c, 4) for c in li['color'])}{temp}, normalize {li.get('normalize')}, exposure "
                      f"{li.get('exposure')}, " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                                                            for k, v in size.items()))
     cam = r.info.get("camera")

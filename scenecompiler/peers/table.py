@@ -12,6 +12,7 @@ silhouettes); its verdict is the statistical rule of docs/model.md §5 over the 
 from __future__ import annotations
 
 import html
+import math
 import os
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
@@ -23,7 +24,7 @@ from ..report.images import safe_name, write_images
 from .cycles import DEFAULT_SEEDS, DEFAULT_SPP, peer_scene
 from .suite import CASES, write_case
 
-__all__ = ["Row", "run_suite", "markdown_table", "write_suite_report"]
+__all__ = ["Row", "run_suite", "markdown_table", "write_suite_report", "why"]
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,7 @@ def _light_text(name: str) -> str:
 
 
 def _blender_light(notes: Sequence[str]) -> str:
-    lights = [n[len("Blender light "):] for n in notes if n.startswith("Blender light ")]
+    lights = [n[len("Blender light "):].split(": ", 1)[-1] for n in notes if n.startswith("Blender light ")]
     world = [n[len("Blender world: "):] for n in notes if n.startswith("Blender world: ")]
     return "; ".join(lights) or (f"world {world[0]}" if world else "none")
 
@@ -85,19 +86,32 @@ def _fmt_ratio(r: Sequence[float]) -> str:
     return " / ".join(f"{v:.4g}" for v in r)
 
 
+def why(row: Row) -> str:
+    """What decided the verdict: the image-mean bias (relative, and in standard errors) and the share of
+    pixels beyond noise against the share noise explains (docs/model.md §5)."""
+    st = row.record.metrics.get("statistical") or {}
+    if not st:
+        return ""
+    rel = [v - 1.0 for v in row.ratio if v == v]   # per channel, relative to that channel's mean
+    z = [math.inf if v is None else v for v in st.get("bias_z") or []]
+    b = max(rel, key=abs) if rel else float("nan")
+    zz = max(z, key=abs) if z else float("nan")
+    text = f"bias {b:+.3%} ({'noise-free' if math.isinf(zz) else f'z {zz:+.3g}'})"
+    n = [a + b for a, b in zip(st["stochastic_pixels"], st["deterministic_pixels"])]
+    beyond = max((a + b) / m for a, b, m in zip(st["exceed_count"], st["deterministic_mismatches"], n) if m)
+    allowed = max(a / m for a, m in zip(st["allowed_count"], n) if m)
+    text += f", {beyond:.1%} of pixels beyond noise (noise explains {allowed:.1%})"
+    if row.record.left_out:
+        text += "; left out of the reference: " + "; ".join(row.record.left_out)
+    return text
+
+
 def markdown_table(rows: Sequence[Row]) -> str:
-    """| feature | UsdLux light | Blender's light | Cycles / reference | verdict | (docs/peers.md)."""
-    out = ["| feature | UsdLux light | Blender's import | Cycles / reference (image mean) | verdict |",
-           "|---|---|---|---|---|"]
+    """| feature | UsdLux light | Blender's import | Cycles / reference | verdict | why | (docs/peers.md)."""
+    out = ["| feature | UsdLux light | Blender's import | Cycles / reference (image mean) | verdict | why |",
+           "|---|---|---|---|---|---|"]
     for r in rows:
-        st = r.record.metrics.get("statistical") or {}
-        why = ""
-        if r.verdict != "PASS":
-            share = max(st.get("exceed_share") or [0])
-            why = f" ({share:.0%} of pixels beyond noise)" if share else ""
-        if r.record.left_out:
-            why += " (left out of the reference: " + "; ".join(r.record.left_out) + ")"
-        out.append(f"| {r.feature} | {r.light} | {r.blender_light} | {_fmt_ratio(r.ratio)} | {r.verdict}{why} |")
+        out.append(f"| {r.feature} | {r.light} | {r.blender_light} | {_fmt_ratio(r.ratio)} | {r.verdict} | {why(r)} |")
     return "\n".join(out)
 
 
@@ -119,14 +133,14 @@ def write_suite_report(rows: Sequence[Row], results: Sequence, directory: str) -
             "as sRGB, no tonemapping; the error map is (Cycles &minus; reference) / max(1, |reference|). "
             "<a href='report.html'>Every case's validation, with the probe</a>.</p><table>",
             "<tr><th>feature</th><th>UsdLux light</th><th>Blender's import</th><th>Cycles / reference</th>"
-            "<th>verdict</th><th>Cycles (mean of K seeds)</th><th>reference</th><th>error</th></tr>"]
+            "<th>verdict</th><th>why</th><th>Cycles (mean of K seeds)</th><th>reference</th><th>error</th></tr>"]
     for row, rec in zip(rows, records):
         imgs = rec.images
         cells = "".join(f"<td><img src='{html.escape(imgs[k])}' alt='{k}'></td>" if imgs.get(k) else "<td></td>"
                         for k in ("render_png", "reference_png", "error_png"))
         body.append(f"<tr><td>{html.escape(row.feature)}</td><td>{html.escape(row.light)}</td>"
                     f"<td>{html.escape(row.blender_light)}</td><td>{html.escape(_fmt_ratio(row.ratio))}</td>"
-                    f"<td class='{row.verdict}'>{row.verdict}</td>{cells}</tr>")
+                    f"<td class='{row.verdict}'>{row.verdict}</td><td>{html.escape(why(row))}</td>{cells}</tr>")
     body.append("</table>")
     path = os.path.join(directory, "suite.html")
     write_text_atomically(path, "\n".join(body))
