@@ -74,11 +74,13 @@ def test_noise_alone_passes_the_image_mean_rule(tmp_path):
     np.testing.assert_allclose(ratio, 1.1, rtol=0.01)
 
 
-def test_specular_scene_is_refused(tmp_path):
-    """Blender's Principled BSDF is not our Phong lobe: a scene with specular surfaces is not compared."""
-    res, r, disagree = peer_scene(os.path.join(os.path.dirname(__file__), "..", "scenes_usd", "default.usda"),
-                                  str(tmp_path))
-    if disagree:
-        assert res is None and r is None and any("specular" in d or "UsdPreviewSurface" in d for d in disagree)
-    else:
-        pytest.skip("default.usda has Lambertian UsdPreviewSurface surfaces only")
+def test_specular_scene_is_refused(tmp_path, capsys):
+    """Blender's Principled BSDF is not our Phong lobe: default.usda (a specular PhongSurface ball) is not
+    compared, and ``peer cycles`` says so and exits 1 (nothing was judged)."""
+    from scenecompiler import cli
+    path = os.path.join(os.path.dirname(__file__), "..", "scenes_usd", "default.usda")
+    res, r, disagree = peer_scene(path, str(tmp_path))
+    assert res is None and r is None
+    assert any("specular lobe" in d for d in disagree) and any("is PhongSurface" in d for d in disagree)
+    assert cli.main(["peer", "cycles", path, "--out", str(tmp_path)]) == 1
+    assert capsys.readouterr().out.startswith(f"SKIPPED {path}: Blender's materials cannot express")

@@ -7,6 +7,7 @@ light) must FAIL; a single image gets the "cannot separate noise from bias" word
 """
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -40,6 +41,11 @@ def renders(tmp_path_factory):
         paths.append(p)
         images.append(img)
     return path, images, paths
+
+
+def _text(path: str) -> str:
+    with open(path) as f:
+        return f.read()
 
 
 def _write(d, images, factor: float) -> list[str]:
@@ -96,3 +102,33 @@ def test_wrong_size_is_a_one_line_error(renders, tmp_path):
     write_image(p, np.zeros((4, 5, 3), np.float32))
     with pytest.raises(SceneError, match=r"5 x 4 pixels; the scene's camera renders 48 x 36"):
         judge_images(path, [p])
+
+
+def test_cli_validate_image_line_exit_status_and_report(renders, tmp_path, capsys):
+    from scenecompiler import cli
+    path, images, paths = renders
+    rep = str(tmp_path / "rep")
+    args = ["validate", path, "--renderer", "mitsuba", "--report", rep]
+    assert cli.main(args + sum((["--image", p] for p in paths), [])) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("PASS rect: 6 external images (mitsuba)") and f"report: {rep}/report.html" in out
+    assert "mitsuba: the mean of 6 external images" in _text(os.path.join(rep, "report.html"))
+    images_of = json.loads(_text(os.path.join(rep, "report.json")))["scenes"][0]["images"]
+    for kind in ("render_png", "reference_png", "error_png", "values", "mc_z"):
+        assert os.path.isfile(os.path.join(rep, images_of[kind]))
+    bright = _write(tmp_path, images, 1.1)
+    assert cli.main(["validate", path] + sum((["--image", p] for p in bright), [])) == 1
+    assert capsys.readouterr().out.startswith("FAIL rect:")
+    assert cli.main(["validate", path, "--image", paths[0], "--spp", "4"]) == 2
+    assert "--spp does not apply with --image" in capsys.readouterr().err
+
+
+def test_suite_page_shows_images_side_by_side(renders, tmp_path):
+    from scenecompiler.peers.table import Row, markdown_table, write_suite_report
+    path, images, paths = renders
+    res = judge_images(path, paths, name="rect", renderer="mitsuba")
+    row = Row("rect", "RectLight", res.record, "AREA, energy 1")
+    page = _text(write_suite_report([row], [res], str(tmp_path)))
+    assert page.count("<img") == 3 and "PASS" in page and "report.html" in page
+    line = markdown_table([row]).splitlines()[2]
+    assert line.startswith("| rect | RectLight | AREA, energy 1 | ") and "| PASS | bias " in line

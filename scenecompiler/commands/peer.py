@@ -4,7 +4,8 @@
 (:func:`scenecompiler.peers.judge.judge_images`).  ``peer cycles``: each scene rendered by Blender's USD
 importer and Cycles (:mod:`scenecompiler.peers.cycles`) and judged the same way; ``--suite``: the UsdLux
 conformance table (:mod:`scenecompiler.peers.table`).  One line per scene; the exit status of
-:func:`scenecompiler.record.exit_status` (0 all PASS, 1 a FAIL or INCOMPLETE, 2 bad input).
+:func:`scenecompiler.record.exit_status` (0 all PASS, 1 a FAIL or INCOMPLETE, or a scene SKIPPED because
+Blender's materials cannot express it, 2 bad input).
 """
 from __future__ import annotations
 
@@ -73,19 +74,21 @@ def run(args: argparse.Namespace) -> int:
         if args.report:
             print(f"report: {args.report}/suite.html")
         return exit_status([r.record for r in rows])
-    results, records = [], []
+    results, records, skipped = [], [], 0
     for path in args.scenes:
         res, _, disagree = peer_scene(path, out, seeds=args.seeds, spp=args.spp, any_material=args.any_material)
         if res is None:
             print(f"SKIPPED {path}: Blender's materials cannot express this scene's, so it is not compared "
                   f"(only Lambertian UsdPreviewSurface; --any-material compares it anyway): {'; '.join(disagree)}")
+            skipped += 1
             continue
         print(summary_line(res), flush=True)
         results.append(res)
         records.append(res.record)
     if args.report and results:
         _write(results, args.report)
-    return exit_status(records)
+    # a scene not compared is not a PASS (as INCOMPLETE: exit 1)
+    return max(exit_status(records), 1 if skipped else 0)
 
 
 def summary_line_row(row) -> str:

@@ -247,7 +247,10 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     # a physical image with extended sources is the deterministic render plus their Monte Carlo one
     mc_cap = (f" + the extended sources' Monte Carlo render ({st.get('integrator')}, {st.get('passes')} passes "
               f"of {st.get('spp')} spp)") if st else ""
-    for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp{mc_cap})"),
+    render_cap = f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp{mc_cap})"
+    if rec.primary == "external":   # another renderer's images (docs/peers.md): their mean
+        render_cap = f"{rec.variant}: the mean of {rec.integrator}"
+    for kind, cap in (("render_png", render_cap),
                       ("reference_png", f"float64 reference ({rec.reference_kind})"),
                       ("error_png", "signed error on the tolerance's scale, (render \u2212 reference) / max(1, |reference|) "
                                    "(channel mean; scale \u00b1tol)"),
