@@ -155,6 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--spp", type=int, default=16, help="Cycles samples per pixel in each (default: 16)")
     sp.add_argument("--out", default="out/peer", help="directory for the scenes and images (default: out/peer)")
     sp.add_argument("--report", default=None, help="report directory (default: none written)")
+    sp.add_argument("--mode", choices=("classic", "physical"), default=None,
+                    help="the model the images are judged by (default: the scene's phong:mode, else classic; "
+                         "physical: Cycles renders direct light only)")
     sp.add_argument("--any-material", action="store_true",
                     help="compare scenes whose surfaces Blender renders differently too (default: only "
                          "Lambertian UsdPreviewSurface scenes are compared)")

@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
         return exit_status([r.record for r in rows])
     results, records, skipped = [], [], 0
     for path in args.scenes:
-        res, _, disagree = peer_scene(path, out, seeds=args.seeds, spp=args.spp, any_material=args.any_material)
+        res, _, disagree = peer_scene(path, out, seeds=args.seeds, spp=args.spp, any_material=args.any_material,
+                                      mode=args.mode)
         if res is None:
             print(f"SKIPPED {path}: Blender's materials cannot express this scene's, so it is not compared "
                   f"(only Lambertian UsdPreviewSurface; --any-material compares it anyway): {'; '.join(disagree)}")

@@ -164,18 +164,20 @@ def describe(r: CyclesRender) -> list[str]:
 
 def peer_scene(path: str, out_dir: str, *, seeds: int = DEFAULT_SEEDS, spp: int = DEFAULT_SPP,
                any_material: bool = False, name: Optional[str] = None, python: Optional[str] = None,
-               camera: Optional[str] = None) -> tuple[Optional[ValidationResult], Optional[CyclesRender], list[str]]:
+               camera: Optional[str] = None, mode: Optional[str] = None
+               ) -> tuple[Optional[ValidationResult], Optional[CyclesRender], list[str]]:
     """Render ``path`` with Cycles and judge it.  Returns (result, render, disagreements): where Blender's
     materials cannot express the scene's (:func:`surfaces_agree`) and ``any_material`` is off, no render is
-    made and the result is None; with ``any_material`` it is judged all the same, the disagreements noted."""
-    scene = load_scene(path, camera=camera)
+    made and the result is None; with ``any_material`` it is judged all the same, the disagreements noted.
+    ``mode``: the model to judge by (default the scene's phong:mode); physical renders direct light only."""
+    scene = load_scene(path, camera=camera, mode=mode)
     disagree = surfaces_agree(scene, path)
     if disagree and not any_material:
         return None, None, disagree
     r = render_cycles(path, scene, out_dir, seeds=seeds, spp=spp, python=python)
     notes = describe(r)
     notes += [f"surfaces Blender renders differently (compared anyway): {d}" for d in disagree]
-    res = judge_images(path, list(r.images), camera=camera, name=name, renderer="cycles", notes=notes)
+    res = judge_images(path, list(r.images), camera=camera, mode=mode, name=name, renderer="cycles", notes=notes)
     res = ValidationResult(record=res.record.replace(timings={**res.record.timings, "cycles": r.seconds}),
                            render=res.render, reference=res.reference, extended=res.extended)
     return res, r, disagree
