@@ -84,3 +84,20 @@ def test_specular_scene_is_refused(tmp_path, capsys):
     assert any("specular lobe" in d for d in disagree) and any("is PhongSurface" in d for d in disagree)
     assert cli.main(["peer", "cycles", path, "--out", str(tmp_path)]) == 1
     assert capsys.readouterr().out.startswith(f"SKIPPED {path}: Blender's materials cannot express")
+
+
+def test_off_centre_point_light_lands_on_the_same_pixels(tmp_path):
+    """Every suite case is symmetric about the image centre; a point light moved off-centre (0.6, 1, 0.3)
+    shows that Cycles' image and the reference share their orientation: the same brightest pixel, away from
+    the centre, and a PASS (Blender imports a point light's intensity as UsdLux defines it: ratio 0.9999 in
+    docs/peers.md's table; 4 seeds detect a 0.13% bias)."""
+    from pxr import Gf, Usd, UsdGeom
+    path = write_case("sphere (point)", str(tmp_path))
+    stage = Usd.Stage.Open(path)
+    UsdGeom.XformCommonAPI(stage.GetPrimAtPath("/World/Light")).SetTranslate(Gf.Vec3d(0.6, 1.0, 0.3))
+    stage.GetRootLayer().Save()
+    res, _, _ = peer_scene(path, str(tmp_path / "cycles"), seeds=4, spp=16)
+    peak = np.unravel_index(np.argmax(res.render[..., 1]), res.render.shape[:2])
+    assert peak == np.unravel_index(np.argmax(res.reference[..., 1]), res.reference.shape[:2])
+    assert abs(peak[1] - res.record.width / 2) > 5 and abs(peak[0] - res.record.height / 2) > 2
+    assert res.record.status == "PASS", res.record.notes

@@ -45,6 +45,23 @@ def _lights(bpy) -> list[dict]:
     return out
 
 
+def _world(world) -> str | None:
+    """What the importer made of a DomeLight: the world's Background colour and strength, or its texture."""
+    if world is None:
+        return None
+    parts = [world.name]
+    nodes = world.node_tree.nodes if world.node_tree is not None else []
+    for n in nodes:
+        if n.type == "BACKGROUND":
+            c = tuple(round(float(v), 4) for v in n.inputs["Color"].default_value[:3])
+            linked = n.inputs["Color"].is_linked
+            parts.append(f"Background colour {'from a texture' if linked else c}, strength "
+                         f"{float(n.inputs['Strength'].default_value):.6g}")
+        elif n.type == "TEX_ENVIRONMENT" and n.image is not None:
+            parts.append(f"environment texture {n.image.name}")
+    return ", ".join(parts)
+
+
 def run(job: dict) -> dict:
     import bpy
     # the startup scene, emptied (read_factory_settings would also unload Cycles, an add-on)
@@ -57,7 +74,7 @@ def run(job: dict) -> dict:
     sc = bpy.context.scene
     cam = _usd_camera_object(bpy, job["camera"]) if job.get("camera") else None
     info: dict = {"blender": bpy.app.version_string, "lights": _lights(bpy), "camera": None,
-                  "world": sc.world.name if sc.world else None}
+                  "world": _world(sc.world) if job.get("has_dome", False) else None}
     if cam is not None:
         sc.camera = cam
         c = cam.data

@@ -64,6 +64,8 @@ CASES: dict[str, Case] = {
     "focus": Case("SphereLight", {"intensity": 20.0, "radius": 0.05, "shaping:focus": 4.0},
                   treat_as_point=True, shaping=True),
     "dome": Case("DomeLight", {"intensity": 0.5}),
+    # the same dome with its default colour authored: Blender's importer writes the colour only when authored
+    "dome color authored": Case("DomeLight", {"intensity": 0.5, "color": (1.0, 1.0, 1.0)}),
     "dome textured": Case("DomeLight", {"intensity": 0.5}, dome_texture=True),
 }
 
