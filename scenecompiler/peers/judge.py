@@ -37,7 +37,7 @@ from ..statistics import statistical_check
 from ..validate import ValidationResult
 from .images import DISPLAY_FORMATS, read_linear
 
-__all__ = ["judge_images", "SINGLE_RTOL", "single_image_metrics", "SINGLE_WORDING"]
+__all__ = ["judge_images", "summary_line", "SINGLE_RTOL", "single_image_metrics", "SINGLE_WORDING"]
 
 #: One image: the largest |M / R - 1| of a channel's image mean that is PASS.
 SINGLE_RTOL = 0.05
@@ -173,5 +173,3 @@ def summary_line(res: ValidationResult) -> str:
             f"(R, G, B); render/reference percentiles 5/50/95 (G): {fmt(s['ratio_p5'][1])} / {fmt(s['ratio_p50'][1])} "
             f"/ {fmt(s['ratio_p95'][1])}")
 
-
-__all__ += ["summary_line"]
