@@ -1,13 +1,15 @@
 """Fuzzing the whole surface with hypothesis: random valid scenes and random mutations of them.
 
-``python scripts/fuzz.py --seed S --cases N [--kind valid|mutate] [--width W --height H] [--log FILE]``
-runs N cases from seed S deterministically and prints one summary line, e.g.::
+``python scripts/fuzz.py [--seed S] --cases N [--kind valid|many|mutate] [--width W --height H] [--log FILE]``
+runs N cases from seed S (a fresh random seed when none is given, so that no campaign can be tuned to)
+deterministically and prints one summary line naming the seed, e.g.::
 
-    fuzz valid seed=1 cases=500: 500 ok (0 FAIL, 0 refused, 0 crashes) in 212.0 s
+    fuzz valid seed=1 cases=500: 500 ok (0 visibility-boundary only), 0 FAIL, 0 refused, 0 crashes in 212.0 s
 
 - **valid** (:func:`valid_scenes`): random scenes within the model (every light kind --
-  SphereLight point and spot with cone/focus/softness, DistantLight, DomeLight, Rect/Disk area
-  lights -- every attenuation mode and radius, gl coefficients, light colours, exposure,
+  SphereLight point and sized, DistantLight of any angle up to 360 degrees, DomeLight, Rect, Disk
+  and Cylinder lights, each but the dome with or without ShapingAPI (cone up to 180, softness,
+  focus, focusTint), normalize, lights just inside or outside a sphere -- every attenuation mode and radius, gl coefficients, light colours, exposure,
   blackbody; PhongSurface / UsdPreviewSurface / displayColor materials, spheres, cubes and meshes
   including degenerate triangles, n-gons and authored normals; translate, rotate, scale and mirror
   transforms; metersPerUnit, upAxis; classic and physical modes, two-sided, shadows, clamp, the
@@ -15,6 +17,8 @@ runs N cases from seed S deterministically and prints one summary line, e.g.::
   (:func:`scenecompiler.validate.validate_scene`).  A case is ok when the result is not FAIL under the
   pass rule; a FAIL is a disagreement between render and reference (to investigate); a SceneError on a
   valid scene is "refused" (also a finding); any other exception a crash.
+- **many** (:func:`many_light_scenes`): 100 to 400 lights, mostly points and spots, with shadows over
+  a floor and up to 9 spheres, some lights inside or beside a sphere, in both modes; judged as valid.
 - **mutate** (:func:`mutations`): a valid scene with one or more mutations (attribute type swaps,
   NaN, Inf, negative and huge values, a truncated file, dangling relationships and references,
   unknown names) is given to ``scenecompiler render|compile|validate`` (``cli.main`` in-process).
@@ -31,6 +35,7 @@ import contextlib
 import io
 import json
 import os
+import random
 import sys
 import tempfile
 import time
@@ -89,23 +94,63 @@ def transforms(draw, translate: tuple, mirror: bool = True) -> str:
     return "\n        ".join(ops)
 
 
+SHAPED_KINDS = ("spot", "sphere_area", "rect", "disk", "cylinder")
+
+
 @st.composite
-def lights(draw, i: int, extended: bool = True) -> str:
-    """A UsdLux light; with ``extended`` False the extended kinds (dome, rect, disk, sphere) become points
-    and a DistantLight authors angle = 0 (an ideal directional light)."""
+def shaping(draw) -> list[str]:
+    """UsdLux ShapingAPI inputs (docs/model.md §2): a cone of any angle up to 180 (180: no cone, focus
+    still applies), focus, softness alone or with focus, and sometimes a focusTint."""
+    cone = draw(st.sampled_from((None, 180.0, 90.0)) | unit_floats(0.0, 180.0))
+    body = []
+    if cone is not None:
+        body.append(f"float inputs:shaping:cone:angle = {num(cone)}")
+    if draw(st.integers(0, 2)) > 0:
+        body.append(f"float inputs:shaping:focus = {num(draw(unit_floats(0.0, 20.0)))}")
+    if draw(st.booleans()):
+        body.append(f"float inputs:shaping:cone:softness = {num(draw(unit_floats(0.0, 1.0)))}")
+    if draw(st.integers(0, 3)) == 0:
+        body.append(f"color3f inputs:shaping:focusTint = {vec(draw(colours(0.0, 1.0)))}")
+    return body
+
+
+def _aim(draw) -> tuple:
+    """A rotation for a light: one that points -Z roughly at the scene, or any."""
+    return draw(st.sampled_from(((0, 0, 0), (-90, 0, 0), (-45, 30, 0), (-60, -20, 10), (90, 0, 0)))
+                | positions(180.0))
+
+
+@st.composite
+def lights(draw, i: int, extended: bool = True, near: tuple = (), intensity_scale: float = 1.0) -> str:
+    """A UsdLux light; with ``extended`` False the extended kinds (dome, rect, disk, sphere, cylinder)
+    become points and a DistantLight authors angle = 0 (an ideal directional light).
+
+    ``near``: (centre, radius) of unscaled spheres of the scene: a light may be placed just inside or
+    just outside one of them (a light inside an occluder, or grazing it).  Every light kind but the
+    dome may carry ShapingAPI (:func:`shaping`); DistantLight angles go up to 360 degrees.
+    ``intensity_scale`` scales the drawn intensity (scenes of hundreds of lights).
+    """
     kind = draw(st.sampled_from(("point", "point", "spot", "spot", "directional", "dome", "rect", "disk",
-                                 "sphere_area")))
-    if not extended and kind in ("dome", "rect", "disk", "sphere_area"):
+                                 "sphere_area", "cylinder")))
+    if not extended and kind in ("dome", "rect", "disk", "sphere_area", "cylinder"):
         kind = "point"
     body = [f"color3f inputs:color = {vec(draw(colours(0.05, 1.0)))}",
-            f"float inputs:intensity = {num(draw(unit_floats(0.1, 3.0)))}"]
+            f"float inputs:intensity = {num(round(draw(unit_floats(0.1, 3.0)) * intensity_scale, 6))}"]
     if draw(st.booleans()):
         body.append(f"float inputs:exposure = {num(draw(unit_floats(-1.0, 1.0)))}")
     if draw(st.integers(0, 5)) == 0:
         body += ["bool inputs:enableColorTemperature = 1",
                  f"float inputs:colorTemperature = {num(draw(unit_floats(1500.0, 12000.0)))}"]
+    if extended and kind != "dome" and draw(st.integers(0, 3)) == 0:
+        body.append(f"bool inputs:normalize = {int(draw(st.booleans()))}")
     api = ""
     pos = draw(positions(4.0))
+    if near and kind != "directional" and draw(st.integers(0, 2)) == 0:
+        (c, r) = draw(st.sampled_from(near))
+        d = draw(st.tuples(unit_floats(-1, 1), unit_floats(-1, 1), unit_floats(-1, 1)))
+        n = max(sum(x * x for x in d) ** 0.5, 1e-3)
+        k = draw(st.sampled_from((0.0, 0.5, 0.98, 1.02, 1.1, 1.5)))
+        pos = tuple(round(ci + r * k * x / n, 4) for ci, x in zip(c, d))
     if kind == "dome":
         return f'def DomeLight "L{i}" {{\n        ' + "\n        ".join(body[:2]) + "\n    }"
     if kind in ("point", "spot", "sphere_area"):
@@ -116,19 +161,23 @@ def lights(draw, i: int, extended: bool = True) -> str:
         typ = "DistantLight"
         if not extended:  # UsdLux's fallback angle 0.53 degrees is a cone: an extended source
             body.append("float inputs:angle = 0")
+        elif draw(st.booleans()):
+            angle = draw(st.sampled_from((0.0, 0.53, 90.0, 180.0, 360.0)) | unit_floats(0.0, 360.0))
+            body.append(f"float inputs:angle = {num(angle)}")
     elif kind == "rect":
         typ = "RectLight"
         body += [f"float inputs:width = {num(draw(unit_floats(0.1, 2.0)))}",
                  f"float inputs:height = {num(draw(unit_floats(0.1, 2.0)))}"]
-    else:
+    elif kind == "disk":
         typ = "DiskLight"
         body.append(f"float inputs:radius = {num(draw(unit_floats(0.05, 1.0)))}")
-    if kind == "spot":
+    else:
+        typ = "CylinderLight"
+        body += [f"float inputs:length = {num(draw(unit_floats(0.1, 2.0)))}",
+                 f"float inputs:radius = {num(draw(unit_floats(0.02, 0.4)))}"]
+    if kind == "spot" or (kind in SHAPED_KINDS and draw(st.integers(0, 2)) == 0):
         api = ' (\n        prepend apiSchemas = ["ShapingAPI"]\n    )'
-        body += [f"float inputs:shaping:cone:angle = {num(draw(unit_floats(0.0, 180.0)))}",
-                 f"float inputs:shaping:focus = {num(draw(unit_floats(0.0, 50.0)))}"]
-        if draw(st.booleans()):
-            body.append(f"float inputs:shaping:cone:softness = {num(draw(unit_floats(0.0, 1.0)))}")
+        body += draw(shaping())
     if kind != "directional":
         att = draw(st.sampled_from(ATTENUATIONS))
         if att != "none" or draw(st.booleans()):
@@ -143,10 +192,8 @@ def lights(draw, i: int, extended: bool = True) -> str:
     for name in ("ambientColor", "diffuseColor", "specularColor"):
         if draw(st.integers(0, 3)) == 0:
             body.append(f"color3f phong:{name} = {vec(draw(colours(0.0, 1.0)))}")
-    # aim at the origin-ish: a rotation that points -Z roughly at the scene
-    rot = draw(st.sampled_from(((0, 0, 0), (-90, 0, 0), (-45, 30, 0), (-60, -20, 10), (90, 0, 0))))
     body.append(f"double3 xformOp:translate = {vec(pos)}")
-    body.append(f"float3 xformOp:rotateXYZ = {vec(rot)}")
+    body.append(f"float3 xformOp:rotateXYZ = {vec(_aim(draw))}")
     body.append('uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]')
     return f'def {typ} "L{i}"{api} {{\n        ' + "\n        ".join(body) + "\n    }"
 
@@ -280,7 +327,7 @@ def valid_scenes(draw) -> str:
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 0.1, 100.0)))
     n_shapes = draw(st.integers(1, 3))
-    mats, shapes = [], []
+    mats, shapes, spheres = [], [], []
     for i in range(n_shapes):
         mtext, display = draw(materials(i))
         if mtext:
@@ -293,9 +340,13 @@ def valid_scenes(draw) -> str:
         bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
         disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
         api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
-        xf = draw(transforms(draw(positions(1.5))))
+        centre = draw(positions(1.5))
+        xf = draw(transforms(centre))
         if kind == "sphere":
-            geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(draw(unit_floats(0.2, 1.5)))}'
+            radius = draw(unit_floats(0.2, 1.5))
+            geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(radius)}'
+            if "xformOp:scale" not in xf:
+                spheres.append((centre, radius))
         elif kind == "cube":
             geo = f'def Cube "G{i}"{api} {{\n        double size = {num(draw(unit_floats(0.2, 2.0)))}'
         elif kind == "floor":
@@ -305,7 +356,7 @@ def valid_scenes(draw) -> str:
             geo = f'def Mesh "G{i}"{api} {{\n        ' + draw(meshes())
         shapes.append(f"{geo}{bind}{disp}\n        {xf}\n    }}")
     n_lights = draw(st.integers(0, 3))
-    lts = [draw(lights(i, extended=True)) for i in range(n_lights)]
+    lts = [draw(lights(i, extended=True, near=tuple(spheres))) for i in range(n_lights)]
     # Two lights with the same placement coincide: sized ones are each other's occluder at their own
     # distance, decided by rounding (z-fighting), so no answer is defined; hypothesis draws such repeats
     # often (differing in colour or a classic-only attribute).
@@ -317,20 +368,63 @@ def valid_scenes(draw) -> str:
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
                       f"bool phong:shadows = {int(draw(st.integers(0, 3)) == 0)}",
                       f"bool phong:clamp = {int(draw(st.integers(0, 3)) > 0)}"]
-    camera = ""
+    camera = draw(st.integers(0, 3)) > 0
+    return _stage(up, mpu, shapes + lts, mats, settings_lines,
+                  draw(unit_floats(5.0, 9.0)) if camera else None)
+
+
+def _stage(up: str, mpu: float, world: list[str], mats: list[str], settings_lines: list[str],
+           camera_distance: Optional[float]) -> str:
+    """The .usda text of a scene: /World holding ``world`` (and a camera on +Z at ``camera_distance``
+    looking at the origin, if given), /Looks the materials, /Render/Settings the light model."""
     cam_rel = ""
-    if draw(st.integers(0, 3)) > 0:
-        dist = draw(unit_floats(5.0, 9.0))
-        camera = (f'def Camera "Cam" {{\n        float2 clippingRange = (0.01, 1000)\n'
-                  f'        double3 xformOp:translate = (0, 0, {num(dist)})\n'
-                  f'        uniform token[] xformOpOrder = ["xformOp:translate"]\n    }}')
+    if camera_distance is not None:
+        world = world + [(f'def Camera "Cam" {{\n        float2 clippingRange = (0.01, 1000)\n'
+                          f'        double3 xformOp:translate = (0, 0, {num(camera_distance)})\n'
+                          f'        uniform token[] xformOpOrder = ["xformOp:translate"]\n    }}')]
         cam_rel = "\n        rel camera = </World/Cam>"
-    world = "\n    ".join(shapes + lts + ([camera] if camera else []))
+    body = "\n    ".join(world)
     looks = "\n    ".join(mats)
     return (f'#usda 1.0\n(\n    defaultPrim = "World"\n    upAxis = "{up}"\n    metersPerUnit = {num(mpu)}\n)\n\n'
-            f'def Xform "World" {{\n    {world}\n}}\n\ndef Scope "Looks" {{\n    {looks}\n}}\n\n'
+            f'def Xform "World" {{\n    {body}\n}}\n\ndef Scope "Looks" {{\n    {looks}\n}}\n\n'
             f'def Scope "Render" {{\n    def RenderSettings "Settings" {{{cam_rel}\n        '
             + "\n        ".join(settings_lines) + "\n    }\n}\n")
+
+
+@st.composite
+def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400) -> str:
+    """Hundreds of delta lights (points, spots, ideal directional lights) with shadows over a floor and up
+    to 9 spheres, some lights inside or just outside a sphere, in either mode: the many-lights paths
+    (culling, batching, the shadow rays of each light) against the reference."""
+    mode = draw(st.sampled_from(("classic", "physical")))
+    n_spheres = draw(st.integers(1, 9))
+    mats, shapes, spheres = [], [], []
+    for i in range(n_spheres + 1):
+        mtext, display = draw(materials(i))
+        if mtext:
+            mats.append(mtext)
+        bind = f"\n        rel material:binding = </Looks/M{i}>" if mtext else ""
+        disp = f"\n        color3f[] primvars:displayColor = [{display}]" if display else ""
+        api = ' (\n        prepend apiSchemas = ["MaterialBindingAPI"]\n    )' if mtext else ""
+        if i == 0:
+            shapes.append(f'def Mesh "G0"{api} {{\n        int[] faceVertexCounts = [4]\n        int[] faceVertexIndices = '
+                          f'[0, 1, 2, 3]\n        point3f[] points = [(-5, -1.5, 5), (5, -1.5, 5), (5, -1.5, -5), '
+                          f'(-5, -1.5, -5)]{bind}{disp}\n    }}')
+            continue
+        centre = (draw(unit_floats(-3.0, 3.0)), draw(unit_floats(-1.2, 1.5)), draw(unit_floats(-3.0, 2.0)))
+        radius = draw(unit_floats(0.15, 0.8))
+        spheres.append((centre, radius))
+        shapes.append(f'def Sphere "G{i}"{api} {{\n        double radius = {num(radius)}{bind}{disp}\n        '
+                      f'double3 xformOp:translate = {vec(centre)}\n        '
+                      f'uniform token[] xformOpOrder = ["xformOp:translate"]\n    }}')
+    n = draw(st.integers(min_lights, max_lights))
+    scale = 4.0 / n
+    lts = [draw(lights(i, extended=False, near=tuple(spheres), intensity_scale=scale))
+           for i in range(n)]
+    settings_lines = [f'token phong:mode = "{mode}"', "bool phong:shadows = 1",
+                      f"bool phong:twoSided = {int(draw(st.booleans()))}",
+                      f"bool phong:clamp = {int(draw(st.booleans()))}"]
+    return _stage("Y", 1.0, shapes + lts, mats, settings_lines, draw(unit_floats(7.0, 10.0)))
 
 
 # -- mutations -----------------------------------------------------------------------------------------
@@ -517,7 +611,8 @@ def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, lo
         warnings.simplefilter("ignore")
         set_variant("auto")
     tally = Tally(kind)
-    strategy = valid_scenes() if kind == "valid" else st.tuples(mutations(), st.sampled_from(COMMANDS))
+    strategy = {"valid": valid_scenes(), "many": many_light_scenes(),
+                "mutate": st.tuples(mutations(), st.sampled_from(COMMANDS))}[kind]
     t0 = time.perf_counter()
 
     @hyp_seed(seed)
@@ -527,7 +622,7 @@ def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, lo
     def one(case) -> None:
         if seconds is not None and time.perf_counter() - t0 > seconds:
             return
-        if kind == "valid":
+        if kind in ("valid", "many"):
             text, what = case, []
             status, detail = run_valid(text, width, height)
         else:
@@ -562,9 +657,10 @@ def summary(t: Tally, seed: int, seconds: float) -> str:
 def main(argv: Optional[list[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("--seed", type=int, default=0, help="hypothesis seed")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="hypothesis seed (default: a fresh random one, printed in the summary)")
     ap.add_argument("--cases", type=int, default=100, help="number of cases")
-    ap.add_argument("--kind", choices=("valid", "mutate"), default="valid", help="what to generate")
+    ap.add_argument("--kind", choices=("valid", "many", "mutate"), default="valid", help="what to generate")
     ap.add_argument("--width", type=int, default=16, help="image width")
     ap.add_argument("--height", type=int, default=12, help="image height")
     ap.add_argument("--log", default=None, help="append findings as JSON lines to this file")
@@ -572,6 +668,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--seconds", type=float, default=None,
                     help="time budget: cases not started by then are not run (the summary counts those run)")
     a = ap.parse_args(argv)
+    if a.seed is None:
+        a.seed = random.SystemRandom().randrange(2 ** 32)
     t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.seconds)
     for f in [f for f in t.findings if f["status"] != "boundary"][:5]:
         print(f"{f['status']} case {f['case']}: {f['detail'][:300]} {f['mutations']}", file=sys.stderr)
