@@ -308,8 +308,11 @@ def meshes(draw) -> str:
     return "\n        ".join(lines)
 
 
+MODES = ("classic", "physical")
+
+
 @st.composite
-def valid_scenes(draw) -> str:
+def valid_scenes(draw, modes: tuple = MODES) -> str:
     """A random valid .usda scene (see the module docstring).
 
     No kind of valid scene is left out for a known, open disagreement (the ``--known`` flag that
@@ -322,7 +325,7 @@ def valid_scenes(draw) -> str:
     scenes (docs/model.md §6 on two-sided emission; flat-shaded creases are left out of the
     statistical check as edges, scenecompiler/reference/pixels.py).
     """
-    mode = draw(st.sampled_from(("classic", "physical")))
+    mode = draw(st.sampled_from(modes))
     two_sided = draw(st.booleans())
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 0.1, 100.0)))
@@ -392,11 +395,11 @@ def _stage(up: str, mpu: float, world: list[str], mats: list[str], settings_line
 
 
 @st.composite
-def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400) -> str:
+def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400, modes: tuple = MODES) -> str:
     """Hundreds of delta lights (points, spots, ideal directional lights) with shadows over a floor and up
     to 9 spheres, some lights inside or just outside a sphere, in either mode: the many-lights paths
     (culling, batching, the shadow rays of each light) against the reference."""
-    mode = draw(st.sampled_from(("classic", "physical")))
+    mode = draw(st.sampled_from(modes))
     n_spheres = draw(st.integers(1, 9))
     mats, shapes, spheres = [], [], []
     for i in range(n_spheres + 1):
@@ -603,15 +606,17 @@ def run_mutated(text: str, command: str = "render", width: int = 16, height: int
 
 
 def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, log: Optional[str] = None,
-         progress: bool = False, seconds: Optional[float] = None) -> Tally:
+         progress: bool = False, seconds: Optional[float] = None, mode: Optional[str] = None) -> Tally:
     """Run ``cases`` hypothesis examples of ``kind`` from ``seed`` (deterministic), tallying outcomes;
-    ``seconds``: stop running cases after that long (the rest are generated but not run, not counted)."""
+    ``seconds``: stop running cases after that long (the rest are generated but not run, not counted);
+    ``mode``: draw only scenes of that mode (default: both)."""
+    modes = (mode,) if mode else MODES
     from scenecompiler.mitsuba.variants import set_variant
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         set_variant("auto")
     tally = Tally(kind)
-    strategy = {"valid": valid_scenes(), "many": many_light_scenes(),
+    strategy = {"valid": valid_scenes(modes=modes), "many": many_light_scenes(modes=modes),
                 "mutate": st.tuples(mutations(), st.sampled_from(COMMANDS))}[kind]
     t0 = time.perf_counter()
 
@@ -649,9 +654,24 @@ def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, lo
 
 
 def summary(t: Tally, seed: int, seconds: float) -> str:
-    return (f"fuzz {t.kind} seed={seed} cases={t.cases}: {t.ok + t.boundary} ok ({t.boundary} visibility-boundary "
+    modes = ", ".join(f"{k.split()[0]} {v}" for k, v in sorted(_by_mode(t).items()))
+    return (f"fuzz {t.kind} seed={seed} cases={t.cases}{' (' + modes + ')' if modes else ''}: {t.ok + t.boundary} ok ({t.boundary} visibility-boundary "
             f"only), {t.fail} FAIL, {t.refused} refused, {t.crash} crashes"
             + (f" in {seconds:.1f} s" if seconds else ""))
+
+
+def _by_mode(t: Tally) -> dict:
+    """Cases run per mode (from the valid cases' outcomes, "classic PASS" etc.; FAILs from their detail)."""
+    out: dict = {}
+    for k, v in t.outcomes.items():
+        m = k.split()[0] if k.split() and k.split()[0] in MODES else None
+        if m:
+            out[m] = out.get(m, 0) + v
+    for f in t.findings:
+        m = f["detail"].split()[0].rstrip(":") if f["detail"].split() else ""
+        if m in MODES:
+            out[m] = out.get(m, 0) + 1
+    return out
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -661,6 +681,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                     help="hypothesis seed (default: a fresh random one, printed in the summary)")
     ap.add_argument("--cases", type=int, default=100, help="number of cases")
     ap.add_argument("--kind", choices=("valid", "many", "mutate"), default="valid", help="what to generate")
+    ap.add_argument("--mode", choices=MODES, default=None, help="only scenes of this mode (default: both)")
     ap.add_argument("--width", type=int, default=16, help="image width")
     ap.add_argument("--height", type=int, default=12, help="image height")
     ap.add_argument("--log", default=None, help="append findings as JSON lines to this file")
@@ -670,7 +691,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     a = ap.parse_args(argv)
     if a.seed is None:
         a.seed = random.SystemRandom().randrange(2 ** 32)
-    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.seconds)
+    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.seconds, a.mode)
     for f in [f for f in t.findings if f["status"] != "boundary"][:5]:
         print(f"{f['status']} case {f['case']}: {f['detail'][:300]} {f['mutations']}", file=sys.stderr)
     print(", ".join(f"{k}: {v}" for k, v in sorted(t.outcomes.items())), file=sys.stderr)
