@@ -3,13 +3,13 @@
 An area light of constant radiance L on its shape's front side (the side its normal points to), or
 on both sides with ``two_sided`` (an emissive surface of a two-sided physical scene, docs/model.md §6),
 times the shaping factor of the emission direction w (unit, from the light toward the lit point)
-about the light's axis A (its -Z: the direction it shines), the same rule as a spot light's
-(docs/model.md §2, the UsdLux softness rule), with c = w.A::
+about the light's axis A (its -Z: the direction it shines, not the surface normal of a sphere or
+cylinder), the same rule as a spot light's (docs/model.md §2, UsdLux ShapingAPI), with c = w.A::
 
-    shaping(w) = 1                                   if theta_c >= 180 degrees (as a spot's cutoff 180)
-               = 0                                   if c < cos(theta_c)
-               = max(0, c)^focus * soft(acos(c))     otherwise
-    soft(phi)  = 1 - smoothstep(phi; theta_c (1 - s), theta_c)   (s = softness; 1 for s = 0)
+    shaping(w) = (T + (1 - T) |c|^focus) * (1 - smoothstep(acos(c); theta_c (1 - s), theta_c))
+
+(T the focus tint, per channel; a ramp of zero width is the hard cone, 0 for c < cos(theta_c);
+theta_c = 180 with s = 0: no cone, the focus still applies; :func:`phong_plugin.light_params.shaping_core`).
 
 Method by method it follows Mitsuba's ``src/emitters/area.cpp`` (positions and directions are
 sampled by the shape itself: ``get_shape().sample_direction`` etc.), multiplying the radiance by
@@ -18,7 +18,7 @@ follow the shaping), so the estimator is unbiased, only noisier for narrow cones
 
 Parameters: ``radiance`` (RGB), ``axis`` (A, the light's -Z; any length), ``cutoff_angle`` (theta_c,
 degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0),
-``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
+``focus_tint`` (T, RGB, default 0), ``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
 shape's own solid-angle sampling serving both, since its pdf uses |cos| already), ``sphere_center``
 and ``sphere_radius`` (the shape's sphere, when it is one: see below).  Only RGB variants.  Must
 be the child of a shape.
@@ -44,19 +44,23 @@ from typing import Any, Callable
 import drjit as dr
 import mitsuba as mi
 
+from .ies import ies_table
 from .light_params import bool_param, emitter_ptr, rgb_param, spot_factor
 
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
 
 PLUGIN_NAME = "phong_area"
+#: A point nearer a two-sided sphere's centre than r^2 (1 - this) is inside it (:meth:`_facing_from`);
+#: points on the sphere, which float32 rounding puts either side of r, are outside.
+SPHERE_INSIDE_REL = 2.0 ** -10
 _classes_for: dict[str, type] = {}
 
 
-def shaping(w, axis, cutoff_rad: float, exponent: float, softness: float):
+def shaping(w, axis, cutoff_rad: float, exponent: float, softness: float, tint=None):
     """The shaping factor of the module docstring for the unit emission direction ``w`` and the axis:
     a spot light's factor (:func:`phong_plugin.light_params.spot_factor`, the same rule and the same
-    float32-safe cone test; cutoff 180: no cone, docs/model.md §2)."""
-    return spot_factor(w, axis, cutoff_rad, exponent, softness)
+    float32-safe cone test, docs/model.md §2)."""
+    return spot_factor(w, axis, cutoff_rad, exponent, softness, tint)
 
 
 def _make_class() -> type:
@@ -83,7 +87,10 @@ def _make_class() -> type:
            - theta_c, the ShapingAPI cone angle in degrees; 180 = no cone. (Default: 180)
          * - exponent
            - |float|
-           - The ShapingAPI focus, >= 0: max(0, w.A)^focus inside the cone. (Default: 0)
+           - The ShapingAPI focus, >= 0: |w.A|^focus inside the cone. (Default: 0)
+         * - focus_tint
+           - |rgb|
+           - The ShapingAPI focus tint T: T + (1 - T) |w.A|^focus. (Default: 0)
          * - softness
            - |float|
            - The ShapingAPI cone softness in [0, 1] (clamped). (Default: 0)
@@ -122,11 +129,13 @@ def _make_class() -> type:
             self.cutoff_angle = float(props["cutoff_angle"]) if "cutoff_angle" in props else 180.0
             self.exponent = float(props["exponent"]) if "exponent" in props else 0.0
             self.softness = float(props["softness"]) if "softness" in props else 0.0
+            self.focus_tint = rgb_param(PLUGIN_NAME, props, "focus_tint", (0.0, 0.0, 0.0))
             self.two_sided = bool_param(PLUGIN_NAME, props, "two_sided", False)
             if not (0.0 <= self.cutoff_angle) or not (0.0 <= self.exponent < math.inf):
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
                                  f"(got {self.cutoff_angle!r}, {self.exponent!r})")
             self.cutoff_rad = math.radians(min(self.cutoff_angle, 180.0))
+            self.ies = ies_table(PLUGIN_NAME, props)   # an IES profile: L times ies(w) (phong_plugin.ies)
             self.m_flags = mi.EmitterFlags.Surface
             self.m_L = mi.Spectrum(mi.Color3f(*self.radiance))
             self.m_axis = mi.Vector3f(*self.axis)
@@ -150,12 +159,27 @@ def _make_class() -> type:
             return outside, dr.rcp(2.0 * dr.pi * dr.select(outside, one_minus_cos, 1.0))
 
         def _shaped(self, w_emit, active):
-            return self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness)
+            L = self.m_L * shaping(w_emit, self.m_axis, self.cutoff_rad, self.exponent, self.softness,
+                                   self.focus_tint)
+            return L if self.ies is None else L * self.ies.eval(w_emit)
 
         def _facing(self, cos_emit):
             """Whether a direction whose cosine with the shape's normal is ``cos_emit`` leaves an
             emitting side: the front (cos > 0), or either side when two-sided (cos != 0)."""
             return (cos_emit != 0.0) if self.two_sided else (cos_emit > 0.0)
+
+        def _facing_from(self, p, cos_emit):
+            """:meth:`_facing` for a direction toward the point ``p``: a two-sided sphere emits toward a
+            point on or outside it from its outside only (its inside is seen from inside alone), so that
+            a point on the sphere does not receive its own back face: Mitsuba's sphere, sampling the
+            whole surface for a point that float32 rounding puts just inside, returns samples next to
+            the point itself whose direction grazes the tangent plane on the outer side (+27% of the
+            emission on a kd = 0.5 sphere, light a convex surface cannot give itself)."""
+            if self.sphere is None or not self.two_sided:
+                return self._facing(cos_emit)
+            (cx, cy, cz), r = self.sphere
+            inside = dr.squared_norm(mi.Point3f(cx, cy, cz) - p) < (r * r) * (1.0 - SPHERE_INSIDE_REL)
+            return dr.select(inside, cos_emit != 0.0, cos_emit > 0.0)
 
         def eval(self, si, active=True):
             front = self._facing(mi.Frame3f.cos_theta(si.wi))
@@ -166,14 +190,14 @@ def _make_class() -> type:
             if self.sphere is not None:
                 outside, pdf = self._cone_pdf(it.p)
                 ds.pdf = dr.select(outside & (ds.pdf > 0.0), pdf, ds.pdf)
-            active = active & self._facing(-dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
+            active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
             ds.emitter = emitter_ptr(self)
             # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
             w = self._shaped(-ds.d, active) / dr.select(ds.pdf > 0.0, ds.pdf, 1.0)
             return ds, dr.select(active, w, 0.0)
 
         def pdf_direction(self, it, ds, active=True):
-            active = active & self._facing(-dr.dot(ds.d, ds.n))
+            active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n))
             pdf = self.get_shape().pdf_direction(it, ds, active)
             if self.sphere is not None:
                 outside, cone = self._cone_pdf(it.p)
@@ -181,7 +205,7 @@ def _make_class() -> type:
             return dr.select(active, pdf, 0.0)
 
         def eval_direction(self, it, ds, active=True):
-            active = active & self._facing(-dr.dot(ds.d, ds.n))
+            active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n))
             return dr.select(active, self._shaped(-ds.d, active), 0.0)
 
         def sample_position(self, time, sample, active=True):
@@ -229,7 +253,7 @@ def _make_class() -> type:
 
         def to_string(self) -> str:
             return (f"PhongAreaEmitter[radiance={self.radiance}, axis={self.axis}, cutoff_angle="
-                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}, "
+                    f"{self.cutoff_angle:g}, exponent={self.exponent:g}, softness={self.softness:g}, focus_tint={self.focus_tint}, "
                     f"two_sided={self.two_sided}]")
 
     return PhongAreaEmitter

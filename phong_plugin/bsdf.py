@@ -257,6 +257,14 @@ def _build_class(variant: str) -> type:
                 raise ValueError(f"phong: lobe must be 'phong' or 'blinn', got {lobe!r}")
             self.lobe: str = lobe
             self.two_sided: bool = bool_param("phong", props, "two_sided", False)
+            # light linking (docs/model.md §4.2): the class of the shapes this BSDF is bound to, whose bit
+            # in a light's link_mask says whether it lights them (-1: no class, lit by every light)
+            # and (shadow linking) the class whose bit in a light's shadow_mask says whether they shadow it
+            for name in ("link_class", "shadow_class"):
+                c = float(props[name]) if name in props else -1.0
+                if not (c == -1.0 or (0.0 <= c < 24.0 and c == int(c))):
+                    raise ValueError(f"phong: {name} must be an integer in [0, 24) (got {c})")
+                setattr(self, name, c)
             # n >= 0 and finite (docs/model.md §2): a NaN or infinite exponent made eval and pdf NaN
             if not self.m_exponent.is_spatially_varying() and not (0.0 <= scalar(self.m_exponent.mean()) < math.inf):
                 raise ValueError(f"phong: exponent must be finite and >= 0, got {scalar(self.m_exponent.mean())}")

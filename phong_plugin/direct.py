@@ -48,8 +48,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from .light_groups import D_ZERO, GroupKey, cone_fields
-from .light_loop import DeviceGroup, LightRecord, device_table, spot_from_data
+from .light_groups import D_ZERO, GroupKey, cone_fields, shaping_features
+from .light_loop import DeviceGroup, LightRecord, device_table, linked_here, linked_occluded, spot_from_data
 from .light_params import bool_param
 from .shadow_ray import ray_from_light
 
@@ -59,10 +59,10 @@ _classes_for: dict[str, type] = {}
 
 
 def _physical_key(light) -> GroupKey:
-    cone = light.kind == "spot" and light.cutoff_angle < 180.0
-    s = min(max(float(light.softness), 0.0), 1.0)
-    soft = cone and s > 0.0 and light.cutoff_rad * s > 0.0
-    return GroupKey(light.kind, "none", cone, soft, cone and float(light.exponent) != 0.0, False, False)
+    cone, soft, power, tint = shaping_features(light)
+    return GroupKey(light.kind, "none", cone, soft, power, False, False, True, tint,
+                    linked=getattr(light, "link_mask", None) is not None,
+                    shadow_linked=getattr(light, "shadow_mask", None) is not None)
 
 
 def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
@@ -87,6 +87,10 @@ def _tables(lights) -> list[tuple[GroupKey, dict, np.ndarray]]:
             if key.cone:
                 for name, vals in cone_fields(key, l).items():
                     put(name, vals)
+            if key.linked:
+                put("link", [l.link_mask])
+            if key.shadow_linked:
+                put("shadow", [l.shadow_mask])
             rows.append(row)
         out.append((key, layout, np.array(rows, np.float64)))
     return out
@@ -111,22 +115,28 @@ def _make_class() -> type:
         def _groups(self, scene) -> list:
             lights = [e for e in scene.emitters()
                       if getattr(e, "kind", None) in ("point", "spot", "directional") and hasattr(e, "cos_cutoff")]
+            # a light with an IES profile is its own group of one, whose Li carries its table's lookup
+            ies = [e for e in lights if getattr(e, "ies", None) is not None]
+            lights = [e for e in lights if getattr(e, "ies", None) is None]
             tabs = _tables(lights)
-            digest = tuple((k, t.tobytes()) for k, _, t in tabs)
+            tabs_ies = [(_tables([e])[0], e.ies) for e in ies]
+            digest = tuple((k, t.tobytes()) for k, _, t in tabs) + tuple((k, t.tobytes(), id(p))
+                                                                          for (k, _, t), p in tabs_ies)
             if self._state.digest == digest:
                 return self._state.groups
             jit = dr.is_jit_v(mi.Float)
             groups = []
-            for key, layout, t in tabs:
+            for (key, layout, t), profile in [(x, None) for x in tabs] + tabs_ies:
                 if jit:
                     table, stride = device_table(t)
                     groups.append(DeviceGroup(key, layout, stride, table, dr.opaque(mi.UInt32, len(t))))
                 else:
                     groups.append(DeviceGroup(key, layout, t.shape[1], t, len(t)))
+                groups[-1].profile = profile
             self._state.digest, self._state.groups = digest, groups
             return groups
 
-        def _term(self, scene, si, key: GroupKey, rec, active):
+        def _term(self, scene, si, key: GroupKey, rec, active, profile=None, link_class=None):
             """f (wi.N) Li V for one light (docs/model.md §3); with ``terms`` (term, diffuse, specular)."""
             N = si.sh_frame.n
             if key.kind == "directional":
@@ -143,7 +153,12 @@ def _make_class() -> type:
                 Li = rec.get("Cd", mi.Color3f) * dr.rcp(dr.square(dr.maximum(d, D_ZERO)))
                 if key.cone:
                     Li = Li * spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f))
+                if profile is not None:
+                    Li = Li * profile.eval(-L)
             bsdf = si.bsdf()
+            if key.linked and link_class is not None:
+                # light linking (docs/model.md §4.2): nothing where the light does not light the shape
+                active = active & linked_here(rec.get("link"), link_class)
             ctx = mi.BSDFContext()
             f = bsdf.eval(ctx, si, si.to_local(L), active)
             # only where f and Li are non-zero: a shadow ray (its mask), never at d = 0 (nothing between)
@@ -152,9 +167,12 @@ def _make_class() -> type:
             act = active & dr.any(contrib != 0.0)
             if pos is not None:
                 act = act & ~at if jit else (act and not at)
-            # a point or spot light's ray starts at the light (shadow_ray: the sphere test is exact near its origin)
-            ray = si.spawn_ray(L) if pos is None else ray_from_light(si, pos)
-            blocked = scene.ray_test(ray, act)
+            if key.shadow_linked:
+                blocked = linked_occluded(scene, si, pos, L, rec.get("shadow"), act)
+            else:
+                # a point or spot light's ray starts at the light (shadow_ray: the sphere test is exact near its origin)
+                ray = si.spawn_ray(L) if pos is None else ray_from_light(si, pos)
+                blocked = scene.ray_test(ray, act)
             if jit:
                 lit = active & ~(blocked & act)
             else:
@@ -188,15 +206,21 @@ def _make_class() -> type:
             acc = (result,)
             if self.terms:
                 acc += (dr.zeros(mi.Color3f, dr.width(valid)) if jit else dr.zeros(mi.Color3f),) * 2
-            for dg in self._groups(scene):
+            groups = self._groups(scene)
+            link_class = None
+            if any(dg.key.linked for dg in groups):
+                def fetch(b, si):
+                    return mi.Float(float(getattr(b, "link_class", -1.0)))
+                link_class = dr.dispatch(si.bsdf(), fetch, si) if jit else fetch(si.bsdf(), si)
+            for dg in groups:
                 if not jit:
                     for i in range(dg.count):
-                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                        t = self._term(scene, si, dg.key, LightRecord(dg, i), valid, dg.profile, link_class)
                         acc = tuple(a + x for a, x in zip(acc, t if self.terms else (t,)))
                     continue
 
                 def body(i, *acc, dg=dg):
-                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid)
+                    t = self._term(scene, si, dg.key, LightRecord(dg, i), valid, dg.profile, link_class)
                     return (i + 1, *(a + x for a, x in zip(acc, t if self.terms else (t,))))
                 end = dr.select(valid, dg.count, 0)
                 _, *acc = dr.while_loop(state=(dr.zeros(mi.UInt32, dr.width(valid)), *acc),

@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple, Optional
+from typing import Any, NamedTuple, Optional
 
 import numpy as np
 
 from .light_params import cone_cuts
 
 __all__ = ["Plan", "GroupKey", "LightGroup", "make_plan", "group_lights", "is_phong_bsdf",
-           "BOUNDED_MODES", "FLOAT32_MAX", "D_ZERO"]
+           "BOUNDED_MODES", "FLOAT32_MAX", "D_ZERO", "shaping_features"]
 
 #: float32's largest finite value: the ceiling of every guarded quantity (docs/model.md §7).
 FLOAT32_MAX = 3.4028234663852886e38
@@ -88,6 +88,7 @@ class Plan:
     any_phong_bsdf: bool = False
     any_other_bsdf: bool = False
     uv: bool = True             # some coefficient is a texture (or a non-phong BSDF): the hit needs its uv
+    linked: bool = False        # some light has a link_mask: the hit's link class is fetched
     groups: list = field(default_factory=list)    # LightGroup, in order of first appearance
 
     @property
@@ -97,7 +98,8 @@ class Plan:
 
 #: The emitter attributes the groups are built from (the fingerprint of a light, see make_plan).
 _LIGHT_FIELDS = ("kind", "position", "direction", "intensity", "ambient", "diffuse", "specular", "attenuation",
-                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness")
+                 "radius", "gl_attenuation", "cutoff_angle", "cos_cutoff", "cutoff_rad", "exponent", "softness", "ies",
+                 "link_mask", "shadow_mask")
 
 
 def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
@@ -119,6 +121,7 @@ def make_plan(scene, ambient=_BLACK, cache: Optional[dict] = None) -> Plan:
     plan.any_other_bsdf = len(phong) != len(bsdfs)
     # a BSDF we cannot inspect may read si.uv; phong reads it only through a spatially varying texture
     plan.uv = plan.any_other_bsdf or any(_varying(b) for b in phong)
+    plan.linked = any(getattr(l, "link_mask", None) is not None for l in plan.lights)
     any_ka = any(bool(b.has_ambient) for b in phong)
     plan.scene_ambient = any_ka and _nonzero(ambient)
     plan.ambient = any_ka and (plan.scene_ambient or any(_nonzero(l.ambient) for l in plan.lights))
@@ -145,14 +148,19 @@ class GroupKey(NamedTuple):
 
     kind: str            # point, spot, directional
     attenuation: str     # one of ATTENUATION_MODES ('none' for directional lights)
-    cone: bool           # a spot with cutoff < 180: the cone test and spot factor
+    cone: bool           # a spot whose factor is not 1 (cone < 180, a focus or a ramp): the spot factor
     soft: bool           # the UsdLux softness ramp (softness > 0 and theta_0 < theta_c)
-    power: bool          # spot exponent != 0: max(0, c)^alpha
+    power: bool          # spot exponent (focus) != 0: |c|^alpha
     specular: bool       # Cs != 0 (and some BSDF has ks)
     ambient: bool        # Ca != 0 (and some BSDF has ka)
     #: Cs finite and >= 0 in float32: then ks*Cs*S = +0 wherever ks = 0, so the specular branch of
     #: phong_plugin.light_loop may skip Cs there (a light with another Cs gets its own group)
     plain_specular: bool = True
+    tint: bool = False   # a focus tint T != 0 (with power): F = T + (1 - T) |c|^alpha per channel
+    #: a link_mask (light linking, docs/model.md §4.2): the term is masked by the hit's link class
+    linked: bool = False
+    #: a shadow_mask (shadow linking): its shadow rays pass the shapes whose shadow class is not in it
+    shadow_linked: bool = False
 
     @property
     def bounded(self) -> bool:
@@ -177,8 +185,14 @@ class GroupKey(NamedTuple):
             fields += [("axis", 3), ("cos_cutoff", 1), ("cut_minus", 1), ("cut_cos", 1), ("cut_plus", 1)]
             if self.power:
                 fields.append(("exponent", 1))
+            if self.tint:
+                fields.append(("tint", 3))
             if self.soft:
                 fields += [("theta0", 1), ("inv_width", 1)]
+        if self.linked:
+            fields.append(("link", 1))
+        if self.shadow_linked:
+            fields.append(("shadow", 1))
         out, off = {}, 0
         for name, w in fields:
             out[name] = (off, w)
@@ -195,6 +209,7 @@ class LightGroup:
     table: np.ndarray            # (n, stride) float64; stored as float32 on the device
     layout: dict[str, tuple[int, int]]
     radius: np.ndarray           # (n,) r for bounded modes (else inf)
+    profile: Any = None          # an IES table (phong_plugin.ies): a group of one light, its term times ies(w)
 
     @property
     def stride(self) -> int:
@@ -205,19 +220,29 @@ class LightGroup:
         return self.table[:, off:off + w]
 
 
+def shaping_features(light) -> tuple[bool, bool, bool, bool]:
+    """(cone, soft, power, tint) of a light (:class:`GroupKey`): which parts of the spot factor
+    (light_params.shaping_core) it traces; all False where the factor is 1 (not a spot, or a 180-degree
+    cone without focus or softness)."""
+    if light.kind != "spot":
+        return False, False, False, False
+    s = min(max(float(light.softness), 0.0), 1.0)
+    soft = s > 0.0 and light.cutoff_rad - light.cutoff_rad * (1.0 - s) > 0.0
+    power = float(light.exponent) != 0.0
+    tint = power and _nonzero(getattr(light, "focus_tint", (0.0, 0.0, 0.0)))
+    cone = light.cutoff_angle < 180.0 or soft or power
+    return cone, soft, power, tint
+
+
 def _key(light, specular: bool, ambient: bool) -> GroupKey:
     kind = light.kind
     att = "none" if kind == "directional" else light.attenuation
-    cone = kind == "spot" and light.cutoff_angle < 180.0
-    soft = power = False
-    if cone:
-        s = min(max(float(light.softness), 0.0), 1.0)
-        soft = s > 0.0 and light.cutoff_rad - light.cutoff_rad * (1.0 - s) > 0.0
-        power = float(light.exponent) != 0.0
+    cone, soft, power, tint = shaping_features(light)
     spec = specular and _nonzero(light.specular)
     plain = not spec or bool(np.all(np.isfinite(np.float32(light.specular)))
                              and min(float(x) for x in light.specular) >= 0.0)
-    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain)
+    return GroupKey(kind, att, cone, soft, power, spec, ambient and _nonzero(light.ambient), plain, tint,
+                    getattr(light, "link_mask", None) is not None, getattr(light, "shadow_mask", None) is not None)
 
 
 def _table(members: list, key: GroupKey, layout) -> np.ndarray:
@@ -251,6 +276,10 @@ def _table(members: list, key: GroupKey, layout) -> np.ndarray:
         fields = [cone_fields(key, l) for l in members]
         for name in fields[0]:
             put(name, [f[name] for f in fields])
+    if key.linked:
+        put("link", [l.link_mask for l in members])
+    if key.shadow_linked:
+        put("shadow", [l.shadow_mask for l in members])
     return table
 
 
@@ -264,6 +293,8 @@ def cone_fields(key: GroupKey, light) -> dict[str, list[float]]:
            "cut_cos": [max(cut_cos, -FLOAT32_MAX)], "cut_plus": [cut_plus]}
     if key.power:
         out["exponent"] = [light.exponent]
+    if key.tint:
+        out["tint"] = list(light.focus_tint)
     if key.soft:
         s = min(max(float(light.softness), 0.0), 1.0)
         start = light.cutoff_rad * (1.0 - s)
@@ -274,13 +305,17 @@ def cone_fields(key: GroupKey, light) -> dict[str, list[float]]:
 
 def group_lights(lights: list, specular: bool, ambient: bool) -> list[LightGroup]:
     """Split ``lights`` into :class:`LightGroup` s (groups in order of first appearance, lights in scene order)."""
-    by_key: dict[GroupKey, list] = {}
+    by_key: dict = {}
     for light in lights:
-        by_key.setdefault(_key(light, specular, ambient), []).append(light)
+        # a light with an IES profile is a group of its own (its table is not row data)
+        ies = getattr(light, "ies", None)
+        k = _key(light, specular, ambient)
+        by_key.setdefault((k, id(light)) if ies is not None else (k, None), []).append(light)
     groups = []
-    for key, members in by_key.items():
+    for (key, own), members in by_key.items():
         layout = key.layout()
         table = _table(members, key, layout)
         radius = np.array([float(l.radius) if key.bounded else math.inf for l in members])
-        groups.append(LightGroup(key, members, table, layout, radius))
+        groups.append(LightGroup(key, members, table, layout, radius,
+                                 profile=members[0].ies if own is not None else None))
     return groups

@@ -35,11 +35,11 @@ import numpy as np
 
 from .light_grid import Grid
 from .light_groups import D_ZERO, FLOAT32_MAX, GroupKey, LightGroup, Plan
-from .light_params import cone_angle, cone_geometry, pow_cos
+from .light_params import cone_geometry, shaping_core
 from .shadow_ray import ray_from_light
 
 __all__ = ["ShadingContext", "DeviceLights", "DeviceGroup", "LightRecord", "upload", "add_lights", "pow0",
-           "spot_from_data", "device_table"]
+           "spot_from_data", "device_table", "linked_here", "linked_occluded"]
 
 
 #: Lights per loop iteration: two independent light terms give the CPU work to overlap (1024^2,
@@ -84,6 +84,8 @@ class ShadingContext:
     #: per point: the specular power must be evaluated (ks != 0, or an exponent or E for which S might
     #: not be a finite number >= 0); elsewhere ks*Cs*S == ks*Cs*0 exactly and S is skipped. None: everywhere.
     spec_on: Any = None
+    #: per point: the link class of the hit's BSDF (light linking, docs/model.md §4.2; -1: none), or None
+    link_class: Any = None
 
 
 @dataclass
@@ -97,6 +99,7 @@ class DeviceGroup:
     count: Any                  # opaque mi.UInt32, or int
     offsets: Any = None         # mi.UInt32 per-cell CSR (culling), else None
     indices: Any = None
+    profile: Any = None         # the group's IES table (phong_plugin.ies), else None
 
 
 @dataclass
@@ -143,10 +146,10 @@ def upload(groups: list[LightGroup], grid: Optional[Grid]) -> DeviceLights:
     out = DeviceLights([])
     for gi, g in enumerate(groups):
         if not jit:
-            out.groups.append(DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights)))
+            out.groups.append(DeviceGroup(g.key, g.layout, g.stride, g.table, len(g.lights), profile=g.profile))
             continue
         table, stride = device_table(g.table.reshape(len(g.lights), g.stride))
-        dg = DeviceGroup(g.key, g.layout, stride, table, dr.opaque(mi.UInt32, len(g.lights)))
+        dg = DeviceGroup(g.key, g.layout, stride, table, dr.opaque(mi.UInt32, len(g.lights)), profile=g.profile)
         if grid is not None and gi in grid.lists:
             off, idx = grid.lists[gi]
             dg.offsets = _opaque_u(off)
@@ -227,15 +230,13 @@ def spot_from_data(key: GroupKey, rec: LightRecord, w, axis, active=True):
     packet of points outside every cone skips the exponent, the softness ramp and their reads; outside
     it is 0, as the rule says (the same bits). Not when the direction carries derivatives."""
     c, one_minus, one_plus = cone_geometry(w, axis)
+    T = mi.Color3f if key.tint else mi.Float
 
     def inside(c, one_minus, one_plus):
-        f = pow_cos(c, one_minus, rec.get("exponent")) if key.power else 1.0
-        if key.soft:
-            # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
-            phi = cone_angle(one_minus, one_plus)
-            t = dr.clip((phi - rec.get("theta0")) * rec.get("inv_width"), 0.0, 1.0)
-            f = f * (1.0 - t * t * (3.0 - 2.0 * t))
-        return f
+        # theta_0 < theta_c is a group feature: cutoff 0 with softness (theta_0 == theta_c, 0/0) keeps the hard rule.
+        return shaping_core(c, one_minus, one_plus, True, rec.get("exponent") if key.power else None,
+                            rec.get("theta0") if key.soft else None, rec.get("inv_width") if key.soft else None,
+                            rec.get("tint", mi.Color3f) if key.tint else None)
 
     # the three cuts of light_params.cone_cuts (two of them always true for a given light)
     in_cone = (one_minus <= rec.get("cut_minus")) & (c >= rec.get("cut_cos")) & (one_plus >= rec.get("cut_plus"))
@@ -243,8 +244,8 @@ def spot_from_data(key: GroupKey, rec: LightRecord, w, axis, active=True):
     if not dr.is_jit_v(mi.Float) or not (key.power or key.soft) or not BRANCHES or dr.grad_enabled(w):
         return dr.select(in_cone, inside(c, one_minus, one_plus), 0.0)
     return dr.if_stmt(args=(c, one_minus, one_plus), cond=in_cone & active,
-                      true_fn=lambda c, m, p: mi.Float(inside(c, m, p)),
-                      false_fn=lambda c, m, p: dr.zeros(mi.Float, dr.width(c)),
+                      true_fn=lambda c, m, p: T(inside(c, m, p)),
+                      false_fn=lambda c, m, p: dr.zeros(T, dr.width(c)),
                       arg_labels=("c", "one_minus", "one_plus"), label="phong_local_cone")
 
 
@@ -290,7 +291,7 @@ def _specular_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, NdotL, 
     return ctx.ks * rec.get("Cs", mi.Color3f) * S
 
 
-def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, split: bool = False):
+def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, split: bool = False, profile=None):
     """att * spot * [ka*Ca + (lit) (Cd*kd*(L.N) + Cs*ks*S)] for the light ``rec`` (docs/model.md §2).
 
     ``split`` (the ``terms`` AOVs, docs/model.md §9): return (term, ambient, diffuse, specular) with
@@ -316,16 +317,31 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
     if key.cone:
         spot = spot_from_data(key, rec, -L, rec.get("axis", mi.Vector3f), active)
         factor = spot if factor is None else factor * spot
+    if profile is not None and d is not None:
+        # an IES profile (docs/model.md §4.2): times ies of the emission direction -L
+        ies = profile.eval(-L)
+        factor = ies if factor is None else factor * ies
 
+    linked = None
+    if key.linked and ctx.link_class is not None:
+        linked = linked_here(rec.get("link"), ctx.link_class)
     NdotL = dr.dot(N, L)
     lit = active & (NdotL > 0.0)
     if factor is not None:
-        lit &= factor > 0.0
+        if key.tint:   # a Color3f factor (the focus tint): lit where a channel is
+            lit &= (factor[0] > 0.0) | (factor[1] > 0.0) | (factor[2] > 0.0)
+        else:
+            lit &= factor > 0.0
+    if linked is not None:
+        lit &= linked
     if ctx.shadows:
         # Only lights that contribute here cast a shadow ray (the ray is masked by 'lit').
-        # a point or spot light's ray starts at the light (shadow_ray: the sphere test is exact near its origin)
-        ray = ctx.si.spawn_ray(L) if directional else ray_from_light(ctx.si, pos)
-        occluded = ctx.scene.ray_test(ray, lit)
+        if key.shadow_linked:
+            occluded = linked_occluded(ctx.scene, ctx.si, None if directional else pos, L, rec.get("shadow"), lit)
+        else:
+            # a point or spot light's ray starts at the light (shadow_ray: the sphere test is exact near its origin)
+            ray = ctx.si.spawn_ray(L) if directional else ray_from_light(ctx.si, pos)
+            occluded = ctx.scene.ray_test(ray, lit)
         lit = lit & (~occluded if dr.is_array_v(occluded) else not occluded)
 
     direct = ctx.kd * rec.get("Cd", mi.Color3f) * NdotL
@@ -341,12 +357,26 @@ def _light_term(ctx: ShadingContext, key: GroupKey, rec: LightRecord, active, sp
         term += amb_part
     if factor is not None:
         term *= factor
+    if linked is not None:
+        # a light that does not light the shape adds nothing there, its ambient part included
+        term = dr.select(linked, term, 0.0)
+        if amb_part is not None:
+            amb_part = dr.select(linked, amb_part, 0.0)
     if not split:
         return term
     parts = [amb_part, dr.select(lit, diffuse_part, 0.0), None if spec_part is None else dr.select(lit, spec_part, 0.0)]
     if factor is not None:
         parts = [None if x is None else x * factor for x in parts]
     return (term, *parts)
+
+
+def linked_here(mask, link_class):
+    """Whether a light whose ``link_mask`` is ``mask`` (a float32-exact integer) lights a point whose BSDF
+    has ``link_class`` (docs/model.md §4.2): bit link_class of the mask; a point without a class (-1) is
+    lit by every light."""
+    cls = mi.UInt32(dr.maximum(link_class, 0.0))
+    bit = (mi.UInt32(mask) >> cls) & 1
+    return (link_class < 0.0) | (bit != 0)
 
 
 def _cell(dev: DeviceLights, p, valid):
@@ -383,7 +413,7 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
         acc = acc0
         for dg in dev.groups:
             for i in range(dg.count):
-                t = _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid, split)
+                t = _light_term(ctx, dg.key, LightRecord(dg, i), ctx.valid, split, dg.profile)
                 acc = _add_split(acc, t if split else (t,))
         return acc if split else acc[0]
     cell = inside = None
@@ -405,7 +435,7 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
                 act = ctx.valid & (j < end) if u else ctx.valid
                 jj = dr.minimum(j, end - 1) if u else j
                 li = dr.gather(mi.UInt32, dg.indices, jj, act) if culled else jj
-                term = _light_term(ctx, dg.key, LightRecord(dg, li), act, split)
+                term = _light_term(ctx, dg.key, LightRecord(dg, li), act, split, dg.profile)
                 acc = _add_split(acc, term if split else (term,), act if u else None)
             return (i + UNROLL, *acc)
 
@@ -414,3 +444,48 @@ def add_lights(ctx: ShadingContext, dev: DeviceLights, I, culling: bool, split: 
                                 body=body, labels=labels, label="phong_local_lights")
         acc0 = tuple(acc)
     return acc0 if split else acc0[0]
+
+
+#: Surfaces a shadow ray of a shadow-linked light passes at most (each one a shape that does not
+#: shadow the light) before it counts as unblocked.
+SHADOW_LINK_STEPS = 16
+
+
+def _shadow_class(si):
+    def fetch(b, si):
+        return mi.Float(float(getattr(b, "shadow_class", -1.0)))
+    return dr.dispatch(si.bsdf(), fetch, si) if dr.is_jit_v(mi.Float) else fetch(si.bsdf(), si)
+
+
+def linked_occluded(scene, si, pos, L, mask, active):
+    """Whether the shadow ray from ``si`` toward the light (the point ``pos``, or the direction L for a
+    directional light when ``pos`` is None) meets a shape that shadows the light (shadow linking,
+    docs/model.md §4.2): a shape whose BSDF's ``shadow_class`` has its bit in ``mask`` (or has no class).
+    Shapes that do not shadow it are passed through, at most :data:`SHADOW_LINK_STEPS` of them, each
+    new segment spawned from the surface passed as the first is from ``si``."""
+    ray = si.spawn_ray(L) if pos is None else si.spawn_ray_to(pos)
+    if not dr.is_jit_v(mi.Float):
+        for _ in range(SHADOW_LINK_STEPS):
+            if not active:
+                return False
+            s2 = scene.ray_intersect(ray, mi.RayFlags.All, False, active)
+            if not s2.is_valid():
+                return False
+            if linked_here(mask, _shadow_class(s2)):
+                return True
+            ray = s2.spawn_ray(L) if pos is None else s2.spawn_ray_to(pos)
+        return False
+
+    def body(blocked, go, k, ray):
+        s2 = scene.ray_intersect(ray, mi.RayFlags.All, False, go)
+        hit = go & s2.is_valid()
+        casts = hit & linked_here(mask, _shadow_class(s2))
+        nxt = s2.spawn_ray(L) if pos is None else s2.spawn_ray_to(pos)
+        go = hit & ~casts & (k + 1 < SHADOW_LINK_STEPS)
+        return blocked | casts, go, k + 1, dr.select(go, nxt, ray)
+
+    blocked, _, _, _ = dr.while_loop(state=(dr.zeros(mi.Bool, dr.width(active)), mi.Bool(active),
+                                            dr.zeros(mi.UInt32, dr.width(active)), ray),
+                                     cond=lambda blocked, go, k, ray: go, body=body,
+                                     labels=("blocked", "go", "k", "ray"), label="shadow_link")
+    return blocked

@@ -15,7 +15,9 @@ starts at the light and ends at the shading point's float32 origin::
 n the geometric normal on the light's side.  The start skips delta(x_l) so that a light lying on a
 surface does not shadow itself; the end stops delta(p)/2 before e, so the receiver (delta(p) / cos
 beyond e along the ray) is never hit, while occluders down to ~delta(p)/2 above it still are.
-Directional lights keep Mitsuba's ``spawn_ray`` from the point (there is no finite light end).
+Directional lights keep Mitsuba's ``spawn_ray`` from the point (there is no finite light end), and
+shadow-linked lights their walk from the point through the shapes that do not shadow them
+(``light_loop.linked_occluded``).
 
 The error stays, mirrored, for occluders near the receiver and metres from the light: of 191,683
 rays from a point 2.3 mm off a sphere to lights 5 m away, passing 3-30 um from tangency, 98 crossings

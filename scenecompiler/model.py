@@ -28,6 +28,8 @@ from typing import Literal, Optional, Union
 
 import numpy as np
 
+from .ies import IESShaping
+
 RGB = tuple[float, float, float]
 Vec3 = tuple[float, float, float]
 
@@ -212,7 +214,8 @@ class AreaSource:
     (radius for sphere/disk/cylinder, width/height for rect, length for
     cylinder); ``radiance`` is the UsdLux emitted radiance (already divided by
     the area when inputs:normalize is on); ``to_world`` the light's 4x4
-    transform (row-major, column-vector convention, metres).
+    transform (row-major, column-vector convention, metres); ``texture``: a
+    RectLight's inputs:texture:file (L times the texel, docs/model.md §4.2).
     """
 
     kind: Literal["sphere", "rect", "disk", "cylinder"]
@@ -222,6 +225,7 @@ class AreaSource:
     width: float = 0.0
     height: float = 0.0
     length: float = 0.0
+    texture: Optional[Texture] = None
 
 
 @dataclass(frozen=True)
@@ -236,15 +240,21 @@ class Light:
     ambient: Ca (OpenGL light_ambient, default black).  diffuse / specular:
     Cd / Cs, None meaning "use ``color``".
     attenuation, radius (r > 0), gl_attenuation (kc, kl, kq): docs/model.md §2.
-    cutoff_angle: spot cone half-angle theta in degrees (180: no cone);
-    spot_exponent: alpha; softness: UsdLux shaping:cone:softness in [0, 1].
+    cutoff_angle: spot cone half-angle theta in degrees (180: no cone, the focus still applies);
+    spot_exponent: alpha (UsdLux shaping:focus, |c|^alpha); softness: UsdLux shaping:cone:softness in
+    [0, 1] (the factor of every shaped light, point or area: docs/model.md §2).
     area: the USD area light this point light approximates, if any.
     angle: a directional light's angular diameter in degrees (UsdLux DistantLight inputs:angle,
     clamped to [0, 360]; theta_max = angle / 2); ``color`` is then its illuminance E
     (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
     uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
-    ies_file: an authored ``shaping:ies:file`` (IES profiles are not modelled: listed as left
-    out by ``scenecompiler.reference.coverage``); focus_tint: an authored ``shaping:focusTint``.
+    ies_file: an authored ``shaping:ies:file``; ies: its profile, angleScale, normalize and the
+    light's frame (docs/model.md §4.2 "IES"; None where the file is not a type C profile, which
+    ``scenecompiler.reference.coverage`` lists as left out); focus_tint: an authored ``shaping:focusTint``
+    T, the focus factor T + (1 - T) |c|^alpha per channel (docs/model.md §2).
+    light_link: the indices into ``Scene.shapes`` of the shapes this light lights (UsdLux
+    ``collection:lightLink``), None for every shape; shadow_link: the indices of the shapes that
+    shadow it (``collection:shadowLink``), None for every shape (docs/model.md §4.2).
     """
 
     prim_path: str
@@ -265,6 +275,9 @@ class Light:
     angle: float = 0.0
     ies_file: Optional[str] = None
     focus_tint: Optional[RGB] = None
+    ies: Optional[IESShaping] = None
+    light_link: Optional[frozenset[int]] = None
+    shadow_link: Optional[frozenset[int]] = None
 
     @property
     def diffuse_color(self) -> RGB:

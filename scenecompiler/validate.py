@@ -24,7 +24,8 @@ do not depend on the threads).
 
 The pass rule is :func:`scenecompiler.passrule.judge`; what the reference leaves out
 (:func:`scenecompiler.reference.coverage.left_out`) makes a validation INCOMPLETE
-(:mod:`scenecompiler.record`, docs/model.md §5).  Physical scenes are rendered deterministically by
+(:mod:`scenecompiler.record`, docs/model.md §5); a physical FAIL (or ``arbiter``) adds the verdict of
+:mod:`scenecompiler.arbiter` (docs/arbiter.md).  Physical scenes are rendered deterministically by
 :func:`render_per_light` on the part of the scene the reference models
 (:func:`physical_validation_scene`).
 """
@@ -39,6 +40,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
+from .arbiter.validation import arbiter_of
 from .compare import compare
 from .errors import SceneError
 from .load import load_scene
@@ -53,6 +55,7 @@ from .physical_direct import render_all_delta_lights
 from .record import ValidationRecord, status_of
 from .reference import reference_image, shade_points
 from .reference.coverage import extended_sources, left_out
+from .reference.emissive import emitting_shapes
 from .reference.image import reference_threads
 from .visibility_check import aov_reevaluation, analytic_reevaluation, explain_visibility
 from .terms import MAX_PER_LIGHT, TermImages, per_light_images, term_metrics, terms_supported
@@ -89,6 +92,7 @@ class ValidateOptions:
     shadow_fraction: float = VISIBILITY_FRACTION
     terms: bool = False   # per-term images and metrics (docs/model.md §9; 1 spp)
     per_light: bool = False   # one image per light, up to terms.MAX_PER_LIGHT (1 spp)
+    arbiter: bool = False   # physical: the arbiter's verdict (docs/arbiter.md); always on a physical FAIL
 
 
 @dataclass(frozen=True)
@@ -295,13 +299,15 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         t2 = time.perf_counter()
         g_render, g_direct, g_metrics = _global(full_scene, spp, options.seed, tol)
         timings["global"] = time.perf_counter() - t2
+    arb = arbiter_of(mode, options.arbiter, agrees, full_scene, ext, render_img, ref_img, det_pair, tol, mc,
+                     seed=options.seed, timings=timings, notes=notes)
     record = ValidationRecord(
         name=name or os.path.splitext(os.path.basename(path))[0], scene=os.path.abspath(os.fspath(path)),
         status=status_of(agrees, missing), mode=mode, variant=variant, integrator=res.integrator, spp=spp,
         tol=tol, width=int(res.image.shape[1]), height=int(res.image.shape[0]), criterion=crit, primary=primary,
         metrics=metrics, reference_kind=primary, timings=timings, features=tuple(sorted(scene.features)),
         notes=tuple(notes), left_out=tuple(missing), global_metrics=g_metrics, term_metrics=t_metrics,
-        overrides=tuple(tuple(o) for o in overrides))
+        overrides=tuple(tuple(o) for o in overrides), arbiter=None if arb is None else arb.to_dict())
     return ValidationResult(record=record.replace(**_plain_numbers(record)), render=render_img,
                             reference=ref_img, global_render=g_render, global_direct=g_direct,
                             terms=t_images, extended=mc, deterministic=det_pair)
@@ -413,7 +419,7 @@ def _plain_numbers(record: ValidationRecord) -> dict[str, Any]:
     back from results.jsonl or returned by a Dask worker."""
     d = record.to_dict()
     return {"metrics": d["metrics"], "timings": d["timings"], "global_metrics": d["global_metrics"],
-            "term_metrics": d["term_metrics"],
+            "term_metrics": d["term_metrics"], "arbiter": d["arbiter"],
             "overrides": tuple(tuple(o) for o in d["overrides"])}
 
 
@@ -438,13 +444,17 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
     Delta lights (point, spot, ideal directional) and emission as seen.  The extended sources the
     reference models but whose render is a Monte Carlo estimate
     (:func:`scenecompiler.reference.coverage.extended_sources`: area lights, DistantLights with angle,
-    the DomeLight) are left out of this render and reference; what the reference does not model at
+    the DomeLight, the emissive surfaces that light others) are left out of this render and reference; what the reference does not model at
     all is named by :func:`scenecompiler.reference.coverage.left_out` (the validation is then
     INCOMPLETE).  A thin lens is validated as the pinhole at its centre (a note)."""
     notes = [f"{item}: in the reference, but its render is a Monte Carlo estimate: not in the deterministic "
              "comparison" for item in extended_sources(scene, "physical")]
     kept = tuple(l for l in scene.lights if l.area is None and not (l.kind == "directional" and l.angle > 0.0))
     lm = replace(scene.light_model, ambient=BLACK, environment=None)
+    # an emissive surface that lights others is an extended source: its emission is in the Monte Carlo part
+    lamps = {id(s) for s in emitting_shapes(scene)}
+    shapes = tuple(replace(s, material=replace(s.material, emission=BLACK)) if id(s) in lamps else s
+                   for s in scene.shapes)
     cam = scene.camera
     if cam.aperture_radius > 0:
         # docs/model.md §6 "Camera": the thin lens is a render feature; validation frames the same image
@@ -452,7 +462,7 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
         notes.append(f"{cam.prim_path}: depth of field (thin lens, aperture radius {cam.aperture_radius:.4g} m, "
                      f"focus {cam.focus_distance:.4g} m) not validated: validated as the pinhole at the lens centre")
         cam = replace(cam, aperture_radius=0.0, focus_distance=0.0)
-    return replace(scene, lights=kept, light_model=lm, camera=cam), notes
+    return replace(scene, lights=kept, shapes=shapes, light_model=lm, camera=cam), notes
 
 
 def render_per_light(scene: Scene, opts: BuildOptions) -> RenderResult:

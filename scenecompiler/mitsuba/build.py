@@ -30,7 +30,10 @@ import numpy as np
 from ..model import (Camera, Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture,
                      TriangleMesh, distant_size_factor)
 from ..reference.coverage import left_out
+from .ies_params import ies_params
 from .light_power import emitted_power
+from .light_texture import textured_rect_emitter
+from .linking import LINKABLE as _LINKABLE, bsdf_fields, light_fields, link_classes
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -354,6 +357,10 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         d["exponent"] = float(light.spot_exponent)
         if light.softness:
             d["softness"] = float(light.softness)
+        if _tinted(light):
+            d["focus_tint"] = _rgb(light.focus_tint)
+    if light.ies is not None and light.kind != "directional":
+        d.update(ies_params(light.ies))
     if mode == "physical":
         # Mitsuba's direct/path choose a light in proportion to this (default 1: uniform).
         d["sampling_weight"] = emitted_power(light)
@@ -371,6 +378,11 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
             if light.attenuation == "gl":
                 d["gl_attenuation"] = mi.ScalarVector3f(*map(float, light.gl_attenuation))
     return d
+
+
+def _tinted(light: Light) -> bool:
+    """A focusTint that changes the spot factor (docs/model.md §2: not black, and a focus to tint)."""
+    return light.focus_tint is not None and bool(light.spot_exponent) and any(x != 0.0 for x in light.focus_tint)
 
 
 def sphere_emitter(emitter: dict, center, radius: float) -> dict:
@@ -391,11 +403,19 @@ def area_light_shape(light: Light) -> Optional[dict]:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
     emitter = {"type": "area", "radiance": _rgb(a.radiance)}
-    if light.kind == "spot" and light.cutoff_angle < 180.0:
+    if a.texture is not None and a.kind == "rect":
+        emitter = textured_rect_emitter(a)   # docs/model.md §4.2: L times the texel
+    if light.kind == "spot" and (light.cutoff_angle < 180.0 or light.spot_exponent or light.softness):
         # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
         emitter = {"type": "phong_area", "radiance": _rgb(a.radiance), "axis": list(map(float, light.direction)),
                    "cutoff_angle": float(light.cutoff_angle), "exponent": float(light.spot_exponent),
                    "softness": float(light.softness)}
+        if _tinted(light):
+            emitter["focus_tint"] = _rgb(light.focus_tint)
+    if light.ies is not None:
+        if emitter["type"] == "area":
+            emitter = {"type": "phong_area", "radiance": _rgb(a.radiance)}
+        emitter.update(ies_params(light.ies))
     black = {"type": "diffuse", "reflectance": _rgb((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         emitter = sphere_emitter(emitter, m[:3, 3], a.radius)
@@ -551,20 +571,28 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     bsdfs = {id_of[m]: material_dict(m, two_sided=two_sided, textures=textures) for m in scene.materials}
     meshes = []
     shape_ids = tuple(f"shape{i}" for i in range(len(scene.shapes)))
-    for sid, s in zip(shape_ids, scene.shapes):
+    links = link_classes(scene)   # light linking (docs/model.md §4.2): a BSDF per material and link class
+    for i, (sid, s) in enumerate(zip(shape_ids, scene.shapes)):
+        bid = id_of[s.material]
+        if links is not None:
+            extra = bsdf_fields(links, i)
+            bid, base = bid + "".join(f"_{k}{int(v)}" for k, v in extra.items()), bid
+            bsdfs.setdefault(bid, dict(bsdfs[base], **extra))
         emitter = None
         if mode == "physical" and s.material.has_emission:
             emitter = emission_emitter(s.material, two_sided)
             if isinstance(s, Sphere):
                 emitter = sphere_emitter(emitter, s.center, s.radius)
         if isinstance(s, TriangleMesh):
-            meshes.append(MeshShape(sid, without_redundant_normals(s), id_of[s.material], emitter))
+            meshes.append(MeshShape(sid, without_redundant_normals(s), bid, emitter))
         else:
-            plugins[sid] = shape_dict(s, {"type": "ref", "id": id_of[s.material]}, emitter)
+            plugins[sid] = shape_dict(s, {"type": "ref", "id": bid}, emitter)
     light_ids = tuple(f"light{i}" for i in range(len(scene.lights)))
-    for lid, l in zip(light_ids, scene.lights):
+    for j, (lid, l) in enumerate(zip(light_ids, scene.lights)):
         shp = area_light_shape(l) if mode == "physical" and l.area is not None else None
         plugins[lid] = shp if shp is not None else light_dict(l, mode)
+        if links is not None and plugins[lid]["type"] in _LINKABLE:
+            plugins[lid].update(light_fields(links, j))
     if mode == "physical" and scene.light_model.environment is not None:
         plugins["ambient_env"] = environment_dict(scene.light_model.environment, scene.light_model.ambient)
     elif mode == "physical" and not _is_zero(scene.light_model.ambient):

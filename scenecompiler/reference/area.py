@@ -11,6 +11,7 @@ that are not delta lights:
 | cylinder | ``Light.area`` kind cylinder (axis X) | L from its side, no end caps |
 | cone | a directional ``Light`` with angle > 0 | L = E / sizeFactor(theta_max) from every direction within theta_max of the source |
 | dome | ``light_model.ambient`` (+ ``light_model.environment``) in physical mode | radiance A (+ the latlong texture's scale * texel(w), :func:`environment_lookup`) from every direction |
+| sphere, disk, mesh | an emissive shape (:mod:`.emissive`) | its emission e from its front (both sides when two-sided) |
 
 Outgoing radiance at a point p (normal N, view direction wo) from one source, with the
 energy-scaled kd, ks of docs/model.md §3 (the caller scales them)::
@@ -40,16 +41,21 @@ A surface source seen directly (by a camera ray) shows L on its emitting side an
 """
 from __future__ import annotations
 
+import functools
 import math
+import os
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
 import numpy as np
 
 from ..errors import SceneError
-from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Sphere, Texture, TriangleMesh
-from . import irradiance, quadrature, texture
-from .factors import spot_factor
+from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Shape, Sphere, Texture, TriangleMesh
+from . import dome_fast, emissive, irradiance, quadrature, texture
+from .factors import is_shaped, spot_factor, tint_split
+from .hdr_images import is_hdr_image, read_hdr_rgb
+from .ies import ies_toward
+from .light_texture import rect_texture_at, textured_rect_nodes
 from .caster import DEFAULT_MAX_TESTS, SELF_HIT_EPS, intersect, occluded
 
 #: Default quadrature order n (the estimate compares n with 2n per dimension).
@@ -75,6 +81,10 @@ class Source:
     half_angle: float = 0.0                 # radians (cone)
     shaping: Optional[Light] = None         # the spot Light whose cone/focus/softness shape the emission
     env: Optional[Environment] = None       # dome: a latlong texture, radiance A + scale * texel(w)
+    texture: Optional[Texture] = None       # rect: L times the texel (.light_texture)
+    shape: Optional[Shape] = None           # an emissive shape of the scene (:mod:`.emissive`)
+    triangles: Optional[np.ndarray] = None  # (T, 3, 3) a mesh source's triangles
+    two_sided: bool = False                 # a shape source of a two-sided scene emits on both sides
 
     @property
     def shaped(self) -> bool:
@@ -100,13 +110,14 @@ def size_factor(theta_max: float) -> float:
 def sources(scene: Scene) -> list[Source]:
     """The extended sources of ``scene`` in physical mode (module docstring's table)."""
     out: list[Source] = []
-    for light in scene.lights:
+    for light in (x for l in scene.lights for x in tint_split(l)):
         a = light.area
         if a is not None:
-            shaped = light.kind == "spot" and light.cutoff_angle < 180.0
+            shaped = is_shaped(light) or light.ies is not None
             out.append(Source(light.prim_path, a.kind, tuple(float(x) for x in a.radiance),
                               frame=np.asarray(a.to_world, np.float64), width=a.width, height=a.height,
-                              radius=a.radius, length=a.length, shaping=light if shaped else None))
+                              radius=a.radius, length=a.length, shaping=light if shaped else None,
+                              texture=a.texture if a.kind == "rect" else None))
         elif light.kind == "directional" and light.angle > 0.0:
             theta = math.radians(min(light.angle / 2.0, 180.0))
             d = np.asarray(light.direction, np.float64)
@@ -121,18 +132,33 @@ def sources(scene: Scene) -> list[Source]:
     if env is not None or any(c != 0 for c in A):
         out.append(Source(env.prim_path if env is not None else "DomeLight", "dome", tuple(float(x) for x in A),
                           env=env))
+    out += [Source(**emissive.source_fields(s, scene.light_model.two_sided)) for s in emissive.emitting_shapes(scene)]
     return out
 
 
 # -- the textured dome ---------------------------------------------------------------------------
 
 def _env_texels(env: Environment) -> np.ndarray:
-    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome)."""
+    """(H, W, 3) linear texels, row 0 = the image's top row (the +Y pole of the dome); EXR and HDR by
+    :mod:`.hdr_images` (OpenEXR's reader, our RGBE decoder), other formats by Pillow."""
+    if is_hdr_image(env.file):
+        try:
+            stamp = os.path.getmtime(env.file)
+        except OSError:
+            stamp = None   # read_hdr_rgb names the file
+        return _hdr_texels(env.file, stamp)
     return texture.texels(Texture(file=env.file, color_space=env.color_space))[::-1]
 
 
+@functools.lru_cache(maxsize=8)
+def _hdr_texels(path: str, _stamp) -> np.ndarray:
+    a = read_hdr_rgb(path)
+    a.setflags(write=False)
+    return a
+
+
 def environment_readable(env: Environment) -> bool:
-    """Whether the reference can decode the dome's image (Pillow: PNG, JPEG, TIFF...; not EXR/HDR)."""
+    """Whether the reference can decode the dome's image (Pillow's formats, EXR, HDR)."""
     try:
         _env_texels(env)
     except SceneError:
@@ -183,7 +209,10 @@ def has_sources(scene: Scene) -> bool:
 # -- the sources' own surfaces: occluders and what camera rays see ------------------------------
 
 def proxy_shape(s: Source):
-    """The model shape of a surface source (rect, disk, sphere), or None (cylinder, cone, dome)."""
+    """The model shape of a surface source (rect, disk, sphere), or None (cylinder, cone, dome, and an
+    emissive shape: the scene's caster traces that shape itself)."""
+    if s.shape is not None:
+        return None
     if s.kind == "rect":
         return Rectangle(s.prim_path, tuple(s.center), tuple(s.axis(0) * s.width / 2.0),
                          tuple(s.axis(1) * s.height / 2.0), _BLACK)
@@ -243,13 +272,16 @@ def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.
     """Camera rays against the surface sources: (t (K,), radiance seen (K, 3)); t = inf for a miss.
 
     The emitting side shows L (rect, disk: the side the light's -Z points to; sphere and cylinder:
-    outside), the other side 0 (a black, opaque shape, as Mitsuba renders it)."""
+    outside) times the ShapingAPI factor of the emission direction -d about the light's -Z
+    (docs/model.md §2), the other side 0 (a black, opaque shape, as Mitsuba renders it).  The two
+    sources of one tinted light (:func:`.factors.tint_split`, the same prim and surface) add up."""
     o = np.asarray(o, np.float64).reshape(-1, 3)
     d = np.asarray(d, np.float64).reshape(-1, 3)
     k = o.shape[0]
     best_t = np.full(k, np.inf)
     val = np.zeros((k, 3))
     tmax = np.broadcast_to(np.asarray(t_max, np.float64), (k,))
+    prev = None
     for s in srcs:
         L = np.asarray(s.radiance, np.float64)
         if s.kind == "cylinder":
@@ -265,9 +297,20 @@ def camera_hits(srcs: Sequence[Source], o: np.ndarray, d: np.ndarray, t_max: np.
                 front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
             else:  # emits along the light's -Z: seen from the side -Z points to, the ray runs along +Z
                 front = d @ s.axis(2) > 0
+        Lk = L
+        if s.texture is not None:   # docs/model.md §4.2: L times the texel at the hit
+            hit = np.isfinite(t)
+            Lk = np.zeros((k, 3))
+            Lk[hit] = L * rect_texture_at(s.texture, s.frame, s.width, s.height, o[hit] + t[hit, None] * d[hit])
+        seen = np.where(front[:, None], Lk, 0.0)
+        if s.shaped:
+            seen = seen * (spot_factor(s.shaping, d) * ies_toward(s.shaping, d))[:, None]
+        if prev is not None and prev == s.prim_path:
+            val = np.where(((t == best_t) & np.isfinite(t))[:, None], val + seen, val)
         closer = t < best_t
         best_t = np.where(closer, t, best_t)
-        val = np.where(closer[:, None], np.where(front[:, None], L, 0.0), val)
+        val = np.where(closer[:, None], seen, val)
+        prev = s.prim_path
     return best_t, val
 
 
@@ -295,9 +338,12 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
     """(w (K, M, 3) unit directions from P, dist (K, M) to the source, weight (K, M) in solid angle
     including the emitting-side test)."""
     k = P.shape[0]
+    if s.kind == "mesh":
+        return emissive.mesh_nodes(s, P, order)
     if s.kind in ("rect", "disk", "cylinder"):
         if s.kind == "rect":
-            pos, nrm, dA = quadrature.rect(s.width, s.height, order)
+            pos, nrm, dA = (quadrature.rect(s.width, s.height, order) if s.texture is None else
+                            textured_rect_nodes(s.texture, s.width, s.height, order))
         elif s.kind == "disk":
             pos, nrm, dA = quadrature.disk(s.radius, order)
         else:
@@ -309,6 +355,7 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
         dist = np.sqrt(np.einsum("kmi,kmi->km", v, v))
         w = v / np.maximum(dist, 1e-300)[..., None]
         cos_l = -np.einsum("kmi,mi->km", w, NY)
+        cos_l = np.abs(cos_l) if s.two_sided else cos_l
         wgt = np.where(cos_l > 0, cos_l * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
         return w, dist, wgt
     if s.kind == "sphere":
@@ -339,8 +386,10 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
 
 def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
     """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources)."""
-    if s.shaped:
+    if s.shaped or s.texture is not None:
         return None
+    if s.kind == "mesh":
+        return emissive.mesh_closed_form(s, P, N)
     if s.kind == "rect":
         c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
         V = np.array([c - ex - ey, c + ex - ey, c + ex + ey, c - ex + ey])
@@ -386,10 +435,11 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     w, dist, wgt = _nodes(s, P, N, order)
     omega = np.sum(wgt, axis=1)
     if s.shaped:
-        # ShapingAPI (docs/model.md §4.1): the spot factor of the emission direction -w about the
-        # light's -Z, the same rule as a spot light's (factors.spot_factor with L = w)
+        # ShapingAPI (docs/model.md §2): the factor of the emission direction -w about the light's -Z,
+        # the same rule as a spot light's (factors.spot_factor with L = w)
         km = w.shape[:2]
-        wgt = wgt * spot_factor(s.shaping, w.reshape(-1, 3)).reshape(km)
+        w3 = w.reshape(-1, 3)
+        wgt = wgt * (spot_factor(s.shaping, w3) * ies_toward(s.shaping, w3)).reshape(km)
     cos_p = np.einsum("kmi,ki->km", w, N)
     cw = np.where(cos_p > 0, cos_p, 0.0) * wgt
     need = cw > 0
@@ -398,9 +448,11 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         idx = np.nonzero(need)
         V[idx] = np.where(occ(P[idx[0]], N[idx[0]], w[idx], dist[idx]), 0.0, 1.0)
     L = np.asarray(s.radiance, np.float64)
-    if s.env is not None:
-        # per-node radiance A + scale * texel(w): the integrals carry it, channel by channel
-        rad = L + environment_lookup(s.env, w)                # (K, M, 3)
+    if s.env is not None or s.texture is not None:
+        # per-node radiance A + scale * texel(w) (dome) or L * texel(node) (textured rect): the
+        # integrals carry it, channel by channel
+        rad = (L + environment_lookup(s.env, w) if s.env is not None else
+               L * rect_texture_at(s.texture, s.frame, s.width, s.height, P[:, None, :] + w * dist[..., None]))
         D = np.einsum("km,kmc->kc", cw * V, rad)
         S = np.zeros((P.shape[0], 3))
         if spec.any():
@@ -440,9 +492,10 @@ def _radiance_along(s: Source, P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray
         inside = np.einsum("kmi,i->km", w, s.toward) >= math.cos(s.half_angle)
         return np.where(inside[..., None], L, 0.0), np.full(km, np.inf)
     o = np.broadcast_to(P[:, None, :], w.shape).reshape(-1, 3)
-    t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
-    if s.shaped:
-        val = val * spot_factor(s.shaping, w.reshape(-1, 3))[:, None]
+    if s.shape is not None:
+        t, val = emissive.hits(s, o, w.reshape(-1, 3))
+    else:   # camera_hits applies the ShapingAPI factor, the IES profile and the texture
+        t, val = camera_hits([s], o, w.reshape(-1, 3), np.full(o.shape[0], np.inf))
     return val.reshape(km + (3,)), t.reshape(km)
 
 
@@ -557,9 +610,16 @@ def _float32_occ(scene: Scene, extra: Optional[Callable], max_tests: int) -> Cal
     return occ
 
 
+def _proxies(srcs: Sequence[Source], exclude: str) -> list:
+    """The other sources' surfaces as occluders for :mod:`.dome_fast` (a cylinder as its bounding sphere)."""
+    out = [p for s in srcs if s.prim_path != exclude for p in [proxy_shape(s)] if p is not None]
+    return out + [(s.center, math.hypot(s.radius, s.length / 2.0)) for s in srcs
+                  if s.kind == "cylinder" and s.prim_path != exclude]
+
+
 def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
            max_tests: int = DEFAULT_MAX_TESTS, srcs: Optional[Sequence[Source]] = None, signed: bool = False,
-           float32_origins: bool = False) -> tuple[np.ndarray, np.ndarray]:
+           float32_origins: bool = False, closed_dome: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """(L_o (K, 3), error estimate (K, 3)) from every extended source at the points of ``sh``.
 
     The estimate is sum |I_2n - I_n| over sources and terms; ``signed``: sum (I_2n - I_n) instead (its
@@ -567,7 +627,8 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
     ``float32_origins``: every shadow ray starts where a float32 renderer starts it instead, at
     p + delta(p) n on the node's side of the normal n of ``sh`` and stopping (1 - SHADOW_EPSILON) of the
     way to the node (:mod:`.visibility`, docs/model.md §7 "Visibility ambiguity"): a diagnosis of a
-    failed statistical check, not the model."""
+    failed statistical check, not the model.  ``closed_dome``: a constant dome's points that
+    :func:`.dome_fast.constant_dome` covers take its closed forms (False: the quadrature everywhere)."""
     srcs = sources(scene) if srcs is None else list(srcs)
     k = sh.P.shape[0]
     Lo = np.zeros((k, 3))
@@ -600,13 +661,20 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
 
         if float32_origins:
             occ = _float32_occ(scene, extra, max_tests)
+        todo = sh.front
+        if closed_dome and s.kind == "dome" and s.env is None and not float32_origins:
+            done, add, e = dome_fast.constant_dome(scene, sh, s, _proxies(srcs, s.prim_path), eps=eps,
+                                                   order=order, signed=signed)
+            Lo += add
+            err += e
+            todo = sh.front & ~done
         m_max = _nodes(s, sh.P[:1], sh.N[:1], 2 * order)[0].shape[1]
         block = max(1, _BLOCK_ELEMENTS // m_max)
         if tris:
             block = max(1, min(block, max_tests // max(1, tris * m_max)))
         for b0 in range(0, k, block):
             sl = slice(b0, min(k, b0 + block))
-            act = np.nonzero(sh.front[sl])[0] + b0
+            act = np.nonzero(todo[sl])[0] + b0
             if act.size == 0:
                 continue
             P, N, wo = sh.P[act], sh.N[act], sh.wo[act]

@@ -23,6 +23,7 @@ from typing import Any, Optional, Sequence
 from ..fsutil import write_text_atomically
 from ..jsonio import dumps
 from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
+from .arbiter import arbiter_html
 from .interactive import VIEWER_CSS, VIEWER_JS, read_values, viewer_html
 
 __all__ = ["record_section", "render_html", "write_report", "render_sweep_html", "flatten", "fmt", "status_html",
@@ -247,7 +248,10 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
     # a physical image with extended sources is the deterministic render plus their Monte Carlo one
     mc_cap = (f" + the extended sources' Monte Carlo render ({st.get('integrator')}, {st.get('passes')} passes "
               f"of {st.get('spp')} spp)") if st else ""
-    for kind, cap in (("render_png", f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp{mc_cap})"),
+    render_cap = f"render ({rec.variant}, {rec.integrator}, {rec.spp} spp{mc_cap})"
+    if rec.primary == "external":   # another renderer's images (docs/peers.md): their mean
+        render_cap = f"{rec.variant}: the mean of {rec.integrator}"
+    for kind, cap in (("render_png", render_cap),
                       ("reference_png", f"float64 reference ({rec.reference_kind})"),
                       ("error_png", "signed error on the tolerance's scale, (render \u2212 reference) / max(1, |reference|) "
                                    "(channel mean; scale \u00b1tol)"),
@@ -268,6 +272,7 @@ def record_section(rec: ValidationRecord, anchor: str, directory: str, inline: b
                  + "<details><summary>every metric</summary>" + metrics_table(dict(rec.metrics))
                  + (metrics_table({f"term {t}": dict(m) for t, m in rec.term_metrics.items()}) if rec.term_metrics else "")
                  + "</details>")
+    parts.append(arbiter_html(rec.arbiter))
     if rec.global_metrics:
         parts.append("<h3>Local against global</h3>" + metrics_table({"global vs direct": dict(rec.global_metrics)}))
     timings = dict(rec.timings)

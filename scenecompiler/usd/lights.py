@@ -5,7 +5,7 @@ A light shines along the -Z axis of its own transform (UsdLux).  Mapping:
 | USD | model |
 |---|---|
 | SphereLight, treatAsPoint = true or inputs:radius = 0 | point light at the origin of its transform |
-| ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness; axis = the light's world -Z |
+| ... with UsdLux.ShapingAPI | spot: cutoff_angle = shaping:cone:angle (deg), spot_exponent = shaping:focus, softness = shaping:cone:softness, focus_tint = shaping:focusTint; axis = the light's world -Z |
 | DistantLight | directional, direction = the light's world -Z (travel direction); ``color`` = the illuminance E of docs/model.md §4.2 (normalize on: C; off: C * sizeFactor(angle / 2)), ``angle`` kept (> 0: a cone source in physical mode) |
 | DomeLight / DomeLight_1 without texture | adds C to the ambient A (summed over dome lights) |
 | DomeLight with inputs:texture:file (latlong) | an :class:`Environment` (physical mode: the environment's radiance; classic: ignored) |
@@ -50,6 +50,7 @@ from pxr import Usd, UsdLux
 from .. import thirdparty
 from ..errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
+from .ies_light import read_ies_shaping, rect_texture
 from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
@@ -207,8 +208,8 @@ def distant_illuminance(ctx: ReadContext, prim: Usd.Prim, C: np.ndarray) -> tupl
 
 
 def _ies_and_tint(ctx: ReadContext, prim: Usd.Prim) -> tuple[Optional[str], Optional[tuple]]:
-    """An authored shaping:ies:file (its path) and shaping:focusTint, recorded on the Light so that
-    what the model leaves out is listed (``scenecompiler.reference.coverage``)."""
+    """An authored shaping:ies:file (its path: what the model leaves out is listed,
+    ``scenecompiler.reference.coverage``) and shaping:focusTint (docs/model.md §2)."""
     v = ctx.authored_value(prim, _IES)   # held: _shaping asks for it too
     path = ((getattr(v, "resolvedPath", "") or getattr(v, "path", "")) if v else "") or None
     tint = None
@@ -249,9 +250,8 @@ def _shaping(ctx: ReadContext, prim: Usd.Prim) -> Optional[dict]:
         soft = 1.0
     ies = ctx.authored_value(prim, _IES)
     if ies and str(ies.path):
-        ctx.ignore(prim, _IES, "IES profiles are not modelled")
-    if ctx.authored_attribute(prim, _TINT) is not None:
-        ctx.ignore(prim, _TINT, "not part of the Phong spot model", warn=False)
+        # docs/model.md §4.2: the cone does not limit an IES profile (focus still applies)
+        angle, soft = 180.0, 0.0
     return {"cutoff_angle": angle, "spot_exponent": focus, "softness": soft}
 
 
@@ -317,6 +317,8 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
 
     C = light_color(ctx, prim)
     ies, tint = _ies_and_tint(ctx, prim)
+    profile = read_ies_shaping(ctx, prim, ctx.authored_value(prim, _IES), _frame(M)[0][:3, :3]) \
+        if ies and type_name != "DistantLight" else None
     if type_name == "DistantLight":
         angle, E = distant_illuminance(ctx, prim, C)
         kw = _phong_attrs(ctx, prim, E, directional=True)
@@ -341,10 +343,10 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
         h = _size(ctx, prim, "height")
         frame, s = _frame(M)
         w, h = w * s[0], h * s[1]
-        tex = ctx.authored_value(prim, "inputs:texture:file")
-        if tex and tex.path:
-            ctx.ignore(prim, "inputs:texture:file", "textured rect light: the texture is ignored")
-        area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h)
+        area = _area(ctx, prim, "rect", C, frame, w * h, width=w, height=h,
+                     texture=rect_texture(ctx, prim, ctx.authored_value(prim, "inputs:texture:file"),
+                                          shaped=profile is not None or (shaping is not None and
+                                                                  shaping["cutoff_angle"] < 180.0)))
     elif type_name == "DiskLight":
         r = _size(ctx, prim, "radius")
         frame, s = _frame(M)
@@ -364,17 +366,17 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
                         f"matching area emitter")
     if shaping is not None:
         return Light(path, "spot", color=_t(C), position=position, direction=_t(_vec(M, (0.0, 0.0, -1.0))),
-                     area=area, ies_file=ies, focus_tint=tint, **shaping, **kw), None
+                     area=area, ies_file=ies, focus_tint=tint, ies=profile, **shaping, **kw), None
     return Light(path, "point", color=_t(C), position=position, area=area, ies_file=ies, focus_tint=tint,
-                 **kw), None
+                 ies=profile, **kw), None
 
 
 def _area(ctx: ReadContext, prim: Usd.Prim, kind: str, C: np.ndarray, frame: np.ndarray, area_m2: float,
-          **sizes: float) -> AreaSource:
+          texture=None, **sizes: float) -> AreaSource:
     L = C
     if ctx.get(prim, "inputs:normalize", legacy="normalize"):
         if area_m2 <= 0.0:
             raise ctx.error("normalize is on but the light has zero area", prim, "inputs:normalize")
         L = C / area_m2
     to_world = tuple(tuple(float(x) for x in row) for row in frame)
-    return AreaSource(kind=kind, radiance=_t(L), to_world=to_world, **sizes)  # type: ignore[arg-type]
+    return AreaSource(kind=kind, radiance=_t(L), to_world=to_world, texture=texture, **sizes)  # type: ignore[arg-type]
