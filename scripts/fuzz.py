@@ -376,6 +376,42 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
                   draw(unit_floats(5.0, 9.0)) if camera else None)
 
 
+def _delta_light(rng: random.Random, i: int, spheres: list, scale: float) -> str:
+    """A point, spot (ShapingAPI: any cone, focus, softness, focusTint) or ideal directional light from
+    ``rng``, placed anywhere or just inside / outside one of ``spheres`` ((centre, radius))."""
+    r = lambda lo, hi: round(rng.uniform(lo, hi), 4)  # noqa: E731
+    kind = rng.choice(("point", "point", "spot", "spot", "spot", "directional"))
+    body = [f"color3f inputs:color = {vec((r(0.05, 1), r(0.05, 1), r(0.05, 1)))}",
+            f"float inputs:intensity = {num(round(r(0.1, 3.0) * scale, 6))}"]
+    api = ""
+    if kind == "directional":
+        typ = "DistantLight"
+        body.append("float inputs:angle = 0")
+    else:
+        typ = "SphereLight"
+        body.append("bool treatAsPoint = 1")
+    if kind == "spot":
+        api = ' (\n        prepend apiSchemas = ["ShapingAPI"]\n    )'
+        body.append(f"float inputs:shaping:cone:angle = {num(rng.choice((r(0, 180), 90.0, 180.0)))}")
+        if rng.random() < 0.7:
+            body.append(f"float inputs:shaping:focus = {num(r(0, 20))}")
+        if rng.random() < 0.5:
+            body.append(f"float inputs:shaping:cone:softness = {num(r(0, 1))}")
+        if rng.random() < 0.2:
+            body.append(f"color3f inputs:shaping:focusTint = {vec((r(0, 1), r(0, 1), r(0, 1)))}")
+    pos = (r(-4.5, 4.5), r(-1.4, 4.0), r(-4.5, 4.5))
+    if spheres and kind != "directional" and rng.random() < 0.3:
+        (c, rad) = rng.choice(spheres)
+        d = [rng.gauss(0, 1) for _ in range(3)]
+        nd = max(sum(x * x for x in d) ** 0.5, 1e-3)
+        k = rng.choice((0.0, 0.5, 0.98, 0.999, 1.001, 1.004, 1.02, 1.1))
+        pos = tuple(round(ci + rad * k * x / nd, 5) for ci, x in zip(c, d))
+    rot = (r(-180, 180), r(-180, 180), r(-180, 180)) if rng.random() < 0.5 else (-90, 0, 0)
+    body += [f"double3 xformOp:translate = {vec(pos)}", f"float3 xformOp:rotateXYZ = {vec(rot)}",
+             'uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]']
+    return f'def {typ} "L{i}"{api} {{\n        ' + "\n        ".join(body) + "\n    }"
+
+
 def _stage(up: str, mpu: float, world: list[str], mats: list[str], settings_lines: list[str],
            camera_distance: Optional[float]) -> str:
     """The .usda text of a scene: /World holding ``world`` (and a camera on +Z at ``camera_distance``
@@ -420,10 +456,10 @@ def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400, modes:
         shapes.append(f'def Sphere "G{i}"{api} {{\n        double radius = {num(radius)}{bind}{disp}\n        '
                       f'double3 xformOp:translate = {vec(centre)}\n        '
                       f'uniform token[] xformOpOrder = ["xformOp:translate"]\n    }}')
+    # hundreds of lights exceed hypothesis's buffer when each value is a draw: one drawn seed makes them
+    rng = random.Random(draw(st.integers(0, 2 ** 32 - 1)))
     n = draw(st.integers(min_lights, max_lights))
-    scale = 4.0 / n
-    lts = [draw(lights(i, extended=False, near=tuple(spheres), intensity_scale=scale))
-           for i in range(n)]
+    lts = [_delta_light(rng, i, spheres, 4.0 / n) for i in range(n)]
     settings_lines = [f'token phong:mode = "{mode}"', "bool phong:shadows = 1",
                       f"bool phong:twoSided = {int(draw(st.booleans()))}",
                       f"bool phong:clamp = {int(draw(st.booleans()))}"]
@@ -554,8 +590,10 @@ def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
         if r.status != "FAIL":  # PASS, or INCOMPLETE (something the reference does not model, said)
             return "ok", f"{r.mode} {r.status}"
         m = r.metrics[r.primary]
+        arb = getattr(r.record, "arbiter", None) or {}
+        said = f"; arbiter: {arb.get('verdict')} ({arb.get('words')})" if arb else ""
         return "FAIL", (f"{r.mode} {r.primary}: max abs {m.get('max_abs')}, scaled {m.get('max_scaled_error')}, "
-                        f"over tol {m.get('fraction_over_tol')}, worst {m.get('worst_pixel')}; {r.criterion}")
+                        f"over tol {m.get('fraction_over_tol')}, worst {m.get('worst_pixel')}; {r.criterion}{said}")
 
 
 def _validate(path: str, width: int, height: int):

@@ -163,7 +163,7 @@ def test_focus_tint_on_an_area_light_reference_and_render(tmp_path, variant):
     for ch in range(3):
         assert abs(ref[outside][:, ch].mean() / floor[outside][:, ch].mean() - 1.0) < 2e-3
     assert ref[outside][:, 0].mean() > 1.5 * ref[outside][:, 2].mean()     # the tint shows
-    img = render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=1024, seed=5, jitter=True)).image
+    img = render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=1024, seed=5, monte_carlo=True)).image
     _, clear = _seen_mask("rect", 110, margin=0.4)
     for ch in range(3):
         a, b = float(img[clear][:, ch].mean()), float(ref[clear][:, ch].mean())
@@ -290,7 +290,7 @@ def test_animated_focus_without_a_cone_changes_the_frames(tmp_path, variant):
         ref = reference_image(sc, order=16)
         floor, _ = _brute_force("rect", 180, 0.0, focus, 110)
         assert abs(ref[outside].mean() / floor[outside].mean() - 1.0) < 2e-3
-        img = render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, seed=2, jitter=True)).image
+        img = render_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=256, seed=2, monte_carlo=True)).image
         assert abs(float(img[clear].mean()) / float(ref[clear].mean()) - 1.0) < 0.02
         means[frame] = float(ref[outside].mean())
     assert means[10.0] < 0.8 * means[1.0]
