@@ -3,7 +3,7 @@
 A 64-point sweep of the default scene at 48x36 (``--points`` values of the key
 light's ``inputs:intensity`` times values of the red material's
 ``inputs:shininess``, classic mode, 1 spp, both references), each point a
-session-layer override, run through :func:`scenecompiler.sweep.run_sweep`
+session-layer override, run through :func:`scenecompiler.runs.sweep.run_sweep`
 exactly as ``scenecompiler sweep`` does (images written into a report
 directory, report built), once with ``--workers 1`` and once with ``--workers 2``.
 
@@ -44,7 +44,7 @@ def make_scene(directory: str, width: int, height: int) -> str:
 
 
 def run(scene: str, params: list[str], workers: int, report: str) -> dict:
-    from scenecompiler.sweep import run_sweep
+    from scenecompiler.runs.sweep import run_sweep
     t0 = time.perf_counter()
     res = run_sweep(scene, params, report=report, workers=workers, progress=False)
     wall = time.perf_counter() - t0

@@ -7,7 +7,7 @@ process (ratios, not absolute times, are the figures: docs/performance.md): the 
 the extended sources as ``validate --mode physical`` evaluates it (closed forms where
 :mod:`scenecompiler.reference.dome_fast` covers the point, quadrature elsewhere), the same with the
 quadrature everywhere (``area.direct(..., closed_dome=False)``), and the K-pass Monte Carlo render of
-:func:`scenecompiler.montecarlo.check_extended` (16 passes of 16 spp through the pixel centres), each
+:func:`scenecompiler.validation.montecarlo.check_extended` (16 passes of 16 spp through the pixel centres), each
 the minimum of ``--repeats`` runs; with the reference's mean error estimate |I_2n - I_n| and the
 render's mean per-pixel standard error (the error each side brings to the statistical check).
 """
@@ -42,7 +42,7 @@ def main() -> None:
 
     from scenecompiler.load import load_scene
     from scenecompiler.mitsuba.variants import set_variant
-    from scenecompiler.montecarlo import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, _render, extended_scene
+    from scenecompiler.validation.montecarlo import (DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, _render, extended_scene)
     from scenecompiler.reference import area, reference_image
     from scenecompiler.reference.pixels import silhouettes
     v = set_variant("auto")

@@ -39,7 +39,7 @@ def _run(args: list[str]) -> float:
 
 def _frames(spec: str) -> list[float]:
     sys.path.insert(0, ROOT)
-    from scenecompiler.frames import parse_frame_spec
+    from scenecompiler.runs.frames import parse_frame_spec
     return list(parse_frame_spec(spec).frames)
 
 

@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     import numpy as np
     import drjit as dr
     from scenecompiler.model import Material, Sphere
-    from scenecompiler import statistics as st
+    from scenecompiler.validation import statistics as st
     from scenecompiler.mitsuba.build import BuildOptions, build_scene, load_built
     from scenecompiler.mitsuba.passes import monte_carlo_build, render_passes
     from scenecompiler.mitsuba.variants import set_variant
@@ -145,7 +145,7 @@ def shipped(args) -> int:
     import warnings
 
     import drjit as dr
-    from scenecompiler import statistics as st
+    from scenecompiler.validation import statistics as st
     from scenecompiler.load import load_scene as load
     from scenecompiler.mitsuba.build import BuildOptions, build_scene
     from scenecompiler.mitsuba.passes import render_passes

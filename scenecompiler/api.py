@@ -18,10 +18,10 @@ from typing import Optional, Sequence
 from tqdm import tqdm
 
 from .commands.options import check_validate_spp, check_variant
-from .errors import SceneError
+from .util.errors import SceneError
 from .load import load_scene
 from .model import Scene
-from .record import ValidationRecord
+from .validation.record import ValidationRecord
 
 
 def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
@@ -96,11 +96,11 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
                    scheduler: Optional[str] = None, resume: bool = False,
                    headlight: bool = False, terms: bool = False, per_light: bool = False,
                    arbiter: bool = False) -> list[ValidationRecord]:
-    """Validate the USD files ``paths`` (:func:`scenecompiler.pipeline.validate_paths`): one record each;
+    """Validate the USD files ``paths`` (:func:`scenecompiler.validation.pipeline.validate_paths`): one record each;
     ``terms``: per-term images and metrics, ``per_light``: one image per light (docs/model.md §9);
     ``arbiter``: the arbiter's verdict on physical scenes (docs/arbiter.md; always on a physical FAIL)."""
-    from .pipeline import validate_paths as run
-    from .validate import ValidateOptions
+    from .validation.pipeline import validate_paths as run
+    from .validation.scene import ValidateOptions
     if tol is not None and not (tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {tol}")
     _check_spp(spp)

@@ -15,9 +15,9 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Callable, Optional, Sequence
 
 from . import __version__
-from .allocator import keep_freed_memory
-from .batch import Interrupted
-from .errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, STRICT_ENV, SceneError
+from .util.allocator import keep_freed_memory
+from .runs.batch import Interrupted
+from .util.errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, STRICT_ENV, SceneError
 from .usd.notices import VERBOSE_ENV
 
 
@@ -29,7 +29,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_doctor(args: argparse.Namespace) -> int:
-    from .doctor import doctor
+    from .commands.doctor import doctor
     return doctor(args.variant, sys.stdout)
 
 
@@ -246,7 +246,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     warnings.simplefilter("ignore" if args.quiet else "default")
     warnings.formatwarning = lambda msg, cat, *a, **k: f"scenecompiler: warning: {msg}\n"
     run = _cmd_doctor if args.command == "doctor" else _command(args.command)
-    keep_freed_memory()   # the reference's numpy temporaries, not page-faulted again (scenecompiler/allocator.py)
+    keep_freed_memory()   # the reference's numpy temporaries, not page-faulted again (scenecompiler/util/allocator.py)
     # --strict reaches read_stage through the environment, so Dask worker processes started by this
     # command inherit it; restored afterwards (main() is also called in-process by tests and scripts).
     saved = {k: os.environ.get(k) for k in (STRICT_ENV, VERBOSE_ENV)}

@@ -39,7 +39,7 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import SceneError
+from .util.errors import SceneError
 
 __all__ = ["IESProfile", "IESShaping", "parse_ies", "read_ies", "TYPE_C", "TYPE_B", "TYPE_A"]
 

@@ -20,7 +20,7 @@ import warnings
 from dataclasses import replace
 from typing import Any, Optional, Sequence
 
-from .errors import SceneError
+from .util.errors import SceneError
 from .model import Ignored, Light, Scene
 from .usd import OpenedStage, open_scene_stage, read_opened, read_stage
 
@@ -49,7 +49,7 @@ def load_scene(path: str | os.PathLike, *, mode: Optional[str] = None, width: Op
     """Read ``path`` into the scene model and apply the headlight rule (module docstring).
 
     Every argument but ``headlight`` is :func:`scenecompiler.usd.read_stage`'s. Bad input raises
-    :class:`scenecompiler.errors.SceneError`.
+    :class:`scenecompiler.util.errors.SceneError`.
     """
     if not isinstance(path, (str, os.PathLike)):
         raise SceneError(f"a scene must be a file path, got {type(path).__name__}")

@@ -14,7 +14,7 @@ deterministically and prints one summary line naming the seed, e.g.::
   including degenerate triangles, n-gons and authored normals; translate, rotate, scale and mirror
   transforms; metersPerUnit, upAxis; classic and physical modes, two-sided, shadows, clamp, the
   infinite viewer, automatic or authored camera) are validated in-process
-  (:func:`scenecompiler.validate.validate_scene`).  A case is ok when the result is not FAIL under the
+  (:func:`scenecompiler.validation.scene.validate_scene`).  A case is ok when the result is not FAIL under the
   pass rule; a FAIL is a disagreement between render and reference (to investigate); a SceneError on a
   valid scene is "refused" (also a finding); any other exception a crash.
 - **many** (:func:`many_light_scenes`): 100 to 400 lights, mostly points and spots, with shadows over
@@ -568,7 +568,7 @@ def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
     at all.  If the refined render is within the rule and its share of pixels over tol fell by at
     least 3x, the case is 'boundary' (counted apart, not a disagreement); otherwise it stays FAIL.
     """
-    from scenecompiler.errors import SceneError
+    from scenecompiler.util.errors import SceneError
     with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
         path = os.path.join(d, "scene.usda")
         with open(path, "w", encoding="utf-8") as f:
@@ -597,7 +597,7 @@ def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
 
 
 def _validate(path: str, width: int, height: int):
-    from scenecompiler.validate import ValidateOptions, validate_scene
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return validate_scene(path, ValidateOptions(width=width, height=height))

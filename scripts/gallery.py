@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     from scenecompiler.report.images import write_images
     from scenecompiler.usd import read_stage
-    from scenecompiler.validate import ValidateOptions, validate_scene
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
     os.makedirs(args.out, exist_ok=True)
     paths = sorted(glob.glob(os.path.join(ROOT, "scenes_usd", "lecture", "*.usda"))) + [
         os.path.join(ROOT, "scenes_usd", "default.usda")]

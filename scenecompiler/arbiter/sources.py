@@ -26,7 +26,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Environment, Light, Scene, distant_size_factor
 from .shaping import shaping_factor
 

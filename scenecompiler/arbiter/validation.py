@@ -1,4 +1,4 @@
-"""The arbiter applied to one physical validation (:func:`scenecompiler.validate.validate_scene`).
+"""The arbiter applied to one physical validation (:func:`scenecompiler.validation.scene.validate_scene`).
 
 The validated image is the deterministic part (delta lights and the emission seen, judged by tol)
 plus, where the scene has extended sources, the Monte Carlo part (judged statistically,
@@ -29,7 +29,7 @@ DEFAULT_SECONDS = 10.0
 
 def arbiter_scene(full: Scene, ext: Optional[Scene]) -> Scene:
     """What the validation compared: ``full`` with the pinhole camera and its DomeLight image only
-    where the Monte Carlo part (``ext``, :func:`scenecompiler.montecarlo.extended_scene`) has it."""
+    where the Monte Carlo part (``ext``, :func:`scenecompiler.validation.montecarlo.extended_scene`) has it."""
     env = ext.light_model.environment if ext is not None else None
     return replace(full, camera=replace(full.camera, aperture_radius=0.0, focus_distance=0.0),
                    light_model=replace(full.light_model, environment=env))
@@ -37,7 +37,7 @@ def arbiter_scene(full: Scene, ext: Optional[Scene]) -> Scene:
 
 def disputed_score(det: tuple[np.ndarray, np.ndarray], tol: float, mc=None) -> np.ndarray:
     """(H, W) the module docstring's score from the deterministic (render, reference) pair ``det`` and
-    the Monte Carlo check ``mc`` (:class:`scenecompiler.montecarlo.ExtendedCheck`, or None)."""
+    the Monte Carlo check ``mc`` (:class:`scenecompiler.validation.montecarlo.ExtendedCheck`, or None)."""
     r, f = (np.asarray(a, np.float64) for a in det)
     with np.errstate(invalid="ignore", over="ignore"):
         score = (np.abs(r - f) / np.maximum(1.0, np.abs(f))).max(axis=-1) / max(tol, 1e-300)
@@ -63,7 +63,7 @@ def arbitrate_validation(full: Scene, ext: Optional[Scene], render: np.ndarray, 
 def arbiter_of(mode: str, asked: bool, agrees: bool, full: Scene, ext: Optional[Scene], render: np.ndarray,
                reference: np.ndarray, det: Optional[tuple[np.ndarray, np.ndarray]], tol: float, mc=None, *,
                seed: int, timings: dict, notes: list) -> Optional[ArbiterResult]:
-    """The arbiter in :func:`scenecompiler.validate.validate_scene`: on a physical scene that failed
+    """The arbiter in :func:`scenecompiler.validation.scene.validate_scene`: on a physical scene that failed
     (``agrees`` false) or where it was ``asked`` for; its time goes into ``timings`` and its summary into
     ``notes``.  ``det``: the deterministic part where the image has a Monte Carlo part too, else None
     (the whole image is deterministic).  Asked for on a classic scene: a note, no verdict."""

@@ -39,7 +39,7 @@ from typing import Optional
 import numpy as np
 
 from ..model import Scene
-from ..statistics import t_quantile
+from ..validation.statistics import t_quantile
 from .estimate import prepare, sample
 
 __all__ = ["ArbiterResult", "arbitrate", "choose_pixels", "VERDICT_WORDS"]

@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..mitsuba.build import BuildOptions, build_scene, load_built, look_at, sensor_dict
 from ..model import BLACK, Light, LightModel, Material, Scene
 

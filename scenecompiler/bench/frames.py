@@ -23,7 +23,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..animation import open_frames, render_options
+from ..runs.animation import open_frames, render_options
 from ..load import load_frame, load_scene
 from ..mitsuba.build import load_scene as load_mitsuba
 from ..mitsuba.live import LiveScene

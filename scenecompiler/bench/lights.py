@@ -44,11 +44,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..fsutil import write_bytes_atomically, write_text_atomically
+from ..util.fsutil import write_bytes_atomically, write_text_atomically
 from ..reference import reference_image, shade_points
 from ..report.plots import loglog_png
 from ..usd import read_stage
-from ..validate import ValidateOptions, validate_scene
+from ..validation.scene import ValidateOptions, validate_scene
 from .run import machine_info
 
 __all__ = ["lights_scene_usda", "run_lights_bench", "format_lights_table", "write_lights_report", "LIGHT_RADIUS"]

@@ -9,7 +9,7 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
-from ..errors import SceneError, VariantError
+from ..util.errors import SceneError, VariantError
 from ..mitsuba.variants import select_variant, set_variant
 from ..model import Scene
 from ..reference import reference_image

@@ -5,8 +5,8 @@ import html
 import os
 from typing import Optional
 
-from ..fsutil import write_text_atomically
-from ..jsonio import dumps, plain
+from ..util.fsutil import write_text_atomically
+from ..util.jsonio import dumps, plain
 from ..report.html import fmt, flatten, img_tag, page, table_html, text_html
 from ..report.plots import image_png, loglog_png
 from .configs import RMSE_TARGET

@@ -15,8 +15,8 @@ from typing import Sequence
 import numpy as np
 from tqdm import tqdm
 
-from ..compare import compare
-from ..errors import SceneError
+from ..validation.compare import compare
+from ..util.errors import SceneError
 from ..load import load_scene
 from ..mitsuba.variants import set_variant
 from .area import ORDERS as AREA_ORDERS

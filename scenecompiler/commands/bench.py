@@ -14,7 +14,7 @@ import dataclasses
 import os
 from typing import Optional
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from .options import check_report, check_variant
 
 
@@ -39,8 +39,8 @@ def _names(text: Optional[str]) -> Optional[tuple[str, ...]]:
 def _bench_frames(args: argparse.Namespace) -> int:
     """``bench SCENE... --frames SPEC``: frames per second, in place against rebuilt (scenecompiler.bench.frames)."""
     from ..bench.frames import bench_frames, format_frames_table
-    from ..fsutil import write_text_atomically
-    from ..jsonio import dumps
+    from ..util.fsutil import write_text_atomically
+    from ..util.jsonio import dumps
     repeats = getattr(args, "repeats", None)
     if repeats is not None and repeats < 1:
         raise SceneError(f"--repeats must be >= 1, got {repeats}")

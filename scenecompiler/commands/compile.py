@@ -12,7 +12,7 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, (".xml",))
     check_variant(args.variant)
     if frames_given(args):
-        from ..animation import compile_frames
+        from ..runs.animation import compile_frames
         res = compile_frames(args.scene, args.output, args.frames, mode=args.mode, spp=args.spp, width=args.width,
                              height=args.height, camera=args.camera, variant=args.variant or "auto")
         for f, _, _, lines in res:

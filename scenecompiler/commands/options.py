@@ -19,7 +19,7 @@ import math
 import os
 from typing import Optional, Sequence
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 
 #: integrators implemented in Python (Mitsuba's ``mi.ad.integrators`` and ours), not in the plugin folder
 PYTHON_INTEGRATORS = ("prb", "prb_basic", "prbvolpath", "direct_projective", "prb_projective", "phong_local")

@@ -4,7 +4,7 @@
 (:func:`scenecompiler.peers.judge.judge_images`).  ``peer cycles``: each scene rendered by Blender's USD
 importer and Cycles (:mod:`scenecompiler.peers.cycles`) and judged the same way; ``--suite``: the UsdLux
 conformance table (:mod:`scenecompiler.peers.table`).  One line per scene; the exit status of
-:func:`scenecompiler.record.exit_status` (0 all PASS, 1 a FAIL or INCOMPLETE, or a scene SKIPPED because
+:func:`scenecompiler.validation.record.exit_status` (0 all PASS, 1 a FAIL or INCOMPLETE, or a scene SKIPPED because
 Blender's materials cannot express it, 2 bad input).
 """
 from __future__ import annotations
@@ -13,8 +13,8 @@ import argparse
 import os
 import sys
 
-from ..errors import SceneError
-from ..record import exit_status
+from ..util.errors import SceneError
+from ..validation.record import exit_status
 from .options import check_report
 
 __all__ = ["run", "run_images"]

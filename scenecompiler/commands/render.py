@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..errors import SceneError
-from ..frames import frame_placeholder
+from ..util.errors import SceneError
+from ..runs.frames import frame_placeholder
 from .options import check_integrator, check_output, check_variant, physical_integrator_mode
 
 
@@ -28,7 +28,7 @@ def frames_given(args: argparse.Namespace) -> bool:
 
 
 def _render_frames(args: argparse.Namespace, mode) -> int:
-    from ..animation import render_frames
+    from ..runs.animation import render_frames
     res = render_frames(args.scene, args.output, args.frames, mode=mode, spp=args.spp, width=args.width,
                         height=args.height, camera=args.camera, variant=args.variant or "auto",
                         integrator=args.integrator, headlight=args.headlight, workers=args.workers,

@@ -10,14 +10,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..record import ERROR
+from ..validation.record import ERROR
 from ..report.html import summary_line
 from .options import check_report, check_validate_spp, check_variant
 from .validate import record_line
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sweep import label_value, run_sweep
+    from ..runs.sweep import label_value, run_sweep
     check_validate_spp(getattr(args, "spp", None))
     check_variant(getattr(args, "variant", None))
     check_report(args.report)

@@ -1,7 +1,7 @@
 """``scenecompiler validate SCENE... [--report DIR] [--tol X] [--mode M] [--spp N] [--allow-incomplete]``.
 
 One line per scene on stdout (its status: PASS, FAIL, INCOMPLETE with what was left out, or ERROR on
-stderr), then the exit status of :func:`scenecompiler.record.exit_status`: 0 every scene PASS (or
+stderr), then the exit status of :func:`scenecompiler.validation.record.exit_status`: 0 every scene PASS (or
 INCOMPLETE with ``--allow-incomplete``), 1 a FAIL or INCOMPLETE, 2 bad input, 3 a job that failed.
 """
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..record import ERROR, INCOMPLETE, ValidationRecord, exit_status
+from ..validation.record import ERROR, INCOMPLETE, ValidationRecord, exit_status
 from .render import frames_given
 from .options import check_report, check_validate_spp, check_variant
 
@@ -78,9 +78,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _validate_frames(args: argparse.Namespace) -> int:
     """One line per frame, then the status over all frames (the worst frame's, as exit_status)."""
-    from ..animation import validate_frames
+    from ..runs.animation import validate_frames
     from ..report.html import report_status, summary_line
-    from ..validate import ValidateOptions
+    from ..validation.scene import ValidateOptions
     opts = ValidateOptions(mode=args.mode, spp=args.spp, tol=args.tol, variant=args.variant or "auto",
                            width=args.width, height=args.height, camera=args.camera, global_=args.global_,
                            headlight=args.headlight, terms=args.terms, per_light=args.per_light,

@@ -21,7 +21,7 @@ From the K pass images x_k (float64):
     stderr  = sqrt( sum_k (x_k - mean)^2 / (K - 1) / K )    (standard error of the mean)
 
 accumulated with Welford's update (no K images kept), and the K per-pass image means (what
-``scenecompiler.statistics.statistical_check`` needs for the standard error of the image mean).
+``scenecompiler.validation.statistics.statistical_check`` needs for the standard error of the image mean).
 The first pass traces and JIT-compiles the kernel; the others reuse it (the seed is not baked
 into the kernel), so ``render_seconds`` times passes 2..K only, each ended by ``dr.sync_thread()``.
 
@@ -40,7 +40,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from ..statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS
+from ..validation.statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS
 from .build import BuiltScene, load_built, sampler_dict
 
 

@@ -23,8 +23,8 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from ..errors import SceneError, output_error
-from ..fsutil import write_atomically
+from ..util.errors import SceneError, output_error
+from ..util.fsutil import write_atomically
 from ..model import Scene
 from .build import BuildOptions, BuiltScene, build_scene, load_built
 from .sampling import PASS_SPP, render_image, render_passes_count

@@ -24,7 +24,7 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from ..statistics import DEFAULT_SPP_PER_PASS
+from ..validation.statistics import DEFAULT_SPP_PER_PASS
 from .build import BuildOptions
 from .passes import render_passes
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
-from ..errors import VariantError
+from ..util.errors import VariantError
 
 MIN_LLVM = 16
 LLVM_ENV = "DRJIT_LIBLLVM_PATH"

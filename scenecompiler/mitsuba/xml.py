@@ -19,8 +19,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from ..errors import SceneError, output_error
-from ..fsutil import write_atomically, write_text_atomically
+from ..util.errors import SceneError, output_error
+from ..util.fsutil import write_atomically, write_text_atomically
 from ..model import Scene, TriangleMesh
 from .build import BuildOptions, BuiltScene, build_scene
 

@@ -24,10 +24,10 @@ import time
 from dataclasses import dataclass
 from typing import Optional
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..load import load_scene
 from ..model import Scene
-from ..validate import ValidationResult
+from ..validation.scene import ValidationResult
 from .judge import judge_images
 
 __all__ = ["IMPORT_OPTIONS", "DEFAULT_SEEDS", "DEFAULT_SPP", "bpy_python", "bpy_available", "surfaces_agree",
@@ -39,7 +39,7 @@ IMPORT_OPTIONS = {"import_usd_preview": True, "import_lights": True, "import_cam
                   "apply_unit_conversion_scale": True, "scale": 1.0, "import_subdivision": False,
                   "mtl_purpose": "MTL_FULL"}
 #: Independent renders (seeds) per scene and Cycles samples per pixel in each: K = 16 x 16 spp, as our own
-#: Monte Carlo check (scenecompiler/statistics.py).
+#: Monte Carlo check (scenecompiler/validation/statistics.py).
 DEFAULT_SEEDS = 16
 DEFAULT_SPP = 16
 #: The environment variable naming a Python that imports bpy (bpy pins numpy < 2: it may live in its own venv).

@@ -5,7 +5,7 @@
   Mitsuba's ``Bitmap``; 8-bit PNG/JPEG are decoded from sRGB to linear (a display image: a weak
   basis for a comparison, said by the caller).
 
-A file that cannot be read is a :class:`~scenecompiler.errors.SceneError` naming it.
+A file that cannot be read is a :class:`~scenecompiler.util.errors.SceneError` naming it.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 
 __all__ = ["read_linear", "DISPLAY_FORMATS"]
 

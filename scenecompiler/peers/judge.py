@@ -2,12 +2,12 @@
 
 - :func:`judge_images` -- ``scenecompiler validate SCENE --image RENDER.exr [--image ...]``: the
   reference of the scene at its USD camera and resolution (pixel centres, docs/model.md §5), and
-  the images, as a :class:`scenecompiler.validate.ValidationResult` that the report shows as it
+  the images, as a :class:`scenecompiler.validation.scene.ValidationResult` that the report shows as it
   shows ours (render, reference, error, the viewer's probe).
 
 K >= 2 independent images (different seeds) are K passes: per pixel and channel the mean m of the
 K values, its standard error s = sd(values, unbiased) / sqrt(K), and the K image means; the
-statistical rule of docs/model.md §5 (:func:`scenecompiler.statistics.statistical_check`, rules (a)
+statistical rule of docs/model.md §5 (:func:`scenecompiler.validation.statistics.statistical_check`, rules (a)
 and (b), silhouette pixels left out as for our own renders) decides PASS or FAIL.
 
 One image has no noise estimate.  It gets the image-mean ratio M / R per channel and the 5th, 50th
@@ -25,16 +25,16 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..load import load_scene
-from ..montecarlo import ExtendedCheck
-from ..passrule import DEFAULT_TOL, compared
-from ..record import ValidationRecord, status_of
+from ..validation.montecarlo import ExtendedCheck
+from ..validation.passrule import DEFAULT_TOL, compared
+from ..validation.record import ValidationRecord, status_of
 from ..reference import reference_image
 from ..reference.coverage import left_out
 from ..reference.pixels import silhouettes
-from ..statistics import statistical_check
-from ..validate import ValidationResult
+from ..validation.statistics import statistical_check
+from ..validation.scene import ValidationResult
 from .images import DISPLAY_FORMATS, read_linear
 
 __all__ = ["judge_images", "summary_line", "SINGLE_RTOL", "single_image_metrics", "SINGLE_WORDING"]
@@ -46,7 +46,7 @@ SINGLE_WORDING = ("one image: an image-mean and percentile comparison only; it c
 
 
 def _mean_error(diff: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """The reference image mean's error from its signed refinement (as scenecompiler.montecarlo does)."""
+    """The reference image mean's error from its signed refinement (as scenecompiler.validation.montecarlo does)."""
     return np.maximum(np.abs(diff[mask].mean(axis=0)), 0.1 * np.abs(diff[mask]).mean(axis=0))
 
 

@@ -17,8 +17,8 @@ import os
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
-from ..fsutil import write_text_atomically
-from ..record import ValidationRecord
+from ..util.fsutil import write_text_atomically
+from ..validation.record import ValidationRecord
 from ..report.html import write_report
 from ..report.images import safe_name, write_images
 from .cycles import DEFAULT_SEEDS, DEFAULT_SPP, peer_scene

@@ -49,7 +49,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Disk, Environment, Light, Material, Rectangle, Scene, Shape, Sphere, Texture, TriangleMesh
 from . import dome_fast, emissive, irradiance, quadrature, texture
 from .factors import is_shaped, spot_factor, tint_split

@@ -30,7 +30,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Disk, Material, Rectangle, Scene, Shape, Sphere, TriangleMesh
 from .mesh_bvh import box_pad, estimated_tests_per_ray, meets, mesh_bvh, pair_blocks, segment_range
 

@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Light, Scene
 
 __all__ = ["spot_factor", "spot_cutoff_cosine", "spot_of_cosine", "is_shaped", "tint_split", "tints_split",

@@ -17,7 +17,7 @@ import os
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 
 __all__ = ["HDR_EXTENSIONS", "read_hdr_rgb", "is_hdr_image"]
 

@@ -22,7 +22,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Scene
 from . import area
 from .camera import rays_from_film, stratum_offsets

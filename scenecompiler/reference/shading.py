@@ -106,7 +106,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import ATTENUATION_MODES, Light, Material, Scene, Sphere, TriangleMesh
 from . import area
 from .factors import (blinn_normalisation, energy_scaled, is_shaped, spot_cutoff_cosine, spot_factor, spot_of_cosine,

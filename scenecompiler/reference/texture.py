@@ -30,7 +30,7 @@ from typing import Optional
 import numpy as np
 from PIL import Image
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Texture
 
 _CHANNEL = {"r": 0, "g": 1, "b": 2, "a": 3}

@@ -23,7 +23,7 @@ visibility decided by that float32 shadow ray instead (everything else, the shad
 sums, as :func:`.shading.shade`).  A render pixel that disagrees with the reference but agrees with
 this one differs from the model only by which side of a silhouette a shadow ray's end lies within
 delta of the surface: the float32-versus-float64 visibility ambiguity of docs/model.md §5, found
-pixel by pixel (:func:`scenecompiler.passrule.judge`) rather than estimated.
+pixel by pixel (:func:`scenecompiler.validation.passrule.judge`) rather than estimated.
 
 Written from docs/model.md §7 "Visibility ambiguity" (the float32 ray rule is stated there); independent of phong_plugin.
 """
@@ -34,7 +34,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import BLACK, Scene
 from . import area
 from .camera import rays_from_film, stratum_offsets

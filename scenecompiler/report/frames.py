@@ -9,7 +9,7 @@ frame, a table of the frames worst first, then each frame's section (worst first
   (``{"status", "passed", "frames": [{"frame", "name", "status", ...}], "scenes": [records]}``).
 
 The status over all frames is the worst of them (:func:`scenecompiler.report.html.report_status`):
-PASS only when every frame passes; the exit status is :func:`scenecompiler.record.exit_status`.
+PASS only when every frame passes; the exit status is :func:`scenecompiler.validation.record.exit_status`.
 """
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ import math
 import os
 from typing import Any, Optional, Sequence
 
-from ..fsutil import write_text_atomically
-from ..jsonio import dumps
-from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
+from ..util.fsutil import write_text_atomically
+from ..util.jsonio import dumps
+from ..validation.record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
 from . import plots
 from .html import (CSS, MAX_VIEWERS, VIEWER_CSS, VIEWER_JS, fmt, img_tag, record_section, report_status, status_html,
                    summary_line)

@@ -1,6 +1,6 @@
 """``report.html`` (self-contained: images inlined as data URIs, opens offline) and ``report.json``.
 
-Every page is built from :class:`scenecompiler.record.ValidationRecord` objects and the image files
+Every page is built from :class:`scenecompiler.validation.record.ValidationRecord` objects and the image files
 :func:`scenecompiler.report.images.write_images` wrote; one scene or many, in-process or on Dask.
 
 - :func:`record_section` -- one scene's section: status, images, what was left out, metrics, timings.
@@ -20,9 +20,9 @@ import os
 import re
 from typing import Any, Optional, Sequence
 
-from ..fsutil import write_text_atomically
-from ..jsonio import dumps
-from ..record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
+from ..util.fsutil import write_text_atomically
+from ..util.jsonio import dumps
+from ..validation.record import ERROR, FAIL, INCOMPLETE, PASS, ValidationRecord
 from .arbiter import arbiter_html
 from .interactive import VIEWER_CSS, VIEWER_JS, read_values, viewer_html
 
@@ -85,7 +85,7 @@ def flatten(d: dict, prefix: str = "") -> list[tuple[str, Any]]:
 
 
 def glance_table(rows: Sequence[tuple[str, dict]], tol: float) -> str:
-    """One row per comparison (``rows``: label, metrics dict of :func:`scenecompiler.compare.compare`),
+    """One row per comparison (``rows``: label, metrics dict of :func:`scenecompiler.validation.compare.compare`),
     the channels as columns: max |d| over all channels and per R, G, B, RMSE, PSNR, the worst pixel as
     x and y; and on the tolerance's own scale (docs/model.md §5: |d| / max(1, |reference|), absolute up
     to 1, relative above) whether every pixel is within it, the largest such error / tol and the share
@@ -371,7 +371,7 @@ def render_sweep_html(scene: str, params: Sequence[dict], points: Sequence[dict]
     """The sweep page: swept parameters, metric plots, and a table of every point.
 
     ``params``: dicts with ``label``, ``type``, ``values``; ``points``: dicts with ``index``,
-    ``values`` (label -> value), ``record`` (a :class:`~scenecompiler.record.ValidationRecord`);
+    ``values`` (label -> value), ``record`` (a :class:`~scenecompiler.validation.record.ValidationRecord`);
     ``plots_png``: (caption, PNG bytes);
     ``metric_names``: the table's metric columns (flattened names of the primary
     comparison; default: every number it has).

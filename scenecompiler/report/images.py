@@ -1,6 +1,6 @@
 """The one image writer of a validation: EXR (linear) and PNG (sRGB, error maps) under ``DIR/images/``.
 
-- :func:`write_images` -- the files of one :class:`scenecompiler.validate.ValidationResult`;
+- :func:`write_images` -- the files of one :class:`scenecompiler.validation.scene.ValidationResult`;
   returns the record's ``images`` map (kind -> path relative to the report directory).
 
 Every validation, one scene or many, in-process or on a Dask worker, writes its images here and the
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..fsutil import write_bytes_atomically
+from ..util.fsutil import write_bytes_atomically
 from ..mitsuba.render import write_image
 from . import plots
 from .interactive import probe_arrays, values_npz
@@ -87,7 +87,7 @@ def write_images(result: Any, directory: str | os.PathLike, prefix: str, style: 
     mc = getattr(result, "extended", None)
     mc_arrays = None
     if mc is not None and style == "full":   # (the viewer's; sweeps and the gallery show none)
-        # the Monte Carlo part of a physical image (scenecompiler/montecarlo.py): what the statistical
+        # the Monte Carlo part of a physical image (scenecompiler/validation/montecarlo.py): what the statistical
         # rule judged (docs/model.md §5), as linear EXRs (the mask: 1 compared, 0 a silhouette left out)
         mc_arrays = {"render": mc.mean, "reference": mc.reference, "stderr": mc.stderr,
                      "reference_error": mc.reference_error, "z": mc.pixel_z(), "mask": mc.mask,

@@ -22,9 +22,9 @@ on one fixed logarithmic scale: black below 1e-3 tol, dark blue to cyan up to to
 (docs/model.md §5 defines the tolerance).
 
 A physical image with extended sources has a Monte Carlo part, judged statistically (docs/model.md
-§5, :mod:`scenecompiler.statistics`), not by tol: its row shows that part's render (the K-pass
+§5, :mod:`scenecompiler.validation.statistics`), not by tol: its row shows that part's render (the K-pass
 mean) and reference, and a z panel, z = |render - reference| / sqrt(se^2 + err^2) per pixel and
-channel (:func:`scenecompiler.statistics.pixel_z`, the statistic rule (a) compares with t_crit), on a
+channel (:func:`scenecompiler.validation.statistics.pixel_z`, the statistic rule (a) compares with t_crit), on a
 fixed linear scale 0 .. 2 t_crit (cyan at t_crit: the per-pixel threshold), silhouette pixels (left
 out of the check) grey; the probe adds the part's value, reference, standard error, reference error
 and z (``data-mc-excluded`` on ``.probe`` is 1 on a silhouette), a second list ranks the compared
@@ -72,7 +72,7 @@ def probe_arrays(render: np.ndarray, reference: np.ndarray,
 
     ``mc``: the Monte Carlo part of a physical image (docs/model.md §5), a mapping with ``render``
     (the K-pass mean), ``stderr``, ``reference``, ``reference_error``, ``z`` (H, W, 3:
-    :func:`scenecompiler.statistics.pixel_z`), ``mask`` (H, W: the pixels the check compares;
+    :func:`scenecompiler.validation.statistics.pixel_z`), ``mask`` (H, W: the pixels the check compares;
     False on silhouettes) and the floats ``t_crit``, ``dof``, ``pixel_alpha``; embedded as
     ``mc:<name>`` (``mc:mask`` uint8), with ``mc:worst`` ((k, 4): x, y, max-channel z, max-channel
     |render - reference| of the :data:`WORST_COUNT` compared pixels of largest z) and ``mc:params``

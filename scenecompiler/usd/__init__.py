@@ -19,7 +19,7 @@ from typing import Optional, Sequence
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
-from ..errors import STRICT_ENV, SceneError
+from ..util.errors import STRICT_ENV, SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
 from .checks import check_stage
@@ -102,7 +102,7 @@ def _read_stage(path: str | os.PathLike, *, time: Optional[float] = None, camera
     or 'physical', overriding phong:mode.  overrides: (prim path, attribute,
     value) triples authored in the stage's session layer before reading
     (:mod:`.overrides`; the file itself is never written).  Bad input raises
-    :class:`~scenecompiler.errors.SceneError` (one line: file, prim, attribute).
+    :class:`~scenecompiler.util.errors.SceneError` (one line: file, prim, attribute).
 
     Composition errors (a reference, payload or sublayer whose target is missing) and attributes
     that are unknown, mistyped or out of range (:mod:`.checks`) are warnings listed in

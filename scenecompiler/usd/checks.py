@@ -26,7 +26,7 @@ known name:
   metallic or opacity outside [0, 1] (the reader clamps).  The value is kept as the reader treats it.
 
 Each finding is a warning and an entry in ``Scene.ignored`` (listed by ``--explain`` and in the
-report notes); with ``strict`` the first one is a :class:`~scenecompiler.errors.SceneError`.
+report notes); with ``strict`` the first one is a :class:`~scenecompiler.util.errors.SceneError`.
 """
 from __future__ import annotations
 

@@ -19,7 +19,7 @@ from typing import Optional
 import numpy as np
 from pxr import Usd
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..ies import TYPE_C, IESShaping, read_ies
 from ..model import Texture
 from .stage import ReadContext

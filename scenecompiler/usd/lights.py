@@ -47,8 +47,8 @@ from typing import Optional
 import numpy as np
 from pxr import Usd, UsdLux
 
-from .. import thirdparty
-from ..errors import SceneError
+from ..util import thirdparty
+from ..util.errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
 from .ies_light import read_ies_shaping, rect_texture
 from .stage import ReadContext

@@ -29,7 +29,7 @@ from typing import Any, Optional, Sequence
 
 from pxr import Sdf, Tf, Usd, UsdShade
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from .checks import shader_input_types
 
 _FLOAT_SCALARS = {"float", "double", "half", "timecode"}
@@ -208,7 +208,7 @@ def apply_overrides(stage: Usd.Stage, overrides: Sequence[tuple[str, str, object
 
     Every override is checked before any is applied; a missing prim or
     attribute, an unsupported type or a value that does not fit raises
-    :class:`~scenecompiler.errors.SceneError` naming file, prim and attribute.
+    :class:`~scenecompiler.util.errors.SceneError` naming file, prim and attribute.
     """
     fname = stage_file(stage)
     resolved = []

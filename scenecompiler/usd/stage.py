@@ -5,7 +5,7 @@ What this module decides (docs/model.md §4; docs/architecture.md "usd/: reading
 - **Opening.**  Any layer USD can open (usda, usdc, usdz; references,
   payloads and variants are composed by USD itself, payloads loaded).  A
   missing file, a parse error or any other ``Tf.ErrorException`` becomes one
-  :class:`~scenecompiler.errors.SceneError` naming the file (and, for parse
+  :class:`~scenecompiler.util.errors.SceneError` naming the file (and, for parse
   errors, the prim and attribute USD complained about).
 - **Time code.**  ``time`` given: that time code.  Otherwise the stage's
   ``startTimeCode`` when the stage authors a time-code range, else
@@ -51,7 +51,7 @@ from typing import Any, Callable, Hashable, Optional
 import numpy as np
 from pxr import Ar, Gf, Sdf, Tf, Usd, UsdGeom
 
-from ..errors import SceneError
+from ..util.errors import SceneError
 from ..model import Ignored
 from .notices import warning_lines
 

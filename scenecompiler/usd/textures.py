@@ -31,7 +31,7 @@ from typing import Any, Optional
 import numpy as np
 from pxr import Ar, UsdShade
 
-from ..fsutil import write_bytes_atomically
+from ..util.fsutil import write_bytes_atomically
 from ..model import Texture
 from .stage import ReadContext
 

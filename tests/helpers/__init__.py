@@ -1,0 +1,1 @@
+"""Helpers shared by the tests (one home each): paths, oracles, scene builders."""

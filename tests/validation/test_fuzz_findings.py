@@ -1,0 +1,130 @@
+"""Regression tests for what the fuzzer (scripts/fuzz.py) found, each a minimal scene from a failing case."""
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from pxr import Tf
+
+import scenecompiler.usd as usd
+from scenecompiler.util.errors import SceneError
+from scenecompiler.usd import read_stage
+
+from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+
+# A folded mesh (a triangle and a non-planar quad sharing an edge) with computed smooth normals and a light at
+# the origin, shadows on (fuzz valid seed 4, case 124, reduced).  Where the smooth shading normal faces the light
+# but the point's own triangle has the light behind its plane, the reference used to start its shadow ray at
+# p + eps*N: across its own triangle, which then shadowed it; Mitsuba (spawn_ray_to: offset along the geometric
+# normal toward the light) rightly says lit.  32 pixels of 96x72 disagreed by up to 0.23.
+FOLDED = '''def Mesh "G0" (prepend apiSchemas = ["MaterialBindingAPI"]) {
+    int[] faceVertexCounts = [3, 4]
+    int[] faceVertexIndices = [0, 1, 2, 0, 2, 3, 4]
+    point3f[] points = [(0.0, 0.8, -0.0001), (0.5577, -0.0, -0.7046), (-0.0, -1.5, -0.2263), (-0.8224, 0.2345, -0.5758), (0.0, 0.4101, -0.0)]
+    rel material:binding = </Looks/M0>
+    double3 xformOp:translate = (-0.7901, 0.0, 0.4816)
+    float3 xformOp:rotateXYZ = (0.0, -0.0, 0.125)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+def SphereLight "L1" {
+    color3f inputs:color = (0.9015, 0.4042, 0.05)
+    float inputs:intensity = 0.1
+    bool treatAsPoint = 1
+    color3f phong:ambientColor = (0.0, 0.9953, 0.5831)
+    color3f phong:diffuseColor = (0.0, 0.0, 0.0)
+    color3f phong:specularColor = (0.5025, 0.4528, 0.8468)
+}
+def Scope "Looks" {
+    def Material "M0" {
+        token outputs:surface.connect = </Looks/M0/S.outputs:surface>
+        def Shader "S" {
+            uniform token info:id = "PhongSurface"
+            color3f inputs:diffuseColor = (0.001, 0.1475, 0.0)
+            color3f inputs:specularColor = (0.4162, 0.0, 0.3228)
+            float inputs:shininess = 0.2
+            token outputs:surface
+        }
+    }
+}
+def RenderSettings "Settings" {
+    bool phong:shadows = 1
+    bool phong:localViewer = 0
+}'''
+
+
+def test_own_triangle_never_shadows_a_point_whose_shading_normal_faces_the_light(variant, tmp_path):
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    p = write(tmp_path, FOLDED, up="Z", mpu=100.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(str(p), ValidateOptions(width=96, height=72))
+    m = r.metrics["aov"]
+    assert r.status == "PASS" and m["fraction_over_tol"] == 0.0, (m["fraction_over_tol"], m["max_abs"])
+    # and the specular light of L1 is really there (the case is not trivially dark)
+    assert float(np.max(r.render[..., 0])) > 0.1
+
+
+def _cli(capsys, *argv):
+    from scenecompiler import cli
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rc = cli.main(list(argv))
+    return rc, capsys.readouterr().err
+
+
+def test_a_path_where_a_number_belongs_is_exit_2(tmp_path, capsys):
+    # fuzz mutate: `float2 clippingRange = </Nowhere>` parses (USD keeps the path), then the camera reader
+    # indexed it: TypeError, exit 3
+    p = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}\ndef Camera "Cam" {\n'
+                        '    float2 clippingRange = </Nowhere>\n}')
+    rc, err = _cli(capsys, "compile", str(p), "-o", str(tmp_path / "x.xml"))
+    assert rc == 2 and "/Cam: clippingRange: expected float2, got Path '/Nowhere'" in err
+    assert not (tmp_path / "x.xml").exists()
+
+
+def test_layer_metadata_of_the_wrong_type_is_exit_2(tmp_path, capsys):
+    # fuzz mutate: `upAxis = </Nowhere>`: USD raised from GetStageUpAxis (exit 3 with pxrInternal text)
+    p = write(tmp_path, 'def Sphere "S" {}', up=None, extra="upAxis = </Nowhere>\n")
+    rc, err = _cli(capsys, "render", str(p), "-o", str(tmp_path / "x.png"), "--width", "8")
+    assert rc == 2 and ": /: upAxis: layer metadata upAxis has the wrong type" in err and "pxrInternal" not in err
+
+
+def test_an_xform_op_holding_a_path_is_exit_2_in_render_and_validate(variant, tmp_path, capsys):
+    # fuzz mutate (long run): `float3 xformOp:rotateXYZ = </Nowhere>`: USD raised from the transform cache;
+    # validate turned it into an internal-error record (exit 3)
+    p = write(tmp_path, 'def DistantLight "L" {}\ndef Sphere "S" {\n    float3 xformOp:rotateXYZ = </Nowhere>\n'
+                        '    uniform token[] xformOpOrder = ["xformOp:rotateXYZ"]\n}')
+    for argv in (["render", str(p), "-o", str(tmp_path / "x.png")], ["validate", str(p)]):
+        rc, err = _cli(capsys, *argv, "--width", "8", "--height", "6")
+        assert rc == 2 and "/S: xformOp:rotateXYZ: invalid transform" in err and "pxrInternal" not in err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_a_camera_mitsuba_cannot_build_is_exit_2(variant, tmp_path, capsys):
+    # fuzz mutate (long run): metersPerUnit = 1e39 puts the automatic camera's clipping planes at float32
+    # infinity: Mitsuba refused the sensor (exit 3)
+    p = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}', mpu=1e39)
+    rc, err = _cli(capsys, "render", str(p), "-o", str(tmp_path / "x.png"), "--width", "8", "--height", "6")
+    assert rc == 2 and "Mitsuba cannot build the camera" in err and not (tmp_path / "x.png").exists()
+
+
+def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, capsys):
+    # fuzz mutate (long run): `defaultPrim = </Nowhere>` and a relationship re-authored as an attribute
+    # (`rel camera` -> `camera = ...` after a stray byte): USD raised while reading; validate's pipeline
+    # made them internal-error records (exit 3)
+    bad_default = write(tmp_path, 'def Sphere "S" {}\ndef DistantLight "L" {}', extra="defaultPrim = </Nowhere>\n",
+                        name="d.usda")
+    rc, err = _cli(capsys, "validate", str(bad_default), "--width", "8", "--height", "6")
+    assert rc == 2 and f"{bad_default}: USD cannot read the scene: " in err and "pxrInternal" not in err
+    # the relationship case, reduced: USD raises when composing the targets of a property that is not one
+    def raising(*a, **k):
+        raise Tf.ErrorException("Error in 'PcpComposeTargetPaths' at line 621 in file targetIndex.cpp : "
+                                "'@s.usda@</Render/Settings.camera> is not a relationship'")
+    orig = usd._read_stage
+    usd._read_stage = raising
+    try:
+        with pytest.raises(SceneError, match="USD cannot read the scene: .*is not a relationship"):
+            read_stage(str(bad_default))
+    finally:
+        usd._read_stage = orig
