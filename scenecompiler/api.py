@@ -1,7 +1,8 @@
 """The Python API behind every CLI command (the CLI only parses arguments).
 
 - :func:`load_scene` -- read a USD file into the scene model (:mod:`scenecompiler.load`).
-- :func:`render_file` -- USD -> image file (EXR linear / PNG sRGB).
+- :func:`render_file` -- USD -> image file (EXR linear / PNG sRGB); :func:`render_model` the same
+  from a loaded scene model (:mod:`scenecompiler.runs.render`).
 - :func:`compile_file` -- USD -> Mitsuba XML (+ PLY meshes) and the compile summary.
 - :func:`validate_paths` -- USD files -> validation records (+ report directory).
 
@@ -17,7 +18,8 @@ from typing import Optional, Sequence
 
 from tqdm import tqdm
 
-from .commands.options import check_validate_spp, check_variant
+from .options import check_spp, check_validate_spp, check_variant
+from .runs.render import render_model
 from .util.errors import SceneError
 from .load import load_scene
 from .model import Scene
@@ -36,47 +38,15 @@ def render_file(path: str, output: str, *, mode: Optional[str] = None, spp: Opti
     return render_model(scene, output, spp=spp, variant=variant, integrator=integrator, progress=progress)
 
 
-def render_model(scene: Scene, output: str, *, spp: Optional[int] = None, variant: str = "auto",
-                 integrator: Optional[str] = None, progress: bool = False):
-    """Render a loaded scene model to ``output`` as :func:`render_file` does (one frame of a Dask render):
-    the options, passes and seeds of :mod:`scenecompiler.mitsuba.sampling`."""
-    from .mitsuba.render import render_scene, write_image
-    from .mitsuba.sampling import render_options, render_passes_count
-    from .mitsuba.variants import set_variant
-    _check_spp(spp)
-    check_variant(variant)
-    set_variant(variant)
-    opts = render_options(scene.light_model.mode, spp, integrator)
-    passes = render_passes_count(opts)
-    bar = None
-    if progress and passes == 1:
-        print(f"rendering {scene.camera.width}x{scene.camera.height} at {opts.spp} spp ...", file=sys.stderr, flush=True)
-    elif progress:
-        bar = tqdm(total=passes, desc=f"rendering {opts.spp} spp", unit="pass")
-    try:
-        res = render_scene(scene, opts, progress=None if bar is None else (lambda k: bar.update(1)))
-    finally:
-        if bar is not None:
-            bar.close()
-    write_image(output, res.image)
-    return res
-
-
-def _check_spp(spp) -> None:
-    """The CLI's --spp rule for API callers too: an integer >= 1 (a negative one was 'math domain error')."""
-    if spp is not None and (isinstance(spp, bool) or not isinstance(spp, int) or spp < 1):
-        raise SceneError(f"--spp must be an integer >= 1, got {spp!r}")
-
-
 def compile_file(path: str, output: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
                  width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
                  time: Optional[float] = None, variant: str = "auto"):
     """Write the Mitsuba XML for ``path``; returns (files written, ``--explain`` lines)."""
-    from .mitsuba.build import compile_summary
+    from .report.explain import compile_summary
     from .mitsuba.sampling import render_options
     from .mitsuba.variants import set_variant
     from .mitsuba.xml import write_xml
-    _check_spp(spp)
+    check_spp(spp)
     check_variant(variant)
     if os.path.splitext(os.fspath(output))[1].lower() != ".xml":
         raise SceneError("the output must end in .xml", file=os.fspath(output))
@@ -103,7 +73,7 @@ def validate_paths(paths: Sequence[str], *, report: Optional[str] = None, mode: 
     from .validation.scene import ValidateOptions
     if tol is not None and not (tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {tol}")
-    _check_spp(spp)
+    check_spp(spp)
     check_validate_spp(spp)
     check_variant(variant)
     if isinstance(paths, (str, os.PathLike)):

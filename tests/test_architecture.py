@@ -22,18 +22,18 @@ STAGES = {
     "phong_plugin": 3,
     "scenecompiler.mitsuba": 4,
     "scenecompiler.reference": 4,
-    "scenecompiler.arbiter": 4,
+    "scenecompiler.arbiter": 5,       # a third opinion of a validation (docs/arbiter.md)
     "scenecompiler.validation": 5,
     "scenecompiler.report": 6,
     "scenecompiler.validation.pipeline": 7,
     "scenecompiler.peers": 7,
+    "scenecompiler.options": 7,       # the user's options checked, for the API and the CLI
     "scenecompiler.runs": 8,
     "scenecompiler.runs.batch": 0,    # a generic job runner: it knows nothing of validation
     "scenecompiler.hardcases": 8,
     "scenecompiler.bench": 9,
     "scenecompiler.api": 10,
     "scenecompiler.commands": 11,
-    "scenecompiler.commands.options": 9,   # option checks shared by the API and the parsers
     "scenecompiler.cli": 12,
     "scenecompiler.__main__": 13,
     "scenecompiler": 0,   # the package's own __init__ (its version)

@@ -15,7 +15,7 @@ import os
 from typing import Optional
 
 from ..util.errors import SceneError
-from .options import check_report, check_variant
+from ..options import check_report, check_variant
 
 
 def _ints(text: Optional[str], what: str) -> Optional[tuple[int, ...]]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 
 from .render import frames_given
-from .options import check_output, check_variant
+from ..options import check_output, check_variant
 
 
 def run(args: argparse.Namespace) -> int:

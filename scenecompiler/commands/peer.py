@@ -15,7 +15,7 @@ import sys
 
 from ..util.errors import SceneError
 from ..validation.record import exit_status
-from .options import check_report
+from ..options import check_report
 
 __all__ = ["run", "run_images"]
 

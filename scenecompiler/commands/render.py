@@ -12,7 +12,7 @@ import sys
 
 from ..util.errors import SceneError
 from ..runs.frames import frame_placeholder
-from .options import check_integrator, check_output, check_variant, physical_integrator_mode
+from ..options import check_integrator, check_output, check_variant, physical_integrator_mode
 
 
 def frames_given(args: argparse.Namespace) -> bool:

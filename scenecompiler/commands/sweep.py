@@ -12,7 +12,7 @@ import sys
 
 from ..validation.record import ERROR
 from ..report.html import summary_line
-from .options import check_report, check_validate_spp, check_variant
+from ..options import check_report, check_validate_spp, check_variant
 from .validate import record_line
 
 

@@ -11,7 +11,7 @@ import sys
 
 from ..validation.record import ERROR, INCOMPLETE, ValidationRecord, exit_status
 from .render import frames_given
-from .options import check_report, check_validate_spp, check_variant
+from ..options import check_report, check_validate_spp, check_variant
 
 
 def _num(v, spec: str) -> str:

@@ -40,8 +40,12 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from ..validation.statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS
 from .build import BuiltScene, load_built, sampler_dict
+
+#: Default number of independent passes K (docs/model.md §5; see the module docstring's power calculation).
+DEFAULT_PASSES = 16
+#: Default samples per pixel in each pass (K x spp = 256 samples per pixel in all).
+DEFAULT_SPP_PER_PASS = 16
 
 
 @dataclass(frozen=True)

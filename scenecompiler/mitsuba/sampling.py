@@ -24,9 +24,8 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from ..validation.statistics import DEFAULT_SPP_PER_PASS
 from .build import BuildOptions
-from .passes import render_passes
+from .passes import DEFAULT_SPP_PER_PASS, render_passes
 
 __all__ = ["RENDER_DEFAULT_SPP", "PASS_SPP", "render_mode", "render_options", "render_passes_count", "render_image"]
 

@@ -32,11 +32,12 @@ import numpy as np
 from tqdm import tqdm
 
 from . import batch
-from ..api import render_model
+from .render import render_model
 from ..util.errors import SceneError
 from .frames import FrameSpec, check_frames, frame_label, frame_paths, parse_frame_spec
 from ..load import load_frame, load_scene, open_scene
-from ..mitsuba.build import BuildOptions, compile_summary
+from ..options import check_spp
+from ..mitsuba.build import BuildOptions
 from ..mitsuba import sampling
 from ..mitsuba.live import LiveScene
 from ..mitsuba.render import write_image
@@ -45,6 +46,7 @@ from ..mitsuba.xml import write_xml
 from ..model import Scene
 from ..validation.pipeline import run_validations, validate_job, validate_options
 from ..validation.record import ValidationRecord
+from ..report.explain import compile_summary
 from ..report.frames import write_frames_report
 from ..usd import OpenedStage
 from ..validation.scene import ValidationResult, validate_scene
@@ -84,18 +86,13 @@ def render_options(scene: Scene, spp: Optional[int], integrator: Optional[str]) 
     return sampling.render_options(scene.light_model.mode, spp, integrator)
 
 
-def _check_spp(spp: Optional[int]) -> None:
-    if spp is not None and spp < 1:
-        raise SceneError(f"--spp must be >= 1, got {spp}")
-
-
 def render_frames(path: str, output: str, frames: str, *, mode: Optional[str] = None, spp: Optional[int] = None,
                   width: Optional[int] = None, height: Optional[int] = None, camera: Optional[str] = None,
                   variant: str = "auto", integrator: Optional[str] = None, headlight: bool = False,
                   workers: Optional[int] = None, scheduler: Optional[str] = None,
                   progress: Optional[bool] = None) -> list[FrameRender]:
     """Render ``path`` at every frame of ``frames`` into ``output`` (a ``#`` pattern); one result per frame."""
-    _check_spp(spp)
+    check_spp(spp)
     out_dir = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(out_dir):
         raise SceneError("output directory does not exist", file=output)
@@ -196,7 +193,7 @@ def validate_frames(paths: Sequence[str], frames: str, options: Any = None, *, r
     opts = validate_options(options)
     if opts.tol is not None and not (opts.tol >= 0):
         raise SceneError(f"--tol must be >= 0, got {opts.tol}")
-    _check_spp(opts.spp)
+    check_spp(opts.spp)
     if workers is not None and workers < 1:
         raise SceneError(f"--workers must be >= 1, got {workers}")
     jobs = []

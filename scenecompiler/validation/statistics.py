@@ -85,10 +85,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-#: Default number of independent passes K (docs/model.md §5; see the module docstring's power calculation).
-DEFAULT_PASSES = 16
-#: Default samples per pixel in each pass (K x spp = 256 samples per pixel in all).
-DEFAULT_SPP_PER_PASS = 16
+from ..mitsuba.passes import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS  # noqa: F401  (the rule's K and spp)
+
 #: Probability that an unbiased render fails the whole check (Bonferroni over rules and channels).
 DEFAULT_FALSE_ALARM = 1e-3
 #: Two-sided per-pixel tail probability: the share of pixels expected beyond t_crit under noise alone.

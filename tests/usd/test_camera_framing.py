@@ -230,7 +230,7 @@ def test_automatic_camera_is_announced(tmp_path):
         sc = read_stage(p)
     assert sc.camera.prim_path is None
     assert any("automatic perspective camera" in n for n in sc.notes) and not sc.approximations
-    from scenecompiler.mitsuba.build import compile_summary
+    from scenecompiler.report.explain import compile_summary
     lines = compile_summary(sc)
     assert any(l.startswith("camera   automatic camera") for l in lines)
     assert any(l.startswith("note     no UsdGeom.Camera: automatic perspective camera") for l in lines)

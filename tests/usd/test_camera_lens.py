@@ -53,7 +53,8 @@ def test_thin_lens_from_fstop_focal_length_and_focus_distance(tmp_path):
 
 
 def test_thin_lens_sensor_only_in_physical_mode(tmp_path, variant):
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene, compile_summary
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.report.explain import compile_summary
     sc = read_stage(lens_file(tmp_path))
     s = build_scene(sc, BuildOptions(mode="physical")).plugins["sensor"]
     assert s["type"] == "thinlens" and math.isclose(s["aperture_radius"], 0.05 / 16, rel_tol=1e-6)

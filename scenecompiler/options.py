@@ -1,4 +1,7 @@
-"""Checking command-line options before any work is done (one line naming the option, exit 2).
+"""Checking a user's options before any work is done, for the API and the CLI alike (one line naming
+the option, exit 2).
+
+- :func:`check_spp` -- ``--spp``: an integer >= 1 (every command).
 
 - :func:`check_output` -- ``-o``: the extension, not a directory, its folder exists and is writable.
 - :func:`check_variant` -- ``--variant``: ``phong_local`` and the phong emitters are RGB plugins
@@ -7,8 +10,8 @@
 - :func:`check_integrator` -- ``--integrator``: one of the integrators this Mitsuba has (native
   plugins of type Integrator, the Python ones Mitsuba registers, ``phong_local``), checked after the
   variant is set and before the scene is loaded.
-- :func:`check_validate_spp` -- ``validate --spp``: the reference samples the stratum centres of an
-  N x N grid (docs/model.md §5), so spp must be a perfect square.
+- :func:`check_validate_spp` -- ``validate --spp``: :func:`check_spp`, and in classic mode the
+  reference samples the stratum centres of an N x N grid (docs/model.md §5), so a perfect square.
 - :func:`physical_integrator_mode` -- what ``--integrator path`` without ``--mode`` means.
 """
 from __future__ import annotations
@@ -19,7 +22,7 @@ import math
 import os
 from typing import Optional, Sequence
 
-from ..util.errors import SceneError
+from .util.errors import SceneError
 
 #: integrators implemented in Python (Mitsuba's ``mi.ad.integrators`` and ours), not in the plugin folder
 PYTHON_INTEGRATORS = ("prb", "prb_basic", "prbvolpath", "direct_projective", "prb_projective", "phong_local")
@@ -106,13 +109,18 @@ def check_integrator(name: Optional[str]) -> None:
     raise SceneError(f"--integrator {name}: no such Mitsuba integrator{hint}; this Mitsuba has: {', '.join(known)}")
 
 
+def check_spp(spp: Optional[int]) -> None:
+    """``--spp N``: an integer N >= 1 (a float, a bool or a negative number is one line, exit 2)."""
+    if spp is not None and (isinstance(spp, bool) or not isinstance(spp, int) or spp < 1):
+        raise SceneError(f"--spp must be an integer >= 1, got {spp!r}")
+
+
 def check_validate_spp(spp: Optional[int]) -> None:
-    """``validate --spp N``: N >= 1 and a perfect square (the reference uses the stratum centres of the
-    stratified sampler's sqrt(N) x sqrt(N) grid, docs/model.md §5)."""
+    """``validate --spp N``: :func:`check_spp`, and a perfect square (the reference uses the stratum
+    centres of the stratified sampler's sqrt(N) x sqrt(N) grid, docs/model.md §5)."""
+    check_spp(spp)
     if spp is None:
         return
-    if spp < 1:
-        raise SceneError(f"--spp must be >= 1, got {spp}")
     r = math.isqrt(spp)
     if r * r != spp:
         lo, hi = r * r, (r + 1) ** 2
