@@ -330,7 +330,7 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
     up = draw(st.sampled_from(("Y", "Z")))
     mpu = draw(st.sampled_from((1.0, 1.0, 0.01, 0.1, 100.0)))
     n_shapes = draw(st.integers(1, 3))
-    mats, shapes, spheres = [], [], []
+    mats, shapes, spheres, coincident = [], [], [], []
     for i in range(n_shapes):
         mtext, display = draw(materials(i))
         if mtext:
@@ -348,7 +348,12 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
         if kind == "sphere":
             radius = draw(unit_floats(0.2, 1.5))
             geo = f'def Sphere "G{i}"{api} {{\n        double radius = {num(radius)}'
-            if "xformOp:scale" not in xf:
+            # two spheres with one centre, radius and scale coincide (a rotation leaves a sphere alone):
+            # which one a ray meets is rounding's choice (z-fighting), so no answer is defined
+            scale = [ln for ln in xf.split("\n") if "xformOp:scale" in ln]
+            assume((centre, radius, scale) not in coincident)
+            coincident.append((centre, radius, scale))
+            if not scale:
                 spheres.append((centre, radius))
         elif kind == "cube":
             geo = f'def Cube "G{i}"{api} {{\n        double size = {num(draw(unit_floats(0.2, 2.0)))}'
