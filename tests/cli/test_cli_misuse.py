@@ -19,7 +19,7 @@ from scenecompiler import cli
 from scenecompiler.util.errors import SceneError
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 from helpers.paths import ROOT  # noqa: E402
 
 DEFAULT = os.path.join(ROOT, "scenes_usd", "default.usda")

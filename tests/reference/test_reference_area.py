@@ -16,7 +16,7 @@ from scenecompiler.reference import reference_image, shade_points
 from scenecompiler.reference.coverage import extended_sources, left_out
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 from helpers.area_scenes import KD, HEAD, _glossy_floor, _xy, _scene, _lambert_rect, RECT  # noqa: E402,F401
 
 

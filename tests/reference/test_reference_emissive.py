@@ -16,24 +16,13 @@ from scenecompiler.reference import reference_image, shade, shade_points
 from scenecompiler.reference.coverage import extended_sources, left_out
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.area_scenes import HEAD as AREA_HEAD
+from helpers.usd_text import write
 
 KD = 0.5
 RES = 16
 L = 2.0
-HEAD = '''
-def Camera "Cam" { token projection = "orthographic"
-    float horizontalAperture = 40
-    float verticalAperture = 40
-    double3 xformOp:translate = (0, 0, 10)
-    uniform token[] xformOpOrder = ["xformOp:translate"] }
-def Mesh "Floor" { int[] faceVertexCounts = [4]
-    int[] faceVertexIndices = [0, 1, 2, 3]
-    point3f[] points = [(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)]
-    color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }
-def RenderSettings "S" { token phong:mode = "physical"
-    int2 resolution = (16, 16) }
-def Material "Glow" { token outputs:surface.connect = </Glow/P.outputs:surface>
+HEAD = AREA_HEAD + '''def Material "Glow" { token outputs:surface.connect = </Glow/P.outputs:surface>
     def Shader "P" { uniform token info:id = "PhongSurface"
         color3f inputs:diffuseColor = (0, 0, 0)
         color3f inputs:emissiveColor = (2, 2, 2)

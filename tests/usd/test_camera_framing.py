@@ -21,7 +21,7 @@ from scenecompiler.reference.caster import cast
 from scenecompiler.usd import read_stage
 from scenecompiler.usd.camera import conform_window, data_window_pixels
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 from helpers.paths import ROOT  # noqa: E402
 
 # a 36 x 24 aperture (3:2), focal length 50, both in tenths of a unit

@@ -18,7 +18,7 @@ import pytest
 from scenecompiler.model import Camera, LightModel, Material, Rectangle, Scene
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 LENS = """
 def Camera "Cam" {{

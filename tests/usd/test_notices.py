@@ -10,7 +10,7 @@ import warnings
 
 from scenecompiler import cli
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 from helpers.paths import ROOT  # noqa: E402
 
 

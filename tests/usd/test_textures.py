@@ -13,7 +13,7 @@ from scenecompiler.reference.texture import lookup, srgb_to_linear
 from scenecompiler.usd import read_stage
 from scenecompiler.validation.scene import ValidateOptions, validate_scene
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 W, H = 4, 3  # a non-square texture: swapped axes or a flip cannot pass
 OPTS = ValidateOptions(width=32, height=32)

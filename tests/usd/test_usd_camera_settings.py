@@ -9,7 +9,7 @@ import pytest
 from scenecompiler.util.errors import SceneError
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 
 CAMS = """

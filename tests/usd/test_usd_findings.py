@@ -11,7 +11,7 @@ from scenecompiler.reference.coverage import left_out
 from scenecompiler.usd import read_stage
 from scenecompiler.load import load_scene
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 CAM = '''def Camera "Cam" { token projection = "orthographic"
     float horizontalAperture = 30

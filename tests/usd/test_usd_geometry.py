@@ -14,7 +14,7 @@ from scenecompiler.model import Rectangle, Sphere, TriangleMesh
 from scenecompiler.usd import read_stage
 from scenecompiler.usd.topology import ear_clip, triangulate
 
-from helpers.usd_text import compact, write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import compact, write  # noqa: E402  (tests/helpers/usd_text.py)
 
 
 def shapes_by_path(scene):

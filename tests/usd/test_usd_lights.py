@@ -10,7 +10,7 @@ from scenecompiler.util.errors import SceneError
 from scenecompiler.usd import read_stage
 from scenecompiler.usd.lights import blackbody_rgb
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 
 def lights(tmp_path, body, **kw):

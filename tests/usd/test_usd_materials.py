@@ -10,7 +10,7 @@ from scenecompiler.util.errors import SceneError
 from scenecompiler.model import DEFAULT_MATERIAL, Material
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 
 def material(name: str, shader_id: str, inputs: str) -> str:

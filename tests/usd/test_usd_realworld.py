@@ -14,7 +14,7 @@ from scenecompiler.model import DEFAULT_MATERIAL, TriangleMesh
 from scenecompiler.usd import read_stage
 from scenecompiler.usd.materials import preview_exponent
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 TRI = """point3f[] points = [(0,0,0),(1,0,0),(0,1,0)]
     int[] faceVertexCounts = [3]

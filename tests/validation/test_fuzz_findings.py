@@ -11,7 +11,7 @@ import scenecompiler.usd as usd
 from scenecompiler.util.errors import SceneError
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 
 # A folded mesh (a triangle and a non-planar quad sharing an edge) with computed smooth normals and a light at
 # the origin, shadows on (fuzz valid seed 4, case 124, reduced).  Where the smooth shading normal faces the light

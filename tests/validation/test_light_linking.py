@@ -20,7 +20,7 @@ from scenecompiler.reference import reference_image
 from scenecompiler.reference.coverage import left_out
 from scenecompiler.usd import read_stage
 
-from helpers.usd_text import write  # noqa: E402  (tests/usd_text.py)
+from helpers.usd_text import write  # noqa: E402  (tests/helpers/usd_text.py)
 from helpers.paths import ROOT  # noqa: E402
 
 RES, R, KD = 16, 0.8, 0.5
