@@ -3,7 +3,7 @@
 Used by ``tests/test_hard_cases.py`` and ``benchmarks/hard_cases_table.py``.  Unlike validation's aov
 reference (:mod:`scenecompiler.validation.scene`, which takes hit points from Mitsuba's ``aov`` integrator), the
 hit points and normals here are ``phong_local``'s own AOVs of the very rays it shaded, and the tolerance
-is per pixel (``cases.Tol``): the question is float32 exactness at the model's edges, not agreement.
+is per pixel (``spec.Tol``): the question is float32 exactness at the model's edges, not agreement.
 
 :func:`run_case` (USD file, variant) -> :class:`CaseResult`:
 
@@ -13,7 +13,7 @@ is per pixel (``cases.Tol``): the question is float32 exactness at the model's e
    integrator gives the shape index of each pixel (misses: -1);
 3. ``scenecompiler.reference.shade_points`` (float64) at those hit points and normals, so geometry
    differences (float32 hit points) cannot hide shading errors;
-4. the per-pixel tolerance of the case (``cases.Tol``): atol + rtol*|ref| + spread,
+4. the per-pixel tolerance of the case (``spec.Tol``): atol + rtol*|ref| + spread,
    spread = the largest change of the reference when its normals move by +-2^-20 per component and
    its points by +-2^-20 of their distance to the eye per axis (only for ``sens`` cases).
 """
@@ -30,8 +30,10 @@ from ..reference import attenuation, shade_points, spot_factor
 from ..reference.camera import eye_vectors
 from ..usd import read_stage
 from . import cases as hs
+from .generate import SCENES_DIR
+from .spec import Case
 
-HERE = hs.SCENES_DIR
+HERE = SCENES_DIR
 
 DELTA = 2.0 ** -20   # 16 float32 ulps of a unit quantity
 EPS_COS = 2.0 ** -21  # the absolute error budget of a float32 cosine near 1 (R.E, N.H, -L.A_s): 16 ulps of 0.5..1
@@ -141,7 +143,7 @@ class CaseResult:
         return self.render_finite and self.reference_finite and bool(np.all(self.err <= self.tol))
 
 
-def case_by_name(name: str) -> hs.Case:
+def case_by_name(name: str) -> Case:
     for c in hs.CASES:
         if c.name == name:
             return c
@@ -183,7 +185,7 @@ def _render_with_aovs(path: str, variant: str):
     return scene, ms, np.array(mi.render(ms, spp=1), dtype=np.float64), built.shape_index
 
 
-def run_case(path: str, variant: str, case: Optional[hs.Case] = None) -> CaseResult:
+def run_case(path: str, variant: str, case: Optional[Case] = None) -> CaseResult:
     name = os.path.splitext(os.path.basename(path))[0]
     case = case or case_by_name(name)
     with warnings.catch_warnings():
@@ -216,7 +218,7 @@ def run_case(path: str, variant: str, case: Optional[hs.Case] = None) -> CaseRes
                       render_finite=bool(np.all(np.isfinite(rgb))), reference_finite=bool(np.all(np.isfinite(ref))))
 
 
-def closed_form_failures(res: CaseResult, case: hs.Case) -> list[str]:
+def closed_form_failures(res: CaseResult, case: Case) -> list[str]:
     """The case's own closed-form values ('centre' pixel, 'all' pixels) against render and reference."""
     out = []
     h, w = res.render.shape[:2]

@@ -1,10 +1,10 @@
-"""(Re)write ``scenes_usd/hard/*.usda`` from :mod:`scenecompiler.hardcases.cases` (the cases live there)."""
+"""(Re)write ``scenes_usd/hard/*.usda`` from :mod:`scenecompiler.hardcases.cases` (the cases live there; :mod:`scenecompiler.hardcases.generate` writes them)."""
 import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
-from scenecompiler.hardcases.cases import SCENES_DIR, write_all  # noqa: E402
+from scenecompiler.hardcases.generate import SCENES_DIR, write_all  # noqa: E402
 
 if __name__ == "__main__":
     print(f"wrote {len(write_all())} scenes to {SCENES_DIR}")

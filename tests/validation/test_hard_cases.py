@@ -8,7 +8,7 @@ pixel with the independent float64 reference evaluated at the render's own hit p
 
 - no NaN or Inf in the render or in the reference;
 - |render - reference| <= the case's per-pixel tolerance (atol + rtol*|ref| + the model's own spread
-  under float32-sized input errors, see scenecompiler/hardcases/cases.py);
+  under float32-sized input errors, see scenecompiler/hardcases/spec.py);
 - the case's closed-form values (``Case.extra``, computed by hand from docs/model.md and the addendum)
   for both the render and the reference.
 
@@ -32,12 +32,13 @@ mi = pytest.importorskip("mitsuba")
 dr = pytest.importorskip("drjit")
 
 from scenecompiler.util.errors import SceneError  # noqa: E402
+from scenecompiler.hardcases import bad_values, generate, spec  # noqa: E402
 from scenecompiler.hardcases import cases as hs  # noqa: E402
 from scenecompiler.hardcases import harness  # noqa: E402
 from scenecompiler.usd import read_stage  # noqa: E402
 from helpers.paths import ROOT  # noqa: E402
 
-HARD = hs.SCENES_DIR
+HARD = generate.SCENES_DIR
 
 NAMES = [c.name for c in hs.CASES]
 VARIANTS = [v for v in ("llvm_ad_rgb", "scalar_rgb") if v in mi.variants()]
@@ -52,7 +53,7 @@ def path(name: str) -> str:
 # ---------------------------------------------------------------------------------------------
 
 def test_committed_scenes_are_what_the_generator_writes(tmp_path):
-    written = hs.write_all(str(tmp_path))
+    written = generate.write_all(str(tmp_path))
     assert len(written) == len(hs.CASES) >= 40
     for p in written:
         name = os.path.basename(p)
@@ -118,7 +119,7 @@ def test_exponent_tolerances_follow_n_times_the_cosine_error():
     widths = {}
     for n in ("10000", "1e6", "1e9"):
         res = harness.run_case(path(f"exponent_{n}"), "llvm_ad_rgb")
-        widths[n] = float((res.tol - hs.Tol().atol - hs.Tol().rtol * np.abs(res.reference)).max())
+        widths[n] = float((res.tol - spec.Tol().atol - spec.Tol().rtol * np.abs(res.reference)).max())
     ks = 0.6
     assert widths["10000"] < 2 * ks * 1e4 * 2.0 ** -21 * 1.01      # cosine term + input-perturbation term
     assert widths["10000"] < widths["1e6"] <= widths["1e9"] <= 2 * ks
@@ -131,14 +132,14 @@ def test_exponent_tolerances_follow_n_times_the_cosine_error():
 
 def test_the_base_of_the_bad_value_cases_is_valid(tmp_path):
     p = tmp_path / "base.usda"
-    p.write_text(hs.bad_base())
+    p.write_text(bad_values.bad_base())
     s = read_stage(str(p))
     assert s.lights and s.shapes
 
 
-@pytest.mark.parametrize("name,prim,attr,find,repl", hs.BAD_VALUES, ids=[b[0] for b in hs.BAD_VALUES])
+@pytest.mark.parametrize("name,prim,attr,find,repl", bad_values.BAD_VALUES, ids=[b[0] for b in bad_values.BAD_VALUES])
 def test_nan_or_inf_in_usd_is_a_scene_error(tmp_path, name, prim, attr, find, repl):
-    base = hs.bad_base()
+    base = bad_values.bad_base()
     assert find in base, f"{name}: the edit does not apply"
     p = tmp_path / f"{name}.usda"
     p.write_text(base.replace(find, repl, 1))
@@ -154,7 +155,7 @@ def test_nan_or_inf_in_usd_is_a_scene_error(tmp_path, name, prim, attr, find, re
 
 def test_cli_exits_2_with_one_line_for_nan(tmp_path):
     p = tmp_path / "nan.usda"
-    p.write_text(hs.bad_base().replace("float inputs:intensity = 1", "float inputs:intensity = nan", 1))
+    p.write_text(bad_values.bad_base().replace("float inputs:intensity = 1", "float inputs:intensity = nan", 1))
     r = subprocess.run([sys.executable, "-m", "scenecompiler", "validate", str(p)], cwd=ROOT, capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2, r.stderr
