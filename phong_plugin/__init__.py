@@ -5,7 +5,8 @@ Plugins (registered by :func:`register` for the active variant):
 - BSDF ``phong`` (:mod:`phong_plugin.bsdf`): energy-normalised modified Phong
   (docs/model.md §3) with importance sampling; it also carries the classic
   coefficients (ka, kd, ks, n, e, lobe) that ``phong_local`` reads through
-  ``eval_attribute_1`` / ``eval_attribute_3``.
+  ``eval_attribute_1`` / ``eval_attribute_3``. Its plugin page (parameters, model, sampling)
+  is :mod:`phong_plugin.bsdf_doc`.
 - Emitters ``phong_point``, ``phong_spot``, ``phong_directional``
   (:mod:`phong_plugin.emitters`): physical emitters for Mitsuba's own
   integrators that also carry the classic light parameters (docs/model.md §2).
