@@ -71,8 +71,8 @@ class ValidateOptions:
     (default :data:`scenecompiler.validation.passrule.DEFAULT_TOL`); variant: Mitsuba variant;
     global_: also render with path tracing (what global illumination adds); analytic: also
     compare with the float64 ray caster; seed: sampler seed; silhouette_fraction and
-    shadow_fraction: the pass rule's allowances (:func:`scenecompiler.validation.passrule.judge`;
-    ``shadow_fraction`` is the visibility allowance); headlight: the headlight rule of
+    visibility_fraction: the pass rule's allowances (:func:`scenecompiler.validation.passrule.judge`;
+    ``visibility_fraction`` is the visibility allowance); headlight: the headlight rule of
     :mod:`scenecompiler.load`.
     """
 
@@ -89,7 +89,7 @@ class ValidateOptions:
     seed: int = 0
     silhouette_fraction: float = SILHOUETTE_FRACTION
     headlight: bool = False
-    shadow_fraction: float = VISIBILITY_FRACTION
+    visibility_fraction: float = VISIBILITY_FRACTION
     terms: bool = False   # per-term images and metrics (docs/model.md §9; 1 spp)
     per_light: bool = False   # one image per light, up to terms.MAX_PER_LIGHT (1 spp)
     arbiter: bool = False   # physical: the arbiter's verdict (docs/arbiter.md); always on a physical FAIL
@@ -269,7 +269,7 @@ def validate_scene(path: str, options: ValidateOptions = ValidateOptions(),
         timings["visibility_explained"] = time.perf_counter() - t1
     primary = "aov" if "aov" in refs.images else "analytic"
     agrees, crit = judge(metrics, primary, tol=tol, visibility=visibility,
-                         visibility_fraction=options.shadow_fraction,
+                         visibility_fraction=options.visibility_fraction,
                          silhouette_fraction=options.silhouette_fraction)
     render_img, ref_img = res.image, refs.images[primary]
     ext = extended_scene(full_scene) if mode == "physical" else None

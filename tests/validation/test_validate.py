@@ -155,3 +155,24 @@ def test_the_summary_line_says_when_the_analytic_reference_was_skipped():
     both = ValidationRecord(name="s", scene="/s.usda", status="PASS", mode="classic", primary="aov", tol=1e-4,
                             metrics={"aov": {"max_abs": 1e-7}, "analytic": {"max_abs": 1e-7}})
     assert "skipped" not in record_line(both, "/s.usda")
+
+
+def test_each_pass_rule_allowance_is_one_option_of_the_same_name():
+    """judge's allowances (visibility_fraction, silhouette_fraction) are ValidateOptions fields of the same name
+    and default: one name for one setting, from the API's options dict to the pass rule."""
+    import dataclasses
+    import inspect
+
+    import pytest
+
+    from scenecompiler.validation.passrule import judge
+    from scenecompiler.validation.pipeline import validate_options
+
+    fields = {f.name: f.default for f in dataclasses.fields(ValidateOptions)}
+    allowances = {n: p.default for n, p in inspect.signature(judge).parameters.items() if n.endswith("_fraction")}
+    assert set(allowances) == {"visibility_fraction", "silhouette_fraction"}
+    for name, default in allowances.items():
+        assert fields.get(name, "missing") == default, name
+    assert validate_options({"visibility_fraction": 0.25}).visibility_fraction == 0.25
+    with pytest.raises(ValueError, match="shadow_fraction"):
+        validate_options({"shadow_fraction": 0.25})
