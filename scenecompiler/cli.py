@@ -1,8 +1,9 @@
 """Command-line interface: argument parsing and exit codes only.
 
-Each subcommand calls one library function; exit codes: 0 success, 1 a
-validation outside tolerance, 2 bad input or an unusable option (one line on
-stderr, never a traceback).
+Each subcommand calls one library function; exit codes (the ``EXIT_*`` of
+:mod:`scenecompiler.util.errors`): 0 success, 1 a validation outside tolerance,
+2 bad input or an unusable option (one line on stderr, never a traceback),
+3 an internal error, 130 interrupted.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from typing import Callable, Optional, Sequence
 from . import __version__
 from .util.allocator import keep_freed_memory
 from .runs.batch import Interrupted
-from .util.errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, STRICT_ENV, SceneError
+from .util.errors import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_OK, STRICT_ENV, SceneError
 from .usd.notices import VERBOSE_ENV
 
 
@@ -255,7 +256,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.verbose:
         os.environ[VERBOSE_ENV] = "1"
     try:
-        return int(run(args) or 0)
+        return int(run(args) or EXIT_OK)
     except Interrupted as e:  # Ctrl-C during a batch: one line, what finished is kept
         print(f"scenecompiler: {e}", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -14,7 +14,7 @@ import dataclasses
 import os
 from typing import Optional
 
-from ..util.errors import SceneError
+from ..util.errors import EXIT_OK, SceneError
 from ..options import check_report, check_variant
 
 
@@ -82,7 +82,7 @@ def run_lights(args: argparse.Namespace) -> int:
     if args.report:
         j, p = write_lights_report(res, args.report)
         print(f"report: {j}, {p}")
-    return 0
+    return EXIT_OK
 
 
 def run(args: argparse.Namespace) -> int:
@@ -115,4 +115,4 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         _, h = write_report(run.data, args.report, run.previews)
         print(f"report: {h}")
-    return 0
+    return EXIT_OK

@@ -5,6 +5,7 @@ import argparse
 
 from .render import frames_given
 from ..options import check_output, check_variant
+from ..util.errors import EXIT_OK
 
 
 def run(args: argparse.Namespace) -> int:
@@ -19,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
             if args.explain and lines:  # the first frame's summary, then each frame's where it changes
                 print(f"-- frame {f:g}\n" + "\n".join(lines))
         print(f"wrote {len(res)} frame(s) {res[0][1]} .. {res[-1][1]} (meshes as PLY beside each)")
-        return 0
+        return EXIT_OK
     written, summary = compile_file(args.scene, args.output, mode=args.mode, spp=args.spp, width=args.width,
                                     height=args.height, camera=args.camera, time=args.time,
                                     variant=args.variant or "auto")
@@ -29,4 +30,4 @@ def run(args: argparse.Namespace) -> int:
     others = len(written) - 1 - meshes
     print(f"wrote {args.output}" + (f" and {meshes} mesh file(s)" if meshes else "")
           + (f" and {others} texture file(s)" if others else ""))
-    return 0
+    return EXIT_OK

@@ -7,7 +7,7 @@ import sys
 import warnings
 from typing import Optional, TextIO
 
-from ..util.errors import VariantError
+from ..util.errors import EXIT_BAD_INPUT, EXIT_OK, VariantError
 from ..mitsuba import variants as V
 
 _VARIANTS = ("scalar_rgb", "llvm_ad_rgb", "cuda_ad_rgb", "llvm_ad_mono", "llvm_ad_spectral", "scalar_spectral")
@@ -35,9 +35,9 @@ def doctor(requested: Optional[str] = None, out: TextIO = sys.stdout) -> int:
             variant, lib = V.select_variant(requested)
         except VariantError as e:
             print(f"scenecompiler: error: {e}", file=sys.stderr)
-            return 2
+            return EXIT_BAD_INPUT
         print(f"variant       {variant} works" + (f" (libLLVM {lib})" if lib else ""), file=out)
-        return 0
+        return EXIT_OK
     llvm = V.find_working_llvm()
     for name in _VARIANTS:
         lib = llvm.libllvm if (name.startswith("llvm") and llvm) else None
@@ -52,4 +52,4 @@ def doctor(requested: Optional[str] = None, out: TextIO = sys.stdout) -> int:
         warnings.simplefilter("ignore")
         auto, lib = V.select_variant("auto")
     print(f"auto          {auto}" + (f" (libLLVM {lib})" if lib else ""), file=out)
-    return 0
+    return EXIT_OK

@@ -13,7 +13,7 @@ import argparse
 import os
 import sys
 
-from ..util.errors import SceneError
+from ..util.errors import EXIT_FAIL, EXIT_OK, SceneError
 from ..validation.record import exit_status
 from ..options import check_report
 
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if args.report and results:
         _write(results, args.report)
     # a scene not compared is not a PASS (as INCOMPLETE: exit 1)
-    return max(exit_status(records), 1 if skipped else 0)
+    return max(exit_status(records), EXIT_FAIL if skipped else EXIT_OK)
 
 
 def summary_line_row(row) -> str:

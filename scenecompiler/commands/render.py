@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..util.errors import SceneError
+from ..util.errors import EXIT_OK, SceneError
 from ..runs.frames import frame_placeholder
 from ..options import check_integrator, check_output, check_variant, physical_integrator_mode
 
@@ -43,7 +43,7 @@ def _render_frames(args: argparse.Namespace, mode) -> int:
     total = sum(r.seconds for r in res)
     print(f"wrote {len(res)} frame(s) {res[0].path} .. {res[-1].path} ({how}; {total:.2f} s, "
           f"{len(res) / total if total > 0 else float('inf'):.2f} frames/s)")
-    return 0
+    return EXIT_OK
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,4 +70,4 @@ def run(args: argparse.Namespace) -> int:
                       headlight=args.headlight)
     print(f"wrote {args.output} ({res.image.shape[1]}x{res.image.shape[0]}, {res.spp} spp, {res.integrator}, "
           f"{res.variant}; compile {res.compile_seconds:.2f} s, render {res.render_seconds:.2f} s)")
-    return 0
+    return EXIT_OK
