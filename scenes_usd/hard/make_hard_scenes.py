@@ -1,4 +1,5 @@
-"""(Re)write ``scenes_usd/hard/*.usda`` from :mod:`scenecompiler.hardcases.cases` (the cases live there; :mod:`scenecompiler.hardcases.generate` writes them)."""
+"""(Re)write ``scenes_usd/hard/*.usda`` with :mod:`scenecompiler.hardcases.generate` from the cases of
+:mod:`scenecompiler.hardcases.cases`."""
 import os
 import sys
 

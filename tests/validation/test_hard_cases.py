@@ -1,7 +1,7 @@
 """The hard-case suite: float32 rendering at the edges of the model.
 
-Every case in ``scenes_usd/hard/`` (built by ``scenecompiler/hardcases/cases.py``, which also
-holds each case's property, tolerance and guard) is read through the USD reader, rendered with
+Every case in ``scenes_usd/hard/`` (``scenecompiler/hardcases/cases.py``, which holds each case's
+property, tolerance and guard; written by ``scenecompiler/hardcases/generate.py``) is read through the USD reader, rendered with
 ``phong_local`` in llvm_ad_rgb and in scalar_rgb (tiny images: 1x1 to 9x9), and compared pixel by
 pixel with the independent float64 reference evaluated at the render's own hit points and normals
 (``scenecompiler/hardcases/harness.py``).  Asserted for each case and variant:
