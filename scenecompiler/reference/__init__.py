@@ -18,7 +18,8 @@ from .camera import Rays, camera_rays, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, Hits, cast, intersect, occluded
 from .image import reference_image, shade_points
 from .factors import spot_factor
-from .shading import attenuation, shade
+from .light_geometry import attenuation
+from .shading import shade
 
 __all__ = ["reference_image", "shade_points", "shade", "attenuation", "spot_factor", "camera_rays",
            "stratum_offsets", "Rays", "cast", "intersect", "occluded", "Hits", "DEFAULT_MAX_TESTS"]

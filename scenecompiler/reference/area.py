@@ -595,7 +595,7 @@ def _float32_occ(scene: Scene, extra: Optional[Callable], max_tests: int) -> Cal
     """occluded(p, n, d, dist) for shadow rays started as a float32 renderer starts them (Mitsuba's
     ``spawn_ray_to``: o = p + delta(p) n toward the node's side of n, to the node's point, stopping
     (1 - SHADOW_EPSILON) of the way; an escaping direction unbounded)."""
-    from .visibility import SHADOW_EPSILON, float32_origin   # visibility imports this module
+    from .float32 import SHADOW_EPSILON, float32_origin
 
     def occ(p, nrm, d, dist):
         o = float32_origin(p, nrm, d)

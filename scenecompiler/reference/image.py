@@ -12,7 +12,7 @@
 Both work in blocks of at most ``_CHUNK_SAMPLES`` samples, at least one per thread
 (per-sample work only, so blocks change no value) on a few threads, so memory stays bounded for any
 image size; with many lights, the classic shading of a block evaluates each
-linear/quadratic/smooth light only where it is not exactly 0 (``shading.py``).
+linear/quadratic/smooth light only where it is not exactly 0 (``classic.py``).
 """
 from __future__ import annotations
 
@@ -28,7 +28,8 @@ from . import area
 from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, triangle_budget_check
 from .linking import shade_linked
-from .shading import PHYSICAL_TERMS, TERMS
+from .classic import TERMS
+from .physical import PHYSICAL_TERMS
 
 #: Camera samples traced and shaded per block: small enough that the ~40 float64 temporaries of a block
 #: stay in the CPU caches, large enough that numpy's per-call overhead does not matter.
@@ -74,7 +75,7 @@ def _mode(scene: Scene, mode: Optional[str]) -> str:
 def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
                     shadow_epsilon: Optional[float] = None, max_tests: int = DEFAULT_MAX_TESTS,
                     with_error: bool = False, order: Optional[int] = None, signed_error: bool = False,
-                    float32_origins: bool = False, threads: Optional[int] = None):
+                    float32_origins: bool = False, threads: Optional[int] = None, classic_culling: bool = True):
     """The float64 model image of ``scene``: (H, W, 3), row 0 at the top.
 
     spp: samples per pixel, a perfect square N^2 (the stratum centres of
@@ -90,6 +91,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
     I_2n - I_n (:func:`.area.direct`); float32_origins: the extended sources' shadow rays start where a
     float32 renderer starts them (:func:`.area.direct`; a diagnosis, not the model).  threads: worker
     threads for its blocks of rows (default :func:`reference_threads`; the values do not depend on it).
+    classic_culling: as in :func:`.shading.shade` (False: every light at every point, the same values).
     """
     mode = _mode(scene, mode)
     cam = scene.camera
@@ -134,7 +136,7 @@ def reference_image(scene: Scene, *, spp: int = 1, mode: Optional[str] = None,
                                        shadow_epsilon=shadow_epsilon,
                                        max_tests=max_tests, uvs=None if hits.uv is None else hits.uv[hit],
                                        with_error=True, order=order, signed_error=signed_error,
-                                       float32_origins=float32_origins)
+                                       float32_origins=float32_origins, classic_culling=classic_culling)
         out[y0:y1] = val.reshape(y1 - y0, w, spp, 3).mean(axis=2)
         err_img[y0:y1] = err.reshape(y1 - y0, w, spp, 3).mean(axis=2)
 
@@ -146,7 +148,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
                  shape_ids: Optional[np.ndarray] = None, *, material_ids: Optional[np.ndarray] = None,
                  mode: Optional[str] = None, shadow_epsilon: Optional[float] = None,
                  max_tests: int = DEFAULT_MAX_TESTS, uvs: Optional[np.ndarray] = None,
-                 terms: bool = False, threads: Optional[int] = None):
+                 terms: bool = False, threads: Optional[int] = None, classic_culling: bool = True):
     """Model colours at given surface points, e.g. Mitsuba's AOV hit points.
 
     positions, normals: (..., 3) world-space hit points and shading normals
@@ -160,7 +162,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
     ``aov`` integrator's ``uv`` channels), needed at hits on textured
     materials.  Returns (..., 3) float64.  terms (docs/model.md §9): a dict of (..., 3) images instead,
     ``total`` and each part (:func:`.shading.shade`; 0 at misses).  threads: as in
-    :func:`reference_image`.
+    :func:`reference_image`; classic_culling as there.
     """
     mode = _mode(scene, mode)
     P = np.asarray(positions, np.float64)
@@ -209,7 +211,7 @@ def shade_points(scene: Scene, positions: np.ndarray, normals: np.ndarray,
             sel = hit[k0:k0 + size]
             res = shade_linked(scene, P[sel], N[sel], mat[sel], None if sid is None else sid[sel], mode=mode,
                                shadow_epsilon=shadow_epsilon, max_tests=max_tests,
-                               uvs=None if UV is None else UV[sel], terms=terms)
+                               uvs=None if UV is None else UV[sel], terms=terms, classic_culling=classic_culling)
             if terms:
                 out[sel] = res["total"]
                 for k in names:

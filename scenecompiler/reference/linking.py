@@ -28,7 +28,11 @@ from typing import Optional
 import numpy as np
 
 from ..model import BLACK, Light, Scene
-from .shading import PHYSICAL_TERMS, SHADOW_EPS_REL, TERMS, scene_scale, shade
+from .caster import scene_scale
+from .classic import TERMS
+from .constants import SHADOW_EPS_REL
+from .physical import PHYSICAL_TERMS
+from .shading import shade
 
 __all__ = ["has_links", "shade_linked", "dark_light"]
 

@@ -39,37 +39,11 @@ from ..model import BLACK, Scene
 from . import area
 from .camera import rays_from_film, stratum_offsets
 from .caster import DEFAULT_MAX_TESTS, cast, occluded, scene_scale
-from .shading import SHADOW_EPS_REL, D_ZERO, FLOAT32_MAX, shade
+from .constants import D_ZERO, FLOAT32_MAX, SHADOW_EPS_REL
+from .float32 import float32_offset, float32_origin
+from .shading import shade
 
-__all__ = ["RAY_EPSILON", "SHADOW_EPSILON", "float32_offset", "float32_origin", "float32_origin_reference", "light_segments",
-           "float32_origin_pixels"]
-
-#: The float32 renderer's ray offset unit (Mitsuba's math::RayEpsilon<float> = 1500 * 2^-24, docs/model.md §7).
-RAY_EPSILON = 1500.0 * 2.0 ** -24
-#: The relative shortening of a shadow ray toward a point light (Mitsuba's ShadowEpsilon = 10 RayEpsilon):
-#: the area lights' rays (:mod:`.area`); a delta light's ray runs from the light (:func:`light_segments`).
-SHADOW_EPSILON = 10.0 * RAY_EPSILON
-
-
-#: Physical scenes of delta lights alone are re-evaluated for all lights at once (in
-#: :func:`float32_origin_reference`: bitwise the per-light loop's result); False: light by light.
-BATCHED = True
-
-
-def float32_offset(P: np.ndarray) -> np.ndarray:
-    """delta(p) = (1 + max_i |p_i|) * RAY_EPSILON (K,) for points P (K, 3): the distance off the
-    surface a float32 shadow ray starts at (module docstring, docs/model.md §5)."""
-    P = np.asarray(P, np.float64).reshape(-1, 3)
-    return (1.0 + np.max(np.abs(P), axis=1)) * RAY_EPSILON
-
-
-def float32_origin(P: np.ndarray, N: np.ndarray, toward: np.ndarray) -> np.ndarray:
-    """(K, 3) the origin p + delta(p) n of a float32 renderer's shadow ray from the points P along
-    their normals N, on the side of ``toward`` (directions or vectors toward the target; n where it
-    is tangent), as Mitsuba's ``offset_p`` (module docstring)."""
-    side = np.sign(np.einsum("ij,ij->i", N, toward))
-    return P + (float32_offset(P) * np.where(side == 0, 1.0, side))[:, None] * N
-
+__all__ = ["float32_origin_reference", "light_segments", "float32_origin_pixels"]
 
 def light_segments(targets: np.ndarray, P: np.ndarray, N: np.ndarray):
     """The float32 renderer's shadow rays of point or spot lights at ``targets`` (K, 3) from the points
@@ -149,7 +123,7 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
                              uvs: Optional[np.ndarray] = None, shadow_epsilon: Optional[float] = None,
                              max_tests: int = DEFAULT_MAX_TESTS,
                              offset_normals: Optional[np.ndarray] = None,
-                             reference: Optional[np.ndarray] = None) -> np.ndarray:
+                             reference: Optional[np.ndarray] = None, batched: bool = True) -> np.ndarray:
     """The reference colour (K, 3) at hit points with every delta light's visibility decided by the
     float32 renderer's shadow ray (module docstring) instead of the reference's own rule.
 
@@ -167,6 +141,8 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
 
     then the clamp of docs/model.md §2 (classic, when on) or the guard of §7.  Where no shadow rays are
     traced (classic with shadows off) I' = I.  Extended sources keep the reference's own rule.
+    batched: physical scenes of delta lights alone are re-evaluated for all lights at once (bitwise the
+    per-light loop's result); False: light by light.
     """
     P = np.asarray(positions, np.float64).reshape(-1, 3)
     N = np.asarray(normals, np.float64).reshape(-1, 3)
@@ -197,7 +173,7 @@ def float32_origin_reference(scene: Scene, positions: np.ndarray, normals: np.nd
     lm_one = replace(lm, clamp=False, ambient=BLACK)
     delta = _delta_lights(scene)
     only = replace(scene, lights=tuple(delta), light_model=lm_one)
-    if BATCHED and mode == "physical" and len(delta) == len(scene.lights) and not area.sources(scene) \
+    if batched and mode == "physical" and len(delta) == len(scene.lights) and not area.sources(scene) \
             and not area.sources(only):
         # Every light at once (no extended source, so nothing but the scene's shapes blocks): the
         # per-light terms U_i and the two-ray visibility from one pass over the lights (shadow rays

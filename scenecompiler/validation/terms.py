@@ -23,7 +23,7 @@ import numpy as np
 
 from ..model import BLACK, Scene
 from .passrule import compared
-from ..reference.shading import TERMS
+from ..reference.classic import TERMS
 
 __all__ = ["TERMS", "TermImages", "term_metrics", "terms_supported", "MAX_PER_LIGHT", "one_light_scenes",
            "per_light_images"]

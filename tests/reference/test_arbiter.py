@@ -158,11 +158,12 @@ def test_a_spot_cone_widened_in_the_render_only_fails_and_the_arbiter_names_the_
 
 
 def test_a_reference_without_the_cone_softness_fails_and_the_arbiter_names_the_reference(variant, monkeypatch):
-    from scenecompiler.reference import factors, shading
+    from scenecompiler.reference import classic, factors, physical
     soft = factors.spot_of_cosine
     hard = lambda light, c: soft(replace(light, softness=0.0), c)  # noqa: E731
     monkeypatch.setattr(factors, "spot_of_cosine", hard)
-    monkeypatch.setattr(shading, "spot_of_cosine", hard)
+    monkeypatch.setattr(classic, "spot_of_cosine", hard)
+    monkeypatch.setattr(physical, "spot_of_cosine", hard)
     r = _validate(MIX)
     a = r.record.arbiter
     assert r.status == "FAIL" and a["verdict"] == "reference", a["counts"]

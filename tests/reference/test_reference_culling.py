@@ -7,7 +7,7 @@ import pytest
 
 from scenecompiler.bench.lights import lights_scene_usda
 from scenecompiler.reference import reference_image, shade_points
-from scenecompiler.reference import shading
+from scenecompiler.reference import classic
 from scenecompiler.usd import read_stage
 
 
@@ -19,14 +19,13 @@ def many_lights_scene(tmp_path_factory):
 
 
 @pytest.mark.parametrize("shadows", [False, True])
-def test_classic_culling_is_bitwise_exact(many_lights_scene, monkeypatch, shadows):
+def test_classic_culling_is_bitwise_exact(many_lights_scene, shadows):
     from dataclasses import replace
     scene = read_stage(many_lights_scene)
     scene = replace(scene, light_model=replace(scene.light_model, shadows=shadows))
     assert len(scene.lights) == 96 and all(l.attenuation == "smooth" for l in scene.lights)
     culled = reference_image(scene, spp=1, mode="classic")
-    monkeypatch.setattr(shading, "CLASSIC_CULLING", False)
-    every = reference_image(scene, spp=1, mode="classic")
+    every = reference_image(scene, spp=1, mode="classic", classic_culling=False)
     assert every.max() > 0.2
     assert np.array_equal(culled.view(np.uint64), every.view(np.uint64))
 
@@ -103,7 +102,7 @@ def _varied(scene):
 
 @pytest.mark.parametrize("shadows", [False, True])
 def test_batched_light_runs_are_bitwise_every_light_everywhere(many_lights_scene, monkeypatch, shadows):
-    """Runs of culled lights evaluated together (shading.CLASSIC_BATCH) give bitwise the image of the plain
+    """Runs of culled lights evaluated together (shade's ``classic_batch``) give bitwise the image of the plain
     loop over every light at every point (no culling, no batches), terms included."""
     from dataclasses import replace
     scene = _varied(read_stage(many_lights_scene))
@@ -113,12 +112,11 @@ def test_batched_light_runs_are_bitwise_every_light_everywhere(many_lights_scene
     P[0] = (0.25, 0.0, 0.25)  # the /AtPoint light's position: d = 0
     N = np.tile([0.0, 1.0, 0.0], (4000, 1))
     mats = rng.integers(0, len(scene.materials), 4000)
-    monkeypatch.setattr(shading, "_PAIR_BATCH", 500)  # several batches per run
+    monkeypatch.setattr(classic, "_PAIR_BATCH", 500)  # several batches per run
     batched = shade_points(scene, P, N, material_ids=mats, mode="classic", terms=True)
     image = reference_image(scene, spp=1, mode="classic")
-    monkeypatch.setattr(shading, "CLASSIC_CULLING", False)
-    every = shade_points(scene, P, N, material_ids=mats, mode="classic", terms=True)
-    every_image = reference_image(scene, spp=1, mode="classic")
+    every = shade_points(scene, P, N, material_ids=mats, mode="classic", terms=True, classic_culling=False)
+    every_image = reference_image(scene, spp=1, mode="classic", classic_culling=False)
     assert every["total"].max() > 0.2 and np.count_nonzero(every["specular"]) > 100
     for k in every:
         assert np.array_equal(batched[k].view(np.uint64), every[k].view(np.uint64)), k

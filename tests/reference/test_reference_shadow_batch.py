@@ -17,8 +17,8 @@ from scenecompiler.reference import (
     occluded,
     shade,
     shade_points,
-    shading,
 )
+from scenecompiler.reference import classic, physical, shadow_rays
 from scenecompiler.usd import read_stage
 
 SHAPES = (
@@ -131,9 +131,9 @@ def test_shadow_blocked_is_the_two_ray_rule():
     tmax1, tmax2 = np.maximum(dist - eps, eps), np.maximum(dist - 2 * eps, eps)
     o1, o2 = P + eps * N, P + eps * L
     first = occluded(SHAPES, o1, L, t_min=eps, t_max=tmax1)
-    t_min2 = np.where(first, eps, shading.SELF_HIT_EPS * eps)
+    t_min2 = np.where(first, eps, caster.SELF_HIT_EPS * eps)
     expected = occluded(SHAPES, o2, L, t_min=t_min2, t_max=np.maximum(tmax2, t_min2))
-    got = shading._shadow_blocked(SHAPES, o1, o2, L, tmax1, tmax2, eps, caster.DEFAULT_MAX_TESTS)
+    got = shadow_rays._shadow_blocked(SHAPES, o1, o2, L, tmax1, tmax2, eps, caster.DEFAULT_MAX_TESTS)
     np.testing.assert_array_equal(got, expected)
     wide = occluded(SHAPES, o2, L, t_min=eps, t_max=tmax2)
     # every branch of the rule is exercised: first blocked / clear, narrow range blocked / clear
@@ -177,11 +177,11 @@ def test_physical_shadow_rays_of_many_lights_in_one_call_are_bitwise_exact(physi
     """The physical model with every light's shadow rays in one caster call, and with a call per light
     (the batch limits at 1): identical arrays, total and terms; and some light is blocked somewhere."""
     P, N, mats = _points(physical_scene)
-    monkeypatch.setattr(shading, "_SHADOW_BATCH", 1 << 30)
-    monkeypatch.setattr(shading, "_PENDING_POINTS", 1 << 40)
+    monkeypatch.setattr(physical, "_SHADOW_BATCH", 1 << 30)
+    monkeypatch.setattr(physical, "_PENDING_POINTS", 1 << 40)
     together = shade(physical_scene, P, N, mats, mode="physical", terms=True)
-    monkeypatch.setattr(shading, "_SHADOW_BATCH", 1)
-    monkeypatch.setattr(shading, "_PENDING_POINTS", 1)
+    monkeypatch.setattr(physical, "_SHADOW_BATCH", 1)
+    monkeypatch.setattr(physical, "_PENDING_POINTS", 1)
     alone = shade(physical_scene, P, N, mats, mode="physical", terms=True)
     for key in together:
         assert np.array_equal(together[key].view(np.uint64), alone[key].view(np.uint64)), key
@@ -205,7 +205,7 @@ def test_spot_cone_points_leave_out_only_dark_points_and_change_no_value(physica
     cull is bitwise the same -- with a narrow spot whose cone holds one point, and a spot at a shading
     point (the d = 0 rule: L := N, always kept)."""
     from scenecompiler.reference.factors import spot_factor
-    from scenecompiler.reference.shading import _light_geometry, _spot_cone_points
+    from scenecompiler.reference.light_geometry import _light_geometry, _spot_cone_points
     P, N, mats = _points(physical_scene)
     # the target: the floor point (the second half) farthest from every sphere
     centres = np.array([s.center for s in physical_scene.shapes if isinstance(s, Sphere)])
@@ -228,7 +228,7 @@ def test_spot_cone_points_leave_out_only_dark_points_and_change_no_value(physica
     assert _spot_cone_points(narrow, P).size <= 3
     assert P.shape[0] - 3 in _spot_cone_points(at_point, P)
     culled = shade(scene, P, N, mats, mode="physical", terms=True)
-    monkeypatch.setattr(shading, "_spot_cone_points", lambda light, pts: None)
+    monkeypatch.setattr(physical, "_spot_cone_points", lambda light, pts: None)
     every = shade(scene, P, N, mats, mode="physical", terms=True)
     for key in culled:
         assert np.array_equal(culled[key].view(np.uint64), every[key].view(np.uint64)), key
@@ -243,7 +243,7 @@ def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
     surface and just outside it, far from the origin, and points within a few eps of the light."""
     rng = np.random.default_rng(5)
     eps = 1e-4
-    e = shading.SELF_HIT_EPS * eps
+    e = caster.SELF_HIT_EPS * eps
     spheres = (Sphere("/A", center=(0.0, 1.0, 0.0), radius=1.0), Sphere("/B", center=(3.0, 0.5, -1.0), radius=0.5),
                Sphere("/Far", center=(1e4, 2e4, -3e4), radius=2.5))
     lights = [np.array([0.5, 3.5, 0.2]), np.array([0.0, 1.2, 0.1]), np.array([0.0, 2.0, 0.0]),
@@ -273,8 +273,8 @@ def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
         tmax2 = np.maximum(d - 2.0 * eps, eps)
         light = Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q))
         scene = SimpleNamespace(shapes=spheres, lights=(light,))
-        setup = shading._sphere_cone_setup(scene, P)
-        masks = shading._sphere_cone_masks(setup, q, L, d, eps)
+        setup = shadow_rays._sphere_cone_setup(scene, P)
+        masks = shadow_rays._sphere_cone_masks(setup, q, L, d, eps)
         for j, s in enumerate(spheres):
             narrow = occluded([s], o2, L, t_min=e, t_max=np.maximum(tmax2, e))
             near = occluded([s], o2, L, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e))
@@ -286,17 +286,16 @@ def test_sphere_cone_masks_keep_every_ray_a_sphere_blocks():
 
 
 @pytest.mark.parametrize("disk", [True, False])
-def test_physical_sphere_cones_change_no_value(physical_scene, monkeypatch, disk):
+def test_physical_sphere_cones_change_no_value(physical_scene, disk):
     """The physical model with and without the spheres' cone and the flat meshes' slab cull of the
-    shadow rays (shading.SPHERE_CONES): bitwise the same total and terms (the light on a sphere
+    shadow rays (shade's ``sphere_cones``): bitwise the same total and terms (the light on a sphere
     included); with a disk (the caster's boxes for it) and without (every shape culled by its mask)."""
     scene = physical_scene if disk else replace(physical_scene, shapes=tuple(
         s for s in physical_scene.shapes if not isinstance(s, Disk)))
     assert any(isinstance(s, Disk) for s in scene.shapes) == disk
     P, N, mats = _points(scene)
     on = shade(scene, P, N, mats, mode="physical", terms=True)
-    monkeypatch.setattr(shading, "SPHERE_CONES", False)
-    off = shade(scene, P, N, mats, mode="physical", terms=True)
+    off = shade(scene, P, N, mats, mode="physical", terms=True, sphere_cones=False)
     for key in on:
         assert np.array_equal(on[key].view(np.uint64), off[key].view(np.uint64)), key
 
@@ -308,7 +307,7 @@ def test_plane_slab_masks_keep_every_ray_a_flat_mesh_blocks():
     just off them, rays grazing the plane, lights on and near the plane."""
     rng = np.random.default_rng(8)
     eps = 1e-4
-    e = shading.SELF_HIT_EPS * eps
+    e = caster.SELF_HIT_EPS * eps
     u, v = np.array([1.0, 0.3, -0.2]), np.array([-0.1, 0.5, 1.0])
     n = np.cross(u, v) / np.linalg.norm(np.cross(u, v))
     hits = 0
@@ -339,8 +338,8 @@ def test_plane_slab_masks_keep_every_ray_a_flat_mesh_blocks():
                 o2 = Pk + eps * L
                 tmax2 = np.maximum(dk - 2.0 * eps, eps)
                 light = Light("/Q", "point", color=(1.0, 1.0, 1.0), position=tuple(q))
-                setup = shading._plane_slab_setup(SimpleNamespace(shapes=(mesh,), lights=(light,)), Pk)
-                mask = shading._plane_slab_masks(setup, np.arange(Pk.shape[0]), L, dk, eps)[0]
+                setup = shadow_rays._plane_slab_setup(SimpleNamespace(shapes=(mesh,), lights=(light,)), Pk)
+                mask = shadow_rays._plane_slab_masks(setup, np.arange(Pk.shape[0]), L, dk, eps)[0]
                 narrow = occluded([mesh], o2, L, t_min=e, t_max=np.maximum(tmax2, e))
                 near = occluded([mesh], o2, L, t_min=eps, t_max=np.minimum(np.maximum(tmax2, eps), e))
                 hit = narrow | near
@@ -362,8 +361,8 @@ def test_lobe_power_gives_the_plain_products_bits():
     ks = rng.choice([0.0, 0.2, 1.0], (3, k))
     ks[:, : k // 4] = 0.0
     norm = (n + 2.0) / (2.0 * np.pi)
-    plain = ks * (norm * shading._powered(base, n))
-    ours = ks * (norm * shading._lobe_power(base, n, np.any(ks != 0, axis=0)))
+    plain = ks * (norm * classic._powered(base, n))
+    ours = ks * (norm * physical._lobe_power(base, n, np.any(ks != 0, axis=0)))
     assert np.array_equal(plain.view(np.uint64), ours.view(np.uint64))   # NaN payloads too
     assert np.isnan(plain).any() and (plain == 0).mean() > 0.3
     # the power was skipped somewhere (the ks = 0 points and the zero bases), else the test shows nothing

@@ -14,11 +14,8 @@ from helpers.usd_text import write
 
 from scenecompiler.validation.passrule import judge
 from scenecompiler.reference import shade_points
-from scenecompiler.reference.visibility import (
-    RAY_EPSILON,
-    float32_offset,
-    float32_origin_reference,
-)
+from scenecompiler.reference.float32 import RAY_EPSILON, float32_offset
+from scenecompiler.reference.visibility import float32_origin_reference
 
 C, R, LIGHT = np.array([0.0, 1.0, 0.0]), 1.0, np.array([-4.0, 2.5, 0.0])
 
@@ -118,11 +115,10 @@ def test_float32_origin_decides_visibility_as_its_closed_form(tmp_path):
         bool treatAsPoint = true
         float inputs:intensity = 1
         double3 xformOp:translate = (0.5, 0, 0) }"""])
-def test_all_lights_at_once_is_the_per_light_loop_to_the_bit(tmp_path, extra, monkeypatch):
-    """The batched re-evaluation (:data:`visibility.BATCHED`) against the per-light loop, to the bit: points
+def test_all_lights_at_once_is_the_per_light_loop_to_the_bit(tmp_path, extra):
+    """The batched re-evaluation (``batched``) against the per-light loop, to the bit: points
     in the float32 band of the point light's shadow edge, lit and dark ones, on the sphere, one at a
     point light (the d = 0 rule), with a spot (its cone's points) and an ideal sun."""
-    from scenecompiler.reference import visibility
     scene = _scene(tmp_path, extra)
     floor = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "TriangleMesh")
     ball = next(i for i, s in enumerate(scene.shapes) if type(s).__name__ == "Sphere")
@@ -140,15 +136,13 @@ def test_all_lights_at_once_is_the_per_light_loop_to_the_bit(tmp_path, extra, mo
     P = P.astype(np.float32).astype(np.float64)    # float32 hit points, as the render's
     runs = {}
     for batched in (False, True):
-        monkeypatch.setattr(visibility, "BATCHED", batched)
-        runs[batched] = float32_origin_reference(scene, P, N, ids, mode="physical")
+        runs[batched] = float32_origin_reference(scene, P, N, ids, mode="physical", batched=batched)
     assert runs[True].tobytes() == runs[False].tobytes()
     ref = shade_points(scene, P, N, ids, mode="physical")
     assert np.count_nonzero(np.abs(runs[True] - ref).max(axis=1) > 1e-6) > 0   # the band is in there
     # validate's reuse of the aov reference (shade_points at the same points) as I: the same, to the bit
     for batched in (False, True):
-        monkeypatch.setattr(visibility, "BATCHED", batched)
-        again = float32_origin_reference(scene, P, N, ids, mode="physical", reference=ref)
+        again = float32_origin_reference(scene, P, N, ids, mode="physical", reference=ref, batched=batched)
         assert again.tobytes() == runs[True].tobytes()
     # and it is the given I that the float32 visibility corrects (not a shade of its own)
     shifted = float32_origin_reference(scene, P, N, ids, mode="physical", reference=ref + 0.5)
