@@ -118,4 +118,3 @@ def _safe_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a * b with 0 * inf := 0 (the d = 0 rule)."""
     with np.errstate(invalid="ignore"):
         return np.where((a == 0) | (b == 0), 0.0, a * b)
-

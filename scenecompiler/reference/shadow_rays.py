@@ -171,4 +171,3 @@ def _plane_slab_masks(setup, gs: np.ndarray, L: np.ndarray, d: np.ndarray, eps: 
     keep = np.minimum(lo, hi) <= tol[:, None]
     keep &= np.maximum(lo, hi) >= -tol[:, None]
     return keep
-
