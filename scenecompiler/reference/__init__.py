@@ -6,6 +6,8 @@ Pure numpy, written from docs/model.md: it never imports phong_plugin or Mitsuba
 - :mod:`.caster`  -- an analytic, BVH-free float64 ray caster for the model's shapes.
 - :mod:`.shading` -- the classic (docs/model.md §2) and physical direct-light (docs/model.md §3)
   models at given points; documents the d = 0 rule and the spot softness rule.
+  :mod:`.classic` and :mod:`.physical` evaluate them; :mod:`.light_geometry`, :mod:`.shadow_rays`,
+  :mod:`.materials`, :mod:`.constants` and :mod:`.float32` hold the pieces they share.
 - :mod:`.image`   -- :func:`reference_image` and :func:`shade_points`.
 - :mod:`.area`, :mod:`.irradiance`, :mod:`.quadrature` -- extended sources in physical mode (area
   lights, DistantLights with angle, the DomeLight): closed forms, quadrature with shadow rays and a
