@@ -70,3 +70,64 @@ RECT = '''def RectLight "L" { float inputs:width = 2
     {extra}
     double3 xformOp:translate = (0, 0, 1)
     uniform token[] xformOpOrder = ["xformOp:translate"] }'''
+
+
+SMALL_SPHERE = '''#usda 1.0
+(
+    defaultPrim = "World"
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "World"
+{
+    def Mesh "Floor" (
+        prepend apiSchemas = ["MaterialBindingAPI"]
+    )
+    {
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+        point3f[] points = [(-0.01, 0, 0.01), (0.01, 0, 0.01), (0.01, 0, -0.01), (-0.01, 0, -0.01)]
+        uniform token subdivisionScheme = "none"
+        rel material:binding = </World/Looks/Grey>
+    }
+    def SphereLight "Sun"
+    {
+        float inputs:radius = 0.0005
+        float inputs:intensity = 300000
+        double3 xformOp:translate = (0, 0.0104528, -0.0994522)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def Camera "Camera"
+    {
+        float focalLength = 50
+        float2 clippingRange = (0.001, 10)
+        float horizontalAperture = 36
+        float verticalAperture = 27
+        double3 xformOp:translate = (0, 0.045, 0.0)
+        float3 xformOp:rotateXYZ = (-90, 0, 0)
+        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+    }
+    def Scope "Looks"
+    {
+        def Material "Grey"
+        {
+            token outputs:surface.connect = </World/Looks/Grey/Phong.outputs:surface>
+            def Shader "Phong"
+            {
+                uniform token info:id = "PhongSurface"
+                color3f inputs:diffuseColor = (0.7, 0.7, 0.7)
+                color3f inputs:specularColor = (0, 0, 0)
+                token outputs:surface
+            }
+        }
+    }
+}
+def Scope "Render"
+{
+    def RenderSettings "Settings"
+    {
+        int2 resolution = (64, 48)
+        custom token phong:mode = "physical"
+    }
+}
+'''

@@ -16,7 +16,7 @@ from scenecompiler.mitsuba.build import BuildOptions
 from scenecompiler.mitsuba.render import render_scene
 from scenecompiler.reference import reference_image
 
-from helpers.area_scenes import KD, RECT, _lambert_rect, _scene, _xy# noqa: E402
+from helpers.area_scenes import KD, RECT, SMALL_SPHERE, _lambert_rect, _scene, _xy  # noqa: E402
 
 SPP = 1024
 HALF = 0.125  # half a pixel (4 m / 16 px / 2)
@@ -144,7 +144,7 @@ def test_rect_light_phong_lobe_and_colour_render(variant, tmp_path):
     sum in tests/test_reference_area.py)."""
     from scenecompiler.usd import read_stage
     from scenecompiler.usd.lights import blackbody_rgb
-    from test_reference_area import HEAD
+    from helpers.area_scenes import HEAD
     from helpers.usd_text import write
     src = HEAD.replace('color3f[] primvars:displayColor = [(0.5, 0.5, 0.5)] }',
                        'rel material:binding = </M> }\ndef Material "M" { token outputs:surface.connect = '
@@ -214,7 +214,7 @@ def test_textured_dome_latlong(variant, tmp_path):
     uniform image gives the closed form kd * 2 * srgb_to_linear(128/255)."""
     from scenecompiler.reference.coverage import left_out
     from scenecompiler.usd import read_stage
-    from test_reference_area import HEAD
+    from helpers.area_scenes import HEAD
     from helpers.usd_text import write
     _sky(tmp_path, "sky.png")
     cam = '''def Camera "Cam" { float focalLength = 10
@@ -250,7 +250,7 @@ def test_exr_and_hdr_domes_are_in_the_reference(variant, tmp_path, ext):
     import mitsuba as mi
     from scenecompiler.reference.coverage import left_out
     from scenecompiler.usd import read_stage
-    from test_reference_area import HEAD
+    from helpers.area_scenes import HEAD
     from helpers.usd_text import write
     mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / f"sky.{ext}"))
     sc = read_stage(write(tmp_path, HEAD + DOME.format(file=f"sky.{ext}"), up="Z"))
@@ -303,7 +303,7 @@ def test_undecodable_dome_validation_is_incomplete_not_a_failed_statistical_chec
     from scenecompiler.validation.record import INCOMPLETE
     from scenecompiler.usd import read_stage
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
-    from test_reference_area import HEAD
+    from helpers.area_scenes import HEAD
     from helpers.usd_text import write
     mi.Bitmap(np.full((8, 16, 3), 0.5, np.float32)).write(str(tmp_path / "sky.pfm"))
     bulb = ('def SphereLight "Bulb" { bool treatAsPoint = 1\n float inputs:intensity = 1\n'
@@ -330,7 +330,7 @@ def test_equal_python_emitters_on_two_shapes_stay_two_emitters(variant, tmp_path
            ' def Shader "P" { uniform token info:id = "PhongSurface"\n color3f inputs:diffuseColor = (0, 0, 0)\n'
            ' color3f inputs:emissiveColor = (0.5, 0.5, 0.5)\n token outputs:surface } }\n')
     from scenecompiler.usd import read_stage
-    from test_reference_area import HEAD
+    from helpers.area_scenes import HEAD
     from helpers.usd_text import write
     head = HEAD.replace('token phong:mode = "physical"', 'token phong:mode = "physical"\n bool phong:twoSided = 1')
     sc = read_stage(write(tmp_path, head + sph.format(i=0, x=-1) + sph.format(i=1, x=1) + mat, up="Z",
@@ -457,65 +457,6 @@ def test_scalar_centre_passes_agree_with_the_jit_ones(variant, tmp_path):
     assert abs(image_z(a, j)) > 10, image_z(a, j)
 
 
-SMALL_SPHERE = '''#usda 1.0
-(
-    defaultPrim = "World"
-    upAxis = "Y"
-    metersPerUnit = 1
-)
-def Xform "World"
-{
-    def Mesh "Floor" (
-        prepend apiSchemas = ["MaterialBindingAPI"]
-    )
-    {
-        int[] faceVertexCounts = [4]
-        int[] faceVertexIndices = [0, 1, 2, 3]
-        point3f[] points = [(-0.01, 0, 0.01), (0.01, 0, 0.01), (0.01, 0, -0.01), (-0.01, 0, -0.01)]
-        uniform token subdivisionScheme = "none"
-        rel material:binding = </World/Looks/Grey>
-    }
-    def SphereLight "Sun"
-    {
-        float inputs:radius = 0.0005
-        float inputs:intensity = 300000
-        double3 xformOp:translate = (0, 0.0104528, -0.0994522)
-        uniform token[] xformOpOrder = ["xformOp:translate"]
-    }
-    def Camera "Camera"
-    {
-        float focalLength = 50
-        float2 clippingRange = (0.001, 10)
-        float horizontalAperture = 36
-        float verticalAperture = 27
-        double3 xformOp:translate = (0, 0.045, 0.0)
-        float3 xformOp:rotateXYZ = (-90, 0, 0)
-        uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
-    }
-    def Scope "Looks"
-    {
-        def Material "Grey"
-        {
-            token outputs:surface.connect = </World/Looks/Grey/Phong.outputs:surface>
-            def Shader "Phong"
-            {
-                uniform token info:id = "PhongSurface"
-                color3f inputs:diffuseColor = (0.7, 0.7, 0.7)
-                color3f inputs:specularColor = (0, 0, 0)
-                token outputs:surface
-            }
-        }
-    }
-}
-def Scope "Render"
-{
-    def RenderSettings "Settings"
-    {
-        int2 resolution = (64, 48)
-        custom token phong:mode = "physical"
-    }
-}
-'''
 
 
 def test_an_emissive_sphere_gets_its_cone_too(variant, tmp_path):

@@ -96,7 +96,7 @@ def test_textured_rect_seen_from_its_emitting_side_shows_the_image_upright(varia
 def _floor_scene(tmp_path, name, extra):
     import sys
     sys.path.insert(0, os.path.join(ROOT, "tests"))
-    from test_reference_area import HEAD, RECT
+    from helpers.area_scenes import HEAD, RECT
     from helpers.usd_text import write
     from scenecompiler.usd import read_stage
     return read_stage(write(tmp_path, HEAD + RECT.replace("{extra}", extra), up="Z", name=name))
@@ -122,7 +122,7 @@ def test_two_colour_texture_is_the_two_halves_closed_forms(variant, tmp_path):
     import math
     import sys
     sys.path.insert(0, os.path.join(ROOT, "tests"))
-    from test_reference_area import KD, _lambert_rect, _xy
+    from helpers.area_scenes import KD, _lambert_rect, _xy
     from scenecompiler.reference import reference_image
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
     img = np.zeros((2, 64, 3), np.uint8)

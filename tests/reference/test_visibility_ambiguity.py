@@ -240,7 +240,7 @@ def test_bench_scene_64_lights_validates_physical(tmp_path, variant):
 
 def _fold_usda() -> str:
     """test_render_area's small-sphere floor with a 1 mm ridge across it, under a 3 mm SphereLight."""
-    from test_render_area import SMALL_SPHERE
+    from helpers.area_scenes import SMALL_SPHERE
     ridge = """    def Mesh "Ridge" (
         prepend apiSchemas = ["MaterialBindingAPI"]
     )
