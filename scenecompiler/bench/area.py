@@ -26,7 +26,8 @@ import numpy as np
 
 from ..model import Scene
 from ..reference import reference_image
-from ..reference.area import DEFAULT_ORDER, sources
+from ..reference.area import DEFAULT_ORDER
+from ..reference.area_sources import sources
 from .configs import resized
 from .measure import measure, time_to_rmse
 

@@ -22,6 +22,10 @@ Per shape (all intersected from both sides, as Mitsuba does):
 
 A hit counts for t in (t_min, t_max]; misses have t = inf, NaN position and
 normals, shape_index = material_index = -1.
+
+The camera rays and the shadow rays (docs/model.md §2, §7) of the reference go through here; the
+per-shape tests are :mod:`.ray_shapes` (sphere, disk, rectangle) and :mod:`.ray_mesh` (triangle
+meshes), the shadow rays' cull :mod:`.shadow_cull`.
 """
 from __future__ import annotations
 
@@ -32,7 +36,12 @@ import numpy as np
 
 from ..util.errors import SceneError
 from ..model import Disk, Material, Rectangle, Scene, Shape, Sphere, TriangleMesh
-from .mesh_bvh import box_pad, estimated_tests_per_ray, meets, mesh_bvh, pair_blocks, segment_range
+from .mesh_bvh import estimated_tests_per_ray
+from .ray_mesh import _mesh
+from .ray_shapes import _disk, _disk_t, _rect_t, _rectangle, _sphere, _sphere_hit
+# dot_t and the cull's pads: :mod:`.shading` imports them from here
+from .ray_shapes import dot_t  # noqa: F401
+from .shadow_cull import CULL_PAD, CULL_PAD_FLAT, _bbox_candidates, _SegmentBoxes, _shape_box  # noqa: F401
 
 #: The most ray-triangle and box tests (estimated) one :func:`intersect` call may do (about a minute of
 #: numpy on one core).
@@ -66,233 +75,6 @@ class Hits:
     def hit(self) -> np.ndarray:
         return self.shape_index >= 0
 
-
-def _normalize(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
-
-
-def _sphere_roots(s: Sphere, o, d, dd=None):
-    """(t0, t1, disc): the two roots t0 <= t1 of the sphere's quadratic (NaN where the line misses:
-    disc < 0) for :func:`_sphere_t`; ``dd``: d.d if known.  o, d (K, 3); :func:`_sphere_hit` takes the
-    rays by component (:func:`_sphere_roots_t`)."""
-    return _sphere_roots_t(s, o.T, d.T, dd)
-
-
-def dot_t(a, b):
-    """Row-wise dot products of vectors stored by component, a and b (3, K): (K,), in one order of the
-    sums for every caller (the caster's tests and the physical shading loop of :mod:`.shading`).
-
-    An operation between a (K, 3) array and a (3,) or (K, 1) one runs numpy's inner loop over the 3
-    elements of each row, ~10x slower than over the K elements of a component."""
-    out = a[0] * b[0]
-    out += a[1] * b[1]
-    out += a[2] * b[2]
-    return out
-
-
-def _sphere_roots_t(s: Sphere, oT, dT, dd=None):
-    """:func:`_sphere_roots` with the rays by component, oT and dT (3, K) (any strides): numpy's loops
-    then run over the K rays of a component, not over the 3 components of each ray."""
-    c = np.asarray(s.center, np.float64)[:, None]
-    r = float(s.radius)
-    if not r > 0:
-        raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
-    oc = oT - c
-    if dd is None:
-        dd = dot_t(dT, dT)
-    b = dot_t(oc, dT)
-    b /= dd
-    # Distance^2 from the centre to the ray's line, computed from the foot of
-    # the perpendicular: far more accurate than b^2 - c for distant spheres.
-    foot = np.multiply(b, dT)
-    np.subtract(oc, foot, out=foot)
-    disc = dot_t(foot, foot)
-    np.subtract(r * r, disc, out=disc)
-    disc /= dd
-    with np.errstate(invalid="ignore"):
-        sq = np.sqrt(disc)
-    t0 = np.negative(b)
-    t1 = t0 + sq
-    t0 -= sq
-    return t0, t1, disc
-
-
-def _sphere_t(s: Sphere, o, d, t_min, t_max) -> np.ndarray:
-    """The sphere's hit distances t (K,), inf for a miss (the nearer root in (t_min, t_max], else the farther)."""
-    t0, t1, disc = _sphere_roots(s, o, d)
-    ok = disc >= 0
-    t = np.where((t1 > t_min) & (t1 <= t_max) & ok, t1, np.inf)
-    return np.where((t0 > t_min) & (t0 <= t_max) & ok, t0, t)
-
-
-def _sphere_hit(s: Sphere, oT, dT, t_min, t_max, dd=None) -> np.ndarray:
-    """(K,) bool: ``np.isfinite(_sphere_t(...))`` from the same roots (NaN roots fail the comparisons as
-    disc < 0 does; an overflowed root, inf, is not a hit there: t_max is capped at the largest float).
-    The rays by component: oT, dT (3, K)."""
-    t0, t1, _ = _sphere_roots_t(s, oT, dT, dd)
-    hi = np.minimum(t_max, _FLOAT_MAX)
-    hit = (t0 > t_min) & (t0 <= hi)
-    hit |= (t1 > t_min) & (t1 <= hi)
-    return hit
-
-
-_FLOAT_MAX = float(np.finfo(np.float64).max)
-
-
-def _sphere(s: Sphere, o, d, t_min, t_max):
-    t = _sphere_t(s, o, d, t_min, t_max)
-    c = np.asarray(s.center, np.float64)
-    p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
-    n = (p - c) / float(s.radius)
-    return t, p, n, n
-
-
-def _plane_t(center, normal, o, d, t_min, t_max):
-    """Hit distances with the plane (K,) (inf: none in range) and the indices of the finite ones."""
-    denom = d @ normal
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = ((center - o) @ normal) / denom
-    t = np.where((denom != 0) & (t > t_min) & (t <= t_max), t, np.inf)
-    return t, np.nonzero(np.isfinite(t))[0]
-
-
-def _disk_t(s: Disk, o, d, t_min, t_max):
-    """(t, unit normal): the disk's hit distances (inf for a miss)."""
-    n = np.asarray(s.normal, np.float64)
-    nn = np.linalg.norm(n)
-    if not (nn > 0 and s.radius > 0):
-        raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
-    n = n / nn
-    c = np.asarray(s.center, np.float64)
-    t, idx = _plane_t(c, n, o, d, t_min, t_max)
-    # The inside test only where the plane is hit in range (for shadow rays: rarely).
-    ti = t[idx]
-    q = (o[idx] + ti[:, None] * d[idx]) - c
-    inside = np.einsum("ij,ij->i", q, q) <= s.radius * s.radius
-    t[idx] = np.where(inside, ti, np.inf)
-    return t, n
-
-
-def _rect_t(s: Rectangle, o, d, t_min, t_max):
-    """(t, unit normal): the rectangle's hit distances (inf for a miss)."""
-    u = np.asarray(s.u, np.float64)
-    v = np.asarray(s.v, np.float64)
-    n = np.cross(u, v)
-    nn = np.linalg.norm(n)
-    if not nn > 0:
-        raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
-    n = n / nn
-    c = np.asarray(s.center, np.float64)
-    t, idx = _plane_t(c, n, o, d, t_min, t_max)
-    ti = t[idx]
-    q = (o[idx] + ti[:, None] * d[idx]) - c
-    # The 2x2 Gram system [[uu, uv], [uv, vv]] (s, t) = (q.u, q.v), solved by Cramer's rule (one
-    # determinant for all rays; the Gram matrix is positive definite since u x v != 0).
-    uu, uv, vv = float(u @ u), float(u @ v), float(v @ v)
-    det = uu * vv - uv * uv
-    qu, qv = q @ u, q @ v
-    st_s = (vv * qu - uv * qv) / det
-    st_t = (uu * qv - uv * qu) / det
-    inside = (np.abs(st_s) <= 1.0) & (np.abs(st_t) <= 1.0)
-    t[idx] = np.where(inside, ti, np.inf)
-    return t, n
-
-
-def _flat_hits(t, n, o, d):
-    p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d
-    nrm = np.broadcast_to(n, p.shape)
-    return t, p, nrm, nrm
-
-
-def _disk(s: Disk, o, d, t_min, t_max):
-    return _flat_hits(*_disk_t(s, o, d, t_min, t_max), o, d)
-
-
-def _rectangle(s: Rectangle, o, d, t_min, t_max):
-    return _flat_hits(*_rect_t(s, o, d, t_min, t_max), o, d)
-
-
-def _moller_trumbore(o, d, v0, e1, e2, t_min, t_max):
-    """(t, u, v) of rays o + t d against triangles v0 + u e1 + v e2, pair by pair ((P, 3) / (P,)
-    arrays); t = inf where the pair misses (u, v >= 0, u + v <= 1 inclusive, t in (t_min, t_max])."""
-    pvec = np.cross(d, e2)
-    det = np.einsum("pi,pi->p", pvec, e1)
-    good = det != 0
-    inv = np.where(good, 1.0 / np.where(good, det, 1.0), 0.0)
-    tvec = o - v0
-    uu = np.einsum("pi,pi->p", tvec, pvec) * inv
-    qvec = np.cross(tvec, e1)
-    vv = np.einsum("pi,pi->p", d, qvec) * inv
-    tt = np.einsum("pi,pi->p", qvec, e2) * inv
-    ok = good & (uu >= 0) & (vv >= 0) & (uu + vv <= 1) & (tt > t_min) & (tt <= t_max)
-    return np.where(ok, tt, np.inf), uu, vv
-
-
-#: Meshes of at most this many faces are tested face by face against every ray (no BVH).
-SMALL_MESH_FACES = 4
-
-
-def _mesh(s: TriangleMesh, o, d, t_min, t_max):
-    pos, idx = s.positions, s.indices
-    k = o.shape[0]
-    f = idx.shape[0]
-    best_t = np.full(k, np.inf)
-    best_f = np.full(k, -1, np.int64)
-    best_u = np.zeros(k)
-    best_v = np.zeros(k)
-    if f == 0 or k == 0:
-        uv0 = None if s.texcoords is None else np.full((k, 2), np.nan)
-        return best_t, np.full((k, 3), np.nan), np.full((k, 3), np.nan), np.full((k, 3), np.nan), uv0
-    if idx.min() < 0 or idx.max() >= pos.shape[0]:
-        raise SceneError(f"mesh face indices reach outside its {pos.shape[0]} points", prim=s.prim_path)
-    v0, v1, v2 = pos[idx[:, 0]], pos[idx[:, 1]], pos[idx[:, 2]]
-    e1, e2 = v1 - v0, v2 - v0
-    tmin, tmax = np.broadcast_to(t_min, (k,)), np.broadcast_to(t_max, (k,))
-    # only the pairs whose boxes the segments meet (mesh_bvh): the same answer as every pair; in blocks
-    # of bounded size, a ray's pairs all in one block
-    if f <= SMALL_MESH_FACES:
-        # every ray against each face in turn: the same pairs' arithmetic as below, without the BVH's
-        # bookkeeping (most of a two-triangle floor's cost); a later face wins only when strictly closer,
-        # so equal t keeps the lowest face index, as below
-        for fi in range(f):
-            tt, uu, vv = _moller_trumbore(o, d, *(np.broadcast_to(x[fi], (k, 3)) for x in (v0, e1, e2)), tmin, tmax)
-            closer = tt < best_t
-            best_t = np.where(closer, tt, best_t)
-            best_f = np.where(closer, fi, best_f)
-            best_u = np.where(closer, uu, best_u)
-            best_v = np.where(closer, vv, best_v)
-    for rr, ff in ([] if f <= SMALL_MESH_FACES else pair_blocks(mesh_bvh(s), o, d, tmin, tmax)):
-        tt, uu, vv = _moller_trumbore(o[rr], d[rr], v0[ff], e1[ff], e2[ff], tmin[rr], tmax[rr])
-        hit = np.isfinite(tt)
-        rr, ff, tt, uu, vv = rr[hit], ff[hit], tt[hit], uu[hit], vv[hit]
-        # the closest hit per ray, the lowest face index among equal t (as an argmin over all faces)
-        first = np.lexsort((ff, tt, rr))
-        rr, ff, tt, uu, vv = rr[first], ff[first], tt[first], uu[first], vv[first]
-        lead = np.ones(rr.shape[0], bool)
-        lead[1:] = rr[1:] != rr[:-1]
-        j = rr[lead]
-        best_t[j], best_f[j], best_u[j], best_v[j] = tt[lead], ff[lead], uu[lead], vv[lead]
-    hit = best_f >= 0
-    fi = np.where(hit, best_f, 0)
-    p = o + np.where(hit, best_t, 0.0)[:, None] * d
-    ng = _normalize(np.cross(e1[fi], e2[fi]))
-    if s.normals is not None:
-        nv = s.normals
-        w0 = 1.0 - best_u - best_v
-        ns = (w0[:, None] * nv[idx[fi, 0]] + best_u[:, None] * nv[idx[fi, 1]] + best_v[:, None] * nv[idx[fi, 2]])
-        ln = np.linalg.norm(ns, axis=-1, keepdims=True)
-        ns = np.where(ln > 0, ns / np.where(ln > 0, ln, 1.0), ng)
-    else:
-        ns = ng
-    uv = None
-    if s.texcoords is not None:
-        tc = s.texcoords
-        w0 = 1.0 - best_u - best_v
-        uv = w0[:, None] * tc[idx[fi, 0]] + best_u[:, None] * tc[idx[fi, 1]] + best_v[:, None] * tc[idx[fi, 2]]
-        uv[~hit] = np.nan
-    return best_t, p, ng, ns, uv
 
 
 def triangle_budget_check(shapes: Sequence[Shape], ray_count: int, max_tests: int = DEFAULT_MAX_TESTS) -> None:
@@ -428,111 +210,6 @@ def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarra
         blocked[idx[np.isfinite(t)]] = True
     return blocked
 
-
-#: The cull's padding (:class:`_SegmentBoxes`), relative to the magnitudes involved: for spheres (a grazing
-#: hit's distance is the sqrt of a rounded discriminant: ~1e-8 relative), and for the flat shapes and meshes
-#: (as :func:`_bbox_candidates`: a disk's or rectangle's inside test is on the computed hit point itself).
-CULL_PAD = 1e-6
-CULL_PAD_FLAT = 1e-9
-
-
-def _shape_box(s: Shape) -> tuple[np.ndarray, np.ndarray, float]:
-    """(lo, hi, relative pad): a box holding the shape (sphere c +- r, disk c +- r, rectangle
-    c +- (|u| + |v|), mesh the points' bounds); raises the exact tests' SceneError for a bad shape."""
-    if isinstance(s, Sphere):
-        r = float(s.radius)
-        if not r > 0:
-            raise SceneError(f"sphere radius {r} is not positive", prim=s.prim_path)
-        c = np.asarray(s.center, np.float64)
-        return c - r, c + r, CULL_PAD
-    if isinstance(s, Disk):
-        if not (np.linalg.norm(np.asarray(s.normal, np.float64)) > 0 and s.radius > 0):
-            raise SceneError("disk needs a non-zero normal and a positive radius", prim=s.prim_path)
-        c, r = np.asarray(s.center, np.float64), float(s.radius)
-        return c - r, c + r, CULL_PAD_FLAT
-    if isinstance(s, Rectangle):
-        u, v = np.asarray(s.u, np.float64), np.asarray(s.v, np.float64)
-        if not np.linalg.norm(np.cross(u, v)) > 0:
-            raise SceneError("rectangle half-edges u and v are parallel or zero", prim=s.prim_path)
-        c, e = np.asarray(s.center, np.float64), np.abs(u) + np.abs(v)
-        return c - e, c + e, CULL_PAD_FLAT
-    if isinstance(s, TriangleMesh):
-        if len(s.positions) == 0 or s.indices.shape[0] == 0:
-            return np.full(3, np.inf), np.full(3, -np.inf), 0.0   # nothing to hit: an empty box
-        if s.indices.min() < 0 or s.indices.max() >= s.positions.shape[0]:
-            raise SceneError(f"mesh face indices reach outside its {s.positions.shape[0]} points",
-                             prim=s.prim_path)
-        # fmin/fmax: a NaN point (which no hit can use) must not make the box NaN and cull every ray
-        return (np.fmin.reduce(s.positions, axis=0).astype(np.float64),
-                np.fmax.reduce(s.positions, axis=0).astype(np.float64), CULL_PAD_FLAT)
-    raise SceneError(f"reference caster: unsupported shape type {type(s).__name__}",
-                     prim=getattr(s, "prim_path", None))
-
-
-class _SegmentBoxes:
-    """Per ray, the bounding box of its segment o + t d, t in [t_min, t_max] (an infinite t gives an
-    infinite side, none where d's component is 0), per axis as contiguous (K,) arrays.
-
-    Why the cull never drops a ray the exact test would hit: a reported hit has t in (t_min, t_max],
-    so the exact point o + t d lies in the exact segment box; the computed box differs from it by a
-    few ulps of the largest finite |o|, |o + t d| of the batch (``scale``), and the exact point lies
-    within ~1e-8 (r + |o - c|) of a sphere (a grazing hit's sqrt of a rounded discriminant), within a
-    few ulps of a disk or rectangle (their inside test is on the computed point).  The boxes are compared
-    padded by CULL_PAD (1e-6, spheres) or CULL_PAD_FLAT (1e-9: flat shapes, and meshes, whose grazing hits
-    the slab test :func:`_bbox_candidates` bounds the same way) x (the shape's largest |coordinate| +
-    scale).  Rays with a NaN never hit (the exact tests' comparisons fail too) and are dropped."""
-
-    def __init__(self, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray) -> None:
-        self.lo: list[np.ndarray] = []
-        self.hi: list[np.ndarray] = []
-        infinite = [not np.all(np.isfinite(t)) for t in (t_min, t_max)]
-        oT, dT = np.ascontiguousarray(o.T), np.ascontiguousarray(d.T)   # per axis contiguous: faster passes
-        for a in range(3):
-            oa, da = oT[a], dT[a]
-            ends = []
-            for t, inf in zip((t_min, t_max), infinite):
-                with np.errstate(invalid="ignore", over="ignore"):
-                    p = oa + t * da
-                if inf:
-                    p = np.where(da == 0, oa, p)   # inf * 0: the coordinate stays o's
-                ends.append(p)
-            self.lo.append(np.minimum(ends[0], ends[1]))
-            self.hi.append(np.maximum(ends[0], ends[1]))
-        # the largest |coordinate| of the origins and the segments' ends: max(-min, max) when all are
-        # finite (the usual case: one reduction each), else over the finite ones
-        with np.errstate(invalid="ignore"):
-            scale = max(float(-oT.min()), float(oT.max()), *(float(-x.min()) for x in self.lo),
-                        *(float(x.max()) for x in self.hi))
-        if not np.isfinite(scale):
-            scale = 0.0
-            for x in (o, *self.lo, *self.hi):
-                scale = max(scale, float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x))))
-        self.scale = scale
-
-    def candidates(self, lo_s: np.ndarray, hi_s: np.ndarray, rel: float, blocked: np.ndarray) -> np.ndarray:
-        """Indices of the rays not yet ``blocked`` whose box meets [lo_s, hi_s] (padded by ``rel`` x scale)."""
-        if not np.all(lo_s <= hi_s):
-            return np.zeros(0, np.int64)
-        pad = rel * (float(np.max(np.abs(np.concatenate([lo_s, hi_s])))) + self.scale)
-        m = ~blocked
-        for a in range(3):
-            m &= self.lo[a] <= hi_s[a] + pad
-            m &= self.hi[a] >= lo_s[a] - pad
-        return np.flatnonzero(m)
-
-
-def _bbox_candidates(s: TriangleMesh, o: np.ndarray, d: np.ndarray, t_min: np.ndarray, t_max: np.ndarray
-                     ) -> np.ndarray:
-    """(K,) bool: rays whose segment (t_min, t_max] may meet the mesh's bounding box (slab test).
-
-    A cull before Moller-Trumbore (shadow rays from a floor never meet the floor's flat box): the box
-    is widened as the hierarchy's are (:func:`.mesh_bvh.box_pad`) and the t range by 1e-9 relative, so a ray that the
-    exact test would hit is never culled; the answer is the exact test's."""
-    if len(s.positions) == 0:
-        return np.zeros(o.shape[0], bool)
-    pad = box_pad(s.positions)
-    return meets(np.fmin.reduce(s.positions, axis=0) - pad, np.fmax.reduce(s.positions, axis=0) + pad, o, d,
-                 *segment_range(t_min, t_max))
 
 
 def scene_scale(scene: Scene) -> float:

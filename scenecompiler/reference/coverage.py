@@ -25,7 +25,7 @@ from __future__ import annotations
 import os
 
 from ..model import Light, Scene
-from .area import environment_readable
+from .environment import environment_readable
 from .emissive import emitting_shapes
 
 __all__ = ["left_out", "extended_sources", "unrendered_links", "LINK_CLASSES"]

@@ -35,8 +35,8 @@ with t = b sin(psi) (which removes the square root's endpoint singularity) by Ga
 
 Q_j is quadrature, as in :mod:`.area`: on the occluder's own nodes (the cone rule of
 :func:`.quadrature.cone`; per triangle, a collapsed Gauss square with dw = |cos_l| dA / d^2) and on
-nodes that follow the lobe (:func:`.area._lobe_specular`, shadow rays against these occluders only),
-at orders n and 2n, the rule kept by :func:`.area._choose_specular` (the occluder's solid angle in place
+nodes that follow the lobe (:func:`.specular_lobe._lobe_specular`, shadow rays against these occluders only),
+at orders n and 2n, the rule kept by :func:`.specular_lobe._choose_specular` (the occluder's solid angle in place
 of the source's).  D carries no quadrature error; S carries |S_2n - S_n|.  Blinn points, textured
 domes and the float32-origin diagnosis use the general rule.
 """
@@ -50,6 +50,8 @@ import numpy as np
 
 from ..model import Disk, Rectangle, Scene, Sphere, TriangleMesh
 from . import irradiance, quadrature
+from .source_nodes import _to_frame
+from .specular_lobe import _choose_specular, _lobe, _lobe_specular, _source_is_narrower
 
 #: The largest planar mesh treated as polygons (each triangle costs a Lambert sum per point).
 MAX_TRIANGLES = 64
@@ -204,7 +206,6 @@ def _lobe_meets(o: _Occluder, cap, P: np.ndarray, R: np.ndarray, n: np.ndarray) 
 
 def _occluder_specular(o: _Occluder, P, N, wo, n, blinn, order: int):
     """(Q (K,), omega (K,)): the lobe integral over one occluder's own nodes and its solid angle."""
-    from .area import _lobe, _to_frame   # area imports this module
     if o.kind == "sphere":
         dc = o.center - P
         d = np.linalg.norm(dc, axis=1)
@@ -264,7 +265,6 @@ def constant_dome(scene: Scene, sh, source, extra_shapes: Sequence, *, eps: floa
     """(handled (K,) bool, L_o (K, 3), error (K, 3)) of a constant dome ``source`` at the points of
     ``sh`` (:class:`.area.Shading`) that the closed forms cover (module docstring); 0 elsewhere.
     ``extra_shapes``: the other sources' own surfaces (their proxies; a cylinder as (center, radius))."""
-    from .area import _choose_specular, _lobe_specular, _source_is_narrower
     k = sh.P.shape[0]
     handled = np.zeros(k, bool)
     Lo = np.zeros((k, 3))

@@ -8,7 +8,7 @@ source, with the rules of this module:
 
 - :func:`emitting_shapes` -- the emissive shapes that light other surfaces: every emissive shape of a
   scene with more than one shape, and a lone emissive mesh that is not planar (it can light itself).
-- :func:`source_fields` -- the :class:`.area.Source` of one shape: a Sphere is the ``sphere`` source
+- :func:`source_fields` -- the :class:`.area_sources.Source` of one shape: a Sphere is the ``sphere`` source
   (its visible cap: the closed form pi sin^2(alpha) cos(beta) with horizon clipping, :func:`.irradiance.cone`),
   a Disk the ``disk`` source (frame -Z = the disk's normal), a Rectangle or a TriangleMesh a ``mesh``
   source: its triangles (T, 3, 3).
@@ -21,7 +21,7 @@ source, with the rules of this module:
   each triangle counted where the receiver is on its emitting side.  Exact for the diffuse lobe; the
   mesh's own triangles that hide each other are the visibility term's (V - 1) part.
 - :func:`hits` -- what a ray from a point receives from one shape source alone (the Phong lobe's nodes,
-  :func:`.area._lobe_specular`): e on the emitting side of the first hit of that shape, else 0.
+  :func:`.specular_lobe._lobe_specular`): e on the emitting side of the first hit of that shape, else 0.
 
 The emitting shape stays a shape of the scene: its own surface is traced by the scene's caster (as an
 occluder and where the camera sees it, with the emission term of :mod:`.shading`), not as a proxy.
@@ -77,7 +77,7 @@ def _frame_z(z: np.ndarray) -> np.ndarray:
 
 
 def source_fields(shape: Shape, two_sided: bool) -> dict:
-    """Keyword arguments of the :class:`.area.Source` of an emitting shape (module docstring)."""
+    """Keyword arguments of the :class:`.area_sources.Source` of an emitting shape (module docstring)."""
     base = dict(prim_path=shape.prim_path, radiance=tuple(float(x) for x in shape.material.emission), shape=shape,
                 two_sided=two_sided)
     frame = np.eye(4)
@@ -106,7 +106,7 @@ def per_triangle_order(order: int, triangles: int) -> int:
 
 def mesh_nodes(s, P: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(w (K, M, 3) unit directions from P, dist (K, M), weight (K, M) in solid angle) of a ``mesh``
-    source ``s`` (an :class:`.area.Source`) at points P (K, 3)."""
+    source ``s`` (an :class:`.area_sources.Source`) at points P (K, 3)."""
     tris = s.triangles
     nrm, area = _geometry(tris)
     m = per_triangle_order(order, tris.shape[0])

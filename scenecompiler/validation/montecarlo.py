@@ -33,8 +33,9 @@ from ..mitsuba.build import BuildOptions, build_scene
 from ..mitsuba.passes import PassStats, render_passes
 from ..model import BLACK, Scene
 from ..reference import reference_image
-from ..reference.area import DEFAULT_ORDER, environment_readable
+from ..reference.area import DEFAULT_ORDER
 from ..reference.emissive import emitting_shapes
+from ..reference.environment import environment_readable
 from ..reference.pixels import silhouettes
 from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, pixel_z, statistical_check
 

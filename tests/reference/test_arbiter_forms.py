@@ -96,7 +96,7 @@ def test_the_bsdf_at_normal_incidence_reflects_ks_with_either_lobe():
 
 def test_the_dome_lookup_is_the_references(tmp_path):
     from PIL import Image
-    from scenecompiler.reference.area import environment_lookup
+    from scenecompiler.reference.environment import environment_lookup
     rng = np.random.default_rng(2)
     img = (rng.random((9, 16, 3)) * 255).astype(np.uint8)
     path = str(tmp_path / "dome.png")

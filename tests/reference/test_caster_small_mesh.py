@@ -1,11 +1,11 @@
-"""Small meshes are cast face by face (caster.SMALL_MESH_FACES): the same hits, bitwise, as the BVH
+"""Small meshes are cast face by face (ray_mesh.SMALL_MESH_FACES): the same hits, bitwise, as the BVH
 path, including rays through a shared edge (equal t on two faces: the lower face index wins)."""
 from __future__ import annotations
 
 import numpy as np
 
 from scenecompiler.model import TriangleMesh
-from scenecompiler.reference import caster
+from scenecompiler.reference import ray_mesh
 
 
 def test_face_by_face_equals_the_bvh(monkeypatch):
@@ -20,9 +20,9 @@ def test_face_by_face_equals_the_bvh(monkeypatch):
     o = np.vstack([o, np.tile([0.3, 2.0, -0.2], (200, 1))])
     d = np.vstack([d, tgt - o[-200:]])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    got = caster._mesh(mesh, o, d, 0.0, np.inf)
-    monkeypatch.setattr(caster, "SMALL_MESH_FACES", 0)
-    want = caster._mesh(mesh, o, d, 0.0, np.inf)
+    got = ray_mesh._mesh(mesh, o, d, 0.0, np.inf)
+    monkeypatch.setattr(ray_mesh, "SMALL_MESH_FACES", 0)
+    want = ray_mesh._mesh(mesh, o, d, 0.0, np.inf)
     assert np.isfinite(want[0]).sum() > 1000
     for g, w in zip(got[:4], want[:4]):
         np.testing.assert_array_equal(g, w)

@@ -135,7 +135,7 @@ def test_closed_dome_agrees_with_the_quadrature_within_its_estimate():
     assert np.all(np.abs(fast - slow) <= e_fast + e_slow + 2e-5)
 
 
-@pytest.mark.xfail(strict=True, reason="the lobe's rule (area._lobe_specular, shared with the general "
+@pytest.mark.xfail(strict=True, reason="the lobe's rule (specular_lobe._lobe_specular, shared with the general "
                    "quadrature) gives 0.1215 at orders 8 and 16 where the horizon cuts this grazing lobe; "
                    "the truth is 0.1207, so its n-vs-2n estimate does not bound the error here")
 def test_grazing_lobe_cut_by_the_horizon_over_the_floor():

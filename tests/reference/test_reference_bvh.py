@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from scenecompiler.model import Material, TriangleMesh
-from scenecompiler.reference import caster
+from scenecompiler.reference import caster, ray_mesh
 from scenecompiler.reference.mesh_bvh import LEAF, candidate_pairs, estimated_tests_per_ray, mesh_bvh
 
 
@@ -116,7 +116,7 @@ def _all_pairs(mesh, o, d, t_min, t_max):
     e2 = mesh.positions[mesh.indices[:, 2]] - v0
     r = np.repeat(np.arange(k), f)
     fc = np.tile(np.arange(f), k)
-    t = caster._moller_trumbore(o[r], d[r], v0[fc], e1[fc], e2[fc], t_min[r], t_max[r])[0]
+    t = ray_mesh._moller_trumbore(o[r], d[r], v0[fc], e1[fc], e2[fc], t_min[r], t_max[r])[0]
     hit = np.isfinite(t)
     r, fc, t = r[hit], fc[hit], t[hit]
     tri = mesh.positions[mesh.indices[fc]]
@@ -148,7 +148,7 @@ def test_closest_hit_is_the_argmin_over_every_triangle(mesh_kind):
     rng = np.random.default_rng(7)
     mesh = _mesh(*MESHES[mesh_kind](rng))
     o, d, t_min, t_max = _rays("random", mesh, rng, k=600)
-    t, p, ng, ns, _ = caster._mesh(mesh, o, d, t_min, t_max)
+    t, p, ng, ns, _ = ray_mesh._mesh(mesh, o, d, t_min, t_max)
     r, fc, tt = _all_pairs(mesh, o, d, t_min, t_max)
     expect_t = np.full(o.shape[0], np.inf)
     expect_f = np.full(o.shape[0], -1)
@@ -172,7 +172,7 @@ def test_equal_distances_take_the_lowest_face_index():
     rng = np.random.default_rng(2)
     o = np.column_stack([rng.uniform(-1.9, 1.9, 200), np.full(200, 1.0), rng.uniform(-1.9, 1.9, 200)])
     d = np.tile([0.0, -1.0, 0.0], (200, 1))
-    t, *_ = caster._mesh(mesh, o, d, np.zeros(200), np.full(200, np.inf))
+    t, *_ = ray_mesh._mesh(mesh, o, d, np.zeros(200), np.full(200, np.inf))
     assert np.all(t == 1.0)
     hits = caster.intersect([mesh], o, d)
     assert np.all(hits.shape_index == 0)
@@ -272,7 +272,7 @@ def test_hard_single_triangle_cases(case):
     e1, e2 = p[mesh.indices[:, 1]] - v0, p[mesh.indices[:, 2]] - v0
     r = np.repeat(np.arange(k), len(f))
     fc = np.tile(np.arange(len(f)), k)
-    t_all = caster._moller_trumbore(o[r], d[r], v0[fc], e1[fc], e2[fc], zero[r], inf[r])[0].reshape(k, len(f))
+    t_all = ray_mesh._moller_trumbore(o[r], d[r], v0[fc], e1[fc], e2[fc], zero[r], inf[r])[0].reshape(k, len(f))
     expect = t_all.min(axis=1)
     assert np.all(np.isfinite(expect)), "every ray of these cases hits"
     assert np.array_equal(caster.intersect([mesh], o, d).t, expect)
@@ -297,7 +297,7 @@ def test_one_far_point_does_not_widen_every_box(outlier):
     candidate_pairs(mesh_bvh(mesh), o, d, t_min, t_max, counts=counts)
     per_ray = (counts["boxes"] + counts["triangles"]) / o.shape[0]
     assert per_ray <= estimated_tests_per_ray(mesh.indices.shape[0]), per_ray
-    t = caster._mesh(mesh, o, d, t_min, t_max)[0]
+    t = ray_mesh._mesh(mesh, o, d, t_min, t_max)[0]
     r, fc, tt = _all_pairs(mesh, o, d, t_min, t_max)
     expect = np.full(o.shape[0], np.inf)
     np.minimum.at(expect, r, tt)

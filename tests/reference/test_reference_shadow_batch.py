@@ -18,6 +18,7 @@ from scenecompiler.reference import (
     shade,
     shade_points,
     shading,
+    shadow_cull,
 )
 from scenecompiler.usd import read_stage
 
@@ -105,10 +106,10 @@ def test_segment_box_cull_leaves_out_far_rays():
     o = rng.normal(size=(500, 3)) + np.array([10.0, 0.0, 0.0])
     d = rng.normal(size=(500, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    boxes = caster._SegmentBoxes(o, d, np.zeros(500), np.full(500, 1.0))
-    lo, hi, rel = caster._shape_box(SHAPES[0])
+    boxes = shadow_cull._SegmentBoxes(o, d, np.zeros(500), np.full(500, 1.0))
+    lo, hi, rel = shadow_cull._shape_box(SHAPES[0])
     assert boxes.candidates(lo, hi, rel, np.zeros(500, bool)).size == 0
-    near = caster._SegmentBoxes(o - np.array([10.0, 0.0, 0.0]), d, np.zeros(500), np.full(500, 1.0))
+    near = shadow_cull._SegmentBoxes(o - np.array([10.0, 0.0, 0.0]), d, np.zeros(500), np.full(500, 1.0))
     assert near.candidates(lo, hi, rel, np.zeros(500, bool)).size > 0
 
 
