@@ -27,7 +27,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 
 def scene_dict(mi, n: int, res: int, spp: int, integrator: dict, weighted: bool, seed: int = 3) -> dict:
-    from scenecompiler.mitsuba.build import light_dict
+    from scenecompiler.mitsuba.emitters import light_dict
     from scenecompiler.model import Light
     T = mi.ScalarTransform4f
     rng = np.random.default_rng(seed)

@@ -38,7 +38,8 @@ def main() -> None:
     warnings.simplefilter("ignore")
     import drjit as dr
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import BuildOptions, load_scene
+    from scenecompiler.mitsuba.build import BuildOptions
+    from scenecompiler.mitsuba.loading import load_mitsuba
     from scenecompiler.mitsuba.variants import set_variant
     from scenecompiler.usd import read_stage
     set_variant(a.variant)
@@ -49,10 +50,10 @@ def main() -> None:
     # primary ray is made without them, the classic default
     lit = replace(scene, light_model=replace(scene.light_model, shadows=False))
     cases = {
-        "aov depth (ray cast)": (load_scene(scene, opts), mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})),
-        "phong_local, 8 lights": (load_scene(lit, opts), None),
-        "phong_local, 0 lights": (load_scene(replace(lit, lights=()), opts), None),
-        "phong_local, 8 lights, shadows": (load_scene(replace(lit, light_model=scene.light_model), opts), None),
+        "aov depth (ray cast)": (load_mitsuba(scene, opts), mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})),
+        "phong_local, 8 lights": (load_mitsuba(lit, opts), None),
+        "phong_local, 0 lights": (load_mitsuba(replace(lit, lights=()), opts), None),
+        "phong_local, 8 lights, shadows": (load_mitsuba(replace(lit, light_model=scene.light_model), opts), None),
     }
 
     def run(ms, integ):

@@ -28,7 +28,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
     from scenecompiler.load import load_scene
-    from scenecompiler.mitsuba.build import BuildOptions, load_scene as load_mitsuba
+    from scenecompiler.mitsuba.build import BuildOptions
+    from scenecompiler.mitsuba.loading import load_mitsuba
     from scenecompiler.mitsuba.variants import set_variant
     v = set_variant("auto")
     import drjit as dr

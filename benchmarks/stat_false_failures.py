@@ -62,7 +62,8 @@ def main(argv=None) -> int:
     import drjit as dr
     from scenecompiler.model import Material, Sphere
     from scenecompiler.validation import statistics as st
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene, load_built
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.mitsuba.loading import load_built
     from scenecompiler.mitsuba.passes import monte_carlo_build, render_passes
     from scenecompiler.mitsuba.variants import set_variant
     from test_statistics import FLOOR_KD, area_floor_scene, exact_reference

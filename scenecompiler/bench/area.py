@@ -3,7 +3,7 @@
 For a scene with area lights, DistantLight cones or a DomeLight (``reference.area``), both sides
 are approximations that converge: the float64 reference by quadrature order n (Gauss-Legendre,
 :mod:`scenecompiler.reference.quadrature`), the render (Mitsuba ``direct`` with our plugins and
-``render``'s independent sampler, :func:`scenecompiler.mitsuba.build.sampler_dict`) by samples per
+``render``'s independent sampler, :func:`scenecompiler.mitsuba.sensor.sampler_dict`) by samples per
 pixel.  Both are measured against a much finer reference (order :data:`TRUTH_ORDER`) at the pixel centres.  The render's camera samples are
 spread over each pixel, so the scene should show no outline inside the view, where a pixel
 average and a pixel centre differ (``scenes_usd/area_light.usda``: a floor seen straight down,

@@ -9,7 +9,9 @@ from typing import Any, Optional
 import numpy as np
 
 from ..util.errors import SceneError
-from ..mitsuba.build import BuildOptions, build_scene, load_built, look_at, sensor_dict
+from ..mitsuba.build import BuildOptions, build_scene
+from ..mitsuba.loading import load_built
+from ..mitsuba.sensor import look_at, sensor_dict
 from ..model import BLACK, Light, LightModel, Material, Scene
 
 CONFIGS: tuple[str, ...] = ("phong_local", "direct", "path", "direct_builtin", "path_builtin")
@@ -141,7 +143,7 @@ def builtin_light(light: Light) -> dict:
     up = [0.0, 1.0, 0.0] if abs(a[1]) < 0.9 else [1.0, 0.0, 0.0]
     cutoff = min(float(light.cutoff_angle), 90.0)
     theta0 = cutoff * (1.0 - min(1.0, max(0.0, float(light.softness))))
-    # the float64 frame rounded once (build.look_at), as for our own sensor: not origin + axis in float32
+    # the float64 frame rounded once (sensor.look_at), as for our own sensor: not origin + axis in float32
     return {"type": "spot", "to_world": look_at(p, a, up),
             "intensity": _rgb(light.color), "cutoff_angle": cutoff, "beam_width": max(1e-3, min(theta0, cutoff - 1e-3))}
 
@@ -161,7 +163,7 @@ def builtin_scene_dict(scene: Scene, integrator: dict, sensor: dict):
 
 
 def load_mitsuba(built):
-    """Load a (possibly edited) build (:func:`scenecompiler.mitsuba.build.load_built`)."""
+    """Load a (possibly edited) build (:func:`scenecompiler.mitsuba.loading.load_built`)."""
     return load_built(built)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..runs.animation import open_frames, render_options
 from ..load import load_frame, load_scene
-from ..mitsuba.build import load_scene as load_mitsuba
+from ..mitsuba.loading import load_mitsuba
 from ..mitsuba.live import LiveScene
 from ..mitsuba.variants import set_variant
 

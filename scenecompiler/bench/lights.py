@@ -145,7 +145,8 @@ def _bench_one(path: str, repeats: int, physical: bool, variant: str) -> dict:
     import drjit as dr
     import mitsuba as mi
 
-    from ..mitsuba.build import BuildOptions, build_scene, load_built
+    from ..mitsuba.build import BuildOptions, build_scene
+    from ..mitsuba.loading import load_built
     from ..mitsuba.render import model_shape_index
     row: dict = {}
     row["read"], scene = _timed(lambda: read_stage(path))
@@ -201,9 +202,10 @@ def raycast_ratio(path: str, repeats: int = 9) -> dict:
     import mitsuba as mi
     from phong_plugin import film_pass
 
-    from ..mitsuba.build import BuildOptions, load_scene
+    from ..mitsuba.build import BuildOptions
+    from ..mitsuba.loading import load_mitsuba
     scene = read_stage(path)
-    ms = load_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
+    ms = load_mitsuba(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
     aov = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
 
     def run(integ, own_pass: bool = True):

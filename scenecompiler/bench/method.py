@@ -19,7 +19,7 @@ in every variant that works here (``cuda_ad_rgb``, ``llvm_ad_rgb``, ``scalar_rgb
 with two samplers:
 
 - ``stratified`` without jitter (the project's default for square spp, see
-  :func:`scenecompiler.mitsuba.build.sampler_dict`): the camera samples are
+  :func:`scenecompiler.mitsuba.sensor.sampler_dict`): the camera samples are
   the stratum centres, so the error is measured against the float64
   reference (:func:`scenecompiler.reference.reference_image`) at exactly
   those points.  Mitsuba's stratified sampler puts *every* dimension on

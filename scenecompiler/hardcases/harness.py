@@ -175,7 +175,8 @@ def _render_with_aovs(path: str, variant: str):
     """(scene model, Mitsuba scene, float64 image with phong_local's RGB + position + normal AOVs,
     Mitsuba shape id -> model shape index)."""
     import mitsuba as mi
-    from ..mitsuba.build import BuildOptions, build_scene, load_built
+    from ..mitsuba.build import BuildOptions, build_scene
+    from ..mitsuba.loading import load_built
     scene = read_stage(path)
     _use(variant)
     built = build_scene(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, aovs=True))

@@ -33,7 +33,8 @@ from typing import Any, Optional
 import numpy as np
 
 from ..model import Scene
-from .build import BuildOptions, BuiltScene, build_scene, load_built
+from .build import BuildOptions, BuiltScene, build_scene
+from .loading import load_built
 from .sampling import render_image
 
 __all__ = ["LiveScene", "update_plan", "BUILT", "UPDATED", "UNCHANGED"]
@@ -83,7 +84,7 @@ def _keys_for(owner: str, leaf: tuple) -> list[str]:
     if leaf[-1] == "value" and len(leaf) > 1:
         keys.append(".".join((owner,) + leaf[:-1]))
     if owner == "sensor" and leaf == ("fov",):
-        keys = ["sensor.x_fov"]  # build.sensor_dict uses fov_axis 'x'
+        keys = ["sensor.x_fov"]  # sensor.sensor_dict uses fov_axis 'x'
     return keys
 
 

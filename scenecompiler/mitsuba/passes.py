@@ -40,7 +40,9 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-from .build import BuiltScene, load_built, sampler_dict
+from .build import BuiltScene
+from .loading import load_built
+from .sensor import sampler_dict
 
 #: Default number of independent passes K (docs/model.md §5; see the module docstring's power calculation).
 DEFAULT_PASSES = 16

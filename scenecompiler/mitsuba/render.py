@@ -26,7 +26,8 @@ import numpy as np
 from ..util.errors import SceneError, output_error
 from ..util.fsutil import write_atomically
 from ..model import Scene
-from .build import BuildOptions, BuiltScene, build_scene, load_built
+from .build import BuildOptions, BuiltScene, build_scene
+from .loading import load_built
 from .sampling import PASS_SPP, render_image, render_passes_count
 
 

@@ -7,7 +7,7 @@ Monte Carlo renders of ``validate`` (its Monte Carlo part and ``--global``).
 - :func:`render_options` -- the build options: classic mode ``phong_local`` at pixel centres (1 spp, a
   deterministic quadrature); physical mode ``path`` at :data:`RENDER_DEFAULT_SPP` spp with the
   ``independent`` sampler (``BuildOptions.monte_carlo``; why not Mitsuba's jittered ``stratified``:
-  :func:`scenecompiler.mitsuba.build.sampler_dict`).
+  :func:`scenecompiler.mitsuba.sensor.sampler_dict`).
 - :func:`render_passes_count` -- a Monte Carlo render of ``spp`` >= 4 * :data:`PASS_SPP` (a multiple
   of it) goes in ``spp / PASS_SPP`` passes of :data:`PASS_SPP` spp (a progress bar can move); the
   passes of base seed s use the seeds ``s * K + k`` (:func:`scenecompiler.mitsuba.passes.pass_seeds`).

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-from ..mitsuba.build import _is_zero
+from ..mitsuba.values import is_zero
 from ..model import Camera, Scene, TriangleMesh
 from ..reference.coverage import left_out
 
@@ -36,13 +36,13 @@ def compile_summary(scene: Scene, mode: Optional[str] = None) -> list[str]:
             if l.attenuation not in ("none", "inverse_square") and l.kind != "directional":
                 lines.append(f"ignored  {l.prim_path}: phong:attenuation={l.attenuation}: classic-only "
                              "(physical mode uses inverse-square falloff)")
-            if any(not _is_zero(c) for c in (l.ambient,)) or l.diffuse is not None or l.specular is not None:
+            if any(not is_zero(c) for c in (l.ambient,)) or l.diffuse is not None or l.specular is not None:
                 lines.append(f"ignored  {l.prim_path}: phong:ambientColor/diffuseColor/specularColor: classic-only")
         env = scene.light_model.environment
         if env is not None:
             lines.append(f"environment {env.prim_path}: latlong map {env.file} (Mitsuba envmap"
-                         f"{', with the constant DomeLights added' if not _is_zero(scene.light_model.ambient) else ''})")
-        elif not _is_zero(scene.light_model.ambient):
+                         f"{', with the constant DomeLights added' if not is_zero(scene.light_model.ambient) else ''})")
+        elif not is_zero(scene.light_model.ambient):
             lines.append("approximated DomeLight ambient: a constant environment emitter (docs/model.md §3)")
     return lines
 

@@ -44,7 +44,8 @@ from ..arbiter.validation import arbiter_of
 from .compare import compare
 from ..util.errors import SceneError
 from ..load import load_scene
-from ..mitsuba.build import BuildOptions, build_scene, load_built
+from ..mitsuba.build import BuildOptions, build_scene
+from ..mitsuba.loading import load_built
 from ..mitsuba.render import RenderResult, model_shape_index, render_scene
 from ..mitsuba.sampling import render_options
 from ..mitsuba.variants import set_variant

@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from scenecompiler.model import Camera, Disk, Light, LightModel, Material, Rectangle, Scene, Sphere, TriangleMesh
-from scenecompiler.mitsuba.build import BuildOptions, load_scene, material_dict, light_dict
+from scenecompiler.mitsuba.build import BuildOptions
+from scenecompiler.mitsuba.emitters import light_dict
+from scenecompiler.mitsuba.loading import load_mitsuba
+from scenecompiler.mitsuba.materials import material_dict
 from scenecompiler.mitsuba.render import render_scene
 from scenecompiler.mitsuba.xml import write_xml
 
@@ -66,7 +69,7 @@ def test_orthographic_extent(variant):
     cam = Camera(position=(0, 0, 5), forward=(0, 0, -1), up=(0, 1, 0), projection="orthographic",
                  ortho_width=4.0, ortho_height=2.0, width=8, height=4)
     s = Scene(camera=cam, shapes=(Rectangle("/R", (0, 0, 0), (10, 0, 0), (0, 10, 0), GREY),))
-    ms = load_scene(s, BuildOptions())
+    ms = load_mitsuba(s, BuildOptions())
     img = np.array(mi.render(ms, integrator=mi.load_dict({"type": "aov", "aovs": "p:position"}), spp=1))
     xs = -2 + (np.arange(8) + 0.5) * 0.5
     ys = 1 - (np.arange(4) + 0.5) * 0.5
@@ -79,7 +82,7 @@ def test_perspective_fov_x(variant):
     import mitsuba as mi
     cam = Camera(position=(0, 0, 1), forward=(0, 0, -1), up=(0, 1, 0), fov_x=90.0, width=2, height=2)
     s = Scene(camera=cam, shapes=(Rectangle("/R", (0, 0, 0), (10, 0, 0), (0, 10, 0), GREY),))
-    ms = load_scene(s, BuildOptions())
+    ms = load_mitsuba(s, BuildOptions())
     img = np.array(mi.render(ms, integrator=mi.load_dict({"type": "aov", "aovs": "p:position"}), spp=1))
     # pixel centres at NDC +-0.5 -> x = +-0.5 * tan(45 deg) * 1
     np.testing.assert_allclose(img[0, :, 0], [-0.5, 0.5], atol=1e-5)
@@ -92,7 +95,7 @@ def test_flat_meshes_go_to_mitsuba_without_their_redundant_normals():
     degenerate one keeps them."""
     import numpy as np
 
-    from scenecompiler.mitsuba.build import FLAT_NORMAL_TOL, without_redundant_normals
+    from scenecompiler.mitsuba.shapes import FLAT_NORMAL_TOL, without_redundant_normals
     from scenecompiler.model import TriangleMesh
     quad = np.array([(-1.0, 0.0, 1.0), (1.0, 0.0, 1.0), (1.0, 0.0, -1.0), (-1.0, 0.0, -1.0)])
     tri = np.array([(0, 1, 2), (0, 2, 3)])
@@ -126,7 +129,7 @@ def test_equal_lights_stay_two_emitters(variant):
     twin = Light("/A", "point", position=(0, 4, 0))
     s = scene(lights=(twin, Light("/B", "point", position=(0, 4, 0))),
               light_model=LightModel(mode="physical", ambient=(0.1, 0.1, 0.1)))
-    ms = load_scene(s, BuildOptions(mode="physical", integrator="direct", spp=4))
+    ms = load_mitsuba(s, BuildOptions(mode="physical", integrator="direct", spp=4))
     ems = [e for e in ms.emitters() if e.id().startswith("light")]
     assert sorted(e.id() for e in ems) == ["light0", "light1"] and ems[0] is not ems[1]
     keys = set(mi.traverse(ms).keys())
@@ -142,7 +145,7 @@ def test_xml_plugins_carry_the_ids_of_the_dict_scene(variant, tmp_path):
     s = scene(light_model=LightModel(mode="physical"))
     opts = BuildOptions(mode="physical", integrator="direct", spp=4)
     write_xml(s, tmp_path / "p.xml", opts)
-    xs, ds = mi.load_file(str(tmp_path / "p.xml")), load_scene(s, opts)
+    xs, ds = mi.load_file(str(tmp_path / "p.xml")), load_mitsuba(s, opts)
     lights = {k for k in mi.traverse(ds).keys() if k.startswith("light")}
     assert lights and lights <= set(mi.traverse(xs).keys())
     assert sorted(e.id() for e in xs.emitters()) == sorted(e.id() for e in ds.emitters()) == ["light0", "light1", "light2"]
@@ -155,7 +158,8 @@ def test_lights_built_from_properties_equal_load_dict(variant):
     the light are those load_dict gives, for point, spot, directional and distant lights, classic and
     physical, with every optional colour and attenuation parameter."""
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import _emitter_properties, build_scene
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.loading import _emitter_properties
     lights = (Light("/P", "point", position=(0.1, 2.0, -0.3), color=(0.2, 0.4, 0.6), ambient=(0.1, 0.2, 0.3),
                     diffuse=(0.3, 0.2, 0.1), specular=(0.7, 0.7, 0.7), attenuation="gl",
                     gl_attenuation=(1.0, 0.1, 0.01)),
@@ -190,7 +194,8 @@ def test_a_light_key_no_plugin_reads_is_still_reported(variant):
     """A key the light plugin does not read (a caller's edit of a BuiltScene) is an error of the scene
     load naming it, as with mi.load_dict, not silently dropped by the light creation from Properties."""
     import pytest
-    from scenecompiler.mitsuba.build import build_scene, load_built
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.loading import load_built
     built = build_scene(scene(), BuildOptions(mode="classic", integrator="phong_local"))
     k = built.light_ids[0]
     built.plugins[k] = dict(built.plugins[k], intensty=2.0)

@@ -58,7 +58,8 @@ def _assert_same(both) -> None:
 
 
 def _compiled(path: str, width: int = 40, height: int = 28, **film):
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene, load_built
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.mitsuba.loading import load_built
     from scenecompiler.usd import read_stage
     sc = read_stage(path, mode="classic", width=width, height=height)
     built = build_scene(sc, BuildOptions(mode="classic", integrator="phong_local", spp=1))
@@ -257,12 +258,13 @@ import numpy as np
 from scenecompiler.mitsuba.variants import set_variant
 set_variant({mi.variant()!r})
 import drjit as dr, mitsuba as mi
-from scenecompiler.mitsuba.build import BuildOptions, load_scene
+from scenecompiler.mitsuba.build import BuildOptions
+from scenecompiler.mitsuba.loading import load_mitsuba
 from scenecompiler.usd import read_stage
 sc = read_stage({os.path.join(ROOT, 'scenes_usd', 'default.usda')!r}, mode="classic", width=40, height=28)
 means = []
 for _ in range(4):
-    img = mi.render(load_scene(sc, BuildOptions()), spp=1, seed=0)
+    img = mi.render(load_mitsuba(sc, BuildOptions()), spp=1, seed=0)
     means.append(float(np.array(img).mean()))
 print(len(set(means)), means[0])
 """

@@ -30,7 +30,7 @@ def test_power_closed_forms():
 def test_physical_scene_samples_lights_by_power(variant):
     """light_dict gives each physical emitter its power as sampling_weight; Mitsuba's emitter pdf follows."""
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import light_dict
+    from scenecompiler.mitsuba.emitters import light_dict
     lights = (Light("/a", "point", color=(1.0, 1.0, 1.0), position=(0, 1, 0)),
               Light("/b", "point", color=(3.0, 3.0, 3.0), position=(1, 1, 0)),
               Light("/c", "spot", color=(2.0, 2.0, 2.0), position=(0, 2, 0), direction=(0, -1, 0), cutoff_angle=60.0))

@@ -295,7 +295,7 @@ def test_emitters_loaded_one_by_one_are_the_scene_loads_own(variant, tmp_path, m
     from dataclasses import replace
 
     from scenecompiler.bench.lights import lights_scene_usda
-    from scenecompiler.mitsuba import build
+    from scenecompiler.mitsuba import build, loading
     from scenecompiler.usd import read_stage
     if mode == "classic":
         path = tmp_path / "lights.usda"
@@ -306,9 +306,9 @@ def test_emitters_loaded_one_by_one_are_the_scene_loads_own(variant, tmp_path, m
     scene = read_stage(str(path), width=32, height=20)
     b = build.build_scene(scene, build.BuildOptions(mode=mode, integrator="phong_local" if mode == "classic"
                                                     else "direct", spp=4 if mode == "physical" else 1))
-    ours = build.load_built(b)
-    monkeypatch.setattr(build, "_PYTHON_EMITTERS", ())
-    theirs = build.load_built(b)
+    ours = loading.load_built(b)
+    monkeypatch.setattr(loading, "_PYTHON_EMITTERS", ())
+    theirs = loading.load_built(b)
     assert [e.id() for e in ours.emitters()] == [e.id() for e in theirs.emitters()]
     assert [type(e).__name__ for e in ours.emitters()] == [type(e).__name__ for e in theirs.emitters()]
     assert sorted(mi.traverse(ours).keys()) == sorted(mi.traverse(theirs).keys())
@@ -317,10 +317,10 @@ def test_emitters_loaded_one_by_one_are_the_scene_loads_own(variant, tmp_path, m
     assert a.max() > 0 and np.array_equal(a, c)
     bad = replace(b, plugins=dict(b.plugins, **{b.light_ids[0]: dict(b.plugins[b.light_ids[0]], radius=-1.0)}))
     with pytest.raises(Exception) as theirs_err:
-        build.load_built(bad)
+        loading.load_built(bad)
     monkeypatch.undo()
     with pytest.raises(Exception) as ours_err:
-        build.load_built(bad)
+        loading.load_built(bad)
     # the same error (the scene load's, naming the node; only its embedded traceback's line numbers differ)
     assert type(ours_err.value) is type(theirs_err.value)
     assert str(ours_err.value).splitlines()[0] == str(theirs_err.value).splitlines()[0]

@@ -4,7 +4,7 @@
 subtracts origin again, so its view direction is off by up to ulp(|origin|) / |forward|: 6.7e-7 rad for
 the 4096-light bench camera at (0, 96, 121.6), which moved every hit on its grazing floor by ~0.3 mm
 and put 1.06% of the analytic comparison's pixels over tol.  The sensor's to_world is now the float64
-frame rounded once (scenecompiler.mitsuba.build.look_at); these tests fail with the old one.
+frame rounded once (scenecompiler.mitsuba.sensor.look_at); these tests fail with the old one.
 """
 from __future__ import annotations
 
@@ -47,7 +47,8 @@ def RenderSettings "Settings" {{
 def test_sensor_frame_is_the_float64_frame_rounded_once(tmp_path, variant):
     """The loaded sensor's to_world columns are the float64 look-at frame to float32 rounding (1 ulp,
     6e-8), not 6.7e-7 rad off as with look_at(origin, origin + forward)."""
-    from scenecompiler.mitsuba.build import build_scene, load_built
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.loading import load_built
     sc = read_stage(str(_stage(tmp_path)))
     right, up, fwd = camera_frame(sc.camera)
     m = np.array(load_built(build_scene(sc)).sensors()[0].world_transform().matrix, np.float64).reshape(4, 4)
@@ -62,7 +63,8 @@ def test_far_camera_rays_are_the_reference_rays(tmp_path, variant):
     camera rays: no systematic tilt (the old sensor: a mean of 6.7e-7 rad along up', 1.4e-4 pixel) and
     every ray within 4e-7 rad (float32 rounding of the sensor's transforms and of the hit point)."""
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import build_scene, load_built
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.loading import load_built
     sc = read_stage(str(_stage(tmp_path)))
     b = build_scene(sc)
     b.plugins["integrator"] = {"type": "aov", "aovs": "pp:position"}

@@ -242,7 +242,8 @@ def test_automatic_camera_is_announced(tmp_path):
 
 def mitsuba_positions(scene):
     import mitsuba as mi
-    from scenecompiler.mitsuba.build import build_scene, load_built
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.loading import load_built
     b = build_scene(scene)
     b.plugins["integrator"] = {"type": "aov", "aovs": "pp:position"}
     ms = load_built(b)

@@ -31,7 +31,8 @@ def expected(variant):
     """(scene model, image mean of a 2,048 spp independent render, sd of one 256 spp render's mean)."""
     import mitsuba as mi
     from scenecompiler.load import load_scene
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene, load_built
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.mitsuba.loading import load_built
     scene = load_scene(SCENE, width=SIZE, height=SIZE)
     built = build_scene(scene, BuildOptions(mode="physical", integrator="path", spp=REF_SPP))
     sensor = dict(built.plugins["sensor"], sampler={"type": "independent", "sample_count": REF_SPP})
@@ -56,7 +57,8 @@ def test_render_passes_are_validations_passes(expected, tmp_path):
     16 spp, seeds pass_seeds(0, 4)) on the same scene, and the XML of compile and validation's Monte
     Carlo build use the sampler render uses."""
     from scenecompiler.api import render_model
-    from scenecompiler.mitsuba.build import build_scene, load_built
+    from scenecompiler.mitsuba.build import build_scene
+    from scenecompiler.mitsuba.loading import load_built
     from scenecompiler.mitsuba.passes import monte_carlo_build, render_passes
     from scenecompiler.mitsuba.sampling import PASS_SPP, render_options
     from scenecompiler.validation.statistics import DEFAULT_SPP_PER_PASS

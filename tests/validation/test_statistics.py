@@ -64,7 +64,8 @@ def exact_reference(res: int = 96) -> tuple[np.ndarray, np.ndarray]:
 
 def mitsuba_scene(res: int = 96, kd=FLOOR_KD):
     """The loaded Mitsuba scene (``path``, independent sampler) of :func:`area_floor_scene`."""
-    from scenecompiler.mitsuba.build import BuildOptions, build_scene, load_built
+    from scenecompiler.mitsuba.build import BuildOptions, build_scene
+    from scenecompiler.mitsuba.loading import load_built
     from scenecompiler.mitsuba.passes import monte_carlo_build
     d = build_scene(area_floor_scene(res, kd), BuildOptions(mode="physical", integrator="path"))
     return load_built(monte_carlo_build(d, DEFAULT_SPP_PER_PASS))
