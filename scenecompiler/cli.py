@@ -268,7 +268,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except Exception as e:  # a bug, not bad input: still one line unless asked for the traceback
         if type(e).__name__ == "ErrorException" and type(e).__module__.startswith("pxr"):
             # USD refusing something in the file that no reader check caught: still the file's problem
-            from .usd.stage import usd_message
+            from .usd.messages import usd_message
             print(f"scenecompiler: error: USD cannot read the scene: {usd_message(e)}", file=sys.stderr)
             return EXIT_BAD_INPUT
         if os.environ.get("SCENECOMPILER_DEBUG"):

@@ -139,7 +139,6 @@ def environment_dict(env: Environment, ambient=(0.0, 0.0, 0.0)) -> dict:
     return {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(a)), "to_world": to_transform(m)}
 
 
-
 def emission_emitter(material: Material, two_sided: bool) -> dict:
     """The emitter of an emissive material in physical mode: radiance e on the shape's front, Mitsuba's
     ``area``; in a two-sided scene on both sides (docs/model.md §6: a two-sided surface's back is a

@@ -25,8 +25,6 @@ def _frame(normal) -> np.ndarray:
     return np.stack([s, t, n], axis=1)
 
 
-
-
 def disk_to_world(d: Disk) -> np.ndarray:
     m = np.eye(4)
     m[:3, :3] = _frame(d.normal) * d.radius

@@ -23,10 +23,12 @@ from ..util.errors import STRICT_ENV, SceneError
 from ..model import LightModel, Scene
 from . import camera as _camera
 from .checks import check_stage
+from .context import ReadContext
+from .messages import usd_message
 from .notices import composition_cause
 from .overrides import apply_overrides
 from .settings import MODES, read_settings
-from .stage import ReadContext, meters_per_unit, open_stage, resolve_time, up_axis, usd_message
+from .stage import meters_per_unit, open_stage, resolve_time, up_axis
 from .traverse import walk_stage
 
 __all__ = ["read_stage", "STRICT_ENV", "OpenedStage", "open_scene_stage", "read_opened"]

@@ -68,8 +68,8 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from ..model import Camera, Rectangle, Sphere, TriangleMesh
+from .context import ReadContext
 from .settings import Framing
-from .stage import ReadContext
 
 DEFAULT_WIDTH = 256
 DEFAULT_FOV = 40.0

@@ -37,10 +37,10 @@ from typing import Hashable, Optional
 import numpy as np
 from pxr import Sdf, Sdr, Usd, UsdShade
 
+from .context import ReadContext
 from .lights import LIGHT_TYPES
 from .materials import PHONG_DEFAULTS
 from .notices import UNKNOWN
-from .stage import ReadContext
 
 #: our own light attributes (docs/model.md §4, :mod:`.lights`) and their types
 PHONG_LIGHT_ATTRIBUTES = {

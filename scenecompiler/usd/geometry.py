@@ -45,7 +45,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, Vt
 
 from ..model import Material, TriangleMesh
-from .stage import ReadContext
+from .context import ReadContext
 from .topology import triangulate, vertex_normals
 
 GEOMETRY_TYPES = ("Mesh", "Sphere", "Cube", "Plane", "Cylinder", "Cylinder_1", "Cone", "Capsule", "Capsule_1")

@@ -14,8 +14,8 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from ..model import Material, Rectangle, Sphere
+from .context import ReadContext
 from .geometry import emit_mesh, is_similarity, untextured
-from .stage import ReadContext
 
 #: tessellation of analytic prims that cannot stay analytic (segments around, rings along)
 SEGMENTS = 64

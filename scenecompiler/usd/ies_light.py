@@ -22,7 +22,7 @@ from pxr import Usd
 from ..util.errors import SceneError
 from ..ies import TYPE_C, IESShaping, read_ies
 from ..model import Texture
-from .stage import ReadContext
+from .context import ReadContext
 
 __all__ = ["read_ies_shaping", "rect_texture", "IES_FILE"]
 

@@ -50,8 +50,8 @@ from pxr import Usd, UsdLux
 from ..util import thirdparty
 from ..util.errors import SceneError
 from ..model import ATTENUATION_MODES, AreaSource, Environment, Light, distant_size_factor, rgb
+from .context import ReadContext
 from .ies_light import read_ies_shaping, rect_texture
-from .stage import ReadContext
 
 NEEDS_RADIUS = ("linear", "quadratic", "smooth", "gaussian")
 

@@ -52,7 +52,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdShade
 
 from ..model import DEFAULT_MATERIAL, Material, rgb
-from .stage import ReadContext, widen
+from .context import ReadContext, widen
 from .textures import texture_input
 
 PREVIEW_DEFAULTS = {

@@ -19,7 +19,7 @@ from pxr import Usd
 
 from ..model import TriangleMesh
 from . import lights
-from .stage import ReadContext
+from .context import ReadContext
 
 __all__ = ["emitting", "area"]
 

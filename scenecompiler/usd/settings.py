@@ -43,7 +43,7 @@ from typing import Any, Optional
 from pxr import Usd, UsdGeom, UsdRender
 
 from ..model import rgb
-from .stage import ReadContext
+from .context import ReadContext
 
 BOOL_KEYS = {"localViewer": True, "twoSided": False, "shadows": False, "clamp": True}
 MODES = ("classic", "physical")

@@ -33,7 +33,7 @@ from pxr import Ar, UsdShade
 
 from ..util.fsutil import write_bytes_atomically
 from ..model import Texture
-from .stage import ReadContext
+from .context import ReadContext
 
 _OUTPUT_CHANNELS = {"rgb": "rgb", "r": "r", "g": "g", "b": "b", "a": "a"}
 _WRAPS = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror", "black": "black", "useMetadata": "black"}

@@ -30,7 +30,7 @@ from pxr import Usd, UsdGeom, UsdLux, UsdShade
 
 from ..model import Environment, Light
 from . import geometry, gprims, lights, linking, materials, mesh_lights
-from .stage import ReadContext, gf_to_np
+from .context import ReadContext, gf_to_np
 
 XfFn = Callable[[Usd.Prim], np.ndarray]
 _SKIP_PURPOSES = (UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy)

@@ -359,7 +359,7 @@ def test_get_by_name_resolves_as_usd_does(tmp_path, case):
     fallbacks held per prim definition) against the expected values and against get with USD's own
     attribute objects on a fresh context (no record held), for every name and its legacy name."""
     from pxr import Usd
-    from scenecompiler.usd.stage import ReadContext
+    from scenecompiler.usd.context import ReadContext
 
     body, expected = _RESOLUTION_CASES[case]
     p = write(tmp_path, f'def SphereLight "L" {{ {body} }}\ndef SphereLight "M" {{ float inputs:intensity = 5 }}')
@@ -389,7 +389,7 @@ def test_get_by_name_keeps_a_double_on_a_non_schema_attribute(tmp_path):
     """phong:attenuationRadius is not a UsdLux attribute: its authored type decides per prim, a double kept
     exactly and a float widened (the float32-ness held per prim definition is only a schema attribute's)."""
     from pxr import Usd
-    from scenecompiler.usd.stage import ReadContext
+    from scenecompiler.usd.context import ReadContext
 
     p = write(tmp_path, 'def SphereLight "A" { double phong:attenuationRadius = 0.2000000029802322 }\n'
                         'def SphereLight "B" { float phong:attenuationRadius = 0.2 }')
