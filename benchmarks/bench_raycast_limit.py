@@ -39,7 +39,7 @@ def main() -> None:
     import drjit as dr
     import mitsuba as mi
     from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.mitsuba.loading import load_mitsuba
+    from scenecompiler.mitsuba.loading import build_and_load
     from scenecompiler.mitsuba.variants import set_variant
     from scenecompiler.usd import read_stage
     set_variant(a.variant)
@@ -50,10 +50,10 @@ def main() -> None:
     # primary ray is made without them, the classic default
     lit = replace(scene, light_model=replace(scene.light_model, shadows=False))
     cases = {
-        "aov depth (ray cast)": (load_mitsuba(scene, opts), mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})),
-        "phong_local, 8 lights": (load_mitsuba(lit, opts), None),
-        "phong_local, 0 lights": (load_mitsuba(replace(lit, lights=()), opts), None),
-        "phong_local, 8 lights, shadows": (load_mitsuba(replace(lit, light_model=scene.light_model), opts), None),
+        "aov depth (ray cast)": (build_and_load(scene, opts), mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})),
+        "phong_local, 8 lights": (build_and_load(lit, opts), None),
+        "phong_local, 0 lights": (build_and_load(replace(lit, lights=()), opts), None),
+        "phong_local, 8 lights, shadows": (build_and_load(replace(lit, light_model=scene.light_model), opts), None),
     }
 
     def run(ms, integ):

@@ -47,7 +47,7 @@ def main() -> None:
     set_variant("llvm_ad_rgb")
     from scenecompiler.bench.lights import lights_scene_usda
     from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.mitsuba.loading import load_mitsuba
+    from scenecompiler.mitsuba.loading import build_and_load
     from scenecompiler.usd import read_stage
 
     with tempfile.TemporaryDirectory() as d:
@@ -56,7 +56,7 @@ def main() -> None:
             f.write(lights_scene_usda(8, args.res, args.res, shadows=False))
         sc = read_stage(path, mode="classic", width=args.res, height=args.res)
     sc = replace(sc, light_model=replace(sc.light_model, shadows=False))
-    ms = load_mitsuba(sc, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
+    ms = build_and_load(sc, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
 
     # per-shape rows by registry id: (centre, is_sphere), (kd, 0)
     rows = np.zeros((64, 8), np.float32)

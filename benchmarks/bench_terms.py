@@ -29,7 +29,7 @@ def main() -> None:
     args = ap.parse_args()
     from scenecompiler.load import load_scene
     from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.mitsuba.loading import load_mitsuba
+    from scenecompiler.mitsuba.loading import build_and_load
     from scenecompiler.mitsuba.variants import set_variant
     v = set_variant("auto")
     import drjit as dr
@@ -40,7 +40,7 @@ def main() -> None:
         mode = scene.light_model.mode
         integrator = "phong_local" if mode == "classic" else "phong_direct"
         base = BuildOptions(mode=mode, integrator=integrator)
-        ms = {k: load_mitsuba(scene, replace(base, terms=k)) for k in (False, True)}
+        ms = {k: build_and_load(scene, replace(base, terms=k)) for k in (False, True)}
         for m in ms.values():  # warm-up: trace and compile
             mi.render(m)
             dr.sync_thread()

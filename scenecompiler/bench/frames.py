@@ -25,7 +25,7 @@ import numpy as np
 
 from ..runs.animation import open_frames, render_options
 from ..load import load_frame, load_scene
-from ..mitsuba.loading import load_mitsuba
+from ..mitsuba.loading import build_and_load
 from ..mitsuba.live import LiveScene
 from ..mitsuba.variants import set_variant
 
@@ -80,7 +80,7 @@ def bench_frames(path: str, frames: str, *, width: Optional[int] = None, height:
         for f in fs.frames:
             scene = load_scene(path, time=f, width=width, height=height)
             opts = render_options(scene, spp, None)
-            img = mi.render(load_mitsuba(scene, opts), spp=opts.spp, seed=opts.seed)
+            img = mi.render(build_and_load(scene, opts), spp=opts.spp, seed=opts.seed)
             dr.sync_thread()
             if keep:
                 imgs.append(np.array(img))

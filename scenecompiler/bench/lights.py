@@ -203,9 +203,9 @@ def raycast_ratio(path: str, repeats: int = 9) -> dict:
     from phong_plugin import film_pass
 
     from ..mitsuba.build import BuildOptions
-    from ..mitsuba.loading import load_mitsuba
+    from ..mitsuba.loading import build_and_load
     scene = read_stage(path)
-    ms = load_mitsuba(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
+    ms = build_and_load(scene, BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0))
     aov = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
 
     def run(integ, own_pass: bool = True):

@@ -22,7 +22,7 @@ from .linking import LINKABLE as _LINKABLE, bsdf_fields, light_fields, link_clas
 from .materials import material_dict
 from .sensor import sensor_dict
 from .shapes import shape_dict, without_redundant_normals
-from .values import is_zero, rgb
+from .values import is_zero, rgb_dict
 
 CLASSIC_INTEGRATOR = "phong_local"
 
@@ -53,9 +53,9 @@ def integrator_dict(scene: Scene, opts: BuildOptions) -> dict:
     if name == CLASSIC_INTEGRATOR:
         d: dict[str, Any] = {"type": CLASSIC_INTEGRATOR}
         if not is_zero(lm.ambient):
-            d["ambient"] = rgb(lm.ambient)
+            d["ambient"] = rgb_dict(lm.ambient)
         if not is_zero(lm.background):
-            d["background"] = rgb(lm.background)
+            d["background"] = rgb_dict(lm.background)
         d.update(shadows=bool(lm.shadows), two_sided=bool(lm.two_sided), local_viewer=bool(lm.local_viewer),
                  clamp=bool(lm.clamp))
         if opts.aovs:
@@ -158,6 +158,6 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
     if mode == "physical" and scene.light_model.environment is not None:
         plugins["ambient_env"] = environment_dict(scene.light_model.environment, scene.light_model.ambient)
     elif mode == "physical" and not is_zero(scene.light_model.ambient):
-        plugins["ambient_env"] = {"type": "constant", "radiance": rgb(scene.light_model.ambient)}
+        plugins["ambient_env"] = {"type": "constant", "radiance": rgb_dict(scene.light_model.ambient)}
     return BuiltScene(plugins=plugins, bsdfs=bsdfs, meshes=tuple(meshes), shape_ids=shape_ids, light_ids=light_ids,
                       bsdf_ids=bsdf_ids)

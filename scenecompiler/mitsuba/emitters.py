@@ -13,7 +13,7 @@ from ..model import Environment, Light, Material, distant_size_factor
 from .ies_params import ies_params
 from .light_power import emitted_power
 from .light_texture import textured_rect_emitter
-from .values import is_zero, rgb, to_transform
+from .values import is_zero, rgb_dict, to_transform
 
 
 def light_dict(light: Light, mode: str = "classic") -> dict:
@@ -27,9 +27,9 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
     if mode == "physical" and light.kind == "directional" and light.angle > 0.0:
         half = min(light.angle / 2.0, 180.0)
         L = np.asarray(light.color, np.float64) / distant_size_factor(math.radians(half))
-        return {"type": "phong_distant", "direction": list(map(float, light.direction)), "radiance": rgb(L),
+        return {"type": "phong_distant", "direction": list(map(float, light.direction)), "radiance": rgb_dict(L),
                 "half_angle": float(half)}
-    d: dict[str, Any] = {"type": f"phong_{light.kind}", "intensity": rgb(light.color)}
+    d: dict[str, Any] = {"type": f"phong_{light.kind}", "intensity": rgb_dict(light.color)}
     if light.kind == "directional":
         d["direction"] = list(map(float, light.direction))
     else:
@@ -41,7 +41,7 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         if light.softness:
             d["softness"] = float(light.softness)
         if _tinted(light):
-            d["focus_tint"] = rgb(light.focus_tint)
+            d["focus_tint"] = rgb_dict(light.focus_tint)
     if light.ies is not None and light.kind != "directional":
         d.update(ies_params(light.ies))
     if mode == "physical":
@@ -49,11 +49,11 @@ def light_dict(light: Light, mode: str = "classic") -> dict:
         d["sampling_weight"] = emitted_power(light)
     if mode == "classic":
         if not is_zero(light.ambient):
-            d["ambient"] = rgb(light.ambient)
+            d["ambient"] = rgb_dict(light.ambient)
         if light.diffuse is not None:
-            d["diffuse"] = rgb(light.diffuse)
+            d["diffuse"] = rgb_dict(light.diffuse)
         if light.specular is not None:
-            d["specular"] = rgb(light.specular)
+            d["specular"] = rgb_dict(light.specular)
         if light.kind != "directional" and light.attenuation != "none":
             import mitsuba as mi
             d["attenuation"] = light.attenuation
@@ -85,21 +85,21 @@ def area_light_shape(light: Light) -> Optional[dict]:
     if a is None:
         return None
     m = np.asarray(a.to_world, dtype=np.float64)
-    emitter = {"type": "area", "radiance": rgb(a.radiance)}
+    emitter = {"type": "area", "radiance": rgb_dict(a.radiance)}
     if a.texture is not None and a.kind == "rect":
         emitter = textured_rect_emitter(a)   # docs/model.md §4.2: L times the texel
     if light.kind == "spot" and (light.cutoff_angle < 180.0 or light.spot_exponent or light.softness):
         # ShapingAPI on an area light: our phong_area (Mitsuba's area cannot shape), about the light's -Z
-        emitter = {"type": "phong_area", "radiance": rgb(a.radiance), "axis": list(map(float, light.direction)),
+        emitter = {"type": "phong_area", "radiance": rgb_dict(a.radiance), "axis": list(map(float, light.direction)),
                    "cutoff_angle": float(light.cutoff_angle), "exponent": float(light.spot_exponent),
                    "softness": float(light.softness)}
         if _tinted(light):
-            emitter["focus_tint"] = rgb(light.focus_tint)
+            emitter["focus_tint"] = rgb_dict(light.focus_tint)
     if light.ies is not None:
         if emitter["type"] == "area":
-            emitter = {"type": "phong_area", "radiance": rgb(a.radiance)}
+            emitter = {"type": "phong_area", "radiance": rgb_dict(a.radiance)}
         emitter.update(ies_params(light.ies))
-    black = {"type": "diffuse", "reflectance": rgb((0.0, 0.0, 0.0))}
+    black = {"type": "diffuse", "reflectance": rgb_dict((0.0, 0.0, 0.0))}
     if a.kind == "sphere":
         emitter = sphere_emitter(emitter, m[:3, 3], a.radius)
         return {"type": "sphere", "center": m[:3, 3].tolist(), "radius": float(a.radius),
@@ -144,5 +144,5 @@ def emission_emitter(material: Material, two_sided: bool) -> dict:
     ``area``; in a two-sided scene on both sides (docs/model.md §6: a two-sided surface's back is a
     front, for its emission too), ``phong_area`` with ``two_sided`` (no cone: cutoff 180)."""
     if two_sided:
-        return {"type": "phong_area", "radiance": rgb(material.emission), "two_sided": True}
-    return {"type": "area", "radiance": rgb(material.emission)}
+        return {"type": "phong_area", "radiance": rgb_dict(material.emission), "two_sided": True}
+    return {"type": "area", "radiance": rgb_dict(material.emission)}

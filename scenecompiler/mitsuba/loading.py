@@ -1,6 +1,6 @@
 """A built scene -> ``mi.Scene``: :func:`load_built` instantiates the BSDFs, meshes and (where it is
 faster) the ``phong_*`` lights of a :class:`~scenecompiler.mitsuba.build.BuiltScene` and loads it;
-:func:`load_mitsuba` builds and loads a model scene in one call.
+:func:`build_and_load` builds and loads a model scene in one call.
 
 Needs an active Mitsuba variant (``scenecompiler.mitsuba.variants.set_variant``).
 """
@@ -11,7 +11,7 @@ from .build import BuildOptions, BuiltScene, build_scene
 from .shapes import mesh_object
 
 
-def load_mitsuba(scene: Scene, opts: BuildOptions = BuildOptions()):
+def build_and_load(scene: Scene, opts: BuildOptions = BuildOptions()):
     """Build and load the Mitsuba scene (``mi.Scene``) of a model scene."""
     return load_built(build_scene(scene, opts))
 

@@ -7,7 +7,7 @@ from typing import Any, Optional
 import numpy as np
 
 from ..model import Material, Texture
-from .values import rgb
+from .values import rgb_dict
 
 
 _MI_WRAP = {"repeat": "repeat", "clamp": "clamp", "mirror": "mirror", "black": "clamp"}
@@ -75,20 +75,20 @@ def material_dict(m: Material, *, two_sided: bool = False, textures: Optional[di
     """A ``phong`` BSDF; zero coefficients are left out (the plugin's default is 0).  A textured kd /
     ka becomes a ``bitmap`` texture (:func:`texture_dict`); ka following the same texture is left to
     the plugin's default (ambient_reflectance = diffuse_reflectance)."""
-    d: dict[str, Any] = {"type": "phong", "diffuse_reflectance": rgb(m.kd)}
+    d: dict[str, Any] = {"type": "phong", "diffuse_reflectance": rgb_dict(m.kd)}
     if m.kd_texture is not None:
         d["diffuse_reflectance"] = texture_dict(m.kd_texture, textures)
     if m.ka_texture is not None:
         if m.ka_texture != m.kd_texture:
             d["ambient_reflectance"] = texture_dict(m.ka_texture, textures)
     elif m.kd_texture is not None or tuple(m.ka) != tuple(m.kd):
-        d["ambient_reflectance"] = rgb(m.ka)
+        d["ambient_reflectance"] = rgb_dict(m.ka)
     if m.has_specular:
-        d["specular_reflectance"] = rgb(m.ks)
+        d["specular_reflectance"] = rgb_dict(m.ks)
         d["exponent"] = float(m.exponent)
         d["lobe"] = m.lobe
     if m.has_emission:
-        d["emission"] = rgb(m.emission)
+        d["emission"] = rgb_dict(m.emission)
     if two_sided:
         d["two_sided"] = True
     return d

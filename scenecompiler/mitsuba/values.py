@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def rgb(c) -> dict:
+def rgb_dict(c) -> dict:
     """``{"type": "rgb", "value": [r, g, b]}``, the components as Python floats."""
     return {"type": "rgb", "value": [float(x) for x in c]}
 

@@ -7,7 +7,7 @@ import numpy as np
 from scenecompiler.model import Camera, Disk, Light, LightModel, Material, Rectangle, Scene, Sphere, TriangleMesh
 from scenecompiler.mitsuba.build import BuildOptions
 from scenecompiler.mitsuba.emitters import light_dict
-from scenecompiler.mitsuba.loading import load_mitsuba
+from scenecompiler.mitsuba.loading import build_and_load
 from scenecompiler.mitsuba.materials import material_dict
 from scenecompiler.mitsuba.render import render_scene
 from scenecompiler.mitsuba.xml import write_xml
@@ -69,7 +69,7 @@ def test_orthographic_extent(variant):
     cam = Camera(position=(0, 0, 5), forward=(0, 0, -1), up=(0, 1, 0), projection="orthographic",
                  ortho_width=4.0, ortho_height=2.0, width=8, height=4)
     s = Scene(camera=cam, shapes=(Rectangle("/R", (0, 0, 0), (10, 0, 0), (0, 10, 0), GREY),))
-    ms = load_mitsuba(s, BuildOptions())
+    ms = build_and_load(s, BuildOptions())
     img = np.array(mi.render(ms, integrator=mi.load_dict({"type": "aov", "aovs": "p:position"}), spp=1))
     xs = -2 + (np.arange(8) + 0.5) * 0.5
     ys = 1 - (np.arange(4) + 0.5) * 0.5
@@ -82,7 +82,7 @@ def test_perspective_fov_x(variant):
     import mitsuba as mi
     cam = Camera(position=(0, 0, 1), forward=(0, 0, -1), up=(0, 1, 0), fov_x=90.0, width=2, height=2)
     s = Scene(camera=cam, shapes=(Rectangle("/R", (0, 0, 0), (10, 0, 0), (0, 10, 0), GREY),))
-    ms = load_mitsuba(s, BuildOptions())
+    ms = build_and_load(s, BuildOptions())
     img = np.array(mi.render(ms, integrator=mi.load_dict({"type": "aov", "aovs": "p:position"}), spp=1))
     # pixel centres at NDC +-0.5 -> x = +-0.5 * tan(45 deg) * 1
     np.testing.assert_allclose(img[0, :, 0], [-0.5, 0.5], atol=1e-5)
@@ -129,7 +129,7 @@ def test_equal_lights_stay_two_emitters(variant):
     twin = Light("/A", "point", position=(0, 4, 0))
     s = scene(lights=(twin, Light("/B", "point", position=(0, 4, 0))),
               light_model=LightModel(mode="physical", ambient=(0.1, 0.1, 0.1)))
-    ms = load_mitsuba(s, BuildOptions(mode="physical", integrator="direct", spp=4))
+    ms = build_and_load(s, BuildOptions(mode="physical", integrator="direct", spp=4))
     ems = [e for e in ms.emitters() if e.id().startswith("light")]
     assert sorted(e.id() for e in ems) == ["light0", "light1"] and ems[0] is not ems[1]
     keys = set(mi.traverse(ms).keys())
@@ -145,7 +145,7 @@ def test_xml_plugins_carry_the_ids_of_the_dict_scene(variant, tmp_path):
     s = scene(light_model=LightModel(mode="physical"))
     opts = BuildOptions(mode="physical", integrator="direct", spp=4)
     write_xml(s, tmp_path / "p.xml", opts)
-    xs, ds = mi.load_file(str(tmp_path / "p.xml")), load_mitsuba(s, opts)
+    xs, ds = mi.load_file(str(tmp_path / "p.xml")), build_and_load(s, opts)
     lights = {k for k in mi.traverse(ds).keys() if k.startswith("light")}
     assert lights and lights <= set(mi.traverse(xs).keys())
     assert sorted(e.id() for e in xs.emitters()) == sorted(e.id() for e in ds.emitters()) == ["light0", "light1", "light2"]

@@ -259,12 +259,12 @@ from scenecompiler.mitsuba.variants import set_variant
 set_variant({mi.variant()!r})
 import drjit as dr, mitsuba as mi
 from scenecompiler.mitsuba.build import BuildOptions
-from scenecompiler.mitsuba.loading import load_mitsuba
+from scenecompiler.mitsuba.loading import build_and_load
 from scenecompiler.usd import read_stage
 sc = read_stage({os.path.join(ROOT, 'scenes_usd', 'default.usda')!r}, mode="classic", width=40, height=28)
 means = []
 for _ in range(4):
-    img = mi.render(load_mitsuba(sc, BuildOptions()), spp=1, seed=0)
+    img = mi.render(build_and_load(sc, BuildOptions()), spp=1, seed=0)
     means.append(float(np.array(img).mean()))
 print(len(set(means)), means[0])
 """

@@ -177,7 +177,7 @@ def test_xml_export_of_the_new_emitters(variant, tmp_path):
     """phong_distant and phong_area are written as <emitter> in the Mitsuba XML and render the same
     image as the dict path (same plugins, same sampler; means within 2%)."""
     import mitsuba as mi
-    from scenecompiler.mitsuba.loading import load_mitsuba
+    from scenecompiler.mitsuba.loading import build_and_load
     from scenecompiler.mitsuba.xml import write_xml
     sc = _scene(tmp_path, SHAPED.replace("{extra}", "float inputs:shaping:cone:angle = 40") +
                 '\ndef DistantLight "Sun" { float inputs:angle = 10\n float inputs:intensity = 2\n'
@@ -186,7 +186,7 @@ def test_xml_export_of_the_new_emitters(variant, tmp_path):
     text = (tmp_path / "s.xml").read_text()
     assert '<emitter type="phong_distant"' in text and '<emitter type="phong_area">' in text
     a = np.array(mi.render(mi.load_file(str(tmp_path / "s.xml")), spp=256, seed=1), dtype=np.float64)
-    b = np.array(mi.render(load_mitsuba(sc, BuildOptions(mode="physical", integrator="direct", spp=256, monte_carlo=True)),
+    b = np.array(mi.render(build_and_load(sc, BuildOptions(mode="physical", integrator="direct", spp=256, monte_carlo=True)),
                            spp=256, seed=1), dtype=np.float64)
     assert abs(a.mean() - b.mean()) <= 0.02 * b.mean()
 
@@ -322,7 +322,7 @@ def test_equal_python_emitters_on_two_shapes_stay_two_emitters(variant, tmp_path
     one colour in a two-sided scene; two shaped RectLights side by side) once shared one emitter, and
     the load failed with a traceback ("an endpoint can only be attached to a single shape").  Now each
     shape has its own, and each lights the floor: with one of them removed the mean is half (1%)."""
-    from scenecompiler.mitsuba.loading import load_mitsuba
+    from scenecompiler.mitsuba.loading import build_and_load
     sph = ('def Sphere "B{i}" (prepend apiSchemas = ["MaterialBindingAPI"]) {{ double radius = 0.4\n'
            ' rel material:binding = </E>\n double3 xformOp:translate = ({x}, 0, 1)\n'
            ' uniform token[] xformOpOrder = ["xformOp:translate"] }}\n')
@@ -336,7 +336,7 @@ def test_equal_python_emitters_on_two_shapes_stay_two_emitters(variant, tmp_path
     sc = read_stage(write(tmp_path, head + sph.format(i=0, x=-1) + sph.format(i=1, x=1) + mat, up="Z",
                           name="spheres.usda"))
     assert sc.light_model.two_sided
-    ms = load_mitsuba(sc, BuildOptions(mode="physical", integrator="direct", spp=4))
+    ms = build_and_load(sc, BuildOptions(mode="physical", integrator="direct", spp=4))
     ems = [s.emitter() for s in ms.shapes() if s.emitter() is not None]
     assert len(ems) == 2 and ems[0] is not ems[1]
     # the same dict for both (no transform in it): shaped lights facing down, mirror images in x

@@ -111,8 +111,8 @@ def expected_profile(coc: float) -> np.ndarray:
 def render_profile(scene: Scene) -> np.ndarray:
     import mitsuba as mi
     from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.mitsuba.loading import load_mitsuba
-    ms = load_mitsuba(scene, BuildOptions(mode="physical", integrator="path", max_depth=1, spp=256, monte_carlo=True))
+    from scenecompiler.mitsuba.loading import build_and_load
+    ms = build_and_load(scene, BuildOptions(mode="physical", integrator="path", max_depth=1, spp=256, monte_carlo=True))
     img = np.array(mi.render(ms, spp=256), np.float64)
     return img[..., 0].mean(axis=0)
 

@@ -228,7 +228,7 @@ def test_srgb_and_raw_renders_differ_as_the_transfer_function(variant, tmp_path)
 def test_xml_path_equals_dict_path(variant, tmp_path):
     import mitsuba as mi
     from scenecompiler.mitsuba.build import BuildOptions
-    from scenecompiler.mitsuba.loading import load_mitsuba
+    from scenecompiler.mitsuba.loading import build_and_load
     from scenecompiler.mitsuba.xml import write_xml
     checker(tmp_path)
     sc = read_stage(write(tmp_path, scene_text(lo=-0.3, hi=1.2, tex_inputs='token inputs:wrapS = "black"\n'
@@ -237,7 +237,7 @@ def test_xml_path_equals_dict_path(variant, tmp_path):
     assert any(f.endswith(".exr") for f in files)
     ply = next(f for f in files if f.endswith(".ply"))
     assert b"property float u" in open(ply, "rb").read(400)
-    via_dict = np.array(mi.render(load_mitsuba(sc, BuildOptions()), spp=1))
+    via_dict = np.array(mi.render(build_and_load(sc, BuildOptions()), spp=1))
     via_xml = np.array(mi.render(mi.load_file(str(tmp_path / "out.xml")), spp=1))
     assert via_dict.max() > 0.1
     np.testing.assert_array_equal(via_xml, via_dict)
