@@ -1,6 +1,6 @@
 """False-failure rate and power of the statistical pass rule (docs/model.md §5) over many seeds.
 
-Scene: tests/test_statistics.py's floor under a point light and a sphere area light (Mitsuba
+Scene: tests/validation/test_statistics.py's floor under a point light and a sphere area light (Mitsuba
 ``path``, independent sampler), RES x RES, against its exact float64 reference (the sphere light
 replaced by the point light of intensity pi r^2 Le, which lights the floor identically).  For each
 of SEEDS base seeds it renders the default K passes (``render_passes``) of the unbiased scene and of

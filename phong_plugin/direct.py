@@ -22,7 +22,7 @@ cone, soft edge, exponent), so the kernel does not depend on the number of
 lights.  The physical face of the emitters is evaluated from their data
 here (the formula above, docs/model.md §3), not through their
 ``sample_direction`` (a Dr.Jit virtual call per emitter instance would trace
-one branch per light); ``tests/test_phong_direct.py`` checks it against
+one branch per light); ``tests/plugin/test_phong_direct.py`` checks it against
 Mitsuba's ``direct`` light by light.
 
 .. pluginparameters::

@@ -16,7 +16,7 @@ film's own size while the film's storage is still the cleared literal, without a
 copy.  The returned image, the film's storage and what ``film.develop()`` or
 ``film.bitmap()`` give afterwards are therefore bitwise those of Mitsuba's pass: the
 same sampler calls in the same order, the same camera ray, the same ``sample()``
-(tests/test_film_pass.py compares them on every shipped scene).  While differentiating (a
+(tests/plugin/test_film_pass.py compares them on every shipped scene).  While differentiating (a
 stored value carries derivatives) the values are added to cleared buffers, as in Mitsuba's block, so
 forward and backward derivatives are Mitsuba's too (a value of 0 passes its derivative).  What goes
 away is the zeroed buffer, the scatter-adds and the develop kernel: at 1 MP with the

@@ -55,7 +55,7 @@ DEFAULT_WIDTH = 256
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Every option states its default in its help text (tests/test_cli_misuse.py checks it)."""
+    """Every option states its default in its help text (tests/cli/test_cli_misuse.py checks it)."""
     p = _Parser(prog="scenecompiler",
                 description="Compile USD scenes with lights and Phong materials into Mitsuba 3 scenes, render "
                             "them, and validate them against the analytic local-illumination model.")

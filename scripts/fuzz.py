@@ -26,7 +26,7 @@ deterministically and prints one summary line naming the seed, e.g.::
   either nothing or the complete output file (never a temporary or partial file).
 
 Each case writes its files into a fresh temporary folder.  ``--log`` appends every finding (the case's
-text and what happened) as JSON lines.  tests/test_fuzz.py runs the same strategies in CI.
+text and what happened) as JSON lines.  tests/validation/test_fuzz.py runs the same strategies in CI.
 """
 from __future__ import annotations
 

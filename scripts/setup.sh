@@ -57,7 +57,7 @@ case "${1:-demo}" in
     ;;
   test)
     shift || true
-    # Headless Chromium for the report tests (tests/test_browser.py), Debian's package, as libLLVM above.
+    # Headless Chromium for the report tests (tests/report/test_browser.py), Debian's package, as libLLVM above.
     if ! command -v chromium >/dev/null 2>&1; then
       if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
         echo "setup: installing Debian's chromium (the report tests open reports in it)" >&2

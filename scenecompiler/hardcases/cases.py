@@ -2,7 +2,7 @@
 
 Run ``python scenes_usd/hard/make_hard_scenes.py`` (or ``python -m scenecompiler.hardcases.generate``) to
 (re)write ``scenes_usd/hard/*.usda``;
-``tests/test_hard_cases.py`` checks that the committed files are what this script writes, renders
+``tests/validation/test_hard_cases.py`` checks that the committed files are what this script writes, renders
 every case with ``phong_local`` and compares it, pixel by pixel at Mitsuba's own hit points (the AOV
 path), with the float64 reference (``scenecompiler.reference.shade_points``).
 

@@ -1,6 +1,6 @@
 """Render one hard case and compare it with the float64 reference at Mitsuba's own hit points.
 
-Used by ``tests/test_hard_cases.py`` and ``benchmarks/hard_cases_table.py``.  Unlike validation's aov
+Used by ``tests/validation/test_hard_cases.py`` and ``benchmarks/hard_cases_table.py``.  Unlike validation's aov
 reference (:mod:`scenecompiler.validation.scene`, which takes hit points from Mitsuba's ``aov`` integrator), the
 hit points and normals here are ``phong_local``'s own AOVs of the very rays it shaded, and the tolerance
 is per pixel (``spec.Tol``): the question is float32 exactness at the model's edges, not agreement.

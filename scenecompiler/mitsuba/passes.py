@@ -4,7 +4,7 @@
 ``scenecompiler.mitsuba.build.build_scene``, or an ``mi.Scene``) and renders it K times with
 seeds ``seed * K + k`` (k = 0 .. K-1: two base seeds never share a pass), ``spp`` samples per pixel
 each, with Mitsuba's ``independent`` sampler, the one sampler whose passes behave as the
-statistics assume (benchmarks/stat_false_failures.py, tests/test_statistics.py's scene: a point
+statistics assume (benchmarks/stat_false_failures.py, tests/validation/test_statistics.py's scene: a point
 light and a sphere area light under ``path``, 96 x 96, 16 x 16 spp, Mitsuba 3.9.1):
 
 - independent: no bias; share of |t| > t_crit 1.006% for the nominal 1%, image-mean z sd 1.02 (t_15:

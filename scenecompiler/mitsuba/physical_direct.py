@@ -3,7 +3,7 @@
 - :func:`render_all_delta_lights` -- one ``phong_direct`` render: the exact direct lighting of every
   point, spot and directional light (no light sampling) plus the emission camera rays see; its
   kernel does not grow with the number of lights.  ``phong_direct`` is checked against Mitsuba's
-  own ``direct`` light by light (tests/test_phong_direct.py).
+  own ``direct`` light by light (tests/plugin/test_phong_direct.py).
 - :func:`render_light_by_light` -- the former method, kept as the independent baseline: one Mitsuba
   ``direct`` render per delta light (exact with one delta light at pixel centres), summed, plus a
   ``path`` (``max_depth = 1``) pass for the emission seen directly.

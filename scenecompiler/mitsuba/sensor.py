@@ -52,7 +52,7 @@ def sampler_dict(spp: int, seed: int = 0, monte_carlo: bool = False) -> dict:
     validation's delta lights): stratified without jitter for square ``spp`` (the stratum centres the
     reference samples), else independent.  ``monte_carlo`` (every estimate that is averaged: ``render``
     and ``compile`` in physical mode, validation's Monte Carlo part): ``independent``, the sampler
-    whose image mean is unbiased at every spp (tests/test_sampler_bias.py).  Mitsuba's jittered
+    whose image mean is unbiased at every spp (tests/validation/test_sampler_bias.py).  Mitsuba's jittered
     ``stratified`` correlates the dimensions of a path (pixel position, light choice, BSDF and light
     samples): on scenes_usd/lecture/14_physical.usda with ``path`` its image mean is -2.1% at 4 spp,
     +0.59% at 16, +0.07% at 64 off an independent 2,048 spp render, with Mitsuba's own ``diffuse``

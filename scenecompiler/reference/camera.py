@@ -4,7 +4,7 @@ The rays are the ones Mitsuba 3's ``perspective`` / ``orthographic`` sensors
 generate for a camera built with ``to_world = look_at(position, position +
 forward, up)`` (and, for the orthographic sensor, a scale),
 ``fov_axis = 'x'``, a ``box`` reconstruction filter and the ``stratified``
-sampler with ``jitter = False``; ``tests/test_reference.py`` checks them
+sampler with ``jitter = False``; ``tests/reference/test_reference.py`` checks them
 against Mitsuba's ``aov`` integrator (hit positions).
 
 Film conventions (Mitsuba's):

@@ -108,8 +108,8 @@ class _ClassicSums:
     - :meth:`flush`: with shadows, the waiting lights' shadow rays in one caster call (fewer, larger
       numpy passes), then their sums, in scene order.
 
-    Each keeps the per-light loop's sums bitwise (tests/test_reference_culling.py,
-    tests/test_reference_shadow_batch.py)."""
+    Each keeps the per-light loop's sums bitwise (tests/reference/test_reference_culling.py,
+    tests/reference/test_reference_shadow_batch.py)."""
 
     def __init__(self, scene: Scene, P: np.ndarray, N: np.ndarray, E: np.ndarray, m: _MaterialArrays,
                  eps: float, max_tests: int) -> None:

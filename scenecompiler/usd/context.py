@@ -4,7 +4,7 @@
   authored value, else a legacy name's, else the schema fallback) from one fetch of the prim's
   authored attributes, shared by the checks and the light reader, with fallbacks held per prim
   definition: the same values as asking USD attribute by attribute, with a fraction of the Python
-  calls for thousands of lights (tests/test_usd_lights.py compares the two).
+  calls for thousands of lights (tests/usd/test_usd_lights.py compares the two).
 - **Values.**  NaN and Inf are refused with one line naming file, prim and attribute; float32
   scalars and colours are widened to the decimal the author typed (:func:`widen`).
 - **Transforms.**  :meth:`ReadContext.world` in metres (``metersPerUnit``, :mod:`.stage`).

@@ -469,5 +469,5 @@ def physical_validation_scene(scene: Scene) -> tuple[Scene, list[str]]:
 def render_per_light(scene: Scene, opts: BuildOptions) -> RenderResult:
     """Physical mode, deterministically: every delta light (and the emission seen directly) in one
     ``phong_direct`` render (:mod:`scenecompiler.mitsuba.physical_direct`; no light sampling, so no noise;
-    checked against Mitsuba's ``direct`` light by light in tests/test_phong_direct.py)."""
+    checked against Mitsuba's ``direct`` light by light in tests/plugin/test_phong_direct.py)."""
     return render_all_delta_lights(scene, opts)

@@ -372,7 +372,7 @@ def test_compile_physical_xml_renders_like_render(variant, tmp_path, capsys):
     scene = os.path.join(ROOT, "scenes_usd", "lecture", "14_physical.usda")
     assert cli.main(["compile", scene, "-o", str(tmp_path / "d.xml"), "--mode", "physical", *SMALL]) == 0
     xml = (tmp_path / "d.xml").read_text()
-    # the independent sampler: unbiased at every spp (tests/test_sampler_bias.py)
+    # the independent sampler: unbiased at every spp (tests/validation/test_sampler_bias.py)
     assert re.search(r'<sampler type="independent">.*?name="sample_count" value="64"', xml, re.S)
     assert "stratified" not in xml
     assert '<integrator type="path">' in xml

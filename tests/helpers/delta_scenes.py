@@ -4,7 +4,7 @@ Each scene: a 20 x 20 m floor (y = 0), 9 spheres on and above it, and ``lights``
 lights (SphereLight with treatAsPoint; spots with ShapingAPI about the light's -Z): a share of
 them inside a sphere, a share within a few millimetres outside a sphere's surface, a share a few
 millimetres above the floor, the rest anywhere over the floor.  Used by the delta-light regression
-tests (tests/test_delta_many.py).
+tests (tests/validation/test_delta_many.py).
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """phong_local with many lights: lights as data in a loop, one kernel per feature set, exact culling.
 
 Expected values come from the float64 closed form ``np_model`` of
-tests/test_plugin_classic.py (written from docs/model.md §2, never from
+tests/plugin/test_plugin_classic.py (written from docs/model.md §2, never from
 phong_plugin code); kernel facts from Dr.Jit's kernel history; culling
 exactness from a bitwise comparison of the image with culling off, and from
 float64 distances on the host for the grid itself.

@@ -1,5 +1,5 @@
 """The physical render of extended sources (Mitsuba ``direct`` with our BSDF; Mitsuba ``area`` and
-``constant`` emitters, our ``phong_distant``) against the closed forms of tests/test_reference_area.py
+``constant`` emitters, our ``phong_distant``) against the closed forms of tests/reference/test_reference_area.py
 and against the float64 reference: image means within 1% (docs/model.md §3, §4.2).
 
 Pixels whose footprint touches a light's outline are compared apart: there the render averages
@@ -141,7 +141,7 @@ def test_shaping_on_a_rect_light_render_and_reference(variant, tmp_path):
 def test_rect_light_phong_lobe_and_colour_render(variant, tmp_path):
     """A Phong lobe (ks 0.4, n 20) under a coloured rect light with exposure 1 and a colour temperature:
     render within 1% of the reference per channel (the reference's lobe is checked against a brute-force
-    sum in tests/test_reference_area.py)."""
+    sum in tests/reference/test_reference_area.py)."""
     from scenecompiler.usd import read_stage
     from scenecompiler.usd.lights import blackbody_rgb
     from helpers.area_scenes import HEAD

@@ -202,7 +202,7 @@ def test_lights_the_compiler_leaves_out_are_left_out_of_the_validation(tmp_path)
     """A volume light and a light type the compiler does not model emit light that neither the render
     nor the reference has: each is named by coverage.left_out in both modes, so a validation is
     INCOMPLETE (docs/model.md §5), not PASS.  A PortalLight emits nothing: not named.  A mesh light is
-    an emissive surface (tests/test_reference_emissive.py): not named either."""
+    an emissive surface (tests/reference/test_reference_emissive.py): not named either."""
     body = '''
 def SphereLight "Bulb" { bool treatAsPoint = 1
     double3 xformOp:translate = (0, 0, 2)

@@ -2,7 +2,7 @@
 brute-force quadrature and closed forms written here, and the render (Mitsuba ``direct``) against the
 reference statistically.
 
-Set-up as tests/test_reference_area.py: a grey diffuse floor z = 0 (kd 0.5) seen straight down by an
+Set-up as tests/reference/test_reference_area.py: a grey diffuse floor z = 0 (kd 0.5) seen straight down by an
 orthographic camera over [-2, 2]^2, so every pixel centre p = (x, y, 0) with N = +Z is known exactly.
 """
 from __future__ import annotations

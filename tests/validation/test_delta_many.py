@@ -1,4 +1,4 @@
-"""Many delta lights in physical mode (tests/delta_scenes.py: 512 point and spot lights over a floor and
+"""Many delta lights in physical mode (tests/helpers/delta_scenes.py: 512 point and spot lights over a floor and
 9 spheres, some inside or just outside a sphere or just above the floor).
 
 The analytic comparison gets the visibility explanation of docs/model.md §7 "Visibility ambiguity" at

@@ -6,7 +6,7 @@ surface (shaped sphere, cylinder and rect lights, the surface the camera sees in
 form of a point spot's factor per channel; the physical Monte Carlo validation passes on shaped sphere
 and cylinder lights and fails when the compiled Mitsuba scene alone has another focus.
 
-Set-up of the quadrature tests: tests/test_reference_area.py's orthographic camera straight down on a
+Set-up of the quadrature tests: tests/reference/test_reference_area.py's orthographic camera straight down on a
 grey floor z = 0 (16 x 16 pixel centres known exactly).
 """
 from __future__ import annotations
