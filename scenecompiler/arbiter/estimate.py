@@ -4,7 +4,7 @@ What the validation's physical reference computes (docs/model.md §3, §5, §6):
 the ray through the pixel's centre = the emission seen there (an emissive surface's e on its front,
 both sides in a two-sided scene; an area light's L times its spot factor on its emitting side; the
 DomeLight where the ray escapes; a DistantLight is never seen) + the direct light reflected by the
-Phong BSDF of §3 from every light (shadows always traced; an area light's shape is opaque and black
+Phong BSDF of §3 from every light and emissive surface (:mod:`.emitters`; shadows always traced; an area light's shape is opaque and black
 and blocks the other lights).  Delta lights are evaluated exactly; the extended sources are sampled
 (:mod:`.sources`) with independent uniform numbers, so the sum over lights of one sample each is
 one unbiased sample of the pixel, and n of them give the mean and its standard error.
@@ -22,6 +22,7 @@ import numpy as np
 from ..model import Scene
 from .bsdf import phong_f
 from .camera import pixel_rays
+from .emitters import emitting_shapes, sample_emitter
 from .geometry import blocked, first_hits, surfaces
 from .shaping import light_axis, shaping_factor
 from .sources import Sampled, delta_light, delta_lights, dome_radiance, extended_lights, sample_dome, sample_light
@@ -60,7 +61,8 @@ def _visible(px: Pixels, idx: np.ndarray, s: Sampled) -> np.ndarray:
     o = P[:, None] + (side * eps)[..., None] * ng[:, None]
     tmax = np.where(np.isfinite(s.dist), s.dist - 2 * eps, np.inf)
     skip = None if s.light < 0 else np.full(k * n, s.light)
-    b = blocked(px.surfs, o.reshape(-1, 3), s.wi.reshape(-1, 3), 0.0, tmax.reshape(-1), skip_light=skip)
+    b = blocked(px.surfs, o.reshape(-1, 3), s.wi.reshape(-1, 3), 0.0, tmax.reshape(-1), skip_light=skip,
+                skip_shape=s.shape)
     return ~b.reshape(k, n)
 
 
@@ -82,7 +84,7 @@ def _reflected(scene: Scene, px: Pixels, idx: np.ndarray, s: Sampled) -> np.ndar
 def _visible_sub(px: Pixels, idx: np.ndarray, s: Sampled, live: np.ndarray) -> np.ndarray:
     """Visibility of only the samples ``live`` (k, n) (the others contribute nothing)."""
     ks, ns = np.nonzero(live)
-    sub = Sampled(s.wi[ks, ns][:, None], s.dist[ks, ns][:, None], s.weight[ks, ns][:, None], s.light)
+    sub = Sampled(s.wi[ks, ns][:, None], s.dist[ks, ns][:, None], s.weight[ks, ns][:, None], s.light, s.shape)
     return _visible(px, idx[ks], sub)[:, 0]
 
 
@@ -134,7 +136,7 @@ def prepare(scene: Scene, rows, cols) -> Pixels:
     lm = scene.light_model
     dome = lm.environment is not None or any(c != 0 for c in lm.ambient)
     px = Pixels(rows, cols, exact, supported, shape >= 0, h.position, h.ng, N, wo, shape, surfs,
-                bool(extended_lights(scene)) or dome)
+                bool(extended_lights(scene) or emitting_shapes(scene)) or dome)
     for idx in _groups(px):
         for j in delta_lights(scene):
             s = delta_light(scene.lights[j], px.position[idx])
@@ -149,6 +151,9 @@ def sample(scene: Scene, px: Pixels, n: int, rng: np.random.Generator) -> tuple[
     for idx in _groups(px):
         for j in extended_lights(scene):
             s = sample_light(j, scene.lights[j], px.position[idx], n, rng)
+            total[idx] += _reflected(scene, px, idx, s)
+        for j in emitting_shapes(scene):
+            s = sample_emitter(scene, j, px.position[idx], n, rng, px.shape[idx] == j)
             total[idx] += _reflected(scene, px, idx, s)
         m = scene.shapes[int(px.shape[idx[0]])].material
         s = sample_dome(scene, px.normal[idx], n, rng, wo=px.wo[idx], exponent=m.exponent if m.has_specular else None)

@@ -1,0 +1,110 @@
+"""Emissive surfaces as light sources for the arbiter (docs/model.md §4.2, §6), float64, exact pdfs.
+
+In physical mode a shape whose material has an emission e is an area light of radiance e on its
+front (the side its geometric normal points to), on both sides in a two-sided scene; a sphere
+emits toward points outside it from its outside only.  The emitting shapes: every emissive shape
+of a scene with more than one shape, and a lone emissive mesh that is not planar (it can light
+itself); a sphere, disk or parallelogram never lights itself.
+
+| shape | sampled | weight e / pdf (solid angle) |
+|---|---|---|
+| Sphere (point outside) | uniform in its cone, 1 - cos theta_max = s^2 / (1 + sqrt(1 - s^2)), s = r / d | e 2 pi (1 - cos theta_max) |
+| Disk | uniform over its area pi r^2 | e A |cos_l| / d^2 on an emitting side |
+| Rectangle | uniform over its area 4 |u x v| | e A |cos_l| / d^2 on an emitting side |
+| TriangleMesh | a triangle with probability A_i / A_mesh, then uniform in it: (1 - sqrt u1) a + sqrt u1 ((1 - u2) b + u2 c) | e A_mesh |cos_l| / d^2 on an emitting side |
+
+cos_l = n_g.(-wi) with n_g the shape's geometric normal: the front emits where cos_l > 0, the back
+(two-sided scenes only) where cos_l < 0.  Shadow rays stop short of the sampled point; they ignore
+a sphere, disk or parallelogram aimed at (it cannot hide its own sampled point), and a mesh's other
+triangles hide its sampled point where they lie in between.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model import Disk, Rectangle, Scene, Sphere, TriangleMesh
+from .sources import Sampled, _cone
+
+__all__ = ["emitting_shapes", "sample_emitter"]
+
+
+def _planar(mesh: TriangleMesh) -> bool:
+    """Whether every vertex of ``mesh`` lies within 1e-9 of its extent from the plane of least spread."""
+    p = mesh.positions[np.unique(mesh.indices)] if mesh.indices.size else mesh.positions
+    if p.shape[0] < 4:
+        return True
+    q = p - p.mean(axis=0)
+    _, vec = np.linalg.eigh(q.T @ q)
+    return bool(np.abs(q @ vec[:, 0]).max() <= 1e-9 * max(float(np.ptp(p, axis=0).max()), 1e-300))
+
+
+def emitting_shapes(scene: Scene) -> list[int]:
+    """Indices into ``scene.shapes`` of the emissive shapes that light a surface (module docstring)."""
+    many = len(scene.shapes) > 1
+    return [i for i, s in enumerate(scene.shapes) if s.material.has_emission
+            and (many or (isinstance(s, TriangleMesh) and not _planar(s)))]
+
+
+def _triangles(s) -> np.ndarray:
+    """(T, 3, 3) the triangles of a parallelogram or mesh, wound so e1 x e2 is the front normal."""
+    if isinstance(s, Rectangle):
+        c, u, v = (np.asarray(x, float) for x in (s.center, s.u, s.v))
+        a, b, cc, d = c - u - v, c + u - v, c + u + v, c - u + v
+        return np.array([[a, b, cc], [a, cc, d]])
+    return s.positions[s.indices]
+
+
+def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.random.Generator,
+                   own: np.ndarray) -> Sampled:
+    """n samples of emitting shape ``index`` at each of the points P (K, 3); ``own`` (K,) marks the
+    points on that shape (a sphere, disk or parallelogram gives them nothing)."""
+    s = scene.shapes[index]
+    e = np.asarray(s.material.emission, float)
+    two = scene.light_model.two_sided
+    k = P.shape[0]
+    u1, u2 = rng.random((k, n)), rng.random((k, n))
+    if isinstance(s, Sphere):
+        c, r = np.asarray(s.center, float), float(s.radius)
+        v = c - P
+        dc = np.linalg.norm(v, axis=1)
+        outside = (dc > r) & ~own
+        sn = np.where(outside, r / np.maximum(dc, 1e-300), 0.0)
+        omc = sn * sn / (1.0 + np.sqrt(np.maximum(1.0 - sn * sn, 0.0)))
+        wi = _cone(v / np.maximum(dc, 1e-300)[:, None], omc, u1, u2)
+        cos = np.einsum("knj,kj->kn", wi, v) / np.maximum(dc, 1e-300)[:, None]
+        t = dc[:, None] * cos - np.sqrt(np.maximum(r * r - dc[:, None] ** 2 * (1 - cos * cos), 0.0))
+        w = np.broadcast_to(e, wi.shape) * (2 * math.pi * omc * outside)[:, None, None]
+        return Sampled(wi, np.maximum(t, 0.0), w, shape=index)
+    if isinstance(s, Disk):
+        c = np.asarray(s.center, float)
+        N = np.asarray(s.normal, float)
+        N = N / np.linalg.norm(N)
+        x = np.cross(np.array([0.0, 1.0, 0.0]) if abs(N[0]) > 0.9 else np.array([1.0, 0.0, 0.0]), N)
+        x = x / np.linalg.norm(x)
+        y = np.cross(N, x)
+        rr, phi = s.radius * np.sqrt(u1), 2 * math.pi * u2
+        q = c + (rr * np.cos(phi))[..., None] * x + (rr * np.sin(phi))[..., None] * y
+        area = math.pi * s.radius ** 2
+        normal = np.broadcast_to(N, q.shape)
+        skip = own
+    else:
+        tri = _triangles(s)
+        g = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        ta = 0.5 * np.linalg.norm(g, axis=1)
+        area = float(ta.sum())
+        cdf = np.cumsum(ta) / max(area, 1e-300)
+        j = np.minimum(np.searchsorted(cdf, rng.random((k, n)), side="right"), len(ta) - 1)
+        su = np.sqrt(u1)
+        a, b, cc = tri[j, 0], tri[j, 1], tri[j, 2]
+        q = (1 - su)[..., None] * a + (su * (1 - u2))[..., None] * b + (su * u2)[..., None] * cc
+        normal = g[j] / np.maximum(2 * ta[j], 1e-300)[..., None]
+        skip = own if isinstance(s, Rectangle) else np.zeros(k, bool)
+    v = q - P[:, None]
+    dist = np.linalg.norm(v, axis=-1)
+    wi = v / np.maximum(dist, 1e-300)[..., None]
+    cos_l = -np.einsum("knj,knj->kn", wi, normal)
+    emits = (cos_l > 0) | ((cos_l < 0) & two)
+    geo = np.where(emits & ~skip[:, None], area * np.abs(cos_l) / np.maximum(dist, 1e-300) ** 2, 0.0)
+    return Sampled(wi, dist, e * geo[..., None], shape=-1 if isinstance(s, TriangleMesh) else index)

@@ -1,0 +1,109 @@
+"""The arbiter's emissive surfaces (scenecompiler/arbiter/emitters.py, docs/model.md §4.2 and §6) against
+closed forms: Lambert's polygon formula for a square or a mesh, the cone of a sphere; emitting sides
+one- and two-sided."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from scenecompiler.arbiter.estimate import prepare, sample
+from scenecompiler.model import Camera, LightModel, Material, Rectangle, Scene, Sphere, TriangleMesh
+
+KD = 0.5
+FLOOR = Rectangle("/Floor", (0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), Material(kd=(KD, KD, KD)))
+# looking straight down at [-2, 2]^2: every pixel's ray meets the floor; the emitters lie outside the view
+CAM = Camera(position=(0.0, 0.0, 5.0), forward=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), projection="orthographic",
+             ortho_width=4.0, ortho_height=4.0, width=8, height=8)
+ROWS, COLS = np.array([0, 3, 5, 7, 2]), np.array([1, 4, 2, 6, 7])
+E = (1.5, 1.0, 0.5)
+GLOW = Material(kd=(0.0, 0.0, 0.0), emission=E)
+# a 0.7 x 1.0 square at x = 3 facing (-1, 0, -1) / sqrt 2, toward the floor under the camera
+C = np.array([3.0, 0.0, 1.0])
+U = np.array([1.0, 0.0, -1.0]) / math.sqrt(2) * 0.35
+V = np.array([0.0, -0.5, 0.0])
+CORNERS = np.array([C - U - V, C + U - V, C + U + V, C - U + V])   # counter-clockwise seen from the front
+
+
+def _scene(emitter, two_sided: bool = False) -> Scene:
+    return Scene(camera=CAM, shapes=(FLOOR, emitter), lights=(),
+                 light_model=LightModel(mode="physical", two_sided=two_sided))
+
+
+def _estimate(scene: Scene, n: int = 1 << 15, seed: int = 5):
+    px = prepare(scene, ROWS, COLS)
+    assert np.all(px.shape == 0)
+    s1, s2 = sample(scene, px, n, np.random.default_rng(seed))
+    mean = s1 / n
+    se = np.sqrt(np.maximum(s2 / n - mean * mean, 0.0) / (n - 1))
+    return px, px.exact + mean, se
+
+
+def _lambert(p: np.ndarray, normal: np.ndarray, poly: np.ndarray) -> float:
+    """E / L at p of a polygon wholly above its horizon: (1/2) |sum_i beta_i n.(r_i x r_i+1) / |r_i x r_i+1||."""
+    r = poly - p
+    r = r / np.linalg.norm(r, axis=1, keepdims=True)
+    tot = 0.0
+    for i in range(len(r)):
+        a, b = r[i], r[(i + 1) % len(r)]
+        g = np.cross(a, b)
+        tot += math.acos(np.clip(a @ b, -1, 1)) * (normal @ g) / np.linalg.norm(g)
+    return 0.5 * abs(tot)
+
+
+def _square_mesh(flip: bool) -> TriangleMesh:
+    """The square as three triangles of unequal area (a vertex a quarter along one edge)."""
+    m = CORNERS[0] + 0.25 * (CORNERS[1] - CORNERS[0])
+    P = np.vstack([CORNERS, m])
+    F = np.array([[0, 4, 3], [4, 1, 2], [4, 2, 3]])
+    return TriangleMesh("/Glow", P, F[:, ::-1] if flip else F, material=GLOW)
+
+
+def _want(px) -> np.ndarray:
+    up = np.array([0.0, 0.0, 1.0])
+    return np.array([[KD / math.pi * e * _lambert(p, up, CORNERS) for e in E] for p in px.position])
+
+
+@pytest.mark.parametrize("shape", ["rect", "mesh"])
+def test_an_emissive_square_gives_lamberts_polygon_formula(shape):
+    em = Rectangle("/Glow", tuple(C), tuple(U), tuple(V), GLOW) if shape == "rect" else _square_mesh(False)
+    px, est, se = _estimate(_scene(em))
+    want = _want(px)
+    assert np.all(want > 1e-4) and np.all(se < 0.01 * want)
+    assert np.all(np.abs(est - want) < 4.5 * se), (est, want, se)
+
+
+@pytest.mark.parametrize("shape", ["rect", "mesh"])
+def test_an_emissive_squares_back_emits_only_in_a_two_sided_scene(shape):
+    """Facing away from the floor: nothing one-sided (docs/model.md §6), the same light two-sided."""
+    em = Rectangle("/Glow", tuple(C), tuple(-U), tuple(V), GLOW) if shape == "rect" else _square_mesh(True)
+    _, est, se = _estimate(_scene(em), n=1 << 10)
+    assert not est.any() and not se.any()
+    px, est, se = _estimate(_scene(em, two_sided=True))
+    want = _want(px)
+    assert np.all(se < 0.01 * want) and np.all(np.abs(est - want) < 4.5 * se), (est, want, se)
+
+
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_an_emissive_sphere_gives_its_cone_closed_form(two_sided):
+    """A sphere wholly above the floor: E = pi e (r / d)^2 cos(theta), so L_o = kd e (r / d)^2 cos(theta)
+    (two-sided too: a sphere emits from its outside only)."""
+    c, r = np.array([3.0, 0.5, 1.2]), 0.4
+    px, est, se = _estimate(_scene(Sphere("/Ball", tuple(c), r, GLOW), two_sided))
+    v = c - px.position
+    d = np.linalg.norm(v, axis=1)
+    want = KD * np.asarray(E) * ((r / d) ** 2 * v[:, 2] / d)[:, None]
+    assert np.all(se < 0.01 * want)
+    assert np.all(np.abs(est - want) < 4.5 * se), (est, want, se)
+
+
+def test_a_lone_planar_emissive_shape_lights_nothing_and_a_sphere_not_itself():
+    """docs/model.md §4.2: a sphere does not light itself (points on it get no emitted light from it)."""
+    ball = Sphere("/Ball", (0.0, 0.0, 0.0), 1.0, Material(kd=(KD, KD, KD), emission=E))
+    sc = Scene(camera=CAM, shapes=(ball, Sphere("/Far", (40.0, 0.0, 0.0), 0.1, Material(kd=(KD,) * 3))),
+               lights=(), light_model=LightModel(mode="physical", two_sided=True))
+    px = prepare(sc, np.array([3, 4]), np.array([3, 4]))
+    assert np.all(px.shape == 0)
+    s1, _ = sample(sc, px, 256, np.random.default_rng(0))
+    assert np.allclose(px.exact, E) and not s1.any()
