@@ -27,7 +27,8 @@ more samples cannot change them (s_a below a tenth of the other terms, a quarter
 or the budget (samples per pixel, seconds) runs out; a first round of 16 samples measures what a
 sample costs, so that no round overruns the seconds.  Overall: the verdict of more than half of the
 decided pixels (renderer, reference, neither); with none decided, ``agree`` where more than half of
-the estimated pixels agree; else ``undecided``.
+the estimated pixels agree; else ``undecided``.  A scene with a feature the arbiter does not model
+(:mod:`.coverage`) is ``undecided``, no pixel blaming a side, with a note naming the feature.
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ import numpy as np
 
 from ..model import Scene
 from ..validation.statistics import t_quantile
+from .coverage import unmodelled_notes
 from .estimate import prepare, sample
 
 __all__ = ["ArbiterResult", "arbitrate", "choose_pixels", "VERDICT_WORDS"]
@@ -78,7 +80,8 @@ class ArbiterResult:
     def summary(self) -> str:
         c = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v)
         return (f"arbiter (independent float64 Monte Carlo, docs/arbiter.md): {self.words} "
-                f"({len(self.pixels)} pixels: {c or 'none'}; up to {self.samples} samples a pixel)")
+                f"({len(self.pixels)} pixels: {c or 'none'}; up to {self.samples} samples a pixel)"
+                + "".join(f"; {n}" for n in self.notes if n.startswith("the arbiter does not model")))
 
     def to_dict(self) -> dict:
         return {"verdict": self.verdict, "words": self.words, "counts": dict(self.counts),
@@ -197,6 +200,11 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     v[~px.supported] = "not estimated"
     if (~px.supported).any():
         notes.append("textured materials are not estimated by the arbiter")
+    missing = unmodelled_notes(scene)
+    if missing:
+        # its estimate leaves part of the light out: a disagreement may be its own omission
+        v[np.isin(v, ["renderer", "reference", "neither"])] = "undecided"
+        notes.extend(missing)
     pixels = tuple({"x": int(cols[i]), "y": int(rows[i]), "channel": int(ch[i]), "render": float(r[i]),
                     "reference": float(f[i]), "arbiter": float(a[i]), "arbiter_se": float(sa[i]),
                     "render_se": float(sr[i]), "reference_error": float(ef[i]), "samples": int(n[i]),
@@ -208,6 +216,8 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     overall = best if decided and counts[best] * 2 > decided else "undecided"
     if not decided and counts["agree"] * 2 > int(px.supported.sum()):
         overall = "agree"
+    if missing:
+        overall = "undecided"
     return ArbiterResult(overall, pixels, counts, z_agree, float(np.max(zc_r)), float(zc_f),
                          time.perf_counter() - t0, int(n.max()), tuple(notes))
 
