@@ -5,9 +5,7 @@ with a side would blame that side for the arbiter's own omission: its verdict is
 ``undecided`` and its notes name the feature (docs/model.md §4.2):
 
 - an IES profile (``shaping:ies:file``) on any light;
-- a textured RectLight (``inputs:texture:file``);
-- light or shadow linking that leaves out a shape (a ``collection:lightLink`` / ``shadowLink``
-  whose shape set is not every shape of the scene).
+- a textured RectLight (``inputs:texture:file``).
 """
 from __future__ import annotations
 
@@ -18,15 +16,11 @@ __all__ = ["unmodelled", "unmodelled_notes"]
 
 def unmodelled(scene: Scene) -> list[str]:
     """The names of the features of ``scene`` that the arbiter does not model (module docstring)."""
-    every = frozenset(range(len(scene.shapes)))
     out: list[str] = []
     if any(l.ies is not None or l.ies_file for l in scene.lights):
         out.append("IES profiles")
     if any(l.area is not None and l.area.texture is not None for l in scene.lights):
         out.append("textured RectLights")
-    if any((l.light_link is not None and not every <= l.light_link)
-           or (l.shadow_link is not None and not every <= l.shadow_link) for l in scene.lights):
-        out.append("light and shadow linking")
     return out
 
 

@@ -4,8 +4,9 @@ What the validation's physical reference computes (docs/model.md §3, §5, §6):
 the ray through the pixel's centre = the emission seen there (an emissive surface's e on its front,
 both sides in a two-sided scene; an area light's L times its spot factor on its emitting side; the
 DomeLight where the ray escapes; a DistantLight is never seen) + the direct light reflected by the
-Phong BSDF of §3 from every light and emissive surface (:mod:`.emitters`; shadows always traced; an area light's shape is opaque and black
-and blocks the other lights).  Delta lights are evaluated exactly; the extended sources are sampled
+Phong BSDF of §3 from every light that lights the shape (its light link, docs/model.md §4.2) and
+every emissive surface (:mod:`.emitters`; shadows always traced, by the shapes of a light's shadow
+link only; an area light's shape is opaque and black and blocks the other lights).  Delta lights are evaluated exactly; the extended sources are sampled
 (:mod:`.sources`) with independent uniform numbers, so the sum over lights of one sample each is
 one unbiased sample of the pixel, and n of them give the mean and its standard error.
 
@@ -62,7 +63,7 @@ def _visible(px: Pixels, idx: np.ndarray, s: Sampled) -> np.ndarray:
     tmax = np.where(np.isfinite(s.dist), s.dist - 2 * eps, np.inf)
     skip = None if s.light < 0 else np.full(k * n, s.light)
     b = blocked(px.surfs, o.reshape(-1, 3), s.wi.reshape(-1, 3), 0.0, tmax.reshape(-1), skip_light=skip,
-                skip_shape=s.shape)
+                skip_shape=s.shape, occluders=s.occluders)
     return ~b.reshape(k, n)
 
 
@@ -84,8 +85,15 @@ def _reflected(scene: Scene, px: Pixels, idx: np.ndarray, s: Sampled) -> np.ndar
 def _visible_sub(px: Pixels, idx: np.ndarray, s: Sampled, live: np.ndarray) -> np.ndarray:
     """Visibility of only the samples ``live`` (k, n) (the others contribute nothing)."""
     ks, ns = np.nonzero(live)
-    sub = Sampled(s.wi[ks, ns][:, None], s.dist[ks, ns][:, None], s.weight[ks, ns][:, None], s.light, s.shape)
+    sub = Sampled(s.wi[ks, ns][:, None], s.dist[ks, ns][:, None], s.weight[ks, ns][:, None], s.light, s.shape,
+                  s.occluders)
     return _visible(px, idx[ks], sub)[:, 0]
+
+
+def _linked(scene: Scene, lights: list[int], shape: int) -> list[int]:
+    """The ``lights`` whose light link includes ``shape`` (docs/model.md §4.2: a light adds nothing to a
+    shape it does not light)."""
+    return [j for j in lights if scene.lights[j].light_link is None or shape in scene.lights[j].light_link]
 
 
 def _groups(px: Pixels):
@@ -138,8 +146,9 @@ def prepare(scene: Scene, rows, cols) -> Pixels:
     px = Pixels(rows, cols, exact, supported, shape >= 0, h.position, h.ng, N, wo, shape, surfs,
                 bool(extended_lights(scene) or emitting_shapes(scene)) or dome)
     for idx in _groups(px):
-        for j in delta_lights(scene):
+        for j in _linked(scene, delta_lights(scene), int(px.shape[idx[0]])):
             s = delta_light(scene.lights[j], px.position[idx])
+            s.occluders = scene.lights[j].shadow_link
             px.exact[idx] += _reflected(scene, px, idx, s)[:, 0]
     return px
 
@@ -149,8 +158,9 @@ def sample(scene: Scene, px: Pixels, n: int, rng: np.random.Generator) -> tuple[
     k = px.rows.size
     total = np.zeros((k, n, 3))
     for idx in _groups(px):
-        for j in extended_lights(scene):
+        for j in _linked(scene, extended_lights(scene), int(px.shape[idx[0]])):
             s = sample_light(j, scene.lights[j], px.position[idx], n, rng)
+            s.occluders = scene.lights[j].shadow_link
             total[idx] += _reflected(scene, px, idx, s)
         for j in emitting_shapes(scene):
             s = sample_emitter(scene, j, px.position[idx], n, rng, px.shape[idx] == j)

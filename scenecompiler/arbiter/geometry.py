@@ -238,15 +238,17 @@ def first_hits(surfs: list[Surface], o, d, t_min=0.0, t_max=np.inf) -> Hits:
 
 
 def blocked(surfs: list[Surface], o, d, t_min, t_max, skip_light: Optional[np.ndarray] = None,
-            skip_shape: int = -1) -> np.ndarray:
+            skip_shape: int = -1, occluders: Optional[frozenset] = None) -> np.ndarray:
     """(K,) whether anything among ``surfs`` lies on o + t d, t in (t_min, t_max]; ``skip_light``
     (K,) the light index whose own surface a ray ignores (the light it is aimed at), or None;
     ``skip_shape`` a shape the rays ignore (a convex or planar emitter aimed at: it cannot hide its
-    own sampled point, and a grazing ray offset from the receiver would meet its rim), -1 none."""
+    own sampled point, and a grazing ray offset from the receiver would meet its rim), -1 none;
+    ``occluders`` the only shapes that block (a shadow link, docs/model.md §4.2; the lights' own
+    surfaces always block), None every shape."""
     o, d, lo, hi = _as(o, d, t_min, t_max)
     out = np.zeros(o.shape[0], bool)
     for s in surfs:
-        if s.shape >= 0 and s.shape == skip_shape:
+        if s.shape >= 0 and (s.shape == skip_shape or (occluders is not None and s.shape not in occluders)):
             continue
         if s.kind == "mesh":
             t = _mesh_t(s, o, d, lo, hi)[0]

@@ -37,13 +37,15 @@ __all__ = ["Sampled", "delta_lights", "extended_lights", "sample_light", "delta_
 @dataclass
 class Sampled:
     """Directions (K, n, 3), distances (K, n) (inf: a direction), weights Le / pdf (K, n, 3), the index
-    of the light whose own surface the shadow rays ignore and of the shape they ignore (-1: none)."""
+    of the light whose own surface the shadow rays ignore and of the shape they ignore (-1: none), and
+    ``occluders``: the only shapes that shadow it (the light's shadow link, None: every shape)."""
 
     wi: np.ndarray
     dist: np.ndarray
     weight: np.ndarray
     light: int = -1
     shape: int = -1
+    occluders: Optional[frozenset] = None
 
 
 def delta_lights(scene: Scene) -> list[int]:

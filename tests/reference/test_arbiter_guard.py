@@ -44,8 +44,6 @@ def _arbitrate(light: Light, render, reference):
 
 @pytest.mark.parametrize("feature, change", [
     ("IES profiles", lambda l: replace(l, ies_file=IES, ies=IESShaping(read_ies(IES)))),
-    ("light and shadow linking", lambda l: replace(l, light_link=frozenset())),
-    ("light and shadow linking", lambda l: replace(l, shadow_link=frozenset())),
 ])
 def test_an_unmodelled_feature_of_a_point_light_leaves_the_verdict_undecided(feature, change):
     render, ref = _point_images()
@@ -65,9 +63,3 @@ def test_a_textured_rect_light_leaves_the_verdict_undecided():
     res = _arbitrate(replace(RECT, area=replace(RECT.area, texture=tex)), *far)
     assert res.verdict == "undecided" and res.counts["neither"] == 0, res.counts
     assert any(n.startswith("the arbiter does not model textured RectLights") for n in res.notes)
-
-
-def test_a_link_that_names_every_shape_is_no_link():
-    render, ref = _point_images()
-    res = _arbitrate(replace(POINT, light_link=frozenset({0}), shadow_link=frozenset({0})), render, ref)
-    assert res.verdict == "renderer" and not res.notes
