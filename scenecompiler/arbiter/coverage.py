@@ -4,7 +4,7 @@ Where a scene has one, the arbiter's estimate leaves part of the light out, so i
 with a side would blame that side for the arbiter's own omission: its verdict is then
 ``undecided`` and its notes name the feature (docs/model.md §4.2):
 
-- an IES profile (``shaping:ies:file``) on any light;
+- an IES profile (``shaping:ies:file``) that is not of photometric type C (the model holds no table);
 - a textured RectLight (``inputs:texture:file``).
 """
 from __future__ import annotations
@@ -17,8 +17,8 @@ __all__ = ["unmodelled", "unmodelled_notes"]
 def unmodelled(scene: Scene) -> list[str]:
     """The names of the features of ``scene`` that the arbiter does not model (module docstring)."""
     out: list[str] = []
-    if any(l.ies is not None or l.ies_file for l in scene.lights):
-        out.append("IES profiles")
+    if any(l.ies_file and l.ies is None for l in scene.lights):
+        out.append("IES profiles of photometric type A or B")
     if any(l.area is not None and l.area.texture is not None for l in scene.lights):
         out.append("textured RectLights")
     return out

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from scenecompiler.arbiter import arbitrate
-from scenecompiler.ies import IESShaping, read_ies
 from scenecompiler.model import AreaSource, Camera, Light, LightModel, Material, Rectangle, Scene, Texture
 from helpers.paths import ROOT  # noqa: E402
 
@@ -43,7 +42,8 @@ def _arbitrate(light: Light, render, reference):
 
 
 @pytest.mark.parametrize("feature, change", [
-    ("IES profiles", lambda l: replace(l, ies_file=IES, ies=IESShaping(read_ies(IES)))),
+    # a type A or B file: the model holds its name and no table (docs/ies.md)
+    ("IES profiles of photometric type A or B", lambda l: replace(l, ies_file=IES, ies=None)),
 ])
 def test_an_unmodelled_feature_of_a_point_light_leaves_the_verdict_undecided(feature, change):
     render, ref = _point_images()
