@@ -5,11 +5,12 @@ with a side would blame that side for the arbiter's own omission: its verdict is
 ``undecided`` and its notes name the feature (docs/model.md §4.2):
 
 - an IES profile (``shaping:ies:file``) that is not of photometric type C (the model holds no table);
-- a textured RectLight (``inputs:texture:file``).
+- a textured RectLight whose image is an EXR or HDR file (:mod:`.light_texture` reads the others).
 """
 from __future__ import annotations
 
 from ..model import Scene
+from .light_texture import readable
 
 __all__ = ["unmodelled", "unmodelled_notes"]
 
@@ -19,8 +20,8 @@ def unmodelled(scene: Scene) -> list[str]:
     out: list[str] = []
     if any(l.ies_file and l.ies is None for l in scene.lights):
         out.append("IES profiles of photometric type A or B")
-    if any(l.area is not None and l.area.texture is not None for l in scene.lights):
-        out.append("textured RectLights")
+    if any(l.area is not None and l.area.texture is not None and not readable(l.area.texture) for l in scene.lights):
+        out.append("textured RectLights of EXR or HDR images")
     return out
 
 

@@ -25,6 +25,7 @@ from .bsdf import phong_f
 from .camera import pixel_rays
 from .emitters import emitting_shapes, sample_emitter
 from .geometry import blocked, first_hits, surfaces
+from .light_texture import rect_texel
 from .shaping import light_axis, shaping_factor
 from .sources import Sampled, delta_light, delta_lights, dome_radiance, extended_lights, sample_dome, sample_light
 
@@ -140,7 +141,8 @@ def prepare(scene: Scene, rows, cols) -> Pixels:
             seen = front[i]
         if seen:
             s = shaping_factor(lt, -wo[i])  # the emission direction, from the light toward the eye
-            exact[i] += np.asarray(a.radiance, float) * (1.0 if s is None else s)
+            tx = rect_texel(a, h.position[i]) if a.kind == "rect" and a.texture is not None else 1.0
+            exact[i] += np.asarray(a.radiance, float) * (1.0 if s is None else s) * tx
     lm = scene.light_model
     dome = lm.environment is not None or any(c != 0 for c in lm.ambient)
     px = Pixels(rows, cols, exact, supported, shape >= 0, h.position, h.ng, N, wo, shape, surfs,

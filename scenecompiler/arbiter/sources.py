@@ -11,7 +11,7 @@ light (delta lights: one exact "sample", pdf 1, weight = intensity / d^2 or the 
 | DistantLight, angle 0 | -direction | E |
 | DistantLight, angle > 0 | uniform in its cone of half-angle theta_max | L 2 pi (1 - cos theta_max), L = E / sizeFactor |
 | SphereLight | uniform in the cone it subtends, 1 - cos theta_max = s^2 / (1 + sqrt(1 - s^2)), s = r / d | L spot(-wi) 2 pi (1 - cos theta_max) |
-| RectLight, DiskLight | uniform over its area; emits where -wi.(-Z) > 0 | L spot(-wi) A cos_l / d^2 |
+| RectLight, DiskLight | uniform over its area; emits where -wi.(-Z) > 0 | L spot(-wi) A cos_l / d^2 (a textured RectLight: times the texel at the point, :mod:`.light_texture`) |
 | CylinderLight | uniform over its side; emits where n_q.(-wi) > 0 | L spot(-wi) A cos_l / d^2 |
 | DomeLight | cosine-weighted about N; for a glossy material half of them from its Phong lobe about R | L(wi) / pdf, the mixture's pdf |
 
@@ -28,6 +28,7 @@ import numpy as np
 
 from ..util.errors import SceneError
 from ..model import Environment, Light, Scene, distant_size_factor
+from .light_texture import rect_texel
 from .shaping import shaping_factor
 
 __all__ = ["Sampled", "delta_lights", "extended_lights", "sample_light", "delta_light", "environment_radiance",
@@ -146,7 +147,10 @@ def sample_light(index: int, light: Light, P: np.ndarray, n: int, rng: np.random
     wi = v / np.maximum(dist, 1e-300)[..., None]
     cos_l = -np.einsum("knj,knj->kn", wi, normal)
     g = np.where(cos_l > 0, area * cos_l / np.maximum(dist, 1e-300) ** 2, 0.0)
-    return Sampled(wi, dist, _emission(light, L, -wi) * g[..., None], index)
+    w = _emission(light, L, -wi) * g[..., None]
+    if a.kind == "rect" and a.texture is not None:   # docs/model.md §4.2: L times the texel at q
+        w = w * rect_texel(a, q)
+    return Sampled(wi, dist, w, index)
 
 
 def _srgb_decode(c: np.ndarray) -> np.ndarray:

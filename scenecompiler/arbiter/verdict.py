@@ -28,7 +28,8 @@ or the budget (samples per pixel, seconds) runs out; a first round of 16 samples
 sample costs, so that no round overruns the seconds.  Overall: the verdict of more than half of the
 decided pixels (renderer, reference, neither); with none decided, ``agree`` where more than half of
 the estimated pixels agree; else ``undecided``.  A scene with a feature the arbiter does not model
-(:mod:`.coverage`) is ``undecided``, no pixel blaming a side, with a note naming the feature.
+(:mod:`.coverage`) is ``undecided`` without an estimate (no pixel blames a side), with a note naming
+the feature.
 """
 from __future__ import annotations
 
@@ -131,6 +132,12 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     if P == 0:
         return ArbiterResult("undecided", (), {"undecided": 0}, z_agree, math.inf, math.inf,
                              time.perf_counter() - t0, 0, ("no disputed pixel",))
+    missing = unmodelled_notes(scene)
+    if missing:   # its estimate would leave part of the light out: a disagreement may be its own omission
+        counts = {k: 0 for k in ("renderer", "reference", "neither", "agree", "undecided", "not estimated")}
+        counts["undecided"] = P
+        return ArbiterResult("undecided", (), counts, z_agree, math.inf, math.inf, time.perf_counter() - t0, 0,
+                             tuple(missing))
     R = np.asarray(render, float)[rows, cols]
     F = np.asarray(reference, float)[rows, cols]
     ch = np.argmax(np.abs(R - F) / np.maximum(1.0, np.abs(F)), axis=1)
@@ -200,11 +207,6 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     v[~px.supported] = "not estimated"
     if (~px.supported).any():
         notes.append("textured materials are not estimated by the arbiter")
-    missing = unmodelled_notes(scene)
-    if missing:
-        # its estimate leaves part of the light out: a disagreement may be its own omission
-        v[np.isin(v, ["renderer", "reference", "neither"])] = "undecided"
-        notes.extend(missing)
     pixels = tuple({"x": int(cols[i]), "y": int(rows[i]), "channel": int(ch[i]), "render": float(r[i]),
                     "reference": float(f[i]), "arbiter": float(a[i]), "arbiter_se": float(sa[i]),
                     "render_se": float(sr[i]), "reference_error": float(ef[i]), "samples": int(n[i]),
@@ -216,8 +218,6 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     overall = best if decided and counts[best] * 2 > decided else "undecided"
     if not decided and counts["agree"] * 2 > int(px.supported.sum()):
         overall = "agree"
-    if missing:
-        overall = "undecided"
     return ArbiterResult(overall, pixels, counts, z_agree, float(np.max(zc_r)), float(zc_f),
                          time.perf_counter() - t0, int(n.max()), tuple(notes))
 

@@ -50,16 +50,16 @@ def test_an_unmodelled_feature_of_a_point_light_leaves_the_verdict_undecided(fea
     assert _arbitrate(POINT, render, ref).verdict == "renderer"   # the same images, the plain light: blamed
     res = _arbitrate(change(POINT), render, ref)
     assert res.verdict == "undecided", res.counts
-    assert not {"renderer", "reference", "neither"} & {p["verdict"] for p in res.pixels}
+    assert res.counts["undecided"] == 3 and not any(res.counts[k] for k in ("renderer", "reference", "neither"))
     note = f"the arbiter does not model {feature}"
     assert any(n.startswith(note) for n in res.notes) and note in res.summary()
     assert any(n.startswith(note) for n in res.to_dict()["notes"])
 
 
-def test_a_textured_rect_light_leaves_the_verdict_undecided():
+def test_a_rect_light_textured_by_an_exr_image_leaves_the_verdict_undecided():
     far = np.full((8, 8, 3), 10.0), np.full((8, 8, 3), 20.0)   # both far above what a 3-nit 0.25 m^2 light gives
     assert _arbitrate(RECT, *far).verdict == "neither"
-    tex = Texture(os.path.join(ROOT, "scenes_usd", "ies", "batwing.ies"))   # a path only: nothing reads its texels
+    tex = Texture("/nowhere/panel.exr")   # an EXR image: the arbiter has no reader for it, and stops before reading
     res = _arbitrate(replace(RECT, area=replace(RECT.area, texture=tex)), *far)
     assert res.verdict == "undecided" and res.counts["neither"] == 0, res.counts
-    assert any(n.startswith("the arbiter does not model textured RectLights") for n in res.notes)
+    assert any(n.startswith("the arbiter does not model textured RectLights of EXR or HDR images") for n in res.notes)
