@@ -27,7 +27,9 @@ more samples cannot change them (s_a below a tenth of the other terms, a quarter
 or the budget (samples per pixel, seconds) runs out; a first round of 16 samples measures what a
 sample costs, so that no round overruns the seconds.  Overall: the verdict of more than half of the
 decided pixels (renderer, reference, neither); with none decided, ``agree`` where more than half of
-the estimated pixels agree; else ``undecided``.
+the estimated pixels agree; else ``undecided``.  A scene with a feature the arbiter does not model
+(:mod:`.coverage`) is ``undecided`` without an estimate (no pixel blames a side), with a note naming
+the feature.
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ import numpy as np
 
 from ..model import Scene
 from ..validation.statistics import t_quantile
+from .coverage import unmodelled_notes
 from .estimate import prepare, sample
 
 __all__ = ["ArbiterResult", "arbitrate", "choose_pixels", "VERDICT_WORDS"]
@@ -78,7 +81,8 @@ class ArbiterResult:
     def summary(self) -> str:
         c = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v)
         return (f"arbiter (independent float64 Monte Carlo, docs/arbiter.md): {self.words} "
-                f"({len(self.pixels)} pixels: {c or 'none'}; up to {self.samples} samples a pixel)")
+                f"({len(self.pixels)} pixels: {c or 'none'}; up to {self.samples} samples a pixel)"
+                + "".join(f"; {n}" for n in self.notes if n.startswith("the arbiter does not model")))
 
     def to_dict(self) -> dict:
         return {"verdict": self.verdict, "words": self.words, "counts": dict(self.counts),
@@ -128,6 +132,12 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     if P == 0:
         return ArbiterResult("undecided", (), {"undecided": 0}, z_agree, math.inf, math.inf,
                              time.perf_counter() - t0, 0, ("no disputed pixel",))
+    missing = unmodelled_notes(scene)
+    if missing:   # its estimate would leave part of the light out: a disagreement may be its own omission
+        counts = {k: 0 for k in ("renderer", "reference", "neither", "agree", "undecided", "not estimated")}
+        counts["undecided"] = P
+        return ArbiterResult("undecided", (), counts, z_agree, math.inf, math.inf, time.perf_counter() - t0, 0,
+                             tuple(missing))
     R = np.asarray(render, float)[rows, cols]
     F = np.asarray(reference, float)[rows, cols]
     ch = np.argmax(np.abs(R - F) / np.maximum(1.0, np.abs(F)), axis=1)
