@@ -86,10 +86,12 @@ def warning_lines(file: str, pending: Sequence[tuple[Ignored, Optional[Hashable]
     lines = []
     for key in first:
         members = groups[key]
-        prim, text = members[0]
-        prims = list(dict.fromkeys(p for p, _ in members))
+        # the example is the first prim path in sorted order, with its own text: USD reports
+        # composition errors in no fixed order, and the same scene must say the same line
+        prims = sorted(set(p for p, _ in members))
+        text = next(t for p, t in members if p == prims[0])
         if len(prims) == 1:
-            lines.append(f"{file}: {prim}: {text}")
+            lines.append(f"{file}: {prims[0]}: {text}")
         else:
-            lines.append(f"{file}: {text} ({len(prims)} prims, e.g. {prim})")
+            lines.append(f"{file}: {text} ({len(prims)} prims, e.g. {prims[0]})")
     return lines
