@@ -18,7 +18,8 @@ source, with the rules of this module:
   :mod:`.area`); dw = cos_l dA / d^2 where the node's side emits toward the point.
 - :func:`mesh_closed_form` -- E/L of the unoccluded mesh: the sum over its triangles of Lambert's
   polygon formula with the triangle clipped at the receiver's horizon (:func:`.irradiance.polygon`),
-  each triangle counted where the receiver is on its emitting side.  Exact for the diffuse lobe; the
+  each triangle counted where the receiver is on its emitting side and off its plane (a point of the
+  emitter's own surface gets nothing from the triangles it lies in).  Exact for the diffuse lobe; the
   mesh's own triangles that hide each other are the visibility term's (V - 1) part.
 - :func:`hits` -- what a ray from a point receives from one shape source alone (the Phong lobe's nodes,
   :func:`.area._lobe_specular`): e on the emitting side of the first hit of that shape, else 0.
@@ -39,6 +40,8 @@ __all__ = ["emitting_shapes", "source_fields", "mesh_nodes", "mesh_closed_form",
 
 #: Relative size below which a triangle of an emitting mesh has no area (dropped from its source).
 _DEGENERATE = 1e-12
+#: Relative height (to the largest coordinate, at least 1) within which a point lies in a triangle's plane.
+_ON_PLANE = 1e-9
 
 
 def _planar(mesh: TriangleMesh) -> bool:
@@ -134,8 +137,13 @@ def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
     tris = s.triangles
     nrm, _ = _geometry(tris)
     out = np.zeros(P.shape[0])
+    scale = np.maximum(np.max(np.abs(P), axis=1), float(np.max(np.abs(tris))) if tris.size else 1.0)
     for t in range(tris.shape[0]):
-        lit = np.ones(P.shape[0], bool) if s.two_sided else (P - tris[t, 0]) @ nrm[t] > 0
+        h = (P - tris[t, 0]) @ nrm[t]
+        # a point in the triangle's own plane (a point of the emitter itself, up to the rounding of
+        # its height) receives nothing from it: the polygon formula there is pi or 0 by that rounding
+        off = np.abs(h) > _ON_PLANE * np.maximum(scale, 1.0)
+        lit = off if s.two_sided else off & (h > 0)
         if lit.any():
             out[lit] += irradiance.polygon(P[lit], N[lit], tris[t])
     return out
