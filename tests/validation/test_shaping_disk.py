@@ -39,8 +39,12 @@ def _spot(c: np.ndarray, cone: float, soft: float, focus: float) -> np.ndarray:
     c = np.clip(c, -1.0, 1.0)
     theta, tc = np.arccos(c), math.radians(cone)
     a = tc * (1.0 - soft)
-    t = np.clip((theta - a) / (tc - a), 0.0, 1.0)
-    return (np.abs(c) ** focus if focus else 1.0) * (1.0 - t * t * (3.0 - 2.0 * t))
+    if tc - a > 0.0:
+        t = np.clip((theta - a) / (tc - a), 0.0, 1.0)
+        ramp = 1.0 - t * t * (3.0 - 2.0 * t)
+    else:                                   # the hard cone, lit at theta = theta_c
+        ramp = np.where(theta <= tc, 1.0, 0.0)
+    return (np.abs(c) ** focus if focus else 1.0) * ramp
 
 
 def _rot():
