@@ -22,7 +22,8 @@ source, with the rules of this module:
   emitter's own surface gets nothing from the triangles it lies in).  Exact for the diffuse lobe; the
   mesh's own triangles that hide each other are the visibility term's (V - 1) part.
 - :func:`hits` -- what a ray from a point receives from one shape source alone (the Phong lobe's nodes,
-  :func:`.area._lobe_specular`): e on the emitting side of the first hit of that shape, else 0.
+  :func:`.area._lobe_specular`): e on the emitting side of the first hit of that shape beyond the
+  rounding of the ray's origin, else 0.
 
 The emitting shape stays a shape of the scene: its own surface is traced by the scene's caster (as an
 occluder and where the camera sees it, with the emission term of :mod:`.shading`), not as a proxy.
@@ -151,8 +152,12 @@ def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
 
 def hits(s, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(t (K,), radiance (K, 3)) that rays (o, d) receive from the shape of source ``s`` alone: its
-    radiance where the first hit is on an emitting side, else 0; t = inf for a miss."""
-    h = intersect([s.shape], o, d, t_min=0.0, t_max=np.full(o.shape[0], np.inf))
+    radiance where the first hit at t > 1e-9 max(1, |o|_inf) is on an emitting side, else 0; t = inf for
+    a miss."""
+    # rays leave points of surfaces, the emitter's own among them: a hit within rounding of the origin is
+    # the point's own surface (the render's rays are spawned off it), not light arriving there
+    t_min = _ON_PLANE * np.maximum(np.max(np.abs(o), axis=1), 1.0)
+    h = intersect([s.shape], o, d, t_min=t_min, t_max=np.full(o.shape[0], np.inf))
     front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
     if s.two_sided and not isinstance(s.shape, Sphere):
         front = np.ones_like(front)

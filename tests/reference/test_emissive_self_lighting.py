@@ -6,7 +6,9 @@ Reduced from the fuzzer's physical FAILs (a scaled emissive Cube with shaped Dis
 two-sided): the lights did not reach the faces the camera sees; the reference's closed form of the
 mesh source (:func:`scenecompiler.reference.emissive.mesh_closed_form`) counted, at a point of a face,
 that face's own triangle as filling its hemisphere (Lambert's formula at a point in the triangle's plane
-is pi or 0 by the rounding of the point's height), adding kd * e at about half the pixels.
+is pi or 0 by the rounding of the point's height), adding kd * e at about half the pixels; and with a
+glossy lobe, the rays of the lobe's own nodes (:func:`scenecompiler.reference.emissive.hits`) met the
+point's own face at t ~ 0 and received e.
 """
 from __future__ import annotations
 
@@ -42,6 +44,7 @@ def Scope "Looks" {{
             uniform token info:id = "PhongSurface"
             color3f inputs:diffuseColor = {KD}
             color3f inputs:specularColor = (0, 0, 0)
+            float inputs:shininess = 0
             color3f inputs:emissiveColor = {E}
             token outputs:surface }} }}
 }}
@@ -54,8 +57,13 @@ def Scope "Render" {{
 }}'''
 
 
-def _mesh_source(tmp_path):
-    sc = read_stage(write(tmp_path, CUBE, up="Z", mpu=0.1))
+#: the cube with a glossy lobe (the specular integral on the lobe's own nodes, n >= 4)
+GLOSSY = CUBE.replace("specularColor = (0, 0, 0)", "specularColor = (0.5, 0.5, 0.5)").replace(
+    "shininess = 0", "shininess = 60")
+
+
+def _mesh_source(tmp_path, body: str = CUBE):
+    sc = read_stage(write(tmp_path, body, up="Z", mpu=0.1))
     (s,) = [x for x in sources(sc) if x.kind == "mesh"]
     return sc, s
 
@@ -111,8 +119,23 @@ def test_a_point_off_the_face_plane_still_sees_it(tmp_path):
     assert np.allclose(_brute(s, P[:2], N[:2]), np.pi, rtol=2e-3)
 
 
-def test_the_reference_sees_exactly_the_emission_of_a_lone_convex_emitter(tmp_path):
-    sc, _ = _mesh_source(tmp_path)
+def test_a_ray_from_a_point_of_the_emitter_does_not_meet_its_own_face(tmp_path):
+    _, s = _mesh_source(tmp_path)
+    pts = s.triangles.reshape(-1, 3)
+    ctr, half = pts.mean(axis=0), 0.5 * float(np.ptp(pts[:, 2]))
+    top = ctr + [0.1 * half, 0.2 * half, half]
+    o = np.array([top, top + [0.0, 0.0, -1e-15], top, ctr])
+    d = np.array([[0.0, 0.6, 0.8], [0.6, 0.0, 0.8], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+    t, rad = emissive.hits(s, o, d)
+    # away from the face: nothing (convex); into the cube: the bottom face at 2 half; from the centre: the top
+    assert np.all(np.isinf(t[:2])) and np.all(rad[:2] == 0.0), (t, rad)
+    np.testing.assert_allclose(t[2:], [2.0 * half, half], rtol=1e-9)
+    np.testing.assert_allclose(rad[2:], [E, E], rtol=1e-12)
+
+
+@pytest.mark.parametrize("glossy", [False, True])
+def test_the_reference_sees_exactly_the_emission_of_a_lone_convex_emitter(tmp_path, glossy):
+    sc, _ = _mesh_source(tmp_path, GLOSSY if glossy else CUBE)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         img = np.asarray(reference_image(sc))
@@ -121,9 +144,10 @@ def test_the_reference_sees_exactly_the_emission_of_a_lone_convex_emitter(tmp_pa
     assert np.allclose(img[seen], E, atol=1e-12), np.unique(img[seen][:, 1])
 
 
-def test_the_lone_emissive_cube_validates(variant, tmp_path):
+@pytest.mark.parametrize("glossy", [False, True])
+def test_the_lone_emissive_cube_validates(variant, tmp_path, glossy):
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
-    p = write(tmp_path, CUBE, up="Z", mpu=0.1)
+    p = write(tmp_path, GLOSSY if glossy else CUBE, up="Z", mpu=0.1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = validate_scene(str(p), ValidateOptions(width=16, height=12))
