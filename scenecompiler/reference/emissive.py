@@ -18,10 +18,12 @@ source, with the rules of this module:
   :mod:`.area`); dw = cos_l dA / d^2 where the node's side emits toward the point.
 - :func:`mesh_closed_form` -- E/L of the unoccluded mesh: the sum over its triangles of Lambert's
   polygon formula with the triangle clipped at the receiver's horizon (:func:`.irradiance.polygon`),
-  each triangle counted where the receiver is on its emitting side.  Exact for the diffuse lobe; the
+  each triangle counted where the receiver is on its emitting side and off its plane (a point of the
+  emitter's own surface gets nothing from the triangles it lies in).  Exact for the diffuse lobe; the
   mesh's own triangles that hide each other are the visibility term's (V - 1) part.
 - :func:`hits` -- what a ray from a point receives from one shape source alone (the Phong lobe's nodes,
-  :func:`.specular_lobe._lobe_specular`): e on the emitting side of the first hit of that shape, else 0.
+  :func:`.specular_lobe._lobe_specular`): e on the emitting side of the first hit of that shape beyond the
+  rounding of the ray's origin, else 0.
 
 The emitting shape stays a shape of the scene: its own surface is traced by the scene's caster (as an
 occluder and where the camera sees it, with the emission term of :mod:`.shading`), not as a proxy.
@@ -39,6 +41,8 @@ __all__ = ["emitting_shapes", "source_fields", "mesh_nodes", "mesh_closed_form",
 
 #: Relative size below which a triangle of an emitting mesh has no area (dropped from its source).
 _DEGENERATE = 1e-12
+#: Relative height (to the largest coordinate, at least 1) within which a point lies in a triangle's plane.
+_ON_PLANE = 1e-9
 
 
 def _planar(mesh: TriangleMesh) -> bool:
@@ -134,8 +138,13 @@ def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
     tris = s.triangles
     nrm, _ = _geometry(tris)
     out = np.zeros(P.shape[0])
+    scale = np.maximum(np.max(np.abs(P), axis=1), float(np.max(np.abs(tris))) if tris.size else 1.0)
     for t in range(tris.shape[0]):
-        lit = np.ones(P.shape[0], bool) if s.two_sided else (P - tris[t, 0]) @ nrm[t] > 0
+        h = (P - tris[t, 0]) @ nrm[t]
+        # a point in the triangle's own plane (a point of the emitter itself, up to the rounding of
+        # its height) receives nothing from it: the polygon formula there is pi or 0 by that rounding
+        off = np.abs(h) > _ON_PLANE * np.maximum(scale, 1.0)
+        lit = off if s.two_sided else off & (h > 0)
         if lit.any():
             out[lit] += irradiance.polygon(P[lit], N[lit], tris[t])
     return out
@@ -143,8 +152,12 @@ def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
 
 def hits(s, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(t (K,), radiance (K, 3)) that rays (o, d) receive from the shape of source ``s`` alone: its
-    radiance where the first hit is on an emitting side, else 0; t = inf for a miss."""
-    h = intersect([s.shape], o, d, t_min=0.0, t_max=np.full(o.shape[0], np.inf))
+    radiance where the first hit at t > 1e-9 max(1, |o|_inf) is on an emitting side, else 0; t = inf for
+    a miss."""
+    # rays leave points of surfaces, the emitter's own among them: a hit within rounding of the origin is
+    # the point's own surface (the render's rays are spawned off it), not light arriving there
+    t_min = _ON_PLANE * np.maximum(np.max(np.abs(o), axis=1), 1.0)
+    h = intersect([s.shape], o, d, t_min=t_min, t_max=np.full(o.shape[0], np.inf))
     front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
     if s.two_sided and not isinstance(s.shape, Sphere):
         front = np.ones_like(front)
