@@ -81,7 +81,7 @@ def _lines(path):
 def test_job_key_is_deterministic_and_sensitive(tmp_path, monkeypatch):
     k = batch.job_key(DEFAULT, [("/World/Key", "inputs:intensity", 2.0)], {"width": 32})
     # The same job computed in another process, from another directory, with a relative path.
-    code = ("import sys; from scenecompiler import batch; "
+    code = ("import sys; from scenecompiler.runs import batch; "
             "print(batch.job_key(sys.argv[1], [['/World/Key', 'inputs:intensity', 2.0]], {'width': 32}))")
     rel = os.path.relpath(DEFAULT, ROOT)
     out = subprocess.run([sys.executable, "-c", code, rel], cwd=ROOT, capture_output=True, text=True, check=True)
@@ -292,7 +292,7 @@ def test_a_scene_validated_alone_and_among_others_gets_the_same_record_and_secti
 
 INTERRUPT_SCRIPT = r"""
 import sys, time
-from scenecompiler import batch
+from scenecompiler.runs import batch
 
 def slow(job):
     time.sleep(60)

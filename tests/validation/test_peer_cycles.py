@@ -19,6 +19,8 @@ import os
 import numpy as np
 import pytest
 
+from helpers.paths import ROOT
+
 from scenecompiler.peers.cycles import BPY_ENV, bpy_available, peer_scene
 from scenecompiler.peers.images import read_linear
 from scenecompiler.peers.judge import judge_images
@@ -78,7 +80,7 @@ def test_specular_scene_is_refused(tmp_path, capsys):
     """Blender's Principled BSDF is not our Phong lobe: default.usda (a specular PhongSurface ball) is not
     compared, and ``peer cycles`` says so and exits 1 (nothing was judged)."""
     from scenecompiler import cli
-    path = os.path.join(os.path.dirname(__file__), "..", "scenes_usd", "default.usda")
+    path = os.path.join(ROOT, "scenes_usd", "default.usda")
     res, r, disagree = peer_scene(path, str(tmp_path))
     assert res is None and r is None
     assert any("specular lobe" in d for d in disagree) and any("is PhongSurface" in d for d in disagree)

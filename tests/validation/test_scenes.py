@@ -48,10 +48,18 @@ def test_scene_validates(variant, path):
 KNOWN: dict = {}
 
 
+#: (scene, mode) -> what INCOMPLETE must name there: the classic model has no environment, so a
+#: textured DomeLight lights a classic render that no reference of classic mode holds (docs/model.md §5).
+LEFT_OUT_IN: dict = {("dome_exr.usda", "classic"): ["DomeLight </Sky> with a latlong texture"]}
+
 #: Scenes whose statistical check cannot reach the 1% promise of docs/model.md §5, and why (the record
 #: says so too: ``powered`` false, with its ``min_detectable_bias``).
 #: (04_specular_n500 was, at 1.4%, until the dome's specular integral got nodes that follow the lobe: 0.30% now.)
-UNDERPOWERED: dict = {}
+UNDERPOWERED: dict = {
+    ("dome_exr.usda", "physical"): "an EXR sky whose bright texels cover a few pixels of a 64-pixel image: the "
+                                   "image mean's noise allows 19% at this size (at 160 pixels, 4096 spp: "
+                                   "bias +0.075%, powered; docs/gallery/features.md)",
+}
 
 
 @pytest.mark.parametrize("mode", ["classic", "physical"])
@@ -64,7 +72,7 @@ def test_scene_validates_in_both_modes(variant, path, mode):
     if (name, mode) in KNOWN:
         pytest.xfail(KNOWN[(name, mode)])
     r = validate_scene(path, ValidateOptions(mode=mode, width=64))
-    expected = LEFT_OUT.get(name, []) if mode == "physical" else []
+    expected = LEFT_OUT_IN.get((name, mode), LEFT_OUT.get(name, []) if mode == "physical" else [])
     st = r.metrics.get("statistical", {})
     assert r.status == ("INCOMPLETE" if expected else "PASS"), (r.criterion, r.metrics[r.primary]["max_abs"],
                                                                  st.get("reasons"), r.left_out)
