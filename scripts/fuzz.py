@@ -199,9 +199,10 @@ def lights(draw, i: int, extended: bool = True, near: tuple = (), intensity_scal
 
 
 @st.composite
-def materials(draw, i: int) -> tuple[str, Optional[str]]:
+def materials(draw, i: int, emissive: bool = True) -> tuple[str, Optional[str]]:
     """(material prim text or '', displayColor or None); kd + ks may exceed 1 in a channel (the energy
-    rule of docs/model.md §3, in the BSDF and the reference alike), and a Phong material may emit."""
+    rule of docs/model.md §3, in the BSDF and the reference alike), and a Phong material may emit
+    (unless ``emissive`` is False)."""
     kd_hi, ks_hi = 1.0, 0.6
     kind = draw(st.sampled_from(("phong", "phong", "preview", "display")))
     if kind == "display":
@@ -213,7 +214,7 @@ def materials(draw, i: int) -> tuple[str, Optional[str]]:
                   f'token inputs:lobe = "{draw(st.sampled_from(("phong", "blinn")))}"']
         if draw(st.booleans()):
             inputs.append(f"color3f inputs:ambientColor = {vec(draw(colours()))}")
-        if draw(st.integers(0, 4)) == 0:
+        if draw(st.integers(0, 4)) == 0 and emissive:
             inputs.append(f"color3f inputs:emissiveColor = {vec(draw(colours(0.0, 0.5)))}")
         sid = "PhongSurface"
     else:
@@ -332,10 +333,12 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
     n_shapes = draw(st.integers(1, 3))
     mats, shapes, spheres, coincident = [], [], [], []
     for i in range(n_shapes):
-        mtext, display = draw(materials(i))
+        kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
+        # an open disagreement (docs/fuzzing.md, tests/validation/test_fuzz_findings.py): a random
+        # fan mesh that emits and lights other surfaces in a physical scene
+        mtext, display = draw(materials(i, emissive=not (mode == "physical" and kind == "mesh")))
         if mtext:
             mats.append(mtext)
-        kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
         if kind == "floor" and any('"G' in sh and "(-4, -1.5, 4)" in sh for sh in shapes):
             # two floors are coplanar whenever their transforms leave y alone (hypothesis draws 0 often):
             # overlapping coplanar faces z-fight, which no reference decides
@@ -381,7 +384,13 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
                   draw(unit_floats(5.0, 9.0)) if camera else None)
 
 
-def _delta_light(rng: random.Random, i: int, spheres: list, scale: float) -> str:
+#: where a light near a sphere sits, in radii from its centre (0.999 and 1.001: within a millimetre of
+#: the surface of a sphere of half a metre)
+NEAR_RADII = (0.0, 0.5, 0.98, 0.999, 1.001, 1.004, 1.02, 1.1)
+
+
+def _delta_light(rng: random.Random, i: int, spheres: list, scale: float,
+                 near_radii: tuple = NEAR_RADII) -> str:
     """A point, spot (ShapingAPI: any cone, focus, softness, focusTint) or ideal directional light from
     ``rng``, placed anywhere or just inside / outside one of ``spheres`` ((centre, radius))."""
     r = lambda lo, hi: round(rng.uniform(lo, hi), 4)  # noqa: E731
@@ -409,7 +418,7 @@ def _delta_light(rng: random.Random, i: int, spheres: list, scale: float) -> str
         (c, rad) = rng.choice(spheres)
         d = [rng.gauss(0, 1) for _ in range(3)]
         nd = max(sum(x * x for x in d) ** 0.5, 1e-3)
-        k = rng.choice((0.0, 0.5, 0.98, 0.999, 1.001, 1.004, 1.02, 1.1))
+        k = rng.choice(near_radii)
         pos = tuple(round(ci + rad * k * x / nd, 5) for ci, x in zip(c, d))
     rot = (r(-180, 180), r(-180, 180), r(-180, 180)) if rng.random() < 0.5 else (-90, 0, 0)
     body += [f"double3 xformOp:translate = {vec(pos)}", f"float3 xformOp:rotateXYZ = {vec(rot)}",
@@ -436,7 +445,8 @@ def _stage(up: str, mpu: float, world: list[str], mats: list[str], settings_line
 
 
 @st.composite
-def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400, modes: tuple = MODES) -> str:
+def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400, modes: tuple = MODES,
+                      near_radii: tuple = NEAR_RADII) -> str:
     """Hundreds of delta lights (points, spots, ideal directional lights) with shadows over a floor and up
     to 9 spheres, some lights inside or just outside a sphere, in either mode: the many-lights paths
     (culling, batching, the shadow rays of each light) against the reference."""
@@ -464,7 +474,7 @@ def many_light_scenes(draw, min_lights: int = 100, max_lights: int = 400, modes:
     # hundreds of lights exceed hypothesis's buffer when each value is a draw: one drawn seed makes them
     rng = random.Random(draw(st.integers(0, 2 ** 32 - 1)))
     n = draw(st.integers(min_lights, max_lights))
-    lts = [_delta_light(rng, i, spheres, 4.0 / n) for i in range(n)]
+    lts = [_delta_light(rng, i, spheres, 4.0 / n, near_radii) for i in range(n)]
     settings_lines = [f'token phong:mode = "{mode}"', "bool phong:shadows = 1",
                       f"bool phong:twoSided = {int(draw(st.booleans()))}",
                       f"bool phong:clamp = {int(draw(st.booleans()))}"]

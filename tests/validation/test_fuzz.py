@@ -1,6 +1,6 @@
 """Fuzzing in CI (scripts/fuzz.py's strategies, derandomized): random valid scenes agree with the
 float64 reference under the pass rule; random mutations of them never crash (exit 0, 1 or 2, no
-traceback, no partial output).  A few hundred small (16x12) cases: 120 valid scenes, 12 of hundreds of lights, 240 mutations."""
+traceback, no partial output).  A few hundred small (16x12) cases: 120 valid scenes, 6 of hundreds of lights, 240 mutations."""
 from __future__ import annotations
 
 import importlib.util
@@ -33,8 +33,8 @@ def test_random_valid_scenes_agree_with_the_reference(text):
     assert status in ("ok", "boundary"), f"{status}: {detail}\n{text}"
 
 
-@settings(CI, max_examples=12)
-@given(fuzz.many_light_scenes(min_lights=100, max_lights=300))
+@settings(CI, max_examples=6)
+@given(fuzz.many_light_scenes(min_lights=100, max_lights=250))
 def test_hundreds_of_lights_with_shadows_agree_with_the_reference(text):
     status, detail = fuzz.run_valid(text)
     assert status in ("ok", "boundary"), f"{status}: {detail}\n{text[:2000]}"

@@ -128,3 +128,20 @@ def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, 
             read_stage(str(bad_default))
     finally:
         usd._read_stage = orig
+
+
+@pytest.mark.xfail(strict=True, reason="open: an emitting random fan mesh (a repeated vertex, a collinear "
+                   "triple, an authored constant normal) lighting a floor in a physical scene; the arbiter "
+                   "names the renderer at 31 of 64 disputed pixels (docs/fuzzing.md, 'Open')")
+def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
+    """Found by the fuzz campaign of 2026-12-25; the generator draws no emissive fan meshes in physical
+    scenes until this passes (scripts/fuzz.py, valid_scenes). Strict: it fails the suite once fixed."""
+    import os
+
+    from helpers.paths import DATA
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    path = os.path.join(DATA, "fuzz_open", "emissive_fan_mesh.usda")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
