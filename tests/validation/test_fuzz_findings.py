@@ -145,3 +145,20 @@ def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
         warnings.simplefilter("ignore")
         r = validate_scene(path, ValidateOptions(width=16, height=12))
     assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
+
+
+@pytest.mark.xfail(strict=True, reason="open: 399 delta lights with shadows over a floor and spheres, "
+                   "classic mode: 9.9% of pixels over tol in the aov check (max abs 0.0075; 21% and 0.035 "
+                   "before shadow rays started at the light); passes with shadows off (docs/fuzzing.md, 'Open')")
+def test_hundreds_of_lights_beside_spheres_with_shadows_classic(variant):
+    """Found by the many-light fuzz campaign of 2026-12-25 (scripts/fuzz.py --kind many). Strict: it fails
+    the suite once fixed."""
+    import os
+
+    from helpers.paths import DATA
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    path = os.path.join(DATA, "fuzz_open", "many_lights_classic_shadows.usda")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    assert r.status == "PASS", r.criterion
