@@ -134,7 +134,7 @@ def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, 
                    "triple, an authored constant normal) lighting a floor in a physical scene; the arbiter "
                    "names the renderer at 31 of 64 disputed pixels (docs/fuzzing.md, 'Open')")
 def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
-    """Found by the fuzz campaign of 2026-12-25; the generator draws no emissive fan meshes in physical
+    """Found by the fuzz campaign of 2026-12-25; the generator draws no emissive meshes in physical
     scenes until this passes (scripts/fuzz.py, valid_scenes). Strict: it fails the suite once fixed."""
     import os
 
