@@ -13,13 +13,14 @@ are not read here (:mod:`.coverage` leaves such scenes undecided).
 from __future__ import annotations
 
 import os
+from typing import Optional
 
 import numpy as np
 
 from ..model import AreaSource, Texture
 from ..util.errors import SceneError
 
-__all__ = ["rect_texel", "readable"]
+__all__ = ["rect_texel", "readable", "read_texels"]
 
 _TEXELS: dict[tuple[str, str], np.ndarray] = {}
 _HDR = (".exr", ".hdr")
@@ -34,22 +35,28 @@ def readable(tex: Texture) -> bool:
     return os.path.splitext(tex.file)[1].lower() not in _HDR
 
 
-def _texels(tex: Texture) -> np.ndarray:
-    """(H, W, 3) linear texels, row 0 the image's top row."""
-    key = (tex.file, tex.color_space)
+def read_texels(file: str, color_space: str, what: str, prim: Optional[str] = None) -> np.ndarray:
+    """(H, W, 3) linear texels of an 8- or 16-bit image (Pillow), row 0 its top row, cached per file and
+    colour space; an unreadable file is a SceneError naming ``what`` (the rect light's texture, the
+    dome image).  The one decoder of the arbiter's textured lights and domes."""
+    key = (file, color_space)
     if key not in _TEXELS:
         from PIL import Image
         try:
-            with Image.open(tex.file) as im:
+            with Image.open(file) as im:
                 bits16 = im.mode in ("I;16", "I;16B", "I", "I;16L")
                 a = np.asarray(im if bits16 else im.convert("RGB"), float)
         except (OSError, ValueError) as e:
-            raise SceneError(f"the arbiter cannot read the rect light's texture ({e})", file=tex.file) from e
+            raise SceneError(f"the arbiter cannot read {what} ({e})", file=file, prim=prim) from e
         a = a / (65535.0 if bits16 else 255.0)
         if a.ndim == 2:
             a = np.repeat(a[..., None], 3, axis=2)
-        _TEXELS[key] = _srgb_decode(a) if tex.color_space == "sRGB" else a
+        _TEXELS[key] = _srgb_decode(a) if color_space == "sRGB" else a
     return _TEXELS[key]
+
+
+def _texels(tex: Texture) -> np.ndarray:
+    return read_texels(tex.file, tex.color_space, "the rect light's texture")
 
 
 def rect_texel(area: AreaSource, q: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..util.errors import SceneError
 from ..model import Environment, Light, Scene, distant_size_factor
-from .light_texture import rect_texel
+from .light_texture import read_texels, rect_texel
 from .shaping import shaping_factor
 
 __all__ = ["Sampled", "delta_lights", "extended_lights", "sample_light", "delta_light", "environment_radiance",
@@ -153,29 +153,9 @@ def sample_light(index: int, light: Light, P: np.ndarray, n: int, rng: np.random
     return Sampled(wi, dist, w, index)
 
 
-def _srgb_decode(c: np.ndarray) -> np.ndarray:
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-
-
-_TEXELS: dict[tuple[str, str], np.ndarray] = {}
-
-
 def _texels(env: Environment) -> np.ndarray:
     """(H, W, 3) linear texels of the dome image, row 0 its top row (Pillow; 8- or 16-bit)."""
-    key = (env.file, env.color_space)
-    if key not in _TEXELS:
-        from PIL import Image
-        try:
-            with Image.open(env.file) as im:
-                bits16 = im.mode in ("I;16", "I;16B", "I", "I;16L")
-                a = np.asarray(im if bits16 else im.convert("RGB"), float)
-        except (OSError, ValueError) as e:
-            raise SceneError(f"the arbiter cannot read the dome image ({e})", file=env.file, prim=env.prim_path) from e
-        a = a / (65535.0 if bits16 else 255.0)
-        if a.ndim == 2:
-            a = np.repeat(a[..., None], 3, axis=2)
-        _TEXELS[key] = _srgb_decode(a) if env.color_space == "sRGB" else a
-    return _TEXELS[key]
+    return read_texels(env.file, env.color_space, "the dome image", env.prim_path)
 
 
 def environment_radiance(env: Environment, w: np.ndarray) -> np.ndarray:
