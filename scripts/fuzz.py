@@ -233,14 +233,17 @@ def materials(draw, i: int, emissive: bool = True) -> tuple[str, Optional[str]]:
     return text, None
 
 
-def _coplanar_overlap(tris: list) -> bool:
+def _coplanar_overlap(tris: list, faces: Optional[list] = None) -> bool:
     """Whether two of the triangles (3 x 3 point tuples) are coplanar and overlap in more than an
     edge or a vertex: z-fighting, where the model has no answer (which face a ray meets is
-    float32's choice), so the fuzzer does not draw it (docs/fuzzing.md)."""
+    float32's choice), so the fuzzer does not draw it (docs/fuzzing.md).  ``faces``: the face each
+    triangle belongs to; two triangles of one face are not compared (a quad's two splits overlap)."""
     import numpy as np
     T = [np.asarray(t, np.float64) for t in tris]
     for i in range(len(T)):
         for j in range(i + 1, len(T)):
+            if faces is not None and faces[i] == faces[j]:
+                continue
             a, b = T[i], T[j]
             n = np.cross(a[1] - a[0], a[2] - a[0])
             nn = float(np.linalg.norm(n))
@@ -293,12 +296,16 @@ def meshes(draw) -> str:
         idx += [0, 0, 1]
         pts.append(tuple((a + b) / 2 for a, b in zip(pts[0], pts[1])))
         idx += [0, 1, len(pts) - 1]
-    tris, k = [], 0
-    for c in counts:
+    # every triangle the compiler may cut a face into: a quad folded at vertex 1 or 3 is split along
+    # 1-3, not 0-2 (scenecompiler/usd/topology.py), and either split may meet another face
+    tris, of_face, k = [], [], 0
+    for f, c in enumerate(counts):
         face = idx[k:k + c]
-        tris += [(pts[face[0]], pts[face[j]], pts[face[j + 1]]) for j in range(1, c - 1)]
+        cuts = [(0, j, j + 1) for j in range(1, c - 1)] + ([(0, 1, 3), (1, 2, 3)] if c == 4 else [])
+        tris += [tuple(pts[face[v]] for v in cut) for cut in cuts]
+        of_face += [f] * len(cuts)
         k += c
-    assume(not _coplanar_overlap(tris))
+    assume(not _coplanar_overlap(tris, of_face))
     lines = [f"int[] faceVertexCounts = [{', '.join(map(str, counts))}]",
              f"int[] faceVertexIndices = [{', '.join(map(str, idx))}]",
              f"point3f[] points = [{', '.join(vec(p) for p in pts)}]"]

@@ -24,10 +24,15 @@ from ..model import Scene
 from .passrule import over_tol
 from ..reference.visibility import float32_origin_pixels, float32_origin_reference
 
-__all__ = ["EXPLAIN_MAX_SHARE", "explain_visibility", "aov_reevaluation", "analytic_reevaluation"]
+__all__ = ["EXPLAIN_MAX_SHARE", "EXPLAIN_MIN_PIXELS", "explain_visibility", "aov_reevaluation", "analytic_reevaluation"]
 
-#: Shadow-edge bands are looked for only where at most this share of pixels is over tol.
-EXPLAIN_MAX_SHARE = 0.05
+#: The re-evaluation runs where at most this share of the pixels, or at most EXPLAIN_MIN_PIXELS of
+#: them, are over tol.  Shadow-edge flips are thin bands, but a light within float32 reach of an
+#: occluder's surface (a point light 0.2 mm inside a sphere, under Mitsuba's 0.3 mm ray offset) flips
+#: its whole shadow: areas of any size that the float32 re-evaluation explains.  Beyond the share
+#: the re-evaluation, which costs what the reference costs at those pixels, is not paid.
+EXPLAIN_MAX_SHARE = 0.5
+EXPLAIN_MIN_PIXELS = 4096
 
 #: pixel indices (K,) -> the reference (K, 3) there with float32 shadow-ray origins
 Reevaluation = Callable[[np.ndarray], np.ndarray]
@@ -39,13 +44,15 @@ def explain_visibility(render: np.ndarray, ref: np.ndarray, tol: float, reevalua
     within ``tol`` with ``reevaluate(pixels)`` (module docstring).
 
     Returns ``visibility_explained_pixels`` (their number) and ``fraction_unexplained_over_tol`` (the
-    share of all pixels that is over tol and not explained).  Shadow-edge bands are thin: where more
-    than :data:`EXPLAIN_MAX_SHARE` of the pixels are over tol nothing is re-evaluated (the render is
-    wrong for another reason, and the re-evaluation would cost as much as the reference)."""
+    share of all pixels that is over tol and not explained).  Where more than
+    :data:`EXPLAIN_MAX_SHARE` of the pixels, and more than :data:`EXPLAIN_MIN_PIXELS`, are over tol
+    nothing is re-evaluated (the render is wrong for another reason, and the re-evaluation would cost
+    as much as the reference)."""
     h, w = ref.shape[:2]
     over = over_tol(render, ref, tol).reshape(-1)
     sel = over if candidates is None else over & np.asarray(candidates, bool).reshape(-1)
-    cand = np.nonzero(sel)[0] if over.mean() <= EXPLAIN_MAX_SHARE else np.zeros(0, np.int64)
+    affordable = over.mean() <= EXPLAIN_MAX_SHARE or int(over.sum()) <= EXPLAIN_MIN_PIXELS
+    cand = np.nonzero(sel)[0] if affordable else np.zeros(0, np.int64)
     explained = 0
     if cand.size:
         alt = reevaluate(cand)

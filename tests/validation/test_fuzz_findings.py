@@ -147,18 +147,22 @@ def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
 
 
-@pytest.mark.xfail(strict=True, reason="open: 399 delta lights with shadows over a floor and spheres, "
-                   "classic mode: 9.9% of pixels over tol in the aov check (max abs 0.0075; 21% and 0.035 "
-                   "before shadow rays started at the light); passes with shadows off (docs/fuzzing.md, 'Open')")
 def test_hundreds_of_lights_beside_spheres_with_shadows_classic(variant):
-    """Found by the many-light fuzz campaign of 2026-12-25 (scripts/fuzz.py --kind many). Strict: it fails
-    the suite once fixed."""
+    """Found by the many-light fuzz campaign of 2026-12-25 (scripts/fuzz.py --kind many): 399 delta lights
+    with shadows over a floor and spheres, classic mode, 9.9% of the pixels over tol in the aov check (max
+    abs 0.0075).  Ten of the lights lie 0.15 mm from a sphere's surface, inside or outside, under the
+    0.16-0.19 mm Mitsuba's shadow ray skips from the light: whole shadows flip, areas rather than
+    shadow-edge bands, which the visibility explanation refused to look at beyond 5% of the pixels.  The
+    float32 re-evaluation explains every one of them (docs/model.md §7 "Visibility ambiguity")."""
     import os
 
     from helpers.paths import DATA
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
-    path = os.path.join(DATA, "fuzz_open", "many_lights_classic_shadows.usda")
+    path = os.path.join(DATA, "many_lights_in_reach.usda")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = validate_scene(path, ValidateOptions(width=16, height=12))
+    m = r.metrics["aov"]
+    assert m["fraction_over_tol"] > 0.05
+    assert m["visibility_explained_pixels"] == round(m["fraction_over_tol"] * 192)
     assert r.status == "PASS", r.criterion
