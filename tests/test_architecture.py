@@ -149,3 +149,15 @@ def test_the_checker_sees_function_level_imports(tmp_path):
     p = tmp_path / "m.py"
     p.write_text("def f():\n    from scenecompiler.model import Scene\n")
     assert imports("scenecompiler.x", str(p), {"scenecompiler.model", "scenecompiler.x"}) == {"scenecompiler.model"}
+
+
+def test_the_judges_load_no_renderer():
+    """Importing the float64 reference and the arbiter loads neither Mitsuba nor Dr.Jit, even transitively
+    (the graph above sees direct imports only; a re-export can pull a renderer module in)."""
+    import subprocess
+    import sys
+    code = ("import sys, scenecompiler.reference.image, scenecompiler.arbiter\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('mitsuba', 'drjit', 'phong_plugin')"
+            " or m.startswith('scenecompiler.mitsuba')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -41,7 +41,7 @@ from typing import Optional
 import numpy as np
 
 from ..model import Scene
-from ..validation.statistics import t_quantile
+from ..util.distributions import t_quantile
 from .coverage import unmodelled_notes
 from .estimate import prepare, sample
 

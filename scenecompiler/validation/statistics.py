@@ -86,6 +86,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..mitsuba.passes import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS  # noqa: F401  (the rule's K and spp)
+from ..util.distributions import betainc_regularized, binomial_upper_bound, t_cdf, t_quantile  # noqa: F401
 
 #: Probability that an unbiased render fails the whole check (Bonferroni over rules and channels).
 DEFAULT_FALSE_ALARM = 1e-3
@@ -104,97 +105,6 @@ DEFAULT_BIAS_RTOL = 1e-4
 #: The bias (relative to the image mean) a default render must detect (docs/model.md §5), and with what power.
 TARGET_BIAS = 0.01
 TARGET_POWER = 0.99
-
-
-# ---------------------------------------------------------------- distributions (no scipy)
-
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta function (modified Lentz; Numerical Recipes 6.4)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 400):
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-15:
-            break
-    return h
-
-
-def betainc_regularized(a: float, b: float, x: float) -> float:
-    """I_x(a, b), the regularised incomplete beta function, for a, b > 0 and x in [0, 1]."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    ln_front = math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    front = math.exp(ln_front)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return front * _betacf(a, b, x) / a
-    return 1.0 - front * _betacf(b, a, 1.0 - x) / b
-
-
-def t_cdf(t: float, dof: float) -> float:
-    """Student-t CDF: F(t) = 1 - I_{nu/(nu+t^2)}(nu/2, 1/2) / 2 for t >= 0, symmetric (normal for dof = inf)."""
-    if math.isinf(dof):
-        return 0.5 * math.erfc(-t / math.sqrt(2.0))
-    tail = 0.5 * betainc_regularized(dof / 2.0, 0.5, dof / (dof + t * t))
-    return 1.0 - tail if t >= 0 else tail
-
-
-@lru_cache(maxsize=256)  # the check asks for the same few quantiles again and again
-def t_quantile(p: float, dof: float) -> float:
-    """The t_dof quantile: the t with t_cdf(t, dof) = p, by bisection (absolute accuracy 1e-12)."""
-    if not 0.0 < p < 1.0:
-        raise ValueError(f"quantile probability {p} must be in (0, 1)")
-    if p < 0.5:
-        return -t_quantile(1.0 - p, dof)
-    lo, hi = 0.0, 1.0
-    while t_cdf(hi, dof) < p:
-        hi *= 2.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if t_cdf(mid, dof) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-12:
-            break
-    return 0.5 * (lo + hi)
-
-
-def binomial_upper_bound(n: int, p: float, alpha: float) -> int:
-    """The smallest k with P(Binomial(n, p) > k) <= alpha (exact, log-space sums of the pmf)."""
-    if n <= 0 or p <= 0.0:
-        return 0
-    if p >= 1.0:
-        return n
-    mean, sd = n * p, math.sqrt(n * p * (1.0 - p))
-    k_hi = int(min(n, math.ceil(mean + 40.0 * sd + 60.0)))  # the mass beyond is < 1e-300
-    ks = np.arange(k_hi + 1, dtype=np.float64)
-    lg = np.array([math.lgamma(k + 1.0) for k in range(k_hi + 1)]) + \
-        np.array([math.lgamma(n - k + 1.0) for k in range(k_hi + 1)])
-    logpmf = math.lgamma(n + 1.0) - lg + ks * math.log(p) + (n - ks) * math.log1p(-p)
-    pmf = np.exp(logpmf - logpmf.max())
-    total = pmf.sum()
-    # tail[k] = P(X > k) (relative to the window, which holds all the mass that matters)
-    tail = (total - np.cumsum(pmf)) / total
-    ok = np.nonzero(tail <= alpha)[0]
-    return int(ok[0]) if ok.size else n
 
 
 def _normal_cdf(x: np.ndarray) -> np.ndarray:
