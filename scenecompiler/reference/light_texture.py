@@ -54,18 +54,8 @@ def rect_texture_at(tex: Texture, frame: np.ndarray, width: float, height: float
     loc = (q.reshape(-1, 3) - F[:3, 3]) @ F[:3, :3]    # R^T (q - c): R's columns are the light's axes
     a = 0.5 - loc[:, 0] / width
     b = 0.5 - loc[:, 1] / height
-    col = a * W - 0.5
-    row = b * H - 0.5
-    c0 = np.floor(col)
-    r0 = np.floor(row)
-    fc = (col - c0)[:, None]
-    fr = (row - r0)[:, None]
-    c0 = c0.astype(np.int64)
-    r0 = r0.astype(np.int64)
-    ci0, ci1 = np.clip(c0, 0, W - 1), np.clip(c0 + 1, 0, W - 1)
-    ri0, ri1 = np.clip(r0, 0, H - 1), np.clip(r0 + 1, 0, H - 1)
-    val = ((1 - fc) * (1 - fr) * img[ri0, ci0] + fc * (1 - fr) * img[ri0, ci1]
-           + (1 - fc) * fr * img[ri1, ci0] + fc * fr * img[ri1, ci1])
+    # clamped at the edges: the texel centres nearest the rectangle's border hold to its edge
+    val = _texture.bilinear(img, a * W - 0.5, b * H - 0.5)
     return val.reshape(lead + (3,))
 
 

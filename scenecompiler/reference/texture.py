@@ -112,6 +112,32 @@ def _wrap(i: np.ndarray, n: int, mode: str) -> tuple[np.ndarray, Optional[np.nda
     raise SceneError(f"unknown texture wrap mode {mode!r}")
 
 
+def bilinear(T: np.ndarray, x: np.ndarray, y: np.ndarray, wrap_s: str = "clamp", wrap_t: str = "clamp",
+             border: Optional[np.ndarray] = None) -> np.ndarray:
+    """Bilinear value (K, 3) of the texels ``T`` (H, W, 3) at continuous texel coordinates x (columns)
+    and y (rows), each (K,), texel centres at integers: the four nearest centres weighted by
+    (1 - a)(1 - b), ..., a b with a = x - floor(x), b = y - floor(y); indices outside the image follow
+    ``wrap_s`` / ``wrap_t`` (:func:`_wrap`), ``border`` where a 'black' axis leaves the image."""
+    h, w = T.shape[:2]
+    i0 = np.floor(x)
+    j0 = np.floor(y)
+    a = (x - i0)[:, None]
+    b = (y - j0)[:, None]
+    i0 = i0.astype(np.int64)
+    j0 = j0.astype(np.int64)
+    out = np.zeros((np.shape(x)[0], 3))
+    for di, wi in ((0, 1.0 - a), (1, a)):
+        ii, ins_i = _wrap(i0 + di, w, wrap_s)
+        for dj, wj in ((0, 1.0 - b), (1, b)):
+            jj, ins_j = _wrap(j0 + dj, h, wrap_t)
+            v = T[jj, ii]
+            inside = ins_i if ins_j is None else (ins_j if ins_i is None else ins_i & ins_j)
+            if inside is not None:
+                v = np.where(inside[:, None], v, border)
+            out += wi * wj * v
+    return out
+
+
 def lookup(tex: Texture, uv: np.ndarray) -> np.ndarray:
     """Bilinear value of ``tex`` at texture coordinates ``uv`` (K, 2) -> (K, 3) float64 (module docstring)."""
     T = texels(tex)
@@ -119,23 +145,4 @@ def lookup(tex: Texture, uv: np.ndarray) -> np.ndarray:
     uv = np.asarray(uv, np.float64).reshape(-1, 2)
     if not np.all(np.isfinite(uv)):
         raise SceneError("texture coordinates are NaN or infinite at a textured hit (no texcoords there?)")
-    x = uv[:, 0] * w - 0.5
-    y = uv[:, 1] * h - 0.5
-    i0 = np.floor(x)
-    j0 = np.floor(y)
-    a = (x - i0)[:, None]
-    b = (y - j0)[:, None]
-    i0 = i0.astype(np.int64)
-    j0 = j0.astype(np.int64)
-    border = border_value(tex)
-    out = np.zeros((uv.shape[0], 3))
-    for di, wi in ((0, 1.0 - a), (1, a)):
-        ii, ins_i = _wrap(i0 + di, w, tex.wrap_s)
-        for dj, wj in ((0, 1.0 - b), (1, b)):
-            jj, ins_j = _wrap(j0 + dj, h, tex.wrap_t)
-            v = T[jj, ii]
-            inside = ins_i if ins_j is None else (ins_j if ins_i is None else ins_i & ins_j)
-            if inside is not None:
-                v = np.where(inside[:, None], v, border)
-            out += wi * wj * v
-    return out
+    return bilinear(T, uv[:, 0] * w - 0.5, uv[:, 1] * h - 0.5, tex.wrap_s, tex.wrap_t, border_value(tex))
