@@ -171,7 +171,7 @@ def test_a_wrong_value_is_not_explained(tmp_path):
     assert np.all(ref[:3] == 0) and np.all(alt[:2] > 1e-4) and alt[2, 0] == 0 and ref[3, 0] > 0.05
     render[3] *= 1.01                      # a real 1% error at a lit point
     render[2] += 1e-3                      # light where the model has none
-    # 96 more pixels that agree (the search looks for thin bands: at most 5% of the image over tol)
+    # 96 more pixels that agree
     k = 100
     P, N, ids = (np.concatenate([a, np.repeat(a[3:4], k - 4, axis=0)]) for a in (P, N, ids))
     ref, render = (np.concatenate([a, np.repeat(ref[3:4], k - 4, axis=0)]) for a in (ref, render))
@@ -179,10 +179,11 @@ def test_a_wrong_value_is_not_explained(tmp_path):
     m = _explain_visibility(scene, "physical", render.reshape(1, k, 3), ref.reshape(1, k, 3), hits, 1e-4)
     assert m["visibility_explained_pixels"] == 2
     assert m["fraction_unexplained_over_tol"] == pytest.approx(2 / k)
-    # where much of the image is over tol, nothing is excused
+    # every pixel of a small image over tol: still re-evaluated (a light within float32 reach of a
+    # surface flips areas, tests/validation/test_light_in_reach.py), and the wrong values still fail
     m = _explain_visibility(scene, "physical", render[:4].reshape(1, 4, 3), ref[:4].reshape(1, 4, 3),
                             {kk: (v[:4] if v is not None else None) for kk, v in hits.items()}, 1e-4)
-    assert m["visibility_explained_pixels"] == 0 and m["fraction_unexplained_over_tol"] == 1.0
+    assert m["visibility_explained_pixels"] == 2 and m["fraction_unexplained_over_tol"] == 0.5
 
 
 def test_area_light_surfaces_block_the_float32_rays_too(tmp_path):
