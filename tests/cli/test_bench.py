@@ -44,6 +44,7 @@ def _series(rows, **key):
     return sorted(rs, key=lambda r: r["spp"])
 
 
+@pytest.mark.slow
 def test_structure(bench):
     data, stdout, out = bench
     assert data["schema"] == "scenecompiler-bench/1" and data["quick"] is True
@@ -82,6 +83,7 @@ def test_structure(bench):
     assert "efficiency" in stdout and "time to RMSE" in stdout
 
 
+@pytest.mark.slow
 def test_phong_local_is_exact_at_1_spp(bench):
     data, _, _ = bench
     for r in data["rows"]:
@@ -89,6 +91,7 @@ def test_phong_local_is_exact_at_1_spp(bench):
             assert r["rmse"] < 1e-4 and r["max_abs"] < 1e-4, r
 
 
+@pytest.mark.slow
 def test_error_decreases_with_spp(bench):
     data, _, _ = bench
     for cfg in ("direct", "path", "direct_builtin", "path_builtin"):
@@ -105,6 +108,7 @@ def test_error_decreases_with_spp(bench):
         assert st[-1] < st[0] / 4, (cfg, st)
 
 
+@pytest.mark.slow
 def test_per_light_reference_matches_float64(bench):
     data, _, _ = bench
     s = data["scenes"][0]

@@ -26,6 +26,7 @@ def test_generated_scene_has_what_the_bench_promises(tmp_path):
     assert lights_scene_usda(40, width=64, height=40) == p.read_text()   # deterministic
 
 
+@pytest.mark.slow
 def test_bench_lights_command(tmp_path, capsys, variant):
     rc = main(["bench", "--variant", variant, "--lights", "2,8", "--width", "32", "--repeats", "1", "--physical-max", "2",
                "--raycast-width", "48", "--no-progress", "--report", str(tmp_path)])

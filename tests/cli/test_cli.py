@@ -1,6 +1,8 @@
 """CLI exit codes: help, usage errors, bad input as one line."""
 from __future__ import annotations
 
+import pytest
+
 import subprocess
 import sys
 
@@ -21,6 +23,7 @@ def test_no_command_exits_2():
     assert run().returncode == 2
 
 
+@pytest.mark.slow
 def test_usage_error_is_one_line_exit_2():
     for args, said in ((("render",), "required"), (("render", "x.usda", "-o", "x.exr", "--width", "abc"), "--width")):
         p = run(*args)

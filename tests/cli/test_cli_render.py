@@ -122,6 +122,7 @@ BAD = {
 
 
 @pytest.mark.parametrize("name", sorted(BAD))
+@pytest.mark.slow
 def test_bad_input_is_one_line_exit_2_and_no_output(tmp_path, name):
     body, must = BAD[name]
     path = _write(tmp_path, name, body)

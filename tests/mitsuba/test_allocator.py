@@ -40,6 +40,7 @@ def _run(**env) -> tuple[bool, int, bool]:
     return kept == "1", int(faults), same == "1"
 
 
+@pytest.mark.slow
 def test_kept_memory_is_not_page_faulted_again():
     kept, faults, same = _run()
     if not kept:

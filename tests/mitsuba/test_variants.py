@@ -84,6 +84,7 @@ def test_llvm15_exits_nonzero_naming_the_library(tmp_path):
 
 
 @pytest.mark.skipif(V.find_working_llvm() is None, reason="no usable libLLVM >= 16 here")
+@pytest.mark.slow
 def test_doctor_reports_llvm_usable(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != V.LLVM_ENV}
     p = subprocess.run([sys.executable, "-m", "scenecompiler", "doctor"], env=env, capture_output=True, text=True,

@@ -114,6 +114,7 @@ def test_culling_on_and_off_bitwise_identical(shadows):
         assert counts.mean() < 0.5 * 30
 
 
+@pytest.mark.slow
 def test_grid_lists_every_light_that_can_reach_a_point():
     """Host-side, float64: a light left out of a point's cell is beyond its radius (or outside its cone)."""
     rng = np.random.default_rng(7)

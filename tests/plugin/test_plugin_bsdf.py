@@ -388,6 +388,7 @@ def test_normal_incidence_albedo_is_kd_plus_ks(rgb, n, lobe):
 # ----------------------------------------------------------------------------- consistency
 @pytest.mark.parametrize("lobe", ["phong", "blinn"])
 @pytest.mark.parametrize("n", [0.0, 1.0, 30.0, 1e6])
+@pytest.mark.slow
 def test_eval_equals_pdf_times_weight(rgb, lobe, n):
     rng = np.random.default_rng(11)
     count = 20_000
@@ -432,6 +433,7 @@ def test_reciprocity(rgb, lobe, n):
 
 @pytest.mark.parametrize("n,theta", [(1.0, 0.0), (1.0, 40.0), (1.0, 75.0), (10.0, 0.0), (100.0, 0.0),
                                      (100.0, 30.0), (100.0, 45.0), (0.0, 60.0)])
+@pytest.mark.slow
 def test_eval_integrates_to_closed_form_albedo(rgb, n, theta):
     """Quadrature (float64) of the plugin's eval against closed forms of the Phong lobe integral.
 

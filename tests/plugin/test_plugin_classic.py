@@ -155,6 +155,7 @@ MODES = ["none", "linear", "quadratic", "smooth", "gaussian", "gl", "inverse_squ
 
 @pytest.mark.parametrize("variant", VARIANTS)
 @pytest.mark.parametrize("mode", MODES)
+@pytest.mark.slow
 def test_attenuation_modes_grid(variant, mode):
     # Light 0.4 above the plane, r = 1: the grid spans d from 0.4 to > 2 (d < r and d > r).
     mat = {"kd": [0.9, 0.6, 0.3], "ka": [0.5, 0.5, 0.5]}
@@ -175,6 +176,7 @@ def test_attenuation_modes_grid(variant, mode):
     ("gaussian", math.exp(-1.0), 1.0), ("gl", 1.0 / (2 + 0.5 + 1.0), 0.5), ("inverse_square", 4.0, 1e24),
     ("gl_kc0", 2.0, 1e12),
 ])
+@pytest.mark.slow
 def test_attenuation_at_r_and_at_zero(variant, mode, at_r, at_0):
     use(variant)
     mat = {"kd": [0.8, 0.8, 0.8], "ka": [0.5, 0.5, 0.5]}

@@ -292,6 +292,7 @@ def test_direct_calls_of_every_method():
     ({"type": "phong_directional", "attenuation": "linear"}, "no attenuation"),
     ({"type": "phong_point", "intensity": "red"}, "'intensity' must be"),
 ])
+@pytest.mark.slow
 def test_bad_parameters_give_one_line_errors(variant, bad, msg):
     use(variant)
     bad = dict(bad)

@@ -82,6 +82,7 @@ def test_dome_render(variant, tmp_path):
     _close(_render(sc), np.full((16, 16), KD * 0.8), np.ones((16, 16), bool))
 
 
+@pytest.mark.slow
 def test_cylinder_and_occluded_rect_render_match_the_reference(variant, tmp_path):
     x, y = _xy()
     cyl = _scene(tmp_path, '''def CylinderLight "L" { float inputs:radius = 0.2
@@ -117,6 +118,7 @@ SHAPED = '''def RectLight "L" (prepend apiSchemas = ["ShapingAPI"]) { float inpu
     uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateY"] }'''
 
 
+@pytest.mark.slow
 def test_shaping_on_a_rect_light_render_and_reference(variant, tmp_path):
     """ShapingAPI on an area light (cone, softness, focus about its -Z) changes the image, in the render
     (phong_area) and in the reference alike: cone 170 vs 10 and focus 0 vs 5 differ; means within 1%."""
@@ -402,6 +404,7 @@ def _small_floor(tmp_path):
     return path
 
 
+@pytest.mark.slow
 def test_scalar_variant_validates_at_pixel_centres(variant, tmp_path):
     """The statistical check's pixel-centre passes in scalar_rgb (one ray at a time): the 16 x 12 floor
     whose edges cut its border pixels PASSes there (with the pixel-area render of mi.render, which the
@@ -420,6 +423,7 @@ def test_scalar_variant_validates_at_pixel_centres(variant, tmp_path):
     assert max(abs(b) for b in st["bias_rel"]) < 5e-3, st["bias_rel"]
 
 
+@pytest.mark.slow
 def test_scalar_centre_passes_agree_with_the_jit_ones(variant, tmp_path):
     """The scalar and the JIT centre passes estimate the same pixel-centre radiance: per pixel their
     means differ by noise only (|z| < 5.5 everywhere, image mean |z| < 4), while the image mean of the

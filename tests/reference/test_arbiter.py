@@ -171,6 +171,7 @@ def test_a_reference_without_the_cone_softness_fails_and_the_arbiter_names_the_r
     assert abs(worst["z_reference"]) > a["z_crit_reference"] and abs(worst["z_render"]) < a["z_agree"]
 
 
+@pytest.mark.slow
 def test_an_area_light_too_bright_in_the_monte_carlo_render_is_the_renderers_fault(variant, monkeypatch):
     from scenecompiler.mitsuba import build
     shape = build.area_light_shape
@@ -184,6 +185,7 @@ def test_an_area_light_too_bright_in_the_monte_carlo_render_is_the_renderers_fau
     assert a["z_crit_render"] > a["z_crit_reference"]
 
 
+@pytest.mark.slow
 def test_an_area_light_reference_too_dark_is_the_references_fault(variant, monkeypatch):
     from scenecompiler.validation import montecarlo
     ref = montecarlo.reference_image
@@ -200,6 +202,7 @@ def test_an_area_light_reference_too_dark_is_the_references_fault(variant, monke
     assert ValidationRecord.from_dict(r.record.to_dict()).arbiter == r.record.arbiter
 
 
+@pytest.mark.slow
 def test_validate_arbiter_on_the_command_line_writes_it_to_report_json_and_the_page(variant, tmp_path, capsys):
     """``validate --arbiter`` on a scene that agrees: every pixel's render and reference agree with the arbiter
     (delta lights: exact), and the line, report.json and report.html say so."""

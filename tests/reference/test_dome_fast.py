@@ -57,6 +57,7 @@ def _brute(p, N, wo, n, m=700):
 
 @pytest.mark.parametrize("a", [1.0, 0.8, 0.3, 0.05])
 @pytest.mark.parametrize("n", [0.0, 1.0, 10.0, 50.0, 500.0])
+@pytest.mark.slow
 def test_hemisphere_specular_against_a_grid(a, n):
     N = np.array([0.0, 0.0, 1.0])
     wo = np.array([math.sqrt(1 - a * a), 0.0, a])
@@ -100,6 +101,7 @@ class _Scene:
 
 
 @pytest.mark.parametrize("n", [1.0, 20.0, 50.0])
+@pytest.mark.slow
 def test_constant_dome_over_a_sphere_and_a_floor_against_brute_force(n):
     P, N, wo = _points()
     kd, ks = 0.5, 0.4

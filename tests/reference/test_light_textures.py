@@ -115,6 +115,7 @@ def test_constant_texture_equals_the_untextured_light(variant, tmp_path):
     np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_two_colour_texture_is_the_two_halves_closed_forms(variant, tmp_path):
     """Columns 0-31 of a 64-column image (the light's +X half) colour A, 32-63 colour B: the floor's
     irradiance is Lambert's formula for each half times its colour (the bilinear ramp between the two
@@ -163,6 +164,7 @@ def test_two_colour_texture_is_the_two_halves_closed_forms(variant, tmp_path):
     assert r.status == "PASS" and not r.left_out, (r.criterion, st.get("reasons"), r.left_out)
 
 
+@pytest.mark.slow
 def test_textured_rect_scene_passes(variant):
     """The shipped textured RectLight (8 x 4 tiles): PASS by the statistical rule, nothing left out."""
     from scenecompiler.validation.scene import ValidateOptions, validate_scene

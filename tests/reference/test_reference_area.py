@@ -83,6 +83,7 @@ def test_sphere_light_and_its_visible_surface(tmp_path):
     np.testing.assert_allclose(ref[..., 0], exp, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_sphere_light_across_the_horizon(tmp_path):
     """A sphere light cut by the horizon (Snyder's partial case), against direct numeric integration."""
     light = '''def SphereLight "L" { float inputs:radius = 0.5
@@ -314,6 +315,7 @@ def _grazing_lobe_scene(tmp_path, lobe: str, n: float):
 
 
 @pytest.mark.parametrize("lobe,n", [("blinn", 500.0), ("blinn", 165.0), ("phong", 165.0)])
+@pytest.mark.slow
 def test_dome_specular_of_a_narrow_lobe_at_a_grazing_view(tmp_path, lobe, n):
     """A narrow lobe seen at 80 degrees from N lies near N's horizon, between the nodes of the
     hemisphere rule about N: at n = 500 (Blinn) its orders 8 and 16 both found ~1e-5 of 0.017, and

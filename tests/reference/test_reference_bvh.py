@@ -128,6 +128,7 @@ def _all_pairs(mesh, o, d, t_min, t_max):
 
 @pytest.mark.parametrize("rays", ["random", "axis", "from_surface", "vertices"])
 @pytest.mark.parametrize("mesh_kind", list(MESHES))
+@pytest.mark.slow
 def test_no_hitting_pair_is_culled(mesh_kind, rays):
     rng = np.random.default_rng(zlib.crc32(f"{mesh_kind}/{rays}".encode()))
     mesh = _mesh(*MESHES[mesh_kind](rng))
@@ -196,6 +197,7 @@ def test_the_estimate_bounds_the_measured_work(mesh_kind, size):
     assert estimated_tests_per_ray(1) == 1 and estimated_tests_per_ray(LEAF) == LEAF
 
 
+@pytest.mark.slow
 def test_a_20000_triangle_mesh_gets_its_analytic_reference(tmp_path, variant):
     """Before the hierarchy, 48k rays x 20k triangles exceeded the budget and the validation said
     'analytic reference skipped'; now the analytic reference is computed and agrees."""

@@ -71,6 +71,7 @@ def _brute_square(P: np.ndarray, m: int = 600) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 def test_an_emissive_square_lights_the_floor_as_lambert_with_horizon_clipping(tmp_path):
     sc = _scene(tmp_path, SQUARE)
     assert left_out(sc, "physical") == []
@@ -178,6 +179,7 @@ def test_the_render_of_an_emissive_surface_matches_the_reference(variant, tmp_pa
     assert st.passed, st.reasons
 
 
+@pytest.mark.slow
 def test_a_mesh_light_lights_the_floor_as_its_emissive_surface(tmp_path):
     """UsdLux MeshLightAPI (docs/model.md §4.2): L = intensity * 2^exposure = 2 from the mesh, as the emissive
     square: the same brute force, not left out."""

@@ -258,6 +258,7 @@ def _fold_usda() -> str:
     return out.replace("float inputs:intensity = 300000", "float inputs:intensity = 300")
 
 
+@pytest.mark.slow
 def test_a_penumbra_moved_by_the_float32_ray_offset_fails_and_says_why(tmp_path, capsys):
     """A 1 mm ridge on a 2 cm floor, lit 6 degrees above the horizon by a 3 mm SphereLight 10 cm away:
     Mitsuba starts its shadow rays ~0.09 mm off the floor (docs/model.md §7), which shortens the

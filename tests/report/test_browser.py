@@ -74,6 +74,7 @@ def ambient_report(variant, tmp_path_factory):
     return recs[0], str(d)
 
 
+@pytest.mark.slow
 def test_probe_shows_the_known_value(chromium, ambient_report):
     rec, d = ambient_report
     x, y = rec.width // 2, rec.height // 2      # the image centre sees the red ball
@@ -108,6 +109,7 @@ def test_probe_shows_the_known_value(chromium, ambient_report):
     assert html.escape(rec.images["term_ambient_reference"]) in dom
 
 
+@pytest.mark.slow
 def test_screenshot(chromium, ambient_report, tmp_path):
     _, d = ambient_report
     shot = tmp_path / "shot.png"
@@ -117,6 +119,7 @@ def test_screenshot(chromium, ambient_report, tmp_path):
     assert head[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">II", head[16:24]) == (1400, 1000)
 
 
+@pytest.mark.slow
 def test_wrong_exponent_is_red_in_the_specular_panel_only(chromium, variant, tmp_path, monkeypatch):
     from scenecompiler.api import validate_paths
     from scenecompiler.mitsuba import build
@@ -139,6 +142,7 @@ def test_wrong_exponent_is_red_in_the_specular_panel_only(chromium, variant, tmp
     assert over["diffuse.render-diffuse.reference"] == 0 and over["ambient.render-ambient.reference"] == 0
 
 
+@pytest.mark.slow
 def test_fragment_sets_zoom_exposure_and_flip(chromium, ambient_report):
     rec, d = ambient_report
     x, y = rec.width // 2, rec.height // 2
@@ -176,6 +180,7 @@ def area_report(variant, tmp_path_factory):
     return recs[0], str(d / "report")
 
 
+@pytest.mark.slow
 def test_the_monte_carlo_part_is_shown_as_z(chromium, area_report):
     import mitsuba as mi
     import numpy as np

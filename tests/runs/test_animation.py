@@ -206,6 +206,7 @@ def test_compile_frames_explain_where_features_change(variant, tmp_path, capsys)
 
 # ---------------------------------------------------------------------------- validate --frames
 
+@pytest.mark.slow
 def test_validate_frames_records_report_and_status(variant, tmp_path, capsys):
     rep = tmp_path / "rep"
     assert cli.main(["validate", MOVING, "--frames", "1:35x17", "--width", "33", "--height", "33",
@@ -253,6 +254,7 @@ def test_worst_first_and_status_over_frames():
     assert worst_first(recs + [err])[0].name == "a@0006" and report_status(recs + [err]) == ERROR
 
 
+@pytest.mark.slow
 def test_validate_frames_on_dask_gives_the_same_records(variant, tmp_path):
     """--workers: a Dask job per frame (the job carries its time); the records equal the in-process ones."""
     from scenecompiler.runs.animation import validate_frames
@@ -313,6 +315,7 @@ def test_stage_without_range_warns_once_and_reads_defaults(variant, tmp_path):
         render_frames(str(p), str(tmp_path / "o.####.exr"), "all", progress=False)
 
 
+@pytest.mark.slow
 def test_render_frames_on_dask(variant, tmp_path, capsys):
     """--workers: a job per frame (each worker reads its frame's time); the same files and values."""
     p = write(tmp_path, scene_text(), extra=RANGE)

@@ -173,6 +173,7 @@ def cluster():
     c.close()
 
 
+@pytest.mark.slow
 def test_local_and_distributed_equal_serial_for_stand_in_jobs(tmp_path, cluster):
     jobs = _jobs([0.5, 1, 2, 3, 4, 6])
     serial = batch.run_jobs(jobs, square_job, workers=1)
@@ -184,6 +185,7 @@ def test_local_and_distributed_equal_serial_for_stand_in_jobs(tmp_path, cluster)
     assert {r["pid"] for r in local.records} & {os.getpid()} == set()  # really elsewhere
 
 
+@pytest.mark.slow
 def test_a_killed_worker_costs_a_retry_not_the_run(tmp_path, cluster):
     jobs = _jobs([0, 1, 2, 3, 4, 5], tmp_path)
     res = batch.run_jobs(jobs, die_once_job, scheduler=cluster.scheduler_address, results_dir=tmp_path, retries=1)
@@ -210,6 +212,7 @@ def tiny_scenes(tmp_path_factory):
     return [str(a), str(b)]
 
 
+@pytest.mark.slow
 def test_validate_numbers_identical_serial_local_distributed(tmp_path, tiny_scenes, cluster):
     from scenecompiler.api import validate_paths
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
@@ -240,6 +243,7 @@ def test_validate_numbers_identical_serial_local_distributed(tmp_path, tiny_scen
     assert runs["serial"][0].metrics["aov"]["rmse"] != runs["serial"][1].metrics["aov"]["rmse"]
 
 
+@pytest.mark.slow
 def test_cli_validate_several_scenes(tmp_path, tiny_scenes):
     p = subprocess.run([sys.executable, "-m", "scenecompiler", "validate", *tiny_scenes, "--workers", "1",
                         "--report", str(tmp_path / "r")], capture_output=True, text=True, timeout=300, cwd=ROOT)
@@ -258,6 +262,7 @@ def test_cli_validate_several_scenes(tmp_path, tiny_scenes):
     assert p3.returncode == 2 and "missing.usda" in p3.stderr and "Traceback" not in p3.stderr
 
 
+@pytest.mark.slow
 def test_a_job_that_always_kills_its_worker_fails_alone(tmp_path, cluster):
     """After distributed's allowed-failures the job is a KilledWorker failure; the others finish."""
     jobs = _jobs([0, 1, 2], tmp_path)
@@ -269,6 +274,7 @@ def test_a_job_that_always_kills_its_worker_fails_alone(tmp_path, cluster):
     assert [r.status for r in recs] == ["PASS", "ERROR", "PASS"] and "KilledWorker" in recs[1].error
 
 
+@pytest.mark.slow
 def test_a_scene_validated_alone_and_among_others_gets_the_same_record_and_section(tmp_path, tiny_scenes):
     """One pipeline: the in-process single-scene run and a multi-scene batch give one record and one
     report section (only where and how long the job ran may differ)."""
@@ -308,6 +314,7 @@ if __name__ == "__main__":  # the workers are spawned: they import this file
 """
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_local_cluster_run_with_one_line(tmp_path):
     """Ctrl-C reaches the whole process group (as a terminal sends it): the workers ignore it, the
     runner closes the cluster and says one line; no worker tracebacks."""

@@ -151,6 +151,7 @@ def fake_job(job: dict) -> dict:
             "metrics": {"aov": {"max_abs": e, "rmse": e / 2, "psnr": -20.0 * __import__("math").log10(e / 2)}}}
 
 
+@pytest.mark.slow
 def test_sweep_report_with_a_stand_in_job(tmp_path):
     rep = tmp_path / "rep"
     res = sweep.run_sweep(DEFAULT, ["/World/Key.inputs:intensity=0.1,1,1000",
@@ -180,6 +181,7 @@ def test_spans_decades():
     assert not sweep.spans_decades([0, 1, 1000])
 
 
+@pytest.mark.slow
 def test_cli_bad_param_exits_2_with_one_line(tmp_path):
     p = cli("sweep", DEFAULT, "--param", "/World/Key.inputs:nope=1,2", "--workers", "1")
     assert p.returncode == 2, p.stderr
@@ -192,6 +194,7 @@ def test_cli_bad_param_exits_2_with_one_line(tmp_path):
 
 # ---------------------------------------------------------------------------- end to end (real renders, 32x24)
 
+@pytest.mark.slow
 def test_a_sweep_point_equals_the_file_edited_by_hand(tmp_path, tiny):
     """The session-layer override must give exactly what authoring the value in the file gives."""
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
@@ -216,6 +219,7 @@ def test_a_sweep_point_equals_the_file_edited_by_hand(tmp_path, tiny):
     assert res.points[0]["record"].metrics["aov"]["rmse"] != point.metrics["aov"]["rmse"]
 
 
+@pytest.mark.slow
 def test_cli_sweep_parallel_report_and_exit_0(tmp_path, tiny):
     rep = tmp_path / "rep"
     p = cli("sweep", tiny, "--param", "/World/Key.inputs:intensity=0.01,1,5", "--param",
@@ -234,6 +238,7 @@ def test_cli_sweep_parallel_report_and_exit_0(tmp_path, tiny):
     assert len(lines) == 6
 
 
+@pytest.mark.slow
 def test_cli_sweep_exit_1_when_a_point_fails(monkeypatch, tmp_path):
     from scenecompiler import cli as cli_mod
     monkeypatch.setattr(pipeline, "validate_job", fake_job)  # serial: the pipeline's default job, in-process

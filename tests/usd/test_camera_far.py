@@ -8,6 +8,8 @@ frame rounded once (scenecompiler.mitsuba.sensor.look_at); these tests fail with
 """
 from __future__ import annotations
 
+import pytest
+
 import numpy as np
 
 from scenecompiler.reference.camera import camera_frame, camera_rays
@@ -84,6 +86,7 @@ def test_far_camera_rays_are_the_reference_rays(tmp_path, variant):
     assert np.linalg.norm(miss, axis=1).max() < 4e-7
 
 
+@pytest.mark.slow
 def test_4096_light_bench_scene_validates_classic(tmp_path, variant):
     """The 4096-light bench scene (a 128 m floor, the camera above at 155 m; 64 x 40 pixels here)
     validates classic with no analytic pixel over tol: the render and the float64 reference find the same

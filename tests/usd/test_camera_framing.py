@@ -296,6 +296,7 @@ def test_framed_scene_validates(tmp_path, variant, mode):
     assert res.passed, res.metrics
 
 
+@pytest.mark.slow
 def test_cli_states_the_automatic_camera_and_the_window(tmp_path):
     """The command line: a warning line for the automatic camera, --explain lists it and the window;
     a bad policy is one error line and exit 2, no output file."""

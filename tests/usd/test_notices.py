@@ -3,6 +3,8 @@ the full list in --explain; -q silences warnings, -v gives one line per prim; co
 notice never reaches the user."""
 from __future__ import annotations
 
+import pytest
+
 import os
 import subprocess
 import sys
@@ -72,6 +74,7 @@ def test_unknown_attributes_are_grouped_per_prim_and_a_typo_keeps_its_line(tmp_p
     assert len([w for w in warns if "barndoor" in w]) == 24
 
 
+@pytest.mark.slow
 def test_colour_science_says_nothing_about_scipy():
     """Without SciPy (the import made to fail), colour warns at import; our import of it does not."""
     code = ("import sys, warnings; sys.modules['scipy'] = None; warnings.simplefilter('error');\n"

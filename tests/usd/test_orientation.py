@@ -169,6 +169,7 @@ def test_a_mirrored_mesh_is_its_twin_in_the_model(tmp_path, kind):
 
 
 @pytest.mark.parametrize("mode,light", [("classic", "point"), ("physical", "point"), ("physical", "dome")])
+@pytest.mark.slow
 def test_a_mirrored_mesh_validates_and_renders_as_its_twin(variant, tmp_path, mode, light):
     ra, rb = (_validate(p) for p in _twin(tmp_path, mode, light, "smooth"))
     assert ra.status == rb.status == "PASS", (ra.record.notes, rb.record.notes)
@@ -177,6 +178,7 @@ def test_a_mirrored_mesh_validates_and_renders_as_its_twin(variant, tmp_path, mo
     np.testing.assert_allclose(ra.render, rb.render, rtol=1e-6, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_a_mirrored_cube_under_a_dome_validates(variant, tmp_path):
     """A flat-shaded closed mesh, mirrored, under a dome: its creases are left out of the statistical
     check like silhouettes (before, pixels straddling two faces failed it); outward faces stay outward."""
@@ -207,6 +209,7 @@ def test_emission_seen_from_behind(variant, tmp_path, two_sided):
 
 
 @pytest.mark.parametrize("integrator", ["direct", "path", "ptracer"])
+@pytest.mark.slow
 def test_phong_area_two_sided_is_both_one_sided_emitters(variant, integrator):
     """A vertical two-sided panel lights the floor on both of its sides: the image is the sum of
     Mitsuba's own one-sided ``area`` on the panel and on the panel turned round (emitter sampling,
@@ -318,6 +321,7 @@ def test_a_mirrored_area_light_is_its_twin_in_the_reference(tmp_path, kind, mirr
 
 
 @pytest.mark.parametrize("mirrored,twin", [MIRRORED_LIGHTS[1], MIRRORED_LIGHTS[3]])
+@pytest.mark.slow
 def test_a_mirrored_area_light_renders_as_its_twin(variant, tmp_path, mirrored, twin):
     """Mitsuba's emitter (the light's transform as built) against the reference, and the render against
     the twin's: the same image to the Monte Carlo noise of Mitsuba's direct integrator."""

@@ -23,6 +23,7 @@ def many(variant, tmp_path_factory):
     return str(path), validate_scene(str(path), ValidateOptions())
 
 
+@pytest.mark.slow
 def test_the_analytic_check_explains_float32_shadow_flips(many):
     _, res = many
     a, v = res.metrics["analytic"], res.metrics["aov"]
@@ -67,6 +68,7 @@ def test_lights_just_outside_a_sphere(variant, tmp_path):
     assert res.metrics["aov"]["fraction_unexplained_over_tol"] <= 0.001
 
 
+@pytest.mark.slow
 def test_seed_13_shadow_wedges(variant, tmp_path):
     """Seed 13 (512 lights, 64 x 64, intensities x 4): 5 pixels (0.12%) are unexplained in the aov check
     with the delta lights' rays traced from the shading point, none with them traced from the light

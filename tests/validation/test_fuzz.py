@@ -28,6 +28,7 @@ def _variant(variant):
 
 @settings(CI, max_examples=120)
 @given(fuzz.valid_scenes())
+@pytest.mark.slow
 def test_random_valid_scenes_agree_with_the_reference(text):
     status, detail = fuzz.run_valid(text)
     assert status in ("ok", "boundary"), f"{status}: {detail}\n{text}"
@@ -35,6 +36,7 @@ def test_random_valid_scenes_agree_with_the_reference(text):
 
 @settings(CI, max_examples=6)
 @given(fuzz.many_light_scenes(min_lights=100, max_lights=250))
+@pytest.mark.slow
 def test_hundreds_of_lights_with_shadows_agree_with_the_reference(text):
     status, detail = fuzz.run_valid(text)
     assert status in ("ok", "boundary"), f"{status}: {detail}\n{text[:2000]}"
@@ -42,6 +44,7 @@ def test_hundreds_of_lights_with_shadows_agree_with_the_reference(text):
 
 @settings(CI, max_examples=240)
 @given(fuzz.mutations(), st.sampled_from(fuzz.COMMANDS))
+@pytest.mark.slow
 def test_random_mutations_never_crash(case, command):
     (text, what), cmd = case, command
     status, detail = fuzz.run_mutated(text, cmd)

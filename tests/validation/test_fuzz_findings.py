@@ -133,6 +133,7 @@ def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, 
 @pytest.mark.xfail(strict=True, reason="open: an emitting random fan mesh (a repeated vertex, a collinear "
                    "triple, an authored constant normal) lighting a floor in a physical scene; the arbiter "
                    "names the renderer at 31 of 64 disputed pixels (docs/fuzzing.md, 'Open')")
+@pytest.mark.slow
 def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     """Found by the fuzz campaign of 2026-12-25; the generator draws no emissive meshes in physical
     scenes until this passes (scripts/fuzz.py, valid_scenes). Strict: it fails the suite once fixed."""
@@ -147,6 +148,7 @@ def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
 
 
+@pytest.mark.slow
 def test_hundreds_of_lights_beside_spheres_with_shadows_classic(variant):
     """Found by the many-light fuzz campaign of 2026-12-25 (scripts/fuzz.py --kind many): 399 delta lights
     with shadows over a floor and spheres, classic mode, 9.9% of the pixels over tol in the aov check (max

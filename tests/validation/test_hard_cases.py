@@ -153,6 +153,7 @@ def test_nan_or_inf_in_usd_is_a_scene_error(tmp_path, name, prim, attr, find, re
     assert "\n" not in str(e) and ("NaN" in str(e) or "Inf" in str(e) or "finite" in str(e)), str(e)
 
 
+@pytest.mark.slow
 def test_cli_exits_2_with_one_line_for_nan(tmp_path):
     p = tmp_path / "nan.usda"
     p.write_text(bad_values.bad_base().replace("float inputs:intensity = 1", "float inputs:intensity = nan", 1))
@@ -193,6 +194,7 @@ def _bsdf_params():
 
 
 @pytest.mark.parametrize("variant,lobe,two_sided", _bsdf_params())
+@pytest.mark.slow
 def test_physical_bsdf_is_finite_at_the_edges(variant, lobe, two_sided):
     harness._use(variant)
     jit = dr.is_jit_v(mi.Float)

@@ -30,6 +30,7 @@ def test_an_area_light_scene_is_compared_statistically_and_passes(variant):
     assert "statistical rule" in r.criterion and not r.left_out
 
 
+@pytest.mark.slow
 def test_a_render_one_percent_too_bright_fails(variant, monkeypatch):
     """kd scaled by 1.01 in the Monte Carlo render only (the reference keeps kd): a 1% bias must fail."""
     build = montecarlo.build_scene

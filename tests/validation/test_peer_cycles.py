@@ -40,6 +40,7 @@ def _scaled(paths, factor, d):
     return out
 
 
+@pytest.mark.slow
 def test_distant_light_known_illuminance(tmp_path):
     path = write_case("distant", str(tmp_path))
     res, r, disagree = peer_scene(path, str(tmp_path / "cycles"), seeds=2, spp=4)

@@ -43,6 +43,7 @@ def expected(variant):
 
 
 @pytest.mark.parametrize("spp", [4, 256])
+@pytest.mark.slow
 def test_render_image_mean_is_unbiased(expected, tmp_path, spp):
     from scenecompiler.api import render_model
     scene, mean, sd256 = expected

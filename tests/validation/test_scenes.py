@@ -12,7 +12,11 @@ from scenecompiler.validation.scene import ValidateOptions, validate_scene
 from helpers.shipped import SCENES  # noqa: E402,F401
 from helpers.paths import ROOT  # noqa: E402
 
-#: every shipped scene: the lecture's, the top-level ones, the bench's and the animated ones
+#: every shipped scene: the lecture's, the top-level ones, the bench's and the animated ones; all but
+#: the default scene are slow (run with --slow, as CI does)
+QUICK = {"default.usda"}
+SCENE_PARAMS = [pytest.param(p, id=os.path.basename(p),
+                             marks=() if os.path.basename(p) in QUICK else pytest.mark.slow) for p in SCENES]
 
 
 def test_the_lecture_series_is_complete():
@@ -29,7 +33,7 @@ def test_the_lecture_series_is_complete():
 LEFT_OUT: dict = {}
 
 
-@pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))
+@pytest.mark.parametrize("path", SCENE_PARAMS)
 def test_scene_validates(variant, path):
     r = validate_scene(path, ValidateOptions())
     m = r.metrics[r.primary]
@@ -63,7 +67,7 @@ UNDERPOWERED: dict = {
 
 
 @pytest.mark.parametrize("mode", ["classic", "physical"])
-@pytest.mark.parametrize("path", SCENES, ids=lambda p: os.path.basename(p))
+@pytest.mark.parametrize("path", SCENE_PARAMS)
 def test_scene_validates_in_both_modes(variant, path, mode):
     """Every shipped scene in both modes (64 pixels wide, to keep the suite short): PASS, or INCOMPLETE
     naming exactly what the reference leaves out.  In physical mode the extended sources (domes, area

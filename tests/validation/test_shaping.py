@@ -134,6 +134,7 @@ def _seen_mask(kind, rot, margin=1e-6):
     ("cylinder", 120, 0.8, 2, 120),   # seen at theta = 60 degrees, on the ramp
     ("rect", 120, 0.9, 3, 110),       # the front in view at theta = 70 degrees; focus with a large softness
 ])
+@pytest.mark.slow
 def test_shaped_area_light_reference_matches_brute_force(tmp_path, kind, cone, soft, focus, rot):
     """The reference's floor and the light's surface in view agree with the brute-force sums of the shaped
     radiance over the light's surface (docs/model.md §2: about the light's -Z, not the surface normal)."""
@@ -149,6 +150,7 @@ def test_shaped_area_light_reference_matches_brute_force(tmp_path, kind, cone, s
     assert np.abs(r - e).max() <= 2e-3 * e.max() + 1e-9
 
 
+@pytest.mark.slow
 def test_focus_tint_on_an_area_light_reference_and_render(tmp_path, variant):
     """focusTint per channel on a rect light with no cone (180): the reference against the brute-force
     sum, and the Monte Carlo render (phong_area) against the reference (image means within 2%)."""
@@ -245,6 +247,7 @@ def RenderSettings "Settings" {{ token phong:mode = "physical"
 
 
 @pytest.mark.parametrize("kind,cone,soft,focus", [("sphere", 45, 0.5, 0), ("cylinder", 60, 0.0, 3)])
+@pytest.mark.slow
 def test_shaped_sphere_and_cylinder_lights_validate(tmp_path, variant, kind, cone, soft, focus):
     """Physical Monte Carlo validation of a shaped sized sphere and cylinder light (both in view): PASS."""
     r = validate_scene(_scene_file(tmp_path, kind, cone, soft, focus), ValidateOptions(mode="physical"))
@@ -271,6 +274,7 @@ def test_a_render_with_another_focus_fails(tmp_path, variant, monkeypatch):
     assert r.status == "FAIL" and r.metrics["statistical"]["status"] == "fail"
 
 
+@pytest.mark.slow
 def test_animated_focus_without_a_cone_changes_the_frames(tmp_path, variant):
     """A RectLight whose focus goes 0 -> 5 with no cone (180): frame 10 is darker off the axis than frame 1,
     in the reference (against the brute-force sums of both focus values) and in the Monte Carlo render

@@ -86,6 +86,7 @@ def _masks(cone: float):
 
 @pytest.mark.parametrize("cone,soft,focus", [(90.0, 0.4442, 0.0), (140.0, 0.0, 3.0), (60.0, 0.9, 4.0),
                                                (50.0, 0.3, 0.0)])
+@pytest.mark.slow
 def test_a_large_shaped_disk_matches_the_brute_force_sum_over_it(tmp_path, cone, soft, focus):
     sc = read_stage(write(tmp_path, HEAD + _light(cone, soft, focus), up="Z"))
     with warnings.catch_warnings():

@@ -125,6 +125,7 @@ def truth_image(h=48, w=64):
     return t, sigma
 
 
+@pytest.mark.slow
 def test_unbiased_synthetic_renders_pass_at_the_nominal_rate():
     rng = np.random.default_rng(1)
     t, sigma = truth_image()
@@ -280,6 +281,7 @@ def floor_case(variant):
     return ref, err, mitsuba_scene(96), mitsuba_scene(96, kd=tuple(1.01 * k for k in FLOOR_KD))
 
 
+@pytest.mark.slow
 def test_unbiased_monte_carlo_renders_pass(floor_case):
     from scenecompiler.mitsuba.passes import render_passes
     ref, err, ms, _ = floor_case
@@ -296,6 +298,7 @@ def test_unbiased_monte_carlo_renders_pass(floor_case):
     assert 0.006 < np.mean(shares) < 0.014
 
 
+@pytest.mark.slow
 def test_one_percent_brighter_render_fails_at_the_default_count(floor_case):
     from scenecompiler.mitsuba.passes import render_passes
     ref, err, _, biased = floor_case

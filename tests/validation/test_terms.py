@@ -75,6 +75,7 @@ def test_term_code_only_when_asked(variant):
 
 
 @pytest.mark.parametrize("name", ["04_specular_n50", "05_multiple_lights", "11_opengl_example"])
+@pytest.mark.slow
 def test_render_terms_agree_with_reference_terms(variant, name):
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
     res = validate_scene(os.path.join(LECTURE, name + ".usda"), ValidateOptions(terms=True, analytic=False))
@@ -157,6 +158,7 @@ def test_phong_direct_term_code_only_when_asked(variant):
     assert np.array_equal(a, b[..., :3])
 
 
+@pytest.mark.slow
 def test_per_light_images_add_up_and_name_their_lights(variant):
     from scenecompiler.validation.scene import ValidateOptions, validate_scene
     res = validate_scene(os.path.join(LECTURE, "05_multiple_lights.usda"),
