@@ -4,10 +4,10 @@ For a scene with area lights, DistantLight cones or a DomeLight (``reference.are
 are approximations that converge: the float64 reference by quadrature order n (Gauss-Legendre,
 :mod:`scenecompiler.reference.quadrature`), the render (Mitsuba ``direct`` with our plugins and
 ``render``'s independent sampler, :func:`scenecompiler.mitsuba.sensor.sampler_dict`) by samples per
-pixel.  Both are measured against a much finer reference (order :data:`TRUTH_ORDER`) at the pixel centres.  The render's camera samples are
-spread over each pixel, so the scene should show no outline inside the view, where a pixel
-average and a pixel centre differ (``scenes_usd/area_light.usda``: a floor seen straight down,
-the light and the occluder out of view).
+pixel.  Both are measured against a much finer reference (order :data:`TRUTH_ORDER`) at the pixel centres,
+and the render is the one validation judges: every camera ray through its pixel's centre
+(:func:`scenecompiler.mitsuba.passes.centre_pass`), so outlines inside the view cost it nothing
+that the reference does not pay too.
 
 Reported (``area_reference`` in bench.json, lines in the table): per order n, the reference's
 seconds, its RMSE and the mean of its own error estimate; per spp, the render's median seconds
@@ -29,7 +29,7 @@ from ..reference import reference_image
 from ..reference.area import DEFAULT_ORDER
 from ..reference.area_sources import sources
 from .configs import resized
-from .measure import measure, time_to_rmse
+from .measure import time_to_rmse
 
 TRUTH_ORDER = 32
 ORDERS = (2, 4, 8, 16)
@@ -46,10 +46,30 @@ def _rmse(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sqrt(np.mean((np.asarray(a, np.float64)[..., :3] - np.asarray(b, np.float64)[..., :3]) ** 2)))
 
 
+def _centre_render(sc: Scene, spp: int, seed: int, repeats: int) -> tuple[float, np.ndarray]:
+    """(median seconds, image) of the validation's render (Mitsuba ``direct``, independent sampler, every
+    camera ray through its pixel centre: :func:`scenecompiler.mitsuba.passes.centre_pass`) at ``spp``,
+    timed after a warm-up render, each run followed by ``dr.sync_thread()``."""
+    import drjit as dr
+    from ..mitsuba.build import BuildOptions, build_scene
+    from ..mitsuba.loading import load_built
+    from ..mitsuba.passes import centre_pass, monte_carlo_build
+    built = build_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=spp, seed=seed, monte_carlo=True))
+    ms = load_built(monte_carlo_build(built, spp, seed))
+    img = centre_pass(ms, spp, seed)   # the warm-up: tracing and compiling the kernel
+    dr.sync_thread()
+    ts = []
+    for k in range(max(1, repeats)):
+        t = time.perf_counter()
+        img = centre_pass(ms, spp, seed + 1 + k)
+        dr.sync_thread()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts)), img
+
+
 def area_cost(scene: Scene, *, width: int = 64, seed: int = 0, repeats: int = 3,
               orders: Sequence[int] = ORDERS, spps: Sequence[int] = SPPS) -> dict[str, Any]:
     """Reference cost against render cost at equal error (module docstring).  Needs a variant set."""
-    from ..mitsuba.build import BuildOptions, build_scene
     sc = resized(dataclasses.replace(scene, light_model=dataclasses.replace(scene.light_model, mode="physical")),
                  width)
     t = time.perf_counter()
@@ -66,11 +86,10 @@ def area_cost(scene: Scene, *, width: int = 64, seed: int = 0, repeats: int = 3,
                                  "mean_error_estimate": float(np.mean(err))})
     points = []
     for spp in spps:
-        d = build_scene(sc, BuildOptions(mode="physical", integrator="direct", spp=spp, seed=seed, monte_carlo=True))
-        m = measure(d, spp, seed, repeats)
-        r = _rmse(m["image"], truth)
-        out["render"].append({"spp": int(spp), "seconds": m["render_s"], "rmse": r})
-        points.append((m["render_s"], r))
+        secs, img = _centre_render(sc, spp, seed, repeats)
+        r = _rmse(img, truth)
+        out["render"].append({"spp": int(spp), "seconds": secs, "rmse": r})
+        points.append((secs, r))
     ref_default = min(out["reference"], key=lambda e: abs(e["order"] - DEFAULT_ORDER))
     target = ref_default["rmse"]
     secs, how = time_to_rmse(points, target) if target > 0 else (None, "none")
