@@ -55,9 +55,13 @@ def main() -> None:
             continue
         res = area_cost(scene, width=args.width, repeats=args.repeats, orders=orders, spps=spps)
         q = res["equal_error"]
-        render = "-" if not q["render_s"] else f"{q['render_s']:.3g} s ({q['render_how']})"
+        if q["rmse"] == 0.0:   # the default order is the truth itself: closed forms, no quadrature error
+            render, ratio = "never (the reference is exact here)", "0"
+        else:
+            render = "-" if not q["render_s"] else f"{q['render_s']:.3g} s ({q['render_how']})"
+            ratio = f"{q['ratio_reference_vs_render']:.3g}"
         print(f"| `{os.path.relpath(path, ROOT)}` | {res['width']}x{res['height']} | {q['rmse']:.3g} | "
-              f"{q['reference_s']:.3g} s | {render} | **{q['ratio_reference_vs_render']:.3g}x** |", flush=True)
+              f"{q['reference_s']:.3g} s | {render} | **{ratio}x** |", flush=True)
 
 
 if __name__ == "__main__":

@@ -37,14 +37,18 @@ from ..reference.area import DEFAULT_ORDER
 from ..reference.emissive import emitting_shapes
 from ..reference.environment import environment_readable
 from ..reference.pixels import silhouettes
-from .statistics import DEFAULT_PASSES, DEFAULT_SPP_PER_PASS, StatResult, pixel_z, statistical_check
+from .statistics import DEFAULT_PASSES, StatResult, pixel_z, statistical_check
 
 __all__ = ["extended_scene", "check_extended", "ExtendedCheck", "MC_INTEGRATOR"]
 
 MC_INTEGRATOR = "direct"
-#: How many times the samples per pass grow when a render is underpowered, and how often at most.
+#: The samples per pass the check starts with; how many times they grow when a render is underpowered
+#: (it cannot detect a 1% image-mean bias, docs/model.md §5), and how often at most: 4, 16, 64, 256.
+#: Most scenes are powered many times over at the start (default.usda at 16 x 4 spp: biases of
+#: 0.09% and more), so the render costs what the verdict needs, and a scene that needs more gets it.
+START_SPP_PER_PASS = 4
 POWER_RETRY = 4
-POWER_RETRIES = 2
+POWER_RETRIES = 3
 
 
 @dataclass(frozen=True)
@@ -120,7 +124,7 @@ def _mean_error(diff: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.maximum(np.abs(diff[mask].mean(axis=0)), 0.1 * np.abs(diff[mask]).mean(axis=0))
 
 
-def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, spp: int = DEFAULT_SPP_PER_PASS,
+def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, spp: int = START_SPP_PER_PASS,
                    order: int = DEFAULT_ORDER) -> ExtendedCheck:
     """Render ``ext`` (an :func:`extended_scene`) in ``passes`` passes of ``spp`` and judge it (module
     docstring).  The reference is the quadrature of order 2 * ``order``, its per-pixel error the change

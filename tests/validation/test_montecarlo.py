@@ -102,17 +102,18 @@ def test_a_ball_inside_one_pixel_is_compared_at_the_pixel_centre(variant, tmp_pa
     dome, missed by the silhouette probes.  The reference evaluates the pixel centre; a render that
     averages the pixel's area (mi.render's box filter) is 0.05-0.07% darker in the image mean, at
     z = -6 to -8 on every seed, and fails.  Rendered through the pixel centres (docs/model.md §5) it
-    is explained by its noise."""
+    is explained by its noise.  At 16 spp per pass from the start: a bias 15x under the 1% that the
+    check must detect shows only with more samples than the check needs for 1%."""
     p = tmp_path / "ball.usda"
     p.write_text(ONE_PIXEL_BALL)
     ext = montecarlo.extended_scene(load_scene(str(p), mode="physical"))
     for seed in (0, 1):
-        st = montecarlo.check_extended(ext, seed=seed).stat
+        st = montecarlo.check_extended(ext, seed=seed, spp=16).stat
         assert st.passed, st.reasons
         assert all(abs(z) < 3.0 for z in st.bias_z)
     render = montecarlo.render_passes
     monkeypatch.setattr(montecarlo, "render_passes", lambda *a, **k: render(*a, **{**k, "pixel_centres": False}))
-    st = montecarlo.check_extended(ext, seed=0).stat
+    st = montecarlo.check_extended(ext, seed=0, spp=16).stat
     assert not st.passed and all(b < -3e-4 for b in st.bias_rel) and all(z < -5.0 for z in st.bias_z)
 
 
