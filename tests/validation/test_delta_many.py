@@ -49,9 +49,14 @@ def test_the_analytic_reevaluation_is_the_reference_away_from_shadow_edges(many)
     ok = np.flatnonzero(~over_tol(res.render, ref, 1e-4).reshape(-1))[::16]
     alt = float32_origin_pixels(scene, ok)
     err = np.abs(alt - ref.reshape(-1, 3)[ok]) / np.maximum(1, np.abs(ref.reshape(-1, 3)[ok]))
-    # to rounding on most pixels; elsewhere a dim light's shadow ray flips (measured: 4% of them, < 1e-5)
+    # to rounding on most pixels; elsewhere a dim light's shadow ray flips at the float32 origin (measured:
+    # 4% of them, 1e-7 to 3e-5, how many depends on the CPU's float32 rounding), and such a flip is the
+    # render's own: there the re-evaluation is the render to float32 rounding, and so within tol
     assert np.mean(np.all(err <= 1e-12, axis=1)) > 0.9
-    assert np.mean(np.all(err <= 1e-5, axis=1)) > 0.99
+    assert np.all(err <= 1e-4)
+    flipped = ~np.all(err <= 1e-5, axis=1)
+    render = res.render.reshape(-1, 3)[ok][flipped]
+    np.testing.assert_allclose(alt[flipped], render, rtol=0, atol=5e-6)
 
 
 def test_lights_just_outside_a_sphere(variant, tmp_path):
