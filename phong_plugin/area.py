@@ -20,8 +20,17 @@ Parameters: ``radiance`` (RGB), ``axis`` (A, the light's -Z; any length), ``cuto
 degrees, default 180: no cone), ``exponent`` (focus, default 0), ``softness`` (default 0),
 ``focus_tint`` (T, RGB, default 0), ``two_sided`` (default false: emit from the front only, as ``area``; true: L from either side, the
 shape's own solid-angle sampling serving both, since its pdf uses |cos| already), ``sphere_center``
-and ``sphere_radius`` (the shape's sphere, when it is one: see below).  Only RGB variants.  Must
-be the child of a shape.
+and ``sphere_radius`` (the shape's sphere, when it is one: see below), ``emitter_sampling`` (default
+true; see below).  Only RGB variants.  Must be the child of a shape.
+
+A mesh with shading normals emits on the side its shading normal faces (as ``area``, through the
+hit's shading frame), but Mitsuba's mesh gives a sampled point the density dist^2 / (A |cos|) with
+the cosine of the *shading* normal, where the solid angle the point covers has the geometric
+normal's: emitter samples then estimate the integral of L f cos_r |cos_s| / |cos_g| (5x too dark
+on a floor below a fan mesh whose authored constant normal is far from its faces', where
+BSDF-sampled rays alone agree with the float64 reference).  With ``emitter_sampling`` false the
+emitter is reached by BSDF-sampled rays only (``sample_direction`` gives no sample and
+``pdf_direction`` 0, so the BSDF samples' MIS weight is 1): unbiased, noisier.
 
 A sphere samples the cone of directions it subtends from a point outside it, of solid angle
 2 pi (1 - cos theta_max), sin theta_max = s = r / d.  Mitsuba's sphere samples that cone accurately
@@ -97,6 +106,10 @@ def _make_class() -> type:
          * - two_sided
            - |bool|
            - Emit L from both sides of the shape. (Default: |false|)
+         * - emitter_sampling
+           - |bool|
+           - False: no emitter samples, the emitter is found by BSDF-sampled rays only (a mesh with
+             shading normals, module docstring). (Default: |true|)
          * - sphere_center, sphere_radius
            - |point|, |float|
            - The shape's sphere, when it is one: the density of its cone of directions without
@@ -131,6 +144,7 @@ def _make_class() -> type:
             self.softness = float(props["softness"]) if "softness" in props else 0.0
             self.focus_tint = rgb_param(PLUGIN_NAME, props, "focus_tint", (0.0, 0.0, 0.0))
             self.two_sided = bool_param(PLUGIN_NAME, props, "two_sided", False)
+            self.emitter_sampling = bool_param(PLUGIN_NAME, props, "emitter_sampling", True)
             if not (0.0 <= self.cutoff_angle) or not (0.0 <= self.exponent < math.inf):
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
                                  f"(got {self.cutoff_angle!r}, {self.exponent!r})")
@@ -191,6 +205,9 @@ def _make_class() -> type:
                 outside, pdf = self._cone_pdf(it.p)
                 ds.pdf = dr.select(outside & (ds.pdf > 0.0), pdf, ds.pdf)
             active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n)) & (ds.pdf != 0.0)
+            if not self.emitter_sampling:
+                active = active & False
+                ds.pdf = dr.zeros(mi.Float, dr.width(ds.pdf))
             ds.emitter = emitter_ptr(self)
             # a zero pdf (no sample) divides by 1 instead: scalar variants would raise on 1/0
             w = self._shaped(-ds.d, active) / dr.select(ds.pdf > 0.0, ds.pdf, 1.0)
@@ -198,6 +215,8 @@ def _make_class() -> type:
 
         def pdf_direction(self, it, ds, active=True):
             active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n))
+            if not self.emitter_sampling:
+                active = active & False
             pdf = self.get_shape().pdf_direction(it, ds, active)
             if self.sphere is not None:
                 outside, cone = self._cone_pdf(it.p)

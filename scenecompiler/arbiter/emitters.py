@@ -1,7 +1,7 @@
 """Emissive surfaces as light sources for the arbiter (docs/model.md §4.2, §6), float64, exact pdfs.
 
 In physical mode a shape whose material has an emission e is an area light of radiance e on its
-front (the side its geometric normal points to), on both sides in a two-sided scene; a sphere
+front (the side its shading normal points to), on both sides in a two-sided scene; a sphere
 emits toward points outside it from its outside only.  The emitting shapes: every emissive shape
 of a scene with more than one shape, and a lone emissive mesh that is not planar (it can light
 itself); a sphere, disk or parallelogram never lights itself.
@@ -13,8 +13,9 @@ itself); a sphere, disk or parallelogram never lights itself.
 | Rectangle | uniform over its area 4 |u x v| | e A |cos_l| / d^2 on an emitting side |
 | TriangleMesh | a triangle with probability A_i / A_mesh, then uniform in it: (1 - sqrt u1) a + sqrt u1 ((1 - u2) b + u2 c) | e A_mesh |cos_l| / d^2 on an emitting side |
 
-cos_l = n_g.(-wi) with n_g the shape's geometric normal: the front emits where cos_l > 0, the back
-(two-sided scenes only) where cos_l < 0.  Shadow rays stop short of the sampled point; they ignore
+cos_l = n_g.(-wi) with n_g the shape's geometric normal; the front emits where n_s.(-wi) > 0, n_s
+the shading normal at the sampled point (a mesh's vertex normals interpolated there, else n_g), the
+back (two-sided scenes only) where it is < 0.  Shadow rays stop short of the sampled point; they ignore
 a sphere, disk or parallelogram aimed at (it cannot hide its own sampled point), and a mesh's other
 triangles hide its sampled point where they lie in between.
 """
@@ -64,6 +65,7 @@ def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.rand
     e = np.asarray(s.material.emission, float)
     two = scene.light_model.two_sided
     k = P.shape[0]
+    side = None   # the shading normal that decides the emitting side, where it is not n_g
     u1, u2 = rng.random((k, n)), rng.random((k, n))
     if isinstance(s, Sphere):
         c, r = np.asarray(s.center, float), float(s.radius)
@@ -101,10 +103,15 @@ def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.rand
         q = (1 - su)[..., None] * a + (su * (1 - u2))[..., None] * b + (su * u2)[..., None] * cc
         normal = g[j] / np.maximum(2 * ta[j], 1e-300)[..., None]
         skip = own if isinstance(s, Rectangle) else np.zeros(k, bool)
+        if isinstance(s, TriangleMesh) and s.normals is not None:
+            vn = s.normals[s.indices]
+            side = ((1 - su)[..., None] * vn[j, 0] + (su * (1 - u2))[..., None] * vn[j, 1]
+                    + (su * u2)[..., None] * vn[j, 2])
     v = q - P[:, None]
     dist = np.linalg.norm(v, axis=-1)
     wi = v / np.maximum(dist, 1e-300)[..., None]
     cos_l = -np.einsum("knj,knj->kn", wi, normal)
-    emits = (cos_l > 0) | ((cos_l < 0) & two)
+    cos_s = cos_l if side is None else -np.einsum("knj,knj->kn", wi, side)
+    emits = (cos_s > 0) | ((cos_s < 0) & two)
     geo = np.where(emits & ~skip[:, None], area * np.abs(cos_l) / np.maximum(dist, 1e-300) ** 2, 0.0)
     return Sampled(wi, dist, e * geo[..., None], shape=-1 if isinstance(s, TriangleMesh) else index)

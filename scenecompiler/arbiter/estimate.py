@@ -61,9 +61,16 @@ def _visible(px: Pixels, idx: np.ndarray, s: Sampled) -> np.ndarray:
     side = np.sign(np.einsum("kj,knj->kn", ng, s.wi))
     eps = _eps(P)[:, None]
     o = P[:, None] + (side * eps)[..., None] * ng[:, None]
-    tmax = np.where(np.isfinite(s.dist), s.dist - 2 * eps, np.inf)
+    # toward the sampled point from the offset origin: along wi from o, a plane seen at cos theta is
+    # met eps / cos theta early, past the 2 eps margin below 60 degrees (half of a floor's samples of
+    # a lamp above it blocked by the lamp itself at 1.2 of its sizes aside)
+    fin = np.isfinite(s.dist)
+    w = np.where(fin[..., None], P[:, None] + s.wi * np.where(fin, s.dist, 0.0)[..., None] - o, s.wi)
+    length = np.where(fin, np.linalg.norm(w, axis=-1), 1.0)
+    d = w / np.maximum(length, 1e-300)[..., None]
+    tmax = np.where(fin, length - 2 * eps, np.inf)
     skip = None if s.light < 0 else np.full(k * n, s.light)
-    b = blocked(px.surfs, o.reshape(-1, 3), s.wi.reshape(-1, 3), 0.0, tmax.reshape(-1), skip_light=skip,
+    b = blocked(px.surfs, o.reshape(-1, 3), d.reshape(-1, 3), 0.0, tmax.reshape(-1), skip_light=skip,
                 skip_shape=s.shape, occluders=s.occluders)
     return ~b.reshape(k, n)
 
@@ -130,7 +137,8 @@ def prepare(scene: Scene, rows, cols) -> Pixels:
     for i in np.nonzero(shape >= 0)[0]:
         m = scene.shapes[shape[i]].material
         supported[i] = not m.textured
-        if m.has_emission and (front[i] or two):
+        # an emissive surface's front is its shading normal's side (docs/model.md §6), as the render's
+        if m.has_emission and (h.ns[i] @ wo[i] > 0 or two):
             exact[i] += np.asarray(m.emission, float)
     for i in np.nonzero(light >= 0)[0]:
         lt = scene.lights[light[i]]

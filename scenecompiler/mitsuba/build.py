@@ -141,12 +141,14 @@ def build_scene(scene: Scene, opts: BuildOptions = BuildOptions()) -> BuiltScene
             bid, base = bid + "".join(f"_{k}{int(v)}" for k, v in extra.items()), bid
             bsdfs.setdefault(bid, dict(bsdfs[base], **extra))
         emitter = None
+        if isinstance(s, TriangleMesh):
+            s = without_redundant_normals(s)
         if mode == "physical" and s.material.has_emission:
-            emitter = emission_emitter(s.material, two_sided)
+            emitter = emission_emitter(s.material, two_sided, isinstance(s, TriangleMesh) and s.normals is not None)
             if isinstance(s, Sphere):
                 emitter = sphere_emitter(emitter, s.center, s.radius)
         if isinstance(s, TriangleMesh):
-            meshes.append(MeshShape(sid, without_redundant_normals(s), bid, emitter))
+            meshes.append(MeshShape(sid, s, bid, emitter))
         else:
             plugins[sid] = shape_dict(s, {"type": "ref", "id": bid}, emitter)
     light_ids = tuple(f"light{i}" for i in range(len(scene.lights)))

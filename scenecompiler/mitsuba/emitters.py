@@ -139,10 +139,13 @@ def environment_dict(env: Environment, ambient=(0.0, 0.0, 0.0)) -> dict:
     return {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(a)), "to_world": to_transform(m)}
 
 
-def emission_emitter(material: Material, two_sided: bool) -> dict:
+def emission_emitter(material: Material, two_sided: bool, shading_normals: bool = False) -> dict:
     """The emitter of an emissive material in physical mode: radiance e on the shape's front, Mitsuba's
     ``area``; in a two-sided scene on both sides (docs/model.md §6: a two-sided surface's back is a
-    front, for its emission too), ``phong_area`` with ``two_sided`` (no cone: cutoff 180)."""
-    if two_sided:
-        return {"type": "phong_area", "radiance": rgb_dict(material.emission), "two_sided": True}
+    front, for its emission too), ``phong_area`` with ``two_sided`` (no cone: cutoff 180).
+    ``shading_normals`` (a mesh that keeps vertex normals): ``phong_area`` without emitter sampling,
+    whose density Mitsuba forms with the shading normal's cosine (:mod:`phong_plugin.area`)."""
+    if two_sided or shading_normals:
+        d = {"type": "phong_area", "radiance": rgb_dict(material.emission), "two_sided": bool(two_sided)}
+        return dict(d, emitter_sampling=False) if shading_normals else d
     return {"type": "area", "radiance": rgb_dict(material.emission)}

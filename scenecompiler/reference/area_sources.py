@@ -41,6 +41,7 @@ class Source:
     texture: Optional[Texture] = None       # rect: L times the texel (.light_texture)
     shape: Optional[Shape] = None           # an emissive shape of the scene (:mod:`.emissive`)
     triangles: Optional[np.ndarray] = None  # (T, 3, 3) a mesh source's triangles
+    triangle_normals: Optional[np.ndarray] = None  # (T, 3, 3) their vertex shading normals (None: flat)
     two_sided: bool = False                 # a shape source of a two-sided scene emits on both sides
 
     @property

@@ -31,10 +31,12 @@ occluder and where the camera sees it, with the emission term of :mod:`.shading`
 from __future__ import annotations
 
 import math
+from typing import Optional
+
 import numpy as np
 
 from ..model import Disk, Rectangle, Scene, Shape, Sphere, TriangleMesh
-from . import irradiance, quadrature
+from . import emitter_side, irradiance, quadrature
 from .caster import intersect
 
 __all__ = ["emitting_shapes", "source_fields", "mesh_nodes", "mesh_closed_form", "hits"]
@@ -61,15 +63,18 @@ def emitting_shapes(scene: Scene) -> list[Shape]:
             and (many or (isinstance(s, TriangleMesh) and not _planar(s)))]
 
 
-def _triangles(shape: Shape) -> np.ndarray:
+def _triangles(shape: Shape) -> tuple[np.ndarray, Optional[np.ndarray]]:
+    """(triangles (T, 3, 3), their vertex shading normals (T, 3, 3) or None for flat normals)."""
     if isinstance(shape, Rectangle):
         c, u, v = (np.asarray(x, np.float64) for x in (shape.center, shape.u, shape.v))
         # both triangles wound as u x v, the rectangle's normal
-        return np.array([[c - u - v, c + u - v, c + u + v], [c - u - v, c + u + v, c - u + v]])
+        return np.array([[c - u - v, c + u - v, c + u + v], [c - u - v, c + u + v, c - u + v]]), None
     tri = shape.positions[shape.indices]
     area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=-1)
     scale = max(float(np.max(np.abs(tri))) if tri.size else 1.0, 1e-300)
-    return tri[area2 > _DEGENERATE * scale * scale]
+    keep = area2 > _DEGENERATE * scale * scale
+    nrm = None if shape.normals is None else shape.normals[shape.indices][keep]
+    return tri[keep], nrm
 
 
 def _frame_z(z: np.ndarray) -> np.ndarray:
@@ -93,7 +98,8 @@ def source_fields(shape: Shape, two_sided: bool) -> dict:
         frame[:3, :3] = _frame_z(-n / np.linalg.norm(n))   # a disk source emits along its frame's -Z
         frame[:3, 3] = shape.center
         return dict(base, kind="disk", frame=frame, radius=float(shape.radius))
-    return dict(base, kind="mesh", triangles=_triangles(shape))
+    tris, nrm = _triangles(shape)
+    return dict(base, kind="mesh", triangles=tris, triangle_normals=nrm)
 
 
 def _geometry(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,15 +134,29 @@ def mesh_nodes(s, P: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np
     w = v / np.maximum(dist, 1e-300)[..., None]
     cos_l = -np.einsum("kmi,mi->km", w, NY)
     if s.two_sided:
-        cos_l = np.abs(cos_l)
-    wgt = np.where(cos_l > 0, cos_l * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
+        emits = cos_l != 0
+    elif s.triangle_normals is None:
+        emits = cos_l > 0
+    else:   # the side the shading normal at the node faces (module docstring)
+        tn = s.triangle_normals[:, :, None, :]
+        NS = ((1.0 - U)[None, :, None] * tn[:, 0] + U[None, :, None] * ((1.0 - V)[None, :, None] * tn[:, 1]
+                                                                      + V[None, :, None] * tn[:, 2]))
+        emits = -np.einsum("kmi,mi->km", w, NS.reshape(-1, 3)) > 0
+    wgt = np.where(emits, np.abs(cos_l) * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
     return w, dist, wgt
 
 
-def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
-    """Unoccluded E/L (K,) of a ``mesh`` source at points P (K, 3) with unit normals N (module docstring)."""
+def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
+    """Unoccluded E/L (K,) of a ``mesh`` source at points P (K, 3) with unit normals N (module docstring);
+    None where a one-sided triangle's shading normal varies across it (its emitting part is bounded by a
+    quadric: the quadrature integrates it)."""
     tris = s.triangles
     nrm, _ = _geometry(tris)
+    flat = None
+    if s.triangle_normals is not None and not s.two_sided:
+        flat = emitter_side.flat_normals(s.triangle_normals)
+        if np.isnan(flat).any():
+            return None
     out = np.zeros(P.shape[0])
     scale = np.maximum(np.max(np.abs(P), axis=1), float(np.max(np.abs(tris))) if tris.size else 1.0)
     for t in range(tris.shape[0]):
@@ -145,7 +165,11 @@ def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> np.ndarray:
         # its height) receives nothing from it: the polygon formula there is pi or 0 by that rounding
         off = np.abs(h) > _ON_PLANE * np.maximum(scale, 1.0)
         lit = off if s.two_sided else off & (h > 0)
-        if lit.any():
+        if flat is not None:
+            # the emitting part: where the triangle's constant shading normal faces the point
+            if off.any():
+                out[off] += emitter_side.clipped_polygon(P[off], N[off], tris[t], flat[t])
+        elif lit.any():
             out[lit] += irradiance.polygon(P[lit], N[lit], tris[t])
     return out
 
@@ -158,7 +182,7 @@ def hits(s, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     # the point's own surface (the render's rays are spawned off it), not light arriving there
     t_min = _ON_PLANE * np.maximum(np.max(np.abs(o), axis=1), 1.0)
     h = intersect([s.shape], o, d, t_min=t_min, t_max=np.full(o.shape[0], np.inf))
-    front = np.einsum("ij,ij->i", d, h.geometric_normal) < 0
+    front = np.einsum("ij,ij->i", d, h.shading_normal) < 0   # the shading normal's side (module docstring)
     if s.two_sided and not isinstance(s.shape, Sphere):
         front = np.ones_like(front)
     L = np.asarray(s.radiance, np.float64)

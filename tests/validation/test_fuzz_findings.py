@@ -130,13 +130,13 @@ def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, 
         usd._read_stage = orig
 
 
-@pytest.mark.xfail(strict=True, reason="open: an emitting random fan mesh (a repeated vertex, a collinear "
-                   "triple, an authored constant normal) lighting a floor in a physical scene; the arbiter "
-                   "names the renderer at 31 of 64 disputed pixels (docs/fuzzing.md, 'Open')")
 @pytest.mark.slow
 def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
-    """Found by the fuzz campaign of 2026-12-25; the generator draws no emissive meshes in physical
-    scenes until this passes (scripts/fuzz.py, valid_scenes). Strict: it fails the suite once fixed."""
+    """Found by the fuzz campaign of 2026-12-25: a random fan mesh (a repeated vertex, a collinear triple,
+    an authored constant normal far from its faces') emitting onto a floor.  Its emitting side is its
+    shading normal's (docs/model.md §6), which the reference took from the faces' winding (it lit the
+    mesh from its own faces), and Mitsuba's emitter samples of a mesh with shading normals have the
+    density of the shading normal's cosine (the floor 5x too dark): tests/reference/test_emitter_side.py."""
     import os
 
     from helpers.paths import DATA
