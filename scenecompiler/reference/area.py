@@ -131,6 +131,9 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
     S = np.zeros(P.shape[0])
     if spec.any():
         S = np.where(spec, np.sum(cw * V * _lobe(w, N, wo, cos_p, n, blinn), axis=1), 0.0)
+        # a lobe of exponent 0 is 1 wherever wi.N > 0 (docs/model.md §2, x^0 = 1): S is D, closed form
+        # and all (the nodes alone were 30% off under a large emitter 0.4 m from the point)
+        S = np.where(spec & (n == 0), D, S)
     return D[:, None] * L, S[:, None] * L, omega
 
 
