@@ -25,7 +25,8 @@ not read).  Then, as numbers separated by blanks, commas or line breaks::
 The candela values are multiplied by candela_multiplier * ballast_factor *
 ballast_lamp_photometric_factor (what hdEmbree's reader, OpenUSD ``pxrIES/ies.cpp``, applies).
 Tilt factors are read and kept, never applied (a luminaire's tilt in its mounting is not in USD).
-Photometric types: 1 = C, 2 = B, 3 = A.
+Photometric types: 1 = C, 2 = B, 3 = A.  A type B table is converted to the type C grid as hdEmbree
+converts it (:mod:`scenecompiler.ies_type_b`); type A is kept as read.
 
 A malformed file raises a one-line :class:`SceneError` naming the file (the USD reader adds the
 prim and ``inputs:shaping:ies:file``).
@@ -39,6 +40,7 @@ from typing import Optional
 
 import numpy as np
 
+from .ies_type_b import check_type_b, type_b_to_c
 from .util.errors import SceneError
 
 __all__ = ["IESProfile", "IESShaping", "parse_ies", "read_ies", "TYPE_C", "TYPE_B", "TYPE_A"]
@@ -53,7 +55,9 @@ class IESProfile:
 
     vertical, horizontal: the angles in degrees, as in the file (ascending); candela: (H, V)
     float64, row h = horizontal angle h, already multiplied by the candela multiplier and the
-    ballast factors.  version: 'LM-63-1986', 'LM-63-1991', 'LM-63-1995', 'LM-63-2002' or the
+    ballast factors.  For a type B file these hold the type C grid converted from it
+    (:func:`scenecompiler.ies_type_b.type_b_to_c`, hdEmbree's conversion).
+    version: 'LM-63-1986', 'LM-63-1991', 'LM-63-1995', 'LM-63-2002' or the
     file's own format line (e.g. 'LM-63-2019').  photometric_type: 1 (C), 2 (B), 3 (A).
     keywords: the ``[KEYWORD]`` lines (1991 on; ``[MORE]`` lines joined to the previous one).
     tilt: 'NONE', 'INCLUDE' or the tilt file's name; tilt_angles / tilt_factors with INCLUDE.
@@ -195,6 +199,11 @@ def parse_ies(text: str, file: str = "<ies>") -> IESProfile:
     factor = mult * ballast * ballast_lamp
     if np.any(cd < 0.0) or factor < 0.0:
         raise fail("candela values and multipliers must be >= 0")
+    if ptype == TYPE_B:
+        reason = check_type_b(v, h)
+        if reason:
+            raise fail(reason)
+        v, h, cd = type_b_to_c(v, h, cd)
     return IESProfile(file=file, version=version, photometric_type=int(ptype), vertical=_frozen(v),
                       horizontal=_frozen(h), candela=_frozen(cd * factor), lamps=int(lamps),
                       lumens_per_lamp=lumens, multiplier=mult, units_type=int(units),

@@ -249,7 +249,7 @@ class Light:
     (docs/model.md §4.2) and, for angle > 0, the physical source is a cone of directions of
     uniform radiance E / size_factor(theta_max) (:func:`distant_size_factor`).
     ies_file: an authored ``shaping:ies:file``; ies: its profile, angleScale, normalize and the
-    light's frame (docs/model.md §4.2 "IES"; None where the file is not a type C profile, which
+    light's frame (docs/model.md §4.2 "IES"; None where the file is a type A profile, which
     ``scenecompiler.reference.coverage`` lists as left out); focus_tint: an authored ``shaping:focusTint``
     T, the focus factor T + (1 - T) |c|^alpha per channel (docs/model.md §2).
     light_link: the indices into ``Scene.shapes`` of the shapes this light lights (UsdLux

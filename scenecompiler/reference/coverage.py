@@ -13,8 +13,8 @@ must be named.  This module is the one place that knows the reference's coverage
 Modelled (docs/model.md §2-§4): point, spot (cone angle, focus, softness), directional lights;
 in physical mode RectLight, DiskLight, SphereLight (radius > 0), CylinderLight, DistantLight with
 angle, a DomeLight (constant, or a latlong image: Pillow's formats, EXR, HDR), textured RectLights, the emitting surfaces of area lights and emissive materials as the
-camera sees them, the light emissive surfaces cast on other surfaces (:mod:`.emissive`), ShapingAPI cone, focus, softness and focusTint on every light, type C IES profiles.
-Not modelled: IES profiles of photometric types A and B, textured RectLights with a cone or an IES profile, light links the render cannot honour
+camera sees them, the light emissive surfaces cast on other surfaces (:mod:`.emissive`), ShapingAPI cone, focus, softness and focusTint on every light, type C IES profiles and type B ones (as the type C grid hdEmbree converts them to).
+Not modelled: IES profiles of photometric type A, textured RectLights with a cone or an IES profile, light links the render cannot honour
 (:func:`unrendered_links`: the reference honours them, the render does not), DomeLights whose image the
 reference cannot decode or in another layout than latlong, textured domes in classic mode, and the lights the compiler
 itself leaves out (mesh and volume lights, unsupported light types that emit: ``Ignored.emits``).  Classic mode models area lights as point
@@ -47,7 +47,7 @@ def left_out(scene: Scene, mode: str) -> list[str]:
     physical = mode == "physical"
     for light in scene.lights:
         if light.ies_file and light.ies is None and light.kind != "directional":
-            # type C profiles are modelled (docs/model.md §4.2); types A and B are not (a DistantLight's
+            # type C and B profiles are modelled (docs/model.md §4.2); type A is not (a DistantLight's
             # shaping has no meaning at infinity: the reader notes it, nothing lights the image)
             items.append(f"{_name(light)} with an IES profile (shaping:ies:file {light.ies_file})")
     env = scene.light_model.environment

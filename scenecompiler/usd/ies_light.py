@@ -9,7 +9,8 @@ and ``inputs:shaping:ies:normalize``, and keeps the light's rotation, whose -Z i
 and whose +X is horizontal angle 0 (+Y: 90 degrees).  A file that does not resolve is a warning (as
 a missing texture is; the light is listed as left out of the reference); a file that cannot be read
 or parsed is a one-line :class:`SceneError` naming the USD file, the prim, the attribute and the file.
-Photometric types A and B are recorded as ignored (the model's lookup is type C's).
+Type B files arrive as the type C grid converted from them (:mod:`scenecompiler.ies_type_b`); type A
+is recorded as ignored (left out: docs/ies.md "Type A").
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ import numpy as np
 from pxr import Usd
 
 from ..util.errors import SceneError
-from ..ies import TYPE_C, IESShaping, read_ies
+from ..ies import TYPE_A, IESShaping, read_ies
 from ..model import Texture
 from .context import ReadContext
 
@@ -51,8 +52,8 @@ def read_ies_shaping(ctx: ReadContext, prim: Usd.Prim, value, rotation: np.ndarr
         raise ctx.error(f"angleScale must be > -1 (1 + angleScale divides the angle from the vertical 180), got {scale:g}",
                         prim, _SCALE)
     normalize = bool(ctx.get(prim, _NORMALIZE, legacy=_NORMALIZE[len("inputs:"):]) or False)
-    if profile.photometric_type != TYPE_C:
-        ctx.ignore(prim, IES_FILE, f"photometric type {profile.type_name} profiles are not modelled (type C only)")
+    if profile.photometric_type == TYPE_A:
+        ctx.ignore(prim, IES_FILE, "photometric type A profiles are not modelled (types B and C only)")
         return None
     frame = tuple(tuple(float(x) for x in row) for row in np.asarray(rotation, np.float64)[:3, :3])
     return IESShaping(profile, angle_scale=scale, normalize=normalize, frame=frame)

@@ -42,8 +42,8 @@ def _arbitrate(light: Light, render, reference):
 
 
 @pytest.mark.parametrize("feature, change", [
-    # a type A or B file: the model holds its name and no table (docs/ies.md)
-    ("IES profiles of photometric type A or B", lambda l: replace(l, ies_file=IES, ies=None)),
+    # a type A file: the model holds its name and no table (docs/ies.md)
+    ("IES profiles of photometric type A", lambda l: replace(l, ies_file=IES, ies=None)),
 ])
 def test_an_unmodelled_feature_of_a_point_light_leaves_the_verdict_undecided(feature, change):
     render, ref = _point_images()

@@ -279,15 +279,18 @@ print(worst)
 
 
 def test_what_coverage_lists(tmp_path):
-    """Type B photometry and a missing file are left out (INCOMPLETE, named); a type C profile is not;
-    a DistantLight's IES file is shaping at infinity, ignored with a note, not a left-out light."""
+    """Type A photometry and a missing file are left out (INCOMPLETE, named); type C and type B
+    profiles are not; a DistantLight's IES file is shaping at infinity, ignored with a note, not a
+    left-out light."""
     from scenecompiler.reference.coverage import left_out
     from scenecompiler.usd import read_stage
-    type_b = ISO.replace("1 -1 1 3 1 1 2", "1 -1 1 3 1 2 2")
-    with pytest.warns(UserWarning, match="type B"):
-        sc = read_stage(_usda(tmp_path, type_b, name="b"))
+    type_a = ISO.replace("1 -1 1 3 1 1 2", "1 -1 1 3 1 3 2")
+    with pytest.warns(UserWarning, match="type A"):
+        sc = read_stage(_usda(tmp_path, type_a, name="a"))
     assert len(left_out(sc, "physical")) == 1 and "IES" in left_out(sc, "physical")[0]
     assert left_out(read_stage(_usda(tmp_path, ISO, name="c")), "physical") == []
+    type_b = "TILT=NONE\n1 -1 1 2 2 2 2 0 0 0\n1 1 10\n-90 90\n-90 90\n1 1 1 1\n"
+    assert left_out(read_stage(_usda(tmp_path, type_b, name="b")), "physical") == []
     (tmp_path / "gone.usda").write_text(open(_usda(tmp_path, ISO, name="g")).read().replace("@g.ies@", "@nothere.ies@"))
     with pytest.warns(UserWarning, match="not found"):
         sc = read_stage(str(tmp_path / "gone.usda"))
