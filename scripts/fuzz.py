@@ -341,9 +341,7 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
     mats, shapes, spheres, coincident = [], [], [], []
     for i in range(n_shapes):
         kind = draw(st.sampled_from(("sphere", "cube", "mesh", "mesh", "floor")))
-        # an open disagreement (docs/fuzzing.md, tests/validation/test_fuzz_findings.py): meshes that
-        # emit and light other surfaces in a physical scene
-        mtext, display = draw(materials(i, emissive=not (mode == "physical" and kind in ("mesh", "floor"))))
+        mtext, display = draw(materials(i))
         if mtext:
             mats.append(mtext)
         if kind == "floor" and any('"G' in sh and "(-4, -1.5, 4)" in sh for sh in shapes):
