@@ -8,7 +8,7 @@ after a warm-up render of each, interleaved repeats (the machine is shared), eac
 shadows off (the classic default; the file turns them on for physical mode); also timed: with the
 lights removed (the cost of the material fetch alone) and with shadows on (8 shadow rays per pixel).
 
-    python benchmarks/bench_raycast_limit.py --res 1024 --repeats 9 [--kernels]
+    python benchmarks/bench_raycast_limit.py --res 1024 --repeats 9 [--sampler independent] [--kernels]
 
 ``--kernels``: also where the time goes, from Dr.Jit's kernel history of further interleaved renders:
 per case the kernels one render launches (type, size, IR operations) and their median execution times.
@@ -33,6 +33,9 @@ def main() -> None:
     ap.add_argument("--res", type=int, default=1024)
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--sampler", choices=("stratified", "independent"), default="stratified",
+                    help="stratified: 1 spp at the pixel centre (the classic default); independent: "
+                         "1 uniform sample in the pixel (Mitsuba's independent sampler)")
     ap.add_argument("--kernels", action="store_true", help="per-kernel execution times (kernel history)")
     a = ap.parse_args()
     warnings.simplefilter("ignore")
@@ -45,7 +48,8 @@ def main() -> None:
     set_variant(a.variant)
     scene = read_stage(os.path.join(ROOT, "scenes_usd", "bench", "eight_lights.usda"), mode="classic",
                        width=a.res, height=a.res)
-    opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0)
+    opts = BuildOptions(mode="classic", integrator="phong_local", spp=1, seed=0,
+                        monte_carlo=a.sampler == "independent")
     # the file has shadows on (8 shadow rays per pixel: a cost of its own); the comparison with one
     # primary ray is made without them, the classic default
     lit = replace(scene, light_model=replace(scene.light_model, shadows=False))
@@ -71,7 +75,7 @@ def main() -> None:
         for k, (ms, integ) in cases.items():
             times[k].append(run(ms, integ))
     base = statistics.median(times["aov depth (ray cast)"])
-    print(f"{a.res}x{a.res}, 1 spp, {mi.variant()}, median of {a.repeats} (interleaved), load {os.getloadavg()[0]:.1f}")
+    print(f"{a.res}x{a.res}, 1 spp, {a.sampler} sampler, {mi.variant()}, median of {a.repeats} (interleaved), load {os.getloadavg()[0]:.1f}")
     for k, ts in times.items():
         m = statistics.median(ts)
         print(f"  {k:32s} {m * 1e3:8.1f} ms  {m / base:5.2f}x the ray cast")
