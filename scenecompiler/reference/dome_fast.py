@@ -17,6 +17,10 @@ general quadrature of :func:`.area.direct`:
 - a planar polygon group (a Rectangle, a RectLight's proxy, a planar TriangleMesh of at most
   :data:`MAX_TRIANGLES` triangles, whose faces do not overlap): O_j is Lambert's formula per triangle
   with horizon clipping (:func:`.irradiance.polygon`); a point in the group's own plane sees none of it;
+- a convex polyhedron (a Cube, or any closed, consistently wound, convex TriangleMesh of at most
+  :data:`MAX_TRIANGLES` triangles): every ray from outside that meets it enters through exactly one
+  face turned toward the point, so O_j is Lambert's formula, horizon-clipped, over those faces alone
+  (a point on its surface sees none of it);
 - anything else (disks, curved or large meshes, cylinder lights) that reaches above the horizon sends
   the point to the general rule.  Whether an occluder reaches above the horizon is decided on its
   bounding sphere, so the shapes left out are exactly those below it.
@@ -64,11 +68,15 @@ _BLOCK_ELEMENTS = 1 << 16
 
 @dataclass(frozen=True)
 class _Occluder:
-    kind: str                                  # "sphere", "polygons" or "other"
+    kind: str                                  # "sphere", "polygons", "convex" or "other"
     center: np.ndarray                         # bounding sphere (sphere: the sphere itself)
     radius: float
-    tris: Optional[np.ndarray] = None          # (T, 3, 3) polygons group
+    tris: Optional[np.ndarray] = None          # (T, 3, 3) polygons group or convex polyhedron
     plane_n: Optional[np.ndarray] = None       # unit normal of a polygons group or a disk
+    face_n: Optional[np.ndarray] = None        # (T, 3) outward unit normals of a convex polyhedron
+
+
+_POLYGONAL = ("polygons", "convex")
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -87,6 +95,35 @@ def _planar(tris: np.ndarray) -> Optional[np.ndarray]:
     if np.max(np.abs((tris - tris[k, 0]) @ n)) > _PLANE_TOL * ext:
         return None
     return n
+
+
+def _convex_normals(tris: np.ndarray) -> Optional[np.ndarray]:
+    """The outward unit normals (T, 3) of a closed, consistently wound, convex polyhedron (T, 3, 3),
+    else None.  Closed and consistent: every directed edge (between vertices equal to rounding) has its
+    reverse in another triangle exactly once; convex: every vertex lies on or behind every face's plane.
+    A polyhedron wound inward gets its normals negated."""
+    pts = tris.reshape(-1, 3)
+    ext = float(np.max(np.abs(pts - pts.mean(axis=0)))) + 1e-300
+    _, vid = np.unique(np.round((pts - pts.min(axis=0)) / (ext * 1e-9)), axis=0, return_inverse=True)
+    vid = vid.reshape(-1, 3)
+    edges = np.concatenate([vid[:, [0, 1]], vid[:, [1, 2]], vid[:, [2, 0]]])
+    if np.any(edges[:, 0] == edges[:, 1]):
+        return None                                           # a degenerate triangle
+    fwd = {tuple(e) for e in edges.tolist()}
+    if len(fwd) != len(edges) or any((b, a) not in fwd for a, b in fwd):
+        return None
+    cr = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    ln = np.linalg.norm(cr, axis=1)
+    if not np.all(ln > 0):
+        return None
+    n = cr / ln[:, None]
+    h = np.einsum("tj,vtj->vt", n, pts[:, None, :] - tris[None, :, 0])    # (V, T) heights over the faces
+    tol = _PLANE_TOL * 1e3 * ext
+    if np.all(h <= tol):
+        return n
+    if np.all(h >= -tol):
+        return -n
+    return None
 
 
 def occluders(shapes: Sequence) -> list[_Occluder]:
@@ -113,7 +150,11 @@ def occluders(shapes: Sequence) -> list[_Occluder]:
         c = 0.5 * (lo + hi)
         r = float(np.max(np.linalg.norm(tris.reshape(-1, 3) - c, axis=1)))
         n = _planar(tris) if len(tris) <= MAX_TRIANGLES else None
-        out.append(_Occluder("polygons" if n is not None else "other", c, r, tris=tris, plane_n=n))
+        if n is not None:
+            out.append(_Occluder("polygons", c, r, tris=tris, plane_n=n))
+            continue
+        fn = _convex_normals(tris) if len(tris) <= MAX_TRIANGLES else None
+        out.append(_Occluder("convex" if fn is not None else "other", c, r, tris=tris, face_n=fn))
     return out
 
 
@@ -133,7 +174,7 @@ def _caps(o: _Occluder, P: np.ndarray, N: np.ndarray):
         axis = dc / np.maximum(dist, 1e-300)[:, None]
         half = np.arcsin(np.clip(o.radius / np.maximum(dist, 1e-300), 0.0, 1.0))
         return relevant, outside, axis, np.where(outside, half, math.pi)
-    if o.kind == "polygons":
+    if o.kind in _POLYGONAL:
         rel = o.tris.reshape(-1, 3)[None] - P[:, None]                     # (K, V, 3)
         h = _dot(rel, N[:, None, :])
         relevant = (h.max(axis=1) > _PLANE_TOL * scale) & ~in_plane
@@ -166,6 +207,13 @@ def hemisphere_specular(a: np.ndarray, n: np.ndarray, nodes: int = HEMISPHERE_NO
         g = 2.0 * (a[:, None] * t * phi0 + b[:, None] * cp)
         lower = np.sum(np.power(t, n[:, None]) * g * b[:, None] * cp * (0.5 * math.pi * wx[None, :]), axis=1)
     return np.where(n == 0, math.pi, upper + np.where(b > 0, lower, 0.0))
+
+
+def _facing(o: _Occluder, P: np.ndarray) -> np.ndarray:
+    """(K, T) bool: the convex polyhedron's faces turned toward each point (strictly in front)."""
+    scale = 1.0 + np.linalg.norm(P, axis=1) + o.radius
+    h = np.einsum("tj,ktj->kt", o.face_n, P[:, None, :] - o.tris[None, :, 0])
+    return h > _PLANE_TOL * scale[:, None]
 
 
 def _triangle_nodes(tris: np.ndarray, order: int):
@@ -219,6 +267,8 @@ def _occluder_specular(o: _Occluder, P, N, wo, n, blinn, order: int):
         dist = np.sqrt(_dot(v, v))
         w = v / np.maximum(dist, 1e-300)[..., None]
         dw = np.abs(np.einsum("kmi,mi->km", w, nrm)) * dA[None] / np.maximum(dist * dist, 1e-300)
+        if o.kind == "convex":    # the faces turned toward the point cover its solid angle once
+            dw = dw * np.repeat(_facing(o, P), order * order, axis=1)
     cos_p = np.einsum("kmi,ki->km", w, N)
     cw = np.where(cos_p > 0, cos_p, 0.0) * dw
     return np.sum(cw * _lobe(w, N, wo, cos_p, n, blinn), axis=1), np.sum(np.where(cos_p > 0, dw, 0.0), axis=1)
@@ -227,7 +277,7 @@ def _occluder_specular(o: _Occluder, P, N, wo, n, blinn, order: int):
 def _shadow(occs: list[_Occluder], eps: float):
     """occluded(p, nrm, d, dist) against the analytic occluders only (rays from p + eps nrm, t > eps)."""
     spheres = [o for o in occs if o.kind == "sphere"]
-    tris = [o.tris for o in occs if o.kind == "polygons"]
+    tris = [o.tris for o in occs if o.kind in _POLYGONAL]
     tris = np.concatenate(tris) if tris else np.zeros((0, 3, 3))
 
     def occ(p, nrm, d, dist) -> np.ndarray:
@@ -273,7 +323,7 @@ def constant_dome(scene: Scene, sh, source, extra_shapes: Sequence, *, eps: floa
     L = np.asarray(source.radiance, np.float64)
     spec_all = np.any(sh.ks != 0, axis=1)
     shadow = _shadow(occs, eps)
-    m_nodes = 4 * order * order * max([1] + [2 * len(o.tris) for o in occs if o.kind == "polygons"])
+    m_nodes = 4 * order * order * max([1] + [2 * len(o.tris) for o in occs if o.kind in _POLYGONAL])
     block = max(1, _BLOCK_ELEMENTS // m_nodes)
     for b0 in range(0, k, block):
         idx = np.nonzero(sh.front[b0:b0 + block])[0] + b0
@@ -306,6 +356,12 @@ def constant_dome(scene: Scene, sh, source, extra_shapes: Sequence, *, eps: floa
                 dc = o.center - P[j]
                 dist = np.linalg.norm(dc, axis=1)
                 D[j] -= irradiance.cone(_dot(dc, N[j]) / dist, np.arcsin(np.clip(o.radius / dist, 0.0, 1.0)))
+            elif o.kind == "convex":
+                facing = _facing(o, P[j])
+                for t, tri in enumerate(o.tris):
+                    f = np.nonzero(facing[:, t])[0]
+                    if f.size:
+                        D[j[f]] -= irradiance.polygon(P[j[f]], N[j[f]], tri)
             else:
                 for tri in o.tris:
                     D[j] -= irradiance.polygon(P[j], N[j], tri)

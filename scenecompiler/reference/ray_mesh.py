@@ -35,8 +35,9 @@ def _moller_trumbore(o, d, v0, e1, e2, t_min, t_max):
     return np.where(ok, tt, np.inf), uu, vv
 
 
-#: Meshes of at most this many faces are tested face by face against every ray (no BVH).
-SMALL_MESH_FACES = 4
+#: Meshes of at most this many faces (a Cube's 12 triangles) are tested face by face against every ray
+#: (no BVH): a shadow ray per quadrature node against a box costs half as much so.
+SMALL_MESH_FACES = 12
 
 
 def _mesh(s: TriangleMesh, o, d, t_min, t_max):

@@ -26,3 +26,25 @@ def test_face_by_face_equals_the_bvh(monkeypatch):
     assert np.isfinite(want[0]).sum() > 1000
     for g, w in zip(got[:4], want[:4]):
         np.testing.assert_array_equal(g, w)
+
+
+def test_a_box_of_twelve_triangles_face_by_face_equals_the_bvh(monkeypatch):
+    """A Cube's 12 triangles (the largest small mesh), rays from all round, some through its edges and
+    corners (equal t on two or three faces)."""
+    c = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    box = TriangleMesh("/Box", c, np.array([t for a, b, cc, dd in quads for t in ((a, b, cc), (a, cc, dd))]))
+    assert box.indices.shape[0] == ray_mesh.SMALL_MESH_FACES
+    rng = np.random.default_rng(5)
+    o = rng.normal(size=(3000, 3))
+    o *= (4.0 / np.linalg.norm(o, axis=1))[:, None]
+    tgt = np.vstack([rng.uniform(-1.2, 1.2, (2400, 3)), c[rng.integers(0, 8, 300)],
+                     np.repeat(c[:4], 75, axis=0) * np.array([1.0, 1.0, 0.0]) + rng.uniform(-1, 1, (300, 1)) * [0, 0, 1]])
+    d = tgt - o
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    got = ray_mesh._mesh(box, o, d, 0.0, np.inf)
+    monkeypatch.setattr(ray_mesh, "SMALL_MESH_FACES", 0)
+    want = ray_mesh._mesh(box, o, d, 0.0, np.inf)
+    assert np.isfinite(want[0]).sum() > 2000
+    for g, w in zip(got[:4], want[:4]):
+        np.testing.assert_array_equal(g, w)
