@@ -55,7 +55,7 @@ def main() -> None:
             continue
         res = area_cost(scene, width=args.width, repeats=args.repeats, orders=orders, spps=spps)
         q = res["equal_error"]
-        if q["rmse"] == 0.0:   # the default order is the truth itself: closed forms, no quadrature error
+        if q["rmse"] <= 1e-12:   # the default order is the truth to rounding: closed forms, no quadrature
             render, ratio = "never (the reference is exact here)", "0"
         else:
             render = "-" if not q["render_s"] else f"{q['render_s']:.3g} s ({q['render_how']})"
