@@ -39,3 +39,14 @@ def test_colour_plotting_is_the_real_module_when_asked_for():
         "import colour.plotting as p\n"
         "print(callable(f), p is c.plotting, type(p).__name__, 'matplotlib.pyplot' in sys.modules)\n")
     assert got == "True True module True"
+
+
+def test_a_submodule_of_colour_plotting_still_imports():
+    got = _run(
+        "import sys\n"
+        "from scenecompiler.util import thirdparty\n"
+        "c = thirdparty.colour()\n"
+        "before = 'matplotlib' in sys.modules\n"
+        "import colour.plotting.common as common\n"
+        "print(before, callable(common.artist), type(c.plotting).__name__)\n")
+    assert got == "False True module"

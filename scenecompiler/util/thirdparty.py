@@ -24,7 +24,9 @@ class _DeferredPlotting(ModuleType):
     first attribute asked of it imports the real module in its place (and only then matplotlib)."""
 
     def __getattr__(self, name: str):
-        if name.startswith("__") and name.endswith("__"):   # the import machinery's questions
+        # the import machinery's questions (__spec__ is set, None) stay unanswered, but __path__ is
+        # asked only by an import of one of its submodules: the real module answers that
+        if name.startswith("__") and name.endswith("__") and name != "__path__":
             raise AttributeError(name)
         if sys.modules.get(self.__name__) is self:
             del sys.modules[self.__name__]
