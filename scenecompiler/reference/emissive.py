@@ -57,10 +57,12 @@ def _planar(mesh: TriangleMesh) -> bool:
 
 
 def emitting_shapes(scene: Scene) -> list[Shape]:
-    """The emissive shapes of ``scene`` that light a surface (module docstring), in scene order."""
+    """The emissive shapes of ``scene`` that light a surface (module docstring), in scene order.  A mesh
+    whose every triangle is degenerate (collinear points) has no area and lights nothing."""
     many = len(scene.shapes) > 1
     return [s for s in scene.shapes if s.material.has_emission
-            and (many or (isinstance(s, TriangleMesh) and not _planar(s)))]
+            and (many or (isinstance(s, TriangleMesh) and not _planar(s)))
+            and not (isinstance(s, TriangleMesh) and _triangles(s)[0].shape[0] == 0)]
 
 
 def _triangles(shape: Shape) -> tuple[np.ndarray, Optional[np.ndarray]]:

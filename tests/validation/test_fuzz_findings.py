@@ -148,6 +148,27 @@ def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
 
 
+def test_an_emissive_mesh_of_collinear_points_lights_nothing(variant):
+    """Found by the physical fuzz campaign of 2026-12-25 (seed 1564450110, case 341): an emissive mesh whose
+    four points lie on one line (every triangle degenerate) beside two emissive cubes.  The reference made
+    it a source with no quadrature nodes and divided by their count (ZeroDivisionError); a shape of no
+    area lights nothing (scenecompiler/reference/emissive.py, emitting_shapes)."""
+    import os
+
+    from helpers.paths import DATA
+    from scenecompiler.load import load_scene
+    from scenecompiler.reference.emissive import emitting_shapes
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    path = os.path.join(DATA, "fuzz", "degenerate_emitter.usda")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(path, mode="physical", width=16, height=12)
+        assert "/World/G2" in [s.prim_path for s in scene.shapes if s.material.has_emission]
+        assert "/World/G2" not in [s.prim_path for s in emitting_shapes(scene)]
+        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    assert r.status == "PASS", r.criterion
+
+
 @pytest.mark.slow
 def test_hundreds_of_lights_beside_spheres_with_shadows_classic(variant):
     """Found by the many-light fuzz campaign of 2026-12-25 (scripts/fuzz.py --kind many): 399 delta lights
