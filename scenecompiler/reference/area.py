@@ -178,8 +178,10 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
     spec_all = np.any(sh.ks != 0, axis=1)
     for s in srcs:
         extra = blocker(srcs, exclude=s.prim_path)
+        # a closed convex emitter cannot occlude its own visible nodes (reference/convex.py)
+        own = [x for x in scene.shapes if not (s.convex and x is s.shape)]
 
-        def occ(p, nrm, d, dist, _extra=extra):
+        def occ(p, nrm, d, dist, _extra=extra, shapes=own):
             # the two-ray rule of the delta lights (reference/shading.py's module docstring), so that a
             # smooth or authored normal that disagrees with the surface about the source's side is
             # shadowed as Mitsuba's spawn_ray_to (offset along the geometric normal) shadows it: the
@@ -190,11 +192,11 @@ def direct(scene: Scene, sh: Shading, *, eps: float, order: int = DEFAULT_ORDER,
             o1 = p + eps * nrm
             tmax1 = np.where(fin, np.maximum(dist - eps, eps), np.inf)
             b = np.zeros(p.shape[0], bool)
-            if scene.shapes:
-                first = occluded(scene.shapes, o1, d, t_min=eps, t_max=tmax1, max_tests=max_tests)
+            if shapes:
+                first = occluded(shapes, o1, d, t_min=eps, t_max=tmax1, max_tests=max_tests)
                 tmin2 = np.where(first, eps, SELF_HIT_EPS * eps)
                 tmax2 = np.where(fin, np.maximum(dist - 2.0 * eps, eps), np.inf)
-                b = occluded(scene.shapes, p + eps * d, d, t_min=tmin2, t_max=np.maximum(tmax2, tmin2),
+                b = occluded(shapes, p + eps * d, d, t_min=tmin2, t_max=np.maximum(tmax2, tmin2),
                              max_tests=max_tests)
             return b | _extra(o1, d, eps, tmax1) if _extra is not None else b
 

@@ -43,6 +43,7 @@ class Source:
     triangles: Optional[np.ndarray] = None  # (T, 3, 3) a mesh source's triangles
     triangle_normals: Optional[np.ndarray] = None  # (T, 3, 3) their vertex shading normals (None: flat)
     two_sided: bool = False                 # a shape source of a two-sided scene emits on both sides
+    convex: bool = False                    # a mesh source that is a closed convex body (:mod:`.convex`)
 
     @property
     def shaped(self) -> bool:

@@ -53,7 +53,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..model import Disk, Rectangle, Scene, Sphere, TriangleMesh
-from . import irradiance, quadrature
+from . import convex, irradiance, quadrature
 from .source_nodes import _to_frame
 from .specular_lobe import _choose_specular, _lobe, _lobe_specular, _source_is_narrower
 
@@ -97,35 +97,6 @@ def _planar(tris: np.ndarray) -> Optional[np.ndarray]:
     return n
 
 
-def _convex_normals(tris: np.ndarray) -> Optional[np.ndarray]:
-    """The outward unit normals (T, 3) of a closed, consistently wound, convex polyhedron (T, 3, 3),
-    else None.  Closed and consistent: every directed edge (between vertices equal to rounding) has its
-    reverse in another triangle exactly once; convex: every vertex lies on or behind every face's plane.
-    A polyhedron wound inward gets its normals negated."""
-    pts = tris.reshape(-1, 3)
-    ext = float(np.max(np.abs(pts - pts.mean(axis=0)))) + 1e-300
-    _, vid = np.unique(np.round((pts - pts.min(axis=0)) / (ext * 1e-9)), axis=0, return_inverse=True)
-    vid = vid.reshape(-1, 3)
-    edges = np.concatenate([vid[:, [0, 1]], vid[:, [1, 2]], vid[:, [2, 0]]])
-    if np.any(edges[:, 0] == edges[:, 1]):
-        return None                                           # a degenerate triangle
-    fwd = {tuple(e) for e in edges.tolist()}
-    if len(fwd) != len(edges) or any((b, a) not in fwd for a, b in fwd):
-        return None
-    cr = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    ln = np.linalg.norm(cr, axis=1)
-    if not np.all(ln > 0):
-        return None
-    n = cr / ln[:, None]
-    h = np.einsum("tj,vtj->vt", n, pts[:, None, :] - tris[None, :, 0])    # (V, T) heights over the faces
-    tol = _PLANE_TOL * 1e3 * ext
-    if np.all(h <= tol):
-        return n
-    if np.all(h >= -tol):
-        return -n
-    return None
-
-
 def occluders(shapes: Sequence) -> list[_Occluder]:
     """Every shape as an occluder (module docstring), with its bounding sphere."""
     out = []
@@ -153,7 +124,7 @@ def occluders(shapes: Sequence) -> list[_Occluder]:
         if n is not None:
             out.append(_Occluder("polygons", c, r, tris=tris, plane_n=n))
             continue
-        fn = _convex_normals(tris) if len(tris) <= MAX_TRIANGLES else None
+        fn = convex.outward_normals(tris) if len(tris) <= MAX_TRIANGLES else None
         out.append(_Occluder("convex" if fn is not None else "other", c, r, tris=tris, face_n=fn))
     return out
 

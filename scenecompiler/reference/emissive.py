@@ -36,7 +36,7 @@ from typing import Optional
 import numpy as np
 
 from ..model import Disk, Rectangle, Scene, Shape, Sphere, TriangleMesh
-from . import emitter_side, irradiance, quadrature
+from . import convex, emitter_side, irradiance, quadrature
 from .caster import intersect
 
 __all__ = ["emitting_shapes", "source_fields", "mesh_nodes", "mesh_closed_form", "hits"]
@@ -101,7 +101,18 @@ def source_fields(shape: Shape, two_sided: bool) -> dict:
         frame[:3, 3] = shape.center
         return dict(base, kind="disk", frame=frame, radius=float(shape.radius))
     tris, nrm = _triangles(shape)
-    return dict(base, kind="mesh", triangles=tris, triangle_normals=nrm)
+    return dict(base, kind="mesh", triangles=tris, triangle_normals=nrm, convex=_convex_source(tris, nrm, two_sided))
+
+
+def _convex_source(tris: np.ndarray, nrm: Optional[np.ndarray], two_sided: bool) -> bool:
+    """Whether a mesh source may leave its own shadow rays out (:mod:`.convex`): a one-sided closed convex
+    body whose emitting side is its faces' (no normals) or varies across its triangles (then the nodes
+    decide, :func:`mesh_nodes`); a constant authored normal makes the closed form's side the normal's."""
+    if two_sided or tris.shape[0] < 4:
+        return False
+    if nrm is not None and not np.isnan(emitter_side.flat_normals(nrm)).any():
+        return False
+    return convex.outward_normals(tris) is not None
 
 
 def _geometry(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -144,6 +155,10 @@ def mesh_nodes(s, P: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np
         NS = ((1.0 - U)[None, :, None] * tn[:, 0] + U[None, :, None] * ((1.0 - V)[None, :, None] * tn[:, 1]
                                                                       + V[None, :, None] * tn[:, 2]))
         emits = -np.einsum("kmi,mi->km", w, NS.reshape(-1, 3)) > 0
+    if s.convex:
+        # a closed convex body hides every node behind its face's plane from a point outside or on it;
+        # its own shadow rays are left out (area.direct), so that is said here
+        emits &= cos_l > 0
     wgt = np.where(emits, np.abs(cos_l) * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
     return w, dist, wgt
 
