@@ -169,6 +169,40 @@ def test_an_emissive_mesh_of_collinear_points_lights_nothing(variant):
     assert r.status == "PASS", r.criterion
 
 
+@pytest.mark.xfail(strict=True, reason="open: a mirrored floor and a folded quad under a DomeLight and a "
+                   "DistantLight (physical fuzz seed 276708737, case 249): 80% of the pixels beyond noise, "
+                   "the arbiter names the renderer (docs/fuzzing.md, 'Open')")
+@pytest.mark.slow
+def test_a_mirrored_floor_under_a_dome_agrees_with_the_reference(variant):
+    """Strict: it fails the suite once fixed, so that the finding is moved to the fixed list."""
+    import os
+
+    from helpers.paths import DATA
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    path = os.path.join(DATA, "fuzz_open", "mirrored_floor_dome.usda")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    assert r.status == "PASS", r.criterion
+
+
+@pytest.mark.xfail(strict=True, reason="open: an emissive mirrored cube and an emissive mirrored fan mesh with an "
+                   "authored constant normal lighting each other (physical fuzz seed 276708737, case 509): the "
+                   "arbiter names the renderer (docs/fuzzing.md, 'Open')")
+@pytest.mark.slow
+def test_mirrored_emissive_meshes_light_each_other_as_the_reference_says(variant):
+    """Strict: it fails the suite once fixed, so that the finding is moved to the fixed list."""
+    import os
+
+    from helpers.paths import DATA
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    path = os.path.join(DATA, "fuzz_open", "emissive_mirrored_fan.usda")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    assert r.status == "PASS", r.criterion
+
+
 @pytest.mark.slow
 def test_hundreds_of_lights_beside_spheres_with_shadows_classic(variant):
     """Found by the many-light fuzz campaign of 2026-12-25 (scripts/fuzz.py --kind many): 399 delta lights
