@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import irradiance
+
 __all__ = ["flat_normals", "clipped_polygon"]
 
 #: Largest difference of unit vertex normals within which a triangle's shading normal is constant.
@@ -65,22 +67,6 @@ def _clip(rel: np.ndarray, count: np.ndarray, normal: np.ndarray) -> tuple[np.nd
     return np.take_along_axis(slots, order[:, :, None], axis=1), keep.sum(axis=1)
 
 
-def _lambert(rel: np.ndarray, count: np.ndarray, N: np.ndarray) -> np.ndarray:
-    """E/L = 1/2 |sum_k theta_k (Gamma_k . N)| of polygons (K, m, 3) relative to P (docs/model.md §3)."""
-    m = rel.shape[1]
-    idx = np.arange(m)[None, :]
-    nxt = np.where(idx + 1 < count[:, None], idx + 1, 0)
-    u = rel / np.maximum(np.linalg.norm(rel, axis=-1, keepdims=True), 1e-300)
-    un = np.take_along_axis(u, nxt[:, :, None], axis=1)
-    cr = np.cross(u, un)
-    sn = np.linalg.norm(cr, axis=-1)
-    theta = np.arctan2(sn, _dot(u, un))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        g = np.where(sn > 0, _dot(cr, N[:, None, :]) / np.where(sn > 0, sn, 1.0), 0.0)
-    valid = (idx < count[:, None]) & (count[:, None] >= 3)
-    return 0.5 * np.abs(np.sum(np.where(valid, theta * g, 0.0), axis=1))
-
-
 def clipped_polygon(P: np.ndarray, N: np.ndarray, tri: np.ndarray, n: np.ndarray) -> np.ndarray:
     """E/L (K,) at points P (K, 3), unit normals N (K, 3), of the part of triangle ``tri`` (3, 3) whose
     constant shading normal ``n`` (3,) faces P (module docstring)."""
@@ -89,4 +75,4 @@ def clipped_polygon(P: np.ndarray, N: np.ndarray, tri: np.ndarray, n: np.ndarray
     count = np.full(k, 3)
     rel, count = _clip(rel, count, np.broadcast_to(-np.asarray(n, np.float64), (k, 3)))
     rel, count = _clip(rel, count, N)
-    return _lambert(rel, count, N)
+    return irradiance.lambert_sum(rel, count, N)

@@ -61,11 +61,16 @@ def polygon(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray) -> np
         keep[:, 2 * i + 1] = cross
     order = np.argsort(~keep, axis=1, kind="stable")        # the kept slots first, in order
     slots = np.take_along_axis(slots, order[:, :, None], axis=1)
-    count = keep.sum(axis=1)
-    m = 2 * nv
+    return lambert_sum(slots, keep.sum(axis=1), N)
+
+
+def lambert_sum(rel: np.ndarray, count: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """E/L = 1/2 |sum_k theta_k (Gamma_k . N)| (K,) of polygons (K, m, 3) relative to the points, the
+    first ``count`` (K,) vertices of each in order (fewer than 3: 0), at unit normals N (K, 3)."""
+    m = rel.shape[1]
     idx = np.arange(m)[None, :]
     nxt = np.where(idx + 1 < count[:, None], idx + 1, 0)
-    u = slots / np.maximum(np.linalg.norm(slots, axis=-1, keepdims=True), 1e-300)
+    u = rel / np.maximum(np.linalg.norm(rel, axis=-1, keepdims=True), 1e-300)
     un = np.take_along_axis(u, nxt[:, :, None], axis=1)
     cr = np.cross(u, un)
     sn = np.linalg.norm(cr, axis=-1)
