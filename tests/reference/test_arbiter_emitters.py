@@ -11,6 +11,8 @@ import pytest
 from scenecompiler.arbiter.estimate import prepare, sample
 from scenecompiler.model import Camera, LightModel, Material, Rectangle, Scene, Sphere, TriangleMesh
 
+from helpers.lambert import polygon_irradiance
+
 KD = 0.5
 FLOOR = Rectangle("/Floor", (0.0, 0.0, 0.0), (10.0, 0.0, 0.0), (0.0, 10.0, 0.0), Material(kd=(KD, KD, KD)))
 # looking straight down at [-2, 2]^2: every pixel's ray meets the floor; the emitters lie outside the view
@@ -40,18 +42,6 @@ def _estimate(scene: Scene, n: int = 1 << 15, seed: int = 5):
     return px, px.exact + mean, se
 
 
-def _lambert(p: np.ndarray, normal: np.ndarray, poly: np.ndarray) -> float:
-    """E / L at p of a polygon wholly above its horizon: (1/2) |sum_i beta_i n.(r_i x r_i+1) / |r_i x r_i+1||."""
-    r = poly - p
-    r = r / np.linalg.norm(r, axis=1, keepdims=True)
-    tot = 0.0
-    for i in range(len(r)):
-        a, b = r[i], r[(i + 1) % len(r)]
-        g = np.cross(a, b)
-        tot += math.acos(np.clip(a @ b, -1, 1)) * (normal @ g) / np.linalg.norm(g)
-    return 0.5 * abs(tot)
-
-
 def _square_mesh(flip: bool) -> TriangleMesh:
     """The square as three triangles of unequal area (a vertex a quarter along one edge)."""
     m = CORNERS[0] + 0.25 * (CORNERS[1] - CORNERS[0])
@@ -62,7 +52,7 @@ def _square_mesh(flip: bool) -> TriangleMesh:
 
 def _want(px) -> np.ndarray:
     up = np.array([0.0, 0.0, 1.0])
-    return np.array([[KD / math.pi * e * _lambert(p, up, CORNERS) for e in E] for p in px.position])
+    return np.array([[KD / math.pi * e * polygon_irradiance(p, up, CORNERS) for e in E] for p in px.position])
 
 
 @pytest.mark.parametrize("shape", ["rect", "mesh"])

@@ -21,8 +21,10 @@ from scenecompiler.reference.emitter_side import clipped_polygon
 from scenecompiler.usd import read_stage
 
 from helpers.area_scenes import HEAD as AREA_HEAD
+from helpers.lambert import polygon_irradiance
 from helpers.usd_text import write
 
+UP = np.array([0.0, 0.0, 1.0])
 KD = 0.5
 E = 2.0
 TILT = math.radians(60.0)
@@ -50,19 +52,6 @@ def _floor_points(res: int = 16) -> np.ndarray:
     return np.stack([x, y, np.zeros_like(x)], axis=-1).reshape(-1, 3)
 
 
-def _lambert(p: np.ndarray, poly: np.ndarray) -> float:
-    """E / L at p (normal +Z) of a polygon wholly above its horizon:
-    (1/2) |sum_i beta_i N.(r_i x r_i+1) / |r_i x r_i+1||."""
-    r = poly - p
-    r = r / np.linalg.norm(r, axis=1, keepdims=True)
-    tot = 0.0
-    for i in range(len(r)):
-        a, b = r[i], r[(i + 1) % len(r)]
-        g = np.cross(a, b)
-        tot += math.acos(np.clip(a @ b, -1, 1)) * g[2] / np.linalg.norm(g)
-    return 0.5 * abs(tot)
-
-
 def _expected(P: np.ndarray) -> np.ndarray:
     """E/L at floor points P: Lambert's formula on the part of the square the authored normal faces
     from each point, the rectangle y_x < p_x + cot 60 (module docstring)."""
@@ -70,7 +59,7 @@ def _expected(P: np.ndarray) -> np.ndarray:
     for k, p in enumerate(P):
         x1 = min(0.5, p[0] + 1.0 / math.tan(TILT))
         if x1 > -0.5:
-            out[k] = _lambert(p, np.array([[-0.5, -0.5, 1.0], [x1, -0.5, 1.0], [x1, 0.5, 1.0], [-0.5, 0.5, 1.0]]))
+            out[k] = polygon_irradiance(p, UP, np.array([[-0.5, -0.5, 1.0], [x1, -0.5, 1.0], [x1, 0.5, 1.0], [-0.5, 0.5, 1.0]]))
     return out
 
 
@@ -97,7 +86,7 @@ def test_a_constant_normal_clips_each_triangle_at_the_plane_through_the_point():
     ref = []
     for p in P:   # the triangle y_y <= y_x cut at y_x = x1 is the triangle below
         x1 = min(0.5, p[0] + 1.0 / math.tan(TILT))
-        ref.append(0.0 if x1 <= -0.5 else _lambert(p, np.array([[-0.5, -0.5, 1.0], [x1, -0.5, 1.0], [x1, x1, 1.0]])))
+        ref.append(0.0 if x1 <= -0.5 else polygon_irradiance(p, UP, np.array([[-0.5, -0.5, 1.0], [x1, -0.5, 1.0], [x1, x1, 1.0]])))
     assert got[0] == 0.0 and np.all(got[1:] > 0.0)   # none; part (p_x = -0.6, -0.3); all of it
     np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12)
 
@@ -157,5 +146,5 @@ def test_the_arbiter_does_not_block_a_lamp_seen_at_a_grazing_angle_by_the_lamp_i
     mean = s1 / n
     se = np.sqrt(np.maximum(s2 / n - mean * mean, 0.0) / (n - 1))
     square = np.array([[-0.5, -0.5, 1.0], [0.5, -0.5, 1.0], [0.5, 0.5, 1.0], [-0.5, 0.5, 1.0]])
-    expected = np.array([KD / math.pi * E * _lambert(p, square) for p in px.position])
+    expected = np.array([KD / math.pi * E * polygon_irradiance(p, UP, square) for p in px.position])
     assert np.all(np.abs(mean[:, 0] - expected) < 4.5 * se[:, 0] + 1e-9)

@@ -15,8 +15,10 @@ from scenecompiler.reference import shade_points
 from scenecompiler.usd import read_stage
 
 from helpers.area_scenes import HEAD as AREA_HEAD
+from helpers.lambert import polygon_irradiance
 from helpers.usd_text import write
 
+UP = np.array([0.0, 0.0, 1.0])
 KD, KS, E = 0.3, 0.4, 2.0
 SQUARE = np.array([[-4.0, -4.0, 0.4], [4.0, -4.0, 0.4], [4.0, 4.0, 0.4], [-4.0, 4.0, 0.4]])
 
@@ -40,18 +42,6 @@ def Mesh "Lamp" (prepend apiSchemas = ["MaterialBindingAPI"]) {{ int[] faceVerte
 '''
 
 
-def _lambert(p: np.ndarray, poly: np.ndarray) -> float:
-    """E / L at p (normal +Z) of a polygon above its horizon: (1/2) |sum beta_i N.(r_i x r_i+1) / |r_i x r_i+1||."""
-    r = poly - p
-    r = r / np.linalg.norm(r, axis=1, keepdims=True)
-    tot = 0.0
-    for i in range(len(r)):
-        a, b = r[i], r[(i + 1) % len(r)]
-        g = np.cross(a, b)
-        tot += math.acos(np.clip(a @ b, -1, 1)) * g[2] / np.linalg.norm(g)
-    return 0.5 * abs(tot)
-
-
 @pytest.mark.parametrize("lobe", ["phong", "blinn"])
 def test_a_lobe_of_exponent_zero_reflects_the_emitter_as_a_second_diffuse_lobe(tmp_path, lobe):
     sc = read_stage(write(tmp_path, _floor(lobe), up="Z"))
@@ -60,5 +50,5 @@ def test_a_lobe_of_exponent_zero_reflects_the_emitter_as_a_second_diffuse_lobe(t
     P = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=-1)
     floor = sc.materials.index(next(s.material for s in sc.shapes if s.prim_path == "/Floor"))
     got = shade_points(sc, P, np.tile([0.0, 0.0, 1.0], (P.shape[0], 1)), np.full(P.shape[0], floor))[:, 0]
-    expected = (KD + KS) / math.pi * E * np.array([_lambert(p, SQUARE) for p in P])
+    expected = (KD + KS) / math.pi * E * np.array([polygon_irradiance(p, UP, SQUARE) for p in P])
     np.testing.assert_allclose(got, expected, rtol=1e-9)

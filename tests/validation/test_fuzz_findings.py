@@ -130,6 +130,17 @@ def test_usd_errors_while_reading_are_exit_2_in_validate_too(variant, tmp_path, 
         usd._read_stage = orig
 
 
+def _validate_at_16x12(*parts: str):
+    """validate_scene of tests/data/PARTS at the fuzz campaigns' 16x12, warnings kept quiet."""
+    import os
+
+    from helpers.paths import DATA
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return validate_scene(os.path.join(DATA, *parts), ValidateOptions(width=16, height=12))
+
+
 @pytest.mark.slow
 def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     """Found by the fuzz campaign of 2026-12-25: a random fan mesh (a repeated vertex, a collinear triple,
@@ -137,14 +148,7 @@ def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     shading normal's (docs/model.md §6), which the reference took from the faces' winding (it lit the
     mesh from its own faces), and Mitsuba's emitter samples of a mesh with shading normals have the
     density of the shading normal's cosine (the floor 5x too dark): tests/reference/test_emitter_side.py."""
-    import os
-
-    from helpers.paths import DATA
-    from scenecompiler.validation.scene import ValidateOptions, validate_scene
-    path = os.path.join(DATA, "fuzz_open", "emissive_fan_mesh.usda")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    r = _validate_at_16x12("fuzz_open", "emissive_fan_mesh.usda")
     assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
 
 
@@ -175,14 +179,7 @@ def test_an_emissive_mesh_of_collinear_points_lights_nothing(variant):
 @pytest.mark.slow
 def test_a_mirrored_floor_under_a_dome_agrees_with_the_reference(variant):
     """Strict: it fails the suite once fixed, so that the finding is moved to the fixed list."""
-    import os
-
-    from helpers.paths import DATA
-    from scenecompiler.validation.scene import ValidateOptions, validate_scene
-    path = os.path.join(DATA, "fuzz_open", "mirrored_floor_dome.usda")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    r = _validate_at_16x12("fuzz_open", "mirrored_floor_dome.usda")
     assert r.status == "PASS", r.criterion
 
 
@@ -192,14 +189,7 @@ def test_a_mirrored_floor_under_a_dome_agrees_with_the_reference(variant):
 @pytest.mark.slow
 def test_mirrored_emissive_meshes_light_each_other_as_the_reference_says(variant):
     """Strict: it fails the suite once fixed, so that the finding is moved to the fixed list."""
-    import os
-
-    from helpers.paths import DATA
-    from scenecompiler.validation.scene import ValidateOptions, validate_scene
-    path = os.path.join(DATA, "fuzz_open", "emissive_mirrored_fan.usda")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        r = validate_scene(path, ValidateOptions(width=16, height=12))
+    r = _validate_at_16x12("fuzz_open", "emissive_mirrored_fan.usda")
     assert r.status == "PASS", r.criterion
 
 
