@@ -26,11 +26,13 @@ true; see below).  Only RGB variants.  Must be the child of a shape.
 A mesh with shading normals emits on the side its shading normal faces (as ``area``, through the
 hit's shading frame), but Mitsuba's mesh gives a sampled point the density dist^2 / (A |cos|) with
 the cosine of the *shading* normal, where the solid angle the point covers has the geometric
-normal's: emitter samples then estimate the integral of L f cos_r |cos_s| / |cos_g| (5x too dark
-on a floor below a fan mesh whose authored constant normal is far from its faces', where
-BSDF-sampled rays alone agree with the float64 reference).  With ``emitter_sampling`` false the
-emitter is reached by BSDF-sampled rays only (``sample_direction`` gives no sample and
-``pdf_direction`` 0, so the BSDF samples' MIS weight is 1): unbiased, noisier.
+normal's: emitter samples would estimate the integral of L f cos_r |cos_s| / |cos_g| (5x too dark
+on a floor below a fan mesh whose authored constant normal is far from its faces').  Such a mesh
+is sampled here instead (:mod:`phong_plugin.mesh_sampling`): a face by area, a point on it, the
+weight of the geometric normal's density, and dist^2 / A as the density MIS compares, in
+``sample_direction`` and ``pdf_direction`` alike.  With ``emitter_sampling`` false the emitter is
+reached by BSDF-sampled rays only (``sample_direction`` gives no sample and ``pdf_direction`` 0,
+so the BSDF samples' MIS weight is 1): unbiased, noisier.
 
 A sphere samples the cone of directions it subtends from a point outside it, of solid angle
 2 pi (1 - cos theta_max), sin theta_max = s = r / d.  Mitsuba's sphere samples that cone accurately
@@ -55,6 +57,7 @@ import mitsuba as mi
 
 from .ies import ies_table
 from .light_params import bool_param, emitter_ptr, rgb_param, spot_factor
+from .mesh_sampling import mesh_sampler, mis_density
 
 __all__ = ["register", "PLUGIN_NAME", "shaping"]
 
@@ -63,6 +66,7 @@ PLUGIN_NAME = "phong_area"
 #: points on the sphere, which float32 rounding puts either side of r, are outside.
 SPHERE_INSIDE_REL = 2.0 ** -10
 _classes_for: dict[str, type] = {}
+_UNSET = object()
 
 
 def shaping(w, axis, cutoff_rad: float, exponent: float, softness: float, tint=None):
@@ -108,8 +112,8 @@ def _make_class() -> type:
            - Emit L from both sides of the shape. (Default: |false|)
          * - emitter_sampling
            - |bool|
-           - False: no emitter samples, the emitter is found by BSDF-sampled rays only (a mesh with
-             shading normals, module docstring). (Default: |true|)
+           - False: no emitter samples, the emitter is found by BSDF-sampled rays only (module
+             docstring). (Default: |true|)
          * - sphere_center, sphere_radius
            - |point|, |float|
            - The shape's sphere, when it is one: the density of its cone of directions without
@@ -145,6 +149,7 @@ def _make_class() -> type:
             self.focus_tint = rgb_param(PLUGIN_NAME, props, "focus_tint", (0.0, 0.0, 0.0))
             self.two_sided = bool_param(PLUGIN_NAME, props, "two_sided", False)
             self.emitter_sampling = bool_param(PLUGIN_NAME, props, "emitter_sampling", True)
+            self._mesh_sampler = _UNSET
             if not (0.0 <= self.cutoff_angle) or not (0.0 <= self.exponent < math.inf):
                 raise ValueError(f"{PLUGIN_NAME}: cutoff_angle must be >= 0 and exponent finite and >= 0 "
                                  f"(got {self.cutoff_angle!r}, {self.exponent!r})")
@@ -199,7 +204,36 @@ def _make_class() -> type:
             front = self._facing(mi.Frame3f.cos_theta(si.wi))
             return dr.select(active & front, self._shaped(si.to_world(si.wi), active), 0.0)
 
+        def _mesh(self):
+            """The shape's :class:`phong_plugin.mesh_sampling.MeshSampler` when it is a mesh with vertex
+            normals, else None (built on first use: the shape is attached after the emitter is made)."""
+            if self._mesh_sampler is _UNSET:
+                self._mesh_sampler = mesh_sampler(self.get_shape())
+            return self._mesh_sampler
+
+        def _sample_mesh(self, it, sample, mesh, active):
+            """(ds, 1 / density): a point drawn by area, the weight's density with the geometric normal,
+            ``ds.pdf`` the density MIS compares (:func:`phong_plugin.mesh_sampling.mis_density`)."""
+            p, n_s, n_g, p_area = mesh.sample(sample)
+            ds = dr.zeros(mi.DirectionSample3f, dr.width(p)) if dr.is_jit_v(mi.Float) else mi.DirectionSample3f()
+            ds.p, ds.n, ds.time, ds.delta = p, n_s, it.time, False
+            d = p - it.p
+            dist2 = dr.squared_norm(d)
+            ds.dist = dr.sqrt(dist2)
+            ds.d = d / dr.select(ds.dist > 0.0, ds.dist, 1.0)
+            ds.pdf = mis_density(ds, mesh)
+            cos_g = dr.abs(dr.dot(n_g, ds.d))
+            ok = (p_area > 0.0) & (dist2 > 0.0)
+            inv_density = cos_g / (dr.select(ok, p_area * dist2, 1.0))
+            return ds, dr.select(ok, inv_density, 0.0)
+
         def sample_direction(self, it, sample, active=True):
+            mesh = self._mesh() if self.emitter_sampling else None
+            if mesh is not None:
+                ds, inv_density = self._sample_mesh(it, sample, mesh, active)
+                active = active & self._facing(-dr.dot(ds.d, ds.n)) & (ds.pdf > 0.0) & (inv_density > 0.0)
+                ds.emitter = emitter_ptr(self)
+                return ds, dr.select(active, self._shaped(-ds.d, active) * inv_density, 0.0)
             ds = self.get_shape().sample_direction(it, sample, active)
             if self.sphere is not None:
                 outside, pdf = self._cone_pdf(it.p)
@@ -217,6 +251,9 @@ def _make_class() -> type:
             active = active & self._facing_from(it.p, -dr.dot(ds.d, ds.n))
             if not self.emitter_sampling:
                 active = active & False
+            mesh = self._mesh()
+            if mesh is not None:
+                return dr.select(active, mis_density(ds, mesh), 0.0)
             pdf = self.get_shape().pdf_direction(it, ds, active)
             if self.sphere is not None:
                 outside, cone = self._cone_pdf(it.p)

@@ -143,9 +143,9 @@ def emission_emitter(material: Material, two_sided: bool, shading_normals: bool 
     """The emitter of an emissive material in physical mode: radiance e on the shape's front, Mitsuba's
     ``area``; in a two-sided scene on both sides (docs/model.md §6: a two-sided surface's back is a
     front, for its emission too), ``phong_area`` with ``two_sided`` (no cone: cutoff 180).
-    ``shading_normals`` (a mesh that keeps vertex normals): ``phong_area`` without emitter sampling,
-    whose density Mitsuba forms with the shading normal's cosine (:mod:`phong_plugin.area`)."""
+    ``shading_normals`` (a mesh that keeps vertex normals): ``phong_area``, which weights its samples by
+    the geometric normal's density where Mitsuba's ``area`` takes the shading normal's
+    (:mod:`phong_plugin.mesh_sampling`)."""
     if two_sided or shading_normals:
-        d = {"type": "phong_area", "radiance": rgb_dict(material.emission), "two_sided": bool(two_sided)}
-        return dict(d, emitter_sampling=False) if shading_normals else d
+        return {"type": "phong_area", "radiance": rgb_dict(material.emission), "two_sided": bool(two_sided)}
     return {"type": "area", "radiance": rgb_dict(material.emission)}

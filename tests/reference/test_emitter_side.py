@@ -122,7 +122,8 @@ def test_the_arbiter_lights_the_floor_from_the_side_the_authored_normal_faces(tm
 def test_the_render_lights_the_floor_as_the_reference(variant, tmp_path, two_sided):
     """Mitsuba's emitter samples of a mesh with shading normals carry the density of the shading
     normal's cosine (phong_plugin/area.py): with them the floor under the lamp was up to 2x too bright
-    or dark; the emitter is reached by BSDF-sampled rays only."""
+    or dark; phong_area weights its own samples by the geometric normal's density
+    (phong_plugin/mesh_sampling.py)."""
     from dataclasses import replace
 
     from scenecompiler.validation import montecarlo
