@@ -16,7 +16,13 @@ which on small images differs from the centre by more than the noise: docs/model
 silhouettes (:func:`scenecompiler.reference.pixels.silhouettes`), where float32 and float64 rays grazing
 an outline may hit different shapes, are left out of the statistical check and counted in the result.  When the check cannot detect a 1% bias of the image mean (``powered`` false), it is
 rendered again with 4x, then 16x the samples per pass; a render still underpowered then says so in
-its record (``powered`` false, ``min_detectable_bias``) and in the notes.  A failed check is judged
+its record (``powered`` false, ``min_detectable_bias``) and in the notes.  A failed check is rendered
+again with fresh seeds and 4x the samples, then 16x (``failed_at_spp`` records the counts that
+failed), and the last render's verdict stands: the per-pixel t test trusts the K pass means to be
+near normal, which an estimator whose value comes from rare samples breaks at low counts (an
+emissive folded quad lighting itself from a sliver of its other face: 1.8% of the emitter samples
+carry 90% of the light; at 64 spp a third of the pixels draw none and sit below the reference with
+a tiny standard error); a real bias stays and grows in z with the samples.  A failed check is judged
 once more against the reference whose shadow rays start where a float32 renderer starts them
 (docs/model.md §7 "Visibility ambiguity"): whether the render passes there (``float32_origins_pass``)
 names the likely cause of the failure; the failure stands (docs/model.md §5).
@@ -49,6 +55,11 @@ MC_INTEGRATOR = "direct"
 START_SPP_PER_PASS = 4
 POWER_RETRY = 4
 POWER_RETRIES = 3
+#: A failed check is rendered again, with fresh seeds, at 4x then 16x the samples (at most
+#: MAX_CONFIRM_SPP in all): the verdict is the last render's (module docstring).
+CONFIRM_RETRY = 4
+CONFIRM_RETRIES = 2
+MAX_CONFIRM_SPP = 16384
 
 
 @dataclass(frozen=True)
@@ -73,6 +84,9 @@ class ExtendedCheck:
     #: reference: whether the render passes against that reference (the failure is the renderer's ray
     #: offset, docs/model.md §7 "Visibility ambiguity"); else None.
     float32_origins_pass: Optional[bool] = None
+    #: The sample counts (in all) of earlier renders that failed the check before this one was made
+    #: with 4x the samples (module docstring); empty when the first verdict stands.
+    failed_at_spp: tuple = ()
 
     def pixel_z(self) -> np.ndarray:
         """(H, W, 3) the statistic rule (a) compares with ``stat.pixel_t_crit``, per pixel and channel:
@@ -87,7 +101,7 @@ class ExtendedCheck:
         return {**self.stat.to_dict(), "integrator": MC_INTEGRATOR, "sampler": "independent", "passes": self.passes,
                 "spp": self.spp, "pixels_compared": int(self.mask.sum()),
                 "silhouette_pixels_left_out": int(self.mask.size - self.mask.sum()),
-                "float32_origins_pass": self.float32_origins_pass}
+                "float32_origins_pass": self.float32_origins_pass, "failed_at_spp": list(self.failed_at_spp)}
 
 
 def extended_scene(scene: Scene) -> Optional[Scene]:
@@ -154,6 +168,14 @@ def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, s
             break
         p = _render(ext, passes, spp * POWER_RETRY ** k, seed, mask)
         stat = judge(p)
+    failed_at = []
+    for _ in range(CONFIRM_RETRIES):
+        if stat.passed or p.spp * CONFIRM_RETRY > MAX_CONFIRM_SPP:
+            break
+        # a failure must persist with more samples (module docstring: rare-event noise)
+        failed_at.append(p.spp)
+        p = _render(ext, passes, (p.spp // passes) * CONFIRM_RETRY, seed + 1 + len(failed_at), mask)
+        stat = judge(p)
     timings["render_extended"] = time.perf_counter() - t
     # The check saw the compared pixels in a row (1, M, 3): its worst pixel back in image coordinates.
     ys, xs = np.nonzero(mask)
@@ -171,4 +193,5 @@ def check_extended(ext: Scene, *, seed: int = 0, passes: int = DEFAULT_PASSES, s
             f32 = bool(judge(p, ref32, np.abs(diff32), _mean_error(diff32, mask)).passed)
         timings["reference_float32_origins"] = time.perf_counter() - t
     return ExtendedCheck(stat=stat, mean=p.mean, stderr=p.stderr, reference=ref, reference_error=ref_err, mask=mask,
-                         passes=p.passes, spp=p.spp, timings=timings, float32_origins_pass=f32)
+                         passes=p.passes, spp=p.spp, timings=timings, float32_origins_pass=f32,
+                         failed_at_spp=tuple(failed_at))

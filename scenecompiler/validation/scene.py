@@ -367,6 +367,10 @@ def _extended_notes(mc: ExtendedCheck) -> list[str]:
                      "'Visibility ambiguity') the render passes: the disagreement is the renderer's ray offset, "
                      "large against this scene's features; still a FAIL (docs/model.md §5: Monte Carlo "
                      "differences must be explained by noise)")
+    if mc.failed_at_spp:
+        counts = ", ".join(str(n) for n in mc.failed_at_spp)
+        notes.append(f"extended sources: the check failed at {counts} spp and was rendered again with 4x the "
+                     f"samples; the verdict is the {mc.spp}-spp render's (docs/model.md §5)")
     if not mc.stat.powered and math.isfinite(mc.stat.min_detectable_bias):  # inf: a black reference, no scale
         notes.append(f"statistical check underpowered: at {mc.spp} spp it detects image-mean biases of "
                      f"{mc.stat.min_detectable_bias:.2%} and more, not the 1% docs/model.md §5 promises")

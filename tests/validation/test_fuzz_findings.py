@@ -173,23 +173,26 @@ def test_an_emissive_mesh_of_collinear_points_lights_nothing(variant):
     assert r.status == "PASS", r.criterion
 
 
-@pytest.mark.xfail(strict=True, reason="open: a mirrored floor and a folded quad under a DomeLight and a "
-                   "DistantLight (physical fuzz seed 276708737, case 249): 80% of the pixels beyond noise, "
-                   "the arbiter names the renderer (docs/fuzzing.md, 'Open')")
 @pytest.mark.slow
 def test_a_mirrored_floor_under_a_dome_agrees_with_the_reference(variant):
-    """Strict: it fails the suite once fixed, so that the finding is moved to the fixed list."""
-    r = _validate_at_16x12("fuzz_open", "mirrored_floor_dome.usda")
+    """Found by the physical fuzz campaign of seed 276708737 (case 249): a mirrored emissive floor above an
+    emissive folded quad under a DomeLight.  The quad keeps computed vertex normals, so its emitter had no
+    emitter samples (Mitsuba's mesh sampling weights them by the shading normal's cosine): the floor and the
+    quad itself were lit by BSDF-sampled rays alone, which find the quad's light in 0.7% of the directions,
+    and at 64 spp the render sat below the reference with a tiny standard error (the arbiter named the
+    renderer).  Fixed: phong_area samples such meshes by area with the geometric normal's density
+    (phong_plugin/mesh_sampling.py), and a failed check is confirmed at 4x the samples (docs/model.md §5)."""
+    r = _validate_at_16x12("fuzz", "mirrored_floor_dome.usda")
     assert r.status == "PASS", r.criterion
 
 
-@pytest.mark.xfail(strict=True, reason="open: an emissive mirrored cube and an emissive mirrored fan mesh with an "
-                   "authored constant normal lighting each other (physical fuzz seed 276708737, case 509): the "
-                   "arbiter names the renderer (docs/fuzzing.md, 'Open')")
 @pytest.mark.slow
 def test_mirrored_emissive_meshes_light_each_other_as_the_reference_says(variant):
-    """Strict: it fails the suite once fixed, so that the finding is moved to the fixed list."""
-    r = _validate_at_16x12("fuzz_open", "emissive_mirrored_fan.usda")
+    """Found by the physical fuzz campaign of seed 276708737 (cases 509-510): an emissive mirrored cube and an
+    emissive mirrored fan mesh with an authored constant normal lighting each other, no light: the fan, a
+    mesh with shading normals, was reached by BSDF-sampled rays only (the arbiter named the renderer); fixed
+    as the case above."""
+    r = _validate_at_16x12("fuzz", "emissive_mirrored_fan.usda")
     assert r.status == "PASS", r.criterion
 
 

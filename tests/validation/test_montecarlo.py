@@ -46,6 +46,32 @@ def test_a_render_one_percent_too_bright_fails(variant, monkeypatch):
     assert r.status == "FAIL" and st["status"] == "fail"
     assert all(b == pytest.approx(0.01, abs=0.004) for b in st["bias_rel"])
     assert any("image mean" in n or "bias" in n for n in st["reasons"])
+    # confirmed twice, with 4x and 16x the samples: a real bias stays
+    assert len(st["failed_at_spp"]) == 2 and st["spp"] == 16 * st["failed_at_spp"][0]
+
+
+def test_a_failure_that_does_not_persist_with_more_samples_is_not_the_verdict(variant, monkeypatch):
+    """The last render before the first verdict 5% too bright: rendered again with 4x the samples, the check
+    passes, and the record and the notes say that the first one failed (docs/model.md §5)."""
+    build = montecarlo.build_scene
+    calls = []
+
+    def first_brighter(scene, opts):
+        calls.append(opts.spp)
+        # the first render powered for a 1% bias (area_light.usda at 64 x 48: 64 spp per pass)
+        if opts.spp == 64:
+            scene = replace(scene, shapes=tuple(replace(s, material=replace(s.material, kd=tuple(
+                1.05 * k for k in s.material.kd))) for s in scene.shapes))
+        return build(scene, opts)
+
+    monkeypatch.setattr(montecarlo, "build_scene", first_brighter)
+    r = validate_scene(AREA, replace(PHYSICAL, width=64, height=48))
+    st = r.metrics["statistical"]
+    assert calls[-2:] == [64, 256], calls
+    assert r.status == "PASS", st["reasons"]
+    first = 64 * st["passes"]
+    assert st["failed_at_spp"] == [first] and st["spp"] == 4 * first
+    assert any(f"failed at {first} spp" in n for n in r.notes)
 
 
 ONE_PIXEL_BALL = """#usda 1.0
