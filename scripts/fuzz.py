@@ -375,10 +375,17 @@ def valid_scenes(draw, modes: tuple = MODES) -> str:
     lts = [draw(lights(i, extended=True, near=tuple(spheres))) for i in range(n_lights)]
     # Two lights with the same placement coincide: sized ones are each other's occluder at their own
     # distance, decided by rounding (z-fighting), so no answer is defined; hypothesis draws such repeats
-    # often (differing in colour or a classic-only attribute).
+    # often (differing in colour or a classic-only attribute).  A sized SphereLight is the same sphere
+    # whatever its rotation: two of them coincide when their centres do (seed 276708737, case 21).
     def placement(t: str) -> tuple:
         return tuple(ln.strip() for ln in t.split("\n") if "xformOp:translate" in ln or "xformOp:rotateXYZ" in ln)
-    lts = [t for k, t in enumerate(lts) if "DomeLight" in t or placement(t) not in [placement(u) for u in lts[:k]]]
+
+    def sphere_centre(t: str) -> Optional[tuple]:
+        return placement(t)[:1] if "SphereLight" in t and "treatAsPoint" not in t else None
+
+    def coincides(t: str, u: str) -> bool:
+        return placement(t) == placement(u) or (sphere_centre(t) is not None and sphere_centre(t) == sphere_centre(u))
+    lts = [t for k, t in enumerate(lts) if "DomeLight" in t or not any(coincides(t, u) for u in lts[:k])]
     settings_lines = [f'token phong:mode = "{mode}"',
                       f"bool phong:twoSided = {int(two_sided)}",
                       f"bool phong:localViewer = {int(draw(st.integers(0, 3)) > 0)}",
