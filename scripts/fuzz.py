@@ -573,20 +573,49 @@ class Tally:
     fail: int = 0
     refused: int = 0
     crash: int = 0
+    timeout: int = 0
     findings: list = field(default_factory=list)
     outcomes: dict = field(default_factory=dict)  # valid: record status; mutate: exit status -> count
 
     @property
     def cases(self) -> int:
-        return self.ok + self.boundary + self.fail + self.refused + self.crash
+        return self.ok + self.boundary + self.fail + self.refused + self.crash + self.timeout
+
+
+class CaseTimeout(BaseException):
+    """A case ran past ``--case-seconds`` (a BaseException: no ``except Exception`` on the way swallows it)."""
+
+
+def _time_limit(seconds: Optional[float]):
+    """A context manager raising :class:`CaseTimeout` in the main thread after ``seconds`` (None: none)."""
+    import contextlib
+    import signal
+
+    @contextlib.contextmanager
+    def limit():
+        if not seconds:
+            yield
+            return
+
+        def alarm(signum, frame):
+            raise CaseTimeout()
+        old = signal.signal(signal.SIGALRM, alarm)
+        signal.setitimer(signal.ITIMER_REAL, float(seconds))
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            signal.signal(signal.SIGALRM, old)
+    return limit()
 
 
 #: a FAIL is re-validated at this many times the linear resolution (see :func:`run_valid`)
 REFINE = 6
 
 
-def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
-    """('ok' | 'boundary' | 'FAIL' | 'refused' | 'crash', detail) for one valid scene.
+def run_valid(text: str, width: int = 16, height: int = 12, case_seconds: Optional[float] = None) -> tuple[str, str]:
+    """('ok' | 'boundary' | 'FAIL' | 'refused' | 'crash' | 'timeout', detail) for one valid scene;
+    'timeout': no verdict within ``case_seconds`` (None: no limit).
 
     A FAIL where visibility is traced (shadows, physical mode) is validated again at REFINE times the
     resolution: a point on a shadow terminator or a grazing shadow ray can be lit in float32 and not
@@ -601,14 +630,18 @@ def run_valid(text: str, width: int = 16, height: int = 12) -> tuple[str, str]:
         with open(path, "w", encoding="utf-8") as f:
             f.write(text)
         try:
-            r = _validate(path, width, height)
-            if r.status == "FAIL" and "visibility traced" in r.criterion:
-                fine = _validate(path, width * REFINE, height * REFINE)
-                share = r.metrics[r.primary].get("fraction_scaled_over_tol", 1.0)
-                fine_share = fine.metrics[fine.primary].get("fraction_scaled_over_tol", 1.0)
-                if fine.status != "FAIL" and fine_share * 3 <= share:
-                    return "boundary", (f"{r.mode}: {share:.2%} of pixels over tol at {width}x{height}, "
-                                        f"{fine_share:.3%} at {width * REFINE}x{height * REFINE}")
+            with _time_limit(case_seconds):
+                r = _validate(path, width, height)
+                if r.status == "FAIL" and "visibility traced" in r.criterion:
+                    fine = _validate(path, width * REFINE, height * REFINE)
+                    share = r.metrics[r.primary].get("fraction_scaled_over_tol", 1.0)
+                    fine_share = fine.metrics[fine.primary].get("fraction_scaled_over_tol", 1.0)
+                    if fine.status != "FAIL" and fine_share * 3 <= share:
+                        return "boundary", (f"{r.mode}: {share:.2%} of pixels over tol at {width}x{height}, "
+                                            f"{fine_share:.3%} at {width * REFINE}x{height * REFINE}")
+        except CaseTimeout:
+            mode = "physical" if 'phong:mode = "physical"' in text else "classic"
+            return "timeout", f"{mode}: no verdict within {case_seconds:g} s"
         except SceneError as e:
             return "refused", str(e)
         except Exception as e:  # noqa: BLE001 - a crash is what the fuzzer looks for
@@ -671,10 +704,12 @@ def run_mutated(text: str, command: str = "render", width: int = 16, height: int
 
 
 def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, log: Optional[str] = None,
-         progress: bool = False, seconds: Optional[float] = None, mode: Optional[str] = None) -> Tally:
+         progress: bool = False, seconds: Optional[float] = None, mode: Optional[str] = None,
+         case_seconds: Optional[float] = None) -> Tally:
     """Run ``cases`` hypothesis examples of ``kind`` from ``seed`` (deterministic), tallying outcomes;
     ``seconds``: stop running cases after that long (the rest are generated but not run, not counted);
-    ``mode``: draw only scenes of that mode (default: both)."""
+    ``mode``: draw only scenes of that mode (default: both); ``case_seconds``: a valid scene without a
+    verdict by then is a 'timeout' finding and the run goes on (:func:`run_valid`)."""
     modes = (mode,) if mode else MODES
     from scenecompiler.mitsuba.variants import set_variant
     with warnings.catch_warnings():
@@ -694,13 +729,14 @@ def fuzz(kind: str, seed: int, cases: int, width: int = 16, height: int = 12, lo
             return
         if kind in ("valid", "many"):
             text, what = case, []
-            status, detail = run_valid(text, width, height)
+            status, detail = run_valid(text, width, height, case_seconds)
         else:
             (text, what), command = case
             status, detail = run_mutated(text, command, width, height)
         key = detail.split(":")[0] if status == "ok" else status
         tally.outcomes[key] = tally.outcomes.get(key, 0) + 1
-        attr = {"ok": "ok", "boundary": "boundary", "FAIL": "fail", "refused": "refused", "crash": "crash"}[status]
+        attr = {"ok": "ok", "boundary": "boundary", "FAIL": "fail", "refused": "refused", "crash": "crash",
+                "timeout": "timeout"}[status]
         setattr(tally, attr, getattr(tally, attr) + 1)
         if status != "ok":
             finding = {"kind": kind, "seed": seed, "case": tally.cases, "status": status, "detail": detail,
@@ -722,6 +758,7 @@ def summary(t: Tally, seed: int, seconds: float) -> str:
     modes = ", ".join(f"{k.split()[0]} {v}" for k, v in sorted(_by_mode(t).items()))
     return (f"fuzz {t.kind} seed={seed} cases={t.cases}{' (' + modes + ')' if modes else ''}: {t.ok + t.boundary} ok ({t.boundary} visibility-boundary "
             f"only), {t.fail} FAIL, {t.refused} refused, {t.crash} crashes"
+            + (f", {t.timeout} without a verdict in the time limit" if t.timeout else "")
             + (f" in {seconds:.1f} s" if seconds else ""))
 
 
@@ -753,15 +790,18 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--progress", action="store_true", help="a line every 50 cases on stderr")
     ap.add_argument("--seconds", type=float, default=None,
                     help="time budget: cases not started by then are not run (the summary counts those run)")
+    ap.add_argument("--case-seconds", type=float, default=None,
+                    help="valid scenes: a case without a verdict by then counts as a timeout and the run goes on "
+                         "(default: no limit)")
     a = ap.parse_args(argv)
     if a.seed is None:
         a.seed = random.SystemRandom().randrange(2 ** 32)
-    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.seconds, a.mode)
+    t = fuzz(a.kind, a.seed, a.cases, a.width, a.height, a.log, a.progress, a.seconds, a.mode, a.case_seconds)
     for f in [f for f in t.findings if f["status"] != "boundary"][:5]:
         print(f"{f['status']} case {f['case']}: {f['detail'][:300]} {f['mutations']}", file=sys.stderr)
     print(", ".join(f"{k}: {v}" for k, v in sorted(t.outcomes.items())), file=sys.stderr)
     print(summary(t, a.seed, t.seconds))  # type: ignore[attr-defined]
-    return 0 if not (t.fail or t.crash or t.refused) else 1
+    return 0 if not (t.fail or t.crash or t.refused or t.timeout) else 1
 
 
 if __name__ == "__main__":

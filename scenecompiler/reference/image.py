@@ -233,6 +233,12 @@ def _run_blocks(fn, starts: list, threads: Optional[int] = None) -> None:
         for s in starts:
             fn(s)
         return
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    pool = ThreadPoolExecutor(max_workers=workers)
+    try:
         for f in [pool.submit(fn, s) for s in starts]:
             f.result()
+    except BaseException:
+        # an interrupt (Ctrl-C, a time limit) drops the blocks not started; those running finish
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
