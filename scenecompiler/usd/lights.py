@@ -297,6 +297,30 @@ def _frame(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return out, scale
 
 
+#: Relative tolerance under which a light's transform counts as free of shear and its scale as uniform.
+DISTORTION_TOL = 1e-6
+#: The axes whose scales must agree for each sized light's shape to stay itself (docs/model.md §6).
+_ROUND_AXES = {"SphereLight": (0, 1, 2), "DiskLight": (0, 1), "CylinderLight": (1, 2), "RectLight": ()}
+
+
+def _distortion(M: np.ndarray, type_name: str) -> Optional[str]:
+    """What of ``M`` a sized light's round shape cannot follow (shear; unequal scales on the axes that
+    must agree, :data:`_ROUND_AXES`), in words, or None."""
+    m3 = M[:3, :3]
+    s = np.linalg.norm(m3, axis=0)
+    if not np.all(s > 0.0):
+        return None
+    u = m3 / s
+    what = []
+    if np.max(np.abs(u.T @ u - np.eye(3))) > DISTORTION_TOL:
+        what.append("a sheared transform")
+    axes = _ROUND_AXES[type_name]
+    if axes and (np.max(s[list(axes)]) - np.min(s[list(axes)])) > DISTORTION_TOL * np.max(s[list(axes)]):
+        what.append("scales " + ", ".join(f"{s[a]:.4g}" for a in axes) + " on its " + "".join("XYZ"[a] for a in axes)
+                    + " axes")
+    return " and ".join(what) or None
+
+
 def _size(ctx: ReadContext, prim: Usd.Prim, legacy: str) -> float:
     """The size attribute ``inputs:<legacy>`` (radius, width, height, length), >= 0."""
     v = float(ctx.get(prim, "inputs:" + legacy, legacy=legacy))
@@ -360,6 +384,10 @@ def read_light(ctx: ReadContext, prim: Usd.Prim, M: np.ndarray, type_name: str):
         area = _area(ctx, prim, "cylinder", C, frame, 2.0 * math.pi * r * length, radius=r, length=length)
     else:  # pragma: no cover - the walker dispatches only LIGHT_TYPES here
         raise AssertionError(type_name)
+    distortion = _distortion(M, type_name) if area is not None else None
+    if distortion:
+        ctx.approximate(prim, "xformOp", f"{distortion}: the {area.kind} light keeps its own shape, with sizes "
+                        f"from the axes' scales (docs/model.md §6)")
     if area is not None:
         ctx.approximate(prim, type_name,
                         f"{area.kind} area light: classic mode uses a point light at its centre; physical mode the "

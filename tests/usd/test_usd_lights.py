@@ -182,6 +182,34 @@ def CylinderLight "Cyl" { float inputs:radius = 0.5
     assert "area_light" in sc.features
 
 
+def test_a_round_light_scaled_unevenly_or_sheared_is_listed_as_approximated(tmp_path):
+    """docs/model.md §6: a sized light keeps its own shape; what of the transform it cannot follow is listed."""
+    L, sc = lights(tmp_path, """
+def SphereLight "Egg" { float inputs:radius = 0.5
+    float3 xformOp:scale = (1, 2, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"] }
+def CylinderLight "Long" { float inputs:radius = 0.5
+    float inputs:length = 2
+    float3 xformOp:scale = (3, 1, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"] }
+def RectLight "Skew" { float inputs:width = 1
+    float inputs:height = 1
+    matrix4d xformOp:transform = ( (1, 0, 0, 0), (0.5, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1) )
+    uniform token[] xformOpOrder = ["xformOp:transform"] }
+def RectLight "Wide" { float inputs:width = 1
+    float inputs:height = 1
+    float3 xformOp:scale = (4, 1, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"] }
+""")
+    kept = {(a.prim_path, a.feature): a.reason for a in sc.approximations}
+    assert "scales 1, 2, 1 on its XYZ axes" in kept[("/Egg", "xformOp")]
+    assert math.isclose(L["/Egg"].area.radius, 0.5 * 2 ** (1 / 3))
+    # a cylinder's length follows its X scale: nothing lost
+    assert ("/Long", "xformOp") not in kept and math.isclose(L["/Long"].area.length, 6.0)
+    assert "a sheared transform" in kept[("/Skew", "xformOp")]
+    assert ("/Wide", "xformOp") not in kept and math.isclose(L["/Wide"].area.width, 4.0)
+
+
 def test_legacy_unprefixed_light_attributes(tmp_path):
     L, _ = lights(tmp_path, """
 def SphereLight "Old" { float radius = 0
