@@ -148,7 +148,7 @@ def test_an_emitting_fan_mesh_lights_the_floor_as_the_reference_says(variant):
     shading normal's (docs/model.md §6), which the reference took from the faces' winding (it lit the
     mesh from its own faces), and Mitsuba's emitter samples of a mesh with shading normals have the
     density of the shading normal's cosine (the floor 5x too dark): tests/reference/test_emitter_side.py."""
-    r = _validate_at_16x12("fuzz_open", "emissive_fan_mesh.usda")
+    r = _validate_at_16x12("fuzz", "emissive_fan_mesh.usda")
     assert r.status == "PASS", (r.criterion, (r.record.arbiter or {}).get("counts"))
 
 
