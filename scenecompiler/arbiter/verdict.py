@@ -59,6 +59,10 @@ _CHUNK = 2048
 _LARGE_DOF = 1e6
 
 
+#: The note of an arbiter that cannot side with either: every disputed gap is under its floor.
+BELOW_RESOLUTION = "below the arbiter's resolution"
+
+
 @dataclass(frozen=True)
 class ArbiterResult:
     """The arbiter's finding: ``verdict`` overall, ``pixels`` one dict each (x, y, channel, render,
@@ -76,13 +80,16 @@ class ArbiterResult:
 
     @property
     def words(self) -> str:
+        if self.verdict == "undecided" and any(n.startswith(BELOW_RESOLUTION) for n in self.notes):
+            return "undecided: the disputed gaps are below its resolution"
         return VERDICT_WORDS.get(self.verdict, self.verdict)
 
     def summary(self) -> str:
         c = ", ".join(f"{k} {v}" for k, v in self.counts.items() if v)
         return (f"arbiter (independent float64 Monte Carlo, docs/arbiter.md): {self.words} "
                 f"({len(self.pixels)} pixels: {c or 'none'}; up to {self.samples} samples a pixel)"
-                + "".join(f"; {n}" for n in self.notes if n.startswith("the arbiter does not model")))
+                + "".join(f"; {n}" for n in self.notes if n.startswith(("the arbiter does not model",
+                                                                       BELOW_RESOLUTION))))
 
     def to_dict(self) -> dict:
         return {"verdict": self.verdict, "words": self.words, "counts": dict(self.counts),
@@ -218,6 +225,11 @@ def arbitrate(scene: Scene, render: np.ndarray, reference: np.ndarray, score: np
     overall = best if decided and counts[best] * 2 > decided else "undecided"
     if not decided and counts["agree"] * 2 > int(px.supported.sum()):
         overall = "agree"
+    gap = np.abs(r - f)[px.supported]
+    if overall == "undecided" and gap.size and np.all(gap <= fl[px.supported]):
+        # the rule's floor: float32's rounding (and tol) leaves such gaps to neither side
+        notes.append(f"{BELOW_RESOLUTION} (the disputed gaps, at most {float(np.max(gap)):.3g}, are under "
+                     f"max(tol, 2^-22) / 4 = {floor:.3g} per unit of value): it sides with neither")
     return ArbiterResult(overall, pixels, counts, z_agree, float(np.max(zc_r)), float(zc_f),
                          time.perf_counter() - t0, int(n.max()), tuple(notes))
 

@@ -167,3 +167,27 @@ def test_a_glossy_floor_under_a_dome_reflects_kd_plus_ks(exponent, tilt):
     m = s1[:, 0] / n
     se = np.sqrt(np.maximum(s2[:, 0] / n - m * m, 0.0) / (n - 1))
     assert np.all(np.abs(m - L * 0.9) < 4.5 * se) and np.all(se < 0.005 * L * 0.9), (m, se)
+
+
+@pytest.mark.parametrize("L", [1e-6, 1.0])
+def test_a_gap_under_the_floor_is_below_the_arbiters_resolution(L):
+    """A render 20% too bright by the constant dome's closed form beside a ball: at L = 1 the arbiter names
+    the renderer; at L = 1e-6 (a near-black image) every gap is under its floor (tol / 4), and it says that
+    it cannot side with either, not that more samples are needed (docs/arbiter.md)."""
+    from scenecompiler.arbiter import arbitrate
+    from scenecompiler.model import Sphere
+    c, r = np.array([1.5, 0.0, 2.0]), 0.32
+    cam = Camera(position=(0.0, 0.0, 5.0), forward=(0.0, 0.0, -1.0), up=(0.0, 1.0, 0.0), projection="orthographic",
+                 ortho_width=0.4, ortho_height=0.4, width=2, height=2)
+    ball = Sphere("/Ball", tuple(c), r, Material(kd=(0.0, 0.0, 0.0)))
+    sc = Scene(camera=cam, shapes=(FLOOR, ball), lights=(), light_model=LightModel(mode="physical", ambient=(L, L, L)))
+    px = prepare(sc, *np.divmod(np.arange(4), 2))
+    v = c - px.position
+    d = np.linalg.norm(v, axis=1)
+    want = np.repeat((KD * L * (1.0 - (r / d) ** 2 * v[:, 2] / d)).reshape(2, 2, 1), 3, axis=2)
+    res = arbitrate(sc, 1.2 * want, want, np.full((2, 2), 2.0), tol=1e-4, seconds=60.0, max_samples=1 << 12)
+    if L == 1.0:
+        assert res.verdict == "renderer", res.counts
+    else:
+        assert res.verdict == "undecided" and "below its resolution" in res.words, res.notes
+        assert any(n.startswith("below the arbiter's resolution") for n in res.notes)
