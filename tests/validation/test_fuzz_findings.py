@@ -216,3 +216,26 @@ def test_hundreds_of_lights_beside_spheres_with_shadows_classic(variant):
     assert m["fraction_over_tol"] > 0.05
     assert m["visibility_explained_pixels"] == round(m["fraction_over_tol"] * 192)
     assert r.status == "PASS", r.criterion
+
+
+@pytest.mark.slow
+def test_an_emissive_fan_lighting_itself_across_concave_edges_agrees_at_metre_scale(variant, tmp_path):
+    """Found by the physical fuzz campaign of seed 3604377567 (cases 1062-1066): an emissive fan mesh of
+    2 cm (metersPerUnit 0.01) lighting itself across its concave edges.  The reference there is Lambert's
+    closed form (no occluder); the render is 1.3% brighter on the fan, from its BSDF-sampled rays, which
+    leave 0.09 mm off the surface (Mitsuba's float32 ray offset) and so see the adjacent face under a
+    larger solid angle: a FAIL with the renderer's offset as its cause (docs/fuzzing.md).  The same fan at
+    metersPerUnit 1 (the offset 100x smaller against it) must PASS: the self-light itself is right."""
+    import os
+
+    from helpers.paths import DATA
+    text = open(os.path.join(DATA, "fuzz_open", "centimetre_emissive_fan.usda"), encoding="utf-8").read()
+    assert "metersPerUnit = 0.01" in text
+    p = tmp_path / "metre_fan.usda"
+    p.write_text(text.replace("metersPerUnit = 0.01", "metersPerUnit = 1.0"), encoding="utf-8")
+    from scenecompiler.validation.scene import ValidateOptions, validate_scene
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = validate_scene(str(p), ValidateOptions(width=16, height=12))
+    assert r.status == "PASS", r.criterion
+    assert float(np.max(r.reference[..., 1])) > 0.2   # the fan's own emission and its self-light are there
