@@ -11,7 +11,7 @@ itself); a sphere, disk or parallelogram never lights itself.
 | Sphere (point outside) | uniform in its cone, 1 - cos theta_max = s^2 / (1 + sqrt(1 - s^2)), s = r / d | e 2 pi (1 - cos theta_max) |
 | Disk | uniform over its area pi r^2 | e A |cos_l| / d^2 on an emitting side |
 | Rectangle | uniform over its area 4 |u x v| | e A |cos_l| / d^2 on an emitting side |
-| TriangleMesh | a triangle with probability A_i / A_mesh, then uniform in it: (1 - sqrt u1) a + sqrt u1 ((1 - u2) b + u2 c) | e A_mesh |cos_l| / d^2 on an emitting side |
+| TriangleMesh | half the samples: a triangle with probability A_i / A_mesh, then uniform in it: (1 - sqrt u1) a + sqrt u1 ((1 - u2) b + u2 c); half: a cosine-weighted direction about the receiver's N and the mesh's nearest hit | e / (p_area / 2 + p_cos / 2) on an emitting side, p_area = d^2 / (A_mesh |cos_l|), p_cos = max(0, N.wi) / pi (:func:`_mesh_mis`) |
 
 cos_l = n_g.(-wi) with n_g the shape's geometric normal; the front emits where n_s.(-wi) > 0, n_s
 the shading normal at the sampled point (a mesh's vertex normals interpolated there, else n_g), the
@@ -22,10 +22,12 @@ triangles hide its sampled point where they lie in between.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 
 from ..model import Disk, Rectangle, Scene, Sphere, TriangleMesh
+from .geometry import Surface, _mesh_t
 from .sources import Sampled, _cone
 
 __all__ = ["emitting_shapes", "sample_emitter"]
@@ -58,10 +60,14 @@ def _triangles(s) -> np.ndarray:
 
 
 def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.random.Generator,
-                   own: np.ndarray) -> Sampled:
+                   own: np.ndarray, N: Optional[np.ndarray] = None) -> Sampled:
     """n samples of emitting shape ``index`` at each of the points P (K, 3); ``own`` (K,) marks the
-    points on that shape (a sphere, disk or parallelogram gives them nothing)."""
+    points on that shape (a sphere, disk or parallelogram gives them nothing).  ``N`` (K, 3): the
+    points' shading normals; with them a mesh is sampled by area and by cosine-weighted directions,
+    combined (:func:`_mesh_mis`)."""
     s = scene.shapes[index]
+    if isinstance(s, TriangleMesh) and N is not None:
+        return _mesh_mis(scene, index, P, N, n, rng)
     e = np.asarray(s.material.emission, float)
     two = scene.light_model.two_sided
     k = P.shape[0]
@@ -115,3 +121,63 @@ def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.rand
     emits = (cos_s > 0) | ((cos_s < 0) & two)
     geo = np.where(emits & ~skip[:, None], area * np.abs(cos_l) / np.maximum(dist, 1e-300) ** 2, 0.0)
     return Sampled(wi, dist, e * geo[..., None], shape=-1 if isinstance(s, TriangleMesh) else index)
+
+
+def _mesh_mis(scene: Scene, index: int, P: np.ndarray, N: np.ndarray, n: int, rng: np.random.Generator) -> Sampled:
+    """n samples of the emissive mesh ``index`` at the points P (K, 3) of shading normals N: each one by
+    area (a triangle by A_i / A_mesh, a point uniformly in it) or, with the same probability, a
+    cosine-weighted direction about N and the mesh's nearest hit along it; weight
+    e / (p_area / 2 + p_cos / 2) with both densities in solid angle, p_area = d^2 / (A_mesh |cos_l|)
+    and p_cos = max(0, N.wi) / pi (the balance heuristic of the one-sample model: unbiased, and bounded
+    where area samples alone are not: a point 4 mm from a 2 m triangle of its own mesh, lit by it,
+    drew that light from one area sample in ~10^5)."""
+    s = scene.shapes[index]
+    e = np.asarray(s.material.emission, float)
+    two = scene.light_model.two_sided
+    k = P.shape[0]
+    tri = _triangles(s)
+    g = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ta = 0.5 * np.linalg.norm(g, axis=1)
+    area = float(ta.sum())
+    u1, u2, pick = rng.random((k, n)), rng.random((k, n)), rng.random((k, n)) < 0.5
+    # area samples
+    cdf = np.cumsum(ta) / max(area, 1e-300)
+    j = np.minimum(np.searchsorted(cdf, rng.random((k, n)), side="right"), len(ta) - 1)
+    su = np.sqrt(u1)
+    q = (1 - su)[..., None] * tri[j, 0] + (su * (1 - u2))[..., None] * tri[j, 1] + (su * u2)[..., None] * tri[j, 2]
+    bu, bv = su * (1 - u2), su * u2
+    v = q - P[:, None]
+    dist = np.linalg.norm(v, axis=-1)
+    wi = v / np.maximum(dist, 1e-300)[..., None]
+    # cosine samples: a direction, then the mesh's nearest hit along it
+    x = np.cross(np.where(np.abs(N[:, :1]) > 0.9, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]]), N)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(N, x)
+    r, phi = np.sqrt(u1), 2 * math.pi * u2
+    cz = np.sqrt(np.maximum(1.0 - u1, 0.0))
+    wc = ((r * np.cos(phi))[..., None] * x[:, None] + (r * np.sin(phi))[..., None] * y[:, None]
+          + cz[..., None] * N[:, None])
+    kk, nn = np.nonzero(~pick)
+    if kk.size:
+        o = P[kk]
+        lo = 1e-9 * (1.0 + np.abs(o).max(axis=1))
+        t, jt, tu, tv = _mesh_t(Surface("mesh", index, -1, np.zeros(3), mesh=s), o, wc[kk, nn], lo,
+                                np.full(kk.size, np.inf))
+        hit = jt >= 0
+        wi[kk, nn] = wc[kk, nn]
+        dist[kk, nn] = np.where(hit, t, np.inf)
+        j[kk, nn] = np.where(hit, jt, 0)
+        bu[kk, nn], bv[kk, nn] = np.where(hit, tu, 0.0), np.where(hit, tv, 0.0)
+    fin = np.isfinite(dist)
+    normal = g[j] / np.maximum(2 * ta[j], 1e-300)[..., None]
+    cos_l = -np.einsum("knj,knj->kn", wi, normal)
+    cos_s = cos_l
+    if s.normals is not None:
+        vn = s.normals[s.indices]
+        side = (1 - bu - bv)[..., None] * vn[j, 0] + bu[..., None] * vn[j, 1] + bv[..., None] * vn[j, 2]
+        cos_s = -np.einsum("knj,knj->kn", wi, side)
+    emits = fin & ((cos_s > 0) | ((cos_s < 0) & two)) & (ta[j] > 0)
+    p_area = np.where(emits, np.where(fin, dist, 0.0) ** 2 / np.maximum(area * np.abs(cos_l), 1e-300), np.inf)
+    p_cos = np.maximum(np.einsum("knj,kj->kn", wi, N), 0.0) / math.pi
+    w = np.where(emits, 1.0 / (0.5 * p_area + 0.5 * p_cos), 0.0)
+    return Sampled(wi, np.where(fin, dist, 1.0), e * w[..., None], shape=-1)

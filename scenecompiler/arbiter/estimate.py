@@ -173,7 +173,7 @@ def sample(scene: Scene, px: Pixels, n: int, rng: np.random.Generator) -> tuple[
             s.occluders = scene.lights[j].shadow_link
             total[idx] += _reflected(scene, px, idx, s)
         for j in emitting_shapes(scene):
-            s = sample_emitter(scene, j, px.position[idx], n, rng, px.shape[idx] == j)
+            s = sample_emitter(scene, j, px.position[idx], n, rng, px.shape[idx] == j, N=px.normal[idx])
             total[idx] += _reflected(scene, px, idx, s)
         m = scene.shapes[int(px.shape[idx[0]])].material
         s = sample_dome(scene, px.normal[idx], n, rng, wo=px.wo[idx], exponent=m.exponent if m.has_specular else None)

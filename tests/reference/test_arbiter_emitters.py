@@ -97,3 +97,32 @@ def test_a_lone_planar_emissive_shape_lights_nothing_and_a_sphere_not_itself():
     assert np.all(px.shape == 0)
     s1, _ = sample(sc, px, 256, np.random.default_rng(0))
     assert np.allclose(px.exact, E) and not s1.any()
+
+
+def test_a_big_emissive_triangle_a_few_millimetres_above_the_floor_is_estimated_tightly():
+    """A 4 m emissive triangle 4 mm above the floor under the camera (facing it): E = L * (nearly pi) at the
+    pixels under it, by Lambert's formula.  Area samples alone find the light near the point in ~1 of
+    10^5 draws (a heavy tail: a mean far below the truth with a small standard error); with cosine
+    samples combined (emitters._mesh_mis) the estimate is tight and right (physical fuzz seed 3604377567,
+    cases 1552 and 1851: a fan mesh passing 4 mm from its own points)."""
+    h = 0.004
+    tri = np.array([[-2.5, -2.5, h], [2.5, -2.5, h], [0.0, 3.0, h]])[:, :]
+    em = TriangleMesh("/Glow", tri, np.array([[0, 2, 1]]), material=GLOW)   # wound to face -Z
+    from dataclasses import replace
+    # the camera between the two, looking down at the floor (its near plane under 1 mm)
+    cam = replace(CAM, position=(0.0, 0.0, 0.5 * h), near=1e-5, ortho_width=1.0, ortho_height=1.0)
+    scene = replace(_scene(em), camera=cam)
+    px, est, se = _estimate(scene, n=1 << 12)
+    up = np.array([0.0, 0.0, 1.0])
+    want = np.array([[KD / math.pi * e * polygon_irradiance(p, up, tri) for e in E] for p in px.position])
+    assert np.all(want[:, 0] > 0.9 * KD * E[0])   # nearly the whole hemisphere
+    assert np.all(np.abs(est - want) < 4.5 * se + 1e-9), (est / want)
+    assert np.all(se < 0.025 * want)   # half the samples are cosine ones, each carrying 2x: se ~ 1/sqrt(n)
+    # area samples alone (the arbiter before): the same number of them is far below, inside its own se
+    from scenecompiler.arbiter.emitters import sample_emitter
+    from scenecompiler.arbiter.estimate import _reflected
+    idx = np.arange(px.rows.size)
+    a = _reflected(scene, px, idx, sample_emitter(scene, 1, px.position, 1 << 12, np.random.default_rng(5),
+                                                   px.shape == 1))[..., 0]
+    a_mean, a_se = a.mean(axis=1), a.std(axis=1, ddof=1) / math.sqrt(a.shape[1])
+    assert np.all(np.abs(a_mean - want[:, 0]) > 4.5 * a_se), (a_mean / want[:, 0], a_se)
