@@ -123,7 +123,7 @@ def _integrals(s: Source, P, N, wo, n, blinn, spec, order: int, occ: Callable, e
         if spec.any():
             S = np.where(spec[:, None], np.einsum("km,kmc->kc", cw * V * _lobe(w, N, wo, cos_p, n, blinn), rad), 0.0)
         return D, S, omega
-    closed = _closed_form(s, P, N)
+    closed = _closed_form(s, P, N, order)
     if closed is None:
         D = np.sum(cw * V, axis=1)
     else:

@@ -130,6 +130,13 @@ def per_triangle_order(order: int, triangles: int) -> int:
 def mesh_nodes(s, P: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(w (K, M, 3) unit directions from P, dist (K, M), weight (K, M) in solid angle) of a ``mesh``
     source ``s`` (an :class:`.area_sources.Source`) at points P (K, 3)."""
+    w, dist, geo, emits, _ = _mesh_node_parts(s, P, order)
+    return w, dist, np.where(emits, geo, 0.0)
+
+
+def _mesh_node_parts(s, P: np.ndarray, order: int):
+    """(w, dist, geo = |cos_l| dA / d^2 (K, M), emits (K, M) bool, the triangle of each node (M,)) of the
+    rule of :func:`mesh_nodes`."""
     tris = s.triangles
     nrm, area = _geometry(tris)
     m = per_triangle_order(order, tris.shape[0])
@@ -159,36 +166,90 @@ def mesh_nodes(s, P: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np
         # a closed convex body hides every node behind its face's plane from a point outside or on it;
         # its own shadow rays are left out (area.direct), so that is said here
         emits &= cos_l > 0
-    wgt = np.where(emits, np.abs(cos_l) * dA[None, :] / np.maximum(dist * dist, 1e-300), 0.0)
-    return w, dist, wgt
+    geo = np.abs(cos_l) * dA[None, :] / np.maximum(dist * dist, 1e-300)
+    return w, dist, geo, emits, np.repeat(np.arange(tris.shape[0]), m * m)
 
 
-def mesh_closed_form(s, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
-    """Unoccluded E/L (K,) of a ``mesh`` source at points P (K, 3) with unit normals N (module docstring);
-    None where a one-sided triangle's shading normal varies across it (its emitting part is bounded by a
-    quadric: the quadrature integrates it)."""
+def mesh_closed_form(s, P: np.ndarray, N: np.ndarray, order: Optional[int] = None) -> Optional[np.ndarray]:
+    """Unoccluded E/L (K,) of a ``mesh`` source at points P (K, 3) with unit normals N (module docstring).
+
+    A one-sided triangle whose shading normal varies across it emits from a part bounded by a quadric,
+    which no polygon formula covers.  With ``order`` that triangle takes the emitting part of the
+    constant normal n0 it has at the point's foot (:func:`.emitter_side.foot_normals`) in closed form,
+    plus the quadrature of order ``order`` of the difference between its true emitting part and that
+    one (:func:`mesh_nodes`' rule): exact as the nodes converge, for any n0, and the nodes no longer
+    carry the near field, where the two parts agree (a fan's triangle 4 mm from a point of its own
+    mesh, 16 nodes 50 cm apart on it: E/L 0.013 for 0.57).  Without ``order``: None there."""
     tris = s.triangles
     nrm, _ = _geometry(tris)
     flat = None
     if s.triangle_normals is not None and not s.two_sided:
         flat = emitter_side.flat_normals(s.triangle_normals)
-        if np.isnan(flat).any():
+        if np.isnan(flat).any() and order is None:
             return None
     out = np.zeros(P.shape[0])
+    varying = np.zeros(tris.shape[0], bool) if flat is None else np.isnan(flat).any(axis=1)
+    if flat is not None:
+        flat = np.where(varying[:, None], 0.0, flat)
+    near = _near(P, tris, varying)
+    n0 = {}
     scale = np.maximum(np.max(np.abs(P), axis=1), float(np.max(np.abs(tris))) if tris.size else 1.0)
-    for t in range(tris.shape[0]):
+    for t in np.nonzero(~varying | near.any(axis=0))[0]:   # a varying face no point is near: nodes only
         h = (P - tris[t, 0]) @ nrm[t]
         # a point in the triangle's own plane (a point of the emitter itself, up to the rounding of
         # its height) receives nothing from it: the polygon formula there is pi or 0 by that rounding
         off = np.abs(h) > _ON_PLANE * np.maximum(scale, 1.0)
         lit = off if s.two_sided else off & (h > 0)
-        if flat is not None:
+        if varying[t]:
+            # the near field only (within two of its circumradii, in front of its plane); elsewhere, and
+            # behind its plane, the nodes alone carry the face (the closed convex path leaves those out)
+            sel = off & (h > 0) & near[:, t]
+            if sel.any():
+                feet = emitter_side.foot_normals(P, tris[t], s.triangle_normals[t])
+                n0[t] = (sel, feet)
+                out[sel] += emitter_side.clipped_polygon(P[sel], N[sel], tris[t], feet[sel])
+        elif flat is not None:
             # the emitting part: where the triangle's constant shading normal faces the point
             if off.any():
                 out[off] += emitter_side.clipped_polygon(P[off], N[off], tris[t], flat[t])
         elif lit.any():
             out[lit] += irradiance.polygon(P[lit], N[lit], tris[t])
+    if varying.any():
+        out += _side_difference(s, P, N, order, varying, n0)
     return out
+
+
+def _near(P: np.ndarray, tris: np.ndarray, varying: np.ndarray) -> np.ndarray:
+    """(K, T) bool: P within two circumradii (about the centroid) of the triangles ``varying``."""
+    out = np.zeros((P.shape[0], tris.shape[0]), bool)
+    idx = np.nonzero(varying)[0]
+    if idx.size:
+        c = tris[idx].mean(axis=1)
+        r = np.max(np.linalg.norm(tris[idx] - c[:, None], axis=-1), axis=1)
+        d2 = np.einsum("kti,kti->kt", P[:, None] - c[None], P[:, None] - c[None])
+        out[:, idx] = d2 < (2.0 * r[None]) ** 2
+    return out
+
+
+def _side_difference(s, P: np.ndarray, N: np.ndarray, order: int, varying: np.ndarray, n0: dict) -> np.ndarray:
+    """(K,) the quadrature of order ``order`` over the triangles ``varying`` of their true emitting part
+    minus what the closed form took of them: the part of the foot normal for the (point, triangle)
+    pairs in ``n0`` (index -> (the points it serves (K,) bool, their foot normals (K, 3))), nothing for
+    the others (:func:`mesh_closed_form`)."""
+    w, _, geo, emits, tri = _mesh_node_parts(s, P, order)
+    cols = varying[tri]
+    w, geo, emits, tri = w[:, cols], geo[:, cols], emits[:, cols], tri[cols]
+    taken = np.zeros(emits.shape, bool)
+    if n0:
+        nrm, _ = _geometry(s.triangles)
+        for t, (sel, feet) in n0.items():
+            c = np.nonzero(tri == t)[0]
+            r = np.nonzero(sel)[0]
+            wt = w[np.ix_(r, c)]
+            taken[np.ix_(r, c)] = ((-np.einsum("kmi,ki->km", wt, feet[r]) > 0)
+                                   & (-np.einsum("kmi,i->km", wt, nrm[t]) > 0))
+    cos_p = np.maximum(np.einsum("kmi,ki->km", w, N), 0.0)
+    return np.sum((emits.astype(float) - taken.astype(float)) * geo * cos_p, axis=1)
 
 
 def hits(s, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

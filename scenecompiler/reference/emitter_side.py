@@ -20,7 +20,7 @@ import numpy as np
 
 from . import irradiance
 
-__all__ = ["flat_normals", "clipped_polygon"]
+__all__ = ["flat_normals", "clipped_polygon", "foot_normals"]
 
 #: Largest difference of unit vertex normals within which a triangle's shading normal is constant.
 FLAT_TOL = 1e-9
@@ -69,10 +69,25 @@ def _clip(rel: np.ndarray, count: np.ndarray, normal: np.ndarray) -> tuple[np.nd
 
 def clipped_polygon(P: np.ndarray, N: np.ndarray, tri: np.ndarray, n: np.ndarray) -> np.ndarray:
     """E/L (K,) at points P (K, 3), unit normals N (K, 3), of the part of triangle ``tri`` (3, 3) whose
-    constant shading normal ``n`` (3,) faces P (module docstring)."""
+    constant shading normal ``n`` ((3,), or (K, 3): one per point) faces P (module docstring)."""
     k = P.shape[0]
     rel = np.broadcast_to(tri[None, :, :], (k, 3, 3)) - P[:, None, :]
     count = np.full(k, 3)
     rel, count = _clip(rel, count, np.broadcast_to(-np.asarray(n, np.float64), (k, 3)))
     rel, count = _clip(rel, count, N)
     return irradiance.lambert_sum(rel, count, N)
+
+
+def foot_normals(P: np.ndarray, tri: np.ndarray, tri_normals: np.ndarray) -> np.ndarray:
+    """(K, 3) the shading normal of triangle ``tri`` (3, 3; vertex normals ``tri_normals`` (3, 3)) at the
+    foot of each point P (K, 3): its projection on the triangle's plane, barycentrics clipped at 0 and
+    renormalised (a point of the triangle near P's nearest; any smooth choice serves, see
+    :func:`scenecompiler.reference.emissive.mesh_closed_form`)."""
+    e1, e2 = tri[1] - tri[0], tri[2] - tri[0]
+    g = np.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
+    rel = P - tri[0]
+    uv = np.linalg.solve(g, np.stack([rel @ e1, rel @ e2]))          # (2, K)
+    b = np.maximum(np.stack([1.0 - uv[0] - uv[1], uv[0], uv[1]], axis=1), 0.0)
+    b /= np.maximum(b.sum(axis=1, keepdims=True), 1e-300)
+    n = b @ tri_normals
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)

@@ -90,12 +90,14 @@ def _nodes(s: Source, P: np.ndarray, N: np.ndarray, order: int):
     raise SceneError(f"unknown source kind {s.kind!r}", prim=s.prim_path)
 
 
-def _closed_form(s: Source, P: np.ndarray, N: np.ndarray) -> Optional[np.ndarray]:
-    """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources)."""
+def _closed_form(s: Source, P: np.ndarray, N: np.ndarray, order: Optional[int] = None) -> Optional[np.ndarray]:
+    """Unoccluded D (K,) where :mod:`.irradiance` has it exactly, else None (also for shaped sources);
+    ``order``: a mesh's varying-normal triangles as closed form plus a quadrature of that order
+    (:func:`.emissive.mesh_closed_form`)."""
     if s.shaped or s.texture is not None:
         return None
     if s.kind == "mesh":
-        return emissive.mesh_closed_form(s, P, N)
+        return emissive.mesh_closed_form(s, P, N, order)
     if s.kind == "rect":
         c, ex, ey = s.center, s.axis(0) * s.width / 2.0, s.axis(1) * s.height / 2.0
         V = np.array([c - ex - ey, c + ex - ey, c + ex + ey, c - ex + ey])

@@ -83,8 +83,13 @@ def test_a_convex_emitter_without_its_own_shadow_rays_is_the_same_reference(tmp_
     sources = area.sources
     monkeypatch.setattr(area, "sources", lambda sc: [dataclasses.replace(s, convex=False) for s in sources(sc)])
     slow, slow_err = reference_image(scene, spp=1, mode="physical", with_error=True, signed_error=True)
-    assert np.abs(fast - slow).max() <= 1e-12 * max(1.0, np.abs(slow).max())
-    assert np.abs(fast_err - slow_err).max() <= 1e-12
+    # the same integral: where a triangle's shading normals vary, the shadow-ray path cancels its faces
+    # turned away by quadrature (against their closed form, emissive.mesh_closed_form), the convex one
+    # leaves them out, so the two agree within their error estimates; with flat normals bitwise
+    assert np.all(np.abs(fast - slow) <= np.abs(fast_err) + np.abs(slow_err) + 1e-12 * max(1.0, np.abs(slow).max()))
+    if shape == "Cube":
+        assert np.abs(fast - slow).max() <= 1e-12 * max(1.0, np.abs(slow).max())
+        assert np.abs(fast_err - slow_err).max() <= 1e-12
     assert slow[..., 0].mean() > 0.05          # the floor is lit, the ball's shadow on it
     assert "/World/Glow" in [s.prim_path for s in emitting_shapes(scene)]
 

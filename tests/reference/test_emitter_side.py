@@ -149,3 +149,37 @@ def test_the_arbiter_does_not_block_a_lamp_seen_at_a_grazing_angle_by_the_lamp_i
     square = np.array([[-0.5, -0.5, 1.0], [0.5, -0.5, 1.0], [0.5, 0.5, 1.0], [-0.5, 0.5, 1.0]])
     expected = np.array([KD / math.pi * E * polygon_irradiance(p, UP, square) for p in px.position])
     assert np.all(np.abs(mean[:, 0] - expected) < 4.5 * se[:, 0] + 1e-9)
+
+
+def test_a_face_of_varying_normals_millimetres_from_the_point_is_integrated_in_closed_form():
+    """A 2 m triangle 4 mm above a point, its vertex normals tilted toward the point's foot (every point of
+    it emits toward the point: checked on a grid), so that E/L is Lambert's formula on the whole triangle.
+    Its nodes alone (4 x 4 and 7 x 7 on the triangle, 50 cm apart) cannot see the near field; the closed
+    form of the foot's normal plus the nodes' difference does (emissive.mesh_closed_form with an order;
+    physical fuzz seed 3604377567, cases 1552 and 1851)."""
+    from scenecompiler.model import Material, TriangleMesh
+    h = 0.004
+    tri = np.array([[-1.0, -0.8, h], [1.2, -0.6, h], [0.1, 1.1, h]])
+    foot = np.array([0.05, -0.05, h])
+    nv = np.array([np.append(-0.3 * (v - foot)[:2], -1.0) for v in tri])
+    nv /= np.linalg.norm(nv, axis=1, keepdims=True)
+    glow = TriangleMesh("/Glow", tri, np.array([[0, 2, 1]]), normals=nv, material=Material(emission=(1.0, 1.0, 1.0)))
+    src = Source(**source_fields(glow, two_sided=False))
+    assert src.triangle_normals is not None
+    p, n = np.array([[0.05, -0.05, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+    # every point of the triangle emits toward p (the shading normal there faces it)
+    u, v = np.meshgrid(np.linspace(0, 1, 201), np.linspace(0, 1, 201))
+    keep = u + v <= 1
+    b = np.stack([1 - u[keep] - v[keep], u[keep], v[keep]], axis=1)
+    y, ns = b @ tri, b @ nv
+    assert np.all(np.einsum("ki,ki->k", ns, p - y) > 0)
+    want = polygon_irradiance(p[0], n[0], tri)
+    assert want > 0.9 * math.pi
+    for order in (8, 16):
+        got = mesh_closed_form(src, p, n, order)[0]
+        assert abs(got - want) <= 1e-9 * want, (order, got, want)
+    # the nodes alone, what the reference used to integrate here: far off
+    from scenecompiler.reference.emissive import mesh_nodes
+    w, _, wgt = mesh_nodes(src, p, 16)
+    nodes = float(np.sum(np.maximum(np.einsum("kmi,ki->km", w, n), 0.0) * wgt))
+    assert abs(nodes - want) > 0.5 * want
