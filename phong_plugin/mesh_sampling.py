@@ -14,6 +14,11 @@ Mitsuba's ``dist^2 / (A |n_s.d|)``: a hit found by a BSDF-sampled ray gets exact
 shape's ``pdf_direction`` (its record carries the shading normal), and MIS weights are unbiased
 for any density as long as both strategies use the same one; only the sample's own weight must
 divide by the density it was drawn with.
+
+The tables are built from the shape's buffers the first time the emitter samples it; a mesh whose
+vertices are changed afterwards (``mi.traverse`` and ``params.update()``) keeps sampling its first
+positions, so differentiable pipelines that move an emissive mesh with vertex normals should reload
+the scene.
 """
 from __future__ import annotations
 
