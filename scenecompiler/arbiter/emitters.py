@@ -59,6 +59,26 @@ def _triangles(s) -> np.ndarray:
     return s.positions[s.indices]
 
 
+def _by_area(tri: np.ndarray, u1: np.ndarray, u2: np.ndarray, rng: np.random.Generator):
+    """Points of the triangles ``tri`` (T, 3, 3), one per (u1, u2) (k, n): a triangle with probability
+    A_i / A (one more draw of ``rng``), then (1 - sqrt u1) a + sqrt u1 ((1 - u2) b + u2 c).  Returns
+    (e1 x e2 (T, 3), areas (T,), the triangle (k, n), the point (k, n, 3), its barycentrics of b and c)."""
+    g = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ta = 0.5 * np.linalg.norm(g, axis=1)
+    cdf = np.cumsum(ta) / max(float(ta.sum()), 1e-300)
+    j = np.minimum(np.searchsorted(cdf, rng.random(u1.shape), side="right"), len(ta) - 1)
+    su = np.sqrt(u1)
+    bu, bv = su * (1 - u2), su * u2
+    q = (1 - su)[..., None] * tri[j, 0] + bu[..., None] * tri[j, 1] + bv[..., None] * tri[j, 2]
+    return g, ta, j, q, bu, bv
+
+
+def _interpolated(s: TriangleMesh, j: np.ndarray, w0, w1, w2) -> np.ndarray:
+    """The vertex normals of triangles ``j`` of mesh ``s`` at barycentric weights (w0, w1, w2) (unnormalised)."""
+    vn = s.normals[s.indices]
+    return w0[..., None] * vn[j, 0] + w1[..., None] * vn[j, 1] + w2[..., None] * vn[j, 2]
+
+
 def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.random.Generator,
                    own: np.ndarray, N: Optional[np.ndarray] = None) -> Sampled:
     """n samples of emitting shape ``index`` at each of the points P (K, 3); ``own`` (K,) marks the
@@ -99,20 +119,12 @@ def sample_emitter(scene: Scene, index: int, P: np.ndarray, n: int, rng: np.rand
         skip = own
     else:
         tri = _triangles(s)
-        g = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        ta = 0.5 * np.linalg.norm(g, axis=1)
+        g, ta, j, q, bu, bv = _by_area(tri, u1, u2, rng)
         area = float(ta.sum())
-        cdf = np.cumsum(ta) / max(area, 1e-300)
-        j = np.minimum(np.searchsorted(cdf, rng.random((k, n)), side="right"), len(ta) - 1)
-        su = np.sqrt(u1)
-        a, b, cc = tri[j, 0], tri[j, 1], tri[j, 2]
-        q = (1 - su)[..., None] * a + (su * (1 - u2))[..., None] * b + (su * u2)[..., None] * cc
         normal = g[j] / np.maximum(2 * ta[j], 1e-300)[..., None]
         skip = own if isinstance(s, Rectangle) else np.zeros(k, bool)
         if isinstance(s, TriangleMesh) and s.normals is not None:
-            vn = s.normals[s.indices]
-            side = ((1 - su)[..., None] * vn[j, 0] + (su * (1 - u2))[..., None] * vn[j, 1]
-                    + (su * u2)[..., None] * vn[j, 2])
+            side = _interpolated(s, j, 1 - np.sqrt(u1), bu, bv)
     v = q - P[:, None]
     dist = np.linalg.norm(v, axis=-1)
     wi = v / np.maximum(dist, 1e-300)[..., None]
@@ -136,16 +148,9 @@ def _mesh_mis(scene: Scene, index: int, P: np.ndarray, N: np.ndarray, n: int, rn
     two = scene.light_model.two_sided
     k = P.shape[0]
     tri = _triangles(s)
-    g = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ta = 0.5 * np.linalg.norm(g, axis=1)
-    area = float(ta.sum())
     u1, u2, pick = rng.random((k, n)), rng.random((k, n)), rng.random((k, n)) < 0.5
-    # area samples
-    cdf = np.cumsum(ta) / max(area, 1e-300)
-    j = np.minimum(np.searchsorted(cdf, rng.random((k, n)), side="right"), len(ta) - 1)
-    su = np.sqrt(u1)
-    q = (1 - su)[..., None] * tri[j, 0] + (su * (1 - u2))[..., None] * tri[j, 1] + (su * u2)[..., None] * tri[j, 2]
-    bu, bv = su * (1 - u2), su * u2
+    g, ta, j, q, bu, bv = _by_area(tri, u1, u2, rng)     # the area samples
+    area = float(ta.sum())
     v = q - P[:, None]
     dist = np.linalg.norm(v, axis=-1)
     wi = v / np.maximum(dist, 1e-300)[..., None]
@@ -173,9 +178,7 @@ def _mesh_mis(scene: Scene, index: int, P: np.ndarray, N: np.ndarray, n: int, rn
     cos_l = -np.einsum("knj,knj->kn", wi, normal)
     cos_s = cos_l
     if s.normals is not None:
-        vn = s.normals[s.indices]
-        side = (1 - bu - bv)[..., None] * vn[j, 0] + bu[..., None] * vn[j, 1] + bv[..., None] * vn[j, 2]
-        cos_s = -np.einsum("knj,knj->kn", wi, side)
+        cos_s = -np.einsum("knj,knj->kn", wi, _interpolated(s, j, 1 - bu - bv, bu, bv))
     emits = fin & ((cos_s > 0) | ((cos_s < 0) & two)) & (ta[j] > 0)
     p_area = np.where(emits, np.where(fin, dist, 0.0) ** 2 / np.maximum(area * np.abs(cos_l), 1e-300), np.inf)
     p_cos = np.maximum(np.einsum("knj,kj->kn", wi, N), 0.0) / math.pi
