@@ -8,6 +8,17 @@ from scenecompiler.model import TriangleMesh
 from scenecompiler.reference import ray_mesh
 
 
+def _assert_face_by_face_is_the_bvh(monkeypatch, mesh: TriangleMesh, o: np.ndarray, d: np.ndarray, min_hits: int):
+    """The face-by-face hits of rays (o, d) are the BVH's (SMALL_MESH_FACES = 0), bitwise; more than
+    ``min_hits`` of them hit."""
+    got = ray_mesh._mesh(mesh, o, d, 0.0, np.inf)
+    monkeypatch.setattr(ray_mesh, "SMALL_MESH_FACES", 0)
+    want = ray_mesh._mesh(mesh, o, d, 0.0, np.inf)
+    assert np.isfinite(want[0]).sum() > min_hits
+    for g, w in zip(got[:4], want[:4]):
+        np.testing.assert_array_equal(g, w)
+
+
 def test_face_by_face_equals_the_bvh(monkeypatch):
     rng = np.random.default_rng(3)
     pos = np.array([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
@@ -20,12 +31,7 @@ def test_face_by_face_equals_the_bvh(monkeypatch):
     o = np.vstack([o, np.tile([0.3, 2.0, -0.2], (200, 1))])
     d = np.vstack([d, tgt - o[-200:]])
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    got = ray_mesh._mesh(mesh, o, d, 0.0, np.inf)
-    monkeypatch.setattr(ray_mesh, "SMALL_MESH_FACES", 0)
-    want = ray_mesh._mesh(mesh, o, d, 0.0, np.inf)
-    assert np.isfinite(want[0]).sum() > 1000
-    for g, w in zip(got[:4], want[:4]):
-        np.testing.assert_array_equal(g, w)
+    _assert_face_by_face_is_the_bvh(monkeypatch, mesh, o, d, min_hits=1000)
 
 
 def test_a_box_of_twelve_triangles_face_by_face_equals_the_bvh(monkeypatch):
@@ -42,9 +48,4 @@ def test_a_box_of_twelve_triangles_face_by_face_equals_the_bvh(monkeypatch):
                      np.repeat(c[:4], 75, axis=0) * np.array([1.0, 1.0, 0.0]) + rng.uniform(-1, 1, (300, 1)) * [0, 0, 1]])
     d = tgt - o
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    got = ray_mesh._mesh(box, o, d, 0.0, np.inf)
-    monkeypatch.setattr(ray_mesh, "SMALL_MESH_FACES", 0)
-    want = ray_mesh._mesh(box, o, d, 0.0, np.inf)
-    assert np.isfinite(want[0]).sum() > 2000
-    for g, w in zip(got[:4], want[:4]):
-        np.testing.assert_array_equal(g, w)
+    _assert_face_by_face_is_the_bvh(monkeypatch, box, o, d, min_hits=2000)

@@ -16,18 +16,15 @@ from scenecompiler.reference import area, reference_image
 from scenecompiler.reference.emissive import emitting_shapes
 from scenecompiler.validation.montecarlo import extended_scene
 
-def write(tmp_path, text: str) -> str:
-    p = tmp_path / "s.usda"
-    p.write_text(text)
-    return str(p)
+from helpers import usd_text  # noqa: E402  (tests/helpers/usd_text.py)
 
-SCENE = '''#usda 1.0
-(
-    defaultPrim = "World"
-    upAxis = "Y"
-    metersPerUnit = 1
-)
-def Xform "World" {
+
+def write(tmp_path, body: str) -> str:
+    """``body`` as a Y-up stage in metres whose default prim is /World (tests/helpers/usd_text.py)."""
+    return str(usd_text.write(tmp_path, body, up="Y", mpu=1, extra='defaultPrim = "World"\n'))
+
+
+SCENE = '''def Xform "World" {
     def SHAPE "Glow" (prepend apiSchemas = ["MaterialBindingAPI"]) {
         SIZE
         rel material:binding = </Looks/E>
